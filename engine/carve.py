@@ -1,0 +1,184 @@
+"""Explosions: carve a disc out of the terrain and launch it as debris (the seed's Steps 5 and 7).
+
+A cell ``(i, j)`` is in the blast when its centre is strictly inside the radius:
+``(i + 0.5 - x)² + (j + 0.5 - y)² < r²``.  Each solid cell in the blast draws one
+uniform number (in row-major order); it stays when the number is below its
+material's strength (so strength 1.0 never moves).  The removed cells are grouped
+by destruction block (``N×N`` cells aligned to the world grid) *and* material, so
+mass is conserved per material; each group becomes one moving pixel of mass
+``count``, placed at the centre of its first removed cell (always air now), with
+the colour of that cell, moving away from the blast centre at
+``debris_speed * (1 - d / r)`` where ``d`` is the distance of the group's centroid.
+Directions are jittered by adding a random vector of up to ``jitter`` to the unit
+direction; a group at the very centre gets a random direction.
+
+Only +, -, *, / and sqrt are used on floats, which IEEE 754 rounds exactly, so the
+scalar twin (:func:`carve_scalar`, the seed's ``explode`` loop) and the numpy one
+(:func:`carve`) agree bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from engine.terrain import Terrain
+
+DEFAULT_DEBRIS_SPEED = 800.0
+DEFAULT_JITTER = 0.15
+
+
+@dataclass(frozen=True, slots=True)
+class Debris:
+    """Moving pixels made by an explosion, one entry per (block, material) group."""
+
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    material: np.ndarray
+    colour: np.ndarray
+    mass: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+
+def _blast_box(terrain: Terrain, x: float, y: float, radius: float) -> tuple[int, int, int, int]:
+    x0 = max(math.floor(x - radius), 0)
+    y0 = max(math.floor(y - radius), 0)
+    x1 = min(math.ceil(x + radius), terrain.width - 1)
+    y1 = min(math.ceil(y + radius), terrain.height - 1)
+    return x0, y0, x1, y1
+
+
+def _unit_directions(dx: np.ndarray, dy: np.ndarray, dist: np.ndarray, jitter_x: np.ndarray,
+                     jitter_y: np.ndarray, random_x: np.ndarray, random_y: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    at_centre = dist == 0.0
+    safe = np.where(at_centre, 1.0, dist)
+    ux = np.where(at_centre, random_x, dx / safe) + jitter_x
+    uy = np.where(at_centre, random_y, dy / safe) + jitter_y
+    length = np.sqrt(ux * ux + uy * uy)
+    degenerate = length == 0.0
+    length = np.where(degenerate, 1.0, length)
+    return np.where(degenerate, 0.0, ux / length), np.where(degenerate, -1.0, uy / length)
+
+
+def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
+          resolution: int, rng: np.random.Generator, debris_speed: float = DEFAULT_DEBRIS_SPEED,
+          jitter: float = DEFAULT_JITTER) -> Debris:
+    """Remove the blast's cells from ``terrain`` and return the debris (numpy twin)."""
+    x0, y0, x1, y1 = _blast_box(terrain, x, y, radius)
+    if radius > 0 and x0 <= x1 and y0 <= y1:
+        ys, xs = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+        xs = xs.reshape(-1).astype(np.int64)
+        ys = ys.reshape(-1).astype(np.int64)
+        ddx = xs + 0.5 - x
+        ddy = ys + 0.5 - y
+        flat = xs + ys * terrain.width
+        in_blast = (ddx * ddx + ddy * ddy < radius * radius) & (terrain.material[flat] != 0)
+        candidates = flat[in_blast]
+    else:
+        candidates = np.zeros(0, dtype=np.int64)
+    draws = rng.random(len(candidates))
+    stays = draws < strength_column[terrain.material[candidates]]
+    removed = candidates[~stays]
+    material = terrain.material[removed]
+    colour = terrain.colour[removed]
+    terrain.write(removed, 0, 0)
+
+    rx = removed % terrain.width
+    ry = removed // terrain.width
+    blocks_wide = -(-terrain.width // resolution)
+    key = ((ry // resolution) * blocks_wide + rx // resolution) * 256 + material
+    _, first, inverse, count = np.unique(key, return_index=True, return_inverse=True,
+                                         return_counts=True)
+    groups = len(count)
+    jitter_x = rng.uniform(-jitter, jitter, groups)
+    jitter_y = rng.uniform(-jitter, jitter, groups)
+    random_x = rng.uniform(-1.0, 1.0, groups)
+    random_y = rng.uniform(-1.0, 1.0, groups)
+    # Integer sums keep the centroid exact: centre = (2*sum + count) / (2*count).
+    sum_x = np.zeros(groups, dtype=np.int64)
+    sum_y = np.zeros(groups, dtype=np.int64)
+    np.add.at(sum_x, inverse, rx)
+    np.add.at(sum_y, inverse, ry)
+    centroid_x = (2 * sum_x + count) / (2 * count)
+    centroid_y = (2 * sum_y + count) / (2 * count)
+    dx = centroid_x - x
+    dy = centroid_y - y
+    dist = np.sqrt(dx * dx + dy * dy)
+    ux, uy = _unit_directions(dx, dy, dist, jitter_x, jitter_y, random_x, random_y)
+    speed = debris_speed * (1.0 - dist / radius) if groups else np.zeros(0)
+    first_cell = removed[first]
+    return Debris(x=(first_cell % terrain.width) + 0.5, y=(first_cell // terrain.width) + 0.5,
+                  vx=ux * speed, vy=uy * speed, material=material[first], colour=colour[first],
+                  mass=count.astype(np.int64))
+
+
+def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
+                 resolution: int, rng: np.random.Generator, debris_speed: float = DEFAULT_DEBRIS_SPEED,
+                 jitter: float = DEFAULT_JITTER) -> Debris:
+    """The seed's ``explode`` loop, one cell at a time; same result as :func:`carve`."""
+    width = terrain.width
+    x0, y0, x1, y1 = _blast_box(terrain, x, y, radius)
+    candidates: list[int] = []
+    if radius > 0:
+        for y_pos in range(y0, y1 + 1):
+            for x_pos in range(x0, x1 + 1):
+                ddx = x_pos + 0.5 - x
+                ddy = y_pos + 0.5 - y
+                if ddx * ddx + ddy * ddy < radius * radius and terrain.material[x_pos + y_pos * width]:
+                    candidates.append(x_pos + y_pos * width)
+    draws = rng.random(len(candidates)).tolist()
+    groups: dict[int, list[int]] = {}
+    for cell, draw in zip(candidates, draws):
+        material = int(terrain.material[cell])
+        if draw < strength_column[material]:
+            continue
+        cx, cy = cell % width, cell // width
+        key = ((cy // resolution) * (-(-width // resolution)) + cx // resolution) * 256 + material
+        groups.setdefault(key, []).append(cell)
+    removed_material = {cell: int(terrain.material[cell]) for cells in groups.values() for cell in cells}
+    removed_colour = {cell: int(terrain.colour[cell]) for cells in groups.values() for cell in cells}
+    for cells in groups.values():
+        terrain.write(np.array(cells, dtype=np.int64), 0, 0)
+    keys = sorted(groups)
+    count = len(keys)
+    jitter_x = rng.uniform(-jitter, jitter, count).tolist()
+    jitter_y = rng.uniform(-jitter, jitter, count).tolist()
+    random_x = rng.uniform(-1.0, 1.0, count).tolist()
+    random_y = rng.uniform(-1.0, 1.0, count).tolist()
+    columns: dict[str, list[float | int]] = {k: [] for k in ("x", "y", "vx", "vy", "material",
+                                                            "colour", "mass")}
+    for g, key in enumerate(keys):
+        cells = groups[key]
+        mass = len(cells)
+        sum_x = sum(c % width for c in cells)
+        sum_y = sum(c // width for c in cells)
+        dx = (2 * sum_x + mass) / (2 * mass) - x
+        dy = (2 * sum_y + mass) / (2 * mass) - y
+        dist = math.sqrt(dx * dx + dy * dy)
+        if dist == 0.0:
+            ux, uy = random_x[g] + jitter_x[g], random_y[g] + jitter_y[g]
+        else:
+            ux, uy = dx / dist + jitter_x[g], dy / dist + jitter_y[g]
+        length = math.sqrt(ux * ux + uy * uy)
+        ux, uy = (0.0, -1.0) if length == 0.0 else (ux / length, uy / length)
+        speed = debris_speed * (1.0 - dist / radius)
+        first = cells[0]
+        columns["x"].append(first % width + 0.5)
+        columns["y"].append(first // width + 0.5)
+        columns["vx"].append(ux * speed)
+        columns["vy"].append(uy * speed)
+        columns["material"].append(removed_material[first])
+        columns["colour"].append(removed_colour[first])
+        columns["mass"].append(mass)
+    return Debris(x=np.array(columns["x"], dtype=np.float64), y=np.array(columns["y"], dtype=np.float64),
+                  vx=np.array(columns["vx"], dtype=np.float64), vy=np.array(columns["vy"], dtype=np.float64),
+                  material=np.array(columns["material"], dtype=np.uint8),
+                  colour=np.array(columns["colour"], dtype=np.uint32),
+                  mass=np.array(columns["mass"], dtype=np.int64))

@@ -1,0 +1,170 @@
+"""The material table: what each terrain material id means.
+
+A material id is a ``uint8`` stored per terrain cell (0 is air) and per moving
+pixel.  The table owns, for every id, its name, its colour palette (packed
+``uint32`` in B,G,R,A byte order, the layout of a pygame alpha surface) and the
+three numbers the physics reads:
+
+* ``stickiness`` -- a moving pixel of this material slower than this (px/s)
+  sticks where it hits; faster ones bounce;
+* ``bounciness`` -- the factor (0..1) a bounce scales the reflected velocity by;
+* ``strength`` -- the chance (0..1) that an explosion leaves a static pixel of
+  this material in place; 1.0 is indestructible.
+
+The physics reads the numbers as columns (``stickiness_column`` ...) indexed by
+material id, so a lookup for many pixels is one fancy index.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Iterator
+
+import numpy as np
+
+AIR = 0
+DIRT = 1
+SAND = 2
+ROCK = 3
+METAL = 4
+
+MAX_MATERIALS = 256
+
+
+def pack_bgra(r: int, g: int, b: int, a: int = 255) -> int:
+    """Pack an RGBA colour into the uint32 whose little-endian bytes are B,G,R,A."""
+    for name, value in (("r", r), ("g", g), ("b", b), ("a", a)):
+        if not (isinstance(value, (int, np.integer)) and 0 <= int(value) <= 255):
+            raise ValueError(f"{name} must be an int in 0..255, got {value!r}")
+    return int(b) | (int(g) << 8) | (int(r) << 16) | (int(a) << 24)
+
+
+def unpack_bgra(colour: int) -> tuple[int, int, int, int]:
+    """Inverse of :func:`pack_bgra`: (r, g, b, a)."""
+    colour = int(colour)
+    return (colour >> 16) & 255, (colour >> 8) & 255, colour & 255, (colour >> 24) & 255
+
+
+@dataclass(frozen=True, slots=True)
+class Material:
+    """One row of the material table."""
+
+    id: int
+    name: str
+    palette: tuple[int, ...]  # packed B,G,R,A colours; a pixel picks one at random
+    stickiness: float = 1500.0
+    bounciness: float = 0.85
+    strength: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.id, int) and 0 <= self.id < MAX_MATERIALS):
+            raise ValueError(f"id must be an int in 0..{MAX_MATERIALS - 1}, got {self.id!r}")
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"name must be a non-empty string, got {self.name!r}")
+        if self.id != AIR and not self.palette:
+            raise ValueError(f"palette of material {self.name!r} must hold at least one colour")
+        for colour in self.palette:
+            if not (isinstance(colour, int) and 0 <= colour < 2**32):
+                raise ValueError(f"palette colours must be packed uint32 ints, got {colour!r}")
+        if not (math.isfinite(self.stickiness) and self.stickiness >= 0):
+            raise ValueError(f"stickiness must be a finite speed >= 0 px/s, got {self.stickiness!r}")
+        if not (math.isfinite(self.bounciness) and 0.0 <= self.bounciness <= 1.0):
+            raise ValueError(f"bounciness must be in 0..1, got {self.bounciness!r}")
+        if not (math.isfinite(self.strength) and 0.0 <= self.strength <= 1.0):
+            raise ValueError(f"strength must be in 0..1, got {self.strength!r}")
+
+
+def _default_materials() -> list[Material]:
+    # Stickiness and bounce follow the seed demo (sprayed pixels stick below
+    # 1500 px/s, bounces keep 85 %); strengths make rock tougher than dirt and
+    # metal indestructible, as Step 8 of the seed suggests.
+    return [
+        Material(AIR, "air", (), stickiness=0.0, bounciness=0.0, strength=0.0),
+        Material(DIRT, "dirt", (pack_bgra(122, 84, 48), pack_bgra(110, 74, 40), pack_bgra(134, 94, 56),
+                                pack_bgra(101, 68, 37)), stickiness=1500.0, bounciness=0.85, strength=0.0),
+        Material(SAND, "sand", (pack_bgra(222, 196, 128), pack_bgra(210, 182, 112), pack_bgra(232, 208, 144)),
+                 stickiness=2000.0, bounciness=0.5, strength=0.0),
+        Material(ROCK, "rock", (pack_bgra(120, 120, 124), pack_bgra(104, 104, 110), pack_bgra(136, 134, 138)),
+                 stickiness=1000.0, bounciness=0.85, strength=0.6),
+        Material(METAL, "metal", (pack_bgra(150, 164, 180), pack_bgra(170, 184, 198)),
+                 stickiness=400.0, bounciness=0.9, strength=1.0),
+    ]
+
+
+class MaterialTable:
+    """Materials by id and by name, with the physics numbers as numpy columns."""
+
+    def __init__(self, materials: Iterable[Material] | None = None) -> None:
+        self._by_id: dict[int, Material] = {}
+        self._by_name: dict[str, Material] = {}
+        self.stickiness_column = np.zeros(MAX_MATERIALS, dtype=np.float64)
+        self.bounciness_column = np.zeros(MAX_MATERIALS, dtype=np.float64)
+        self.strength_column = np.zeros(MAX_MATERIALS, dtype=np.float64)
+        for material in _default_materials() if materials is None else materials:
+            self.register(material)
+        if AIR not in self._by_id:
+            self.register(_default_materials()[0])
+
+    def register(self, material: Material) -> Material:
+        """Add or replace a material (same id); names must stay unique."""
+        clash = self._by_name.get(material.name)
+        if clash is not None and clash.id != material.id:
+            raise ValueError(f"material name {material.name!r} is already used by id {clash.id}")
+        old = self._by_id.get(material.id)
+        if old is not None:
+            del self._by_name[old.name]
+        self._by_id[material.id] = material
+        self._by_name[material.name] = material
+        self.stickiness_column[material.id] = material.stickiness
+        self.bounciness_column[material.id] = material.bounciness
+        self.strength_column[material.id] = material.strength
+        return material
+
+    def resolve(self, material: int | str, argument: str = "material") -> int:
+        """The id of ``material`` (an id or a name); ``ValueError`` naming ``argument`` if unknown."""
+        if isinstance(material, str):
+            found = self._by_name.get(material)
+        elif isinstance(material, (int, np.integer)) and not isinstance(material, bool):
+            found = self._by_id.get(int(material))
+        else:
+            found = None
+        if found is None:
+            raise ValueError(f"{argument} must be one of {sorted(self._by_name)} (or their ids "
+                             f"{sorted(self._by_id)}), got {material!r}")
+        return found.id
+
+    def __getitem__(self, key: int | str) -> Material:
+        return self._by_id[self.resolve(key)]
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._by_id or key in self._by_name
+
+    def __iter__(self) -> Iterator[Material]:
+        return iter(sorted(self._by_id.values(), key=lambda m: m.id))
+
+    def __len__(self) -> int:
+        return len(self._by_id)
+
+    def ids(self) -> np.ndarray:
+        return np.array(sorted(self._by_id), dtype=np.uint8)
+
+    def pick_colours(self, material_id: int, count: int, rng: np.random.Generator) -> np.ndarray:
+        """``count`` colours drawn from the palette of ``material_id`` (uint32)."""
+        palette = np.asarray(self._by_id[material_id].palette or (0,), dtype=np.uint32)
+        return palette[rng.integers(0, len(palette), size=count)]
+
+    def colour_by_position(self, material_ids: np.ndarray, flat_index: np.ndarray) -> np.ndarray:
+        """Deterministic textured colours: palette entry chosen by a hash of the cell index."""
+        out = np.zeros(material_ids.shape, dtype=np.uint32)
+        # A multiplicative hash spreads neighbouring cells over the palette.
+        mixed = (flat_index.astype(np.uint64) * np.uint64(2654435761)) >> np.uint64(13)
+        for material in self._by_id.values():
+            if material.id == AIR:
+                continue
+            where = material_ids == material.id
+            if not where.any():
+                continue
+            palette = np.asarray(material.palette, dtype=np.uint32)
+            out[where] = palette[(mixed[where] % np.uint64(len(palette))).astype(np.intp)]
+        return out

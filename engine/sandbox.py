@@ -1,0 +1,360 @@
+"""The Sandbox facade: one world of destructible terrain and everything in it.
+
+A Sandbox owns its resources -- terrain, materials, pixel store, ledger, clock,
+random generator, explosion queue -- because esper has no resources; and it owns
+one esper world context (a unique name) for its game objects, switched to while
+its systems run and deleted by :meth:`Sandbox.close` (or leaving a ``with`` block,
+or garbage collection).
+
+Every public call validates all of its arguments before it changes anything: bad
+input raises ``ValueError`` naming the argument and the accepted range, and the
+sandbox is left exactly as it was.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import math
+import weakref
+from typing import TYPE_CHECKING, Callable, Sequence
+
+import esper
+import numpy as np
+
+from engine.carve import DEFAULT_DEBRIS_SPEED
+from engine.clock import FixedClock, check_dt
+from engine.ledger import Census, Ledger
+from engine.materials import AIR, MaterialTable
+from engine.normals import DEFAULT_NORMAL_RADIUS, check_radius
+from engine.pixels import PixelStore
+from engine.raycast import RayHits
+from engine.schedule import ScheduleError, SystemFn, SystemSpec, build_schedule, spec_of
+from engine.terrain import Terrain, check_size
+
+if TYPE_CHECKING:
+    from engine.worldgen import WorldParams
+
+Plugin = Callable[["Sandbox"], None]
+KERNELS = ("vector", "scalar")
+MAX_STEPS_PER_CALL = 1_000_000
+MAX_SPRAY = 10_000_000
+
+_world_names = itertools.count()
+
+
+def _finite(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(float(value)):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _integer(name: str, value: object, low: int, high: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+            or int(value) < low or (high is not None and int(value) > high):
+        bound = f"{low}..{high}" if high is not None else f">= {low}"
+        raise ValueError(f"{name} must be an int {bound}, got {value!r}")
+    return int(value)
+
+
+def _release_world(name: str) -> None:
+    if name not in esper.list_worlds():
+        return
+    if esper.current_world == name:
+        esper.switch_world("default")
+    esper.delete_world(name)
+
+
+class Sandbox:
+    """A destructible-terrain world; see the module docstring and README."""
+
+    def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
+                 dt: float = 1 / 60, destruction_resolution: int = 2,
+                 normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "vector",
+                 max_steps_per_advance: int = 8, materials: MaterialTable | None = None,
+                 plugins: Sequence[Plugin] | None = None) -> None:
+        width, height = check_size(width, height)
+        seed = _integer("seed", seed, 0)
+        gravity = _finite("gravity", gravity)
+        dt = check_dt(dt)
+        resolution = _integer("destruction_resolution", destruction_resolution, 1, 8)
+        normal_radius = check_radius(normal_radius)
+        if kernels not in KERNELS:
+            raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
+        max_steps = _integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
+
+        self.seed = seed
+        self.gravity = gravity
+        self.destruction_resolution = resolution
+        self.normal_radius = normal_radius
+        self.kernels = kernels
+        self.materials = materials if materials is not None else MaterialTable()
+        self.terrain = Terrain(width, height)
+        self.pixels = PixelStore()
+        self.ledger = Ledger()
+        self.clock = FixedClock(dt=dt, max_steps=max_steps)
+        self.rng = np.random.Generator(np.random.PCG64(seed))
+        self.explosions: list[tuple[float, float, float, float]] = []
+        self.contacts: RayHits | None = None
+        self._specs: list[SystemSpec] = []
+        self._schedule: tuple[SystemSpec, ...] | None = None
+
+        self.world_name = f"sandbox-{next(_world_names)}"
+        previous = esper.current_world
+        esper.switch_world(self.world_name)
+        esper.switch_world(previous)
+        self._finalizer = weakref.finalize(self, _release_world, self.world_name)
+
+        if plugins is None:
+            from systems.physics import physics_plugin
+            plugins = (physics_plugin,)
+        for plugin in plugins:
+            plugin(self)
+
+    # ----------------------------------------------------------- lifecycle
+    def close(self) -> None:
+        """Delete this sandbox's esper world; further steps raise."""
+        self._finalizer()
+
+    @property
+    def closed(self) -> bool:
+        return not self._finalizer.alive
+
+    def __enter__(self) -> "Sandbox":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------ systems
+    @property
+    def dt(self) -> float:
+        return self.clock.dt
+
+    def add_system(self, fn: SystemFn | SystemSpec) -> None:
+        """Register a system (before the first step; the schedule is then fixed)."""
+        if self._schedule is not None:
+            raise ScheduleError("the schedule is already built; add systems before the first step")
+        self._specs.append(spec_of(fn))
+
+    @property
+    def schedule(self) -> tuple[SystemSpec, ...]:
+        """The systems in run order (built once, on first use)."""
+        if self._schedule is None:
+            self._schedule = build_schedule(self._specs)
+        return self._schedule
+
+    @property
+    def systems(self) -> tuple[str, ...]:
+        return tuple(spec.name for spec in self.schedule)
+
+    # --------------------------------------------------------------- time
+    def step(self, n: int = 1) -> None:
+        """Run ``n`` fixed steps of ``dt``."""
+        n = _integer("n", n, 0, MAX_STEPS_PER_CALL)
+        if self.closed:
+            raise RuntimeError("this sandbox is closed")
+        schedule = self.schedule
+        previous = esper.current_world
+        esper.switch_world(self.world_name)
+        try:
+            for _ in range(n):
+                for spec in schedule:
+                    spec.fn(self)
+                self.clock.steps += 1
+        finally:
+            esper.switch_world(previous)
+
+    def advance(self, seconds: float) -> int:
+        """Feed wall time to the fixed-step accumulator; runs and returns the steps it buys.
+
+        The leftover carries to the next call; at most ``max_steps_per_advance`` steps
+        run per call and time beyond that is dropped (``clock.dropped_seconds``).
+        """
+        if self.closed:
+            raise RuntimeError("this sandbox is closed")
+        steps = self.clock.plan(seconds)
+        self.step(steps)
+        return steps
+
+    # ------------------------------------------------------------ editing
+    def paint_rect(self, x: int, y: int, w: int, h: int, material: int | str) -> int:
+        """Fill a rectangle (clipped to the world) with ``material``; air erases.
+
+        Returns the number of cells that changed from air to solid or back.  Moving
+        pixels inside newly solid cells are pushed to the nearest free cell (keeping
+        their velocity), so no moving pixel is ever inside solid.
+        """
+        x = _integer("x", x, -(1 << 40))
+        y = _integer("y", y, -(1 << 40))
+        w = _integer("w", w, 1)
+        h = _integer("h", h, 1)
+        material_id = self.materials.resolve(material)
+        terrain = self.terrain
+        x0, y0 = max(x, 0), max(y, 0)
+        x1, y1 = min(x + w, terrain.width), min(y + h, terrain.height)
+        if x0 >= x1 or y0 >= y1:
+            return 0
+        ys, xs = np.mgrid[y0:y1, x0:x1]
+        flat = (xs + ys * terrain.width).reshape(-1).astype(np.int64)
+        was_solid = int(np.count_nonzero(terrain.material[flat]))
+        ids = np.full(flat.shape, material_id, dtype=np.uint8)
+        terrain.write(flat, ids, self.materials.colour_by_position(ids, flat))
+        if material_id == AIR:
+            self.ledger.destroyed += was_solid
+            return was_solid
+        created = len(flat) - was_solid
+        self.ledger.created += created
+        self._unbury()
+        return created
+
+    def explode(self, x: float, y: float, radius: float, *,
+                debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
+        """Blast now: carve a disc and launch the debris; returns debris pixels launched."""
+        x = _finite("x", x)
+        y = _finite("y", y)
+        radius = _finite("radius", radius)
+        if radius < 0:
+            raise ValueError(f"radius must be >= 0, got {radius!r}")
+        debris_speed = _finite("debris_speed", debris_speed)
+        if debris_speed < 0:
+            raise ValueError(f"debris_speed must be >= 0, got {debris_speed!r}")
+        from systems.physics import blast
+        return blast(self, x, y, radius, debris_speed)
+
+    def queue_explosion(self, x: float, y: float, radius: float, *,
+                        debris_speed: float = DEFAULT_DEBRIS_SPEED) -> None:
+        """Blast during the next step's explode phase (what bullets do)."""
+        values = (_finite("x", x), _finite("y", y), _finite("radius", radius),
+                  _finite("debris_speed", debris_speed))
+        if values[2] < 0 or values[3] < 0:
+            raise ValueError(f"radius and debris_speed must be >= 0, got {radius!r}, {debris_speed!r}")
+        self.explosions.append(values)
+
+    def spray(self, x: float, y: float, vx: float, vy: float, count: int, material: int | str,
+              spread: float = 0.0) -> int:
+        """Emit ``count`` moving pixels at ``(x, y)`` with velocity ``(vx, vy)``.
+
+        Each pixel's velocity is jittered by up to ``spread`` times the speed on each
+        axis (seeded).  Pixels that start inside solid are moved to the nearest free cell.
+        """
+        x = _finite("x", x)
+        y = _finite("y", y)
+        if not (0 <= x < self.terrain.width):
+            raise ValueError(f"x must be inside the world, 0 <= x < {self.terrain.width}, got {x!r}")
+        if not (0 <= y < self.terrain.height):
+            raise ValueError(f"y must be inside the world, 0 <= y < {self.terrain.height}, got {y!r}")
+        vx = _finite("vx", vx)
+        vy = _finite("vy", vy)
+        count = _integer("count", count, 0, MAX_SPRAY)
+        material_id = self.materials.resolve(material)
+        if material_id == AIR:
+            raise ValueError("material must be solid to spray, got air")
+        spread = _finite("spread", spread)
+        if spread < 0:
+            raise ValueError(f"spread must be >= 0, got {spread!r}")
+        if count == 0:
+            return 0
+        speed = math.sqrt(vx * vx + vy * vy)
+        jitter = self.rng.uniform(-1.0, 1.0, size=(2, count)) * (spread * speed)
+        colours = self.materials.pick_colours(material_id, count, self.rng)
+        self.pixels.add(np.full(count, x), np.full(count, y), vx + jitter[0], vy + jitter[1],
+                        material_id, colours, 1)
+        self.ledger.created += count
+        self._unbury()
+        return count
+
+    def _unbury(self) -> None:
+        from systems.physics import unbury
+        unbury(self)
+
+    # ------------------------------------------------------------ queries
+    def census(self) -> Census:
+        return Census(static=self.terrain.solid_count(), dynamic=self.pixels.total_mass(),
+                      created=self.ledger.created, destroyed=self.ledger.destroyed,
+                      escaped=self.ledger.escaped)
+
+    def state_hash(self) -> str:
+        """A digest of everything that decides the future: same seed and calls, same hash."""
+        digest = hashlib.blake2b(digest_size=16)
+        header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt,
+                  self.destruction_resolution, self.normal_radius, self.clock.steps,
+                  self.clock.leftover, self.ledger.created, self.ledger.destroyed,
+                  self.ledger.escaped, tuple(self.explosions))
+        digest.update(repr(header).encode())
+        digest.update(repr(self.rng.bit_generator.state).encode())
+        digest.update(self.terrain.material.tobytes())
+        digest.update(self.terrain.colour.tobytes())
+        for name, column in self.pixels.snapshot().items():
+            digest.update(name.encode())
+            digest.update(column.tobytes())
+        return digest.hexdigest()
+
+    def __repr__(self) -> str:
+        c = self.census()
+        return (f"Sandbox({self.terrain.width}x{self.terrain.height}, step {self.clock.steps}, "
+                f"static={c.static}, dynamic={c.dynamic})")
+
+    # ------------------------------------------------------------ worlds
+    def load_terrain(self, terrain: Terrain) -> None:
+        """Replace the static pixels with those of ``terrain`` (same size).
+
+        Solid pixels that appear count as created, ones that vanish as destroyed;
+        moving pixels left inside solid are pushed out.
+        """
+        if not isinstance(terrain, Terrain):
+            raise ValueError(f"terrain must be a Terrain, got {type(terrain).__name__}")
+        if (terrain.width, terrain.height) != (self.terrain.width, self.terrain.height):
+            raise ValueError(f"terrain must be {self.terrain.width}x{self.terrain.height} like the "
+                             f"sandbox, got {terrain.width}x{terrain.height}")
+        unknown = set(np.unique(terrain.material).tolist()) - set(self.materials.ids().tolist())
+        if unknown:
+            raise ValueError(f"terrain holds unknown material ids {sorted(unknown)}")
+        before = self.terrain.solid_count()
+        after = terrain.solid_count()
+        self.terrain.load_arrays(terrain.material_grid(), terrain.colour_grid())
+        if after >= before:
+            self.ledger.created += after - before
+        else:
+            self.ledger.destroyed += before - after
+        self._unbury()
+
+    @classmethod
+    def from_terrain(cls, terrain: Terrain, **options: object) -> "Sandbox":
+        """A sandbox the size of ``terrain`` holding its pixels (they count as created)."""
+        if not isinstance(terrain, Terrain):
+            raise ValueError(f"terrain must be a Terrain, got {type(terrain).__name__}")
+        sandbox = cls(terrain.width, terrain.height, **options)  # type: ignore[arg-type]
+        try:
+            sandbox.load_terrain(terrain)
+        except Exception:
+            sandbox.close()
+            raise
+        return sandbox
+
+    @classmethod
+    def generated(cls, width: int, height: int, *, world_seed: int | None = None,
+                  params: "WorldParams | None" = None, **options: object) -> "Sandbox":
+        """A sandbox over the procedural default world (hills, caves, rock layers)."""
+        from engine.worldgen import WorldParams, generate_world
+        sandbox = cls(width, height, **options)  # type: ignore[arg-type]
+        try:
+            grid = generate_world(sandbox.terrain.width, sandbox.terrain.height,
+                                  seed=sandbox.seed if world_seed is None else world_seed,
+                                  params=params if params is not None else WorldParams())
+            sandbox.load_terrain(Terrain.from_material_grid(grid, sandbox.materials))
+        except Exception:
+            sandbox.close()
+            raise
+        return sandbox
+
+    @classmethod
+    def from_png(cls, path: str, *, mask: str | None = None, material: int | str = "dirt",
+                 air_colour: Sequence[int] | None = None, **options: object) -> "Sandbox":
+        """A sandbox the size of a PNG image whose non-transparent pixels are solid."""
+        materials = options.get("materials")
+        table = materials if isinstance(materials, MaterialTable) else MaterialTable()
+        terrain = Terrain.from_png(path, table, mask=mask, material=material, air_colour=air_colour)
+        options["materials"] = table
+        return cls.from_terrain(terrain, **options)

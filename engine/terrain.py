@@ -1,0 +1,246 @@
+"""The terrain: the one shared image of static pixels (the seed's Step 1).
+
+Owns two flat arrays indexed ``x + y * width``: ``material`` (uint8, 0 = air,
+anything else solid) and ``colour`` (uint32 packed B,G,R,A, ready to copy into a
+pygame surface).  Every write goes through :meth:`Terrain.write`, which keeps
+three derived things exact and cheap to ask:
+
+* the solid-pixel count, total and per material (so the ledger never scans the world);
+* a coarse occupancy grid of 8×8 blocks with a summed-area table, which answers
+  "is anything solid in this box?" in O(1) per box (the raycast's broad phase);
+* dirty 64×64 tiles, for renderers that re-upload only what changed.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Sequence
+
+import numpy as np
+
+from engine.materials import AIR, MaterialTable
+from engine.normals import DEFAULT_NORMAL_RADIUS, check_radius, normal_scalar, normals
+
+OCCUPANCY_BLOCK = 8
+TILE_SIZE = 64
+MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
+
+
+def check_size(width: object, height: object) -> tuple[int, int]:
+    for name, value in (("width", width), ("height", height)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+                or not 1 <= int(value) <= MAX_WORLD_SIDE:
+            raise ValueError(f"{name} must be an int in 1..{MAX_WORLD_SIDE}, got {value!r}")
+    return int(width), int(height)  # type: ignore[arg-type]
+
+
+class Terrain:
+    """Static pixels of the world; see the module docstring."""
+
+    def __init__(self, width: int, height: int) -> None:
+        self.width, self.height = check_size(width, height)
+        size = self.width * self.height
+        self.material = np.zeros(size, dtype=np.uint8)
+        self.colour = np.zeros(size, dtype=np.uint32)
+        self._solid_by_material = np.zeros(256, dtype=np.int64)
+        self.blocks_wide = -(-self.width // OCCUPANCY_BLOCK)
+        self.blocks_high = -(-self.height // OCCUPANCY_BLOCK)
+        self._block_solid = np.zeros(self.blocks_wide * self.blocks_high, dtype=np.int64)
+        self._summed_area = np.zeros((self.blocks_high + 1, self.blocks_wide + 1), dtype=np.int64)
+        self._summed_area_stale = False
+        self.tiles_wide = -(-self.width // TILE_SIZE)
+        self.tiles_high = -(-self.height // TILE_SIZE)
+        self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
+        self.revision = 0  # bumped by every write that changed something
+
+    # ---------------------------------------------------------------- queries
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.height, self.width
+
+    def in_bounds(self, x: int, y: int) -> bool:
+        return 0 <= x < self.width and 0 <= y < self.height
+
+    def is_solid(self, x: int, y: int) -> bool:
+        """Whether cell ``(x, y)`` is solid; outside the world is air."""
+        return self.in_bounds(x, y) and bool(self.material[x + y * self.width])
+
+    def are_solid(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """Vectorised :meth:`is_solid` for int arrays."""
+        xs = np.asarray(xs, dtype=np.int64)
+        ys = np.asarray(ys, dtype=np.int64)
+        inside = (xs >= 0) & (xs < self.width) & (ys >= 0) & (ys < self.height)
+        out = np.zeros(xs.shape, dtype=bool)
+        out[inside] = self.material[xs[inside] + ys[inside] * self.width] != 0
+        return out
+
+    def material_at(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """Material ids at int arrays of cells (air outside the world)."""
+        xs = np.asarray(xs, dtype=np.int64)
+        ys = np.asarray(ys, dtype=np.int64)
+        inside = (xs >= 0) & (xs < self.width) & (ys >= 0) & (ys < self.height)
+        out = np.zeros(xs.shape, dtype=np.uint8)
+        out[inside] = self.material[xs[inside] + ys[inside] * self.width]
+        return out
+
+    def solid_count(self) -> int:
+        return int(self._solid_by_material[1:].sum())
+
+    def solid_count_by_material(self) -> np.ndarray:
+        """Solid cells per material id (length 256, index 0 unused)."""
+        out = self._solid_by_material.copy()
+        out[0] = 0
+        return out
+
+    def normal(self, x: int, y: int, radius: int = DEFAULT_NORMAL_RADIUS) -> tuple[float, float]:
+        """Surface normal at ``(x, y)`` (unit, finite; ``(0, -1)`` when degenerate)."""
+        nx, ny, _ = normal_scalar(self.material, self.width, self.height, int(x), int(y),
+                                  check_radius(radius))
+        return nx, ny
+
+    def normals(self, xs: np.ndarray, ys: np.ndarray,
+                radius: int = DEFAULT_NORMAL_RADIUS) -> tuple[np.ndarray, np.ndarray]:
+        """Vectorised :meth:`normal`: ``(nx, ny)`` float64 arrays."""
+        nx, ny, _ = normals(self.material, self.width, self.height, xs, ys, check_radius(radius))
+        return nx, ny
+
+    def material_grid(self) -> np.ndarray:
+        """(height, width) read-only view of the material ids."""
+        view = self.material.reshape(self.height, self.width).view()
+        view.flags.writeable = False
+        return view
+
+    def colour_grid(self) -> np.ndarray:
+        view = self.colour.reshape(self.height, self.width).view()
+        view.flags.writeable = False
+        return view
+
+    # ---------------------------------------------------------- occupancy
+    def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
+                           y1: np.ndarray) -> np.ndarray:
+        """For inclusive cell boxes, whether any cell inside is solid (outside is air)."""
+        if self._summed_area_stale:
+            grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)
+            np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[1:, 1:])
+            self._summed_area_stale = False
+        bx0 = np.clip(x0, 0, self.width - 1) // OCCUPANCY_BLOCK
+        bx1 = np.clip(x1, 0, self.width - 1) // OCCUPANCY_BLOCK
+        by0 = np.clip(y0, 0, self.height - 1) // OCCUPANCY_BLOCK
+        by1 = np.clip(y1, 0, self.height - 1) // OCCUPANCY_BLOCK
+        s = self._summed_area
+        count = s[by1 + 1, bx1 + 1] - s[by0, bx1 + 1] - s[by1 + 1, bx0] + s[by0, bx0]
+        overlaps = (x1 >= 0) & (x0 < self.width) & (y1 >= 0) & (y0 < self.height)
+        return overlaps & (count > 0)
+
+    # ---------------------------------------------------------------- writes
+    def write(self, flat_index: np.ndarray, material: np.ndarray | int,
+              colour: np.ndarray | int) -> None:
+        """Set cells (unique flat indices) to ``material``/``colour``; keeps counts exact."""
+        flat_index = np.asarray(flat_index, dtype=np.int64)
+        if flat_index.size == 0:
+            return
+        new_material = np.broadcast_to(np.asarray(material, dtype=np.uint8), flat_index.shape)
+        new_colour = np.broadcast_to(np.asarray(colour, dtype=np.uint32), flat_index.shape)
+        old_material = self.material[flat_index]
+        self._solid_by_material -= np.bincount(old_material, minlength=256)
+        self._solid_by_material += np.bincount(new_material, minlength=256)
+        delta = (new_material != 0).astype(np.int64) - (old_material != 0)
+        changed = delta != 0
+        xs = flat_index % self.width
+        ys = flat_index // self.width
+        if changed.any():
+            blocks = (ys[changed] // OCCUPANCY_BLOCK) * self.blocks_wide + xs[changed] // OCCUPANCY_BLOCK
+            np.add.at(self._block_solid, blocks, delta[changed])
+            self._summed_area_stale = True
+        self.material[flat_index] = new_material
+        self.colour[flat_index] = np.where(new_material != 0, new_colour, 0)
+        self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
+        self.revision += 1
+
+    def load_arrays(self, material: np.ndarray, colour: np.ndarray) -> None:
+        """Replace the whole terrain with (height, width) arrays of ids and colours."""
+        material = np.asarray(material)
+        colour = np.asarray(colour)
+        if material.shape != self.shape:
+            raise ValueError(f"material must have shape {self.shape} (height, width), got {material.shape}")
+        if colour.shape != self.shape:
+            raise ValueError(f"colour must have shape {self.shape} (height, width), got {colour.shape}")
+        self.material[:] = material.reshape(-1)
+        self.colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
+        self._rebuild_counts()
+
+    def _rebuild_counts(self) -> None:
+        self._solid_by_material = np.bincount(self.material, minlength=256).astype(np.int64)
+        padded = np.zeros((self.blocks_high * OCCUPANCY_BLOCK, self.blocks_wide * OCCUPANCY_BLOCK),
+                          dtype=np.int64)
+        padded[:self.height, :self.width] = self.material.reshape(self.height, self.width) != 0
+        self._block_solid = padded.reshape(self.blocks_high, OCCUPANCY_BLOCK, self.blocks_wide,
+                                           OCCUPANCY_BLOCK).sum(axis=(1, 3)).reshape(-1)
+        self._summed_area_stale = True
+        self.dirty_tiles[:] = True
+        self.revision += 1
+
+    def check_consistency(self) -> None:
+        """Raise AssertionError if a derived count disagrees with the arrays (for tests)."""
+        counts = np.bincount(self.material, minlength=256)
+        assert (counts[1:] == self._solid_by_material[1:]).all(), "per-material solid counts drifted"
+        padded = np.zeros((self.blocks_high * OCCUPANCY_BLOCK, self.blocks_wide * OCCUPANCY_BLOCK),
+                          dtype=np.int64)
+        padded[:self.height, :self.width] = self.material.reshape(self.height, self.width) != 0
+        blocks = padded.reshape(self.blocks_high, OCCUPANCY_BLOCK, self.blocks_wide,
+                                OCCUPANCY_BLOCK).sum(axis=(1, 3)).reshape(-1)
+        assert (blocks == self._block_solid).all(), "occupancy blocks drifted"
+        assert (self.colour[self.material == 0] == 0).all(), "air cells must have colour 0"
+
+    # ------------------------------------------------------------ factories
+    @classmethod
+    def from_material_grid(cls, material: np.ndarray, materials: MaterialTable) -> "Terrain":
+        """Terrain from (height, width) material ids, textured from the material palettes."""
+        material = np.asarray(material)
+        if material.ndim != 2:
+            raise ValueError(f"material must be a 2-D (height, width) array, got shape {material.shape}")
+        unknown = set(np.unique(material).tolist()) - set(materials.ids().tolist())
+        if unknown:
+            raise ValueError(f"material holds unknown material ids {sorted(unknown)}; "
+                             f"known ids are {materials.ids().tolist()}")
+        terrain = cls(material.shape[1], material.shape[0])
+        flat = material.astype(np.uint8).reshape(-1)
+        colours = materials.colour_by_position(flat, np.arange(flat.size))
+        terrain.load_arrays(flat.reshape(material.shape), colours.reshape(material.shape))
+        return terrain
+
+    @classmethod
+    def from_rgba(cls, rgba: np.ndarray, materials: MaterialTable, *, solid: np.ndarray,
+                  material: np.ndarray | int) -> "Terrain":
+        """Terrain whose colours are an (h, w, 4) RGBA image, solid where ``solid`` is True."""
+        rgba = np.asarray(rgba, dtype=np.uint8)
+        if rgba.ndim != 3 or rgba.shape[2] != 4:
+            raise ValueError(f"rgba must have shape (height, width, 4), got {rgba.shape}")
+        height, width = rgba.shape[:2]
+        terrain = cls(width, height)
+        ids = np.broadcast_to(np.asarray(material, dtype=np.uint8), (height, width))
+        ids = np.where(solid, ids, AIR).astype(np.uint8)
+        unknown = set(np.unique(ids).tolist()) - set(materials.ids().tolist())
+        if unknown:
+            raise ValueError(f"material holds unknown material ids {sorted(unknown)}")
+        r, g, b = (rgba[..., i].astype(np.uint32) for i in range(3))
+        packed = b | (g << 8) | (r << 16) | (np.uint32(255) << 24)
+        terrain.load_arrays(ids, packed)
+        return terrain
+
+    @classmethod
+    def from_png(cls, path: str | os.PathLike[str], materials: MaterialTable, *,
+                 mask: str | os.PathLike[str] | None = None, material: int | str = "dirt",
+                 air_colour: Sequence[int] | None = None,
+                 mask_colours: dict[tuple[int, int, int], int | str] | None = None) -> "Terrain":
+        """Load terrain from a PNG: non-transparent pixels are solid (the seed's rule).
+
+        Images without alpha use ``air_colour`` (an RGB key, black by default) as air.
+        ``mask`` is an optional image of the same size whose colours name materials
+        (``mask_colours`` maps RGB to a material; by default each material's first
+        palette colour, and black is air); without a mask every solid pixel is
+        ``material``.
+        """
+        from engine.imagemap import load_terrain_png
+        return load_terrain_png(cls, path, materials, mask=mask, material=material,
+                                air_colour=air_colour, mask_colours=mask_colours)

@@ -1,0 +1,286 @@
+"""The core physics systems: integrate, raycast collision, stick or bounce, explosions.
+
+Each system is a plain function over the Sandbox with its phase and access declared
+beside it.  Every system has two bodies chosen by ``sandbox.kernels``: ``"vector"``
+(numpy over all pixels at once) and ``"scalar"`` (the seed's algorithm one pixel at
+a time, the reference the tests and benchmarks compare against).  Both consume the
+random generator identically and give bit-identical states.
+
+Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
+
+* integration is semi-implicit Euler: ``v += g*dt`` then ``p += v*dt``;
+* the ray runs from the cell of the previous position to the cell of the new one;
+* a hit slower than the pixel's material stickiness deposits its mass at the last
+  empty cell; a faster one is put at that cell, reflected about the surface normal
+  at the hit cell and scaled by the material's bounciness (a degenerate normal is
+  replaced by the reverse of the velocity);
+* a pixel whose ray starts inside solid (terrain appeared under it) moves to the
+  nearest free cell and keeps its velocity;
+* a pixel that ends a step left of, right of or below the world, or more than one
+  world height above it, has escaped;
+* at the end of the respond phase no moving pixel is inside solid: any that a
+  deposit buried is moved to the nearest free cell.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from engine.carve import carve, carve_scalar
+from engine.deposit import deposit, deposit_scalar, nearest_free, nearest_free_scalar
+from engine.normals import normal_scalar, normals
+from engine.raycast import RayHits, raycast_first_hit, raycast_first_hit_scalar
+from engine.schedule import Phase, system
+
+if TYPE_CHECKING:
+    from engine.sandbox import Sandbox
+
+
+# ------------------------------------------------------------------ integrate
+@system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",))
+def integrate(sb: Sandbox) -> None:
+    """Semi-implicit Euler step of every moving pixel under gravity."""
+    pixels = sb.pixels
+    if len(pixels) == 0:
+        return
+    dt, gravity = sb.dt, sb.gravity
+    x, y = pixels.column("x"), pixels.column("y")
+    vx, vy = pixels.column("vx"), pixels.column("vy")
+    pixels.column("prev_x")[:] = x
+    pixels.column("prev_y")[:] = y
+    if sb.kernels == "vector":
+        vy += gravity * dt
+        x += vx * dt
+        y += vy * dt
+        return
+    for i in range(len(pixels)):
+        vy[i] = float(vy[i]) + gravity * dt
+        x[i] = float(x[i]) + float(vx[i]) * dt
+        y[i] = float(y[i]) + float(vy[i]) * dt
+
+
+# -------------------------------------------------------------------- collide
+@system(phase=Phase.COLLIDE, reads=("pixels", "terrain"), writes=("contacts",))
+def raycast_collide(sb: Sandbox) -> None:
+    """Bresenham raycast of every pixel from its previous cell to its current cell."""
+    pixels, terrain = sb.pixels, sb.terrain
+    if len(pixels) == 0:
+        sb.contacts = None
+        return
+    x0 = np.floor(pixels.prev_x).astype(np.int64)
+    y0 = np.floor(pixels.prev_y).astype(np.int64)
+    x1 = np.floor(pixels.x).astype(np.int64)
+    y1 = np.floor(pixels.y).astype(np.int64)
+    if sb.kernels == "vector":
+        sb.contacts = raycast_first_hit(terrain.material, terrain.width, terrain.height,
+                                        x0, y0, x1, y1, occupancy=terrain)
+        return
+    count = len(pixels)
+    hits = RayHits(hit=np.zeros(count, dtype=bool), step=np.full(count, -1, dtype=np.int64),
+                   hit_x=np.full(count, -1, dtype=np.int64), hit_y=np.full(count, -1, dtype=np.int64),
+                   prev_x=np.full(count, -1, dtype=np.int64), prev_y=np.full(count, -1, dtype=np.int64))
+    for i in range(count):
+        found = raycast_first_hit_scalar(terrain.material, terrain.width, terrain.height,
+                                         int(x0[i]), int(y0[i]), int(x1[i]), int(y1[i]))
+        if found is not None:
+            hits.hit[i] = True
+            hits.step[i], hits.hit_x[i], hits.hit_y[i], hits.prev_x[i], hits.prev_y[i] = found
+    sb.contacts = hits
+
+
+# -------------------------------------------------------------------- respond
+def _escaped_mask(sb: Sandbox, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    width, height = sb.terrain.width, sb.terrain.height
+    return (x < 0) | (x >= width) | (y >= height) | (y < -height)
+
+
+@system(phase=Phase.RESPOND, reads=("contacts", "materials"),
+        writes=("pixels", "terrain", "ledger"))
+def stick_or_bounce(sb: Sandbox) -> None:
+    """Stick slow hits into the terrain, bounce fast ones, drop escapees, unbury the rest."""
+    pixels, contacts = sb.pixels, sb.contacts
+    if len(pixels) == 0 or contacts is None:
+        return
+    if sb.kernels == "vector":
+        _respond_vector(sb, contacts)
+    else:
+        _respond_scalar(sb, contacts)
+    sb.contacts = None
+    _unbury(sb)
+
+
+def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
+    pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
+    x, y = pixels.column("x"), pixels.column("y")
+    vx, vy = pixels.column("vx"), pixels.column("vy")
+    material = pixels.column("material")
+    speed = np.sqrt(vx * vx + vy * vy)
+    started_inside = contacts.hit & (contacts.step == 0)
+    moved_hit = contacts.hit & (contacts.step > 0)
+    sticks = moved_hit & (speed < materials.stickiness_column[material])
+    bounces = np.flatnonzero(moved_hit & ~sticks)
+    if len(bounces):
+        nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height,
+                                     contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius)
+        bvx, bvy, bspeed = vx[bounces], vy[bounces], speed[bounces]
+        reverse = degenerate & (bspeed > 0)
+        safe = np.where(reverse, bspeed, 1.0)
+        nx = np.where(reverse, -bvx / safe, nx)
+        ny = np.where(reverse, -bvy / safe, ny)
+        dot = bvx * nx + bvy * ny
+        approaching = dot < 0
+        rvx = np.where(approaching, bvx - 2.0 * dot * nx, bvx)
+        rvy = np.where(approaching, bvy - 2.0 * dot * ny, bvy)
+        bounciness = materials.bounciness_column[material[bounces]]
+        vx[bounces] = rvx * bounciness
+        vy[bounces] = rvy * bounciness
+        x[bounces] = contacts.prev_x[bounces] + 0.5
+        y[bounces] = contacts.prev_y[bounces] + 0.5
+    gone = np.zeros(len(pixels), dtype=bool)
+    inside = np.flatnonzero(started_inside)
+    if len(inside):
+        cells = nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside])
+        gone[_move_to_cells(sb, inside, cells)] = True
+    escaped = ~contacts.hit & _escaped_mask(sb, x, y)
+    stickers = np.flatnonzero(sticks)
+    if len(stickers):
+        crushed = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
+                          pixels.mass[stickers], material[stickers], pixels.colour[stickers])
+        sb.ledger.destroyed += crushed
+    sb.ledger.escaped += int(pixels.mass[escaped].sum())
+    gone |= sticks | escaped
+    if gone.any():
+        pixels.keep(~gone)
+
+
+def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
+    pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
+    x, y = pixels.column("x"), pixels.column("y")
+    vx, vy = pixels.column("vx"), pixels.column("vy")
+    material, mass, colour = pixels.column("material"), pixels.column("mass"), pixels.column("colour")
+    width, height = terrain.width, terrain.height
+    keep = np.ones(len(pixels), dtype=bool)
+    stickers: list[int] = []
+    escaped_mass = 0
+    for i in range(len(pixels)):
+        if not contacts.hit[i]:
+            if x[i] < 0 or x[i] >= width or y[i] >= height or y[i] < -height:
+                escaped_mass += int(mass[i])
+                keep[i] = False
+            continue
+        if contacts.step[i] == 0:
+            cell = nearest_free_scalar(terrain, int(contacts.hit_x[i]), int(contacts.hit_y[i]))
+            _move_to_cell_scalar(sb, i, cell, keep)
+            continue
+        pvx, pvy = float(vx[i]), float(vy[i])
+        speed = math.sqrt(pvx * pvx + pvy * pvy)
+        if speed < materials.stickiness_column[material[i]]:
+            stickers.append(i)
+            keep[i] = False
+            continue
+        nx, ny, degenerate = normal_scalar(terrain.material, width, height, int(contacts.hit_x[i]),
+                                           int(contacts.hit_y[i]), sb.normal_radius)
+        if degenerate and speed > 0:
+            nx, ny = -pvx / speed, -pvy / speed
+        dot = pvx * nx + pvy * ny
+        if dot < 0:
+            pvx, pvy = pvx - 2.0 * dot * nx, pvy - 2.0 * dot * ny
+        bounciness = float(materials.bounciness_column[material[i]])
+        vx[i] = pvx * bounciness
+        vy[i] = pvy * bounciness
+        x[i] = int(contacts.prev_x[i]) + 0.5
+        y[i] = int(contacts.prev_y[i]) + 0.5
+    if stickers:
+        index = np.array(stickers, dtype=np.int64)
+        sb.ledger.destroyed += deposit_scalar(terrain, contacts.prev_x[index], contacts.prev_y[index],
+                                              mass[index], material[index], colour[index])
+    sb.ledger.escaped += escaped_mass
+    if not keep.all():
+        pixels.keep(keep)
+
+
+def _move_to_cells(sb: Sandbox, rows: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Put pixels ``rows`` at the centres of flat ``cells`` (previous position too).
+
+    Returns the rows that could not be placed (``cells == -1``: the world is full);
+    their mass is counted as destroyed and the caller removes them.
+    """
+    pixels, width = sb.pixels, sb.terrain.width
+    placed = cells >= 0
+    rows_placed, cells_placed = rows[placed], cells[placed]
+    for name, value in (("x", cells_placed % width + 0.5), ("y", cells_placed // width + 0.5)):
+        pixels.column(name)[rows_placed] = value
+        pixels.column("prev_" + name)[rows_placed] = value
+    crushed = rows[~placed]
+    sb.ledger.destroyed += int(pixels.mass[crushed].sum())
+    return crushed
+
+
+def _move_to_cell_scalar(sb: Sandbox, i: int, cell: int, keep: np.ndarray) -> None:
+    pixels, width = sb.pixels, sb.terrain.width
+    if cell < 0:
+        sb.ledger.destroyed += int(pixels.mass[i])
+        keep[i] = False
+        return
+    for name, value in (("x", cell % width + 0.5), ("y", cell // width + 0.5)):
+        pixels.column(name)[i] = value
+        pixels.column("prev_" + name)[i] = value
+
+
+def _unbury(sb: Sandbox) -> None:
+    """Move every moving pixel that sits inside solid to the nearest free cell."""
+    pixels, terrain = sb.pixels, sb.terrain
+    if len(pixels) == 0:
+        return
+    cx = np.floor(pixels.x).astype(np.int64)
+    cy = np.floor(pixels.y).astype(np.int64)
+    buried = np.flatnonzero(terrain.are_solid(cx, cy))
+    if len(buried) == 0:
+        return
+    if sb.kernels == "vector":
+        crushed = _move_to_cells(sb, buried, nearest_free(terrain, cx[buried], cy[buried]))
+        if len(crushed):
+            keep = np.ones(len(pixels), dtype=bool)
+            keep[crushed] = False
+            pixels.keep(keep)
+        return
+    keep = np.ones(len(pixels), dtype=bool)
+    for i in buried.tolist():
+        _move_to_cell_scalar(sb, i, nearest_free_scalar(terrain, int(cx[i]), int(cy[i])), keep)
+    if not keep.all():
+        pixels.keep(keep)
+
+
+def unbury(sb: Sandbox) -> None:
+    """Public form of the unbury rule, for facade calls that change terrain under pixels."""
+    _unbury(sb)
+
+
+# -------------------------------------------------------------------- explode
+@system(phase=Phase.EXPLODE, reads=("materials",), writes=("explosions", "terrain", "pixels"))
+def detonate(sb: Sandbox) -> None:
+    """Carve every queued explosion and launch its debris."""
+    while sb.explosions:
+        x, y, radius, debris_speed = sb.explosions.pop(0)
+        blast(sb, x, y, radius, debris_speed)
+
+
+def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -> int:
+    """Carve one explosion now; returns the number of debris pixels launched."""
+    kernel = carve if sb.kernels == "vector" else carve_scalar
+    debris = kernel(sb.terrain, sb.materials.strength_column, x, y, radius,
+                    sb.destruction_resolution, sb.rng, debris_speed)
+    sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
+    return len(debris)
+
+
+PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate)
+
+
+def physics_plugin(sb: Sandbox) -> None:
+    """Register the core physics systems."""
+    for fn in PHYSICS_SYSTEMS:
+        sb.add_system(fn)
