@@ -12,6 +12,13 @@ the colour of that cell, moving away from the blast centre at
 Directions are jittered by adding a random vector of up to ``jitter`` to the unit
 direction; a group at the very centre gets a random direction.
 
+With ``upward=True`` (the Sandbox default, ``debris="ejecta"``) a direction that points
+down is mirrored up and every direction is tilted up by ``EJECTA_LIFT`` (then
+normalised again): ejecta leave the crater and rain down around it.  The seed's
+purely radial directions (``upward=False``) drive the lower half of the debris
+straight back into the crater floor, where -- now that no pixel may be lost -- it
+refills the crater it came from.
+
 Only +, -, *, / and sqrt are used on floats, which IEEE 754 rounds exactly, so the
 scalar twin (:func:`carve_scalar`, the seed's ``explode`` loop) and the numpy one
 (:func:`carve`) agree bit for bit.
@@ -28,6 +35,7 @@ from engine.terrain import Terrain
 
 DEFAULT_DEBRIS_SPEED = 800.0
 DEFAULT_JITTER = 0.15
+EJECTA_LIFT = 0.75
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,8 +63,8 @@ def _blast_box(terrain: Terrain, x: float, y: float, radius: float) -> tuple[int
 
 
 def _unit_directions(dx: np.ndarray, dy: np.ndarray, dist: np.ndarray, jitter_x: np.ndarray,
-                     jitter_y: np.ndarray, random_x: np.ndarray, random_y: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray]:
+                     jitter_y: np.ndarray, random_x: np.ndarray, random_y: np.ndarray,
+                     upward: bool) -> tuple[np.ndarray, np.ndarray]:
     at_centre = dist == 0.0
     safe = np.where(at_centre, 1.0, dist)
     ux = np.where(at_centre, random_x, dx / safe) + jitter_x
@@ -64,12 +72,18 @@ def _unit_directions(dx: np.ndarray, dy: np.ndarray, dist: np.ndarray, jitter_x:
     length = np.sqrt(ux * ux + uy * uy)
     degenerate = length == 0.0
     length = np.where(degenerate, 1.0, length)
-    return np.where(degenerate, 0.0, ux / length), np.where(degenerate, -1.0, uy / length)
+    ux = np.where(degenerate, 0.0, ux / length)
+    uy = np.where(degenerate, -1.0, uy / length)
+    if upward:
+        uy = -np.abs(uy) - EJECTA_LIFT
+        length = np.sqrt(ux * ux + uy * uy)
+        ux, uy = ux / length, uy / length
+    return ux, uy
 
 
 def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
           resolution: int, rng: np.random.Generator, debris_speed: float = DEFAULT_DEBRIS_SPEED,
-          jitter: float = DEFAULT_JITTER) -> Debris:
+          jitter: float = DEFAULT_JITTER, upward: bool = True) -> Debris:
     """Remove the blast's cells from ``terrain`` and return the debris (numpy twin)."""
     x0, y0, x1, y1 = _blast_box(terrain, x, y, radius)
     if radius > 0 and x0 <= x1 and y0 <= y1:
@@ -111,7 +125,7 @@ def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, rad
     dx = centroid_x - x
     dy = centroid_y - y
     dist = np.sqrt(dx * dx + dy * dy)
-    ux, uy = _unit_directions(dx, dy, dist, jitter_x, jitter_y, random_x, random_y)
+    ux, uy = _unit_directions(dx, dy, dist, jitter_x, jitter_y, random_x, random_y, upward)
     speed = debris_speed * (1.0 - dist / radius) if groups else np.zeros(0)
     first_cell = removed[first]
     return Debris(x=(first_cell % terrain.width) + 0.5, y=(first_cell // terrain.width) + 0.5,
@@ -121,7 +135,7 @@ def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, rad
 
 def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
                  resolution: int, rng: np.random.Generator, debris_speed: float = DEFAULT_DEBRIS_SPEED,
-                 jitter: float = DEFAULT_JITTER) -> Debris:
+                 jitter: float = DEFAULT_JITTER, upward: bool = True) -> Debris:
     """The seed's ``explode`` loop, one cell at a time; same result as :func:`carve`."""
     width = terrain.width
     x0, y0, x1, y1 = _blast_box(terrain, x, y, radius)
@@ -168,6 +182,10 @@ def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: flo
             ux, uy = dx / dist + jitter_x[g], dy / dist + jitter_y[g]
         length = math.sqrt(ux * ux + uy * uy)
         ux, uy = (0.0, -1.0) if length == 0.0 else (ux / length, uy / length)
+        if upward:
+            uy = -abs(uy) - EJECTA_LIFT
+            length = math.sqrt(ux * ux + uy * uy)
+            ux, uy = ux / length, uy / length
         speed = debris_speed * (1.0 - dist / radius)
         first = cells[0]
         columns["x"].append(first % width + 0.5)

@@ -3,19 +3,20 @@
 The seed sticks a pixel by writing it at the last empty cell before the hit.  That
 loses pixels when two stick into one cell, when the cell is outside the world, or
 when a pixel carries the mass of an N×N block.  Here a pixel of mass ``m`` deposits
-``m`` static pixels into free cells near its target, by this rule (both twins):
+up to ``m`` static pixels into free cells near its target, by this rule (both twins):
 
 * Candidate offsets are the cells of a 7×7 window ordered nearest first, ties broken
   by preferring lower cells (larger y: debris settles downward) and then left.
 * Rounds ``t = 0, 1, ...``: every pixel that still carries mass tries its target plus
   offset ``t``.  A cell is taken if it is inside the world and air; when several
   pixels try one cell the lowest pixel index takes it.  One unit of mass per taken cell.
-* Mass left after the window goes, in pixel order, one unit at a time to the nearest
-  free cell anywhere in the world (:func:`nearest_free_cell_global`); if the world is
-  full it is counted as ``crushed`` so the ledger still balances.
+* Mass that finds no cell in the window is *returned*: the caller keeps it in flight
+  (a pile-up settles over the next steps, as sand does) instead of searching far away.
 
-:func:`deposit_scalar` is the rule as a plain loop; :func:`deposit` its numpy twin.
-:func:`nearest_free` relocates buried moving pixels with the same search order.
+:func:`nearest_free` finds, for buried moving pixels, the nearest air cell: by
+distance, then lower, then left, over the whole world.  It searches growing discs
+first, so its cost follows the depth of burial, not the size of the world.
+:func:`deposit_scalar` and :func:`nearest_free_scalar` are the plain-loop twins.
 """
 
 from __future__ import annotations
@@ -25,37 +26,30 @@ import numpy as np
 from engine.terrain import Terrain
 
 DEPOSIT_RADIUS = 3
+_SEARCH_RADII = (3, 8, 20, 48)
+_GRID_CELLS = 1 << 21
 
 
-def _window_offsets(radius: int) -> np.ndarray:
+def _ordered_offsets(radius: int, disc: bool) -> np.ndarray:
+    """Offsets within ``radius`` ordered by (distance², -dy, dx); a disc or a square."""
     span = np.arange(-radius, radius + 1)
     dy, dx = np.meshgrid(span, span, indexing="ij")
     dx = dx.reshape(-1)
     dy = dy.reshape(-1)
-    order = np.lexsort((dx, -dy, dx * dx + dy * dy))
+    d2 = dx * dx + dy * dy
+    if disc:
+        dx, dy, d2 = dx[d2 <= radius * radius], dy[d2 <= radius * radius], d2[d2 <= radius * radius]
+    order = np.lexsort((dx, -dy, d2))
     return np.stack([dx[order], dy[order]], axis=1).astype(np.int64)
 
 
-WINDOW_OFFSETS = _window_offsets(DEPOSIT_RADIUS)
-
-
-def nearest_free_cell_global(terrain: Terrain, x: int, y: int) -> int:
-    """Flat index of the nearest air cell to ``(x, y)`` in the whole world, or -1 if none.
-
-    Same ordering as the window: distance, then lower, then left.
-    """
-    free = np.flatnonzero(terrain.material == 0)
-    if len(free) == 0:
-        return -1
-    dx = free % terrain.width - x
-    dy = free // terrain.width - y
-    best = np.lexsort((dx, -dy, dx * dx + dy * dy))[0]
-    return int(free[best])
+WINDOW_OFFSETS = _ordered_offsets(DEPOSIT_RADIUS, disc=False)
+_DISC_OFFSETS = tuple(_ordered_offsets(r, disc=True) for r in _SEARCH_RADII)
 
 
 def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
-                   material: np.ndarray, colour: np.ndarray) -> int:
-    """Deposit every pixel's mass as static pixels; returns the mass crushed (world full)."""
+                   material: np.ndarray, colour: np.ndarray) -> np.ndarray:
+    """Deposit each pixel's mass near its cell; returns the mass left over per pixel."""
     width, height = terrain.width, terrain.height
     remaining = [int(m) for m in mass]
     for offset_x, offset_y in WINDOW_OFFSETS.tolist():
@@ -69,25 +63,12 @@ def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mas
             if 0 <= x < width and 0 <= y < height and terrain.material[x + y * width] == 0:
                 terrain.write(np.array([x + y * width]), int(material[i]), int(colour[i]))
                 remaining[i] -= 1
-    return _deposit_leftovers(terrain, cell_x, cell_y, remaining, material, colour)
-
-
-def _deposit_leftovers(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray,
-                       remaining: list[int], material: np.ndarray, colour: np.ndarray) -> int:
-    crushed = 0
-    for i, left in enumerate(remaining):
-        for _ in range(left):
-            cell = nearest_free_cell_global(terrain, int(cell_x[i]), int(cell_y[i]))
-            if cell < 0:
-                crushed += 1
-                continue
-            terrain.write(np.array([cell]), int(material[i]), int(colour[i]))
-    return crushed
+    return np.array(remaining, dtype=np.int64)
 
 
 def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
-            material: np.ndarray, colour: np.ndarray) -> int:
-    """Vectorised :func:`deposit_scalar`; returns the mass crushed."""
+            material: np.ndarray, colour: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`deposit_scalar`; returns the mass left over per pixel."""
     width, height = terrain.width, terrain.height
     cell_x = np.asarray(cell_x, dtype=np.int64)
     cell_y = np.asarray(cell_y, dtype=np.int64)
@@ -113,39 +94,57 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
             terrain.write(taken, material[winners], colour[winners])
             remaining[winners] -= 1
         active = active[remaining[active] > 0]
-    return _deposit_leftovers(terrain, cell_x, cell_y, remaining.tolist(), material, colour)
+    return remaining
+
+
+def nearest_free_cell_global(terrain: Terrain, x: int, y: int) -> int:
+    """Flat index of the nearest air cell to ``(x, y)`` in the whole world, or -1 if none."""
+    free = np.flatnonzero(terrain.material == 0)
+    if len(free) == 0:
+        return -1
+    dx = free % terrain.width - x
+    dy = free // terrain.width - y
+    best = np.lexsort((dx, -dy, dx * dx + dy * dy))[0]
+    return int(free[best])
+
+
+def nearest_free_scalar(terrain: Terrain, x: int, y: int) -> int:
+    """The definition of :func:`nearest_free` for one cell: a search of the whole world."""
+    if terrain.in_bounds(x, y) and terrain.material[x + y * terrain.width] == 0:
+        return x + y * terrain.width
+    return nearest_free_cell_global(terrain, x, y)
 
 
 def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray) -> np.ndarray:
-    """For each cell, the flat index of the nearest air cell (itself if air), -1 if the world is full.
+    """For each cell, the flat index of the nearest air cell (itself if air); -1 if the world is full.
 
-    Search order as for deposits; nothing is claimed, so pixels may share a cell.
+    Equal to :func:`nearest_free_scalar`: a disc of radius R holds every cell nearer
+    than R, so the first free cell in a disc's order is the nearest in the world.
     """
     width, height = terrain.width, terrain.height
     cell_x = np.asarray(cell_x, dtype=np.int64)
     cell_y = np.asarray(cell_y, dtype=np.int64)
     found = np.full(len(cell_x), -1, dtype=np.int64)
     pending = np.arange(len(cell_x))
-    for offset_x, offset_y in WINDOW_OFFSETS:
+    for offsets in _DISC_OFFSETS:
         if len(pending) == 0:
             break
-        x = cell_x[pending] + offset_x
-        y = cell_y[pending] + offset_y
-        inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-        cells = np.where(inside, x + y * width, 0)
-        free = inside & (terrain.material[cells] == 0)
-        found[pending[free]] = cells[free]
-        pending = pending[~free]
+        still_pending = []
+        # Chunks keep the (rows, offsets) candidate grid near a few million cells.
+        chunk = max(1, _GRID_CELLS // len(offsets))
+        for start in range(0, len(pending), chunk):
+            rows = pending[start:start + chunk]
+            x = cell_x[rows, None] + offsets[None, :, 0]
+            y = cell_y[rows, None] + offsets[None, :, 1]
+            inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+            cells = np.where(inside, x + y * width, 0)
+            free = inside & (terrain.material[cells] == 0)
+            has_free = free.any(axis=1)
+            first = free.argmax(axis=1)  # the first free column is the nearest
+            hit = np.flatnonzero(has_free)
+            found[rows[hit]] = cells[hit, first[hit]]
+            still_pending.append(rows[~has_free])
+        pending = np.concatenate(still_pending)
     for i in pending.tolist():
         found[i] = nearest_free_cell_global(terrain, int(cell_x[i]), int(cell_y[i]))
     return found
-
-
-def nearest_free_scalar(terrain: Terrain, x: int, y: int) -> int:
-    """Scalar twin of :func:`nearest_free` for one cell."""
-    for offset_x, offset_y in WINDOW_OFFSETS.tolist():
-        cx, cy = x + offset_x, y + offset_y
-        if 0 <= cx < terrain.width and 0 <= cy < terrain.height \
-                and terrain.material[cx + cy * terrain.width] == 0:
-            return cx + cy * terrain.width
-    return nearest_free_cell_global(terrain, x, y)

@@ -157,8 +157,12 @@ class MaterialTable:
     def colour_by_position(self, material_ids: np.ndarray, flat_index: np.ndarray) -> np.ndarray:
         """Deterministic textured colours: palette entry chosen by a hash of the cell index."""
         out = np.zeros(material_ids.shape, dtype=np.uint32)
-        # A multiplicative hash spreads neighbouring cells over the palette.
-        mixed = (flat_index.astype(np.uint64) * np.uint64(2654435761)) >> np.uint64(13)
+        # A splitmix-style integer mix: neighbouring cells land on unrelated palette
+        # entries, with no stripes (a plain multiplicative hash shows diagonals).
+        mixed = flat_index.astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+        mixed ^= mixed >> np.uint64(31)
+        mixed *= np.uint64(0xBF58476D1CE4E5B9)
+        mixed ^= mixed >> np.uint64(29)
         for material in self._by_id.values():
             if material.id == AIR:
                 continue

@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 
 Plugin = Callable[["Sandbox"], None]
 KERNELS = ("vector", "scalar")
+DEBRIS_MODES = ("ejecta", "radial")
 MAX_STEPS_PER_CALL = 1_000_000
 MAX_SPRAY = 10_000_000
 
@@ -72,7 +73,7 @@ class Sandbox:
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
                  dt: float = 1 / 60, destruction_resolution: int = 2,
                  normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "vector",
-                 max_steps_per_advance: int = 8, materials: MaterialTable | None = None,
+                 max_steps_per_advance: int = 8, debris: str = "ejecta", materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None) -> None:
         width, height = check_size(width, height)
         seed = _integer("seed", seed, 0)
@@ -83,12 +84,15 @@ class Sandbox:
         if kernels not in KERNELS:
             raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
         max_steps = _integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
+        if debris not in DEBRIS_MODES:
+            raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
 
         self.seed = seed
         self.gravity = gravity
         self.destruction_resolution = resolution
         self.normal_radius = normal_radius
         self.kernels = kernels
+        self.debris = debris
         self.materials = materials if materials is not None else MaterialTable()
         self.terrain = Terrain(width, height)
         self.pixels = PixelStore()
@@ -257,7 +261,10 @@ class Sandbox:
         if count == 0:
             return 0
         speed = math.sqrt(vx * vx + vy * vy)
-        jitter = self.rng.uniform(-1.0, 1.0, size=(2, count)) * (spread * speed)
+        # Jitter uniform in a disc (not a square) of radius spread * speed.
+        angle = self.rng.uniform(0.0, 2.0 * math.pi, count)
+        reach = np.sqrt(self.rng.uniform(0.0, 1.0, count)) * (spread * speed)
+        jitter = (np.cos(angle) * reach, np.sin(angle) * reach)
         colours = self.materials.pick_colours(material_id, count, self.rng)
         self.pixels.add(np.full(count, x), np.full(count, y), vx + jitter[0], vy + jitter[1],
                         material_id, colours, 1)
@@ -278,7 +285,7 @@ class Sandbox:
     def state_hash(self) -> str:
         """A digest of everything that decides the future: same seed and calls, same hash."""
         digest = hashlib.blake2b(digest_size=16)
-        header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt,
+        header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt, self.debris,
                   self.destruction_resolution, self.normal_radius, self.clock.steps,
                   self.clock.leftover, self.ledger.created, self.ledger.destroyed,
                   self.ledger.escaped, tuple(self.explosions))

@@ -145,15 +145,25 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
         cells = nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside])
         gone[_move_to_cells(sb, inside, cells)] = True
     escaped = ~contacts.hit & _escaped_mask(sb, x, y)
+    sb.ledger.escaped += int(pixels.mass[escaped].sum())
+    gone |= escaped
     stickers = np.flatnonzero(sticks)
     if len(stickers):
-        crushed = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
-                          pixels.mass[stickers], material[stickers], pixels.colour[stickers])
-        sb.ledger.destroyed += crushed
-    sb.ledger.escaped += int(pixels.mass[escaped].sum())
-    gone |= sticks | escaped
+        left = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
+                       pixels.mass[stickers], material[stickers], pixels.colour[stickers])
+        gone[stickers[left == 0]] = True
+        _keep_in_flight(sb, stickers[left > 0], left[left > 0])
     if gone.any():
         pixels.keep(~gone)
+
+
+def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
+    """Mass a pile-up had no room for: its move is undone, so it flies on from where
+    the step began and lands on top of the pile next step (unbury frees it if buried)."""
+    pixels = sb.pixels
+    pixels.column("mass")[rows] = mass
+    pixels.column("x")[rows] = pixels.prev_x[rows]
+    pixels.column("y")[rows] = pixels.prev_y[rows]
 
 
 def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
@@ -193,11 +203,15 @@ def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
         vy[i] = pvy * bounciness
         x[i] = int(contacts.prev_x[i]) + 0.5
         y[i] = int(contacts.prev_y[i]) + 0.5
+    sb.ledger.escaped += escaped_mass
     if stickers:
         index = np.array(stickers, dtype=np.int64)
-        sb.ledger.destroyed += deposit_scalar(terrain, contacts.prev_x[index], contacts.prev_y[index],
-                                              mass[index], material[index], colour[index])
-    sb.ledger.escaped += escaped_mass
+        left = deposit_scalar(terrain, contacts.prev_x[index], contacts.prev_y[index],
+                              mass[index], material[index], colour[index])
+        for i, mass_left in zip(stickers, left.tolist()):
+            if mass_left:
+                keep[i] = True
+                _keep_in_flight(sb, np.array([i]), np.array([mass_left]))
     if not keep.all():
         pixels.keep(keep)
 
@@ -272,7 +286,7 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
     """Carve one explosion now; returns the number of debris pixels launched."""
     kernel = carve if sb.kernels == "vector" else carve_scalar
     debris = kernel(sb.terrain, sb.materials.strength_column, x, y, radius,
-                    sb.destruction_resolution, sb.rng, debris_speed)
+                    sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
     return len(debris)
 
