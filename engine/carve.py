@@ -13,8 +13,9 @@ Directions are jittered by adding a random vector of up to ``jitter`` to the uni
 direction; a group at the very centre gets a random direction.
 
 With ``upward=True`` (the Sandbox default, ``debris="ejecta"``) a direction that points
-down is mirrored up and every direction is tilted up by ``EJECTA_LIFT`` (then
-normalised again): ejecta leave the crater and rain down around it.  The seed's
+down is mirrored up, every direction is tilted up by ``EJECTA_LIFT`` (then
+normalised again) and the speed falls only to ``1 - EJECTA_FALLOFF`` of the
+maximum at the rim: ejecta leave the crater and rain down around it.  The seed's
 purely radial directions (``upward=False``) drive the lower half of the debris
 straight back into the crater floor, where -- now that no pixel may be lost -- it
 refills the crater it came from.
@@ -35,7 +36,8 @@ from engine.terrain import Terrain
 
 DEFAULT_DEBRIS_SPEED = 800.0
 DEFAULT_JITTER = 0.15
-EJECTA_LIFT = 0.75
+EJECTA_LIFT = 1.5
+EJECTA_FALLOFF = 0.6
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,7 +128,8 @@ def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, rad
     dy = centroid_y - y
     dist = np.sqrt(dx * dx + dy * dy)
     ux, uy = _unit_directions(dx, dy, dist, jitter_x, jitter_y, random_x, random_y, upward)
-    speed = debris_speed * (1.0 - dist / radius) if groups else np.zeros(0)
+    falloff = EJECTA_FALLOFF if upward else 1.0
+    speed = debris_speed * (1.0 - falloff * (dist / radius)) if groups else np.zeros(0)
     first_cell = removed[first]
     return Debris(x=(first_cell % terrain.width) + 0.5, y=(first_cell // terrain.width) + 0.5,
                   vx=ux * speed, vy=uy * speed, material=material[first], colour=colour[first],
@@ -186,7 +189,7 @@ def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: flo
             uy = -abs(uy) - EJECTA_LIFT
             length = math.sqrt(ux * ux + uy * uy)
             ux, uy = ux / length, uy / length
-        speed = debris_speed * (1.0 - dist / radius)
+        speed = debris_speed * (1.0 - (EJECTA_FALLOFF if upward else 1.0) * (dist / radius))
         first = cells[0]
         columns["x"].append(first % width + 0.5)
         columns["y"].append(first // width + 0.5)

@@ -52,6 +52,7 @@ class Terrain:
         self.tiles_high = -(-self.height // TILE_SIZE)
         self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
         self.revision = 0  # bumped by every write that changed something
+        self.source = "blank"  # where the pixels came from (for messages)
 
     # ---------------------------------------------------------------- queries
     @property

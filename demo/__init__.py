@@ -1,0 +1,1 @@
+"""The pygame demo: ``python -m demo``."""
