@@ -55,14 +55,22 @@ def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mas
     for offset_x, offset_y in WINDOW_OFFSETS.tolist():
         if not any(remaining):
             break
+        claimed: dict[int, int] = {}  # cell -> pixel, written once per round
         for i in range(len(remaining)):
             if remaining[i] == 0:
                 continue
             x = int(cell_x[i]) + offset_x
             y = int(cell_y[i]) + offset_y
-            if 0 <= x < width and 0 <= y < height and terrain.material[x + y * width] == 0:
-                terrain.write(np.array([x + y * width]), int(material[i]), int(colour[i]))
+            cell = x + y * width
+            if 0 <= x < width and 0 <= y < height and terrain.material[cell] == 0 \
+                    and cell not in claimed:
+                claimed[cell] = i
                 remaining[i] -= 1
+        if claimed:
+            cells = list(claimed)
+            owners = list(claimed.values())
+            terrain.write(np.array(cells, dtype=np.int64), np.asarray(material)[owners],
+                          np.asarray(colour)[owners])
     return np.array(remaining, dtype=np.int64)
 
 
@@ -109,10 +117,28 @@ def nearest_free_cell_global(terrain: Terrain, x: int, y: int) -> int:
 
 
 def nearest_free_scalar(terrain: Terrain, x: int, y: int) -> int:
-    """The definition of :func:`nearest_free` for one cell: a search of the whole world."""
-    if terrain.in_bounds(x, y) and terrain.material[x + y * terrain.width] == 0:
-        return x + y * terrain.width
-    return nearest_free_cell_global(terrain, x, y)
+    """Scalar twin of :func:`nearest_free` for one cell: a search in growing square rings.
+
+    Ring ``r`` holds the cells at Chebyshev distance ``r``; once a free cell at squared
+    distance ``d2`` is known, rings with ``r * r > d2`` cannot hold a nearer one.
+    """
+    width, height = terrain.width, terrain.height
+    best: tuple[int, int, int] | None = None  # (d2, -dy, dx) of the best free cell so far
+    limit = max(width, height) + abs(x) + abs(y)
+    for r in range(limit + 1):
+        if best is not None and r * r > best[0]:
+            break
+        for dy in range(-r, r + 1):
+            step = 1 if abs(dy) == r else 2 * r  # inner rows of a ring: only its two ends
+            for dx in range(-r, r + 1, max(step, 1)):
+                cx, cy = x + dx, y + dy
+                if 0 <= cx < width and 0 <= cy < height and terrain.material[cx + cy * width] == 0:
+                    key = (dx * dx + dy * dy, -dy, dx)
+                    if best is None or key < best:
+                        best = key
+    if best is None:
+        return -1
+    return (x + best[2]) + (y - best[1]) * width
 
 
 def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray) -> np.ndarray:
