@@ -104,12 +104,16 @@ def stick_or_bounce(sb: Sandbox) -> None:
     pixels, contacts = sb.pixels, sb.contacts
     if len(pixels) == 0 or contacts is None:
         return
+    revision = sb.terrain.revision
     if sb.kernels == "vector":
         _respond_vector(sb, contacts)
     else:
         _respond_scalar(sb, contacts)
     sb.contacts = None
-    _unbury(sb)
+    if sb.terrain.revision != revision:
+        # Only a deposit can have buried a pixel: every ray that ended in the air
+        # ended in an air cell, and bounces land on the air cell before the hit.
+        _unbury(sb)
 
 
 def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:

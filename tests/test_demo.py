@@ -1,0 +1,52 @@
+"""The headless demo and the renderer, under SDL's dummy video driver."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+
+pygame = pytest.importorskip("pygame")
+
+from engine import Sandbox  # noqa: E402
+from engine.png import read_png  # noqa: E402
+from systems.render import SKY_COLOUR, Renderer  # noqa: E402
+
+
+def test_headless_demo_writes_a_screenshot_of_the_world(tmp_path, capsys):
+    from demo.__main__ import main
+
+    shot = tmp_path / "shot.png"
+    assert main(["--headless", "--frames", "40", "--width", "320", "--height", "200",
+                 "--screenshot", str(shot)]) == 0
+    rgba, _ = read_png(shot)
+    assert rgba.shape == (200, 320, 4)
+    out = capsys.readouterr().out
+    assert "census after 40 frames" in out
+    # The bottom rows of the generated world are rock, so they are not sky.
+    sky = np.array([(SKY_COLOUR >> 16) & 255, (SKY_COLOUR >> 8) & 255, SKY_COLOUR & 255])
+    assert not np.all(rgba[-1, :, :3] == sky, axis=-1).any()
+
+
+def test_renderer_shows_terrain_colour_sky_and_moving_pixels():
+    with Sandbox(64, 48, seed=1) as sb:
+        sb.paint_rect(0, 30, 64, 18, "dirt")
+        sb.explode(32, 36, 6)
+        renderer = Renderer(64, 48)
+        frame = renderer.compose(sb)
+        assert frame[45, 5] == sb.terrain.colour[5 + 45 * 64]  # a known solid pixel
+        occupied = set(zip(np.floor(sb.pixels.x).astype(int).tolist(),
+                           np.floor(sb.pixels.y).astype(int).tolist()))
+        crater = [(x, y) for y in range(32, 40) for x in range(28, 36)
+                  if not sb.terrain.is_solid(x, y) and (x, y) not in occupied]
+        assert crater, "the blast carved cells that no debris covers"
+        for x, y in crater:
+            assert frame[y, x] == SKY_COLOUR
+        for x, y, colour in zip(sb.pixels.x, sb.pixels.y, sb.pixels.colour):
+            assert frame[int(y), int(x)] in {int(c) | 0xFF000000 for c in sb.pixels.colour}
+        assert len(sb.pixels) > 0
