@@ -81,8 +81,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
     print(f"world {WIDTH}x{HEIGHT}, destruction resolution 1, medians of {args.repeats} runs\n")
-    header = (f"| scenario | path | steps | particle-steps | seconds | particle-steps/s | "
-              f"vector ÷ scalar |")
+    header = ("| scenario | path | steps | particle-steps | seconds | particle-steps/s | "
+              "vector ÷ scalar |")
     print(header)
     print("|" + "---|" * 7)
     for name, make in (("rain", rain), ("blast", blast)):

@@ -39,9 +39,7 @@ class FixedClock:
             raise ValueError(f"seconds must be a finite number >= 0, got {seconds!r}")
         available = self.leftover + float(seconds)
         steps = int(math.floor(available / self.dt + _STEP_EPSILON))
-        if steps > self.max_steps:
-            self.dropped_seconds += (steps - self.max_steps) * self.dt
-            steps = self.max_steps
+        steps = min(steps, self.max_steps)
         self.leftover = max(available - steps * self.dt, 0.0)
         if self.leftover >= self.dt:
             # Only reached when capped: keep less than one step of debt.

@@ -40,6 +40,12 @@ KERNELS = ("vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
 MAX_STEPS_PER_CALL = 1_000_000
 MAX_SPRAY = 10_000_000
+# Bounds that keep every product in the physics finite in float64 (a speed squared,
+# a coordinate plus a radius); far beyond any game (the world is at most 32768 px).
+MAX_SPEED = 1e8          # px/s
+MAX_COORDINATE = 1e9     # px, for blast centres
+MAX_RADIUS = 1e6         # px
+MAX_GRAVITY = 1e6        # px/s²
 
 _world_names = itertools.count()
 
@@ -49,6 +55,13 @@ def _finite(name: str, value: object) -> float:
             or not math.isfinite(float(value)):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
     return float(value)
+
+
+def _bounded(name: str, value: object, limit: float) -> float:
+    number = _finite(name, value)
+    if abs(number) > limit:
+        raise ValueError(f"{name} must be a finite number in -{limit:g}..{limit:g}, got {value!r}")
+    return number
 
 
 def _integer(name: str, value: object, low: int, high: int | None = None) -> int:
@@ -77,7 +90,7 @@ class Sandbox:
                  plugins: Sequence[Plugin] | None = None) -> None:
         width, height = check_size(width, height)
         seed = _integer("seed", seed, 0)
-        gravity = _finite("gravity", gravity)
+        gravity = _bounded("gravity", gravity, MAX_GRAVITY)
         dt = check_dt(dt)
         resolution = _integer("destruction_resolution", destruction_resolution, 1, 8)
         normal_radius = check_radius(normal_radius)
@@ -216,25 +229,27 @@ class Sandbox:
     def explode(self, x: float, y: float, radius: float, *,
                 debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
         """Blast now: carve a disc and launch the debris; returns debris pixels launched."""
-        x = _finite("x", x)
-        y = _finite("y", y)
-        radius = _finite("radius", radius)
-        if radius < 0:
-            raise ValueError(f"radius must be >= 0, got {radius!r}")
-        debris_speed = _finite("debris_speed", debris_speed)
-        if debris_speed < 0:
-            raise ValueError(f"debris_speed must be >= 0, got {debris_speed!r}")
+        x, y, radius, debris_speed = self._check_blast(x, y, radius, debris_speed)
         from systems.physics import blast
         return blast(self, x, y, radius, debris_speed)
+
+    @staticmethod
+    def _check_blast(x: float, y: float, radius: float,
+                     debris_speed: float) -> tuple[float, float, float, float]:
+        x = _bounded("x", x, MAX_COORDINATE)
+        y = _bounded("y", y, MAX_COORDINATE)
+        radius = _bounded("radius", radius, MAX_RADIUS)
+        if radius < 0:
+            raise ValueError(f"radius must be in 0..{MAX_RADIUS:g}, got {radius!r}")
+        debris_speed = _bounded("debris_speed", debris_speed, MAX_SPEED)
+        if debris_speed < 0:
+            raise ValueError(f"debris_speed must be in 0..{MAX_SPEED:g}, got {debris_speed!r}")
+        return x, y, radius, debris_speed
 
     def queue_explosion(self, x: float, y: float, radius: float, *,
                         debris_speed: float = DEFAULT_DEBRIS_SPEED) -> None:
         """Blast during the next step's explode phase (what bullets do)."""
-        values = (_finite("x", x), _finite("y", y), _finite("radius", radius),
-                  _finite("debris_speed", debris_speed))
-        if values[2] < 0 or values[3] < 0:
-            raise ValueError(f"radius and debris_speed must be >= 0, got {radius!r}, {debris_speed!r}")
-        self.explosions.append(values)
+        self.explosions.append(self._check_blast(x, y, radius, debris_speed))
 
     def spray(self, x: float, y: float, vx: float, vy: float, count: int, material: int | str,
               spread: float = 0.0) -> int:
@@ -249,15 +264,15 @@ class Sandbox:
             raise ValueError(f"x must be inside the world, 0 <= x < {self.terrain.width}, got {x!r}")
         if not (0 <= y < self.terrain.height):
             raise ValueError(f"y must be inside the world, 0 <= y < {self.terrain.height}, got {y!r}")
-        vx = _finite("vx", vx)
-        vy = _finite("vy", vy)
+        vx = _bounded("vx", vx, MAX_SPEED)
+        vy = _bounded("vy", vy, MAX_SPEED)
         count = _integer("count", count, 0, MAX_SPRAY)
         material_id = self.materials.resolve(material)
         if material_id == AIR:
             raise ValueError("material must be solid to spray, got air")
         spread = _finite("spread", spread)
-        if spread < 0:
-            raise ValueError(f"spread must be >= 0, got {spread!r}")
+        if not 0 <= spread <= 10:
+            raise ValueError(f"spread must be in 0..10 (a fraction of the speed), got {spread!r}")
         if count == 0:
             return 0
         speed = math.sqrt(vx * vx + vy * vy)

@@ -22,6 +22,7 @@ from engine.materials import AIR, MaterialTable
 from engine.normals import DEFAULT_NORMAL_RADIUS, check_radius, normal_scalar, normals
 
 OCCUPANCY_BLOCK = 8
+_BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
 TILE_SIZE = 64
 MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
 
@@ -51,7 +52,7 @@ class Terrain:
         self.tiles_wide = -(-self.width // TILE_SIZE)
         self.tiles_high = -(-self.height // TILE_SIZE)
         self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
-        self.revision = 0  # bumped by every write that changed something
+        self.revision = 0  # bumped by every write (a cheap 'terrain may have changed' flag)
         self.source = "blank"  # where the pixels came from (for messages)
 
     # ---------------------------------------------------------------- queries
@@ -119,17 +120,30 @@ class Terrain:
     # ---------------------------------------------------------- occupancy
     def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
                            y1: np.ndarray) -> np.ndarray:
-        """For inclusive cell boxes, whether any cell inside is solid (outside is air)."""
+        """For inclusive cell boxes, whether any 8×8 block the box touches holds a solid cell.
+
+        Conservative, as a broad phase must be: never False when a cell in the box is
+        solid, possibly True when the only solid cells share a block with the box.
+        Boxes entirely outside the world are False (outside is air).
+        """
         if self._summed_area_stale:
             grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)
             np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[1:, 1:])
             self._summed_area_stale = False
-        bx0 = np.clip(x0, 0, self.width - 1) // OCCUPANCY_BLOCK
-        bx1 = np.clip(x1, 0, self.width - 1) // OCCUPANCY_BLOCK
-        by0 = np.clip(y0, 0, self.height - 1) // OCCUPANCY_BLOCK
-        by1 = np.clip(y1, 0, self.height - 1) // OCCUPANCY_BLOCK
-        s = self._summed_area
-        count = s[by1 + 1, bx1 + 1] - s[by0, bx1 + 1] - s[by1 + 1, bx0] + s[by0, bx0]
+        # Clamp into the world, then to block coordinates (8 = 1 << 3).
+        bx0 = np.maximum(x0, 0) >> _BLOCK_SHIFT
+        by0 = np.maximum(y0, 0) >> _BLOCK_SHIFT
+        bx1 = np.minimum(x1, self.width - 1) >> _BLOCK_SHIFT
+        by1 = np.minimum(y1, self.height - 1) >> _BLOCK_SHIFT
+        np.minimum(bx0, self.blocks_wide - 1, out=bx0)
+        np.minimum(by0, self.blocks_high - 1, out=by0)
+        np.maximum(bx1, 0, out=bx1)
+        np.maximum(by1, 0, out=by1)
+        s = self._summed_area.reshape(-1)
+        row = self.blocks_wide + 1
+        top = by0 * row
+        bottom = (by1 + 1) * row
+        count = s[bottom + bx1 + 1] - s[top + bx1 + 1] - s[bottom + bx0] + s[top + bx0]
         overlaps = (x1 >= 0) & (x0 < self.width) & (y1 >= 0) & (y0 < self.height)
         return overlaps & (count > 0)
 
