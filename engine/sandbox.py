@@ -13,11 +13,12 @@ sandbox is left exactly as it was.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import math
 import weakref
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Iterator, Sequence
 
 import esper
 import numpy as np
@@ -114,6 +115,9 @@ class Sandbox:
         self.rng = np.random.Generator(np.random.PCG64(seed))
         self.explosions: list[tuple[float, float, float, float]] = []
         self.contacts: RayHits | None = None
+        # Plugins append functions returning bytes that decide the future (their
+        # components); state_hash digests them after the core state.
+        self.state_parts: list[Callable[[], bytes]] = []
         self._specs: list[SystemSpec] = []
         self._schedule: tuple[SystemSpec, ...] | None = None
 
@@ -144,6 +148,18 @@ class Sandbox:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    @contextlib.contextmanager
+    def world(self) -> Iterator[None]:
+        """Make this sandbox's esper world current for the block (restored after)."""
+        if self.closed:
+            raise RuntimeError("this sandbox is closed")
+        previous = esper.current_world
+        esper.switch_world(self.world_name)
+        try:
+            yield
+        finally:
+            esper.switch_world(previous)
+
     # ------------------------------------------------------------ systems
     @property
     def dt(self) -> float:
@@ -173,15 +189,11 @@ class Sandbox:
         if self.closed:
             raise RuntimeError("this sandbox is closed")
         schedule = self.schedule
-        previous = esper.current_world
-        esper.switch_world(self.world_name)
-        try:
+        with self.world():
             for _ in range(n):
                 for spec in schedule:
                     spec.fn(self)
                 self.clock.steps += 1
-        finally:
-            esper.switch_world(previous)
 
     def advance(self, seconds: float) -> int:
         """Feed wall time to the fixed-step accumulator; runs and returns the steps it buys.
@@ -311,6 +323,10 @@ class Sandbox:
         for name, column in self.pixels.snapshot().items():
             digest.update(name.encode())
             digest.update(column.tobytes())
+        if self.state_parts and not self.closed:
+            with self.world():
+                for part in self.state_parts:
+                    digest.update(part())
         return digest.hexdigest()
 
     def __repr__(self) -> str:
