@@ -1,24 +1,29 @@
-"""esper components of game objects (players, bullets, weapons, emitters).
+"""esper components of game objects: players, bullets, weapons and what they share.
 
 Moving terrain pixels are *not* entities: there can be hundreds of thousands of
 them, so they live as numpy columns in :class:`engine.pixels.PixelStore`.  esper
 holds the few game objects, each a plain dataclass component on an entity of the
-Sandbox's own world.
+Sandbox's own world.  Defaults are the seed demo's constants.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Protocol
 
 
 @dataclass(slots=True)
 class Position:
+    """Centre of a game object, px (y grows downward)."""
+
     x: float
     y: float
 
 
 @dataclass(slots=True)
 class PreviousPosition:
+    """Where the object was at the start of the step (the ray runs from here)."""
+
     x: float
     y: float
 
@@ -29,4 +34,78 @@ class Velocity:
     vy: float = 0.0
 
 
-__all__ = ["Position", "PreviousPosition", "Velocity"]
+@dataclass(slots=True)
+class Intent:
+    """What a controller wants this step, in plain numbers (no pygame)."""
+
+    move: int = 0            # -1 left, 0 none, +1 right
+    jump: bool = False
+    aim_x: float = 0.0       # world coordinates of the aim point
+    aim_y: float = 0.0
+    fire: bool = False
+    spray: bool = False
+    spray_material: str = "sand"
+
+
+class IntentSource(Protocol):
+    """Anything that decides a player's intent each step: a keyboard, a script, a replay."""
+
+    def intent(self, sandbox: object, entity: int) -> Intent: ...
+
+
+@dataclass(slots=True)
+class Controlled:
+    """The entity's Intent is refreshed from ``source`` in the input phase."""
+
+    source: IntentSource
+
+
+@dataclass(slots=True)
+class Player:
+    """A box that runs, jumps and collides with the terrain (the seed's Step 6)."""
+
+    width: int = 15
+    height: int = 15
+    run_accel: float = 40.0      # px/s added per step while a direction is held
+    run_speed: float = 500.0     # px/s, top running speed
+    jump_speed: float = 500.0    # px/s, upward speed of a jump
+    friction: float = 0.8        # horizontal speed kept per step with no direction held
+    step_up: int = 1             # px ledge the player walks up
+    on_ground: bool = False
+
+
+@dataclass(slots=True)
+class Bullet:
+    """Flies like a moving pixel and explodes on contact."""
+
+    radius: float = 60.0          # explosion radius, px
+    debris_speed: float = 800.0
+    owner: int = 0                # entity that fired it
+    gravity_scale: float = 1.0
+
+
+@dataclass(slots=True)
+class Weapon:
+    """Fires bullets toward the aim point."""
+
+    fire_interval: float = 0.150   # s between shots
+    muzzle_speed: float = 2000.0   # px/s
+    radius: float = 60.0           # explosion radius of its bullets
+    cooldown: float = 0.0          # s until the next shot
+
+
+@dataclass(slots=True)
+class Sprayer:
+    """Emits a stream of moving pixels toward the aim point (the seed's right click)."""
+
+    interval: float = 0.015        # s between bursts
+    count: int = 150               # pixels per burst (seed demo: 150)
+    min_speed: float = 1500.0      # px/s
+    max_speed: float = 2500.0
+    spread: float = 0.1            # fraction of the speed used to jitter each pixel
+    cooldown: float = 0.0
+    materials: tuple[str, ...] = field(default=("sand", "dirt", "rock", "metal", "sand"))
+
+
+__all__ = ["Bullet", "Controlled", "Intent", "IntentSource", "Player", "Position",
+           "PreviousPosition", "Sprayer", "Velocity", "Weapon"]

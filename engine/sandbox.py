@@ -293,15 +293,16 @@ class Sandbox:
         reach = np.sqrt(self.rng.uniform(0.0, 1.0, count)) * (spread * speed)
         jitter = (np.cos(angle) * reach, np.sin(angle) * reach)
         colours = self.materials.pick_colours(material_id, count, self.rng)
+        first_new = len(self.pixels)
         self.pixels.add(np.full(count, x), np.full(count, y), vx + jitter[0], vy + jitter[1],
                         material_id, colours, 1)
         self.ledger.created += count
-        self._unbury()
+        self._unbury(first_new)
         return count
 
-    def _unbury(self) -> None:
+    def _unbury(self, first: int = 0) -> None:
         from systems.physics import unbury
-        unbury(self)
+        unbury(self, first)
 
     # ------------------------------------------------------------ queries
     def census(self) -> Census:

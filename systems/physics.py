@@ -248,33 +248,36 @@ def _move_to_cell_scalar(sb: Sandbox, i: int, cell: int, keep: np.ndarray) -> No
         pixels.column("prev_" + name)[i] = value
 
 
-def _unbury(sb: Sandbox) -> None:
-    """Move every moving pixel that sits inside solid to the nearest free cell."""
+def _unbury(sb: Sandbox, first: int = 0) -> None:
+    """Move every moving pixel from index ``first`` on that sits inside solid to the nearest free cell."""
     pixels, terrain = sb.pixels, sb.terrain
-    if len(pixels) == 0:
+    if len(pixels) <= first:
         return
-    cx = np.floor(pixels.x).astype(np.int64)
-    cy = np.floor(pixels.y).astype(np.int64)
+    cx = np.floor(pixels.x[first:]).astype(np.int64)
+    cy = np.floor(pixels.y[first:]).astype(np.int64)
     buried = np.flatnonzero(terrain.are_solid(cx, cy))
     if len(buried) == 0:
         return
+    rows = buried + first
     if sb.kernels == "vector":
-        crushed = _move_to_cells(sb, buried, nearest_free(terrain, cx[buried], cy[buried]))
+        crushed = _move_to_cells(sb, rows, nearest_free(terrain, cx[buried], cy[buried]))
         if len(crushed):
             keep = np.ones(len(pixels), dtype=bool)
             keep[crushed] = False
             pixels.keep(keep)
         return
     keep = np.ones(len(pixels), dtype=bool)
-    for i in buried.tolist():
-        _move_to_cell_scalar(sb, i, nearest_free_scalar(terrain, int(cx[i]), int(cy[i])), keep)
+    for row, i in zip(rows.tolist(), buried.tolist()):
+        _move_to_cell_scalar(sb, row, nearest_free_scalar(terrain, int(cx[i]), int(cy[i])), keep)
     if not keep.all():
         pixels.keep(keep)
 
 
-def unbury(sb: Sandbox) -> None:
-    """Public form of the unbury rule, for facade calls that change terrain under pixels."""
-    _unbury(sb)
+def unbury(sb: Sandbox, first: int = 0) -> None:
+    """Public form of the unbury rule for facade calls that change terrain under pixels
+    (all pixels) or add pixels (``first`` = the first new one: pixels mid-step may sit
+    inside solid until the respond phase resolves them, so only new ones are touched)."""
+    _unbury(sb, first)
 
 
 # -------------------------------------------------------------------- explode

@@ -1,0 +1,293 @@
+"""The game layer: players, weapons, bullets and the spray (the seed's Steps 5 and 6).
+
+Game objects are esper entities in the Sandbox's own world; their systems are
+plain functions with declared phases like the physics systems.  Nothing here
+imports pygame: a player is driven by an :class:`components.IntentSource`
+(the keyboard in :mod:`systems.input`, a script in :class:`ScriptedController`).
+
+Player collision is the seed's box against the terrain, made tunnel-proof: the
+box moves in steps of at most one pixel, so it cannot pass a 1-px floor at any
+speed; a blocked horizontal step first tries to climb ``step_up`` pixels; a box
+that finds itself inside terrain (spawned there, or terrain landed on it) is
+pushed to the nearest free spot, preferring up.  The world's left, right and
+bottom edges are walls for players; the sky is open.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING, Callable
+
+import esper
+
+from components import (Bullet, Controlled, Intent, Player, Position, PreviousPosition, Sprayer,
+                        Velocity, Weapon)
+from engine.raycast import raycast_first_hit_scalar
+from engine.schedule import Phase, system
+
+if TYPE_CHECKING:
+    from engine.sandbox import Sandbox
+
+PUSH_OUT_RADIUS = 24  # px searched around a buried player before climbing to the sky
+
+
+# ------------------------------------------------------------ controllers
+@dataclass
+class ScriptedController:
+    """An intent source from a function of the step number (tests, headless demo, replays)."""
+
+    script: Callable[[int], Intent]
+
+    def intent(self, sandbox: "Sandbox", entity: int) -> Intent:
+        return self.script(sandbox.clock.steps)
+
+
+@dataclass
+class FixedController:
+    """Always the same intent (handy in tests)."""
+
+    fixed: Intent = field(default_factory=Intent)
+
+    def intent(self, sandbox: "Sandbox", entity: int) -> Intent:
+        return self.fixed
+
+
+# ------------------------------------------------------------ box collision
+def box_cells(player: Player, x: float, y: float) -> tuple[int, int]:
+    """Top-left cell of the box centred at ``(x, y)``."""
+    return math.floor(x - player.width / 2), math.floor(y - player.height / 2)
+
+
+def box_blocked(sb: "Sandbox", player: Player, left: int, top: int) -> bool:
+    """Whether the box with top-left cell ``(left, top)`` overlaps solid or a world wall."""
+    terrain = sb.terrain
+    if left < 0 or left + player.width > terrain.width or top + player.height > terrain.height:
+        return True
+    y0 = max(top, 0)
+    if y0 >= top + player.height:
+        return False  # entirely above the world: open sky
+    grid = terrain.material.reshape(terrain.height, terrain.width)
+    return bool(grid[y0:top + player.height, left:left + player.width].any())
+
+
+def push_out(sb: "Sandbox", player: Player, position: Position) -> bool:
+    """Move a buried box to the nearest free spot (ties: up first); True if it moved."""
+    left, top = box_cells(player, position.x, position.y)
+    if not box_blocked(sb, player, left, top):
+        return False
+    for radius in range(1, PUSH_OUT_RADIUS + 1):
+        best: tuple[int, int, int] | None = None
+        for dy in range(-radius, radius + 1):
+            for dx in range(-radius, radius + 1):
+                if max(abs(dx), abs(dy)) != radius:
+                    continue
+                key = (dx * dx + dy * dy, dy, abs(dx) * 2 + (dx > 0))
+                if (best is None or key < best) and not box_blocked(sb, player, left + dx, top + dy):
+                    best = key
+                    chosen = (dx, dy)
+        if best is not None:
+            position.x += chosen[0]
+            position.y += chosen[1]
+            return True
+    # Deeply buried: climb straight up; above the world is always free.
+    while box_blocked(sb, player, left, top) and top + player.height > 0:
+        top -= 1
+        position.y -= 1
+    left = min(max(left, 0), sb.terrain.width - player.width)
+    position.x = left + player.width / 2
+    return True
+
+
+def _sweep_player(sb: "Sandbox", player: Player, position: Position, velocity: Velocity) -> None:
+    dx = velocity.vx * sb.dt
+    dy = velocity.vy * sb.dt
+    steps = max(1, math.ceil(max(abs(dx), abs(dy))))
+    step_x, step_y = dx / steps, dy / steps
+    player.on_ground = False
+    for _ in range(steps):
+        if step_x:
+            new_x = position.x + step_x
+            left, top = box_cells(player, new_x, position.y)
+            if not box_blocked(sb, player, left, top):
+                position.x = new_x
+            else:
+                climbed = False
+                for rise in range(1, player.step_up + 1):
+                    if not box_blocked(sb, player, left, top - rise):
+                        position.x = new_x
+                        position.y -= rise
+                        climbed = True
+                        break
+                if not climbed:
+                    velocity.vx = 0.0
+                    step_x = 0.0
+        if step_y:
+            new_y = position.y + step_y
+            left, top = box_cells(player, position.x, new_y)
+            if not box_blocked(sb, player, left, top):
+                position.y = new_y
+            else:
+                if step_y > 0:
+                    player.on_ground = True
+                velocity.vy = 0.0
+                step_y = 0.0
+    left, top = box_cells(player, position.x, position.y)
+    if box_blocked(sb, player, left, top + 1):
+        player.on_ground = True
+
+
+# ---------------------------------------------------------------- systems
+@system(phase=Phase.INPUT, reads=("controllers",), writes=("intents",))
+def read_intents(sb: "Sandbox") -> None:
+    """Refresh every controlled entity's Intent from its source."""
+    for entity, (controlled, intent) in esper.get_components(Controlled, Intent):
+        fresh = controlled.source.intent(sb, entity)
+        for f in fields(Intent):
+            setattr(intent, f.name, getattr(fresh, f.name))
+
+
+@system(phase=Phase.INTEGRATE, reads=("intents", "terrain", "gravity"), writes=("players",))
+def move_players(sb: "Sandbox") -> None:
+    """Run, jump, fall and collide every player box (Step 6)."""
+    for _, (player, position, velocity, intent) in esper.get_components(Player, Position, Velocity,
+                                                                          Intent):
+        push_out(sb, player, position)
+        if intent.move:
+            velocity.vx = max(-player.run_speed, min(player.run_speed,
+                                                     velocity.vx + intent.move * player.run_accel))
+        else:
+            velocity.vx *= player.friction
+        if intent.jump and player.on_ground:
+            velocity.vy = -player.jump_speed
+        velocity.vy += sb.gravity * sb.dt
+        _sweep_player(sb, player, position, velocity)
+
+
+@system(phase=Phase.INTEGRATE, reads=("gravity",), writes=("bullets",))
+def move_bullets(sb: "Sandbox") -> None:
+    """Semi-implicit Euler for bullets, remembering where each step began."""
+    for _, (bullet, position, previous, velocity) in esper.get_components(Bullet, Position,
+                                                                            PreviousPosition, Velocity):
+        previous.x, previous.y = position.x, position.y
+        velocity.vy += sb.gravity * bullet.gravity_scale * sb.dt
+        position.x += velocity.vx * sb.dt
+        position.y += velocity.vy * sb.dt
+
+
+def fire_bullet(sb: "Sandbox", x: float, y: float, vx: float, vy: float, radius: float,
+                owner: int = 0) -> int:
+    """Create a bullet entity (inside the sandbox's world context)."""
+    return esper.create_entity(Bullet(radius=radius, owner=owner), Position(x, y),
+                               PreviousPosition(x, y), Velocity(vx, vy))
+
+
+# Accumulated float time may fall a hair short of a whole interval.
+_READY = 1e-12
+
+
+def _tick(cooldown: float, dt: float, held: bool) -> float:
+    # While the trigger is held the debt carries over, so the rate is exact at any
+    # dt; released, a weapon is simply ready (no stored-up burst).
+    cooldown -= dt
+    return cooldown if held else max(cooldown, 0.0)
+
+
+def _aim(position: Position, intent: Intent) -> tuple[float, float]:
+    dx, dy = intent.aim_x - position.x, intent.aim_y - position.y
+    length = math.sqrt(dx * dx + dy * dy)
+    return (1.0, 0.0) if length == 0 else (dx / length, dy / length)
+
+
+@system(phase=Phase.INTEGRATE, reads=("intents", "players"), writes=("bullets", "pixels", "weapons"),
+        after=("integrate", "move_bullets", "move_players"))
+def fire_weapons(sb: "Sandbox") -> None:
+    """Weapons fire bullets and sprayers emit pixels toward the aim, at their rates."""
+    for entity, (position, intent, weapon) in esper.get_components(Position, Intent, Weapon):
+        while intent.fire and weapon.cooldown <= _READY:
+            ux, uy = _aim(position, intent)
+            fire_bullet(sb, position.x, position.y, ux * weapon.muzzle_speed, uy * weapon.muzzle_speed,
+                        weapon.radius, owner=entity)
+            weapon.cooldown += weapon.fire_interval
+        weapon.cooldown = _tick(weapon.cooldown, sb.dt, intent.fire)
+    for _, (position, intent, sprayer) in esper.get_components(Position, Intent, Sprayer):
+        while intent.spray and sprayer.cooldown <= _READY:
+            ux, uy = _aim(position, intent)
+            speed = (sprayer.min_speed + sprayer.max_speed) / 2
+            spread = (sprayer.max_speed - sprayer.min_speed) / (2 * speed) + sprayer.spread
+            if 0 <= position.x < sb.terrain.width and 0 <= position.y < sb.terrain.height:
+                sb.spray(position.x, position.y, ux * speed, uy * speed, sprayer.count,
+                         intent.spray_material, spread)
+            sprayer.cooldown += sprayer.interval
+        sprayer.cooldown = _tick(sprayer.cooldown, sb.dt, intent.spray)
+
+
+@system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("explosions", "bullet_hits"))
+def collide_bullets(sb: "Sandbox") -> None:
+    """Raycast each bullet's step; a hit queues an explosion there and removes the bullet."""
+    terrain = sb.terrain
+    width, height = terrain.width, terrain.height
+    for entity, (bullet, position, previous) in esper.get_components(Bullet, Position, PreviousPosition):
+        found = raycast_first_hit_scalar(terrain.material, width, height,
+                                         math.floor(previous.x), math.floor(previous.y),
+                                         math.floor(position.x), math.floor(position.y))
+        if found is not None:
+            _, hit_x, hit_y, _, _ = found
+            sb.explosions.append((hit_x + 0.5, hit_y + 0.5, bullet.radius, bullet.debris_speed))
+            sb.bullet_hits.append((hit_x, hit_y))
+            esper.delete_entity(entity, immediate=True)
+        elif position.x < 0 or position.x >= width or position.y >= height or position.y < -height:
+            esper.delete_entity(entity, immediate=True)
+
+
+GAME_SYSTEMS = (read_intents, move_players, move_bullets, fire_weapons, collide_bullets)
+
+
+def _components_state() -> bytes:
+    parts = []
+    for entity, components in sorted(esper._entities.items()):
+        for kind in sorted(components, key=lambda k: k.__name__):
+            if kind is Controlled:
+                continue  # a controller is where intents come from, not state
+            parts.append(f"{entity}:{components[kind]!r}")
+    return "\n".join(parts).encode()
+
+
+def game_plugin(sb: "Sandbox") -> None:
+    """Register the game systems (players, weapons, bullets, spray)."""
+    sb.bullet_hits = []
+    for fn in GAME_SYSTEMS:
+        sb.add_system(fn)
+    sb.state_parts.append(_components_state)
+
+
+def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None,
+                 player: Player | None = None, weapon: Weapon | None = None,
+                 sprayer: Sprayer | None = None) -> int:
+    """Create a player entity at ``(x, y)`` (pushed out of terrain), armed with a rifle and a sprayer."""
+    player = player or Player()
+    with sb.world():
+        position = Position(float(x), float(y))
+        push_out(sb, player, position)
+        components: list[object] = [player, position, Velocity(), Intent(aim_x=x + 1.0, aim_y=y),
+                                    weapon or Weapon(), sprayer or Sprayer()]
+        if source is not None:
+            components.append(Controlled(source))  # type: ignore[arg-type]
+        return esper.create_entity(*components)
+
+
+def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, tuple[object, ...]]]:
+    """Snapshot of ``esper.get_components(*kinds)`` in the sandbox's world."""
+    with sb.world():
+        return list(esper.get_components(*kinds))
+
+
+def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
+    """(left, top, width, height) of the player's box in cells."""
+    left, top = box_cells(player, position.x, position.y)
+    return left, top, player.width, player.height
+
+
+__all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "box_blocked", "collide_bullets",
+           "entities_with", "fire_bullet", "fire_weapons", "game_plugin", "move_bullets", "move_players",
+           "player_box", "push_out", "read_intents", "spawn_player"]
