@@ -1,9 +1,11 @@
-"""``python -m demo``: a window onto a procedural world you can blow up.
+"""``python -m demo``: the seed's playable demo on a world larger than the screen.
 
-Left click blasts a crater, right click sprays pixels, 1–5 pick the spray
-material, P pauses, R resets, Esc quits.  With no display (or ``--headless``)
-it runs a scripted session under SDL's dummy driver, writes a screenshot and
-prints the census.
+WASD (or arrows) to run, W/space to jump, left click fires explosive bullets,
+right click sprays pixels, 1–5 pick the spray material, N shows surface normals,
+P pauses, R resets, Esc quits.  ``--terrain FILE.png`` plays on an image instead
+of the procedural world.  With no display (or ``--headless``) a scripted player
+walks, fires and sprays under SDL's dummy driver, a screenshot is written and the
+census printed.
 """
 
 from __future__ import annotations
@@ -13,29 +15,86 @@ import math
 import os
 import sys
 import time
+from typing import Sequence
+
+MATERIALS = ("sand", "dirt", "rock", "metal", "sand")
 
 
-def _parse(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m demo", description=__doc__.split("\n")[0])
-    parser.add_argument("--width", type=int, default=1280, help="world and window width (px)")
-    parser.add_argument("--height", type=int, default=720, help="world and window height (px)")
+def _rgb(text: str) -> tuple[int, int, int]:
+    try:
+        parts = tuple(int(p) for p in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected R,G,B with each 0..255, got {text!r}") from None
+    if len(parts) != 3 or not all(0 <= p <= 255 for p in parts):
+        raise argparse.ArgumentTypeError(f"expected R,G,B with each 0..255, got {text!r}")
+    return parts  # type: ignore[return-value]
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="python -m demo", description=__doc__.split("\n\n")[0].strip("`: "),
+        epilog="Keys: WASD/arrows run, W/space jump, LMB fire, RMB spray, 1-5 spray material, "
+               "N normals, P pause, R reset, Esc quit.")
+    parser.add_argument("--width", type=int, default=1280, help="window width (px), default 1280")
+    parser.add_argument("--height", type=int, default=720, help="window height (px), default 720")
+    parser.add_argument("--world-width", type=int, default=3072, help="procedural world width, default 3072")
+    parser.add_argument("--world-height", type=int, default=1024, help="procedural world height, default 1024")
     parser.add_argument("--seed", type=int, default=0, help="world and simulation seed")
+    parser.add_argument("--terrain", metavar="FILE.png",
+                        help="play on this image (the world takes its size); alpha decides solid where "
+                             "the image has it, else the --air-colour key marks air")
+    parser.add_argument("--mask", metavar="FILE.png",
+                        help="material mask image of the same size (colours name materials)")
+    parser.add_argument("--air-colour", type=_rgb, default=None, metavar="R,G,B",
+                        help="key colour of air for images without alpha (default 0,0,0)")
     parser.add_argument("--headless", action="store_true",
-                        help="no window: scripted run with the dummy video driver")
-    parser.add_argument("--frames", type=int, default=180, help="frames to run headless")
-    parser.add_argument("--screenshot", default="demo-shot.png", help="headless screenshot path")
-    return parser.parse_args(argv)
+                        help="no window: a scripted player, the dummy video driver, a screenshot")
+    parser.add_argument("--frames", type=int, default=180, help="frames to run headless (default 180)")
+    parser.add_argument("--screenshot", default="demo-shot.png", metavar="OUT.png",
+                        help="where the headless run writes its last frame (default demo-shot.png)")
+    args = parser.parse_args(argv)
+    if args.frames < 1:
+        parser.error("--frames must be at least 1")
+    if args.mask and not args.terrain:
+        parser.error("--mask needs --terrain")
+    return args
 
 
 def _no_display() -> bool:
-    return (os.environ.get("SDL_VIDEODRIVER") in (None, "") and not os.environ.get("DISPLAY")
+    return (not os.environ.get("SDL_VIDEODRIVER") and not os.environ.get("DISPLAY")
             and not os.environ.get("WAYLAND_DISPLAY") and sys.platform.startswith("linux"))
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = _parse(argv)
+def headless_script(world_width: int, world_height: int, start_x: float):
+    """The scripted player: runs right then back, jumps, fires at the ground ahead, sprays."""
+    from components import Intent
+
+    def script(step: int) -> Intent:
+        phase = (step // 150) % 2
+        direction = 1 if phase == 0 else -1
+        ahead = start_x + direction * 260 + step * direction
+        return Intent(move=direction, jump=step % 45 == 0, aim_x=ahead, aim_y=world_height * 0.9,
+                      fire=step % 40 == 20, spray=(step // 20) % 3 == 0,
+                      spray_material=MATERIALS[(step // 60) % len(MATERIALS)])
+
+    return script
+
+
+def build_world(args: argparse.Namespace, plugins: list) -> "object":
+    from engine import Sandbox
+
+    if args.terrain:
+        sb = Sandbox.from_png(args.terrain, mask=args.mask, air_colour=args.air_colour,
+                              seed=args.seed, plugins=plugins)
+        print(f"demo: terrain {sb.terrain.source}")
+        return sb
+    return Sandbox.generated(args.world_width, args.world_height, seed=args.seed, plugins=plugins)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
     if not args.headless and _no_display():
-        print("demo: no display found; running headless (use --headless to ask for it)")
+        print("demo: no display found; running headless (see --help)")
         args.headless = True
     if args.headless:
         os.environ["SDL_VIDEODRIVER"] = "dummy"
@@ -43,70 +102,76 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     import pygame
 
-    from engine import Sandbox
-    from systems.render import Renderer
-
-    materials = ("sand", "dirt", "rock", "metal", "sand")
-
-    def new_world() -> Sandbox:
-        return Sandbox.generated(args.width, args.height, seed=args.seed)
+    from components import Player, Position
+    from systems.game import ScriptedController, entities_with, game_plugin, spawn_player
+    from systems.input import MATERIAL_KEYS, PygameController
+    from systems.physics import physics_plugin
+    from systems.render import Camera, Renderer, hud_lines
 
     pygame.init()
     screen = pygame.display.set_mode((args.width, args.height))
     pygame.display.set_caption("destructible pixel terrain")
-    renderer = Renderer(args.width, args.height)
-    sb = new_world()
-    spray_material = materials[0]
+    plugins = [physics_plugin, game_plugin]
+    try:
+        sb = build_world(args, plugins)
+    except (ValueError, OSError) as error:
+        print(f"demo: {error}", file=sys.stderr)
+        pygame.quit()
+        return 2
+    camera = Camera(args.width, args.height, sb.terrain.width, sb.terrain.height)
+    renderer = Renderer(sb, args.width, args.height)
+    keyboard = PygameController(camera.screen_to_world)
+
+    def reset(sandbox) -> None:
+        start_x = sandbox.terrain.width / 4
+        source = (ScriptedController(headless_script(sandbox.terrain.width, sandbox.terrain.height, start_x))
+                  if args.headless else keyboard)
+        spawn_player(sandbox, start_x, 8, source)
+
+    reset(sb)
     paused = False
     sim_ms = 0.0
     fps = 0.0
-    last = time.perf_counter()
     frame = 0
+    last = time.perf_counter()
     running = True
     while running:
         now = time.perf_counter()
         elapsed, last = now - last, now
-        fps = 0.9 * fps + 0.1 * (1.0 / max(elapsed, 1e-6))
-        if args.headless:
-            elapsed = sb.dt  # fixed time per frame: the run is reproducible
-            t = frame * sb.dt
-            if frame % 30 == 10:
-                sb.explode(args.width * (0.2 + 0.6 * ((frame // 30) % 5) / 4), args.height * 0.55, 40)
-            if frame % 3 == 0:
-                sb.spray(args.width * 0.15, args.height * 0.1, 900 * math.cos(t), -200, 40, "sand", 0.2)
-            if frame + 1 >= args.frames:
-                running = False
+        fps = 0.9 * fps + 0.1 / max(elapsed, 1e-6)
         for event in pygame.event.get():
             if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
                 running = False
             elif event.type == pygame.KEYDOWN:
                 if event.key == pygame.K_p:
                     paused = not paused
+                elif event.key == pygame.K_n:
+                    renderer.show_normals = not renderer.show_normals
                 elif event.key == pygame.K_r:
                     sb.close()
-                    sb = new_world()
-                elif pygame.K_1 <= event.key <= pygame.K_5:
-                    spray_material = materials[event.key - pygame.K_1]
-            elif event.type == pygame.MOUSEBUTTONDOWN and event.button == 1:
-                sb.explode(event.pos[0], event.pos[1], 40)
-        if not args.headless and pygame.mouse.get_pressed()[2]:
-            mx, my = pygame.mouse.get_pos()
-            if 0 <= mx < args.width and 0 <= my < args.height:
-                sb.spray(mx, my, 0.0, -600.0, 20, spray_material, spread=1.0)
+                    sb = build_world(args, plugins)
+                    reset(sb)
+                elif event.key in MATERIAL_KEYS:
+                    keyboard.spray_material = MATERIALS[MATERIAL_KEYS[event.key]]
+        keyboard.enabled = not paused
         if not paused:
             start = time.perf_counter()
-            sb.advance(elapsed)
+            # Headless runs exactly one step per frame so they are reproducible.
+            sb.advance(sb.dt if args.headless else elapsed)
             sim_ms = (time.perf_counter() - start) * 1000
-        renderer.draw(screen, sb)
-        c = sb.census()
-        renderer.draw_hud(screen, [
-            f"FPS {fps:5.1f}   sim {sim_ms:5.1f} ms   moving {len(sb.pixels):,}   spray: {spray_material}",
-            f"static {c.static:,}  dynamic {c.dynamic:,}  created {c.created:,}  "
-            f"destroyed {c.destroyed:,}  escaped {c.escaped:,}",
-            "LMB blast  RMB spray  1-5 material  P pause  R reset  Esc quit" + ("  [paused]" if paused else ""),
-        ])
+        players = entities_with(sb, Player, Position)
+        if players:
+            _, (_, position) = players[0]
+            camera.follow(position.x, position.y)
+        material = keyboard.spray_material if not args.headless else "scripted"
+        hud = hud_lines(fps, sim_ms, renderer.render_ms, sb,
+                        [f"spray: {material}   N normals  P pause  R reset  Esc quit"
+                         + ("   [paused]" if paused else "")])
+        renderer.draw(screen, sb, camera, hud=hud)
         pygame.display.flip()
         frame += 1
+        if args.headless and frame >= args.frames:
+            running = False
     if args.headless:
         pygame.image.save(screen, args.screenshot)
         print(f"screenshot: {args.screenshot}")

@@ -25,10 +25,10 @@ MAX_NORMAL_RADIUS = 16
 FALLBACK_NORMAL = (0.0, -1.0)
 
 
-def check_radius(radius: int) -> int:
+def check_radius(radius: int, name: str = "radius") -> int:
     if isinstance(radius, bool) or not isinstance(radius, (int, np.integer)) \
             or not 1 <= int(radius) <= MAX_NORMAL_RADIUS:
-        raise ValueError(f"normal radius must be an int in 1..{MAX_NORMAL_RADIUS}, got {radius!r}")
+        raise ValueError(f"{name} must be an int in 1..{MAX_NORMAL_RADIUS}, got {radius!r}")
     return int(radius)
 
 

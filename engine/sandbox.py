@@ -43,10 +43,11 @@ MAX_STEPS_PER_CALL = 1_000_000
 MAX_SPRAY = 10_000_000
 # Bounds that keep every product in the physics finite in float64 (a speed squared,
 # a coordinate plus a radius); far beyond any game (the world is at most 32768 px).
-MAX_SPEED = 1e8          # px/s
+MAX_SPEED = 1e6          # px/s (issue catalogue: speeds up to 10^6 stay exact)
 MAX_COORDINATE = 1e9     # px, for blast centres
 MAX_RADIUS = 1e6         # px
 MAX_GRAVITY = 1e6        # px/s²
+MAX_SPREAD = 2.0         # jitter as a fraction of the speed: sprayed speeds stay <= 3 * MAX_SPEED
 
 _world_names = itertools.count()
 
@@ -94,7 +95,7 @@ class Sandbox:
         gravity = _bounded("gravity", gravity, MAX_GRAVITY)
         dt = check_dt(dt)
         resolution = _integer("destruction_resolution", destruction_resolution, 1, 8)
-        normal_radius = check_radius(normal_radius)
+        normal_radius = check_radius(normal_radius, "normal_radius")
         if kernels not in KERNELS:
             raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
         max_steps = _integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
@@ -283,8 +284,8 @@ class Sandbox:
         if material_id == AIR:
             raise ValueError("material must be solid to spray, got air")
         spread = _finite("spread", spread)
-        if not 0 <= spread <= 10:
-            raise ValueError(f"spread must be in 0..10 (a fraction of the speed), got {spread!r}")
+        if not 0 <= spread <= MAX_SPREAD:
+            raise ValueError(f"spread must be in 0..{MAX_SPREAD:g} (a fraction of the speed), got {spread!r}")
         if count == 0:
             return 0
         speed = math.sqrt(vx * vx + vy * vy)
@@ -314,6 +315,7 @@ class Sandbox:
         """A digest of everything that decides the future: same seed and calls, same hash."""
         digest = hashlib.blake2b(digest_size=16)
         header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt, self.debris,
+                  self.clock.max_steps, tuple(self.materials),
                   self.destruction_resolution, self.normal_radius, self.clock.steps,
                   self.clock.leftover, self.ledger.created, self.ledger.destroyed,
                   self.ledger.escaped, tuple(self.explosions))

@@ -36,17 +36,22 @@ def test_headless_demo_writes_a_screenshot_of_the_world(tmp_path, capsys):
 def test_renderer_shows_terrain_colour_sky_and_moving_pixels():
     with Sandbox(64, 48, seed=1) as sb:
         sb.paint_rect(0, 30, 64, 18, "dirt")
+        painted = sb.terrain.colour.copy()
         sb.explode(32, 36, 6)
+        sb.step(2)  # heavy debris is drawn 2x2 and starts out covering its crater
         renderer = Renderer(64, 48)
         frame = renderer.compose(sb)
+        background = renderer.compose_background(sb)  # sky gradient and parallax layer
         assert frame[45, 5] == sb.terrain.colour[5 + 45 * 64]  # a known solid pixel
-        occupied = set(zip(np.floor(sb.pixels.x).astype(int).tolist(),
-                           np.floor(sb.pixels.y).astype(int).tolist()))
+        occupied = set()  # cells moving pixels cover (heavier than 1: 2x2)
+        for x, y, mass in zip(np.floor(sb.pixels.x).astype(int).tolist(),
+                              np.floor(sb.pixels.y).astype(int).tolist(), sb.pixels.mass.tolist()):
+            occupied.update([(x, y)] if mass == 1 else [(x, y), (x + 1, y), (x, y + 1), (x + 1, y + 1)])
         crater = [(x, y) for y in range(32, 40) for x in range(28, 36)
                   if not sb.terrain.is_solid(x, y) and (x, y) not in occupied]
         assert crater, "the blast carved cells that no debris covers"
         for x, y in crater:
-            assert frame[y, x] == SKY_COLOUR
+            assert frame[y, x] == background[y, x] != painted[x + y * 64]
         for x, y, colour in zip(sb.pixels.x, sb.pixels.y, sb.pixels.colour):
             assert frame[int(y), int(x)] in {int(c) | 0xFF000000 for c in sb.pixels.colour}
         assert len(sb.pixels) > 0

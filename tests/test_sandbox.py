@@ -14,7 +14,7 @@ import re
 import esper
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings, target
+from hypothesis import HealthCheck, given, settings, target
 from hypothesis import strategies as st
 
 from engine import METAL, MaterialTable, PixelStore, Sandbox, Terrain

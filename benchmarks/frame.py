@@ -1,0 +1,136 @@
+"""Per-frame cost of simulation and rendering at 1280×720 with ~20,000 moving pixels.
+
+    python -m benchmarks.frame [--frames 300] [--warmup 120] [--target 20000] [--normals]
+
+Headless (SDL's dummy video driver).  A ``Sandbox.generated(3072, 1024)`` world with
+the physics and game plugins; one player (``spawn_player`` with a
+``ScriptedController``) runs back and forth, jumps, and fires small-radius bullets
+at the ground; the camera follows it.  Every frame the scene tops the moving
+pixels up toward ``--target`` (at most ``target/60`` new ones a frame) by spraying
+them upward from just above the ground at 16 points across the view, so they fly,
+land, pile up and dirty terrain tiles the whole time.
+
+Each frame is one ``sb.step()`` at dt = 1/60 (timed as *simulation*) and one
+``Renderer.draw`` with the standard HUD (timed as *rendering*; it includes the
+dirty-tile upload).  ``pygame.display.flip`` is not timed: under the dummy driver
+it measures nothing.  Medians and worst frames after the warm-up are printed as a
+markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import time
+
+os.environ["SDL_VIDEODRIVER"] = "dummy"
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+
+import pygame  # noqa: E402
+
+from components import Intent, Player, Position, Weapon  # noqa: E402
+from engine import Sandbox  # noqa: E402
+from systems.game import ScriptedController, entities_with, game_plugin, spawn_player  # noqa: E402
+from systems.physics import physics_plugin  # noqa: E402
+from systems.render import Camera, Renderer, hud_lines  # noqa: E402
+
+VIEW = (1280, 720)
+WORLD = (3072, 1024)
+SOURCES = 16
+
+
+def _script(step: int) -> Intent:
+    """Run right then left (3 s each), hop every 2 s, aim at the ground ahead, fire."""
+    t = step / 60
+    direction = 1 if (step // 180) % 2 == 0 else -1
+    return Intent(move=direction, jump=step % 120 == 0,
+                  aim_x=WORLD[0] / 2 + 500 * math.sin(t * 0.7), aim_y=WORLD[1] * 0.75,
+                  fire=True)
+
+
+def _ground(sb: Sandbox, x: int) -> int:
+    """Top solid row of column ``x`` (the world height if the column is all air)."""
+    column = sb.terrain.material_grid()[:, x]
+    solid = column != 0
+    return int(solid.argmax()) if solid.any() else sb.terrain.height
+
+
+def _top_up(sb: Sandbox, camera: Camera, target: int, frame: int) -> None:
+    deficit = min(target - len(sb.pixels), max(1, target // 60))
+    if deficit <= 0:
+        return
+    width = sb.terrain.width
+    per_source = -(-deficit // SOURCES)
+    for i in range(SOURCES):
+        x = min(max(camera.x + (i + 0.5) * camera.view_width / SOURCES, 0), width - 1)
+        y = min(max(_ground(sb, int(x)) - 24, 2), sb.terrain.height - 1)
+        material = "sand" if (i + frame) % 3 else "dirt"
+        sb.spray(float(x), float(y), 0.0, -650.0, per_source, material, spread=0.6)
+
+
+def run(frames: int, warmup: int, target: int, normals: bool, seed: int) -> dict[str, list[float]]:
+    pygame.init()
+    screen = pygame.display.set_mode(VIEW)
+    samples: dict[str, list[float]] = {"sim": [], "render": [], "total": [], "moving": [], "tiles": []}
+    with Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin]) as sb:
+        spawn_player(sb, WORLD[0] / 2, 0, ScriptedController(_script),
+                     weapon=Weapon(fire_interval=0.75, radius=25.0))
+        camera = Camera(*VIEW, *WORLD)
+        renderer = Renderer(sb, *VIEW, show_normals=normals)
+        sim_ms = 0.0
+        for frame in range(warmup + frames):
+            _top_up(sb, camera, target, frame)
+            start = time.perf_counter()
+            sb.step()
+            sim_ms = (time.perf_counter() - start) * 1000
+            players = entities_with(sb, Player, Position)
+            if players:
+                position = players[0][1][1]
+                camera.follow(position.x, position.y)
+            moving = len(sb.pixels)
+            renderer.draw(screen, sb, camera, hud=hud_lines(60.0, sim_ms, renderer.render_ms, sb))
+            pygame.display.flip()
+            pygame.event.pump()
+            if frame >= warmup:
+                samples["sim"].append(sim_ms)
+                samples["render"].append(renderer.render_ms)
+                samples["total"].append(sim_ms + renderer.render_ms)
+                samples["moving"].append(moving)
+                samples["tiles"].append(renderer.tiles_uploaded_last_frame)
+        census = sb.census()
+        assert census.balanced, census
+    pygame.quit()
+    return samples
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--frames", type=int, default=300, help="measured frames (after the warm-up)")
+    parser.add_argument("--warmup", type=int, default=120, help="frames run before measuring")
+    parser.add_argument("--target", type=int, default=20_000, help="moving pixels kept alive")
+    parser.add_argument("--normals", action="store_true", help="draw the normals overlay too")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    if args.frames < 1 or args.warmup < 0 or args.target < 0:
+        parser.error("--frames must be >= 1, --warmup and --target >= 0")
+    wall = time.perf_counter()
+    s = run(args.frames, args.warmup, args.target, args.normals, args.seed)
+    wall = time.perf_counter() - wall
+    print(f"view {VIEW[0]}x{VIEW[1]}, world {WORLD[0]}x{WORLD[1]}, {args.frames} frames after "
+          f"{args.warmup} warm-up, dt = 1/60, normals overlay {'on' if args.normals else 'off'}\n")
+    print("| per frame | median ms | worst ms |")
+    print("|---|---:|---:|")
+    for key, label in (("sim", "simulation (`sb.step()`)"), ("render", "rendering (`Renderer.draw` + HUD)"),
+                       ("total", "total")):
+        print(f"| {label} | {statistics.median(s[key]):.2f} | {max(s[key]):.2f} |")
+    print(f"\nmoving pixels: median {statistics.median(s['moving']):,.0f} "
+          f"(min {min(s['moving']):,}, max {max(s['moving']):,}); "
+          f"tiles uploaded per frame: median {statistics.median(s['tiles']):.0f}, max {max(s['tiles'])}; "
+          f"wall time {wall:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
