@@ -11,7 +11,6 @@ census printed.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
@@ -128,56 +127,58 @@ def main(argv: Sequence[str] | None = None) -> int:
                   if args.headless else keyboard)
         spawn_player(sandbox, start_x, 8, source)
 
-    reset(sb)
-    paused = False
-    sim_ms = 0.0
-    fps = 0.0
-    frame = 0
-    last = time.perf_counter()
-    running = True
-    while running:
-        now = time.perf_counter()
-        elapsed, last = now - last, now
-        fps = 0.9 * fps + 0.1 / max(elapsed, 1e-6)
-        for event in pygame.event.get():
-            if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
+    try:
+        reset(sb)
+        paused = False
+        sim_ms = 0.0
+        fps = 0.0
+        frame = 0
+        last = time.perf_counter()
+        running = True
+        while running:
+            now = time.perf_counter()
+            elapsed, last = now - last, now
+            fps = 0.9 * fps + 0.1 / max(elapsed, 1e-6)
+            for event in pygame.event.get():
+                if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
+                    running = False
+                elif event.type == pygame.KEYDOWN:
+                    if event.key == pygame.K_p:
+                        paused = not paused
+                    elif event.key == pygame.K_n:
+                        renderer.show_normals = not renderer.show_normals
+                    elif event.key == pygame.K_r:
+                        sb.close()
+                        sb = build_world(args, plugins)
+                        reset(sb)
+                    elif event.key in MATERIAL_KEYS:
+                        keyboard.spray_material = MATERIALS[MATERIAL_KEYS[event.key]]
+            keyboard.enabled = not paused
+            if not paused:
+                start = time.perf_counter()
+                # Headless runs exactly one step per frame so they are reproducible.
+                sb.advance(sb.dt if args.headless else elapsed)
+                sim_ms = (time.perf_counter() - start) * 1000
+            players = entities_with(sb, Player, Position)
+            if players:
+                _, (_, position) = players[0]
+                camera.follow(position.x, position.y)
+            material = keyboard.spray_material if not args.headless else "scripted"
+            hud = hud_lines(fps, sim_ms, renderer.render_ms, sb,
+                            [f"spray: {material}   N normals  P pause  R reset  Esc quit"
+                             + ("   [paused]" if paused else "")])
+            renderer.draw(screen, sb, camera, hud=hud)
+            pygame.display.flip()
+            frame += 1
+            if args.headless and frame >= args.frames:
                 running = False
-            elif event.type == pygame.KEYDOWN:
-                if event.key == pygame.K_p:
-                    paused = not paused
-                elif event.key == pygame.K_n:
-                    renderer.show_normals = not renderer.show_normals
-                elif event.key == pygame.K_r:
-                    sb.close()
-                    sb = build_world(args, plugins)
-                    reset(sb)
-                elif event.key in MATERIAL_KEYS:
-                    keyboard.spray_material = MATERIALS[MATERIAL_KEYS[event.key]]
-        keyboard.enabled = not paused
-        if not paused:
-            start = time.perf_counter()
-            # Headless runs exactly one step per frame so they are reproducible.
-            sb.advance(sb.dt if args.headless else elapsed)
-            sim_ms = (time.perf_counter() - start) * 1000
-        players = entities_with(sb, Player, Position)
-        if players:
-            _, (_, position) = players[0]
-            camera.follow(position.x, position.y)
-        material = keyboard.spray_material if not args.headless else "scripted"
-        hud = hud_lines(fps, sim_ms, renderer.render_ms, sb,
-                        [f"spray: {material}   N normals  P pause  R reset  Esc quit"
-                         + ("   [paused]" if paused else "")])
-        renderer.draw(screen, sb, camera, hud=hud)
-        pygame.display.flip()
-        frame += 1
-        if args.headless and frame >= args.frames:
-            running = False
-    if args.headless:
-        pygame.image.save(screen, args.screenshot)
-        print(f"screenshot: {args.screenshot}")
-        print(f"census after {frame} frames: {sb.census()}")
-    sb.close()
-    pygame.quit()
+        if args.headless:
+            pygame.image.save(screen, args.screenshot)
+            print(f"screenshot: {args.screenshot}")
+            print(f"census after {frame} frames: {sb.census()}")
+    finally:
+        sb.close()
+        pygame.quit()
     return 0
 
 

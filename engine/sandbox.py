@@ -355,6 +355,7 @@ class Sandbox:
         before = self.terrain.solid_count()
         after = terrain.solid_count()
         self.terrain.load_arrays(terrain.material_grid(), terrain.colour_grid())
+        self.terrain.source = terrain.source
         if after >= before:
             self.ledger.created += after - before
         else:

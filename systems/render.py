@@ -155,7 +155,13 @@ def _text(line: str, size: int, colour: tuple[int, int, int]) -> pygame.Surface:
     if image is None:
         if len(_text_cache) > 256:
             _text_cache.clear()
-        image = _text_cache[key] = _font(size).render(line, True, colour)
+        try:
+            image = _font(size).render(line, True, colour)
+        except pygame.error:
+            # pygame.quit() + pygame.init() leaves cached fonts dead: make them again.
+            _fonts.clear()
+            image = _font(size).render(line, True, colour)
+        _text_cache[key] = image
     return image
 
 

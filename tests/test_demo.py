@@ -55,3 +55,41 @@ def test_renderer_shows_terrain_colour_sky_and_moving_pixels():
         for x, y, colour in zip(sb.pixels.x, sb.pixels.y, sb.pixels.colour):
             assert frame[int(y), int(x)] in {int(c) | 0xFF000000 for c in sb.pixels.colour}
         assert len(sb.pixels) > 0
+
+
+def test_headless_demo_plays_on_a_png_without_alpha_and_says_which_rule(tmp_path, capsys):
+    from demo.__main__ import main
+    from engine.png import write_png
+
+    image = np.zeros((150, 400, 3), dtype=np.uint8)
+    image[:] = (0, 0, 255)                  # blue sky is the key colour here
+    image[100:, :] = (120, 80, 40)          # brown ground
+    path = tmp_path / "map.png"
+    write_png(path, image)
+    shot = tmp_path / "shot.png"
+    assert main(["--headless", "--frames", "10", "--width", "320", "--height", "120",
+                 "--terrain", str(path), "--air-colour", "0,0,255", "--screenshot", str(shot)]) == 0
+    out = capsys.readouterr().out
+    assert "no alpha" in out and "0,0,255" in out
+    rgba, _ = read_png(shot)
+    assert rgba.shape == (120, 320, 4)
+
+
+def test_demo_help_lists_the_options(capsys):
+    from demo.__main__ import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--help"])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    for option in ("--terrain", "--mask", "--air-colour", "--headless", "--frames", "--screenshot"):
+        assert option in out
+
+
+def test_demo_reports_a_bad_terrain_file(tmp_path, capsys):
+    from demo.__main__ import main
+
+    bad = tmp_path / "not.png"
+    bad.write_text("hello")
+    assert main(["--headless", "--frames", "1", "--terrain", str(bad)]) == 2
+    assert "not a PNG" in capsys.readouterr().err
