@@ -85,6 +85,14 @@ class Bullet:
 
 
 @dataclass(slots=True)
+class HeldBy:
+    """A weapon entity is carried by ``holder``: it fires from the holder's position
+    toward the holder's aim, when the holder's intent says so."""
+
+    holder: int
+
+
+@dataclass(slots=True)
 class Weapon:
     """Fires bullets toward the aim point."""
 
@@ -107,5 +115,5 @@ class Sprayer:
     materials: tuple[str, ...] = field(default=("sand", "dirt", "rock", "metal", "sand"))
 
 
-__all__ = ["Bullet", "Controlled", "Intent", "IntentSource", "Player", "Position",
+__all__ = ["Bullet", "Controlled", "HeldBy", "Intent", "IntentSource", "Player", "Position",
            "PreviousPosition", "Sprayer", "Velocity", "Weapon"]

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Callable
 
 import esper
 
-from components import (Bullet, Controlled, Intent, Player, Position, PreviousPosition, Sprayer,
+from components import (Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition, Sprayer,
                         Velocity, Weapon)
 from engine.raycast import raycast_first_hit_scalar
 from engine.schedule import Phase, system
@@ -203,14 +203,20 @@ def _aim(position: Position, intent: Intent) -> tuple[float, float]:
         after=("integrate", "move_bullets", "move_players"))
 def fire_weapons(sb: "Sandbox") -> None:
     """Weapons fire bullets and sprayers emit pixels toward the aim, at their rates."""
-    for entity, (position, intent, weapon) in esper.get_components(Position, Intent, Weapon):
+    for _, (weapon, held) in esper.get_components(Weapon, HeldBy):
+        position, intent = _holder(held)
+        if position is None:
+            continue
         while intent.fire and weapon.cooldown <= _READY:
             ux, uy = _aim(position, intent)
             fire_bullet(sb, position.x, position.y, ux * weapon.muzzle_speed, uy * weapon.muzzle_speed,
-                        weapon.radius, owner=entity)
+                        weapon.radius, owner=held.holder)
             weapon.cooldown += weapon.fire_interval
         weapon.cooldown = _tick(weapon.cooldown, sb.dt, intent.fire)
-    for _, (position, intent, sprayer) in esper.get_components(Position, Intent, Sprayer):
+    for _, (sprayer, held) in esper.get_components(Sprayer, HeldBy):
+        position, intent = _holder(held)
+        if position is None:
+            continue
         while intent.spray and sprayer.cooldown <= _READY:
             ux, uy = _aim(position, intent)
             speed = (sprayer.min_speed + sprayer.max_speed) / 2
@@ -220,6 +226,15 @@ def fire_weapons(sb: "Sandbox") -> None:
                          intent.spray_material, spread)
             sprayer.cooldown += sprayer.interval
         sprayer.cooldown = _tick(sprayer.cooldown, sb.dt, intent.spray)
+
+
+def _holder(held: HeldBy) -> tuple[Position | None, Intent]:
+    """The holder's position and intent; (None, ...) if the holder is gone."""
+    if not esper.entity_exists(held.holder):
+        return None, Intent()
+    position = esper.try_component(held.holder, Position)
+    intent = esper.try_component(held.holder, Intent)
+    return (position, intent) if position is not None and intent is not None else (None, Intent())
 
 
 @system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("explosions", "bullet_hits"))
@@ -264,16 +279,20 @@ def game_plugin(sb: "Sandbox") -> None:
 def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None,
                  player: Player | None = None, weapon: Weapon | None = None,
                  sprayer: Sprayer | None = None) -> int:
-    """Create a player entity at ``(x, y)`` (pushed out of terrain), armed with a rifle and a sprayer."""
+    """Create a player entity at ``(x, y)`` (pushed out of terrain) holding a rifle and a
+    sprayer (two weapon entities with :class:`components.HeldBy`); returns the player."""
     player = player or Player()
     with sb.world():
         position = Position(float(x), float(y))
         push_out(sb, player, position)
-        components: list[object] = [player, position, Velocity(), Intent(aim_x=x + 1.0, aim_y=y),
-                                    weapon or Weapon(), sprayer or Sprayer()]
+        components: list[object] = [player, position, Velocity(), Intent(aim_x=x + 1.0, aim_y=y)]
         if source is not None:
             components.append(Controlled(source))  # type: ignore[arg-type]
-        return esper.create_entity(*components)
+        entity = esper.create_entity(*components)
+        # Weapons are entities of their own, held by the player.
+        esper.create_entity(weapon or Weapon(), HeldBy(entity))
+        esper.create_entity(sprayer or Sprayer(), HeldBy(entity))
+        return entity
 
 
 def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, tuple[object, ...]]]:

@@ -210,3 +210,21 @@ def test_spraying_mid_step_leaves_other_pixels_to_the_collision_phase():
         sb.spray(50, 10, 0, 0, 3, "sand")
         assert sb.pixels.y[0] == 45.5
         assert len(sb.pixels) == 4
+
+
+def test_weapons_are_entities_held_by_the_player():
+    import esper
+
+    from components import HeldBy
+
+    with Sandbox(200, 200, gravity=0.0, plugins=PLUGINS) as sb:
+        player = spawn_player(sb, 100, 100, FixedController(Intent(aim_x=100, aim_y=-500, fire=True)))
+        held = entities_with(sb, Weapon, HeldBy)
+        assert len(held) == 1 and held[0][1][1].holder == player
+        assert held[0][0] != player
+        sb.step()
+        assert len(entities_with(sb, Bullet)) == 1
+        with sb.world():
+            esper.delete_entity(player, immediate=True)
+        sb.step(20)  # a weapon whose holder is gone does not fire
+        assert len(entities_with(sb, Bullet)) <= 1
