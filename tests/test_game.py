@@ -227,4 +227,4 @@ def test_weapons_are_entities_held_by_the_player():
         with sb.world():
             esper.delete_entity(player, immediate=True)
         sb.step(20)  # a weapon whose holder is gone does not fire
-        assert len(entities_with(sb, Bullet)) <= 1
+        assert len(entities_with(sb, Bullet)) == 0  # the one bullet has left the world
