@@ -36,7 +36,7 @@ from engine.terrain import Terrain, check_size
 if TYPE_CHECKING:
     from engine.worldgen import WorldParams
 
-Plugin = Callable[["Sandbox"], None]
+Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 KERNELS = ("vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
 MAX_STEPS_PER_CALL = 1_000_000
@@ -131,8 +131,10 @@ class Sandbox:
         if plugins is None:
             from systems.physics import physics_plugin
             plugins = (physics_plugin,)
+        self.plugins: list[str] = []
+        self.components: dict[str, type] = {}
         for plugin in plugins:
-            plugin(self)
+            self.use(plugin)
 
     # ----------------------------------------------------------- lifecycle
     def close(self) -> None:
@@ -165,6 +167,33 @@ class Sandbox:
     @property
     def dt(self) -> float:
         return self.clock.dt
+
+    def use(self, plugin: object) -> None:
+        """Apply a plugin: a function ``fn(sandbox)`` or a module with ``register(sandbox)``.
+
+        A plugin registers what it brings -- components (:meth:`register_component`),
+        systems (:meth:`add_system`), materials (``sandbox.materials.register``) -- and
+        nothing under ``engine/`` needs to change for it.  Each plugin applies once.
+        """
+        register = getattr(plugin, "register", None) if not callable(plugin) else plugin
+        if not callable(register):
+            raise ValueError(f"plugins must be functions fn(sandbox) or modules with register(sandbox), "
+                             f"got {plugin!r}")
+        name = f"{getattr(register, '__module__', '?')}.{getattr(register, '__qualname__', repr(register))}"
+        if name in self.plugins:
+            return
+        self.plugins.append(name)
+        register(self)
+
+    def register_component(self, kind: type) -> type:
+        """Declare a component type a plugin brings (listed in ``sandbox.components``)."""
+        if not isinstance(kind, type):
+            raise ValueError(f"kind must be a class, got {kind!r}")
+        existing = self.components.get(kind.__name__)
+        if existing is not None and existing is not kind:
+            raise ValueError(f"a different component is already registered as {kind.__name__!r}")
+        self.components[kind.__name__] = kind
+        return kind
 
     def add_system(self, fn: SystemFn | SystemSpec) -> None:
         """Register a system (before the first step; the schedule is then fixed)."""

@@ -271,6 +271,9 @@ def _components_state() -> bytes:
 def game_plugin(sb: "Sandbox") -> None:
     """Register the game systems (players, weapons, bullets, spray)."""
     sb.bullet_hits = []
+    for kind in (Position, PreviousPosition, Velocity, Intent, Controlled, Player, Bullet, HeldBy, Weapon,
+                 Sprayer):
+        sb.register_component(kind)
     for fn in GAME_SYSTEMS:
         sb.add_system(fn)
     sb.state_parts.append(_components_state)
