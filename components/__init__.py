@@ -45,6 +45,7 @@ class Intent:
     fire: bool = False
     spray: bool = False
     spray_material: str = "sand"
+    switch: int = 0          # -1 previous weapon, +1 next weapon, 0 keep
 
 
 class IntentSource(Protocol):
@@ -94,12 +95,57 @@ class HeldBy:
 
 @dataclass(slots=True)
 class Weapon:
-    """Fires bullets toward the aim point."""
+    """Fires bullets toward the aim point, at its rate, from an optional magazine.
+
+    Components on the weapon entity whose class sets ``bullet_trait = True`` (such as
+    :class:`Penetrating` or :class:`Bouncing`) are copied onto every bullet it fires.
+    """
 
     fire_interval: float = 0.150   # s between shots
     muzzle_speed: float = 2000.0   # px/s
     radius: float = 60.0           # explosion radius of its bullets
+    name: str = "rifle"
+    pellets: int = 1               # bullets per shot (a shotgun fires several)
+    spread: float = 0.0            # rad: each pellet's direction is jittered within ±spread
+    magazine: int = 0              # rounds per magazine; 0 = no magazine (fires forever)
+    reload_time: float = 0.0       # s to refill an empty magazine
+    rounds: int = 0                # rounds left in the magazine
+    reload_left: float = 0.0       # s until the reload completes
     cooldown: float = 0.0          # s until the next shot
+
+    def __post_init__(self) -> None:
+        if self.magazine and not self.rounds and not self.reload_left:
+            self.rounds = self.magazine
+
+
+@dataclass(slots=True)
+class Arsenal:
+    """The weapons (entities) a player carries and which one is in hand."""
+
+    weapons: list[int] = field(default_factory=list)
+    active: int = 0
+
+    def active_weapon(self) -> int | None:
+        return self.weapons[self.active % len(self.weapons)] if self.weapons else None
+
+
+@dataclass(slots=True)
+class Penetrating:
+    """Bullet trait: passes through ``depth`` solid pixels, then explodes in the next one."""
+
+    bullet_trait = True
+    depth: int = 40
+
+
+@dataclass(slots=True)
+class Bouncing:
+    """Bullet trait: bounces off ``off_material`` about the surface normal (up to
+    ``bounces`` times, keeping ``restitution`` of its speed); explodes on anything else."""
+
+    bullet_trait = True
+    bounces: int = 5
+    off_material: str = "metal"
+    restitution: float = 1.0
 
 
 @dataclass(slots=True)
@@ -115,5 +161,5 @@ class Sprayer:
     materials: tuple[str, ...] = field(default=("sand", "dirt", "rock", "metal", "sand"))
 
 
-__all__ = ["Bullet", "Controlled", "HeldBy", "Intent", "IntentSource", "Player", "Position",
+__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "HeldBy", "Intent", "Penetrating", "IntentSource", "Player", "Position",
            "PreviousPosition", "Sprayer", "Velocity", "Weapon"]

@@ -1,7 +1,8 @@
 """``python -m demo``: the seed's playable demo on a world larger than the screen.
 
 WASD (or arrows) to run, W/space to jump, left click fires explosive bullets,
-right click sprays pixels, 1–5 pick the spray material, N shows surface normals,
+mouse wheel or Q/E picks the weapon, right click sprays pixels, 1–5 pick the
+spray material, N shows surface normals,
 P pauses, R resets, Esc quits.  ``--terrain FILE.png`` plays on an image instead
 of the procedural world.  With no display (or ``--headless``) a scripted player
 walks, fires and sprays under SDL's dummy driver, a screenshot is written and the
@@ -32,7 +33,8 @@ def _rgb(text: str) -> tuple[int, int, int]:
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="python -m demo", description=__doc__.split("\n\n")[0].strip("`: "),
-        epilog="Keys: WASD/arrows run, W/space jump, LMB fire, RMB spray, 1-5 spray material, "
+        epilog="Keys: WASD/arrows run, W/space jump, LMB fire, mouse wheel or Q/E weapon, RMB spray, "
+               "1-5 spray material, "
                "N normals, P pause, R reset, Esc quit.")
     parser.add_argument("--width", type=int, default=1280, help="window width (px), default 1280")
     parser.add_argument("--height", type=int, default=720, help="window height (px), default 720")
@@ -74,7 +76,8 @@ def headless_script(world_width: int, world_height: int, start_x: float):
         ahead = start_x + direction * 260 + step * direction
         return Intent(move=direction, jump=step % 45 == 0, aim_x=ahead, aim_y=world_height * 0.9,
                       fire=step % 40 == 20, spray=(step // 20) % 3 == 0,
-                      spray_material=MATERIALS[(step // 60) % len(MATERIALS)])
+                      spray_material=MATERIALS[(step // 60) % len(MATERIALS)],
+                      switch=1 if step % 40 == 39 else 0)
 
     return script
 
@@ -102,7 +105,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     import pygame
 
     from components import Player, Position
-    from systems.game import ScriptedController, entities_with, game_plugin, spawn_player
+    from systems.game import ScriptedController, active_weapon, entities_with, game_plugin, spawn_player
+    from systems.weapons import ALL_WEAPON_PLUGINS
     from systems.input import MATERIAL_KEYS, PygameController
     from systems.physics import physics_plugin
     from systems.render import Camera, Renderer, hud_lines
@@ -110,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     pygame.init()
     screen = pygame.display.set_mode((args.width, args.height))
     pygame.display.set_caption("destructible pixel terrain")
-    plugins = [physics_plugin, game_plugin]
+    plugins = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS]
     try:
         sb = build_world(args, plugins)
     except (ValueError, OSError) as error:
@@ -121,14 +125,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     renderer = Renderer(sb, args.width, args.height)
     keyboard = PygameController(camera.screen_to_world)
 
-    def reset(sandbox) -> None:
+    def reset(sandbox) -> int:
         start_x = sandbox.terrain.width / 4
         source = (ScriptedController(headless_script(sandbox.terrain.width, sandbox.terrain.height, start_x))
                   if args.headless else keyboard)
-        spawn_player(sandbox, start_x, 8, source)
+        return spawn_player(sandbox, start_x, 8, source)
 
     try:
-        reset(sb)
+        player = reset(sb)
         paused = False
         sim_ms = 0.0
         fps = 0.0
@@ -164,9 +168,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 _, (_, position) = players[0]
                 camera.follow(position.x, position.y)
             material = keyboard.spray_material if not args.headless else "scripted"
+            weapon = active_weapon(sb, player)
+            weapon_text = "none" if weapon is None else weapon.name + (
+                "" if not weapon.magazine else
+                f" {weapon.rounds}/{weapon.magazine}" + (" reloading" if weapon.rounds == 0 else ""))
             hud = hud_lines(fps, sim_ms, renderer.render_ms, sb,
-                            [f"spray: {material}   N normals  P pause  R reset  Esc quit"
-                             + ("   [paused]" if paused else "")])
+                            [f"weapon: {weapon_text} (wheel, Q/E)   spray: {material} (1-5)   "
+                             f"N normals  P pause  R reset  Esc quit" + ("   [paused]" if paused else "")])
             renderer.draw(screen, sb, camera, hud=hud)
             pygame.display.flip()
             frame += 1

@@ -7,7 +7,9 @@ ordered by their ``after`` edges, ties broken by registration order.
 
 :func:`build_schedule` fails loudly (:class:`ScheduleError`, a ``ValueError``):
 
-* an ``after`` that names no registered system in the same or an earlier phase;
+* an ``after`` that names no registered system in the same or an earlier phase
+  (a name ending in ``?`` is optional: it orders only if that system is registered,
+  which lets two plugins that may or may not be used together agree on an order);
 * a cycle of ``after`` edges;
 * an *ambiguity*: two systems in one phase, one writing what the other reads or
   writes, with no chain of ``after`` edges between them.
@@ -104,6 +106,10 @@ def build_schedule(systems: Sequence[SystemSpec | SystemFn]) -> tuple[SystemSpec
         graph: dict[str, set[str]] = {s.name: set() for s in members}
         for spec in members:
             for dep in spec.after:
+                if dep.endswith("?"):
+                    dep = dep[:-1]
+                    if dep not in by_name:
+                        continue
                 if dep not in by_name:
                     raise ScheduleError(f"system {spec.name!r} runs after {dep!r}, which is not registered; "
                                         f"registered systems: {sorted(by_name)}")

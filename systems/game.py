@@ -16,12 +16,12 @@ bottom edges are walls for players; the sky is open.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import TYPE_CHECKING, Callable
 
 import esper
 
-from components import (Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition, Sprayer,
+from components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition, Sprayer,
                         Velocity, Weapon)
 from engine.raycast import raycast_first_hit_scalar
 from engine.schedule import Phase, system
@@ -147,6 +147,14 @@ def read_intents(sb: "Sandbox") -> None:
             setattr(intent, f.name, getattr(fresh, f.name))
 
 
+@system(phase=Phase.INPUT, reads=("intents",), writes=("arsenals",), after=("read_intents",))
+def select_weapon(sb: "Sandbox") -> None:
+    """``Intent.switch`` cycles the weapon in hand (mouse wheel, Q/E)."""
+    for _, (arsenal, intent) in esper.get_components(Arsenal, Intent):
+        if intent.switch and arsenal.weapons:
+            arsenal.active = (arsenal.active + intent.switch) % len(arsenal.weapons)
+
+
 @system(phase=Phase.INTEGRATE, reads=("intents", "terrain", "gravity"), writes=("players",))
 def move_players(sb: "Sandbox") -> None:
     """Run, jump, fall and collide every player box (Step 6)."""
@@ -203,16 +211,22 @@ def _aim(position: Position, intent: Intent) -> tuple[float, float]:
         after=("integrate", "move_bullets", "move_players"))
 def fire_weapons(sb: "Sandbox") -> None:
     """Weapons fire bullets and sprayers emit pixels toward the aim, at their rates."""
-    for _, (weapon, held) in esper.get_components(Weapon, HeldBy):
+    for weapon_entity, (weapon, held) in esper.get_components(Weapon, HeldBy):
         position, intent = _holder(held)
         if position is None:
             continue
-        while intent.fire and weapon.cooldown <= _READY:
-            ux, uy = _aim(position, intent)
-            fire_bullet(sb, position.x, position.y, ux * weapon.muzzle_speed, uy * weapon.muzzle_speed,
-                        weapon.radius, owner=held.holder)
+        arsenal = esper.try_component(held.holder, Arsenal)
+        in_hand = arsenal is None or arsenal.active_weapon() == weapon_entity
+        _reload(weapon, sb.dt)
+        firing = intent.fire and in_hand
+        while firing and weapon.cooldown <= _READY and (not weapon.magazine or weapon.rounds > 0):
+            _shoot(sb, weapon_entity, weapon, position, intent, held.holder)
             weapon.cooldown += weapon.fire_interval
-        weapon.cooldown = _tick(weapon.cooldown, sb.dt, intent.fire)
+            if weapon.magazine:
+                weapon.rounds -= 1
+                if weapon.rounds == 0:
+                    weapon.reload_left = weapon.reload_time
+        weapon.cooldown = _tick(weapon.cooldown, sb.dt, firing)
     for _, (sprayer, held) in esper.get_components(Sprayer, HeldBy):
         position, intent = _holder(held)
         if position is None:
@@ -226,6 +240,30 @@ def fire_weapons(sb: "Sandbox") -> None:
                          intent.spray_material, spread)
             sprayer.cooldown += sprayer.interval
         sprayer.cooldown = _tick(sprayer.cooldown, sb.dt, intent.spray)
+
+
+def _reload(weapon: Weapon, dt: float) -> None:
+    if weapon.magazine and weapon.rounds == 0:
+        weapon.reload_left -= dt
+        if weapon.reload_left <= _READY:
+            weapon.rounds = weapon.magazine
+            weapon.reload_left = 0.0
+
+
+def _shoot(sb: "Sandbox", weapon_entity: int, weapon: Weapon, position: Position, intent: Intent,
+           holder: int) -> None:
+    """One shot: ``pellets`` bullets, directions jittered within ±spread (seeded)."""
+    ux, uy = _aim(position, intent)
+    base = math.atan2(uy, ux)
+    traits = [c for c in esper.components_for_entity(weapon_entity) if getattr(type(c), "bullet_trait", False)]
+    jitters = sb.rng.uniform(-weapon.spread, weapon.spread, weapon.pellets) if weapon.spread else \
+        [0.0] * weapon.pellets
+    for jitter in jitters:
+        angle = base + float(jitter)
+        bullet = fire_bullet(sb, position.x, position.y, math.cos(angle) * weapon.muzzle_speed,
+                             math.sin(angle) * weapon.muzzle_speed, weapon.radius, owner=holder)
+        for trait in traits:
+            esper.add_component(bullet, replace(trait))
 
 
 def _holder(held: HeldBy) -> tuple[Position | None, Intent]:
@@ -242,7 +280,10 @@ def collide_bullets(sb: "Sandbox") -> None:
     """Raycast each bullet's step; a hit queues an explosion there and removes the bullet."""
     terrain = sb.terrain
     width, height = terrain.width, terrain.height
+    overrides = tuple(sb.bullet_overrides)
     for entity, (bullet, position, previous) in esper.get_components(Bullet, Position, PreviousPosition):
+        if overrides and any(esper.has_component(entity, kind) for kind in overrides):
+            continue  # a weapon plugin's own collision system handles this bullet
         found = raycast_first_hit_scalar(terrain.material, width, height,
                                          math.floor(previous.x), math.floor(previous.y),
                                          math.floor(position.x), math.floor(position.y))
@@ -255,7 +296,7 @@ def collide_bullets(sb: "Sandbox") -> None:
             esper.delete_entity(entity, immediate=True)
 
 
-GAME_SYSTEMS = (read_intents, move_players, move_bullets, fire_weapons, collide_bullets)
+GAME_SYSTEMS = (read_intents, select_weapon, move_players, move_bullets, fire_weapons, collide_bullets)
 
 
 def _components_state() -> bytes:
@@ -271,8 +312,10 @@ def _components_state() -> bytes:
 def game_plugin(sb: "Sandbox") -> None:
     """Register the game systems (players, weapons, bullets, spray)."""
     sb.bullet_hits = []
+    sb.bullet_overrides = set()   # bullet traits whose plugin does the collision itself
+    sb.weapon_kinds = {}          # name -> factory of a weapon entity's components
     for kind in (Position, PreviousPosition, Velocity, Intent, Controlled, Player, Bullet, HeldBy, Weapon,
-                 Sprayer):
+                 Sprayer, Arsenal):
         sb.register_component(kind)
     for fn in GAME_SYSTEMS:
         sb.add_system(fn)
@@ -292,10 +335,40 @@ def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None
         if source is not None:
             components.append(Controlled(source))  # type: ignore[arg-type]
         entity = esper.create_entity(*components)
-        # Weapons are entities of their own, held by the player.
-        esper.create_entity(weapon or Weapon(), HeldBy(entity))
+        # Weapons are entities of their own, held by the player: every registered
+        # weapon kind (weapon plugins), or a plain rifle when there are none.
+        kinds = getattr(sb, "weapon_kinds", {})
+        if weapon is not None or not kinds:
+            arsenal = [esper.create_entity(weapon or Weapon(), HeldBy(entity))]
+        else:
+            arsenal = [esper.create_entity(*factory(), HeldBy(entity)) for factory in kinds.values()]
+        esper.add_component(entity, Arsenal(arsenal))
         esper.create_entity(sprayer or Sprayer(), HeldBy(entity))
         return entity
+
+
+def register_weapon(sb: "Sandbox", name: str, factory: Callable[[], list[object]],
+                    takes_over_collision: tuple[type, ...] = ()) -> None:
+    """For weapon plugins: players spawned from now on carry a weapon made by ``factory``
+    (the components of the weapon entity: a :class:`Weapon` and any bullet traits).
+    Traits listed in ``takes_over_collision`` are skipped by :func:`collide_bullets`:
+    the plugin's own system decides where such bullets explode."""
+    if not hasattr(sb, "weapon_kinds"):
+        raise ValueError("register_weapon needs game_plugin applied first (plugins=[..., game_plugin, ...])")
+    if name in sb.weapon_kinds:
+        raise ValueError(f"a weapon named {name!r} is already registered")
+    sb.weapon_kinds[name] = factory
+    sb.bullet_overrides.update(takes_over_collision)
+    for component in factory():
+        sb.register_component(type(component))
+
+
+def active_weapon(sb: "Sandbox", player: int) -> Weapon | None:
+    """The weapon in ``player``'s hand."""
+    with sb.world():
+        arsenal = esper.try_component(player, Arsenal)
+        weapon_entity = arsenal.active_weapon() if arsenal else None
+        return esper.try_component(weapon_entity, Weapon) if weapon_entity is not None else None
 
 
 def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, tuple[object, ...]]]:
@@ -312,4 +385,5 @@ def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
 
 __all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "box_blocked", "collide_bullets",
            "entities_with", "fire_bullet", "fire_weapons", "game_plugin", "move_bullets", "move_players",
-           "player_box", "push_out", "read_intents", "spawn_player"]
+           "player_box", "push_out", "read_intents", "register_weapon", "active_weapon", "select_weapon",
+           "spawn_player"]

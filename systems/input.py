@@ -26,7 +26,15 @@ class PygameController:
     screen_to_world: Callable[[int, int], tuple[float, float]]
     spray_material: str = "sand"
     enabled: bool = True
+    pending_switch: int = 0   # wheel / Q,E presses since the last step (events, not held keys)
     _last: Intent = field(default_factory=Intent)
+
+    def handle_event(self, event: pygame.event.Event) -> None:
+        """Feed discrete events that pick weapons: mouse wheel, Q (previous), E (next)."""
+        if event.type == pygame.MOUSEWHEEL and event.y:
+            self.pending_switch += -1 if event.y > 0 else 1
+        elif event.type == pygame.KEYDOWN and event.key in (pygame.K_q, pygame.K_e):
+            self.pending_switch += -1 if event.key == pygame.K_q else 1
 
     def intent(self, sandbox: object, entity: int) -> Intent:
         if not self.enabled:
@@ -37,7 +45,8 @@ class PygameController:
         move = int(keys[pygame.K_d] or keys[pygame.K_RIGHT]) - int(keys[pygame.K_a] or keys[pygame.K_LEFT])
         self._last = Intent(move=move, jump=bool(keys[pygame.K_w] or keys[pygame.K_SPACE] or keys[pygame.K_UP]),
                             aim_x=aim_x, aim_y=aim_y, fire=bool(buttons[0]), spray=bool(buttons[2]),
-                            spray_material=self.spray_material)
+                            spray_material=self.spray_material, switch=self.pending_switch)
+        self.pending_switch = 0
         return self._last
 
 

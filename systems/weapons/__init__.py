@@ -1,0 +1,14 @@
+"""The shipped weapons, each a plugin: ``Sandbox(plugins=[physics_plugin, game_plugin, rifle, ...])``.
+
+A weapon plugin is a module with ``register(sandbox)`` that calls
+:func:`systems.game.register_weapon` with a factory of the weapon entity's
+components (a :class:`components.Weapon` plus any bullet traits) and adds the
+systems its traits need.  Players spawned afterwards carry every registered weapon
+in registration order; ``Intent.switch`` (mouse wheel, Q/E) picks the one in hand.
+"""
+
+from systems.weapons import bouncer, penetrator, rifle, shotgun
+
+ALL_WEAPON_PLUGINS = (rifle, shotgun, penetrator, bouncer)
+
+__all__ = ["ALL_WEAPON_PLUGINS", "bouncer", "penetrator", "rifle", "shotgun"]
