@@ -275,6 +275,12 @@ def _holder(held: HeldBy) -> tuple[Position | None, Intent]:
     return (position, intent) if position is not None and intent is not None else (None, Intent())
 
 
+def bullet_escaped(sb: "Sandbox", position: Position) -> bool:
+    """Whether a bullet has left the world (the same bounds as moving pixels use)."""
+    w, h = sb.terrain.width, sb.terrain.height
+    return position.x < 0 or position.x >= w or position.y >= h or position.y < -h
+
+
 @system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("explosions", "bullet_hits"))
 def collide_bullets(sb: "Sandbox") -> None:
     """Raycast each bullet's step; a hit queues an explosion there and removes the bullet."""
@@ -292,7 +298,7 @@ def collide_bullets(sb: "Sandbox") -> None:
             sb.explosions.append((hit_x + 0.5, hit_y + 0.5, bullet.radius, bullet.debris_speed))
             sb.bullet_hits.append((hit_x, hit_y))
             esper.delete_entity(entity, immediate=True)
-        elif position.x < 0 or position.x >= width or position.y >= height or position.y < -height:
+        elif bullet_escaped(sb, position):
             esper.delete_entity(entity, immediate=True)
 
 
@@ -385,5 +391,5 @@ def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
 
 __all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "box_blocked", "collide_bullets",
            "entities_with", "fire_bullet", "fire_weapons", "game_plugin", "move_bullets", "move_players",
-           "player_box", "push_out", "read_intents", "register_weapon", "active_weapon", "select_weapon",
+           "bullet_escaped", "player_box", "push_out", "read_intents", "register_weapon", "active_weapon", "select_weapon",
            "spawn_player"]

@@ -15,7 +15,7 @@ import esper
 from components import Bouncing, Bullet, Position, PreviousPosition, Velocity, Weapon
 from engine.raycast import raycast_first_hit_scalar
 from engine.schedule import Phase, system
-from systems.game import register_weapon
+from systems.game import bullet_escaped, register_weapon
 
 BOUNCES = 5
 
@@ -36,7 +36,7 @@ def collide_bouncing(sb) -> None:
         found = raycast_first_hit_scalar(terrain.material, w, h, math.floor(previous.x), math.floor(previous.y),
                                          math.floor(position.x), math.floor(position.y))
         if found is None:
-            if position.x < 0 or position.x >= w or position.y >= h or position.y < -h:
+            if bullet_escaped(sb, position):
                 esper.delete_entity(entity, immediate=True)
             continue
         step, hit_x, hit_y, prev_x, prev_y = found

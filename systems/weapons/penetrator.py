@@ -15,7 +15,7 @@ import numpy as np
 from components import Bullet, Penetrating, Position, PreviousPosition, Weapon
 from engine.raycast import bresenham_points
 from engine.schedule import Phase, system
-from systems.game import register_weapon
+from systems.game import bullet_escaped, register_weapon
 
 DEPTH = 40
 
@@ -45,8 +45,7 @@ def collide_penetrating(sb) -> None:
             esper.delete_entity(entity, immediate=True)
             continue
         trait.depth -= len(solid)
-        w, h = terrain.width, terrain.height
-        if position.x < 0 or position.x >= w or position.y >= h or position.y < -h:
+        if bullet_escaped(sb, position):
             esper.delete_entity(entity, immediate=True)
 
 
