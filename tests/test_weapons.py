@@ -6,7 +6,6 @@ import math
 from dataclasses import dataclass
 
 import esper
-import numpy as np
 
 from components import Bouncing, Bullet, Intent, Penetrating, Position, Weapon
 from engine import Sandbox
