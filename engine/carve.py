@@ -3,7 +3,8 @@
 A cell ``(i, j)`` is in the blast when its centre is strictly inside the radius:
 ``(i + 0.5 - x)² + (j + 0.5 - y)² < r²``.  Each solid cell in the blast draws one
 uniform number (in row-major order); it stays when the number is below its
-material's strength (so strength 1.0 never moves).  The removed cells are grouped
+strength -- the cell's own override (``Terrain.cell_strength``) where set, else its
+material's -- so strength 1.0 never moves.  The removed cells are grouped
 by destruction block (``N×N`` cells aligned to the world grid) *and* material, so
 mass is conserved per material; each group becomes one moving pixel of mass
 ``count``, placed at the centre of its first removed cell (always air now), with
@@ -100,7 +101,11 @@ def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, rad
     else:
         candidates = np.zeros(0, dtype=np.int64)
     draws = rng.random(len(candidates))
-    stays = draws < strength_column[terrain.material[candidates]]
+    strength = strength_column[terrain.material[candidates]]
+    if terrain.cell_strength is not None:
+        own = terrain.cell_strength[candidates]
+        strength = np.where(np.isnan(own), strength, own)  # float64: own converts exactly
+    stays = draws < strength
     removed = candidates[~stays]
     material = terrain.material[removed]
     colour = terrain.colour[removed]
@@ -152,9 +157,15 @@ def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: flo
                     candidates.append(x_pos + y_pos * width)
     draws = rng.random(len(candidates)).tolist()
     groups: dict[int, list[int]] = {}
+    cell_strength = terrain.cell_strength
     for cell, draw in zip(candidates, draws):
         material = int(terrain.material[cell])
-        if draw < strength_column[material]:
+        strength = float(strength_column[material])
+        if cell_strength is not None:
+            own = float(cell_strength[cell])  # a Python float: compared in float64, as numpy does
+            if not math.isnan(own):
+                strength = own
+        if draw < strength:
             continue
         cx, cy = cell % width, cell // width
         key = ((cy // resolution) * (-(-width // resolution)) + cx // resolution) * 256 + material

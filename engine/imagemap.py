@@ -5,6 +5,10 @@ when it is not transparent (alpha > 0).  Images without an alpha channel -- most
 Worms-style maps -- use a key colour for air instead (black unless told).  An
 optional material mask of the same size names each solid pixel's material by
 colour (the seed's Step 1 mask approach).
+
+A *property mask* (:func:`read_property_mask`) is the same idea for the physics
+numbers: an RGBA image of the terrain's size whose pixels override, per cell, how
+the static pixel there treats hits and blasts.
 """
 
 from __future__ import annotations
@@ -15,12 +19,14 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from engine.materials import AIR, MaterialTable, unpack_bgra
-from engine.png import read_png
+from engine.png import PNGError, read_png
 
 if TYPE_CHECKING:
     from engine.terrain import Terrain
 
 DEFAULT_AIR_COLOUR = (0, 0, 0)
+PROPERTY_STICKINESS_STEP = 10.0  # px/s per unit of the red channel (0..254 -> 0..2540 px/s)
+PROPERTY_STICKINESS_INFINITE = 255  # red 255: infinite stickiness (everything sticks, glue)
 
 
 def _check_rgb(name: str, value: Sequence[int]) -> tuple[int, int, int]:
@@ -89,3 +95,49 @@ def load_terrain_png(cls: type["Terrain"], path: str | os.PathLike[str], materia
     terrain = cls.from_rgba(rgba, materials, solid=solid, material=ids)
     terrain.source = f"{os.fspath(path)}: {solid_rule(has_alpha, key)}"
     return terrain
+
+
+def decode_property_mask(rgba: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Flat float32 (stickiness, bounciness, strength) overrides of an (h, w, 4) RGBA image.
+
+    The encoding, per pixel (NaN = no override):
+
+    * alpha 0: no override of any property for that pixel (an image without alpha
+      overrides every pixel);
+    * R: surface stickiness, ``R * 10`` px/s for 0..254 (0..2540 px/s), 255 = infinite
+      (every pixel that hits the cell sticks, as on glue);
+    * G: surface bounciness ``G / 255`` (0..1);
+    * B: strength ``B / 255`` (0..1; 255 is indestructible).
+    """
+    rgba = np.asarray(rgba, dtype=np.uint8)
+    if rgba.ndim != 3 or rgba.shape[2] != 4:
+        raise ValueError(f"rgba must have shape (height, width, 4), got {rgba.shape}")
+    flat = rgba.reshape(-1, 4)
+    none = flat[:, 3] == 0
+    red = flat[:, 0].astype(np.float64)
+    stickiness = np.where(flat[:, 0] == PROPERTY_STICKINESS_INFINITE, np.inf, red * PROPERTY_STICKINESS_STEP)
+    bounciness = flat[:, 1] / 255.0
+    strength = flat[:, 2] / 255.0
+    out = []
+    for values in (stickiness, bounciness, strength):
+        values = values.astype(np.float32)
+        values[none] = np.nan
+        out.append(values)
+    return out[0], out[1], out[2]
+
+
+def read_property_mask(path: str | os.PathLike[str], width: int, height: int,
+                       argument: str = "path") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Read a property-mask PNG for a ``width`` x ``height`` terrain (see :func:`decode_property_mask`).
+
+    Raises ``ValueError`` naming ``argument`` if the file is not a valid PNG or its
+    size is not the terrain's; errors opening the file propagate as ``OSError``.
+    """
+    try:
+        rgba, _ = read_png(path)
+    except PNGError as error:
+        raise ValueError(f"{argument} must be a property-mask PNG, but {error}") from error
+    if rgba.shape[:2] != (height, width):
+        raise ValueError(f"{argument} {os.fspath(path)!r} is {rgba.shape[1]}x{rgba.shape[0]} but the "
+                         f"terrain is {width}x{height}; a property mask must match the terrain's size")
+    return decode_property_mask(rgba)

@@ -11,8 +11,22 @@ three numbers the physics reads:
 * ``strength`` -- the chance (0..1) that an explosion leaves a static pixel of
   this material in place; 1.0 is indestructible.
 
+``stickiness`` may be ``math.inf`` (a pixel that sticks at any speed, like glue).
+Two optional *surface* numbers say how a static pixel of the material treats the
+pixels that hit it; when set they replace, for that hit, the moving pixel's own:
+
+* ``surface_stickiness`` -- a pixel that hits this material sticks when slower than
+  this (px/s, ``>= 0``, may be ``math.inf``: everything sticks to glue);
+* ``surface_bounciness`` -- the factor (0..1) a bounce off this material scales the
+  reflected velocity by.
+
+``None`` (the default) means "no surface rule": the moving pixel's own stickiness
+and bounciness decide, as before.  A per-cell override (``Terrain.cell_stickiness``,
+``Terrain.cell_bounciness``, loaded from a property mask) beats both.
+
 The physics reads the numbers as columns (``stickiness_column`` ...) indexed by
-material id, so a lookup for many pixels is one fancy index.
+material id, so a lookup for many pixels is one fancy index; the surface columns
+hold NaN where a material sets no surface rule.
 """
 
 from __future__ import annotations
@@ -56,6 +70,8 @@ class Material:
     stickiness: float = 1500.0
     bounciness: float = 0.85
     strength: float = 0.0
+    surface_stickiness: float | None = None  # how a static pixel of it treats hits; None = no rule
+    surface_bounciness: float | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.id, int) and 0 <= self.id < MAX_MATERIALS):
@@ -67,12 +83,26 @@ class Material:
         for colour in self.palette:
             if not (isinstance(colour, int) and 0 <= colour < 2**32):
                 raise ValueError(f"palette colours must be packed uint32 ints, got {colour!r}")
-        if not (math.isfinite(self.stickiness) and self.stickiness >= 0):
-            raise ValueError(f"stickiness must be a finite speed >= 0 px/s, got {self.stickiness!r}")
-        if not (math.isfinite(self.bounciness) and 0.0 <= self.bounciness <= 1.0):
+        if not (_is_number(self.stickiness) and self.stickiness >= 0):
+            raise ValueError(f"stickiness must be a speed >= 0 px/s (math.inf: sticks at any speed), "
+                             f"got {self.stickiness!r}")
+        if not (_is_number(self.bounciness) and 0.0 <= self.bounciness <= 1.0):
             raise ValueError(f"bounciness must be in 0..1, got {self.bounciness!r}")
-        if not (math.isfinite(self.strength) and 0.0 <= self.strength <= 1.0):
+        if not (_is_number(self.strength) and 0.0 <= self.strength <= 1.0):
             raise ValueError(f"strength must be in 0..1, got {self.strength!r}")
+        if self.surface_stickiness is not None \
+                and not (_is_number(self.surface_stickiness) and self.surface_stickiness >= 0):
+            raise ValueError(f"surface_stickiness must be None or a speed >= 0 px/s (math.inf: "
+                             f"everything sticks), got {self.surface_stickiness!r}")
+        if self.surface_bounciness is not None \
+                and not (_is_number(self.surface_bounciness) and 0.0 <= self.surface_bounciness <= 1.0):
+            raise ValueError(f"surface_bounciness must be None or in 0..1, got {self.surface_bounciness!r}")
+
+
+def _is_number(value: object) -> bool:
+    """A real number that is not NaN (infinities pass; range checks follow)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+        and not math.isnan(value)
 
 
 def _default_materials() -> list[Material]:
@@ -101,6 +131,9 @@ class MaterialTable:
         self.stickiness_column = np.zeros(MAX_MATERIALS, dtype=np.float64)
         self.bounciness_column = np.zeros(MAX_MATERIALS, dtype=np.float64)
         self.strength_column = np.zeros(MAX_MATERIALS, dtype=np.float64)
+        # NaN = the material sets no surface rule (the moving pixel's own number decides).
+        self.surface_stickiness_column = np.full(MAX_MATERIALS, np.nan, dtype=np.float64)
+        self.surface_bounciness_column = np.full(MAX_MATERIALS, np.nan, dtype=np.float64)
         for material in _default_materials() if materials is None else materials:
             self.register(material)
         if AIR not in self._by_id:
@@ -119,6 +152,10 @@ class MaterialTable:
         self.stickiness_column[material.id] = material.stickiness
         self.bounciness_column[material.id] = material.bounciness
         self.strength_column[material.id] = material.strength
+        self.surface_stickiness_column[material.id] = (np.nan if material.surface_stickiness is None
+                                                       else material.surface_stickiness)
+        self.surface_bounciness_column[material.id] = (np.nan if material.surface_bounciness is None
+                                                       else material.surface_bounciness)
         return material
 
     def resolve(self, material: int | str, argument: str = "material") -> int:

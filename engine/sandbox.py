@@ -352,6 +352,9 @@ class Sandbox:
         digest.update(repr(self.rng.bit_generator.state).encode())
         digest.update(self.terrain.material.tobytes())
         digest.update(self.terrain.colour.tobytes())
+        for name, override in self.terrain.property_overrides().items():  # only when allocated
+            digest.update(name.encode())
+            digest.update(override.tobytes())
         for name, column in self.pixels.snapshot().items():
             digest.update(name.encode())
             digest.update(column.tobytes())
@@ -422,10 +425,33 @@ class Sandbox:
 
     @classmethod
     def from_png(cls, path: str, *, mask: str | None = None, material: int | str = "dirt",
-                 air_colour: Sequence[int] | None = None, **options: object) -> "Sandbox":
-        """A sandbox the size of a PNG image whose non-transparent pixels are solid."""
+                 air_colour: Sequence[int] | None = None, properties: str | None = None,
+                 **options: object) -> "Sandbox":
+        """A sandbox the size of a PNG image whose non-transparent pixels are solid.
+
+        ``properties`` is an optional property-mask PNG of the same size (per-cell
+        surface stickiness, bounciness and strength; see :meth:`load_property_mask`).
+        """
         materials = options.get("materials")
         table = materials if isinstance(materials, MaterialTable) else MaterialTable()
         terrain = Terrain.from_png(path, table, mask=mask, material=material, air_colour=air_colour)
+        from engine.imagemap import read_property_mask  # read and checked before a sandbox exists
+        overrides = None if properties is None else \
+            read_property_mask(properties, terrain.width, terrain.height, "properties")
         options["materials"] = table
-        return cls.from_terrain(terrain, **options)
+        sandbox = cls.from_terrain(terrain, **options)
+        if overrides is not None:
+            sandbox.terrain.set_property_overrides(*overrides)
+        return sandbox
+
+    def load_property_mask(self, path: str) -> int:
+        """Replace the per-cell overrides with a property-mask PNG of the world's size.
+
+        Per pixel: alpha 0 = no override; R = surface stickiness (0..254 -> 0..2540 px/s,
+        255 = infinite, like glue); G = surface bounciness (G/255); B = strength (B/255).
+        Overrides on air cells are dropped, and any later write of a cell (paint, carve,
+        deposit) resets it to its material's values.  Returns the solid cells overridden.
+        A file that is not a PNG, or of another size, raises ``ValueError`` naming
+        ``path`` and leaves the sandbox unchanged.
+        """
+        return self.terrain.load_property_mask(path, "path")

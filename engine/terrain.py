@@ -9,6 +9,14 @@ three derived things exact and cheap to ask:
 * a coarse occupancy grid of 8×8 blocks with a summed-area table, which answers
   "is anything solid in this box?" in O(1) per box (the raycast's broad phase);
 * dirty 64×64 tiles, for renderers that re-upload only what changed.
+
+Optional per-cell property overrides (the seed's Step 1 mask approach, for physics
+numbers): ``cell_stickiness``, ``cell_bounciness`` and ``cell_strength`` are ``None``
+until something sets them, then flat float32 arrays where NaN means "use the
+material's value".  They belong to static pixels: they are NaN on every air cell,
+and :meth:`Terrain.write` resets every written cell to NaN (a carved, painted or
+newly deposited pixel has its material's defaults).  :meth:`Terrain.load_property_mask`
+loads them from a PNG (see :func:`engine.imagemap.read_property_mask`).
 """
 
 from __future__ import annotations
@@ -24,6 +32,8 @@ from engine.normals import DEFAULT_NORMAL_RADIUS, check_radius, normal_scalar, n
 OCCUPANCY_BLOCK = 8
 _BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
 TILE_SIZE = 64
+OVERRIDE_NAMES = ("cell_stickiness", "cell_bounciness", "cell_strength")
+OVERRIDE_DTYPE = np.float32
 MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
 
 
@@ -54,6 +64,11 @@ class Terrain:
         self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
         self.revision = 0  # bumped by every write (a cheap 'terrain may have changed' flag)
         self.source = "blank"  # where the pixels came from (for messages)
+        # Per-cell overrides, allocated on first use (NaN = the material's value):
+        # surface stickiness / bounciness for pixels that hit the cell, and strength.
+        self.cell_stickiness: np.ndarray | None = None
+        self.cell_bounciness: np.ndarray | None = None
+        self.cell_strength: np.ndarray | None = None
 
     # ---------------------------------------------------------------- queries
     @property
@@ -169,6 +184,13 @@ class Terrain:
             self._summed_area_stale = True
         self.material[flat_index] = new_material
         self.colour[flat_index] = np.where(new_material != 0, new_colour, 0)
+        # A written cell has its material's defaults (costs nothing without overrides).
+        if self.cell_stickiness is not None:
+            self.cell_stickiness[flat_index] = np.nan
+        if self.cell_bounciness is not None:
+            self.cell_bounciness[flat_index] = np.nan
+        if self.cell_strength is not None:
+            self.cell_strength[flat_index] = np.nan
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
         self.revision += 1
 
@@ -182,7 +204,116 @@ class Terrain:
             raise ValueError(f"colour must have shape {self.shape} (height, width), got {colour.shape}")
         self.material[:] = material.reshape(-1)
         self.colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
+        self.clear_property_overrides()  # every cell was written
         self._rebuild_counts()
+
+    # ------------------------------------------------- per-cell overrides
+    def property_overrides(self) -> dict[str, np.ndarray]:
+        """The allocated override arrays by name (empty when the world has none)."""
+        return {name: array for name in OVERRIDE_NAMES if (array := getattr(self, name)) is not None}
+
+    def clear_property_overrides(self) -> None:
+        """Drop every per-cell override (all cells use their material's values)."""
+        self.cell_stickiness = self.cell_bounciness = self.cell_strength = None
+
+    def _check_override(self, name: str, values: object, shape: tuple[int, ...]) -> np.ndarray:
+        """``values`` as a float array of ``shape`` (NaN = no override), range-checked like a Material."""
+        array = np.asarray(values)
+        if array.dtype.kind not in "fiu":
+            raise ValueError(f"{name} must be numbers (NaN = no override), got {array.dtype} values")
+        if array.dtype.kind != "f":
+            array = array.astype(np.float64)
+        try:
+            array = np.broadcast_to(array, shape)  # float32 input stays float32 (no widened copy)
+        except ValueError:
+            raise ValueError(f"{name} must be numbers broadcastable to shape {shape}, "
+                             f"got {np.shape(values)!r}") from None
+        given = array[~np.isnan(array)]
+        if name == "stickiness":
+            bad = given < 0
+            accepted = "a speed >= 0 px/s, inf (everything sticks) or NaN (no override)"
+        else:
+            bad = ~((given >= 0) & (given <= 1))
+            accepted = "in 0..1 or NaN (no override)"
+        if bad.any():
+            raise ValueError(f"{name} must be {accepted}, got e.g. {given[bad][0]!r}")
+        return array
+
+    def set_property_overrides(self, stickiness: np.ndarray | None = None,
+                               bounciness: np.ndarray | None = None,
+                               strength: np.ndarray | None = None) -> int:
+        """Replace all per-cell overrides with flat (or (height, width)) arrays; NaN = none.
+
+        ``None`` for an argument means no overrides of that property.  Values on air
+        cells are dropped (overrides belong to static pixels), and a property left with
+        no override at all is not allocated.  Validates everything before changing
+        anything; returns the number of solid cells with at least one override.
+        """
+        size = self.width * self.height
+        checked = {}
+        for name, values in (("stickiness", stickiness), ("bounciness", bounciness),
+                             ("strength", strength)):
+            if values is None:
+                checked[name] = None
+                continue
+            if np.size(values) not in (1, size) or np.ndim(values) not in (0, 1, 2) \
+                    or (np.ndim(values) == 2 and np.shape(values) != self.shape):
+                raise ValueError(f"{name} must be a flat array of {size} cells or a {self.shape} "
+                                 f"(height, width) array, got shape {np.shape(values)!r}")
+            checked[name] = self._check_override(name, np.reshape(values, -1) if np.ndim(values) else values,
+                                                 (size,))
+        air = self.material == 0
+        overridden = np.zeros(size, dtype=bool)
+        arrays: dict[str, np.ndarray | None] = {}
+        for name, values in checked.items():
+            if values is None:
+                arrays[name] = None
+                continue
+            array = values.astype(OVERRIDE_DTYPE)
+            array[air] = np.nan
+            given = ~np.isnan(array)
+            arrays[name] = array if given.any() else None
+            overridden |= given
+        self.cell_stickiness = arrays["stickiness"]
+        self.cell_bounciness = arrays["bounciness"]
+        self.cell_strength = arrays["strength"]
+        return int(np.count_nonzero(overridden))
+
+    def override_cells(self, flat_index: np.ndarray | int, *, stickiness: object = None,
+                       bounciness: object = None, strength: object = None) -> int:
+        """Set per-cell overrides of some cells (a value, or one per cell; NaN clears).
+
+        Only solid cells take overrides (air cells in ``flat_index`` are skipped);
+        arrays are allocated on first use.  Returns the number of solid cells touched.
+        """
+        flat_index = np.asarray(flat_index, dtype=np.int64).reshape(-1)
+        size = self.width * self.height
+        if ((flat_index < 0) | (flat_index >= size)).any():
+            raise ValueError(f"flat_index must be cell indices in 0..{size - 1}")
+        values = {name: self._check_override(name, v, flat_index.shape)
+                  for name, v in (("stickiness", stickiness), ("bounciness", bounciness),
+                                  ("strength", strength)) if v is not None}
+        solid = self.material[flat_index] != 0
+        cells = flat_index[solid]
+        for name, given in values.items():
+            attribute = "cell_" + name
+            array = getattr(self, attribute)
+            if array is None:
+                array = np.full(size, np.nan, dtype=OVERRIDE_DTYPE)
+                setattr(self, attribute, array)
+            array[cells] = given[solid]
+        return int(len(cells))
+
+    def load_property_mask(self, path: str | os.PathLike[str], argument: str = "path") -> int:
+        """Replace the per-cell overrides with those of a property-mask PNG of this size.
+
+        See :func:`engine.imagemap.read_property_mask` for the encoding.  Raises
+        ``ValueError`` naming ``argument`` (terrain unchanged) if the file is not a PNG
+        or its size differs; returns the number of solid cells with overrides.
+        """
+        from engine.imagemap import read_property_mask
+        stickiness, bounciness, strength = read_property_mask(path, self.width, self.height, argument)
+        return self.set_property_overrides(stickiness, bounciness, strength)
 
     def _rebuild_counts(self) -> None:
         self._solid_by_material = np.bincount(self.material, minlength=256).astype(np.int64)
@@ -206,6 +337,9 @@ class Terrain:
                                 OCCUPANCY_BLOCK).sum(axis=(1, 3)).reshape(-1)
         assert (blocks == self._block_solid).all(), "occupancy blocks drifted"
         assert (self.colour[self.material == 0] == 0).all(), "air cells must have colour 0"
+        for name, array in self.property_overrides().items():
+            assert array.shape == self.material.shape, f"{name} has the wrong size"
+            assert np.isnan(array[self.material == 0]).all(), f"{name} overrides an air cell"
 
     # ------------------------------------------------------------ factories
     @classmethod

@@ -10,10 +10,14 @@ Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
 
 * integration is semi-implicit Euler: ``v += g*dt`` then ``p += v*dt``;
 * the ray runs from the cell of the previous position to the cell of the new one;
-* a hit slower than the pixel's material stickiness deposits its mass at the last
-  empty cell; a faster one is put at that cell, reflected about the surface normal
-  at the hit cell and scaled by the material's bounciness (a degenerate normal is
-  replaced by the reverse of the velocity);
+* a hit slower than its stickiness threshold deposits its mass at the last empty
+  cell; a faster one is put at that cell, reflected about the surface normal at the
+  hit cell and scaled by its bounciness (a degenerate normal is replaced by the
+  reverse of the velocity);
+* the threshold and the bounciness of a hit are, first found wins: the hit cell's
+  per-cell override (``Terrain.cell_stickiness`` / ``cell_bounciness``), the hit
+  cell's material's ``surface_stickiness`` / ``surface_bounciness``, the moving
+  pixel's material's ``stickiness`` / ``bounciness`` (NaN / None = not set);
 * a pixel whose ray starts inside solid (terrain appeared under it) moves to the
   nearest free cell and keeps its velocity;
 * a pixel that ends a step left of, right of or below the world, or more than one
@@ -123,9 +127,20 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
     material = pixels.column("material")
     speed = np.sqrt(vx * vx + vy * vy)
     started_inside = contacts.hit & (contacts.step == 0)
-    moved_hit = contacts.hit & (contacts.step > 0)
-    sticks = moved_hit & (speed < materials.stickiness_column[material])
-    bounces = np.flatnonzero(moved_hit & ~sticks)
+    hits = np.flatnonzero(contacts.hit & (contacts.step > 0))
+    # The surface rules: per-cell override, else the hit material's surface value,
+    # else the moving pixel's own (NaN = not set; float32 overrides widen exactly).
+    hit_cells = contacts.hit_x[hits] + contacts.hit_y[hits] * terrain.width
+    hit_material = terrain.material[hit_cells]
+    threshold = _prefer(materials.stickiness_column[material[hits]],
+                        materials.surface_stickiness_column[hit_material])
+    if terrain.cell_stickiness is not None:
+        threshold = _prefer(threshold, terrain.cell_stickiness[hit_cells])
+    stick_hit = speed[hits] < threshold
+    sticks = np.zeros(len(pixels), dtype=bool)
+    sticks[hits[stick_hit]] = True
+    bounce_hit = ~stick_hit
+    bounces = hits[bounce_hit]
     if len(bounces):
         nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height,
                                      contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius)
@@ -138,7 +153,10 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
         approaching = dot < 0
         rvx = np.where(approaching, bvx - 2.0 * dot * nx, bvx)
         rvy = np.where(approaching, bvy - 2.0 * dot * ny, bvy)
-        bounciness = materials.bounciness_column[material[bounces]]
+        bounciness = _prefer(materials.bounciness_column[material[bounces]],
+                             materials.surface_bounciness_column[hit_material[bounce_hit]])
+        if terrain.cell_bounciness is not None:
+            bounciness = _prefer(bounciness, terrain.cell_bounciness[hit_cells[bounce_hit]])
         vx[bounces] = rvx * bounciness
         vy[bounces] = rvy * bounciness
         x[bounces] = contacts.prev_x[bounces] + 0.5
@@ -159,6 +177,16 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
         _keep_in_flight(sb, stickers[left > 0], left[left > 0])
     if gone.any():
         pixels.keep(~gone)
+
+
+def _prefer(base: np.ndarray, override: np.ndarray) -> np.ndarray:
+    """``override`` where it is set (not NaN), else ``base`` (float64)."""
+    return np.where(np.isnan(override), base, override)
+
+
+def _prefer_scalar(base: float, override: float) -> float:
+    """Scalar twin of :func:`_prefer` (Python floats: compared and multiplied in float64)."""
+    return base if math.isnan(override) else override
 
 
 def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
@@ -191,7 +219,13 @@ def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
             continue
         pvx, pvy = float(vx[i]), float(vy[i])
         speed = math.sqrt(pvx * pvx + pvy * pvy)
-        if speed < materials.stickiness_column[material[i]]:
+        cell = int(contacts.hit_x[i]) + int(contacts.hit_y[i]) * width
+        hit_material = int(terrain.material[cell])
+        threshold = _prefer_scalar(float(materials.stickiness_column[material[i]]),
+                                   float(materials.surface_stickiness_column[hit_material]))
+        if terrain.cell_stickiness is not None:
+            threshold = _prefer_scalar(threshold, float(terrain.cell_stickiness[cell]))
+        if speed < threshold:
             stickers.append(i)
             keep[i] = False
             continue
@@ -202,7 +236,10 @@ def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
         dot = pvx * nx + pvy * ny
         if dot < 0:
             pvx, pvy = pvx - 2.0 * dot * nx, pvy - 2.0 * dot * ny
-        bounciness = float(materials.bounciness_column[material[i]])
+        bounciness = _prefer_scalar(float(materials.bounciness_column[material[i]]),
+                                    float(materials.surface_bounciness_column[hit_material]))
+        if terrain.cell_bounciness is not None:
+            bounciness = _prefer_scalar(bounciness, float(terrain.cell_bounciness[cell]))
         vx[i] = pvx * bounciness
         vy[i] = pvy * bounciness
         x[i] = int(contacts.prev_x[i]) + 0.5
