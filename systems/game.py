@@ -207,10 +207,10 @@ def _aim(position: Position, intent: Intent) -> tuple[float, float]:
     return (1.0, 0.0) if length == 0 else (dx / length, dy / length)
 
 
-@system(phase=Phase.INTEGRATE, reads=("intents", "players"), writes=("bullets", "pixels", "weapons"),
-        after=("integrate", "move_bullets", "move_players"))
+@system(phase=Phase.INTEGRATE, reads=("intents", "players"), writes=("bullets", "weapons", "rng"),
+        after=("move_bullets", "move_players?"))
 def fire_weapons(sb: "Sandbox") -> None:
-    """Weapons fire bullets and sprayers emit pixels toward the aim, at their rates."""
+    """Weapons fire bullets toward the holder's aim, at their rate and from their magazine."""
     for weapon_entity, (weapon, held) in esper.get_components(Weapon, HeldBy):
         position, intent = _holder(held)
         if position is None:
@@ -227,6 +227,12 @@ def fire_weapons(sb: "Sandbox") -> None:
                 if weapon.rounds == 0:
                     weapon.reload_left = weapon.reload_time
         weapon.cooldown = _tick(weapon.cooldown, sb.dt, firing)
+
+
+@system(phase=Phase.INTEGRATE, reads=("intents", "players"), writes=("pixels", "sprayers", "rng"),
+        after=("integrate", "fire_weapons?", "move_players?"))
+def fire_sprayers(sb: "Sandbox") -> None:
+    """Sprayers emit a stream of moving pixels toward the holder's aim, at their rate."""
     for _, (sprayer, held) in esper.get_components(Sprayer, HeldBy):
         position, intent = _holder(held)
         if position is None:
@@ -302,7 +308,8 @@ def collide_bullets(sb: "Sandbox") -> None:
             esper.delete_entity(entity, immediate=True)
 
 
-GAME_SYSTEMS = (read_intents, select_weapon, move_players, move_bullets, fire_weapons, collide_bullets)
+GAME_SYSTEMS = (read_intents, select_weapon, move_players, move_bullets, fire_weapons, fire_sprayers,
+                collide_bullets)
 
 
 def _components_state() -> bytes:
@@ -315,17 +322,27 @@ def _components_state() -> bytes:
     return "\n".join(parts).encode()
 
 
-def game_plugin(sb: "Sandbox") -> None:
-    """Register the game systems (players, weapons, bullets, spray)."""
+def game_setup(sb: "Sandbox") -> None:
+    """The game layer's resources and components, without systems (idempotent).
+
+    Scenes use it to add only the game systems their effects call for.
+    """
+    if hasattr(sb, "weapon_kinds"):
+        return
     sb.bullet_hits = []
     sb.bullet_overrides = set()   # bullet traits whose plugin does the collision itself
     sb.weapon_kinds = {}          # name -> factory of a weapon entity's components
     for kind in (Position, PreviousPosition, Velocity, Intent, Controlled, Player, Bullet, HeldBy, Weapon,
                  Sprayer, Arsenal):
         sb.register_component(kind)
+    sb.state_parts.append(_components_state)
+
+
+def game_plugin(sb: "Sandbox") -> None:
+    """Register the game systems (players, weapons, bullets, spray)."""
+    game_setup(sb)
     for fn in GAME_SYSTEMS:
         sb.add_system(fn)
-    sb.state_parts.append(_components_state)
 
 
 def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None,
@@ -359,8 +376,7 @@ def register_weapon(sb: "Sandbox", name: str, factory: Callable[[], list[object]
     (the components of the weapon entity: a :class:`Weapon` and any bullet traits).
     Traits listed in ``takes_over_collision`` are skipped by :func:`collide_bullets`:
     the plugin's own system decides where such bullets explode."""
-    if not hasattr(sb, "weapon_kinds"):
-        raise ValueError("register_weapon needs game_plugin applied first (plugins=[..., game_plugin, ...])")
+    game_setup(sb)
     if name in sb.weapon_kinds:
         raise ValueError(f"a weapon named {name!r} is already registered")
     sb.weapon_kinds[name] = factory
@@ -391,5 +407,5 @@ def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
 
 __all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "box_blocked", "collide_bullets",
            "entities_with", "fire_bullet", "fire_weapons", "game_plugin", "move_bullets", "move_players",
-           "bullet_escaped", "player_box", "push_out", "read_intents", "register_weapon", "active_weapon", "select_weapon",
+           "bullet_escaped", "fire_sprayers", "player_box", "push_out", "read_intents", "register_weapon", "active_weapon", "select_weapon",
            "spawn_player"]
