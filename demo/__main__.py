@@ -1,8 +1,8 @@
 """``python -m demo``: the seed's playable demo on a world larger than the screen.
 
 WASD (or arrows) to run, W/space to jump, left click fires explosive bullets,
-mouse wheel or Q/E picks the weapon, right click sprays pixels, 1–5 pick the
-spray material, N shows surface normals,
+mouse wheel or Q/E picks the weapon, right click sprays pixels, 1–6 pick the
+spray material (sand, dirt, rock, metal, rubber, glue), N shows surface normals,
 P pauses, R resets, Esc quits.  ``--terrain FILE.png`` plays on an image instead
 of the procedural world.  With no display (or ``--headless``) a scripted player
 walks, fires and sprays under SDL's dummy driver, a screenshot is written and the
@@ -17,7 +17,7 @@ import sys
 import time
 from typing import Sequence
 
-MATERIALS = ("sand", "dirt", "rock", "metal", "sand")
+MATERIALS = ("sand", "dirt", "rock", "metal", "rubber", "glue")
 
 
 def _rgb(text: str) -> tuple[int, int, int]:
@@ -34,7 +34,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="python -m demo", description=__doc__.split("\n\n")[0].strip("`: "),
         epilog="Keys: WASD/arrows run, W/space jump, LMB fire, mouse wheel or Q/E weapon, RMB spray, "
-               "1-5 spray material, "
+               "1-6 spray material, "
                "N normals, P pause, R reset, Esc quit.")
     parser.add_argument("--width", type=int, default=1280, help="window width (px), default 1280")
     parser.add_argument("--height", type=int, default=720, help="window height (px), default 720")
@@ -106,6 +106,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from components import Player, Position
     from systems.game import ScriptedController, active_weapon, entities_with, game_plugin, spawn_player
+    from systems.materials import ALL_MATERIAL_PLUGINS
     from systems.weapons import ALL_WEAPON_PLUGINS
     from systems.input import MATERIAL_KEYS, PygameController
     from systems.physics import physics_plugin
@@ -114,7 +115,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     pygame.init()
     screen = pygame.display.set_mode((args.width, args.height))
     pygame.display.set_caption("destructible pixel terrain")
-    plugins = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS]
+    plugins = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
     try:
         sb = build_world(args, plugins)
     except (ValueError, OSError) as error:
@@ -173,7 +174,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "" if not weapon.magazine else
                 f" {weapon.rounds}/{weapon.magazine}" + (" reloading" if weapon.rounds == 0 else ""))
             hud = hud_lines(fps, sim_ms, renderer.render_ms, sb,
-                            [f"weapon: {weapon_text} (wheel, Q/E)   spray: {material} (1-5)   "
+                            [f"weapon: {weapon_text} (wheel, Q/E)   spray: {material} (1-6)   "
                              f"N normals  P pause  R reset  Esc quit" + ("   [paused]" if paused else "")])
             renderer.draw(screen, sb, camera, hud=hud)
             pygame.display.flip()

@@ -132,9 +132,14 @@ class Sandbox:
             from systems.physics import physics_plugin
             plugins = (physics_plugin,)
         self.plugins: list[str] = []
+        self._applied: list[object] = []
         self.components: dict[str, type] = {}
-        for plugin in plugins:
-            self.use(plugin)
+        try:
+            for plugin in plugins:
+                self.use(plugin)
+        except BaseException:
+            self.close()  # a plugin that fails leaves no esper world behind
+            raise
 
     # ----------------------------------------------------------- lifecycle
     def close(self) -> None:
@@ -179,11 +184,13 @@ class Sandbox:
         if not callable(register):
             raise ValueError(f"plugins must be functions fn(sandbox) or modules with register(sandbox), "
                              f"got {plugin!r}")
-        name = f"{getattr(register, '__module__', '?')}.{getattr(register, '__qualname__', repr(register))}"
-        if name in self.plugins:
+        if any(applied is plugin for applied in self._applied):
             return
-        self.plugins.append(name)
         register(self)
+        # Recorded once it succeeded, so a plugin that raised can be fixed and applied again.
+        self._applied.append(plugin)
+        self.plugins.append(f"{getattr(register, '__module__', '?')}."
+                            f"{getattr(register, '__qualname__', repr(register))}")
 
     def register_component(self, kind: type) -> type:
         """Declare a component type a plugin brings (listed in ``sandbox.components``)."""

@@ -186,3 +186,25 @@ def test_all_shipped_plugins_build_an_unambiguous_schedule():
         order = build_schedule(sb._specs)  # rebuilt from the registered specs: raises on ambiguity
         assert [s.name for s in order] == list(sb.systems)
         assert order[-1].name == "detonate"
+
+
+def test_the_schedule_of_every_shipped_plugin_together_is_unambiguous():
+    from engine.schedule import build_schedule
+    from systems.materials import ALL_MATERIAL_PLUGINS
+
+    everything = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
+    orders = []
+    for plugins in (everything, [physics_plugin, game_plugin, *reversed(ALL_WEAPON_PLUGINS),
+                                 *ALL_MATERIAL_PLUGINS]):
+        with Sandbox(64, 64, plugins=plugins) as sb:
+            orders.append(sb.systems)
+            assert [s.name for s in build_schedule(sb._specs)] == list(sb.systems)
+    # Registration order of independent plugins does not change which systems run.
+    assert sorted(orders[0]) == sorted(orders[1])
+
+
+def test_two_lambda_plugins_both_apply():
+    calls = []
+    with Sandbox(8, 8, plugins=[physics_plugin, lambda sb: calls.append(1), lambda sb: calls.append(2)]):
+        pass
+    assert calls == [1, 2]
