@@ -48,6 +48,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="material mask image of the same size (colours name materials)")
     parser.add_argument("--air-colour", type=_rgb, default=None, metavar="R,G,B",
                         help="key colour of air for images without alpha (default 0,0,0)")
+    parser.add_argument("--scene", metavar="NAME",
+                        help="build the world from a scene file (a path, or a name from --list-scenes): "
+                             "only the effects it calls for are simulated")
+    parser.add_argument("--list-scenes", action="store_true", help="list the shipped scenes and exit")
     parser.add_argument("--headless", action="store_true",
                         help="no window: a scripted player, the dummy video driver, a screenshot")
     parser.add_argument("--frames", type=int, default=180, help="frames to run headless (default 180)")
@@ -58,6 +62,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         parser.error("--frames must be at least 1")
     if args.mask and not args.terrain:
         parser.error("--mask needs --terrain")
+    if args.scene and args.terrain:
+        parser.error("--scene and --terrain exclude each other (a scene names its own terrain)")
     return args
 
 
@@ -85,6 +91,10 @@ def headless_script(world_width: int, world_height: int, start_x: float):
 def build_world(args: argparse.Namespace, plugins: list) -> "object":
     from engine import Sandbox
 
+    if args.scene:
+        sb = Sandbox.from_scene(args.scene)
+        print(f"demo: scene {sb.scene_name}: effects {', '.join(sb.effects)}; systems {', '.join(sb.systems)}")
+        return sb
     if args.terrain:
         sb = Sandbox.from_png(args.terrain, mask=args.mask, air_colour=args.air_colour,
                               seed=args.seed, plugins=plugins)
@@ -93,8 +103,21 @@ def build_world(args: argparse.Namespace, plugins: list) -> "object":
     return Sandbox.generated(args.world_width, args.world_height, seed=args.seed, plugins=plugins)
 
 
+def _print_scenes() -> None:
+    import tomllib
+
+    from systems.scenes import SCENE_DIR, list_scenes
+    for name in list_scenes():
+        data = tomllib.loads((SCENE_DIR / f"{name}.toml").read_text(encoding="utf-8"))
+        print(f"{name:12s} {data.get('description', '')}")
+        print(f"{'':12s} effects: {', '.join(data.get('effects', []))}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.list_scenes:
+        _print_scenes()
+        return 0
     if not args.headless and _no_display():
         print("demo: no display found; running headless (see --help)")
         args.headless = True
@@ -104,7 +127,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     import pygame
 
-    from components import Player, Position
+    import esper
+
+    from components import Controlled, Player, Position
     from systems.game import ScriptedController, active_weapon, entities_with, game_plugin, spawn_player
     from systems.materials import ALL_MATERIAL_PLUGINS
     from systems.weapons import ALL_WEAPON_PLUGINS
@@ -126,11 +151,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     renderer = Renderer(sb, args.width, args.height)
     keyboard = PygameController(camera.screen_to_world)
 
-    def reset(sandbox) -> int:
-        start_x = sandbox.terrain.width / 4
-        source = (ScriptedController(headless_script(sandbox.terrain.width, sandbox.terrain.height, start_x))
+    def reset(sandbox) -> int | None:
+        """The player the keyboard (or, headless, the script) drives; None if the scene has none."""
+        if sandbox.scene_name:
+            players = entities_with(sandbox, Player, Position)
+            if not players:
+                return None
+            entity, (_, position) = players[0]
+        else:
+            entity, position = None, Position(sandbox.terrain.width / 4, 8)
+        source = (ScriptedController(headless_script(sandbox.terrain.width, sandbox.terrain.height, position.x))
                   if args.headless else keyboard)
-        return spawn_player(sandbox, start_x, 8, source)
+        if entity is None:
+            return spawn_player(sandbox, position.x, position.y, source)
+        with sandbox.world():
+            esper.add_component(entity, Controlled(source))
+        return entity
 
     try:
         player = reset(sb)
@@ -155,7 +191,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     elif event.key == pygame.K_r:
                         sb.close()
                         sb = build_world(args, plugins)
-                        reset(sb)
+                        player = reset(sb)
                     elif event.key in MATERIAL_KEYS:
                         keyboard.spray_material = MATERIALS[MATERIAL_KEYS[event.key]]
             keyboard.enabled = not paused
@@ -168,13 +204,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             if players:
                 _, (_, position) = players[0]
                 camera.follow(position.x, position.y)
+            else:
+                camera.follow(sb.terrain.width / 2, sb.terrain.height / 2)
             material = keyboard.spray_material if not args.headless else "scripted"
-            weapon = active_weapon(sb, player)
+            weapon = active_weapon(sb, player) if player is not None else None
             weapon_text = "none" if weapon is None else weapon.name + (
                 "" if not weapon.magazine else
                 f" {weapon.rounds}/{weapon.magazine}" + (" reloading" if weapon.rounds == 0 else ""))
+            scene = f"scene: {sb.scene_name}   " if sb.scene_name else ""
             hud = hud_lines(fps, sim_ms, renderer.render_ms, sb,
-                            [f"weapon: {weapon_text} (wheel, Q/E)   spray: {material} (1-6)   "
+                            [f"{scene}weapon: {weapon_text} (wheel, Q/E)   spray: {material} (1-6)   "
                              f"N normals  P pause  R reset  Esc quit" + ("   [paused]" if paused else "")])
             renderer.draw(screen, sb, camera, hud=hud)
             pygame.display.flip()

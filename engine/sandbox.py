@@ -108,6 +108,9 @@ class Sandbox:
         self.normal_radius = normal_radius
         self.kernels = kernels
         self.debris = debris
+        self.bounce_enabled = True   # scenes without the "bounce" effect turn it off
+        self.effects: tuple[str, ...] = ()
+        self.scene_name = ""
         self.materials = materials if materials is not None else MaterialTable()
         self.terrain = Terrain(width, height)
         self.pixels = PixelStore()
@@ -351,6 +354,7 @@ class Sandbox:
         """A digest of everything that decides the future: same seed and calls, same hash."""
         digest = hashlib.blake2b(digest_size=16)
         header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt, self.debris,
+                  self.bounce_enabled,
                   self.clock.max_steps, tuple(self.materials),
                   self.destruction_resolution, self.normal_radius, self.clock.steps,
                   self.clock.leftover, self.ledger.created, self.ledger.destroyed,
@@ -400,6 +404,13 @@ class Sandbox:
         else:
             self.ledger.destroyed += before - after
         self._unbury()
+
+    @classmethod
+    def from_scene(cls, scene: str, *, kernels: str = "vector") -> "Sandbox":
+        """The sandbox a scene file describes (a path, or a shipped scene's name such as
+        ``"sand-rain"``): exactly the systems its effects call for.  See README "Scenes"."""
+        from systems.scenes import load_scene
+        return load_scene(scene, kernels=kernels)
 
     @classmethod
     def from_terrain(cls, terrain: Terrain, **options: object) -> "Sandbox":

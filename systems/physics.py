@@ -136,7 +136,8 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
                         materials.surface_stickiness_column[hit_material])
     if terrain.cell_stickiness is not None:
         threshold = _prefer(threshold, terrain.cell_stickiness[hit_cells])
-    stick_hit = speed[hits] < threshold
+    # A scene without the "bounce" effect sticks every hit.
+    stick_hit = (speed[hits] < threshold) | (not sb.bounce_enabled)
     sticks = np.zeros(len(pixels), dtype=bool)
     sticks[hits[stick_hit]] = True
     bounce_hit = ~stick_hit
@@ -225,7 +226,7 @@ def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
                                    float(materials.surface_stickiness_column[hit_material]))
         if terrain.cell_stickiness is not None:
             threshold = _prefer_scalar(threshold, float(terrain.cell_stickiness[cell]))
-        if speed < threshold:
+        if speed < threshold or not sb.bounce_enabled:
             stickers.append(i)
             keep[i] = False
             continue
@@ -318,7 +319,7 @@ def unbury(sb: Sandbox, first: int = 0) -> None:
 
 
 # -------------------------------------------------------------------- explode
-@system(phase=Phase.EXPLODE, reads=("materials",), writes=("explosions", "terrain", "pixels"))
+@system(phase=Phase.EXPLODE, reads=("materials",), writes=("explosions", "terrain", "pixels", "rng"))
 def detonate(sb: Sandbox) -> None:
     """Carve every queued explosion and launch its debris."""
     while sb.explosions:

@@ -93,3 +93,18 @@ def test_demo_reports_a_bad_terrain_file(tmp_path, capsys):
     bad.write_text("hello")
     assert main(["--headless", "--frames", "1", "--terrain", str(bad)]) == 2
     assert "not a PNG" in capsys.readouterr().err
+
+
+def test_demo_lists_scenes_and_runs_one_headless(tmp_path, capsys):
+    from demo.__main__ import main
+
+    assert main(["--list-scenes"]) == 0
+    listing = capsys.readouterr().out
+    for name in ("caves", "sand-rain", "artillery", "bounce-lab"):
+        assert name in listing
+    shot = tmp_path / "rain.png"
+    assert main(["--headless", "--scene", "sand-rain", "--frames", "20", "--width", "320", "--height", "180",
+                 "--screenshot", str(shot)]) == 0
+    out = capsys.readouterr().out
+    assert "scene sand-rain" in out and "emit" in out and "detonate" not in out
+    assert read_png(shot)[0].shape == (180, 320, 4)

@@ -1,0 +1,95 @@
+"""Emitters (a steady rain of moving pixels over an area) and scripted events.
+
+Both are esper entities in the Sandbox's world, so a scene file can place any number
+of them: an :class:`Emitter` emits ``rate`` pixels per second at random points of
+its rectangle; a :class:`ScriptedExplosion` queues a blast at time ``at`` (seconds
+of simulated time) and is then removed.  Randomness comes from ``sandbox.rng``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import esper
+import numpy as np
+
+from engine.schedule import Phase, system
+
+if TYPE_CHECKING:
+    from engine.sandbox import Sandbox
+
+
+@dataclass(slots=True)
+class Emitter:
+    """Emits ``rate`` pixels/s of ``material`` inside the rectangle (x, y, width, height)."""
+
+    x: float
+    y: float
+    width: float = 1.0
+    height: float = 1.0
+    rate: float = 1000.0          # pixels per second
+    vx: float = 0.0
+    vy: float = 0.0
+    spread: float = 0.0           # px/s of uniform jitter on each velocity axis
+    material: str = "sand"
+    backlog: float = 0.0          # fractional pixels carried to the next step
+    active: bool = True
+
+
+@dataclass(slots=True)
+class ScriptedExplosion:
+    """Blast at ``(x, y)`` with ``radius`` once the simulated time reaches ``at`` seconds."""
+
+    at: float
+    x: float
+    y: float
+    radius: float
+    debris_speed: float = 800.0
+
+
+@system(phase=Phase.INTEGRATE, reads=("materials",), writes=("pixels", "ledger", "rng", "emitters"),
+        after=("integrate", "fire_sprayers?", "fire_weapons?"))
+def emit(sb: "Sandbox") -> None:
+    """Each active emitter adds its share of pixels for this step (new pixels start next step)."""
+    from systems.physics import unbury
+
+    width, height = sb.terrain.width, sb.terrain.height
+    for _, emitter in esper.get_component(Emitter):
+        if not emitter.active or emitter.rate <= 0:
+            continue
+        emitter.backlog += emitter.rate * sb.dt
+        count = math.floor(emitter.backlog)
+        if count == 0:
+            continue
+        emitter.backlog -= count
+        material = sb.materials.resolve(emitter.material, "emitter material")
+        xs = np.clip(emitter.x + sb.rng.uniform(0.0, emitter.width, count), 0.0, np.nextafter(width, 0))
+        ys = np.clip(emitter.y + sb.rng.uniform(0.0, emitter.height, count), 0.0, np.nextafter(height, 0))
+        jitter = sb.rng.uniform(-emitter.spread, emitter.spread, (2, count))
+        first = len(sb.pixels)
+        sb.pixels.add(xs, ys, emitter.vx + jitter[0], emitter.vy + jitter[1], material,
+                      sb.materials.pick_colours(material, count, sb.rng), 1)
+        sb.ledger.created += count
+        unbury(sb, first)
+
+
+@system(phase=Phase.INPUT, reads=("clock",), writes=("explosions", "events"))
+def run_events(sb: "Sandbox") -> None:
+    """Queue the scripted explosions whose time has come (the explode phase carves them)."""
+    now = sb.clock.steps * sb.dt
+    for entity, event in list(esper.get_component(ScriptedExplosion)):
+        if now + 1e-9 >= event.at:
+            sb.queue_explosion(event.x, event.y, event.radius, debris_speed=event.debris_speed)
+            esper.delete_entity(entity, immediate=True)
+
+
+def emitters_plugin(sb: "Sandbox") -> None:
+    sb.register_component(Emitter)
+    sb.add_system(emit)
+
+
+def events_plugin(sb: "Sandbox") -> None:
+    sb.register_component(ScriptedExplosion)
+    sb.add_system(run_events)

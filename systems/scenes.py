@@ -1,0 +1,340 @@
+"""Scenes: a TOML file says what a world needs, and exactly that pipeline is built.
+
+A scene names its ``effects``; each effect brings the systems it needs and pulls in
+the effects it depends on (listed in :data:`EFFECTS`), and nothing else is scheduled:
+a sand rain has no player, bullet or explosion system.  The file also gives the world
+(size, seed), the terrain (procedural with :class:`engine.worldgen.WorldParams`
+fields, or a PNG with an optional mask and property mask), simulation parameters,
+extra weapon and material plugins, and entities: players, emitters, scripted
+explosions and painted rectangles.
+
+Every mistake is a ``ValueError`` that names the file, the key and the valid choices.
+The format is documented in README.md ("Scenes") and by the files in demo/scenes/.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from engine.sandbox import Sandbox
+
+SCENE_DIR = Path(__file__).resolve().parent.parent / "demo" / "scenes"
+
+
+@dataclass(frozen=True)
+class Effect:
+    """What one effect name brings: systems (by name) and the effects it needs."""
+
+    systems: tuple[str, ...]
+    requires: tuple[str, ...] = ()
+    doc: str = ""
+
+
+EFFECTS: dict[str, Effect] = {
+    "stick": Effect(("integrate", "raycast_collide", "stick_or_bounce"), (),
+                    "moving pixels fly, raycast against the terrain and stick where they land"),
+    "gravity": Effect((), ("stick",), "gravity pulls moving pixels down (without it gravity is 0)"),
+    "bounce": Effect((), ("stick",), "fast hits bounce about the surface normal (without it every hit sticks)"),
+    "explosions": Effect(("detonate",), ("stick",), "queued explosions carve the terrain into debris"),
+    "players": Effect(("read_intents", "move_players"), (), "player boxes that run, jump and collide"),
+    "bullets": Effect(("move_bullets", "collide_bullets"), ("explosions",), "bullets fly and explode on contact"),
+    "weapons": Effect(("select_weapon", "fire_weapons"), ("players", "bullets"),
+                      "players fire the weapons listed under `weapons`"),
+    "spray": Effect(("fire_sprayers",), ("players", "stick"), "players spray moving pixels"),
+    "emitters": Effect(("emit",), ("stick",), "emitters rain moving pixels over an area"),
+    "events": Effect(("run_events",), ("explosions",), "scripted explosions at given times"),
+    "render": Effect((), (), "the demo draws the scene (no simulation system)"),
+}
+
+
+def _system_table() -> dict[str, Any]:
+    from systems import emitters, game, physics
+    table = {fn.spec.name: fn for fn in (*physics.PHYSICS_SYSTEMS, *game.GAME_SYSTEMS)}
+    table["emit"] = emitters.emit
+    table["run_events"] = emitters.run_events
+    return table
+
+
+def _weapon_plugins() -> dict[str, Any]:
+    from systems.weapons import bouncer, penetrator, rifle, shotgun
+    return {"rifle": rifle, "shotgun": shotgun, "penetrator": penetrator, "bouncer": bouncer}
+
+
+def _material_plugins() -> dict[str, Any]:
+    try:
+        from systems import materials
+    except ImportError:  # pragma: no cover - the package ships with the repo
+        return {}
+    return {module.__name__.rsplit(".", 1)[-1]: module for module in getattr(materials, "ALL_MATERIAL_PLUGINS", ())}
+
+
+class SceneError(ValueError):
+    """A scene file that cannot be built; the message names the file and the key."""
+
+
+class _Reader:
+    """Typed access to one table of the scene, with errors that name file and key."""
+
+    def __init__(self, path: Path, table: dict[str, Any], where: str) -> None:
+        self.path, self.table, self.where = path, table, where
+        self.used: set[str] = set()
+
+    def fail(self, key: str, message: str) -> SceneError:
+        return SceneError(f"{self.path}: {self.where}{key}: {message}")
+
+    def get(self, key: str, kind: type | tuple[type, ...], default: Any = None, *,
+            low: float | None = None, high: float | None = None, choices: tuple[Any, ...] = ()) -> Any:
+        self.used.add(key)
+        if key not in self.table:
+            return default
+        value = self.table[key]
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if isinstance(value, bool) and kind is not bool:
+            raise self.fail(key, f"expected {getattr(kind, '__name__', kind)}, got {value!r}")
+        if not isinstance(value, kind):
+            raise self.fail(key, f"expected {getattr(kind, '__name__', kind)}, got {value!r}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise self.fail(key, f"must be finite, got {value!r}")
+        if low is not None and value < low or high is not None and value > high:
+            raise self.fail(key, f"must be in {low}..{high}, got {value!r}")
+        if choices and value not in choices:
+            raise self.fail(key, f"must be one of {list(choices)}, got {value!r}")
+        return value
+
+    def strings(self, key: str, choices: tuple[str, ...]) -> list[str]:
+        values = self.get(key, list, [])
+        for value in values:
+            if value not in choices:
+                raise self.fail(key, f"unknown {value!r}; valid choices: {sorted(choices)}")
+        if len(set(values)) != len(values):
+            raise self.fail(key, f"lists a name twice: {values}")
+        return values
+
+    def check_unknown(self) -> None:
+        unknown = sorted(set(self.table) - self.used)
+        if unknown:
+            raise self.fail(unknown[0], f"unknown key; valid keys: {sorted(self.used)}")
+
+
+def resolve_effects(requested: list[str]) -> list[str]:
+    """The requested effects plus everything they depend on, in a stable order."""
+    wanted: list[str] = []
+
+    def add(name: str) -> None:
+        for dependency in EFFECTS[name].requires:
+            add(dependency)
+        if name not in wanted:
+            wanted.append(name)
+
+    for name in requested:
+        add(name)
+    return wanted
+
+
+def scene_path(name_or_path: str | Path) -> Path:
+    """A path as given, or the name of a shipped scene (``caves`` → demo/scenes/caves.toml)."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        return path
+    candidate = SCENE_DIR / f"{name_or_path}.toml"
+    if not candidate.exists():
+        raise SceneError(f"scene {str(name_or_path)!r} not found; shipped scenes: {list_scenes()}")
+    return candidate
+
+
+def list_scenes() -> list[str]:
+    return sorted(p.stem for p in SCENE_DIR.glob("*.toml"))
+
+
+def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox":
+    """Build the Sandbox a scene file describes (see the module docstring)."""
+    from engine.sandbox import Sandbox
+
+    path = scene_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as error:
+        raise SceneError(f"{path}: not valid TOML: {error}") from None
+    except OSError as error:
+        raise SceneError(f"{path}: cannot be read: {error}") from None
+    top = _Reader(path, data, "")
+    for table in ("world", "terrain", "simulation"):
+        top.get(table, dict, {})
+    for array in ("players", "emitters", "events", "rects"):
+        top.get(array, list, [])
+    requested = top.strings("effects", tuple(EFFECTS))
+    if not requested:
+        raise top.fail("effects", f"a scene needs at least one effect; valid choices: {sorted(EFFECTS)}")
+    weapons = top.strings("weapons", tuple(_weapon_plugins()))
+    material_names = top.strings("materials", tuple(_material_plugins()))
+    top.get("name", str, path.stem)
+    top.get("description", str, "")
+    top.check_unknown()
+    effects = resolve_effects(requested)
+
+    world = _Reader(path, data.get("world", {}), "[world] ")
+    width = world.get("width", int, 1024, low=1, high=1 << 15)
+    height = world.get("height", int, 512, low=1, high=1 << 15)
+    seed = world.get("seed", int, 0, low=0)
+    world.check_unknown()
+
+    sim = _Reader(path, data.get("simulation", {}), "[simulation] ")
+    if "gravity" not in effects and "gravity" in sim.table:
+        raise sim.fail("gravity", "is set but the effect 'gravity' is not listed in effects")
+    options = dict(
+        seed=seed,
+        dt=sim.get("dt", float, 1 / 60, low=1e-6, high=1.0),
+        destruction_resolution=sim.get("destruction_resolution", int, 2, low=1, high=8),
+        normal_radius=sim.get("normal_radius", int, 3, low=1, high=16),
+        gravity=sim.get("gravity", float, 980.0, low=-1e6, high=1e6) if "gravity" in effects else 0.0,
+        debris=sim.get("debris", str, "ejecta", choices=("ejecta", "radial")),
+        max_steps_per_advance=sim.get("max_steps_per_advance", int, 8, low=1, high=10_000),
+        kernels=kernels,
+    )
+    sim.check_unknown()
+
+    for array, effect in (("players", "players"), ("emitters", "emitters"), ("events", "events")):
+        if data.get(array) and effect not in effects:
+            raise top.fail(array, f"needs the effect {effect!r} in effects; effects listed: {requested}")
+    if weapons and "weapons" not in effects:
+        raise top.fail("weapons", f"needs the effect 'weapons' in effects; effects listed: {requested}")
+
+    systems = _system_table()
+    wanted = [name for effect in effects for name in EFFECTS[effect].systems]
+
+    def scene_plugin(sb: "Sandbox") -> None:
+        if any(e in effects for e in ("players", "bullets", "weapons", "spray")):
+            from systems.game import game_setup
+            game_setup(sb)
+        if "emitters" in effects:
+            from systems.emitters import Emitter
+            sb.register_component(Emitter)
+        if "events" in effects:
+            from systems.emitters import ScriptedExplosion
+            sb.register_component(ScriptedExplosion)
+        for name in dict.fromkeys(wanted):
+            sb.add_system(systems[name])
+        for name in weapons:
+            sb.use(_weapon_plugins()[name])
+        for name in material_names:
+            sb.use(_material_plugins()[name])
+
+    sb = Sandbox(width, height, plugins=[scene_plugin], **options)
+    try:
+        sb.scene_name = path.stem
+        sb.effects = tuple(effects)
+        sb.bounce_enabled = "bounce" in effects
+        _load_terrain(sb, path, data.get("terrain", {}), width, height)
+        _place_entities(sb, path, data, effects)
+        sb.schedule  # build now: an ambiguous or broken pipeline fails here, naming the systems
+    except Exception:
+        sb.close()
+        raise
+    return sb
+
+
+def _load_terrain(sb: "Sandbox", path: Path, table: dict[str, Any], width: int, height: int) -> None:
+    from engine.terrain import Terrain
+    from engine.worldgen import WorldParams, generate_world
+
+    reader = _Reader(path, table, "[terrain] ")
+    source = reader.get("source", str, "procedural", choices=("procedural", "png", "empty"))
+    if source == "empty":
+        reader.check_unknown()
+        return
+    if source == "procedural":
+        params = {}
+        for f in fields(WorldParams):
+            kind = int if f.type in ("int", int) else float
+            value = reader.get(f.name, kind)
+            if value is not None:
+                params[f.name] = value
+        world_seed = reader.get("seed", int, sb.seed, low=0)
+        reader.check_unknown()
+        try:
+            world_params = WorldParams(**params)
+        except ValueError as error:
+            raise SceneError(f"{path}: [terrain] {error}") from None
+        grid = generate_world(width, height, seed=world_seed, params=world_params)
+        sb.load_terrain(Terrain.from_material_grid(grid, sb.materials))
+        return
+    image = reader.get("path", str)
+    if image is None:
+        raise reader.fail("path", "source = 'png' needs path = 'FILE.png' (relative to the scene file)")
+    mask = reader.get("mask", str)
+    air = reader.get("air_colour", list)
+    material = reader.get("material", str, "dirt")
+    reader.check_unknown()
+    base = path.parent
+    try:
+        terrain = Terrain.from_png(base / image, sb.materials, mask=None if mask is None else base / mask,
+                                   material=material, air_colour=air)
+    except (ValueError, OSError) as error:
+        raise SceneError(f"{path}: [terrain] {error}") from None
+    if (terrain.width, terrain.height) != (width, height):
+        raise reader.fail("path", f"image is {terrain.width}x{terrain.height} but [world] says "
+                                  f"{width}x{height}; they must match")
+    sb.load_terrain(terrain)
+
+
+def _place_entities(sb: "Sandbox", path: Path, data: dict[str, Any], effects: list[str]) -> None:
+    for i, rect in enumerate(data.get("rects", [])):
+        r = _Reader(path, rect, f"[[rects]] #{i + 1} ")
+        x, y = r.get("x", int, 0), r.get("y", int, 0)
+        w, h = r.get("w", int, 1, low=1), r.get("h", int, 1, low=1)
+        material = r.get("material", str, "dirt")
+        r.check_unknown()
+        try:
+            sb.paint_rect(x, y, w, h, material)
+        except ValueError as error:
+            raise r.fail("material", str(error)) from None
+    if "players" in effects:
+        from systems.game import spawn_player
+        for i, player in enumerate(data.get("players", [])):
+            r = _Reader(path, player, f"[[players]] #{i + 1} ")
+            x = r.get("x", float, sb.terrain.width / 4, low=0, high=sb.terrain.width - 1)
+            y = r.get("y", float, 8.0, low=-sb.terrain.height, high=sb.terrain.height - 1)
+            r.check_unknown()
+            spawn_player(sb, x, y)
+    if "emitters" in effects:
+        from systems.emitters import Emitter
+        for i, emitter in enumerate(data.get("emitters", [])):
+            r = _Reader(path, emitter, f"[[emitters]] #{i + 1} ")
+            values = dict(
+                x=r.get("x", float, 0.0, low=0, high=sb.terrain.width - 1),
+                y=r.get("y", float, 0.0, low=0, high=sb.terrain.height - 1),
+                width=r.get("width", float, 1.0, low=0, high=sb.terrain.width),
+                height=r.get("height", float, 1.0, low=0, high=sb.terrain.height),
+                rate=r.get("rate", float, 1000.0, low=0, high=1e7),
+                vx=r.get("vx", float, 0.0, low=-1e6, high=1e6), vy=r.get("vy", float, 0.0, low=-1e6, high=1e6),
+                spread=r.get("spread", float, 0.0, low=0, high=1e6),
+                material=r.get("material", str, "sand"))
+            r.check_unknown()
+            try:
+                sb.materials.resolve(values["material"], "material")
+            except ValueError as error:
+                raise r.fail("material", str(error)) from None
+            with sb.world():
+                import esper
+                esper.create_entity(Emitter(**values))
+    if "events" in effects:
+        from systems.emitters import ScriptedExplosion
+        for i, event in enumerate(data.get("events", [])):
+            r = _Reader(path, event, f"[[events]] #{i + 1} ")
+            values = dict(at=r.get("at", float, 0.0, low=0, high=1e6),
+                          x=r.get("x", float, 0.0, low=-1e9, high=1e9),
+                          y=r.get("y", float, 0.0, low=-1e9, high=1e9),
+                          radius=r.get("radius", float, 40.0, low=0, high=1e6),
+                          debris_speed=r.get("debris_speed", float, 800.0, low=0, high=1e6))
+            r.check_unknown()
+            with sb.world():
+                import esper
+                esper.create_entity(ScriptedExplosion(**values))
+
+
