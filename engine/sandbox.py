@@ -375,6 +375,21 @@ class Sandbox:
                     digest.update(part())
         return digest.hexdigest()
 
+    # ------------------------------------------------------------ files
+    def save(self, path: str) -> None:
+        """Write everything that decides the future to ``path`` (atomic; see engine.persist)."""
+        from engine.persist import save
+        save(self, path)
+
+    @classmethod
+    def load(cls, path: str) -> "Sandbox":
+        """The sandbox saved at ``path``: the same ``state_hash``, and it continues identically.
+
+        A truncated, empty or foreign file raises ``ValueError`` and loads nothing.
+        """
+        from engine.persist import load
+        return load(path)
+
     def __repr__(self) -> str:
         c = self.census()
         return (f"Sandbox({self.terrain.width}x{self.terrain.height}, step {self.clock.steps}, "

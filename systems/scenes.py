@@ -228,6 +228,7 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
     sb = Sandbox(width, height, plugins=[scene_plugin], **options)
     try:
         sb.scene_name = path.stem
+        sb.scene_path = str(path.resolve())
         sb.effects = tuple(effects)
         sb.bounce_enabled = "bounce" in effects
         _load_terrain(sb, path, data.get("terrain", {}), width, height)
