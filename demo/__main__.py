@@ -52,6 +52,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="build the world from a scene file (a path, or a name from --list-scenes): "
                              "only the effects it calls for are simulated")
     parser.add_argument("--list-scenes", action="store_true", help="list the shipped scenes and exit")
+    parser.add_argument("--record", metavar="RUN.replay",
+                        help="record the run's intents and per-frame state hashes to a replay file")
+    parser.add_argument("--replay", metavar="RUN.replay",
+                        help="play a recorded run back, verifying the state hash of every frame")
     parser.add_argument("--headless", action="store_true",
                         help="no window: a scripted player, the dummy video driver, a screenshot")
     parser.add_argument("--frames", type=int, default=180, help="frames to run headless (default 180)")
@@ -62,6 +66,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         parser.error("--frames must be at least 1")
     if args.mask and not args.terrain:
         parser.error("--mask needs --terrain")
+    if args.record and args.replay:
+        parser.error("--record and --replay exclude each other")
+    if args.replay and (args.scene or args.terrain):
+        parser.error("--replay rebuilds the recorded world; drop --scene/--terrain")
     if args.scene and args.terrain:
         parser.error("--scene and --terrain exclude each other (a scene names its own terrain)")
     return args
@@ -141,8 +149,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     screen = pygame.display.set_mode((args.width, args.height))
     pygame.display.set_caption("destructible pixel terrain")
     plugins = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
+    from systems.replay import Replay, ReplayMismatch, ReplayRecorder
+    replay = None
     try:
-        sb = build_world(args, plugins)
+        if args.replay:
+            replay = Replay.read(args.replay)
+            sb = replay.sandbox()
+            print(f"demo: replaying {len(replay.frames)} frames from {args.replay}")
+        else:
+            sb = build_world(args, plugins)
     except (ValueError, OSError) as error:
         print(f"demo: {error}", file=sys.stderr)
         pygame.quit()
@@ -169,7 +184,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return entity
 
     try:
-        player = reset(sb)
+        if replay is not None:
+            player = replay.controlled[0] if replay.controlled else None
+            args.frames = len(replay.frames)
+        else:
+            player = reset(sb)
+        recorder = ReplayRecorder(sb) if args.record else None
         paused = False
         sim_ms = 0.0
         fps = 0.0
@@ -188,7 +208,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         paused = not paused
                     elif event.key == pygame.K_n:
                         renderer.show_normals = not renderer.show_normals
-                    elif event.key == pygame.K_r:
+                    elif event.key == pygame.K_r and replay is None and recorder is None:
                         sb.close()
                         sb = build_world(args, plugins)
                         player = reset(sb)
@@ -197,8 +217,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             keyboard.enabled = not paused
             if not paused:
                 start = time.perf_counter()
-                # Headless runs exactly one step per frame so they are reproducible.
-                sb.advance(sb.dt if args.headless else elapsed)
+                if replay is not None:
+                    try:
+                        replay.play_frame(sb, frame)
+                    except ReplayMismatch as error:
+                        print(f"demo: replay diverged: {error}", file=sys.stderr)
+                        return 1
+                else:
+                    # Headless runs exactly one step per frame so they are reproducible.
+                    feed = sb.dt if args.headless else elapsed
+                    sb.advance(feed)
+                    if recorder is not None:
+                        recorder.frame(feed)
                 sim_ms = (time.perf_counter() - start) * 1000
             players = entities_with(sb, Player, Position)
             if players:
@@ -218,8 +248,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             renderer.draw(screen, sb, camera, hud=hud)
             pygame.display.flip()
             frame += 1
-            if args.headless and frame >= args.frames:
+            if (args.headless or replay is not None) and frame >= args.frames:
                 running = False
+        if recorder is not None:
+            recorder.write(args.record)
+            print(f"recorded {len(recorder.frames)} frames to {args.record}")
+        if replay is not None:
+            print(f"replay verified: {frame} frames with identical state hashes")
         if args.headless:
             pygame.image.save(screen, args.screenshot)
             print(f"screenshot: {args.screenshot}")

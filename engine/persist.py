@@ -24,13 +24,14 @@ import io
 import itertools
 import json
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import esper
 import numpy as np
+
+from engine.files import atomic_write
 
 if TYPE_CHECKING:
     from engine.sandbox import Sandbox
@@ -137,19 +138,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
         arrays["pixels_" + name] = column
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)
-    destination = Path(path)
-    descriptor, temporary = tempfile.mkstemp(prefix=destination.name + ".", suffix=".tmp",
-                                             dir=destination.parent or ".")
-    try:
-        with os.fdopen(descriptor, "wb") as handle:
-            handle.write(buffer.getvalue())
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, destination)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
+    atomic_write(path, buffer.getvalue())
 
 
 def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

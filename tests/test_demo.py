@@ -108,3 +108,19 @@ def test_demo_lists_scenes_and_runs_one_headless(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "scene sand-rain" in out and "emit" in out and "detonate" not in out
     assert read_png(shot)[0].shape == (180, 320, 4)
+
+
+def test_demo_records_a_replay_and_plays_it_back_verified(tmp_path, capsys):
+    from demo.__main__ import main
+
+    run = tmp_path / "run.replay"
+    assert main(["--headless", "--frames", "25", "--width", "320", "--height", "180",
+                 "--record", str(run), "--screenshot", str(tmp_path / "a.png")]) == 0
+    recorded = capsys.readouterr().out
+    assert "recorded 25 frames" in recorded
+    assert main(["--headless", "--replay", str(run), "--width", "320", "--height", "180",
+                 "--screenshot", str(tmp_path / "b.png")]) == 0
+    replayed = capsys.readouterr().out
+    assert "replay verified: 25 frames" in replayed
+    census = [line for line in recorded.splitlines() if line.startswith("census")]
+    assert census and census == [line for line in replayed.splitlines() if line.startswith("census")]
