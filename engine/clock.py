@@ -34,12 +34,17 @@ class FixedClock:
 
     def plan(self, seconds: float) -> int:
         """How many steps ``seconds`` more of wall time buys; updates the leftover."""
-        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) \
-                or not math.isfinite(seconds) or seconds < 0:
+        try:
+            finite = not isinstance(seconds, bool) and isinstance(seconds, (int, float)) \
+                and math.isfinite(seconds) and seconds >= 0
+            available = self.leftover + float(seconds) if finite else math.nan
+        except OverflowError:  # an int beyond float range
+            finite = False
+        if not finite:
             raise ValueError(f"seconds must be a finite number >= 0, got {seconds!r}")
-        available = self.leftover + float(seconds)
-        steps = int(math.floor(available / self.dt + _STEP_EPSILON))
-        steps = min(steps, self.max_steps)
+        # Compare before converting: for huge times available / dt is inf, which int() refuses.
+        wanted = available / self.dt + _STEP_EPSILON
+        steps = self.max_steps if wanted >= self.max_steps else int(math.floor(wanted))
         self.leftover = max(available - steps * self.dt, 0.0)
         if self.leftover >= self.dt:
             # Only reached when capped: keep less than one step of debt.

@@ -53,10 +53,14 @@ _world_names = itertools.count()
 
 
 def _finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(float(value)):
+    try:
+        number = float(value) if not isinstance(value, bool) and isinstance(
+            value, (int, float, np.integer, np.floating)) else math.nan
+    except OverflowError:  # an int beyond float range
+        number = math.nan
+    if not math.isfinite(number):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
+    return number
 
 
 def _bounded(name: str, value: object, limit: float) -> float:

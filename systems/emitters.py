@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import esper
 import numpy as np
 
+from engine.ecs import query_one
 from engine.schedule import Phase, system
 
 if TYPE_CHECKING:
@@ -56,7 +57,7 @@ def emit(sb: "Sandbox") -> None:
     from systems.physics import unbury
 
     width, height = sb.terrain.width, sb.terrain.height
-    for _, emitter in esper.get_component(Emitter):
+    for _, emitter in query_one(Emitter):
         if not emitter.active or emitter.rate <= 0:
             continue
         emitter.backlog += emitter.rate * sb.dt
@@ -79,7 +80,7 @@ def emit(sb: "Sandbox") -> None:
 def run_events(sb: "Sandbox") -> None:
     """Queue the scripted explosions whose time has come (the explode phase carves them)."""
     now = sb.clock.steps * sb.dt
-    for entity, event in list(esper.get_component(ScriptedExplosion)):
+    for entity, event in query_one(ScriptedExplosion):
         if now + 1e-9 >= event.at:
             sb.queue_explosion(event.x, event.y, event.radius, debris_speed=event.debris_speed)
             esper.delete_entity(entity, immediate=True)

@@ -23,6 +23,7 @@ import esper
 
 from components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition, Sprayer,
                         Velocity, Weapon)
+from engine.ecs import query
 from engine.raycast import raycast_first_hit_scalar
 from engine.schedule import Phase, system
 
@@ -141,7 +142,7 @@ def _sweep_player(sb: "Sandbox", player: Player, position: Position, velocity: V
 @system(phase=Phase.INPUT, reads=("controllers",), writes=("intents",))
 def read_intents(sb: "Sandbox") -> None:
     """Refresh every controlled entity's Intent from its source."""
-    for entity, (controlled, intent) in esper.get_components(Controlled, Intent):
+    for entity, (controlled, intent) in query(Controlled, Intent):
         fresh = controlled.source.intent(sb, entity)
         for f in fields(Intent):
             setattr(intent, f.name, getattr(fresh, f.name))
@@ -150,7 +151,7 @@ def read_intents(sb: "Sandbox") -> None:
 @system(phase=Phase.INPUT, reads=("intents",), writes=("arsenals",), after=("read_intents",))
 def select_weapon(sb: "Sandbox") -> None:
     """``Intent.switch`` cycles the weapon in hand (mouse wheel, Q/E)."""
-    for _, (arsenal, intent) in esper.get_components(Arsenal, Intent):
+    for _, (arsenal, intent) in query(Arsenal, Intent):
         if intent.switch and arsenal.weapons:
             arsenal.active = (arsenal.active + intent.switch) % len(arsenal.weapons)
 
@@ -158,7 +159,7 @@ def select_weapon(sb: "Sandbox") -> None:
 @system(phase=Phase.INTEGRATE, reads=("intents", "terrain", "gravity"), writes=("players",))
 def move_players(sb: "Sandbox") -> None:
     """Run, jump, fall and collide every player box (Step 6)."""
-    for _, (player, position, velocity, intent) in esper.get_components(Player, Position, Velocity,
+    for _, (player, position, velocity, intent) in query(Player, Position, Velocity,
                                                                           Intent):
         push_out(sb, player, position)
         if intent.move:
@@ -175,7 +176,7 @@ def move_players(sb: "Sandbox") -> None:
 @system(phase=Phase.INTEGRATE, reads=("gravity",), writes=("bullets",))
 def move_bullets(sb: "Sandbox") -> None:
     """Semi-implicit Euler for bullets, remembering where each step began."""
-    for _, (bullet, position, previous, velocity) in esper.get_components(Bullet, Position,
+    for _, (bullet, position, previous, velocity) in query(Bullet, Position,
                                                                             PreviousPosition, Velocity):
         previous.x, previous.y = position.x, position.y
         velocity.vy += sb.gravity * bullet.gravity_scale * sb.dt
@@ -211,7 +212,7 @@ def _aim(position: Position, intent: Intent) -> tuple[float, float]:
         after=("move_bullets", "move_players?"))
 def fire_weapons(sb: "Sandbox") -> None:
     """Weapons fire bullets toward the holder's aim, at their rate and from their magazine."""
-    for weapon_entity, (weapon, held) in esper.get_components(Weapon, HeldBy):
+    for weapon_entity, (weapon, held) in query(Weapon, HeldBy):
         position, intent = _holder(held)
         if position is None:
             continue
@@ -233,7 +234,7 @@ def fire_weapons(sb: "Sandbox") -> None:
         after=("integrate", "fire_weapons?", "move_players?"))
 def fire_sprayers(sb: "Sandbox") -> None:
     """Sprayers emit a stream of moving pixels toward the holder's aim, at their rate."""
-    for _, (sprayer, held) in esper.get_components(Sprayer, HeldBy):
+    for _, (sprayer, held) in query(Sprayer, HeldBy):
         position, intent = _holder(held)
         if position is None:
             continue
@@ -293,7 +294,7 @@ def collide_bullets(sb: "Sandbox") -> None:
     terrain = sb.terrain
     width, height = terrain.width, terrain.height
     overrides = tuple(sb.bullet_overrides)
-    for entity, (bullet, position, previous) in esper.get_components(Bullet, Position, PreviousPosition):
+    for entity, (bullet, position, previous) in query(Bullet, Position, PreviousPosition):
         if overrides and any(esper.has_component(entity, kind) for kind in overrides):
             continue  # a weapon plugin's own collision system handles this bullet
         found = raycast_first_hit_scalar(terrain.material, width, height,
@@ -394,9 +395,9 @@ def active_weapon(sb: "Sandbox", player: int) -> Weapon | None:
 
 
 def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, tuple[object, ...]]]:
-    """Snapshot of ``esper.get_components(*kinds)`` in the sandbox's world."""
+    """Snapshot of ``query(*kinds)`` in the sandbox's world."""
     with sb.world():
-        return list(esper.get_components(*kinds))
+        return list(query(*kinds))
 
 
 def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:

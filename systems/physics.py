@@ -191,12 +191,15 @@ def _prefer_scalar(base: float, override: float) -> float:
 
 
 def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
-    """Mass a pile-up had no room for: its move is undone, so it flies on from where
-    the step began and lands on top of the pile next step (unbury frees it if buried)."""
+    """Mass a pile-up had no room for: its move is undone and it waits at rest where the
+    step began, so it drops onto the pile next step (unbury frees it if buried).  Its
+    velocity is cleared: a waiting pixel must not gather speed and bounce off the pile."""
     pixels = sb.pixels
     pixels.column("mass")[rows] = mass
     pixels.column("x")[rows] = pixels.prev_x[rows]
     pixels.column("y")[rows] = pixels.prev_y[rows]
+    pixels.column("vx")[rows] = 0.0
+    pixels.column("vy")[rows] = 0.0
 
 
 def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:

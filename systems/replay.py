@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import esper
 
 from components import Controlled, Intent
+from engine.ecs import query_one
 from engine.files import atomic_write
 from engine.persist import SaveError
 
@@ -75,7 +76,7 @@ class ReplayRecorder:
             sb.save(path)
             self.start = path.read_bytes()
         with sb.world():
-            for entity, controlled in esper.get_component(Controlled):
+            for entity, controlled in query_one(Controlled):
                 controlled.source = RecordingSource(controlled.source, self.intents)
                 self.controlled.append(entity)
         self._steps_at_last_frame = sb.clock.steps

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 import esper
 
 from components import Bullet, Position, PreviousPosition, Weapon
+from engine.ecs import query
 from engine.raycast import raycast_first_hit_scalar
 from engine.schedule import Phase, system
 from systems.game import bullet_escaped, fire_bullet, register_weapon
@@ -23,7 +24,7 @@ class Cluster:
         after=("collide_bullets",))
 def burst_clusters(sb) -> None:
     t = sb.terrain
-    for entity, (bullet, cluster, pos, prev) in esper.get_components(Bullet, Cluster, Position,
+    for entity, (bullet, cluster, pos, prev) in query(Bullet, Cluster, Position,
                                                                       PreviousPosition):
         hit = raycast_first_hit_scalar(t.material, t.width, t.height, int(prev.x), int(prev.y),
                                        int(pos.x), int(pos.y))

@@ -13,6 +13,7 @@ import math
 import esper
 
 from components import Bouncing, Bullet, Position, PreviousPosition, Velocity, Weapon
+from engine.ecs import query
 from engine.raycast import raycast_first_hit_scalar
 from engine.schedule import Phase, system
 from systems.game import bullet_escaped, register_weapon
@@ -31,7 +32,7 @@ def collide_bouncing(sb) -> None:
     """Reflect off the bounce material, explode on anything else."""
     terrain = sb.terrain
     w, h = terrain.width, terrain.height
-    for entity, (bullet, trait, position, previous, velocity) in esper.get_components(
+    for entity, (bullet, trait, position, previous, velocity) in query(
             Bullet, Bouncing, Position, PreviousPosition, Velocity):
         found = raycast_first_hit_scalar(terrain.material, w, h, math.floor(previous.x), math.floor(previous.y),
                                          math.floor(position.x), math.floor(position.y))

@@ -13,6 +13,7 @@ import esper
 import numpy as np
 
 from components import Bullet, Penetrating, Position, PreviousPosition, Weapon
+from engine.ecs import query
 from engine.raycast import bresenham_points
 from engine.schedule import Phase, system
 from systems.game import bullet_escaped, register_weapon
@@ -30,7 +31,7 @@ def make() -> list[object]:
 def collide_penetrating(sb) -> None:
     """Spend depth on solid cells along the path; explode when none is left."""
     terrain = sb.terrain
-    for entity, (bullet, trait, position, previous) in esper.get_components(Bullet, Penetrating, Position,
+    for entity, (bullet, trait, position, previous) in query(Bullet, Penetrating, Position,
                                                                              PreviousPosition):
         _, _, xs, ys = bresenham_points(np.array([math.floor(previous.x)]), np.array([math.floor(previous.y)]),
                                         np.array([math.floor(position.x)]), np.array([math.floor(position.y)]))
