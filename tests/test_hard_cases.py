@@ -433,16 +433,12 @@ def test_advance_rejects_non_finite_or_negative_time_and_changes_nothing(seconds
         assert_sane(sb)
 
 
-
-@pytest.mark.parametrize("seconds, dt", [
-    (1e300, 1e-5), (1e306, 1 / 60),
-    (1e307, 1 / 60),
-    (sys.float_info.max, 1.0 / 15),
-    (1e304, 1e-5),
-])
+@pytest.mark.parametrize("seconds, dt", [(1e300, 1e-5), (1e306, 1 / 60), (1e307, 1 / 60),
+                                         (sys.float_info.max, 1 / 15), (1e304, 1e-5)])
 def test_advance_with_any_finite_elapsed_time_is_capped(seconds, dt):
     """Every finite elapsed time >= 0 is valid input: up to the largest float, ``advance``
-    runs the capped number of steps."""
+    runs the capped number of steps -- also where ``seconds / dt`` overflows to inf (which
+    once raised ``OverflowError``)."""
     with Sandbox(16, 16, dt=dt) as sb:
         before = sb.state_hash()
         try:
@@ -451,10 +447,13 @@ def test_advance_with_any_finite_elapsed_time_is_capped(seconds, dt):
             assert_sane(sb)
         assert ran == sb.clock.max_steps
         assert sb.state_hash() != before
+        assert 0.0 <= sb.clock.leftover < dt and math.isfinite(sb.clock.dropped_seconds)
 
 
 @pytest.mark.parametrize("call", ["advance", "explode", "spray", "queue_explosion"])
 def test_an_int_beyond_float_range_is_a_value_error(call):
+    """A Python int too large for a float is bad input like any other: ``ValueError``
+    (it once escaped the checks as ``OverflowError``), and nothing changes."""
     huge = 10**400
     with Sandbox(16, 16) as sb:
         before = sb.state_hash()
@@ -635,7 +634,8 @@ def _shaft_fill(sb: Sandbox) -> np.ndarray:
 
 @pytest.mark.parametrize("material, vy, batches", [("sand", 100.0, 1), ("sand", 0.0, 10), ("dirt", 0.0, 10),
                                                     ("dirt", 400.0, 20), ("sand", 1000.0, 10),
-                                                    ("metal", 300.0, 20)])
+                                                    ("metal", 300.0, 20), ("sand", 1500.0, 4),
+                                                    ("rock", 200.0, 10)])
 def test_pixels_poured_into_a_one_pixel_well_fill_it_from_the_bottom(material, vy, batches):
     """200 pixels poured straight into a 1-px shaft: all 200 end static in the shaft, as
     one unbroken column standing on the floor; none is lost, none is ever inside solid;
@@ -662,10 +662,10 @@ def test_pixels_poured_into_a_one_pixel_well_fill_it_from_the_bottom(material, v
 
 def test_a_single_200_pixel_dump_into_a_well_is_all_accounted_for():
     """All 200 dirt pixels at once from rest.  The pile takes about four per step (the 1-px
-    shaft leaves four free cells in the 7×7 deposit window), and a pixel waiting for room
-    has its move undone but keeps the speed gravity gave it; the last few reach dirt's
-    1500 px/s and bounce out of the top of the well.  Every pixel is still accounted for:
-    what is not in the (bottom-up, unbroken) column escaped, and nothing was destroyed."""
+    shaft leaves four free cells in the 7×7 deposit window); the rest wait, their moves
+    undone, for ~50 steps.  Every pixel is accounted for: what is not in the (bottom-up,
+    unbroken) column escaped -- nothing does now that a waiting pixel waits at rest --
+    and nothing was destroyed."""
     with _well() as sb:
         static, destroyed = sb.census().static, sb.ledger.destroyed
         sb.spray(SHAFT + 0.5, 0.5, 0.0, 0.0, 200, "dirt")
@@ -677,7 +677,7 @@ def test_a_single_200_pixel_dump_into_a_well_is_all_accounted_for():
         census = sb.census()
         filled = int(_shaft_fill(sb).sum())
         assert census.static - static == filled and filled + census.escaped == 200
-        assert census.destroyed == destroyed and filled >= 190
+        assert census.destroyed == destroyed and filled == 200
         assert _shaft_fill(sb).tolist() == [False] * (WELL_H - 1 - filled) + [True] * filled
 
 
@@ -685,7 +685,9 @@ def test_a_single_200_pixel_dump_into_a_well_is_all_accounted_for():
 def test_pixels_waiting_on_a_full_pile_land_on_it(material, count):
     """The README: mass a pile-up has no room for "is not dropped: its move is undone and
     it lands on top of the pile next step".  Poured at once into a 1-px well, every pixel
-    should land in the well; instead the last ones bounce out and escape."""
+    lands in the well.  (Waiting pixels used to keep the speed gravity gave them every step
+    they waited, so the last ones outgrew their stickiness and bounced out: 4 of 200 dirt
+    pixels, 48 of 200 rock.)"""
     with _well() as sb:
         sb.spray(SHAFT + 0.5, 0.5, 0.0, 0.0, count, material)
         fastest = 0.0

@@ -3,10 +3,11 @@
 ``Sandbox(64, 48, plugins=[physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS,
 *ALL_MATERIAL_PLUGINS])`` with one player driven by a :class:`FixedController` whose
 :class:`Intent` the rules change (fire, aim, weapon switch, run, jump, spray).  Rules:
-paint (also right over the player), explode, queue an explosion, spray, fire, control,
-step, advance (including a 10^6 s frame) and save/load -- save to a temporary file, load
-it, check the hash matches, replace the machine's sandbox with the loaded one and
-re-attach the controller (controllers are not state).
+paint (also right over the player), explode, queue an explosion, spray, fire (anywhere,
+or at a solid cell), control, drop a row of slow bullets, step, advance (including a
+10^6 s frame) and save/load -- save to a temporary file, load it, check the hash
+matches, replace the machine's sandbox with the loaded one and re-attach the controller
+(controllers are not state).
 
 After every rule: the ledger balances (counted afresh from the arrays), every pixel
 column and every game object's position and velocity is finite, no moving pixel is
