@@ -26,6 +26,7 @@ from components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Pos
 from engine.ecs import query
 from engine.raycast import raycast_first_hit_scalar
 from engine.schedule import Phase, system
+from systems.physics import escaped
 
 if TYPE_CHECKING:
     from engine.sandbox import Sandbox
@@ -283,9 +284,8 @@ def _holder(held: HeldBy) -> tuple[Position | None, Intent]:
 
 
 def bullet_escaped(sb: "Sandbox", position: Position) -> bool:
-    """Whether a bullet has left the world (the same bounds as moving pixels use)."""
-    w, h = sb.terrain.width, sb.terrain.height
-    return position.x < 0 or position.x >= w or position.y >= h or position.y < -h
+    """Whether a bullet has left the world: the moving pixels' escape rule."""
+    return bool(escaped(sb, position.x, position.y))
 
 
 @system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("explosions", "bullet_hits"))

@@ -96,7 +96,9 @@ def raycast_collide(sb: Sandbox) -> None:
 
 
 # -------------------------------------------------------------------- respond
-def _escaped_mask(sb: Sandbox, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def escaped(sb: Sandbox, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray | bool:
+    """The escape rule for anything that flies (pixels, bullets): left of, right of or
+    below the world, or more than one world height above it.  Arrays or scalars."""
     width, height = sb.terrain.width, sb.terrain.height
     return (x < 0) | (x >= width) | (y >= height) | (y < -height)
 
@@ -117,7 +119,7 @@ def stick_or_bounce(sb: Sandbox) -> None:
     if sb.terrain.revision != revision:
         # Only a deposit can have buried a pixel: every ray that ended in the air
         # ended in an air cell, and bounces land on the air cell before the hit.
-        _unbury(sb)
+        unbury(sb)
 
 
 def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
@@ -167,9 +169,9 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
     if len(inside):
         cells = nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside])
         gone[_move_to_cells(sb, inside, cells)] = True
-    escaped = ~contacts.hit & _escaped_mask(sb, x, y)
-    sb.ledger.escaped += int(pixels.mass[escaped].sum())
-    gone |= escaped
+    left_world = ~contacts.hit & escaped(sb, x, y)
+    sb.ledger.escaped += int(pixels.mass[left_world].sum())
+    gone |= left_world
     stickers = np.flatnonzero(sticks)
     if len(stickers):
         left = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
@@ -289,8 +291,12 @@ def _move_to_cell_scalar(sb: Sandbox, i: int, cell: int, keep: np.ndarray) -> No
         pixels.column("prev_" + name)[i] = value
 
 
-def _unbury(sb: Sandbox, first: int = 0) -> None:
-    """Move every moving pixel from index ``first`` on that sits inside solid to the nearest free cell."""
+def unbury(sb: Sandbox, first: int = 0) -> None:
+    """Move every moving pixel from index ``first`` on that sits inside solid to the nearest free cell.
+
+    Facade calls that change terrain under pixels pass ``first=0``; calls that add pixels
+    pass the first new one, since pixels mid-step may sit inside solid until the respond
+    phase resolves them."""
     pixels, terrain = sb.pixels, sb.terrain
     if len(pixels) <= first:
         return
@@ -312,13 +318,6 @@ def _unbury(sb: Sandbox, first: int = 0) -> None:
         _move_to_cell_scalar(sb, row, nearest_free_scalar(terrain, int(cx[i]), int(cy[i])), keep)
     if not keep.all():
         pixels.keep(keep)
-
-
-def unbury(sb: Sandbox, first: int = 0) -> None:
-    """Public form of the unbury rule for facade calls that change terrain under pixels
-    (all pixels) or add pixels (``first`` = the first new one: pixels mid-step may sit
-    inside solid until the respond phase resolves them, so only new ones are touched)."""
-    _unbury(sb, first)
 
 
 # -------------------------------------------------------------------- explode
