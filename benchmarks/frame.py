@@ -31,11 +31,11 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
 import pygame  # noqa: E402
 
-from components import Intent, Player, Position, Weapon  # noqa: E402
-from engine import Sandbox  # noqa: E402
-from systems.game import ScriptedController, entities_with, game_plugin, spawn_player  # noqa: E402
-from systems.physics import physics_plugin  # noqa: E402
-from systems.render import Camera, Renderer, hud_lines  # noqa: E402
+from pixel_terrain.components import Intent, Player, Position, Weapon  # noqa: E402
+from pixel_terrain.engine import Sandbox  # noqa: E402
+from pixel_terrain.systems.game import ScriptedController, entities_with, game_plugin, spawn_player  # noqa: E402
+from pixel_terrain.engine.physics import physics_plugin  # noqa: E402
+from pixel_terrain.systems.render import Camera, Renderer, hud_lines  # noqa: E402
 
 VIEW = (1280, 720)
 WORLD = (3072, 1024)

@@ -23,9 +23,9 @@ import time
 
 import numpy as np
 
-from engine import Sandbox
-from systems.game import game_plugin
-from systems.physics import physics_plugin
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.systems.game import game_plugin
+from pixel_terrain.engine.physics import physics_plugin
 
 
 def _median_step_seconds(sb: Sandbox, steps: int, repeats: int) -> float:
@@ -83,7 +83,7 @@ def render(repeats: int) -> list[tuple[str, float, int]]:
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     import pygame
 
-    from systems.render import Camera, Renderer
+    from pixel_terrain.systems.render import Camera, Renderer
 
     pygame.init()
     screen = pygame.display.set_mode((1280, 720))

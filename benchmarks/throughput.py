@@ -23,7 +23,7 @@ from typing import Callable
 
 import numpy as np
 
-from engine import Sandbox
+from pixel_terrain.engine import Sandbox
 
 WIDTH, HEIGHT = 4096, 1024
 

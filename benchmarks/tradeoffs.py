@@ -72,12 +72,12 @@ from typing import Iterable, Sequence, TextIO
 
 import numpy as np
 
-from engine import Sandbox
-from engine.normals import normals
-from engine.schedule import Phase, system
-from systems.collision_endpoint import endpoint_plugin
-from systems.materials import glue
-from systems.physics import physics_plugin
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.normals import normals
+from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.systems.collision_endpoint import endpoint_plugin
+from pixel_terrain.systems.materials import glue
+from pixel_terrain.engine.physics import physics_plugin
 
 KNOB_WORDS = ("timestep", "resolution", "normal", "endpoint", "raycast", "float32", "float64")
 GRAVITY = 980.0

@@ -82,7 +82,7 @@ def _no_display() -> bool:
 
 def headless_script(world_width: int, world_height: int, start_x: float):
     """The scripted player: runs right then back, jumps, fires at the ground ahead, sprays."""
-    from components import Intent
+    from pixel_terrain.components import Intent
 
     def script(step: int) -> Intent:
         phase = (step // 150) % 2
@@ -97,10 +97,11 @@ def headless_script(world_width: int, world_height: int, start_x: float):
 
 
 def build_world(args: argparse.Namespace, plugins: list) -> "object":
-    from engine import Sandbox
+    from pixel_terrain.engine import Sandbox
+    from pixel_terrain.systems.scenes import load_scene
 
     if args.scene:
-        sb = Sandbox.from_scene(args.scene)
+        sb = load_scene(args.scene)
         print(f"demo: scene {sb.scene_name}: effects {', '.join(sb.effects)}; systems {', '.join(sb.systems)}")
         return sb
     if args.terrain:
@@ -114,7 +115,7 @@ def build_world(args: argparse.Namespace, plugins: list) -> "object":
 def _print_scenes() -> None:
     import tomllib
 
-    from systems.scenes import SCENE_DIR, list_scenes
+    from pixel_terrain.systems.scenes import SCENE_DIR, list_scenes
     for name in list_scenes():
         data = tomllib.loads((SCENE_DIR / f"{name}.toml").read_text(encoding="utf-8"))
         print(f"{name:12s} {data.get('description', '')}")
@@ -137,19 +138,19 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     import esper
 
-    from components import Controlled, Player, Position
-    from systems.game import ScriptedController, active_weapon, entities_with, game_plugin, spawn_player
-    from systems.materials import ALL_MATERIAL_PLUGINS
-    from systems.weapons import ALL_WEAPON_PLUGINS
-    from systems.input import MATERIAL_KEYS, PygameController
-    from systems.physics import physics_plugin
-    from systems.render import Camera, Renderer, hud_lines
+    from pixel_terrain.components import Controlled, Player, Position
+    from pixel_terrain.systems.game import ScriptedController, active_weapon, entities_with, game_plugin, spawn_player
+    from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
+    from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
+    from pixel_terrain.systems.input import MATERIAL_KEYS, PygameController
+    from pixel_terrain.engine.physics import physics_plugin
+    from pixel_terrain.systems.render import Camera, Renderer, hud_lines
 
     pygame.init()
     screen = pygame.display.set_mode((args.width, args.height))
     pygame.display.set_caption("destructible pixel terrain")
     plugins = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
-    from systems.replay import Replay, ReplayMismatch, ReplayRecorder
+    from pixel_terrain.systems.replay import Replay, ReplayMismatch, ReplayRecorder
     replay = None
     try:
         if args.replay:

@@ -3,12 +3,12 @@
 ``from engine import Sandbox`` is the facade; the rest are its parts.
 """
 
-from engine.ledger import Census, Ledger
-from engine.materials import AIR, DIRT, METAL, ROCK, SAND, Material, MaterialTable
-from engine.pixels import PixelStore
-from engine.sandbox import Sandbox
-from engine.schedule import Phase, ScheduleError, SystemSpec, build_schedule, system
-from engine.terrain import Terrain
+from pixel_terrain.engine.ledger import Census, Ledger
+from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, Material, MaterialTable
+from pixel_terrain.engine.pixels import PixelStore
+from pixel_terrain.engine.sandbox import Sandbox
+from pixel_terrain.engine.schedule import Phase, ScheduleError, SystemSpec, build_schedule, system
+from pixel_terrain.engine.terrain import Terrain
 
 __all__ = [
     "AIR", "DIRT", "METAL", "ROCK", "SAND", "Census", "Ledger", "Material", "MaterialTable",

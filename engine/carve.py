@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from engine.terrain import Terrain
+from pixel_terrain.engine.terrain import Terrain
 
 DEFAULT_DEBRIS_SPEED = 800.0
 DEFAULT_JITTER = 0.15

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine.terrain import Terrain
+from pixel_terrain.engine.terrain import Terrain
 
 DEPOSIT_RADIUS = 3
 _SEARCH_RADII = (3, 8, 20, 48)

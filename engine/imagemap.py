@@ -18,11 +18,11 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from engine.materials import AIR, MaterialTable, unpack_bgra
-from engine.png import PNGError, read_png
+from pixel_terrain.engine.materials import AIR, MaterialTable, unpack_bgra
+from pixel_terrain.engine.png import PNGError, read_png
 
 if TYPE_CHECKING:
-    from engine.terrain import Terrain
+    from pixel_terrain.engine.terrain import Terrain
 
 DEFAULT_AIR_COLOUR = (0, 0, 0)
 PROPERTY_STICKINESS_STEP = 10.0  # px/s per unit of the red channel (0..254 -> 0..2540 px/s)

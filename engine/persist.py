@@ -31,10 +31,10 @@ from typing import TYPE_CHECKING, Any
 import esper
 import numpy as np
 
-from engine.files import atomic_write
+from pixel_terrain.engine.files import atomic_write
 
 if TYPE_CHECKING:
-    from engine.sandbox import Sandbox
+    from pixel_terrain.engine.sandbox import Sandbox
 
 FORMAT = "pixel-terrain-save"
 VERSION = 1
@@ -91,7 +91,7 @@ def _component_record(component: object) -> dict[str, Any]:
 
 
 def _entities() -> tuple[list[dict[str, Any]], int]:
-    from components import Controlled
+    from pixel_terrain.components import Controlled
     records = []
     for entity, components in sorted(esper._entities.items()):
         records.append({"entity": entity, "components": [
@@ -192,8 +192,8 @@ def _check_arrays(path: Path, header: dict[str, Any], arrays: dict[str, np.ndarr
 
 def load(path: str | os.PathLike[str]) -> "Sandbox":
     """Build the Sandbox saved at ``path``; continues exactly as the saved one would."""
-    from engine.materials import Material, MaterialTable
-    from engine.sandbox import Sandbox
+    from pixel_terrain.engine.materials import Material, MaterialTable
+    from pixel_terrain.engine.sandbox import Sandbox
 
     path = Path(path)
     header, arrays = _read(path)
@@ -207,7 +207,8 @@ def load(path: str | os.PathLike[str]) -> "Sandbox":
         raise SaveError(f"{path}: corrupt header: {error!r}") from None
     options = dict(header["options"])
     if header.get("scene"):
-        sb = Sandbox.from_scene(header["scene"], kernels=options["kernels"])
+        from pixel_terrain.systems.scenes import load_scene  # interim back edge, replaced by the plugin registry
+        sb = load_scene(header["scene"], kernels=options["kernels"])
     else:
         width, height = options.pop("width"), options.pop("height")
         sb = Sandbox(width, height, materials=materials, plugins=plugins, **options)

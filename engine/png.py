@@ -27,7 +27,7 @@ from typing import Final
 
 import numpy as np
 
-from engine.files import atomic_write as _atomic_write
+from pixel_terrain.engine.files import atomic_write as _atomic_write
 from numpy.lib.stride_tricks import as_strided
 from numpy.typing import NDArray
 

@@ -23,18 +23,18 @@ from typing import TYPE_CHECKING, Callable, Iterator, Sequence
 import esper
 import numpy as np
 
-from engine.carve import DEFAULT_DEBRIS_SPEED
-from engine.clock import FixedClock, check_dt
-from engine.ledger import Census, Ledger
-from engine.materials import AIR, MaterialTable
-from engine.normals import DEFAULT_NORMAL_RADIUS, check_radius
-from engine.pixels import PixelStore
-from engine.raycast import RayHits
-from engine.schedule import ScheduleError, SystemFn, SystemSpec, build_schedule, spec_of
-from engine.terrain import Terrain, check_size
+from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
+from pixel_terrain.engine.clock import FixedClock, check_dt
+from pixel_terrain.engine.ledger import Census, Ledger
+from pixel_terrain.engine.materials import AIR, MaterialTable
+from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, check_radius
+from pixel_terrain.engine.pixels import PixelStore
+from pixel_terrain.engine.raycast import RayHits
+from pixel_terrain.engine.schedule import ScheduleError, SystemFn, SystemSpec, build_schedule, spec_of
+from pixel_terrain.engine.terrain import Terrain, check_size
 
 if TYPE_CHECKING:
-    from engine.worldgen import WorldParams
+    from pixel_terrain.engine.worldgen import WorldParams
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 KERNELS = ("vector", "scalar")
@@ -136,7 +136,7 @@ class Sandbox:
         self._finalizer = weakref.finalize(self, _release_world, self.world_name)
 
         if plugins is None:
-            from systems.physics import physics_plugin
+            from pixel_terrain.engine.physics import physics_plugin
             plugins = (physics_plugin,)
         self.plugins: list[str] = []
         self._applied: list[object] = []
@@ -286,7 +286,7 @@ class Sandbox:
                 debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
         """Blast now: carve a disc and launch the debris; returns debris pixels launched."""
         x, y, radius, debris_speed = self._check_blast(x, y, radius, debris_speed)
-        from systems.physics import blast
+        from pixel_terrain.engine.physics import blast
         return blast(self, x, y, radius, debris_speed)
 
     @staticmethod
@@ -345,7 +345,7 @@ class Sandbox:
         return count
 
     def _unbury(self, first: int = 0) -> None:
-        from systems.physics import unbury
+        from pixel_terrain.engine.physics import unbury
         unbury(self, first)
 
     # ------------------------------------------------------------ queries
@@ -382,7 +382,7 @@ class Sandbox:
     # ------------------------------------------------------------ files
     def save(self, path: str) -> None:
         """Write everything that decides the future to ``path`` (atomic; see engine.persist)."""
-        from engine.persist import save
+        from pixel_terrain.engine.persist import save
         save(self, path)
 
     @classmethod
@@ -391,7 +391,7 @@ class Sandbox:
 
         A truncated, empty or foreign file raises ``ValueError`` and loads nothing.
         """
-        from engine.persist import load
+        from pixel_terrain.engine.persist import load
         return load(path)
 
     def __repr__(self) -> str:
@@ -425,13 +425,6 @@ class Sandbox:
         self._unbury()
 
     @classmethod
-    def from_scene(cls, scene: str, *, kernels: str = "vector") -> "Sandbox":
-        """The sandbox a scene file describes (a path, or a shipped scene's name such as
-        ``"sand-rain"``): exactly the systems its effects call for.  See README "Scenes"."""
-        from systems.scenes import load_scene
-        return load_scene(scene, kernels=kernels)
-
-    @classmethod
     def from_terrain(cls, terrain: Terrain, **options: object) -> "Sandbox":
         """A sandbox the size of ``terrain`` holding its pixels (they count as created)."""
         if not isinstance(terrain, Terrain):
@@ -448,7 +441,7 @@ class Sandbox:
     def generated(cls, width: int, height: int, *, world_seed: int | None = None,
                   params: "WorldParams | None" = None, **options: object) -> "Sandbox":
         """A sandbox over the procedural default world (hills, caves, rock layers)."""
-        from engine.worldgen import WorldParams, generate_world
+        from pixel_terrain.engine.worldgen import WorldParams, generate_world
         sandbox = cls(width, height, **options)  # type: ignore[arg-type]
         try:
             grid = generate_world(sandbox.terrain.width, sandbox.terrain.height,
@@ -472,7 +465,7 @@ class Sandbox:
         materials = options.get("materials")
         table = materials if isinstance(materials, MaterialTable) else MaterialTable()
         terrain = Terrain.from_png(path, table, mask=mask, material=material, air_colour=air_colour)
-        from engine.imagemap import read_property_mask  # read and checked before a sandbox exists
+        from pixel_terrain.engine.imagemap import read_property_mask  # read and checked before a sandbox exists
         overrides = None if properties is None else \
             read_property_mask(properties, terrain.width, terrain.height, "properties")
         options["materials"] = table

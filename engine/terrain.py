@@ -26,8 +26,8 @@ from typing import Sequence
 
 import numpy as np
 
-from engine.materials import AIR, MaterialTable
-from engine.normals import DEFAULT_NORMAL_RADIUS, check_radius, normal_scalar, normals
+from pixel_terrain.engine.materials import AIR, MaterialTable
+from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, check_radius, normal_scalar, normals
 
 OCCUPANCY_BLOCK = 8
 _BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
@@ -311,7 +311,7 @@ class Terrain:
         ``ValueError`` naming ``argument`` (terrain unchanged) if the file is not a PNG
         or its size differs; returns the number of solid cells with overrides.
         """
-        from engine.imagemap import read_property_mask
+        from pixel_terrain.engine.imagemap import read_property_mask
         stickiness, bounciness, strength = read_property_mask(path, self.width, self.height, argument)
         return self.set_property_overrides(stickiness, bounciness, strength)
 
@@ -390,6 +390,6 @@ class Terrain:
         palette colour, and black is air); without a mask every solid pixel is
         ``material``.
         """
-        from engine.imagemap import load_terrain_png
+        from pixel_terrain.engine.imagemap import load_terrain_png
         return load_terrain_png(cls, path, materials, mask=mask, material=material,
                                 air_colour=air_colour, mask_colours=mask_colours)

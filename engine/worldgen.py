@@ -79,7 +79,7 @@ __all__ = [
 ]
 
 # Material ids.  engine.materials will re-export these with the same values.
-from engine.materials import AIR, DIRT, METAL, ROCK, SAND  # noqa: E402  (re-exported)
+from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND  # noqa: E402  (re-exported)
 MATERIAL_IDS: tuple[int, ...] = (AIR, DIRT, SAND, ROCK, METAL)
 
 # Threshold estimation on a strided subsample: exact quantiles of tens of

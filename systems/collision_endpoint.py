@@ -16,8 +16,8 @@ Cells outside the world are air, as for the raycast.
 ``benchmarks.tradeoffs`` measures what the shortcut costs in accuracy and saves in
 time::
 
-    from engine import Sandbox
-    from systems.collision_endpoint import endpoint_plugin
+    from pixel_terrain.engine import Sandbox
+    from pixel_terrain.systems.collision_endpoint import endpoint_plugin
 
     with Sandbox(400, 200, plugins=[endpoint_plugin]) as sb: ...
 """
@@ -28,12 +28,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from engine.raycast import RayHits
-from engine.schedule import Phase, system
-from systems.physics import detonate, integrate, stick_or_bounce
+from pixel_terrain.engine.raycast import RayHits
+from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.physics import detonate, integrate, stick_or_bounce
 
 if TYPE_CHECKING:
-    from engine.sandbox import Sandbox
+    from pixel_terrain.engine.sandbox import Sandbox
 
 
 def endpoint_hits(material: np.ndarray, width: int, height: int, start_x: np.ndarray,

@@ -15,11 +15,11 @@ from typing import TYPE_CHECKING
 import esper
 import numpy as np
 
-from engine.ecs import query_one
-from engine.schedule import Phase, system
+from pixel_terrain.engine.ecs import query_one
+from pixel_terrain.engine.schedule import Phase, system
 
 if TYPE_CHECKING:
-    from engine.sandbox import Sandbox
+    from pixel_terrain.engine.sandbox import Sandbox
 
 
 @dataclass(slots=True)
@@ -54,7 +54,7 @@ class ScriptedExplosion:
         after=("integrate", "fire_sprayers?", "fire_weapons?"))
 def emit(sb: "Sandbox") -> None:
     """Each active emitter adds its share of pixels for this step (new pixels start next step)."""
-    from systems.physics import unbury
+    from pixel_terrain.engine.physics import unbury
 
     width, height = sb.terrain.width, sb.terrain.height
     for _, emitter in query_one(Emitter):

@@ -21,15 +21,15 @@ from typing import TYPE_CHECKING, Callable
 
 import esper
 
-from components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition, Sprayer,
+from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition, Sprayer,
                         Velocity, Weapon)
-from engine.ecs import query
-from engine.raycast import raycast_first_hit_scalar
-from engine.schedule import Phase, system
-from systems.physics import escaped
+from pixel_terrain.engine.ecs import query
+from pixel_terrain.engine.raycast import raycast_first_hit_scalar
+from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.physics import escaped
 
 if TYPE_CHECKING:
-    from engine.sandbox import Sandbox
+    from pixel_terrain.engine.sandbox import Sandbox
 
 PUSH_OUT_RADIUS = 24  # px searched around a buried player before climbing to the sky
 

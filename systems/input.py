@@ -13,7 +13,7 @@ from typing import Callable
 
 import pygame
 
-from components import Intent
+from pixel_terrain.components import Intent
 
 
 @dataclass

@@ -35,12 +35,12 @@ from typing import TYPE_CHECKING, Iterable, Sequence
 import numpy as np
 import pygame
 
-from components import Bullet, Intent, Player, Position
-from engine.terrain import TILE_SIZE, Terrain
-from systems.game import entities_with, player_box
+from pixel_terrain.components import Bullet, Intent, Player, Position
+from pixel_terrain.engine.terrain import TILE_SIZE, Terrain
+from pixel_terrain.systems.game import entities_with, player_box
 
 if TYPE_CHECKING:
-    from engine.sandbox import Sandbox
+    from pixel_terrain.engine.sandbox import Sandbox
 
 # Colours packed B,G,R,A as uint32 (0xAARRGGBB), like Terrain.colour.
 SKY_COLOUR = 0xFF1E1E30          # top of the sky gradient (dark blue night sky)

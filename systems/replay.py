@@ -21,13 +21,13 @@ from typing import TYPE_CHECKING, Any
 
 import esper
 
-from components import Controlled, Intent
-from engine.ecs import query_one
-from engine.files import atomic_write
-from engine.persist import SaveError
+from pixel_terrain.components import Controlled, Intent
+from pixel_terrain.engine.ecs import query_one
+from pixel_terrain.engine.files import atomic_write
+from pixel_terrain.engine.persist import SaveError
 
 if TYPE_CHECKING:
-    from engine.sandbox import Sandbox
+    from pixel_terrain.engine.sandbox import Sandbox
 
 FORMAT = "pixel-terrain-replay"
 VERSION = 1
@@ -144,7 +144,7 @@ class Replay:
 
     def sandbox(self) -> "Sandbox":
         """The sandbox as the recording began, its controlled entities driven by the recording."""
-        from engine.sandbox import Sandbox
+        from pixel_terrain.engine.sandbox import Sandbox
         with tempfile.TemporaryDirectory() as folder:
             path = Path(folder) / "start.save"
             path.write_bytes(self.start)

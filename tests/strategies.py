@@ -11,8 +11,8 @@ import numpy as np
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from engine.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
-from engine.terrain import Terrain
+from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
+from pixel_terrain.engine.terrain import Terrain
 
 SOLID_IDS = (DIRT, SAND, ROCK, METAL)
 ALL_IDS = (AIR,) + SOLID_IDS

@@ -15,8 +15,9 @@ from typing import Callable
 import numpy as np
 import pytest
 
-from engine import Sandbox
-from engine.png import write_png
+from pixel_terrain.systems.scenes import load_scene
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.png import write_png
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -24,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 def _scene(tmp: Path, text: str) -> Callable[[], object]:
     path = tmp / "bad.toml"
     path.write_text(textwrap.dedent(text))
-    return lambda: Sandbox.from_scene(str(path))
+    return lambda: load_scene(str(path))
 
 
 def _png(tmp: Path, name: str, shape: tuple[int, ...]) -> Path:

@@ -13,13 +13,13 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
 pygame = pytest.importorskip("pygame")
 
-from engine import Sandbox  # noqa: E402
-from engine.png import read_png  # noqa: E402
-from systems.render import SKY_COLOUR, Renderer  # noqa: E402
+from pixel_terrain.engine import Sandbox  # noqa: E402
+from pixel_terrain.engine.png import read_png  # noqa: E402
+from pixel_terrain.systems.render import SKY_COLOUR, Renderer  # noqa: E402
 
 
 def test_headless_demo_writes_a_screenshot_of_the_world(tmp_path, capsys):
-    from demo.__main__ import main
+    from pixel_terrain.demo.__main__ import main
 
     shot = tmp_path / "shot.png"
     assert main(["--headless", "--frames", "40", "--width", "320", "--height", "200",
@@ -58,8 +58,8 @@ def test_renderer_shows_terrain_colour_sky_and_moving_pixels():
 
 
 def test_headless_demo_plays_on_a_png_without_alpha_and_says_which_rule(tmp_path, capsys):
-    from demo.__main__ import main
-    from engine.png import write_png
+    from pixel_terrain.demo.__main__ import main
+    from pixel_terrain.engine.png import write_png
 
     image = np.zeros((150, 400, 3), dtype=np.uint8)
     image[:] = (0, 0, 255)                  # blue sky is the key colour here
@@ -76,7 +76,7 @@ def test_headless_demo_plays_on_a_png_without_alpha_and_says_which_rule(tmp_path
 
 
 def test_demo_help_lists_the_options(capsys):
-    from demo.__main__ import main
+    from pixel_terrain.demo.__main__ import main
 
     with pytest.raises(SystemExit) as exit_info:
         main(["--help"])
@@ -87,7 +87,7 @@ def test_demo_help_lists_the_options(capsys):
 
 
 def test_demo_reports_a_bad_terrain_file(tmp_path, capsys):
-    from demo.__main__ import main
+    from pixel_terrain.demo.__main__ import main
 
     bad = tmp_path / "not.png"
     bad.write_text("hello")
@@ -96,7 +96,7 @@ def test_demo_reports_a_bad_terrain_file(tmp_path, capsys):
 
 
 def test_demo_lists_scenes_and_runs_one_headless(tmp_path, capsys):
-    from demo.__main__ import main
+    from pixel_terrain.demo.__main__ import main
 
     assert main(["--list-scenes"]) == 0
     listing = capsys.readouterr().out
@@ -111,7 +111,7 @@ def test_demo_lists_scenes_and_runs_one_headless(tmp_path, capsys):
 
 
 def test_demo_records_a_replay_and_plays_it_back_verified(tmp_path, capsys):
-    from demo.__main__ import main
+    from pixel_terrain.demo.__main__ import main
 
     run = tmp_path / "run.replay"
     assert main(["--headless", "--frames", "25", "--width", "320", "--height", "180",

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from engine.deposit import DEPOSIT_RADIUS, deposit, deposit_scalar, nearest_free, nearest_free_scalar
-from engine.materials import AIR, DIRT, METAL, ROCK, SAND
+from pixel_terrain.engine.deposit import DEPOSIT_RADIUS, deposit, deposit_scalar, nearest_free, nearest_free_scalar
+from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND
 from strategies import deposit_inputs, make_terrain, point_arrays, terrains
 
 SETTINGS = settings(deadline=None)

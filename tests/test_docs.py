@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from components import Bullet, Intent
+from pixel_terrain.components import Bullet, Intent
 from docs.examples import ash, cluster_bomb
-from engine import Sandbox
-from systems.game import FixedController, entities_with, game_plugin, spawn_player
-from systems.physics import physics_plugin
-from systems.weapons import rifle
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.systems.game import FixedController, entities_with, game_plugin, spawn_player
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.weapons import rifle
 
 ROOT = Path(__file__).resolve().parent.parent
 GUIDE = (ROOT / "docs" / "extending.md").read_text(encoding="utf-8")

@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from components import Bullet, Intent, Player, Position, Sprayer, Velocity, Weapon
-from engine import Sandbox
-from systems.game import (FixedController, ScriptedController, box_blocked, entities_with, fire_bullet,
+from pixel_terrain.components import Bullet, Intent, Player, Position, Sprayer, Velocity, Weapon
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.systems.game import (FixedController, ScriptedController, box_blocked, entities_with, fire_bullet,
                           game_plugin, player_box, spawn_player)
-from systems.physics import physics_plugin
+from pixel_terrain.engine.physics import physics_plugin
 
 PLUGINS = [physics_plugin, game_plugin]
 
@@ -215,7 +215,7 @@ def test_spraying_mid_step_leaves_other_pixels_to_the_collision_phase():
 def test_weapons_are_entities_held_by_the_player():
     import esper
 
-    from components import HeldBy
+    from pixel_terrain.components import HeldBy
 
     with Sandbox(200, 200, gravity=0.0, plugins=PLUGINS) as sb:
         player = spawn_player(sb, 100, 100, FixedController(Intent(aim_x=100, aim_y=-500, fire=True)))

@@ -28,14 +28,14 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from engine import Sandbox
-from engine.materials import MaterialTable
-from engine.normals import FALLBACK_NORMAL, MAX_NORMAL_RADIUS, normal_scalar, normals
-from engine.raycast import raycast_first_hit, raycast_first_hit_scalar
-from engine.schedule import Phase, system
-from engine.terrain import MAX_WORLD_SIDE, Terrain
-from systems.materials import rubber
-from systems.physics import physics_plugin
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.materials import MaterialTable
+from pixel_terrain.engine.normals import FALLBACK_NORMAL, MAX_NORMAL_RADIUS, normal_scalar, normals
+from pixel_terrain.engine.raycast import raycast_first_hit, raycast_first_hit_scalar
+from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.terrain import MAX_WORLD_SIDE, Terrain
+from pixel_terrain.systems.materials import rubber
+from pixel_terrain.engine.physics import physics_plugin
 
 KERNELS = ("vector", "scalar")
 COLUMNS = ("x", "y", "prev_x", "prev_y", "vx", "vy")

@@ -14,12 +14,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from engine import Material, MaterialTable, Sandbox
-from engine.carve import DEFAULT_DEBRIS_SPEED
-from engine.imagemap import decode_property_mask
-from engine.materials import DIRT, SAND, pack_bgra
-from systems.materials import ALL_MATERIAL_PLUGINS, glue, install_material, rubber
-from systems.physics import physics_plugin
+from pixel_terrain.engine import Material, MaterialTable, Sandbox
+from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
+from pixel_terrain.engine.imagemap import decode_property_mask
+from pixel_terrain.engine.materials import DIRT, SAND, pack_bgra
+from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS, glue, install_material, rubber
+from pixel_terrain.engine.physics import physics_plugin
 
 PLUGINS = [physics_plugin, rubber, glue]
 KERNELS = ["vector", "scalar"]
@@ -99,7 +99,7 @@ def test_sb_use_applies_a_material_module():
     with Sandbox(8, 8) as sb:
         sb.use(glue)
         assert sb.materials.resolve("glue") == 6
-        assert "systems.materials.glue.register" in sb.plugins
+        assert "pixel_terrain.systems.materials.glue.register" in sb.plugins
 
 
 def test_installing_over_a_different_material_is_refused_and_changes_nothing():

@@ -12,13 +12,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from components import Controlled, Intent
-from engine import Sandbox
-from engine.persist import SaveError
-from systems.game import ScriptedController, game_plugin, spawn_player
-from systems.materials import ALL_MATERIAL_PLUGINS
-from systems.physics import physics_plugin
-from systems.weapons import ALL_WEAPON_PLUGINS
+from pixel_terrain.systems.scenes import load_scene
+from pixel_terrain.components import Controlled, Intent
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.persist import SaveError
+from pixel_terrain.systems.game import ScriptedController, game_plugin, spawn_player
+from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
 
 EVERYTHING = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
 
@@ -57,7 +58,7 @@ def test_round_trip_gives_the_same_hash_and_continues_identically(tmp_path):
 
 
 def test_a_scene_round_trips(tmp_path):
-    with Sandbox.from_scene("sand-rain") as sb:
+    with load_scene("sand-rain") as sb:
         sb.step(30)
         sb.save(tmp_path / "rain.save")
         with Sandbox.load(tmp_path / "rain.save") as copy:

@@ -16,14 +16,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from engine import Sandbox, Terrain
-from engine.carve import carve, carve_scalar
-from engine.imagemap import decode_property_mask
-from engine.materials import DIRT, METAL, MaterialTable
-from engine.png import write_png
+from pixel_terrain.engine import Sandbox, Terrain
+from pixel_terrain.engine.carve import carve, carve_scalar
+from pixel_terrain.engine.imagemap import decode_property_mask
+from pixel_terrain.engine.materials import DIRT, METAL, MaterialTable
+from pixel_terrain.engine.png import write_png
 from strategies import explosions, seeds, terrains
-from systems.materials import glue, rubber
-from systems.physics import physics_plugin
+from pixel_terrain.systems.materials import glue, rubber
+from pixel_terrain.engine.physics import physics_plugin
 
 PLUGINS = [physics_plugin, rubber, glue]
 KERNELS = ["vector", "scalar"]

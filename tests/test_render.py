@@ -15,11 +15,11 @@ pygame = pytest.importorskip("pygame")
 
 import esper  # noqa: E402
 
-from components import Intent, Player, Position  # noqa: E402
-from engine import Sandbox  # noqa: E402
-from engine.terrain import TILE_SIZE  # noqa: E402
-from systems.game import fire_bullet, player_box, spawn_player  # noqa: E402
-from systems.render import (AIM_COLOUR, BULLET_COLOUR, NORMAL_BASE_COLOUR, NORMAL_COLOUR,  # noqa: E402
+from pixel_terrain.components import Intent, Player, Position  # noqa: E402
+from pixel_terrain.engine import Sandbox  # noqa: E402
+from pixel_terrain.engine.terrain import TILE_SIZE  # noqa: E402
+from pixel_terrain.systems.game import fire_bullet, player_box, spawn_player  # noqa: E402
+from pixel_terrain.systems.render import (AIM_COLOUR, BULLET_COLOUR, NORMAL_BASE_COLOUR, NORMAL_COLOUR,  # noqa: E402
                             NORMAL_LENGTH, NORMAL_SPACING, PLAYER_COLOUR, Camera, Renderer, draw_hud,
                             hud_lines)
 

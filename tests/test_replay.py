@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from components import Intent
-from engine import Sandbox
-from engine.persist import SaveError
-from systems.game import ScriptedController, game_plugin, spawn_player
-from systems.physics import physics_plugin
-from systems.replay import Replay, ReplayMismatch, ReplayRecorder
-from systems.weapons import ALL_WEAPON_PLUGINS
+from pixel_terrain.components import Intent
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.persist import SaveError
+from pixel_terrain.systems.game import ScriptedController, game_plugin, spawn_player
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.replay import Replay, ReplayMismatch, ReplayRecorder
+from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
 
 PLUGINS = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS]
 

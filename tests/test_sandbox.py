@@ -17,8 +17,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings, target
 from hypothesis import strategies as st
 
-from engine import METAL, MaterialTable, PixelStore, Sandbox, Terrain
-from engine.carve import DEFAULT_DEBRIS_SPEED
+from pixel_terrain.engine import METAL, MaterialTable, PixelStore, Sandbox, Terrain
+from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
 
 SOLIDS = ("dirt", "sand", "rock", "metal")
 NAN, INF = float("nan"), float("inf")
@@ -872,8 +872,8 @@ def test_close_from_inside_the_world_restores_a_valid_world():
 
 
 def test_sandboxes_have_separate_esper_worlds():
-    from engine import Phase, system
-    from systems.physics import physics_plugin
+    from pixel_terrain.engine import Phase, system
+    from pixel_terrain.engine.physics import physics_plugin
 
     @system(phase=Phase.INPUT)
     def spawn(sb):

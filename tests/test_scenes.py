@@ -7,8 +7,9 @@ import textwrap
 import numpy as np
 import pytest
 
-from engine import Sandbox
-from systems.scenes import EFFECTS, SceneError, list_scenes, resolve_effects
+from pixel_terrain.systems.scenes import load_scene
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.systems.scenes import EFFECTS, SceneError, list_scenes, resolve_effects
 
 PLAYER_SYSTEMS = {"read_intents", "move_players", "select_weapon"}
 BULLET_SYSTEMS = {"move_bullets", "collide_bullets", "fire_weapons", "collide_penetrating", "collide_bouncing"}
@@ -31,7 +32,7 @@ def test_the_four_scenes_ship():
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_each_scene_schedules_exactly_what_its_effects_imply(name):
-    with Sandbox.from_scene(name) as sb:
+    with load_scene(name) as sb:
         assert set(sb.systems) == EXPECTED[name]
         implied = {system for effect in resolve_effects(list(sb.effects)) for system in EFFECTS[effect].systems}
         weapon_systems = {"collide_penetrating", "collide_bouncing"}  # brought by the weapon plugins
@@ -40,20 +41,20 @@ def test_each_scene_schedules_exactly_what_its_effects_imply(name):
 
 
 def test_sand_rain_has_no_player_bullet_or_explosion_system():
-    with Sandbox.from_scene("sand-rain") as sb:
+    with load_scene("sand-rain") as sb:
         assert not set(sb.systems) & (PLAYER_SYSTEMS | BULLET_SYSTEMS | EXPLOSION_SYSTEMS)
 
 
 def test_artillery_has_only_scripted_explosions_and_bounce_lab_none():
-    with Sandbox.from_scene("artillery") as sb:
+    with load_scene("artillery") as sb:
         assert not set(sb.systems) & (PLAYER_SYSTEMS | BULLET_SYSTEMS)
-    with Sandbox.from_scene("bounce-lab") as sb:
+    with load_scene("bounce-lab") as sb:
         assert not set(sb.systems) & (BULLET_SYSTEMS | EXPLOSION_SYSTEMS)
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_each_scene_runs_with_the_ledger_balanced(name):
-    with Sandbox.from_scene(name) as sb:
+    with load_scene(name) as sb:
         for _ in range(40):
             sb.step()
             assert sb.census().balanced
@@ -61,12 +62,12 @@ def test_each_scene_runs_with_the_ledger_balanced(name):
 
 
 def test_sand_rain_piles_sand_and_artillery_carves():
-    with Sandbox.from_scene("sand-rain") as sb:
+    with load_scene("sand-rain") as sb:
         sand = sb.materials.resolve("sand")
         before = sb.terrain.solid_count_by_material()[sand]
         sb.step(90)
         assert sb.terrain.solid_count_by_material()[sand] > before
-    with Sandbox.from_scene("artillery") as sb:
+    with load_scene("artillery") as sb:
         before = sb.terrain.material_grid().copy()
         sb.step(35)  # the first blast is at 0.5 s
         assert ((before != 0) & (sb.terrain.material_grid() == 0)).any() or len(sb.pixels) > 0
@@ -87,7 +88,7 @@ def test_without_the_bounce_effect_every_hit_sticks(tmp_path):
         h = 10
         material = "metal"
     """)
-    with Sandbox.from_scene(str(scene)) as sb:
+    with load_scene(str(scene)) as sb:
         assert sb.gravity == 0.0 and not sb.bounce_enabled
         sb.spray(30, 20, 0, 3000, 5, "metal")  # far faster than metal's stickiness
         sb.step(3)
@@ -122,7 +123,7 @@ def write(tmp_path, text: str):
 def test_bad_scenes_name_the_file_the_key_and_the_choices(tmp_path, text, key, hint):
     path = write(tmp_path, text)
     with pytest.raises(SceneError) as error:
-        Sandbox.from_scene(str(path))
+        load_scene(str(path))
     message = str(error.value)
     assert str(path) in message and key in message and hint in message
     assert isinstance(error.value, ValueError)
@@ -130,7 +131,7 @@ def test_bad_scenes_name_the_file_the_key_and_the_choices(tmp_path, text, key, h
 
 def test_unknown_scene_name_lists_the_shipped_ones():
     with pytest.raises(SceneError, match="sand-rain"):
-        Sandbox.from_scene("no-such-scene")
+        load_scene("no-such-scene")
 
 
 def test_effect_dependencies_are_pulled_in():
@@ -141,7 +142,7 @@ def test_effect_dependencies_are_pulled_in():
 
 
 def test_png_scene_loads_its_image_relative_to_the_file(tmp_path):
-    from engine.png import write_png
+    from pixel_terrain.engine.png import write_png
     image = np.zeros((40, 50, 4), dtype=np.uint8)
     image[30:, :] = (100, 90, 80, 255)
     write_png(tmp_path / "map.png", image)
@@ -154,7 +155,7 @@ def test_png_scene_loads_its_image_relative_to_the_file(tmp_path):
         source = "png"
         path = "map.png"
     """)
-    with Sandbox.from_scene(str(path)) as sb:
+    with load_scene(str(path)) as sb:
         assert sb.terrain.solid_count() == 50 * 10
     bad = write(tmp_path, """
         effects = ["stick"]
@@ -166,4 +167,4 @@ def test_png_scene_loads_its_image_relative_to_the_file(tmp_path):
         path = "map.png"
     """)
     with pytest.raises(SceneError, match="50x40"):
-        Sandbox.from_scene(str(bad))
+        load_scene(str(bad))

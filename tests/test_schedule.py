@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from engine import Phase, Sandbox, ScheduleError, SystemSpec, build_schedule, system
-from systems.physics import physics_plugin
+from pixel_terrain.engine import Phase, Sandbox, ScheduleError, SystemSpec, build_schedule, system
+from pixel_terrain.engine.physics import physics_plugin
 
 
 def _noop(sb) -> None:  # pragma: no cover - never run

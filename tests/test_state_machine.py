@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
-from engine import Sandbox
+from pixel_terrain.engine import Sandbox
 
 W, H = 64, 48
 MATERIALS = ("dirt", "sand", "rock", "metal", 1, 3)

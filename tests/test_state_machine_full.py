@@ -33,12 +33,12 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
-from components import Bullet, Controlled, Intent, Player, Position, Velocity
-from engine import Sandbox
-from systems.game import FixedController, entities_with, fire_bullet, game_plugin, player_box, spawn_player
-from systems.materials import ALL_MATERIAL_PLUGINS
-from systems.physics import physics_plugin
-from systems.weapons import ALL_WEAPON_PLUGINS
+from pixel_terrain.components import Bullet, Controlled, Intent, Player, Position, Velocity
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.systems.game import FixedController, entities_with, fire_bullet, game_plugin, player_box, spawn_player
+from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
 
 W, H = 64, 48
 EVERYTHING = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
@@ -287,7 +287,7 @@ def test_a_loaded_shotgun_fight_continues_identically(tmp_path):
     """The same order dependence in play: a shotgun fired at a wall, saved with four
     pellets in flight (entities 12, 13, 15, 16); with esper's set order the loaded copy
     queued the pellets' explosions in another order on the very next step."""
-    from systems.weapons import shotgun
+    from pixel_terrain.systems.weapons import shotgun
 
     def build() -> tuple[Sandbox, Intent]:
         sb = Sandbox(256, 128, seed=22, plugins=[physics_plugin, game_plugin, shotgun])

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from benchmarks import tradeoffs
-from engine import Sandbox
-from systems.collision_endpoint import endpoint_hits, endpoint_plugin
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.systems.collision_endpoint import endpoint_hits, endpoint_plugin
 
 TINY = tradeoffs.Config(
     name="tiny", repeats=1, timestep_frames=((60, 1), (60, 4)), throw_pixels=16,

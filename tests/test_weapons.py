@@ -7,13 +7,13 @@ from dataclasses import dataclass
 
 import esper
 
-from components import Bouncing, Bullet, Intent, Penetrating, Position, Weapon
-from engine import Sandbox
-from engine.schedule import Phase, system
-from systems.game import (FixedController, active_weapon, entities_with, fire_bullet, game_plugin,
+from pixel_terrain.components import Bouncing, Bullet, Intent, Penetrating, Position, Weapon
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.systems.game import (FixedController, active_weapon, entities_with, fire_bullet, game_plugin,
                           register_weapon, spawn_player)
-from systems.physics import physics_plugin
-from systems.weapons import ALL_WEAPON_PLUGINS, bouncer, penetrator, rifle, shotgun
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS, bouncer, penetrator, rifle, shotgun
 
 
 def armed(*weapons, **options) -> Sandbox:
@@ -124,7 +124,7 @@ def test_weapon_switching_cycles_through_every_shipped_weapon():
     def switch_each_step(step: int) -> Intent:
         return Intent(switch=1)
 
-    from systems.game import ScriptedController
+    from pixel_terrain.systems.game import ScriptedController
     with armed(*ALL_WEAPON_PLUGINS) as sb:
         player = spawn_player(sb, 100, 100, ScriptedController(switch_each_step))
         names.append(active_weapon(sb, player).name)
@@ -181,7 +181,7 @@ def test_a_weapon_plugin_defined_outside_the_engine_works_like_the_shipped_ones(
 
 
 def test_all_shipped_plugins_build_an_unambiguous_schedule():
-    from engine.schedule import build_schedule
+    from pixel_terrain.engine.schedule import build_schedule
     with armed(*ALL_WEAPON_PLUGINS) as sb:
         order = build_schedule(sb._specs)  # rebuilt from the registered specs: raises on ambiguity
         assert [s.name for s in order] == list(sb.systems)
@@ -189,8 +189,8 @@ def test_all_shipped_plugins_build_an_unambiguous_schedule():
 
 
 def test_the_schedule_of_every_shipped_plugin_together_is_unambiguous():
-    from engine.schedule import build_schedule
-    from systems.materials import ALL_MATERIAL_PLUGINS
+    from pixel_terrain.engine.schedule import build_schedule
+    from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
 
     everything = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
     orders = []

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from engine.worldgen import (
+from pixel_terrain.engine.worldgen import (
     AIR,
     DIRT,
     METAL,

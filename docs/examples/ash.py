@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from engine import Material
-from engine.materials import pack_bgra
-from engine.schedule import Phase, system
+from pixel_terrain.engine import Material
+from pixel_terrain.engine.materials import pack_bgra
+from pixel_terrain.engine.schedule import Phase, system
 
 ASH = 20
 

@@ -4,11 +4,11 @@ from dataclasses import dataclass
 
 import esper
 
-from components import Bullet, Position, PreviousPosition, Weapon
-from engine.ecs import query
-from engine.raycast import raycast_first_hit_scalar
-from engine.schedule import Phase, system
-from systems.game import bullet_escaped, fire_bullet, register_weapon
+from pixel_terrain.components import Bullet, Position, PreviousPosition, Weapon
+from pixel_terrain.engine.ecs import query
+from pixel_terrain.engine.raycast import raycast_first_hit_scalar
+from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.systems.game import bullet_escaped, fire_bullet, register_weapon
 
 
 @dataclass(slots=True)

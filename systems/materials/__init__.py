@@ -13,9 +13,9 @@ table.  The base materials (air, dirt, sand, rock, metal) stay in the default ta
 
 from __future__ import annotations
 
-from engine.materials import Material
+from pixel_terrain.engine.materials import Material
 
-from systems.materials import glue, rubber
+from pixel_terrain.systems.materials import glue, rubber
 
 ALL_MATERIAL_PLUGINS = (rubber, glue)
 

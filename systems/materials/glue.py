@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from engine.materials import Material, pack_bgra
+from pixel_terrain.engine.materials import Material, pack_bgra
 
 GLUE_ID = 6
 
@@ -25,5 +25,5 @@ MATERIAL = Material(
 
 def register(sandbox) -> None:
     """Add glue to ``sandbox.materials``."""
-    from systems.materials import install_material
+    from pixel_terrain.systems.materials import install_material
     install_material(sandbox, MATERIAL)

@@ -22,7 +22,7 @@ threshold (or a lower bounciness).
 
 from __future__ import annotations
 
-from engine.materials import Material, pack_bgra
+from pixel_terrain.engine.materials import Material, pack_bgra
 
 RUBBER_ID = 5
 
@@ -36,5 +36,5 @@ MATERIAL = Material(
 
 def register(sandbox) -> None:
     """Add rubber to ``sandbox.materials``."""
-    from systems.materials import install_material
+    from pixel_terrain.systems.materials import install_material
     install_material(sandbox, MATERIAL)

@@ -7,7 +7,7 @@ systems its traits need.  Players spawned afterwards carry every registered weap
 in registration order; ``Intent.switch`` (mouse wheel, Q/E) picks the one in hand.
 """
 
-from systems.weapons import bouncer, penetrator, rifle, shotgun
+from pixel_terrain.systems.weapons import bouncer, penetrator, rifle, shotgun
 
 ALL_WEAPON_PLUGINS = (rifle, shotgun, penetrator, bouncer)
 

@@ -12,11 +12,11 @@ import math
 
 import esper
 
-from components import Bouncing, Bullet, Position, PreviousPosition, Velocity, Weapon
-from engine.ecs import query
-from engine.raycast import raycast_first_hit_scalar
-from engine.schedule import Phase, system
-from systems.game import bullet_escaped, register_weapon
+from pixel_terrain.components import Bouncing, Bullet, Position, PreviousPosition, Velocity, Weapon
+from pixel_terrain.engine.ecs import query
+from pixel_terrain.engine.raycast import raycast_first_hit_scalar
+from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.systems.game import bullet_escaped, register_weapon
 
 BOUNCES = 5
 

@@ -12,11 +12,11 @@ import math
 import esper
 import numpy as np
 
-from components import Bullet, Penetrating, Position, PreviousPosition, Weapon
-from engine.ecs import query
-from engine.raycast import bresenham_points
-from engine.schedule import Phase, system
-from systems.game import bullet_escaped, register_weapon
+from pixel_terrain.components import Bullet, Penetrating, Position, PreviousPosition, Weapon
+from pixel_terrain.engine.ecs import query
+from pixel_terrain.engine.raycast import bresenham_points
+from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.systems.game import bullet_escaped, register_weapon
 
 DEPTH = 40
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from components import Weapon
-from systems.game import register_weapon
+from pixel_terrain.components import Weapon
+from pixel_terrain.systems.game import register_weapon
 
 PELLETS = 7
 

@@ -33,14 +33,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from engine.carve import carve, carve_scalar
-from engine.deposit import deposit, deposit_scalar, nearest_free, nearest_free_scalar
-from engine.normals import normal_scalar, normals
-from engine.raycast import RayHits, raycast_first_hit, raycast_first_hit_scalar
-from engine.schedule import Phase, system
+from pixel_terrain.engine.carve import carve, carve_scalar
+from pixel_terrain.engine.deposit import deposit, deposit_scalar, nearest_free, nearest_free_scalar
+from pixel_terrain.engine.normals import normal_scalar, normals
+from pixel_terrain.engine.raycast import RayHits, raycast_first_hit, raycast_first_hit_scalar
+from pixel_terrain.engine.schedule import Phase, system
 
 if TYPE_CHECKING:
-    from engine.sandbox import Sandbox
+    from pixel_terrain.engine.sandbox import Sandbox
 
 
 # ------------------------------------------------------------------ integrate

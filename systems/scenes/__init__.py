@@ -9,7 +9,7 @@ extra weapon and material plugins, and entities: players, emitters, scripted
 explosions and painted rectangles.
 
 Every mistake is a ``ValueError`` that names the file, the key and the valid choices.
-The format is documented in README.md ("Scenes") and by the files in demo/scenes/.
+The format is documented in README.md ("Scenes") and by the shipped scene files beside this module.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from engine.sandbox import Sandbox
+    from pixel_terrain.engine.sandbox import Sandbox
 
-SCENE_DIR = Path(__file__).resolve().parent.parent / "demo" / "scenes"
+SCENE_DIR = Path(__file__).resolve().parent
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,8 @@ EFFECTS: dict[str, Effect] = {
 
 
 def _system_table() -> dict[str, Any]:
-    from systems import emitters, game, physics
+    from pixel_terrain.engine import physics
+    from pixel_terrain.systems import emitters, game
     table = {fn.spec.name: fn for fn in (*physics.PHYSICS_SYSTEMS, *game.GAME_SYSTEMS)}
     table["emit"] = emitters.emit
     table["run_events"] = emitters.run_events
@@ -61,13 +62,13 @@ def _system_table() -> dict[str, Any]:
 
 
 def _weapon_plugins() -> dict[str, Any]:
-    from systems.weapons import bouncer, penetrator, rifle, shotgun
+    from pixel_terrain.systems.weapons import bouncer, penetrator, rifle, shotgun
     return {"rifle": rifle, "shotgun": shotgun, "penetrator": penetrator, "bouncer": bouncer}
 
 
 def _material_plugins() -> dict[str, Any]:
     try:
-        from systems import materials
+        from pixel_terrain.systems import materials
     except ImportError:  # pragma: no cover - the package ships with the repo
         return {}
     return {module.__name__.rsplit(".", 1)[-1]: module for module in getattr(materials, "ALL_MATERIAL_PLUGINS", ())}
@@ -138,7 +139,7 @@ def resolve_effects(requested: list[str]) -> list[str]:
 
 
 def scene_path(name_or_path: str | Path) -> Path:
-    """A path as given, or the name of a shipped scene (``caves`` → demo/scenes/caves.toml)."""
+    """A path as given, or the name of a shipped scene (``caves`` → the shipped caves.toml)."""
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         return path
@@ -154,7 +155,7 @@ def list_scenes() -> list[str]:
 
 def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox":
     """Build the Sandbox a scene file describes (see the module docstring)."""
-    from engine.sandbox import Sandbox
+    from pixel_terrain.engine.sandbox import Sandbox
 
     path = scene_path(name_or_path)
     try:
@@ -210,13 +211,13 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
 
     def scene_plugin(sb: "Sandbox") -> None:
         if any(e in effects for e in ("players", "bullets", "weapons", "spray")):
-            from systems.game import game_setup
+            from pixel_terrain.systems.game import game_setup
             game_setup(sb)
         if "emitters" in effects:
-            from systems.emitters import Emitter
+            from pixel_terrain.systems.emitters import Emitter
             sb.register_component(Emitter)
         if "events" in effects:
-            from systems.emitters import ScriptedExplosion
+            from pixel_terrain.systems.emitters import ScriptedExplosion
             sb.register_component(ScriptedExplosion)
         for name in dict.fromkeys(wanted):
             sb.add_system(systems[name])
@@ -241,8 +242,8 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
 
 
 def _load_terrain(sb: "Sandbox", path: Path, table: dict[str, Any], width: int, height: int) -> None:
-    from engine.terrain import Terrain
-    from engine.worldgen import WorldParams, generate_world
+    from pixel_terrain.engine.terrain import Terrain
+    from pixel_terrain.engine.worldgen import WorldParams, generate_world
 
     reader = _Reader(path, table, "[terrain] ")
     source = reader.get("source", str, "procedural", choices=("procedural", "png", "empty"))
@@ -296,7 +297,7 @@ def _place_entities(sb: "Sandbox", path: Path, data: dict[str, Any], effects: li
         except ValueError as error:
             raise r.fail("material", str(error)) from None
     if "players" in effects:
-        from systems.game import spawn_player
+        from pixel_terrain.systems.game import spawn_player
         for i, player in enumerate(data.get("players", [])):
             r = _Reader(path, player, f"[[players]] #{i + 1} ")
             x = r.get("x", float, sb.terrain.width / 4, low=0, high=sb.terrain.width - 1)
@@ -304,7 +305,7 @@ def _place_entities(sb: "Sandbox", path: Path, data: dict[str, Any], effects: li
             r.check_unknown()
             spawn_player(sb, x, y)
     if "emitters" in effects:
-        from systems.emitters import Emitter
+        from pixel_terrain.systems.emitters import Emitter
         for i, emitter in enumerate(data.get("emitters", [])):
             r = _Reader(path, emitter, f"[[emitters]] #{i + 1} ")
             values = dict(
@@ -325,7 +326,7 @@ def _place_entities(sb: "Sandbox", path: Path, data: dict[str, Any], effects: li
                 import esper
                 esper.create_entity(Emitter(**values))
     if "events" in effects:
-        from systems.emitters import ScriptedExplosion
+        from pixel_terrain.systems.emitters import ScriptedExplosion
         for i, event in enumerate(data.get("events", [])):
             r = _Reader(path, event, f"[[events]] #{i + 1} ")
             values = dict(at=r.get("at", float, 0.0, low=0, high=1e6),

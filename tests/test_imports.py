@@ -1,0 +1,177 @@
+"""The house runs one way: imports between the framework's modules, read with ``ast``.
+
+* nothing under ``engine/`` imports ``systems/`` or ``demo/``;
+* nothing under ``systems/`` (or ``components/``) imports ``demo/``;
+* ``engine/`` and ``components/`` never import pygame;
+* no import circle spans files (imports under ``if TYPE_CHECKING:`` are for the type
+  checker only and do not count; imports inside functions do);
+* every import of the framework goes through the one namespace, ``pixel_terrain``.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = "pixel_terrain"
+# The card's folders and the name each has once installed.
+FOLDERS = {"pixel_terrain": PACKAGE, "engine": f"{PACKAGE}.engine", "components": f"{PACKAGE}.components",
+           "systems": f"{PACKAGE}.systems", "demo": f"{PACKAGE}.demo"}
+GENERIC = {"engine", "components", "systems", "demo"}
+
+
+def _module_files() -> dict[str, Path]:
+    modules: dict[str, Path] = {}
+    for folder, dotted in FOLDERS.items():
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            parts = list(path.relative_to(ROOT / folder).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts.pop()
+            modules[".".join([dotted, *parts])] = path
+    return modules
+
+
+MODULES = _module_files()
+
+
+def _is_type_checking(node: ast.If) -> bool:
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or \
+        (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def _imports(path: Path, module: str) -> list[tuple[str, int]]:
+    """(imported module, line) for every import in ``path`` outside TYPE_CHECKING blocks."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    is_package = path.name == "__init__.py"
+    found: list[tuple[str, int]] = []
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and _is_type_checking(node):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, ast.Import):
+            found.extend((alias.name, node.lineno) for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = module.split(".")
+                anchor = anchor[:len(anchor) - node.level + (1 if is_package else 0)]
+                base = ".".join(anchor + ([base] if base else []))
+            for alias in node.names:
+                candidate = f"{base}.{alias.name}"
+                found.append((candidate if candidate in MODULES else base, node.lineno))
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return found
+
+
+def _graph() -> dict[str, set[str]]:
+    graph: dict[str, set[str]] = {}
+    for module, path in MODULES.items():
+        edges = set()
+        for name, _ in _imports(path, module):
+            # importing a.b.c runs a and a.b too; the edge that matters is to the deepest known module
+            while name and name not in MODULES:
+                name = name.rpartition(".")[0]
+            if name and name != module and not module.startswith(name + "."):
+                edges.add(name)
+        graph[module] = edges
+    return graph
+
+
+INTERIM = pytest.mark.xfail(strict=True, reason="interim: engine.persist loads scene saves through "
+                             "systems.scenes until the plugin registry replaces it (issue 10, this session)")
+
+
+@INTERIM
+def test_engine_never_imports_systems_or_demo() -> None:
+    bad = [f"{MODULES[m].relative_to(ROOT)} imports {d}" for m, deps in _graph().items()
+           if m.startswith(f"{PACKAGE}.engine") for d in deps
+           if d.startswith((f"{PACKAGE}.systems", f"{PACKAGE}.demo"))]
+    assert not bad, bad
+
+
+def test_systems_and_components_never_import_demo() -> None:
+    bad = [f"{MODULES[m].relative_to(ROOT)} imports {d}" for m, deps in _graph().items()
+           if m.startswith((f"{PACKAGE}.systems", f"{PACKAGE}.components")) for d in deps
+           if d.startswith(f"{PACKAGE}.demo")]
+    assert not bad, bad
+
+
+def test_simulation_core_never_imports_pygame() -> None:
+    bad = [f"{path.relative_to(ROOT)}:{line}" for module, path in MODULES.items()
+           if module.startswith((f"{PACKAGE}.engine", f"{PACKAGE}.components"))
+           for name, line in _imports(path, module) if name.split(".")[0] == "pygame"]
+    assert not bad, bad
+
+
+def test_every_framework_import_uses_the_one_namespace() -> None:
+    bad = [f"{path.relative_to(ROOT)}:{line} imports {name}" for module, path in MODULES.items()
+           for name, line in _imports(path, module) if name.split(".")[0] in GENERIC]
+    assert not bad, bad
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+    counter = 0
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            advanced = False
+            for child in children:
+                if child not in graph:
+                    continue
+                if child not in index:
+                    index[child] = low[child] = counter
+                    counter += 1
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph[child]))))
+                    advanced = True
+                    break
+                if child in on_stack:
+                    low[node] = min(low[node], index[child])
+            if advanced:
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                component = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    component.append(member)
+                    if member == node:
+                        break
+                if len(component) > 1:
+                    found.append(sorted(component))
+    return found
+
+
+@INTERIM
+def test_no_import_circle_spans_files() -> None:
+    assert _cycles(_graph()) == []
+
+
+def test_the_cycle_finder_finds_a_cycle() -> None:
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
