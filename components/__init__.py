@@ -77,7 +77,13 @@ class Player:
 
 @dataclass(slots=True)
 class Bullet:
-    """Flies like a moving pixel and explodes on contact."""
+    """A projectile: flies like a moving pixel (``gravity_scale`` of gravity) and, when it
+    bursts, blasts a disc of ``radius`` px with debris at ``debris_speed`` (0 = no blast).
+
+    What happens on a hit is data on further components (the *bullet traits*):
+    :class:`Penetrating`, :class:`Bouncing`, :class:`Fuse`, :class:`Splitting`.  A bullet
+    with none of them bursts in the first solid cell it meets.
+    """
 
     radius: float = 60.0          # explosion radius, px
     debris_speed: float = 800.0
@@ -98,7 +104,8 @@ class Weapon:
     """Fires bullets toward the aim point, at its rate, from an optional magazine.
 
     Components on the weapon entity whose class sets ``bullet_trait = True`` (such as
-    :class:`Penetrating` or :class:`Bouncing`) are copied onto every bullet it fires.
+    :class:`Penetrating` or :class:`Bouncing`) are copied onto every bullet it fires:
+    a weapon's behaviour on hit is data on the weapon entity.
     """
 
     fire_interval: float = 0.150   # s between shots
@@ -129,9 +136,13 @@ class Arsenal:
         return self.weapons[self.active % len(self.weapons)] if self.weapons else None
 
 
+EVERY_MATERIAL = "*"  # in Bouncing.off: bounce off whatever is hit
+
+
 @dataclass(slots=True)
 class Penetrating:
-    """Bullet trait: passes through ``depth`` solid pixels, then explodes in the next one."""
+    """Bullet trait: passes through ``depth`` solid pixels (counted along its path, across
+    steps), then the next solid pixel is a hit like any other."""
 
     bullet_trait = True
     depth: int = 40
@@ -139,13 +150,36 @@ class Penetrating:
 
 @dataclass(slots=True)
 class Bouncing:
-    """Bullet trait: bounces off ``off_material`` about the surface normal (up to
-    ``bounces`` times, keeping ``restitution`` of its speed); explodes on anything else."""
+    """Bullet trait: a hit on a material named in ``off`` (``"*"``: every material)
+    reflects the bullet about the surface normal, keeping ``restitution`` of its speed,
+    up to ``bounces`` times (None: no limit); any other hit bursts."""
 
     bullet_trait = True
-    bounces: int = 5
-    off_material: str = "metal"
+    bounces: int | None = 5
+    off: tuple[str, ...] = ("metal",)
     restitution: float = 1.0
+
+
+@dataclass(slots=True)
+class Fuse:
+    """Bullet trait: bursts where it is once ``seconds`` of flight have passed (a hit that
+    is not a bounce still bursts it sooner)."""
+
+    bullet_trait = True
+    seconds: float = 2.0
+
+
+@dataclass(slots=True)
+class Splitting:
+    """Bullet trait: when it bursts it also throws ``parts`` bomblets in a fan of ``fan``
+    rad around straight up at ``speed`` px/s, each a plain bullet of blast ``radius``
+    that bursts on contact."""
+
+    bullet_trait = True
+    parts: int = 6
+    speed: float = 500.0
+    radius: float = 10.0
+    fan: float = 2.0
 
 
 @dataclass(slots=True)
@@ -161,5 +195,5 @@ class Sprayer:
     materials: tuple[str, ...] = field(default=("sand", "dirt", "rock", "metal", "sand"))
 
 
-__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "HeldBy", "Intent", "Penetrating", "IntentSource", "Player", "Position",
-           "PreviousPosition", "Sprayer", "Velocity", "Weapon"]
+__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "EVERY_MATERIAL", "Fuse", "HeldBy", "Intent", "IntentSource",
+           "Penetrating", "Player", "Position", "PreviousPosition", "Splitting", "Sprayer", "Velocity", "Weapon"]

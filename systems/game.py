@@ -4,6 +4,8 @@ Game objects are esper entities in the Sandbox's own world; their systems are
 plain functions with declared phases like the physics systems.  Nothing here
 imports pygame: a player is driven by an :class:`components.IntentSource`
 (the keyboard in :mod:`systems.input`, a script in :class:`ScriptedController`).
+Bullets -- flying, hitting, bursting -- are the projectile toolkit's
+(:mod:`systems.projectiles`); a weapon here only fires them.
 
 Player collision is the seed's box against the terrain, made tunnel-proof: the
 box moves in steps of at most one pixel, so it cannot pass a 1-px floor at any
@@ -21,12 +23,13 @@ from typing import TYPE_CHECKING, Callable
 
 import esper
 
-from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition, Sprayer,
-                        Velocity, Weapon)
+from pixel_terrain.components import (Arsenal, Bouncing, Bullet, Controlled, Fuse, HeldBy, Intent, Penetrating, Player,
+                                      Position, PreviousPosition, Splitting, Sprayer, Velocity, Weapon)
 from pixel_terrain.engine.ecs import query
-from pixel_terrain.engine.raycast import raycast_first_hit_scalar
 from pixel_terrain.engine.schedule import Phase, system
-from pixel_terrain.engine.physics import escaped
+from pixel_terrain.systems import projectiles
+from pixel_terrain.systems.projectiles import (READY, bullet_escaped, bullet_hits, collide_bullets, fire_bullet,
+                                               move_bullets)
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -174,26 +177,6 @@ def move_players(sb: "Sandbox") -> None:
         _sweep_player(sb, player, position, velocity)
 
 
-@system(phase=Phase.INTEGRATE, reads=("gravity",), writes=("bullets",))
-def move_bullets(sb: "Sandbox") -> None:
-    """Semi-implicit Euler for bullets, remembering where each step began."""
-    for _, (bullet, position, previous, velocity) in query(Bullet, Position,
-                                                                            PreviousPosition, Velocity):
-        previous.x, previous.y = position.x, position.y
-        velocity.vy += sb.gravity * bullet.gravity_scale * sb.dt
-        position.x += velocity.vx * sb.dt
-        position.y += velocity.vy * sb.dt
-
-
-def fire_bullet(sb: "Sandbox", x: float, y: float, vx: float, vy: float, radius: float,
-                owner: int = 0) -> int:
-    """Create a bullet entity (inside the sandbox's world context)."""
-    return esper.create_entity(Bullet(radius=radius, owner=owner), Position(x, y),
-                               PreviousPosition(x, y), Velocity(vx, vy))
-
-
-# Accumulated float time may fall a hair short of a whole interval.
-_READY = 1e-12
 
 
 def _tick(cooldown: float, dt: float, held: bool) -> float:
@@ -221,7 +204,7 @@ def fire_weapons(sb: "Sandbox") -> None:
         in_hand = arsenal is None or arsenal.active_weapon() == weapon_entity
         _reload(weapon, sb.dt)
         firing = intent.fire and in_hand
-        while firing and weapon.cooldown <= _READY and (not weapon.magazine or weapon.rounds > 0):
+        while firing and weapon.cooldown <= READY and (not weapon.magazine or weapon.rounds > 0):
             _shoot(sb, weapon_entity, weapon, position, intent, held.holder)
             weapon.cooldown += weapon.fire_interval
             if weapon.magazine:
@@ -239,7 +222,7 @@ def fire_sprayers(sb: "Sandbox") -> None:
         position, intent = _holder(held)
         if position is None:
             continue
-        while intent.spray and sprayer.cooldown <= _READY:
+        while intent.spray and sprayer.cooldown <= READY:
             ux, uy = _aim(position, intent)
             speed = (sprayer.min_speed + sprayer.max_speed) / 2
             spread = (sprayer.max_speed - sprayer.min_speed) / (2 * speed) + sprayer.spread
@@ -253,7 +236,7 @@ def fire_sprayers(sb: "Sandbox") -> None:
 def _reload(weapon: Weapon, dt: float) -> None:
     if weapon.magazine and weapon.rounds == 0:
         weapon.reload_left -= dt
-        if weapon.reload_left <= _READY:
+        if weapon.reload_left <= READY:
             weapon.rounds = weapon.magazine
             weapon.reload_left = 0.0
 
@@ -268,10 +251,9 @@ def _shoot(sb: "Sandbox", weapon_entity: int, weapon: Weapon, position: Position
         [0.0] * weapon.pellets
     for jitter in jitters:
         angle = base + float(jitter)
-        bullet = fire_bullet(sb, position.x, position.y, math.cos(angle) * weapon.muzzle_speed,
-                             math.sin(angle) * weapon.muzzle_speed, weapon.radius, owner=holder)
-        for trait in traits:
-            esper.add_component(bullet, replace(trait))
+        fire_bullet(sb, position.x, position.y, math.cos(angle) * weapon.muzzle_speed,
+                    math.sin(angle) * weapon.muzzle_speed, weapon.radius, holder,
+                    traits=[replace(trait) for trait in traits])
 
 
 def _holder(held: HeldBy) -> tuple[Position | None, Intent]:
@@ -283,43 +265,17 @@ def _holder(held: HeldBy) -> tuple[Position | None, Intent]:
     return (position, intent) if position is not None and intent is not None else (None, Intent())
 
 
-def bullet_escaped(sb: "Sandbox", position: Position) -> bool:
-    """Whether a bullet has left the world: the moving pixels' escape rule."""
-    return bool(escaped(sb, position.x, position.y))
-
-
-@system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("explosions", "bullet_hits"))
-def collide_bullets(sb: "Sandbox") -> None:
-    """Raycast each bullet's step; a hit queues an explosion there and removes the bullet."""
-    terrain = sb.terrain
-    width, height = terrain.width, terrain.height
-    overrides = tuple(sb.bullet_overrides)
-    for entity, (bullet, position, previous) in query(Bullet, Position, PreviousPosition):
-        if overrides and any(esper.has_component(entity, kind) for kind in overrides):
-            continue  # a weapon plugin's own collision system handles this bullet
-        found = raycast_first_hit_scalar(terrain.material, width, height,
-                                         math.floor(previous.x), math.floor(previous.y),
-                                         math.floor(position.x), math.floor(position.y))
-        if found is not None:
-            _, hit_x, hit_y, _, _ = found
-            sb.explosions.append((hit_x + 0.5, hit_y + 0.5, bullet.radius, bullet.debris_speed))
-            sb.bullet_hits.append((hit_x, hit_y))
-            esper.delete_entity(entity, immediate=True)
-        elif bullet_escaped(sb, position):
-            esper.delete_entity(entity, immediate=True)
-
-
 GAME_SYSTEMS = (read_intents, select_weapon, move_players, move_bullets, fire_weapons, fire_sprayers,
                 collide_bullets)
 
 
 def _components_state() -> bytes:
     parts = []
-    for entity, components in sorted(esper._entities.items()):
-        for kind in sorted(components, key=lambda k: k.__name__):
-            if kind is Controlled:
+    for entity in sorted(esper.get_entities()):
+        for component in sorted(esper.components_for_entity(entity), key=lambda c: type(c).__name__):
+            if isinstance(component, Controlled):
                 continue  # a controller is where intents come from, not state
-            parts.append(f"{entity}:{components[kind]!r}")
+            parts.append(f"{entity}:{component!r}")
     return "\n".join(parts).encode()
 
 
@@ -330,11 +286,10 @@ def game_setup(sb: "Sandbox") -> None:
     """
     if hasattr(sb, "weapon_kinds"):
         return
-    sb.bullet_hits = []
-    sb.bullet_overrides = set()   # bullet traits whose plugin does the collision itself
+    projectiles.setup(sb)
     sb.weapon_kinds = {}          # name -> factory of a weapon entity's components
     for kind in (Position, PreviousPosition, Velocity, Intent, Controlled, Player, Bullet, HeldBy, Weapon,
-                 Sprayer, Arsenal):
+                 Sprayer, Arsenal, Penetrating, Bouncing, Fuse, Splitting):
         sb.register_component(kind)
     sb.state_parts.append(_components_state)
 
@@ -374,16 +329,27 @@ def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None
 def register_weapon(sb: "Sandbox", name: str, factory: Callable[[], list[object]],
                     takes_over_collision: tuple[type, ...] = ()) -> None:
     """For weapon plugins: players spawned from now on carry a weapon made by ``factory``
-    (the components of the weapon entity: a :class:`Weapon` and any bullet traits).
-    Traits listed in ``takes_over_collision`` are skipped by :func:`collide_bullets`:
-    the plugin's own system decides where such bullets explode."""
+    (the components of the weapon entity: a :class:`Weapon` and any bullet traits, the
+    data the projectile toolkit acts on; see :mod:`systems.projectiles`).
+
+    A weapon needs no system of its own.  Traits listed in ``takes_over_collision`` are
+    skipped by :func:`collide_bullets`: for a behaviour the toolkit lacks, the plugin's
+    own system decides what such bullets do.  Bad trait data raises ``ValueError``
+    naming the field, and nothing is registered.
+    """
     game_setup(sb)
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name must be a non-empty string, got {name!r}")
     if name in sb.weapon_kinds:
         raise ValueError(f"a weapon named {name!r} is already registered")
-    sb.weapon_kinds[name] = factory
-    sb.bullet_overrides.update(takes_over_collision)
-    for component in factory():
+    components = factory()
+    if not any(isinstance(c, Weapon) for c in components):
+        raise ValueError(f"factory must make a Weapon among the weapon's components, got {components!r}")
+    projectiles.check_traits(sb, components)
+    for component in components:
         sb.register_component(type(component))
+    sb.weapon_kinds[name] = factory
+    projectiles.custom_collision(sb).update(takes_over_collision)
 
 
 def active_weapon(sb: "Sandbox", player: int) -> Weapon | None:
@@ -406,7 +372,7 @@ def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
     return left, top, player.width, player.height
 
 
-__all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "box_blocked", "collide_bullets",
-           "entities_with", "fire_bullet", "fire_weapons", "game_plugin", "move_bullets", "move_players",
-           "bullet_escaped", "fire_sprayers", "player_box", "push_out", "read_intents", "register_weapon", "active_weapon", "select_weapon",
-           "spawn_player"]
+__all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "active_weapon", "box_blocked", "bullet_escaped",
+           "bullet_hits", "collide_bullets", "entities_with", "fire_bullet", "fire_sprayers", "fire_weapons",
+           "game_plugin", "move_bullets", "move_players", "player_box", "push_out", "read_intents",
+           "register_weapon", "select_weapon", "spawn_player"]

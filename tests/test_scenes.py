@@ -12,13 +12,12 @@ from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.scenes import EFFECTS, SceneError, list_scenes, resolve_effects
 
 PLAYER_SYSTEMS = {"read_intents", "move_players", "select_weapon"}
-BULLET_SYSTEMS = {"move_bullets", "collide_bullets", "fire_weapons", "collide_penetrating", "collide_bouncing"}
+BULLET_SYSTEMS = {"move_bullets", "collide_bullets", "fire_weapons"}
 EXPLOSION_SYSTEMS = {"detonate", "run_events"}
 
 EXPECTED = {
     "caves": {"read_intents", "select_weapon", "integrate", "move_players", "move_bullets", "fire_weapons",
-              "fire_sprayers", "raycast_collide", "collide_bullets", "collide_penetrating", "collide_bouncing",
-              "stick_or_bounce", "detonate"},
+              "fire_sprayers", "raycast_collide", "collide_bullets", "stick_or_bounce", "detonate"},
     "sand-rain": {"integrate", "emit", "raycast_collide", "stick_or_bounce"},
     "artillery": {"run_events", "integrate", "raycast_collide", "stick_or_bounce", "detonate"},
     "bounce-lab": {"read_intents", "integrate", "move_players", "fire_sprayers", "emit", "raycast_collide",
@@ -35,8 +34,7 @@ def test_each_scene_schedules_exactly_what_its_effects_imply(name):
     with load_scene(name) as sb:
         assert set(sb.systems) == EXPECTED[name]
         implied = {system for effect in resolve_effects(list(sb.effects)) for system in EFFECTS[effect].systems}
-        weapon_systems = {"collide_penetrating", "collide_bouncing"}  # brought by the weapon plugins
-        assert set(sb.systems) - weapon_systems == implied
+        assert set(sb.systems) == implied  # weapons are data: they bring no system of their own
         assert len(sb.systems) == len(set(sb.systems))
 
 

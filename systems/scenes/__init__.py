@@ -62,8 +62,8 @@ def _system_table() -> dict[str, Any]:
 
 
 def _weapon_plugins() -> dict[str, Any]:
-    from pixel_terrain.systems.weapons import bouncer, penetrator, rifle, shotgun
-    return {"rifle": rifle, "shotgun": shotgun, "penetrator": penetrator, "bouncer": bouncer}
+    from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
+    return {module.__name__.rsplit(".", 1)[-1]: module for module in ALL_WEAPON_PLUGINS}
 
 
 def _material_plugins() -> dict[str, Any]:

@@ -1,22 +1,12 @@
-"""The penetrator: a bullet that bores through ``depth`` solid pixels, then explodes.
+"""The penetrator: a bullet that bores through ``DEPTH`` solid pixels, then explodes.
 
-Its bullets carry :class:`components.Penetrating`; :func:`collide_penetrating` walks
-each step's Bresenham ray, spends one unit of depth per solid cell it passes, and
-queues the explosion at the first solid cell it meets with no depth left.
+Pure data for the projectile toolkit: :class:`components.Penetrating` on its bullets.
 """
 
 from __future__ import annotations
 
-import math
-
-import esper
-import numpy as np
-
-from pixel_terrain.components import Bullet, Penetrating, Position, PreviousPosition, Weapon
-from pixel_terrain.engine.ecs import query
-from pixel_terrain.engine.raycast import bresenham_points
-from pixel_terrain.engine.schedule import Phase, system
-from pixel_terrain.systems.game import bullet_escaped, register_weapon
+from pixel_terrain.components import Penetrating, Weapon
+from pixel_terrain.systems.game import register_weapon
 
 DEPTH = 40
 
@@ -26,30 +16,5 @@ def make() -> list[object]:
             Penetrating(depth=DEPTH)]
 
 
-@system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("penetrating_bullets", "explosions"),
-        after=("collide_bullets",))
-def collide_penetrating(sb) -> None:
-    """Spend depth on solid cells along the path; explode when none is left."""
-    terrain = sb.terrain
-    for entity, (bullet, trait, position, previous) in query(Bullet, Penetrating, Position,
-                                                                             PreviousPosition):
-        _, _, xs, ys = bresenham_points(np.array([math.floor(previous.x)]), np.array([math.floor(previous.y)]),
-                                        np.array([math.floor(position.x)]), np.array([math.floor(position.y)]))
-        # Point 0 is where the last step ended: already counted then (or the muzzle).
-        xs, ys = xs[1:], ys[1:]
-        solid = np.flatnonzero(terrain.are_solid(xs, ys))
-        if len(solid) > trait.depth:
-            cell = solid[trait.depth]
-            hit_x, hit_y = int(xs[cell]), int(ys[cell])
-            sb.explosions.append((hit_x + 0.5, hit_y + 0.5, bullet.radius, bullet.debris_speed))
-            sb.bullet_hits.append((hit_x, hit_y))
-            esper.delete_entity(entity, immediate=True)
-            continue
-        trait.depth -= len(solid)
-        if bullet_escaped(sb, position):
-            esper.delete_entity(entity, immediate=True)
-
-
 def register(sandbox) -> None:
-    register_weapon(sandbox, "penetrator", make, takes_over_collision=(Penetrating,))
-    sandbox.add_system(collide_penetrating)
+    register_weapon(sandbox, "penetrator", make)

@@ -1,0 +1,263 @@
+"""The projectile toolkit: the one place that flies, raycasts, bursts, escapes and deletes bullets.
+
+A bullet is an esper entity with :class:`components.Bullet`, a position, the position
+where its step began, and a velocity (bullets are few, so entities are fine).  What a
+weapon's bullet does on a hit is *data*, the bullet traits on it (copied from the
+weapon entity when it fires):
+
+* nothing: it **bursts** in the first solid cell it meets;
+* :class:`components.Penetrating`: it passes through ``depth`` solid pixels first;
+* :class:`components.Bouncing`: a hit on a listed material reflects it about the
+  surface normal with a restitution (up to a number of bounces);
+* :class:`components.Fuse`: it bursts where it is once the fuse has burnt down;
+* :class:`components.Splitting`: bursting also throws a fan of bomblets.
+
+Bursting queues the bullet's blast (``Bullet.radius``, ``debris_speed``) through
+:meth:`Sandbox.queue_explosion` for ``detonate`` later in the same step, records the
+cell in :func:`bullet_hits`, throws any bomblets and deletes the bullet.  A bullet
+that leaves the world (the moving pixels' escape rule) is deleted without a blast.
+
+Two systems do all of it: :func:`move_bullets` (integrate) and :func:`collide_bullets`
+(collide).  Its rays are :func:`engine.raycast.raycast_first_hit_scalar`, the moving
+pixels' own traversal, so a change to that walk applies to bullets too.
+
+State kept on the Sandbox (until it becomes registered resources) is read and written
+only here, through :func:`bullet_hits`, :func:`bullet_bounces` and
+:func:`custom_collision`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Iterable
+
+import esper
+
+from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Fuse, Penetrating, Position,
+                                      PreviousPosition, Splitting, Velocity)
+from pixel_terrain.engine.deposit import nearest_free_scalar
+from pixel_terrain.engine.ecs import query
+from pixel_terrain.engine.physics import escaped
+from pixel_terrain.engine.raycast import raycast_first_hit_scalar
+from pixel_terrain.engine.schedule import Phase, system
+
+if TYPE_CHECKING:
+    from pixel_terrain.engine.sandbox import Sandbox
+
+# Accumulated float time may fall a hair short of a whole interval.
+READY = 1e-12
+MAX_BOMBLETS = 256
+MAX_SPEED = 1e6  # px/s, the facade's bound on any speed
+
+
+# ------------------------------------------------------------------ state
+def setup(sb: "Sandbox") -> None:
+    """The toolkit's state on ``sb`` (idempotent)."""
+    if not hasattr(sb, "bullet_hits"):
+        sb.bullet_hits = []        # (x, y) cell of every burst, in order
+    if not hasattr(sb, "bullet_bounces"):
+        sb.bullet_bounces = []     # (x, y) cell of every bounce, in order
+    if not hasattr(sb, "bullet_overrides"):
+        sb.bullet_overrides = set()  # bullet traits whose plugin does the collision itself
+
+
+def bullet_hits(sb: "Sandbox") -> list[tuple[int, int]]:
+    """The cell of every burst so far (impact or fuse), in order."""
+    return sb.bullet_hits
+
+
+def bullet_bounces(sb: "Sandbox") -> list[tuple[int, int]]:
+    """The terrain cell of every bounce so far, in order."""
+    return sb.bullet_bounces
+
+
+def custom_collision(sb: "Sandbox") -> set[type]:
+    """Bullet traits whose plugin handles the collision itself (:func:`collide_bullets`
+    skips bullets carrying one)."""
+    return sb.bullet_overrides
+
+
+# ------------------------------------------------------------- validation
+def _number(name: str, value: object, low: float, high: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or not low <= value <= high:
+        raise ValueError(f"{name} must be a finite number in {low:g}..{high:g}, got {value!r}")
+    return float(value)
+
+
+def _count(name: str, value: object, low: int, high: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low or (high is not None and value > high):
+        bound = f"{low}..{high}" if high is not None else f">= {low}"
+        raise ValueError(f"{name} must be an int {bound}, got {value!r}")
+    return value
+
+
+def check_traits(sb: "Sandbox", components: Iterable[object]) -> None:
+    """Raise ``ValueError`` naming the field if a bullet trait's data is out of range
+    (a material that ``sb`` does not know, a negative depth, ...)."""
+    for trait in components:
+        if isinstance(trait, Penetrating):
+            _count("Penetrating.depth", trait.depth, 0)
+        elif isinstance(trait, Bouncing):
+            if trait.bounces is not None:
+                _count("Bouncing.bounces", trait.bounces, 0)
+            _number("Bouncing.restitution", trait.restitution, 0.0, 1.0)
+            if not isinstance(trait.off, tuple) or not trait.off:
+                raise ValueError(f"Bouncing.off must be a non-empty tuple of material names "
+                                 f"(or ({EVERY_MATERIAL!r},)), got {trait.off!r}")
+            for name in trait.off:
+                if name != EVERY_MATERIAL:
+                    sb.materials.resolve(name, "Bouncing.off")
+        elif isinstance(trait, Fuse):
+            _number("Fuse.seconds", trait.seconds, 0.0, 1e9)
+        elif isinstance(trait, Splitting):
+            _count("Splitting.parts", trait.parts, 0, MAX_BOMBLETS)
+            _number("Splitting.speed", trait.speed, 0.0, MAX_SPEED)
+            _number("Splitting.radius", trait.radius, 0.0, 1e6)
+            _number("Splitting.fan", trait.fan, 0.0, 2 * math.pi)
+
+
+# ------------------------------------------------------------------ flying
+def fire_bullet(sb: "Sandbox", x: float, y: float, vx: float, vy: float, radius: float,
+                owner: int = 0, *, traits: Iterable[object] = (), debris_speed: float = 800.0,
+                gravity_scale: float = 1.0) -> int:
+    """Create a bullet entity with ``traits`` (inside the sandbox's world context)."""
+    return esper.create_entity(Bullet(radius=radius, owner=owner, debris_speed=debris_speed,
+                                      gravity_scale=gravity_scale),
+                               Position(x, y), PreviousPosition(x, y), Velocity(vx, vy), *traits)
+
+
+@system(phase=Phase.INTEGRATE, reads=("gravity",), writes=("bullets",))
+def move_bullets(sb: "Sandbox") -> None:
+    """Semi-implicit Euler for bullets, remembering where each step began."""
+    for _, (bullet, position, previous, velocity) in query(Bullet, Position, PreviousPosition, Velocity):
+        previous.x, previous.y = position.x, position.y
+        velocity.vy += sb.gravity * bullet.gravity_scale * sb.dt
+        position.x += velocity.vx * sb.dt
+        position.y += velocity.vy * sb.dt
+
+
+def bullet_escaped(sb: "Sandbox", position: Position) -> bool:
+    """Whether a bullet has left the world: the moving pixels' escape rule."""
+    return bool(escaped(sb, position.x, position.y))
+
+
+# ----------------------------------------------------------------- hitting
+def _bounces_off(sb: "Sandbox", trait: Bouncing | None, material_id: int) -> bool:
+    if trait is None or trait.bounces == 0:
+        return False
+    for name in trait.off:
+        if name == EVERY_MATERIAL or sb.materials.resolve(name, "Bouncing.off") == material_id:
+            return True
+    return False
+
+
+def _bounce(sb: "Sandbox", trait: Bouncing, position: Position, previous: PreviousPosition,
+            velocity: Velocity, hit_x: int, hit_y: int, free_x: int, free_y: int) -> None:
+    """Reflect about the normal at the hit cell, keep ``restitution`` of the speed, and
+    put the bullet on the free cell it came from."""
+    nx, ny = sb.terrain.normal(hit_x, hit_y, sb.normal_radius)
+    dot = velocity.vx * nx + velocity.vy * ny
+    if dot < 0:  # only a velocity into the surface is reflected
+        velocity.vx -= 2 * dot * nx
+        velocity.vy -= 2 * dot * ny
+    velocity.vx *= trait.restitution
+    velocity.vy *= trait.restitution
+    position.x, position.y = free_x + 0.5, free_y + 0.5
+    previous.x, previous.y = position.x, position.y
+    if trait.bounces is not None:
+        trait.bounces -= 1
+    sb.bullet_bounces.append((hit_x, hit_y))
+
+
+def burst(sb: "Sandbox", entity: int, x: float, y: float, free_x: float, free_y: float) -> None:
+    """The bullet bursts at ``(x, y)``: its blast is queued, the cell recorded, its bomblets
+    thrown from ``(free_x, free_y)`` (an air point), and the bullet deleted."""
+    bullet = esper.component_for_entity(entity, Bullet)
+    if bullet.radius > 0:
+        sb.queue_explosion(x, y, bullet.radius, debris_speed=bullet.debris_speed)
+    sb.bullet_hits.append((math.floor(x), math.floor(y)))
+    split = esper.try_component(entity, Splitting)
+    if split is not None and split.parts:
+        for k in range(split.parts):
+            # A fan centred on straight up; one bomblet goes straight up.
+            offset = split.fan * (k / (split.parts - 1) - 0.5) if split.parts > 1 else 0.0
+            angle = -math.pi / 2 + offset
+            fire_bullet(sb, free_x, free_y, math.cos(angle) * split.speed, math.sin(angle) * split.speed,
+                        split.radius, bullet.owner, debris_speed=bullet.debris_speed,
+                        gravity_scale=bullet.gravity_scale)
+    esper.delete_entity(entity, immediate=True)
+
+
+def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: PreviousPosition,
+              velocity: Velocity) -> bool:
+    """Resolve this step's ray; True if the bullet burst (and is gone)."""
+    terrain = sb.terrain
+    material, width, height = terrain.material, terrain.width, terrain.height
+    start_x, start_y = math.floor(previous.x), math.floor(previous.y)
+    end_x, end_y = math.floor(position.x), math.floor(position.y)
+    penetrating = esper.try_component(entity, Penetrating)
+    bouncing = esper.try_component(entity, Bouncing)
+    # A penetrator bores on along the same ray: the cells it has passed this step are
+    # cleared for the next query and put back before returning, so every query walks
+    # the one shared traversal from the step's start.  Its start cell was counted when
+    # the last step ended there (or is the muzzle).
+    cleared: list[tuple[int, int]] = []
+    try:
+        if penetrating is not None and 0 <= start_x < width and 0 <= start_y < height:
+            start = start_x + start_y * width
+            if material[start]:
+                cleared.append((start, int(material[start])))
+                material[start] = 0
+        while True:
+            found = raycast_first_hit_scalar(material, width, height, start_x, start_y, end_x, end_y)
+            if found is None:
+                return False
+            step, hit_x, hit_y, free_x, free_y = found
+            cell = hit_x + hit_y * width
+            if penetrating is not None and penetrating.depth > 0:
+                penetrating.depth -= 1
+                cleared.append((cell, int(material[cell])))
+                material[cell] = 0
+                continue
+            break
+    finally:
+        for cell, value in reversed(cleared):
+            material[cell] = value
+    if _bounces_off(sb, bouncing, int(material[cell])):
+        assert bouncing is not None
+        if step == 0:  # it starts the step inside solid: bounce out to the nearest air
+            free = nearest_free_scalar(terrain, hit_x, hit_y)
+            if free < 0:
+                burst(sb, entity, hit_x + 0.5, hit_y + 0.5, hit_x + 0.5, hit_y + 0.5)
+                return True
+            free_x, free_y = free % width, free // width
+        _bounce(sb, bouncing, position, previous, velocity, hit_x, hit_y, free_x, free_y)
+        return False
+    burst(sb, entity, hit_x + 0.5, hit_y + 0.5, free_x + 0.5, free_y + 0.5)
+    return True
+
+
+@system(phase=Phase.COLLIDE, reads=("terrain", "materials"),
+        writes=("bullets", "explosions", "bullet_hits", "bullet_bounces"))
+def collide_bullets(sb: "Sandbox") -> None:
+    """Raycast each bullet's step and act on its traits: bore, bounce or burst; burn
+    fuses down; delete bullets that burst or left the world."""
+    overrides = tuple(sb.bullet_overrides)
+    for entity, (_, position, previous, velocity) in query(Bullet, Position, PreviousPosition, Velocity):
+        if overrides and any(esper.has_component(entity, kind) for kind in overrides):
+            continue  # a plugin's own collision system handles this bullet
+        if _fly_step(sb, entity, position, previous, velocity):
+            continue
+        if bullet_escaped(sb, position):
+            esper.delete_entity(entity, immediate=True)
+            continue
+        fuse = esper.try_component(entity, Fuse)
+        if fuse is not None:
+            fuse.seconds -= sb.dt
+            if fuse.seconds <= READY:
+                burst(sb, entity, position.x, position.y, position.x, position.y)
+
+
+__all__ = ["MAX_BOMBLETS", "READY", "bullet_bounces", "bullet_escaped", "bullet_hits", "burst", "check_traits",
+           "collide_bullets", "custom_collision", "fire_bullet", "move_bullets", "setup"]
