@@ -11,10 +11,13 @@ import math
 from dataclasses import dataclass
 
 import esper
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Controlled, Fuse, Intent, Penetrating,
-                                      Position, Splitting, Velocity, Weapon)
+                                      Position, PreviousPosition, Splitting, Velocity, Weapon)
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.engine.schedule import Phase, build_schedule, system
@@ -474,3 +477,59 @@ def test_two_lambda_plugins_both_apply():
     with Sandbox(8, 8, plugins=[physics_plugin, lambda sb: calls.append(1), lambda sb: calls.append(2)]):
         pass
     assert calls == [1, 2]
+
+
+# ----------------------------------------------------------------- properties
+@settings(max_examples=40, deadline=None)
+@given(depth=st.integers(0, 30), speed=st.floats(200.0, 4000.0), angle=st.floats(-0.6, 0.6),
+       walls=st.lists(st.tuples(st.integers(40, 280), st.integers(1, 12)), min_size=1, max_size=4))
+def test_a_penetrator_bursts_in_the_solid_cell_after_depth_along_its_path(depth, speed, angle, walls):
+    """Reference: the cells of each step's ray (bresenham_points, the seed's walk), the
+    start cell of every step after the first dropped; the burst is solid cell ``depth``.
+    (A corner-safe walk would change the reference cells, not the rule.)"""
+    from pixel_terrain.engine.raycast import bresenham_points
+
+    with armed(width=320, height=160) as sb:
+        for x, w in walls:
+            sb.paint_rect(x, 0, w, 160, "rock")   # rock: strength 1, nothing carved by others
+        grid = sb.terrain.material_grid().copy()
+        bullet = shoot(sb, 10.5, 80.5, speed * math.cos(angle), speed * math.sin(angle), 0.0,
+                       Penetrating(depth=depth))
+        solid_cells: list[tuple[int, int]] = []
+        first = True
+        while alive(sb, bullet):
+            position, velocity = bullet_state(sb, bullet)
+            start = (math.floor(position.x), math.floor(position.y))
+            # No gravity: where move_bullets puts it, by the same float operations.
+            end = (math.floor(position.x + velocity.vx * sb.dt), math.floor(position.y + velocity.vy * sb.dt))
+            _, _, xs, ys = bresenham_points(np.array([start[0]]), np.array([start[1]]),
+                                            np.array([end[0]]), np.array([end[1]]))
+            cells = list(zip(xs.tolist(), ys.tolist()))[0 if first else 1:]
+            first = False
+            solid_cells += [(x, y) for x, y in cells if 0 <= x < 320 and 0 <= y < 160 and grid[y, x]]
+            sb.step()
+        if len(solid_cells) > depth:
+            assert bullet_hits(sb) == [solid_cells[depth]]
+        else:
+            assert bullet_hits(sb) == []  # bored through everything and left the world
+        assert (sb.terrain.material_grid() == grid).all()
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**16), vx=st.floats(-3000, 3000), vy=st.floats(-3000, 3000),
+       restitution=st.floats(0.0, 1.0))
+def test_a_bullet_bouncing_off_everything_never_rests_inside_solid(seed, vx, vy, restitution):
+    with Sandbox.generated(160, 100, seed=seed, gravity=980.0,
+                           plugins=[physics_plugin, game_plugin]) as sb:
+        free = np.flatnonzero(sb.terrain.material == 0)
+        start = int(free[seed % len(free)])
+        bullet = shoot(sb, start % 160 + 0.5, start // 160 + 0.5, vx, vy, 0.0,
+                       Bouncing(bounces=None, off=(EVERY_MATERIAL,), restitution=restitution))
+        for _ in range(60):
+            sb.step()
+            if not alive(sb, bullet):
+                break  # left the world
+            position, velocity = bullet_state(sb, bullet)
+            assert math.isfinite(velocity.vx) and math.isfinite(velocity.vy)
+            assert not sb.terrain.is_solid(math.floor(position.x), math.floor(position.y))
+        assert bullet_hits(sb) == []
