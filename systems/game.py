@@ -316,7 +316,7 @@ def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None
         entity = esper.create_entity(*components)
         # Weapons are entities of their own, held by the player: every registered
         # weapon kind (weapon plugins), or a plain rifle when there are none.
-        kinds = getattr(sb, "weapon_kinds", {})
+        kinds = weapon_kinds(sb) if hasattr(sb, "weapon_kinds") else {}
         if weapon is not None or not kinds:
             arsenal = [esper.create_entity(weapon or Weapon(), HeldBy(entity))]
         else:
@@ -324,6 +324,11 @@ def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None
         esper.add_component(entity, Arsenal(arsenal))
         esper.create_entity(sprayer or Sprayer(), HeldBy(entity))
         return entity
+
+
+def weapon_kinds(sb: "Sandbox") -> dict[str, Callable[[], list[object]]]:
+    """The registered weapons: name -> factory of the weapon entity's components, in order."""
+    return sb.weapon_kinds
 
 
 def register_weapon(sb: "Sandbox", name: str, factory: Callable[[], list[object]],
@@ -340,7 +345,7 @@ def register_weapon(sb: "Sandbox", name: str, factory: Callable[[], list[object]
     game_setup(sb)
     if not isinstance(name, str) or not name:
         raise ValueError(f"name must be a non-empty string, got {name!r}")
-    if name in sb.weapon_kinds:
+    if name in weapon_kinds(sb):
         raise ValueError(f"a weapon named {name!r} is already registered")
     components = factory()
     if not any(isinstance(c, Weapon) for c in components):
@@ -348,7 +353,7 @@ def register_weapon(sb: "Sandbox", name: str, factory: Callable[[], list[object]
     projectiles.check_traits(sb, components)
     for component in components:
         sb.register_component(type(component))
-    sb.weapon_kinds[name] = factory
+    weapon_kinds(sb)[name] = factory
     projectiles.custom_collision(sb).update(takes_over_collision)
 
 
@@ -375,4 +380,4 @@ def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
 __all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "active_weapon", "box_blocked", "bullet_escaped",
            "bullet_hits", "collide_bullets", "entities_with", "fire_bullet", "fire_sprayers", "fire_weapons",
            "game_plugin", "move_bullets", "move_players", "player_box", "push_out", "read_intents",
-           "register_weapon", "select_weapon", "spawn_player"]
+           "register_weapon", "select_weapon", "spawn_player", "weapon_kinds"]

@@ -167,7 +167,7 @@ def _bounce(sb: "Sandbox", trait: Bouncing, position: Position, previous: Previo
     previous.x, previous.y = position.x, position.y
     if trait.bounces is not None:
         trait.bounces -= 1
-    sb.bullet_bounces.append((hit_x, hit_y))
+    bullet_bounces(sb).append((hit_x, hit_y))
 
 
 def burst(sb: "Sandbox", entity: int, x: float, y: float, free_x: float, free_y: float) -> None:
@@ -176,7 +176,7 @@ def burst(sb: "Sandbox", entity: int, x: float, y: float, free_x: float, free_y:
     bullet = esper.component_for_entity(entity, Bullet)
     if bullet.radius > 0:
         sb.queue_explosion(x, y, bullet.radius, debris_speed=bullet.debris_speed)
-    sb.bullet_hits.append((math.floor(x), math.floor(y)))
+    bullet_hits(sb).append((math.floor(x), math.floor(y)))
     split = esper.try_component(entity, Splitting)
     if split is not None and split.parts:
         for k in range(split.parts):
@@ -243,7 +243,7 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
 def collide_bullets(sb: "Sandbox") -> None:
     """Raycast each bullet's step and act on its traits: bore, bounce or burst; burn
     fuses down; delete bullets that burst or left the world."""
-    overrides = tuple(sb.bullet_overrides)
+    overrides = tuple(custom_collision(sb))
     for entity, (_, position, previous, velocity) in query(Bullet, Position, PreviousPosition, Velocity):
         if overrides and any(esper.has_component(entity, kind) for kind in overrides):
             continue  # a plugin's own collision system handles this bullet

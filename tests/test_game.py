@@ -14,6 +14,7 @@ from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.game import (FixedController, ScriptedController, box_blocked, entities_with, fire_bullet,
                           game_plugin, player_box, spawn_player)
 from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.projectiles import bullet_hits
 
 PLUGINS = [physics_plugin, game_plugin]
 
@@ -113,9 +114,9 @@ def test_bullet_explodes_where_it_hits_and_the_ledger_balances():
         for _ in range(10):
             sb.step()
             assert sb.census().balanced
-            if sb.bullet_hits:
+            if bullet_hits(sb):
                 break
-        assert sb.bullet_hits == [expected]
+        assert bullet_hits(sb) == [expected]
         assert not entities_with(sb, Bullet)
         # The explosion ran in the same step: the hit cell and its neighbours are carved
         # and flying as debris (dirt has strength 0).
@@ -131,7 +132,7 @@ def test_bullet_leaving_the_world_is_removed():
             fire_bullet(sb, 25.0, 25.0, -3000.0, 0.0, radius=5.0)
         sb.step(3)
         assert not entities_with(sb, Bullet)
-        assert sb.bullet_hits == []
+        assert bullet_hits(sb) == []
 
 
 def test_weapon_fires_at_its_rate_while_held():
