@@ -17,7 +17,7 @@ import pytest
 
 from pixel_terrain.systems.scenes import load_scene
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.png import write_png
+from pixel_terrain.engine.imagemap import write_png
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -14,7 +14,7 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 pygame = pytest.importorskip("pygame")
 
 from pixel_terrain.engine import Sandbox  # noqa: E402
-from pixel_terrain.engine.png import read_png  # noqa: E402
+from pixel_terrain.engine.imagemap import read_png  # noqa: E402
 from pixel_terrain.systems.render import SKY_COLOUR, Renderer  # noqa: E402
 
 
@@ -59,7 +59,7 @@ def test_renderer_shows_terrain_colour_sky_and_moving_pixels():
 
 def test_headless_demo_plays_on_a_png_without_alpha_and_says_which_rule(tmp_path, capsys):
     from pixel_terrain.demo.__main__ import main
-    from pixel_terrain.engine.png import write_png
+    from pixel_terrain.engine.imagemap import write_png
 
     image = np.zeros((150, 400, 3), dtype=np.uint8)
     image[:] = (0, 0, 255)                  # blue sky is the key colour here

@@ -20,7 +20,7 @@ from pixel_terrain.engine import Sandbox, Terrain
 from pixel_terrain.engine.carve import carve, carve_scalar
 from pixel_terrain.engine.imagemap import decode_property_mask
 from pixel_terrain.engine.materials import DIRT, METAL, MaterialTable
-from pixel_terrain.engine.png import write_png
+from pixel_terrain.engine.imagemap import write_png
 from strategies import explosions, seeds, terrains
 from pixel_terrain.systems.materials import glue, rubber
 from pixel_terrain.engine.physics import physics_plugin

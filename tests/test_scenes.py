@@ -142,7 +142,7 @@ def test_effect_dependencies_are_pulled_in():
 
 
 def test_png_scene_loads_its_image_relative_to_the_file(tmp_path):
-    from pixel_terrain.engine.png import write_png
+    from pixel_terrain.engine.imagemap import write_png
     image = np.zeros((40, 50, 4), dtype=np.uint8)
     image[30:, :] = (100, 90, 80, 255)
     write_png(tmp_path / "map.png", image)

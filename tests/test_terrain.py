@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from pixel_terrain.engine.imagemap import default_mask_colours
 from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
-from pixel_terrain.engine.png import write_png
+from pixel_terrain.engine.imagemap import write_png
 from pixel_terrain.engine.terrain import MAX_WORLD_SIDE, OCCUPANCY_BLOCK, TILE_SIZE, Terrain, check_size
 from strategies import ALL_IDS, coords, make_terrain, material_grids, terrains
 
