@@ -1,1 +1,1 @@
-"""The pygame demo: ``python -m demo``."""
+"""The pygame demo: the ``pixel-terrain`` command, ``python -m pixel_terrain`` or ``python -m pixel_terrain.demo``."""

@@ -1,12 +1,13 @@
-"""``python -m demo``: the seed's playable demo on a world larger than the screen.
+"""pixel-terrain: a playable demo of fully destructible pixel terrain on a world larger than the screen.
 
-WASD (or arrows) to run, W/space to jump, left click fires explosive bullets,
-mouse wheel or Q/E picks the weapon, right click sprays pixels, 1–6 pick the
-spray material (sand, dirt, rock, metal, rubber, glue), N shows surface normals,
-P pauses, R resets, Esc quits.  ``--terrain FILE.png`` plays on an image instead
-of the procedural world.  With no display (or ``--headless``) a scripted player
-walks, fires and sprays under SDL's dummy driver, a screenshot is written and the
-census printed.
+WASD (or arrows) to run, W/space to jump, left click fires, mouse wheel or Q/E
+picks the weapon, right click sprays pixels, 1-6 pick the spray material (only
+the materials the world loads), N shows surface normals, P pauses, R resets, Esc
+quits.  --terrain FILE.png plays on an image instead of the procedural world.
+With no display, under SDL's dummy video driver, or with --headless, a scripted
+player walks, fires and sprays for --frames frames, a screenshot is written and
+the run ends by itself.  Every run ends with one summary line: frames, the
+census and the weapon held.
 """
 
 from __future__ import annotations
@@ -15,9 +16,21 @@ import argparse
 import os
 import sys
 import time
-from typing import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
-MATERIALS = ("sand", "dirt", "rock", "metal", "rubber", "glue")
+import numpy as np
+
+if TYPE_CHECKING:
+    import pygame
+
+    from pixel_terrain.engine.sandbox import Sandbox
+    from pixel_terrain.engine.terrain import Terrain
+
+PROG = "pixel-terrain"
+MATERIALS = ("sand", "dirt", "rock", "metal", "rubber", "glue")  # spray materials, in key order
+SPAWN_SEARCH = 256  # px either side of the requested column searched for room to stand
+WINDOW_FPS = 240    # frame cap of a real window (headless runs are not paced)
 
 
 def _rgb(text: str) -> tuple[int, int, int]:
@@ -30,12 +43,16 @@ def _rgb(text: str) -> tuple[int, int, int]:
     return parts  # type: ignore[return-value]
 
 
-def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+def _description() -> str:
+    first = (__doc__ or "").split("\n\n")[0].split(": ", 1)[-1].strip()
+    return first[:1].upper() + first[1:]
+
+
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="python -m demo", description=__doc__.split("\n\n")[0].strip("`: "),
+        prog=PROG, description=_description(),
         epilog="Keys: WASD/arrows run, W/space jump, LMB fire, mouse wheel or Q/E weapon, RMB spray, "
-               "1-6 spray material, "
-               "N normals, P pause, R reset, Esc quit.")
+               "1-6 spray material, N normals, P pause, R reset, Esc quit.  Also: python -m pixel_terrain.")
     parser.add_argument("--width", type=int, default=1280, help="window width (px), default 1280")
     parser.add_argument("--height", type=int, default=720, help="window height (px), default 720")
     parser.add_argument("--world-width", type=int, default=3072, help="procedural world width, default 3072")
@@ -47,7 +64,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--mask", metavar="FILE.png",
                         help="material mask image of the same size (colours name materials)")
     parser.add_argument("--air-colour", type=_rgb, default=None, metavar="R,G,B",
-                        help="key colour of air for images without alpha (default 0,0,0)")
+                        help="key colour of air for images without alpha (default 0,0,0: black is air, "
+                             "as on Worms-style 24-bit maps)")
     parser.add_argument("--scene", metavar="NAME",
                         help="build the world from a scene file (a path, or a name from --list-scenes): "
                              "only the effects it calls for are simulated")
@@ -56,11 +74,18 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="record the run's intents and per-frame state hashes to a replay file")
     parser.add_argument("--replay", metavar="RUN.replay",
                         help="play a recorded run back, verifying the state hash of every frame")
+    parser.add_argument("--no-parallax", action="store_true",
+                        help="plain sky gradient: no distant hills behind the terrain")
     parser.add_argument("--headless", action="store_true",
                         help="no window: a scripted player, the dummy video driver, a screenshot")
     parser.add_argument("--frames", type=int, default=180, help="frames to run headless (default 180)")
     parser.add_argument("--screenshot", default="demo-shot.png", metavar="OUT.png",
                         help="where the headless run writes its last frame (default demo-shot.png)")
+    return parser
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.frames < 1:
         parser.error("--frames must be at least 1")
@@ -72,17 +97,33 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         parser.error("--replay rebuilds the recorded world; drop --scene/--terrain")
     if args.scene and args.terrain:
         parser.error("--scene and --terrain exclude each other (a scene names its own terrain)")
+    for option in ("screenshot", "record"):
+        target = getattr(args, option)
+        if target and not Path(target).resolve().parent.is_dir():
+            parser.error(f"--{option}: the folder of {target!r} does not exist")
     return args
 
 
-def _no_display() -> bool:
-    return (not os.environ.get("SDL_VIDEODRIVER") and not os.environ.get("DISPLAY")
-            and not os.environ.get("WAYLAND_DISPLAY") and sys.platform.startswith("linux"))
+def no_display() -> bool:
+    """True when no real window can be shown: SDL's dummy/offscreen driver, or Linux with no display."""
+    driver = os.environ.get("SDL_VIDEODRIVER", "").lower()
+    if driver in ("dummy", "offscreen"):
+        return True
+    return (not driver and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY")
+            and sys.platform.startswith("linux"))
 
 
-def headless_script(world_width: int, world_height: int, start_x: float):
+def offered_materials(sb: "Sandbox") -> tuple[str, ...]:
+    """The spray materials (of :data:`MATERIALS`) the world loads, in key order."""
+    offered = tuple(name for name in MATERIALS if name in sb.materials)
+    return offered or tuple(m.name for m in sb.materials if m.id != 0)[:1]
+
+
+def headless_script(world_width: int, world_height: int, start_x: float,
+                    materials: Sequence[str] = MATERIALS) -> Callable[[int], Any]:
     """The scripted player: runs right then back, jumps, fires at the ground ahead, sprays."""
     from pixel_terrain.components import Intent
+    materials = tuple(materials)
 
     def script(step: int) -> Intent:
         phase = (step // 150) % 2
@@ -90,13 +131,44 @@ def headless_script(world_width: int, world_height: int, start_x: float):
         ahead = start_x + direction * 260 + step * direction
         return Intent(move=direction, jump=step % 45 == 0, aim_x=ahead, aim_y=world_height * 0.9,
                       fire=step % 40 == 20, spray=(step // 20) % 3 == 0,
-                      spray_material=MATERIALS[(step // 60) % len(MATERIALS)],
+                      spray_material=materials[(step // 60) % len(materials)],
                       switch=1 if step % 40 == 39 else 0)
 
     return script
 
 
-def build_world(args: argparse.Namespace, plugins: list) -> "object":
+def standing_spot(terrain: "Terrain", x: float, width: int, height: int) -> tuple[float, float]:
+    """Centre of a ``width`` x ``height`` box standing on the topmost surface near column ``x``.
+
+    Among box positions whose column range has room above its topmost solid cell
+    (a column with no solid at all stands on the world's bottom), the one nearest
+    ``x`` (within :data:`SPAWN_SEARCH` px) wins; the box rests on that surface, so
+    the player starts on the ground instead of falling onto it.
+    """
+    w = min(width, terrain.width)
+    grid = terrain.material.reshape(terrain.height, terrain.width) != 0
+    top = np.where(grid.any(axis=0), grid.argmax(axis=0), terrain.height)   # first solid row per column
+    floors = np.lib.stride_tricks.sliding_window_view(top, w).min(axis=1)   # per box left edge
+    lefts = np.arange(floors.size)
+    want = float(x) - w / 2
+    distance = np.abs(lefts - want)
+    fits = (floors >= height) & (distance <= SPAWN_SEARCH)
+    if not fits.any():
+        fits = floors >= 0  # nowhere with room: the nearest column, standing on top of the world
+    left = int(lefts[fits][np.argmin(distance[fits])])
+    return left + w / 2, float(floors[left]) - height / 2
+
+
+def demo_plugins() -> list[Any]:
+    """The plugins the demo builds a world with: physics, the game, every shipped weapon and material."""
+    from pixel_terrain.engine.physics import physics_plugin
+    from pixel_terrain.systems.game import game_plugin
+    from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
+    from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
+    return [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
+
+
+def build_world(args: argparse.Namespace, plugins: list[Any]) -> "Sandbox":
     from pixel_terrain.engine import Sandbox
     from pixel_terrain.systems.scenes import load_scene
 
@@ -122,13 +194,198 @@ def _print_scenes() -> None:
         print(f"{'':12s} effects: {', '.join(data.get('effects', []))}")
 
 
+class Demo:
+    """One demo session: the world, the player, the camera and renderer, one frame at a time.
+
+    ``handle(event)`` takes every pygame event (quit, demo keys, and the keyboard
+    controller's keys, clicks and wheel); ``frame(elapsed)`` steps the world and
+    draws; ``summary()`` is the exit line.
+    """
+
+    def __init__(self, args: argparse.Namespace, screen: "pygame.Surface", plugins: list[Any],
+                 replay: Any = None) -> None:
+        from pixel_terrain.systems.render import Camera, Renderer
+        from pixel_terrain.systems.replay import ReplayRecorder
+
+        self.args = args
+        self.screen = screen
+        self.plugins = plugins
+        self.replay = replay
+        self.sb: Sandbox = replay.sandbox() if replay is not None else build_world(args, plugins)
+        self.camera = Camera(args.width, args.height, self.sb.terrain.width, self.sb.terrain.height)
+        self.renderer = Renderer(self.sb, args.width, args.height, parallax=not args.no_parallax)
+        self.keyboard: Any = None
+        self.player: int | None = None
+        self.running = True
+        self.paused = False
+        self.frames = 0
+        self.fps: float | None = None   # None until a whole frame has been timed
+        self.sim_ms = 0.0
+        if replay is not None:
+            self.player = replay.controlled[0] if replay.controlled else None
+        else:
+            self.reset_player()
+        self.recorder = ReplayRecorder(self.sb) if args.record else None
+
+    # ------------------------------------------------------------ world
+    def reset_player(self) -> None:
+        """Attach the keyboard (or, headless, the script) to a player standing on the ground."""
+        import esper
+
+        from pixel_terrain.components import Controlled, Player, Position
+        from pixel_terrain.systems.game import ScriptedController, entities_with, spawn_player
+        from pixel_terrain.systems.input import PygameController
+
+        sb = self.sb
+        materials = offered_materials(sb)
+        self.keyboard = PygameController(self.camera.screen_to_world, materials=materials)
+        if sb.scene_name:
+            players = entities_with(sb, Player, Position)
+            if not players:
+                self.player = None
+                return
+            entity, (player, position) = players[0]
+        else:
+            entity, player, position = None, Player(), Position(sb.terrain.width / 4, 0)
+        x, y = standing_spot(sb.terrain, position.x, player.width, player.height)
+        source = (ScriptedController(headless_script(sb.terrain.width, sb.terrain.height, x, materials))
+                  if self.args.headless else self.keyboard)
+        if entity is None:
+            self.player = spawn_player(sb, x, y, source)
+            return
+        with sb.world():
+            position.x, position.y = x, y
+            esper.add_component(entity, Controlled(source))
+        self.player = entity
+
+    def reset(self) -> None:
+        self.sb.close()
+        self.sb = build_world(self.args, self.plugins)
+        self.camera.set_world(self.sb.terrain.width, self.sb.terrain.height)
+        self.reset_player()
+
+    # ----------------------------------------------------------- events
+    def handle(self, event: "pygame.event.Event") -> None:
+        import pygame
+
+        if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
+            self.running = False
+            return
+        if event.type == pygame.KEYDOWN:
+            if event.key == pygame.K_p:
+                self.paused = not self.paused
+            elif event.key == pygame.K_n:
+                self.renderer.show_normals = not self.renderer.show_normals
+            elif event.key == pygame.K_r and self.replay is None and self.recorder is None:
+                self.reset()
+                return
+        if self.keyboard is not None:
+            self.keyboard.handle_event(event)
+
+    # ------------------------------------------------------------ frame
+    def weapon_text(self) -> str:
+        from pixel_terrain.systems.game import active_weapon
+
+        weapon = active_weapon(self.sb, self.player) if self.player is not None else None
+        if weapon is None:
+            return "none"
+        if not weapon.magazine:
+            return weapon.name
+        return f"{weapon.name} {weapon.rounds}/{weapon.magazine}" + (" reloading" if weapon.rounds == 0 else "")
+
+    def frame(self, elapsed: float | None) -> int:
+        """Step (unless paused) and draw one frame; ``elapsed`` wall seconds since the last (None: first).
+
+        Returns an exit code if the run must stop with one (a diverged replay), else 0.
+        """
+        from pixel_terrain.components import Player, Position
+        from pixel_terrain.systems.game import entities_with
+        from pixel_terrain.systems.render import hud_lines
+        from pixel_terrain.systems.replay import ReplayMismatch
+
+        sb = self.sb
+        if elapsed is not None and elapsed > 0:
+            self.fps = 1 / elapsed if self.fps is None else 0.9 * self.fps + 0.1 / elapsed
+        if self.keyboard is not None:
+            self.keyboard.enabled = not self.paused
+        if not self.paused:
+            start = time.perf_counter()
+            if self.replay is not None:
+                try:
+                    self.replay.play_frame(sb, self.frames)
+                except ReplayMismatch as error:
+                    print(f"demo: replay diverged: {error}", file=sys.stderr)
+                    self.running = False
+                    return 1
+            else:
+                # Headless runs exactly one step per frame so they are reproducible.
+                feed = sb.dt if self.args.headless or elapsed is None else elapsed
+                sb.advance(feed)
+                if self.recorder is not None:
+                    self.recorder.frame(feed)
+            self.sim_ms = (time.perf_counter() - start) * 1000
+        players = entities_with(sb, Player, Position)
+        if players:
+            _, (_, position) = players[0]
+            self.camera.follow(position.x, position.y)
+        else:
+            self.camera.follow(sb.terrain.width / 2, sb.terrain.height / 2)
+        material = "scripted" if self.args.headless or self.keyboard is None else self.keyboard.spray_material
+        count = len(self.keyboard.materials) if self.keyboard is not None else 1
+        keys = "1" if count == 1 else f"1-{count}"
+        scene = f"scene: {sb.scene_name}   " if sb.scene_name else ""
+        hud = hud_lines(self.fps, self.sim_ms, self.renderer.render_ms, sb,
+                        [f"{scene}weapon: {self.weapon_text()} (wheel, Q/E)   spray: {material} ({keys})   "
+                         f"N normals  P pause  R reset  Esc quit" + ("   [paused]" if self.paused else "")])
+        self.renderer.draw(self.screen, sb, self.camera, hud=hud)
+        self.frames += 1
+        if (self.args.headless or self.replay is not None) and self.frames >= self.args.frames:
+            self.running = False
+        return 0
+
+    def summary(self) -> str:
+        """The exit line: frames, the census and the weapon held."""
+        c = self.sb.census()
+        return (f"summary: frames {self.frames}; census static {c.static} dynamic {c.dynamic} "
+                f"created {c.created} destroyed {c.destroyed} escaped {c.escaped} "
+                f"({'balanced' if c.balanced else 'UNBALANCED'}); weapon {self.weapon_text()}")
+
+    def tick(self, elapsed: float | None) -> int:
+        """One turn of the main loop: every queued pygame event to :meth:`handle`, then :meth:`frame`."""
+        import pygame
+
+        for event in pygame.event.get():
+            self.handle(event)
+            if not self.running:
+                return 0
+        code = self.frame(elapsed)
+        pygame.display.flip()
+        return code
+
+    def run(self) -> int:
+        """Frames until Esc / window close (a real window) or ``--frames`` (headless, replays)."""
+        import pygame
+
+        clock = pygame.time.Clock()
+        last: float | None = None
+        code = 0
+        while self.running and not code:
+            now = time.perf_counter()
+            elapsed, last = (None if last is None else now - last), now
+            code = self.tick(elapsed)
+            if not self.args.headless:
+                clock.tick(WINDOW_FPS)
+        return code
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     if args.list_scenes:
         _print_scenes()
         return 0
-    if not args.headless and _no_display():
-        print("demo: no display found; running headless (see --help)")
+    if not args.headless and no_display():
+        print("demo: no display (or SDL's dummy video driver): running the scripted headless session "
+              f"for {args.frames} frames (see --help)")
         args.headless = True
     if args.headless:
         os.environ["SDL_VIDEODRIVER"] = "dummy"
@@ -136,132 +393,41 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     import pygame
 
-    import esper
+    from pixel_terrain.systems.replay import Replay
 
-    from pixel_terrain.components import Controlled, Player, Position
-    from pixel_terrain.systems.game import ScriptedController, active_weapon, entities_with, game_plugin, spawn_player
-    from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
-    from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
-    from pixel_terrain.systems.input import MATERIAL_KEYS, PygameController
-    from pixel_terrain.engine.physics import physics_plugin
-    from pixel_terrain.systems.render import Camera, Renderer, hud_lines
-
-    pygame.init()
+    # Only what the demo uses: no audio device is opened (a desktop without sound stays quiet).
+    pygame.display.init()
+    pygame.font.init()
     screen = pygame.display.set_mode((args.width, args.height))
-    pygame.display.set_caption("destructible pixel terrain")
-    plugins = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
-    from pixel_terrain.systems.replay import Replay, ReplayMismatch, ReplayRecorder
+    pygame.display.set_caption(PROG)
     replay = None
     try:
         if args.replay:
             replay = Replay.read(args.replay)
-            sb = replay.sandbox()
+            args.frames = len(replay.frames)
             print(f"demo: replaying {len(replay.frames)} frames from {args.replay}")
-        else:
-            sb = build_world(args, plugins)
+        demo = Demo(args, screen, demo_plugins(), replay)
     except (ValueError, OSError) as error:
         print(f"demo: {error}", file=sys.stderr)
         pygame.quit()
         return 2
-    camera = Camera(args.width, args.height, sb.terrain.width, sb.terrain.height)
-    renderer = Renderer(sb, args.width, args.height)
-    keyboard = PygameController(camera.screen_to_world)
-
-    def reset(sandbox) -> int | None:
-        """The player the keyboard (or, headless, the script) drives; None if the scene has none."""
-        if sandbox.scene_name:
-            players = entities_with(sandbox, Player, Position)
-            if not players:
-                return None
-            entity, (_, position) = players[0]
-        else:
-            entity, position = None, Position(sandbox.terrain.width / 4, 8)
-        source = (ScriptedController(headless_script(sandbox.terrain.width, sandbox.terrain.height, position.x))
-                  if args.headless else keyboard)
-        if entity is None:
-            return spawn_player(sandbox, position.x, position.y, source)
-        with sandbox.world():
-            esper.add_component(entity, Controlled(source))
-        return entity
-
+    if not args.headless:
+        print(f"demo: window {args.width}x{args.height} open; Esc quits", flush=True)
     try:
+        code = demo.run()
+        if code:
+            return code
+        if demo.recorder is not None:
+            demo.recorder.write(args.record)
+            print(f"recorded {len(demo.recorder.frames)} frames to {args.record}")
         if replay is not None:
-            player = replay.controlled[0] if replay.controlled else None
-            args.frames = len(replay.frames)
-        else:
-            player = reset(sb)
-        recorder = ReplayRecorder(sb) if args.record else None
-        paused = False
-        sim_ms = 0.0
-        fps = 0.0
-        frame = 0
-        last = time.perf_counter()
-        running = True
-        while running:
-            now = time.perf_counter()
-            elapsed, last = now - last, now
-            fps = 0.9 * fps + 0.1 / max(elapsed, 1e-6)
-            for event in pygame.event.get():
-                if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
-                    running = False
-                elif event.type == pygame.KEYDOWN:
-                    if event.key == pygame.K_p:
-                        paused = not paused
-                    elif event.key == pygame.K_n:
-                        renderer.show_normals = not renderer.show_normals
-                    elif event.key == pygame.K_r and replay is None and recorder is None:
-                        sb.close()
-                        sb = build_world(args, plugins)
-                        player = reset(sb)
-                    elif event.key in MATERIAL_KEYS:
-                        keyboard.spray_material = MATERIALS[MATERIAL_KEYS[event.key]]
-            keyboard.enabled = not paused
-            if not paused:
-                start = time.perf_counter()
-                if replay is not None:
-                    try:
-                        replay.play_frame(sb, frame)
-                    except ReplayMismatch as error:
-                        print(f"demo: replay diverged: {error}", file=sys.stderr)
-                        return 1
-                else:
-                    # Headless runs exactly one step per frame so they are reproducible.
-                    feed = sb.dt if args.headless else elapsed
-                    sb.advance(feed)
-                    if recorder is not None:
-                        recorder.frame(feed)
-                sim_ms = (time.perf_counter() - start) * 1000
-            players = entities_with(sb, Player, Position)
-            if players:
-                _, (_, position) = players[0]
-                camera.follow(position.x, position.y)
-            else:
-                camera.follow(sb.terrain.width / 2, sb.terrain.height / 2)
-            material = keyboard.spray_material if not args.headless else "scripted"
-            weapon = active_weapon(sb, player) if player is not None else None
-            weapon_text = "none" if weapon is None else weapon.name + (
-                "" if not weapon.magazine else
-                f" {weapon.rounds}/{weapon.magazine}" + (" reloading" if weapon.rounds == 0 else ""))
-            scene = f"scene: {sb.scene_name}   " if sb.scene_name else ""
-            hud = hud_lines(fps, sim_ms, renderer.render_ms, sb,
-                            [f"{scene}weapon: {weapon_text} (wheel, Q/E)   spray: {material} (1-6)   "
-                             f"N normals  P pause  R reset  Esc quit" + ("   [paused]" if paused else "")])
-            renderer.draw(screen, sb, camera, hud=hud)
-            pygame.display.flip()
-            frame += 1
-            if (args.headless or replay is not None) and frame >= args.frames:
-                running = False
-        if recorder is not None:
-            recorder.write(args.record)
-            print(f"recorded {len(recorder.frames)} frames to {args.record}")
-        if replay is not None:
-            print(f"replay verified: {frame} frames with identical state hashes")
+            print(f"replay verified: {demo.frames} frames with identical state hashes")
         if args.headless:
             pygame.image.save(screen, args.screenshot)
             print(f"screenshot: {args.screenshot}")
-            print(f"census after {frame} frames: {sb.census()}")
+        print(demo.summary(), flush=True)
     finally:
-        sb.close()
+        demo.sb.close()
         pygame.quit()
     return 0
 

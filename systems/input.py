@@ -1,53 +1,113 @@
 """Keyboard and mouse to intents (one of the two pygame modules; the other is render).
 
 :class:`PygameController` is an :class:`components.IntentSource`: each step the
-input phase asks it for the player's :class:`components.Intent`.  It reads the held
-keys and mouse buttons, so the game systems never see pygame.  Discrete keys (pause,
-reset, material choice) are handled by the demo from the event queue.
+input phase asks it for the player's :class:`components.Intent`.  The demo feeds it
+*every* pygame event (:meth:`PygameController.handle_event`); it keeps the held
+keys and buttons from those events, so the game systems never see pygame and a
+test can drive it with posted events.
+
+Presses are *latched*: a key tap or a click that starts and ends between two steps
+(shorter than a frame) still jumps or fires once, in the next step.  Q/E and the
+mouse wheel pick the previous / next weapon; 1..n pick the spray material among
+``materials`` (the ones the world loads).  Discrete demo keys (pause, reset,
+normals, quit) are the demo's.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Sequence
 
 import pygame
 
 from pixel_terrain.components import Intent
 
+LEFT_KEYS = (pygame.K_a, pygame.K_LEFT)
+RIGHT_KEYS = (pygame.K_d, pygame.K_RIGHT)
+JUMP_KEYS = (pygame.K_w, pygame.K_SPACE, pygame.K_UP)
+MATERIAL_KEYS = {pygame.K_1: 0, pygame.K_2: 1, pygame.K_3: 2, pygame.K_4: 3, pygame.K_5: 4, pygame.K_6: 5,
+                 pygame.K_7: 6, pygame.K_8: 7, pygame.K_9: 8}
+FIRE_BUTTON = 1
+SPRAY_BUTTON = 3
+
 
 @dataclass
 class PygameController:
-    """WASD/space to move and jump, left mouse fires, right mouse sprays.
+    """WASD/arrows to move, W/space/up to jump, left mouse fires, right mouse sprays.
 
     ``screen_to_world`` maps the mouse position to world coordinates (the camera).
+    ``materials`` are the spray materials keys 1..n pick (the first is the default).
     """
 
     screen_to_world: Callable[[int, int], tuple[float, float]]
-    spray_material: str = "sand"
+    materials: Sequence[str] = ("sand",)
+    spray_material: str = ""
     enabled: bool = True
-    pending_switch: int = 0   # wheel / Q,E presses since the last step (events, not held keys)
+    pending_switch: int = 0   # wheel / Q,E presses since the last step
+    held_keys: set[int] = field(default_factory=set)
+    held_buttons: set[int] = field(default_factory=set)
+    mouse: tuple[int, int] = (0, 0)
+    # Presses seen since the last step, so a press released before that step still counts once.
+    _tapped_keys: set[int] = field(default_factory=set)
+    _tapped_buttons: set[int] = field(default_factory=set)
     _last: Intent = field(default_factory=Intent)
 
+    def __post_init__(self) -> None:
+        self.materials = tuple(self.materials)
+        if not self.materials:
+            raise ValueError("materials must name at least one spray material")
+        if not self.spray_material:
+            self.spray_material = self.materials[0]
+        elif self.spray_material not in self.materials:
+            raise ValueError(f"spray_material must be one of {list(self.materials)}, got {self.spray_material!r}")
+
     def handle_event(self, event: pygame.event.Event) -> None:
-        """Feed discrete events that pick weapons: mouse wheel, Q (previous), E (next)."""
-        if event.type == pygame.MOUSEWHEEL and event.y:
+        """Feed one pygame event (the demo passes every event of its queue)."""
+        kind = event.type
+        if kind == pygame.KEYDOWN:
+            self.held_keys.add(event.key)
+            self._tapped_keys.add(event.key)
+            if event.key in (pygame.K_q, pygame.K_e):
+                self.pending_switch += -1 if event.key == pygame.K_q else 1
+            elif event.key in MATERIAL_KEYS and MATERIAL_KEYS[event.key] < len(self.materials):
+                self.spray_material = self.materials[MATERIAL_KEYS[event.key]]
+        elif kind == pygame.KEYUP:
+            self.held_keys.discard(event.key)
+        elif kind == pygame.MOUSEBUTTONDOWN:
+            self.mouse = tuple(event.pos)  # type: ignore[assignment]
+            self.held_buttons.add(event.button)
+            self._tapped_buttons.add(event.button)
+        elif kind == pygame.MOUSEBUTTONUP:
+            self.mouse = tuple(event.pos)  # type: ignore[assignment]
+            self.held_buttons.discard(event.button)
+        elif kind == pygame.MOUSEMOTION:
+            self.mouse = tuple(event.pos)  # type: ignore[assignment]
+        elif kind == pygame.MOUSEWHEEL and event.y:
             self.pending_switch += -1 if event.y > 0 else 1
-        elif event.type == pygame.KEYDOWN and event.key in (pygame.K_q, pygame.K_e):
-            self.pending_switch += -1 if event.key == pygame.K_q else 1
+        elif kind == pygame.WINDOWFOCUSLOST:
+            # Releases that happen while another window has focus never arrive.
+            self.held_keys.clear()
+            self.held_buttons.clear()
+
+    def _down(self, keys: Sequence[int]) -> bool:
+        return any(k in self.held_keys or k in self._tapped_keys for k in keys)
 
     def intent(self, sandbox: object, entity: int) -> Intent:
         if not self.enabled:
+            self._tapped_keys.clear()
+            self._tapped_buttons.clear()
+            self.pending_switch = 0
             return Intent(aim_x=self._last.aim_x, aim_y=self._last.aim_y)
-        keys = pygame.key.get_pressed()
-        buttons = pygame.mouse.get_pressed()
-        aim_x, aim_y = self.screen_to_world(*pygame.mouse.get_pos())
-        move = int(keys[pygame.K_d] or keys[pygame.K_RIGHT]) - int(keys[pygame.K_a] or keys[pygame.K_LEFT])
-        self._last = Intent(move=move, jump=bool(keys[pygame.K_w] or keys[pygame.K_SPACE] or keys[pygame.K_UP]),
-                            aim_x=aim_x, aim_y=aim_y, fire=bool(buttons[0]), spray=bool(buttons[2]),
+        aim_x, aim_y = self.screen_to_world(*self.mouse)
+        move = int(self._down(RIGHT_KEYS)) - int(self._down(LEFT_KEYS))
+        buttons = self.held_buttons | self._tapped_buttons
+        self._last = Intent(move=move, jump=self._down(JUMP_KEYS), aim_x=float(aim_x), aim_y=float(aim_y),
+                            fire=FIRE_BUTTON in buttons, spray=SPRAY_BUTTON in buttons,
                             spray_material=self.spray_material, switch=self.pending_switch)
+        self._tapped_keys.clear()
+        self._tapped_buttons.clear()
         self.pending_switch = 0
         return self._last
 
 
-MATERIAL_KEYS = {pygame.K_1: 0, pygame.K_2: 1, pygame.K_3: 2, pygame.K_4: 3, pygame.K_5: 4, pygame.K_6: 5}
+__all__ = ["MATERIAL_KEYS", "PygameController"]

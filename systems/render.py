@@ -14,14 +14,20 @@ never imports it.
   are cleared.  A different terrain object, or a different size, means a full copy.
   ``tiles_uploaded_last_frame`` / ``tiles_uploaded_total`` count tiles.
 
-Each frame, in order: a vertical sky gradient (precomputed per view size); a
-parallax (0.8) layer of darker, blurred terrain (built once per terrain object,
-``parallax=False`` turns it off); the visible part of the terrain surface (air has
-alpha 0); moving pixels, written by one fancy-indexed assignment into a view-sized
-uint32 overlay (mass > 1 as 2x2; only the cells written last frame are cleared)
-blitted once; the normals overlay (``show_normals``) into the same overlay; players
-(box rectangles and an aim line) and bullets (small bright squares); the HUD lines.
-``render_ms`` is the wall time of the last :meth:`Renderer.draw`.
+Each frame, in order: a vertical sky gradient (precomputed per view size); the
+*backdrop*: three stylised ranges of distant hills (flat hazy silhouettes, lighter
+with distance) generated from fixed sine harmonics, independent of the playable
+terrain so nothing behind it ever reads as terrain, periodic in
+``BACKDROP_PERIOD`` px so they tile without a seam, scrolling at 0.15, 0.3 and
+0.5 of the camera (``parallax=False`` leaves the plain gradient); below the
+world's bottom (a world shorter than the view, centred) a dark bedrock band; the
+visible part of the terrain surface (air has alpha 0); moving pixels, written by
+one fancy-indexed assignment into a view-sized uint32 overlay (mass > 1 as 2x2;
+only the cells written last frame are cleared) blitted once; the normals overlay
+(``show_normals``) into the same overlay; players (box rectangles and an aim
+line) and bullets (small bright squares); the HUD lines on a translucent dark
+backdrop, so they read over any map.  ``render_ms`` is the wall time of the last
+:meth:`Renderer.draw`.
 
 The renderer consumes ``terrain.dirty_tiles``: one renderer per terrain.
 """
@@ -54,11 +60,18 @@ NORMAL_BASE_COLOUR = 0xFFFF3030  # the surface cell a normal starts at
 HUD_COLOUR = (240, 240, 240)
 HUD_SHADOW = (0, 0, 0)
 
-PARALLAX = 0.8           # background layer scroll factor
-PARALLAX_LIFT = 0.12     # background layer raised by this fraction of the view height
-PARALLAX_BLUR = 4        # background blurred by scaling down (and back up) by this factor
-PARALLAX_SHADE = 0.30    # background brightness
-PARALLAX_HAZE = 0.25     # share of the horizon colour added to it (distance haze)
+BEDROCK_COLOUR = (24, 20, 22)    # below the world's bottom edge
+HUD_BACKDROP = (0, 0, 0, 150)    # RGBA behind the HUD text
+HUD_PADDING = 5                  # px around the HUD text block
+
+# The backdrop: (scroll factor, horizon as a fraction of the view height, hill height
+# as a fraction of the view height, RGB), far to near.  Colours sit between the sky's
+# horizon and its top: hazy, flat, darker than any terrain palette is light.
+BACKDROP_LAYERS = ((0.15, 0.52, 0.16, (62, 74, 104)),
+                   (0.30, 0.64, 0.14, (50, 59, 86)),
+                   (0.50, 0.76, 0.12, (39, 46, 68)))
+BACKDROP_PERIOD = 1536   # px: each range repeats exactly (integer harmonics), so it tiles seamlessly
+BACKDROP_HARMONICS = ((1, 0.50, 0.3), (3, 0.28, 1.7), (7, 0.14, 4.1), (13, 0.08, 2.2))  # (k, weight, phase)
 NORMAL_SPACING = 12      # one normal per NORMAL_SPACING² block of the world (at most); a multiple of 4
 NORMAL_LENGTH = 8        # px
 AIM_LENGTH = 24          # px
@@ -165,24 +178,56 @@ def _text(line: str, size: int, colour: tuple[int, int, int]) -> pygame.Surface:
     return image
 
 
+_backdrops: dict[tuple[int, int], pygame.Surface] = {}
+
+
 def draw_hud(surface: pygame.Surface, lines: Iterable[str], *, x: int = 8, y: int = 6,
              size: int = 22, spacing: int = 20) -> None:
-    """Text lines at the top left, each with a one-pixel drop shadow."""
-    for line in lines:
-        surface.blit(_text(line, size, HUD_SHADOW), (x + 1, y + 1))
-        surface.blit(_text(line, size, HUD_COLOUR), (x, y))
+    """Text lines at the top left on a translucent dark backdrop, each with a drop shadow."""
+    images = [(_text(line, size, HUD_SHADOW), _text(line, size, HUD_COLOUR)) for line in lines]
+    if not images:
+        return
+    width = max(image.get_width() for _, image in images) + 2 * HUD_PADDING
+    height = spacing * (len(images) - 1) + images[-1][1].get_height() + 2 * HUD_PADDING
+    key = (width, height)
+    backdrop = _backdrops.get(key)
+    if backdrop is None:
+        if len(_backdrops) > 32:
+            _backdrops.clear()
+        backdrop = _backdrops[key] = pygame.Surface(key, pygame.SRCALPHA, 32)
+        backdrop.fill(HUD_BACKDROP)
+    surface.blit(backdrop, (x - HUD_PADDING, y - HUD_PADDING))
+    for shadow, image in images:
+        surface.blit(shadow, (x + 1, y + 1))
+        surface.blit(image, (x, y))
         y += spacing
 
 
-def hud_lines(fps: float, sim_ms: float, render_ms: float, sandbox: "Sandbox",
+def hud_lines(fps: float | None, sim_ms: float, render_ms: float, sandbox: "Sandbox",
               extra: Sequence[str] = ()) -> list[str]:
-    """The standard HUD: FPS, simulation and render ms, moving pixels, the census, then ``extra``."""
+    """The standard HUD: FPS (``--`` before a frame was timed), sim and render ms, moving pixels, the census, then ``extra``."""
     c = sandbox.census()
-    return [f"FPS {fps:5.1f}   sim {sim_ms:5.2f} ms   render {render_ms:5.2f} ms   "
+    shown = "   --" if fps is None or not math.isfinite(fps) else f"{fps:5.1f}"
+    return [f"FPS {shown}   sim {sim_ms:5.2f} ms   render {render_ms:5.2f} ms   "
             f"moving {len(sandbox.pixels):,}",
             f"static {c.static:,}  dynamic {c.dynamic:,}  created {c.created:,}  "
             f"destroyed {c.destroyed:,}  escaped {c.escaped:,}",
             *extra]
+
+
+def backdrop_heights(width: int, view_height: int) -> list[np.ndarray]:
+    """Hill-top rows (screen rows, float) of each backdrop range over ``width`` columns of one period.
+
+    Pure functions of the column and the view height: the playable terrain plays no part.
+    """
+    x = np.arange(width, dtype=np.float64) * (2 * math.pi / BACKDROP_PERIOD)
+    out = []
+    for index, (_, horizon, amplitude, _) in enumerate(BACKDROP_LAYERS):
+        wave = np.zeros(width)
+        for k, weight, phase in BACKDROP_HARMONICS:
+            wave += weight * np.sin((k + index) * x + phase * (index + 1))  # integer frequency: periodic
+        out.append(view_height * (horizon - amplitude * (0.5 + 0.5 * wave / 1.0)))
+    return out
 
 
 # ---------------------------------------------------------------- renderer
@@ -232,8 +277,7 @@ class Renderer:
         self.surface: pygame.Surface | None = None
         if world is not None:
             self._allocate(*world)
-        self._background: pygame.Surface | None = None
-        self._background_top = np.zeros(0, dtype=np.int64)
+        self._backdrop = self._make_backdrop(self.view_width, self.view_height)
         self._tile_opaque = np.zeros((0, 0), dtype=bool)
         view = (self.view_height, self.view_width)
         self.overlay = np.zeros(view, dtype=np.uint32)
@@ -268,25 +312,25 @@ class Renderer:
         r, g, b, _ = self._sky.get_at((0, int(y)))
         return 0xFF000000 | (r << 16) | (g << 8) | b
 
-    def _make_background(self) -> None:
-        """Darker, blurred copy of the terrain for the parallax layer (built once per terrain)."""
-        assert self.surface is not None
-        width, height = self.surface.get_size()
-        small = pygame.transform.smoothscale(self.surface, (max(1, width // PARALLAX_BLUR),
-                                                            max(1, height // PARALLAX_BLUR)))
-        rgb = pygame.surfarray.pixels3d(small)
-        haze = np.array(_rgb(SKY_HORIZON), dtype=np.float64) * PARALLAX_HAZE
-        rgb[...] = (rgb * PARALLAX_SHADE + haze).astype(np.uint8)
-        del rgb
-        layer = pygame.transform.smoothscale(small, (width, height))
-        # Hard alpha (0 or 255): SDL's blitter is much faster than with the blurred edge.
-        alpha = pygame.surfarray.pixels_alpha(layer)
-        opaque = alpha >= 128                                     # indexed (x, y)
-        np.copyto(alpha, np.where(opaque, 255, 0).astype(np.uint8))
-        del alpha
-        # First opaque row of each column (height if none): rows above are sky only.
-        self._background_top = np.where(opaque.any(axis=1), opaque.argmax(axis=1), height)
-        self._background = layer
+    @staticmethod
+    def _make_backdrop(width: int, height: int) -> list[tuple[float, pygame.Surface, int]]:
+        """(scroll factor, surface one period wide, top row) per hill range, far to near."""
+        layers = []
+        key = (255, 0, 255)
+        horizon = np.array(_rgb(SKY_HORIZON), dtype=np.float64)
+        for (factor, _, _, colour), tops in zip(BACKDROP_LAYERS, backdrop_heights(BACKDROP_PERIOD, height)):
+            top = max(0, int(math.floor(tops.min())))
+            rows = np.arange(top, height, dtype=np.float64)[:, None]
+            solid = rows >= tops[None, :]                                  # (rows, period)
+            # Mist gathers low in each range: blend towards the horizon colour downwards.
+            mist = np.clip((rows - tops[None, :]) / max(1.0, height * 0.35), 0.0, 1.0)[..., None] * 0.35
+            rgb = np.asarray(colour, dtype=np.float64) * (1 - mist) + horizon * mist
+            rgb = np.where(solid[..., None], rgb, np.asarray(key, dtype=np.float64))
+            surface = pygame.Surface((BACKDROP_PERIOD, height - top), 0, 32)
+            pygame.surfarray.blit_array(surface, np.rint(rgb).astype(np.uint8).transpose(1, 0, 2))
+            surface.set_colorkey(key, pygame.RLEACCEL)
+            layers.append((factor, surface, top))
+        return layers
 
     def sync(self, terrain: Terrain) -> int:
         """Bring the world buffer up to date with ``terrain``; returns tiles uploaded."""
@@ -301,7 +345,6 @@ class Renderer:
             self._terrain = terrain
             self.full_uploads += 1
             uploaded = dirty.size
-            self._background = None  # rebuilt from this terrain when next drawn
         else:
             rows, cols = np.nonzero(dirty)
             uploaded = int(rows.size)
@@ -344,18 +387,16 @@ class Renderer:
         return fixed
 
     def draw_background(self, surface: pygame.Surface, camera: Camera) -> None:
-        """Sky gradient, then the parallax layer (if any)."""
+        """Sky gradient, the backdrop's hill ranges (if ``parallax``), bedrock below the world."""
         surface.blit(self._sky, (0, 0))
-        if self.parallax and self.surface is not None:
-            if self._background is None:
-                self._make_background()
-            lift = round(PARALLAX_LIFT * self.view_height)
-            left, top = round(camera.x * PARALLAX), round(camera.y * PARALLAX) + lift
-            columns = self._background_top[max(left, 0):max(left + self.view_width, 0)]
-            if columns.size:
-                first = max(int(columns.min()), top)  # layer row of the first screen row to blend
-                surface.blit(self._background, (-left + max(left, 0), first - top),
-                             (max(left, 0), first, self.view_width, self.view_height))
+        if self.parallax:
+            for factor, layer, top in self._backdrop:
+                offset = math.floor(camera.x * factor) % BACKDROP_PERIOD
+                for x in range(-offset, self.view_width, BACKDROP_PERIOD):
+                    surface.blit(layer, (x, top))
+        below = camera.world_height - camera.y  # first screen row under the world
+        if below < self.view_height:
+            surface.fill(BEDROCK_COLOUR, (0, max(below, 0), self.view_width, self.view_height - max(below, 0)))
 
     def _draw_terrain(self, surface: pygame.Surface, camera: Camera) -> None:
         assert self.surface is not None
@@ -533,12 +574,12 @@ class Renderer:
         return self._packed(surface)
 
     def compose_background(self, sb: "Sandbox", camera: Camera | None = None) -> np.ndarray:
-        """Only the background (sky and parallax layer) :meth:`draw` would draw, as a packed array."""
+        """Only the background (sky, backdrop, bedrock) :meth:`draw` would draw, as a packed array."""
         surface = self._offscreen()
         self.sync(sb.terrain)
         self.draw_background(surface, self._camera(sb, camera))
         return self._packed(surface)
 
 
-__all__ = ["AIM_COLOUR", "BULLET_COLOUR", "Camera", "NORMAL_BASE_COLOUR", "NORMAL_COLOUR",
-           "PLAYER_COLOUR", "Renderer", "SKY_COLOUR", "SKY_HORIZON", "draw_hud", "hud_lines"]
+__all__ = ["AIM_COLOUR", "BACKDROP_LAYERS", "BACKDROP_PERIOD", "BEDROCK_COLOUR", "BULLET_COLOUR", "Camera", "NORMAL_BASE_COLOUR", "NORMAL_COLOUR",
+           "PLAYER_COLOUR", "Renderer", "SKY_COLOUR", "SKY_HORIZON", "backdrop_heights", "draw_hud", "hud_lines"]

@@ -19,9 +19,10 @@ from pixel_terrain.components import Intent, Player, Position  # noqa: E402
 from pixel_terrain.engine import Sandbox  # noqa: E402
 from pixel_terrain.engine.terrain import TILE_SIZE  # noqa: E402
 from pixel_terrain.systems.game import fire_bullet, player_box, spawn_player  # noqa: E402
-from pixel_terrain.systems.render import (AIM_COLOUR, BULLET_COLOUR, NORMAL_BASE_COLOUR, NORMAL_COLOUR,  # noqa: E402
-                            NORMAL_LENGTH, NORMAL_SPACING, PLAYER_COLOUR, Camera, Renderer, draw_hud,
-                            hud_lines)
+from pixel_terrain.systems.render import (AIM_COLOUR, BACKDROP_LAYERS, BACKDROP_PERIOD,  # noqa: E402
+                                          BEDROCK_COLOUR, BULLET_COLOUR, NORMAL_BASE_COLOUR, NORMAL_COLOUR,
+                                          NORMAL_LENGTH, NORMAL_SPACING, PLAYER_COLOUR, Camera, Renderer,
+                                          backdrop_heights, draw_hud, hud_lines)
 
 POISON = 0xFF13579B
 
@@ -226,20 +227,54 @@ def test_terrain_painted_into_an_empty_tile_row_appears():
         assert at(surface, 11, 6) != rgb_of(renderer.buffer[150, 11])
 
 
-def test_the_background_layer_scrolls_at_four_fifths_of_the_camera():
-    with Sandbox(600, 200, seed=3) as sb:
-        for x in range(0, 600, 50):  # a comb of pillars, so the layer is anything but uniform
-            sb.paint_rect(x, 60 + x % 70, 20, 140 - x % 70, "rock")
-        renderer = Renderer(sb, 200, 200)
+def test_the_backdrop_ignores_the_terrain_and_scrolls_slower_than_the_camera():
+    with Sandbox(600, 200, seed=3) as comb, Sandbox(600, 200, seed=3) as flat:
+        for x in range(0, 600, 50):  # a comb of pillars: a copy of it would show in the backdrop
+            comb.paint_rect(x, 60 + x % 70, 20, 140 - x % 70, "rock")
+        flat.paint_rect(0, 190, 600, 10, "dirt")
         camera = Camera(200, 200, 600, 200)
         camera.x = 0
-        still = renderer.compose_background(sb, camera)
+        still = Renderer(comb, 200, 200).compose_background(comb, camera)
+        assert (Renderer(flat, 200, 200).compose_background(flat, camera) == still).all()
         camera.x = 100
-        moved = renderer.compose_background(sb, camera)
+        moved = Renderer(comb, 200, 200).compose_background(comb, camera)
         assert (moved != still).any()
-        assert (moved[:, :200 - 80] == still[:, 80:]).all()
-        no_layer = Renderer(sb, 200, 200, parallax=False).compose_background(sb, camera)
-        assert (no_layer != moved).any() and (no_layer == still)[:20].all()  # sky above the layer
+        near = BACKDROP_LAYERS[-1][0]
+        # Nothing scrolls as fast as the camera (the terrain does): no column moved by the full 100 px.
+        assert not (moved[:, :100] == still[:, 100:]).all()
+        assert 0 < near < 1
+        no_layer = Renderer(comb, 200, 200, parallax=False).compose_background(comb, camera)
+        assert (no_layer != moved).any() and (no_layer == still)[:20].all()  # sky above the hills
+        assert (no_layer == no_layer[:, :1]).all()  # --no-parallax: the plain gradient
+
+
+def test_the_backdrop_tiles_without_a_seam():
+    for tops in backdrop_heights(2 * BACKDROP_PERIOD, 720):
+        step = np.abs(np.diff(tops)).max()
+        assert np.allclose(tops[:BACKDROP_PERIOD], tops[BACKDROP_PERIOD:])   # exactly periodic
+        assert abs(tops[BACKDROP_PERIOD] - tops[BACKDROP_PERIOD - 1]) <= step  # the wrap is an ordinary step
+    with Sandbox(4000, 100, seed=1) as sb:
+        renderer = Renderer(sb, 300, 100)
+        camera = Camera(300, 100, 4000, 100)
+        for x in (0, 1000, 3000, 3700):
+            camera.x = x
+            background = renderer.compose_background(sb, camera)
+            # Hill tops per column move by at most a few rows between neighbours: no cut edge anywhere.
+            sky = np.array([renderer.sky_colour(y) for y in range(100)], dtype=np.uint32)[:, None]
+            first = np.where((background != sky).any(axis=0), (background != sky).argmax(axis=0), 100)
+            assert np.abs(np.diff(first)).max() <= 3
+
+
+def test_below_a_short_world_is_bedrock_not_sky():
+    with Sandbox(100, 40, seed=1) as sb:
+        sb.paint_rect(0, 30, 100, 10, "dirt")
+        camera = Camera(100, 80, 100, 40)
+        camera.follow(50, 20)
+        frame = Renderer(sb, 100, 80).compose(sb, camera)
+        top = -camera.y
+        assert (frame[top + 40:] == (0xFF000000 | (BEDROCK_COLOUR[0] << 16) | (BEDROCK_COLOUR[1] << 8)
+                                     | BEDROCK_COLOUR[2])).all()
+        assert frame[top + 35, 50] == sb.terrain.colour[50 + 35 * 100]
 
 
 # ----------------------------------------------------------- moving pixels
@@ -385,3 +420,18 @@ def test_hud_text_is_drawn_top_left_and_render_ms_is_recorded():
         assert changed[:, 0].max() < 60 and changed[:, 1].min() < 20  # two lines, top left
         draw_hud(surface, ["x"], x=200, y=150)
         assert (packed_frame(surface)[150:170, 200:215] != with_hud[150:170, 200:215]).any()
+
+
+def test_the_first_frame_shows_no_fps_and_the_hud_has_a_dark_backdrop():
+    with Sandbox(300, 200, seed=9) as sb:
+        assert hud_lines(None, 0.0, 0.0, sb)[0].startswith("FPS    --")
+        sb.paint_rect(0, 0, 300, 200, "sand")   # a bright map
+        surface = screen(300, 200)
+        renderer = Renderer(sb, 300, 200)
+        renderer.draw(surface, sb)
+        plain = packed_frame(surface)
+        renderer.draw(surface, sb, hud=["x"])
+        hud = packed_frame(surface)
+        brightness = lambda p: ((p >> 16) & 255) + ((p >> 8) & 255) + (p & 255)  # noqa: E731
+        corner = (slice(2, 5), slice(4, 7))   # inside the backdrop, left of and above the text
+        assert (brightness(hud[corner]) < brightness(plain[corner]) * 0.6).all()
