@@ -19,17 +19,15 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
-import numpy as np
+from pixel_terrain.systems.spawn import standing_spot
 
 if TYPE_CHECKING:
     import pygame
 
     from pixel_terrain.engine.sandbox import Sandbox
-    from pixel_terrain.engine.terrain import Terrain
 
 PROG = "pixel-terrain"
 MATERIALS = ("sand", "dirt", "rock", "metal", "rubber", "glue")  # spray materials, in key order
-SPAWN_SEARCH = 256  # px either side of the requested column searched for room to stand
 WINDOW_FPS = 240    # frame cap of a real window (headless runs are not paced)
 
 
@@ -135,28 +133,6 @@ def headless_script(world_width: int, world_height: int, start_x: float,
                       switch=1 if step % 40 == 39 else 0)
 
     return script
-
-
-def standing_spot(terrain: "Terrain", x: float, width: int, height: int) -> tuple[float, float]:
-    """Centre of a ``width`` x ``height`` box standing on the topmost surface near column ``x``.
-
-    Among box positions whose column range has room above its topmost solid cell
-    (a column with no solid at all stands on the world's bottom), the one nearest
-    ``x`` (within :data:`SPAWN_SEARCH` px) wins; the box rests on that surface, so
-    the player starts on the ground instead of falling onto it.
-    """
-    w = min(width, terrain.width)
-    grid = terrain.material.reshape(terrain.height, terrain.width) != 0
-    top = np.where(grid.any(axis=0), grid.argmax(axis=0), terrain.height)   # first solid row per column
-    floors = np.lib.stride_tricks.sliding_window_view(top, w).min(axis=1)   # per box left edge
-    lefts = np.arange(floors.size)
-    want = float(x) - w / 2
-    distance = np.abs(lefts - want)
-    fits = (floors >= height) & (distance <= SPAWN_SEARCH)
-    if not fits.any():
-        fits = floors >= 0  # nowhere with room: the nearest column, standing on top of the world
-    left = int(lefts[fits][np.argmin(distance[fits])])
-    return left + w / 2, float(floors[left]) - height / 2
 
 
 def demo_plugins() -> list[Any]:
@@ -334,9 +310,10 @@ class Demo:
         count = len(self.keyboard.materials) if self.keyboard is not None else 1
         keys = "1" if count == 1 else f"1-{count}"
         scene = f"scene: {sb.scene_name}   " if sb.scene_name else ""
+        held = (f"weapon: {self.weapon_text()} (wheel, Q/E)   spray: {material} ({keys})   "
+                if self.player is not None else "no player   ")
         hud = hud_lines(self.fps, self.sim_ms, self.renderer.render_ms, sb,
-                        [f"{scene}weapon: {self.weapon_text()} (wheel, Q/E)   spray: {material} ({keys})   "
-                         f"N normals  P pause  R reset  Esc quit" + ("   [paused]" if self.paused else "")])
+                        [f"{scene}{held}N normals  P pause  R reset  Esc quit" + ("   [paused]" if self.paused else "")])
         self.renderer.draw(self.screen, sb, self.camera, hud=hud)
         self.frames += 1
         if (self.args.headless or self.replay is not None) and self.frames >= self.args.frames:

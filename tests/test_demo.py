@@ -23,13 +23,13 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 pygame = pytest.importorskip("pygame")
 
 from pixel_terrain.components import Bullet, Player, Position, Velocity  # noqa: E402
-from pixel_terrain.demo.__main__ import (Demo, demo_plugins, main, offered_materials, parse_args,  # noqa: E402
-                                         standing_spot)
+from pixel_terrain.demo.__main__ import Demo, demo_plugins, main, offered_materials, parse_args  # noqa: E402
 from pixel_terrain.engine import Sandbox  # noqa: E402
 from pixel_terrain.engine.imagemap import read_png, write_png  # noqa: E402
 from pixel_terrain.systems.game import box_blocked, entities_with, player_box  # noqa: E402
 from pixel_terrain.systems.render import SKY_COLOUR  # noqa: E402
 from pixel_terrain.systems.scenes import list_scenes, load_scene  # noqa: E402
+from pixel_terrain.systems.spawn import standing_spot  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -318,3 +318,13 @@ def test_a_real_window_under_xvfb_switches_weapon_with_e_and_quits_with_esc(tmp_
             demo.wait()
         server.terminate()
         server.wait(timeout=30)
+
+
+def test_standing_spot_refuses_bad_sizes_and_positions():
+    with Sandbox(40, 20) as sb:
+        for bad in ({"width": 0}, {"height": True}, {"width": 2.5}):
+            with pytest.raises(ValueError, match="must be an int >= 1"):
+                standing_spot(sb.terrain, 5, **bad)
+        with pytest.raises(ValueError, match="x must be a finite number"):
+            standing_spot(sb.terrain, float("nan"))
+        assert standing_spot(sb.terrain, 20, 4, 4) == (20.0, 18.0)   # an empty world: on its bottom

@@ -1,0 +1,46 @@
+"""Where a player box can stand: the topmost surface near a column (no pygame).
+
+The demo and games built on the package spawn players with :func:`standing_spot`,
+so a player starts on the ground of any map -- a tall image, a spire, an
+overhang -- instead of being dropped from the sky onto whatever lies below.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from pixel_terrain.engine.terrain import Terrain
+
+SPAWN_SEARCH = 256  # px either side of the requested column searched for room to stand
+
+
+def standing_spot(terrain: "Terrain", x: float, width: int = 15, height: int = 15) -> tuple[float, float]:
+    """Centre of a ``width`` x ``height`` box standing on the topmost surface near column ``x``.
+
+    Among box positions whose columns have room above their topmost solid cell
+    (a column with no solid at all stands on the world's bottom), the one nearest
+    ``x`` within :data:`SPAWN_SEARCH` px wins, and the box rests on that surface.
+    Where no position has room, the nearest one stands on top of the world.
+    """
+    for name, value in (("width", width), ("height", height)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    if not np.isfinite(x):
+        raise ValueError(f"x must be a finite number, got {x!r}")
+    w = min(int(width), terrain.width)
+    grid = terrain.material.reshape(terrain.height, terrain.width) != 0
+    top = np.where(grid.any(axis=0), grid.argmax(axis=0), terrain.height)   # first solid row per column
+    floors = np.lib.stride_tricks.sliding_window_view(top, w).min(axis=1)   # per box left edge
+    lefts = np.arange(floors.size)
+    distance = np.abs(lefts - (float(x) - w / 2))
+    fits = (floors >= height) & (distance <= SPAWN_SEARCH)
+    if not fits.any():
+        fits = np.ones_like(fits)
+    left = int(lefts[fits][np.argmin(distance[fits])])
+    return left + w / 2, float(floors[left]) - height / 2
+
+
+__all__ = ["SPAWN_SEARCH", "standing_spot"]
