@@ -284,6 +284,8 @@ class Demo:
             self.fps = 1 / elapsed if self.fps is None else 0.9 * self.fps + 0.1 / elapsed
         if self.keyboard is not None:
             self.keyboard.enabled = not self.paused
+            if self.paused:
+                self.keyboard.clear_presses()  # a click on a paused game fires nothing later
         if not self.paused:
             start = time.perf_counter()
             if self.replay is not None:

@@ -89,14 +89,18 @@ class PygameController:
             self.held_keys.clear()
             self.held_buttons.clear()
 
+    def clear_presses(self) -> None:
+        """Forget presses not yet consumed by a step (the demo calls it while paused)."""
+        self._tapped_keys.clear()
+        self._tapped_buttons.clear()
+        self.pending_switch = 0
+
     def _down(self, keys: Sequence[int]) -> bool:
         return any(k in self.held_keys or k in self._tapped_keys for k in keys)
 
     def intent(self, sandbox: object, entity: int) -> Intent:
         if not self.enabled:
-            self._tapped_keys.clear()
-            self._tapped_buttons.clear()
-            self.pending_switch = 0
+            self.clear_presses()
             return Intent(aim_x=self._last.aim_x, aim_y=self._last.aim_y)
         aim_x, aim_y = self.screen_to_world(*self.mouse)
         move = int(self._down(RIGHT_KEYS)) - int(self._down(LEFT_KEYS))
@@ -104,9 +108,7 @@ class PygameController:
         self._last = Intent(move=move, jump=self._down(JUMP_KEYS), aim_x=float(aim_x), aim_y=float(aim_y),
                             fire=FIRE_BUTTON in buttons, spray=SPRAY_BUTTON in buttons,
                             spray_material=self.spray_material, switch=self.pending_switch)
-        self._tapped_keys.clear()
-        self._tapped_buttons.clear()
-        self.pending_switch = 0
+        self.clear_presses()
         return self._last
 
 

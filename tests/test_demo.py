@@ -328,3 +328,16 @@ def test_standing_spot_refuses_bad_sizes_and_positions():
         with pytest.raises(ValueError, match="x must be a finite number"):
             standing_spot(sb.terrain, float("nan"))
         assert standing_spot(sb.terrain, 20, 4, 4) == (20.0, 18.0)   # an empty world: on its bottom
+
+
+def test_presses_on_a_paused_game_are_dropped(keyboard_demo):
+    demo = keyboard_demo
+    key(pygame.KEYDOWN, pygame.K_p)
+    demo.tick(1 / 60)
+    assert demo.paused
+    pygame.event.post(pygame.event.Event(pygame.MOUSEBUTTONDOWN, button=1, pos=(300, 20)))
+    pygame.event.post(pygame.event.Event(pygame.MOUSEBUTTONUP, button=1, pos=(300, 20)))
+    demo.tick(1 / 60)
+    key(pygame.KEYDOWN, pygame.K_p)
+    demo.tick(1 / 60)
+    assert not demo.paused and not entities_with(demo.sb, Bullet)

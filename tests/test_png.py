@@ -141,7 +141,7 @@ def test_a_mask_of_another_size_is_refused_before_decoding(tmp_path, monkeypatch
     assert (32768, 32768) not in decoded
 
 
-def test_png_bytes_in_memory_are_not_needed(tmp_path):
+def test_files_written_by_other_tools_load_the_same(tmp_path):
     # Files written by other tools (Pillow here) load the same as ours.
     buffer = io.BytesIO()
     Image.new("RGB", (6, 4), (9, 8, 7)).save(buffer, "PNG")
