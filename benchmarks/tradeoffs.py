@@ -264,6 +264,7 @@ class TrajectoryProbe:
         def trajectory_probe(sandbox: Sandbox) -> None:
             self.observe(sandbox)
 
+        sb.add_resource("trajectory_probe", self, saved=False, hashed=False)
         sb.add_system(trajectory_probe)
 
     def observe(self, sb: Sandbox) -> None:

@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from pixel_terrain.engine.ecs import ENTITY_REF
+
 
 @dataclass(slots=True)
 class Position:
@@ -81,7 +83,7 @@ class Bullet:
 
     radius: float = 60.0          # explosion radius, px
     debris_speed: float = 800.0
-    owner: int = 0                # entity that fired it
+    owner: int = field(default=0, metadata=ENTITY_REF)  # entity that fired it
     gravity_scale: float = 1.0
 
 
@@ -90,7 +92,7 @@ class HeldBy:
     """A weapon entity is carried by ``holder``: it fires from the holder's position
     toward the holder's aim, when the holder's intent says so."""
 
-    holder: int
+    holder: int = field(metadata=ENTITY_REF)
 
 
 @dataclass(slots=True)
@@ -122,7 +124,7 @@ class Weapon:
 class Arsenal:
     """The weapons (entities) a player carries and which one is in hand."""
 
-    weapons: list[int] = field(default_factory=list)
+    weapons: list[int] = field(default_factory=list, metadata=ENTITY_REF)
     active: int = 0
 
     def active_weapon(self) -> int | None:

@@ -140,13 +140,61 @@ class MaterialTable:
             self.register(_default_materials()[0])
 
     def register(self, material: Material) -> Material:
-        """Add or replace a material (same id); names must stay unique."""
+        """Add ``material`` under its own id; registering the same material again is fine.
+
+        An id or a name already held by a *different* material is a ``ValueError``:
+        never a silent replacement.  Plugins use :meth:`add`, which assigns the id.
+        """
         clash = self._by_name.get(material.name)
-        if clash is not None and clash.id != material.id:
-            raise ValueError(f"material name {material.name!r} is already used by id {clash.id}")
+        if clash is not None and clash != material:
+            raise ValueError(f"material name {material.name!r} is already registered (id {clash.id}) "
+                             f"with other properties")
         old = self._by_id.get(material.id)
-        if old is not None:
-            del self._by_name[old.name]
+        if old is not None and old != material:
+            raise ValueError(f"material id {material.id} is already {old.name!r}; cannot register "
+                             f"{material.name!r} there")
+        self._store(material)
+        return material
+
+    def add(self, name: str, palette: tuple[int, ...], **properties: float | None) -> Material:
+        """Register a new material, assigning it the lowest free id; returns it.
+
+        The same material (name and properties) added again returns the existing row;
+        a name already used with other properties is a ``ValueError``.
+        """
+        existing = self._by_name.get(name)
+        if existing is not None:
+            candidate = Material(existing.id, name, tuple(palette), **properties)  # type: ignore[arg-type]
+            if candidate != existing:
+                raise ValueError(f"material name {name!r} is already registered (id {existing.id}) "
+                                 f"with other properties")
+            return existing
+        free = next((i for i in range(1, MAX_MATERIALS) if i not in self._by_id), None)
+        if free is None:
+            raise ValueError(f"the material table is full ({MAX_MATERIALS} ids)")
+        return self.register(Material(free, name, tuple(palette), **properties))  # type: ignore[arg-type]
+
+    def snapshot(self) -> tuple[Material, ...]:
+        """The rows, for :meth:`restore` (a plugin that fails is rolled back with it)."""
+        return tuple(self)
+
+    def restore(self, rows: tuple[Material, ...]) -> None:
+        """Go back to exactly ``rows`` (from :meth:`snapshot`)."""
+        for material in list(self._by_id.values()):
+            if material not in rows:
+                del self._by_id[material.id]
+                del self._by_name[material.name]
+                self._clear_columns(material.id)
+        for material in rows:
+            self._store(material)
+
+    def _clear_columns(self, material_id: int) -> None:
+        for column in (self.stickiness_column, self.bounciness_column, self.strength_column):
+            column[material_id] = 0.0
+        self.surface_stickiness_column[material_id] = np.nan
+        self.surface_bounciness_column[material_id] = np.nan
+
+    def _store(self, material: Material) -> None:
         self._by_id[material.id] = material
         self._by_name[material.name] = material
         self.stickiness_column[material.id] = material.stickiness
@@ -156,7 +204,6 @@ class MaterialTable:
                                                        else material.surface_stickiness)
         self.surface_bounciness_column[material.id] = (np.nan if material.surface_bounciness is None
                                                        else material.surface_bounciness)
-        return material
 
     def resolve(self, material: int | str, argument: str = "material") -> int:
         """The id of ``material`` (an id or a name); ``ValueError`` naming ``argument`` if unknown."""

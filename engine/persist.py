@@ -1,131 +1,106 @@
 """Save files: everything that decides a Sandbox's future, in one versioned file.
 
-Format (version 1): a zip archive written by ``numpy.savez_compressed`` (no pickles):
+Format (version 2): a zip archive written by ``numpy.savez_compressed`` (no pickles):
 ``header`` is UTF-8 JSON -- format name, version, constructor options, the plugins by
-importable name (or the scene file), ledger, clock, random-generator state, explosion
-queue, materials, the esper entities with their dataclass components -- and the other
-members are the terrain arrays (material, colour, per-cell overrides) and the moving
-pixels' columns.
+*registry name* with their configuration (a scene plugin's configuration is the scene
+file's whole text, so loading never reads a file that may have changed), materials,
+ledger, clock, random-generator state, every saved resource (encoded by its codec),
+and every esper entity with its saved components -- and the other members are the
+terrain arrays (material, colour, per-cell overrides) and the moving pixels' columns.
+Nothing here knows any plugin's state: resources and components are iterated.
 
 Writing is atomic: the file is written next to its destination and renamed over it,
-so a crash mid-save leaves the old file intact.  Loading checks everything before it
-builds anything; a truncated, empty or foreign file, or one from an unknown version,
-raises :class:`SaveError` (a ``ValueError``).
+so a crash mid-save leaves the old file intact.
 
-Controllers (:class:`components.Controlled`) are not saved: they are where intents come
-from (a keyboard, a script), not state; reattach one after loading.
+Loading trusts nothing in the file.  Plugins are looked up by name in the registry
+(``engine.plugins``: the caller's plugins and installed entry points); a name found
+nowhere -- ``"sys:exit"`` say -- is a :class:`SaveError` and nothing is imported or
+called for it.  After decoding, everything is checked like fresh input -- sizes,
+dtypes, material ids, finite columns, positive integer masses, no moving pixel inside
+solid or escaped, the ledger's balance, the clock, the random state, every resource
+(its codec validates), every entity's components (registered kinds only) -- and any
+failure, including any decoder's own exception, is a :class:`SaveError` (a
+``ValueError``) naming what; the half-built sandbox is closed, never returned.
+
+Entity ids are kept exactly, through esper's public API only: the loader creates
+entities in id order (and placeholders for the gaps, deleted at once).  Components
+registered with ``saved=False`` (controllers) are not saved: reattach one after loading.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import io
-import itertools
 import json
+import math
 import os
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import esper
 import numpy as np
 
+from pixel_terrain.engine import plugins as registry
+from pixel_terrain.engine.ecs import is_entity_field
 from pixel_terrain.engine.files import atomic_write
+from pixel_terrain.engine.resources import plain_data
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
 FORMAT = "pixel-terrain-save"
-VERSION = 1
+VERSION = 2
 _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": "float64", "vx": "float64",
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
+_OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
+            "max_steps_per_advance", "debris")
+#: The largest entity id a save may hold (the loader creates every id up to it).
+MAX_ENTITY_ID = 1 << 22
+MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
 
 
 class SaveError(ValueError):
     """A file that is not a loadable save; nothing was loaded."""
 
 
-def _qualified(obj: object) -> str:
-    module = getattr(obj, "__module__", None)
-    name = getattr(obj, "__qualname__", None) or getattr(obj, "__name__", None)
-    if not module or not name or "<" in name:
-        raise SaveError(f"plugin {obj!r} cannot be saved: only module-level functions and modules "
-                        f"can be imported again on load")
-    return f"{module}:{name}"
-
-
-def _import(qualified: str) -> Any:
-    """The object named ``module:qualname``."""
-    module_name, _, name = qualified.partition(":")
-    try:
-        obj: Any = importlib.import_module(module_name)
-        for part in filter(None, name.split(".")):
-            obj = getattr(obj, part)
-    except (ImportError, AttributeError) as error:
-        raise SaveError(f"save names {qualified!r}, which cannot be imported: {error}") from None
-    return obj
-
-
-def _revive(kind: type, fields: dict[str, Any]) -> Any:
-    """A dataclass from its saved fields; JSON turned tuples into lists, so turn them back."""
-    tuples = {f.name for f in dataclasses.fields(kind) if str(f.type).startswith(("tuple", "Tuple"))}
-    return kind(**{k: tuple(v) if k in tuples and isinstance(v, list) else v for k, v in fields.items()})
-
-
-def _plugin_name(plugin: object) -> str:
-    if isinstance(plugin, type(os)):  # a module with register()
-        return f"{plugin.__name__}:"
-    return _qualified(plugin)
-
-
-def _load_plugin(name: str) -> object:
-    return _import(name)  # "module:" names the module itself
-
-
-def _component_record(component: object) -> dict[str, Any]:
-    if not dataclasses.is_dataclass(component):
-        raise SaveError(f"component {component!r} cannot be saved: components must be dataclasses")
-    fields = {f.name: getattr(component, f.name) for f in dataclasses.fields(component)}
-    return {"type": _qualified(type(component)), "fields": fields}
-
-
-def _entities() -> tuple[list[dict[str, Any]], int]:
-    from pixel_terrain.components import Controlled
-    records = []
-    for entity, components in sorted(esper._entities.items()):
-        records.append({"entity": entity, "components": [
-            _component_record(c) for kind, c in sorted(components.items(), key=lambda kv: kv[0].__name__)
-            if kind is not Controlled]})
-    # esper keeps its next entity id in an itertools.count; its repr is the only
-    # non-consuming way to read it ("count(7)").
-    next_id = int(repr(esper._entity_count)[len("count("):-1])
-    return records, next_id
-
-
+# ------------------------------------------------------------------ save
 def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
     """Write ``sb`` to ``path`` atomically (see the module docstring)."""
     if sb.closed:
         raise RuntimeError("this sandbox is closed")
-    with sb.world():
-        entities, next_id = _entities()
+    plugins = []
+    for name, config in sb.plugin_configs:
+        if "<" in name:
+            raise SaveError(f"plugin {name!r} cannot be saved: a save names plugins by registry name, and a "
+                            f"local function or lambda has none; use a module-level function or a module")
+        plugins.append([name, config])
+    resources = {}
+    for res in sb.resource_entries():
+        if res.saved:
+            try:
+                resources[res.name] = res.encoded()
+            except ValueError as error:
+                raise SaveError(f"cannot save: {error}") from None
+    try:
+        entities = sb.entity_records(strict=True)
+    except ValueError as error:
+        raise SaveError(f"cannot save: {error}") from None
     header = {
         "format": FORMAT, "version": VERSION,
         "options": {"width": sb.terrain.width, "height": sb.terrain.height, "seed": sb.seed,
                     "gravity": sb.gravity, "dt": sb.clock.dt, "destruction_resolution": sb.destruction_resolution,
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels,
                     "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris},
-        "scene": getattr(sb, "scene_path", "") or "",
-        "plugins": [] if getattr(sb, "scene_path", "") else [_plugin_name(p) for p in sb._applied],
+        "plugins": plugins,
         "materials": [dataclasses.asdict(m) for m in sb.materials],
         "ledger": [sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped],
         "clock": {"steps": sb.clock.steps, "leftover": sb.clock.leftover,
                   "dropped_seconds": sb.clock.dropped_seconds},
         "rng": sb.rng.bit_generator.state,
-        "explosions": [list(e) for e in sb.explosions],
         "bounce_enabled": sb.bounce_enabled,
-        "bullet_hits": [list(h) for h in getattr(sb, "bullet_hits", [])],
-        "entities": entities, "next_entity": next_id,
+        "resources": resources,
+        "entities": entities,
         "terrain_source": sb.terrain.source,
     }
     arrays: dict[str, np.ndarray] = {
@@ -141,118 +116,274 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
     atomic_write(path, buffer.getvalue())
 
 
+# ------------------------------------------------------------------ read
+def _constant(name: str) -> float:
+    if name == "Infinity":  # a material's stickiness may be infinite (glue)
+        return math.inf
+    raise ValueError(f"{name} is not allowed in a save")
+
+
 def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     try:
         data = path.read_bytes()
     except OSError as error:
         raise SaveError(f"{path}: cannot be read: {error}") from None
+    return read_bytes(data, str(path))
+
+
+def read_bytes(data: bytes, where: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Decode a save's bytes into (header, arrays); every decoder failure is a SaveError."""
     if not data:
-        raise SaveError(f"{path}: empty file, not a save")
+        raise SaveError(f"{where}: empty file, not a save")
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as archive:
             arrays = {name: archive[name] for name in archive.files}
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError) as error:
-        raise SaveError(f"{path}: not a save file (or truncated): {error}") from None
-    if "header" not in arrays or arrays["header"].dtype != np.uint8:
-        raise SaveError(f"{path}: not a save file (no header)")
+    except Exception as error:  # zipfile, zlib, numpy's header parser, MemoryError: all mean "corrupt"
+        raise SaveError(f"{where}: not a save file (or truncated): {type(error).__name__}: {error}") from None
+    if "header" not in arrays or arrays["header"].dtype != np.uint8 or arrays["header"].ndim != 1:
+        raise SaveError(f"{where}: not a save file (no header)")
     try:
-        header = json.loads(arrays.pop("header").tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise SaveError(f"{path}: corrupt header: {error}") from None
+        header = json.loads(arrays.pop("header").tobytes().decode("utf-8"), parse_constant=_constant)
+    except Exception as error:
+        raise SaveError(f"{where}: corrupt header: {type(error).__name__}: {error}") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT:
-        raise SaveError(f"{path}: not a {FORMAT} file")
+        raise SaveError(f"{where}: not a {FORMAT} file")
     if header.get("version") != VERSION:
-        raise SaveError(f"{path}: save format version {header.get('version')!r} is not supported "
+        raise SaveError(f"{where}: save format version {header.get('version')!r} is not supported "
                         f"(this build reads version {VERSION})")
     return header, arrays
 
 
-def _check_arrays(path: Path, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
-    try:
-        size = int(header["options"]["width"]) * int(header["options"]["height"])
-    except (KeyError, TypeError, ValueError):
-        raise SaveError(f"{path}: corrupt header: options") from None
+def _expect(condition: bool, message: str) -> None:
+    if not condition:
+        raise ValueError(message)
+
+
+def _int(value: Any, name: str, low: int = 0, high: int | None = None) -> int:
+    _expect(isinstance(value, int) and not isinstance(value, bool) and value >= low
+            and (high is None or value <= high),
+            f"{name} must be an int >= {low}" + (f" and <= {high}" if high is not None else "") + f", got {value!r}")
+    return int(value)
+
+
+def _float(value: Any, name: str) -> float:
+    _expect(isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value),
+            f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
+    options = header.get("options")
+    _expect(isinstance(options, dict) and set(options) == set(_OPTIONS),
+            f"options must hold exactly {list(_OPTIONS)}")
+    width = _int(options["width"], "options.width", 1, 1 << 15)
+    height = _int(options["height"], "options.height", 1, 1 << 15)
+    size = width * height
     for name, dtype in (("terrain_material", "uint8"), ("terrain_colour", "uint32")):
         array = arrays.get(name)
-        if array is None or array.dtype != dtype or array.shape != (size,):
-            raise SaveError(f"{path}: {name} missing or not {dtype}[{size}]")
+        _expect(array is not None and array.dtype == dtype and array.shape == (size,),
+                f"{name} missing or not {dtype}[{size}] (width {width} x height {height})")
     counts = set()
     for name, dtype in _PIXEL_DTYPES.items():
         array = arrays.get("pixels_" + name)
-        if array is None or array.dtype != dtype or array.ndim != 1:
-            raise SaveError(f"{path}: pixels_{name} missing or not a {dtype} column")
+        _expect(array is not None and array.dtype == dtype and array.ndim == 1,
+                f"pixels_{name} missing or not a {dtype} column")
         counts.add(len(array))
-    if len(counts) != 1:
-        raise SaveError(f"{path}: pixel columns differ in length")
+    _expect(len(counts) == 1, "pixel columns differ in length")
+    expected = {"terrain_material", "terrain_colour", *("pixels_" + n for n in _PIXEL_DTYPES),
+                *("override_cell_" + n for n in ("stickiness", "bounciness", "strength"))}
     for name in arrays:
-        if name.startswith("override_") and arrays[name].shape != (size,):
-            raise SaveError(f"{path}: {name} has the wrong size")
+        _expect(name in expected, f"unknown member {name!r}")
+        if name.startswith("override_"):
+            _expect(arrays[name].dtype == np.float32 or arrays[name].dtype == np.float64,
+                    f"{name} must be a float column")
+            _expect(arrays[name].shape == (size,), f"{name} has the wrong size")
     return counts.pop()
 
 
-def load(path: str | os.PathLike[str]) -> "Sandbox":
+# ------------------------------------------------------------------ load
+def load(path: str | os.PathLike[str], sandbox_class: type["Sandbox"],
+         plugins: Sequence[object] | Mapping[str, object] = ()) -> "Sandbox":
     """Build the Sandbox saved at ``path``; continues exactly as the saved one would."""
-    from pixel_terrain.engine.materials import Material, MaterialTable
-    from pixel_terrain.engine.sandbox import Sandbox
-
     path = Path(path)
     header, arrays = _read(path)
-    _check_arrays(path, header, arrays)
+    return load_decoded(header, arrays, sandbox_class, plugins, str(path))
+
+
+def load_decoded(header: dict[str, Any], arrays: dict[str, np.ndarray], sandbox_class: type["Sandbox"],
+                 plugins: Sequence[object] | Mapping[str, object], where: str) -> "Sandbox":
+    """A sandbox from a decoded save (see :func:`read_bytes`); ``SaveError`` for anything wrong."""
     try:
-        materials = MaterialTable(_revive(Material, row) for row in header["materials"])
-        plugins = [_load_plugin(name) for name in header["plugins"]]
-        entities = [(record["entity"], [(_import(c["type"]), c["fields"]) for c in record["components"]])
-                    for record in header["entities"]]
-    except (KeyError, TypeError) as error:
-        raise SaveError(f"{path}: corrupt header: {error!r}") from None
-    options = dict(header["options"])
-    if header.get("scene"):
-        from pixel_terrain.systems.scenes import load_scene  # interim back edge, replaced by the plugin registry
-        sb = load_scene(header["scene"], kernels=options["kernels"])
-    else:
-        width, height = options.pop("width"), options.pop("height")
-        sb = Sandbox(width, height, materials=materials, plugins=plugins, **options)
+        _check_arrays(header, arrays)
+        options = dict(header["options"])
+        listed = header.get("plugins")
+        _expect(isinstance(listed, list), "plugins must be a list of [name, config]")
+        chosen = []
+        for item in listed:
+            _expect(isinstance(item, list) and len(item) == 2 and isinstance(item[0], str)
+                    and isinstance(item[1], dict), f"plugins: bad entry {item!r}")
+            chosen.append((registry.resolve(item[0], plugins), item[1], item[0]))
+    except registry.UnknownPlugin as error:
+        raise SaveError(f"{where}: {error}") from None
+    except (ValueError, TypeError, KeyError) as error:
+        raise SaveError(f"{where}: corrupt save: {error}") from None
+    width, height = options.pop("width"), options.pop("height")
     try:
-        _restore(sb, header, arrays, materials, entities)
-    except (KeyError, TypeError, ValueError) as error:
+        sb = sandbox_class(width, height, plugins=[], **options)
+    except Exception as error:  # bad options
+        raise SaveError(f"{where}: corrupt save: options: {type(error).__name__}: {error}") from None
+    try:
+        for plugin, config, name in chosen:
+            sb.use(plugin, name=name, **config)
+        _restore(sb, header, arrays)
+    except Exception as error:
         sb.close()
-        raise SaveError(f"{path}: corrupt save: {error!r}") from None
+        raise SaveError(f"{where}: corrupt save: {type(error).__name__}: {error}") from None
     return sb
 
 
-def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray], materials: Any,
-             entities: list[tuple[int, list[tuple[type, dict[str, Any]]]]]) -> None:
-    for material in materials:
+def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+    from pixel_terrain.engine.materials import AIR, Material
+    from pixel_terrain.engine.physics import escaped
+
+    # materials: the plugins rebuilt the table; the save may add rows, never contradict one
+    rows = header["materials"]
+    _expect(isinstance(rows, list), "materials must be a list")
+    saved_rows = []
+    for row in rows:
+        _expect(isinstance(row, dict), "materials: rows must be objects")
+        row = dict(row)
+        row["palette"] = tuple(row.get("palette", ()))
+        saved_rows.append(Material(**row))
+    for material in saved_rows:
         sb.materials.register(material)
+    _expect(len(sb.materials) == len(saved_rows), "materials: the plugins register materials the save lacks")
+
     terrain = sb.terrain
-    terrain.load_arrays(arrays["terrain_material"].reshape(terrain.shape),
-                        arrays["terrain_colour"].reshape(terrain.shape))
-    terrain.source = header.get("terrain_source", terrain.source)
+    material = arrays["terrain_material"]
+    unknown = set(np.unique(material).tolist()) - set(sb.materials.ids().tolist())
+    _expect(not unknown, f"terrain holds unknown material ids {sorted(unknown)}")
+    terrain.load_arrays(material.reshape(terrain.shape), arrays["terrain_colour"].reshape(terrain.shape))
+    source = header.get("terrain_source", terrain.source)
+    _expect(isinstance(source, str), "terrain_source must be a string")
+    terrain.source = source
     terrain.clear_property_overrides()
-    for name in ("cell_stickiness", "cell_bounciness", "cell_strength"):
-        if "override_" + name in arrays:
-            setattr(terrain, name, arrays["override_" + name].copy())
+    overrides = {name: arrays.get("override_cell_" + name) for name in ("stickiness", "bounciness", "strength")}
+    if any(v is not None for v in overrides.values()):
+        terrain.set_property_overrides(**overrides)  # validates the values
+        for name, values in overrides.items():
+            if values is not None:  # keep the saved arrays exactly (an all-NaN one too)
+                setattr(terrain, "cell_" + name, values.copy())
+
+    columns = {name: arrays["pixels_" + name] for name in _PIXEL_DTYPES}
+    for name in ("x", "y", "prev_x", "prev_y", "vx", "vy"):
+        bad = np.flatnonzero(~np.isfinite(columns[name]))
+        _expect(not len(bad), f"pixels_{name} holds non-finite values (row {bad[0] if len(bad) else -1})")
+    for name in ("vx", "vy"):
+        _expect(not (np.abs(columns[name]) > MAX_PIXEL_SPEED).any(), f"pixels_{name} holds speeds over "
+                f"{MAX_PIXEL_SPEED:g} px/s")
+    _expect(not (columns["mass"] < 1).any(), "pixels_mass must be positive integers")
+    pixel_materials = set(np.unique(columns["material"]).tolist())
+    _expect(AIR not in pixel_materials and pixel_materials <= set(sb.materials.ids().tolist()),
+            f"pixels_material holds unknown or air ids {sorted(pixel_materials - set(sb.materials.ids()[1:].tolist()))}")
+    x, y = columns["x"], columns["y"]
+    _expect(not np.any(escaped(sb, x, y)), "a moving pixel is outside the world (escaped)")
+    inside = (y >= 0)
+    cells = np.floor(x[inside]).astype(np.int64) + np.floor(y[inside]).astype(np.int64) * terrain.width
+    _expect(not terrain.material[cells].any(), "a moving pixel is inside solid terrain")
     pixels = sb.pixels
     pixels.clear()
-    columns = {name: arrays["pixels_" + name] for name in _PIXEL_DTYPES}
     pixels.add(columns["x"], columns["y"], columns["vx"], columns["vy"], columns["material"],
                columns["colour"], columns["mass"])
     pixels.column("prev_x")[:] = columns["prev_x"]
     pixels.column("prev_y")[:] = columns["prev_y"]
-    sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped = (int(v) for v in header["ledger"])
+
+    ledger = header["ledger"]
+    _expect(isinstance(ledger, list) and len(ledger) == 3, "ledger must be [created, destroyed, escaped]")
+    created, destroyed, gone = (_int(v, f"ledger[{i}]") for i, v in enumerate(ledger))
+    static, dynamic = terrain.solid_count(), pixels.total_mass()
+    _expect(static + dynamic == created - destroyed - gone,
+            f"ledger does not balance: static {static} + dynamic {dynamic} != created {created} - destroyed "
+            f"{destroyed} - escaped {gone}")
+    sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped = created, destroyed, gone
+
     clock = header["clock"]
-    sb.clock.steps, sb.clock.leftover = int(clock["steps"]), float(clock["leftover"])
-    sb.clock.dropped_seconds = float(clock["dropped_seconds"])
-    sb.rng.bit_generator.state = header["rng"]
-    sb.explosions[:] = [tuple(float(v) for v in e) for e in header["explosions"]]
-    sb.bounce_enabled = bool(header["bounce_enabled"])
-    if hasattr(sb, "bullet_hits"):
-        sb.bullet_hits[:] = [tuple(h) for h in header["bullet_hits"]]
+    _expect(isinstance(clock, dict), "clock must be an object")
+    steps = _int(clock["steps"], "clock.steps")
+    leftover = _float(clock["leftover"], "clock.leftover")
+    _expect(0.0 <= leftover < sb.clock.dt, f"clock.leftover must be in 0..dt ({sb.clock.dt}), got {leftover!r}")
+    dropped = _float(clock["dropped_seconds"], "clock.dropped_seconds")
+    _expect(dropped >= 0, f"clock.dropped_seconds must be >= 0, got {dropped!r}")
+    sb.clock.steps, sb.clock.leftover, sb.clock.dropped_seconds = steps, leftover, dropped
+
+    state = header["rng"]
+    _expect(isinstance(state, dict) and state.get("bit_generator") == "PCG64", "rng must be a PCG64 state")
+    sb.rng.bit_generator.state = state
+    bounce = header["bounce_enabled"]
+    _expect(isinstance(bounce, bool), "bounce_enabled must be true or false")
+    sb.bounce_enabled = bounce
+
+    saved = header["resources"]
+    _expect(isinstance(saved, dict), "resources must be an object")
+    wanted = {res.name: res for res in sb.resource_entries() if res.saved}
+    _expect(set(saved) == set(wanted), f"resources: the save holds {sorted(saved)}, the plugins register "
+            f"{sorted(wanted)}")
+    for name, res in wanted.items():
+        try:
+            res.value = res.codec.decode(saved[name])
+        except (ValueError, TypeError, KeyError) as error:
+            raise ValueError(f"resource {name!r}: {error}") from None
+
+    _restore_entities(sb, header["entities"])
+
+
+def _restore_entities(sb: "Sandbox", records: Any) -> None:
+    _expect(isinstance(records, list), "entities must be a list")
+    built: list[tuple[int, list[Any]]] = []
+    last = 0
+    highest = 0
+    for record in records:
+        _expect(isinstance(record, list) and len(record) == 2 and isinstance(record[1], list),
+                "entities: each is [id, components]")
+        entity = _int(record[0], "entity id (ids increase)", last + 1, MAX_ENTITY_ID)
+        last = entity
+        highest = max(highest, entity)
+        components = []
+        kinds_seen = set()
+        for item in record[1]:
+            _expect(isinstance(item, list) and len(item) == 2 and isinstance(item[0], str)
+                    and isinstance(item[1], dict), f"entity {entity}: each component is [kind, fields]")
+            kind_name, fields = item
+            kind = sb.components.get(kind_name)
+            _expect(kind is not None and dataclasses.is_dataclass(kind),
+                    f"entity {entity}: component kind {kind_name!r} is not registered by the save's plugins")
+            _expect(kind_name not in kinds_seen, f"entity {entity}: component {kind_name} twice")
+            kinds_seen.add(kind_name)
+            declared = {f.name: f for f in dataclasses.fields(kind)}
+            _expect(set(fields) == set(declared), f"entity {entity}: {kind_name} fields {sorted(fields)} are not "
+                    f"{sorted(declared)}")
+            values = {}
+            for name, value in fields.items():
+                value = plain_data(value, f"entity {entity} {kind_name}.{name}")
+                if is_entity_field(declared[name]):
+                    refs = value if isinstance(value, list) else [value]
+                    for ref in refs:
+                        highest = max(highest, _int(ref, f"entity {entity} {kind_name}.{name}", 0, MAX_ENTITY_ID))
+                if isinstance(value, list) and str(declared[name].type).startswith(("tuple", "Tuple")):
+                    value = tuple(value)
+                values[name] = value
+            components.append(kind(**values))
+        built.append((entity, components))
     with sb.world():
         esper.clear_database()
-        for entity, components in entities:
-            # Entity ids are part of the state (bullets name their owner): keep them.
-            esper._entities[entity] = {}
-            for kind, fields in components:
-                esper.add_component(entity, _revive(kind, fields))
-        esper._entity_count = itertools.count(int(header["next_entity"]))
+        alive = {entity for entity, _ in built}
+        # Recreate every id up to the highest one named (placeholders for the gaps, so a
+        # dead entity an id field still names is never reborn), through the public API.
+        for expected in range(1, highest + 1):
+            created = esper.create_entity()
+            _expect(created == expected, "entity ids could not be recreated")
+            if created not in alive:
+                esper.delete_entity(created, immediate=True)
+        for entity, components in built:
+            for component in components:
+                esper.add_component(entity, component)

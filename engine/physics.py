@@ -37,14 +37,15 @@ from pixel_terrain.engine.carve import carve, carve_scalar
 from pixel_terrain.engine.deposit import deposit, deposit_scalar, nearest_free, nearest_free_scalar
 from pixel_terrain.engine.normals import normal_scalar, normals
 from pixel_terrain.engine.raycast import RayHits, raycast_first_hit, raycast_first_hit_scalar
-from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.events import EXPLOSION
+from pixel_terrain.engine.schedule import DETONATION, MOVEMENT, Phase, system
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
 
 # ------------------------------------------------------------------ integrate
-@system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",))
+@system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",), in_sets=(MOVEMENT,))
 def integrate(sb: Sandbox) -> None:
     """Semi-implicit Euler step of every moving pixel under gravity."""
     pixels = sb.pixels
@@ -321,20 +322,41 @@ def unbury(sb: Sandbox, first: int = 0) -> None:
 
 
 # -------------------------------------------------------------------- explode
-@system(phase=Phase.EXPLODE, reads=("materials",), writes=("explosions", "terrain", "pixels", "rng"))
+@system(phase=Phase.EXPLODE, reads=("materials",), writes=("explosions", "terrain", "pixels", "rng"),
+        emits=(EXPLOSION,), in_sets=(DETONATION,))
 def detonate(sb: Sandbox) -> None:
-    """Carve every queued explosion and launch its debris."""
-    while sb.explosions:
-        x, y, radius, debris_speed = sb.explosions.pop(0)
+    """Carve every queued explosion and launch its debris (blasts queued meanwhile wait a step)."""
+    queue = sb.resource("explosions")
+    pending = list(queue)
+    queue.clear()
+    for x, y, radius, debris_speed in pending:
         blast(sb, x, y, radius, debris_speed)
 
 
 def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -> int:
-    """Carve one explosion now; returns the number of debris pixels launched."""
+    """Carve one explosion now and emit its explosion event; returns debris pixels launched.
+
+    The one path every blast takes (``Sandbox.explode``, the queue, chain reactions).
+    """
     kernel = carve if sb.kernels == "vector" else carve_scalar
     debris = kernel(sb.terrain, sb.materials.strength_column, x, y, radius,
                     sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
+    carved: dict[str, int] = {}
+    centroids: dict[str, list[float]] = {}
+    if len(debris):
+        mass = np.asarray(debris.mass, dtype=np.int64)
+        material = np.asarray(debris.material)
+        for material_id in np.unique(material).tolist():
+            rows = material == material_id
+            cells = int(mass[rows].sum())
+            name = sb.materials[int(material_id)].name
+            carved[name] = cells
+            centroids[name] = [float((np.asarray(debris.x)[rows] * mass[rows]).sum() / cells),
+                               float((np.asarray(debris.y)[rows] * mass[rows]).sum() / cells)]
+    sb.events.emit(EXPLOSION, {"x": float(x), "y": float(y), "radius": float(radius),
+                               "debris_speed": float(debris_speed), "debris": len(debris),
+                               "carved": carved, "centroids": centroids})
     return len(debris)
 
 

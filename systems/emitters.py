@@ -16,7 +16,7 @@ import esper
 import numpy as np
 
 from pixel_terrain.engine.ecs import query_one
-from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.schedule import FIRING, Phase, system
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -51,7 +51,7 @@ class ScriptedExplosion:
 
 
 @system(phase=Phase.INTEGRATE, reads=("materials",), writes=("pixels", "ledger", "rng", "emitters"),
-        after=("integrate", "fire_sprayers?", "fire_weapons?"))
+        after=("integrate", "fire_sprayers?", "fire_weapons?"), in_sets=(FIRING,))
 def emit(sb: "Sandbox") -> None:
     """Each active emitter adds its share of pixels for this step (new pixels start next step)."""
     from pixel_terrain.engine.physics import unbury
@@ -76,7 +76,7 @@ def emit(sb: "Sandbox") -> None:
         unbury(sb, first)
 
 
-@system(phase=Phase.INPUT, reads=("clock",), writes=("explosions", "events"))
+@system(phase=Phase.INPUT, reads=("clock",), writes=("events",), emits=("explosions",))
 def run_events(sb: "Sandbox") -> None:
     """Queue the scripted explosions whose time has come (the explode phase carves them)."""
     now = sb.clock.steps * sb.dt
@@ -87,10 +87,10 @@ def run_events(sb: "Sandbox") -> None:
 
 
 def emitters_plugin(sb: "Sandbox") -> None:
-    sb.register_component(Emitter)
+    sb.register_component(Emitter, access="emitters")
     sb.add_system(emit)
 
 
 def events_plugin(sb: "Sandbox") -> None:
-    sb.register_component(ScriptedExplosion)
+    sb.register_component(ScriptedExplosion, access="events")
     sb.add_system(run_events)

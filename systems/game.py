@@ -25,7 +25,7 @@ from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Inten
                         Velocity, Weapon)
 from pixel_terrain.engine.ecs import query
 from pixel_terrain.engine.raycast import raycast_first_hit_scalar
-from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.schedule import BULLET_COLLISION, CONTROLS, FIRING, MOVEMENT, Phase, system
 from pixel_terrain.engine.physics import escaped
 
 if TYPE_CHECKING:
@@ -140,7 +140,7 @@ def _sweep_player(sb: "Sandbox", player: Player, position: Position, velocity: V
 
 
 # ---------------------------------------------------------------- systems
-@system(phase=Phase.INPUT, reads=("controllers",), writes=("intents",))
+@system(phase=Phase.INPUT, reads=("controllers",), writes=("intents",), in_sets=(CONTROLS,))
 def read_intents(sb: "Sandbox") -> None:
     """Refresh every controlled entity's Intent from its source."""
     for entity, (controlled, intent) in query(Controlled, Intent):
@@ -157,7 +157,7 @@ def select_weapon(sb: "Sandbox") -> None:
             arsenal.active = (arsenal.active + intent.switch) % len(arsenal.weapons)
 
 
-@system(phase=Phase.INTEGRATE, reads=("intents", "terrain", "gravity"), writes=("players",))
+@system(phase=Phase.INTEGRATE, reads=("intents", "terrain", "gravity"), writes=("players",), in_sets=(MOVEMENT,))
 def move_players(sb: "Sandbox") -> None:
     """Run, jump, fall and collide every player box (Step 6)."""
     for _, (player, position, velocity, intent) in query(Player, Position, Velocity,
@@ -174,7 +174,7 @@ def move_players(sb: "Sandbox") -> None:
         _sweep_player(sb, player, position, velocity)
 
 
-@system(phase=Phase.INTEGRATE, reads=("gravity",), writes=("bullets",))
+@system(phase=Phase.INTEGRATE, reads=("gravity",), writes=("bullets",), in_sets=(MOVEMENT,))
 def move_bullets(sb: "Sandbox") -> None:
     """Semi-implicit Euler for bullets, remembering where each step began."""
     for _, (bullet, position, previous, velocity) in query(Bullet, Position,
@@ -210,7 +210,7 @@ def _aim(position: Position, intent: Intent) -> tuple[float, float]:
 
 
 @system(phase=Phase.INTEGRATE, reads=("intents", "players"), writes=("bullets", "weapons", "rng"),
-        after=("move_bullets", "move_players?"))
+        after=("move_bullets", "move_players?"), in_sets=(FIRING,))
 def fire_weapons(sb: "Sandbox") -> None:
     """Weapons fire bullets toward the holder's aim, at their rate and from their magazine."""
     for weapon_entity, (weapon, held) in query(Weapon, HeldBy):
@@ -232,7 +232,7 @@ def fire_weapons(sb: "Sandbox") -> None:
 
 
 @system(phase=Phase.INTEGRATE, reads=("intents", "players"), writes=("pixels", "sprayers", "rng"),
-        after=("integrate", "fire_weapons?", "move_players?"))
+        after=("integrate", "fire_weapons?", "move_players?"), in_sets=(FIRING,))
 def fire_sprayers(sb: "Sandbox") -> None:
     """Sprayers emit a stream of moving pixels toward the holder's aim, at their rate."""
     for _, (sprayer, held) in query(Sprayer, HeldBy):
@@ -288,7 +288,8 @@ def bullet_escaped(sb: "Sandbox", position: Position) -> bool:
     return bool(escaped(sb, position.x, position.y))
 
 
-@system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("explosions", "bullet_hits"))
+@system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), emits=("explosions", "bullet_hits"),
+        in_sets=(BULLET_COLLISION,))
 def collide_bullets(sb: "Sandbox") -> None:
     """Raycast each bullet's step; a hit queues an explosion there and removes the bullet."""
     terrain = sb.terrain
@@ -302,8 +303,8 @@ def collide_bullets(sb: "Sandbox") -> None:
                                          math.floor(position.x), math.floor(position.y))
         if found is not None:
             _, hit_x, hit_y, _, _ = found
-            sb.explosions.append((hit_x + 0.5, hit_y + 0.5, bullet.radius, bullet.debris_speed))
-            sb.bullet_hits.append((hit_x, hit_y))
+            sb.queue_explosion(hit_x + 0.5, hit_y + 0.5, bullet.radius, debris_speed=bullet.debris_speed)
+            sb.resource("bullet_hits").append((hit_x, hit_y))
             esper.delete_entity(entity, immediate=True)
         elif bullet_escaped(sb, position):
             esper.delete_entity(entity, immediate=True)
@@ -313,30 +314,23 @@ GAME_SYSTEMS = (read_intents, select_weapon, move_players, move_bullets, fire_we
                 collide_bullets)
 
 
-def _components_state() -> bytes:
-    parts = []
-    for entity, components in sorted(esper._entities.items()):
-        for kind in sorted(components, key=lambda k: k.__name__):
-            if kind is Controlled:
-                continue  # a controller is where intents come from, not state
-            parts.append(f"{entity}:{components[kind]!r}")
-    return "\n".join(parts).encode()
-
-
 def game_setup(sb: "Sandbox") -> None:
     """The game layer's resources and components, without systems (idempotent).
 
     Scenes use it to add only the game systems their effects call for.
     """
-    if hasattr(sb, "weapon_kinds"):
+    if sb.has_resource("weapon_kinds"):
         return
-    sb.bullet_hits = []
-    sb.bullet_overrides = set()   # bullet traits whose plugin does the collision itself
-    sb.weapon_kinds = {}          # name -> factory of a weapon entity's components
-    for kind in (Position, PreviousPosition, Velocity, Intent, Controlled, Player, Bullet, HeldBy, Weapon,
-                 Sprayer, Arsenal):
-        sb.register_component(kind)
-    sb.state_parts.append(_components_state)
+    # Hook for the projectile toolkit: the game layer's state is resources (saved and
+    # hashed through engine.resources) and component stores with access names.
+    sb.add_resource("bullet_hits", [], hashed=False)   # (x, y) of every bullet hit, for tests and tools
+    sb.add_resource("bullet_overrides", set(), saved=False, hashed=False)  # traits whose plugin collides
+    sb.add_resource("weapon_kinds", {}, saved=False, hashed=False)  # name -> factory of a weapon's components
+    for kind, access in ((Position, "positions"), (PreviousPosition, "positions"), (Velocity, "velocities"),
+                         (Intent, "intents"), (Player, "players"), (Bullet, "bullets"), (HeldBy, "weapons"),
+                         (Weapon, "weapons"), (Sprayer, "sprayers"), (Arsenal, "arsenals")):
+        sb.register_component(kind, access=access)
+    sb.register_component(Controlled, access="controllers", saved=False)  # where intents come from, not state
 
 
 def game_plugin(sb: "Sandbox") -> None:
@@ -361,7 +355,7 @@ def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None
         entity = esper.create_entity(*components)
         # Weapons are entities of their own, held by the player: every registered
         # weapon kind (weapon plugins), or a plain rifle when there are none.
-        kinds = getattr(sb, "weapon_kinds", {})
+        kinds = sb.resource("weapon_kinds") if sb.has_resource("weapon_kinds") else {}
         if weapon is not None or not kinds:
             arsenal = [esper.create_entity(weapon or Weapon(), HeldBy(entity))]
         else:

@@ -100,12 +100,12 @@ def assert_kernels_agree(scenario: Callable[[str], Iterator[str]]) -> None:
         scalar.close()
 
 
-def assert_round_trip(sb: Sandbox, steps: int = 5) -> None:
+def assert_round_trip(sb: Sandbox, steps: int = 5, plugins=()) -> None:
     """Save ``sb`` mid-case and load it: same hash, and both continue identically."""
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "mid-case.save")
         sb.save(path)
-        with Sandbox.load(path) as copy:
+        with Sandbox.load(path, plugins=[_counting_plugin, *plugins]) as copy:
             assert copy.state_hash() == sb.state_hash()
             assert copy.census() == sb.census()
             for k in range(steps):
@@ -385,11 +385,11 @@ def test_extreme_dt_round_trips_through_a_save():
 
 # ------------------------------------------------------ advance and time
 def _counting_plugin(sb: Sandbox) -> None:
-    sb.systems_run = 0
+    sb.add_resource("systems_run", [0], hashed=False)
 
     @system(phase=Phase.RENDER, reads=(), writes=("systems_run",))
     def count_steps(sandbox):
-        sandbox.systems_run += 1
+        sandbox.resource("systems_run")[0] += 1
 
     sb.add_system(count_steps)
 
@@ -406,7 +406,7 @@ def test_advance_with_huge_elapsed_time_is_capped(seconds, cap, dt):
         sb.paint_rect(0, 24, 32, 8, "dirt")
         sb.spray(16.5, 4.5, 300.0, 0.0, 20, "sand", spread=0.5)
         assert sb.advance(seconds) == cap
-        assert sb.systems_run == cap == sb.clock.steps
+        assert sb.systems_run[0] == cap == sb.clock.steps
         clock = sb.clock
         assert 0.0 <= clock.leftover < dt
         assert math.isfinite(clock.dropped_seconds)
@@ -416,7 +416,7 @@ def test_advance_with_huge_elapsed_time_is_capped(seconds, cap, dt):
         leftover = clock.leftover
         ran = sb.advance(dt)
         assert ran == (2 if leftover + dt >= 2 * dt - 1e-9 * dt else 1)
-        assert sb.systems_run == cap + ran and 0.0 <= clock.leftover < dt
+        assert sb.systems_run[0] == cap + ran and 0.0 <= clock.leftover < dt
         assert_sane(sb)
         assert_round_trip(sb, steps=3)
 

@@ -86,11 +86,6 @@ def _graph() -> dict[str, set[str]]:
     return graph
 
 
-INTERIM = pytest.mark.xfail(strict=True, reason="interim: engine.persist loads scene saves through "
-                             "systems.scenes until the plugin registry replaces it (issue 10, this session)")
-
-
-@INTERIM
 def test_engine_never_imports_systems_or_demo() -> None:
     bad = [f"{MODULES[m].relative_to(ROOT)} imports {d}" for m, deps in _graph().items()
            if m.startswith(f"{PACKAGE}.engine") for d in deps
@@ -168,7 +163,6 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
-@INTERIM
 def test_no_import_circle_spans_files() -> None:
     assert _cycles(_graph()) == []
 

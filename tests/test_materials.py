@@ -18,7 +18,7 @@ from pixel_terrain.engine import Material, MaterialTable, Sandbox
 from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
 from pixel_terrain.engine.imagemap import decode_property_mask
 from pixel_terrain.engine.materials import DIRT, SAND, pack_bgra
-from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS, glue, install_material, rubber
+from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS, glue, rubber, tnt
 from pixel_terrain.engine.physics import physics_plugin
 
 PLUGINS = [physics_plugin, rubber, glue]
@@ -46,14 +46,23 @@ def test_material_surface_fields_default_to_none_and_columns_to_nan():
         assert material.surface_stickiness is None and material.surface_bounciness is None
     assert np.isnan(table.surface_stickiness_column).all()
     assert np.isnan(table.surface_bounciness_column).all()
-    table.register(rubber.MATERIAL)
-    table.register(glue.MATERIAL)
-    assert table.surface_stickiness_column[5] == 200.0 and table.surface_bounciness_column[5] == 0.9
-    assert table.surface_stickiness_column[6] == math.inf and np.isnan(table.surface_bounciness_column[6])
-    assert table.stickiness_column[6] == math.inf
-    # Replacing a material rewrites its columns (back to NaN = no rule).
-    table.register(Material(5, "rubber", (pack_bgra(1, 2, 3),)))
-    assert np.isnan(table.surface_stickiness_column[5]) and np.isnan(table.surface_bounciness_column[5])
+    r = table.add(rubber.NAME, rubber.PALETTE, **rubber.PROPERTIES).id
+    g = table.add(glue.NAME, glue.PALETTE, **glue.PROPERTIES).id
+    assert (r, g) == (5, 6)  # ids are assigned: the lowest free ones
+    assert table.surface_stickiness_column[r] == 200.0 and table.surface_bounciness_column[r] == 0.9
+    assert table.surface_stickiness_column[g] == math.inf and np.isnan(table.surface_bounciness_column[g])
+    assert table.stickiness_column[g] == math.inf
+    # Registering another material under a taken id or name is refused, never a replacement.
+    with pytest.raises(ValueError, match="rubber"):
+        table.register(Material(5, "rubber", (pack_bgra(1, 2, 3),)))
+    with pytest.raises(ValueError, match="already"):
+        table.add("rubber", (pack_bgra(1, 2, 3),))
+    assert table.surface_stickiness_column[r] == 200.0
+    # A snapshot restores the table exactly, columns included.
+    before = table.snapshot()
+    table.add("lava", (pack_bgra(255, 80, 0),), surface_bounciness=0.5)
+    table.restore(before)
+    assert "lava" not in table and np.isnan(table.surface_bounciness_column[7])
 
 
 @pytest.mark.parametrize("field, value", [
@@ -81,7 +90,7 @@ def test_material_accepts_boundary_values(kwargs):
 
 # --------------------------------------------------------------- the plugins
 def test_plugins_register_rubber_and_glue_and_leave_the_default_table_alone():
-    assert set(ALL_MATERIAL_PLUGINS) == {rubber, glue}
+    assert set(ALL_MATERIAL_PLUGINS) == {rubber, glue, tnt}
     with Sandbox(8, 8) as plain:
         assert "rubber" not in plain.materials and "glue" not in plain.materials
         assert [m.name for m in plain.materials] == ["air", "dirt", "sand", "rock", "metal"]
@@ -89,7 +98,7 @@ def test_plugins_register_rubber_and_glue_and_leave_the_default_table_alone():
         assert sb.materials.resolve("rubber") == 5 and sb.materials.resolve("glue") == 6
         assert sb.materials["rubber"].strength == 0.3
         assert sb.materials["glue"].surface_stickiness == math.inf
-        assert sb.systems == ("integrate", "raycast_collide", "stick_or_bounce", "detonate")
+        assert sb.systems == ("integrate", "raycast_collide", "stick_or_bounce", "detonate", "react_tnt")
         before = sb.state_hash()
         sb.use(rubber)  # applying a plugin twice is a no-op
         assert sb.state_hash() == before
@@ -98,16 +107,18 @@ def test_plugins_register_rubber_and_glue_and_leave_the_default_table_alone():
 def test_sb_use_applies_a_material_module():
     with Sandbox(8, 8) as sb:
         sb.use(glue)
-        assert sb.materials.resolve("glue") == 6
-        assert "pixel_terrain.systems.materials.glue.register" in sb.plugins
+        assert sb.materials.resolve("glue") == 5  # the first free id
+        assert "glue" in sb.plugins  # its registry name (the entry point)
 
 
 def test_installing_over_a_different_material_is_refused_and_changes_nothing():
     with Sandbox(8, 8) as sb:
-        sb.materials.register(Material(5, "lava", (pack_bgra(255, 80, 0),)))
-        with pytest.raises(ValueError, match="lava"):
-            install_material(sb, rubber.MATERIAL)
-        assert sb.materials[5].name == "lava" and "rubber" not in sb.materials
+        sb.materials.add("rubber", (pack_bgra(255, 80, 0),))  # someone else's "rubber"
+        before = sb.state_hash()
+        with pytest.raises(ValueError, match="rubber"):
+            sb.use(rubber)
+        assert sb.materials["rubber"].palette == (pack_bgra(255, 80, 0),) and sb.state_hash() == before
+        assert "rubber" not in sb.plugins
 
 
 # ---------------------------------------------------------------- glue
@@ -138,7 +149,7 @@ def test_sprayed_glue_sticks_to_dirt_at_any_speed(kernels, speed):
         sb.spray(10.5, 16.5, speed, 0.0, 1, "glue")
         sb.step(2)  # 1600 px/s needs two steps to reach the wall
         assert len(sb.pixels) == 0
-        assert sb.terrain.material[39 + 16 * 64] == glue.GLUE_ID
+        assert sb.terrain.material[39 + 16 * 64] == sb.materials.resolve("glue")
         assert balanced(sb)
 
 

@@ -150,19 +150,20 @@ class Splitting:
     parts: int = 3
 
 
-@system(phase=Phase.COLLIDE, reads=("terrain",), writes=("splitting_bullets", "explosions"),
-        after=("collide_bullets",))
+@system(phase=Phase.COLLIDE, reads=("terrain",), writes=("splitting_bullets",),
+        emits=("explosions", "bullet_hits"), in_sets=("bullet_collision",))
 def collide_splitting(sb) -> None:
     for entity, (bullet, trait, position) in esper.get_components(Bullet, Splitting, Position):
         x, y = math.floor(position.x), math.floor(position.y)
         if sb.terrain.is_solid(x, y):
             for k in range(trait.parts):
-                sb.explosions.append((x + 0.5, y + 0.5 - 10 * k, bullet.radius, bullet.debris_speed))
+                sb.queue_explosion(x + 0.5, y + 0.5 - 10 * k, bullet.radius, debris_speed=bullet.debris_speed)
                 sb.bullet_hits.append((x, y - 10 * k))
             esper.delete_entity(entity, immediate=True)
 
 
 def splitter_plugin(sandbox) -> None:
+    sandbox.register_component(Splitting, access="splitting_bullets")
     register_weapon(sandbox, "splitter",
                     lambda: [Weapon(name="splitter", radius=5.0, muzzle_speed=600.0), Splitting(parts=3)],
                     takes_over_collision=(Splitting,))

@@ -20,8 +20,8 @@ class Cluster:
     bomblet_speed: float = 500.0
 
 
-@system(phase=Phase.COLLIDE, reads=("terrain",), writes=("cluster_bombs", "explosions", "bullets"),
-        after=("collide_bullets",))
+@system(phase=Phase.COLLIDE, reads=("terrain",), writes=("cluster_bombs", "bullets"),
+        emits=("explosions",), after=("collide_bullets",))
 def burst_clusters(sb) -> None:
     t = sb.terrain
     for entity, (bullet, cluster, pos, prev) in query(Bullet, Cluster, Position,
@@ -33,7 +33,7 @@ def burst_clusters(sb) -> None:
                 esper.delete_entity(entity, immediate=True)
             continue
         _, hx, hy, px, py = hit
-        sb.explosions.append((hx + 0.5, hy + 0.5, bullet.radius, bullet.debris_speed))
+        sb.queue_explosion(hx + 0.5, hy + 0.5, bullet.radius, debris_speed=bullet.debris_speed)
         for k in range(cluster.bomblets):  # a fan of bomblets thrown up from the last free cell
             vx = cluster.bomblet_speed * (k / (cluster.bomblets - 1) * 2 - 1)
             fire_bullet(sb, px + 0.5, py + 0.5, vx, -cluster.bomblet_speed, radius=10.0)
@@ -41,6 +41,7 @@ def burst_clusters(sb) -> None:
 
 
 def register(sandbox) -> None:
+    sandbox.register_component(Cluster, access="cluster_bombs")
     register_weapon(sandbox, "cluster bomb",
                     lambda: [Weapon(name="cluster bomb", fire_interval=1.0, muzzle_speed=900.0,
                                     radius=25.0), Cluster()],

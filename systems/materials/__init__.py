@@ -1,35 +1,23 @@
-"""Materials shipped as plugins: each module is data (a ``Material``) plus, if it needs
-them, systems, applied with ``Sandbox(..., plugins=[physics_plugin, rubber, glue])``
-or ``sandbox.use(rubber)``.
+"""Materials shipped as plugins: each module is data (name, palette, properties) plus,
+if it needs them, systems, applied with ``Sandbox(..., plugins=[physics_plugin, rubber, glue])``
+or ``sandbox.use(rubber)``.  The material table assigns ids (``MaterialTable.add``):
+never pick one by hand; look a material up by name (``sb.materials.resolve("glue")``).
 
-* :mod:`systems.materials.rubber` -- id 5: pixels that hit rubber bounce (keeping
-  90 % of their speed) and only come to rest below 200 px/s;
-* :mod:`systems.materials.glue` -- id 6: every pixel that hits glue sticks, at any
-  speed, and sprayed glue sticks to anything without a surface rule of its own.
+* :mod:`systems.materials.rubber` -- pixels that hit rubber bounce (keeping 90 % of
+  their speed) and only come to rest below 200 px/s;
+* :mod:`systems.materials.glue` -- every pixel that hits glue sticks, at any speed,
+  and sprayed glue sticks to anything without a surface rule of its own;
+* :mod:`systems.materials.tnt` -- reactive: carved TNT sets off a secondary blast
+  (a system on the explosion events).
 
-Neither needs a system: the core respond reads the surface rules from the material
-table.  The base materials (air, dirt, sand, rock, metal) stay in the default table.
+Rubber and glue need no system: the core respond reads the surface rules from the
+material table.  The base materials (air, dirt, sand, rock, metal) stay in the default table.
 """
 
 from __future__ import annotations
 
-from pixel_terrain.engine.materials import Material
+from pixel_terrain.systems.materials import glue, rubber, tnt
 
-from pixel_terrain.systems.materials import glue, rubber
+ALL_MATERIAL_PLUGINS = (rubber, glue, tnt)
 
-ALL_MATERIAL_PLUGINS = (rubber, glue)
-
-__all__ = ["ALL_MATERIAL_PLUGINS", "glue", "install_material", "rubber"]
-
-
-def install_material(sandbox, material: Material) -> Material:
-    """Register ``material`` in ``sandbox.materials``, refusing to replace a different one.
-
-    Registering the same material again is fine (a shared table, or a plugin applied to
-    two sandboxes); an id or name already held by another material is a ``ValueError``.
-    """
-    table = sandbox.materials
-    if material.id in table and table[material.id].name != material.name:
-        raise ValueError(f"material id {material.id} is already {table[material.id].name!r}; "
-                         f"cannot install {material.name!r} there")
-    return table.register(material)
+__all__ = ["ALL_MATERIAL_PLUGINS", "glue", "rubber", "tnt"]

@@ -1,4 +1,4 @@
-"""Glue (material id 6): everything sticks to it.
+"""Glue: everything sticks to it (its id is assigned by the material table).
 
 Static glue has ``surface_stickiness = math.inf``: any pixel that hits it sticks, at
 any speed, where on dirt it would bounce.  Sprayed glue pixels have ``stickiness =
@@ -11,19 +11,13 @@ from __future__ import annotations
 
 import math
 
-from pixel_terrain.engine.materials import Material, pack_bgra
+from pixel_terrain.engine.materials import pack_bgra
 
-GLUE_ID = 6
-
-MATERIAL = Material(
-    GLUE_ID, "glue",
-    (pack_bgra(236, 228, 160), pack_bgra(226, 216, 146), pack_bgra(244, 238, 178)),
-    stickiness=math.inf, bounciness=0.0, strength=0.2,
-    surface_stickiness=math.inf,
-)
+NAME = "glue"
+PALETTE = (pack_bgra(236, 228, 160), pack_bgra(226, 216, 146), pack_bgra(244, 238, 178))
+PROPERTIES = dict(stickiness=math.inf, bounciness=0.0, strength=0.2, surface_stickiness=math.inf)
 
 
 def register(sandbox) -> None:
-    """Add glue to ``sandbox.materials``."""
-    from pixel_terrain.systems.materials import install_material
-    install_material(sandbox, MATERIAL)
+    """Add glue to ``sandbox.materials`` (the table assigns its id)."""
+    sandbox.materials.add(NAME, PALETTE, **PROPERTIES)

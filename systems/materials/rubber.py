@@ -1,4 +1,4 @@
-"""Rubber (material id 5): a bouncy surface.
+"""Rubber: a bouncy surface (its id is assigned by the material table).
 
 A pixel that hits static rubber sticks only when slower than ``surface_stickiness``
 (200 px/s) -- against 1500-2000 px/s on dirt or sand -- so almost everything bounces,
@@ -22,19 +22,13 @@ threshold (or a lower bounciness).
 
 from __future__ import annotations
 
-from pixel_terrain.engine.materials import Material, pack_bgra
+from pixel_terrain.engine.materials import pack_bgra
 
-RUBBER_ID = 5
-
-MATERIAL = Material(
-    RUBBER_ID, "rubber",
-    (pack_bgra(46, 44, 52), pack_bgra(38, 36, 44), pack_bgra(56, 52, 62)),
-    stickiness=200.0, bounciness=0.9, strength=0.3,
-    surface_stickiness=200.0, surface_bounciness=0.9,
-)
+NAME = "rubber"
+PALETTE = (pack_bgra(46, 44, 52), pack_bgra(38, 36, 44), pack_bgra(56, 52, 62))
+PROPERTIES = dict(stickiness=200.0, bounciness=0.9, strength=0.3, surface_stickiness=200.0, surface_bounciness=0.9)
 
 
 def register(sandbox) -> None:
-    """Add rubber to ``sandbox.materials``."""
-    from pixel_terrain.systems.materials import install_material
-    install_material(sandbox, MATERIAL)
+    """Add rubber to ``sandbox.materials`` (the table assigns its id)."""
+    sandbox.materials.add(NAME, PALETTE, **PROPERTIES)

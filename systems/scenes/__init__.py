@@ -67,11 +67,39 @@ def _weapon_plugins() -> dict[str, Any]:
 
 
 def _material_plugins() -> dict[str, Any]:
-    try:
-        from pixel_terrain.systems import materials
-    except ImportError:  # pragma: no cover - the package ships with the repo
-        return {}
-    return {module.__name__.rsplit(".", 1)[-1]: module for module in getattr(materials, "ALL_MATERIAL_PLUGINS", ())}
+    from pixel_terrain.systems import materials
+    return {module.__name__.rsplit(".", 1)[-1]: module for module in materials.ALL_MATERIAL_PLUGINS}
+
+
+@dataclass(frozen=True)
+class PluginEffect:
+    """An effect a plugin brings: its systems (functions) and the effects it needs."""
+
+    systems: tuple[Any, ...]
+    requires: tuple[str, ...] = ()
+    doc: str = ""
+    components: tuple[type, ...] = ()
+
+
+def register_effect(sb: "Sandbox", name: str, *, systems: tuple[Any, ...] = (), requires: tuple[str, ...] = (),
+                    doc: str = "", components: tuple[type, ...] = ()) -> None:
+    """For plugins: an effect scenes may list in ``effects``; its systems are scheduled only then.
+
+    A name already shipped or registered is a ``ValueError`` (never a replacement).
+    """
+    if not sb.has_resource("scene_effects"):
+        sb.add_resource("scene_effects", {}, saved=False, hashed=False)
+    table = sb.resource("scene_effects")
+    if name in EFFECTS or name in table:
+        raise ValueError(f"an effect named {name!r} is already registered")
+    table[name] = PluginEffect(tuple(systems), tuple(requires), doc, tuple(components))
+
+
+def _effect_table(sb: "Sandbox | None") -> dict[str, Any]:
+    table: dict[str, Any] = dict(EFFECTS)
+    if sb is not None and sb.has_resource("scene_effects"):
+        table.update(sb.resource("scene_effects"))
+    return table
 
 
 class SceneError(ValueError):
@@ -123,12 +151,13 @@ class _Reader:
             raise self.fail(unknown[0], f"unknown key; valid keys: {sorted(self.used)}")
 
 
-def resolve_effects(requested: list[str]) -> list[str]:
+def resolve_effects(requested: list[str], table: dict[str, Any] | None = None) -> list[str]:
     """The requested effects plus everything they depend on, in a stable order."""
+    table = EFFECTS if table is None else table
     wanted: list[str] = []
 
     def add(name: str) -> None:
-        for dependency in EFFECTS[name].requires:
+        for dependency in table[name].requires:
             add(dependency)
         if name not in wanted:
             wanted.append(name)
@@ -153,85 +182,101 @@ def list_scenes() -> list[str]:
     return sorted(p.stem for p in SCENE_DIR.glob("*.toml"))
 
 
-def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox":
-    """Build the Sandbox a scene file describes (see the module docstring)."""
-    from pixel_terrain.engine.sandbox import Sandbox
-
-    path = scene_path(name_or_path)
+def _parse(text: str, path: Path) -> dict[str, Any]:
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise SceneError(f"{path}: not valid TOML: {error}") from None
-    except OSError as error:
-        raise SceneError(f"{path}: cannot be read: {error}") from None
-    top = _Reader(path, data, "")
-    for table in ("world", "terrain", "simulation"):
-        top.get(table, dict, {})
-    for array in ("players", "emitters", "events", "rects"):
-        top.get(array, list, [])
-    requested = top.strings("effects", tuple(EFFECTS))
-    if not requested:
-        raise top.fail("effects", f"a scene needs at least one effect; valid choices: {sorted(EFFECTS)}")
-    weapons = top.strings("weapons", tuple(_weapon_plugins()))
-    material_names = top.strings("materials", tuple(_material_plugins()))
-    top.get("name", str, path.stem)
-    top.get("description", str, "")
-    top.check_unknown()
-    effects = resolve_effects(requested)
 
-    world = _Reader(path, data.get("world", {}), "[world] ")
+
+def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int, int, dict[str, Any]]:
+    """The Sandbox's constructor options a scene gives (checked)."""
+    effects_listed = data.get("effects", [])
+    world = _Reader(path, data.get("world", {}) if isinstance(data.get("world", {}), dict) else {}, "[world] ")
     width = world.get("width", int, 1024, low=1, high=1 << 15)
     height = world.get("height", int, 512, low=1, high=1 << 15)
     seed = world.get("seed", int, 0, low=0)
     world.check_unknown()
-
-    sim = _Reader(path, data.get("simulation", {}), "[simulation] ")
-    if "gravity" not in effects and "gravity" in sim.table:
+    sim = _Reader(path, data.get("simulation", {}) if isinstance(data.get("simulation", {}), dict) else {},
+                  "[simulation] ")
+    has_gravity = isinstance(effects_listed, list) and "gravity" in effects_listed
+    if not has_gravity and "gravity" in sim.table:
         raise sim.fail("gravity", "is set but the effect 'gravity' is not listed in effects")
     options = dict(
         seed=seed,
         dt=sim.get("dt", float, 1 / 60, low=1e-6, high=1.0),
         destruction_resolution=sim.get("destruction_resolution", int, 2, low=1, high=8),
         normal_radius=sim.get("normal_radius", int, 3, low=1, high=16),
-        gravity=sim.get("gravity", float, 980.0, low=-1e6, high=1e6) if "gravity" in effects else 0.0,
+        gravity=sim.get("gravity", float, 980.0, low=-1e6, high=1e6) if has_gravity else 0.0,
         debris=sim.get("debris", str, "ejecta", choices=("ejecta", "radial")),
         max_steps_per_advance=sim.get("max_steps_per_advance", int, 8, low=1, high=10_000),
         kernels=kernels,
     )
     sim.check_unknown()
+    return width, height, options
 
-    for array, effect in (("players", "players"), ("emitters", "emitters"), ("events", "events")):
-        if data.get(array) and effect not in effects:
-            raise top.fail(array, f"needs the effect {effect!r} in effects; effects listed: {requested}")
-    if weapons and "weapons" not in effects:
-        raise top.fail("weapons", f"needs the effect 'weapons' in effects; effects listed: {requested}")
 
-    systems = _system_table()
-    wanted = [name for effect in effects for name in EFFECTS[effect].systems]
+def _import_scene_plugin(path: Path, entry: str) -> Any:
+    """A plugin a scene names: ``package.module`` (imported) or ``./file.py`` (relative to the scene)."""
+    import importlib
+    import importlib.util
+    import sys
 
-    def scene_plugin(sb: "Sandbox") -> None:
-        if any(e in effects for e in ("players", "bullets", "weapons", "spray")):
-            from pixel_terrain.systems.game import game_setup
-            game_setup(sb)
-        if "emitters" in effects:
-            from pixel_terrain.systems.emitters import Emitter
-            sb.register_component(Emitter)
-        if "events" in effects:
-            from pixel_terrain.systems.emitters import ScriptedExplosion
-            sb.register_component(ScriptedExplosion)
-        for name in dict.fromkeys(wanted):
-            sb.add_system(systems[name])
-        for name in weapons:
-            sb.use(_weapon_plugins()[name])
-        for name in material_names:
-            sb.use(_material_plugins()[name])
-
-    sb = Sandbox(width, height, plugins=[scene_plugin], **options)
+    if entry.endswith(".py") or entry.startswith(("./", "../", "/")):
+        file = (path.parent / entry).resolve()
+        if not file.is_file():
+            raise SceneError(f"{path}: plugins: {entry!r}: no such file {file}")
+        module_name = f"pixel_terrain_scene_plugin.{file.stem}"
+        if module_name in sys.modules and getattr(sys.modules[module_name], "__file__", None) == str(file):
+            return sys.modules[module_name]
+        spec = importlib.util.spec_from_file_location(module_name, file)
+        if spec is None or spec.loader is None:
+            raise SceneError(f"{path}: plugins: {entry!r} cannot be imported")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[module_name] = module
+        try:
+            spec.loader.exec_module(module)
+        except Exception as error:
+            del sys.modules[module_name]
+            raise SceneError(f"{path}: plugins: {entry!r} failed to import: {error!r}") from None
+        return module
     try:
-        sb.scene_name = path.stem
-        sb.scene_path = str(path.resolve())
-        sb.effects = tuple(effects)
-        sb.bounce_enabled = "bounce" in effects
+        return importlib.import_module(entry)
+    except ImportError as error:
+        raise SceneError(f"{path}: plugins: {entry!r} cannot be imported: {error}") from None
+
+
+def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox":
+    """Build the Sandbox a scene file describes (see the module docstring).
+
+    The scene's ``plugins`` are imported (a scene file is input its user chose) and
+    applied first; then the scene plugin (:func:`scene_plugin`, configured with the
+    file's whole text) builds the pipeline; then the terrain and entities are placed.
+    A save of the result embeds the text, so loading it never reads the file again.
+    """
+    from pixel_terrain.engine.sandbox import Sandbox
+
+    path = scene_path(name_or_path)
+    try:
+        raw = path.read_bytes()
+    except OSError as error:
+        raise SceneError(f"{path}: cannot be read: {error}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise SceneError(f"{path}: not UTF-8 text: {error}") from None
+    data = _parse(text, path)
+    top = _Reader(path, data, "")
+    listed = top.get("plugins", list, [])
+    for entry in listed:
+        if not isinstance(entry, str) or not entry:
+            raise top.fail("plugins", f"entries must be module paths or files, got {entry!r}")
+    outside = [_import_scene_plugin(path, entry) for entry in listed]
+    width, height, options = _scene_options(path, data, kernels)
+    config = {"text": text, "origin": str(path.resolve())}
+    sb = Sandbox(width, height, plugins=[*outside, (scene_plugin, config)], **options)
+    try:
+        effects = list(sb.effects)
         _load_terrain(sb, path, data.get("terrain", {}), width, height)
         _place_entities(sb, path, data, effects)
         sb.schedule  # build now: an ambiguous or broken pipeline fails here, naming the systems
@@ -239,6 +284,102 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
         sb.close()
         raise
     return sb
+
+
+def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
+    """The plugin a scene is: ``text`` is the scene file's whole TOML, ``origin`` its path.
+
+    It checks the scene against what the sandbox's plugins offer (effects, weapons,
+    materials: shipped, installed, or registered by the scene's own ``plugins``,
+    which must already be applied), schedules exactly the systems the effects call
+    for, applies the weapon and material plugins the scene names, and registers the
+    ``"scene"`` resource (name, path and text).  Terrain and entities are placed by
+    :func:`load_scene`; a save restores them instead.
+    """
+    path = Path(origin)
+    data = _parse(text, path)
+    top = _Reader(path, data, "")
+    for table in ("world", "terrain", "simulation"):
+        top.get(table, dict, {})
+    for array in ("players", "emitters", "events", "rects"):
+        top.get(array, list, [])
+    top.get("plugins", list, [])
+    table = _effect_table(sb)
+    requested = top.strings("effects", tuple(table))
+    if not requested:
+        raise top.fail("effects", f"a scene needs at least one effect; valid choices: {sorted(table)}")
+    weapons = top.get("weapons", list, [])
+    material_names = top.get("materials", list, [])
+    for key, values in (("weapons", weapons), ("materials", material_names)):
+        if not all(isinstance(v, str) for v in values) or len(set(values)) != len(values):
+            raise top.fail(key, f"must be a list of distinct names, got {values!r}")
+    name = top.get("name", str, path.stem)
+    top.get("description", str, "")
+    top.check_unknown()
+    effects = resolve_effects(requested, table)
+    for array, effect in (("players", "players"), ("emitters", "emitters"), ("events", "events")):
+        if data.get(array) and effect not in effects:
+            raise top.fail(array, f"needs the effect {effect!r} in effects; effects listed: {requested}")
+    if weapons and "weapons" not in effects:
+        raise top.fail("weapons", f"needs the effect 'weapons' in effects; effects listed: {requested}")
+
+    systems = _system_table()
+    if any(e in effects for e in ("players", "bullets", "weapons", "spray")):
+        from pixel_terrain.systems.game import game_setup
+        game_setup(sb)
+    if "emitters" in effects:
+        from pixel_terrain.systems.emitters import Emitter
+        sb.register_component(Emitter, access="emitters")
+    if "events" in effects:
+        from pixel_terrain.systems.emitters import ScriptedExplosion
+        sb.register_component(ScriptedExplosion, access="events")
+    added: set[str] = set()
+    for effect in effects:
+        entry = table[effect]
+        if isinstance(entry, PluginEffect):
+            for kind in entry.components:
+                sb.register_component(kind)
+            for fn in entry.systems:
+                if fn.spec.name not in added:
+                    added.add(fn.spec.name)
+                    sb.add_system(fn)
+        else:
+            for system_name in entry.systems:
+                if system_name not in added:
+                    added.add(system_name)
+                    sb.add_system(systems[system_name])
+    for weapon in weapons:
+        kinds = sb.resource("weapon_kinds") if sb.has_resource("weapon_kinds") else {}
+        if weapon in kinds:
+            continue
+        plugin = _weapon_plugins().get(weapon) or _installed_plugin(weapon)
+        if plugin is not None:
+            sb.use(plugin)
+        kinds = sb.resource("weapon_kinds") if sb.has_resource("weapon_kinds") else {}
+        if weapon not in kinds:
+            raise top.fail("weapons", f"unknown {weapon!r}; valid choices: "
+                                      f"{sorted(set(_weapon_plugins()) | set(kinds))} (or a weapon a plugin registers)")
+    for material in material_names:
+        if material in sb.materials:
+            continue
+        plugin = _material_plugins().get(material) or _installed_plugin(material)
+        if plugin is not None:
+            sb.use(plugin)
+        if material not in sb.materials:
+            raise top.fail("materials", f"unknown {material!r}; valid choices: "
+                                        f"{sorted(set(_material_plugins()) | {m.name for m in sb.materials})}")
+    sb.scene_name = path.stem
+    sb.effects = tuple(effects)
+    sb.bounce_enabled = "bounce" in effects
+    sb.add_resource("scene", {"name": sb.scene_name, "path": origin, "text": text}, saved=False, hashed=False)
+
+
+def _installed_plugin(name: str) -> Any:
+    """A plugin an installed distribution declares under ``name`` (None if none)."""
+    from pixel_terrain.engine import plugins as registry
+    if name not in registry.installed():
+        return None
+    return registry.resolve(name)
 
 
 def _load_terrain(sb: "Sandbox", path: Path, table: dict[str, Any], width: int, height: int) -> None:

@@ -15,7 +15,7 @@ import esper
 from pixel_terrain.components import Bouncing, Bullet, Position, PreviousPosition, Velocity, Weapon
 from pixel_terrain.engine.ecs import query
 from pixel_terrain.engine.raycast import raycast_first_hit_scalar
-from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.schedule import BULLET_COLLISION, Phase, system
 from pixel_terrain.systems.game import bullet_escaped, register_weapon
 
 BOUNCES = 5
@@ -26,8 +26,8 @@ def make() -> list[object]:
             Bouncing(bounces=BOUNCES, off_material="metal")]
 
 
-@system(phase=Phase.COLLIDE, reads=("terrain", "bullets", "materials"),
-        writes=("bouncing_bullets", "explosions"), after=("collide_bullets", "collide_penetrating?"))
+@system(phase=Phase.COLLIDE, reads=("terrain", "bullets", "materials"), writes=("bouncing_bullets",),
+        emits=("explosions", "bullet_hits", "bullet_bounces"), in_sets=(BULLET_COLLISION,))
 def collide_bouncing(sb) -> None:
     """Reflect off the bounce material, explode on anything else."""
     terrain = sb.terrain
@@ -53,14 +53,15 @@ def collide_bouncing(sb) -> None:
             position.x, position.y = prev_x + 0.5, prev_y + 0.5
             previous.x, previous.y = position.x, position.y
             trait.bounces -= 1
-            sb.bullet_bounces.append((hit_x, hit_y))
+            sb.resource("bullet_bounces").append((hit_x, hit_y))
             continue
-        sb.explosions.append((hit_x + 0.5, hit_y + 0.5, bullet.radius, bullet.debris_speed))
-        sb.bullet_hits.append((hit_x, hit_y))
+        sb.queue_explosion(hit_x + 0.5, hit_y + 0.5, bullet.radius, debris_speed=bullet.debris_speed)
+        sb.resource("bullet_hits").append((hit_x, hit_y))
         esper.delete_entity(entity, immediate=True)
 
 
 def register(sandbox) -> None:
-    sandbox.bullet_bounces = []
+    sandbox.add_resource("bullet_bounces", [], hashed=False)
+    sandbox.register_component(Bouncing, access="bouncing_bullets")
     register_weapon(sandbox, "bouncer", make, takes_over_collision=(Bouncing,))
     sandbox.add_system(collide_bouncing)

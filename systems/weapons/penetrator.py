@@ -15,7 +15,7 @@ import numpy as np
 from pixel_terrain.components import Bullet, Penetrating, Position, PreviousPosition, Weapon
 from pixel_terrain.engine.ecs import query
 from pixel_terrain.engine.raycast import bresenham_points
-from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.schedule import BULLET_COLLISION, Phase, system
 from pixel_terrain.systems.game import bullet_escaped, register_weapon
 
 DEPTH = 40
@@ -26,8 +26,8 @@ def make() -> list[object]:
             Penetrating(depth=DEPTH)]
 
 
-@system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("penetrating_bullets", "explosions"),
-        after=("collide_bullets",))
+@system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("penetrating_bullets",),
+        emits=("explosions", "bullet_hits"), in_sets=(BULLET_COLLISION,))
 def collide_penetrating(sb) -> None:
     """Spend depth on solid cells along the path; explode when none is left."""
     terrain = sb.terrain
@@ -41,8 +41,8 @@ def collide_penetrating(sb) -> None:
         if len(solid) > trait.depth:
             cell = solid[trait.depth]
             hit_x, hit_y = int(xs[cell]), int(ys[cell])
-            sb.explosions.append((hit_x + 0.5, hit_y + 0.5, bullet.radius, bullet.debris_speed))
-            sb.bullet_hits.append((hit_x, hit_y))
+            sb.queue_explosion(hit_x + 0.5, hit_y + 0.5, bullet.radius, debris_speed=bullet.debris_speed)
+            sb.resource("bullet_hits").append((hit_x, hit_y))
             esper.delete_entity(entity, immediate=True)
             continue
         trait.depth -= len(solid)
@@ -51,5 +51,6 @@ def collide_penetrating(sb) -> None:
 
 
 def register(sandbox) -> None:
+    sandbox.register_component(Penetrating, access="penetrating_bullets")
     register_weapon(sandbox, "penetrator", make, takes_over_collision=(Penetrating,))
     sandbox.add_system(collide_penetrating)
