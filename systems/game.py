@@ -23,10 +23,10 @@ from typing import TYPE_CHECKING, Callable
 
 import esper
 
-from pixel_terrain.components import (Arsenal, Bouncing, Bullet, Controlled, Fuse, HeldBy, Intent, Penetrating, Player,
-                                      Position, PreviousPosition, Splitting, Sprayer, Velocity, Weapon)
+from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition,
+                                      Sprayer, Velocity, Weapon)
 from pixel_terrain.engine.ecs import query
-from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.schedule import CONTROLS, FIRING, MOVEMENT, Phase, system
 from pixel_terrain.systems import projectiles
 from pixel_terrain.systems.projectiles import (READY, bullet_escaped, bullet_hits, collide_bullets, fire_bullet,
                                                move_bullets)
@@ -143,7 +143,7 @@ def _sweep_player(sb: "Sandbox", player: Player, position: Position, velocity: V
 
 
 # ---------------------------------------------------------------- systems
-@system(phase=Phase.INPUT, reads=("controllers",), writes=("intents",))
+@system(phase=Phase.INPUT, reads=("controllers",), writes=("intents",), in_sets=(CONTROLS,))
 def read_intents(sb: "Sandbox") -> None:
     """Refresh every controlled entity's Intent from its source."""
     for entity, (controlled, intent) in query(Controlled, Intent):
@@ -160,7 +160,7 @@ def select_weapon(sb: "Sandbox") -> None:
             arsenal.active = (arsenal.active + intent.switch) % len(arsenal.weapons)
 
 
-@system(phase=Phase.INTEGRATE, reads=("intents", "terrain", "gravity"), writes=("players",))
+@system(phase=Phase.INTEGRATE, reads=("intents", "terrain", "gravity"), writes=("players",), in_sets=(MOVEMENT,))
 def move_players(sb: "Sandbox") -> None:
     """Run, jump, fall and collide every player box (Step 6)."""
     for _, (player, position, velocity, intent) in query(Player, Position, Velocity,
@@ -193,7 +193,7 @@ def _aim(position: Position, intent: Intent) -> tuple[float, float]:
 
 
 @system(phase=Phase.INTEGRATE, reads=("intents", "players"), writes=("bullets", "weapons", "rng"),
-        after=("move_bullets", "move_players?"))
+        after=("move_bullets", "move_players?"), in_sets=(FIRING,))
 def fire_weapons(sb: "Sandbox") -> None:
     """Weapons fire bullets toward the holder's aim, at their rate and from their magazine."""
     for weapon_entity, (weapon, held) in query(Weapon, HeldBy):
@@ -215,7 +215,7 @@ def fire_weapons(sb: "Sandbox") -> None:
 
 
 @system(phase=Phase.INTEGRATE, reads=("intents", "players"), writes=("pixels", "sprayers", "rng"),
-        after=("integrate", "fire_weapons?", "move_players?"))
+        after=("integrate", "fire_weapons?", "move_players?"), in_sets=(FIRING,))
 def fire_sprayers(sb: "Sandbox") -> None:
     """Sprayers emit a stream of moving pixels toward the holder's aim, at their rate."""
     for _, (sprayer, held) in query(Sprayer, HeldBy):
@@ -269,29 +269,22 @@ GAME_SYSTEMS = (read_intents, select_weapon, move_players, move_bullets, fire_we
                 collide_bullets)
 
 
-def _components_state() -> bytes:
-    parts = []
-    for entity in sorted(esper.get_entities()):
-        for component in sorted(esper.components_for_entity(entity), key=lambda c: type(c).__name__):
-            if isinstance(component, Controlled):
-                continue  # a controller is where intents come from, not state
-            parts.append(f"{entity}:{component!r}")
-    return "\n".join(parts).encode()
-
-
 def game_setup(sb: "Sandbox") -> None:
     """The game layer's resources and components, without systems (idempotent).
 
     Scenes use it to add only the game systems their effects call for.
     """
-    if hasattr(sb, "weapon_kinds"):
+    if sb.has_resource("weapon_kinds"):
         return
+    # The game layer's state is resources (saved and hashed through engine.resources)
+    # and component stores with access names; the projectile toolkit registers its own.
     projectiles.setup(sb)
-    sb.weapon_kinds = {}          # name -> factory of a weapon entity's components
-    for kind in (Position, PreviousPosition, Velocity, Intent, Controlled, Player, Bullet, HeldBy, Weapon,
-                 Sprayer, Arsenal, Penetrating, Bouncing, Fuse, Splitting):
-        sb.register_component(kind)
-    sb.state_parts.append(_components_state)
+    sb.add_resource("weapon_kinds", {}, saved=False, hashed=False)  # name -> factory of a weapon's components
+    for kind, access in ((Position, "positions"), (PreviousPosition, "positions"), (Velocity, "velocities"),
+                         (Intent, "intents"), (Player, "players"), (Bullet, "bullets"), (HeldBy, "weapons"),
+                         (Weapon, "weapons"), (Sprayer, "sprayers"), (Arsenal, "arsenals")):
+        sb.register_component(kind, access=access)
+    sb.register_component(Controlled, access="controllers", saved=False)  # where intents come from, not state
 
 
 def game_plugin(sb: "Sandbox") -> None:
@@ -316,7 +309,7 @@ def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None
         entity = esper.create_entity(*components)
         # Weapons are entities of their own, held by the player: every registered
         # weapon kind (weapon plugins), or a plain rifle when there are none.
-        kinds = weapon_kinds(sb) if hasattr(sb, "weapon_kinds") else {}
+        kinds = weapon_kinds(sb) if sb.has_resource("weapon_kinds") else {}
         if weapon is not None or not kinds:
             arsenal = [esper.create_entity(weapon or Weapon(), HeldBy(entity))]
         else:
@@ -327,8 +320,9 @@ def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None
 
 
 def weapon_kinds(sb: "Sandbox") -> dict[str, Callable[[], list[object]]]:
-    """The registered weapons: name -> factory of the weapon entity's components, in order."""
-    return sb.weapon_kinds
+    """The registered weapons (resource ``weapon_kinds``): name -> factory of the weapon
+    entity's components, in order."""
+    return sb.resource("weapon_kinds")
 
 
 def register_weapon(sb: "Sandbox", name: str, factory: Callable[[], list[object]],

@@ -21,15 +21,17 @@ Two systems do all of it: :func:`move_bullets` (integrate) and :func:`collide_bu
 (collide).  Its rays are :func:`engine.raycast.raycast_first_hit_scalar`, the moving
 pixels' own traversal, so a change to that walk applies to bullets too.
 
-State kept on the Sandbox (until it becomes registered resources) is read and written
-only here, through :func:`bullet_hits`, :func:`bullet_bounces` and
-:func:`custom_collision`.
+Its state is registered resources (``bullet_hits``, ``bullet_bounces``: saved, not
+hashed; ``bullet_overrides``: neither), read and written only through
+:func:`bullet_hits`, :func:`bullet_bounces` and :func:`custom_collision`.
+``collide_bullets`` joins the :data:`engine.schedule.BULLET_COLLISION` set: a plugin
+with a collision system of its own joins the same set and never names this one.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import esper
 
@@ -39,7 +41,8 @@ from pixel_terrain.engine.deposit import nearest_free_scalar
 from pixel_terrain.engine.ecs import query
 from pixel_terrain.engine.physics import escaped
 from pixel_terrain.engine.raycast import raycast_first_hit_scalar
-from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.resources import FunctionCodec
+from pixel_terrain.engine.schedule import BULLET_COLLISION, MOVEMENT, Phase, system
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -51,30 +54,48 @@ MAX_SPEED = 1e6  # px/s, the facade's bound on any speed
 
 
 # ------------------------------------------------------------------ state
+def _decode_cells(data: Any) -> list[tuple[int, int]]:
+    if not isinstance(data, list):
+        raise ValueError(f"expected a list of [x, y] cells, got {type(data).__name__}")
+    cells = []
+    for item in data:
+        if not (isinstance(item, list) and len(item) == 2 and all(type(v) is int for v in item)):
+            raise ValueError(f"expected [x, y] int cells, got {item!r}")
+        cells.append((item[0], item[1]))
+    return cells
+
+
+#: Cell logs are saved (tools and tests read them after a load) but not hashed: they
+#: record the past and do not decide the future.
+CELLS = FunctionCodec(lambda cells: [[int(x), int(y)] for x, y in cells], _decode_cells)
+
+
 def setup(sb: "Sandbox") -> None:
-    """The toolkit's state on ``sb`` (idempotent)."""
-    if not hasattr(sb, "bullet_hits"):
-        sb.bullet_hits = []        # (x, y) cell of every burst, in order
-    if not hasattr(sb, "bullet_bounces"):
-        sb.bullet_bounces = []     # (x, y) cell of every bounce, in order
-    if not hasattr(sb, "bullet_overrides"):
-        sb.bullet_overrides = set()  # bullet traits whose plugin does the collision itself
+    """The toolkit's resources and bullet-trait component stores on ``sb`` (idempotent)."""
+    if sb.has_resource("bullet_hits"):
+        return
+    sb.add_resource("bullet_hits", [], hashed=False, codec=CELLS)     # cell of every burst, in order
+    sb.add_resource("bullet_bounces", [], hashed=False, codec=CELLS)  # cell of every bounce, in order
+    # Bullet traits whose plugin does the collision itself (not state: plugins re-register it).
+    sb.add_resource("bullet_overrides", set(), saved=False, hashed=False)
+    for kind in (Penetrating, Bouncing, Fuse, Splitting):
+        sb.register_component(kind, access="bullets")
 
 
 def bullet_hits(sb: "Sandbox") -> list[tuple[int, int]]:
-    """The cell of every burst so far (impact or fuse), in order."""
-    return sb.bullet_hits
+    """The cell of every burst so far (impact or fuse), in order (resource ``bullet_hits``)."""
+    return sb.resource("bullet_hits")
 
 
 def bullet_bounces(sb: "Sandbox") -> list[tuple[int, int]]:
-    """The terrain cell of every bounce so far, in order."""
-    return sb.bullet_bounces
+    """The terrain cell of every bounce so far, in order (resource ``bullet_bounces``)."""
+    return sb.resource("bullet_bounces")
 
 
 def custom_collision(sb: "Sandbox") -> set[type]:
     """Bullet traits whose plugin handles the collision itself (:func:`collide_bullets`
-    skips bullets carrying one)."""
-    return sb.bullet_overrides
+    skips bullets carrying one; resource ``bullet_overrides``)."""
+    return sb.resource("bullet_overrides")
 
 
 # ------------------------------------------------------------- validation
@@ -127,7 +148,7 @@ def fire_bullet(sb: "Sandbox", x: float, y: float, vx: float, vy: float, radius:
                                Position(x, y), PreviousPosition(x, y), Velocity(vx, vy), *traits)
 
 
-@system(phase=Phase.INTEGRATE, reads=("gravity",), writes=("bullets",))
+@system(phase=Phase.INTEGRATE, reads=("gravity",), writes=("bullets",), in_sets=(MOVEMENT,))
 def move_bullets(sb: "Sandbox") -> None:
     """Semi-implicit Euler for bullets, remembering where each step began."""
     for _, (bullet, position, previous, velocity) in query(Bullet, Position, PreviousPosition, Velocity):
@@ -238,8 +259,8 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
     return True
 
 
-@system(phase=Phase.COLLIDE, reads=("terrain", "materials"),
-        writes=("bullets", "explosions", "bullet_hits", "bullet_bounces"))
+@system(phase=Phase.COLLIDE, reads=("terrain", "materials"), writes=("bullets",),
+        emits=("explosions", "bullet_hits", "bullet_bounces"), in_sets=(BULLET_COLLISION,))
 def collide_bullets(sb: "Sandbox") -> None:
     """Raycast each bullet's step and act on its traits: bore, bounce or burst; burn
     fuses down; delete bullets that burst or left the world."""
@@ -260,4 +281,4 @@ def collide_bullets(sb: "Sandbox") -> None:
 
 
 __all__ = ["MAX_BOMBLETS", "READY", "bullet_bounces", "bullet_escaped", "bullet_hits", "burst", "check_traits",
-           "collide_bullets", "custom_collision", "fire_bullet", "move_bullets", "setup"]
+           "CELLS", "collide_bullets", "custom_collision", "fire_bullet", "move_bullets", "setup"]

@@ -20,7 +20,7 @@ from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Controll
                                       Position, PreviousPosition, Splitting, Velocity, Weapon)
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.physics import physics_plugin
-from pixel_terrain.engine.schedule import Phase, build_schedule, system
+from pixel_terrain.engine.schedule import BULLET_COLLISION, Phase, build_schedule, system
 from pixel_terrain.systems.game import (FixedController, ScriptedController, active_weapon, entities_with, fire_bullet,
                                         game_plugin, register_weapon, spawn_player)
 from pixel_terrain.systems.projectiles import bullet_bounces, bullet_hits
@@ -448,7 +448,7 @@ class Sticky:
     stuck: bool = False
 
 
-@system(phase=Phase.COLLIDE, reads=("terrain",), writes=("sticky_bullets",))
+@system(phase=Phase.COLLIDE, reads=("terrain",), writes=("sticky_bullets",), in_sets=(BULLET_COLLISION,))
 def stick_bullets(sb) -> None:
     for _, (trait, position, velocity) in esper.get_components(Sticky, Position, Velocity):
         if sb.terrain.is_solid(math.floor(position.x), math.floor(position.y)):
@@ -457,6 +457,7 @@ def stick_bullets(sb) -> None:
 
 
 def sticky_plugin(sandbox) -> None:
+    sandbox.register_component(Sticky, access="sticky_bullets")
     register_weapon(sandbox, "sticky", lambda: [Weapon(name="sticky", muzzle_speed=600.0), Sticky()],
                     takes_over_collision=(Sticky,))
     sandbox.add_system(stick_bullets)

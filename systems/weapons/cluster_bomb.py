@@ -20,4 +20,4 @@ def make() -> list[object]:
 
 
 def register(sandbox) -> None:
-    register_weapon(sandbox, "cluster bomb", make)
+    register_weapon(sandbox, "cluster_bomb", make)  # the name scenes list; the HUD shows Weapon.name
