@@ -321,6 +321,18 @@ def test_weapon_switching_cycles_through_every_shipped_weapon():
     assert names == ["rifle", "shotgun", "penetrator", "bouncer", "grenade", "cluster bomb", "rifle"]
 
 
+def test_the_demo_player_cycles_through_grenade_and_cluster_bomb():
+    from pixel_terrain.demo.__main__ import demo_plugins
+
+    with Sandbox(200, 120, gravity=0.0, plugins=demo_plugins()) as sb:
+        player = spawn_player(sb, 100, 60, ScriptedController(lambda step: Intent(switch=1)))
+        names = []
+        for _ in range(len(ALL_WEAPON_PLUGINS)):
+            sb.step()
+            names.append(active_weapon(sb, player).name)
+    assert "grenade" in names and "cluster bomb" in names
+
+
 def test_only_the_weapon_in_hand_fires():
     with armed(rifle, shotgun, width=400, height=400) as sb:
         spawn_player(sb, 200, 380, FixedController(Intent(aim_x=200, aim_y=-5000, fire=True)))
