@@ -105,7 +105,9 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
     }
     arrays: dict[str, np.ndarray] = {
         "header": np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8),
-        "terrain_material": sb.terrain.material, "terrain_colour": sb.terrain.colour,
+        # (height, width): a save whose width and height were swapped is caught by its shape
+        "terrain_material": sb.terrain.material.reshape(sb.terrain.shape),
+        "terrain_colour": sb.terrain.colour.reshape(sb.terrain.shape),
     }
     for name, override in sb.terrain.property_overrides().items():
         arrays["override_" + name] = override
@@ -117,12 +119,6 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
 
 
 # ------------------------------------------------------------------ read
-def _constant(name: str) -> float:
-    if name == "Infinity":  # a material's stickiness may be infinite (glue)
-        return math.inf
-    raise ValueError(f"{name} is not allowed in a save")
-
-
 def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     try:
         data = path.read_bytes()
@@ -143,7 +139,9 @@ def read_bytes(data: bytes, where: str) -> tuple[dict[str, Any], dict[str, np.nd
     if "header" not in arrays or arrays["header"].dtype != np.uint8 or arrays["header"].ndim != 1:
         raise SaveError(f"{where}: not a save file (no header)")
     try:
-        header = json.loads(arrays.pop("header").tobytes().decode("utf-8"), parse_constant=_constant)
+        # NaN and infinities parse (a material's stickiness may be infinite); the checks
+        # after decoding name any field where they are not allowed
+        header = json.loads(arrays.pop("header").tobytes().decode("utf-8"))
     except Exception as error:
         raise SaveError(f"{where}: corrupt header: {type(error).__name__}: {error}") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT:
@@ -181,8 +179,9 @@ def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     size = width * height
     for name, dtype in (("terrain_material", "uint8"), ("terrain_colour", "uint32")):
         array = arrays.get(name)
-        _expect(array is not None and array.dtype == dtype and array.shape == (size,),
-                f"{name} missing or not {dtype}[{size}] (width {width} x height {height})")
+        _expect(array is not None and array.dtype == dtype and array.shape == (height, width),
+                f"{name} missing or not {dtype}[height {height}, width {width}]"
+                f"{'' if array is None else f', got shape {array.shape}'}")
     counts = set()
     for name, dtype in _PIXEL_DTYPES.items():
         array = arrays.get("pixels_" + name)
@@ -263,7 +262,7 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
     material = arrays["terrain_material"]
     unknown = set(np.unique(material).tolist()) - set(sb.materials.ids().tolist())
     _expect(not unknown, f"terrain holds unknown material ids {sorted(unknown)}")
-    terrain.load_arrays(material.reshape(terrain.shape), arrays["terrain_colour"].reshape(terrain.shape))
+    terrain.load_arrays(material, arrays["terrain_colour"])
     source = header.get("terrain_source", terrain.source)
     _expect(isinstance(source, str), "terrain_source must be a string")
     terrain.source = source
