@@ -342,8 +342,6 @@ def register_weapon(sb: "Sandbox", name: str, factory: Callable[[], list[object]
     if name in weapon_kinds(sb):
         raise ValueError(f"a weapon named {name!r} is already registered")
     components = factory()
-    if not any(isinstance(c, Weapon) for c in components):
-        raise ValueError(f"factory must make a Weapon among the weapon's components, got {components!r}")
     projectiles.check_traits(sb, components)
     for component in components:
         sb.register_component(type(component))

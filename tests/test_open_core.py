@@ -91,7 +91,8 @@ def test_a_misspelt_access_name_is_refused_when_the_schedule_is_built():
 def test_every_shipped_weapon_joins_the_bullet_collision_set_without_naming_another():
     with Sandbox(64, 64, plugins=[physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS]) as sb:
         collide = [s for s in sb.schedule if s.phase == Phase.COLLIDE and BULLET_COLLISION in s.in_sets]
-        assert {s.name for s in collide} >= {"collide_bullets", "collide_penetrating", "collide_bouncing"}
+        # The shipped weapons are data for the projectile toolkit: its collide_bullets is the member.
+        assert {s.name for s in collide} == {"collide_bullets"}
         for s in collide:
             others = {o.name for o in collide} - {s.name}
             assert not (set(s.after) | set(s.before)) & others, s.name
