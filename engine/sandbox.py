@@ -370,16 +370,18 @@ class Sandbox:
             raise ScheduleError("the schedule is already built; add systems before the first step")
         self._specs.append(spec_of(fn))
 
-    def add_set(self, name: str, *, after: Sequence[str] = (), before: Sequence[str] = (), doc: str = "") -> None:
+    def add_set(self, name: str, *, after: Sequence[str] = (), before: Sequence[str] = (), doc: str = "",
+                chain: bool = False) -> None:
         """Declare a system set and order it (``after``/``before`` name systems or sets).
 
         Declaring a shipped set again adds an order to it; systems join sets with
-        ``@system(in_sets=(...))``.
+        ``@system(in_sets=(...))``.  ``chain``: the members of one phase run in
+        registration order.
         """
         if self._schedule is not None:
             raise ScheduleError("the schedule is already built; add sets before the first step")
         check_resource_name(name)
-        self._sets.append(SetSpec(name, tuple(after), tuple(before), doc))
+        self._sets.append(SetSpec(name, tuple(after), tuple(before), doc, chain))
 
     def known_access(self) -> set[str]:
         """Every name a system may read, write or emit: core state, resources, event

@@ -72,8 +72,10 @@ FIRING = "firing"
 BULLET_COLLISION = "bullet_collision"
 #: EXPLODE: systems that carve queued explosions (``detonate``).
 DETONATION = "detonation"
-#: EXPLODE, after :data:`DETONATION`: systems that react to this step's explosion events
-#: (reactive materials such as TNT queue secondary blasts here: they carve next step).
+#: EXPLODE, after :data:`DETONATION`, *chained* (members run in registration order, so
+#: several material behaviours that each rewrite the terrain compose without naming each
+#: other): systems that react to this step's explosion events (reactive materials such as
+#: TNT queue secondary blasts here: they carve next step) and other material behaviours.
 EXPLOSION_REACTIONS = "explosion_reactions"
 
 
@@ -85,6 +87,7 @@ class SetSpec:
     after: tuple[str, ...] = ()
     before: tuple[str, ...] = ()
     doc: str = field(default="", compare=False)
+    chain: bool = False  # members of one phase run in registration order (an explicit order)
 
 
 SHIPPED_SETS: tuple[SetSpec, ...] = (
@@ -93,7 +96,8 @@ SHIPPED_SETS: tuple[SetSpec, ...] = (
     SetSpec(FIRING, after=(MOVEMENT,), doc="integrate: weapons, sprayers and emitters fire from where things are"),
     SetSpec(BULLET_COLLISION, doc="collide: each weapon's projectile collision"),
     SetSpec(DETONATION, doc="explode: queued explosions are carved"),
-    SetSpec(EXPLOSION_REACTIONS, after=(DETONATION,), doc="explode: reactions to this step's explosion events"),
+    SetSpec(EXPLOSION_REACTIONS, after=(DETONATION,), chain=True,
+            doc="explode: reactions to explosion events and material behaviours, in registration order"),
 )
 
 #: Access names of the core state every Sandbox has (persisted by the core itself).
@@ -231,6 +235,10 @@ def build_schedule(systems: Sequence[SystemSpec | SystemFn], *, sets: Iterable[S
             for other in targets(owner, dep):
                 order(spec.name, other, dep)
     for set_spec in set_specs.values():
+        if set_spec.chain:
+            for phase in Phase:
+                chained = [m for m in members[set_spec.name] if by_name[m].phase == phase]
+                edges.update(zip(chained, chained[1:]))
         owner = f"set {set_spec.name!r}"
         for dep in set_spec.after:
             for other in targets(owner, dep):

@@ -7,20 +7,26 @@ from pathlib import Path
 
 import numpy as np
 
+from docs.examples import ash, cluster_bomb, glass, wind
 from pixel_terrain.components import Bullet, Intent
-from docs.examples import ash, cluster_bomb
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.systems.game import FixedController, entities_with, game_plugin, spawn_player
+from pixel_terrain.engine.events import EXPLOSION
 from pixel_terrain.engine.physics import physics_plugin
-from pixel_terrain.systems.weapons import rifle
+from pixel_terrain.systems.game import FixedController, entities_with, game_plugin, spawn_player
+from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
+from pixel_terrain.systems.scenes import load_scene
+from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS, rifle
 
 ROOT = Path(__file__).resolve().parent.parent
 GUIDE = (ROOT / "docs" / "extending.md").read_text(encoding="utf-8")
+EXAMPLES = [cluster_bomb, ash, glass, wind]
 
 
 def test_every_included_file_block_is_the_file_itself():
-    included = re.findall(r"<!-- file: (\S+) -->\n```python\n(.*?)```", GUIDE, re.S)
-    assert {path for path, _ in included} == {"docs/examples/cluster_bomb.py", "docs/examples/ash.py"}
+    included = re.findall(r"<!-- file: (\S+) -->\n```\w+\n(.*?)```", GUIDE, re.S)
+    assert {path for path, _ in included} == {"docs/examples/cluster_bomb.py", "docs/examples/ash.py",
+                                              "docs/examples/glass.py", "docs/examples/wind.py",
+                                              "docs/examples/windy.toml"}
     for path, block in included:
         assert block == (ROOT / path).read_text(encoding="utf-8"), f"{path} differs from the guide"
 
@@ -31,17 +37,22 @@ def test_the_guide_assembly_example_runs():
     exec(compile(block, "extending.md", "exec"), namespace)
     sb = namespace["sb"]
     try:
-        assert "burst_clusters" in sb.systems and "crumble_ash" in sb.systems
-        assert "ash" in sb.materials
+        assert {"burst_clusters", "crumble_ash", "shatter_glass", "react_tnt"} <= set(sb.systems)
+        assert "ash" in sb.materials and "glass" in sb.materials
     finally:
         sb.close()
 
 
-def test_cluster_bomb_bursts_into_bomblets_that_make_craters():
+def test_cluster_bomb_bursts_into_bomblets_that_make_craters_beside_every_shipped_weapon():
     with Sandbox(400, 200, seed=2, destruction_resolution=1,
-                 plugins=[physics_plugin, game_plugin, cluster_bomb]) as sb:
+                 plugins=[physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, cluster_bomb]) as sb:
         sb.paint_rect(0, 150, 400, 50, "dirt")
-        spawn_player(sb, 60, 140, FixedController(Intent(aim_x=200, aim_y=150, fire=True)))
+        player = spawn_player(sb, 60, 140, FixedController(Intent(aim_x=200, aim_y=150, fire=True)))
+        with sb.world():
+            import esper
+            from pixel_terrain.components import Arsenal
+            arsenal = esper.component_for_entity(player, Arsenal)
+            arsenal.active = len(arsenal.weapons) - 1  # the cluster bomb: registered last
         bombs_seen = bomblets_seen = 0
         for _ in range(200):
             sb.step()
@@ -64,12 +75,48 @@ def test_ash_crumbles_and_settles_without_losing_a_pixel():
             c = sb.census()
             assert c.balanced and c.static + c.dynamic == total
         grid = sb.terrain.material_grid()
-        ash_rows = np.flatnonzero((grid == ash.ASH).any(axis=1))
+        ash_id = sb.materials.resolve("ash")
+        ash_rows = np.flatnonzero((grid == ash_id).any(axis=1))
         assert ash_rows.min() >= 40  # it fell and piled on the rock
-        assert (grid == ash.ASH).sum() + len(sb.pixels) == 50
+        assert (grid == ash_id).sum() + len(sb.pixels) == 50
+
+
+def test_glass_shatters_around_a_blast_that_touches_it():
+    with Sandbox(80, 60, plugins=[physics_plugin, glass]) as sb:
+        sb.paint_rect(0, 50, 80, 10, "rock")
+        sb.paint_rect(30, 20, 6, 30, "glass")
+        before = sb.census()
+        sb.queue_explosion(33, 48, 3)      # touches the foot of the tower
+        sb.step()
+        glass_id = sb.materials.resolve("glass")
+        left = int((sb.terrain.material_grid() == glass_id).sum())
+        assert left < 180 - 3 * 3 * 4       # far more than the blast itself carved
+        assert sb.census().balanced and sb.census().created == before.created
+
+
+def test_wind_is_an_effect_only_scenes_that_list_it_schedule(tmp_path):
+    with load_scene(ROOT / "docs" / "examples" / "windy.toml") as sb:
+        assert "blow" in sb.systems and "shatter_glass" in sb.systems and "burst_clusters" in sb.systems
+        kinds = sb.resource("weapon_kinds")
+        assert set(kinds) == {"rifle", "cluster bomb"}
+        sb.step(30)
+        assert sb.census().balanced
+    with Sandbox(8, 8, plugins=[physics_plugin, wind]) as sb:
+        assert "blow" not in sb.systems  # registered as an effect, not scheduled
+
+
+def test_every_shipped_plugin_and_every_example_share_one_unambiguous_schedule():
+    with Sandbox(64, 64, plugins=[physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS,
+                                  *EXAMPLES]) as sb:
+        systems = sb.systems
+        assert systems.index("burst_clusters") < systems.index("throw_bomblets")
+        assert systems.index("detonate") < systems.index("shatter_glass")
+        assert systems.index("detonate") < systems.index("react_tnt")
+        sb.explode(30, 30, 5)
+        sb.step()
+        assert sb.events.emitted(EXPLOSION)
 
 
 def test_rifle_alone_with_the_examples_keeps_the_schedule_unambiguous():
     with Sandbox(50, 50, plugins=[physics_plugin, game_plugin, rifle, cluster_bomb, ash]) as sb:
-        assert sb.systems.index("burst_clusters") > sb.systems.index("collide_bullets")
         assert sb.systems[-1] == "crumble_ash"

@@ -1,7 +1,7 @@
 """A stateful hypothesis test over the whole facade with the game layer.
 
-``Sandbox(64, 48, plugins=[physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS,
-*ALL_MATERIAL_PLUGINS])`` with one player driven by a :class:`FixedController` whose
+``Sandbox(64, 48, plugins=EVERYTHING)`` -- every shipped plugin (physics, game, emitters,
+events, every weapon and material) and every docs example in ONE sandbox -- with one player driven by a :class:`FixedController` whose
 :class:`Intent` the rules change (fire, aim, weapon switch, run, jump, spray).  Rules:
 paint (also right over the player), explode, queue an explosion, spray, fire (anywhere,
 or at a solid cell), control, drop a row of slow bullets, step, advance (including a
@@ -38,11 +38,17 @@ from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.game import FixedController, entities_with, fire_bullet, game_plugin, player_box, spawn_player
 from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
 from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.emitters import emitters_plugin, events_plugin
 from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
+from docs.examples import ash, cluster_bomb, glass, wind
+
+DOCS_EXAMPLES = [cluster_bomb, ash, glass, wind]
 
 W, H = 64, 48
-EVERYTHING = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
-MATERIALS = ("dirt", "sand", "rock", "metal", "rubber", "glue")
+# Every shipped plugin and every docs example, in one sandbox (issue 10: they compose).
+EVERYTHING = [physics_plugin, game_plugin, emitters_plugin, events_plugin, *ALL_WEAPON_PLUGINS,
+              *ALL_MATERIAL_PLUGINS, *DOCS_EXAMPLES]
+MATERIALS = ("dirt", "sand", "rock", "metal", "rubber", "glue", "tnt", "ash", "glass")
 SPEED = st.floats(-3000, 3000, allow_nan=False)
 COLUMNS = ("x", "y", "prev_x", "prev_y", "vx", "vy")
 
@@ -54,7 +60,7 @@ def _sandbox(seed: int, kernels: str) -> Sandbox:
 def _save_and_load(sb: Sandbox, path: str, player: int, controller: FixedController) -> Sandbox:
     """Save, load, check the hash, close the original; the loaded one gets the controller."""
     sb.save(path)
-    loaded = Sandbox.load(path)
+    loaded = Sandbox.load(path, plugins=EVERYTHING)  # the docs examples are not installed plugins
     try:
         assert loaded.state_hash() == sb.state_hash()
         assert loaded.census() == sb.census() and loaded.systems == sb.systems
