@@ -460,7 +460,7 @@ class Sticky:
     stuck: bool = False
 
 
-@system(phase=Phase.COLLIDE, reads=("terrain",), writes=("sticky_bullets",), in_sets=(BULLET_COLLISION,))
+@system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("sticky_bullets",), in_sets=(BULLET_COLLISION,))
 def stick_bullets(sb) -> None:
     for _, (trait, position, velocity) in esper.get_components(Sticky, Position, Velocity):
         if sb.terrain.is_solid(math.floor(position.x), math.floor(position.y)):
@@ -480,6 +480,8 @@ def test_a_plugin_may_take_its_bullets_collision_over():
         sb.paint_rect(200, 0, 100, 160, "dirt")
         player = spawn_player(sb, 40, 80, FixedController(Intent(aim_x=300, aim_y=80, fire=True)))
         assert active_weapon(sb, player).name == "sticky"
+        # Ordered after the toolkit through the set alone (it reads what collide_bullets writes).
+        assert sb.systems.index("collide_bullets") < sb.systems.index("stick_bullets")
         sb.step(40)
         stuck = [t for _, (t, _) in entities_with(sb, Sticky, Bullet)]
         assert stuck and stuck[0].stuck and bullet_hits(sb) == []
