@@ -68,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="build the world from a scene file (a path, or a name from --list-scenes): "
                              "only the effects it calls for are simulated")
     parser.add_argument("--list-scenes", action="store_true", help="list the shipped scenes and exit")
+    parser.add_argument("--plugin", action="append", default=[], metavar="MODULE",
+                        help="also apply this plugin (a module path such as mypkg.weapons, or a FILE.py); "
+                             "repeatable; it runs with the demo's rights: name only code you trust")
     parser.add_argument("--record", metavar="RUN.replay",
                         help="record the run's intents and per-frame state hashes to a replay file")
     parser.add_argument("--replay", metavar="RUN.replay",
@@ -135,13 +138,20 @@ def headless_script(world_width: int, world_height: int, start_x: float,
     return script
 
 
-def demo_plugins() -> list[Any]:
-    """The plugins the demo builds a world with: physics, the game, every shipped weapon and material."""
+def demo_plugins(extra: Sequence[str] = ()) -> list[Any]:
+    """The plugins the demo builds a world with: physics, the game, every shipped weapon and
+    material, then the ``--plugin`` ones (module paths or files)."""
     from pixel_terrain.engine.physics import physics_plugin
     from pixel_terrain.systems.game import game_plugin
     from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
     from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
-    return [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
+    return [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS, *import_plugins(extra)]
+
+
+def import_plugins(names: Sequence[str]) -> list[Any]:
+    """The modules ``--plugin`` names (``ValueError`` naming one that cannot be imported)."""
+    from pixel_terrain.systems.scenes import import_plugin
+    return [import_plugin(name, Path.cwd() / "--plugin") for name in names]
 
 
 def build_world(args: argparse.Namespace, plugins: list[Any]) -> "Sandbox":
@@ -149,7 +159,7 @@ def build_world(args: argparse.Namespace, plugins: list[Any]) -> "Sandbox":
     from pixel_terrain.systems.scenes import load_scene
 
     if args.scene:
-        sb = load_scene(args.scene)
+        sb = load_scene(args.scene, plugins=import_plugins(args.plugin))
         print(f"demo: scene {sb.scene_name}: effects {', '.join(sb.effects)}; systems {', '.join(sb.systems)}")
         return sb
     if args.terrain:
@@ -187,7 +197,7 @@ class Demo:
         self.screen = screen
         self.plugins = plugins
         self.replay = replay
-        self.sb: Sandbox = replay.sandbox() if replay is not None else build_world(args, plugins)
+        self.sb: Sandbox = replay.sandbox(plugins=plugins) if replay is not None else build_world(args, plugins)
         self.camera = Camera(args.width, args.height, self.sb.terrain.width, self.sb.terrain.height)
         self.renderer = Renderer(self.sb, args.width, args.height, parallax=not args.no_parallax)
         self.keyboard: Any = None
@@ -385,7 +395,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             replay = Replay.read(args.replay)
             args.frames = len(replay.frames)
             print(f"demo: replaying {len(replay.frames)} frames from {args.replay}")
-        demo = Demo(args, screen, demo_plugins(), replay)
+        demo = Demo(args, screen, demo_plugins(args.plugin), replay)
     except (ValueError, OSError) as error:
         print(f"demo: {error}", file=sys.stderr)
         pygame.quit()

@@ -142,13 +142,17 @@ class Replay:
             raise SaveError(f"{path}: corrupt replay: {len(replay.frames)} frames but {len(replay.hashes)} hashes")
         return replay
 
-    def sandbox(self) -> "Sandbox":
-        """The sandbox as the recording began, its controlled entities driven by the recording."""
+    def sandbox(self, plugins: Any = ()) -> "Sandbox":
+        """The sandbox as the recording began, its controlled entities driven by the recording.
+
+        ``plugins``: the caller's own plugins the recording may name (see ``Sandbox.load``);
+        a replay, like a save, names plugins only by registry name.
+        """
         from pixel_terrain.engine.sandbox import Sandbox
         with tempfile.TemporaryDirectory() as folder:
             path = Path(folder) / "start.save"
             path.write_bytes(self.start)
-            sb = Sandbox.load(path)
+            sb = Sandbox.load(path, plugins=plugins)
         with sb.world():
             for entity in self.controlled:
                 esper.add_component(entity, Controlled(ReplaySource(self.intents)))

@@ -216,8 +216,9 @@ def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int,
     return width, height, options
 
 
-def _import_scene_plugin(path: Path, entry: str) -> Any:
-    """A plugin a scene names: ``package.module`` (imported) or ``./file.py`` (relative to the scene)."""
+def import_plugin(entry: str, path: Path) -> Any:
+    """A plugin named by trusted input: ``package.module`` (imported) or ``./file.py`` (a file
+    relative to ``path``'s folder; ``path`` is the scene, or ``--plugin`` for the demo)."""
     import importlib
     import importlib.util
     import sys
@@ -246,11 +247,11 @@ def _import_scene_plugin(path: Path, entry: str) -> Any:
         raise SceneError(f"{path}: plugins: {entry!r} cannot be imported: {error}") from None
 
 
-def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox":
+def load_scene(name_or_path: str | Path, *, kernels: str = "vector", plugins: Any = ()) -> "Sandbox":
     """Build the Sandbox a scene file describes (see the module docstring).
 
-    The scene's ``plugins`` are imported (a scene file is input its user chose) and
-    applied first; then the scene plugin (:func:`scene_plugin`, configured with the
+    ``plugins`` (objects) and the scene's own ``plugins`` (imported: a scene file is
+    input its user chose) are applied first; then the scene plugin (:func:`scene_plugin`, configured with the
     file's whole text) builds the pipeline; then the terrain and entities are placed.
     A save of the result embeds the text, so loading it never reads the file again.
     """
@@ -271,10 +272,10 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
     for entry in listed:
         if not isinstance(entry, str) or not entry:
             raise top.fail("plugins", f"entries must be module paths or files, got {entry!r}")
-    outside = [_import_scene_plugin(path, entry) for entry in listed]
+    outside = [import_plugin(entry, path) for entry in listed]
     width, height, options = _scene_options(path, data, kernels)
     config = {"text": text, "origin": str(path.resolve())}
-    sb = Sandbox(width, height, plugins=[*outside, (scene_plugin, config)], **options)
+    sb = Sandbox(width, height, plugins=[*plugins, *outside, (scene_plugin, config)], **options)
     try:
         effects = list(sb.effects)
         _load_terrain(sb, path, data.get("terrain", {}), width, height)
