@@ -67,8 +67,10 @@ CONTROLS = "controls"
 MOVEMENT = "movement"
 #: INTEGRATE, after :data:`MOVEMENT`: systems that fire or emit from where things now are.
 FIRING = "firing"
-#: COLLIDE: every projectile collision system (each weapon's joins it; members must not
-#: touch each other's bullets: each handles the bullets carrying its own trait).
+#: COLLIDE, *chained* (members run in registration order): every projectile collision
+#: system -- the toolkit's ``collide_bullets`` and any weapon's own; each handles only the
+#: bullets carrying its own trait, so the order between them is harmless, and a member
+#: may read the ``bullets`` store another member writes without naming it.
 BULLET_COLLISION = "bullet_collision"
 #: EXPLODE: systems that carve queued explosions (``detonate``).
 DETONATION = "detonation"
@@ -94,7 +96,7 @@ SHIPPED_SETS: tuple[SetSpec, ...] = (
     SetSpec(CONTROLS, doc="input: controllers become intents"),
     SetSpec(MOVEMENT, doc="integrate: everything moves"),
     SetSpec(FIRING, after=(MOVEMENT,), doc="integrate: weapons, sprayers and emitters fire from where things are"),
-    SetSpec(BULLET_COLLISION, doc="collide: each weapon's projectile collision"),
+    SetSpec(BULLET_COLLISION, chain=True, doc="collide: each weapon's projectile collision, in registration order"),
     SetSpec(DETONATION, doc="explode: queued explosions are carved"),
     SetSpec(EXPLOSION_REACTIONS, after=(DETONATION,), chain=True,
             doc="explode: reactions to explosion events and material behaviours, in registration order"),
