@@ -24,9 +24,9 @@ pixels' own traversal, so a change to that walk applies to bullets too.
 Its state is registered resources (``bullet_hits``, ``bullet_bounces``: saved, not
 hashed; ``bullet_overrides``: neither), read and written only through
 :func:`bullet_hits`, :func:`bullet_bounces` and :func:`custom_collision`.
-``collide_bullets`` joins the :data:`engine.schedule.BULLET_COLLISION` set and runs
-first in it: a plugin with a collision system of its own joins the same set and never
-names this one.
+``collide_bullets`` joins the :data:`engine.schedule.BULLET_COLLISION` set (chained:
+registration order): a plugin with a collision system of its own joins the same set
+and never names this one.
 """
 
 from __future__ import annotations
@@ -260,13 +260,12 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
     return True
 
 
-# It joins the bullet-collision set and goes first in it: it writes the bullet store
-# (it deletes bullets, moves bouncers, throws bomblets), so every plugin's collision
-# system, which reads bullets and handles only those carrying its own trait, is ordered
-# after it without naming it.
+# It writes the bullet store (it deletes bullets, moves bouncers, throws bomblets) and
+# joins the bullet-collision set, a chained set: its members run in registration order,
+# so a plugin's collision system, which handles only the bullets carrying its own
+# trait, shares the store with it without naming it.
 @system(phase=Phase.COLLIDE, reads=("terrain", "materials"), writes=("bullets",),
-        emits=("explosions", "bullet_hits", "bullet_bounces"), in_sets=(BULLET_COLLISION,),
-        before=(BULLET_COLLISION,))
+        emits=("explosions", "bullet_hits", "bullet_bounces"), in_sets=(BULLET_COLLISION,))
 def collide_bullets(sb: "Sandbox") -> None:
     """Raycast each bullet's step and act on its traits: bore, bounce or burst; burn
     fuses down; delete bullets that burst or left the world."""

@@ -480,7 +480,7 @@ def test_a_plugin_may_take_its_bullets_collision_over():
         sb.paint_rect(200, 0, 100, 160, "dirt")
         player = spawn_player(sb, 40, 80, FixedController(Intent(aim_x=300, aim_y=80, fire=True)))
         assert active_weapon(sb, player).name == "sticky"
-        # Ordered after the toolkit through the set alone (it reads what collide_bullets writes).
+        # Ordered against the toolkit through the chained set alone (it reads what collide_bullets writes).
         assert sb.systems.index("collide_bullets") < sb.systems.index("stick_bullets")
         sb.step(40)
         stuck = [t for _, (t, _) in entities_with(sb, Sticky, Bullet)]
@@ -548,3 +548,8 @@ def test_a_bullet_bouncing_off_everything_never_rests_inside_solid(seed, vx, vy,
             assert math.isfinite(velocity.vx) and math.isfinite(velocity.vy)
             assert not sb.terrain.is_solid(math.floor(position.x), math.floor(position.y))
         assert bullet_hits(sb) == []
+
+
+def test_a_collision_plugin_applied_before_the_game_layer_still_composes():
+    with Sandbox(64, 64, plugins=[physics_plugin, sticky_plugin, game_plugin, *ALL_WEAPON_PLUGINS]) as sb:
+        assert {"stick_bullets", "collide_bullets"} <= set(sb.systems)
