@@ -9,9 +9,10 @@ from pixel_terrain.engine.pixels import PixelStore
 from pixel_terrain.engine.sandbox import Sandbox
 from pixel_terrain.engine.schedule import Phase, ScheduleError, SystemSpec, build_schedule, system
 from pixel_terrain.engine.terrain import Terrain
+from pixel_terrain.engine.transaction import StepError
 
 __all__ = [
     "AIR", "DIRT", "METAL", "ROCK", "SAND", "Census", "Ledger", "Material", "MaterialTable",
-    "Phase", "PixelStore", "Sandbox", "ScheduleError", "SystemSpec", "Terrain", "build_schedule",
+    "Phase", "PixelStore", "Sandbox", "ScheduleError", "StepError", "SystemSpec", "Terrain", "build_schedule",
     "system",
 ]

@@ -51,15 +51,20 @@ def integrate(sb: Sandbox) -> None:
     if len(pixels) == 0:
         return
     dt, gravity = sb.dt, sb.gravity
+    if sb.kernels == "vector":
+        # Every column written here is rewritten whole, from the old values into
+        # fresh buffers: a step's undo snapshot (engine.transaction) then costs no copy.
+        x, y, vx, old_vy = pixels.x, pixels.y, pixels.vx, pixels.vy
+        np.copyto(pixels.fresh_column("prev_x"), x)
+        np.copyto(pixels.fresh_column("prev_y"), y)
+        vy = np.add(old_vy, gravity * dt, out=pixels.fresh_column("vy"))
+        np.add(x, vx * dt, out=pixels.fresh_column("x"))
+        np.add(y, vy * dt, out=pixels.fresh_column("y"))
+        return
     x, y = pixels.column("x"), pixels.column("y")
     vx, vy = pixels.column("vx"), pixels.column("vy")
     pixels.column("prev_x")[:] = x
     pixels.column("prev_y")[:] = y
-    if sb.kernels == "vector":
-        vy += gravity * dt
-        x += vx * dt
-        y += vy * dt
-        return
     for i in range(len(pixels)):
         vy[i] = float(vy[i]) + gravity * dt
         x[i] = float(x[i]) + float(vx[i]) * dt
@@ -126,7 +131,7 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     x, y = pixels.column("x"), pixels.column("y")
     vx, vy = pixels.column("vx"), pixels.column("vy")
-    material = pixels.column("material")
+    material = pixels.material  # read only: no copy-on-write copy
     speed = np.sqrt(vx * vx + vy * vy)
     started_inside = contacts.hit & (contacts.step == 0)
     hits = np.flatnonzero(contacts.hit & (contacts.step > 0))

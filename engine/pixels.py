@@ -12,6 +12,14 @@ position, px), ``prev_x``, ``prev_y`` (position at the start of the step),
 
 Removal is a stable compaction, so pixel order -- which decides who wins a
 contested cell -- is the order of creation.
+
+Transactions (:meth:`PixelStore.begin` / :meth:`commit` / :meth:`rollback`) let a
+step be undone without copying the store up front: a column is copied into a spare
+buffer the first time it is handed out writable (copy-on-write), a column that is
+about to be overwritten whole (:meth:`PixelStore.fresh_column`) or compacted
+(:meth:`PixelStore.keep`) is written into the spare buffer with no copy at all, and
+appended rows need nothing saved.  The untouched original is the snapshot; after a
+commit it becomes the spare buffer for the next step, so a step allocates nothing.
 """
 
 from __future__ import annotations
@@ -33,13 +41,18 @@ class PixelStore:
     def __init__(self, capacity: int = _INITIAL_CAPACITY) -> None:
         self._count = 0
         self._data = {name: np.zeros(max(capacity, 1), dtype=dtype) for name, dtype in _COLUMNS.items()}
+        # Transaction state: the row count at begin() (None = no transaction), the
+        # original array of every column changed since, and reusable spare buffers.
+        self._tx_count: int | None = None
+        self._saved: dict[str, np.ndarray] = {}
+        self._spare: dict[str, np.ndarray] = {}
 
     def __len__(self) -> int:
         return self._count
 
     @property
     def capacity(self) -> int:
-        return len(self._data["x"])
+        return min(len(column) for column in self._data.values())
 
     def _view(self, name: str) -> np.ndarray:
         view = self._data[name][:self._count].view()
@@ -58,8 +71,62 @@ class PixelStore:
     mass = property(lambda self: self._view("mass"))
 
     def column(self, name: str) -> np.ndarray:
-        """Writable view of one column (for systems)."""
+        """Writable view of one column (for systems).
+
+        Inside a transaction the column is first copied aside (once), so a view
+        taken before a :meth:`keep` or an :meth:`add` that grows the store must not
+        be written after it.
+        """
+        if self._tx_count is not None and name not in self._saved:
+            self._swap(name, copy=True)
         return self._data[name][:self._count]
+
+    def fresh_column(self, name: str) -> np.ndarray:
+        """Writable view of one column whose every row the caller will overwrite.
+
+        Outside a transaction this is :meth:`column`; inside one it is a spare buffer
+        (old values undefined), which saves the copy-on-write copy.
+        """
+        if self._tx_count is not None and name not in self._saved:
+            self._swap(name, copy=False)
+        return self._data[name][:self._count]
+
+    def _swap(self, name: str, *, copy: bool) -> None:
+        """Set the original array of ``name`` aside and continue in a spare buffer."""
+        original = self._data[name]
+        spare = self._spare.pop(name, None)
+        if spare is None or len(spare) < len(original):
+            spare = np.empty(len(original), dtype=original.dtype)
+        if copy:
+            spare[:self._count] = original[:self._count]
+        self._saved[name] = original
+        self._data[name] = spare
+
+    # ------------------------------------------------------------ transactions
+    def begin(self) -> None:
+        """Start remembering the store as it is now (see the module docstring)."""
+        self._tx_count = self._count
+        self._saved.clear()
+
+    def commit(self) -> None:
+        """Keep every change since :meth:`begin`; the originals become spare buffers."""
+        self._spare.update(self._saved)
+        self._saved.clear()
+        self._tx_count = None
+
+    def rollback(self) -> None:
+        """Put the store back exactly as it was at :meth:`begin`."""
+        if self._tx_count is None:
+            return
+        capacity = self.capacity
+        for name, original in self._saved.items():
+            self._spare[name] = self._data[name]
+            self._data[name] = original
+        self._saved.clear()
+        self._count = self._tx_count
+        self._tx_count = None
+        # A restored original may be shorter than columns that grew since begin().
+        self._reserve(capacity)
 
     def total_mass(self) -> int:
         return int(self._data["mass"][:self._count].sum())
@@ -67,10 +134,14 @@ class PixelStore:
     def _reserve(self, needed: int) -> None:
         if needed <= self.capacity:
             return
-        capacity = self.capacity
+        capacity = max(len(column) for column in self._data.values())
         while capacity < needed:
             capacity *= 2
         for name, column in self._data.items():
+            if len(column) >= capacity:
+                continue
+            # Rows up to the count are copied; an unsaved column's rows are unchanged
+            # since begin(), so the grown copy is as good a snapshot as the original.
             grown = np.zeros(capacity, dtype=column.dtype)
             grown[:self._count] = column[:self._count]
             self._data[name] = grown
@@ -82,6 +153,11 @@ class PixelStore:
         count = len(x)
         if count == 0:
             return
+        if self._tx_count is not None and self._count < self._tx_count:
+            # Rows below the transaction's start count are about to be overwritten.
+            for name in self._data:
+                if name not in self._saved:
+                    self._swap(name, copy=True)
         self._reserve(self._count + count)
         end = self._count + count
         values = {"x": x, "y": y, "prev_x": x, "prev_y": y, "vx": vx, "vy": vy,
@@ -96,8 +172,11 @@ class PixelStore:
         kept = int(mask.sum())
         if kept == self._count:
             return
-        for column in self._data.values():
-            column[:kept] = column[:self._count][mask]
+        for name in self._data:
+            compacted = self._data[name][:self._count][mask]
+            if self._tx_count is not None and name not in self._saved:
+                self._swap(name, copy=False)  # compact into the spare: no copy-on-write copy
+            self._data[name][:kept] = compacted
         self._count = kept
 
     def clear(self) -> None:

@@ -32,6 +32,7 @@ from pixel_terrain.engine.pixels import PixelStore
 from pixel_terrain.engine.raycast import RayHits
 from pixel_terrain.engine.schedule import ScheduleError, SystemFn, SystemSpec, build_schedule, spec_of
 from pixel_terrain.engine.terrain import Terrain, check_size
+from pixel_terrain.engine.transaction import StepCheckpoint, StepError
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.worldgen import WorldParams
@@ -228,16 +229,31 @@ class Sandbox:
 
     # --------------------------------------------------------------- time
     def step(self, n: int = 1) -> None:
-        """Run ``n`` fixed steps of ``dt``."""
+        """Run ``n`` fixed steps of ``dt``.
+
+        Each step is a transaction: if a system raises, that step is undone (the
+        sandbox is exactly as before it, same ``state_hash``) and
+        :class:`engine.transaction.StepError` names the system, the original error
+        chained as its cause.  Steps of this call that completed stand.
+        """
         n = _integer("n", n, 0, MAX_STEPS_PER_CALL)
         if self.closed:
             raise RuntimeError("this sandbox is closed")
         schedule = self.schedule
         with self.world():
             for _ in range(n):
-                for spec in schedule:
-                    spec.fn(self)
-                self.clock.steps += 1
+                checkpoint = StepCheckpoint(self)
+                spec = None
+                try:
+                    for spec in schedule:
+                        spec.fn(self)
+                    self.clock.steps += 1
+                except BaseException as error:
+                    checkpoint.rollback()
+                    if spec is None or not isinstance(error, Exception):
+                        raise  # KeyboardInterrupt and the like: undone, passed on as they are
+                    raise StepError(spec, self.clock.steps, error) from error
+                checkpoint.commit()
 
     def advance(self, seconds: float) -> int:
         """Feed wall time to the fixed-step accumulator; runs and returns the steps it buys.
@@ -247,8 +263,16 @@ class Sandbox:
         """
         if self.closed:
             raise RuntimeError("this sandbox is closed")
-        steps = self.clock.plan(seconds)
-        self.step(steps)
+        clock = self.clock
+        before = (clock.leftover, clock.dropped_seconds, clock.steps)
+        steps = clock.plan(seconds)
+        try:
+            self.step(steps)
+        except StepError:
+            if clock.steps == before[2]:
+                # The first step failed: nothing ran, so the time is not spent either.
+                clock.leftover, clock.dropped_seconds = before[:2]
+            raise
         return steps
 
     # ------------------------------------------------------------ editing

@@ -69,6 +69,64 @@ class Terrain:
         self.cell_stickiness: np.ndarray | None = None
         self.cell_bounciness: np.ndarray | None = None
         self.cell_strength: np.ndarray | None = None
+        # Undo journal of a running transaction (None = none): see begin().
+        self._journal: list[tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]] | None = None
+        self._journal_whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None]] | None = None
+        self._journal_overrides: dict[str, np.ndarray | None] = {}
+
+    # ------------------------------------------------------------ transactions
+    def begin(self) -> None:
+        """Start journaling writes so that :meth:`rollback` can undo them.
+
+        The journal holds the old values of the cells each :meth:`write` touches
+        (memory proportional to what changes, nothing copied up front); an operation
+        on the whole terrain (:meth:`load_arrays`, replacing the overrides) copies
+        the terrain once, on first use.
+        """
+        self._journal = []
+        self._journal_whole = None
+        self._journal_overrides = {name: getattr(self, name) for name in OVERRIDE_NAMES}
+
+    def commit(self) -> None:
+        """Keep every write since :meth:`begin` and stop journaling."""
+        self._journal = None
+        self._journal_whole = None
+        self._journal_overrides = {}
+
+    def rollback(self) -> None:
+        """Undo every write since :meth:`begin` (counts, occupancy and overrides too)."""
+        journal, whole = self._journal, self._journal_whole
+        if journal is None:
+            return
+        self._journal = None
+        if whole is not None:
+            # The terrain as it was at the first whole-terrain operation...
+            material, colour, overrides = whole
+            self.material[:] = material
+            self.colour[:] = colour
+            for name, array in overrides.items():
+                setattr(self, name, array)
+            self._rebuild_counts()
+        # ... then the cell writes journaled before it, undone newest first.
+        for flat_index, material, colour, overrides in reversed(journal):
+            self.write(flat_index, material, colour)
+            for name, values in overrides.items():
+                array = getattr(self, name)
+                if array is not None:
+                    array[flat_index] = values
+        for name, original in self._journal_overrides.items():
+            current = getattr(self, name)
+            if original is not None and current is not None and current is not original:
+                original[:] = current  # keep the array object callers may hold
+            setattr(self, name, original)
+        self.commit()
+
+    def _journal_everything(self) -> None:
+        """Before a whole-terrain operation inside a transaction: copy the terrain once."""
+        if self._journal is not None and self._journal_whole is None:
+            self._journal_whole = (self.material.copy(), self.colour.copy(),
+                                   {name: None if (a := getattr(self, name)) is None else a.copy()
+                                    for name in OVERRIDE_NAMES})
 
     # ---------------------------------------------------------------- queries
     @property
@@ -172,6 +230,9 @@ class Terrain:
         new_material = np.broadcast_to(np.asarray(material, dtype=np.uint8), flat_index.shape)
         new_colour = np.broadcast_to(np.asarray(colour, dtype=np.uint32), flat_index.shape)
         old_material = self.material[flat_index]
+        if self._journal is not None and self._journal_whole is None:
+            self._journal.append((flat_index.copy(), old_material, self.colour[flat_index],
+                                  {name: array[flat_index] for name, array in self.property_overrides().items()}))
         self._solid_by_material -= np.bincount(old_material, minlength=256)
         self._solid_by_material += np.bincount(new_material, minlength=256)
         delta = (new_material != 0).astype(np.int64) - (old_material != 0)
@@ -202,6 +263,7 @@ class Terrain:
             raise ValueError(f"material must have shape {self.shape} (height, width), got {material.shape}")
         if colour.shape != self.shape:
             raise ValueError(f"colour must have shape {self.shape} (height, width), got {colour.shape}")
+        self._journal_everything()
         self.material[:] = material.reshape(-1)
         self.colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
         self.clear_property_overrides()  # every cell was written
@@ -214,6 +276,7 @@ class Terrain:
 
     def clear_property_overrides(self) -> None:
         """Drop every per-cell override (all cells use their material's values)."""
+        self._journal_everything()
         self.cell_stickiness = self.cell_bounciness = self.cell_strength = None
 
     def _check_override(self, name: str, values: object, shape: tuple[int, ...]) -> np.ndarray:
@@ -262,6 +325,7 @@ class Terrain:
                                  f"(height, width) array, got shape {np.shape(values)!r}")
             checked[name] = self._check_override(name, np.reshape(values, -1) if np.ndim(values) else values,
                                                  (size,))
+        self._journal_everything()
         air = self.material == 0
         overridden = np.zeros(size, dtype=bool)
         arrays: dict[str, np.ndarray | None] = {}
@@ -293,6 +357,7 @@ class Terrain:
         values = {name: self._check_override(name, v, flat_index.shape)
                   for name, v in (("stickiness", stickiness), ("bounciness", bounciness),
                                   ("strength", strength)) if v is not None}
+        self._journal_everything()
         solid = self.material[flat_index] != 0
         cells = flat_index[solid]
         for name, given in values.items():

@@ -1,0 +1,178 @@
+"""Transactional steps: a system that raises mid-step leaves the sandbox as it was.
+
+A failing system is registered in each phase; before it raises it changes everything
+a system can reach (moving pixels, terrain cells and overrides, the ledger, the random
+generator, the explosion queue, esper entities and components, a sandbox attribute).
+The step must come out as a ``StepError`` naming the system with the original error
+chained, the state hash must be the one before the step, and the next good step must
+continue exactly as a twin sandbox that never failed (entity ids included).
+"""
+
+from __future__ import annotations
+
+import math
+
+import esper
+import numpy as np
+import pytest
+
+from pixel_terrain.components import Bullet, Intent, Position, Sprayer
+from pixel_terrain.engine import Phase, Sandbox, StepError, system
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.emitters import Emitter, emitters_plugin, events_plugin
+from pixel_terrain.systems.game import FixedController, entities_with, game_plugin, spawn_player
+
+PHASES = [Phase.INPUT, Phase.INTEGRATE, Phase.COLLIDE, Phase.RESPOND, Phase.EXPLODE]
+
+
+class Boom(RuntimeError):
+    pass
+
+
+def _vandal(sb: Sandbox) -> None:
+    """Change everything within reach, then raise (the test's failing system)."""
+    if not sb.vandal_armed and sb.clock.steps != getattr(sb, "fail_at", None):
+        return
+    pixels = sb.pixels
+    if len(pixels):
+        pixels.column("x")[:] += 1.5
+        pixels.column("mass")[0] += 3
+        pixels.keep(np.arange(len(pixels)) % 2 == 0)
+    pixels.clear()
+    sb.spray(10, 10, 50, 0, 7, "sand")
+    sb.terrain.write(np.arange(0, 400, 3), 1, 0xFF00FF00)
+    sb.terrain.override_cells(np.arange(120 * 60, 120 * 61), bounciness=0.25)
+    sb.ledger.created += 11
+    sb.rng.random(5)
+    sb.explosions.append((5.0, 5.0, 3.0, 100.0))
+    sb.bullet_hits.append((1, 1))
+    sb.new_attribute = "left behind"
+    for entity, (position,) in entities_with(sb, Position):
+        position.x += 2
+    for entity, _ in entities_with(sb, Bullet):
+        esper.delete_entity(entity, immediate=True)
+    esper.create_entity(Position(1, 1), Emitter(3, 3))
+    raise Boom("vandal strikes")
+
+
+def _make(phase: Phase) -> Sandbox:
+    failing = system(phase=phase, name="vandal")(_vandal)
+
+    def vandal_plugin(sb: Sandbox) -> None:
+        sb.vandal_armed = False
+        sb.add_system(failing)
+
+    sb = Sandbox(120, 80, seed=3, plugins=[physics_plugin, game_plugin, emitters_plugin, events_plugin,
+                                            vandal_plugin])
+    sb.paint_rect(0, 60, 120, 20, "dirt")
+    sb.terrain.override_cells(np.arange(120 * 62, 120 * 63), stickiness=5.0)
+    spawn_player(sb, 30, 40, FixedController(Intent(aim_x=100, aim_y=70, fire=True, spray=True)))
+    with sb.world():
+        esper.create_entity(Emitter(50, 5, 10, 2, rate=300, material="rock"))
+    sb.step(12)  # bullets, sprayed and emitted pixels in flight, a crater or two
+    return sb
+
+
+@pytest.mark.parametrize("phase", PHASES, ids=[p.name for p in PHASES])
+def test_a_system_failing_in_each_phase_leaves_the_sandbox_as_before_the_step(phase):
+    with _make(phase) as sb, _make(phase) as twin:
+        assert sb.state_hash() == twin.state_hash()
+        assert len(sb.pixels) and entities_with(sb, Bullet)
+        before = sb.state_hash()
+        census = sb.census()
+        steps = sb.clock.steps
+        sb.vandal_armed = True
+        with pytest.raises(StepError, match=r"system 'vandal' \(" + phase.name + r" phase\) failed in step 12") \
+                as raised:
+            sb.step()
+        error = raised.value
+        assert (error.system, error.phase, error.step) == ("vandal", phase.name, 12)
+        assert isinstance(error.__cause__, Boom)
+        assert sb.state_hash() == before
+        assert sb.census() == census and sb.census().balanced
+        assert sb.clock.steps == steps
+        assert not hasattr(sb, "new_attribute")
+        sb.terrain.check_consistency()
+        # A retry fails the same way and changes nothing either (no pixel moves twice).
+        with pytest.raises(StepError):
+            sb.step()
+        assert sb.state_hash() == before
+        sb.vandal_armed = False
+        for _ in range(20):
+            sb.step()
+            twin.step()
+            assert sb.state_hash() == twin.state_hash()
+        assert [e for e, _ in entities_with(sb, Position)] == [e for e, _ in entities_with(twin, Position)]
+
+
+def test_a_failure_after_completed_steps_keeps_them_and_undoes_only_its_own():
+    with _make(Phase.RESPOND) as sb, _make(Phase.RESPOND) as twin:
+        sb.fail_at = 14
+        with pytest.raises(StepError, match="failed in step 14"):
+            sb.step(5)
+        twin.step(2)
+        assert sb.clock.steps == 14
+        assert sb.state_hash() == twin.state_hash()
+
+
+def test_advance_whose_first_step_fails_spends_no_time():
+    with _make(Phase.INTEGRATE) as sb:
+        sb.advance(0.004)
+        before = sb.state_hash()
+        sb.vandal_armed = True
+        with pytest.raises(StepError):
+            sb.advance(0.05)
+        assert sb.state_hash() == before
+        assert sb.clock.leftover == pytest.approx(0.004)
+
+
+def test_keyboard_interrupt_mid_step_is_undone_and_passed_on_unwrapped():
+    def interrupt(sb: Sandbox) -> None:
+        if sb.interrupt:
+            sb.pixels.column("y")[:] = -5.0
+            raise KeyboardInterrupt
+
+    def plugin(sb: Sandbox) -> None:
+        sb.interrupt = False
+        sb.add_system(system(phase=Phase.RESPOND, name="interrupt")(interrupt))
+
+    with Sandbox(40, 30, seed=1, plugins=[physics_plugin, plugin]) as sb:
+        sb.spray(5, 5, 100, 0, 20, "sand")
+        sb.step()
+        before = sb.state_hash()
+        sb.interrupt = True
+        with pytest.raises(KeyboardInterrupt):
+            sb.step()
+        assert sb.state_hash() == before
+
+
+@pytest.mark.parametrize("kernels", ["vector", "scalar"])
+def test_rolled_back_pixel_store_has_its_rows_and_grows_again(kernels):
+    """Copy-on-write and spare buffers: a rollback after the store grew past its capacity."""
+    def grow(sb: Sandbox) -> None:
+        if sb.grow:
+            sb.spray(20, 5, 0, 0, 5000, "sand")  # beyond the initial 1024 rows
+            sb.pixels.column("vx")[:] = 7.0
+            raise ValueError("after growing")
+
+    def plugin(sb: Sandbox) -> None:
+        sb.grow = False
+        sb.add_system(system(phase=Phase.RESPOND, name="grow", after=("stick_or_bounce",),
+                             writes=("pixels",))(grow))
+
+    with Sandbox(40, 30, seed=1, kernels=kernels, plugins=[physics_plugin, plugin]) as sb:
+        sb.spray(5, 5, 100, -50, 300, "sand", 0.5)
+        for _ in range(3):
+            sb.step()
+        before, rows = sb.state_hash(), sb.pixels.snapshot()
+        sb.grow = True
+        with pytest.raises(StepError, match="ValueError: after growing"):
+            sb.step()
+        assert sb.state_hash() == before
+        for name, column in sb.pixels.snapshot().items():
+            assert np.array_equal(column, rows[name]), name
+        sb.grow = False
+        sb.spray(5, 5, 0, 0, 3000, "sand")
+        sb.step(5)
+        assert sb.census().balanced
+        assert all(math.isfinite(v) for v in sb.pixels.x)
