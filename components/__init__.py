@@ -4,12 +4,64 @@ Moving terrain pixels are *not* entities: there can be hundreds of thousands of
 them, so they live as numpy columns in :class:`engine.pixels.PixelStore`.  esper
 holds the few game objects, each a plain dataclass component on an entity of the
 Sandbox's own world.  Defaults are the seed demo's constants.
+
+Every component checks its numbers when it is made (``__post_init__``): a value
+that is not finite, of the wrong type or out of range raises ``ValueError`` naming
+the component and the field, so bad input stops where it enters instead of
+failing a system mid-step.  Systems write these fields every step, so later
+assignments are not re-checked; :func:`check_intent` re-checks an intent when a
+controller hands it over.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
+
+import numpy as np
+
+MAX_COORDINATE = 1e9   # px; as the Sandbox facade allows for blast centres
+MAX_SPEED = 1e6        # px/s
+# numpy scalars count as numbers wherever Python numbers do.
+_REAL_TYPES = (int, float, np.integer, np.floating)
+_INT_TYPES = (int, np.integer)
+_BOOL_TYPES = (bool, np.bool_)
+
+
+def real_field(owner: object, name: str, low: float, high: float, *, low_open: bool = False) -> None:
+    """Check ``owner.name`` is a finite real number in ``low..high`` (stored as float)."""
+    value = getattr(owner, name)
+    try:
+        number = float(value) if isinstance(value, _REAL_TYPES) and not isinstance(value, _BOOL_TYPES) \
+            else math.nan
+    except OverflowError:
+        number = math.nan
+    if not (math.isfinite(number) and (low < number if low_open else low <= number) and number <= high):
+        bracket = "(" if low_open else ""
+        raise ValueError(f"{type(owner).__name__}.{name} must be a finite number in "
+                         f"{bracket}{low:g}..{high:g}, got {value!r}")
+    object.__setattr__(owner, name, number)
+
+
+def int_field(owner: object, name: str, low: int, high: int) -> None:
+    value = getattr(owner, name)
+    if isinstance(value, _BOOL_TYPES) or not isinstance(value, _INT_TYPES) or not low <= int(value) <= high:
+        raise ValueError(f"{type(owner).__name__}.{name} must be an int in {low}..{high}, got {value!r}")
+    object.__setattr__(owner, name, int(value))
+
+
+def flag_field(owner: object, name: str) -> None:
+    value = getattr(owner, name)
+    if not isinstance(value, _BOOL_TYPES):
+        raise ValueError(f"{type(owner).__name__}.{name} must be True or False, got {value!r}")
+    object.__setattr__(owner, name, bool(value))
+
+
+def name_field(owner: object, name: str) -> None:
+    value = getattr(owner, name)
+    if not isinstance(value, str) and (isinstance(value, _BOOL_TYPES) or not isinstance(value, _INT_TYPES)):
+        raise ValueError(f"{type(owner).__name__}.{name} must be a material name or id, got {value!r}")
 
 
 @dataclass(slots=True)
@@ -19,6 +71,10 @@ class Position:
     x: float
     y: float
 
+    def __post_init__(self) -> None:
+        real_field(self, "x", -MAX_COORDINATE, MAX_COORDINATE)
+        real_field(self, "y", -MAX_COORDINATE, MAX_COORDINATE)
+
 
 @dataclass(slots=True)
 class PreviousPosition:
@@ -27,11 +83,19 @@ class PreviousPosition:
     x: float
     y: float
 
+    def __post_init__(self) -> None:
+        real_field(self, "x", -MAX_COORDINATE, MAX_COORDINATE)
+        real_field(self, "y", -MAX_COORDINATE, MAX_COORDINATE)
+
 
 @dataclass(slots=True)
 class Velocity:
     vx: float = 0.0
     vy: float = 0.0
+
+    def __post_init__(self) -> None:
+        real_field(self, "vx", -MAX_SPEED, MAX_SPEED)
+        real_field(self, "vy", -MAX_SPEED, MAX_SPEED)
 
 
 @dataclass(slots=True)
@@ -46,6 +110,24 @@ class Intent:
     spray: bool = False
     spray_material: str = "sand"
     switch: int = 0          # -1 previous weapon, +1 next weapon, 0 keep
+
+    def __post_init__(self) -> None:
+        check_intent(self)
+
+
+def check_intent(intent: "Intent") -> "Intent":
+    """Check every field of ``intent`` (ValueError naming it); returns the intent."""
+    if not isinstance(intent, Intent):
+        raise ValueError(f"an intent source must return an Intent, got {intent!r}")
+    int_field(intent, "move", -1, 1)
+    flag_field(intent, "jump")
+    real_field(intent, "aim_x", -MAX_COORDINATE, MAX_COORDINATE)
+    real_field(intent, "aim_y", -MAX_COORDINATE, MAX_COORDINATE)
+    flag_field(intent, "fire")
+    flag_field(intent, "spray")
+    name_field(intent, "spray_material")
+    int_field(intent, "switch", -1000, 1000)
+    return intent
 
 
 class IntentSource(Protocol):
@@ -74,6 +156,16 @@ class Player:
     step_up: int = 1             # px ledge the player walks up
     on_ground: bool = False
 
+    def __post_init__(self) -> None:
+        int_field(self, "width", 1, 1024)
+        int_field(self, "height", 1, 1024)
+        real_field(self, "run_accel", 0, MAX_SPEED)
+        real_field(self, "run_speed", 0, MAX_SPEED)
+        real_field(self, "jump_speed", 0, MAX_SPEED)
+        real_field(self, "friction", 0, 1)
+        int_field(self, "step_up", 0, 1024)
+        flag_field(self, "on_ground")
+
 
 @dataclass(slots=True)
 class Bullet:
@@ -83,6 +175,11 @@ class Bullet:
     debris_speed: float = 800.0
     owner: int = 0                # entity that fired it
     gravity_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        real_field(self, "radius", 0, 1e6)
+        real_field(self, "debris_speed", 0, MAX_SPEED)
+        real_field(self, "gravity_scale", -1e3, 1e3)
 
 
 @dataclass(slots=True)
@@ -114,6 +211,17 @@ class Weapon:
     cooldown: float = 0.0          # s until the next shot
 
     def __post_init__(self) -> None:
+        # A zero interval would fire forever within one step.
+        real_field(self, "fire_interval", 0, 1e6, low_open=True)
+        real_field(self, "muzzle_speed", 0, MAX_SPEED)
+        real_field(self, "radius", 0, 1e6)
+        int_field(self, "pellets", 1, 1000)
+        real_field(self, "spread", 0, math.pi)
+        int_field(self, "magazine", 0, 1_000_000)
+        real_field(self, "reload_time", 0, 1e6)
+        int_field(self, "rounds", 0, 1_000_000)
+        real_field(self, "reload_left", 0, 1e6)
+        real_field(self, "cooldown", -1e6, 1e6)
         if self.magazine and not self.rounds and not self.reload_left:
             self.rounds = self.magazine
 
@@ -160,6 +268,17 @@ class Sprayer:
     cooldown: float = 0.0
     materials: tuple[str, ...] = field(default=("sand", "dirt", "rock", "metal", "sand"))
 
+    def __post_init__(self) -> None:
+        real_field(self, "interval", 0, 1e6, low_open=True)  # zero would spray forever within one step
+        int_field(self, "count", 0, 10_000_000)
+        real_field(self, "min_speed", 0, MAX_SPEED)
+        real_field(self, "max_speed", 0, MAX_SPEED, low_open=True)
+        if self.min_speed > self.max_speed:
+            raise ValueError(f"Sprayer.min_speed must be <= max_speed, got {self.min_speed!r} > {self.max_speed!r}")
+        real_field(self, "spread", 0, 1)
+        real_field(self, "cooldown", -1e6, 1e6)
 
-__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "HeldBy", "Intent", "Penetrating", "IntentSource", "Player", "Position",
+
+__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "HeldBy", "Intent", "check_intent", "flag_field", "int_field",
+           "name_field", "real_field", "Penetrating", "IntentSource", "Player", "Position",
            "PreviousPosition", "Sprayer", "Velocity", "Weapon"]

@@ -2,7 +2,8 @@
 
 WASD (or arrows) to run, W/space to jump, left click fires explosive bullets,
 mouse wheel or Q/E picks the weapon, right click sprays pixels, 1–6 pick the
-spray material (sand, dirt, rock, metal, rubber, glue), N shows surface normals,
+spray material (sand, dirt, rock, metal, rubber, glue: those the world has loaded,
+in that order), N shows surface normals,
 P pauses, R resets, Esc quits.  ``--terrain FILE.png`` plays on an image instead
 of the procedural world.  With no display (or ``--headless``) a scripted player
 walks, fires and sprays under SDL's dummy driver, a screenshot is written and the
@@ -80,8 +81,15 @@ def _no_display() -> bool:
             and not os.environ.get("WAYLAND_DISPLAY") and sys.platform.startswith("linux"))
 
 
-def headless_script(world_width: int, world_height: int, start_x: float):
-    """The scripted player: runs right then back, jumps, fires at the ground ahead, sprays."""
+def spray_materials(sb: "object") -> tuple[str, ...]:
+    """The spray materials this world has loaded, in key order (a scene loads only some)."""
+    return tuple(name for name in MATERIALS if name in sb.materials)  # type: ignore[attr-defined]
+
+
+def headless_script(world_width: int, world_height: int, start_x: float,
+                    materials: Sequence[str] = MATERIALS):
+    """The scripted player: runs right then back, jumps, fires at the ground ahead, sprays
+    (cycling through ``materials``: pass :func:`spray_materials` of the world)."""
     from pixel_terrain.components import Intent
 
     def script(step: int) -> Intent:
@@ -90,7 +98,7 @@ def headless_script(world_width: int, world_height: int, start_x: float):
         ahead = start_x + direction * 260 + step * direction
         return Intent(move=direction, jump=step % 45 == 0, aim_x=ahead, aim_y=world_height * 0.9,
                       fire=step % 40 == 20, spray=(step // 20) % 3 == 0,
-                      spray_material=MATERIALS[(step // 60) % len(MATERIALS)],
+                      spray_material=materials[(step // 60) % len(materials)],
                       switch=1 if step % 40 == 39 else 0)
 
     return script
@@ -142,7 +150,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from pixel_terrain.systems.game import ScriptedController, active_weapon, entities_with, game_plugin, spawn_player
     from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
     from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
-    from pixel_terrain.systems.input import MATERIAL_KEYS, PygameController
+    from pixel_terrain.systems.input import MATERIAL_KEYS, PygameController, material_for_key
     from pixel_terrain.engine.physics import physics_plugin
     from pixel_terrain.systems.render import Camera, Renderer, hud_lines
 
@@ -176,7 +184,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             entity, (_, position) = players[0]
         else:
             entity, position = None, Position(sandbox.terrain.width / 4, 8)
-        source = (ScriptedController(headless_script(sandbox.terrain.width, sandbox.terrain.height, position.x))
+        available = spray_materials(sandbox)
+        if keyboard.spray_material not in available:
+            keyboard.spray_material = available[0]
+        source = (ScriptedController(headless_script(sandbox.terrain.width, sandbox.terrain.height, position.x,
+                                                     available))
                   if args.headless else keyboard)
         if entity is None:
             return spawn_player(sandbox, position.x, position.y, source)
@@ -214,7 +226,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         sb = build_world(args, plugins)
                         player = reset(sb)
                     elif event.key in MATERIAL_KEYS:
-                        keyboard.spray_material = MATERIALS[MATERIAL_KEYS[event.key]]
+                        keyboard.spray_material = material_for_key(event.key, spray_materials(sb),
+                                                                   keyboard.spray_material)
             keyboard.enabled = not paused
             if not paused:
                 start = time.perf_counter()

@@ -12,16 +12,31 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 # Float time accumulated from many small frames can fall a hair short of a whole
 # step; this tolerance counts such a remainder as a step.
 _STEP_EPSILON = 1e-9
 
 
+_NUMBERS = (int, float, np.integer, np.floating)  # numpy scalars count as numbers
+
+
+def _seconds(value: object) -> float:
+    """``value`` as a float, NaN if it is not a real number or beyond float range."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, _NUMBERS):
+        return math.nan
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except OverflowError:  # an int beyond float range, such as 10**400
+        return math.nan
+
+
 def check_dt(dt: object) -> float:
-    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) \
-            or not 0.0 < float(dt) <= 1.0:
+    number = _seconds(dt)
+    if not (math.isfinite(number) and 0.0 < number <= 1.0):
         raise ValueError(f"dt must be a finite number of seconds in (0, 1], got {dt!r}")
-    return float(dt)
+    return number
 
 
 @dataclass(slots=True)
@@ -34,12 +49,9 @@ class FixedClock:
 
     def plan(self, seconds: float) -> int:
         """How many steps ``seconds`` more of wall time buys; updates the leftover."""
-        try:
-            finite = not isinstance(seconds, bool) and isinstance(seconds, (int, float)) \
-                and math.isfinite(seconds) and seconds >= 0
-            available = self.leftover + float(seconds) if finite else math.nan
-        except OverflowError:  # an int beyond float range
-            finite = False
+        number = _seconds(seconds)
+        finite = math.isfinite(number) and number >= 0
+        available = self.leftover + number
         if not finite:
             raise ValueError(f"seconds must be a finite number >= 0, got {seconds!r}")
         # Compare before converting: for huge times available / dt is inf, which int() refuses.

@@ -21,6 +21,7 @@ loads them from a PNG (see :func:`engine.imagemap.read_property_mask`).
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Sequence
 
@@ -37,12 +38,57 @@ OVERRIDE_DTYPE = np.float32
 MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
 
 
+# At most 2^26 cells (an 8192×8192 world, or 32768×2048): the terrain then holds
+# 320 MiB (a uint8 material and a uint32 colour per cell), and every operation
+# works in memory proportional to the cells it touches.  Larger worlds are refused
+# up front rather than failing later with MemoryError.
+MAX_WORLD_CELLS = 1 << 26
+# Cell coordinates given to queries: far outside any world, and small enough that
+# index arithmetic (x + y * width, a normal's window) stays exact in int64.
+MAX_CELL_COORDINATE = 1 << 40
+
+
 def check_size(width: object, height: object) -> tuple[int, int]:
+    """``(width, height)`` as ints; ``ValueError`` outside 1..32768 a side or 2^26 cells."""
     for name, value in (("width", width), ("height", height)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
                 or not 1 <= int(value) <= MAX_WORLD_SIDE:
             raise ValueError(f"{name} must be an int in 1..{MAX_WORLD_SIDE}, got {value!r}")
-    return int(width), int(height)  # type: ignore[arg-type]
+    if int(width) * int(height) > MAX_WORLD_CELLS:  # type: ignore[call-overload]
+        raise ValueError(f"width * height must be at most {MAX_WORLD_CELLS:,} cells (e.g. 8192x8192), "
+                         f"got {width}x{height} = {int(width) * int(height):,}")  # type: ignore[call-overload]
+    return int(width), int(height)  # type: ignore[call-overload]
+
+
+def check_cell(name: str, value: object) -> int:
+    """A cell coordinate: an int (or an integral float, numpy scalars too) within ±2^40."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+        number = int(value)
+    elif isinstance(value, (float, np.floating)) and math.isfinite(value) and float(value).is_integer():
+        number = int(value)
+    else:
+        raise ValueError(f"{name} must be an integer cell coordinate, got {value!r}")
+    if abs(number) > MAX_CELL_COORDINATE:
+        raise ValueError(f"{name} must be a cell coordinate in -2**40..2**40, got {value!r}")
+    return number
+
+
+def check_cells(name: str, values: object, *, bounded: bool = True) -> np.ndarray:
+    """Cell coordinates as an int64 array (ints or integral floats; within ±2^40 if ``bounded``)."""
+    array = np.asarray(values)
+    if array.dtype.kind in "iu":
+        # Unbounded int64 (the physics' own calls) skips the scan: cells outside the
+        # world are air and never indexed.  Other int types may not fit int64.
+        if (bounded or array.dtype.kind == "u") and array.size \
+                and (array.min() < -MAX_CELL_COORDINATE or array.max() > MAX_CELL_COORDINATE):
+            raise ValueError(f"{name} must be cell coordinates in -2**40..2**40")
+        return array.astype(np.int64, copy=False)
+    if array.dtype.kind != "f":
+        raise ValueError(f"{name} must be integer cell coordinates, got {array.dtype} values")
+    bad = ~np.isfinite(array) | (np.floor(array) != array) | (np.abs(array) > MAX_CELL_COORDINATE)
+    if bad.any():
+        raise ValueError(f"{name} must be integer cell coordinates in -2**40..2**40, got e.g. {array[bad][0]!r}")
+    return array.astype(np.int64)
 
 
 class Terrain:
@@ -133,26 +179,34 @@ class Terrain:
     def shape(self) -> tuple[int, int]:
         return self.height, self.width
 
+    # The queries check their arguments like the facade (``ValueError`` naming them):
+    # cell coordinates are ints or integral floats (numpy scalars too) within ±2^40.
     def in_bounds(self, x: int, y: int) -> bool:
+        x, y = check_cell("x", x), check_cell("y", y)
         return 0 <= x < self.width and 0 <= y < self.height
 
     def is_solid(self, x: int, y: int) -> bool:
         """Whether cell ``(x, y)`` is solid; outside the world is air."""
-        return self.in_bounds(x, y) and bool(self.material[x + y * self.width])
+        x, y = check_cell("x", x), check_cell("y", y)
+        return 0 <= x < self.width and 0 <= y < self.height and bool(self.material[x + y * self.width])
 
     def are_solid(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-        """Vectorised :meth:`is_solid` for int arrays."""
-        xs = np.asarray(xs, dtype=np.int64)
-        ys = np.asarray(ys, dtype=np.int64)
+        """Vectorised :meth:`is_solid` for arrays of cells."""
+        xs = check_cells("xs", xs, bounded=False)
+        ys = check_cells("ys", ys, bounded=False)
+        if xs.shape != ys.shape:
+            raise ValueError(f"xs and ys must have one shape, got {xs.shape} and {ys.shape}")
         inside = (xs >= 0) & (xs < self.width) & (ys >= 0) & (ys < self.height)
         out = np.zeros(xs.shape, dtype=bool)
         out[inside] = self.material[xs[inside] + ys[inside] * self.width] != 0
         return out
 
     def material_at(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-        """Material ids at int arrays of cells (air outside the world)."""
-        xs = np.asarray(xs, dtype=np.int64)
-        ys = np.asarray(ys, dtype=np.int64)
+        """Material ids at arrays of cells (air outside the world)."""
+        xs = check_cells("xs", xs, bounded=False)
+        ys = check_cells("ys", ys, bounded=False)
+        if xs.shape != ys.shape:
+            raise ValueError(f"xs and ys must have one shape, got {xs.shape} and {ys.shape}")
         inside = (xs >= 0) & (xs < self.width) & (ys >= 0) & (ys < self.height)
         out = np.zeros(xs.shape, dtype=np.uint8)
         out[inside] = self.material[xs[inside] + ys[inside] * self.width]
@@ -169,13 +223,16 @@ class Terrain:
 
     def normal(self, x: int, y: int, radius: int = DEFAULT_NORMAL_RADIUS) -> tuple[float, float]:
         """Surface normal at ``(x, y)`` (unit, finite; ``(0, -1)`` when degenerate)."""
-        nx, ny, _ = normal_scalar(self.material, self.width, self.height, int(x), int(y),
-                                  check_radius(radius))
+        x, y = check_cell("x", x), check_cell("y", y)
+        nx, ny, _ = normal_scalar(self.material, self.width, self.height, x, y, check_radius(radius))
         return nx, ny
 
     def normals(self, xs: np.ndarray, ys: np.ndarray,
                 radius: int = DEFAULT_NORMAL_RADIUS) -> tuple[np.ndarray, np.ndarray]:
-        """Vectorised :meth:`normal`: ``(nx, ny)`` float64 arrays."""
+        """Vectorised :meth:`normal` for 1-D arrays of cells: ``(nx, ny)`` float64 arrays."""
+        xs, ys = check_cells("xs", xs), check_cells("ys", ys)
+        if xs.ndim != 1 or xs.shape != ys.shape:
+            raise ValueError(f"xs and ys must be 1-D arrays of one length, got shapes {xs.shape} and {ys.shape}")
         nx, ny, _ = normals(self.material, self.width, self.height, xs, ys, check_radius(radius))
         return nx, ny
 

@@ -4,6 +4,9 @@ Both are esper entities in the Sandbox's world, so a scene file can place any nu
 of them: an :class:`Emitter` emits ``rate`` pixels per second at random points of
 its rectangle; a :class:`ScriptedExplosion` queues a blast at time ``at`` (seconds
 of simulated time) and is then removed.  Randomness comes from ``sandbox.rng``.
+Both check their numbers when made (``ValueError`` naming the field), and the
+emitter's material is checked against the world's table when it emits (it must
+be solid: an emitter creates matter).
 """
 
 from __future__ import annotations
@@ -15,11 +18,14 @@ from typing import TYPE_CHECKING
 import esper
 import numpy as np
 
+from pixel_terrain.components import MAX_COORDINATE, MAX_SPEED, flag_field, name_field, real_field
 from pixel_terrain.engine.ecs import query_one
 from pixel_terrain.engine.schedule import Phase, system
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
+
+MAX_RATE = 1e7  # pixels per second
 
 
 @dataclass(slots=True)
@@ -38,6 +44,19 @@ class Emitter:
     backlog: float = 0.0          # fractional pixels carried to the next step
     active: bool = True
 
+    def __post_init__(self) -> None:
+        real_field(self, "x", -MAX_COORDINATE, MAX_COORDINATE)
+        real_field(self, "y", -MAX_COORDINATE, MAX_COORDINATE)
+        real_field(self, "width", 0, MAX_COORDINATE)
+        real_field(self, "height", 0, MAX_COORDINATE)
+        real_field(self, "rate", 0, MAX_RATE)
+        real_field(self, "vx", -MAX_SPEED, MAX_SPEED)
+        real_field(self, "vy", -MAX_SPEED, MAX_SPEED)
+        real_field(self, "spread", 0, MAX_SPEED)
+        name_field(self, "material")
+        real_field(self, "backlog", 0, MAX_RATE)
+        flag_field(self, "active")
+
 
 @dataclass(slots=True)
 class ScriptedExplosion:
@@ -48,6 +67,13 @@ class ScriptedExplosion:
     y: float
     radius: float
     debris_speed: float = 800.0
+
+    def __post_init__(self) -> None:
+        real_field(self, "at", 0, 1e9)
+        real_field(self, "x", -MAX_COORDINATE, MAX_COORDINATE)
+        real_field(self, "y", -MAX_COORDINATE, MAX_COORDINATE)
+        real_field(self, "radius", 0, 1e6)
+        real_field(self, "debris_speed", 0, MAX_SPEED)
 
 
 @system(phase=Phase.INTEGRATE, reads=("materials",), writes=("pixels", "ledger", "rng", "emitters"),
@@ -66,6 +92,8 @@ def emit(sb: "Sandbox") -> None:
             continue
         emitter.backlog -= count
         material = sb.materials.resolve(emitter.material, "emitter material")
+        if material == 0:  # an emitter of air would count pixels created that never exist
+            raise ValueError("emitter material must be solid, got air")
         xs = np.clip(emitter.x + sb.rng.uniform(0.0, emitter.width, count), 0.0, np.nextafter(width, 0))
         ys = np.clip(emitter.y + sb.rng.uniform(0.0, emitter.height, count), 0.0, np.nextafter(height, 0))
         jitter = sb.rng.uniform(-emitter.spread, emitter.spread, (2, count))

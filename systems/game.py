@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Callable
 import esper
 
 from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition, Sprayer,
-                        Velocity, Weapon)
+                        Velocity, Weapon, check_intent)
 from pixel_terrain.engine.ecs import query
 from pixel_terrain.engine.raycast import raycast_first_hit_scalar
 from pixel_terrain.engine.schedule import Phase, system
@@ -144,7 +144,11 @@ def _sweep_player(sb: "Sandbox", player: Player, position: Position, velocity: V
 def read_intents(sb: "Sandbox") -> None:
     """Refresh every controlled entity's Intent from its source."""
     for entity, (controlled, intent) in query(Controlled, Intent):
-        fresh = controlled.source.intent(sb, entity)
+        fresh = check_intent(controlled.source.intent(sb, entity))
+        # Only materials this world has can be sprayed (a scene loads only some).
+        material = sb.materials.resolve(fresh.spray_material, "intent.spray_material")
+        if material == 0:
+            raise ValueError("intent.spray_material must be solid to spray, got air")
         for f in fields(Intent):
             setattr(intent, f.name, getattr(fresh, f.name))
 
@@ -204,6 +208,9 @@ def _tick(cooldown: float, dt: float, held: bool) -> float:
 
 
 def _aim(position: Position, intent: Intent) -> tuple[float, float]:
+    if not (math.isfinite(intent.aim_x) and math.isfinite(intent.aim_y)):
+        # An Intent checks its aim when made; this catches one assigned NaN later.
+        raise ValueError(f"intent aim must be finite, got ({intent.aim_x!r}, {intent.aim_y!r})")
     dx, dy = intent.aim_x - position.x, intent.aim_y - position.y
     length = math.sqrt(dx * dx + dy * dy)
     return (1.0, 0.0) if length == 0 else (dx / length, dy / length)
@@ -352,8 +359,13 @@ def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None
     """Create a player entity at ``(x, y)`` (pushed out of terrain) holding a rifle and a
     sprayer (two weapon entities with :class:`components.HeldBy`); returns the player."""
     player = player or Player()
+    for name, value, kind in (("player", player, Player), ("weapon", weapon, Weapon), ("sprayer", sprayer, Sprayer)):
+        if value is not None and not isinstance(value, kind):
+            raise ValueError(f"{name} must be a {kind.__name__}, got {value!r}")
+    if source is not None and not callable(getattr(source, "intent", None)):
+        raise ValueError(f"source must have an intent(sandbox, entity) method, got {source!r}")
+    position = Position(x, y)  # checks x and y
     with sb.world():
-        position = Position(float(x), float(y))
         push_out(sb, player, position)
         components: list[object] = [player, position, Velocity(), Intent(aim_x=x + 1.0, aim_y=y)]
         if source is not None:

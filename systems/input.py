@@ -9,7 +9,7 @@ reset, material choice) are handled by the demo from the event queue.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Sequence
 
 import pygame
 
@@ -51,3 +51,10 @@ class PygameController:
 
 
 MATERIAL_KEYS = {pygame.K_1: 0, pygame.K_2: 1, pygame.K_3: 2, pygame.K_4: 3, pygame.K_5: 4, pygame.K_6: 5}
+
+
+def material_for_key(key: int, available: Sequence[str], current: str) -> str:
+    """The spray material a number key picks among the ``available`` ones (the world's);
+    a key beyond them keeps ``current``, so the demo never offers a material the world lacks."""
+    index = MATERIAL_KEYS.get(key)
+    return available[index] if index is not None and index < len(available) else current

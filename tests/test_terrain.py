@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from pixel_terrain.engine.imagemap import default_mask_colours
 from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
 from pixel_terrain.engine.png import write_png
-from pixel_terrain.engine.terrain import MAX_WORLD_SIDE, OCCUPANCY_BLOCK, TILE_SIZE, Terrain, check_size
+from pixel_terrain.engine.terrain import MAX_WORLD_CELLS, MAX_WORLD_SIDE, OCCUPANCY_BLOCK, TILE_SIZE, Terrain, check_size
 from strategies import ALL_IDS, coords, make_terrain, material_grids, terrains
 
 SETTINGS = settings(deadline=None)
@@ -221,8 +221,18 @@ def test_check_size_rejects(bad):
 
 @pytest.mark.parametrize("good", [1, 7, MAX_WORLD_SIDE, np.int64(5), np.uint16(3)])
 def test_check_size_accepts(good):
-    assert check_size(good, good) == (int(good), int(good))
+    assert check_size(good, 1) == (int(good), 1)
+    assert check_size(1, good) == (1, int(good))
     assert type(check_size(good, 1)[0]) is int
+
+
+def test_check_size_refuses_worlds_above_the_documented_cell_limit_up_front():
+    """32768² used to be accepted and fail later with MemoryError; the limit is 2^26 cells."""
+    assert check_size(8192, 8192) == (8192, 8192)
+    assert check_size(MAX_WORLD_SIDE, MAX_WORLD_CELLS // MAX_WORLD_SIDE) == (32768, 2048)
+    for width, height in ((8193, 8192), (MAX_WORLD_SIDE, MAX_WORLD_SIDE), (MAX_WORLD_SIDE, 2049)):
+        with pytest.raises(ValueError, match="width \\* height must be at most 67,108,864 cells"):
+            Terrain(width, height)
 
 
 def test_load_arrays_validates_shapes():

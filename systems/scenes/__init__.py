@@ -8,7 +8,10 @@ fields, or a PNG with an optional mask and property mask), simulation parameters
 extra weapon and material plugins, and entities: players, emitters, scripted
 explosions and painted rectangles.
 
-Every mistake is a ``ValueError`` that names the file, the key and the valid choices.
+Every mistake is a :class:`SceneError` (a ``ValueError``) that names the file, the key
+and the valid choices: values of the wrong type, out of range or naming nothing known,
+arrays whose items are not tables, files that are not UTF-8 TOML, and materials that
+create matter (emitters) given as air.
 The format is documented in README.md ("Scenes") and by the shipped scene files beside this module.
 """
 
@@ -111,11 +114,22 @@ class _Reader:
     def strings(self, key: str, choices: tuple[str, ...]) -> list[str]:
         values = self.get(key, list, [])
         for value in values:
+            if not isinstance(value, str):
+                raise self.fail(key, f"expected a list of names, got {value!r} in it; valid choices: {sorted(choices)}")
             if value not in choices:
                 raise self.fail(key, f"unknown {value!r}; valid choices: {sorted(choices)}")
         if len(set(values)) != len(values):
             raise self.fail(key, f"lists a name twice: {values}")
         return values
+
+    def tables(self, key: str) -> list[dict[str, Any]]:
+        """An array of tables (``[[key]]``): each item must be a table."""
+        items = self.get(key, list, [])
+        for i, item in enumerate(items):
+            if not isinstance(item, dict):
+                raise SceneError(f"{self.path}: [[{key}]] #{i + 1}: expected a table "
+                                 f"([[{key}]] with keys), got {item!r}")
+        return items
 
     def check_unknown(self) -> None:
         unknown = sorted(set(self.table) - self.used)
@@ -162,13 +176,15 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as error:
         raise SceneError(f"{path}: not valid TOML: {error}") from None
-    except OSError as error:
+    except UnicodeDecodeError as error:
+        raise SceneError(f"{path}: not UTF-8 text (byte {error.start}): a scene is a UTF-8 TOML file") from None
+    except (OSError, ValueError) as error:
         raise SceneError(f"{path}: cannot be read: {error}") from None
     top = _Reader(path, data, "")
     for table in ("world", "terrain", "simulation"):
         top.get(table, dict, {})
     for array in ("players", "emitters", "events", "rects"):
-        top.get(array, list, [])
+        top.tables(array)
     requested = top.strings("effects", tuple(EFFECTS))
     if not requested:
         raise top.fail("effects", f"a scene needs at least one effect; valid choices: {sorted(EFFECTS)}")
@@ -184,6 +200,11 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
     height = world.get("height", int, 512, low=1, high=1 << 15)
     seed = world.get("seed", int, 0, low=0)
     world.check_unknown()
+    from pixel_terrain.engine.terrain import check_size
+    try:
+        check_size(width, height)
+    except ValueError as error:
+        raise world.fail("width", str(error)) from None
 
     sim = _Reader(path, data.get("simulation", {}), "[simulation] ")
     if "gravity" not in effects and "gravity" in sim.table:
@@ -226,7 +247,12 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
         for name in material_names:
             sb.use(_material_plugins()[name])
 
-    sb = Sandbox(width, height, plugins=[scene_plugin], **options)
+    try:
+        sb = Sandbox(width, height, plugins=[scene_plugin], **options)
+    except SceneError:
+        raise
+    except ValueError as error:
+        raise SceneError(f"{path}: {error}") from None
     try:
         sb.scene_name = path.stem
         sb.scene_path = str(path.resolve())
@@ -235,6 +261,12 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
         _load_terrain(sb, path, data.get("terrain", {}), width, height)
         _place_entities(sb, path, data, effects)
         sb.schedule  # build now: an ambiguous or broken pipeline fails here, naming the systems
+    except SceneError:
+        sb.close()
+        raise
+    except ValueError as error:  # anything the engine refused names the file at least
+        sb.close()
+        raise SceneError(f"{path}: {error}") from None
     except Exception:
         sb.close()
         raise
@@ -263,7 +295,10 @@ def _load_terrain(sb: "Sandbox", path: Path, table: dict[str, Any], width: int, 
             world_params = WorldParams(**params)
         except ValueError as error:
             raise SceneError(f"{path}: [terrain] {error}") from None
-        grid = generate_world(width, height, seed=world_seed, params=world_params)
+        try:
+            grid = generate_world(width, height, seed=world_seed, params=world_params)
+        except ValueError as error:
+            raise SceneError(f"{path}: [terrain] {error}") from None
         sb.load_terrain(Terrain.from_material_grid(grid, sb.materials))
         return
     image = reader.get("path", str)
@@ -288,14 +323,16 @@ def _load_terrain(sb: "Sandbox", path: Path, table: dict[str, Any], width: int, 
 def _place_entities(sb: "Sandbox", path: Path, data: dict[str, Any], effects: list[str]) -> None:
     for i, rect in enumerate(data.get("rects", [])):
         r = _Reader(path, rect, f"[[rects]] #{i + 1} ")
-        x, y = r.get("x", int, 0), r.get("y", int, 0)
+        x = r.get("x", int, 0, low=-(1 << 40), high=1 << 40)
+        y = r.get("y", int, 0, low=-(1 << 40), high=1 << 40)
         w, h = r.get("w", int, 1, low=1), r.get("h", int, 1, low=1)
         material = r.get("material", str, "dirt")
         r.check_unknown()
         try:
-            sb.paint_rect(x, y, w, h, material)
+            sb.materials.resolve(material, "material")
         except ValueError as error:
             raise r.fail("material", str(error)) from None
+        sb.paint_rect(x, y, w, h, material)
     if "players" in effects:
         from pixel_terrain.systems.game import spawn_player
         for i, player in enumerate(data.get("players", [])):
@@ -319,9 +356,11 @@ def _place_entities(sb: "Sandbox", path: Path, data: dict[str, Any], effects: li
                 material=r.get("material", str, "sand"))
             r.check_unknown()
             try:
-                sb.materials.resolve(values["material"], "material")
+                material_id = sb.materials.resolve(values["material"], "material")
             except ValueError as error:
                 raise r.fail("material", str(error)) from None
+            if material_id == 0:
+                raise r.fail("material", "must be a solid material (an emitter creates matter), got 'air'")
             with sb.world():
                 import esper
                 esper.create_entity(Emitter(**values))
