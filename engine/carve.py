@@ -39,6 +39,7 @@ DEFAULT_DEBRIS_SPEED = 800.0
 DEFAULT_JITTER = 0.15
 EJECTA_LIFT = 1.5
 EJECTA_FALLOFF = 0.6
+SCAN_CELLS = 1 << 20  # cells of the blast's box examined at once (bounds the scan's memory)
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,14 +91,21 @@ def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, rad
     """Remove the blast's cells from ``terrain`` and return the debris (numpy twin)."""
     x0, y0, x1, y1 = _blast_box(terrain, x, y, radius)
     if radius > 0 and x0 <= x1 and y0 <= y1:
-        ys, xs = np.mgrid[y0:y1 + 1, x0:x1 + 1]
-        xs = xs.reshape(-1).astype(np.int64)
-        ys = ys.reshape(-1).astype(np.int64)
-        ddx = xs + 0.5 - x
-        ddy = ys + 0.5 - y
-        flat = xs + ys * terrain.width
-        in_blast = (ddx * ddx + ddy * ddy < radius * radius) & (terrain.material[flat] != 0)
-        candidates = flat[in_blast]
+        # Scan the box a band of rows at a time (row-major order, as the scalar twin):
+        # temporaries stay bounded however big the box; only the candidates, the
+        # solid cells in the blast, grow with the blast.
+        columns = np.arange(x0, x1 + 1, dtype=np.int64)
+        ddx = columns + 0.5 - x
+        band = max(1, SCAN_CELLS // len(columns))
+        found = []
+        for top in range(y0, y1 + 1, band):
+            rows = np.arange(top, min(top + band, y1 + 1), dtype=np.int64)
+            ddy = rows + 0.5 - y
+            flat = (rows * terrain.width)[:, None] + columns[None, :]
+            in_blast = (ddx[None, :] * ddx[None, :] + (ddy * ddy)[:, None] < radius * radius) \
+                & (terrain.material[flat] != 0)
+            found.append(flat[in_blast])
+        candidates = np.concatenate(found)
     else:
         candidates = np.zeros(0, dtype=np.int64)
     draws = rng.random(len(candidates))

@@ -293,15 +293,11 @@ class Sandbox:
         x1, y1 = min(x + w, terrain.width), min(y + h, terrain.height)
         if x0 >= x1 or y0 >= y1:
             return 0
-        ys, xs = np.mgrid[y0:y1, x0:x1]
-        flat = (xs + ys * terrain.width).reshape(-1).astype(np.int64)
-        was_solid = int(np.count_nonzero(terrain.material[flat]))
-        ids = np.full(flat.shape, material_id, dtype=np.uint8)
-        terrain.write(flat, ids, self.materials.colour_by_position(ids, flat))
+        was_solid = terrain.fill_rect(x0, y0, x1, y1, material_id, self.materials)
         if material_id == AIR:
             self.ledger.destroyed += was_solid
             return was_solid
-        created = len(flat) - was_solid
+        created = (x1 - x0) * (y1 - y0) - was_solid
         self.ledger.created += created
         self._unbury()
         return created

@@ -46,6 +46,7 @@ MAX_WORLD_CELLS = 1 << 26
 # Cell coordinates given to queries: far outside any world, and small enough that
 # index arithmetic (x + y * width, a normal's window) stays exact in int64.
 MAX_CELL_COORDINATE = 1 << 40
+WRITE_CELLS = 1 << 20  # cells a bulk write handles at once (bounds its temporaries)
 
 
 def check_size(width: object, height: object) -> tuple[int, int]:
@@ -312,6 +313,61 @@ class Terrain:
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
         self.revision += 1
 
+    def fill_rect(self, x0: int, y0: int, x1: int, y1: int, material_id: int,
+                  materials: MaterialTable) -> int:
+        """Set cells ``x0 <= x < x1``, ``y0 <= y < y1`` (inside the world) to ``material_id``,
+        textured from ``materials``; returns how many of them were solid before.
+
+        Works on slices a band of rows at a time, so memory stays bounded however
+        big the rectangle (a whole 8192² world paints in well under 1 GB).  The
+        result is exactly that of :meth:`write` on the same cells.
+        """
+        columns = np.arange(x0, x1, dtype=np.int64)
+        band = max(1, WRITE_CELLS // max(len(columns), 1))
+        material_grid = self.material.reshape(self.height, self.width)
+        colour_grid = self.colour.reshape(self.height, self.width)
+        was_solid = 0
+        for top in range(y0, y1, band):
+            bottom = min(top + band, y1)
+            rows = np.arange(top, bottom, dtype=np.int64)
+            flat = ((rows * self.width)[:, None] + columns[None, :]).reshape(-1)
+            if self._journal is not None:  # inside a transaction: the journaled path
+                was_solid += int(np.count_nonzero(self.material[flat]))
+                ids = np.full(flat.shape, material_id, dtype=np.uint8)
+                self.write(flat, ids, materials.colour_by_position(ids, flat))
+                continue
+            cells = material_grid[top:bottom, x0:x1]
+            before = np.bincount(cells.reshape(-1), minlength=256)
+            was_solid += int(len(flat) - before[0])
+            self._solid_by_material -= before
+            self._solid_by_material[material_id] += len(flat)
+            cells[...] = material_id
+            if material_id == AIR:
+                colour_grid[top:bottom, x0:x1] = 0
+            else:
+                ids = np.full(flat.shape, material_id, dtype=np.uint8)
+                colour_grid[top:bottom, x0:x1] = materials.colour_by_position(ids, flat).reshape(cells.shape)
+            for array in self.property_overrides().values():
+                array.reshape(self.height, self.width)[top:bottom, x0:x1] = np.nan
+            self._recount_blocks(x0, top, x1, bottom)
+            self.dirty_tiles[top // TILE_SIZE:(bottom - 1) // TILE_SIZE + 1,
+                             x0 // TILE_SIZE:(x1 - 1) // TILE_SIZE + 1] = True
+            self.revision += 1
+        return was_solid
+
+    def _recount_blocks(self, x0: int, y0: int, x1: int, y1: int) -> None:
+        """Recount the 8×8 occupancy blocks the cell box ``[x0, x1) × [y0, y1)`` touches."""
+        bx0, by0 = x0 // OCCUPANCY_BLOCK, y0 // OCCUPANCY_BLOCK
+        bx1, by1 = -(-x1 // OCCUPANCY_BLOCK), -(-y1 // OCCUPANCY_BLOCK)
+        cells = self.material.reshape(self.height, self.width)[by0 * OCCUPANCY_BLOCK:by1 * OCCUPANCY_BLOCK,
+                                                               bx0 * OCCUPANCY_BLOCK:bx1 * OCCUPANCY_BLOCK]
+        padded = np.zeros(((by1 - by0) * OCCUPANCY_BLOCK, (bx1 - bx0) * OCCUPANCY_BLOCK), dtype=bool)
+        padded[:cells.shape[0], :cells.shape[1]] = cells != 0
+        counts = padded.reshape(by1 - by0, OCCUPANCY_BLOCK, bx1 - bx0, OCCUPANCY_BLOCK).sum(axis=(1, 3),
+                                                                                           dtype=np.int64)
+        self._block_solid.reshape(self.blocks_high, self.blocks_wide)[by0:by1, bx0:bx1] = counts
+        self._summed_area_stale = True
+
     def load_arrays(self, material: np.ndarray, colour: np.ndarray) -> None:
         """Replace the whole terrain with (height, width) arrays of ids and colours."""
         material = np.asarray(material)
@@ -437,27 +493,32 @@ class Terrain:
         stickiness, bounciness, strength = read_property_mask(path, self.width, self.height, argument)
         return self.set_property_overrides(stickiness, bounciness, strength)
 
-    def _rebuild_counts(self) -> None:
-        self._solid_by_material = np.bincount(self.material, minlength=256).astype(np.int64)
-        padded = np.zeros((self.blocks_high * OCCUPANCY_BLOCK, self.blocks_wide * OCCUPANCY_BLOCK),
-                          dtype=np.int64)
+    def _material_counts(self) -> np.ndarray:
+        """Cells per material id (bincount in bands: it widens to intp, 8 bytes a cell)."""
+        counts = np.zeros(256, dtype=np.int64)
+        for start in range(0, len(self.material), WRITE_CELLS):
+            counts += np.bincount(self.material[start:start + WRITE_CELLS], minlength=256)
+        return counts
+
+    def _block_counts(self) -> np.ndarray:
+        """Solid cells per 8×8 block, from a bool (not int64) padded grid."""
+        padded = np.zeros((self.blocks_high * OCCUPANCY_BLOCK, self.blocks_wide * OCCUPANCY_BLOCK), dtype=bool)
         padded[:self.height, :self.width] = self.material.reshape(self.height, self.width) != 0
-        self._block_solid = padded.reshape(self.blocks_high, OCCUPANCY_BLOCK, self.blocks_wide,
-                                           OCCUPANCY_BLOCK).sum(axis=(1, 3)).reshape(-1)
+        return padded.reshape(self.blocks_high, OCCUPANCY_BLOCK, self.blocks_wide,
+                              OCCUPANCY_BLOCK).sum(axis=(1, 3), dtype=np.int64).reshape(-1)
+
+    def _rebuild_counts(self) -> None:
+        self._solid_by_material = self._material_counts()
+        self._block_solid = self._block_counts()
         self._summed_area_stale = True
         self.dirty_tiles[:] = True
         self.revision += 1
 
     def check_consistency(self) -> None:
         """Raise AssertionError if a derived count disagrees with the arrays (for tests)."""
-        counts = np.bincount(self.material, minlength=256)
+        counts = self._material_counts()
         assert (counts[1:] == self._solid_by_material[1:]).all(), "per-material solid counts drifted"
-        padded = np.zeros((self.blocks_high * OCCUPANCY_BLOCK, self.blocks_wide * OCCUPANCY_BLOCK),
-                          dtype=np.int64)
-        padded[:self.height, :self.width] = self.material.reshape(self.height, self.width) != 0
-        blocks = padded.reshape(self.blocks_high, OCCUPANCY_BLOCK, self.blocks_wide,
-                                OCCUPANCY_BLOCK).sum(axis=(1, 3)).reshape(-1)
-        assert (blocks == self._block_solid).all(), "occupancy blocks drifted"
+        assert (self._block_counts() == self._block_solid).all(), "occupancy blocks drifted"
         assert (self.colour[self.material == 0] == 0).all(), "air cells must have colour 0"
         for name, array in self.property_overrides().items():
             assert array.shape == self.material.shape, f"{name} has the wrong size"
