@@ -25,6 +25,7 @@ from pixel_terrain.components import Controlled, Intent
 from pixel_terrain.engine.ecs import query_one
 from pixel_terrain.engine.files import atomic_write
 from pixel_terrain.engine.persist import SaveError
+from pixel_terrain.engine.transaction import StepError
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -105,8 +106,41 @@ class ReplayRecorder:
         atomic_write(path, archive_bytes.getvalue())
 
 
-class ReplayMismatch(AssertionError):
+class ReplayError(SaveError):
+    """A replay file that cannot be read or played (a ``ValueError``, via ``SaveError``).
+
+    Every failure of decoding -- zip, compression, JSON, a field of the wrong type or
+    out of range, the embedded start save -- and of playing the recorded intents
+    comes out as this, naming the file.
+    """
+
+
+class ReplayMismatch(ReplayError, AssertionError):
     """A replayed frame's state hash differs from the recorded one."""
+
+
+MAX_FRAME_STEPS = 10_000      # steps one recorded frame may run
+MAX_FRAME_SECONDS = 1e6       # seconds one recorded frame may feed to advance
+MAX_ENTRY_BYTES = 1 << 28     # an archive member larger than this is not ours
+
+
+def _whole(value: object, what: str, low: int, high: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"{what} must be an int in {low}..{high}, got {value!r}")
+    return value
+
+
+def _list(value: object, what: str) -> list[Any]:
+    if not isinstance(value, list):
+        raise ValueError(f"{what} must be a list, got {type(value).__name__}")
+    return value
+
+
+def _read_member(archive: zipfile.ZipFile, name: str) -> bytes:
+    info = archive.getinfo(name)
+    if info.file_size > MAX_ENTRY_BYTES:
+        raise ValueError(f"{name} claims {info.file_size} bytes")
+    return archive.read(info)
 
 
 @dataclass
@@ -119,45 +153,91 @@ class Replay:
     elapsed: list[float | None]
     hashes: list[str]
     intents: dict[tuple[int, int], Intent]
+    path: str = "replay"
 
     @classmethod
     def read(cls, path: str | os.PathLike[str]) -> "Replay":
+        """Read and check a replay file; anything wrong is :class:`ReplayError` naming it."""
         path = Path(path)
         try:
             with zipfile.ZipFile(path) as archive:
-                start = archive.read("start.save")
-                data = json.loads(archive.read("replay.json").decode("utf-8"))
-        except (OSError, zipfile.BadZipFile, KeyError, UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise SaveError(f"{path}: not a replay file (or truncated): {error}") from None
+                start = _read_member(archive, "start.save")
+                data = json.loads(_read_member(archive, "replay.json").decode("utf-8"))
+        except OSError as error:
+            raise ReplayError(f"{path}: cannot be read: {error}") from None
+        except Exception as error:  # zip, zlib, JSON and UTF-8 decoders each have their own errors
+            raise ReplayError(f"{path}: not a replay file (or truncated): "
+                              f"{type(error).__name__}: {error}") from None
         if not isinstance(data, dict) or data.get("format") != FORMAT or data.get("version") != VERSION:
-            raise SaveError(f"{path}: not a {FORMAT} version {VERSION} file")
+            raise ReplayError(f"{path}: not a {FORMAT} version {VERSION} file")
         try:
-            intents = {(int(step), int(entity)): Intent(**fields) for step, entity, fields in data["intents"]}
-            replay = cls(start, [int(e) for e in data["controlled"]], [int(n) for n in data["frames"]],
-                         [None if t is None else float(t) for t in data["elapsed"]],
-                         [str(h) for h in data["hashes"]], intents)
-        except (KeyError, TypeError, ValueError) as error:
-            raise SaveError(f"{path}: corrupt replay: {error!r}") from None
-        if not len(replay.frames) == len(replay.hashes) == len(replay.elapsed):
-            raise SaveError(f"{path}: corrupt replay: {len(replay.frames)} frames but {len(replay.hashes)} hashes")
+            replay = cls._decode(start, data)
+        except (KeyError, TypeError, ValueError, RecursionError) as error:
+            raise ReplayError(f"{path}: corrupt replay: {type(error).__name__}: {error}") from None
+        replay.path = str(path)
         return replay
+
+    @classmethod
+    def _decode(cls, start: bytes, data: dict[str, Any]) -> "Replay":
+        controlled = [_whole(e, "controlled entity", 1, 1 << 62) for e in _list(data["controlled"], "controlled")]
+        frames = [_whole(n, "frame steps", 0, MAX_FRAME_STEPS) for n in _list(data["frames"], "frames")]
+        elapsed: list[float | None] = []
+        for t in _list(data["elapsed"], "elapsed"):
+            if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float))
+                                  or not 0 <= t <= MAX_FRAME_SECONDS):
+                raise ValueError(f"elapsed must be null or seconds in 0..{MAX_FRAME_SECONDS:g}, got {t!r}")
+            elapsed.append(None if t is None else float(t))
+        hashes = []
+        for h in _list(data["hashes"], "hashes"):
+            if not isinstance(h, str) or len(h) != 32 or h.strip("0123456789abcdef"):
+                raise ValueError(f"hashes must be 32 hex digits, got {h!r}")
+            hashes.append(h)
+        if not len(frames) == len(hashes) == len(elapsed):
+            raise ValueError(f"{len(frames)} frames but {len(hashes)} hashes and {len(elapsed)} times")
+        intents: dict[tuple[int, int], Intent] = {}
+        for entry in _list(data["intents"], "intents"):
+            step, entity, fields = _list(entry, "an intent entry")
+            if not isinstance(fields, dict):
+                raise ValueError(f"intent fields must be an object, got {fields!r}")
+            key = (_whole(step, "intent step", 0, 1 << 62), _whole(entity, "intent entity", 1, 1 << 62))
+            intents[key] = Intent(**fields)  # the Intent checks every field
+        return cls(start, controlled, frames, elapsed, hashes, intents)
 
     def sandbox(self) -> "Sandbox":
         """The sandbox as the recording began, its controlled entities driven by the recording."""
         from pixel_terrain.engine.sandbox import Sandbox
-        with tempfile.TemporaryDirectory() as folder:
-            path = Path(folder) / "start.save"
-            path.write_bytes(self.start)
-            sb = Sandbox.load(path)
-        with sb.world():
-            for entity in self.controlled:
-                esper.add_component(entity, Controlled(ReplaySource(self.intents)))
+        try:
+            with tempfile.TemporaryDirectory() as folder:
+                path = Path(folder) / "start.save"
+                path.write_bytes(self.start)
+                sb = Sandbox.load(path)
+        except Exception as error:  # the embedded save is decoded like the rest of the file
+            raise ReplayError(f"{self.path}: its start save does not load: {type(error).__name__}: {error}") \
+                from error
+        try:
+            for material in sorted({i.spray_material for i in self.intents.values()}, key=repr):
+                try:
+                    sb.materials.resolve(material, "intent.spray_material")
+                except ValueError as error:
+                    raise ReplayError(f"{self.path}: a recorded intent sprays what the world lacks: {error}") \
+                        from None
+            with sb.world():
+                for entity in self.controlled:
+                    if not esper.entity_exists(entity):
+                        raise ReplayError(f"{self.path}: controlled entity {entity} is not in the start save")
+                    esper.add_component(entity, Controlled(ReplaySource(self.intents)))
+        except BaseException:
+            sb.close()
+            raise
         return sb
 
     def play_frame(self, sb: "Sandbox", index: int) -> None:
         """Run recorded frame ``index`` on ``sb``; raise :class:`ReplayMismatch` if it differs."""
         steps, elapsed, expected = self.frames[index], self.elapsed[index], self.hashes[index]
-        ran = sb.advance(elapsed) if elapsed is not None else (sb.step(steps) or steps)
+        try:
+            ran = sb.advance(elapsed) if elapsed is not None else (sb.step(steps) or steps)
+        except StepError as error:  # the recorded intents broke a system (the step was undone)
+            raise ReplayError(f"{self.path}: frame {index} does not replay: {error}") from error
         if ran != steps:
             raise ReplayMismatch(f"frame {index}: ran {ran} steps where the recording ran {steps}")
         actual = sb.state_hash()
