@@ -38,9 +38,8 @@ def real_field(owner: object, name: str, low: float, high: float, *, low_open: b
     except OverflowError:
         number = math.nan
     if not (math.isfinite(number) and (low < number if low_open else low <= number) and number <= high):
-        bracket = "(" if low_open else ""
-        raise ValueError(f"{type(owner).__name__}.{name} must be a finite number in "
-                         f"{bracket}{low:g}..{high:g}, got {value!r}")
+        accepted = f"({low:g}, {high:g}]" if low_open else f"{low:g}..{high:g}"
+        raise ValueError(f"{type(owner).__name__}.{name} must be a finite number in {accepted}, got {value!r}")
     object.__setattr__(owner, name, number)
 
 

@@ -1,5 +1,7 @@
-"""Scenes under bad input: every bad value is a SceneError naming file and key; every
-shipped scene runs the demo's 600 headless frames."""
+"""Scenes under bad input: every bad value is a SceneError naming file and key.
+
+(That every shipped scene runs the demo's 600 headless frames, offering only the
+materials it loads, is in tests/test_demo.py.)"""
 
 from __future__ import annotations
 
@@ -11,11 +13,8 @@ from typing import Any
 
 import pytest
 
-from pixel_terrain.demo.__main__ import headless_script, spray_materials
-from pixel_terrain.components import Player, Position
 from pixel_terrain.engine.terrain import MAX_WORLD_CELLS
-from pixel_terrain.systems.game import ScriptedController, entities_with
-from pixel_terrain.systems.scenes import SceneError, list_scenes, load_scene
+from pixel_terrain.systems.scenes import SceneError, load_scene
 
 SMALL = '''
 name = "small"
@@ -171,30 +170,3 @@ def test_a_world_above_the_cell_limit_is_a_scene_error_up_front(tmp_path):
     path = _write(tmp_path, 'effects = ["stick"]\n[world]\nwidth = 32768\nheight = 32768\n')
     with pytest.raises(SceneError, match=f"\\[world\\] width: width \\* height must be at most {MAX_WORLD_CELLS:,}"):
         load_scene(path)
-
-
-@pytest.mark.parametrize("name", list_scenes())
-def test_every_shipped_scene_runs_600_headless_frames_of_the_demo_script(name):
-    """The demo's scripted player (cycling through the spray materials the demo offers
-    for this world) on every shipped scene: 600 steps, ledger balanced."""
-    with load_scene(name) as sb:
-        offered = spray_materials(sb)
-        assert offered and all(material in sb.materials for material in offered)
-        players = entities_with(sb, Player, Position)
-        if players:
-            from pixel_terrain.components import Controlled
-            import esper
-            entity, (_, position) = players[0]
-            script = headless_script(sb.terrain.width, sb.terrain.height, position.x, offered)
-            with sb.world():
-                esper.add_component(entity, Controlled(ScriptedController(script)))
-        for _ in range(600):
-            sb.advance(sb.dt)
-        assert sb.clock.steps == 600
-        assert sb.census().balanced
-
-
-def test_bounce_lab_does_not_offer_glue_which_it_does_not_load():
-    with load_scene("bounce-lab") as sb:
-        assert "glue" not in spray_materials(sb)
-        assert "rubber" in spray_materials(sb)
