@@ -17,6 +17,7 @@ from operator import itemgetter
 from typing import Any
 
 import esper
+import numpy as np
 
 _BY_ENTITY = itemgetter(0)
 
@@ -56,7 +57,7 @@ def _field_names(kind: type) -> tuple[str, ...] | None:
 
 
 def _copy_container(value: Any) -> Any:
-    return value.copy() if isinstance(value, _CONTAINERS) else None
+    return value.copy() if isinstance(value, _CONTAINERS) or isinstance(value, np.ndarray) else None
 
 
 def _fields_of(component: object) -> tuple[tuple[str, Any, Any], ...]:
@@ -77,7 +78,9 @@ def _restore_fields(component: object, saved: tuple[tuple[str, Any, Any], ...]) 
         object.__setattr__(component, name, value)  # frozen dataclasses too
         if contents is None:
             continue
-        if isinstance(value, (list, bytearray)):
+        if isinstance(value, np.ndarray):
+            value[...] = contents
+        elif isinstance(value, (list, bytearray)):
             value[:] = contents
         else:
             value.clear()
@@ -90,7 +93,7 @@ class WorldSnapshot:
     :meth:`restore` puts the world back: entities created since are deleted, deleted
     ones come back under their ids, and every component object (the same objects, so
     references held elsewhere stay valid) gets its attribute values back.  Containers
-    held in attributes (lists, dicts, sets) are restored one level deep; the objects
+    held in attributes (lists, dicts, sets, numpy arrays) are restored one level deep; the objects
     they hold, and controllers, are not copied.
     """
 

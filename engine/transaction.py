@@ -10,8 +10,8 @@ does not fail:
   (:meth:`engine.pixels.PixelStore.begin`); columns a step rewrites whole cost nothing;
 * the terrain -- an undo journal of the cells written (:meth:`engine.terrain.Terrain.begin`);
 * the ledger, the clock and the random generator's state -- a few numbers;
-* every attribute of the sandbox (rebinding), with lists, dicts and sets held in
-  them (the explosion queue, plugin queues) copied one level deep;
+* every attribute of the sandbox (rebinding), with lists, dicts, sets and numpy
+  arrays held in them (the explosion queue, plugin queues) copied one level deep;
 * the esper world -- every entity and its components' attribute values
   (:class:`engine.ecs.WorldSnapshot`), for the few game objects there are.
 
@@ -22,13 +22,15 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from pixel_terrain.engine.ecs import WorldSnapshot
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
     from pixel_terrain.engine.schedule import SystemSpec
 
-_CONTAINERS = (list, dict, set)
+_CONTAINERS = (list, dict, set, np.ndarray)
 
 
 class StepError(RuntimeError):
@@ -77,6 +79,9 @@ class StepCheckpoint:
         state.clear()
         state.update(self.attributes)
         for container, contents in self.containers:
+            if isinstance(container, np.ndarray):
+                container[...] = contents
+                continue
             container.clear()
             if isinstance(container, list):
                 container.extend(contents)

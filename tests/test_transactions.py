@@ -16,7 +16,7 @@ import esper
 import numpy as np
 import pytest
 
-from pixel_terrain.components import Bullet, Intent, Position, Sprayer
+from pixel_terrain.components import Arsenal, Bullet, Intent, Position, Sprayer, Velocity
 from pixel_terrain.engine import Phase, Sandbox, StepError, system
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.emitters import Emitter, emitters_plugin, events_plugin
@@ -49,6 +49,9 @@ def _vandal(sb: Sandbox) -> None:
     sb.new_attribute = "left behind"
     for entity, (position,) in entities_with(sb, Position):
         position.x += 2
+    for entity, (arsenal,) in entities_with(sb, Arsenal):
+        arsenal.weapons.append(999)  # a container inside a component
+        esper.remove_component(entity, Velocity)
     for entity, _ in entities_with(sb, Bullet):
         esper.delete_entity(entity, immediate=True)
     esper.create_entity(Position(1, 1), Emitter(3, 3))
