@@ -67,20 +67,26 @@ def test_the_limit_is_real_an_unbanded_whole_world_grid_does_not_fit():
 
 @pytest.mark.parametrize("kernels", ["vector", "scalar"])
 def test_banded_paint_and_carve_equal_one_band(monkeypatch, kernels):
-    """Band boundaries change nothing: tiny bands give the same state as one band."""
-    def run() -> str:
+    """Band boundaries change nothing: tiny bands give the same state as one band, and
+    painting slices gives the same state as the generic journaled write path."""
+    def run(generic: bool = False) -> str:
         with Sandbox(70, 50, seed=4, kernels=kernels, destruction_resolution=2) as sb:
+            if generic:
+                sb.terrain.begin()  # inside a transaction fill_rect goes through Terrain.write
             sb.paint_rect(3, 20, 60, 30, "dirt")
             sb.paint_rect(10, 25, 13, 7, "rock")
             sb.terrain.override_cells(np.arange(70 * 30, 70 * 31), stickiness=3.0)
             sb.paint_rect(0, 30, 70, 3, "sand")
             sb.explode(30.3, 30.7, 12.5)
             sb.paint_rect(40, 0, 9, 45, "air")
+            if generic:
+                sb.terrain.commit()
             sb.step(5)
             sb.terrain.check_consistency()
             return sb.state_hash()
 
     whole = run()
+    assert run(generic=True) == whole
     monkeypatch.setattr(terrain_module, "WRITE_CELLS", 7)
     monkeypatch.setattr(carve_module, "SCAN_CELLS", 5)
     assert run() == whole
