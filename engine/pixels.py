@@ -20,6 +20,7 @@ about to be overwritten whole (:meth:`PixelStore.fresh_column`) or compacted
 (:meth:`PixelStore.keep`) is written into the spare buffer with no copy at all, and
 appended rows need nothing saved.  The untouched original is the snapshot; after a
 commit it becomes the spare buffer for the next step, so a step allocates nothing.
+The price is memory: once stepped, the store holds up to two buffers per column.
 """
 
 from __future__ import annotations
@@ -103,8 +104,14 @@ class PixelStore:
         self._data[name] = spare
 
     # ------------------------------------------------------------ transactions
+    @property
+    def in_transaction(self) -> bool:
+        return self._tx_count is not None
+
     def begin(self) -> None:
         """Start remembering the store as it is now (see the module docstring)."""
+        if self._tx_count is not None:
+            raise RuntimeError("the pixel store is already in a transaction (a step inside a step?)")
         self._tx_count = self._count
         self._saved.clear()
 

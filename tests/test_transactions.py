@@ -58,14 +58,14 @@ def _vandal(sb: Sandbox) -> None:
     raise Boom("vandal strikes")
 
 
-def _make(phase: Phase) -> Sandbox:
+def _make(phase: Phase, kernels: str = "vector") -> Sandbox:
     failing = system(phase=phase, name="vandal")(_vandal)
 
     def vandal_plugin(sb: Sandbox) -> None:
         sb.vandal_armed = False
         sb.add_system(failing)
 
-    sb = Sandbox(120, 80, seed=3, plugins=[physics_plugin, game_plugin, emitters_plugin, events_plugin,
+    sb = Sandbox(120, 80, seed=3, kernels=kernels, plugins=[physics_plugin, game_plugin, emitters_plugin, events_plugin,
                                             vandal_plugin])
     sb.paint_rect(0, 60, 120, 20, "dirt")
     sb.terrain.override_cells(np.arange(120 * 62, 120 * 63), stickiness=5.0)
@@ -76,9 +76,10 @@ def _make(phase: Phase) -> Sandbox:
     return sb
 
 
+@pytest.mark.parametrize("kernels", ["vector", "scalar"])
 @pytest.mark.parametrize("phase", PHASES, ids=[p.name for p in PHASES])
-def test_a_system_failing_in_each_phase_leaves_the_sandbox_as_before_the_step(phase):
-    with _make(phase) as sb, _make(phase) as twin:
+def test_a_system_failing_in_each_phase_leaves_the_sandbox_as_before_the_step(phase, kernels):
+    with _make(phase, kernels) as sb, _make(phase, kernels) as twin:
         assert sb.state_hash() == twin.state_hash()
         assert len(sb.pixels) and entities_with(sb, Bullet)
         before = sb.state_hash()
@@ -179,3 +180,24 @@ def test_rolled_back_pixel_store_has_its_rows_and_grows_again(kernels):
         sb.step(5)
         assert sb.census().balanced
         assert all(math.isfinite(v) for v in sb.pixels.x)
+
+
+def test_a_step_inside_a_step_is_refused_not_silently_nested():
+    def nested(sb: Sandbox) -> None:
+        if sb.nest:
+            sb.step()
+
+    def plugin(sb: Sandbox) -> None:
+        sb.nest = False
+        sb.add_system(system(phase=Phase.INPUT, name="nested")(nested))
+
+    with Sandbox(40, 30, seed=1, plugins=[physics_plugin, plugin]) as sb:
+        sb.spray(5, 5, 100, 0, 20, "sand")
+        sb.step()
+        before = sb.state_hash()
+        sb.nest = True
+        with pytest.raises(StepError, match="already in a transaction"):
+            sb.step()
+        assert sb.state_hash() == before
+        sb.nest = False
+        sb.step()
