@@ -122,6 +122,14 @@ class WorldSnapshot:
                 _restore_fields(component, saved)
                 if current.get(kind) is not component:
                     esper.add_component(entity, component, type_alias=kind)
+        # Entities and their components back in their old order too: anything that
+        # iterates the world (a state hash, a save) sees exactly the old world.
+        for entity, components in self.entities.items():
+            current = table.pop(entity)
+            current_items = [(kind, current[kind]) for kind, _, _ in components]
+            current.clear()
+            current.update(current_items)
+            table[entity] = current
         esper._dead_entities.clear()
         esper._dead_entities.update(self.dead)
         esper._entity_count = itertools.count(self.next_id)

@@ -25,6 +25,13 @@ from pixel_terrain.systems.game import FixedController, entities_with, game_plug
 PHASES = [Phase.INPUT, Phase.INTEGRATE, Phase.COLLIDE, Phase.RESPOND, Phase.EXPLODE]
 
 
+def _world_listing(sb: Sandbox) -> list[tuple[int, list[str]]]:
+    """Every entity in esper's iteration order with its components' reprs, in order."""
+    with sb.world():
+        return [(entity, [repr(c) for c in esper.components_for_entity(entity)])
+                for entity in esper.get_entities()]
+
+
 class Boom(RuntimeError):
     pass
 
@@ -85,6 +92,7 @@ def test_a_system_failing_in_each_phase_leaves_the_sandbox_as_before_the_step(ph
         before = sb.state_hash()
         census = sb.census()
         steps = sb.clock.steps
+        world = _world_listing(sb)
         sb.vandal_armed = True
         with pytest.raises(StepError, match=r"system 'vandal' \(" + phase.name + r" phase\) failed in step 12") \
                 as raised:
@@ -96,6 +104,7 @@ def test_a_system_failing_in_each_phase_leaves_the_sandbox_as_before_the_step(ph
         assert sb.census() == census and sb.census().balanced
         assert sb.clock.steps == steps
         assert not hasattr(sb, "new_attribute")
+        assert _world_listing(sb) == world  # same entities, components, values and order
         sb.terrain.check_consistency()
         # A retry fails the same way and changes nothing either (no pixel moves twice).
         with pytest.raises(StepError):
