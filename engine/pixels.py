@@ -180,10 +180,13 @@ class PixelStore:
         if kept == self._count:
             return
         for name in self._data:
-            compacted = self._data[name][:self._count][mask]
+            rows = self._data[name][:self._count]
             if self._tx_count is not None and name not in self._saved:
-                self._swap(name, copy=False)  # compact into the spare: no copy-on-write copy
-            self._data[name][:kept] = compacted
+                # Compact straight into the spare buffer: the original stays the snapshot.
+                self._swap(name, copy=False)
+                np.compress(mask, rows, out=self._data[name][:kept])
+            else:
+                self._data[name][:kept] = rows[mask]
         self._count = kept
 
     def clear(self) -> None:
