@@ -170,3 +170,10 @@ def test_a_world_above_the_cell_limit_is_a_scene_error_up_front(tmp_path):
     path = _write(tmp_path, 'effects = ["stick"]\n[world]\nwidth = 32768\nheight = 32768\n')
     with pytest.raises(SceneError, match=f"\\[world\\] width: width \\* height must be at most {MAX_WORLD_CELLS:,}"):
         load_scene(path)
+
+
+def test_png_terrain_of_air_is_refused_because_its_solid_pixels_are_matter(tmp_path):
+    path = _write(tmp_path, 'effects = ["stick"]\n[world]\nwidth = 8\nheight = 8\n'
+                            '[terrain]\nsource = "png"\npath = "map.png"\nmaterial = "air"\n')
+    with pytest.raises(SceneError, match=r"\[terrain\] material: must be a solid material"):
+        load_scene(path)

@@ -308,6 +308,12 @@ def _load_terrain(sb: "Sandbox", path: Path, table: dict[str, Any], width: int, 
     air = reader.get("air_colour", list)
     material = reader.get("material", str, "dirt")
     reader.check_unknown()
+    try:
+        material_id = sb.materials.resolve(material, "material")
+    except ValueError as error:
+        raise reader.fail("material", str(error)) from None
+    if material_id == 0:  # the image's solid pixels are matter created
+        raise reader.fail("material", "must be a solid material (the image's solid pixels), got 'air'")
     base = path.parent
     try:
         terrain = Terrain.from_png(base / image, sb.materials, mask=None if mask is None else base / mask,
