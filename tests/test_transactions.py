@@ -15,6 +15,8 @@ import math
 import esper
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pixel_terrain.components import Arsenal, Bullet, Intent, Position, Sprayer, Velocity
 from pixel_terrain.engine import Phase, Sandbox, StepError, system
@@ -210,3 +212,22 @@ def test_a_step_inside_a_step_is_refused_not_silently_nested():
         assert sb.state_hash() == before
         sb.nest = False
         sb.step()
+
+
+@settings(max_examples=12, deadline=None)
+@given(phase=st.sampled_from(PHASES), fail_after=st.integers(0, 4), extra=st.integers(0, 3),
+       kernels=st.sampled_from(["vector", "scalar"]))
+def test_any_failing_step_is_undone_and_the_run_continues_as_if_it_never_happened(phase, fail_after, extra,
+                                                                                  kernels):
+    with _make(phase, kernels) as sb, _make(phase, kernels) as twin:
+        sb.fail_at = 12 + fail_after
+        with pytest.raises(StepError):
+            sb.step(fail_after + 1 + extra)
+        assert sb.clock.steps == 12 + fail_after
+        twin.step(fail_after)
+        assert sb.state_hash() == twin.state_hash()
+        sb.fail_at = None
+        sb.step(extra + 2)
+        twin.step(extra + 2)
+        assert sb.state_hash() == twin.state_hash() and sb.census().balanced
+        sb.terrain.check_consistency()
