@@ -6,8 +6,9 @@ and the error comes out as :class:`StepError` naming the system (the original
 exception is its ``__cause__``).  What is restored, and what it costs a step that
 does not fail:
 
-* the pixel store -- copy-on-write per column into reused spare buffers
-  (:meth:`engine.pixels.PixelStore.begin`); columns a step rewrites whole cost nothing;
+* the pixel store -- copy-on-write per column into a second buffer kept beside each
+  column (:meth:`engine.pixels.PixelStore.begin`); columns a step rewrites whole copy
+  nothing (about 7-9 % of a pixel-heavy step, from writing out of place);
 * the terrain -- an undo journal of the cells written (:meth:`engine.terrain.Terrain.begin`);
 * the ledger, the clock and the random generator's state -- a few numbers;
 * every attribute of the sandbox (rebinding), with lists, dicts, sets and numpy
