@@ -8,7 +8,10 @@ fields, or a PNG with an optional mask and property mask), simulation parameters
 extra weapon and material plugins, and entities: players, emitters, scripted
 explosions and painted rectangles.
 
-Every mistake is a ``ValueError`` that names the file, the key and the valid choices.
+Every mistake is a :class:`SceneError` (a ``ValueError``) that names the file, the key
+and the valid choices: values of the wrong type, out of range or naming nothing known,
+arrays whose items are not tables, files that are not UTF-8 TOML, and materials that
+create matter (emitters) given as air.
 The format is documented in README.md ("Scenes") and by the shipped scene files beside this module.
 """
 
@@ -139,11 +142,22 @@ class _Reader:
     def strings(self, key: str, choices: tuple[str, ...]) -> list[str]:
         values = self.get(key, list, [])
         for value in values:
+            if not isinstance(value, str):
+                raise self.fail(key, f"expected a list of names, got {value!r} in it; valid choices: {sorted(choices)}")
             if value not in choices:
                 raise self.fail(key, f"unknown {value!r}; valid choices: {sorted(choices)}")
         if len(set(values)) != len(values):
             raise self.fail(key, f"lists a name twice: {values}")
         return values
+
+    def tables(self, key: str) -> list[dict[str, Any]]:
+        """An array of tables (``[[key]]``): each item must be a table."""
+        items = self.get(key, list, [])
+        for i, item in enumerate(items):
+            if not isinstance(item, dict):
+                raise SceneError(f"{self.path}: [[{key}]] #{i + 1}: expected a table "
+                                 f"([[{key}]] with keys), got {item!r}")
+        return items
 
     def check_unknown(self) -> None:
         unknown = sorted(set(self.table) - self.used)
@@ -197,6 +211,11 @@ def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int,
     height = world.get("height", int, 512, low=1, high=1 << 15)
     seed = world.get("seed", int, 0, low=0)
     world.check_unknown()
+    from pixel_terrain.engine.terrain import check_size
+    try:
+        check_size(width, height)
+    except ValueError as error:
+        raise world.fail("width", str(error)) from None
     sim = _Reader(path, data.get("simulation", {}) if isinstance(data.get("simulation", {}), dict) else {},
                   "[simulation] ")
     has_gravity = isinstance(effects_listed, list) and "gravity" in effects_listed
@@ -281,6 +300,12 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector", plugins: An
         _load_terrain(sb, path, data.get("terrain", {}), width, height)
         _place_entities(sb, path, data, effects)
         sb.schedule  # build now: an ambiguous or broken pipeline fails here, naming the systems
+    except SceneError:
+        sb.close()
+        raise
+    except ValueError as error:  # anything the engine refused names the file at least
+        sb.close()
+        raise SceneError(f"{path}: {error}") from None
     except Exception:
         sb.close()
         raise
@@ -303,7 +328,7 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
     for table in ("world", "terrain", "simulation"):
         top.get(table, dict, {})
     for array in ("players", "emitters", "events", "rects"):
-        top.get(array, list, [])
+        top.tables(array)
     top.get("plugins", list, [])
     table = _effect_table(sb)
     requested = top.strings("effects", tuple(table))
@@ -405,7 +430,10 @@ def _load_terrain(sb: "Sandbox", path: Path, table: dict[str, Any], width: int, 
             world_params = WorldParams(**params)
         except ValueError as error:
             raise SceneError(f"{path}: [terrain] {error}") from None
-        grid = generate_world(width, height, seed=world_seed, params=world_params)
+        try:
+            grid = generate_world(width, height, seed=world_seed, params=world_params)
+        except ValueError as error:
+            raise SceneError(f"{path}: [terrain] {error}") from None
         sb.load_terrain(Terrain.from_material_grid(grid, sb.materials))
         return
     image = reader.get("path", str)
@@ -415,6 +443,12 @@ def _load_terrain(sb: "Sandbox", path: Path, table: dict[str, Any], width: int, 
     air = reader.get("air_colour", list)
     material = reader.get("material", str, "dirt")
     reader.check_unknown()
+    try:
+        material_id = sb.materials.resolve(material, "material")
+    except ValueError as error:
+        raise reader.fail("material", str(error)) from None
+    if material_id == 0:  # the image's solid pixels are matter created
+        raise reader.fail("material", "must be a solid material (the image's solid pixels), got 'air'")
     base = path.parent
     try:
         terrain = Terrain.from_png(base / image, sb.materials, mask=None if mask is None else base / mask,
@@ -430,14 +464,16 @@ def _load_terrain(sb: "Sandbox", path: Path, table: dict[str, Any], width: int, 
 def _place_entities(sb: "Sandbox", path: Path, data: dict[str, Any], effects: list[str]) -> None:
     for i, rect in enumerate(data.get("rects", [])):
         r = _Reader(path, rect, f"[[rects]] #{i + 1} ")
-        x, y = r.get("x", int, 0), r.get("y", int, 0)
+        x = r.get("x", int, 0, low=-(1 << 40), high=1 << 40)
+        y = r.get("y", int, 0, low=-(1 << 40), high=1 << 40)
         w, h = r.get("w", int, 1, low=1), r.get("h", int, 1, low=1)
         material = r.get("material", str, "dirt")
         r.check_unknown()
         try:
-            sb.paint_rect(x, y, w, h, material)
+            sb.materials.resolve(material, "material")
         except ValueError as error:
             raise r.fail("material", str(error)) from None
+        sb.paint_rect(x, y, w, h, material)
     if "players" in effects:
         from pixel_terrain.systems.game import spawn_player
         for i, player in enumerate(data.get("players", [])):
@@ -461,9 +497,11 @@ def _place_entities(sb: "Sandbox", path: Path, data: dict[str, Any], effects: li
                 material=r.get("material", str, "sand"))
             r.check_unknown()
             try:
-                sb.materials.resolve(values["material"], "material")
+                material_id = sb.materials.resolve(values["material"], "material")
             except ValueError as error:
                 raise r.fail("material", str(error)) from None
+            if material_id == 0:
+                raise r.fail("material", "must be a solid material (an emitter creates matter), got 'air'")
             with sb.world():
                 import esper
                 esper.create_entity(Emitter(**values))
