@@ -110,10 +110,35 @@ CATALOGUE: list[tuple[str, str, str, Callable[[Path], Callable[[], object]]]] = 
      lambda tmp: lambda: Sandbox.load(str(_bytes_file(tmp, "x.save", b"")))),
     ("save file truncated or foreign", "SaveError", "not a save file",
      lambda tmp: lambda: Sandbox.load(str(_bytes_file(tmp, "x.save", b"PK\x03\x04 garbage")))),
+    ("save naming a plugin no registry knows (`sys:exit`)", "SaveError", "'sys:exit' is not a known plugin",
+     lambda tmp: lambda: Sandbox.load(_edited_save(tmp, lambda h, a: h.update(plugins=[["sys:exit", {}]])))),
+    ("save with a NaN pixel position", "SaveError", "pixels_x holds non-finite values",
+     lambda tmp: lambda: Sandbox.load(_edited_save(tmp, lambda h, a: a["pixels_x"].__setitem__(0, float("nan"))))),
+    ("save whose ledger does not balance", "SaveError", "ledger does not balance",
+     lambda tmp: lambda: Sandbox.load(_edited_save(tmp, lambda h, a: h["ledger"].__setitem__(0, 10**6)))),
     ("replay file truncated or foreign", "SaveError", "not a replay file",
      lambda tmp: lambda: __import__("systems.replay", fromlist=["Replay"]).Replay.read(
          _bytes_file(tmp, "x.replay", b"hello"))),
 ]
+
+
+def _edited_save(tmp, edit):
+    """A small valid save, decoded, changed by ``edit(header, arrays)`` and written again."""
+    import io
+    import json
+
+    from pixel_terrain.engine.persist import read_bytes
+    with Sandbox(8, 8) as sb:
+        sb.paint_rect(0, 6, 8, 2, "dirt")
+        sb.spray(2, 1, 10, 0, 3, "sand")
+        sb.save(tmp / "good.save")
+    header, arrays = read_bytes((tmp / "good.save").read_bytes(), "good")
+    arrays = {k: v.copy() for k, v in arrays.items()}
+    edit(header, arrays)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8), **arrays)
+    (tmp / "edited.save").write_bytes(buffer.getvalue())
+    return str(tmp / "edited.save")
 
 
 @pytest.mark.parametrize("what, error, fragment, provoke", CATALOGUE, ids=[row[0] for row in CATALOGUE])
