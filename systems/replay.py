@@ -127,8 +127,8 @@ class Replay:
             with zipfile.ZipFile(path) as archive:
                 start = archive.read("start.save")
                 data = json.loads(archive.read("replay.json").decode("utf-8"))
-        except (OSError, zipfile.BadZipFile, KeyError, UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise SaveError(f"{path}: not a replay file (or truncated): {error}") from None
+        except Exception as error:  # zipfile, zlib, JSON, MemoryError: every decoder failure is "corrupt"
+            raise SaveError(f"{path}: not a replay file (or truncated): {type(error).__name__}: {error}") from None
         if not isinstance(data, dict) or data.get("format") != FORMAT or data.get("version") != VERSION:
             raise SaveError(f"{path}: not a {FORMAT} version {VERSION} file")
         try:
@@ -136,7 +136,7 @@ class Replay:
             replay = cls(start, [int(e) for e in data["controlled"]], [int(n) for n in data["frames"]],
                          [None if t is None else float(t) for t in data["elapsed"]],
                          [str(h) for h in data["hashes"]], intents)
-        except (KeyError, TypeError, ValueError) as error:
+        except Exception as error:
             raise SaveError(f"{path}: corrupt replay: {error!r}") from None
         if not len(replay.frames) == len(replay.hashes) == len(replay.elapsed):
             raise SaveError(f"{path}: corrupt replay: {len(replay.frames)} frames but {len(replay.hashes)} hashes")
@@ -154,6 +154,10 @@ class Replay:
             path.write_bytes(self.start)
             sb = Sandbox.load(path, plugins=plugins)
         with sb.world():
+            missing = [entity for entity in self.controlled if not esper.entity_exists(entity)]
+            if missing:
+                sb.close()
+                raise SaveError(f"corrupt replay: controlled entities {missing} are not in its start")
             for entity in self.controlled:
                 esper.add_component(entity, Controlled(ReplaySource(self.intents)))
         return sb

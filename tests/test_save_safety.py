@@ -236,3 +236,44 @@ def test_the_hash_covers_the_whole_scene_definition(tmp_path):
                  else text + '\ndescription = "edited"\n', encoding="utf-8")
     with load_scene(a) as first, load_scene(b) as second:
         assert first.state_hash() != second.state_hash()
+
+
+def test_every_single_byte_flip_of_a_replay_is_refused_caught_or_identical(tmp_path):
+    from pixel_terrain.components import Intent
+    from pixel_terrain.systems.game import ScriptedController, game_plugin, spawn_player
+    from pixel_terrain.systems.replay import Replay, ReplayMismatch, ReplayRecorder
+
+    with Sandbox(12, 10, seed=1, plugins=[physics_plugin, game_plugin]) as sb:
+        sb.paint_rect(0, 8, 12, 2, "dirt")
+        spawn_player(sb, 4, 3, ScriptedController(lambda step: Intent(move=1, spray=step == 1)))
+        recorder = ReplayRecorder(sb)
+        for _ in range(2):
+            sb.step()
+            recorder.frame()
+        recorder.write(tmp_path / "tiny.replay")
+        expected = recorder.hashes
+    good = (tmp_path / "tiny.replay").read_bytes()
+    import tempfile
+    shm = Path("/dev/shm")  # memory-backed where there is one: thousands of tiny writes
+    folder = Path(tempfile.mkdtemp(dir=shm if shm.is_dir() else tmp_path))
+    flipped = folder / "flipped.replay"
+    refused = 0
+    for index in range(len(good)):
+        data = bytearray(good)
+        data[index] ^= 0xFF
+        flipped.write_bytes(bytes(data))
+        try:
+            replay = Replay.read(flipped)
+            copy = replay.sandbox()
+        except SaveError:
+            refused += 1
+            continue
+        with copy:
+            try:  # what it holds either replays exactly or is caught at the first wrong frame
+                replay.play(copy)
+            except ReplayMismatch:
+                continue
+            assert replay.hashes == expected, f"flipping byte {index} changed the recorded hashes unseen"
+    flipped.unlink(missing_ok=True)
+    folder.rmdir()
+    assert refused > len(good) // 2
