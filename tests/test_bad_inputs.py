@@ -7,8 +7,10 @@ facade rows check that through ``state_hash``.
 
 from __future__ import annotations
 
+import json
 import re
 import textwrap
+import zipfile
 from pathlib import Path
 from typing import Callable
 
@@ -16,16 +18,49 @@ import numpy as np
 import pytest
 
 from pixel_terrain.systems.scenes import load_scene
-from pixel_terrain.engine import Sandbox
+from pixel_terrain.components import Intent, Weapon
+from pixel_terrain.engine import Sandbox, StepError
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.game import FixedController, game_plugin, spawn_player
+from pixel_terrain.systems.replay import Replay
 from pixel_terrain.engine.imagemap import write_png
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _scene(tmp: Path, text: str) -> Callable[[], object]:
+def _scene(tmp: Path, text: str | bytes) -> Callable[[], object]:
     path = tmp / "bad.toml"
-    path.write_text(textwrap.dedent(text))
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(textwrap.dedent(text))
     return lambda: load_scene(str(path))
+
+
+def _game(call: Callable[[Sandbox], object]) -> Callable[[], object]:
+    """A sandbox with the game layer and a player whose controller sprays glue, which
+    this world (no material plugins) lacks; ``call`` must leave the state unchanged."""
+    def run() -> object:
+        with Sandbox(40, 30, seed=1, plugins=[physics_plugin, game_plugin]) as sb:
+            sb.paint_rect(0, 20, 40, 10, "dirt")
+            spawn_player(sb, 10, 10, FixedController(Intent(aim_x=30, aim_y=25, spray=True,
+                                                            spray_material="glue")))
+            before = sb.state_hash()
+            try:
+                return call(sb)
+            finally:
+                assert sb.state_hash() == before, "a failed step changed the sandbox"
+    return run
+
+
+def _replay_file(tmp: Path, **fields: object) -> Path:
+    body = {"format": "pixel-terrain-replay", "version": 1, "controlled": [], "frames": [],
+            "elapsed": [], "hashes": [], "intents": [], **fields}
+    path = tmp / "edited.replay"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("start.save", b"")
+        archive.writestr("replay.json", json.dumps(body))
+    return path
 
 
 def _png(tmp: Path, name: str, shape: tuple[int, ...]) -> Path:
@@ -116,9 +151,35 @@ CATALOGUE: list[tuple[str, str, str, Callable[[Path], Callable[[], object]]]] = 
      lambda tmp: lambda: Sandbox.load(_edited_save(tmp, lambda h, a: a["pixels_x"].__setitem__(0, float("nan"))))),
     ("save whose ledger does not balance", "SaveError", "ledger does not balance",
      lambda tmp: lambda: Sandbox.load(_edited_save(tmp, lambda h, a: h["ledger"].__setitem__(0, 10**6)))),
-    ("replay file truncated or foreign", "SaveError", "not a replay file",
-     lambda tmp: lambda: __import__("systems.replay", fromlist=["Replay"]).Replay.read(
-         _bytes_file(tmp, "x.replay", b"hello"))),
+    ("replay file truncated or foreign", "ReplayError", "not a replay file",
+     lambda tmp: lambda: Replay.read(_bytes_file(tmp, "x.replay", b"hello"))),
+    ("replay field of the wrong type or out of range", "ReplayError", "corrupt replay: ValueError: frames must be a list",
+     lambda tmp: lambda: Replay.read(_replay_file(tmp, frames="many"))),
+    ("world above 2^26 cells (8192x8192)", "ValueError", "width * height must be at most 67,108,864 cells",
+     lambda tmp: lambda: Sandbox(8192, 8193)),
+    ("dt beyond float range (10**400)", "ValueError", "dt must be a finite number of seconds in (0, 1]",
+     lambda tmp: lambda: Sandbox(10, 10, dt=10 ** 400)),
+    ("terrain query at a fractional, infinite or non-number cell", "ValueError",
+     "x must be an integer cell coordinate",
+     lambda tmp: _facade(lambda sb: sb.terrain.is_solid(1.5, 5))),
+    ("terrain normals at cells beyond ±2^40", "ValueError", "xs must be integer cell coordinates in -2**40..2**40",
+     lambda tmp: _facade(lambda sb: sb.terrain.normals([1e30], [5]))),
+    ("intent with a NaN or huge aim", "ValueError", "Intent.aim_x must be a finite number in -1e+09..1e+09",
+     lambda tmp: lambda: Intent(aim_x=float("nan"))),
+    ("weapon or sprayer with interval 0 (would fire forever)", "ValueError",
+     "Weapon.fire_interval must be a finite number in (0, 1e+06]",
+     lambda tmp: lambda: Weapon(fire_interval=0.0)),
+    ("a system raising mid-step (intent sprays a material the world lacks)", "StepError",
+     "system 'read_intents' (INPUT phase) failed in step 0: ValueError: intent.spray_material must be one of",
+     lambda tmp: _game(lambda sb: sb.step())),
+    ("scene: an array item that is not a table", "SceneError", "[[rects]] #1: expected a table",
+     lambda tmp: _scene(tmp, 'effects = ["stick"]\nrects = [1, 2]')),
+    ("scene: not UTF-8", "SceneError", "not UTF-8",
+     lambda tmp: _scene(tmp, b'effects = ["stick"]\nname = "caf\xe9"')),
+    ("scene: emitter of air", "SceneError", "material: must be a solid material (an emitter creates matter)",
+     lambda tmp: _scene(tmp, 'effects = ["emitters"]\n[[emitters]]\nmaterial = "air"')),
+    ("scene: world above 2^26 cells", "SceneError", "[world] width: width * height must be at most",
+     lambda tmp: _scene(tmp, 'effects = ["stick"]\n[world]\nwidth = 32768\nheight = 32768')),
 ]
 
 
@@ -143,7 +204,9 @@ def _edited_save(tmp, edit):
 
 @pytest.mark.parametrize("what, error, fragment, provoke", CATALOGUE, ids=[row[0] for row in CATALOGUE])
 def test_each_bad_input_gets_its_error(tmp_path, what, error, fragment, provoke):
-    with pytest.raises(ValueError) as raised:
+    # A StepError (a RuntimeError) is the one non-ValueError: the step's arguments were
+    # fine, a system failed -- and the step was undone.
+    with pytest.raises((ValueError, StepError)) as raised:
         provoke(tmp_path)()
     assert type(raised.value).__name__ == error
     assert fragment in str(raised.value)
