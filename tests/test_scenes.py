@@ -166,3 +166,40 @@ def test_png_scene_loads_its_image_relative_to_the_file(tmp_path):
     """)
     with pytest.raises(SceneError, match="50x40"):
         load_scene(str(bad))
+
+
+# ------------------------------------------------------------ open lists (issue 10)
+def _write_scene(tmp_path, text, name="open.toml"):
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_a_scene_loads_a_plugin_file_beside_it_and_accepts_what_it_adds(tmp_path):
+    from pixel_terrain.systems.scenes import SceneError
+    (tmp_path / "goo.py").write_text(
+        "from pixel_terrain.engine.materials import pack_bgra\n"
+        "def register(sb):\n"
+        "    sb.materials.add('goo', (pack_bgra(10, 200, 10),), stickiness=50.0)\n", encoding="utf-8")
+    path = _write_scene(tmp_path, 'plugins = ["./goo.py"]\neffects = ["stick"]\nmaterials = ["goo"]\n'
+                                  '[terrain]\nsource = "empty"\n[[rects]]\nx = 0\ny = 10\nw = 8\nh = 2\n'
+                                  'material = "goo"\n[world]\nwidth = 16\nheight = 16\n')
+    with load_scene(path) as sb:
+        assert "goo" in sb.materials and sb.census().static == 16
+    missing = _write_scene(tmp_path, 'plugins = ["./nothing.py"]\neffects = ["stick"]\n', "missing.toml")
+    with pytest.raises(SceneError, match="plugins: './nothing.py'"):
+        load_scene(missing)
+    unknown = _write_scene(tmp_path, 'effects = ["stick"]\nmaterials = ["unobtainium"]\n', "unknown.toml")
+    with pytest.raises(SceneError, match="materials: unknown 'unobtainium'"):
+        load_scene(unknown)
+
+
+def test_an_effect_name_cannot_be_registered_twice():
+    from pixel_terrain.engine import Sandbox
+    from pixel_terrain.systems.scenes import register_effect
+    with Sandbox(8, 8) as sb:
+        register_effect(sb, "breeze")
+        with pytest.raises(ValueError, match="already registered"):
+            register_effect(sb, "breeze")
+        with pytest.raises(ValueError, match="already registered"):
+            register_effect(sb, "gravity")
