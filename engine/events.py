@@ -85,6 +85,16 @@ class EventQueue:
     def __len__(self) -> int:
         return len(self._events)
 
+    def snapshot(self) -> tuple[Any, ...]:
+        """The queue's contents, for :meth:`restore_snapshot` (a failed step is undone)."""
+        return (list(self._events), self._next, dict(self._cursors), self._step, set(self.kinds))
+
+    def restore_snapshot(self, snapshot: tuple[Any, ...]) -> None:
+        events, self._next, cursors, self._step, kinds = snapshot
+        self._events = list(events)
+        self._cursors = dict(cursors)
+        self.kinds = set(kinds)
+
     # ------------------------------------------------------------ codec
     def encode(self) -> dict[str, Any]:
         return {"next": self._next, "step": self._step,

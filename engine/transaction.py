@@ -12,9 +12,9 @@ does not fail:
 * the terrain -- an undo journal of the cells written (:meth:`engine.terrain.Terrain.begin`);
 * the ledger, the clock and the random generator's state -- a few numbers;
 * every attribute of the sandbox (rebinding), with lists, dicts, sets and numpy
-  arrays held in them copied one level deep;
-* every registered resource (the explosion queue, plugin state) likewise, and the
-  event queue by its encoding;
+  arrays held in them (the explosion queue, plugin queues) copied one level deep;
+* every registered resource (containers copied one level deep, the event queue by
+  its own snapshot);
 * the esper world -- every entity and its components' attribute values
   (:class:`engine.ecs.WorldSnapshot`), for the few game objects there are.
 
@@ -57,7 +57,7 @@ class StepCheckpoint:
     Make it inside the sandbox's esper world (``with sandbox.world():``).
     """
 
-    __slots__ = ("sandbox", "ledger", "clock", "rng", "attributes", "containers", "resources", "world")
+    __slots__ = ("sandbox", "ledger", "clock", "rng", "attributes", "containers", "world", "resources")
 
     def __init__(self, sandbox: "Sandbox") -> None:
         self.sandbox = sandbox
@@ -70,19 +70,10 @@ class StepCheckpoint:
         self.attributes = dict(vars(sandbox))
         self.containers = [(value, value.copy()) for value in self.attributes.values()
                            if isinstance(value, _CONTAINERS)]
-        # Registered resources: their values (rebinding), containers one level deep, and
-        # objects that encode and restore themselves (the event queue) by their encoding.
-        self.resources = []
-        for res in sandbox.resource_entries():
-            value = res.value
-            if isinstance(value, _CONTAINERS):
-                saved = value.copy()
-            elif callable(getattr(value, "encode", None)) and callable(getattr(value, "restore", None)):
-                saved = value.encode()
-            else:
-                saved = None
-            self.resources.append((res, value, saved))
         self.world = WorldSnapshot()
+        # registered resources: their values, containers copied one level deep, and the
+        # event queue through its own snapshot
+        self.resources = [(res, res.value, _snapshot(res.value)) for res in sandbox.resource_entries()]
 
     def commit(self) -> None:
         self.sandbox.pixels.commit()
@@ -102,23 +93,36 @@ class StepCheckpoint:
                 container.extend(contents)
             else:
                 container.update(contents)
-        for res, value, saved in self.resources:
-            res.value = value
-            if saved is None:
-                continue
-            if isinstance(value, np.ndarray):
-                value[...] = saved
-            elif isinstance(value, list):
-                value[:] = saved
-            elif isinstance(value, (dict, set)):
-                value.clear()
-                value.update(saved)
-            else:
-                value.restore(saved)
         sandbox.pixels.rollback()
         sandbox.terrain.rollback()
         ledger, clock = sandbox.ledger, sandbox.clock
         ledger.created, ledger.destroyed, ledger.escaped = self.ledger
         clock.steps, clock.leftover, clock.dropped_seconds = self.clock
         sandbox.rng.bit_generator.state = self.rng
+        for res, value, snapshot in self.resources:
+            res.value = value
+            _restore(value, snapshot)
         self.world.restore()
+
+
+def _snapshot(value: Any) -> Any:
+    if hasattr(value, "snapshot") and hasattr(value, "restore_snapshot"):
+        return value.snapshot()
+    if isinstance(value, _CONTAINERS):
+        return value.copy()
+    return None
+
+
+def _restore(value: Any, snapshot: Any) -> None:
+    if snapshot is None:
+        return
+    if hasattr(value, "restore_snapshot"):
+        value.restore_snapshot(snapshot)
+    elif isinstance(value, np.ndarray):
+        value[...] = snapshot
+    else:
+        value.clear()
+        if isinstance(value, list):
+            value.extend(snapshot)
+        else:
+            value.update(snapshot)

@@ -259,3 +259,27 @@ def test_every_shipped_plugin_is_in_the_entry_point_registry():
         assert registry.resolve(name) is plugin
     with pytest.raises(registry.UnknownPlugin):
         registry.resolve("sys:exit")
+
+
+def test_a_failed_step_undoes_the_resources_and_events_it_touched():
+    from pixel_terrain.engine.transaction import StepError
+
+    @system(phase=Phase.COLLIDE, writes=("tally",), emits=("ping",))
+    def tally_then_fail(sb):
+        sb.resource("tally").append(sb.clock.steps)
+        sb.events.emit("ping", {"n": 1})
+        sb.queue_explosion(4.0, 4.0, 2.0)
+        if sb.clock.steps == 2:
+            raise RuntimeError("boom")
+
+    def plugin(sb):
+        sb.events.declare("ping")
+        sb.add_resource("tally", [])
+        sb.add_system(tally_then_fail)
+
+    with Sandbox(16, 16, plugins=[physics_plugin, plugin]) as sb:
+        sb.step(2)
+        before = (sb.state_hash(), list(sb.resource("tally")), len(sb.events), list(sb.explosions))
+        with pytest.raises(StepError, match="tally_then_fail"):
+            sb.step()
+        assert (sb.state_hash(), list(sb.resource("tally")), len(sb.events), list(sb.explosions)) == before

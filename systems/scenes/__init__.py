@@ -284,7 +284,7 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector", plugins: An
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as error:
-        raise SceneError(f"{path}: not UTF-8 text: {error}") from None
+        raise SceneError(f"{path}: not UTF-8 text (byte {error.start}): a scene is a UTF-8 TOML file") from None
     data = _parse(text, path)
     top = _Reader(path, data, "")
     listed = top.get("plugins", list, [])
@@ -294,7 +294,12 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector", plugins: An
     outside = [import_plugin(entry, path) for entry in listed]
     width, height, options = _scene_options(path, data, kernels)
     config = {"text": text, "origin": str(path.resolve())}
-    sb = Sandbox(width, height, plugins=[*plugins, *outside, (scene_plugin, config)], **options)
+    try:
+        sb = Sandbox(width, height, plugins=[*plugins, *outside, (scene_plugin, config)], **options)
+    except SceneError:
+        raise
+    except ValueError as error:
+        raise SceneError(f"{path}: {error}") from None
     try:
         effects = list(sb.effects)
         _load_terrain(sb, path, data.get("terrain", {}), width, height)
