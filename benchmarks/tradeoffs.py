@@ -304,12 +304,12 @@ class ThrowResult:
 
 
 def _throw_sandbox(dt: float, x0: np.ndarray, vx: np.ndarray, vy: np.ndarray,
-                   probe: TrajectoryProbe | None) -> Sandbox:
+                   probe: TrajectoryProbe | None, integrator: str = "exact") -> Sandbox:
     plugins: list[object] = [physics_plugin, glue]
     if probe is not None:
         plugins.append(probe.register)
     width, height = THROW_WORLD
-    sb = Sandbox(width, height, seed=1, dt=dt, gravity=GRAVITY, plugins=plugins)
+    sb = Sandbox(width, height, seed=1, dt=dt, gravity=GRAVITY, plugins=plugins, integrator=integrator)
     sb.paint_rect(0, THROW_GROUND, width, height - THROW_GROUND, "dirt")
     for x, a, b in zip(x0.tolist(), vx.tolist(), vy.tolist()):
         sb.spray(x, THROW_HEIGHT, a, b, 1, "glue")
@@ -317,11 +317,11 @@ def _throw_sandbox(dt: float, x0: np.ndarray, vx: np.ndarray, vy: np.ndarray,
 
 
 def throw_run(dt: float, throws: tuple[np.ndarray, np.ndarray, np.ndarray], *, probe: bool = True,
-              max_seconds: float = 4.0) -> ThrowResult:
+              max_seconds: float = 4.0, integrator: str = "exact") -> ThrowResult:
     """Throw one glue pixel per ``(x0, vx, vy)`` over flat ground and fly them until all land."""
     x0, vx, vy = throws
     tracker = TrajectoryProbe(x0, vx, vy) if probe else None
-    with _throw_sandbox(dt, x0, vx, vy, tracker) as sb:
+    with _throw_sandbox(dt, x0, vx, vy, tracker, integrator) as sb:
         imbalance = abs(sb.census().imbalance)
         cap = math.ceil(max_seconds / dt)
         steps = particle_steps = 0

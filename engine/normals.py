@@ -1,7 +1,12 @@
 """Surface normals from the terrain around a point (the seed's Step 1).
 
-Sum the offsets of the solid cells in the ``(2r+1)²`` window around the point,
-reverse and normalise: the normal points away from the mass of solid nearby.
+Sum the offsets of the solid cells in a window around the point, reverse and
+normalise: the normal points away from the mass of solid nearby.  The window is
+``window="square"`` (the seed's ``(2r+1)²`` cells) or ``"round"`` (the cells within
+``r + 0.5`` of the point, i.e. ``ox² + oy² <= r² + r``).  A square window weighs the
+diagonals more than the axes and biases slopes between them (measured: up to 6.6°
+off on a 30° slope); the round one is nearly isotropic (see the README's
+"The rules, exactly" for the measured errors).
 
 The seed divides by the length of that sum, which is zero when the window is
 uniform (all solid or all air), holds an isolated pixel, or is symmetric (a
@@ -21,6 +26,8 @@ import math
 import numpy as np
 
 DEFAULT_NORMAL_RADIUS = 3
+NORMAL_WINDOWS = ("round", "square")
+DEFAULT_NORMAL_WINDOW = "round"
 MAX_NORMAL_RADIUS = 16
 FALLBACK_NORMAL = (0.0, -1.0)
 
@@ -32,13 +39,23 @@ def check_radius(radius: int, name: str = "radius") -> int:
     return int(radius)
 
 
+def check_window(window: str, name: str = "window") -> str:
+    if window not in NORMAL_WINDOWS:
+        raise ValueError(f"{name} must be one of {NORMAL_WINDOWS}, got {window!r}")
+    return window
+
+
 def normal_scalar(material: np.ndarray, width: int, height: int, x: int, y: int,
-                  radius: int = DEFAULT_NORMAL_RADIUS) -> tuple[float, float, bool]:
+                  radius: int = DEFAULT_NORMAL_RADIUS,
+                  window: str = DEFAULT_NORMAL_WINDOW) -> tuple[float, float, bool]:
     """``(nx, ny, degenerate)`` at cell ``(x, y)``; cells outside the world are air."""
     avg_x = 0
     avg_y = 0
+    reach = radius * radius + radius if window == "round" else 2 * radius * radius
     for oy in range(-radius, radius + 1):
         for ox in range(-radius, radius + 1):
+            if ox * ox + oy * oy > reach:
+                continue
             cx = x + ox
             cy = y + oy
             if 0 <= cx < width and 0 <= cy < height and material[cx + cy * width] != 0:
@@ -51,7 +68,8 @@ def normal_scalar(material: np.ndarray, width: int, height: int, x: int, y: int,
 
 
 def normals(material: np.ndarray, width: int, height: int, xs: np.ndarray, ys: np.ndarray,
-            radius: int = DEFAULT_NORMAL_RADIUS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            radius: int = DEFAULT_NORMAL_RADIUS,
+            window: str = DEFAULT_NORMAL_WINDOW) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Vectorised :func:`normal_scalar` for int arrays ``xs``, ``ys``: ``(nx, ny, degenerate)``."""
     xs = np.asarray(xs, dtype=np.int64)
     ys = np.asarray(ys, dtype=np.int64)
@@ -63,6 +81,8 @@ def normals(material: np.ndarray, width: int, height: int, xs: np.ndarray, ys: n
     inside = (cell_x >= 0) & (cell_x < width) & (cell_y >= 0) & (cell_y < height)
     solid = np.zeros(cell_x.shape, dtype=bool)
     solid[inside] = material[cell_x[inside] + cell_y[inside] * width] != 0
+    if window == "round":
+        solid &= (offsets[None, :, None] ** 2 + offsets[None, None, :] ** 2) <= radius * radius + radius
     sum_x = -(solid * offsets[None, None, :]).sum(axis=(1, 2))
     sum_y = -(solid * offsets[None, :, None]).sum(axis=(1, 2))
     degenerate = (sum_x == 0) & (sum_y == 0)

@@ -8,12 +8,18 @@ random generator identically and give bit-identical states.
 
 Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
 
-* integration is semi-implicit Euler: ``v += g*dt`` then ``p += v*dt``;
+* integration is exact for constant gravity (``integrator="exact"``, the default):
+  ``p += v*dt + g*dt²/2`` then ``v += g*dt``; ``"euler"`` is the seed's semi-implicit
+  Euler, ``v += g*dt`` then ``p += v*dt``;
 * the ray runs from the cell of the previous position to the cell of the new one;
-* a hit slower than its stickiness threshold deposits its mass at the last empty
-  cell; a faster one is put at that cell, reflected about the surface normal at the
-  hit cell and scaled by its bounciness (a degenerate normal is replaced by the
-  reverse of the velocity);
+* a hit's *contact point* is the centre of the last empty cell clamped into the span
+  of the step's move, and its *contact speed* the speed there by energy,
+  ``sqrt(max(0, |v|² − 2·g·(y_end − y_contact)))``;
+* a hit whose contact speed is below its stickiness threshold deposits its mass at
+  the last empty cell; a faster one is put at the contact point, its velocity
+  reflected about the surface normal at the hit cell, rescaled to the contact speed
+  and scaled by its bounciness (a degenerate normal is replaced by the reverse of
+  the velocity), so a bounce never adds energy at any ``dt``;
 * the threshold and the bounciness of a hit are, first found wins: the hit cell's
   per-cell override (``Terrain.cell_stickiness`` / ``cell_bounciness``), the hit
   cell's material's ``surface_stickiness`` / ``surface_bounciness``, the moving
@@ -46,7 +52,12 @@ if TYPE_CHECKING:
 # ------------------------------------------------------------------ integrate
 @system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",))
 def integrate(sb: Sandbox) -> None:
-    """Semi-implicit Euler step of every moving pixel under gravity."""
+    """Move every moving pixel one step under gravity (``sb.integrator``).
+
+    ``"exact"`` is the closed form for constant gravity, ``p += v*dt + g*dt²/2`` then
+    ``v += g*dt``: a pixel follows its parabola with no error at any ``dt``.  ``"euler"``
+    is the seed's semi-implicit Euler, ``v += g*dt`` then ``p += v*dt``.
+    """
     pixels = sb.pixels
     if len(pixels) == 0:
         return
@@ -55,15 +66,27 @@ def integrate(sb: Sandbox) -> None:
     vx, vy = pixels.column("vx"), pixels.column("vy")
     pixels.column("prev_x")[:] = x
     pixels.column("prev_y")[:] = y
+    exact = sb.integrator == "exact"
+    fall = 0.5 * gravity * dt * dt  # one Python float, the same in both twins
     if sb.kernels == "vector":
+        if exact:
+            x += vx * dt
+            y += vy * dt + fall
+            vy += gravity * dt
+            return
         vy += gravity * dt
         x += vx * dt
         y += vy * dt
         return
     for i in range(len(pixels)):
-        vy[i] = float(vy[i]) + gravity * dt
-        x[i] = float(x[i]) + float(vx[i]) * dt
-        y[i] = float(y[i]) + float(vy[i]) * dt
+        if exact:
+            x[i] = float(x[i]) + float(vx[i]) * dt
+            y[i] = float(y[i]) + (float(vy[i]) * dt + fall)
+            vy[i] = float(vy[i]) + gravity * dt
+        else:
+            vy[i] = float(vy[i]) + gravity * dt
+            x[i] = float(x[i]) + float(vx[i]) * dt
+            y[i] = float(y[i]) + float(vy[i]) * dt
 
 
 # -------------------------------------------------------------------- collide
@@ -134,19 +157,24 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
     # else the moving pixel's own (NaN = not set; float32 overrides widen exactly).
     hit_cells = contacts.hit_x[hits] + contacts.hit_y[hits] * terrain.width
     hit_material = terrain.material[hit_cells]
+    # Where the pixel meets the surface and how fast it goes there (see _contact_point).
+    place_x, place_y, contact = _contact_point(
+        contacts.prev_x[hits], contacts.prev_y[hits], pixels.prev_x[hits], pixels.prev_y[hits],
+        x[hits], y[hits], speed[hits], sb.gravity)
     threshold = _prefer(materials.stickiness_column[material[hits]],
                         materials.surface_stickiness_column[hit_material])
     if terrain.cell_stickiness is not None:
         threshold = _prefer(threshold, terrain.cell_stickiness[hit_cells])
     # A scene without the "bounce" effect sticks every hit.
-    stick_hit = (speed[hits] < threshold) | (not sb.bounce_enabled)
+    stick_hit = (contact < threshold) | (not sb.bounce_enabled)
     sticks = np.zeros(len(pixels), dtype=bool)
     sticks[hits[stick_hit]] = True
     bounce_hit = ~stick_hit
     bounces = hits[bounce_hit]
     if len(bounces):
         nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height,
-                                     contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius)
+                                     contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius,
+                                     sb.normal_window)
         bvx, bvy, bspeed = vx[bounces], vy[bounces], speed[bounces]
         reverse = degenerate & (bspeed > 0)
         safe = np.where(reverse, bspeed, 1.0)
@@ -160,10 +188,13 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
                              materials.surface_bounciness_column[hit_material[bounce_hit]])
         if terrain.cell_bounciness is not None:
             bounciness = _prefer(bounciness, terrain.cell_bounciness[hit_cells[bounce_hit]])
-        vx[bounces] = rvx * bounciness
-        vy[bounces] = rvy * bounciness
-        x[bounces] = contacts.prev_x[bounces] + 0.5
-        y[bounces] = contacts.prev_y[bounces] + 0.5
+        # The reflected velocity keeps the speed the pixel has at the contact point.
+        scale = np.where(bspeed > 0, contact[bounce_hit] / np.where(bspeed > 0, bspeed, 1.0), 0.0)
+        factor = scale * bounciness
+        vx[bounces] = rvx * factor
+        vy[bounces] = rvy * factor
+        x[bounces] = place_x[bounce_hit]
+        y[bounces] = place_y[bounce_hit]
     gone = np.zeros(len(pixels), dtype=bool)
     inside = np.flatnonzero(started_inside)
     if len(inside):
@@ -180,6 +211,40 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
         _keep_in_flight(sb, stickers[left > 0], left[left > 0])
     if gone.any():
         pixels.keep(~gone)
+
+
+def _contact_point(cell_x: np.ndarray, cell_y: np.ndarray, x0: np.ndarray, y0: np.ndarray,
+                   x1: np.ndarray, y1: np.ndarray, speed: np.ndarray,
+                   gravity: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where a hit pixel is put back and its speed there: ``(x, y, contact_speed)``.
+
+    The point is the centre of the last air cell ``(cell_x, cell_y)`` clamped, per axis,
+    into the span the step covered (``x0..x1``, ``y0..y1``), so it is in that cell and
+    never higher than the pixel actually was.  The speed there follows from energy:
+    ``s² = |v1|² − 2·g·(y1 − y)`` (floored at 0), so a bounce never gains the height
+    it is moved back up (the seed kept the end-of-step speed at the cell centre and
+    gained energy with every bounce: 4.9× at dt = 1 s).
+    """
+    place_x = np.minimum(np.maximum(cell_x + 0.5, np.minimum(x0, x1)), np.maximum(x0, x1))
+    place_y = np.minimum(np.maximum(cell_y + 0.5, np.minimum(y0, y1)), np.maximum(y0, y1))
+    contact2 = np.maximum(speed * speed - 2.0 * gravity * (y1 - place_y), 0.0)
+    return place_x, place_y, np.sqrt(contact2)
+
+
+def _contact_point_scalar(cell_x: int, cell_y: int, x0: float, y0: float, x1: float, y1: float,
+                          speed: float, gravity: float) -> tuple[float, float, float]:
+    """Scalar twin of :func:`_contact_point` (the same float operations in the same order)."""
+    low, high = (x0, x1) if x0 <= x1 else (x1, x0)
+    place_x = cell_x + 0.5
+    place_x = low if place_x < low else place_x
+    place_x = high if place_x > high else place_x
+    low, high = (y0, y1) if y0 <= y1 else (y1, y0)
+    place_y = cell_y + 0.5
+    place_y = low if place_y < low else place_y
+    place_y = high if place_y > high else place_y
+    contact2 = speed * speed - 2.0 * gravity * (y1 - place_y)
+    contact2 = 0.0 if contact2 < 0.0 else contact2
+    return place_x, place_y, math.sqrt(contact2)
 
 
 def _prefer(base: np.ndarray, override: np.ndarray) -> np.ndarray:
@@ -231,12 +296,15 @@ def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
                                    float(materials.surface_stickiness_column[hit_material]))
         if terrain.cell_stickiness is not None:
             threshold = _prefer_scalar(threshold, float(terrain.cell_stickiness[cell]))
-        if speed < threshold or not sb.bounce_enabled:
+        place_x, place_y, contact = _contact_point_scalar(
+            int(contacts.prev_x[i]), int(contacts.prev_y[i]), float(pixels.prev_x[i]),
+            float(pixels.prev_y[i]), float(x[i]), float(y[i]), speed, sb.gravity)
+        if contact < threshold or not sb.bounce_enabled:
             stickers.append(i)
             keep[i] = False
             continue
         nx, ny, degenerate = normal_scalar(terrain.material, width, height, int(contacts.hit_x[i]),
-                                           int(contacts.hit_y[i]), sb.normal_radius)
+                                           int(contacts.hit_y[i]), sb.normal_radius, sb.normal_window)
         if degenerate and speed > 0:
             nx, ny = -pvx / speed, -pvy / speed
         dot = pvx * nx + pvy * ny
@@ -246,10 +314,11 @@ def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
                                     float(materials.surface_bounciness_column[hit_material]))
         if terrain.cell_bounciness is not None:
             bounciness = _prefer_scalar(bounciness, float(terrain.cell_bounciness[cell]))
-        vx[i] = pvx * bounciness
-        vy[i] = pvy * bounciness
-        x[i] = int(contacts.prev_x[i]) + 0.5
-        y[i] = int(contacts.prev_y[i]) + 0.5
+        factor = (contact / speed if speed > 0 else 0.0) * bounciness
+        vx[i] = pvx * factor
+        vy[i] = pvy * factor
+        x[i] = place_x
+        y[i] = place_y
     sb.ledger.escaped += escaped_mass
     if stickers:
         index = np.array(stickers, dtype=np.int64)

@@ -27,7 +27,7 @@ from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
 from pixel_terrain.engine.clock import FixedClock, check_dt
 from pixel_terrain.engine.ledger import Census, Ledger
 from pixel_terrain.engine.materials import AIR, MaterialTable
-from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, check_radius
+from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, NORMAL_WINDOWS, check_radius
 from pixel_terrain.engine.pixels import PixelStore
 from pixel_terrain.engine.raycast import RayHits
 from pixel_terrain.engine.schedule import ScheduleError, SystemFn, SystemSpec, build_schedule, spec_of
@@ -39,6 +39,7 @@ if TYPE_CHECKING:
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 KERNELS = ("vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
+INTEGRATORS = ("exact", "euler")
 MAX_STEPS_PER_CALL = 1_000_000
 MAX_SPRAY = 10_000_000
 # Bounds that keep every product in the physics finite in float64 (a speed squared,
@@ -93,7 +94,8 @@ class Sandbox:
                  dt: float = 1 / 60, destruction_resolution: int = 2,
                  normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "vector",
                  max_steps_per_advance: int = 8, debris: str = "ejecta", materials: MaterialTable | None = None,
-                 plugins: Sequence[Plugin] | None = None) -> None:
+                 plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
+                 normal_window: str = DEFAULT_NORMAL_WINDOW) -> None:
         width, height = check_size(width, height)
         seed = _integer("seed", seed, 0)
         gravity = _bounded("gravity", gravity, MAX_GRAVITY)
@@ -105,6 +107,12 @@ class Sandbox:
         max_steps = _integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
         if debris not in DEBRIS_MODES:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        if not isinstance(settle, (bool, np.bool_)):
+            raise ValueError(f"settle must be True or False, got {settle!r}")
+        if normal_window not in NORMAL_WINDOWS:
+            raise ValueError(f"normal_window must be one of {NORMAL_WINDOWS}, got {normal_window!r}")
 
         self.seed = seed
         self.gravity = gravity
@@ -112,11 +120,15 @@ class Sandbox:
         self.normal_radius = normal_radius
         self.kernels = kernels
         self.debris = debris
+        self.integrator = integrator
+        self.settle_enabled = bool(settle)
+        self.normal_window = normal_window
         self.bounce_enabled = True   # scenes without the "bounce" effect turn it off
         self.effects: tuple[str, ...] = ()
         self.scene_name = ""
         self.materials = materials if materials is not None else MaterialTable()
         self.terrain = Terrain(width, height)
+        self.terrain.track_settle = self.settle_enabled
         self.pixels = PixelStore()
         self.ledger = Ledger()
         self.clock = FixedClock(dt=dt, max_steps=max_steps)
@@ -360,7 +372,8 @@ class Sandbox:
         header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt, self.debris,
                   self.bounce_enabled,
                   self.clock.max_steps, tuple(self.materials),
-                  self.destruction_resolution, self.normal_radius, self.clock.steps,
+                  self.destruction_resolution, self.normal_radius, self.integrator, self.settle_enabled,
+                  self.normal_window, self.clock.steps,
                   self.clock.leftover, self.ledger.created, self.ledger.destroyed,
                   self.ledger.escaped, tuple(self.explosions))
         digest.update(repr(header).encode())

@@ -27,7 +27,8 @@ from typing import Sequence
 import numpy as np
 
 from pixel_terrain.engine.materials import AIR, MaterialTable
-from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, check_radius, normal_scalar, normals
+from pixel_terrain.engine.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, check_radius,
+                                          check_window, normal_scalar, normals)
 
 OCCUPANCY_BLOCK = 8
 _BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
@@ -63,6 +64,7 @@ class Terrain:
         self.tiles_high = -(-self.height // TILE_SIZE)
         self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
         self.revision = 0  # bumped by every write (a cheap 'terrain may have changed' flag)
+        self.track_settle = False  # the Sandbox turns it on when settling is enabled
         self.source = "blank"  # where the pixels came from (for messages)
         # Per-cell overrides, allocated on first use (NaN = the material's value):
         # surface stickiness / bounciness for pixels that hit the cell, and strength.
@@ -109,16 +111,18 @@ class Terrain:
         out[0] = 0
         return out
 
-    def normal(self, x: int, y: int, radius: int = DEFAULT_NORMAL_RADIUS) -> tuple[float, float]:
+    def normal(self, x: int, y: int, radius: int = DEFAULT_NORMAL_RADIUS,
+               window: str = DEFAULT_NORMAL_WINDOW) -> tuple[float, float]:
         """Surface normal at ``(x, y)`` (unit, finite; ``(0, -1)`` when degenerate)."""
         nx, ny, _ = normal_scalar(self.material, self.width, self.height, int(x), int(y),
-                                  check_radius(radius))
+                                  check_radius(radius), check_window(window))
         return nx, ny
 
-    def normals(self, xs: np.ndarray, ys: np.ndarray,
-                radius: int = DEFAULT_NORMAL_RADIUS) -> tuple[np.ndarray, np.ndarray]:
+    def normals(self, xs: np.ndarray, ys: np.ndarray, radius: int = DEFAULT_NORMAL_RADIUS,
+                window: str = DEFAULT_NORMAL_WINDOW) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised :meth:`normal`: ``(nx, ny)`` float64 arrays."""
-        nx, ny, _ = normals(self.material, self.width, self.height, xs, ys, check_radius(radius))
+        nx, ny, _ = normals(self.material, self.width, self.height, xs, ys, check_radius(radius),
+                            check_window(window))
         return nx, ny
 
     def material_grid(self) -> np.ndarray:

@@ -375,7 +375,7 @@ class Renderer:
     def _normal_marks(self, sb: "Sandbox", camera: Camera) -> tuple[np.ndarray, np.ndarray]:
         """Flat overlay indices and colours of the normal lines inside the view."""
         terrain = sb.terrain
-        key = (terrain, terrain.revision, camera.x, camera.y, sb.normal_radius)
+        key = (terrain, terrain.revision, camera.x, camera.y, sb.normal_radius, getattr(sb, "normal_window", "round"))
         if key == self._normals_key:
             return self._normals_cache
         s = NORMAL_SPACING
@@ -414,7 +414,7 @@ class Renderer:
             col = padded.reshape(nby, s, nbx, s)[by, row, bx, :].argmax(axis=1)
             xs = bx0 + bx * s + col
             ys = by0 + by * s + row
-            nx, ny = terrain.normals(xs, ys, sb.normal_radius)
+            nx, ny = terrain.normals(xs, ys, sb.normal_radius, getattr(sb, "normal_window", "round"))
             steps = np.arange(NORMAL_LENGTH + 1, dtype=np.float64)
             lx = np.floor(xs[:, None] + 0.5 + nx[:, None] * steps).astype(np.int64) - camera.x
             ly = np.floor(ys[:, None] + 0.5 + ny[:, None] * steps).astype(np.int64) - camera.y

@@ -648,7 +648,9 @@ def test_pixels_poured_into_a_one_pixel_well_fill_it_from_the_bottom(material, v
                 sb.spray(SHAFT + 0.5, 0.5, 0.0, vy, 200 // batches, material)
                 assert_sane(sb)
                 yield from stepping(sb, 3)
-            for _ in range(400):
+            # The last of them wait in line (4 fit in a deposit window of the shaft per
+            # two steps): metal at 300 px/s takes ~430 steps after the pour.
+            for _ in range(800):
                 if not len(sb.pixels):
                     break
                 yield from stepping(sb, 1)
@@ -790,8 +792,12 @@ def test_normals_of_degenerate_windows_fall_back_to_up(pattern, radius):
         centre = (xs == side // 2) & (ys == side // 2)
         assert degenerate[centre].all()
         assert terrain.normal(side // 2, side // 2, radius) == FALLBACK_NORMAL
-        near = interior & ~centre & (np.abs(xs - side // 2) <= radius) & (np.abs(ys - side // 2) <= radius)
-        assert not degenerate[near].any()  # beside it the normal points away from it
+        # Beside it (inside the round default window) the normal points away from it.
+        near = interior & ~centre & ((xs - side // 2) ** 2 + (ys - side // 2) ** 2 <= radius * radius + radius)
+        assert not degenerate[near].any()
+        _, _, square_degenerate = normals(terrain.material, side, side, xs, ys, radius, "square")
+        near_square = interior & ~centre & (np.abs(xs - side // 2) <= radius) & (np.abs(ys - side // 2) <= radius)
+        assert not square_degenerate[near_square].any()
     else:
         assert degenerate[interior].all()
         for x, y in [(radius, radius), (side // 2, side // 2), (side - radius - 1, side - radius - 1)]:

@@ -48,7 +48,7 @@ def test_material_surface_fields_default_to_none_and_columns_to_nan():
     assert np.isnan(table.surface_bounciness_column).all()
     table.register(rubber.MATERIAL)
     table.register(glue.MATERIAL)
-    assert table.surface_stickiness_column[5] == 200.0 and table.surface_bounciness_column[5] == 0.9
+    assert table.surface_stickiness_column[5] == 50.0 and table.surface_bounciness_column[5] == 0.9
     assert table.surface_stickiness_column[6] == math.inf and np.isnan(table.surface_bounciness_column[6])
     assert table.stickiness_column[6] == math.inf
     # Replacing a material rewrites its columns (back to NaN = no rule).
@@ -179,15 +179,16 @@ def drop(kernels: str, floor: str, vy: float, steps: int) -> tuple[int, int | No
 
 @pytest.mark.parametrize("kernels", KERNELS)
 def test_a_slow_pixel_that_sticks_on_dirt_bounces_on_rubber_and_comes_to_rest(kernels):
-    # It hits at about 710 px/s: below sand's 2000 px/s (sticks on dirt), above rubber's 200.
+    # It hits at about 710 px/s: below sand's 2000 px/s (sticks on dirt), above rubber's 50.
     bounces, rest, sb = drop(kernels, "dirt", 600.0, 200)
     with sb:
         assert bounces == 0 and rest is not None
         assert sb.terrain.material[16 + 179 * 32] == SAND
     bounces, rest, sb = drop(kernels, "rubber", 600.0, 1500)
     with sb:
-        # Each bounce keeps 90 %: from ~710 px/s to below 200 px/s takes about 12 bounces.
-        assert 8 <= bounces <= 20, bounces
+        # Each bounce keeps 90 % and gains nothing: from ~710 px/s to below 50 px/s takes
+        # log(50/710)/log(0.9) = 25 bounces.
+        assert 22 <= bounces <= 28, bounces
         assert rest is not None, "the pixel never came to rest on rubber"
         assert sb.ledger.escaped == 0
         assert sb.terrain.material[16 + 179 * 32] == SAND  # on top of the floor, in its column
@@ -198,18 +199,26 @@ def test_the_first_rubber_bounce_follows_the_rule_exactly():
         sb.paint_rect(0, 180, 32, 20, "rubber")
         sb.spray(16.5, 170.5, 0.0, 1200.0, 1, "sand")
         sb.step()
-        # v = 1200 + g*dt downward, reflected about the floor's normal (0, -1) and
-        # scaled by rubber's surface bounciness; put back at the last empty cell.
-        v = 1200.0 + 980.0 * (1 / 60)
-        assert sb.pixels.vy[0] == -v * 0.9 and sb.pixels.vx[0] == 0.0
+        # The step ends at y1 (exact gravity) inside the floor with speed v1 = 1200 + g*dt;
+        # the pixel is put back at the centre of the last empty cell (179.5, inside the
+        # span it covered) with the speed it has there by energy, reflected about the
+        # floor's normal (0, -1) and scaled by rubber's surface bounciness.
+        dt = 1 / 60
+        y1 = 170.5 + (1200.0 * dt + 0.5 * 980.0 * dt * dt)
+        v1 = 1200.0 + 980.0 * dt
+        contact = math.sqrt(v1 * v1 - 2.0 * 980.0 * (y1 - 179.5))
+        assert sb.pixels.vy[0] == -v1 * ((contact / v1) * 0.9) and sb.pixels.vx[0] == 0.0
+        assert contact < v1 and 0.5 * contact ** 2 - 980.0 * 179.5 == pytest.approx(0.5 * v1 ** 2 - 980.0 * y1)
         assert (sb.pixels.x[0], sb.pixels.y[0]) == (16.5, 179.5)
 
 
 @pytest.mark.parametrize("kernels", KERNELS)
 def test_a_pixel_on_a_two_pixel_rubber_bar_comes_to_rest(kernels):
     """The bar's normal at (16, 40) is (1, 0): a pixel falling onto it is not
-    'approaching', keeps its velocity x0.9 and re-hits every step, hitting at
-    g*dt/(1-b) = 163 px/s in the limit -- below rubber's 200 px/s, so it sticks."""
+    'approaching' and keeps its direction, so it re-hits every step; each hit puts it
+    back at its contact point with its contact speed x0.9, so it loses speed every
+    step (the seed's rule gained g*dt per step and hovered at g*dt/(1-b) = 163 px/s)
+    and soon sticks."""
     with Sandbox(32, 64, kernels=kernels, plugins=PLUGINS) as sb:
         sb.paint_rect(15, 40, 2, 1, "rubber")
         assert sb.terrain.normal(16, 40) == (1.0, 0.0)

@@ -20,40 +20,44 @@ def bits(a) -> bytes:
     return np.asarray(a, dtype=np.float64).tobytes()
 
 
-def window_sum(terrain, x, y, r):
-    """Independent reference: the reversed sum of solid offsets, with numpy slicing."""
+def window_sum(terrain, x, y, r, window="square"):
+    """Independent reference: the reversed sum of solid offsets, with numpy slicing
+    (``"round"``: only the offsets within r + 0.5 of the centre)."""
     pad = r
     grid = np.zeros((terrain.height + 2 * pad + 2 * 60, terrain.width + 2 * pad + 2 * 60), dtype=bool)
     off = pad + 60
     grid[off:off + terrain.height, off:off + terrain.width] = terrain.material_grid() != 0
     win = grid[off + y - r:off + y + r + 1, off + x - r:off + x + r + 1]
     oy, ox = np.mgrid[-r:r + 1, -r:r + 1]
+    if window == "round":
+        win = win & (np.hypot(ox, oy) <= r + 0.5)
     return -int((win * ox).sum()), -int((win * oy).sum())
 
 
 # ------------------------------------------------------------ twin agreement
 @SETTINGS
-@given(data=st.data(), terrain=terrains(), radius=st.integers(1, 6))
-def test_vector_matches_scalar(data, terrain, radius):
+@given(data=st.data(), terrain=terrains(), radius=st.integers(1, 6), window=st.sampled_from(["round", "square"]))
+def test_vector_matches_scalar(data, terrain, radius, window):
+    """Both windows: the vectorised normals equal the scalar loop bit for bit."""
     xs, ys = data.draw(point_arrays(terrain, max_size=20))
-    nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height, xs, ys, radius)
+    nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height, xs, ys, radius, window)
     assert nx.dtype == np.float64 and ny.dtype == np.float64 and degenerate.dtype == bool
     assert nx.shape == ny.shape == degenerate.shape == xs.shape
     for i in range(len(xs)):
         snx, sny, sdeg = normal_scalar(terrain.material, terrain.width, terrain.height,
-                                       int(xs[i]), int(ys[i]), radius)
+                                       int(xs[i]), int(ys[i]), radius, window)
         assert bits(nx[i]) == bits(snx) and bits(ny[i]) == bits(sny), (xs[i], ys[i])
         assert bool(degenerate[i]) is sdeg
 
 
 @SETTINGS
-@given(data=st.data(), terrain=terrains(), radius=st.integers(1, 6))
-def test_finite_unit_or_fallback(data, terrain, radius):
+@given(data=st.data(), terrain=terrains(), radius=st.integers(1, 6), window=st.sampled_from(["round", "square"]))
+def test_finite_unit_or_fallback(data, terrain, radius, window):
     xs, ys = data.draw(point_arrays(terrain, min_size=1, max_size=20))
-    nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height, xs, ys, radius)
+    nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height, xs, ys, radius, window)
     assert np.isfinite(nx).all() and np.isfinite(ny).all()
     for i in range(len(xs)):
-        sx, sy = window_sum(terrain, int(xs[i]), int(ys[i]), radius)
+        sx, sy = window_sum(terrain, int(xs[i]), int(ys[i]), radius, window)
         if sx == 0 and sy == 0:
             assert degenerate[i]
             assert (nx[i], ny[i]) == FALLBACK_NORMAL

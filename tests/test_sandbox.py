@@ -758,13 +758,9 @@ def test_debris_escaping_counts_its_mass(kernels):
         assert sb.ledger.escaped + sb.census().static + sb.census().dynamic == 4 * 32
 
 
-def _euler(y: float, vy: float, g: float, dt: float, steps: int) -> list[float]:
-    out = []
-    for _ in range(steps):
-        vy += g * dt
-        y += vy * dt
-        out.append(y)
-    return out
+def _parabola(y: float, vy: float, g: float, dt: float, steps: int) -> list[float]:
+    """Heights after each step on the ballistic path (the default exact integrator)."""
+    return [y + vy * (k * dt) + 0.5 * g * (k * dt) ** 2 for k in range(1, steps + 1)]
 
 
 @pytest.mark.parametrize("kernels", ["vector", "scalar"])
@@ -772,7 +768,7 @@ def test_pixel_thrown_up_stays_within_one_world_height_and_comes_back(kernels):
     W, H = 32, 48
     with Sandbox(W, H, kernels=kernels) as sb:
         sb.spray(16.5, 40.5, 0.0, -350.0, 1, "dirt")  # apex ~62 px up: ~22 px above the top
-        predicted = _euler(40.5, -350.0, sb.gravity, sb.dt, 200)
+        predicted = _parabola(40.5, -350.0, sb.gravity, sb.dt, 200)
         assert -H < min(predicted) < 0
         seen_above = False
         for k in range(200):
@@ -792,7 +788,7 @@ def test_pixel_thrown_higher_than_one_world_height_escapes(kernels):
     W, H = 32, 48
     with Sandbox(W, H, kernels=kernels) as sb:
         sb.spray(16.5, 40.5, 0.0, -700.0, 1, "dirt")  # apex ~250 px up
-        predicted = _euler(40.5, -700.0, sb.gravity, sb.dt, 100)
+        predicted = _parabola(40.5, -700.0, sb.gravity, sb.dt, 100)
         crossing = next(k for k, y in enumerate(predicted) if y < -H)
         assert predicted[crossing] < -H - 1 and predicted[crossing - 1] > -H + 1  # not borderline
         sb.step(crossing)

@@ -29,10 +29,19 @@ SMALL_WALL = 500
 
 
 # ------------------------------------------------------------------ timestep
-def test_smaller_dt_gives_smaller_trajectory_and_landing_error():
+def test_exact_gravity_has_no_trajectory_error_at_any_dt():
     throws = tradeoffs.launch_set(16)
-    coarse = tradeoffs.throw_run(1 / 30, throws)
-    fine = tradeoffs.throw_run(1 / 120, throws)
+    for dt in (1 / 30, 1 / 120):
+        result = tradeoffs.throw_run(dt, throws)
+        assert result.landed == result.thrown == 16 and result.imbalance == 0
+        assert result.max_trajectory_error < 1e-9
+
+
+def test_smaller_dt_gives_smaller_trajectory_and_landing_error():
+    """The seed's semi-implicit Euler (``integrator="euler"``)."""
+    throws = tradeoffs.launch_set(16)
+    coarse = tradeoffs.throw_run(1 / 30, throws, integrator="euler")
+    fine = tradeoffs.throw_run(1 / 120, throws, integrator="euler")
     for result in (coarse, fine):
         assert result.landed == result.thrown == 16   # every pixel reached the ground row
         assert result.imbalance == 0
@@ -104,7 +113,8 @@ def test_larger_normal_radius_gives_smaller_error_on_noisy_surfaces():
 
 def test_normals_are_exact_on_symmetric_clean_surfaces():
     for angle in (0.0, 45.0):
-        assert tradeoffs.angle_errors(tradeoffs.slope_surface(120, angle), 3).max() < 1e-9
+        # 1e-5°: arccos of a cosine one ulp below 1 is already ~1e-6°.
+        assert tradeoffs.angle_errors(tradeoffs.slope_surface(120, angle), 3).max() < 1e-5
 
 
 # ------------------------------------------------------------------ resolution

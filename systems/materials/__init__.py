@@ -3,7 +3,7 @@ them, systems, applied with ``Sandbox(..., plugins=[physics_plugin, rubber, glue
 or ``sandbox.use(rubber)``.
 
 * :mod:`systems.materials.rubber` -- id 5: pixels that hit rubber bounce (keeping
-  90 % of their speed) and only come to rest below 200 px/s;
+  90 % of their speed) and only come to rest below 50 px/s;
 * :mod:`systems.materials.glue` -- id 6: every pixel that hits glue sticks, at any
   speed, and sprayed glue sticks to anything without a surface rule of its own.
 

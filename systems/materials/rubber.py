@@ -1,23 +1,20 @@
 """Rubber (material id 5): a bouncy surface.
 
 A pixel that hits static rubber sticks only when slower than ``surface_stickiness``
-(200 px/s) -- against 1500-2000 px/s on dirt or sand -- so almost everything bounces,
-keeping ``surface_bounciness`` (90 %) of its reflected speed.  Sprayed rubber pixels
-are bouncy on surfaces without a rule of their own too (the same 200 px/s and 0.9).
-Blasts leave 30 % of it.  No system is needed: the core respond reads the surface
-rules from the material table.
+(50 px/s at the contact point) -- against 1500-2000 px/s on dirt or sand -- so almost
+everything bounces, keeping ``surface_bounciness`` (90 %) of its contact speed.
+Sprayed rubber pixels are bouncy on surfaces without a rule of their own too (the
+same 50 px/s and 0.9).  Blasts leave 30 % of it.  No system is needed: the core
+respond reads the surface rules from the material table.
 
-Why these numbers (and not a lower threshold such as 60 px/s): a bounce puts the
-pixel at the centre of the last air cell, which can lift it by up to about a pixel,
-so with gravity ``g`` and bounciness ``b`` a pixel bouncing on a floor settles into a
-cycle (its impact speed stays below about ``sqrt(g / (1 - b*b))``) instead of slowing
-forever: 69 px/s measured here, 92 px/s for ``b = 0.95``.  And a hit whose surface
-normal does not face the pixel (the edge of a 1-2 px thin feature) keeps its
-velocity, so the pixel re-hits that cell every step, hitting at the fixed point
-``g * dt / (1 - b)``: 163 px/s here, 327 px/s for ``b = 0.95``.  A pixel comes to rest
-only if the threshold is above both, which 200 px/s is at the default gravity and
-timestep (980 px/s², 1/60 s).  Much stronger gravity or longer steps need a higher
-threshold (or a lower bounciness).
+Why 50 px/s: it is what the bounciness implies.  A bounce gains nothing (the pixel is
+put back where it met the surface with the speed it has there), so each bounce on a
+floor keeps ``b`` of the speed and ``b²`` of the kinetic energy, and a pixel bounces
+until it is slower than the threshold.  A rebound lower than one pixel cannot be
+seen on the grid: ``(b·v)² / (2g) < 1 px`` for ``v < sqrt(2g)/b`` = 49 px/s at the
+default gravity (980 px/s²) and ``b = 0.9``, hence 50.  (The seed's rule put bounced
+pixels at the cell centre with their end-of-step speed, gaining up to a pixel of
+height per bounce, and needed 200 px/s to hide the resulting floor cycle.)
 """
 
 from __future__ import annotations
@@ -29,8 +26,8 @@ RUBBER_ID = 5
 MATERIAL = Material(
     RUBBER_ID, "rubber",
     (pack_bgra(46, 44, 52), pack_bgra(38, 36, 44), pack_bgra(56, 52, 62)),
-    stickiness=200.0, bounciness=0.9, strength=0.3,
-    surface_stickiness=200.0, surface_bounciness=0.9,
+    stickiness=50.0, bounciness=0.9, strength=0.3,
+    surface_stickiness=50.0, surface_bounciness=0.9,
 )
 
 
