@@ -10,6 +10,7 @@ up to ``m`` static pixels into free cells near its target, by this rule (both tw
 * Rounds ``t = 0, 1, ...``: every pixel that still carries mass tries its target plus
   offset ``t``.  A cell is taken if it is inside the world and air; when several
   pixels try one cell the lowest pixel index takes it.  One unit of mass per taken cell.
+* Deposited cells are written *loose* (``Terrain.loose``): they may settle later.
 * Mass that finds no cell in the window is *returned*: the caller keeps it in flight
   (a pile-up settles over the next steps, as sand does) instead of searching far away.
 
@@ -70,7 +71,7 @@ def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mas
             cells = list(claimed)
             owners = list(claimed.values())
             terrain.write(np.array(cells, dtype=np.int64), np.asarray(material)[owners],
-                          np.asarray(colour)[owners])
+                          np.asarray(colour)[owners], loose=True)
     return np.array(remaining, dtype=np.int64)
 
 
@@ -99,7 +100,7 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
             # cell is its lowest-index claimant: the winner of a contested cell.
             taken, first = np.unique(wanted, return_index=True)
             winners = claimants[first]
-            terrain.write(taken, material[winners], colour[winners])
+            terrain.write(taken, material[winners], colour[winners], loose=True)
             remaining[winners] -= 1
         active = active[remaining[active] > 0]
     return remaining

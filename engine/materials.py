@@ -20,6 +20,14 @@ pixels that hit it; when set they replace, for that hit, the moving pixel's own:
 * ``surface_bounciness`` -- the factor (0..1) a bounce off this material scales the
   reflected velocity by.
 
+One optional number makes a material *loose* (it settles, see ``engine.settle``):
+
+* ``repose`` -- its angle of repose in degrees (``0 < repose < 90``); deposited
+  pixels of it topple until no slope is steeper.  The grid holds only some slopes,
+  so it is quantised: ``tan(repose) >= 1`` allows ``drop = round(tan)`` cells of step
+  per column (45°, 63°, 72°...), a shallower one one cell per ``reach =
+  round(1/tan)`` columns (27°, 18°, 14°...).  ``None`` (rock, metal) never moves.
+
 ``None`` (the default) means "no surface rule": the moving pixel's own stickiness
 and bounciness decide, as before.  A per-cell override (``Terrain.cell_stickiness``,
 ``Terrain.cell_bounciness``, loaded from a property mask) beats both.
@@ -44,6 +52,7 @@ ROCK = 3
 METAL = 4
 
 MAX_MATERIALS = 256
+MAX_REPOSE_STEPS = 8  # drop and reach are at most this many cells (repose 7°..83°)
 
 
 def pack_bgra(r: int, g: int, b: int, a: int = 255) -> int:
@@ -72,6 +81,7 @@ class Material:
     strength: float = 0.0
     surface_stickiness: float | None = None  # how a static pixel of it treats hits; None = no rule
     surface_bounciness: float | None = None
+    repose: float | None = None  # angle of repose in degrees; None = never settles
 
     def __post_init__(self) -> None:
         if not (isinstance(self.id, int) and 0 <= self.id < MAX_MATERIALS):
@@ -97,6 +107,19 @@ class Material:
         if self.surface_bounciness is not None \
                 and not (_is_number(self.surface_bounciness) and 0.0 <= self.surface_bounciness <= 1.0):
             raise ValueError(f"surface_bounciness must be None or in 0..1, got {self.surface_bounciness!r}")
+        if self.repose is not None and not (_is_number(self.repose) and 0.0 < self.repose < 90.0):
+            raise ValueError(f"repose must be None (never settles) or an angle in degrees, "
+                             f"0 < repose < 90, got {self.repose!r}")
+
+    @property
+    def repose_steps(self) -> tuple[int, int]:
+        """``(drop, reach)`` of the quantised repose slope (``(0, 0)``: never settles)."""
+        if self.repose is None:
+            return 0, 0
+        slope = math.tan(math.radians(self.repose))
+        if slope >= 1.0:
+            return min(MAX_REPOSE_STEPS, max(1, round(slope))), 1
+        return 1, min(MAX_REPOSE_STEPS, max(1, round(1.0 / slope)))
 
 
 def _is_number(value: object) -> bool:
@@ -108,13 +131,16 @@ def _is_number(value: object) -> bool:
 def _default_materials() -> list[Material]:
     # Stickiness and bounce follow the seed demo (sprayed pixels stick below
     # 1500 px/s, bounces keep 85 %); strengths make rock tougher than dirt and
-    # metal indestructible, as Step 8 of the seed suggests.
+    # metal indestructible, as Step 8 of the seed suggests.  Deposited sand and dirt
+    # settle (sand to 30°, which the grid holds as 27°: a step per two columns; dirt
+    # to 45°); rock and metal stay where they land.
     return [
         Material(AIR, "air", (), stickiness=0.0, bounciness=0.0, strength=0.0),
         Material(DIRT, "dirt", (pack_bgra(122, 84, 48), pack_bgra(110, 74, 40), pack_bgra(134, 94, 56),
-                                pack_bgra(101, 68, 37)), stickiness=1500.0, bounciness=0.85, strength=0.0),
+                                pack_bgra(101, 68, 37)), stickiness=1500.0, bounciness=0.85, strength=0.0,
+                 repose=45.0),
         Material(SAND, "sand", (pack_bgra(222, 196, 128), pack_bgra(210, 182, 112), pack_bgra(232, 208, 144)),
-                 stickiness=2000.0, bounciness=0.5, strength=0.0),
+                 stickiness=2000.0, bounciness=0.5, strength=0.0, repose=30.0),
         Material(ROCK, "rock", (pack_bgra(120, 120, 124), pack_bgra(104, 104, 110), pack_bgra(136, 134, 138)),
                  stickiness=1000.0, bounciness=0.85, strength=0.6),
         Material(METAL, "metal", (pack_bgra(150, 164, 180), pack_bgra(170, 184, 198)),
@@ -134,6 +160,9 @@ class MaterialTable:
         # NaN = the material sets no surface rule (the moving pixel's own number decides).
         self.surface_stickiness_column = np.full(MAX_MATERIALS, np.nan, dtype=np.float64)
         self.surface_bounciness_column = np.full(MAX_MATERIALS, np.nan, dtype=np.float64)
+        # The quantised repose slope (0 = never settles), read by engine.settle.
+        self.repose_drop_column = np.zeros(MAX_MATERIALS, dtype=np.int64)
+        self.repose_reach_column = np.zeros(MAX_MATERIALS, dtype=np.int64)
         for material in _default_materials() if materials is None else materials:
             self.register(material)
         if AIR not in self._by_id:
@@ -156,6 +185,7 @@ class MaterialTable:
                                                        else material.surface_stickiness)
         self.surface_bounciness_column[material.id] = (np.nan if material.surface_bounciness is None
                                                        else material.surface_bounciness)
+        self.repose_drop_column[material.id], self.repose_reach_column[material.id] = material.repose_steps
         return material
 
     def resolve(self, material: int | str, argument: str = "material") -> int:

@@ -133,6 +133,8 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
     arrays: dict[str, np.ndarray] = {
         "header": np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8),
         "terrain_material": sb.terrain.material, "terrain_colour": sb.terrain.colour,
+        "terrain_loose": sb.terrain.loose,
+        "terrain_settle_dirty": np.array(sorted(sb.terrain.settle_dirty), dtype=np.int64),
     }
     for name, override in sb.terrain.property_overrides().items():
         arrays["override_" + name] = override
@@ -230,6 +232,19 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
     terrain.load_arrays(arrays["terrain_material"].reshape(terrain.shape),
                         arrays["terrain_colour"].reshape(terrain.shape))
     terrain.source = header.get("terrain_source", terrain.source)
+    if "terrain_loose" in arrays:  # saves from before settling have no loose cells
+        loose = arrays["terrain_loose"]
+        if loose.dtype != np.uint8 or loose.shape != terrain.loose.shape:
+            raise ValueError("terrain_loose has the wrong type or size")
+        terrain.loose[:] = (loose != 0) & (terrain.material != 0)
+    terrain.settle_dirty.clear()
+    if "terrain_settle_dirty" in arrays:
+        chunks = arrays["terrain_settle_dirty"]
+        if chunks.dtype != np.int64 or chunks.ndim != 1 or ((chunks < 0) | (
+                chunks >= terrain.chunks_wide * terrain.chunks_high)).any():
+            raise ValueError("terrain_settle_dirty holds no valid chunk ids")
+        if terrain.track_settle:
+            terrain.settle_dirty.update(chunks.tolist())
     terrain.clear_property_overrides()
     for name in ("cell_stickiness", "cell_bounciness", "cell_strength"):
         if "override_" + name in arrays:

@@ -29,7 +29,9 @@ Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
 * a pixel that ends a step left of, right of or below the world, or more than one
   world height above it, has escaped;
 * at the end of the respond phase no moving pixel is inside solid: any that a
-  deposit buried is moved to the nearest free cell.
+  deposit buried is moved to the nearest free cell;
+* with ``settle=True`` (the default) deposited sand and dirt topple to their angle of
+  repose, one pass per step over the dirty chunks (rules in ``engine.settle``).
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from pixel_terrain.engine.deposit import deposit, deposit_scalar, nearest_free, 
 from pixel_terrain.engine.normals import normal_scalar, normals
 from pixel_terrain.engine.raycast import RayHits, raycast_first_hit, raycast_first_hit_scalar
 from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.settle import settle_pass
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -407,7 +410,29 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
     return len(debris)
 
 
-PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate)
+# -------------------------------------------------------------------- settle
+@system(phase=Phase.EXPLODE, reads=("materials",), writes=("terrain", "pixels", "ledger"),
+        after=("detonate?",))
+def settle(sb: Sandbox) -> None:
+    """One settling pass over the dirty chunks (nothing when none is dirty)."""
+    terrain = sb.terrain
+    if not terrain.track_settle or not terrain.settle_dirty:
+        return
+    chunks = np.array(sorted(terrain.settle_dirty), dtype=np.int64)
+    terrain.settle_dirty.clear()
+    sources, targets = settle_pass(sb, terrain, chunks)
+    if len(sources) == 0:
+        return
+    ids = terrain.material[sources]
+    colours = terrain.colour[sources]
+    none = np.zeros(len(sources), dtype=bool)
+    terrain.write(np.concatenate((sources, targets)), np.concatenate((np.zeros_like(ids), ids)),
+                  np.concatenate((np.zeros_like(colours), colours)),
+                  loose=np.concatenate((none, ~none)))
+    unbury(sb)  # a pixel in flight may sit in a cell that just filled
+
+
+PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate, settle)
 
 
 def physics_plugin(sb: Sandbox) -> None:

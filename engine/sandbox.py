@@ -128,7 +128,8 @@ class Sandbox:
         self.scene_name = ""
         self.materials = materials if materials is not None else MaterialTable()
         self.terrain = Terrain(width, height)
-        self.terrain.track_settle = self.settle_enabled
+        # Settling falls down (+y): a world without downward gravity has nothing to settle.
+        self.terrain.track_settle = self.settle_enabled and gravity > 0
         self.pixels = PixelStore()
         self.ledger = Ledger()
         self.clock = FixedClock(dt=dt, max_steps=max_steps)
@@ -380,6 +381,8 @@ class Sandbox:
         digest.update(repr(self.rng.bit_generator.state).encode())
         digest.update(self.terrain.material.tobytes())
         digest.update(self.terrain.colour.tobytes())
+        digest.update(self.terrain.loose.tobytes())
+        digest.update(np.array(sorted(self.terrain.settle_dirty), dtype=np.int64).tobytes())
         for name, override in self.terrain.property_overrides().items():  # only when allocated
             digest.update(name.encode())
             digest.update(override.tobytes())

@@ -8,7 +8,14 @@ three derived things exact and cheap to ask:
 * the solid-pixel count, total and per material (so the ledger never scans the world);
 * a coarse occupancy grid of 8×8 blocks with a summed-area table, which answers
   "is anything solid in this box?" in O(1) per box (the raycast's broad phase);
-* dirty 64×64 tiles, for renderers that re-upload only what changed.
+* dirty 64×64 tiles, for renderers that re-upload only what changed;
+* when settling is on (``track_settle``), a set of dirty 32×32 *settle chunks*
+  (``settle_dirty``, flat chunk ids): every write marks the chunks of the cells it
+  changed and of the cells within ``SETTLE_MARGIN`` beside and above them (those whose
+  next move may depend on them), and ``engine.settle`` visits only those.
+
+``loose`` (uint8 per cell) marks static pixels that may settle: a deposit writes its
+cells loose, any other write (paint, carve, load) not; it is never set on air.
 
 Optional per-cell property overrides (the seed's Step 1 mask approach, for physics
 numbers): ``cell_stickiness``, ``cell_bounciness`` and ``cell_strength`` are ``None``
@@ -33,6 +40,8 @@ from pixel_terrain.engine.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_
 OCCUPANCY_BLOCK = 8
 _BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
 TILE_SIZE = 64
+SETTLE_CHUNK = 32
+SETTLE_MARGIN = 8  # >= MAX_REPOSE_STEPS: how far a settling cell looks beside and below it
 OVERRIDE_NAMES = ("cell_stickiness", "cell_bounciness", "cell_strength")
 OVERRIDE_DTYPE = np.float32
 MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
@@ -64,7 +73,13 @@ class Terrain:
         self.tiles_high = -(-self.height // TILE_SIZE)
         self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
         self.revision = 0  # bumped by every write (a cheap 'terrain may have changed' flag)
+        self.loose = np.zeros(size, dtype=np.uint8)
         self.track_settle = False  # the Sandbox turns it on when settling is enabled
+        self.chunks_wide = -(-self.width // SETTLE_CHUNK)
+        self.chunks_high = -(-self.height // SETTLE_CHUNK)
+        self.settle_dirty: set[int] = set()
+        self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
+        self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
         self.source = "blank"  # where the pixels came from (for messages)
         # Per-cell overrides, allocated on first use (NaN = the material's value):
         # surface stickiness / bounciness for pixels that hit the cell, and strength.
@@ -168,8 +183,10 @@ class Terrain:
 
     # ---------------------------------------------------------------- writes
     def write(self, flat_index: np.ndarray, material: np.ndarray | int,
-              colour: np.ndarray | int) -> None:
-        """Set cells (unique flat indices) to ``material``/``colour``; keeps counts exact."""
+              colour: np.ndarray | int, loose: np.ndarray | bool = False) -> None:
+        """Set cells (unique flat indices) to ``material``/``colour``; keeps counts exact.
+
+        ``loose`` (one flag, or one per cell) marks the solid ones as free to settle."""
         flat_index = np.asarray(flat_index, dtype=np.int64)
         if flat_index.size == 0:
             return
@@ -195,8 +212,24 @@ class Terrain:
             self.cell_bounciness[flat_index] = np.nan
         if self.cell_strength is not None:
             self.cell_strength[flat_index] = np.nan
+        self.loose[flat_index] = np.broadcast_to(np.asarray(loose, dtype=bool), flat_index.shape) \
+            & (new_material != 0)
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
+        if self.track_settle:
+            self.mark_settle(xs, ys)
         self.revision += 1
+
+    def mark_settle(self, xs: np.ndarray, ys: np.ndarray) -> None:
+        """Mark the settle chunks a change at cells ``(xs, ys)`` may wake: the box from
+        ``SETTLE_MARGIN`` left, right and above to one below (chunks are wider than the
+        box, so its four corners name every chunk it touches)."""
+        right, bottom = self.width - 1, self.height - 1
+        x0 = np.clip(xs - SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
+        x1 = np.clip(xs + SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
+        y0 = np.clip(ys - SETTLE_MARGIN, 0, bottom) // SETTLE_CHUNK * self.chunks_wide
+        y1 = np.clip(ys + 1, 0, bottom) // SETTLE_CHUNK * self.chunks_wide
+        ids = np.unique(np.concatenate((y0 + x0, y0 + x1, y1 + x0, y1 + x1)))
+        self.settle_dirty.update(ids.tolist())
 
     def load_arrays(self, material: np.ndarray, colour: np.ndarray) -> None:
         """Replace the whole terrain with (height, width) arrays of ids and colours."""
@@ -209,6 +242,8 @@ class Terrain:
         self.material[:] = material.reshape(-1)
         self.colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
         self.clear_property_overrides()  # every cell was written
+        self.loose[:] = 0  # loaded pixels stand as drawn; only deposits settle
+        self.settle_dirty.clear()
         self._rebuild_counts()
 
     # ------------------------------------------------- per-cell overrides
@@ -341,6 +376,7 @@ class Terrain:
                                 OCCUPANCY_BLOCK).sum(axis=(1, 3)).reshape(-1)
         assert (blocks == self._block_solid).all(), "occupancy blocks drifted"
         assert (self.colour[self.material == 0] == 0).all(), "air cells must have colour 0"
+        assert not self.loose[self.material == 0].any(), "an air cell is marked loose"
         for name, array in self.property_overrides().items():
             assert array.shape == self.material.shape, f"{name} has the wrong size"
             assert np.isnan(array[self.material == 0]).all(), f"{name} overrides an air cell"

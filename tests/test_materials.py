@@ -89,7 +89,7 @@ def test_plugins_register_rubber_and_glue_and_leave_the_default_table_alone():
         assert sb.materials.resolve("rubber") == 5 and sb.materials.resolve("glue") == 6
         assert sb.materials["rubber"].strength == 0.3
         assert sb.materials["glue"].surface_stickiness == math.inf
-        assert sb.systems == ("integrate", "raycast_collide", "stick_or_bounce", "detonate")
+        assert sb.systems == ("integrate", "raycast_collide", "stick_or_bounce", "detonate", "settle")
         before = sb.state_hash()
         sb.use(rubber)  # applying a plugin twice is a no-op
         assert sb.state_hash() == before
@@ -219,7 +219,9 @@ def test_a_pixel_on_a_two_pixel_rubber_bar_comes_to_rest(kernels):
     back at its contact point with its contact speed x0.9, so it loses speed every
     step (the seed's rule gained g*dt per step and hovered at g*dt/(1-b) = 163 px/s)
     and soon sticks."""
-    with Sandbox(32, 64, kernels=kernels, plugins=PLUGINS) as sb:
+    # settle=False: settled, the sand would topple off the 2-px bar (what is tested
+    # here is that it comes to rest on it).
+    with Sandbox(32, 64, kernels=kernels, plugins=PLUGINS, settle=False) as sb:
         sb.paint_rect(15, 40, 2, 1, "rubber")
         assert sb.terrain.normal(16, 40) == (1.0, 0.0)
         sb.spray(16.5, 2.5, 0.0, 0.0, 1, "sand")  # hits the bar at about 270 px/s

@@ -129,7 +129,7 @@ def test_constructor_accepts_boundary_values():
 
 def test_default_schedule_is_the_physics_pipeline():
     with Sandbox(8, 8) as sb:
-        assert sb.systems == ("integrate", "raycast_collide", "stick_or_bounce", "detonate")
+        assert sb.systems == ("integrate", "raycast_collide", "stick_or_bounce", "detonate", "settle")
 
 
 # ----------------------------------------------------------------- painting

@@ -18,11 +18,11 @@ EXPLOSION_SYSTEMS = {"detonate", "run_events"}
 EXPECTED = {
     "caves": {"read_intents", "select_weapon", "integrate", "move_players", "move_bullets", "fire_weapons",
               "fire_sprayers", "raycast_collide", "collide_bullets", "collide_penetrating", "collide_bouncing",
-              "stick_or_bounce", "detonate"},
-    "sand-rain": {"integrate", "emit", "raycast_collide", "stick_or_bounce"},
-    "artillery": {"run_events", "integrate", "raycast_collide", "stick_or_bounce", "detonate"},
+              "stick_or_bounce", "detonate", "settle"},
+    "sand-rain": {"integrate", "emit", "raycast_collide", "stick_or_bounce", "settle"},
+    "artillery": {"run_events", "integrate", "raycast_collide", "stick_or_bounce", "detonate", "settle"},
     "bounce-lab": {"read_intents", "integrate", "move_players", "fire_sprayers", "emit", "raycast_collide",
-                   "stick_or_bounce"},
+                   "stick_or_bounce", "settle"},
 }
 
 

@@ -210,7 +210,7 @@ def test_user_plugin_systems_run_each_step_in_their_phase():
     # The user plugin is registered *before* physics: phases still decide the order.
     with Sandbox(32, 32, plugins=[my_plugin, physics_plugin]) as sb:
         assert sb.systems == ("input_probe", "integrate", "raycast_collide", "stick_or_bounce",
-                              "detonate", "render_counter")
+                              "detonate", "settle", "render_counter")
         sb.paint_rect(0, 20, 32, 12, "dirt")
         sb.queue_explosion(16, 20, 5)
         sb.step(3)

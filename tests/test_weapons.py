@@ -185,7 +185,7 @@ def test_all_shipped_plugins_build_an_unambiguous_schedule():
     with armed(*ALL_WEAPON_PLUGINS) as sb:
         order = build_schedule(sb._specs)  # rebuilt from the registered specs: raises on ambiguity
         assert [s.name for s in order] == list(sb.systems)
-        assert order[-1].name == "detonate"
+        assert [s.name for s in order][-2:] == ["detonate", "settle"]
 
 
 def test_the_schedule_of_every_shipped_plugin_together_is_unambiguous():

@@ -9,7 +9,7 @@ from pixel_terrain.engine.schedule import Phase, system
 ASH = 20
 
 
-@system(phase=Phase.EXPLODE, reads=("materials",), writes=("terrain", "pixels"), after=("detonate",))
+@system(phase=Phase.EXPLODE, reads=("materials",), writes=("terrain", "pixels"), after=("detonate", "settle?"))
 def crumble_ash(sb) -> None:
     """Every 10th step, ash with air right below it becomes a falling pixel."""
     if sb.clock.steps % 10 or not sb.terrain.solid_count_by_material()[ASH]:

@@ -48,6 +48,8 @@ EFFECTS: dict[str, Effect] = {
     "spray": Effect(("fire_sprayers",), ("players", "stick"), "players spray moving pixels"),
     "emitters": Effect(("emit",), ("stick",), "emitters rain moving pixels over an area"),
     "events": Effect(("run_events",), ("explosions",), "scripted explosions at given times"),
+    "settle": Effect(("settle",), ("stick",),
+                     "deposited sand and dirt topple to their angle of repose (heaps, not whiskers)"),
     "render": Effect((), (), "the demo draws the scene (no simulation system)"),
 }
 
@@ -197,6 +199,7 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
         debris=sim.get("debris", str, "ejecta", choices=("ejecta", "radial")),
         max_steps_per_advance=sim.get("max_steps_per_advance", int, 8, low=1, high=10_000),
         kernels=kernels,
+        settle="settle" in effects,
     )
     sim.check_unknown()
 

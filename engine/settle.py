@@ -1,0 +1,191 @@
+"""Settling: loose static pixels topple to their material's angle of repose.
+
+The seed sticks a pixel where it lands, so a pour grows a one-pixel whisker tower.
+Falling-sand games settle loose material instead; here only *loose* cells move
+(``Terrain.loose``: cells a deposit wrote, of a material with a ``repose``), and only
+in the 32×32 chunks the terrain marked dirty (``Terrain.settle_dirty``), so an idle
+world costs nothing at any size.  One pass per step, by this rule (both twins):
+
+* The dirty chunks are visited in ascending id, the cells of a chunk from its bottom
+  row up, left to right; every decision reads the terrain as it was at the start of
+  the pass.
+* A loose cell with air below falls one cell.
+* Else it tries its two sides, first ``s = +1`` if ``x + y + step`` is even, else
+  ``s = -1``: for ``j = 1 .. reach`` the cells ``(x + s·j, y)`` must be air (the path;
+  a solid one ends that side), and if ``(x + s·j, y + 1 .. y + drop)`` are all air it
+  moves to ``(x + s·j, y + 1)``.  ``drop`` and ``reach`` are the material's quantised
+  repose (``Material.repose_steps``): a heap's columns end up differing by at most
+  ``drop`` cells, or by one cell per ``reach`` columns.
+* When several cells want one target, the first in visiting order takes it and the
+  others stay this pass.
+* Out of the world is solid here: nothing settles out of it.
+
+A move writes the source as air and the target as the source's material and colour,
+loose (:meth:`Terrain.write`, which keeps the counts exact and marks the chunks near
+both dirty for the next pass); every pixel is kept, so the ledger is unchanged.
+:func:`settle_moves_scalar` is the plain-loop twin of :func:`settle_moves`; the system
+that runs a pass each step is ``engine.physics.settle``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from pixel_terrain.engine.materials import MAX_REPOSE_STEPS
+from pixel_terrain.engine.terrain import SETTLE_CHUNK, Terrain
+
+if TYPE_CHECKING:
+    from pixel_terrain.engine.sandbox import Sandbox
+
+
+def _chunk_order(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets of a chunk's cells in visiting order: bottom row first, left to right."""
+    oy, ox = np.mgrid[size - 1:-1:-1, 0:size]
+    return ox.reshape(-1).astype(np.int64), oy.reshape(-1).astype(np.int64)
+
+
+_ORDER_X, _ORDER_Y = _chunk_order(SETTLE_CHUNK)
+
+
+def settle_moves_scalar(material: np.ndarray, loose: np.ndarray, width: int, height: int,
+                        chunks: np.ndarray, chunks_wide: int, drop: np.ndarray, reach: np.ndarray,
+                        step: int, claimed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The settle rule as plain loops: ``(sources, targets)`` flat cell indices.
+
+    ``claimed`` is a zeroed uint8 scratch array of one entry per cell; it is zero
+    again on return.  Plain loops over numpy arrays and ints, so numba can compile it."""
+    size = SETTLE_CHUNK
+    capacity = len(chunks) * size * size
+    sources = np.empty(capacity, dtype=np.int64)
+    targets = np.empty(capacity, dtype=np.int64)
+    count = 0
+    for c in range(len(chunks)):
+        base_x = (int(chunks[c]) % chunks_wide) * size
+        base_y = (int(chunks[c]) // chunks_wide) * size
+        for oy in range(size - 1, -1, -1):
+            y = base_y + oy
+            if y >= height:
+                continue
+            for ox in range(size):
+                x = base_x + ox
+                if x >= width:
+                    break
+                cell = x + y * width
+                if loose[cell] == 0:
+                    continue
+                k = int(drop[material[cell]])
+                if k == 0:
+                    continue
+                target = -1
+                if y + 1 < height and material[cell + width] == 0:
+                    target = cell + width
+                else:
+                    first = 1 if (x + y + step) % 2 == 0 else -1
+                    for side in range(2):
+                        s = first if side == 0 else -first
+                        for j in range(1, int(reach[material[cell]]) + 1):
+                            tx = x + s * j
+                            if tx < 0 or tx >= width or material[tx + y * width] != 0:
+                                break
+                            free = True
+                            for d in range(1, k + 1):
+                                if y + d >= height or material[tx + (y + d) * width] != 0:
+                                    free = False
+                                    break
+                            if free:
+                                target = tx + (y + 1) * width
+                                break
+                        if target >= 0:
+                            break
+                if target >= 0 and claimed[target] == 0:
+                    claimed[target] = 1
+                    sources[count] = cell
+                    targets[count] = target
+                    count += 1
+    for i in range(count):
+        claimed[targets[i]] = 0
+    return sources[:count], targets[:count]
+
+
+def _air(material: np.ndarray, width: int, height: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Whether cells are air inside the world (outside counts as solid here)."""
+    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+    return inside & (material[np.where(inside, x + y * width, 0)] == 0)
+
+
+def settle_moves(material: np.ndarray, loose: np.ndarray, width: int, height: int,
+                 chunks: np.ndarray, chunks_wide: int, drop: np.ndarray, reach: np.ndarray,
+                 step: int) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised :func:`settle_moves_scalar` (no scratch needed): ``(sources, targets)``."""
+    chunks = np.asarray(chunks, dtype=np.int64)
+    base_x = (chunks % chunks_wide) * SETTLE_CHUNK
+    base_y = (chunks // chunks_wide) * SETTLE_CHUNK
+    cells = (base_x + base_y * width)[:, None] + (_ORDER_X + _ORDER_Y * width)[None, :]
+    edge = (base_x + SETTLE_CHUNK > width) | (base_y + SETTLE_CHUNK > height)
+    if edge.any():  # chunks on the right or bottom edge are cut by the world
+        inside = np.ones(cells.shape, dtype=bool)
+        inside[edge] = (_ORDER_X[None, :] < (width - base_x[edge])[:, None]) \
+            & (_ORDER_Y[None, :] < (height - base_y[edge])[:, None])
+        cell = cells[inside]
+    else:
+        cell = cells.reshape(-1)
+    cell = cell[loose[cell] != 0]
+    k = drop[material[cell]]
+    cell, k = cell[k > 0], k[k > 0]
+    x = cell % width
+    y = cell // width
+    # Only cells with air below or beside can move (every side move's path starts there).
+    last = len(material) - 1
+    fall = (y + 1 < height) & (material[np.minimum(cell + width, last)] == 0)
+    open_side = fall | ((x > 0) & (material[np.maximum(cell - 1, 0)] == 0)) \
+        | ((x + 1 < width) & (material[np.minimum(cell + 1, last)] == 0))
+    cell, k, x, y, fall = cell[open_side], k[open_side], x[open_side], y[open_side], fall[open_side]
+    J = reach[material[cell]]
+    target = np.where(fall, cell + width, -1)
+    pending = ~fall
+    first = np.where((x + y + step) % 2 == 0, 1, -1)
+    max_reach = int(J.max()) if len(J) else 0
+    max_drop = int(k.max()) if len(k) else 0
+    for side in range(2):
+        s = first if side == 0 else -first
+        blocked = np.zeros(len(cell), dtype=bool)
+        for j in range(1, min(max_reach, MAX_REPOSE_STEPS) + 1):
+            active = np.flatnonzero(pending & (j <= J) & ~blocked)
+            if len(active) == 0:
+                break
+            tx = x[active] + s[active] * j
+            ty = y[active]
+            path = _air(material, width, height, tx, ty)
+            blocked[active[~path]] = True
+            ok = path.copy()
+            ka = k[active]
+            for d in range(1, max_drop + 1):
+                ok &= (d > ka) | _air(material, width, height, tx, ty + d)
+            moved = active[ok]
+            target[moved] = tx[ok] + (ty[ok] + 1) * width
+            pending[moved] = False
+    wants = np.flatnonzero(target >= 0)
+    if len(wants) == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty
+    # Candidates are in visiting order: a target's first occurrence is its winner.
+    _, first_claim = np.unique(target[wants], return_index=True)
+    winners = wants[np.sort(first_claim)]
+    return cell[winners], target[winners]
+
+
+def settle_pass(sb: Sandbox, terrain: Terrain, chunks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The moves of one pass over ``chunks`` with ``sb.kernels``; counts the work done."""
+    materials = sb.materials
+    terrain.settle_work += len(chunks)
+    if sb.kernels == "vector":
+        return settle_moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
+                            terrain.chunks_wide, materials.repose_drop_column,
+                            materials.repose_reach_column, sb.clock.steps)
+    if terrain.settle_scratch is None:
+        terrain.settle_scratch = np.zeros(terrain.width * terrain.height, dtype=np.uint8)
+    return settle_moves_scalar(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
+                               terrain.chunks_wide, materials.repose_drop_column,
+                               materials.repose_reach_column, sb.clock.steps, terrain.settle_scratch)
