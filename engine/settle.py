@@ -3,7 +3,7 @@
 The seed sticks a pixel where it lands, so a pour grows a one-pixel whisker tower.
 Falling-sand games settle loose material instead; here only *loose* cells move
 (``Terrain.loose``: cells a deposit wrote, of a material with a ``repose``), and only
-in the 32×32 chunks the terrain marked dirty (``Terrain.settle_dirty``), so an idle
+in the 16×16 chunks the terrain marked dirty (``Terrain.settle_dirty``), so an idle
 world costs nothing at any size.  One pass per step, by this rule (both twins):
 
 * The dirty chunks are visited in ascending id, the cells of a chunk from its bottom

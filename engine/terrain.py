@@ -9,7 +9,7 @@ three derived things exact and cheap to ask:
 * a coarse occupancy grid of 8×8 blocks with a summed-area table, which answers
   "is anything solid in this box?" in O(1) per box (the raycast's broad phase);
 * dirty 64×64 tiles, for renderers that re-upload only what changed;
-* when settling is on (``track_settle``), a set of dirty 32×32 *settle chunks*
+* when settling is on (``track_settle``), a set of dirty 16×16 *settle chunks*
   (``settle_dirty``, flat chunk ids): every write marks the chunks of the cells it
   changed and of the cells within ``SETTLE_MARGIN`` beside and above them (those whose
   next move may depend on them), and ``engine.settle`` visits only those.
@@ -40,8 +40,9 @@ from pixel_terrain.engine.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_
 OCCUPANCY_BLOCK = 8
 _BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
 TILE_SIZE = 64
-SETTLE_CHUNK = 32
+SETTLE_CHUNK = 16
 SETTLE_MARGIN = 8  # >= MAX_REPOSE_STEPS: how far a settling cell looks beside and below it
+assert 2 * SETTLE_MARGIN + 1 <= SETTLE_CHUNK + 1  # see mark_settle
 OVERRIDE_NAMES = ("cell_stickiness", "cell_bounciness", "cell_strength")
 OVERRIDE_DTYPE = np.float32
 MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
@@ -221,8 +222,9 @@ class Terrain:
 
     def mark_settle(self, xs: np.ndarray, ys: np.ndarray) -> None:
         """Mark the settle chunks a change at cells ``(xs, ys)`` may wake: the box from
-        ``SETTLE_MARGIN`` left, right and above to one below (chunks are wider than the
-        box, so its four corners name every chunk it touches)."""
+        ``SETTLE_MARGIN`` left, right and above to one below (at most one chunk plus one
+        cell on a side, so it touches at most two chunks per axis and its four corners
+        name them all)."""
         right, bottom = self.width - 1, self.height - 1
         x0 = np.clip(xs - SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
         x1 = np.clip(xs + SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
