@@ -236,7 +236,7 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
         loose = arrays["terrain_loose"]
         if loose.dtype != np.uint8 or loose.shape != terrain.loose.shape:
             raise ValueError("terrain_loose has the wrong type or size")
-        terrain.loose[:] = (loose != 0) & (terrain.material != 0)
+        terrain.set_loose(loose)
     terrain.settle_dirty.clear()
     if "terrain_settle_dirty" in arrays:
         chunks = arrays["terrain_settle_dirty"]

@@ -420,6 +420,9 @@ def settle(sb: Sandbox) -> None:
         return
     chunks = np.array(sorted(terrain.settle_dirty), dtype=np.int64)
     terrain.settle_dirty.clear()
+    chunks = chunks[terrain.loose_per_chunk[chunks] > 0]  # nothing can move in a chunk without loose cells
+    if len(chunks) == 0:
+        return
     sources, targets = settle_pass(sb, terrain, chunks)
     if len(sources) == 0:
         return

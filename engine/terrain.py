@@ -79,6 +79,7 @@ class Terrain:
         self.chunks_wide = -(-self.width // SETTLE_CHUNK)
         self.chunks_high = -(-self.height // SETTLE_CHUNK)
         self.settle_dirty: set[int] = set()
+        self.loose_per_chunk = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.int64)
         self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
         self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
         self.source = "blank"  # where the pixels came from (for messages)
@@ -213,12 +214,25 @@ class Terrain:
             self.cell_bounciness[flat_index] = np.nan
         if self.cell_strength is not None:
             self.cell_strength[flat_index] = np.nan
-        self.loose[flat_index] = np.broadcast_to(np.asarray(loose, dtype=bool), flat_index.shape) \
-            & (new_material != 0)
+        new_loose = np.broadcast_to(np.asarray(loose, dtype=bool), flat_index.shape) & (new_material != 0)
+        loose_delta = new_loose.astype(np.int64) - self.loose[flat_index]
+        moved = loose_delta != 0
+        if moved.any():
+            chunk = (ys[moved] // SETTLE_CHUNK) * self.chunks_wide + xs[moved] // SETTLE_CHUNK
+            np.add.at(self.loose_per_chunk, chunk, loose_delta[moved])
+        self.loose[flat_index] = new_loose
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
         if self.track_settle:
             self.mark_settle(xs, ys)
         self.revision += 1
+
+    def set_loose(self, loose: np.ndarray) -> None:
+        """Replace the loose marks (flat, one per cell; dropped on air) and their chunk counts."""
+        self.loose[:] = (np.asarray(loose) != 0) & (self.material != 0)
+        padded = np.zeros((self.chunks_high * SETTLE_CHUNK, self.chunks_wide * SETTLE_CHUNK), dtype=np.int64)
+        padded[:self.height, :self.width] = self.loose.reshape(self.height, self.width)
+        self.loose_per_chunk[:] = padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide,
+                                                 SETTLE_CHUNK).sum(axis=(1, 3)).reshape(-1)
 
     def mark_settle(self, xs: np.ndarray, ys: np.ndarray) -> None:
         """Mark the settle chunks a change at cells ``(xs, ys)`` may wake: the box from
@@ -245,6 +259,7 @@ class Terrain:
         self.colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
         self.clear_property_overrides()  # every cell was written
         self.loose[:] = 0  # loaded pixels stand as drawn; only deposits settle
+        self.loose_per_chunk[:] = 0
         self.settle_dirty.clear()
         self._rebuild_counts()
 
@@ -379,6 +394,10 @@ class Terrain:
         assert (blocks == self._block_solid).all(), "occupancy blocks drifted"
         assert (self.colour[self.material == 0] == 0).all(), "air cells must have colour 0"
         assert not self.loose[self.material == 0].any(), "an air cell is marked loose"
+        padded = np.zeros((self.chunks_high * SETTLE_CHUNK, self.chunks_wide * SETTLE_CHUNK), dtype=np.int64)
+        padded[:self.height, :self.width] = self.loose.reshape(self.height, self.width)
+        assert (padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide, SETTLE_CHUNK).sum(
+            axis=(1, 3)).reshape(-1) == self.loose_per_chunk).all(), "loose counts per chunk drifted"
         for name, array in self.property_overrides().items():
             assert array.shape == self.material.shape, f"{name} has the wrong size"
             assert np.isnan(array[self.material == 0]).all(), f"{name} overrides an air cell"
