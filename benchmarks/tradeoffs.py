@@ -304,7 +304,7 @@ class ThrowResult:
 
 
 def _throw_sandbox(dt: float, x0: np.ndarray, vx: np.ndarray, vy: np.ndarray,
-                   probe: TrajectoryProbe | None, integrator: str = "exact") -> Sandbox:
+                   probe: TrajectoryProbe | None, integrator: str = "euler") -> Sandbox:
     plugins: list[object] = [physics_plugin, glue]
     if probe is not None:
         plugins.append(probe.register)
@@ -317,8 +317,11 @@ def _throw_sandbox(dt: float, x0: np.ndarray, vx: np.ndarray, vy: np.ndarray,
 
 
 def throw_run(dt: float, throws: tuple[np.ndarray, np.ndarray, np.ndarray], *, probe: bool = True,
-              max_seconds: float = 4.0, integrator: str = "exact") -> ThrowResult:
-    """Throw one glue pixel per ``(x0, vx, vy)`` over flat ground and fly them until all land."""
+              max_seconds: float = 4.0, integrator: str = "euler") -> ThrowResult:
+    """Throw one glue pixel per ``(x0, vx, vy)`` over flat ground and fly them until all land.
+
+    The report measures the seed's semi-implicit Euler (``integrator="euler"``); the
+    engine's default exact integrator has no trajectory error at any dt."""
     x0, vx, vy = throws
     tracker = TrajectoryProbe(x0, vx, vy) if probe else None
     with _throw_sandbox(dt, x0, vx, vy, tracker, integrator) as sb:
@@ -551,9 +554,11 @@ def slope_surface(length: int, angle_degrees: float = 30.0, noise: float = 0.0, 
     return _surface(distance < 0, distance, nx, ny, 10, noise, seed)
 
 
-def angle_errors(surface: Surface, radius: int) -> np.ndarray:
-    """Degrees between ``engine.normals.normals`` and the analytic normal at each surface cell."""
-    nx, ny, _ = normals(surface.material, surface.width, surface.height, surface.xs, surface.ys, radius)
+def angle_errors(surface: Surface, radius: int, window: str = "square") -> np.ndarray:
+    """Degrees between ``engine.normals.normals`` and the analytic normal at each surface cell.
+
+    The report measures the seed's square window; the engine's default is the round one."""
+    nx, ny, _ = normals(surface.material, surface.width, surface.height, surface.xs, surface.ys, radius, window)
     cosine = np.clip(nx * surface.nx + ny * surface.ny, -1.0, 1.0)
     return np.degrees(np.arccos(cosine))
 
@@ -582,7 +587,7 @@ def normal_rows(config: Config, progress: Progress) -> list[Row]:
                 start = time.perf_counter()
                 for _ in range(loops):
                     for s in timed:
-                        normals(s.material, s.width, s.height, s.xs, s.ys, radius)
+                        normals(s.material, s.width, s.height, s.xs, s.ys, radius, "square")
                 samples[radius].append((time.perf_counter() - start) / (loops * points))
     rows = []
     for radius in config.normal_radii:

@@ -32,7 +32,7 @@ SMALL_WALL = 500
 def test_exact_gravity_has_no_trajectory_error_at_any_dt():
     throws = tradeoffs.launch_set(16)
     for dt in (1 / 30, 1 / 120):
-        result = tradeoffs.throw_run(dt, throws)
+        result = tradeoffs.throw_run(dt, throws, integrator="exact")
         assert result.landed == result.thrown == 16 and result.imbalance == 0
         assert result.max_trajectory_error < 1e-9
 
