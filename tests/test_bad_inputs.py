@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from pixel_terrain.systems.scenes import load_scene
-from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine import Material, Sandbox
 from pixel_terrain.engine.imagemap import write_png
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -63,6 +63,12 @@ CATALOGUE: list[tuple[str, str, str, Callable[[Path], Callable[[], object]]]] = 
      lambda tmp: lambda: Sandbox(10, 10, destruction_resolution=9)),
     ("unknown kernels or debris mode", "ValueError", "kernels must be one of",
      lambda tmp: lambda: Sandbox(10, 10, kernels="gpu")),
+    ("unknown integrator or normal window", "ValueError", "integrator must be one of",
+     lambda tmp: lambda: Sandbox(10, 10, integrator="verlet")),
+    ("settle not a bool", "ValueError", "settle must be True or False",
+     lambda tmp: lambda: Sandbox(10, 10, settle="yes")),
+    ("repose outside (0, 90) degrees", "ValueError", "repose must be None",
+     lambda tmp: lambda: Material(9, "steep", (1,), repose=90.0)),
     ("NaN or inf position", "ValueError", "x must be a finite number",
      lambda tmp: _facade(lambda sb: sb.explode(float("nan"), 5, 3))),
     ("NaN, inf or huge (over 10^6 px/s) velocity", "ValueError", "vx must be a finite number",

@@ -219,3 +219,12 @@ def test_sandbox_twins_agree_with_either_window(window):
                 sb.step()
             hashes[kernels] = sb.state_hash()
     assert hashes["vector"] == hashes["scalar"]
+
+
+def test_bad_integrator_and_window_are_refused():
+    with pytest.raises(ValueError, match="integrator must be one of"):
+        Sandbox(8, 8, integrator="verlet")
+    with pytest.raises(ValueError, match="normal_window must be one of"):
+        Sandbox(8, 8, normal_window="hex")
+    with Sandbox(8, 8) as sb, pytest.raises(ValueError, match="window must be one of"):
+        sb.terrain.normal(1, 1, 3, "hex")
