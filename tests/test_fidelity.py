@@ -124,8 +124,9 @@ def test_a_bounce_never_adds_energy(dt, bounciness, surface, drop, vx, vy, integ
 def test_a_pixel_on_a_floor_never_gains_energy_measured(dt):
     """The issue's case: dropped from rest onto metal (here perfectly elastic, b = 1, so
     nothing hides a gain), its energy stays at most its starting energy (the seed's rule
-    reached 1.3x at dt = 1/60, 15x at 0.25 s and 245x at 1 s for a 2 px drop)."""
-    for drop in (2.0, 10.0, 37.0, 300.0):
+    reached 1.23x at dt = 0.25 s and 4.9x at 1 s for a 100 px drop; 1.3x at 1/60 s,
+    16x at 0.25 s and 245x at 1 s for a 2 px drop)."""
+    for drop in (2.0, 10.0, 37.0, 100.0, 300.0):
         with Sandbox(64, 8192, dt=dt, materials=_elastic_table(1.0, 0.0), settle=False) as sb:
             floor = 8092
             sb.paint_rect(0, floor, 64, 100, "metal")
