@@ -43,6 +43,7 @@ TILE_SIZE = 64
 SETTLE_CHUNK = 16
 SETTLE_MARGIN = 8  # >= MAX_REPOSE_STEPS: how far a settling cell looks beside and below it
 assert 2 * SETTLE_MARGIN + 1 <= SETTLE_CHUNK + 1  # see mark_settle
+_SETTLE_GRID_WRITE = 1 << 16  # writes of more cells mark settle chunks on a grid
 OVERRIDE_NAMES = ("cell_stickiness", "cell_bounciness", "cell_strength")
 OVERRIDE_DTYPE = np.float32
 MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
@@ -80,6 +81,7 @@ class Terrain:
         self.chunks_high = -(-self.height // SETTLE_CHUNK)
         self.settle_dirty: set[int] = set()
         self.loose_per_chunk = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.int64)
+        self._loose_total = 0
         self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
         self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
         self.source = "blank"  # where the pixels came from (for messages)
@@ -214,17 +216,22 @@ class Terrain:
             self.cell_bounciness[flat_index] = np.nan
         if self.cell_strength is not None:
             self.cell_strength[flat_index] = np.nan
-        new_loose = np.broadcast_to(np.asarray(loose, dtype=bool), flat_index.shape) & (new_material != 0)
-        loose_delta = new_loose.astype(np.int64) - self.loose[flat_index]
-        moved = loose_delta != 0
-        if moved.any():
-            chunk = (ys[moved] // SETTLE_CHUNK) * self.chunks_wide + xs[moved] // SETTLE_CHUNK
-            np.add.at(self.loose_per_chunk, chunk, loose_delta[moved])
-        self.loose[flat_index] = new_loose
+        if loose is not False or self._any_loose():  # else there is no loose mark to set or clear
+            new_loose = np.broadcast_to(np.asarray(loose, dtype=bool), flat_index.shape) & (new_material != 0)
+            loose_delta = new_loose.astype(np.int64) - self.loose[flat_index]
+            moved = loose_delta != 0
+            if moved.any():
+                chunk = (ys[moved] // SETTLE_CHUNK) * self.chunks_wide + xs[moved] // SETTLE_CHUNK
+                np.add.at(self.loose_per_chunk, chunk, loose_delta[moved])
+                self._loose_total += int(loose_delta[moved].sum())
+            self.loose[flat_index] = new_loose
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
         if self.track_settle:
             self.mark_settle(xs, ys)
         self.revision += 1
+
+    def _any_loose(self) -> bool:
+        return self._loose_total > 0
 
     def set_loose(self, loose: np.ndarray) -> None:
         """Replace the loose marks (flat, one per cell; dropped on air) and their chunk counts."""
@@ -233,12 +240,23 @@ class Terrain:
         padded[:self.height, :self.width] = self.loose.reshape(self.height, self.width)
         self.loose_per_chunk[:] = padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide,
                                                  SETTLE_CHUNK).sum(axis=(1, 3)).reshape(-1)
+        self._loose_total = int(self.loose_per_chunk.sum())
 
     def mark_settle(self, xs: np.ndarray, ys: np.ndarray) -> None:
         """Mark the settle chunks a change at cells ``(xs, ys)`` may wake: the box from
         ``SETTLE_MARGIN`` left, right and above to one below (at most one chunk plus one
         cell on a side, so it touches at most two chunks per axis and its four corners
         name them all)."""
+        if len(xs) > _SETTLE_GRID_WRITE:
+            # A big write (a paint over much of the world): mark the chunks it touches and
+            # their neighbours on a chunk grid (a superset, without 4 copies of the cells).
+            grid = np.zeros((self.chunks_high + 2, self.chunks_wide + 2), dtype=bool)
+            grid[ys // SETTLE_CHUNK + 1, xs // SETTLE_CHUNK + 1] = True
+            near = grid.copy()
+            near[1:-1, 1:-1] |= grid[:-2, 1:-1] | grid[2:, 1:-1] | grid[1:-1, :-2] | grid[1:-1, 2:] \
+                | grid[:-2, :-2] | grid[:-2, 2:] | grid[2:, :-2] | grid[2:, 2:]
+            self.settle_dirty.update(np.flatnonzero(near[1:-1, 1:-1]).tolist())
+            return
         right, bottom = self.width - 1, self.height - 1
         x0 = np.clip(xs - SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
         x1 = np.clip(xs + SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
@@ -260,6 +278,7 @@ class Terrain:
         self.clear_property_overrides()  # every cell was written
         self.loose[:] = 0  # loaded pixels stand as drawn; only deposits settle
         self.loose_per_chunk[:] = 0
+        self._loose_total = 0
         self.settle_dirty.clear()
         self._rebuild_counts()
 
@@ -398,6 +417,7 @@ class Terrain:
         padded[:self.height, :self.width] = self.loose.reshape(self.height, self.width)
         assert (padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide, SETTLE_CHUNK).sum(
             axis=(1, 3)).reshape(-1) == self.loose_per_chunk).all(), "loose counts per chunk drifted"
+        assert self._loose_total == int(np.count_nonzero(self.loose)), "loose total drifted"
         for name, array in self.property_overrides().items():
             assert array.shape == self.material.shape, f"{name} has the wrong size"
             assert np.isnan(array[self.material == 0]).all(), f"{name} overrides an air cell"

@@ -263,3 +263,20 @@ def test_bad_repose_is_refused():
     assert Material(9, "ok", (1,), repose=63.5).repose_steps == (2, 1)
     with pytest.raises(ValueError, match="settle"):
         Sandbox(8, 8, settle="yes")
+
+
+def test_big_writes_mark_a_superset_of_the_chunks_small_writes_mark(monkeypatch):
+    """Above _SETTLE_GRID_WRITE cells a write marks chunks on a chunk grid (no copies of
+    its cells): never fewer chunks than the exact per-cell marking."""
+    import pixel_terrain.engine.terrain as terrain_module
+    from pixel_terrain.engine.terrain import Terrain
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        w, h = int(rng.integers(1, 300)), int(rng.integers(1, 300))
+        flat = rng.choice(w * h, int(rng.integers(1, w * h + 1)), replace=False)
+        exact, grid = Terrain(w, h), Terrain(w, h)
+        exact.mark_settle(flat % w, flat // w)
+        monkeypatch.setattr(terrain_module, "_SETTLE_GRID_WRITE", 0)
+        grid.mark_settle(flat % w, flat // w)
+        monkeypatch.setattr(terrain_module, "_SETTLE_GRID_WRITE", 1 << 16)
+        assert exact.settle_dirty <= grid.settle_dirty
