@@ -205,11 +205,11 @@ def test_settle_twins_agree_bit_for_bit(world, repose):
     """The vectorised pass and the plain-loop pass choose the same moves in the same order,
     for any terrain, loose marks, dirty chunks, repose angles and step parity."""
     material, loose, width, height, chunks, chunks_wide, step = world
-    table = MaterialTable()
+    base = {m.id: m for m in MaterialTable()}
     for ident, angle in zip((DIRT, SAND, 7), repose):
-        old = table[ident] if ident in table else None
-        table.register(Material(ident, old.name if old else "probe", old.palette if old else (1,),
-                                repose=angle))
+        old = base.get(ident)
+        base[ident] = Material(ident, old.name if old else "probe", old.palette if old else (1,), repose=angle)
+    table = MaterialTable(base.values())
     scratch = np.zeros(width * height, dtype=np.uint8)
     vs, vt = settle_moves(material, loose, width, height, chunks, chunks_wide,
                           table.repose_drop_column, table.repose_reach_column, step)
