@@ -65,22 +65,27 @@ def integrate(sb: Sandbox) -> None:
     if len(pixels) == 0:
         return
     dt, gravity = sb.dt, sb.gravity
+    exact = sb.integrator == "exact"
+    fall = 0.5 * gravity * dt * dt  # one Python float, the same in both twins
+    if sb.kernels == "vector":
+        # Every column written here is rewritten whole, from the old values into
+        # fresh buffers: a step's undo snapshot (engine.transaction) then costs no copy.
+        x, y, vx, old_vy = pixels.x, pixels.y, pixels.vx, pixels.vy
+        np.copyto(pixels.fresh_column("prev_x"), x)
+        np.copyto(pixels.fresh_column("prev_y"), y)
+        if exact:
+            np.add(x, vx * dt, out=pixels.fresh_column("x"))
+            np.add(y, old_vy * dt + fall, out=pixels.fresh_column("y"))
+            np.add(old_vy, gravity * dt, out=pixels.fresh_column("vy"))
+            return
+        vy = np.add(old_vy, gravity * dt, out=pixels.fresh_column("vy"))
+        np.add(x, vx * dt, out=pixels.fresh_column("x"))
+        np.add(y, vy * dt, out=pixels.fresh_column("y"))
+        return
     x, y = pixels.column("x"), pixels.column("y")
     vx, vy = pixels.column("vx"), pixels.column("vy")
     pixels.column("prev_x")[:] = x
     pixels.column("prev_y")[:] = y
-    exact = sb.integrator == "exact"
-    fall = 0.5 * gravity * dt * dt  # one Python float, the same in both twins
-    if sb.kernels == "vector":
-        if exact:
-            x += vx * dt
-            y += vy * dt + fall
-            vy += gravity * dt
-            return
-        vy += gravity * dt
-        x += vx * dt
-        y += vy * dt
-        return
     for i in range(len(pixels)):
         if exact:
             x[i] = float(x[i]) + float(vx[i]) * dt
@@ -152,7 +157,7 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     x, y = pixels.column("x"), pixels.column("y")
     vx, vy = pixels.column("vx"), pixels.column("vy")
-    material = pixels.column("material")
+    material = pixels.material  # read only: no copy-on-write copy
     speed = np.sqrt(vx * vx + vy * vy)
     started_inside = contacts.hit & (contacts.step == 0)
     hits = np.flatnonzero(contacts.hit & (contacts.step > 0))

@@ -32,6 +32,7 @@ from pixel_terrain.engine.pixels import PixelStore
 from pixel_terrain.engine.raycast import RayHits
 from pixel_terrain.engine.schedule import ScheduleError, SystemFn, SystemSpec, build_schedule, spec_of
 from pixel_terrain.engine.terrain import Terrain, check_size
+from pixel_terrain.engine.transaction import StepCheckpoint, StepError
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.worldgen import WorldParams
@@ -241,16 +242,31 @@ class Sandbox:
 
     # --------------------------------------------------------------- time
     def step(self, n: int = 1) -> None:
-        """Run ``n`` fixed steps of ``dt``."""
+        """Run ``n`` fixed steps of ``dt``.
+
+        Each step is a transaction: if a system raises, that step is undone (the
+        sandbox is exactly as before it, same ``state_hash``) and
+        :class:`engine.transaction.StepError` names the system, the original error
+        chained as its cause.  Steps of this call that completed stand.
+        """
         n = _integer("n", n, 0, MAX_STEPS_PER_CALL)
         if self.closed:
             raise RuntimeError("this sandbox is closed")
         schedule = self.schedule
         with self.world():
             for _ in range(n):
-                for spec in schedule:
-                    spec.fn(self)
-                self.clock.steps += 1
+                checkpoint = StepCheckpoint(self)
+                spec = None
+                try:
+                    for spec in schedule:
+                        spec.fn(self)
+                    self.clock.steps += 1
+                except BaseException as error:
+                    checkpoint.rollback()
+                    if spec is None or not isinstance(error, Exception):
+                        raise  # KeyboardInterrupt and the like: undone, passed on as they are
+                    raise StepError(spec, self.clock.steps, error) from error
+                checkpoint.commit()
 
     def advance(self, seconds: float) -> int:
         """Feed wall time to the fixed-step accumulator; runs and returns the steps it buys.
@@ -260,8 +276,16 @@ class Sandbox:
         """
         if self.closed:
             raise RuntimeError("this sandbox is closed")
-        steps = self.clock.plan(seconds)
-        self.step(steps)
+        clock = self.clock
+        before = (clock.leftover, clock.dropped_seconds, clock.steps)
+        steps = clock.plan(seconds)
+        try:
+            self.step(steps)
+        except StepError:
+            if clock.steps == before[2]:
+                # The first step failed: nothing ran, so the time is not spent either.
+                clock.leftover, clock.dropped_seconds = before[:2]
+            raise
         return steps
 
     # ------------------------------------------------------------ editing
@@ -282,15 +306,11 @@ class Sandbox:
         x1, y1 = min(x + w, terrain.width), min(y + h, terrain.height)
         if x0 >= x1 or y0 >= y1:
             return 0
-        ys, xs = np.mgrid[y0:y1, x0:x1]
-        flat = (xs + ys * terrain.width).reshape(-1).astype(np.int64)
-        was_solid = int(np.count_nonzero(terrain.material[flat]))
-        ids = np.full(flat.shape, material_id, dtype=np.uint8)
-        terrain.write(flat, ids, self.materials.colour_by_position(ids, flat))
+        was_solid = terrain.fill_rect(x0, y0, x1, y1, material_id, self.materials)
         if material_id == AIR:
             self.ledger.destroyed += was_solid
             return was_solid
-        created = len(flat) - was_solid
+        created = (x1 - x0) * (y1 - y0) - was_solid
         self.ledger.created += created
         self._unbury()
         return created

@@ -28,6 +28,7 @@ loads them from a PNG (see :func:`engine.imagemap.read_property_mask`).
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Sequence
 
@@ -49,12 +50,58 @@ OVERRIDE_DTYPE = np.float32
 MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
 
 
+# At most 2^26 cells (an 8192×8192 world, or 32768×2048): the terrain then holds
+# 320 MiB (a uint8 material and a uint32 colour per cell), and every operation
+# works in memory proportional to the cells it touches.  Larger worlds are refused
+# up front rather than failing later with MemoryError.
+MAX_WORLD_CELLS = 1 << 26
+# Cell coordinates given to queries: far outside any world, and small enough that
+# index arithmetic (x + y * width, a normal's window) stays exact in int64.
+MAX_CELL_COORDINATE = 1 << 40
+WRITE_CELLS = 1 << 20  # cells a bulk write handles at once (bounds its temporaries)
+
+
 def check_size(width: object, height: object) -> tuple[int, int]:
+    """``(width, height)`` as ints; ``ValueError`` outside 1..32768 a side or 2^26 cells."""
     for name, value in (("width", width), ("height", height)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
                 or not 1 <= int(value) <= MAX_WORLD_SIDE:
             raise ValueError(f"{name} must be an int in 1..{MAX_WORLD_SIDE}, got {value!r}")
-    return int(width), int(height)  # type: ignore[arg-type]
+    if int(width) * int(height) > MAX_WORLD_CELLS:  # type: ignore[call-overload]
+        raise ValueError(f"width * height must be at most {MAX_WORLD_CELLS:,} cells (e.g. 8192x8192), "
+                         f"got {width}x{height} = {int(width) * int(height):,}")  # type: ignore[call-overload]
+    return int(width), int(height)  # type: ignore[call-overload]
+
+
+def check_cell(name: str, value: object) -> int:
+    """A cell coordinate: an int (or an integral float, numpy scalars too) within ±2^40."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+        number = int(value)
+    elif isinstance(value, (float, np.floating)) and math.isfinite(value) and float(value).is_integer():
+        number = int(value)
+    else:
+        raise ValueError(f"{name} must be an integer cell coordinate, got {value!r}")
+    if abs(number) > MAX_CELL_COORDINATE:
+        raise ValueError(f"{name} must be a cell coordinate in -2**40..2**40, got {value!r}")
+    return number
+
+
+def check_cells(name: str, values: object, *, bounded: bool = True) -> np.ndarray:
+    """Cell coordinates as an int64 array (ints or integral floats; within ±2^40 if ``bounded``)."""
+    array = np.asarray(values)
+    if array.dtype.kind in "iu":
+        # Unbounded int64 (the physics' own calls) skips the scan: cells outside the
+        # world are air and never indexed.  Other int types may not fit int64.
+        if (bounded or array.dtype.kind == "u") and array.size \
+                and (array.min() < -MAX_CELL_COORDINATE or array.max() > MAX_CELL_COORDINATE):
+            raise ValueError(f"{name} must be cell coordinates in -2**40..2**40")
+        return array.astype(np.int64, copy=False)
+    if array.dtype.kind != "f":
+        raise ValueError(f"{name} must be integer cell coordinates, got {array.dtype} values")
+    bad = ~np.isfinite(array) | (np.floor(array) != array) | (np.abs(array) > MAX_CELL_COORDINATE)
+    if bad.any():
+        raise ValueError(f"{name} must be integer cell coordinates in -2**40..2**40, got e.g. {array[bad][0]!r}")
+    return array.astype(np.int64)
 
 
 class Terrain:
@@ -90,32 +137,105 @@ class Terrain:
         self.cell_stickiness: np.ndarray | None = None
         self.cell_bounciness: np.ndarray | None = None
         self.cell_strength: np.ndarray | None = None
+        # Undo journal of a running transaction (None = none): see begin().
+        self._journal: list[tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray], np.ndarray]] | None \
+            = None
+        self._journal_whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None = None
+        self._journal_settle: set[int] = set()  # the dirty settle chunks at begin()
+        self._journal_overrides: dict[str, np.ndarray | None] = {}
+
+    # ------------------------------------------------------------ transactions
+    def begin(self) -> None:
+        """Start journaling writes so that :meth:`rollback` can undo them.
+
+        The journal holds the old values of the cells each :meth:`write` touches
+        (memory proportional to what changes, nothing copied up front); an operation
+        on the whole terrain (:meth:`load_arrays`, replacing the overrides) copies
+        the terrain once, on first use.
+        """
+        self._journal = []
+        self._journal_whole = None
+        self._journal_overrides = {name: getattr(self, name) for name in OVERRIDE_NAMES}
+        self._journal_settle = set(self.settle_dirty)
+
+    def commit(self) -> None:
+        """Keep every write since :meth:`begin` and stop journaling."""
+        self._journal = None
+        self._journal_whole = None
+        self._journal_overrides = {}
+        self._journal_settle = set()
+
+    def rollback(self) -> None:
+        """Undo every write since :meth:`begin` (counts, occupancy and overrides too)."""
+        journal, whole = self._journal, self._journal_whole
+        if journal is None:
+            return
+        self._journal = None
+        if whole is not None:
+            # The terrain as it was at the first whole-terrain operation...
+            material, colour, overrides, loose = whole
+            self.material[:] = material
+            self.colour[:] = colour
+            for name, array in overrides.items():
+                setattr(self, name, array)
+            self._rebuild_counts()
+            self.set_loose(loose)
+        # ... then the cell writes journaled before it, undone newest first.
+        for flat_index, material, colour, overrides, loose in reversed(journal):
+            self.write(flat_index, material, colour, loose=loose != 0)
+            for name, values in overrides.items():
+                array = getattr(self, name)
+                if array is not None:
+                    array[flat_index] = values
+        for name, original in self._journal_overrides.items():
+            current = getattr(self, name)
+            if original is not None and current is not None and current is not original:
+                original[:] = current  # keep the array object callers may hold
+            setattr(self, name, original)
+        self.settle_dirty.clear()
+        self.settle_dirty.update(self._journal_settle)
+        self.commit()
+
+    def _journal_everything(self) -> None:
+        """Before a whole-terrain operation inside a transaction: copy the terrain once."""
+        if self._journal is not None and self._journal_whole is None:
+            self._journal_whole = (self.material.copy(), self.colour.copy(),
+                                   {name: None if (a := getattr(self, name)) is None else a.copy()
+                                    for name in OVERRIDE_NAMES}, self.loose.copy())
 
     # ---------------------------------------------------------------- queries
     @property
     def shape(self) -> tuple[int, int]:
         return self.height, self.width
 
+    # The queries check their arguments like the facade (``ValueError`` naming them):
+    # cell coordinates are ints or integral floats (numpy scalars too) within ±2^40.
     def in_bounds(self, x: int, y: int) -> bool:
+        x, y = check_cell("x", x), check_cell("y", y)
         return 0 <= x < self.width and 0 <= y < self.height
 
     def is_solid(self, x: int, y: int) -> bool:
         """Whether cell ``(x, y)`` is solid; outside the world is air."""
-        return self.in_bounds(x, y) and bool(self.material[x + y * self.width])
+        x, y = check_cell("x", x), check_cell("y", y)
+        return 0 <= x < self.width and 0 <= y < self.height and bool(self.material[x + y * self.width])
 
     def are_solid(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-        """Vectorised :meth:`is_solid` for int arrays."""
-        xs = np.asarray(xs, dtype=np.int64)
-        ys = np.asarray(ys, dtype=np.int64)
+        """Vectorised :meth:`is_solid` for arrays of cells."""
+        xs = check_cells("xs", xs, bounded=False)
+        ys = check_cells("ys", ys, bounded=False)
+        if xs.shape != ys.shape:
+            raise ValueError(f"xs and ys must have one shape, got {xs.shape} and {ys.shape}")
         inside = (xs >= 0) & (xs < self.width) & (ys >= 0) & (ys < self.height)
         out = np.zeros(xs.shape, dtype=bool)
         out[inside] = self.material[xs[inside] + ys[inside] * self.width] != 0
         return out
 
     def material_at(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-        """Material ids at int arrays of cells (air outside the world)."""
-        xs = np.asarray(xs, dtype=np.int64)
-        ys = np.asarray(ys, dtype=np.int64)
+        """Material ids at arrays of cells (air outside the world)."""
+        xs = check_cells("xs", xs, bounded=False)
+        ys = check_cells("ys", ys, bounded=False)
+        if xs.shape != ys.shape:
+            raise ValueError(f"xs and ys must have one shape, got {xs.shape} and {ys.shape}")
         inside = (xs >= 0) & (xs < self.width) & (ys >= 0) & (ys < self.height)
         out = np.zeros(xs.shape, dtype=np.uint8)
         out[inside] = self.material[xs[inside] + ys[inside] * self.width]
@@ -133,13 +253,17 @@ class Terrain:
     def normal(self, x: int, y: int, radius: int = DEFAULT_NORMAL_RADIUS,
                window: str = DEFAULT_NORMAL_WINDOW) -> tuple[float, float]:
         """Surface normal at ``(x, y)`` (unit, finite; ``(0, -1)`` when degenerate)."""
-        nx, ny, _ = normal_scalar(self.material, self.width, self.height, int(x), int(y),
-                                  check_radius(radius), check_window(window))
+        x, y = check_cell("x", x), check_cell("y", y)
+        nx, ny, _ = normal_scalar(self.material, self.width, self.height, x, y, check_radius(radius),
+                                  check_window(window))
         return nx, ny
 
     def normals(self, xs: np.ndarray, ys: np.ndarray, radius: int = DEFAULT_NORMAL_RADIUS,
                 window: str = DEFAULT_NORMAL_WINDOW) -> tuple[np.ndarray, np.ndarray]:
-        """Vectorised :meth:`normal`: ``(nx, ny)`` float64 arrays."""
+        """Vectorised :meth:`normal` for 1-D arrays of cells: ``(nx, ny)`` float64 arrays."""
+        xs, ys = check_cells("xs", xs), check_cells("ys", ys)
+        if xs.ndim != 1 or xs.shape != ys.shape:
+            raise ValueError(f"xs and ys must be 1-D arrays of one length, got shapes {xs.shape} and {ys.shape}")
         nx, ny, _ = normals(self.material, self.width, self.height, xs, ys, check_radius(radius),
                             check_window(window))
         return nx, ny
@@ -197,6 +321,10 @@ class Terrain:
         new_material = np.broadcast_to(np.asarray(material, dtype=np.uint8), flat_index.shape)
         new_colour = np.broadcast_to(np.asarray(colour, dtype=np.uint32), flat_index.shape)
         old_material = self.material[flat_index]
+        if self._journal is not None and self._journal_whole is None:
+            self._journal.append((flat_index.copy(), old_material, self.colour[flat_index],
+                                  {name: array[flat_index] for name, array in self.property_overrides().items()},
+                                  self.loose[flat_index]))
         self._solid_by_material -= np.bincount(old_material, minlength=256)
         self._solid_by_material += np.bincount(new_material, minlength=256)
         delta = (new_material != 0).astype(np.int64) - (old_material != 0)
@@ -242,6 +370,15 @@ class Terrain:
                                                  SETTLE_CHUNK).sum(axis=(1, 3)).reshape(-1)
         self._loose_total = int(self.loose_per_chunk.sum())
 
+    def _mark_settle_box(self, x0: int, y0: int, x1: int, y1: int) -> None:
+        """:meth:`mark_settle` for every cell of the box ``[x0, x1) × [y0, y1)``."""
+        cx0 = max(x0 - SETTLE_MARGIN, 0) // SETTLE_CHUNK
+        cx1 = min(x1 - 1 + SETTLE_MARGIN, self.width - 1) // SETTLE_CHUNK
+        cy0 = max(y0 - SETTLE_MARGIN, 0) // SETTLE_CHUNK
+        cy1 = min(y1, self.height - 1) // SETTLE_CHUNK
+        rows = np.arange(cy0, cy1 + 1, dtype=np.int64)[:, None] * self.chunks_wide
+        self.settle_dirty.update((rows + np.arange(cx0, cx1 + 1, dtype=np.int64)[None, :]).reshape(-1).tolist())
+
     def mark_settle(self, xs: np.ndarray, ys: np.ndarray) -> None:
         """Mark the settle chunks a change at cells ``(xs, ys)`` may wake: the box from
         ``SETTLE_MARGIN`` left, right and above to one below (at most one chunk plus one
@@ -265,6 +402,68 @@ class Terrain:
         ids = np.unique(np.concatenate((y0 + x0, y0 + x1, y1 + x0, y1 + x1)))
         self.settle_dirty.update(ids.tolist())
 
+    def fill_rect(self, x0: int, y0: int, x1: int, y1: int, material_id: int,
+                  materials: MaterialTable) -> int:
+        """Set cells ``x0 <= x < x1``, ``y0 <= y < y1`` (inside the world) to ``material_id``,
+        textured from ``materials``; returns how many of them were solid before.
+
+        Works on slices a band of rows at a time, so memory stays bounded however
+        big the rectangle (a whole 8192² world paints in well under 1 GB).  The
+        result is exactly that of :meth:`write` on the same cells.
+        """
+        columns = np.arange(x0, x1, dtype=np.int64)
+        band = max(1, WRITE_CELLS // max(len(columns), 1))
+        material_grid = self.material.reshape(self.height, self.width)
+        colour_grid = self.colour.reshape(self.height, self.width)
+        was_solid = 0
+        for top in range(y0, y1, band):
+            bottom = min(top + band, y1)
+            rows = np.arange(top, bottom, dtype=np.int64)
+            flat = ((rows * self.width)[:, None] + columns[None, :]).reshape(-1)
+            if self._journal is not None:  # inside a transaction: the journaled path
+                was_solid += int(np.count_nonzero(self.material[flat]))
+                ids = np.full(flat.shape, material_id, dtype=np.uint8)
+                self.write(flat, ids, materials.colour_by_position(ids, flat))
+                continue
+            cells = material_grid[top:bottom, x0:x1]
+            before = np.bincount(cells.reshape(-1), minlength=256)
+            was_solid += int(len(flat) - before[0])
+            self._solid_by_material -= before
+            self._solid_by_material[material_id] += len(flat)
+            cells[...] = material_id
+            if material_id == AIR:
+                colour_grid[top:bottom, x0:x1] = 0
+            else:
+                ids = np.full(flat.shape, material_id, dtype=np.uint8)
+                colour_grid[top:bottom, x0:x1] = materials.colour_by_position(ids, flat).reshape(cells.shape)
+            for array in self.property_overrides().values():
+                array.reshape(self.height, self.width)[top:bottom, x0:x1] = np.nan
+            self._recount_blocks(x0, top, x1, bottom)
+            if self._loose_total:  # painted cells are not loose
+                loose = self.loose.reshape(self.height, self.width)[top:bottom, x0:x1]
+                if loose.any():
+                    loose[...] = 0
+                    self.set_loose(self.loose)
+            if self.track_settle:
+                self._mark_settle_box(x0, top, x1, bottom)
+            self.dirty_tiles[top // TILE_SIZE:(bottom - 1) // TILE_SIZE + 1,
+                             x0 // TILE_SIZE:(x1 - 1) // TILE_SIZE + 1] = True
+            self.revision += 1
+        return was_solid
+
+    def _recount_blocks(self, x0: int, y0: int, x1: int, y1: int) -> None:
+        """Recount the 8×8 occupancy blocks the cell box ``[x0, x1) × [y0, y1)`` touches."""
+        bx0, by0 = x0 // OCCUPANCY_BLOCK, y0 // OCCUPANCY_BLOCK
+        bx1, by1 = -(-x1 // OCCUPANCY_BLOCK), -(-y1 // OCCUPANCY_BLOCK)
+        cells = self.material.reshape(self.height, self.width)[by0 * OCCUPANCY_BLOCK:by1 * OCCUPANCY_BLOCK,
+                                                               bx0 * OCCUPANCY_BLOCK:bx1 * OCCUPANCY_BLOCK]
+        padded = np.zeros(((by1 - by0) * OCCUPANCY_BLOCK, (bx1 - bx0) * OCCUPANCY_BLOCK), dtype=bool)
+        padded[:cells.shape[0], :cells.shape[1]] = cells != 0
+        counts = padded.reshape(by1 - by0, OCCUPANCY_BLOCK, bx1 - bx0, OCCUPANCY_BLOCK).sum(axis=(1, 3),
+                                                                                           dtype=np.int64)
+        self._block_solid.reshape(self.blocks_high, self.blocks_wide)[by0:by1, bx0:bx1] = counts
+        self._summed_area_stale = True
+
     def load_arrays(self, material: np.ndarray, colour: np.ndarray) -> None:
         """Replace the whole terrain with (height, width) arrays of ids and colours."""
         material = np.asarray(material)
@@ -273,6 +472,7 @@ class Terrain:
             raise ValueError(f"material must have shape {self.shape} (height, width), got {material.shape}")
         if colour.shape != self.shape:
             raise ValueError(f"colour must have shape {self.shape} (height, width), got {colour.shape}")
+        self._journal_everything()
         self.material[:] = material.reshape(-1)
         self.colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
         self.clear_property_overrides()  # every cell was written
@@ -289,6 +489,7 @@ class Terrain:
 
     def clear_property_overrides(self) -> None:
         """Drop every per-cell override (all cells use their material's values)."""
+        self._journal_everything()
         self.cell_stickiness = self.cell_bounciness = self.cell_strength = None
 
     def _check_override(self, name: str, values: object, shape: tuple[int, ...]) -> np.ndarray:
@@ -337,6 +538,7 @@ class Terrain:
                                  f"(height, width) array, got shape {np.shape(values)!r}")
             checked[name] = self._check_override(name, np.reshape(values, -1) if np.ndim(values) else values,
                                                  (size,))
+        self._journal_everything()
         air = self.material == 0
         overridden = np.zeros(size, dtype=bool)
         arrays: dict[str, np.ndarray | None] = {}
@@ -368,6 +570,7 @@ class Terrain:
         values = {name: self._check_override(name, v, flat_index.shape)
                   for name, v in (("stickiness", stickiness), ("bounciness", bounciness),
                                   ("strength", strength)) if v is not None}
+        self._journal_everything()
         solid = self.material[flat_index] != 0
         cells = flat_index[solid]
         for name, given in values.items():
@@ -390,27 +593,32 @@ class Terrain:
         stickiness, bounciness, strength = read_property_mask(path, self.width, self.height, argument)
         return self.set_property_overrides(stickiness, bounciness, strength)
 
-    def _rebuild_counts(self) -> None:
-        self._solid_by_material = np.bincount(self.material, minlength=256).astype(np.int64)
-        padded = np.zeros((self.blocks_high * OCCUPANCY_BLOCK, self.blocks_wide * OCCUPANCY_BLOCK),
-                          dtype=np.int64)
+    def _material_counts(self) -> np.ndarray:
+        """Cells per material id (bincount in bands: it widens to intp, 8 bytes a cell)."""
+        counts = np.zeros(256, dtype=np.int64)
+        for start in range(0, len(self.material), WRITE_CELLS):
+            counts += np.bincount(self.material[start:start + WRITE_CELLS], minlength=256)
+        return counts
+
+    def _block_counts(self) -> np.ndarray:
+        """Solid cells per 8×8 block, from a bool (not int64) padded grid."""
+        padded = np.zeros((self.blocks_high * OCCUPANCY_BLOCK, self.blocks_wide * OCCUPANCY_BLOCK), dtype=bool)
         padded[:self.height, :self.width] = self.material.reshape(self.height, self.width) != 0
-        self._block_solid = padded.reshape(self.blocks_high, OCCUPANCY_BLOCK, self.blocks_wide,
-                                           OCCUPANCY_BLOCK).sum(axis=(1, 3)).reshape(-1)
+        return padded.reshape(self.blocks_high, OCCUPANCY_BLOCK, self.blocks_wide,
+                              OCCUPANCY_BLOCK).sum(axis=(1, 3), dtype=np.int64).reshape(-1)
+
+    def _rebuild_counts(self) -> None:
+        self._solid_by_material = self._material_counts()
+        self._block_solid = self._block_counts()
         self._summed_area_stale = True
         self.dirty_tiles[:] = True
         self.revision += 1
 
     def check_consistency(self) -> None:
         """Raise AssertionError if a derived count disagrees with the arrays (for tests)."""
-        counts = np.bincount(self.material, minlength=256)
+        counts = self._material_counts()
         assert (counts[1:] == self._solid_by_material[1:]).all(), "per-material solid counts drifted"
-        padded = np.zeros((self.blocks_high * OCCUPANCY_BLOCK, self.blocks_wide * OCCUPANCY_BLOCK),
-                          dtype=np.int64)
-        padded[:self.height, :self.width] = self.material.reshape(self.height, self.width) != 0
-        blocks = padded.reshape(self.blocks_high, OCCUPANCY_BLOCK, self.blocks_wide,
-                                OCCUPANCY_BLOCK).sum(axis=(1, 3)).reshape(-1)
-        assert (blocks == self._block_solid).all(), "occupancy blocks drifted"
+        assert (self._block_counts() == self._block_solid).all(), "occupancy blocks drifted"
         assert (self.colour[self.material == 0] == 0).all(), "air cells must have colour 0"
         assert not self.loose[self.material == 0].any(), "an air cell is marked loose"
         padded = np.zeros((self.chunks_high * SETTLE_CHUNK, self.chunks_wide * SETTLE_CHUNK), dtype=np.int64)
