@@ -8,7 +8,14 @@ three derived things exact and cheap to ask:
 * the solid-pixel count, total and per material (so the ledger never scans the world);
 * a coarse occupancy grid of 8×8 blocks with a summed-area table, which answers
   "is anything solid in this box?" in O(1) per box (the raycast's broad phase);
-* dirty 64×64 tiles, for renderers that re-upload only what changed.
+* dirty 64×64 tiles, for renderers that re-upload only what changed;
+* when settling is on (``track_settle``), a set of dirty 16×16 *settle chunks*
+  (``settle_dirty``, flat chunk ids): every write marks the chunks of the cells it
+  changed and of the cells within ``SETTLE_MARGIN`` beside and above them (those whose
+  next move may depend on them), and ``engine.settle`` visits only those.
+
+``loose`` (uint8 per cell) marks static pixels that may settle: a deposit writes its
+cells loose, any other write (paint, carve, load) not; it is never set on air.
 
 Optional per-cell property overrides (the seed's Step 1 mask approach, for physics
 numbers): ``cell_stickiness``, ``cell_bounciness`` and ``cell_strength`` are ``None``
@@ -28,11 +35,16 @@ from typing import Sequence
 import numpy as np
 
 from pixel_terrain.engine.materials import AIR, MaterialTable
-from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, check_radius, normal_scalar, normals
+from pixel_terrain.engine.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, check_radius,
+                                          check_window, normal_scalar, normals)
 
 OCCUPANCY_BLOCK = 8
 _BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
 TILE_SIZE = 64
+SETTLE_CHUNK = 16
+SETTLE_MARGIN = 8  # >= MAX_REPOSE_STEPS: how far a settling cell looks beside and below it
+assert 2 * SETTLE_MARGIN + 1 <= SETTLE_CHUNK + 1  # see mark_settle
+_SETTLE_GRID_WRITE = 1 << 16  # writes of more cells mark settle chunks on a grid
 OVERRIDE_NAMES = ("cell_stickiness", "cell_bounciness", "cell_strength")
 OVERRIDE_DTYPE = np.float32
 MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
@@ -110,6 +122,15 @@ class Terrain:
         self.tiles_high = -(-self.height // TILE_SIZE)
         self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
         self.revision = 0  # bumped by every write (a cheap 'terrain may have changed' flag)
+        self.loose = np.zeros(size, dtype=np.uint8)
+        self.track_settle = False  # the Sandbox turns it on when settling is enabled
+        self.chunks_wide = -(-self.width // SETTLE_CHUNK)
+        self.chunks_high = -(-self.height // SETTLE_CHUNK)
+        self.settle_dirty: set[int] = set()
+        self.loose_per_chunk = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.int64)
+        self._loose_total = 0
+        self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
+        self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
         self.source = "blank"  # where the pixels came from (for messages)
         # Per-cell overrides, allocated on first use (NaN = the material's value):
         # surface stickiness / bounciness for pixels that hit the cell, and strength.
@@ -117,8 +138,10 @@ class Terrain:
         self.cell_bounciness: np.ndarray | None = None
         self.cell_strength: np.ndarray | None = None
         # Undo journal of a running transaction (None = none): see begin().
-        self._journal: list[tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]] | None = None
-        self._journal_whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None]] | None = None
+        self._journal: list[tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray], np.ndarray]] | None \
+            = None
+        self._journal_whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None = None
+        self._journal_settle: set[int] = set()  # the dirty settle chunks at begin()
         self._journal_overrides: dict[str, np.ndarray | None] = {}
 
     # ------------------------------------------------------------ transactions
@@ -133,12 +156,14 @@ class Terrain:
         self._journal = []
         self._journal_whole = None
         self._journal_overrides = {name: getattr(self, name) for name in OVERRIDE_NAMES}
+        self._journal_settle = set(self.settle_dirty)
 
     def commit(self) -> None:
         """Keep every write since :meth:`begin` and stop journaling."""
         self._journal = None
         self._journal_whole = None
         self._journal_overrides = {}
+        self._journal_settle = set()
 
     def rollback(self) -> None:
         """Undo every write since :meth:`begin` (counts, occupancy and overrides too)."""
@@ -148,15 +173,16 @@ class Terrain:
         self._journal = None
         if whole is not None:
             # The terrain as it was at the first whole-terrain operation...
-            material, colour, overrides = whole
+            material, colour, overrides, loose = whole
             self.material[:] = material
             self.colour[:] = colour
             for name, array in overrides.items():
                 setattr(self, name, array)
             self._rebuild_counts()
+            self.set_loose(loose)
         # ... then the cell writes journaled before it, undone newest first.
-        for flat_index, material, colour, overrides in reversed(journal):
-            self.write(flat_index, material, colour)
+        for flat_index, material, colour, overrides, loose in reversed(journal):
+            self.write(flat_index, material, colour, loose=loose != 0)
             for name, values in overrides.items():
                 array = getattr(self, name)
                 if array is not None:
@@ -166,6 +192,8 @@ class Terrain:
             if original is not None and current is not None and current is not original:
                 original[:] = current  # keep the array object callers may hold
             setattr(self, name, original)
+        self.settle_dirty.clear()
+        self.settle_dirty.update(self._journal_settle)
         self.commit()
 
     def _journal_everything(self) -> None:
@@ -173,7 +201,7 @@ class Terrain:
         if self._journal is not None and self._journal_whole is None:
             self._journal_whole = (self.material.copy(), self.colour.copy(),
                                    {name: None if (a := getattr(self, name)) is None else a.copy()
-                                    for name in OVERRIDE_NAMES})
+                                    for name in OVERRIDE_NAMES}, self.loose.copy())
 
     # ---------------------------------------------------------------- queries
     @property
@@ -222,19 +250,22 @@ class Terrain:
         out[0] = 0
         return out
 
-    def normal(self, x: int, y: int, radius: int = DEFAULT_NORMAL_RADIUS) -> tuple[float, float]:
+    def normal(self, x: int, y: int, radius: int = DEFAULT_NORMAL_RADIUS,
+               window: str = DEFAULT_NORMAL_WINDOW) -> tuple[float, float]:
         """Surface normal at ``(x, y)`` (unit, finite; ``(0, -1)`` when degenerate)."""
         x, y = check_cell("x", x), check_cell("y", y)
-        nx, ny, _ = normal_scalar(self.material, self.width, self.height, x, y, check_radius(radius))
+        nx, ny, _ = normal_scalar(self.material, self.width, self.height, x, y, check_radius(radius),
+                                  check_window(window))
         return nx, ny
 
-    def normals(self, xs: np.ndarray, ys: np.ndarray,
-                radius: int = DEFAULT_NORMAL_RADIUS) -> tuple[np.ndarray, np.ndarray]:
+    def normals(self, xs: np.ndarray, ys: np.ndarray, radius: int = DEFAULT_NORMAL_RADIUS,
+                window: str = DEFAULT_NORMAL_WINDOW) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised :meth:`normal` for 1-D arrays of cells: ``(nx, ny)`` float64 arrays."""
         xs, ys = check_cells("xs", xs), check_cells("ys", ys)
         if xs.ndim != 1 or xs.shape != ys.shape:
             raise ValueError(f"xs and ys must be 1-D arrays of one length, got shapes {xs.shape} and {ys.shape}")
-        nx, ny, _ = normals(self.material, self.width, self.height, xs, ys, check_radius(radius))
+        nx, ny, _ = normals(self.material, self.width, self.height, xs, ys, check_radius(radius),
+                            check_window(window))
         return nx, ny
 
     def material_grid(self) -> np.ndarray:
@@ -280,8 +311,10 @@ class Terrain:
 
     # ---------------------------------------------------------------- writes
     def write(self, flat_index: np.ndarray, material: np.ndarray | int,
-              colour: np.ndarray | int) -> None:
-        """Set cells (unique flat indices) to ``material``/``colour``; keeps counts exact."""
+              colour: np.ndarray | int, loose: np.ndarray | bool = False) -> None:
+        """Set cells (unique flat indices) to ``material``/``colour``; keeps counts exact.
+
+        ``loose`` (one flag, or one per cell) marks the solid ones as free to settle."""
         flat_index = np.asarray(flat_index, dtype=np.int64)
         if flat_index.size == 0:
             return
@@ -290,7 +323,8 @@ class Terrain:
         old_material = self.material[flat_index]
         if self._journal is not None and self._journal_whole is None:
             self._journal.append((flat_index.copy(), old_material, self.colour[flat_index],
-                                  {name: array[flat_index] for name, array in self.property_overrides().items()}))
+                                  {name: array[flat_index] for name, array in self.property_overrides().items()},
+                                  self.loose[flat_index]))
         self._solid_by_material -= np.bincount(old_material, minlength=256)
         self._solid_by_material += np.bincount(new_material, minlength=256)
         delta = (new_material != 0).astype(np.int64) - (old_material != 0)
@@ -310,8 +344,63 @@ class Terrain:
             self.cell_bounciness[flat_index] = np.nan
         if self.cell_strength is not None:
             self.cell_strength[flat_index] = np.nan
+        if loose is not False or self._any_loose():  # else there is no loose mark to set or clear
+            new_loose = np.broadcast_to(np.asarray(loose, dtype=bool), flat_index.shape) & (new_material != 0)
+            loose_delta = new_loose.astype(np.int64) - self.loose[flat_index]
+            moved = loose_delta != 0
+            if moved.any():
+                chunk = (ys[moved] // SETTLE_CHUNK) * self.chunks_wide + xs[moved] // SETTLE_CHUNK
+                np.add.at(self.loose_per_chunk, chunk, loose_delta[moved])
+                self._loose_total += int(loose_delta[moved].sum())
+            self.loose[flat_index] = new_loose
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
+        if self.track_settle:
+            self.mark_settle(xs, ys)
         self.revision += 1
+
+    def _any_loose(self) -> bool:
+        return self._loose_total > 0
+
+    def set_loose(self, loose: np.ndarray) -> None:
+        """Replace the loose marks (flat, one per cell; dropped on air) and their chunk counts."""
+        self.loose[:] = (np.asarray(loose) != 0) & (self.material != 0)
+        padded = np.zeros((self.chunks_high * SETTLE_CHUNK, self.chunks_wide * SETTLE_CHUNK), dtype=np.int64)
+        padded[:self.height, :self.width] = self.loose.reshape(self.height, self.width)
+        self.loose_per_chunk[:] = padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide,
+                                                 SETTLE_CHUNK).sum(axis=(1, 3)).reshape(-1)
+        self._loose_total = int(self.loose_per_chunk.sum())
+
+    def _mark_settle_box(self, x0: int, y0: int, x1: int, y1: int) -> None:
+        """:meth:`mark_settle` for every cell of the box ``[x0, x1) × [y0, y1)``."""
+        cx0 = max(x0 - SETTLE_MARGIN, 0) // SETTLE_CHUNK
+        cx1 = min(x1 - 1 + SETTLE_MARGIN, self.width - 1) // SETTLE_CHUNK
+        cy0 = max(y0 - SETTLE_MARGIN, 0) // SETTLE_CHUNK
+        cy1 = min(y1, self.height - 1) // SETTLE_CHUNK
+        rows = np.arange(cy0, cy1 + 1, dtype=np.int64)[:, None] * self.chunks_wide
+        self.settle_dirty.update((rows + np.arange(cx0, cx1 + 1, dtype=np.int64)[None, :]).reshape(-1).tolist())
+
+    def mark_settle(self, xs: np.ndarray, ys: np.ndarray) -> None:
+        """Mark the settle chunks a change at cells ``(xs, ys)`` may wake: the box from
+        ``SETTLE_MARGIN`` left, right and above to one below (at most one chunk plus one
+        cell on a side, so it touches at most two chunks per axis and its four corners
+        name them all)."""
+        if len(xs) > _SETTLE_GRID_WRITE:
+            # A big write (a paint over much of the world): mark the chunks it touches and
+            # their neighbours on a chunk grid (a superset, without 4 copies of the cells).
+            grid = np.zeros((self.chunks_high + 2, self.chunks_wide + 2), dtype=bool)
+            grid[ys // SETTLE_CHUNK + 1, xs // SETTLE_CHUNK + 1] = True
+            near = grid.copy()
+            near[1:-1, 1:-1] |= grid[:-2, 1:-1] | grid[2:, 1:-1] | grid[1:-1, :-2] | grid[1:-1, 2:] \
+                | grid[:-2, :-2] | grid[:-2, 2:] | grid[2:, :-2] | grid[2:, 2:]
+            self.settle_dirty.update(np.flatnonzero(near[1:-1, 1:-1]).tolist())
+            return
+        right, bottom = self.width - 1, self.height - 1
+        x0 = np.clip(xs - SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
+        x1 = np.clip(xs + SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
+        y0 = np.clip(ys - SETTLE_MARGIN, 0, bottom) // SETTLE_CHUNK * self.chunks_wide
+        y1 = np.clip(ys + 1, 0, bottom) // SETTLE_CHUNK * self.chunks_wide
+        ids = np.unique(np.concatenate((y0 + x0, y0 + x1, y1 + x0, y1 + x1)))
+        self.settle_dirty.update(ids.tolist())
 
     def fill_rect(self, x0: int, y0: int, x1: int, y1: int, material_id: int,
                   materials: MaterialTable) -> int:
@@ -350,6 +439,13 @@ class Terrain:
             for array in self.property_overrides().values():
                 array.reshape(self.height, self.width)[top:bottom, x0:x1] = np.nan
             self._recount_blocks(x0, top, x1, bottom)
+            if self._loose_total:  # painted cells are not loose
+                loose = self.loose.reshape(self.height, self.width)[top:bottom, x0:x1]
+                if loose.any():
+                    loose[...] = 0
+                    self.set_loose(self.loose)
+            if self.track_settle:
+                self._mark_settle_box(x0, top, x1, bottom)
             self.dirty_tiles[top // TILE_SIZE:(bottom - 1) // TILE_SIZE + 1,
                              x0 // TILE_SIZE:(x1 - 1) // TILE_SIZE + 1] = True
             self.revision += 1
@@ -380,6 +476,10 @@ class Terrain:
         self.material[:] = material.reshape(-1)
         self.colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
         self.clear_property_overrides()  # every cell was written
+        self.loose[:] = 0  # loaded pixels stand as drawn; only deposits settle
+        self.loose_per_chunk[:] = 0
+        self._loose_total = 0
+        self.settle_dirty.clear()
         self._rebuild_counts()
 
     # ------------------------------------------------- per-cell overrides
@@ -520,6 +620,12 @@ class Terrain:
         assert (counts[1:] == self._solid_by_material[1:]).all(), "per-material solid counts drifted"
         assert (self._block_counts() == self._block_solid).all(), "occupancy blocks drifted"
         assert (self.colour[self.material == 0] == 0).all(), "air cells must have colour 0"
+        assert not self.loose[self.material == 0].any(), "an air cell is marked loose"
+        padded = np.zeros((self.chunks_high * SETTLE_CHUNK, self.chunks_wide * SETTLE_CHUNK), dtype=np.int64)
+        padded[:self.height, :self.width] = self.loose.reshape(self.height, self.width)
+        assert (padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide, SETTLE_CHUNK).sum(
+            axis=(1, 3)).reshape(-1) == self.loose_per_chunk).all(), "loose counts per chunk drifted"
+        assert self._loose_total == int(np.count_nonzero(self.loose)), "loose total drifted"
         for name, array in self.property_overrides().items():
             assert array.shape == self.material.shape, f"{name} has the wrong size"
             assert np.isnan(array[self.material == 0]).all(), f"{name} overrides an air cell"

@@ -51,6 +51,8 @@ EFFECTS: dict[str, Effect] = {
     "spray": Effect(("fire_sprayers",), ("players", "stick"), "players spray moving pixels"),
     "emitters": Effect(("emit",), ("stick",), "emitters rain moving pixels over an area"),
     "events": Effect(("run_events",), ("explosions",), "scripted explosions at given times"),
+    "settle": Effect(("settle",), ("stick",),
+                     "deposited sand and dirt topple to their angle of repose (heaps, not whiskers)"),
     "render": Effect((), (), "the demo draws the scene (no simulation system)"),
 }
 
@@ -230,6 +232,7 @@ def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int,
         debris=sim.get("debris", str, "ejecta", choices=("ejecta", "radial")),
         max_steps_per_advance=sim.get("max_steps_per_advance", int, 8, low=1, high=10_000),
         kernels=kernels,
+        settle=isinstance(effects_listed, list) and "settle" in effects_listed,
     )
     sim.check_unknown()
     return width, height, options
