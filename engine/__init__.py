@@ -7,12 +7,12 @@ from pixel_terrain.engine.ledger import Census, Ledger
 from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, Material, MaterialTable
 from pixel_terrain.engine.pixels import PixelStore
 from pixel_terrain.engine.sandbox import Sandbox
-from pixel_terrain.engine.schedule import Phase, ScheduleError, SystemSpec, build_schedule, system
+from pixel_terrain.engine.schedule import Phase, ScheduleError, SetSpec, SystemSpec, build_schedule, system
 from pixel_terrain.engine.terrain import Terrain
 from pixel_terrain.engine.transaction import StepError
 
 __all__ = [
     "AIR", "DIRT", "METAL", "ROCK", "SAND", "Census", "Ledger", "Material", "MaterialTable",
-    "Phase", "PixelStore", "Sandbox", "ScheduleError", "StepError", "SystemSpec", "Terrain", "build_schedule",
+    "Phase", "PixelStore", "Sandbox", "ScheduleError", "SetSpec", "StepError", "SystemSpec", "Terrain", "build_schedule",
     "system",
 ]

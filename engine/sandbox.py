@@ -88,18 +88,13 @@ def _integer(name: str, value: object, low: int, high: int | None = None) -> int
     return int(value)
 
 
-def _restore_in_place(current: Any, shallow: Any) -> Any:
-    """Put a container back to its shallow copy, keeping its identity (others hold it)."""
-    if type(current) is not type(shallow):
-        return shallow
+def _restore_in_place(current: Any, shallow: Any) -> None:
+    """Put a list, dict or set back to its shallow copy, keeping its identity (others hold it)."""
     if isinstance(current, list):
         current[:] = shallow
     elif isinstance(current, (dict, set)):
         current.clear()
         current.update(shallow)
-    else:
-        return shallow
-    return current
 
 
 def _component_fields(component: object, rank: dict[int, int] | None, strict: bool = False) -> Any:
@@ -301,7 +296,9 @@ class Sandbox:
     def _checkpoint(self) -> dict[str, Any]:
         resources = {}
         for name, res in self._resources.items():
-            resources[name] = (res, copy.copy(res.value), res.saved, res.hashed, res.codec)
+            value = res.value
+            kept = value.snapshot() if hasattr(value, "restore_snapshot") else copy.copy(value)
+            resources[name] = (res, value, kept, res.saved, res.hashed, res.codec)
         with self.world():
             entities = set(esper.get_entities())
         return {"plugins": (len(self._applied), len(self._all_plugin_names), len(self._plugin_names)),
@@ -326,9 +323,14 @@ class Sandbox:
         for name in list(self._resources):
             if name not in old:
                 del self._resources[name]
-        for name, (res, shallow, saved, hashed, codec) in old.items():
+        for name, (res, value, kept, saved, hashed, codec) in old.items():
             res.saved, res.hashed, res.codec = saved, hashed, codec
-            res.value = _restore_in_place(res.value, shallow)
+            if hasattr(value, "restore_snapshot"):  # the event queue: restored in place
+                value.restore_snapshot(kept)
+                res.value = value
+            else:  # the original value, containers put back to their contents
+                res.value = value
+                _restore_in_place(value, kept)
             self._resources[name] = res
         self.materials.restore(checkpoint["materials"])
         self.events.kinds.clear()

@@ -283,3 +283,19 @@ def test_a_failed_step_undoes_the_resources_and_events_it_touched():
         with pytest.raises(StepError, match="tally_then_fail"):
             sb.step()
         assert (sb.state_hash(), list(sb.resource("tally")), len(sb.events), list(sb.explosions)) == before
+
+
+def test_a_failed_plugin_leaves_the_event_queue_itself_in_place(tmp_path):
+    def declares_then_fails(sb):
+        sb.events.declare("never")
+        sb.events.emit("explosion", {"x": 0.0})
+        raise RuntimeError("no")
+
+    with Sandbox(8, 8) as sb:
+        queue = sb.events
+        with pytest.raises(RuntimeError):
+            sb.use(declares_then_fails)
+        assert sb.events is queue and "never" not in queue.kinds and len(queue) == 0
+        sb.save(tmp_path / "q.save")
+        with Sandbox.load(tmp_path / "q.save") as copy:
+            assert copy.state_hash() == sb.state_hash()
