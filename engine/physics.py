@@ -69,7 +69,7 @@ def integrate(sb: Sandbox) -> None:
 # -------------------------------------------------------------------- collide
 @system(phase=Phase.COLLIDE, reads=("pixels", "terrain"), writes=("contacts",))
 def raycast_collide(sb: Sandbox) -> None:
-    """Bresenham raycast of every pixel from its previous cell to its current cell."""
+    """Raycast of every pixel from its previous cell to its current cell (``sb.traversal``)."""
     pixels, terrain = sb.pixels, sb.terrain
     if len(pixels) == 0:
         sb.contacts = None
@@ -78,9 +78,10 @@ def raycast_collide(sb: Sandbox) -> None:
     y0 = np.floor(pixels.prev_y).astype(np.int64)
     x1 = np.floor(pixels.x).astype(np.int64)
     y1 = np.floor(pixels.y).astype(np.int64)
+    corner_safe = sb.traversal == "corner-safe"
     if sb.kernels == "vector":
         sb.contacts = raycast_first_hit(terrain.material, terrain.width, terrain.height,
-                                        x0, y0, x1, y1, occupancy=terrain)
+                                        x0, y0, x1, y1, occupancy=terrain, corner_safe=corner_safe)
         return
     count = len(pixels)
     hits = RayHits(hit=np.zeros(count, dtype=bool), step=np.full(count, -1, dtype=np.int64),
@@ -88,7 +89,7 @@ def raycast_collide(sb: Sandbox) -> None:
                    prev_x=np.full(count, -1, dtype=np.int64), prev_y=np.full(count, -1, dtype=np.int64))
     for i in range(count):
         found = raycast_first_hit_scalar(terrain.material, terrain.width, terrain.height,
-                                         int(x0[i]), int(y0[i]), int(x1[i]), int(y1[i]))
+                                         int(x0[i]), int(y0[i]), int(x1[i]), int(y1[i]), corner_safe)
         if found is not None:
             hits.hit[i] = True
             hits.step[i], hits.hit_x[i], hits.hit_y[i], hits.prev_x[i], hits.prev_y[i] = found

@@ -1,19 +1,34 @@
-"""Bresenham raycasts between a pixel's previous and current cell (the seed's Step 3).
+"""Raycasts between a pixel's previous and current cell (the seed's Step 3, made wall-safe).
+
+The walk is the seed's Bresenham line, scanned from start to end, with two changes
+that both twins make identically:
+
+* **Clipping.**  Only the part of the line inside the world box is walked: cells
+  outside the world are air, so nothing can be hit there, and a straight line
+  enters the box once.  The first and last in-world steps come in closed form from
+  the walk's own arithmetic (after ``k`` steps along the major axis the minor axis
+  has stepped ``(den // 2 + k * numadd) // den`` times), so a ray's cost follows its
+  in-world length, never its full length (a pixel at 10^6 px/s costs one world).
+* **Corner safety** (``corner_safe=True``, the default; ``Sandbox(traversal=
+  "corner-safe")``).  The seed's 8-connected walk steps diagonally between two
+  solid cells that touch only at a corner, so a 1-px 45° line leaks.  A diagonal
+  step whose two side cells are both solid is a hit: the hit cell is the side cell
+  reached by the major-axis move, the previous cell is the air cell before the step.
+  The walk then never leaves the 4-connected air region it starts in.
+  ``corner_safe=False`` (``traversal="bresenham"``) is the seed's walk.
 
 Two twins that must agree exactly on every input:
 
-* :func:`raycast_first_hit_scalar` is the seed's ``rayCast`` as written, one ray
-  at a time in plain Python, scanning from start to end;
-* :func:`raycast_first_hit` does many rays at once with numpy.  It uses the closed
-  form of the seed's incremental loop -- after ``k`` steps along the major axis the
-  minor axis has stepped ``(den // 2 + k * numadd) // den`` times -- so every point
-  of every ray is computed at once and the first solid point per ray is found with
-  one reduction.  Rays whose bounding box holds no solid cell (asked of the
-  terrain's coarse occupancy) are skipped: they cannot hit anything.
+* :func:`raycast_first_hit_scalar` is the seed's ``rayCast`` loop, one ray at a
+  time in plain Python (plain ints, numba-compatible), started at the first
+  in-world step;
+* :func:`raycast_first_hit` does many rays at once with numpy: every in-world
+  point of every ray is computed at once and the first event per ray found with
+  one reduction.  Rays whose clipped bounding box holds no solid cell (asked of
+  the terrain's coarse occupancy) are skipped: they cannot hit anything.
 
-Cells outside the world are air, as in the seed's ``isPixelSolid``.  A hit reports
-the first solid cell and the cell scanned just before it (the start cell itself
-when the start is solid, ``step == 0``).
+A hit reports the first solid cell and the cell scanned just before it (the start
+cell itself when the start is solid, ``step == 0``).
 """
 
 from __future__ import annotations
@@ -49,42 +64,102 @@ class RayHits:
     prev_y: np.ndarray
 
 
+def clip_steps_scalar(major_start: int, major_step: int, major_size: int, minor_start: int,
+                      minor_step: int, minor_size: int, den: int, numadd: int) -> tuple[int, int]:
+    """First and last step ``k`` in ``0..den`` whose point lies inside the world box.
+
+    The point after ``k`` steps is ``major_start + major_step * k`` on the major axis
+    and ``minor_start + minor_step * m(k)`` on the minor one, ``m(k) = (den // 2 +
+    k * numadd) // den`` (non-decreasing), so each axis allows one interval of ``k``.
+    Returns ``first > last`` when the ray never enters the world.
+    """
+    if major_step > 0:
+        first, last = -major_start, major_size - 1 - major_start
+    else:
+        first, last = major_start - major_size + 1, major_start
+    # The minor axis: m(k) must lie in lo..hi.
+    if minor_step > 0:
+        lo, hi = -minor_start, minor_size - 1 - minor_start
+    else:
+        lo, hi = minor_start - minor_size + 1, minor_start
+    half = den // 2
+    if numadd == 0:
+        if lo > 0 or hi < 0:
+            return 1, 0
+    else:
+        if lo > 0:
+            # smallest k with half + k*numadd >= lo*den
+            need = -((half - lo * den) // numadd)
+            if need > first:
+                first = need
+        # largest k with half + k*numadd < (hi+1)*den
+        top = ((hi + 1) * den - half - 1) // numadd
+        if top < last:
+            last = top
+    if first < 0:
+        first = 0
+    if last > den:
+        last = den
+    return first, last
+
+
 def raycast_first_hit_scalar(material: np.ndarray, width: int, height: int,
-                             start_x: int, start_y: int, last_x: int, last_y: int
-                             ) -> tuple[int, int, int, int, int] | None:
+                             start_x: int, start_y: int, last_x: int, last_y: int,
+                             corner_safe: bool = True) -> tuple[int, int, int, int, int] | None:
     """The seed's ``rayCast``: ``(step, hit_x, hit_y, prev_x, prev_y)`` or None.
 
     ``material`` is the flat terrain material array (0 = air), index ``x + y*width``.
+    ``corner_safe`` makes a diagonal step between two solid side cells a hit (see the
+    module docstring); False is the seed's 8-connected walk.
     """
     deltax = abs(last_x - start_x)
     deltay = abs(last_y - start_y)
-    x = start_x
-    y = start_y
-    if last_x >= start_x:
-        xinc1 = xinc2 = 1
-    else:
-        xinc1 = xinc2 = -1
-    if last_y >= start_y:
-        yinc1 = yinc2 = 1
-    else:
-        yinc1 = yinc2 = -1
+    sign_x = 1 if last_x >= start_x else -1
+    sign_y = 1 if last_y >= start_y else -1
+    xinc1 = xinc2 = sign_x
+    yinc1 = yinc2 = sign_y
     if deltax >= deltay:
         xinc1 = 0
         yinc2 = 0
         den = deltax
-        num = deltax // 2
         numadd = deltay
-        numpixels = deltax
+        first, last = clip_steps_scalar(start_x, sign_x, width, start_y, sign_y, height, den, numadd)
     else:
         xinc2 = 0
         yinc1 = 0
         den = deltay
-        num = deltay // 2
         numadd = deltax
-        numpixels = deltay
-    prev_x = start_x
-    prev_y = start_y
-    for curpixel in range(numpixels + 1):
+        first, last = clip_steps_scalar(start_y, sign_y, height, start_x, sign_x, width, den, numadd)
+    if first > last:
+        return None
+    # Jump to the first in-world step: the loop's state after `first` iterations.
+    total = den // 2 + first * numadd
+    minor = total // den if den > 0 else 0
+    num = total - minor * den
+    if deltax >= deltay:
+        x = start_x + sign_x * first
+        y = start_y + sign_y * minor
+    else:
+        x = start_x + sign_x * minor
+        y = start_y + sign_y * first
+    if first == 0:
+        prev_x = start_x
+        prev_y = start_y
+    else:
+        back = (den // 2 + (first - 1) * numadd) // den
+        if deltax >= deltay:
+            prev_x = start_x + sign_x * (first - 1)
+            prev_y = start_y + sign_y * back
+        else:
+            prev_x = start_x + sign_x * back
+            prev_y = start_y + sign_y * (first - 1)
+    for curpixel in range(first, last + 1):
+        # Both ends of a step past `first` are in the world, and so are its side cells.
+        if corner_safe and curpixel > first and x != prev_x and y != prev_y \
+                and material[x + prev_y * width] != 0 and material[prev_x + y * width] != 0:
+            if deltax >= deltay:
+                return curpixel, x, prev_y, prev_x, prev_y
+            return curpixel, prev_x, y, prev_x, prev_y
         if 0 <= x < width and 0 <= y < height and material[x + y * width] != 0:
             return curpixel, x, y, prev_x, prev_y
         prev_x = x
@@ -135,34 +210,137 @@ def bresenham_points(start_x: np.ndarray, start_y: np.ndarray, last_x: np.ndarra
     return ray, step, x, y
 
 
-def _first_hits(material: np.ndarray, width: int, height: int, start_x: np.ndarray,
-                start_y: np.ndarray, last_x: np.ndarray, last_y: np.ndarray,
-                out: RayHits, rows: np.ndarray) -> None:
-    ray, step, x, y = bresenham_points(start_x, start_y, last_x, last_y)
-    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-    solid = np.zeros(len(x), dtype=bool)
-    solid[inside] = material[x[inside] + y[inside] * width] != 0
-    hit_points = np.flatnonzero(solid)
-    if len(hit_points) == 0:
+class RayWork:
+    """Points the vector twin has generated since ``reset`` (a deterministic work counter)."""
+
+    def __init__(self) -> None:
+        self.points = 0
+
+    def reset(self) -> None:
+        self.points = 0
+
+
+WORK = RayWork()
+
+
+@dataclass(frozen=True, slots=True)
+class _Walk:
+    """Per-ray constants of the seed's walk (int64 arrays, one entry per ray)."""
+
+    start_x: np.ndarray
+    start_y: np.ndarray
+    sign_x: np.ndarray
+    sign_y: np.ndarray
+    x_major: np.ndarray
+    den: np.ndarray
+    numadd: np.ndarray
+
+    def point(self, rows: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x, y, minor)`` after ``k`` steps of rays ``rows``."""
+        den = self.den[rows]
+        minor = (den // 2 + k * self.numadd[rows]) // np.maximum(den, 1)
+        major_is_x = self.x_major[rows]
+        x = self.start_x[rows] + self.sign_x[rows] * np.where(major_is_x, k, minor)
+        y = self.start_y[rows] + self.sign_y[rows] * np.where(major_is_x, minor, k)
+        return x, y, minor
+
+
+def _walk(start_x: np.ndarray, start_y: np.ndarray, last_x: np.ndarray, last_y: np.ndarray) -> _Walk:
+    abs_x = np.abs(last_x - start_x)
+    abs_y = np.abs(last_y - start_y)
+    x_major = abs_x >= abs_y
+    return _Walk(start_x=start_x, start_y=start_y, sign_x=np.where(last_x >= start_x, 1, -1),
+                 sign_y=np.where(last_y >= start_y, 1, -1), x_major=x_major,
+                 den=np.where(x_major, abs_x, abs_y), numadd=np.where(x_major, abs_y, abs_x))
+
+
+def clip_steps(walk: _Walk, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised :func:`clip_steps_scalar`: first and last in-world step of every ray."""
+    xm = walk.x_major
+    major_start = np.where(xm, walk.start_x, walk.start_y)
+    major_step = np.where(xm, walk.sign_x, walk.sign_y)
+    major_size = np.where(xm, width, height)
+    minor_start = np.where(xm, walk.start_y, walk.start_x)
+    minor_step = np.where(xm, walk.sign_y, walk.sign_x)
+    minor_size = np.where(xm, height, width)
+    first = np.where(major_step > 0, -major_start, major_start - major_size + 1)
+    last = np.where(major_step > 0, major_size - 1 - major_start, major_start)
+    lo = np.where(minor_step > 0, -minor_start, minor_start - minor_size + 1)
+    hi = np.where(minor_step > 0, minor_size - 1 - minor_start, minor_start)
+    den, numadd = walk.den, walk.numadd
+    half = den // 2
+    flat = numadd == 0
+    safe = np.where(flat, 1, numadd)
+    need = np.where(lo > 0, -((half - lo * den) // safe), first)
+    top = ((hi + 1) * den - half - 1) // safe
+    first = np.where(flat, first, np.maximum(first, need))
+    last = np.where(flat, last, np.minimum(last, top))
+    never = flat & ((lo > 0) | (hi < 0))
+    first = np.maximum(first, 0)
+    last = np.where(never, -1, np.minimum(last, den))
+    return first, last
+
+
+def clipped_lengths(width: int, height: int, start_x: np.ndarray, start_y: np.ndarray,
+                    last_x: np.ndarray, last_y: np.ndarray) -> np.ndarray:
+    """Points each ray's walk visits inside the world (0 when it never enters)."""
+    arrays = [np.asarray(a, dtype=np.int64) for a in (start_x, start_y, last_x, last_y)]
+    first, last = clip_steps(_walk(*arrays), width, height)
+    return np.maximum(last - first + 1, 0)
+
+
+def _first_hits(material: np.ndarray, width: int, walk: _Walk, first: np.ndarray,
+                last: np.ndarray, corner_safe: bool, out: RayHits, rows: np.ndarray) -> None:
+    lengths = last[rows] - first[rows] + 1
+    total = int(lengths.sum())
+    WORK.points += total
+    local = np.repeat(np.arange(len(rows), dtype=np.int64), lengths)
+    ray = rows[local]
+    begin = np.cumsum(lengths) - lengths
+    k = first[ray] + np.arange(total, dtype=np.int64) - np.repeat(begin, lengths)
+    x, y, minor = walk.point(ray, k)
+    # Every point from `first` to `last` is inside the world.
+    event = material[x + y * width] != 0
+    hit_x, hit_y = x, y
+    if corner_safe and total > 1:
+        # A step k > first starts at the point before it in this array.
+        after = np.flatnonzero(k[1:] > first[ray[1:]]) + 1
+        before = after - 1
+        diagonal = minor[after] != minor[before]
+        after, before = after[diagonal], before[diagonal]
+        major_is_x = walk.x_major[ray[after]]
+        # Side cells: the major-axis move first, then the minor-axis one.
+        side_x = np.where(major_is_x, x[after], x[before])
+        side_y = np.where(major_is_x, y[before], y[after])
+        other_x = np.where(major_is_x, x[before], x[after])
+        other_y = np.where(major_is_x, y[after], y[before])
+        pinched = (material[side_x + side_y * width] != 0) & (material[other_x + other_y * width] != 0)
+        blocked = after[pinched]
+        event[blocked] = True
+        hit_x, hit_y = x.copy(), y.copy()
+        hit_x[blocked] = side_x[pinched]
+        hit_y[blocked] = side_y[pinched]
+    points = np.flatnonzero(event)
+    if len(points) == 0:
         return
-    # Points are in ray order then scan order, so the first solid point of a ray
-    # is the first occurrence of its ray id among the solid points.
-    hit_rays, first = np.unique(ray[hit_points], return_index=True)
-    point = hit_points[first]
-    k = step[point]
-    previous = np.where(k > 0, point - 1, point)
-    target = rows[hit_rays]
-    out.hit[target] = True
-    out.step[target] = k
-    out.hit_x[target] = x[point]
-    out.hit_y[target] = y[point]
-    out.prev_x[target] = x[previous]
-    out.prev_y[target] = y[previous]
+    # Points are in ray order then scan order, so the first event of a ray is the
+    # first occurrence of its ray id among the event points.
+    hit_rays, first_event = np.unique(ray[points], return_index=True)
+    point = points[first_event]
+    step = k[point]
+    prev_x, prev_y, _ = walk.point(hit_rays, np.maximum(step - 1, 0))
+    out.hit[hit_rays] = True
+    out.step[hit_rays] = step
+    out.hit_x[hit_rays] = hit_x[point]
+    out.hit_y[hit_rays] = hit_y[point]
+    out.prev_x[hit_rays] = prev_x
+    out.prev_y[hit_rays] = prev_y
 
 
 def raycast_first_hit(material: np.ndarray, width: int, height: int,
                       start_x: np.ndarray, start_y: np.ndarray, last_x: np.ndarray,
-                      last_y: np.ndarray, occupancy: Occupancy | None = None) -> RayHits:
+                      last_y: np.ndarray, occupancy: Occupancy | None = None,
+                      corner_safe: bool = True) -> RayHits:
     """Vectorised twin of :func:`raycast_first_hit_scalar` for many rays (int arrays)."""
     start_x = np.asarray(start_x, dtype=np.int64)
     start_y = np.asarray(start_y, dtype=np.int64)
@@ -174,16 +352,19 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
                   prev_x=np.full(count, -1, dtype=np.int64), prev_y=np.full(count, -1, dtype=np.int64))
     if count == 0:
         return out
-    if occupancy is not None:
-        # Broad phase: a ray lies inside the bounding box of its end points.
-        candidates = np.flatnonzero(occupancy.any_solid_in_boxes(
-            np.minimum(start_x, last_x), np.minimum(start_y, last_y),
-            np.maximum(start_x, last_x), np.maximum(start_y, last_y)))
-    else:
-        candidates = np.arange(count)
+    walk = _walk(start_x, start_y, last_x, last_y)
+    first, last = clip_steps(walk, width, height)
+    candidates = np.flatnonzero(first <= last)
+    if occupancy is not None and len(candidates):
+        # Broad phase: the clipped walk (and its side cells) lies inside the bounding
+        # box of its first and last in-world points.
+        x0, y0, _ = walk.point(candidates, first[candidates])
+        x1, y1, _ = walk.point(candidates, last[candidates])
+        candidates = candidates[occupancy.any_solid_in_boxes(
+            np.minimum(x0, x1), np.minimum(y0, y1), np.maximum(x0, x1), np.maximum(y0, y1))]
     if len(candidates) == 0:
         return out
-    lengths = ray_lengths(start_x[candidates], start_y[candidates], last_x[candidates], last_y[candidates])
+    lengths = last[candidates] - first[candidates] + 1
     total = int(lengths.sum())
     if total <= _MAX_POINTS_PER_BATCH:
         batches = [candidates]
@@ -194,6 +375,5 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
                                                             _MAX_POINTS_PER_BATCH), side="right")
         batches = [b for b in np.split(candidates, np.unique(cut)) if len(b)]
     for rows in batches:
-        _first_hits(material, width, height, start_x[rows], start_y[rows], last_x[rows],
-                    last_y[rows], out, rows)
+        _first_hits(material, width, walk, first, last, corner_safe, out, rows)
     return out

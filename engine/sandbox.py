@@ -39,6 +39,7 @@ if TYPE_CHECKING:
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 KERNELS = ("vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
+TRAVERSALS = ("corner-safe", "bresenham")
 MAX_STEPS_PER_CALL = 1_000_000
 MAX_SPRAY = 10_000_000
 # Bounds that keep every product in the physics finite in float64 (a speed squared,
@@ -92,7 +93,8 @@ class Sandbox:
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
                  dt: float = 1 / 60, destruction_resolution: int = 2,
                  normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "vector",
-                 max_steps_per_advance: int = 8, debris: str = "ejecta", materials: MaterialTable | None = None,
+                 max_steps_per_advance: int = 8, debris: str = "ejecta", traversal: str = "corner-safe",
+                 materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None) -> None:
         width, height = check_size(width, height)
         seed = _integer("seed", seed, 0)
@@ -105,6 +107,8 @@ class Sandbox:
         max_steps = _integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
         if debris not in DEBRIS_MODES:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
+        if traversal not in TRAVERSALS:
+            raise ValueError(f"traversal must be one of {TRAVERSALS}, got {traversal!r}")
 
         self.seed = seed
         self.gravity = gravity
@@ -112,6 +116,7 @@ class Sandbox:
         self.normal_radius = normal_radius
         self.kernels = kernels
         self.debris = debris
+        self.traversal = traversal
         self.bounce_enabled = True   # scenes without the "bounce" effect turn it off
         self.effects: tuple[str, ...] = ()
         self.scene_name = ""
@@ -358,6 +363,7 @@ class Sandbox:
         """A digest of everything that decides the future: same seed and calls, same hash."""
         digest = hashlib.blake2b(digest_size=16)
         header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt, self.debris,
+                  self.traversal,
                   self.bounce_enabled,
                   self.clock.max_steps, tuple(self.materials),
                   self.destruction_resolution, self.normal_radius, self.clock.steps,

@@ -227,28 +227,30 @@ def test_a_45_degree_corner_hit_bounces_straight_back(kernels):
 
 def test_bresenham_passes_the_diagonal_gap_between_two_diagonal_pixels():
     """Solids at (10, 10) and (11, 11) touch only at a corner.  The seed's Bresenham line
-    is 8-connected: on an exact 45° ray along the other diagonal it steps from (10, 11)
-    straight to (11, 10), so a pixel passes *between* them without a hit.  Both kernels
-    agree on this (it is the algorithm, not a kernel difference), and the main diagonal
-    into (10, 10) is a hit."""
-    with Sandbox(32, 32, gravity=0.0) as sb:
+    (``traversal="bresenham"``) is 8-connected: on an exact 45° ray along the other
+    diagonal it steps from (10, 11) straight to (11, 10), so a pixel passes *between*
+    them without a hit.  Both kernels agree on this (it is the algorithm, not a kernel
+    difference), and the main diagonal into (10, 10) is a hit.  The default corner-safe
+    walk stops at the pinch (see test_corner_safe_walk_stops_at_the_diagonal_gap)."""
+    with Sandbox(32, 32, gravity=0.0, traversal="bresenham") as sb:
         sb.paint_rect(10, 10, 1, 1, "metal")
         sb.paint_rect(11, 11, 1, 1, "metal")
         material, w, h = sb.terrain.material, 32, 32
         through = [(8, 13, 13, 8), (13, 8, 8, 13), (9, 12, 12, 9), (10, 11, 11, 10)]
         into = [((8, 8, 13, 13), (2, 10, 10, 9, 9)), ((13, 13, 8, 8), (2, 11, 11, 12, 12))]
         for ray in through:
-            assert raycast_first_hit_scalar(material, w, h, *ray) is None, ray
+            assert raycast_first_hit_scalar(material, w, h, *ray, corner_safe=False) is None, ray
         for ray, expected in into:
-            assert raycast_first_hit_scalar(material, w, h, *ray) == expected, ray
+            assert raycast_first_hit_scalar(material, w, h, *ray, corner_safe=False) == expected, ray
         rays = [ray for ray in through] + [ray for ray, _ in into]
-        hits = raycast_first_hit(material, w, h, *(np.array(c) for c in zip(*rays)), occupancy=sb.terrain)
+        hits = raycast_first_hit(material, w, h, *(np.array(c) for c in zip(*rays)), occupancy=sb.terrain,
+                                 corner_safe=False)
         assert hits.hit.tolist() == [False] * len(through) + [True] * len(into)
         assert list(zip(hits.step[-2:], hits.hit_x[-2:], hits.hit_y[-2:], hits.prev_x[-2:],
                         hits.prev_y[-2:])) == [expected for _, expected in into]
 
     def scenario(kernels):
-        with Sandbox(32, 32, gravity=0.0, kernels=kernels) as sb:
+        with Sandbox(32, 32, gravity=0.0, kernels=kernels, traversal="bresenham") as sb:
             sb.paint_rect(10, 10, 1, 1, "metal")
             sb.paint_rect(11, 11, 1, 1, "metal")
             sb.spray(8.5, 13.5, 600.0, -600.0, 1, "dirt")  # 10 px per step through the gap
@@ -260,18 +262,51 @@ def test_bresenham_passes_the_diagonal_gap_between_two_diagonal_pixels():
     assert_kernels_agree(scenario)
 
 
+def test_corner_safe_walk_stops_at_the_diagonal_gap():
+    """The default walk: a diagonal step between (10, 11) and (11, 10) whose side cells
+    (10, 10) and (11, 11) are both solid is a hit on the side cell of the major-axis move
+    (x first on a 45° ray), the previous cell being the air cell before the step; a
+    pixel flying at the gap sticks or bounces on the near side instead of leaking."""
+    with Sandbox(32, 32, gravity=0.0) as sb:
+        sb.paint_rect(10, 10, 1, 1, "metal")
+        sb.paint_rect(11, 11, 1, 1, "metal")
+        material, w, h = sb.terrain.material, 32, 32
+        expected = {(8, 13, 13, 8): (3, 11, 11, 10, 11), (13, 8, 8, 13): (3, 10, 10, 11, 10),
+                    (10, 11, 11, 10): (1, 11, 11, 10, 11)}
+        for ray, hit in expected.items():
+            assert raycast_first_hit_scalar(material, w, h, *ray) == hit, ray
+        rays = list(expected)
+        hits = raycast_first_hit(material, w, h, *(np.array(c) for c in zip(*rays)), occupancy=sb.terrain)
+        assert list(zip(hits.step.tolist(), hits.hit_x.tolist(), hits.hit_y.tolist(), hits.prev_x.tolist(),
+                        hits.prev_y.tolist())) == list(expected.values())
+
+    def scenario(kernels):
+        with Sandbox(32, 32, gravity=0.0, kernels=kernels) as sb:
+            sb.paint_rect(10, 10, 1, 1, "metal")
+            sb.paint_rect(11, 11, 1, 1, "metal")
+            sb.spray(8.5, 13.5, 600.0, -600.0, 1, "dirt")
+            for digest in stepping(sb, 4):
+                assert sb.census().escaped == 0
+                assert (sb.pixels.x < 11).all() and (sb.pixels.y > 10).all()  # the near side
+                yield digest
+
+    assert_kernels_agree(scenario)
+
+
 @CHEAP
 @given(start=st.tuples(st.integers(0, 21), st.integers(0, 21)), length=st.integers(1, 12),
-       direction=st.sampled_from([(1, -1), (-1, 1), (1, 1), (-1, -1), (2, -1), (1, -2)]))
-def test_rays_near_a_diagonal_gap_agree_between_kernels(start, length, direction):
+       direction=st.sampled_from([(1, -1), (-1, 1), (1, 1), (-1, -1), (2, -1), (1, -2)]),
+       corner_safe=st.booleans())
+def test_rays_near_a_diagonal_gap_agree_between_kernels(start, length, direction, corner_safe):
     """Every short ray around the two diagonal pixels: numpy raycast == the seed's loop."""
     with Sandbox(22, 22, gravity=0.0) as sb:
         sb.paint_rect(10, 10, 1, 1, "metal")
         sb.paint_rect(11, 11, 1, 1, "metal")
         end = (start[0] + direction[0] * length, start[1] + direction[1] * length)
-        expected = raycast_first_hit_scalar(sb.terrain.material, 22, 22, *start, *end)
+        expected = raycast_first_hit_scalar(sb.terrain.material, 22, 22, *start, *end, corner_safe=corner_safe)
         hits = raycast_first_hit(sb.terrain.material, 22, 22, np.array([start[0]]), np.array([start[1]]),
-                                 np.array([end[0]]), np.array([end[1]]), occupancy=sb.terrain)
+                                 np.array([end[0]]), np.array([end[1]]), occupancy=sb.terrain,
+                                 corner_safe=corner_safe)
         if expected is None:
             assert not hits.hit[0]
         else:

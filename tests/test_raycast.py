@@ -53,10 +53,26 @@ def first_hit_by_points(terrain, sx, sy, ex, ey):
     return None
 
 
-def assert_same_as_scalar(terrain, sx, sy, ex, ey, hits):
+def first_hit_corner_safe(terrain, sx, sy, ex, ey):
+    """Independent reference for the corner-safe walk: the seed's points, and a diagonal
+    step whose two side cells are both solid is a hit on the major-axis side cell."""
+    pts = seed_points(sx, sy, ex, ey)
+    x_major = abs(ex - sx) >= abs(ey - sy)
+    for k, (x, y) in enumerate(pts):
+        if k:
+            px, py = pts[k - 1]
+            if x != px and y != py and terrain.is_solid(x, py) and terrain.is_solid(px, y):
+                return (k, x, py, px, py) if x_major else (k, px, y, px, py)
+        if terrain.is_solid(x, y):
+            px, py = pts[k - 1] if k else (x, y)
+            return k, x, y, px, py
+    return None
+
+
+def assert_same_as_scalar(terrain, sx, sy, ex, ey, hits, corner_safe=True):
     for i in range(len(sx)):
         expected = raycast_first_hit_scalar(terrain.material, terrain.width, terrain.height,
-                                            int(sx[i]), int(sy[i]), int(ex[i]), int(ey[i]))
+                                            int(sx[i]), int(sy[i]), int(ex[i]), int(ey[i]), corner_safe)
         ray = (int(sx[i]), int(sy[i]), int(ex[i]), int(ey[i]))
         if expected is None:
             assert not hits.hit[i], ray
@@ -71,25 +87,38 @@ def assert_same_as_scalar(terrain, sx, sy, ex, ey, hits):
 
 # ------------------------------------------------------------ twin agreement
 @SETTINGS
-@given(data=st.data(), terrain=terrains(), use_occupancy=st.booleans())
-def test_vector_matches_scalar(data, terrain, use_occupancy):
+@given(data=st.data(), terrain=terrains(), use_occupancy=st.booleans(), corner_safe=st.booleans())
+def test_vector_matches_scalar(data, terrain, use_occupancy, corner_safe):
     sx, sy, ex, ey = data.draw(rays(terrain))
     hits = raycast_first_hit(terrain.material, terrain.width, terrain.height, sx, sy, ex, ey,
-                             occupancy=terrain if use_occupancy else None)
+                             occupancy=terrain if use_occupancy else None, corner_safe=corner_safe)
     assert len(hits.hit) == len(sx)
     assert hits.hit.dtype == bool
-    assert_same_as_scalar(terrain, sx, sy, ex, ey, hits)
+    assert_same_as_scalar(terrain, sx, sy, ex, ey, hits, corner_safe)
 
 
 @SETTINGS
 @given(data=st.data(), terrain=terrains(max_side=20))
 def test_scalar_matches_point_walk(data, terrain):
-    """The scalar twin is the first solid point of the seed's point sequence."""
+    """The scalar twin is the first solid point of the seed's point sequence
+    (``corner_safe=False``), or that plus the corner rule (the default)."""
     sx, sy, ex, ey = data.draw(rays(terrain, max_size=10))
     for i in range(len(sx)):
         args = (int(sx[i]), int(sy[i]), int(ex[i]), int(ey[i]))
+        assert raycast_first_hit_scalar(terrain.material, terrain.width, terrain.height, *args,
+                                        corner_safe=False) == first_hit_by_points(terrain, *args)
         assert raycast_first_hit_scalar(terrain.material, terrain.width, terrain.height, *args) \
-            == first_hit_by_points(terrain, *args)
+            == first_hit_corner_safe(terrain, *args)
+
+
+@SETTINGS
+@given(sx=st.integers(-3000, 3000), sy=st.integers(-3000, 3000), ex=st.integers(-3000, 3000),
+       ey=st.integers(-3000, 3000))
+def test_clipped_lengths_count_the_in_world_points(sx, sy, ex, ey):
+    """The closed-form clip equals counting the seed's points inside the world."""
+    inside = sum(1 for x, y in seed_points(sx, sy, ex, ey) if 0 <= x < 13 and 0 <= y < 7)
+    assert raycast.clipped_lengths(13, 7, np.array([sx]), np.array([sy]), np.array([ex]),
+                                   np.array([ey])).tolist() == [inside]
 
 
 @SETTINGS
@@ -102,6 +131,10 @@ def test_small_batches_still_agree(data, terrain, batch, use_occupancy):
         hits = raycast_first_hit(terrain.material, terrain.width, terrain.height, sx, sy, ex, ey,
                                  occupancy=terrain if use_occupancy else None)
     assert_same_as_scalar(terrain, sx, sy, ex, ey, hits)
+    with mock.patch.object(raycast, "_MAX_POINTS_PER_BATCH", batch):
+        hits = raycast_first_hit(terrain.material, terrain.width, terrain.height, sx, sy, ex, ey,
+                                 occupancy=terrain if use_occupancy else None, corner_safe=False)
+    assert_same_as_scalar(terrain, sx, sy, ex, ey, hits, corner_safe=False)
 
 
 def test_no_rays():
@@ -173,6 +206,7 @@ def _cast(terrain, sx, sy, ex, ey, occupancy):
 
 def _both(terrain, sx, sy, ex, ey):
     scalar = raycast_first_hit_scalar(terrain.material, terrain.width, terrain.height, sx, sy, ex, ey)
+    assert scalar == first_hit_corner_safe(terrain, sx, sy, ex, ey)
     results = {scalar, _cast(terrain, sx, sy, ex, ey, False), _cast(terrain, sx, sy, ex, ey, True)}
     assert len(results) == 1, results
     return scalar
@@ -236,8 +270,9 @@ def test_air_world_never_hits():
 
 
 # ----------------------------------------------------------------- long rays
-def test_long_rays_are_batched_and_agree():
-    """Rays of 600k points in a 4x4 world: more than 2^20 points in all."""
+def test_long_rays_cost_their_in_world_length_and_agree():
+    """Rays of 600k points in a 4x4 world: more than 2^20 points in all, but the walk is
+    clipped to the world, so only the few in-world points are generated."""
     grid = np.zeros((4, 4), dtype=np.uint8)
     grid[1, 1] = DIRT
     grid[3, 0] = ROCK
@@ -255,17 +290,9 @@ def test_long_rays_are_batched_and_agree():
     cols = np.array(ray_list, dtype=np.int64)
     sx, sy, ex, ey = cols.T
     assert int(ray_lengths(sx, sy, ex, ey).sum()) > raycast._MAX_POINTS_PER_BATCH
-    calls = []
-    real = raycast._first_hits
-
-    def spy(material, width, height, bsx, *rest):
-        calls.append(len(bsx))
-        return real(material, width, height, bsx, *rest)
-
-    with mock.patch.object(raycast, "_first_hits", spy):
-        plain = raycast_first_hit(terrain.material, 4, 4, sx, sy, ex, ey)
-    assert len(calls) > 1, "long rays should be processed in several batches"
-    assert sum(calls) == len(ray_list)
+    raycast.WORK.reset()
+    plain = raycast_first_hit(terrain.material, 4, 4, sx, sy, ex, ey)
+    assert raycast.WORK.points <= int(raycast.clipped_lengths(4, 4, sx, sy, ex, ey).sum()) <= 4 * len(ray_list)
     occupied = raycast_first_hit(terrain.material, 4, 4, sx, sy, ex, ey, occupancy=terrain)
     # Expectations by hand: the hits are near the ends of the rays.
     expected = [
@@ -281,13 +308,33 @@ def test_long_rays_are_batched_and_agree():
                                              int(hits.prev_x[i]), int(hits.prev_y[i]))
                for i in range(len(ray_list))]
         assert got == expected
-    # And the scalar twin agrees on the ones that are cheap for it (hits near the start).
-    for i in (0, 1, 2):
+    # And the scalar twin agrees on all of them (it is clipped too).
+    for i in range(len(ray_list)):
         assert raycast_first_hit_scalar(terrain.material, 4, 4, *map(int, cols[i])) == expected[i]
 
 
+def test_many_rays_are_batched_and_agree():
+    """More in-world points than one batch holds: several batches, same answers."""
+    rng = np.random.default_rng(5)
+    grid = (rng.random((40, 50)) < 0.02).astype(np.uint8) * DIRT
+    terrain = make_terrain(grid)
+    sx, sy, ex, ey = (rng.integers(-20, 70, 400) for _ in range(4))
+    calls = []
+    real = raycast._first_hits
+
+    def spy(material, width, walk, first, last, corner_safe, out, rows):
+        calls.append(len(rows))
+        return real(material, width, walk, first, last, corner_safe, out, rows)
+
+    with mock.patch.object(raycast, "_MAX_POINTS_PER_BATCH", 500), mock.patch.object(raycast, "_first_hits", spy):
+        hits = raycast_first_hit(terrain.material, 50, 40, sx, sy, ex, ey)
+    assert len(calls) > 1
+    assert_same_as_scalar(terrain, sx, sy, ex, ey, hits)
+
+
 def test_long_ray_scalar_agreement_far_hit():
-    """One long ray the scalar twin must walk to the end (a hit at step ~300k)."""
+    """One long ray from far outside the world: a hit at step ~300k, found after walking
+    only the in-world part."""
     grid = np.zeros((4, 4), dtype=np.uint8)
     grid[2, 3] = DIRT
     terrain = make_terrain(grid)

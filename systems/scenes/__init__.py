@@ -195,6 +195,7 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox
         normal_radius=sim.get("normal_radius", int, 3, low=1, high=16),
         gravity=sim.get("gravity", float, 980.0, low=-1e6, high=1e6) if "gravity" in effects else 0.0,
         debris=sim.get("debris", str, "ejecta", choices=("ejecta", "radial")),
+        traversal=sim.get("traversal", str, "corner-safe", choices=("corner-safe", "bresenham")),
         max_steps_per_advance=sim.get("max_steps_per_advance", int, 8, low=1, high=10_000),
         kernels=kernels,
     )
