@@ -84,6 +84,30 @@ def _unit_directions(dx: np.ndarray, dy: np.ndarray, dist: np.ndarray, jitter_x:
     return ux, uy
 
 
+def _component_labels(removed: np.ndarray, key: np.ndarray, rx: np.ndarray, width: int) -> np.ndarray:
+    """For removed cells (ascending flat indices), the first cell of the 4-connected
+    component each belongs to among the removed cells of its own block and material."""
+    label = removed.copy()
+    n = len(removed)
+    if n == 0:
+        return label
+    neighbours = []
+    for offset, valid in ((-1, rx > 0), (1, rx < width - 1), (-width, None), (width, None)):
+        target = removed + offset
+        where = np.minimum(np.searchsorted(removed, target), n - 1)
+        same = (removed[where] == target) & (key[where] == key)
+        if valid is not None:
+            same &= valid
+        neighbours.append((np.flatnonzero(same), where[same]))
+    while True:
+        # Label propagation: a block holds at most 64 cells, so this ends within 64 rounds.
+        before = label.copy()
+        for rows, other in neighbours:
+            np.minimum.at(label, rows, label[other])
+        if np.array_equal(label, before):
+            return label
+
+
 def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
           resolution: int, rng: np.random.Generator, debris_speed: float = DEFAULT_DEBRIS_SPEED,
           jitter: float = DEFAULT_JITTER, upward: bool = True) -> Debris:
@@ -115,8 +139,13 @@ def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, rad
     ry = removed // terrain.width
     blocks_wide = -(-terrain.width // resolution)
     key = ((ry // resolution) * blocks_wide + rx // resolution) * 256 + material
-    _, first, inverse, count = np.unique(key, return_index=True, return_inverse=True,
-                                         return_counts=True)
+    label = _component_labels(removed, key, rx, terrain.width)
+    # Groups in (block, material, first cell) order; a group's label is its first cell.
+    _, key_rank = np.unique(key, return_inverse=True)
+    _, label_rank = np.unique(label, return_inverse=True)
+    _, first, inverse, count = np.unique(key_rank.reshape(-1) * max(len(removed), 1) + label_rank.reshape(-1),
+                                         return_index=True, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
     groups = len(count)
     jitter_x = rng.uniform(-jitter, jitter, groups)
     jitter_y = rng.uniform(-jitter, jitter, groups)
@@ -174,6 +203,29 @@ def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: flo
     removed_colour = {cell: int(terrain.colour[cell]) for cells in groups.values() for cell in cells}
     for cells in groups.values():
         terrain.write(np.array(cells, dtype=np.int64), 0, 0)
+    # Split each (block, material) group into its 4-connected components: debris never
+    # joins cells across a surviving wall, and starts from one of its own cells.
+    pieces: dict[tuple[int, int], list[int]] = {}
+    for key, cells in groups.items():
+        members = set(cells)
+        seen: set[int] = set()
+        for start in cells:  # ascending: each component is found from its first cell
+            if start in seen:
+                continue
+            component = [start]
+            seen.add(start)
+            stack = [start]
+            while stack:
+                cell = stack.pop()
+                cx = cell % width
+                for neighbour, ok in ((cell - 1, cx > 0), (cell + 1, cx < width - 1),
+                                      (cell - width, True), (cell + width, True)):
+                    if ok and neighbour in members and neighbour not in seen:
+                        seen.add(neighbour)
+                        component.append(neighbour)
+                        stack.append(neighbour)
+            pieces[(key, start)] = sorted(component)
+    groups = pieces  # type: ignore[assignment]
     keys = sorted(groups)
     count = len(keys)
     jitter_x = rng.uniform(-jitter, jitter, count).tolist()

@@ -7,15 +7,19 @@ up to ``m`` static pixels into free cells near its target, by this rule (both tw
 
 * Candidate offsets are the cells of a 7×7 window ordered nearest first, ties broken
   by preferring lower cells (larger y: debris settles downward) and then left.
+* Only cells *reachable through air* from the target are candidates: 4-connected,
+  without leaving the window, on the terrain as the call finds it (cells outside the
+  world count as air for the path, as in the raycast).  So a pile-up against a 1-2 px
+  wall never puts mass behind it.
 * Rounds ``t = 0, 1, ...``: every pixel that still carries mass tries its target plus
   offset ``t``.  A cell is taken if it is inside the world and air; when several
   pixels try one cell the lowest pixel index takes it.  One unit of mass per taken cell.
 * Mass that finds no cell in the window is *returned*: the caller keeps it in flight
   (a pile-up settles over the next steps, as sand does) instead of searching far away.
 
-:func:`nearest_free` finds, for buried moving pixels, the nearest air cell: by
-distance, then lower, then left, over the whole world.  It searches growing discs
-first, so its cost follows the depth of burial, not the size of the world.
+:func:`nearest_free` finds, for buried moving pixels, the nearest air cell reachable
+from where they are without crossing solid that was there before (see its twin's
+docstring): a bounded local search in tiers, never a scan of the world.
 :func:`deposit_scalar` and :func:`nearest_free_scalar` are the plain-loop twins.
 """
 
@@ -26,7 +30,6 @@ import numpy as np
 from pixel_terrain.engine.terrain import Terrain
 
 DEPOSIT_RADIUS = 3
-_SEARCH_RADII = (3, 8, 20, 48)
 _GRID_CELLS = 1 << 21
 
 
@@ -44,20 +47,101 @@ def _ordered_offsets(radius: int, disc: bool) -> np.ndarray:
 
 
 WINDOW_OFFSETS = _ordered_offsets(DEPOSIT_RADIUS, disc=False)
-_DISC_OFFSETS = tuple(_ordered_offsets(r, disc=True) for r in _SEARCH_RADII)
+
+
+_SIDE = 2 * DEPOSIT_RADIUS + 1
+# Window index of each candidate offset (row-major over the 7×7 window).
+_WINDOW_INDEX = (WINDOW_OFFSETS[:, 1] + DEPOSIT_RADIUS) * _SIDE + WINDOW_OFFSETS[:, 0] + DEPOSIT_RADIUS
+
+
+def reachable_window_scalar(terrain: Terrain, x: int, y: int, out: np.ndarray) -> None:
+    """Mark in ``out`` (49 bools, row-major 7×7 window around ``(x, y)``) the cells reachable
+    from the centre through air, 4-connected, without leaving the window.
+
+    Cells outside the world are air (the sky over a wall is a way over it), as in the
+    raycast; only cells inside the world can later be taken.  The centre counts only if
+    it is air.  A plain flood with a fixed-size stack (numba-compatible).
+    """
+    width, height = terrain.width, terrain.height
+    material = terrain.material
+    for i in range(_SIDE * _SIDE):
+        out[i] = False
+    if 0 <= x < width and 0 <= y < height and material[x + y * width] != 0:
+        return
+    stack = np.empty(_SIDE * _SIDE, dtype=np.int64)
+    centre = DEPOSIT_RADIUS * _SIDE + DEPOSIT_RADIUS
+    out[centre] = True
+    stack[0] = centre
+    top = 1
+    while top > 0:
+        top -= 1
+        here = stack[top]
+        wy = here // _SIDE
+        wx = here - wy * _SIDE
+        for direction in range(4):
+            nx, ny = wx, wy
+            if direction == 0:
+                nx = wx + 1
+            elif direction == 1:
+                nx = wx - 1
+            elif direction == 2:
+                ny = wy + 1
+            else:
+                ny = wy - 1
+            if nx < 0 or nx >= _SIDE or ny < 0 or ny >= _SIDE or out[ny * _SIDE + nx]:
+                continue
+            cx = x + nx - DEPOSIT_RADIUS
+            cy = y + ny - DEPOSIT_RADIUS
+            if 0 <= cx < width and 0 <= cy < height and material[cx + cy * width] != 0:
+                continue
+            out[ny * _SIDE + nx] = True
+            stack[top] = ny * _SIDE + nx
+            top += 1
+
+
+def reachable_windows(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`reachable_window_scalar`: an (n, 49) bool array."""
+    width, height = terrain.width, terrain.height
+    span = np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1)
+    x = cell_x[:, None, None] + span[None, None, :]
+    y = cell_y[:, None, None] + span[None, :, None]
+    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+    air = ~inside | (terrain.material[np.where(inside, x + y * width, 0)] == 0)
+    reach = np.zeros(air.shape, dtype=bool)
+    c = DEPOSIT_RADIUS
+    reach[:, c, c] = air[:, c, c]
+    while True:
+        grown = reach.copy()
+        grown[:, 1:, :] |= reach[:, :-1, :]
+        grown[:, :-1, :] |= reach[:, 1:, :]
+        grown[:, :, 1:] |= reach[:, :, :-1]
+        grown[:, :, :-1] |= reach[:, :, 1:]
+        grown &= air
+        if np.array_equal(grown, reach):
+            return reach.reshape(len(cell_x), _SIDE * _SIDE)
+        reach = grown
 
 
 def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
-                   material: np.ndarray, colour: np.ndarray) -> np.ndarray:
-    """Deposit each pixel's mass near its cell; returns the mass left over per pixel."""
+                   material: np.ndarray, colour: np.ndarray,
+                   written: list[np.ndarray] | None = None) -> np.ndarray:
+    """Deposit each pixel's mass near its cell; returns the mass left over per pixel.
+
+    ``written``, if given, receives the arrays of cells written (for :func:`nearest_free`).
+    """
     width, height = terrain.width, terrain.height
     remaining = [int(m) for m in mass]
-    for offset_x, offset_y in WINDOW_OFFSETS.tolist():
+    # Reachability is decided on the terrain as the call finds it, before any write.
+    reach = np.zeros((len(remaining), _SIDE * _SIDE), dtype=bool)
+    for i in range(len(remaining)):
+        if remaining[i]:
+            reachable_window_scalar(terrain, int(cell_x[i]), int(cell_y[i]), reach[i])
+    for (offset_x, offset_y), window in zip(WINDOW_OFFSETS.tolist(), _WINDOW_INDEX.tolist()):
         if not any(remaining):
             break
         claimed: dict[int, int] = {}  # cell -> pixel, written once per round
         for i in range(len(remaining)):
-            if remaining[i] == 0:
+            if remaining[i] == 0 or not reach[i, window]:
                 continue
             x = int(cell_x[i]) + offset_x
             y = int(cell_y[i]) + offset_y
@@ -67,15 +151,17 @@ def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mas
                 claimed[cell] = i
                 remaining[i] -= 1
         if claimed:
-            cells = list(claimed)
+            cells = np.array(list(claimed), dtype=np.int64)
             owners = list(claimed.values())
-            terrain.write(np.array(cells, dtype=np.int64), np.asarray(material)[owners],
-                          np.asarray(colour)[owners])
+            terrain.write(cells, np.asarray(material)[owners], np.asarray(colour)[owners])
+            if written is not None:
+                written.append(cells)
     return np.array(remaining, dtype=np.int64)
 
 
 def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
-            material: np.ndarray, colour: np.ndarray) -> np.ndarray:
+            material: np.ndarray, colour: np.ndarray,
+            written: list[np.ndarray] | None = None) -> np.ndarray:
     """Vectorised :func:`deposit_scalar`; returns the mass left over per pixel."""
     width, height = terrain.width, terrain.height
     cell_x = np.asarray(cell_x, dtype=np.int64)
@@ -84,14 +170,17 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
     material = np.asarray(material, dtype=np.uint8)
     colour = np.asarray(colour, dtype=np.uint32)
     active = np.flatnonzero(remaining > 0)
-    for offset_x, offset_y in WINDOW_OFFSETS:
+    reach = np.zeros((len(remaining), _SIDE * _SIDE), dtype=bool)
+    if len(active):
+        reach[active] = reachable_windows(terrain, cell_x[active], cell_y[active])
+    for (offset_x, offset_y), window in zip(WINDOW_OFFSETS, _WINDOW_INDEX):
         if len(active) == 0:
             break
         x = cell_x[active] + offset_x
         y = cell_y[active] + offset_y
         inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
         cells = np.where(inside, x + y * width, 0)
-        free = inside & (terrain.material[cells] == 0)
+        free = inside & (terrain.material[cells] == 0) & reach[active, window]
         claimants = active[free]
         if len(claimants):
             wanted = cells[free]
@@ -100,77 +189,219 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
             taken, first = np.unique(wanted, return_index=True)
             winners = claimants[first]
             terrain.write(taken, material[winners], colour[winners])
+            if written is not None:
+                written.append(taken)
             remaining[winners] -= 1
         active = active[remaining[active] > 0]
     return remaining
 
 
-def nearest_free_cell_global(terrain: Terrain, x: int, y: int) -> int:
-    """Flat index of the nearest air cell to ``(x, y)`` in the whole world, or -1 if none."""
-    free = np.flatnonzero(terrain.material == 0)
-    if len(free) == 0:
-        return -1
-    dx = free % terrain.width - x
-    dy = free // terrain.width - y
-    best = np.lexsort((dx, -dy, dx * dx + dy * dy))[0]
-    return int(free[best])
+def _ordered_square(radius: int) -> np.ndarray:
+    """Window indices of a (2r+1)² square, ordered by (distance², -dy, dx)."""
+    offsets = _ordered_offsets(radius, disc=False)
+    side = 2 * radius + 1
+    return (offsets[:, 1] + radius) * side + offsets[:, 0] + radius
 
 
-def nearest_free_scalar(terrain: Terrain, x: int, y: int) -> int:
-    """Scalar twin of :func:`nearest_free` for one cell: a search in growing square rings.
+class SearchWork:
+    """Cells the vector :func:`nearest_free` has looked at since ``reset`` (a
+    deterministic work counter for tests and benchmarks)."""
 
-    Ring ``r`` holds the cells at Chebyshev distance ``r``; once a free cell at squared
-    distance ``d2`` is known, rings with ``r * r > d2`` cannot hold a nearer one.
+    def __init__(self) -> None:
+        self.cells = 0
+
+    def reset(self) -> None:
+        self.cells = 0
+
+
+WORK = SearchWork()
+UNBURY_RADII = (3, 8, 32)
+_UNBURY_ORDER = tuple(_ordered_square(r) for r in UNBURY_RADII)
+
+
+def _is_fresh_scalar(fresh: np.ndarray, cell: int) -> bool:
+    """Binary search of a sorted int64 array (a plain loop)."""
+    lo, hi = 0, len(fresh)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if fresh[mid] < cell:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo < len(fresh) and fresh[lo] == cell
+
+
+def nearest_free_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray | None = None
+                        ) -> tuple[bool, int, int]:
+    """Where a buried moving pixel at cell ``(x, y)`` goes: ``(found, cell_x, cell_y)``.
+
+    The search is local and in tiers, squares of radius 3, 8 and 32 around the cell,
+    each clipped to the world plus its sky (``0 <= x < width``, ``-height <= y < height``;
+    the sky is air); the first tier that holds a target decides.
+
+    * With ``fresh`` (a sorted int64 array of the cells that just turned from air to
+      solid: what a deposit or a paint put where there was air) the pixel walks out
+      through air and fresh cells only, 4-connected, from its own cell, without
+      leaving the square: the target is an air cell the walk reaches in the fewest
+      moves, ties broken by (distance², lower, left).  Solid that was there before is
+      never crossed, and the way over a wall is as long as it is, so a pixel never
+      goes behind a wall it was not behind.
+    * ``fresh=None`` means the pixel has no air it came from (spawned inside solid,
+      terrain loaded over it, a ray that starts inside solid): the target is the
+      square's air cell nearest by (distance², lower, left), walls or not.
+
+    ``found`` is False when no tier holds a target: the caller keeps the pixel waiting.
     """
     width, height = terrain.width, terrain.height
-    best: tuple[int, int, int] | None = None  # (d2, -dy, dx) of the best free cell so far
-    limit = max(width, height) + abs(x) + abs(y)
-    for r in range(limit + 1):
-        if best is not None and r * r > best[0]:
-            break
-        for dy in range(-r, r + 1):
-            step = 1 if abs(dy) == r else 2 * r  # inner rows of a ring: only its two ends
-            for dx in range(-r, r + 1, max(step, 1)):
-                cx, cy = x + dx, y + dy
-                if 0 <= cx < width and 0 <= cy < height and terrain.material[cx + cy * width] == 0:
-                    key = (dx * dx + dy * dy, -dy, dx)
-                    if best is None or key < best:
-                        best = key
-    if best is None:
-        return -1
-    return (x + best[2]) + (y - best[1]) * width
+    material = terrain.material
+    for tier in range(len(UNBURY_RADII)):
+        radius = UNBURY_RADII[tier]
+        side = 2 * radius + 1
+        if fresh is None:
+            order = _UNBURY_ORDER[tier]
+            for j in range(len(order)):
+                index = order[j]
+                wy = index // side
+                cx = x + index - wy * side - radius
+                cy = y + wy - radius
+                if cx < 0 or cx >= width or cy < -height or cy >= height:
+                    continue
+                if cy < 0 or material[cx + cy * width] == 0:
+                    return True, cx, cy
+            continue
+        # Breadth first, a layer (one more move) at a time.
+        reached = np.zeros(side * side, dtype=np.bool_)
+        queue = np.empty(side * side, dtype=np.int64)
+        centre = radius * side + radius
+        reached[centre] = True
+        queue[0] = centre
+        head = 0
+        tail = 1
+        while head < tail:
+            layer_end = tail
+            found = False
+            best_d2 = 0
+            best_dy = 0
+            best_dx = 0
+            while head < layer_end:
+                here = queue[head]
+                head += 1
+                wy = here // side
+                wx = here - wy * side
+                for direction in range(4):
+                    nx, ny = wx, wy
+                    if direction == 0:
+                        nx = wx + 1
+                    elif direction == 1:
+                        nx = wx - 1
+                    elif direction == 2:
+                        ny = wy + 1
+                    else:
+                        ny = wy - 1
+                    if nx < 0 or nx >= side or ny < 0 or ny >= side or reached[ny * side + nx]:
+                        continue
+                    cx = x + nx - radius
+                    cy = y + ny - radius
+                    if cx < 0 or cx >= width or cy < -height or cy >= height:
+                        continue
+                    air = cy < 0 or material[cx + cy * width] == 0
+                    if not air and not _is_fresh_scalar(fresh, cx + cy * width):
+                        continue
+                    reached[ny * side + nx] = True
+                    queue[tail] = ny * side + nx
+                    tail += 1
+                    if air:
+                        dx = nx - radius
+                        dy = ny - radius
+                        d2 = dx * dx + dy * dy
+                        if not found or d2 < best_d2 or (d2 == best_d2 and (
+                                -dy < -best_dy or (dy == best_dy and dx < best_dx))):
+                            found = True
+                            best_d2, best_dy, best_dx = d2, dy, dx
+            if found:
+                return True, x + best_dx, y + best_dy
+    return False, x, y
 
 
-def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray) -> np.ndarray:
-    """For each cell, the flat index of the nearest air cell (itself if air); -1 if the world is full.
+def _fresh_mask(fresh: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    if len(fresh) == 0:
+        return np.zeros(cells.shape, dtype=bool)
+    where = np.minimum(np.searchsorted(fresh, cells), len(fresh) - 1)
+    return fresh[where] == cells
 
-    Equal to :func:`nearest_free_scalar`: a disc of radius R holds every cell nearer
-    than R, so the first free cell in a disc's order is the nearest in the world.
+
+def _nearest_by_moves(air: np.ndarray, passable: np.ndarray, radius: int, order: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Breadth-first floods of (n, side, side) squares from their centres, all at once:
+    per square, whether air was reached and the window index of the best air cell of
+    the first layer that reached any (ties in ``order``)."""
+    n, side = air.shape[0], air.shape[1]
+    has = np.zeros(n, dtype=bool)
+    best = np.zeros(n, dtype=np.int64)
+    active = np.arange(n)
+    reached = np.zeros(air.shape, dtype=bool)
+    reached[:, radius, radius] = True
+    while len(active):
+        grown = reached.copy()
+        grown[:, 1:, :] |= reached[:, :-1, :]
+        grown[:, :-1, :] |= reached[:, 1:, :]
+        grown[:, :, 1:] |= reached[:, :, :-1]
+        grown[:, :, :-1] |= reached[:, :, 1:]
+        grown &= passable[active]
+        grown[:, radius, radius] = True
+        layer = grown & ~reached
+        WORK.cells += layer.size
+        growing = layer.reshape(len(active), -1).any(axis=1)
+        target = (layer & air[active]).reshape(len(active), side * side)[:, order]
+        done = target.any(axis=1)
+        has[active[done]] = True
+        best[active[done]] = order[target[done].argmax(axis=1)]
+        keep = growing & ~done
+        active, reached = active[keep], grown[keep]
+    return has, best
+
+
+def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray,
+                 fresh: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vectorised :func:`nearest_free_scalar`: ``(found, cell_x, cell_y)`` arrays.
+
+    Each tier floods all pending pixels' squares at once (a dilation repeated until
+    nothing grows), so the cost follows the depth of burial up to the last tier and
+    never the size of the world.
     """
     width, height = terrain.width, terrain.height
     cell_x = np.asarray(cell_x, dtype=np.int64)
     cell_y = np.asarray(cell_y, dtype=np.int64)
-    found = np.full(len(cell_x), -1, dtype=np.int64)
+    found = np.zeros(len(cell_x), dtype=bool)
+    out_x, out_y = cell_x.copy(), cell_y.copy()
     pending = np.arange(len(cell_x))
-    for offsets in _DISC_OFFSETS:
+    for radius, order in zip(UNBURY_RADII, _UNBURY_ORDER):
         if len(pending) == 0:
             break
+        side = 2 * radius + 1
+        span = np.arange(-radius, radius + 1)
         still_pending = []
-        # Chunks keep the (rows, offsets) candidate grid near a few million cells.
-        chunk = max(1, _GRID_CELLS // len(offsets))
-        for start in range(0, len(pending), chunk):
-            rows = pending[start:start + chunk]
-            x = cell_x[rows, None] + offsets[None, :, 0]
-            y = cell_y[rows, None] + offsets[None, :, 1]
-            inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-            cells = np.where(inside, x + y * width, 0)
-            free = inside & (terrain.material[cells] == 0)
-            has_free = free.any(axis=1)
-            first = free.argmax(axis=1)  # the first free column is the nearest
-            hit = np.flatnonzero(has_free)
-            found[rows[hit]] = cells[hit, first[hit]]
-            still_pending.append(rows[~has_free])
+        chunk = max(1, _GRID_CELLS // (side * side))
+        for begin in range(0, len(pending), chunk):
+            rows = pending[begin:begin + chunk]
+            x = cell_x[rows, None, None] + span[None, None, :]
+            y = cell_y[rows, None, None] + span[None, :, None]
+            region = (x >= 0) & (x < width) & (y >= -height) & (y < height)
+            WORK.cells += region.size
+            in_world = region & (y >= 0)
+            cells = np.where(in_world, x + y * width, 0)
+            air = region & (~in_world | (terrain.material[cells] == 0))
+            if fresh is None:
+                target = air.reshape(len(rows), side * side)[:, order]
+                has = target.any(axis=1)
+                first = order[target.argmax(axis=1)]
+            else:
+                has, first = _nearest_by_moves(air, air | (in_world & _fresh_mask(fresh, cells)),
+                                               radius, order)
+            hit = np.flatnonzero(has)
+            found[rows[hit]] = True
+            out_x[rows[hit]] = cell_x[rows[hit]] + first[hit] % side - radius
+            out_y[rows[hit]] = cell_y[rows[hit]] + first[hit] // side - radius
+            still_pending.append(rows[~has])
         pending = np.concatenate(still_pending)
-    for i in pending.tolist():
-        found[i] = nearest_free_cell_global(terrain, int(cell_x[i]), int(cell_y[i]))
-    return found
+    return found, out_x, out_y

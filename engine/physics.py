@@ -111,19 +111,20 @@ def stick_or_bounce(sb: Sandbox) -> None:
     pixels, contacts = sb.pixels, sb.contacts
     if len(pixels) == 0 or contacts is None:
         return
-    revision = sb.terrain.revision
+    written: list[np.ndarray] = []
     if sb.kernels == "vector":
-        _respond_vector(sb, contacts)
+        _respond_vector(sb, contacts, written)
     else:
-        _respond_scalar(sb, contacts)
+        _respond_scalar(sb, contacts, written)
     sb.contacts = None
-    if sb.terrain.revision != revision:
+    if written:
         # Only a deposit can have buried a pixel: every ray that ended in the air
         # ended in an air cell, and bounces land on the air cell before the hit.
-        unbury(sb)
+        # The deposited cells were air: a buried pixel may pass back through them.
+        unbury(sb, fresh=np.sort(np.concatenate(written)))
 
 
-def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
+def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -> None:
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     x, y = pixels.column("x"), pixels.column("y")
     vx, vy = pixels.column("vx"), pixels.column("vy")
@@ -168,15 +169,14 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
     gone = np.zeros(len(pixels), dtype=bool)
     inside = np.flatnonzero(started_inside)
     if len(inside):
-        cells = nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside])
-        gone[_move_to_cells(sb, inside, cells)] = True
+        _move_to_cells(sb, inside, *nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside]))
     left_world = ~contacts.hit & escaped(sb, x, y)
     sb.ledger.escaped += int(pixels.mass[left_world].sum())
     gone |= left_world
     stickers = np.flatnonzero(sticks)
     if len(stickers):
         left = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
-                       pixels.mass[stickers], material[stickers], pixels.colour[stickers])
+                       pixels.mass[stickers], material[stickers], pixels.colour[stickers], written)
         gone[stickers[left == 0]] = True
         _keep_in_flight(sb, stickers[left > 0], left[left > 0])
     if gone.any():
@@ -205,7 +205,7 @@ def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
     pixels.column("vy")[rows] = 0.0
 
 
-def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
+def _respond_scalar(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -> None:
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     x, y = pixels.column("x"), pixels.column("y")
     vx, vy = pixels.column("vx"), pixels.column("vy")
@@ -221,8 +221,8 @@ def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
                 keep[i] = False
             continue
         if contacts.step[i] == 0:
-            cell = nearest_free_scalar(terrain, int(contacts.hit_x[i]), int(contacts.hit_y[i]))
-            _move_to_cell_scalar(sb, i, cell, keep)
+            found, cx, cy = nearest_free_scalar(terrain, int(contacts.hit_x[i]), int(contacts.hit_y[i]))
+            _move_to_cell_scalar(sb, i, found, cx, cy)
             continue
         pvx, pvy = float(vx[i]), float(vy[i])
         speed = math.sqrt(pvx * pvx + pvy * pvy)
@@ -255,7 +255,7 @@ def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
     if stickers:
         index = np.array(stickers, dtype=np.int64)
         left = deposit_scalar(terrain, contacts.prev_x[index], contacts.prev_y[index],
-                              mass[index], material[index], colour[index])
+                              mass[index], material[index], colour[index], written)
         for i, mass_left in zip(stickers, left.tolist()):
             if mass_left:
                 keep[i] = True
@@ -264,40 +264,51 @@ def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
         pixels.keep(keep)
 
 
-def _move_to_cells(sb: Sandbox, rows: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    """Put pixels ``rows`` at the centres of flat ``cells`` (previous position too).
+def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.ndarray,
+                   cell_y: np.ndarray) -> None:
+    """Put pixels ``rows`` at the centres of their found cells (previous position too).
 
-    Returns the rows that could not be placed (``cells == -1``: the world is full);
-    their mass is counted as destroyed and the caller removes them.
+    A pixel whose search found no cell waits: it stays at its previous position at
+    rest (inside solid) and is searched for again next step; its mass stays in flight.
     """
-    pixels, width = sb.pixels, sb.terrain.width
-    placed = cells >= 0
-    rows_placed, cells_placed = rows[placed], cells[placed]
-    for name, value in (("x", cells_placed % width + 0.5), ("y", cells_placed // width + 0.5)):
-        pixels.column(name)[rows_placed] = value
-        pixels.column("prev_" + name)[rows_placed] = value
-    crushed = rows[~placed]
-    sb.ledger.destroyed += int(pixels.mass[crushed].sum())
-    return crushed
+    pixels = sb.pixels
+    placed, waiting = rows[found], rows[~found]
+    for name, value in (("x", cell_x[found] + 0.5), ("y", cell_y[found] + 0.5)):
+        pixels.column(name)[placed] = value
+        pixels.column("prev_" + name)[placed] = value
+    for name in ("x", "y"):
+        pixels.column(name)[waiting] = pixels.column("prev_" + name)[waiting]
+    pixels.column("vx")[waiting] = 0.0
+    pixels.column("vy")[waiting] = 0.0
 
 
-def _move_to_cell_scalar(sb: Sandbox, i: int, cell: int, keep: np.ndarray) -> None:
-    pixels, width = sb.pixels, sb.terrain.width
-    if cell < 0:
-        sb.ledger.destroyed += int(pixels.mass[i])
-        keep[i] = False
+def _move_to_cell_scalar(sb: Sandbox, i: int, found: bool, cell_x: int, cell_y: int) -> None:
+    pixels = sb.pixels
+    if not found:
+        pixels.column("x")[i] = pixels.prev_x[i]
+        pixels.column("y")[i] = pixels.prev_y[i]
+        pixels.column("vx")[i] = 0.0
+        pixels.column("vy")[i] = 0.0
         return
-    for name, value in (("x", cell % width + 0.5), ("y", cell // width + 0.5)):
+    for name, value in (("x", cell_x + 0.5), ("y", cell_y + 0.5)):
         pixels.column(name)[i] = value
         pixels.column("prev_" + name)[i] = value
 
 
-def unbury(sb: Sandbox, first: int = 0) -> None:
-    """Move every moving pixel from index ``first`` on that sits inside solid to the nearest free cell.
+def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None:
+    """Move every moving pixel from index ``first`` on that sits inside solid to the nearest
+    free cell it can reach (``engine.deposit.nearest_free``), keeping its velocity.
 
+    ``fresh`` is the sorted int64 array of flat cells that just turned from air to solid
+    (a paint, a deposit): a buried pixel may pass through them but never through solid
+    that was there before.  ``None`` means no such history (a spawn inside solid, a
+    loaded terrain): the nearest free cell of the bounded search, walls or not.
     Facade calls that change terrain under pixels pass ``first=0``; calls that add pixels
     pass the first new one, since pixels mid-step may sit inside solid until the respond
-    phase resolves them."""
+    phase resolves them.  A pixel sealed in (no way out through air and fresh cells
+    within the search) takes the nearest air cell instead, walls or not; one the bounded
+    search cannot free at all waits at rest where it is and is tried again next step
+    (its ray then starts inside solid)."""
     pixels, terrain = sb.pixels, sb.terrain
     if len(pixels) <= first:
         return
@@ -307,18 +318,23 @@ def unbury(sb: Sandbox, first: int = 0) -> None:
     if len(buried) == 0:
         return
     rows = buried + first
+    # A waiting pixel stays where it is: its previous position is its position.
+    pixels.column("prev_x")[rows] = pixels.x[rows]
+    pixels.column("prev_y")[rows] = pixels.y[rows]
     if sb.kernels == "vector":
-        crushed = _move_to_cells(sb, rows, nearest_free(terrain, cx[buried], cy[buried]))
-        if len(crushed):
-            keep = np.ones(len(pixels), dtype=bool)
-            keep[crushed] = False
-            pixels.keep(keep)
+        found, fx, fy = nearest_free(terrain, cx[buried], cy[buried], fresh)
+        if fresh is not None and not found.all():
+            # Sealed in: no way out through air and new cells; take the nearest air.
+            sealed = np.flatnonzero(~found)
+            found[sealed], fx[sealed], fy[sealed] = nearest_free(terrain, cx[buried][sealed],
+                                                                 cy[buried][sealed])
+        _move_to_cells(sb, rows, found, fx, fy)
         return
-    keep = np.ones(len(pixels), dtype=bool)
     for row, i in zip(rows.tolist(), buried.tolist()):
-        _move_to_cell_scalar(sb, row, nearest_free_scalar(terrain, int(cx[i]), int(cy[i])), keep)
-    if not keep.all():
-        pixels.keep(keep)
+        answer = nearest_free_scalar(terrain, int(cx[i]), int(cy[i]), fresh)
+        if fresh is not None and not answer[0]:
+            answer = nearest_free_scalar(terrain, int(cx[i]), int(cy[i]))
+        _move_to_cell_scalar(sb, row, *answer)
 
 
 # -------------------------------------------------------------------- explode

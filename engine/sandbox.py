@@ -261,8 +261,9 @@ class Sandbox:
         """Fill a rectangle (clipped to the world) with ``material``; air erases.
 
         Returns the number of cells that changed from air to solid or back.  Moving
-        pixels inside newly solid cells are pushed to the nearest free cell (keeping
-        their velocity), so no moving pixel is ever inside solid.
+        pixels inside newly solid cells are pushed out (keeping their velocity) to the
+        nearest free cell reachable through the painted cells and air -- never to the
+        far side of solid that was there before (see ``physics.unbury``).
         """
         x = _integer("x", x, -(1 << 40))
         y = _integer("y", y, -(1 << 40))
@@ -276,7 +277,8 @@ class Sandbox:
             return 0
         ys, xs = np.mgrid[y0:y1, x0:x1]
         flat = (xs + ys * terrain.width).reshape(-1).astype(np.int64)
-        was_solid = int(np.count_nonzero(terrain.material[flat]))
+        was_air = terrain.material[flat] == AIR
+        was_solid = len(flat) - int(np.count_nonzero(was_air))
         ids = np.full(flat.shape, material_id, dtype=np.uint8)
         terrain.write(flat, ids, self.materials.colour_by_position(ids, flat))
         if material_id == AIR:
@@ -284,7 +286,9 @@ class Sandbox:
             return was_solid
         created = len(flat) - was_solid
         self.ledger.created += created
-        self._unbury()
+        # The painted cells were air where a moving pixel was: it is pushed out through
+        # them, never through solid that was there before (flat is sorted, row-major).
+        self._unbury(fresh=flat[was_air])
         return created
 
     def explode(self, x: float, y: float, radius: float, *,
@@ -349,9 +353,9 @@ class Sandbox:
         self._unbury(first_new)
         return count
 
-    def _unbury(self, first: int = 0) -> None:
+    def _unbury(self, first: int = 0, fresh: np.ndarray | None = None) -> None:
         from pixel_terrain.engine.physics import unbury
-        unbury(self, first)
+        unbury(self, first, fresh)
 
     # ------------------------------------------------------------ queries
     def census(self) -> Census:

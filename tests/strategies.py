@@ -158,3 +158,22 @@ def deposit_inputs(draw, terrain: Terrain, max_pixels: int = 25, margin: int = M
 
 def seeds() -> st.SearchStrategy[int]:
     return st.integers(0, 2**63 - 1)
+
+
+def buried_but_not_waiting(sb) -> list[tuple[int, int]]:
+    """Moving pixels inside solid that are not *waiting*: a pixel may sit inside solid
+    only at rest and with no free cell within the unbury search (engine.deposit)."""
+    from pixel_terrain.engine.deposit import nearest_free
+
+    pixels = sb.pixels
+    if len(pixels) == 0:
+        return []
+    cx = np.floor(pixels.x).astype(np.int64)
+    cy = np.floor(pixels.y).astype(np.int64)
+    buried = np.flatnonzero(sb.terrain.are_solid(cx, cy))
+    if len(buried) == 0:
+        return []
+    at_rest = (np.asarray(pixels.vx)[buried] == 0) & (np.asarray(pixels.vy)[buried] == 0)
+    findable, _, _ = nearest_free(sb.terrain, cx[buried], cy[buried])
+    bad = buried[~at_rest | findable]
+    return list(zip(cx[bad].tolist(), cy[bad].tolist()))

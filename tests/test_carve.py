@@ -95,9 +95,28 @@ def test_invariants(data, terrain, seed, scalar):
     assert removed[cells].all()
     assert (before_m[cells] == debris.material).all()
     assert (terrain.colour[cells] == debris.colour).all()
-    # At most one debris per (destruction block, material).
-    blocks = (cy // res) * 10_000 + cx // res
-    assert len(set(zip(blocks.tolist(), debris.material.tolist()))) == len(debris)
+    # One debris per 4-connected piece of the removed cells of one (destruction block, material).
+    w = terrain.width
+    removed_cells = set(np.flatnonzero(removed).tolist())
+
+    def group(c):
+        return (c // w) // res, (c % w) // res, int(before_m[c])
+
+    pieces = 0
+    seen: set[int] = set()
+    for start in sorted(removed_cells):
+        if start in seen:
+            continue
+        pieces += 1
+        seen.add(start)
+        stack = [start]
+        while stack:
+            c = stack.pop()
+            for n, ok in ((c - 1, c % w > 0), (c + 1, c % w < w - 1), (c - w, True), (c + w, True)):
+                if ok and n in removed_cells and n not in seen and group(n) == group(c):
+                    seen.add(n)
+                    stack.append(n)
+    assert pieces == len(debris)
     # Speeds: finite, no faster than debris_speed.
     speed = np.hypot(debris.vx, debris.vy)
     assert np.isfinite(debris.vx).all() and np.isfinite(debris.vy).all()

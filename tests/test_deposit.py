@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pixel_terrain.engine.deposit import DEPOSIT_RADIUS, deposit, deposit_scalar, nearest_free, nearest_free_scalar
+from pixel_terrain.engine.deposit import (DEPOSIT_RADIUS, UNBURY_RADII, deposit, deposit_scalar, nearest_free,
+                                         nearest_free_scalar)
 from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND
 from strategies import deposit_inputs, make_terrain, point_arrays, terrains
 
@@ -120,14 +121,30 @@ def test_mass_four_fills_four_cells_in_window():
     assert (after.material[cells] == ROCK).all()
 
 
+def reachable_in_window(terrain, x, y):
+    """Independent reference: the in-world air cells of the 7x7 window around (x, y)
+    reachable from it through air (cells outside the world are air), 4-connected."""
+    if terrain.is_solid(x, y):
+        return set()
+    seen, stack = {(x, y)}, [(x, y)]
+    while stack:
+        cx, cy = stack.pop()
+        for nx, ny in ((cx + 1, cy), (cx - 1, cy), (cx, cy + 1), (cx, cy - 1)):
+            if abs(nx - x) <= 3 and abs(ny - y) <= 3 and (nx, ny) not in seen and not terrain.is_solid(nx, ny):
+                seen.add((nx, ny))
+                stack.append((nx, ny))
+    return {(cx, cy) for cx, cy in seen if 0 <= cx < terrain.width and 0 <= cy < terrain.height}
+
+
 @SETTINGS
 @given(terrain=terrains(min_side=8), seed=st.integers(0, 2**32 - 1), mass=st.integers(1, 9))
 def test_heavy_pixel_stays_in_window(terrain, seed, mass):
+    """A pixel of mass m fills min(m, reachable) cells, all reachable through air from its
+    target within the 7x7 window."""
     rng = np.random.default_rng(seed)
     x, y = int(rng.integers(0, terrain.width)), int(rng.integers(0, terrain.height))
-    xs, ys = np.mgrid[x - 3:x + 4, y - 3:y + 4]
-    inside = (xs >= 0) & (xs < terrain.width) & (ys >= 0) & (ys < terrain.height)
-    free_in_window = int(np.count_nonzero(~terrain.are_solid(xs[inside], ys[inside])))
+    reachable = reachable_in_window(terrain, x, y)
+    free_in_window = len(reachable)
     before = copy.deepcopy(terrain)
     left = deposit(terrain, np.array([x]), np.array([y]), np.array([mass]), np.array([DIRT], np.uint8),
                    np.array([7], np.uint32))
@@ -135,15 +152,31 @@ def test_heavy_pixel_stays_in_window(terrain, seed, mass):
     assert len(cells) == min(mass, free_in_window)
     assert int(left[0]) == mass - len(cells)
     assert (np.abs(cells % terrain.width - x) <= 3).all() and (np.abs(cells // terrain.width - y) <= 3).all()
+    assert {(int(c % terrain.width), int(c // terrain.width)) for c in cells} <= reachable
 
 
-def test_target_inside_solid_goes_to_neighbour():
+def test_target_inside_solid_deposits_nothing():
+    """No air path from a solid target: the free cell two to the right is behind solid."""
     grid = np.full((9, 9), DIRT, dtype=np.uint8)
-    grid[4, 6] = AIR  # one free cell, two to the right of the target
+    grid[4, 6] = AIR
     before, after, left = _deposit_both(grid, [4], [4], [3], [SAND], [9])
-    assert left.tolist() == [2]
-    assert after.material[6 + 4 * 9] == SAND
-    assert after.solid_count() == 81
+    assert left.tolist() == [3]
+    assert np.array_equal(after.material, before.material)
+
+
+@pytest.mark.parametrize("thickness", [1, 2])
+def test_pile_up_deposit_never_goes_behind_a_thin_wall(thickness):
+    """50 pixels sticking at one cell beside a 1-2 px metal wall: the window reaches past
+    the wall, but only cells reachable through air are filled (today ~12 % went behind
+    a 1-px wall); what finds no room is returned."""
+    grid = np.zeros((20, 20), dtype=np.uint8)
+    grid[:, 10:10 + thickness] = METAL
+    grid[15:, :] = ROCK
+    n = 50
+    before, after, left = _deposit_both(grid, [9] * n, [14] * n, [1] * n, [SAND] * n, [3] * n)
+    cells = placed_cells(before, after)
+    assert len(cells) and (cells % 20 < 10).all()  # all on the near side
+    assert len(cells) + int(left.sum()) == n
 
 
 def test_pile_up_on_one_cell():
@@ -184,98 +217,122 @@ def test_full_world_returns_everything():
 
 
 # --------------------------------------------------------------- nearest free
-def nearest_free_brute(terrain, x, y) -> int:
-    """Independent definition: nearest air cell by distance, then lower (larger y), then left."""
-    best = None
-    for cy in range(terrain.height):
-        for cx in range(terrain.width):
-            if terrain.material[cx + cy * terrain.width] == AIR:
-                key = ((cx - x) ** 2 + (cy - y) ** 2, -cy, cx)
-                if best is None or key < best[0]:
-                    best = (key, cx + cy * terrain.width)
-    return -1 if best is None else best[1]
+def nearest_free_brute(terrain, x, y, fresh=None):
+    """Independent definition of the documented rule (tiers 3, 8, 32; the sky is air):
+    ``(found, cx, cy)``.  Without ``fresh`` the square's nearest air cell by (d², lower,
+    left); with it, an air cell reached in the fewest 4-connected moves through air and
+    fresh cells inside the square, ties by (d², lower, left)."""
+    w, h = terrain.width, terrain.height
+    fresh_set = None if fresh is None else set(np.asarray(fresh).tolist())
+
+    def in_region(cx, cy):
+        return 0 <= cx < w and -h <= cy < h
+
+    def air(cx, cy):
+        return cy < 0 or terrain.material[cx + cy * w] == AIR
+
+    def key(cx, cy):
+        return ((cx - x) ** 2 + (cy - y) ** 2, -(cy - y), cx - x)
+
+    for r in UNBURY_RADII:
+        square = [(cx, cy) for cy in range(y - r, y + r + 1) for cx in range(x - r, x + r + 1)
+                  if in_region(cx, cy)]
+        if fresh_set is None:
+            free = [c for c in square if air(*c)]
+            if free:
+                return (True, *min(free, key=lambda c: key(*c)))
+            continue
+        seen, layer = {(x, y)}, [(x, y)]
+        while layer:
+            nxt = []
+            for cx, cy in layer:
+                for n in ((cx + 1, cy), (cx - 1, cy), (cx, cy + 1), (cx, cy - 1)):
+                    if n in seen or abs(n[0] - x) > r or abs(n[1] - y) > r or not in_region(*n):
+                        continue
+                    if air(*n) or n[0] + n[1] * w in fresh_set:
+                        seen.add(n)
+                        nxt.append(n)
+            targets = [c for c in nxt if air(*c)]
+            if targets:
+                return (True, *min(targets, key=lambda c: key(*c)))
+            layer = nxt
+    return False, x, y
+
+
+def _nearest_both(terrain, xs, ys, fresh=None):
+    found, fx, fy = nearest_free(terrain, xs, ys, fresh)
+    vector = list(zip(found.tolist(), fx.tolist(), fy.tolist()))
+    scalar = [tuple(int(v) if i else bool(v) for i, v in enumerate(nearest_free_scalar(terrain, int(x), int(y), fresh)))
+              for x, y in zip(xs, ys)]
+    assert vector == scalar
+    return vector
+
+
+@st.composite
+def buried_cases(draw, max_side=24):
+    terrain = draw(terrains(max_side=max_side))
+    w, h = terrain.width, terrain.height
+    xs = np.array(draw(st.lists(st.integers(0, w - 1), min_size=1, max_size=6)), dtype=np.int64)
+    ys = np.array(draw(st.lists(st.integers(0, h - 1), min_size=len(xs), max_size=len(xs))), dtype=np.int64)
+    solid = np.flatnonzero(terrain.material)
+    fresh = None
+    if draw(st.booleans()) and len(solid):
+        fresh = np.unique(np.array(draw(st.lists(st.sampled_from(solid.tolist()), max_size=60)), dtype=np.int64))
+    return terrain, xs, ys, fresh
 
 
 @SETTINGS
-@given(data=st.data(), terrain=terrains())
-def test_nearest_free_matches_scalar(data, terrain):
-    xs, ys = data.draw(point_arrays(terrain, max_size=20))
-    found = nearest_free(terrain, xs, ys)
-    assert found.dtype == np.int64 and found.shape == xs.shape
-    expected = [nearest_free_scalar(terrain, int(x), int(y)) for x, y in zip(xs, ys)]
-    assert found.tolist() == expected
+@given(case=buried_cases())
+def test_nearest_free_matches_scalar_and_definition(case):
+    terrain, xs, ys, fresh = case
+    got = _nearest_both(terrain, xs, ys, fresh)
+    for (x, y), answer in zip(zip(xs.tolist(), ys.tolist()), got):
+        assert answer == nearest_free_brute(terrain, x, y, fresh)
 
 
-@SETTINGS
-@given(data=st.data(), terrain=terrains(max_side=16))
-def test_nearest_free_scalar_matches_definition(data, terrain):
-    xs, ys = data.draw(point_arrays(terrain, max_size=8))
-    for x, y in zip(xs.tolist(), ys.tolist()):
-        assert nearest_free_scalar(terrain, x, y) == nearest_free_brute(terrain, x, y)
-
-
-@settings(deadline=None, max_examples=40)
-@given(seed=st.integers(0, 2**32 - 1), holes=st.integers(0, 4), side=st.integers(40, 130),
-       far=st.integers(0, 80))
-def test_nearest_free_deeply_buried(seed, holes, side, far):
-    """Mostly solid worlds: the search must reach past its small discs (and outside)."""
+@settings(deadline=None, max_examples=30)
+@given(seed=st.integers(0, 2**32 - 1), holes=st.integers(0, 4), side=st.integers(40, 100),
+       fill=st.floats(0.0, 1.0))
+def test_nearest_free_deeply_buried(seed, holes, side, fill):
+    """Mostly solid worlds, part of it fresh: both twins reach the last tier and agree; a
+    cell more than 32 from any reachable air is not found (the pixel waits)."""
     rng = np.random.default_rng(seed)
     grid = np.full((side, side), ROCK, dtype=np.uint8)
     hx, hy = rng.integers(0, side, holes), rng.integers(0, side, holes)
     grid[hy, hx] = AIR
     terrain = make_terrain(grid)
-    xs = np.concatenate([rng.integers(0, side, 6), [side // 2, -far, side + far, 0]])
-    ys = np.concatenate([rng.integers(0, side, 6), [side // 2, side // 2, -far, side + far]])
-    found = nearest_free(terrain, xs, ys)
-    expected = [nearest_free_scalar(terrain, int(x), int(y)) for x, y in zip(xs, ys)]
-    assert found.tolist() == expected
-    if holes == 0:
-        assert (found == -1).all()
-    else:
-        assert (terrain.material[found] == AIR).all()
-    terrain.check_consistency()
+    solid = np.flatnonzero(terrain.material)
+    fresh = np.sort(solid[rng.random(len(solid)) < fill])
+    xs = np.concatenate([rng.integers(0, side, 6), [side // 2]])
+    ys = np.concatenate([rng.integers(0, side, 6), [side - 1]])
+    for f in (None, fresh):
+        got = _nearest_both(terrain, xs, ys, f)
+        for (x, y), answer in zip(zip(xs.tolist(), ys.tolist()), got):
+            if abs(x - side // 2) + abs(y - side // 2) < 3:  # the brute force is slow: spot checks
+                assert answer == nearest_free_brute(terrain, x, y, f)
+    assert not _nearest_both(make_terrain(np.full((100, 100), ROCK, np.uint8)), np.array([50]),
+                             np.array([60]))[0][0]  # 61 rows from the sky, no air within 32
 
 
-@settings(deadline=None, max_examples=60)
-@given(holes=st.lists(st.tuples(st.integers(-60, 60), st.integers(-60, 60)), min_size=1, max_size=3),
-       qx=st.integers(-3, 3), qy=st.integers(-3, 3))
-def test_nearest_free_holes_around_a_buried_point(holes, qx, qy):
-    """A few holes at chosen offsets from a buried point: some just inside, some just
-    outside each search radius, where a square search would pick a corner too early."""
-    side = 130
-    c = side // 2
-    grid = np.full((side, side), ROCK, dtype=np.uint8)
-    for dx, dy in holes:
-        if (dx, dy) != (qx, qy):
-            grid[c + dy, c + dx] = AIR
-    terrain = make_terrain(grid)
-    x, y = c + qx, c + qy
-    expected = nearest_free_brute(terrain, x, y) if terrain.solid_count() < side * side else -1
-    assert nearest_free_scalar(terrain, x, y) == expected
-    assert nearest_free(terrain, np.array([x]), np.array([y])).tolist() == [expected]
-
-
-@pytest.mark.parametrize("r", [3, 8, 20, 48])
-def test_nearest_free_beats_the_square_corner(r):
-    """Free cells at the corner of an r-square (d^2 = 2r^2) and just past its edge
-    (d^2 = (r+1)^2 < 2r^2): the one past the edge is nearer."""
-    side = 2 * r + 20
-    c = side // 2
-    grid = np.full((side, side), DIRT, dtype=np.uint8)
-    grid[c + r, c + r] = AIR
-    grid[c, c + r + 1] = AIR
-    terrain = make_terrain(grid)
-    expected = (c + r + 1) + c * side
-    assert nearest_free_scalar(terrain, c, c) == expected
-    assert nearest_free(terrain, np.array([c]), np.array([c])).tolist() == [expected]
-
-
-def test_nearest_free_full_world():
+def test_nearest_free_goes_to_the_sky_over_a_full_world():
+    """The sky (up to one world height above it) is air: near the top a pixel in a full
+    world goes up, not nowhere."""
     terrain = make_terrain(np.full((7, 5), DIRT, dtype=np.uint8))
-    xs = np.array([0, 3, -10, 20, 2])
-    ys = np.array([0, 3, -10, 20, 6])
-    assert nearest_free(terrain, xs, ys).tolist() == [-1] * 5
-    assert [nearest_free_scalar(terrain, int(x), int(y)) for x, y in zip(xs, ys)] == [-1] * 5
+    assert _nearest_both(terrain, np.array([2]), np.array([3])) == [(True, 2, -1)]
+
+
+def test_nearest_free_never_crosses_old_solid():
+    """A 10-px metal wall, fresh dirt on its left over a buried pixel: the nearest air by
+    distance is behind the wall (11 px), but the pixel walks out through the fresh dirt to
+    the left (16 px) -- not over the wall through the sky either, which takes more moves."""
+    grid = np.zeros((40, 64), dtype=np.uint8)
+    grid[:, 30:40] = METAL
+    grid[:, 14:30] = DIRT
+    terrain = make_terrain(grid)
+    fresh = np.sort(np.flatnonzero(terrain.material == DIRT))
+    assert _nearest_both(terrain, np.array([29]), np.array([20]), fresh) == [(True, 13, 20)]
+    # Without history the square's nearest air wins, behind the wall.
+    assert _nearest_both(terrain, np.array([29]), np.array([20])) == [(True, 40, 20)]
 
 
 def test_nearest_free_known_ties():
@@ -283,34 +340,35 @@ def test_nearest_free_known_ties():
     for x, y in [(4, 2), (4, 6), (2, 4), (6, 4)]:  # four cells at distance 2
         grid[y, x] = AIR
 
-    def both(terrain, x, y):
-        vector = nearest_free(terrain, np.array([x]), np.array([y])).tolist()
-        assert vector == [nearest_free_scalar(terrain, x, y)] == [nearest_free_brute(terrain, x, y)]
-        return vector[0]
+    def both(terrain, x, y, fresh=None):
+        answer = _nearest_both(terrain, np.array([x]), np.array([y]), fresh)[0]
+        assert answer == nearest_free_brute(terrain, x, y, fresh)
+        return answer[1:]
 
-    # Lower wins the tie: (4, 6).
-    assert both(make_terrain(grid), 4, 4) == 4 + 6 * 9
+    all_fresh = np.sort(np.flatnonzero(make_terrain(grid).material))
+    for fresh in (None, all_fresh):
+        terrain = make_terrain(grid)
+        # Lower wins the tie: (4, 6).
+        assert both(terrain, 4, 4, fresh) == (4, 6)
     grid[6, 4] = DIRT
-    terrain = make_terrain(grid)
-    # Then, at equal height, left wins: (2, 4) over (6, 4).
-    assert both(terrain, 4, 4) == 2 + 4 * 9
-    # An air cell is its own nearest.
-    assert both(terrain, 2, 4) == 2 + 4 * 9
-    # The same ties far away (past the disc searches) and from outside the world.
-    grid = np.full((120, 120), ROCK, dtype=np.uint8)
-    grid[60, 0] = AIR
-    grid[60, 118] = AIR  # (0, 60) and (118, 60) are both 59 from (59, 60)
-    terrain = make_terrain(grid)
-    assert both(terrain, 59, 60) == 0 + 60 * 120
-    grid[119, 59] = AIR  # (59, 119) is 59 away too, and lower: it wins
-    terrain = make_terrain(grid)
-    assert both(terrain, 59, 60) == 59 + 119 * 120
-    assert both(terrain, -5, 60) == 0 + 60 * 120
+    for fresh in (None, np.sort(np.flatnonzero(make_terrain(grid).material))):
+        terrain = make_terrain(grid)
+        # Then, at equal height, left wins: (2, 4) over (6, 4).
+        assert both(terrain, 4, 4, fresh) == (2, 4)
+        # An air cell is its own nearest (without history).
+    assert both(make_terrain(grid), 2, 4) == (2, 4)
 
 
 def test_nearest_free_empty_input():
     terrain = make_terrain(np.zeros((3, 3), dtype=np.uint8))
-    assert len(nearest_free(terrain, np.zeros(0, np.int64), np.zeros(0, np.int64))) == 0
+    found, x, y = nearest_free(terrain, np.zeros(0, np.int64), np.zeros(0, np.int64))
+    assert len(found) == len(x) == len(y) == 0
+
+
+def test_no_whole_world_scan_is_left():
+    """A buried pixel costs a bounded local search: the whole-world scan is gone."""
+    from pixel_terrain.engine import deposit as module
+    assert not hasattr(module, "nearest_free_cell_global")
 
 
 @pytest.mark.parametrize("kernel", [deposit, deposit_scalar])
@@ -329,27 +387,27 @@ def test_deposit_then_consistent_counts(kernel):
 
 
 def test_nearest_free_many_points_chunked():
-    """Hundreds of points that need the widest disc: the candidate grid is chunked."""
+    """Hundreds of points that need the widest tier, with and without fresh cells: the
+    candidate grid is chunked and both twins agree."""
+    from unittest import mock
+
+    from pixel_terrain.engine import deposit as module
     side = 130
     c = side // 2
     grid = np.full((side, side), ROCK, dtype=np.uint8)
     grid[c, c] = AIR
-    grid[c - 30, c + 33] = AIR
+    grid[c - 30, c + 31] = AIR
     terrain = make_terrain(grid)
     rng = np.random.default_rng(11)
-    angle = rng.uniform(0, 2 * np.pi, 700)
-    dist = rng.uniform(21, 47, 700)
+    angle = rng.uniform(0, 2 * np.pi, 300)
+    dist = rng.uniform(9, 30, 300)
     xs = np.round(c + dist * np.cos(angle)).astype(np.int64)
     ys = np.round(c + dist * np.sin(angle)).astype(np.int64)
-    xs = np.concatenate([xs, [-40, side + 40]])  # and two that need the whole-world search
-    ys = np.concatenate([ys, [c, c]])
-    found = nearest_free(terrain, xs, ys)
-    expected = [nearest_free_scalar(terrain, int(x), int(y)) for x, y in zip(xs, ys)]
-    assert found.tolist() == expected
-    d2 = [(int(x) - c) ** 2 + (int(y) - c) ** 2 for x, y in zip(xs, ys)]
-    d2b = [(int(x) - c - 33) ** 2 + (int(y) - c + 30) ** 2 for x, y in zip(xs, ys)]
-    centre, other = c + c * side, (c + 33) + (c - 30) * side
-    assert found.tolist() == [centre if a <= b else other for a, b in zip(d2, d2b)]
+    fresh = np.sort(np.flatnonzero(terrain.material))
+    with mock.patch.object(module, "_GRID_CELLS", 5000):
+        for f in (None, fresh):
+            got = _nearest_both(terrain, xs, ys, f)
+            assert all(found for found, _, _ in got)
 
 
 def test_deposit_many_pixels_matches_scalar():

@@ -28,6 +28,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from strategies import buried_but_not_waiting
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.materials import MaterialTable
 from pixel_terrain.engine.normals import FALLBACK_NORMAL, MAX_NORMAL_RADIUS, normal_scalar, normals
@@ -66,8 +67,7 @@ def assert_sane(sb: Sandbox) -> None:
     if len(pixels):
         cx = np.floor(pixels.x).astype(np.int64)
         cy = np.floor(pixels.y).astype(np.int64)
-        buried = terrain.are_solid(cx, cy)
-        assert not buried.any(), f"moving pixels inside solid at {list(zip(cx[buried], cy[buried]))}"
+        assert not buried_but_not_waiting(sb), "moving pixels inside solid (and not waiting)"
     terrain.check_consistency()
 
 
@@ -583,13 +583,21 @@ def test_a_blast_larger_than_the_world_takes_everything_but_metal_and_round_trip
 
 # ---------------------------------------------------- spawned inside solid
 def _expected_nearest_free(terrain: np.ndarray, cx: int, cy: int) -> tuple[int, int] | None:
-    """Brute force of the documented rule: nearest air cell, then lower, then left."""
-    ys, xs = np.nonzero(terrain == 0)
-    if len(xs) == 0:
-        return None
-    dx, dy = xs - cx, ys - cy
-    best = np.lexsort((dx, -dy, dx * dx + dy * dy))[0]
-    return int(xs[best]), int(ys[best])
+    """Brute force of the documented rule for a pixel with no history: the nearest air
+    cell (then lower, then left) in the first of the squares of radius 3, 8, 32 that
+    holds one; the sky (up to one world height above) is air."""
+    height, width = terrain.shape
+    for r in (3, 8, 32):
+        best = None
+        for y in range(cy - r, cy + r + 1):
+            for x in range(cx - r, cx + r + 1):
+                if 0 <= x < width and -height <= y < height and (y < 0 or terrain[y, x] == 0):
+                    key = ((x - cx) ** 2 + (y - cy) ** 2, -y, x)
+                    if best is None or key < best[0]:
+                        best = (key, (x, y))
+        if best is not None:
+            return best[1]
+    return None
 
 
 @CHEAP
@@ -600,8 +608,8 @@ def _expected_nearest_free(terrain: np.ndarray, cx: int, cy: int) -> tuple[int, 
 @example(rect=(0, 0, 40, 30), where=(0.5, 0.5), count=5, spread=0.0, speed=0.0, kernels="vector")
 def test_pixels_sprayed_into_a_filled_region_end_outside_solid(rect, where, count, spread, speed, kernels):
     """Spraying inside a painted rectangle (up to the whole world): every pixel is moved
-    to the nearest free cell (by the documented rule) at once, keeping its velocity; in a
-    full world its mass is counted destroyed."""
+    at once to the nearest free cell of the bounded search (by the documented rule; the
+    sky counts as air), keeping its velocity.  Nothing is destroyed."""
     width, height = 40, 30
     rx, ry, rw, rh = rect
     with Sandbox(width, height, kernels=kernels) as sb:
@@ -614,12 +622,11 @@ def test_pixels_sprayed_into_a_filled_region_end_outside_solid(rect, where, coun
         destroyed = sb.ledger.destroyed
         sb.spray(x, y, speed, -speed, count, "sand", spread=spread)
         assert_sane(sb)
+        assert sb.ledger.destroyed == destroyed and len(sb.pixels) == count
         target = _expected_nearest_free(terrain, math.floor(x), math.floor(y))
-        if target is None:
-            assert len(sb.pixels) == 0 and sb.ledger.destroyed == destroyed + count
-        else:
-            assert np.asarray(sb.pixels.x).tolist() == [target[0] + 0.5] * count
-            assert np.asarray(sb.pixels.y).tolist() == [target[1] + 0.5] * count
+        assert target is not None  # every cell of a 40x30 world is within 32 of the sky
+        assert np.asarray(sb.pixels.x).tolist() == [target[0] + 0.5] * count
+        assert np.asarray(sb.pixels.y).tolist() == [target[1] + 0.5] * count
         run(sb, 5)
 
 
@@ -631,22 +638,18 @@ def test_pixels_sprayed_into_a_filled_region_end_outside_solid(rect, where, coun
 @example(seed=0, paints=[(-5, -5, 45, 35, "metal")], kernels="vector")
 def test_painting_over_moving_pixels_pushes_them_out(seed, paints, kernels):
     """Paint rectangles (up to the whole world) over pixels in flight: after every paint
-    no moving pixel is inside solid, and only in a world with no free cell is mass lost
-    (counted destroyed)."""
+    no moving pixel is inside solid (unless waiting: at rest with no free cell within the
+    search) and no mass is lost -- a pixel under a world-sized paint is pushed up through
+    it into the sky."""
     with Sandbox(40, 30, seed=seed, kernels=kernels) as sb:
         sb.paint_rect(0, 24, 40, 6, "dirt")
         sb.spray(20.5, 10.5, 0.0, -200.0, 60, "sand", spread=2.0)
         sb.step(2)
         for x, y, w, h, material in paints:
             moving, destroyed = sb.census().dynamic, sb.ledger.destroyed
-            in_world = int(np.asarray(sb.pixels.mass)[np.asarray(sb.pixels.y) >= 0].sum())
             sb.paint_rect(x, y, w, h, material)
             assert_sane(sb)
-            if np.count_nonzero(sb.terrain.material) < 40 * 30:
-                assert sb.census().dynamic == moving  # pushed out, not lost
-            else:  # no free cell anywhere: what was in the world is crushed, counted destroyed
-                assert sb.ledger.destroyed - destroyed == in_world
-                assert sb.census().dynamic == moving - in_world  # above the world: open air
+            assert sb.census().dynamic == moving and sb.ledger.destroyed == destroyed
             run(sb, 2)
 
 

@@ -17,6 +17,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, target
 from hypothesis import strategies as st
 
+from strategies import buried_but_not_waiting
 from pixel_terrain.engine import METAL, MaterialTable, PixelStore, Sandbox, Terrain
 from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
 
@@ -53,8 +54,7 @@ def assert_sane_pixels(sb: Sandbox) -> None:
         assert (p.mass >= 1).all()
         cx = np.floor(p.x).astype(np.int64)
         cy = np.floor(p.y).astype(np.int64)
-        inside = sb.terrain.are_solid(cx, cy)
-        assert not inside.any(), f"moving pixels inside solid at {list(zip(cx[inside], cy[inside]))}"
+        assert not buried_but_not_waiting(sb), "moving pixels inside solid (and not waiting)"
 
 
 def clipped_air(sb: Sandbox, x: int, y: int, w: int, h: int) -> tuple[int, int]:
@@ -355,17 +355,30 @@ def test_ledger_balances_after_every_call(scenario, resolution, kernels):
     with Sandbox(64, 48, seed=11, destruction_resolution=resolution, kernels=kernels) as sb:
         run_checked(sb, SCENARIOS[scenario])
         if scenario == "crush_when_full":
-            assert sb.ledger.destroyed > 0
+            assert sb.ledger.destroyed == 0  # pushed into the sky or waiting, never crushed
         if scenario == "bounce_and_escape":
             assert sb.ledger.escaped > 0
 
 
-def test_spraying_into_a_full_world_counts_destroyed():
+def test_spraying_into_a_full_world_goes_to_the_sky():
+    """The sky is air: pixels sprayed into a full 8×8 world go just above it."""
     with Sandbox(8, 8) as sb:
         sb.paint_rect(0, 0, 8, 8, "dirt")
         assert sb.spray(3, 3, 0, 0, 5, "sand") == 5
-        assert len(sb.pixels) == 0
-        assert (sb.ledger.created, sb.ledger.destroyed) == (64 + 5, 5)
+        assert len(sb.pixels) == 5 and (np.asarray(sb.pixels.y) == -0.5).all()
+        assert (sb.ledger.created, sb.ledger.destroyed) == (64 + 5, 0)
+        assert_ledger_balances(sb)
+
+
+def test_spraying_deep_inside_solid_waits():
+    """Nothing free within the search (40 below the sky in a full world): the pixels wait
+    at rest, their mass in flight, nothing destroyed."""
+    with Sandbox(64, 64) as sb:
+        sb.paint_rect(0, 0, 64, 64, "dirt")
+        assert sb.spray(30, 40, 100, 0, 3, "sand") == 3
+        assert (np.asarray(sb.pixels.x) == 30.0).all() and (np.asarray(sb.pixels.vx) == 0).all()
+        sb.step(2)
+        assert len(sb.pixels) == 3 and sb.ledger.destroyed == 0
         assert_ledger_balances(sb)
 
 

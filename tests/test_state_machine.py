@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
+from strategies import buried_but_not_waiting
 from pixel_terrain.engine import Sandbox
 
 W, H = 64, 48
@@ -125,11 +126,8 @@ class SandboxMachine(RuleBasedStateMachine):
     def no_moving_pixel_inside_solid(self):
         if self.sb is None or len(self.sb.pixels) == 0:
             return
-        p = self.sb.pixels
-        cx = np.floor(p.x).astype(np.int64)
-        cy = np.floor(p.y).astype(np.int64)
-        buried = self.sb.terrain.are_solid(cx, cy)
-        assert not buried.any(), list(zip(cx[buried], cy[buried]))
+        # Only a waiting pixel (at rest, no free cell within the unbury search) may be.
+        assert not buried_but_not_waiting(self.sb)
 
     @invariant()
     def pixels_are_in_the_live_region(self):

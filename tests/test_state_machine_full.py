@@ -33,6 +33,7 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
+from strategies import buried_but_not_waiting
 from pixel_terrain.components import Bullet, Controlled, Intent, Player, Position, Velocity
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.game import FixedController, entities_with, fire_bullet, game_plugin, player_box, spawn_player
@@ -215,11 +216,8 @@ class FullGameMachine(RuleBasedStateMachine):
     def no_moving_pixel_inside_solid(self):
         if self.sb is None or len(self.sb.pixels) == 0:
             return
-        pixels = self.sb.pixels
-        cx = np.floor(pixels.x).astype(np.int64)
-        cy = np.floor(pixels.y).astype(np.int64)
-        buried = self.sb.terrain.are_solid(cx, cy)
-        assert not buried.any(), list(zip(cx[buried], cy[buried]))
+        # Only a waiting pixel (at rest, no free cell within the unbury search) may be.
+        assert not buried_but_not_waiting(self.sb)
 
     @invariant()
     def terrain_is_consistent(self):

@@ -146,3 +146,89 @@ def test_fast_pixels_cost_their_in_world_length(kernels):
             assert 0 < raycast.WORK.points <= 400 * 64
         c = sb.census()
         assert c.static + c.dynamic == c.created - c.destroyed - c.escaped
+
+
+# ------------------------------------------------------------------ deposits
+@pytest.mark.parametrize("kernels", ["vector", "scalar"])
+@pytest.mark.parametrize("thickness", [1, 2])
+def test_pile_up_never_deposits_behind_a_thin_wall(kernels, thickness):
+    """A 50-pixel spray piling up against a 1-2 px metal wall on a floor: the 7×7 deposit
+    window reaches past the wall, but nothing lands behind it (today ~12 % of the mass
+    behind a 1-px wall); what finds no room waits and lands on the pile later."""
+    with Sandbox(40, 30, kernels=kernels) as sb:
+        boxed(sb)
+        sb.paint_rect(20, 1, thickness, 28, "metal")
+        label = regions(sb.terrain.material_grid())
+        home = label[20, 10]
+        sb.spray(18.5, 20.5, 300.0, 0.0, 50, "sand", spread=0.2)
+        sb.step(120)
+        assert far_side(sb, label, home) == (0, 0)
+        grid = sb.terrain.material_grid()
+        assert int(np.count_nonzero(grid[:, :20] == 2)) + sb.census().dynamic == 50  # sand, all near
+
+
+# -------------------------------------------------------------------- unbury
+@pytest.mark.parametrize("kernels", ["vector", "scalar"])
+def test_paint_over_a_pixel_next_to_a_10_px_wall_keeps_it_on_its_side(kernels):
+    """Dirt painted over a pixel resting against a 10-px metal wall: the nearest air by
+    distance is behind the wall (11 px), but the pixel is pushed out through the new dirt
+    to the left (16 px) -- it used to land on the far side."""
+    with Sandbox(64, 40, gravity=0.0, kernels=kernels) as sb:
+        sb.paint_rect(30, 0, 10, 40, "metal")
+        sb.spray(29.5, 20.5, 0.0, 0.0, 1, "sand")
+        sb.paint_rect(14, 0, 16, 40, "dirt")
+        assert (float(sb.pixels.x[0]), float(sb.pixels.y[0])) == (13.5, 20.5)
+
+
+@pytest.mark.parametrize("kernels", ["vector", "scalar"])
+def test_a_deeply_buried_pixel_costs_a_local_search(kernels):
+    """Painting a 400×400 block over a pixel 200 px deep: the search looks only at squares
+    of radius 3, 8 and 32 around it (no whole-world scan exists any more), finds nothing,
+    and the pixel waits at rest, its mass still in flight (the ledger stays exact); once
+    the block is dug open around it, it is freed."""
+    from pixel_terrain.engine import deposit as module
+    assert not hasattr(module, "nearest_free_cell_global")
+    with Sandbox(600, 600, kernels=kernels) as sb:
+        sb.spray(300.5, 300.5, 0.0, 0.0, 1, "sand")
+        sb.paint_rect(100, 100, 400, 400, "rock")
+        assert (float(sb.pixels.x[0]), float(sb.pixels.y[0])) == (300.5, 300.5)
+        assert (float(sb.pixels.vx[0]), float(sb.pixels.vy[0])) == (0.0, 0.0)
+        c = sb.census()
+        assert c.dynamic == 1 and c.static + c.dynamic == c.created - c.destroyed - c.escaped
+        sb.step(3)  # waits: its ray starts inside solid, the bounded search finds nothing
+        assert (float(sb.pixels.x[0]), float(sb.pixels.y[0])) == (300.5, 300.5)
+        sb.paint_rect(300, 270, 1, 20, "air")  # a shaft 11 px above it
+        sb.step()
+        assert float(sb.pixels.y[0]) < 300 and sb.census().dynamic + sb.census().static \
+            == sb.ledger.created - sb.ledger.destroyed - sb.ledger.escaped
+
+
+# -------------------------------------------------------------------- debris
+@pytest.mark.parametrize("kernels", ["vector", "scalar"])
+def test_debris_never_merges_across_a_wall_at_resolution_3(kernels):
+    """Resolution 3: the blocks x 0..2 straddle a metal wall at x = 1.  Each side's
+    removed dirt becomes its own debris, launched from its own cells."""
+    with Sandbox(12, 12, destruction_resolution=3, kernels=kernels, gravity=0.0) as sb:
+        sb.paint_rect(0, 0, 12, 12, "dirt")
+        sb.paint_rect(1, 0, 1, 12, "metal")
+        before = sb.terrain.material_grid().copy()
+        sb.explode(1.5, 6.0, 4.0, debris_speed=0.0)
+        removed = (before != 0) & (sb.terrain.material_grid() == 0)
+        x, mass = np.asarray(sb.pixels.x), np.asarray(sb.pixels.mass)
+        assert int(mass[x < 1].sum()) == int(removed[:, :1].sum()) > 0
+        assert int(mass[x > 2].sum()) == int(removed[:, 2:].sum()) > 0
+        assert int(mass.sum()) == int(removed.sum())
+
+
+@pytest.mark.parametrize("kernels", ["vector", "scalar"])
+def test_debris_never_merges_across_a_diagonal_wall_at_resolution_2(kernels):
+    """Resolution 2, a 2×2 block with metal on one diagonal and dirt on the other: the two
+    dirt cells touch only at a corner, so they are two debris of mass 1, each at its cell."""
+    with Sandbox(8, 8, destruction_resolution=2, kernels=kernels, gravity=0.0) as sb:
+        sb.paint_rect(2, 2, 2, 2, "dirt")
+        sb.paint_rect(3, 2, 1, 1, "metal")
+        sb.paint_rect(2, 3, 1, 1, "metal")
+        sb.explode(3.0, 3.0, 2.0, debris_speed=0.0)
+        cells = sorted(zip(np.asarray(sb.pixels.x).tolist(), np.asarray(sb.pixels.y).tolist(),
+                           np.asarray(sb.pixels.mass).tolist()))
+        assert cells == [(2.5, 2.5, 1), (3.5, 3.5, 1)]
