@@ -173,6 +173,15 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
     reach = np.zeros((len(remaining), _SIDE * _SIDE), dtype=bool)
     if len(active):
         reach[active] = reachable_windows(terrain, cell_x[active], cell_y[active])
+        # A pixel with no reachable free cell in the world takes part in no round (a
+        # pile-up waiting on a full pile costs one window, not 49 rounds).
+        span = np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1)
+        dy, dx = np.meshgrid(span, span, indexing="ij")
+        x = cell_x[active, None] + dx.reshape(1, -1)
+        y = cell_y[active, None] + dy.reshape(1, -1)
+        inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+        room = inside & (terrain.material[np.where(inside, x + y * width, 0)] == 0) & reach[active]
+        active = active[room.any(axis=1)]
     for (offset_x, offset_y), window in zip(WINDOW_OFFSETS, _WINDOW_INDEX):
         if len(active) == 0:
             break
@@ -231,6 +240,26 @@ def _is_fresh_scalar(fresh: np.ndarray, cell: int) -> bool:
     return lo < len(fresh) and fresh[lo] == cell
 
 
+def _can_step_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray) -> bool:
+    """Whether any 4-neighbour of ``(x, y)`` is in the search region and air or fresh."""
+    width, height = terrain.width, terrain.height
+    for direction in range(4):
+        cx, cy = x, y
+        if direction == 0:
+            cx = x + 1
+        elif direction == 1:
+            cx = x - 1
+        elif direction == 2:
+            cy = y + 1
+        else:
+            cy = y - 1
+        if cx < 0 or cx >= width or cy < -height or cy >= height:
+            continue
+        if cy < 0 or terrain.material[cx + cy * width] == 0 or _is_fresh_scalar(fresh, cx + cy * width):
+            return True
+    return False
+
+
 def nearest_free_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray | None = None
                         ) -> tuple[bool, int, int]:
     """Where a buried moving pixel at cell ``(x, y)`` goes: ``(found, cell_x, cell_y)``.
@@ -254,6 +283,8 @@ def nearest_free_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray | No
     """
     width, height = terrain.width, terrain.height
     material = terrain.material
+    if fresh is not None and not _can_step_scalar(terrain, x, y, fresh):
+        return False, x, y  # walled in on all four sides: no tier can reach anything
     for tier in range(len(UNBURY_RADII)):
         radius = UNBURY_RADII[tier]
         side = 2 * radius + 1
@@ -375,6 +406,18 @@ def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray,
     found = np.zeros(len(cell_x), dtype=bool)
     out_x, out_y = cell_x.copy(), cell_y.copy()
     pending = np.arange(len(cell_x))
+    if fresh is not None and len(pending):
+        # Walled in on all four sides: no tier can reach anything (a waiting pixel deep
+        # inside solid costs four cells a step, not three squares).
+        can_step = np.zeros(len(cell_x), dtype=bool)
+        for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            x, y = cell_x + dx, cell_y + dy
+            region = (x >= 0) & (x < width) & (y >= -height) & (y < height)
+            in_world = region & (y >= 0)
+            cells = np.where(in_world, x + y * width, 0)
+            can_step |= region & (~in_world | (terrain.material[cells] == 0) | (in_world & _fresh_mask(fresh, cells)))
+        WORK.cells += 4 * len(cell_x)
+        pending = pending[can_step]
     for radius, order in zip(UNBURY_RADII, _UNBURY_ORDER):
         if len(pending) == 0:
             break

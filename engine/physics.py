@@ -18,8 +18,9 @@ Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
   per-cell override (``Terrain.cell_stickiness`` / ``cell_bounciness``), the hit
   cell's material's ``surface_stickiness`` / ``surface_bounciness``, the moving
   pixel's material's ``stickiness`` / ``bounciness`` (NaN / None = not set);
-* a pixel whose ray starts inside solid (terrain appeared under it) moves to the
-  nearest free cell and keeps its velocity;
+* a pixel whose ray starts inside solid (a waiting pixel, or terrain appeared under
+  it) moves to the nearest air cell reachable from its cell through air alone, else
+  waits at rest;
 * a pixel that ends a step left of, right of or below the world, or more than one
   world height above it, has escaped;
 * at the end of the respond phase no moving pixel is inside solid: any that a
@@ -41,6 +42,10 @@ from pixel_terrain.engine.schedule import Phase, system
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
+
+
+# A pixel whose ray starts inside solid has no known way out but through air.
+NO_FRESH = np.zeros(0, dtype=np.int64)
 
 
 # ------------------------------------------------------------------ integrate
@@ -169,7 +174,8 @@ def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -
     gone = np.zeros(len(pixels), dtype=bool)
     inside = np.flatnonzero(started_inside)
     if len(inside):
-        _move_to_cells(sb, inside, *nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside]))
+        _move_to_cells(sb, inside, *nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside],
+                                                 NO_FRESH))
     left_world = ~contacts.hit & escaped(sb, x, y)
     sb.ledger.escaped += int(pixels.mass[left_world].sum())
     gone |= left_world
@@ -221,7 +227,8 @@ def _respond_scalar(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -
                 keep[i] = False
             continue
         if contacts.step[i] == 0:
-            found, cx, cy = nearest_free_scalar(terrain, int(contacts.hit_x[i]), int(contacts.hit_y[i]))
+            found, cx, cy = nearest_free_scalar(terrain, int(contacts.hit_x[i]), int(contacts.hit_y[i]),
+                                                NO_FRESH)
             _move_to_cell_scalar(sb, i, found, cx, cy)
             continue
         pvx, pvy = float(vx[i]), float(vy[i])
@@ -305,10 +312,10 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
     loaded terrain): the nearest free cell of the bounded search, walls or not.
     Facade calls that change terrain under pixels pass ``first=0``; calls that add pixels
     pass the first new one, since pixels mid-step may sit inside solid until the respond
-    phase resolves them.  A pixel sealed in (no way out through air and fresh cells
-    within the search) takes the nearest air cell instead, walls or not; one the bounded
-    search cannot free at all waits at rest where it is and is tried again next step
-    (its ray then starts inside solid)."""
+    phase resolves them.  A pixel the bounded search cannot free (buried deep, or sealed
+    in a pocket a deposit filled) waits at rest where it is; each step its ray starts
+    inside solid and it leaves as soon as air is reachable from its cell through air
+    alone (``NO_FRESH``), so it never crosses solid to get out."""
     pixels, terrain = sb.pixels, sb.terrain
     if len(pixels) <= first:
         return
@@ -322,19 +329,10 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
     pixels.column("prev_x")[rows] = pixels.x[rows]
     pixels.column("prev_y")[rows] = pixels.y[rows]
     if sb.kernels == "vector":
-        found, fx, fy = nearest_free(terrain, cx[buried], cy[buried], fresh)
-        if fresh is not None and not found.all():
-            # Sealed in: no way out through air and new cells; take the nearest air.
-            sealed = np.flatnonzero(~found)
-            found[sealed], fx[sealed], fy[sealed] = nearest_free(terrain, cx[buried][sealed],
-                                                                 cy[buried][sealed])
-        _move_to_cells(sb, rows, found, fx, fy)
+        _move_to_cells(sb, rows, *nearest_free(terrain, cx[buried], cy[buried], fresh))
         return
     for row, i in zip(rows.tolist(), buried.tolist()):
-        answer = nearest_free_scalar(terrain, int(cx[i]), int(cy[i]), fresh)
-        if fresh is not None and not answer[0]:
-            answer = nearest_free_scalar(terrain, int(cx[i]), int(cy[i]))
-        _move_to_cell_scalar(sb, row, *answer)
+        _move_to_cell_scalar(sb, row, *nearest_free_scalar(terrain, int(cx[i]), int(cy[i]), fresh))
 
 
 # -------------------------------------------------------------------- explode
@@ -351,7 +349,11 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
     kernel = carve if sb.kernels == "vector" else carve_scalar
     debris = kernel(sb.terrain, sb.materials.strength_column, x, y, radius,
                     sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
+    first = len(sb.pixels)
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
+    if first:
+        # A pixel waiting inside solid that the blast opened up leaves at once.
+        unbury(sb, 0, NO_FRESH)
     return len(debris)
 
 

@@ -162,7 +162,8 @@ def seeds() -> st.SearchStrategy[int]:
 
 def buried_but_not_waiting(sb) -> list[tuple[int, int]]:
     """Moving pixels inside solid that are not *waiting*: a pixel may sit inside solid
-    only at rest and with no free cell within the unbury search (engine.deposit)."""
+    only at rest and with no air reachable from its cell through air within the unbury
+    search (engine.deposit.nearest_free with no fresh cells)."""
     from pixel_terrain.engine.deposit import nearest_free
 
     pixels = sb.pixels
@@ -174,6 +175,6 @@ def buried_but_not_waiting(sb) -> list[tuple[int, int]]:
     if len(buried) == 0:
         return []
     at_rest = (np.asarray(pixels.vx)[buried] == 0) & (np.asarray(pixels.vy)[buried] == 0)
-    findable, _, _ = nearest_free(sb.terrain, cx[buried], cy[buried])
+    findable, _, _ = nearest_free(sb.terrain, cx[buried], cy[buried], np.zeros(0, dtype=np.int64))
     bad = buried[~at_rest | findable]
     return list(zip(cx[bad].tolist(), cy[bad].tolist()))

@@ -69,7 +69,10 @@ def far_side(sb: Sandbox, label: np.ndarray, home: int) -> tuple[int, int]:
     deposited = int(np.count_nonzero(label[yy, xx] != home))
     cx = np.floor(sb.pixels.x).astype(np.int64)
     cy = np.floor(sb.pixels.y).astype(np.int64)
-    moving = int(np.count_nonzero(label[cy, cx] != home))
+    h, w = label.shape
+    outside = (cx < 0) | (cx >= w) | (cy < 0) | (cy >= h)  # out of a closed box: through it
+    moving = int(np.count_nonzero(outside)) + int(np.count_nonzero(
+        label[np.clip(cy, 0, h - 1), np.clip(cx, 0, w - 1)][~outside] != home))
     return deposited, moving
 
 
@@ -184,8 +187,8 @@ def test_paint_over_a_pixel_next_to_a_10_px_wall_keeps_it_on_its_side(kernels):
 def test_a_deeply_buried_pixel_costs_a_local_search(kernels):
     """Painting a 400×400 block over a pixel 200 px deep: the search looks only at squares
     of radius 3, 8 and 32 around it (no whole-world scan exists any more), finds nothing,
-    and the pixel waits at rest, its mass still in flight (the ledger stays exact); once
-    the block is dug open around it, it is freed."""
+    and the pixel waits at rest, its mass still in flight (the ledger stays exact).  It
+    never jumps through the rock to an air pocket; once a shaft reaches it, it is freed."""
     from pixel_terrain.engine import deposit as module
     assert not hasattr(module, "nearest_free_cell_global")
     with Sandbox(600, 600, kernels=kernels) as sb:
@@ -197,7 +200,10 @@ def test_a_deeply_buried_pixel_costs_a_local_search(kernels):
         assert c.dynamic == 1 and c.static + c.dynamic == c.created - c.destroyed - c.escaped
         sb.step(3)  # waits: its ray starts inside solid, the bounded search finds nothing
         assert (float(sb.pixels.x[0]), float(sb.pixels.y[0])) == (300.5, 300.5)
-        sb.paint_rect(300, 270, 1, 20, "air")  # a shaft 11 px above it
+        sb.paint_rect(300, 280, 1, 10, "air")  # a pocket 11 px above it: not through the rock
+        sb.step()
+        assert (float(sb.pixels.x[0]), float(sb.pixels.y[0])) == (300.5, 300.5)
+        sb.paint_rect(300, 290, 1, 10, "air")  # dug down to it: it leaves through the air
         sb.step()
         assert float(sb.pixels.y[0]) < 300 and sb.census().dynamic + sb.census().static \
             == sb.ledger.created - sb.ledger.destroyed - sb.ledger.escaped
@@ -232,3 +238,34 @@ def test_debris_never_merges_across_a_diagonal_wall_at_resolution_2(kernels):
         cells = sorted(zip(np.asarray(sb.pixels.x).tolist(), np.asarray(sb.pixels.y).tolist(),
                            np.asarray(sb.pixels.mass).tolist()))
         assert cells == [(2.5, 2.5, 1), (3.5, 3.5, 1)]
+
+
+def _pour_into_a_well(width: int) -> tuple[int, int, int, str]:
+    """Pour 5 sand pixels a step into an 8-px rock well until it is full and the pour
+    buries itself; the rest of the world (``width`` wide) is rock."""
+    from pixel_terrain.engine import deposit as module
+    with Sandbox(width, 40, seed=5) as sb:
+        sb.paint_rect(0, 0, width, 40, "rock")
+        sb.paint_rect(2, 0, 8, 39, "air")
+        raycast.WORK.reset()
+        module.WORK.reset()
+        for _ in range(120):
+            sb.spray(5.5, 0.5, 0.0, 50.0, 5, "sand", spread=0.5)
+            sb.step()
+        c = sb.census()
+        assert c.static + c.dynamic == c.created - c.destroyed - c.escaped
+        assert c.destroyed == 8 * 39  # the well dug by painting air; nothing else
+        pixels = sb.pixels
+        state = repr((np.asarray(pixels.x).tolist(), np.asarray(pixels.y).tolist(), c.created - c.static))
+        return raycast.WORK.points, module.WORK.cells, len(pixels), state
+
+
+def test_a_buried_pour_costs_the_same_in_any_world_width():
+    """The pour fills its well (312 cells) and then spawns inside its own pile: the
+    unbury search and the ray walks do the same work, cell for cell, in a 64-px and a
+    2048-px wide world -- the cost follows the burial, never the world (the old
+    whole-world scan looked at every cell once the search passed radius 48)."""
+    narrow, wide = _pour_into_a_well(64), _pour_into_a_well(2048)
+    assert narrow == wide
+    points, cells, moving, _ = narrow
+    assert cells > 0 and moving > 0  # the pour did bury itself and pixels wait above the well
