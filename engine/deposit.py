@@ -172,16 +172,20 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
     active = np.flatnonzero(remaining > 0)
     reach = np.zeros((len(remaining), _SIDE * _SIDE), dtype=bool)
     if len(active):
-        reach[active] = reachable_windows(terrain, cell_x[active], cell_y[active])
-        # A pixel with no reachable free cell in the world takes part in no round (a
-        # pile-up waiting on a full pile costs one window, not 49 rounds).
+        # A pixel with no reachable free cell in the world takes part in no round: a
+        # pile-up waiting on a full pile costs one look at its window, not 49 rounds
+        # (and no flood when its window holds no free cell at all).
         span = np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1)
         dy, dx = np.meshgrid(span, span, indexing="ij")
         x = cell_x[active, None] + dx.reshape(1, -1)
         y = cell_y[active, None] + dy.reshape(1, -1)
         inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-        room = inside & (terrain.material[np.where(inside, x + y * width, 0)] == 0) & reach[active]
+        room = inside & (terrain.material[np.where(inside, x + y * width, 0)] == 0)
         active = active[room.any(axis=1)]
+        room = room[room.any(axis=1)]
+        if len(active):
+            reach[active] = reachable_windows(terrain, cell_x[active], cell_y[active])
+            active = active[(room & reach[active]).any(axis=1)]
     for (offset_x, offset_y), window in zip(WINDOW_OFFSETS, _WINDOW_INDEX):
         if len(active) == 0:
             break
