@@ -32,6 +32,7 @@ from pixel_terrain.engine.pixels import PixelStore
 from pixel_terrain.engine.raycast import RayHits
 from pixel_terrain.engine.schedule import ScheduleError, SystemFn, SystemSpec, build_schedule, spec_of
 from pixel_terrain.engine.terrain import Terrain, check_size
+from pixel_terrain.engine.transaction import StepCheckpoint, StepError
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.worldgen import WorldParams
@@ -233,16 +234,31 @@ class Sandbox:
 
     # --------------------------------------------------------------- time
     def step(self, n: int = 1) -> None:
-        """Run ``n`` fixed steps of ``dt``."""
+        """Run ``n`` fixed steps of ``dt``.
+
+        Each step is a transaction: if a system raises, that step is undone (the
+        sandbox is exactly as before it, same ``state_hash``) and
+        :class:`engine.transaction.StepError` names the system, the original error
+        chained as its cause.  Steps of this call that completed stand.
+        """
         n = _integer("n", n, 0, MAX_STEPS_PER_CALL)
         if self.closed:
             raise RuntimeError("this sandbox is closed")
         schedule = self.schedule
         with self.world():
             for _ in range(n):
-                for spec in schedule:
-                    spec.fn(self)
-                self.clock.steps += 1
+                checkpoint = StepCheckpoint(self)
+                spec = None
+                try:
+                    for spec in schedule:
+                        spec.fn(self)
+                    self.clock.steps += 1
+                except BaseException as error:
+                    checkpoint.rollback()
+                    if spec is None or not isinstance(error, Exception):
+                        raise  # KeyboardInterrupt and the like: undone, passed on as they are
+                    raise StepError(spec, self.clock.steps, error) from error
+                checkpoint.commit()
 
     def advance(self, seconds: float) -> int:
         """Feed wall time to the fixed-step accumulator; runs and returns the steps it buys.
@@ -252,8 +268,16 @@ class Sandbox:
         """
         if self.closed:
             raise RuntimeError("this sandbox is closed")
-        steps = self.clock.plan(seconds)
-        self.step(steps)
+        clock = self.clock
+        before = (clock.leftover, clock.dropped_seconds, clock.steps)
+        steps = clock.plan(seconds)
+        try:
+            self.step(steps)
+        except StepError:
+            if clock.steps == before[2]:
+                # The first step failed: nothing ran, so the time is not spent either.
+                clock.leftover, clock.dropped_seconds = before[:2]
+            raise
         return steps
 
     # ------------------------------------------------------------ editing
@@ -275,21 +299,37 @@ class Sandbox:
         x1, y1 = min(x + w, terrain.width), min(y + h, terrain.height)
         if x0 >= x1 or y0 >= y1:
             return 0
-        ys, xs = np.mgrid[y0:y1, x0:x1]
-        flat = (xs + ys * terrain.width).reshape(-1).astype(np.int64)
-        was_air = terrain.material[flat] == AIR
-        was_solid = len(flat) - int(np.count_nonzero(was_air))
-        ids = np.full(flat.shape, material_id, dtype=np.uint8)
-        terrain.write(flat, ids, self.materials.colour_by_position(ids, flat))
+        fresh = self._fresh_cells(x0, y0, x1, y1) if material_id != AIR else None
+        was_solid = terrain.fill_rect(x0, y0, x1, y1, material_id, self.materials)
         if material_id == AIR:
             self.ledger.destroyed += was_solid
             return was_solid
-        created = len(flat) - was_solid
+        created = (x1 - x0) * (y1 - y0) - was_solid
         self.ledger.created += created
         # The painted cells were air where a moving pixel was: it is pushed out through
-        # them, never through solid that was there before (flat is sorted, row-major).
-        self._unbury(fresh=flat[was_air])
+        # them, never through solid that was there before.
+        self._unbury(fresh=fresh)
         return created
+
+    def _fresh_cells(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+        """The air cells of the rectangle a paint is about to fill that an unbury search
+        can reach: those within the search radius of a moving pixel inside it (sorted
+        flat indices; empty when no moving pixel is inside, so a huge paint costs nothing)."""
+        from pixel_terrain.engine.deposit import UNBURY_RADII
+        pixels, terrain = self.pixels, self.terrain
+        if len(pixels) == 0:
+            return np.zeros(0, dtype=np.int64)
+        px = np.floor(pixels.x).astype(np.int64)
+        py = np.floor(pixels.y).astype(np.int64)
+        inside = (px >= x0) & (px < x1) & (py >= y0) & (py < y1)
+        if not inside.any():
+            return np.zeros(0, dtype=np.int64)
+        reach = UNBURY_RADII[-1]
+        bx0, bx1 = max(x0, int(px[inside].min()) - reach), min(x1, int(px[inside].max()) + reach + 1)
+        by0, by1 = max(y0, int(py[inside].min()) - reach), min(y1, int(py[inside].max()) + reach + 1)
+        ys, xs = np.mgrid[by0:by1, bx0:bx1]
+        flat = (xs + ys * terrain.width).reshape(-1).astype(np.int64)
+        return flat[terrain.material[flat] == AIR]
 
     def explode(self, x: float, y: float, radius: float, *,
                 debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
