@@ -303,6 +303,8 @@ class Sandbox:
         was_solid = terrain.fill_rect(x0, y0, x1, y1, material_id, self.materials)
         if material_id == AIR:
             self.ledger.destroyed += was_solid
+            # A pixel waiting inside solid that the erase opened up leaves at once.
+            self._unbury(fresh=np.zeros(0, dtype=np.int64))
             return was_solid
         created = (x1 - x0) * (y1 - y0) - was_solid
         self.ledger.created += created
