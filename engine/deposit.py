@@ -14,6 +14,7 @@ up to ``m`` static pixels into free cells near its target, by this rule (both tw
 * Rounds ``t = 0, 1, ...``: every pixel that still carries mass tries its target plus
   offset ``t``.  A cell is taken if it is inside the world and air; when several
   pixels try one cell the lowest pixel index takes it.  One unit of mass per taken cell.
+* Deposited cells are written *loose* (``Terrain.loose``): they may settle later.
 * Mass that finds no cell in the window is *returned*: the caller keeps it in flight
   (a pile-up settles over the next steps, as sand does) instead of searching far away.
 
@@ -153,7 +154,7 @@ def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mas
         if claimed:
             cells = np.array(list(claimed), dtype=np.int64)
             owners = list(claimed.values())
-            terrain.write(cells, np.asarray(material)[owners], np.asarray(colour)[owners])
+            terrain.write(cells, np.asarray(material)[owners], np.asarray(colour)[owners], loose=True)
             if written is not None:
                 written.append(cells)
     return np.array(remaining, dtype=np.int64)
@@ -201,7 +202,7 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
             # cell is its lowest-index claimant: the winner of a contested cell.
             taken, first = np.unique(wanted, return_index=True)
             winners = claimants[first]
-            terrain.write(taken, material[winners], colour[winners])
+            terrain.write(taken, material[winners], colour[winners], loose=True)
             if written is not None:
                 written.append(taken)
             remaining[winners] -= 1
