@@ -260,7 +260,8 @@ def _can_step_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray) -> boo
             cy = y - 1
         if cx < 0 or cx >= width or cy < -height or cy >= height:
             continue
-        if cy < 0 or terrain.material[cx + cy * width] == 0 or _is_fresh_scalar(fresh, cx + cy * width):
+        if cy < 0 or terrain.material[cx + cy * width] == 0 or terrain.loose[cx + cy * width] != 0 \
+                or _is_fresh_scalar(fresh, cx + cy * width):
             return True
     return False
 
@@ -274,10 +275,11 @@ def nearest_free_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray | No
     the sky is air); the first tier that holds a target decides.
 
     * With ``fresh`` (a sorted int64 array of the cells that just turned from air to
-      solid: what a deposit or a paint put where there was air) the pixel walks out
-      through air and fresh cells only, 4-connected, from its own cell, without
-      leaving the square: the target is an air cell the walk reaches in the fewest
-      moves, ties broken by (distance², lower, left).  Solid that was there before is
+      solid: what a deposit, a paint or a topple put where there was air) the pixel
+      walks out through air, fresh cells and loose cells (``Terrain.loose``: deposited
+      matter, a pile it is in) only, 4-connected, from its own cell, without leaving
+      the square: the target is an air cell the walk reaches in the fewest moves, ties
+      broken by (distance², lower, left).  Other solid (painted, generated, metal) is
       never crossed, and the way over a wall is as long as it is, so a pixel never
       goes behind a wall it was not behind.
     * ``fresh=None`` means the pixel has no air it came from (spawned inside solid,
@@ -287,7 +289,7 @@ def nearest_free_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray | No
     ``found`` is False when no tier holds a target: the caller keeps the pixel waiting.
     """
     width, height = terrain.width, terrain.height
-    material = terrain.material
+    material, loose = terrain.material, terrain.loose
     if fresh is not None and not _can_step_scalar(terrain, x, y, fresh):
         return False, x, y  # walled in on all four sides: no tier can reach anything
     for tier in range(len(UNBURY_RADII)):
@@ -341,7 +343,8 @@ def nearest_free_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray | No
                     if cx < 0 or cx >= width or cy < -height or cy >= height:
                         continue
                     air = cy < 0 or material[cx + cy * width] == 0
-                    if not air and not _is_fresh_scalar(fresh, cx + cy * width):
+                    if not air and loose[cx + cy * width] == 0 \
+                            and not _is_fresh_scalar(fresh, cx + cy * width):
                         continue
                     reached[ny * side + nx] = True
                     queue[tail] = ny * side + nx
@@ -420,7 +423,8 @@ def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray,
             region = (x >= 0) & (x < width) & (y >= -height) & (y < height)
             in_world = region & (y >= 0)
             cells = np.where(in_world, x + y * width, 0)
-            can_step |= region & (~in_world | (terrain.material[cells] == 0) | (in_world & _fresh_mask(fresh, cells)))
+            can_step |= region & (~in_world | (terrain.material[cells] == 0)
+                                  | (in_world & ((terrain.loose[cells] != 0) | _fresh_mask(fresh, cells))))
         WORK.cells += 4 * len(cell_x)
         pending = pending[can_step]
     for radius, order in zip(UNBURY_RADII, _UNBURY_ORDER):
@@ -444,8 +448,8 @@ def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray,
                 has = target.any(axis=1)
                 first = order[target.argmax(axis=1)]
             else:
-                has, first = _nearest_by_moves(air, air | (in_world & _fresh_mask(fresh, cells)),
-                                               radius, order)
+                passable = air | (in_world & ((terrain.loose[cells] != 0) | _fresh_mask(fresh, cells)))
+                has, first = _nearest_by_moves(air, passable, radius, order)
             hit = np.flatnonzero(has)
             found[rows[hit]] = True
             out_x[rows[hit]] = cell_x[rows[hit]] + first[hit] % side - radius

@@ -25,8 +25,8 @@ Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
   cell's material's ``surface_stickiness`` / ``surface_bounciness``, the moving
   pixel's material's ``stickiness`` / ``bounciness`` (NaN / None = not set);
 * a pixel whose ray starts inside solid (a waiting pixel, or terrain appeared under
-  it) moves to the nearest air cell reachable from its cell through air alone, else
-  waits at rest;
+  it) moves to the nearest air cell reachable from its cell through air and loose
+  cells, else waits at rest;
 * a pixel that ends a step left of, right of or below the world, or more than one
   world height above it, has escaped;
 * at the end of the respond phase no moving pixel is inside solid: any that a
@@ -391,8 +391,8 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
     pass the first new one, since pixels mid-step may sit inside solid until the respond
     phase resolves them.  A pixel the bounded search cannot free (buried deep, or sealed
     in a pocket a deposit filled) waits at rest where it is; each step its ray starts
-    inside solid and it leaves as soon as air is reachable from its cell through air
-    alone (``NO_FRESH``), so it never crosses solid to get out."""
+    inside solid and it leaves as soon as air is reachable from its cell through air and
+    loose cells (``NO_FRESH``), so it never crosses a wall to get out."""
     pixels, terrain = sb.pixels, sb.terrain
     if len(pixels) <= first:
         return

@@ -220,8 +220,8 @@ def test_full_world_returns_everything():
 def nearest_free_brute(terrain, x, y, fresh=None):
     """Independent definition of the documented rule (tiers 3, 8, 32; the sky is air):
     ``(found, cx, cy)``.  Without ``fresh`` the square's nearest air cell by (d², lower,
-    left); with it, an air cell reached in the fewest 4-connected moves through air and
-    fresh cells inside the square, ties by (d², lower, left)."""
+    left); with it, an air cell reached in the fewest 4-connected moves through air,
+    loose and fresh cells inside the square, ties by (d², lower, left)."""
     w, h = terrain.width, terrain.height
     fresh_set = None if fresh is None else set(np.asarray(fresh).tolist())
 
@@ -230,6 +230,9 @@ def nearest_free_brute(terrain, x, y, fresh=None):
 
     def air(cx, cy):
         return cy < 0 or terrain.material[cx + cy * w] == AIR
+
+    def loose(cx, cy):
+        return cy >= 0 and terrain.loose[cx + cy * w] != 0
 
     def key(cx, cy):
         return ((cx - x) ** 2 + (cy - y) ** 2, -(cy - y), cx - x)
@@ -249,7 +252,7 @@ def nearest_free_brute(terrain, x, y, fresh=None):
                 for n in ((cx + 1, cy), (cx - 1, cy), (cx, cy + 1), (cx, cy - 1)):
                     if n in seen or abs(n[0] - x) > r or abs(n[1] - y) > r or not in_region(*n):
                         continue
-                    if air(*n) or n[0] + n[1] * w in fresh_set:
+                    if air(*n) or loose(*n) or n[0] + n[1] * w in fresh_set:
                         seen.add(n)
                         nxt.append(n)
             targets = [c for c in nxt if air(*c)]
@@ -278,6 +281,10 @@ def buried_cases(draw, max_side=24):
     fresh = None
     if draw(st.booleans()) and len(solid):
         fresh = np.unique(np.array(draw(st.lists(st.sampled_from(solid.tolist()), max_size=60)), dtype=np.int64))
+    if draw(st.booleans()) and len(solid):  # some cells loose (deposited), as piles are
+        loose = np.zeros(w * h, dtype=np.uint8)
+        loose[draw(st.lists(st.sampled_from(solid.tolist()), max_size=60))] = 1
+        terrain.set_loose(loose)
     return terrain, xs, ys, fresh
 
 
