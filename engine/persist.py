@@ -54,7 +54,7 @@ VERSION = 2
 _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": "float64", "vx": "float64",
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
-            "max_steps_per_advance", "debris", "integrator", "settle", "normal_window")
+            "max_steps_per_advance", "debris", "integrator", "settle", "normal_window", "traversal")
 #: The largest entity id a save may hold (the loader creates every id up to it).
 MAX_ENTITY_ID = 1 << 22
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
@@ -93,7 +93,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels,
                     "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris,
                     "integrator": sb.integrator, "settle": sb.settle_enabled,
-                    "normal_window": sb.normal_window},
+                    "normal_window": sb.normal_window, "traversal": sb.traversal},
         "plugins": plugins,
         "materials": [dataclasses.asdict(m) for m in sb.materials],
         "ledger": [sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped],

@@ -225,6 +225,7 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
     # the one shared traversal from the step's start.  Its start cell was counted when
     # the last step ended there (or is the muzzle).
     cleared: list[tuple[int, int]] = []
+    corner_safe = sb.traversal == "corner-safe"  # the moving pixels' walk (Sandbox(traversal=...))
     try:
         if penetrating is not None and 0 <= start_x < width and 0 <= start_y < height:
             start = start_x + start_y * width
@@ -232,7 +233,8 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
                 cleared.append((start, int(material[start])))
                 material[start] = 0
         while True:
-            found = raycast_first_hit_scalar(material, width, height, start_x, start_y, end_x, end_y)
+            found = raycast_first_hit_scalar(material, width, height, start_x, start_y, end_x, end_y,
+                                             corner_safe)
             if found is None:
                 return False
             step, hit_x, hit_y, free_x, free_y = found
@@ -249,11 +251,10 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
     if _bounces_off(sb, bouncing, int(material[cell])):
         assert bouncing is not None
         if step == 0:  # it starts the step inside solid: bounce out to the nearest air
-            free = nearest_free_scalar(terrain, hit_x, hit_y)
-            if free < 0:
+            found_free, free_x, free_y = nearest_free_scalar(terrain, hit_x, hit_y)
+            if not found_free:
                 burst(sb, entity, hit_x + 0.5, hit_y + 0.5, hit_x + 0.5, hit_y + 0.5)
                 return True
-            free_x, free_y = free % width, free // width
         _bounce(sb, bouncing, position, previous, velocity, hit_x, hit_y, free_x, free_y)
         return False
     burst(sb, entity, hit_x + 0.5, hit_y + 0.5, free_x + 0.5, free_y + 0.5)

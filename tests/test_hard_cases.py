@@ -28,6 +28,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from strategies import buried_but_not_waiting
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.materials import MaterialTable
 from pixel_terrain.engine.normals import FALLBACK_NORMAL, MAX_NORMAL_RADIUS, normal_scalar, normals
@@ -66,8 +67,7 @@ def assert_sane(sb: Sandbox) -> None:
     if len(pixels):
         cx = np.floor(pixels.x).astype(np.int64)
         cy = np.floor(pixels.y).astype(np.int64)
-        buried = terrain.are_solid(cx, cy)
-        assert not buried.any(), f"moving pixels inside solid at {list(zip(cx[buried], cy[buried]))}"
+        assert not buried_but_not_waiting(sb), "moving pixels inside solid (and not waiting)"
     terrain.check_consistency()
 
 
@@ -227,28 +227,30 @@ def test_a_45_degree_corner_hit_bounces_straight_back(kernels):
 
 def test_bresenham_passes_the_diagonal_gap_between_two_diagonal_pixels():
     """Solids at (10, 10) and (11, 11) touch only at a corner.  The seed's Bresenham line
-    is 8-connected: on an exact 45° ray along the other diagonal it steps from (10, 11)
-    straight to (11, 10), so a pixel passes *between* them without a hit.  Both kernels
-    agree on this (it is the algorithm, not a kernel difference), and the main diagonal
-    into (10, 10) is a hit."""
-    with Sandbox(32, 32, gravity=0.0) as sb:
+    (``traversal="bresenham"``) is 8-connected: on an exact 45° ray along the other
+    diagonal it steps from (10, 11) straight to (11, 10), so a pixel passes *between*
+    them without a hit.  Both kernels agree on this (it is the algorithm, not a kernel
+    difference), and the main diagonal into (10, 10) is a hit.  The default corner-safe
+    walk stops at the pinch (see test_corner_safe_walk_stops_at_the_diagonal_gap)."""
+    with Sandbox(32, 32, gravity=0.0, traversal="bresenham") as sb:
         sb.paint_rect(10, 10, 1, 1, "metal")
         sb.paint_rect(11, 11, 1, 1, "metal")
         material, w, h = sb.terrain.material, 32, 32
         through = [(8, 13, 13, 8), (13, 8, 8, 13), (9, 12, 12, 9), (10, 11, 11, 10)]
         into = [((8, 8, 13, 13), (2, 10, 10, 9, 9)), ((13, 13, 8, 8), (2, 11, 11, 12, 12))]
         for ray in through:
-            assert raycast_first_hit_scalar(material, w, h, *ray) is None, ray
+            assert raycast_first_hit_scalar(material, w, h, *ray, corner_safe=False) is None, ray
         for ray, expected in into:
-            assert raycast_first_hit_scalar(material, w, h, *ray) == expected, ray
+            assert raycast_first_hit_scalar(material, w, h, *ray, corner_safe=False) == expected, ray
         rays = [ray for ray in through] + [ray for ray, _ in into]
-        hits = raycast_first_hit(material, w, h, *(np.array(c) for c in zip(*rays)), occupancy=sb.terrain)
+        hits = raycast_first_hit(material, w, h, *(np.array(c) for c in zip(*rays)), occupancy=sb.terrain,
+                                 corner_safe=False)
         assert hits.hit.tolist() == [False] * len(through) + [True] * len(into)
         assert list(zip(hits.step[-2:], hits.hit_x[-2:], hits.hit_y[-2:], hits.prev_x[-2:],
                         hits.prev_y[-2:])) == [expected for _, expected in into]
 
     def scenario(kernels):
-        with Sandbox(32, 32, gravity=0.0, kernels=kernels) as sb:
+        with Sandbox(32, 32, gravity=0.0, kernels=kernels, traversal="bresenham") as sb:
             sb.paint_rect(10, 10, 1, 1, "metal")
             sb.paint_rect(11, 11, 1, 1, "metal")
             sb.spray(8.5, 13.5, 600.0, -600.0, 1, "dirt")  # 10 px per step through the gap
@@ -260,18 +262,51 @@ def test_bresenham_passes_the_diagonal_gap_between_two_diagonal_pixels():
     assert_kernels_agree(scenario)
 
 
+def test_corner_safe_walk_stops_at_the_diagonal_gap():
+    """The default walk: a diagonal step between (10, 11) and (11, 10) whose side cells
+    (10, 10) and (11, 11) are both solid is a hit on the side cell of the major-axis move
+    (x first on a 45° ray), the previous cell being the air cell before the step; a
+    pixel flying at the gap sticks or bounces on the near side instead of leaking."""
+    with Sandbox(32, 32, gravity=0.0) as sb:
+        sb.paint_rect(10, 10, 1, 1, "metal")
+        sb.paint_rect(11, 11, 1, 1, "metal")
+        material, w, h = sb.terrain.material, 32, 32
+        expected = {(8, 13, 13, 8): (3, 11, 11, 10, 11), (13, 8, 8, 13): (3, 10, 10, 11, 10),
+                    (10, 11, 11, 10): (1, 11, 11, 10, 11)}
+        for ray, hit in expected.items():
+            assert raycast_first_hit_scalar(material, w, h, *ray) == hit, ray
+        rays = list(expected)
+        hits = raycast_first_hit(material, w, h, *(np.array(c) for c in zip(*rays)), occupancy=sb.terrain)
+        assert list(zip(hits.step.tolist(), hits.hit_x.tolist(), hits.hit_y.tolist(), hits.prev_x.tolist(),
+                        hits.prev_y.tolist())) == list(expected.values())
+
+    def scenario(kernels):
+        with Sandbox(32, 32, gravity=0.0, kernels=kernels) as sb:
+            sb.paint_rect(10, 10, 1, 1, "metal")
+            sb.paint_rect(11, 11, 1, 1, "metal")
+            sb.spray(8.5, 13.5, 600.0, -600.0, 1, "dirt")
+            for digest in stepping(sb, 4):
+                assert sb.census().escaped == 0
+                assert (sb.pixels.x < 11).all() and (sb.pixels.y > 10).all()  # the near side
+                yield digest
+
+    assert_kernels_agree(scenario)
+
+
 @CHEAP
 @given(start=st.tuples(st.integers(0, 21), st.integers(0, 21)), length=st.integers(1, 12),
-       direction=st.sampled_from([(1, -1), (-1, 1), (1, 1), (-1, -1), (2, -1), (1, -2)]))
-def test_rays_near_a_diagonal_gap_agree_between_kernels(start, length, direction):
+       direction=st.sampled_from([(1, -1), (-1, 1), (1, 1), (-1, -1), (2, -1), (1, -2)]),
+       corner_safe=st.booleans())
+def test_rays_near_a_diagonal_gap_agree_between_kernels(start, length, direction, corner_safe):
     """Every short ray around the two diagonal pixels: numpy raycast == the seed's loop."""
     with Sandbox(22, 22, gravity=0.0) as sb:
         sb.paint_rect(10, 10, 1, 1, "metal")
         sb.paint_rect(11, 11, 1, 1, "metal")
         end = (start[0] + direction[0] * length, start[1] + direction[1] * length)
-        expected = raycast_first_hit_scalar(sb.terrain.material, 22, 22, *start, *end)
+        expected = raycast_first_hit_scalar(sb.terrain.material, 22, 22, *start, *end, corner_safe=corner_safe)
         hits = raycast_first_hit(sb.terrain.material, 22, 22, np.array([start[0]]), np.array([start[1]]),
-                                 np.array([end[0]]), np.array([end[1]]), occupancy=sb.terrain)
+                                 np.array([end[0]]), np.array([end[1]]), occupancy=sb.terrain,
+                                 corner_safe=corner_safe)
         if expected is None:
             assert not hits.hit[0]
         else:
@@ -548,13 +583,21 @@ def test_a_blast_larger_than_the_world_takes_everything_but_metal_and_round_trip
 
 # ---------------------------------------------------- spawned inside solid
 def _expected_nearest_free(terrain: np.ndarray, cx: int, cy: int) -> tuple[int, int] | None:
-    """Brute force of the documented rule: nearest air cell, then lower, then left."""
-    ys, xs = np.nonzero(terrain == 0)
-    if len(xs) == 0:
-        return None
-    dx, dy = xs - cx, ys - cy
-    best = np.lexsort((dx, -dy, dx * dx + dy * dy))[0]
-    return int(xs[best]), int(ys[best])
+    """Brute force of the documented rule for a pixel with no history: the nearest air
+    cell (then lower, then left) in the first of the squares of radius 3, 8, 32 that
+    holds one; the sky (up to one world height above) is air."""
+    height, width = terrain.shape
+    for r in (3, 8, 32):
+        best = None
+        for y in range(cy - r, cy + r + 1):
+            for x in range(cx - r, cx + r + 1):
+                if 0 <= x < width and -height <= y < height and (y < 0 or terrain[y, x] == 0):
+                    key = ((x - cx) ** 2 + (y - cy) ** 2, -y, x)
+                    if best is None or key < best[0]:
+                        best = (key, (x, y))
+        if best is not None:
+            return best[1]
+    return None
 
 
 @CHEAP
@@ -565,8 +608,8 @@ def _expected_nearest_free(terrain: np.ndarray, cx: int, cy: int) -> tuple[int, 
 @example(rect=(0, 0, 40, 30), where=(0.5, 0.5), count=5, spread=0.0, speed=0.0, kernels="vector")
 def test_pixels_sprayed_into_a_filled_region_end_outside_solid(rect, where, count, spread, speed, kernels):
     """Spraying inside a painted rectangle (up to the whole world): every pixel is moved
-    to the nearest free cell (by the documented rule) at once, keeping its velocity; in a
-    full world its mass is counted destroyed."""
+    at once to the nearest free cell of the bounded search (by the documented rule; the
+    sky counts as air), keeping its velocity.  Nothing is destroyed."""
     width, height = 40, 30
     rx, ry, rw, rh = rect
     with Sandbox(width, height, kernels=kernels) as sb:
@@ -579,12 +622,11 @@ def test_pixels_sprayed_into_a_filled_region_end_outside_solid(rect, where, coun
         destroyed = sb.ledger.destroyed
         sb.spray(x, y, speed, -speed, count, "sand", spread=spread)
         assert_sane(sb)
+        assert sb.ledger.destroyed == destroyed and len(sb.pixels) == count
         target = _expected_nearest_free(terrain, math.floor(x), math.floor(y))
-        if target is None:
-            assert len(sb.pixels) == 0 and sb.ledger.destroyed == destroyed + count
-        else:
-            assert np.asarray(sb.pixels.x).tolist() == [target[0] + 0.5] * count
-            assert np.asarray(sb.pixels.y).tolist() == [target[1] + 0.5] * count
+        assert target is not None  # every cell of a 40x30 world is within 32 of the sky
+        assert np.asarray(sb.pixels.x).tolist() == [target[0] + 0.5] * count
+        assert np.asarray(sb.pixels.y).tolist() == [target[1] + 0.5] * count
         run(sb, 5)
 
 
@@ -596,22 +638,18 @@ def test_pixels_sprayed_into_a_filled_region_end_outside_solid(rect, where, coun
 @example(seed=0, paints=[(-5, -5, 45, 35, "metal")], kernels="vector")
 def test_painting_over_moving_pixels_pushes_them_out(seed, paints, kernels):
     """Paint rectangles (up to the whole world) over pixels in flight: after every paint
-    no moving pixel is inside solid, and only in a world with no free cell is mass lost
-    (counted destroyed)."""
+    no moving pixel is inside solid (unless waiting: at rest with no free cell within the
+    search) and no mass is lost -- a pixel under a world-sized paint is pushed up through
+    it into the sky."""
     with Sandbox(40, 30, seed=seed, kernels=kernels) as sb:
         sb.paint_rect(0, 24, 40, 6, "dirt")
         sb.spray(20.5, 10.5, 0.0, -200.0, 60, "sand", spread=2.0)
         sb.step(2)
         for x, y, w, h, material in paints:
             moving, destroyed = sb.census().dynamic, sb.ledger.destroyed
-            in_world = int(np.asarray(sb.pixels.mass)[np.asarray(sb.pixels.y) >= 0].sum())
             sb.paint_rect(x, y, w, h, material)
             assert_sane(sb)
-            if np.count_nonzero(sb.terrain.material) < 40 * 30:
-                assert sb.census().dynamic == moving  # pushed out, not lost
-            else:  # no free cell anywhere: what was in the world is crushed, counted destroyed
-                assert sb.ledger.destroyed - destroyed == in_world
-                assert sb.census().dynamic == moving - in_world  # above the world: open air
+            assert sb.census().dynamic == moving and sb.ledger.destroyed == destroyed
             run(sb, 2)
 
 

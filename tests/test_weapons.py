@@ -501,10 +501,10 @@ def test_two_lambda_plugins_both_apply():
 def test_a_penetrator_bursts_in_the_solid_cell_after_depth_along_its_path(depth, speed, angle, walls):
     """Reference: the cells of each step's ray (bresenham_points, the seed's walk), the
     start cell of every step after the first dropped; the burst is solid cell ``depth``.
-    (A corner-safe walk would change the reference cells, not the rule.)"""
+    (The corner-safe walk, the default, adds side cells to the path, not another rule.)"""
     from pixel_terrain.engine.raycast import bresenham_points
 
-    with armed(width=320, height=160) as sb:
+    with armed(width=320, height=160, traversal="bresenham") as sb:  # the reference walk
         for x, w in walls:
             sb.paint_rect(x, 0, w, 160, "rock")   # rock: strength 1, nothing carved by others
         grid = sb.terrain.material_grid().copy()
@@ -553,3 +553,19 @@ def test_a_bullet_bouncing_off_everything_never_rests_inside_solid(seed, vx, vy,
 def test_a_collision_plugin_applied_before_the_game_layer_still_composes():
     with Sandbox(64, 64, plugins=[physics_plugin, sticky_plugin, game_plugin, *ALL_WEAPON_PLUGINS]) as sb:
         assert {"stick_bullets", "collide_bullets"} <= set(sb.systems)
+
+
+@pytest.mark.parametrize("traversal", ["corner-safe", "bresenham"])
+def test_bullets_walk_the_sandboxs_ray_traversal(traversal):
+    """A 1-px 45° line stops a bullet under the corner-safe walk; the seed's walk slips
+    between its corners, as moving pixels do."""
+    with armed(width=160, height=160, traversal=traversal) as sb:
+        for x in range(0, 102):
+            sb.paint_rect(x, 101 - x, 1, 1, "metal")
+        shoot(sb, 20.5, 20.5, 600.0, 600.0, 0.0)
+        sb.step(20)
+        if traversal == "corner-safe":
+            (hx, hy), = bullet_hits(sb)
+            assert hx + hy == 101
+        else:
+            assert bullet_hits(sb) == []
