@@ -150,7 +150,7 @@ def test_rubber_on_rubber_comes_to_rest_at_every_dt(dt, kernels):
             if len(sb.pixels) == 0:
                 break
         assert len(sb.pixels) == 0
-        assert sb.terrain.material[16 + 3899 * 32] == rubber.RUBBER_ID
+        assert sb.terrain.material[16 + 3899 * 32] == sb.materials.resolve("rubber")
 
 
 def test_bounce_is_put_at_its_contact_point_not_above_it():
