@@ -46,7 +46,7 @@ from pixel_terrain.engine.deposit import deposit, deposit_scalar, nearest_free, 
 from pixel_terrain.engine.normals import normal_scalar, normals
 from pixel_terrain.engine.raycast import RayHits, raycast_first_hit, raycast_first_hit_scalar
 from pixel_terrain.engine.events import EXPLOSION
-from pixel_terrain.engine.schedule import DETONATION, MOVEMENT, Phase, system
+from pixel_terrain.engine.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.settle import settle_pass
 
 if TYPE_CHECKING:
@@ -434,7 +434,7 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
 
 # -------------------------------------------------------------------- settle
 @system(phase=Phase.EXPLODE, reads=("materials",), writes=("terrain", "pixels", "ledger"),
-        after=("detonate?",))
+        after=(DETONATION, EXPLOSION_REACTIONS))
 def settle(sb: Sandbox) -> None:
     """One settling pass over the dirty chunks (nothing when none is dirty)."""
     terrain = sb.terrain

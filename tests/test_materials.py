@@ -98,7 +98,7 @@ def test_plugins_register_rubber_and_glue_and_leave_the_default_table_alone():
         assert sb.materials.resolve("rubber") == 5 and sb.materials.resolve("glue") == 6
         assert sb.materials["rubber"].strength == 0.3
         assert sb.materials["glue"].surface_stickiness == math.inf
-        assert sb.systems == ("integrate", "raycast_collide", "stick_or_bounce", "detonate", "settle", "react_tnt")
+        assert sb.systems == ("integrate", "raycast_collide", "stick_or_bounce", "detonate", "react_tnt", "settle")
         before = sb.state_hash()
         sb.use(rubber)  # applying a plugin twice is a no-op
         assert sb.state_hash() == before
