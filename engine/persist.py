@@ -54,7 +54,10 @@ VERSION = 2
 _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": "float64", "vx": "float64",
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
-            "max_steps_per_advance", "debris")
+            "max_steps_per_advance", "debris", "integrator", "settle", "normal_window")
+#: Saves written before exact gravity, settling and the round normal window lack those
+#: options; they ran with the seed's rules, so they continue with them.
+_SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square"}
 #: The largest entity id a save may hold (the loader creates every id up to it).
 MAX_ENTITY_ID = 1 << 22
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
@@ -91,7 +94,9 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
         "options": {"width": sb.terrain.width, "height": sb.terrain.height, "seed": sb.seed,
                     "gravity": sb.gravity, "dt": sb.clock.dt, "destruction_resolution": sb.destruction_resolution,
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels,
-                    "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris},
+                    "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris,
+                    "integrator": sb.integrator, "settle": sb.settle_enabled,
+                    "normal_window": sb.normal_window},
         "plugins": plugins,
         "materials": [dataclasses.asdict(m) for m in sb.materials],
         "ledger": [sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped],
@@ -108,6 +113,8 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
         # (height, width): a save whose width and height were swapped is caught by its shape
         "terrain_material": sb.terrain.material.reshape(sb.terrain.shape),
         "terrain_colour": sb.terrain.colour.reshape(sb.terrain.shape),
+        "terrain_loose": sb.terrain.loose.reshape(sb.terrain.shape),
+        "terrain_settle_dirty": np.array(sorted(sb.terrain.settle_dirty), dtype=np.int64),
     }
     for name, override in sb.terrain.property_overrides().items():
         arrays["override_" + name] = override
@@ -172,8 +179,10 @@ def _float(value: Any, name: str) -> float:
 
 def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     options = header.get("options")
-    _expect(isinstance(options, dict) and set(options) == set(_OPTIONS),
+    _expect(isinstance(options, dict) and set(options) in (set(_OPTIONS), set(_OPTIONS) - set(_SEED_RULES)),
             f"options must hold exactly {list(_OPTIONS)}")
+    for name, value in _SEED_RULES.items():
+        options.setdefault(name, value)
     width = _int(options["width"], "options.width", 1, 1 << 15)
     height = _int(options["height"], "options.height", 1, 1 << 15)
     size = width * height
@@ -189,7 +198,11 @@ def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
                 f"pixels_{name} missing or not a {dtype} column")
         counts.add(len(array))
     _expect(len(counts) == 1, "pixel columns differ in length")
-    expected = {"terrain_material", "terrain_colour", *("pixels_" + n for n in _PIXEL_DTYPES),
+    loose = arrays.get("terrain_loose")
+    _expect(loose is None or (loose.dtype == np.uint8 and loose.shape == (height, width)),
+            f"terrain_loose must be uint8[height {height}, width {width}]")
+    expected = {"terrain_material", "terrain_colour", "terrain_loose", "terrain_settle_dirty",
+                *("pixels_" + n for n in _PIXEL_DTYPES),
                 *("override_cell_" + n for n in ("stickiness", "bounciness", "strength"))}
     for name in arrays:
         _expect(name in expected, f"unknown member {name!r}")
@@ -266,6 +279,14 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
     source = header.get("terrain_source", terrain.source)
     _expect(isinstance(source, str), "terrain_source must be a string")
     terrain.source = source
+    if "terrain_loose" in arrays:  # saves from before settling have no loose cells
+        terrain.set_loose(arrays["terrain_loose"].reshape(-1))
+    chunks = arrays.get("terrain_settle_dirty", np.zeros(0, dtype=np.int64))
+    _expect(chunks.dtype == np.int64 and chunks.ndim == 1 and not ((chunks < 0) | (
+        chunks >= terrain.chunks_wide * terrain.chunks_high)).any(),
+        "terrain_settle_dirty must hold settle chunk ids")
+    if terrain.track_settle:
+        terrain.settle_dirty.update(chunks.tolist())
     terrain.clear_property_overrides()
     overrides = {name: arrays.get("override_cell_" + name) for name in ("stickiness", "bounciness", "strength")}
     if any(v is not None for v in overrides.values()):

@@ -119,4 +119,4 @@ def test_every_shipped_plugin_and_every_example_share_one_unambiguous_schedule()
 
 def test_rifle_alone_with_the_examples_keeps_the_schedule_unambiguous():
     with Sandbox(50, 50, plugins=[physics_plugin, game_plugin, rifle, cluster_bomb, ash]) as sb:
-        assert sb.systems[-1] == "crumble_ash"
+        assert sb.systems[-2:] == ("crumble_ash", "settle")  # settle runs after every reaction

@@ -169,7 +169,7 @@ def test_tnt_sets_off_a_chain_of_secondary_blasts_without_losing_a_pixel(tmp_pat
         sb.paint_rect(0, 50, 200, 10, "rock")
         for x in range(20, 180, 20):          # a fuse of TNT blocks, each within reach of the last
             sb.paint_rect(x, 44, 12, 6, "tnt")
-        assert sb.systems[-1] == "react_tnt"
+        assert sb.systems[-2:] == ("react_tnt", "settle")  # settle runs after every reaction
         sb.explode(18, 47, 5)                 # light the first one
         blasts = []
         for _ in range(40):

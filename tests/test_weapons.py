@@ -362,7 +362,7 @@ def test_all_shipped_plugins_build_an_unambiguous_schedule():
     with armed(*ALL_WEAPON_PLUGINS) as sb:
         order = build_schedule(sb._specs)  # rebuilt from the registered specs: raises on ambiguity
         assert [s.name for s in order] == list(sb.systems)
-        assert order[-1].name == "detonate"
+        assert [s.name for s in order][-2:] == ["detonate", "settle"]
 
 
 def test_the_schedule_of_every_shipped_plugin_together_is_unambiguous():
@@ -439,8 +439,9 @@ def test_a_data_only_weapon_from_outside_composes_with_every_shipped_weapon():
             Bouncing(bounces=2, off=(EVERY_MATERIAL,), restitution=0.7), Fuse(seconds=1.0),
             Splitting(parts=3, speed=300.0, radius=6.0)])
 
-    with armed(*ALL_WEAPON_PLUGINS, mortar, width=300, height=200, gravity=980.0) as sb:
-        sb.paint_rect(0, 150, 300, 50, "dirt")
+    # (wide enough that the lob lands and bounces inside the world, whatever the integrator)
+    with armed(*ALL_WEAPON_PLUGINS, mortar, width=500, height=200, gravity=980.0) as sb:
+        sb.paint_rect(0, 150, 500, 50, "dirt")
         player = spawn_player(sb, 40, 140, FixedController(Intent(aim_x=200, aim_y=80, fire=True, switch=0)))
         with sb.world():
             from pixel_terrain.components import Arsenal

@@ -4,7 +4,7 @@ or ``sandbox.use(rubber)``.  The material table assigns ids (``MaterialTable.add
 never pick one by hand; look a material up by name (``sb.materials.resolve("glue")``).
 
 * :mod:`systems.materials.rubber` -- pixels that hit rubber bounce (keeping 90 % of
-  their speed) and only come to rest below 200 px/s;
+  their speed) and only come to rest below 50 px/s;
 * :mod:`systems.materials.glue` -- every pixel that hits glue sticks, at any speed,
   and sprayed glue sticks to anything without a surface rule of its own;
 * :mod:`systems.materials.tnt` -- reactive: carved TNT sets off a secondary blast
