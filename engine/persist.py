@@ -55,6 +55,10 @@ _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": 
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
             "max_steps_per_advance", "debris", "integrator", "settle", "normal_window", "traversal")
+#: Saves written before exact gravity, settling and the round normal window lack those
+#: options; they ran with the seed's rules, so they continue with them.
+_SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square",
+               "traversal": "bresenham"}
 #: The largest entity id a save may hold (the loader creates every id up to it).
 MAX_ENTITY_ID = 1 << 22
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
@@ -176,8 +180,10 @@ def _float(value: Any, name: str) -> float:
 
 def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     options = header.get("options")
-    _expect(isinstance(options, dict) and set(options) == set(_OPTIONS),
+    _expect(isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) <= set(options) <= set(_OPTIONS),
             f"options must hold exactly {list(_OPTIONS)}")
+    for name, value in _SEED_RULES.items():
+        options.setdefault(name, value)
     width = _int(options["width"], "options.width", 1, 1 << 15)
     height = _int(options["height"], "options.height", 1, 1 << 15)
     size = width * height
@@ -193,6 +199,9 @@ def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
                 f"pixels_{name} missing or not a {dtype} column")
         counts.add(len(array))
     _expect(len(counts) == 1, "pixel columns differ in length")
+    loose = arrays.get("terrain_loose")
+    _expect(loose is None or (loose.dtype == np.uint8 and loose.shape == (height, width)),
+            f"terrain_loose must be uint8[height {height}, width {width}]")
     expected = {"terrain_material", "terrain_colour", "terrain_loose", "terrain_settle_dirty",
                 *("pixels_" + n for n in _PIXEL_DTYPES),
                 *("override_cell_" + n for n in ("stickiness", "bounciness", "strength"))}
@@ -272,18 +281,13 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
     _expect(isinstance(source, str), "terrain_source must be a string")
     terrain.source = source
     if "terrain_loose" in arrays:  # saves from before settling have no loose cells
-        loose = arrays["terrain_loose"].reshape(-1)
-        if loose.dtype != np.uint8 or loose.shape != terrain.loose.shape:
-            raise ValueError("terrain_loose has the wrong type or size")
-        terrain.set_loose(loose)
-    terrain.settle_dirty.clear()
-    if "terrain_settle_dirty" in arrays:
-        chunks = arrays["terrain_settle_dirty"]
-        if chunks.dtype != np.int64 or chunks.ndim != 1 or ((chunks < 0) | (
-                chunks >= terrain.chunks_wide * terrain.chunks_high)).any():
-            raise ValueError("terrain_settle_dirty holds no valid chunk ids")
-        if terrain.track_settle:
-            terrain.settle_dirty.update(chunks.tolist())
+        terrain.set_loose(arrays["terrain_loose"].reshape(-1))
+    chunks = arrays.get("terrain_settle_dirty", np.zeros(0, dtype=np.int64))
+    _expect(chunks.dtype == np.int64 and chunks.ndim == 1 and not ((chunks < 0) | (
+        chunks >= terrain.chunks_wide * terrain.chunks_high)).any(),
+        "terrain_settle_dirty must hold settle chunk ids")
+    if terrain.track_settle:
+        terrain.settle_dirty.update(chunks.tolist())
     terrain.clear_property_overrides()
     overrides = {name: arrays.get("override_cell_" + name) for name in ("stickiness", "bounciness", "strength")}
     if any(v is not None for v in overrides.values()):
