@@ -12,7 +12,7 @@ step can be undone (see :mod:`engine.transaction`).
 
 from __future__ import annotations
 
-import itertools
+import dataclasses
 from operator import itemgetter
 from typing import Any
 
@@ -49,10 +49,11 @@ def entity_ids() -> list[int]:
 
 
 # ------------------------------------------------------------------ snapshots
-# esper has no public way to give a deleted entity its id back or to read and set
-# the next id, which undoing a step needs; this section is the one place that
-# touches esper's per-world tables (``_entities``, ``_dead_entities``,
-# ``_entity_count``) directly, always of the current world.
+# esper has no public way to give a deleted entity its id back, which undoing a step
+# may need.  Through its public API a world can be rebuilt with the very same ids:
+# clear it (the id counter starts again at 1) and create entities up to the highest id
+# anyone names, deleting the placeholders for the gaps -- the loader of saves does the
+# same.  Undo uses that only when entities came or went during the step.
 
 _CONTAINERS = (list, dict, set, bytearray)
 _FIELD_NAMES: dict[type, tuple[str, ...] | None] = {}
@@ -110,48 +111,61 @@ class WorldSnapshot:
     ones come back under their ids, and every component object (the same objects, so
     references held elsewhere stay valid) gets its attribute values back.  Containers
     held in attributes (lists, dicts, sets, numpy arrays) are restored one level deep; the objects
-    they hold, and controllers, are not copied.
+    they hold, and controllers, are not copied.  Only esper's public API is used.
     """
 
-    __slots__ = ("entities", "dead", "next_id")
+    __slots__ = ("entities",)
 
     def __init__(self) -> None:
-        table = esper._entities
-        self.entities = {entity: tuple((kind, component, _fields_of(component))
-                                       for kind, component in components.items())
-                         for entity, components in table.items()}
-        self.dead = set(esper._dead_entities)
-        self.next_id = _peek_count(esper._entity_count)
+        self.entities = {entity: tuple((type(component), component, _fields_of(component))
+                                       for component in esper.components_for_entity(entity))
+                         for entity in esper.get_entities()}
+
+    def _unchanged_membership(self) -> bool:
+        """Whether the same entities hold the same component objects, in the same order."""
+        living = list(esper.get_entities())
+        if living != list(self.entities):
+            return False
+        return all(tuple(map(id, esper.components_for_entity(entity))) ==
+                   tuple(id(component) for _, component, _ in components)
+                   for entity, components in self.entities.items())
 
     def restore(self) -> None:
-        table = esper._entities
-        for entity in [e for e in table if e not in self.entities]:
-            esper.delete_entity(entity, immediate=True)
-        for entity, components in self.entities.items():
-            if entity not in table:
-                table[entity] = {}
-            current = table[entity]
-            kinds = {kind for kind, _, _ in components}
-            for kind in [k for k in current if k not in kinds]:
-                esper.remove_component(entity, kind)
-            for kind, component, saved in components:
+        for components in self.entities.values():
+            for _, component, saved in components:
                 _restore_fields(component, saved)
-                if current.get(kind) is not component:
-                    esper.add_component(entity, component, type_alias=kind)
-        # Entities and their components back in their old order too: anything that
-        # iterates the world (a state hash, a save) sees exactly the old world.
+        if self._unchanged_membership():
+            return
+        # Entities or components came or went: rebuild the world with the old ids and
+        # the old order, recreating ids up to the highest one alive or named by an
+        # entity field, so an id a component still names is never reborn as another.
+        highest = max(self.entities, default=0)
+        for components in self.entities.values():
+            for _, component, _ in components:
+                highest = max(highest, _highest_reference(component))
+        alive = set(self.entities)
+        esper.clear_database()
+        for expected in range(1, highest + 1):
+            created = esper.create_entity()
+            if created != expected:  # pragma: no cover - esper's id scheme changed
+                raise RuntimeError(f"esper gave entity id {created}, expected {expected}: cannot undo the step")
+            if created not in alive:
+                esper.delete_entity(created, immediate=True)
         for entity, components in self.entities.items():
-            current = table.pop(entity)
-            current_items = [(kind, current[kind]) for kind, _, _ in components]
-            current.clear()
-            current.update(current_items)
-            table[entity] = current
-        esper._dead_entities.clear()
-        esper._dead_entities.update(self.dead)
-        esper._entity_count = itertools.count(self.next_id)
+            for kind, component, _ in components:
+                esper.add_component(entity, component, type_alias=kind)
         esper.clear_cache()
 
 
-def _peek_count(counter: "itertools.count[int]") -> int:
-    """The next value of an ``itertools.count`` without consuming it (``count(7)`` → 7)."""
-    return int(repr(counter)[len("count("):-1])
+def _highest_reference(component: object) -> int:
+    """The highest entity id an entity field of ``component`` names (0 if none)."""
+    if not dataclasses.is_dataclass(component):
+        return 0
+    highest = 0
+    for f in dataclasses.fields(component):
+        if is_entity_field(f):
+            value = getattr(component, f.name)
+            for ref in (value if isinstance(value, (list, tuple)) else (value,)):
+                if isinstance(ref, int) and not isinstance(ref, bool):
+                    highest = max(highest, ref)
+    return highest

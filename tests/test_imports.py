@@ -169,3 +169,13 @@ def test_no_import_circle_spans_files() -> None:
 
 def test_the_cycle_finder_finds_a_cycle() -> None:
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_esper_is_used_through_its_public_api_only() -> None:
+    bad = []
+    for module, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") and \
+                    isinstance(node.value, ast.Name) and node.value.id == "esper":
+                bad.append(f"{path.relative_to(ROOT)}:{node.lineno} esper.{node.attr}")
+    assert not bad, bad
