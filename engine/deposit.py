@@ -16,7 +16,9 @@ up to ``m`` static pixels into free cells near its target, by this rule (both tw
 :func:`nearest_free` finds, for buried moving pixels, the nearest air cell: by
 distance, then lower, then left, over the whole world.  It searches growing discs
 first, so its cost follows the depth of burial, not the size of the world.
-:func:`deposit_scalar` and :func:`nearest_free_scalar` are the plain-loop twins.
+:func:`deposit_cells` and :func:`nearest_free_cell` are the plain-loop twins (over arrays,
+so the compiled path runs them too); :func:`deposit_scalar` and :func:`nearest_free_scalar`
+call them on a :class:`Terrain`.
 """
 
 from __future__ import annotations
@@ -50,28 +52,51 @@ _DISC_OFFSETS = tuple(_ordered_offsets(r, disc=True) for r in _SEARCH_RADII)
 def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
                    material: np.ndarray, colour: np.ndarray) -> np.ndarray:
     """Deposit each pixel's mass near its cell; returns the mass left over per pixel."""
-    width, height = terrain.width, terrain.height
-    remaining = [int(m) for m in mass]
-    for offset_x, offset_y in WINDOW_OFFSETS.tolist():
-        if not any(remaining):
+    remaining, cells = deposit_cells(terrain.material, terrain.colour, terrain.width, terrain.height,
+                                     np.asarray(cell_x, dtype=np.int64), np.asarray(cell_y, dtype=np.int64),
+                                     np.asarray(mass, dtype=np.int64), np.asarray(material, dtype=np.uint8),
+                                     np.asarray(colour, dtype=np.uint32), WINDOW_OFFSETS)
+    terrain.record_written(cells, 0)
+    return remaining
+
+
+def deposit_cells(terrain_material: np.ndarray, terrain_colour: np.ndarray, width: int, height: int,
+                  cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray, material: np.ndarray,
+                  colour: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The deposit rule one pixel and one cell at a time, writing the terrain arrays in place.
+
+    Returns ``(remaining, cells)``: the mass left per pixel and the flat cells written
+    (all were air; the caller tells the terrain with :meth:`Terrain.record_written`).
+    A cell written in a round is no longer air, so a later (higher-index) pixel of the
+    same round cannot take it: the lowest index wins, as the rule says.
+    """
+    count = len(cell_x)
+    remaining = np.empty(count, dtype=np.int64)
+    left = 0
+    for i in range(count):
+        remaining[i] = mass[i]
+        left += mass[i]
+    cells = np.empty(left, dtype=np.int64)
+    written = 0
+    for k in range(len(offsets)):
+        if left == 0:
             break
-        claimed: dict[int, int] = {}  # cell -> pixel, written once per round
-        for i in range(len(remaining)):
+        offset_x = offsets[k, 0]
+        offset_y = offsets[k, 1]
+        for i in range(count):
             if remaining[i] == 0:
                 continue
-            x = int(cell_x[i]) + offset_x
-            y = int(cell_y[i]) + offset_y
-            cell = x + y * width
-            if 0 <= x < width and 0 <= y < height and terrain.material[cell] == 0 \
-                    and cell not in claimed:
-                claimed[cell] = i
+            x = cell_x[i] + offset_x
+            y = cell_y[i] + offset_y
+            if 0 <= x < width and 0 <= y < height and terrain_material[x + y * width] == 0:
+                cell = x + y * width
+                terrain_material[cell] = material[i]
+                terrain_colour[cell] = colour[i]
+                cells[written] = cell
+                written += 1
                 remaining[i] -= 1
-        if claimed:
-            cells = list(claimed)
-            owners = list(claimed.values())
-            terrain.write(np.array(cells, dtype=np.int64), np.asarray(material)[owners],
-                          np.asarray(colour)[owners])
-    return np.array(remaining, dtype=np.int64)
+                left -= 1
+    return remaining, cells[:written]
 
 
 def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
@@ -117,28 +142,39 @@ def nearest_free_cell_global(terrain: Terrain, x: int, y: int) -> int:
 
 
 def nearest_free_scalar(terrain: Terrain, x: int, y: int) -> int:
-    """Scalar twin of :func:`nearest_free` for one cell: a search in growing square rings.
+    """Scalar twin of :func:`nearest_free` for one cell (see :func:`nearest_free_cell`)."""
+    return int(nearest_free_cell(terrain.material, terrain.width, terrain.height, int(x), int(y)))
 
-    Ring ``r`` holds the cells at Chebyshev distance ``r``; once a free cell at squared
-    distance ``d2`` is known, rings with ``r * r > d2`` cannot hold a nearer one.
+
+def nearest_free_cell(material: np.ndarray, width: int, height: int, x: int, y: int) -> int:
+    """Flat index of the air cell nearest ``(x, y)`` (distance, then lower, then left), -1 if none.
+
+    A search in growing square rings: ring ``r`` holds the cells at Chebyshev distance
+    ``r``; once a free cell at squared distance ``d2`` is known, rings with
+    ``r * r > d2`` cannot hold a nearer one.
     """
-    width, height = terrain.width, terrain.height
-    best: tuple[int, int, int] | None = None  # (d2, -dy, dx) of the best free cell so far
+    best_d2 = -1  # the best free cell so far: (d2, -dy, dx) smallest
+    best_dx = 0
+    best_dy = 0
     limit = max(width, height) + abs(x) + abs(y)
     for r in range(limit + 1):
-        if best is not None and r * r > best[0]:
+        if best_d2 >= 0 and r * r > best_d2:
             break
         for dy in range(-r, r + 1):
             step = 1 if abs(dy) == r else 2 * r  # inner rows of a ring: only its two ends
             for dx in range(-r, r + 1, max(step, 1)):
-                cx, cy = x + dx, y + dy
-                if 0 <= cx < width and 0 <= cy < height and terrain.material[cx + cy * width] == 0:
-                    key = (dx * dx + dy * dy, -dy, dx)
-                    if best is None or key < best:
-                        best = key
-    if best is None:
+                cx = x + dx
+                cy = y + dy
+                if 0 <= cx < width and 0 <= cy < height and material[cx + cy * width] == 0:
+                    d2 = dx * dx + dy * dy
+                    if best_d2 < 0 or d2 < best_d2 or (d2 == best_d2 and (
+                            dy > best_dy or (dy == best_dy and dx < best_dx))):
+                        best_d2 = d2
+                        best_dx = dx
+                        best_dy = dy
+    if best_d2 < 0:
         return -1
-    return (x + best[2]) + (y - best[1]) * width
+    return (x + best_dx) + (y + best_dy) * width
 
 
 def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray) -> np.ndarray:

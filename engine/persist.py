@@ -206,6 +206,9 @@ def load(path: str | os.PathLike[str]) -> "Sandbox":
     except (KeyError, TypeError) as error:
         raise SaveError(f"{path}: corrupt header: {error!r}") from None
     options = dict(header["options"])
+    if options.get("kernels") == "compiled":
+        # The paths agree bit for bit: a save made with numba loads without it.
+        options["kernels"] = "auto"
     if header.get("scene"):
         from pixel_terrain.systems.scenes import load_scene  # interim back edge, replaced by the plugin registry
         sb = load_scene(header["scene"], kernels=options["kernels"])

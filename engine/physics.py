@@ -29,21 +29,48 @@ Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
 from pixel_terrain.engine.carve import carve, carve_scalar
-from pixel_terrain.engine.deposit import deposit, deposit_scalar, nearest_free, nearest_free_scalar
+from pixel_terrain.engine.compiled import compiled, twin
+from pixel_terrain.engine.deposit import WINDOW_OFFSETS, deposit, deposit_cells, nearest_free, nearest_free_cell
 from pixel_terrain.engine.normals import normal_scalar, normals
-from pixel_terrain.engine.raycast import RayHits, raycast_first_hit, raycast_first_hit_scalar
+from pixel_terrain.engine.raycast import RayHits, empty_hits, raycast_first_hit, raycast_pixels_scalar
 from pixel_terrain.engine.schedule import Phase, system
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
 
+def _twin(sb: Sandbox, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """The body ``sb.kernels`` asks for of the twin ``fn``: itself (``"scalar"``), or
+    the same function compiled with numba (``"compiled"``, see ``engine.compiled``)."""
+    return fn if sb.kernels == "scalar" else compiled(fn)
+
+
+_NO_OVERRIDES = np.zeros(0, dtype=np.float32)
+
+
+def _overrides(array: np.ndarray | None) -> np.ndarray:
+    """A per-cell override array for the twins: empty when the world has none."""
+    return _NO_OVERRIDES if array is None else array
+
+
 # ------------------------------------------------------------------ integrate
+@twin
+def integrate_scalar(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray,
+                     prev_x: np.ndarray, prev_y: np.ndarray, gravity: float, dt: float) -> None:
+    """Semi-implicit Euler, one pixel at a time (in place)."""
+    for i in range(len(x)):
+        prev_x[i] = x[i]
+        prev_y[i] = y[i]
+        vy[i] = vy[i] + gravity * dt
+        x[i] = x[i] + vx[i] * dt
+        y[i] = y[i] + vy[i] * dt
+
+
 @system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",))
 def integrate(sb: Sandbox) -> None:
     """Semi-implicit Euler step of every moving pixel under gravity."""
@@ -53,17 +80,15 @@ def integrate(sb: Sandbox) -> None:
     dt, gravity = sb.dt, sb.gravity
     x, y = pixels.column("x"), pixels.column("y")
     vx, vy = pixels.column("vx"), pixels.column("vy")
-    pixels.column("prev_x")[:] = x
-    pixels.column("prev_y")[:] = y
     if sb.kernels == "vector":
+        pixels.column("prev_x")[:] = x
+        pixels.column("prev_y")[:] = y
         vy += gravity * dt
         x += vx * dt
         y += vy * dt
         return
-    for i in range(len(pixels)):
-        vy[i] = float(vy[i]) + gravity * dt
-        x[i] = float(x[i]) + float(vx[i]) * dt
-        y[i] = float(y[i]) + float(vy[i]) * dt
+    _twin(sb, integrate_scalar)(x, y, vx, vy, pixels.column("prev_x"), pixels.column("prev_y"),
+                                gravity, dt)
 
 
 # -------------------------------------------------------------------- collide
@@ -74,24 +99,19 @@ def raycast_collide(sb: Sandbox) -> None:
     if len(pixels) == 0:
         sb.contacts = None
         return
-    x0 = np.floor(pixels.prev_x).astype(np.int64)
-    y0 = np.floor(pixels.prev_y).astype(np.int64)
-    x1 = np.floor(pixels.x).astype(np.int64)
-    y1 = np.floor(pixels.y).astype(np.int64)
     if sb.kernels == "vector":
+        x0 = np.floor(pixels.prev_x).astype(np.int64)
+        y0 = np.floor(pixels.prev_y).astype(np.int64)
+        x1 = np.floor(pixels.x).astype(np.int64)
+        y1 = np.floor(pixels.y).astype(np.int64)
         sb.contacts = raycast_first_hit(terrain.material, terrain.width, terrain.height,
                                         x0, y0, x1, y1, occupancy=terrain)
         return
-    count = len(pixels)
-    hits = RayHits(hit=np.zeros(count, dtype=bool), step=np.full(count, -1, dtype=np.int64),
-                   hit_x=np.full(count, -1, dtype=np.int64), hit_y=np.full(count, -1, dtype=np.int64),
-                   prev_x=np.full(count, -1, dtype=np.int64), prev_y=np.full(count, -1, dtype=np.int64))
-    for i in range(count):
-        found = raycast_first_hit_scalar(terrain.material, terrain.width, terrain.height,
-                                         int(x0[i]), int(y0[i]), int(x1[i]), int(y1[i]))
-        if found is not None:
-            hits.hit[i] = True
-            hits.step[i], hits.hit_x[i], hits.hit_y[i], hits.prev_x[i], hits.prev_y[i] = found
+    hits = empty_hits(len(pixels))
+    _twin(sb, raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height,
+                                     pixels.column("prev_x"), pixels.column("prev_y"),
+                                     pixels.column("x"), pixels.column("y"), hits.hit, hits.step,
+                                     hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
     sb.contacts = hits
 
 
@@ -114,7 +134,7 @@ def stick_or_bounce(sb: Sandbox) -> None:
     if sb.kernels == "vector":
         _respond_vector(sb, contacts)
     else:
-        _respond_scalar(sb, contacts)
+        _respond_twin(sb, contacts)
     sb.contacts = None
     if sb.terrain.revision != revision:
         # Only a deposit can have buried a pixel: every ray that ended in the air
@@ -204,63 +224,117 @@ def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
     pixels.column("vy")[rows] = 0.0
 
 
-def _respond_scalar(sb: Sandbox, contacts: RayHits) -> None:
+def _respond_twin(sb: Sandbox, contacts: RayHits) -> None:
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
-    x, y = pixels.column("x"), pixels.column("y")
-    vx, vy = pixels.column("vx"), pixels.column("vy")
-    material, mass, colour = pixels.column("material"), pixels.column("mass"), pixels.column("colour")
-    width, height = terrain.width, terrain.height
     keep = np.ones(len(pixels), dtype=bool)
-    stickers: list[int] = []
-    escaped_mass = 0
-    for i in range(len(pixels)):
-        if not contacts.hit[i]:
-            if x[i] < 0 or x[i] >= width or y[i] >= height or y[i] < -height:
-                escaped_mass += int(mass[i])
-                keep[i] = False
-            continue
-        if contacts.step[i] == 0:
-            cell = nearest_free_scalar(terrain, int(contacts.hit_x[i]), int(contacts.hit_y[i]))
-            _move_to_cell_scalar(sb, i, cell, keep)
-            continue
-        pvx, pvy = float(vx[i]), float(vy[i])
-        speed = math.sqrt(pvx * pvx + pvy * pvy)
-        cell = int(contacts.hit_x[i]) + int(contacts.hit_y[i]) * width
-        hit_material = int(terrain.material[cell])
-        threshold = _prefer_scalar(float(materials.stickiness_column[material[i]]),
-                                   float(materials.surface_stickiness_column[hit_material]))
-        if terrain.cell_stickiness is not None:
-            threshold = _prefer_scalar(threshold, float(terrain.cell_stickiness[cell]))
-        if speed < threshold or not sb.bounce_enabled:
-            stickers.append(i)
-            keep[i] = False
-            continue
-        nx, ny, degenerate = normal_scalar(terrain.material, width, height, int(contacts.hit_x[i]),
-                                           int(contacts.hit_y[i]), sb.normal_radius)
-        if degenerate and speed > 0:
-            nx, ny = -pvx / speed, -pvy / speed
-        dot = pvx * nx + pvy * ny
-        if dot < 0:
-            pvx, pvy = pvx - 2.0 * dot * nx, pvy - 2.0 * dot * ny
-        bounciness = _prefer_scalar(float(materials.bounciness_column[material[i]]),
-                                    float(materials.surface_bounciness_column[hit_material]))
-        if terrain.cell_bounciness is not None:
-            bounciness = _prefer_scalar(bounciness, float(terrain.cell_bounciness[cell]))
-        vx[i] = pvx * bounciness
-        vy[i] = pvy * bounciness
-        x[i] = int(contacts.prev_x[i]) + 0.5
-        y[i] = int(contacts.prev_y[i]) + 0.5
-    sb.ledger.escaped += escaped_mass
-    if stickers:
-        index = np.array(stickers, dtype=np.int64)
-        left = deposit_scalar(terrain, contacts.prev_x[index], contacts.prev_y[index],
-                              mass[index], material[index], colour[index])
-        for i, mass_left in zip(stickers, left.tolist()):
-            if mass_left:
-                keep[i] = True
-                _keep_in_flight(sb, np.array([i]), np.array([mass_left]))
+    escaped_mass, destroyed, written = _twin(sb, respond_scalar)(
+        pixels.column("x"), pixels.column("y"), pixels.column("prev_x"), pixels.column("prev_y"),
+        pixels.column("vx"), pixels.column("vy"), pixels.column("material"), pixels.column("mass"),
+        pixels.column("colour"), contacts.hit, contacts.step, contacts.hit_x, contacts.hit_y,
+        contacts.prev_x, contacts.prev_y, terrain.material, terrain.colour, terrain.width,
+        terrain.height, materials.stickiness_column, materials.surface_stickiness_column,
+        materials.bounciness_column, materials.surface_bounciness_column,
+        _overrides(terrain.cell_stickiness), _overrides(terrain.cell_bounciness),
+        sb.bounce_enabled, sb.normal_radius, WINDOW_OFFSETS, keep)
+    sb.ledger.escaped += int(escaped_mass)
+    sb.ledger.destroyed += int(destroyed)
+    terrain.record_written(written, 0)
     if not keep.all():
         pixels.keep(keep)
+
+
+@twin
+def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
+                   vx: np.ndarray, vy: np.ndarray, material: np.ndarray, mass: np.ndarray,
+                   colour: np.ndarray, hit: np.ndarray, step: np.ndarray, hit_x: np.ndarray,
+                   hit_y: np.ndarray, before_x: np.ndarray, before_y: np.ndarray,
+                   terrain_material: np.ndarray, terrain_colour: np.ndarray, width: int, height: int,
+                   stickiness: np.ndarray, surface_stickiness: np.ndarray, bounciness: np.ndarray,
+                   surface_bounciness: np.ndarray, cell_stickiness: np.ndarray,
+                   cell_bounciness: np.ndarray, bounce_enabled: bool, normal_radius: int,
+                   offsets: np.ndarray, keep: np.ndarray) -> tuple[int, int, np.ndarray]:
+    """Stick or bounce every pixel, one at a time (the rules in the module docstring).
+
+    Writes the pixel columns and the terrain arrays in place and clears ``keep`` for
+    pixels that left; returns ``(escaped mass, destroyed mass, terrain cells written)``.
+    Empty override arrays mean the world has none.
+    """
+    count = len(x)
+    escaped_mass = 0
+    destroyed = 0
+    stickers = np.empty(count, dtype=np.int64)
+    sticking = 0
+    for i in range(count):
+        if not hit[i]:
+            if x[i] < 0 or x[i] >= width or y[i] >= height or y[i] < -height:
+                escaped_mass += mass[i]
+                keep[i] = False
+            continue
+        if step[i] == 0:
+            # The ray started inside solid: out to the nearest free cell, same velocity.
+            cell = nearest_free_cell(terrain_material, width, height, hit_x[i], hit_y[i])
+            if cell < 0:
+                destroyed += mass[i]
+                keep[i] = False
+            else:
+                x[i] = prev_x[i] = cell % width + 0.5
+                y[i] = prev_y[i] = cell // width + 0.5
+            continue
+        pvx = vx[i]
+        pvy = vy[i]
+        speed = math.sqrt(pvx * pvx + pvy * pvy)
+        cell = hit_x[i] + hit_y[i] * width
+        hit_material = terrain_material[cell]
+        threshold = _prefer_scalar(stickiness[material[i]], surface_stickiness[hit_material])
+        if len(cell_stickiness) > 0:
+            threshold = _prefer_scalar(threshold, float(cell_stickiness[cell]))  # float32 widened
+        if speed < threshold or not bounce_enabled:
+            stickers[sticking] = i
+            sticking += 1
+            keep[i] = False
+            continue
+        nx, ny, degenerate = normal_scalar(terrain_material, width, height, hit_x[i], hit_y[i],
+                                           normal_radius)
+        if degenerate and speed > 0:
+            nx = -pvx / speed
+            ny = -pvy / speed
+        dot = pvx * nx + pvy * ny
+        if dot < 0:
+            pvx = pvx - 2.0 * dot * nx
+            pvy = pvy - 2.0 * dot * ny
+        factor = _prefer_scalar(bounciness[material[i]], surface_bounciness[hit_material])
+        if len(cell_bounciness) > 0:
+            factor = _prefer_scalar(factor, float(cell_bounciness[cell]))
+        vx[i] = pvx * factor
+        vy[i] = pvy * factor
+        x[i] = before_x[i] + 0.5
+        y[i] = before_y[i] + 0.5
+    # Deposits last, in pixel order: every bounce and unburial above saw the old terrain.
+    cell_x = np.empty(sticking, dtype=np.int64)
+    cell_y = np.empty(sticking, dtype=np.int64)
+    stick_mass = np.empty(sticking, dtype=np.int64)
+    stick_material = np.empty(sticking, dtype=np.uint8)
+    stick_colour = np.empty(sticking, dtype=np.uint32)
+    for k in range(sticking):
+        i = stickers[k]
+        cell_x[k] = before_x[i]
+        cell_y[k] = before_y[i]
+        stick_mass[k] = mass[i]
+        stick_material[k] = material[i]
+        stick_colour[k] = colour[i]
+    left, written = deposit_cells(terrain_material, terrain_colour, width, height, cell_x, cell_y,
+                                  stick_mass, stick_material, stick_colour, offsets)
+    for k in range(sticking):
+        if left[k] > 0:
+            # No room in the window: wait at rest where the step began (see _keep_in_flight).
+            i = stickers[k]
+            keep[i] = True
+            mass[i] = left[k]
+            x[i] = prev_x[i]
+            y[i] = prev_y[i]
+            vx[i] = 0.0
+            vy[i] = 0.0
+    return escaped_mass, destroyed, written
 
 
 def _move_to_cells(sb: Sandbox, rows: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -278,17 +352,6 @@ def _move_to_cells(sb: Sandbox, rows: np.ndarray, cells: np.ndarray) -> np.ndarr
     crushed = rows[~placed]
     sb.ledger.destroyed += int(pixels.mass[crushed].sum())
     return crushed
-
-
-def _move_to_cell_scalar(sb: Sandbox, i: int, cell: int, keep: np.ndarray) -> None:
-    pixels, width = sb.pixels, sb.terrain.width
-    if cell < 0:
-        sb.ledger.destroyed += int(pixels.mass[i])
-        keep[i] = False
-        return
-    for name, value in (("x", cell % width + 0.5), ("y", cell // width + 0.5)):
-        pixels.column(name)[i] = value
-        pixels.column("prev_" + name)[i] = value
 
 
 def unbury(sb: Sandbox, first: int = 0) -> None:
@@ -314,10 +377,33 @@ def unbury(sb: Sandbox, first: int = 0) -> None:
             pixels.keep(keep)
         return
     keep = np.ones(len(pixels), dtype=bool)
-    for row, i in zip(rows.tolist(), buried.tolist()):
-        _move_to_cell_scalar(sb, row, nearest_free_scalar(terrain, int(cx[i]), int(cy[i])), keep)
+    destroyed = _twin(sb, unbury_scalar)(pixels.column("x"), pixels.column("y"), pixels.column("prev_x"),
+                                         pixels.column("prev_y"), pixels.column("mass"), rows,
+                                         terrain.material, terrain.width, terrain.height, keep)
+    sb.ledger.destroyed += int(destroyed)
     if not keep.all():
         pixels.keep(keep)
+
+
+@twin
+def unbury_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
+                  mass: np.ndarray, rows: np.ndarray, terrain_material: np.ndarray, width: int,
+                  height: int, keep: np.ndarray) -> int:
+    """Move each pixel of ``rows`` (buried ones) to the nearest free cell of its cell; a
+    pixel with nowhere to go (the world is full) is crushed: ``keep`` is cleared and its
+    mass returned (summed) as destroyed."""
+    destroyed = 0
+    for k in range(len(rows)):
+        i = rows[k]
+        cell = nearest_free_cell(terrain_material, width, height, int(math.floor(x[i])),
+                                 int(math.floor(y[i])))
+        if cell < 0:
+            destroyed += mass[i]
+            keep[i] = False
+        else:
+            x[i] = prev_x[i] = cell % width + 0.5
+            y[i] = prev_y[i] = cell // width + 0.5
+    return destroyed
 
 
 # -------------------------------------------------------------------- explode

@@ -18,10 +18,13 @@ when the start is solid, ``step == 0``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+
+from pixel_terrain.engine.compiled import twin
 
 # Points generated at once; long rays are processed in batches below this size
 # so a pixel at 10^6 px/s cannot allocate gigabytes.
@@ -55,6 +58,16 @@ def raycast_first_hit_scalar(material: np.ndarray, width: int, height: int,
     """The seed's ``rayCast``: ``(step, hit_x, hit_y, prev_x, prev_y)`` or None.
 
     ``material`` is the flat terrain material array (0 = air), index ``x + y*width``.
+    """
+    found = ray_first_hit(material, width, height, start_x, start_y, last_x, last_y)
+    return None if found[0] < 0 else found
+
+
+def ray_first_hit(material: np.ndarray, width: int, height: int, start_x: int, start_y: int,
+                  last_x: int, last_y: int) -> tuple[int, int, int, int, int]:
+    """The seed's ``rayCast`` loop as written; ``step == -1`` (and all -1) when nothing is hit.
+
+    (A plain tuple either way, so that the compiled path can run this same code.)
     """
     deltax = abs(last_x - start_x)
     deltay = abs(last_y - start_y)
@@ -96,7 +109,35 @@ def raycast_first_hit_scalar(material: np.ndarray, width: int, height: int,
             y += yinc1
         x += xinc2
         y += yinc2
-    return None
+    return -1, -1, -1, -1, -1
+
+
+@twin
+def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, from_x: np.ndarray,
+                          from_y: np.ndarray, to_x: np.ndarray, to_y: np.ndarray, hit: np.ndarray,
+                          step: np.ndarray, hit_x: np.ndarray, hit_y: np.ndarray,
+                          prev_x: np.ndarray, prev_y: np.ndarray) -> None:
+    """Batch twin: the seed's ray from the cell of ``(from_x, from_y)`` to the cell of
+    ``(to_x, to_y)`` (float64 positions) for every pixel, written into the
+    :class:`RayHits` columns ``hit`` ... ``prev_y`` (which start as False / -1)."""
+    for i in range(len(from_x)):
+        found = ray_first_hit(material, width, height, int(math.floor(from_x[i])),
+                              int(math.floor(from_y[i])), int(math.floor(to_x[i])),
+                              int(math.floor(to_y[i])))
+        if found[0] >= 0:
+            hit[i] = True
+            step[i] = found[0]
+            hit_x[i] = found[1]
+            hit_y[i] = found[2]
+            prev_x[i] = found[3]
+            prev_y[i] = found[4]
+
+
+def empty_hits(count: int) -> RayHits:
+    """A :class:`RayHits` of ``count`` rays that hit nothing (to be filled in)."""
+    return RayHits(hit=np.zeros(count, dtype=bool), step=np.full(count, -1, dtype=np.int64),
+                   hit_x=np.full(count, -1, dtype=np.int64), hit_y=np.full(count, -1, dtype=np.int64),
+                   prev_x=np.full(count, -1, dtype=np.int64), prev_y=np.full(count, -1, dtype=np.int64))
 
 
 def ray_lengths(start_x: np.ndarray, start_y: np.ndarray, last_x: np.ndarray,
@@ -169,9 +210,7 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
     last_x = np.asarray(last_x, dtype=np.int64)
     last_y = np.asarray(last_y, dtype=np.int64)
     count = len(start_x)
-    out = RayHits(hit=np.zeros(count, dtype=bool), step=np.full(count, -1, dtype=np.int64),
-                  hit_x=np.full(count, -1, dtype=np.int64), hit_y=np.full(count, -1, dtype=np.int64),
-                  prev_x=np.full(count, -1, dtype=np.int64), prev_y=np.full(count, -1, dtype=np.int64))
+    out = empty_hits(count)
     if count == 0:
         return out
     if occupancy is not None:

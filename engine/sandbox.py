@@ -25,6 +25,7 @@ import numpy as np
 
 from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
 from pixel_terrain.engine.clock import FixedClock, check_dt
+from pixel_terrain.engine.compiled import available
 from pixel_terrain.engine.ledger import Census, Ledger
 from pixel_terrain.engine.materials import AIR, MaterialTable
 from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, check_radius
@@ -37,7 +38,7 @@ if TYPE_CHECKING:
     from pixel_terrain.engine.worldgen import WorldParams
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
-KERNELS = ("vector", "scalar")
+KERNELS = ("auto", "compiled", "vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
 MAX_STEPS_PER_CALL = 1_000_000
 MAX_SPRAY = 10_000_000
@@ -78,6 +79,19 @@ def _integer(name: str, value: object, low: int, high: int | None = None) -> int
     return int(value)
 
 
+def resolve_kernels(kernels: object) -> str:
+    """The kernel path a Sandbox runs for ``kernels``: ``"auto"`` is ``"compiled"`` when
+    numba is importable, else ``"vector"``; ``"compiled"`` without numba raises."""
+    if kernels not in KERNELS:
+        raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
+    if kernels == "auto":
+        return "compiled" if available() else "vector"
+    if kernels == "compiled" and not available():
+        raise ValueError("kernels='compiled' needs numba (install the 'fast' extra); "
+                         "use kernels='auto' to fall back to 'vector' without it")
+    return str(kernels)
+
+
 def _release_world(name: str) -> None:
     if name not in esper.list_worlds():
         return
@@ -91,7 +105,7 @@ class Sandbox:
 
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
                  dt: float = 1 / 60, destruction_resolution: int = 2,
-                 normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "vector",
+                 normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "auto",
                  max_steps_per_advance: int = 8, debris: str = "ejecta", materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None) -> None:
         width, height = check_size(width, height)
@@ -100,8 +114,7 @@ class Sandbox:
         dt = check_dt(dt)
         resolution = _integer("destruction_resolution", destruction_resolution, 1, 8)
         normal_radius = check_radius(normal_radius, "normal_radius")
-        if kernels not in KERNELS:
-            raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
+        kernels = resolve_kernels(kernels)
         max_steps = _integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
         if debris not in DEBRIS_MODES:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")

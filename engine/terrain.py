@@ -172,6 +172,22 @@ class Terrain:
         new_material = np.broadcast_to(np.asarray(material, dtype=np.uint8), flat_index.shape)
         new_colour = np.broadcast_to(np.asarray(colour, dtype=np.uint32), flat_index.shape)
         old_material = self.material[flat_index]
+        self.material[flat_index] = new_material
+        self.colour[flat_index] = np.where(new_material != 0, new_colour, 0)
+        self.record_written(flat_index, old_material)
+
+    def record_written(self, flat_index: np.ndarray, old_material: np.ndarray | int) -> None:
+        """Account for cells a kernel has already written into ``material``/``colour``.
+
+        ``old_material`` is what the cells held before (a scalar for all, or one per
+        cell).  Keeps the counts, occupancy, overrides, dirty tiles and revision exact,
+        as :meth:`write` does (which calls this).  Kernels must write colour 0 to air.
+        """
+        flat_index = np.asarray(flat_index, dtype=np.int64)
+        if flat_index.size == 0:
+            return
+        old_material = np.broadcast_to(np.asarray(old_material, dtype=np.uint8), flat_index.shape)
+        new_material = self.material[flat_index]
         self._solid_by_material -= np.bincount(old_material, minlength=256)
         self._solid_by_material += np.bincount(new_material, minlength=256)
         delta = (new_material != 0).astype(np.int64) - (old_material != 0)
@@ -182,8 +198,6 @@ class Terrain:
             blocks = (ys[changed] // OCCUPANCY_BLOCK) * self.blocks_wide + xs[changed] // OCCUPANCY_BLOCK
             np.add.at(self._block_solid, blocks, delta[changed])
             self._summed_area_stale = True
-        self.material[flat_index] = new_material
-        self.colour[flat_index] = np.where(new_material != 0, new_colour, 0)
         # A written cell has its material's defaults (costs nothing without overrides).
         if self.cell_stickiness is not None:
             self.cell_stickiness[flat_index] = np.nan

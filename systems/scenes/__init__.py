@@ -153,7 +153,7 @@ def list_scenes() -> list[str]:
     return sorted(p.stem for p in SCENE_DIR.glob("*.toml"))
 
 
-def load_scene(name_or_path: str | Path, *, kernels: str = "vector") -> "Sandbox":
+def load_scene(name_or_path: str | Path, *, kernels: str = "auto") -> "Sandbox":
     """Build the Sandbox a scene file describes (see the module docstring)."""
     from pixel_terrain.engine.sandbox import Sandbox
 

@@ -1,0 +1,182 @@
+"""The compiled kernel path: the scalar twins themselves, compiled with numba.
+
+``Sandbox(kernels="compiled")`` runs the very functions ``kernels="scalar"`` runs --
+the plain-loop twins written beside each numpy kernel -- compiled with
+``numba.njit(cache=True)`` and no ``fastmath``, so the reference and the fast path
+are one code and agree bit for bit (IEEE +, -, *, /, sqrt and floor are exact in
+both; nothing is reassociated or fused).
+
+A module marks a batch twin with :func:`twin` (which changes nothing: the function
+stays plain Python and numba is not imported).  :func:`compiled` returns its compiled
+version: the function and every plain Python function it calls from our package
+(found through the names its code reads, recursively) are rebuilt over one shared
+table of globals in which those functions are replaced by their compiled versions,
+so no twin needs a second, numba-specific copy.
+
+numba caches machine code per source file and does not notice when a function in
+*another* file changes, nor when a global array it froze as a constant does.  The
+cache therefore lives in a directory named by a fingerprint of everything the
+compiled twins read (their code, and the values of the constants they use), so an
+edit anywhere in their closure compiles afresh and a stale cache is never loaded.
+
+numba is optional (the ``fast`` extra): :func:`available` says whether it imports,
+and ``kernels="auto"`` (the Sandbox default) picks ``"compiled"`` only then.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import marshal
+import os
+import sys
+import tempfile
+import types
+from pathlib import Path
+from typing import Any, Callable, TypeVar
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+_PACKAGE = "pixel_terrain."
+_TWINS: list[Callable[..., Any]] = []
+_COMPILED: dict[Callable[..., Any], Callable[..., Any]] = {}
+_available: bool | None = None
+
+
+def twin(fn: F) -> F:
+    """Mark ``fn`` as a batch scalar twin the compiled path runs; returns ``fn`` unchanged.
+
+    A twin must be numba-compatible as written: loops over numpy arrays and Python
+    ints, floats and bools, tuples of them, and calls to other such functions.
+    """
+    _TWINS.append(fn)
+    return fn
+
+
+def twins() -> tuple[Callable[..., Any], ...]:
+    """Every function marked with :func:`twin` so far (in import order)."""
+    return tuple(_TWINS)
+
+
+def available() -> bool:
+    """Whether numba can be imported (the ``fast`` extra is installed)."""
+    global _available
+    if _available is None:
+        try:
+            _available = importlib.util.find_spec("numba") is not None
+        except (ImportError, ValueError):
+            _available = False
+    return _available
+
+
+def compiled(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """The numba-compiled version of the twin ``fn`` (built on first use, then cached)."""
+    found = _COMPILED.get(fn)
+    if found is None:
+        _build([fn, *[t for t in _TWINS if t not in _COMPILED]])
+        found = _COMPILED[fn]
+    return found
+
+
+# ------------------------------------------------------------------ building
+def _is_ours(value: object) -> bool:
+    return isinstance(value, types.FunctionType) and value.__module__.startswith(_PACKAGE) \
+        and value.__closure__ is None
+
+
+def _names(code: types.CodeType) -> set[str]:
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _names(const)
+    return names
+
+
+def _closure(roots: list[Callable[..., Any]]) -> list[types.FunctionType]:
+    """``roots`` and every function of ours they call, transitively (in discovery order)."""
+    seen: dict[types.FunctionType, None] = {}
+    pending = list(roots)
+    while pending:
+        fn = pending.pop()
+        if fn in seen:
+            continue
+        seen[fn] = None  # type: ignore[index]
+        for name in sorted(_names(fn.__code__)):
+            value = fn.__globals__.get(name)
+            if _is_ours(value):
+                pending.append(value)
+    return list(seen)
+
+
+def _fingerprint(functions: list[types.FunctionType]) -> str:
+    """A digest of what the compiled code depends on: code, constants it reads, numba."""
+    import numba
+    import numpy as np
+
+    digest = hashlib.blake2b(digest_size=12)
+    digest.update(f"{numba.__version__} {np.__version__} {sys.version}".encode())
+    for fn in sorted(functions, key=lambda f: (f.__module__, f.__qualname__)):
+        digest.update(f"{fn.__module__}.{fn.__qualname__}".encode())
+        digest.update(marshal.dumps(fn.__code__))
+        digest.update(repr(fn.__defaults__).encode())
+        for name in sorted(_names(fn.__code__)):
+            value = fn.__globals__.get(name)
+            if isinstance(value, np.ndarray):
+                digest.update(name.encode() + value.tobytes() + str(value.dtype).encode())
+            elif isinstance(value, (int, float, bool, str, tuple, bytes, type(None))):
+                digest.update(f"{name}={value!r}".encode())
+    return digest.hexdigest()
+
+
+def cache_root() -> Path:
+    """Where compiled machine code is cached: ``$PIXEL_TERRAIN_CACHE`` if set, else
+    ``__pycache__/numba`` beside this module when writable, else a per-user cache."""
+    explicit = os.environ.get("PIXEL_TERRAIN_CACHE")
+    if explicit:
+        return Path(explicit)
+    beside = Path(__file__).resolve().parent / "__pycache__"
+    try:
+        beside.mkdir(exist_ok=True)
+        if os.access(beside, os.W_OK):
+            return beside / "numba"
+    except OSError:
+        pass
+    base = os.environ.get("XDG_CACHE_HOME") or (Path.home() / ".cache")
+    try:
+        return Path(base) / "pixel-terrain" / "numba"
+    except RuntimeError:  # no home directory
+        return Path(tempfile.gettempdir()) / "pixel-terrain-numba"
+
+
+def _build(roots: list[Callable[..., Any]]) -> None:
+    if not available():
+        raise RuntimeError("the compiled kernels need numba: install the 'fast' extra")
+    import numba
+    from numba.core import config
+
+    closure = _closure(roots)
+    # The fingerprint covers functions compiled earlier too: their code is linked in.
+    directory = cache_root() / _fingerprint(closure)
+    functions = [fn for fn in closure if fn not in _COMPILED]
+    rebuilt: dict[types.FunctionType, Any] = {}
+    tables: dict[int, dict[str, Any]] = {}
+    previous = config.CACHE_DIR
+    config.CACHE_DIR = str(directory)  # read when each dispatcher sets up its cache
+    try:
+        for fn in functions:
+            # One globals table per module, shared by its rebuilt functions; the
+            # function objects in it are swapped for compiled ones below.
+            table = tables.setdefault(id(fn.__globals__), dict(fn.__globals__))
+            copy = types.FunctionType(fn.__code__, table, fn.__name__, fn.__defaults__, None)
+            copy.__qualname__ = fn.__qualname__
+            copy.__module__ = fn.__module__
+            copy.__doc__ = fn.__doc__
+            rebuilt[fn] = numba.njit(cache=True)(copy)
+    finally:
+        config.CACHE_DIR = previous
+    known = {**_COMPILED, **rebuilt}
+    for table in tables.values():
+        for name, value in table.items():
+            if isinstance(value, types.FunctionType) and value in known:
+                table[name] = known[value]
+    _COMPILED.update(rebuilt)
