@@ -30,9 +30,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
+from pixel_terrain.engine.compiled import twin
 from pixel_terrain.engine.terrain import Terrain
 
 DEFAULT_DEBRIS_SPEED = 800.0
@@ -143,74 +145,159 @@ def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, rad
 
 def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
                  resolution: int, rng: np.random.Generator, debris_speed: float = DEFAULT_DEBRIS_SPEED,
-                 jitter: float = DEFAULT_JITTER, upward: bool = True) -> Debris:
-    """The seed's ``explode`` loop, one cell at a time; same result as :func:`carve`."""
+                 jitter: float = DEFAULT_JITTER, upward: bool = True,
+                 kernel_of: Callable[[Callable[..., Any]], Callable[..., Any]] | None = None) -> Debris:
+    """The seed's ``explode`` loop, one cell at a time; same result as :func:`carve`.
+
+    The loops are the twins :func:`blast_cells_scalar`, :func:`remove_cells_scalar` and
+    :func:`debris_motion_scalar`; the random numbers are drawn between them, as
+    :func:`carve` draws them.  ``kernel_of`` maps each twin to the function that runs
+    it (the compiled path passes ``engine.compiled.compiled``); by default they run as
+    plain Python.
+    """
+    run = kernel_of if kernel_of is not None else (lambda fn: fn)
     width = terrain.width
     x0, y0, x1, y1 = _blast_box(terrain, x, y, radius)
-    candidates: list[int] = []
+    candidates = run(blast_cells_scalar)(terrain.material, width, x0, y0, x1, y1, x, y, radius)
+    draws = rng.random(len(candidates))
+    cell_strength = terrain.cell_strength
+    (removed, removed_material, first_cell, group_material, group_colour, count, sum_x,
+     sum_y) = run(remove_cells_scalar)(terrain.material, terrain.colour, width, candidates, draws,
+                                       strength_column, _NO_STRENGTH if cell_strength is None
+                                       else cell_strength, resolution)
+    terrain.record_written(removed, removed_material)
+    groups = len(count)
+    jitter_x = rng.uniform(-jitter, jitter, groups)
+    jitter_y = rng.uniform(-jitter, jitter, groups)
+    random_x = rng.uniform(-1.0, 1.0, groups)
+    random_y = rng.uniform(-1.0, 1.0, groups)
+    vx, vy = run(debris_motion_scalar)(count, sum_x, sum_y, x, y, radius, debris_speed, jitter_x,
+                                       jitter_y, random_x, random_y, upward)
+    return Debris(x=(first_cell % width) + 0.5, y=(first_cell // width) + 0.5, vx=vx, vy=vy,
+                  material=group_material, colour=group_colour, mass=count)
+
+
+_NO_STRENGTH = np.zeros(0, dtype=np.float32)
+
+
+@twin
+def blast_cells_scalar(material: np.ndarray, width: int, x0: int, y0: int, x1: int, y1: int,
+                       x: float, y: float, radius: float) -> np.ndarray:
+    """Flat indices of the solid cells whose centre is strictly inside the blast (row-major)."""
+    found = np.empty(max(x1 - x0 + 1, 0) * max(y1 - y0 + 1, 0), dtype=np.int64)
+    count = 0
     if radius > 0:
         for y_pos in range(y0, y1 + 1):
             for x_pos in range(x0, x1 + 1):
                 ddx = x_pos + 0.5 - x
                 ddy = y_pos + 0.5 - y
-                if ddx * ddx + ddy * ddy < radius * radius and terrain.material[x_pos + y_pos * width]:
-                    candidates.append(x_pos + y_pos * width)
-    draws = rng.random(len(candidates)).tolist()
-    groups: dict[int, list[int]] = {}
-    cell_strength = terrain.cell_strength
-    for cell, draw in zip(candidates, draws):
-        material = int(terrain.material[cell])
-        strength = float(strength_column[material])
-        if cell_strength is not None:
-            own = float(cell_strength[cell])  # a Python float: compared in float64, as numpy does
+                if ddx * ddx + ddy * ddy < radius * radius and material[x_pos + y_pos * width] != 0:
+                    found[count] = x_pos + y_pos * width
+                    count += 1
+    return found[:count]
+
+
+@twin
+def remove_cells_scalar(material: np.ndarray, colour: np.ndarray, width: int, candidates: np.ndarray,
+                        draws: np.ndarray, strength_column: np.ndarray, cell_strength: np.ndarray,
+                        resolution: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                  np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Remove each candidate whose draw is not below its strength (air written in place)
+    and group the removed cells by (destruction block, material), groups in key order.
+
+    Returns ``(removed, removed_material, first_cell, material, colour, count, sum_x,
+    sum_y)``: the removed cells and what they held, then per group its first removed
+    cell (in row-major order), that cell's material and colour, its cell count and the
+    sums of its cells' x and y.  An empty ``cell_strength`` means no per-cell overrides.
+    """
+    blocks_wide = -(-width // resolution)
+    total = len(candidates)
+    removed = np.empty(total, dtype=np.int64)
+    removed_material = np.empty(total, dtype=np.uint8)
+    removed_colour = np.empty(total, dtype=np.uint32)
+    keys = np.empty(total, dtype=np.int64)
+    n = 0
+    for k in range(total):
+        cell = candidates[k]
+        kind = material[cell]
+        strength = strength_column[kind]
+        if len(cell_strength) > 0:
+            own = float(cell_strength[cell])  # float32 widened: compared in float64, as numpy does
             if not math.isnan(own):
                 strength = own
-        if draw < strength:
+        if draws[k] < strength:
             continue
-        cx, cy = cell % width, cell // width
-        key = ((cy // resolution) * (-(-width // resolution)) + cx // resolution) * 256 + material
-        groups.setdefault(key, []).append(cell)
-    removed_material = {cell: int(terrain.material[cell]) for cells in groups.values() for cell in cells}
-    removed_colour = {cell: int(terrain.colour[cell]) for cells in groups.values() for cell in cells}
-    for cells in groups.values():
-        terrain.write(np.array(cells, dtype=np.int64), 0, 0)
-    keys = sorted(groups)
-    count = len(keys)
-    jitter_x = rng.uniform(-jitter, jitter, count).tolist()
-    jitter_y = rng.uniform(-jitter, jitter, count).tolist()
-    random_x = rng.uniform(-1.0, 1.0, count).tolist()
-    random_y = rng.uniform(-1.0, 1.0, count).tolist()
-    columns: dict[str, list[float | int]] = {k: [] for k in ("x", "y", "vx", "vy", "material",
-                                                            "colour", "mass")}
-    for g, key in enumerate(keys):
-        cells = groups[key]
-        mass = len(cells)
-        sum_x = sum(c % width for c in cells)
-        sum_y = sum(c // width for c in cells)
-        dx = (2 * sum_x + mass) / (2 * mass) - x
-        dy = (2 * sum_y + mass) / (2 * mass) - y
+        cx = cell % width
+        cy = cell // width
+        removed[n] = cell
+        removed_material[n] = kind
+        removed_colour[n] = colour[cell]
+        keys[n] = ((cy // resolution) * blocks_wide + cx // resolution) * 256 + kind
+        n += 1
+    for k in range(n):
+        material[removed[k]] = 0
+        colour[removed[k]] = 0
+    # A stable sort keeps each group's cells in row-major order: its first is first.
+    order = np.argsort(keys[:n], kind="mergesort")
+    groups = 0
+    for k in range(n):
+        if k == 0 or keys[order[k]] != keys[order[k - 1]]:
+            groups += 1
+    first_cell = np.empty(groups, dtype=np.int64)
+    group_material = np.empty(groups, dtype=np.uint8)
+    group_colour = np.empty(groups, dtype=np.uint32)
+    count = np.zeros(groups, dtype=np.int64)
+    sum_x = np.zeros(groups, dtype=np.int64)
+    sum_y = np.zeros(groups, dtype=np.int64)
+    g = -1
+    for k in range(n):
+        j = order[k]
+        if k == 0 or keys[j] != keys[order[k - 1]]:
+            g += 1
+            first_cell[g] = removed[j]
+            group_material[g] = removed_material[j]
+            group_colour[g] = removed_colour[j]
+        count[g] += 1
+        sum_x[g] += removed[j] % width
+        sum_y[g] += removed[j] // width
+    return (removed[:n], removed_material[:n], first_cell, group_material, group_colour, count,
+            sum_x, sum_y)
+
+
+@twin
+def debris_motion_scalar(count: np.ndarray, sum_x: np.ndarray, sum_y: np.ndarray, x: float, y: float,
+                         radius: float, debris_speed: float, jitter_x: np.ndarray,
+                         jitter_y: np.ndarray, random_x: np.ndarray, random_y: np.ndarray,
+                         upward: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Each group's velocity, one group at a time (the rule in the module docstring)."""
+    groups = len(count)
+    vx = np.empty(groups, dtype=np.float64)
+    vy = np.empty(groups, dtype=np.float64)
+    for g in range(groups):
+        mass = count[g]
+        # Integer sums keep the centroid exact: centre = (2*sum + count) / (2*count).
+        dx = (2 * sum_x[g] + mass) / (2 * mass) - x
+        dy = (2 * sum_y[g] + mass) / (2 * mass) - y
         dist = math.sqrt(dx * dx + dy * dy)
         if dist == 0.0:
-            ux, uy = random_x[g] + jitter_x[g], random_y[g] + jitter_y[g]
+            ux = random_x[g] + jitter_x[g]
+            uy = random_y[g] + jitter_y[g]
         else:
-            ux, uy = dx / dist + jitter_x[g], dy / dist + jitter_y[g]
+            ux = dx / dist + jitter_x[g]
+            uy = dy / dist + jitter_y[g]
         length = math.sqrt(ux * ux + uy * uy)
-        ux, uy = (0.0, -1.0) if length == 0.0 else (ux / length, uy / length)
+        if length == 0.0:
+            ux = 0.0
+            uy = -1.0
+        else:
+            ux = ux / length
+            uy = uy / length
         if upward:
             uy = -abs(uy) - EJECTA_LIFT
             length = math.sqrt(ux * ux + uy * uy)
-            ux, uy = ux / length, uy / length
+            ux = ux / length
+            uy = uy / length
         speed = debris_speed * (1.0 - (EJECTA_FALLOFF if upward else 1.0) * (dist / radius))
-        first = cells[0]
-        columns["x"].append(first % width + 0.5)
-        columns["y"].append(first // width + 0.5)
-        columns["vx"].append(ux * speed)
-        columns["vy"].append(uy * speed)
-        columns["material"].append(removed_material[first])
-        columns["colour"].append(removed_colour[first])
-        columns["mass"].append(mass)
-    return Debris(x=np.array(columns["x"], dtype=np.float64), y=np.array(columns["y"], dtype=np.float64),
-                  vx=np.array(columns["vx"], dtype=np.float64), vy=np.array(columns["vy"], dtype=np.float64),
-                  material=np.array(columns["material"], dtype=np.uint8),
-                  colour=np.array(columns["colour"], dtype=np.uint32),
-                  mass=np.array(columns["mass"], dtype=np.int64))
+        vx[g] = ux * speed
+        vy[g] = uy * speed
+    return vx, vy

@@ -417,9 +417,13 @@ def detonate(sb: Sandbox) -> None:
 
 def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -> int:
     """Carve one explosion now; returns the number of debris pixels launched."""
-    kernel = carve if sb.kernels == "vector" else carve_scalar
-    debris = kernel(sb.terrain, sb.materials.strength_column, x, y, radius,
-                    sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
+    if sb.kernels == "vector":
+        debris = carve(sb.terrain, sb.materials.strength_column, x, y, radius,
+                       sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
+    else:
+        debris = carve_scalar(sb.terrain, sb.materials.strength_column, x, y, radius,
+                              sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta",
+                              kernel_of=lambda fn: _twin(sb, fn))
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
     return len(debris)
 

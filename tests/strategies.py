@@ -11,8 +11,17 @@ import numpy as np
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+import pytest
+
+from pixel_terrain.engine.compiled import available as compiled_available
 from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
 from pixel_terrain.engine.terrain import Terrain
+
+# The kernel paths every twin test runs: "compiled" needs numba (the 'fast' extra,
+# which the 'test' extra pulls in); without it the compiled case is skipped, saying so.
+NO_NUMBA = pytest.mark.skipif(not compiled_available(), reason="numba is not installed (the 'fast' extra)")
+KERNELS = ("vector", "scalar") + (("compiled",) if compiled_available() else ())
+KERNEL_PARAMS = ["vector", "scalar", pytest.param("compiled", marks=NO_NUMBA)]
 
 SOLID_IDS = (DIRT, SAND, ROCK, METAL)
 ALL_IDS = (AIR,) + SOLID_IDS

@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+from strategies import KERNEL_PARAMS, KERNELS
 
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.materials import MaterialTable
@@ -37,7 +38,6 @@ from pixel_terrain.engine.terrain import MAX_WORLD_SIDE, Terrain
 from pixel_terrain.systems.materials import rubber
 from pixel_terrain.engine.physics import physics_plugin
 
-KERNELS = ("vector", "scalar")
 COLUMNS = ("x", "y", "prev_x", "prev_y", "vx", "vy")
 
 
@@ -90,14 +90,14 @@ def stepping(sb: Sandbox, steps: int) -> Iterator[str]:
 
 
 def assert_kernels_agree(scenario: Callable[[str], Iterator[str]]) -> None:
-    """Run ``scenario(kernels)`` (a generator of state hashes) on both kernels in lockstep."""
-    vector, scalar = scenario("vector"), scenario("scalar")
+    """Run ``scenario(kernels)`` (a generator of state hashes) on every kernel path in lockstep."""
+    runs = [scenario(kernels) for kernels in KERNELS]
     try:
-        for k, (a, b) in enumerate(zip(vector, scalar, strict=True)):
-            assert a == b, f"scalar and vector kernels diverged at checkpoint {k}"
-    finally:  # close both sandboxes even when one side failed
-        vector.close()
-        scalar.close()
+        for k, hashes in enumerate(zip(*runs, strict=True)):
+            assert len(set(hashes)) == 1, f"kernel paths {KERNELS} diverged at checkpoint {k}: {hashes}"
+    finally:  # close every sandbox even when one side failed
+        for run_ in runs:
+            run_.close()
 
 
 def assert_round_trip(sb: Sandbox, steps: int = 5) -> None:
@@ -210,7 +210,7 @@ def test_hits_exactly_on_a_corner(x0, y0, scale, corner, material, gravity):
     assert_kernels_agree(scenario)
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_45_degree_corner_hit_bounces_straight_back(kernels):
     """On the corner cell of a block the normal is the diagonal, so a 45° pixel fast
     enough to bounce comes straight back (×0.85), from the air cell before the corner."""

@@ -7,12 +7,15 @@ bounciness in effect); expected terrain from the documented deposit rule.
 
 from __future__ import annotations
 
+import contextlib
+
 import math
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from strategies import KERNEL_PARAMS, KERNELS
 
 from pixel_terrain.engine import Material, MaterialTable, Sandbox
 from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
@@ -22,7 +25,6 @@ from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS, glue, install_
 from pixel_terrain.engine.physics import physics_plugin
 
 PLUGINS = [physics_plugin, rubber, glue]
-KERNELS = ["vector", "scalar"]
 SLOW = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
@@ -111,7 +113,7 @@ def test_installing_over_a_different_material_is_refused_and_changes_nothing():
 
 
 # ---------------------------------------------------------------- glue
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_glue_catches_a_pixel_that_bounces_off_dirt(kernels):
     """5000 px/s into a wall: dirt reflects it (x 0.85), glue keeps it at any speed."""
     with wall_world(kernels, "dirt") as sb:
@@ -131,7 +133,7 @@ def test_glue_catches_a_pixel_that_bounces_off_dirt(kernels):
         assert balanced(sb)
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 @pytest.mark.parametrize("speed", [1e6, 5000.0, 1600.0])
 def test_sprayed_glue_sticks_to_dirt_at_any_speed(kernels, speed):
     with wall_world(kernels, "dirt") as sb:
@@ -142,7 +144,7 @@ def test_sprayed_glue_sticks_to_dirt_at_any_speed(kernels, speed):
         assert balanced(sb)
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_surface_rule_beats_the_moving_pixels_own(kernels):
     """Glue pixels stick anywhere without a rule, but rubber's surface rule decides on rubber."""
     with wall_world(kernels, "rubber") as sb:
@@ -177,7 +179,7 @@ def drop(kernels: str, floor: str, vy: float, steps: int) -> tuple[int, int | No
     return bounces, rest, sb
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_slow_pixel_that_sticks_on_dirt_bounces_on_rubber_and_comes_to_rest(kernels):
     # It hits at about 710 px/s: below sand's 2000 px/s (sticks on dirt), above rubber's 200.
     bounces, rest, sb = drop(kernels, "dirt", 600.0, 200)
@@ -205,7 +207,7 @@ def test_the_first_rubber_bounce_follows_the_rule_exactly():
         assert (sb.pixels.x[0], sb.pixels.y[0]) == (16.5, 179.5)
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_pixel_on_a_two_pixel_rubber_bar_comes_to_rest(kernels):
     """The bar's normal at (16, 40) is (1, 0): a pixel falling onto it is not
     'approaching', keeps its velocity x0.9 and re-hits every step, hitting at
@@ -323,22 +325,29 @@ def apply(sb: Sandbox, action) -> object:
 @SLOW
 def test_vector_and_scalar_agree_with_rubber_glue_and_overrides(scenario):
     width, height, options, setup, events, steps = scenario
-    with Sandbox(width, height, kernels="vector", plugins=PLUGINS, **options) as vec, \
-            Sandbox(width, height, kernels="scalar", plugins=PLUGINS, **options) as ref:
+    with contextlib.ExitStack() as stack:
+        vec, *others = [stack.enter_context(Sandbox(width, height, kernels=k, plugins=PLUGINS, **options))
+                        for k in KERNELS]
+        every = (vec, *others)
+
+        def apply_all(action):
+            results = [apply(sb, action) for sb in every]
+            assert all(r == results[0] for r in results), action
+            assert len({sb.state_hash() for sb in every}) == 1, action
+
         for action in setup:
-            assert apply(vec, action) == apply(ref, action)
-            assert vec.state_hash() == ref.state_hash(), action
+            apply_all(action)
         pending = list(events)
         for step in range(steps):
             while pending and pending[0][0] == step:
                 _, action = pending.pop(0)
-                assert apply(vec, action) == apply(ref, action), action
-                assert vec.state_hash() == ref.state_hash(), action
-            vec.step()
-            ref.step()
-            assert vec.state_hash() == ref.state_hash(), f"step {step}"
-            assert balanced(vec) and balanced(ref), f"ledger at step {step}"
-        for name, override in vec.terrain.property_overrides().items():
-            assert override.tobytes() == getattr(ref.terrain, name).tobytes(), name
+                apply_all(action)
+            for sb in every:
+                sb.step()
+            assert len({sb.state_hash() for sb in every}) == 1, f"step {step}"
+            assert all(balanced(sb) for sb in every), f"ledger at step {step}"
+        for other in others:
+            for name, override in vec.terrain.property_overrides().items():
+                assert override.tobytes() == getattr(other.terrain, name).tobytes(), name
+            other.terrain.check_consistency()
         vec.terrain.check_consistency()
-        ref.terrain.check_consistency()

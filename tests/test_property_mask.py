@@ -21,12 +21,11 @@ from pixel_terrain.engine.carve import carve, carve_scalar
 from pixel_terrain.engine.imagemap import decode_property_mask
 from pixel_terrain.engine.materials import DIRT, METAL, MaterialTable
 from pixel_terrain.engine.png import write_png
-from strategies import explosions, seeds, terrains
+from strategies import KERNEL_PARAMS, KERNELS, explosions, seeds, terrains
 from pixel_terrain.systems.materials import glue, rubber
 from pixel_terrain.engine.physics import physics_plugin
 
 PLUGINS = [physics_plugin, rubber, glue]
-KERNELS = ["vector", "scalar"]
 NAMES = ("cell_stickiness", "cell_bounciness", "cell_strength")
 
 
@@ -89,7 +88,7 @@ def test_a_mask_without_alpha_overrides_every_solid_pixel(tmp_path):
 
 
 # ------------------------------------------------------------ the rules use it
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_strength_one_cells_survive_a_blast_that_takes_their_neighbours(kernels, tmp_path):
     path = tmp_path / "strong.png"
     pattern = {(x, y): (0, 0, 255) for y in range(30) for x in range(30) if (x + 2 * y) % 5 == 0}
@@ -109,7 +108,7 @@ def test_strength_one_cells_survive_a_blast_that_takes_their_neighbours(kernels,
         assert balanced(sb)
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_strength_override_can_make_metal_destructible(kernels, tmp_path):
     path = tmp_path / "weak.png"
     write_png(path, mask(20, 20, {(x, y): (0, 0, 0) for y in range(20) for x in range(10)}))
@@ -132,7 +131,7 @@ def glue_spot_world(kernels: str, tmp_path, rgb=(255, 0, 0)) -> Sandbox:
     return sb
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_glue_valued_cell_in_a_dirt_wall_catches_a_fast_pixel(kernels, tmp_path):
     with glue_spot_world(kernels, tmp_path) as sb:
         sb.spray(10.5, 16.5, 5000.0, 0.0, 1, "dirt")  # straight at the glue cell
@@ -144,7 +143,7 @@ def test_a_glue_valued_cell_in_a_dirt_wall_catches_a_fast_pixel(kernels, tmp_pat
         assert balanced(sb)
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 @pytest.mark.parametrize("green, factor", [(255, 1.0), (0, 0.0), (51, float(np.float32(51 / 255)))])
 def test_a_bounciness_override_scales_the_bounce(kernels, green, factor, tmp_path):
     with glue_spot_world(kernels, tmp_path, rgb=(0, green, 0)) as sb:  # R 0: never sticks
@@ -154,7 +153,7 @@ def test_a_bounciness_override_scales_the_bounce(kernels, green, factor, tmp_pat
         assert sb.pixels.vx[0] == -1000.0 * factor and (sb.pixels.x[0], sb.pixels.y[0]) == (39.5, 16.5)
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_per_cell_beats_the_materials_surface_rule(kernels, tmp_path):
     """A glue wall whose face cell says 'stickiness 0, bounciness 1': the pixel bounces."""
     with Sandbox(64, 32, gravity=0.0, kernels=kernels, plugins=PLUGINS) as sb:
@@ -180,7 +179,7 @@ def test_write_resets_exactly_the_written_cells():
     terrain.check_consistency()
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_paint_and_explode_reset_overrides_but_survivors_keep_theirs(kernels, tmp_path):
     path = tmp_path / "all.png"
     write_png(path, np.full((20, 20, 4), (255, 100, 0, 255), dtype=np.uint8))  # glue-like, strength 0
@@ -203,7 +202,7 @@ def test_paint_and_explode_reset_overrides_but_survivors_keep_theirs(kernels, tm
         sb.terrain.check_consistency()
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_carved_and_redeposited_glue_cell_is_plain_dirt_again(kernels, tmp_path):
     """Before: the floor's glue-valued cell catches a 5000 px/s pixel.  After that cell is
     blasted out and its own debris settles back into the hole, the same shot bounces."""
@@ -365,7 +364,7 @@ def test_carve_twins_agree_with_per_cell_strength(data, terrain, seed, override_
 
 
 # --------------------------------------- float32 overrides are compared in float64
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_speed_just_below_a_per_cell_threshold_sticks(kernels, tmp_path):
     """The override is float32 (60.0 exactly); the speed 60 - 1e-9 must be compared in
     float64 by both twins (in float32 it would round to 60.0 and bounce)."""
@@ -381,7 +380,7 @@ def test_a_speed_just_below_a_per_cell_threshold_sticks(kernels, tmp_path):
                 assert len(sb.pixels) == 1 and sb.pixels.vx[0] == -60.0
 
 
-@pytest.mark.parametrize("kernels", KERNELS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_draw_just_below_a_per_cell_strength_keeps_the_cell(kernels):
     """Find a seed whose first draw d rounds *up* to float32 s; with strength s the cell
     must stay (d < s in float64), though float32(d) < s is False."""

@@ -1,0 +1,115 @@
+"""The compiled kernel path: it is the scalar twins compiled, "auto" picks it, and the
+engine runs without numba.
+
+Bit-for-bit agreement of all three paths on random scenes is tested beside the other
+twin tests (test_sandbox, test_materials, test_hard_cases, test_property_mask all run
+every path in ``strategies.KERNELS``).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+from strategies import NO_NUMBA
+
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine import compiled as compiled_module
+from pixel_terrain.engine.carve import blast_cells_scalar, debris_motion_scalar, remove_cells_scalar
+from pixel_terrain.engine.deposit import deposit_cells, nearest_free_cell
+from pixel_terrain.engine.normals import normal_scalar
+from pixel_terrain.engine.physics import integrate_scalar, respond_scalar, unbury_scalar
+from pixel_terrain.engine.raycast import ray_first_hit, raycast_pixels_scalar
+from pixel_terrain.engine.sandbox import resolve_kernels
+
+
+def test_the_batch_twins_are_registered():
+    registered = compiled_module.twins()
+    for fn in (integrate_scalar, raycast_pixels_scalar, respond_scalar, unbury_scalar,
+               blast_cells_scalar, remove_cells_scalar, debris_motion_scalar):
+        assert fn in registered, fn.__name__
+
+
+@NO_NUMBA
+def test_compiled_kernels_are_the_scalar_twins_themselves():
+    """One code: each compiled kernel wraps the twin's own code object (no second copy),
+    and the functions a twin calls are compiled along with it."""
+    with Sandbox(32, 16, kernels="compiled") as sb:
+        sb.paint_rect(0, 10, 32, 6, "dirt")
+        sb.spray(16, 2, 300, 900, 30, "sand", spread=0.5)
+        sb.explode(8, 10, 4)
+        sb.step(30)
+    for fn in (integrate_scalar, raycast_pixels_scalar, respond_scalar, unbury_scalar,
+               ray_first_hit, normal_scalar, deposit_cells, nearest_free_cell,
+               blast_cells_scalar, remove_cells_scalar, debris_motion_scalar):
+        kernel = compiled_module.compiled(fn)
+        assert kernel.py_func.__code__ is fn.__code__, fn.__name__
+        assert kernel.targetoptions.get("fastmath", False) is False
+    respond = compiled_module.compiled(respond_scalar)
+    assert respond.py_func.__globals__["normal_scalar"] is compiled_module.compiled(normal_scalar)
+
+
+@NO_NUMBA
+def test_auto_picks_compiled_when_numba_imports():
+    assert resolve_kernels("auto") == "compiled"
+    with Sandbox(8, 8) as sb:
+        assert sb.kernels == "compiled"
+
+
+def test_unknown_kernels_name_the_choices():
+    with pytest.raises(ValueError, match="kernels must be one of .*'compiled'"):
+        Sandbox(8, 8, kernels="numba")
+
+
+def test_the_engine_works_without_numba(tmp_path):
+    """With numba unimportable, "auto" is "vector", "compiled" raises a clear error, the
+    scalar and vector paths agree, and a save made with compiled kernels loads."""
+    script = textwrap.dedent(f"""
+        import sys
+        sys.modules["numba"] = None  # import numba now raises ImportError
+        from pixel_terrain.engine import Sandbox
+        from pixel_terrain.engine.compiled import available
+        assert not available()
+        hashes = []
+        for kernels in ("auto", "vector", "scalar"):
+            with Sandbox(48, 32, seed=5, kernels=kernels) as sb:
+                assert sb.kernels == ("vector" if kernels == "auto" else kernels)
+                sb.paint_rect(0, 20, 48, 12, "dirt")
+                sb.spray(24, 4, 400, -300, 40, "sand", spread=0.8)
+                sb.explode(12, 20, 6)
+                sb.step(40)
+                hashes.append(sb.state_hash())
+        assert len(set(hashes)) == 1, hashes
+        try:
+            Sandbox(8, 8, kernels="compiled")
+        except ValueError as error:
+            assert "numba" in str(error) and "fast" in str(error), error
+        else:
+            raise AssertionError("kernels='compiled' without numba must raise")
+        with Sandbox(8, 8, kernels="vector") as sb:
+            sb.kernels = "compiled"  # as if saved on a machine with numba
+            sb.save({str(tmp_path / "game.save")!r})
+        with Sandbox.load({str(tmp_path / "game.save")!r}) as loaded:
+            assert loaded.kernels == "vector"
+        assert "numba" not in [name for name, module in sys.modules.items() if module is not None]
+        print("ok")
+    """)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().endswith("ok")
+
+
+@NO_NUMBA
+def test_the_cache_directory_follows_the_code(tmp_path, monkeypatch):
+    """The cache lives under a fingerprint of the twins' code and constants: a change to
+    any function a kernel calls moves it (numba alone would load a stale kernel)."""
+    closure = compiled_module._closure([respond_scalar])
+    assert normal_scalar in closure and nearest_free_cell in closure and deposit_cells in closure
+    before = compiled_module._fingerprint(closure)
+    assert compiled_module._fingerprint(closure) == before
+    changed = [fn if fn is not normal_scalar else ray_first_hit for fn in closure]
+    assert compiled_module._fingerprint(changed) != before
+    monkeypatch.setenv("PIXEL_TERRAIN_CACHE", str(tmp_path))
+    assert compiled_module.cache_root() == tmp_path
