@@ -94,24 +94,25 @@ def integrate(sb: Sandbox) -> None:
 # -------------------------------------------------------------------- collide
 @system(phase=Phase.COLLIDE, reads=("pixels", "terrain"), writes=("contacts",))
 def raycast_collide(sb: Sandbox) -> None:
-    """Bresenham raycast of every pixel from its previous cell to its current cell."""
+    """Raycast of every pixel from its previous cell to its current cell (``sb.traversal``)."""
     pixels, terrain = sb.pixels, sb.terrain
     if len(pixels) == 0:
         sb.contacts = None
         return
+    corner_safe = sb.traversal == "corner-safe"
     if sb.kernels == "vector":
         x0 = np.floor(pixels.prev_x).astype(np.int64)
         y0 = np.floor(pixels.prev_y).astype(np.int64)
         x1 = np.floor(pixels.x).astype(np.int64)
         y1 = np.floor(pixels.y).astype(np.int64)
         sb.contacts = raycast_first_hit(terrain.material, terrain.width, terrain.height,
-                                        x0, y0, x1, y1, occupancy=terrain)
+                                        x0, y0, x1, y1, occupancy=terrain, corner_safe=corner_safe)
         return
     hits = empty_hits(len(pixels))
     _twin(sb, raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height,
                                      pixels.column("prev_x"), pixels.column("prev_y"),
-                                     pixels.column("x"), pixels.column("y"), hits.hit, hits.step,
-                                     hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
+                                     pixels.column("x"), pixels.column("y"), corner_safe, hits.hit,
+                                     hits.step, hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
     sb.contacts = hits
 
 

@@ -21,7 +21,7 @@ from pixel_terrain.engine.carve import blast_cells_scalar, debris_motion_scalar,
 from pixel_terrain.engine.deposit import deposit_cells, nearest_free_cell
 from pixel_terrain.engine.normals import normal_scalar
 from pixel_terrain.engine.physics import integrate_scalar, respond_scalar, unbury_scalar
-from pixel_terrain.engine.raycast import ray_first_hit, raycast_pixels_scalar
+from pixel_terrain.engine.raycast import clip_steps_scalar, raycast_first_hit_scalar, raycast_pixels_scalar
 from pixel_terrain.engine.sandbox import resolve_kernels
 
 
@@ -42,7 +42,7 @@ def test_compiled_kernels_are_the_scalar_twins_themselves():
         sb.explode(8, 10, 4)
         sb.step(30)
     for fn in (integrate_scalar, raycast_pixels_scalar, respond_scalar, unbury_scalar,
-               ray_first_hit, normal_scalar, deposit_cells, nearest_free_cell,
+               raycast_first_hit_scalar, clip_steps_scalar, normal_scalar, deposit_cells, nearest_free_cell,
                blast_cells_scalar, remove_cells_scalar, debris_motion_scalar):
         kernel = compiled_module.compiled(fn)
         assert kernel.py_func.__code__ is fn.__code__, fn.__name__
@@ -109,7 +109,7 @@ def test_the_cache_directory_follows_the_code(tmp_path, monkeypatch):
     assert normal_scalar in closure and nearest_free_cell in closure and deposit_cells in closure
     before = compiled_module._fingerprint(closure)
     assert compiled_module._fingerprint(closure) == before
-    changed = [fn if fn is not normal_scalar else ray_first_hit for fn in closure]
+    changed = [fn if fn is not normal_scalar else clip_steps_scalar for fn in closure]
     assert compiled_module._fingerprint(changed) != before
     monkeypatch.setenv("PIXEL_TERRAIN_CACHE", str(tmp_path))
     assert compiled_module.cache_root() == tmp_path
