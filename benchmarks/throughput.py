@@ -1,17 +1,26 @@
-"""Particle-steps per second of the vectorised path against the scalar reference.
+"""Particle-steps per second of the three kernel paths, side by side, from one run.
 
-    python -m benchmarks.throughput [--steps 300] [--scalar-steps 20] [--repeats 3]
+    python -m benchmarks.throughput [--steps 300] [--small-steps 200] [--scalar-steps 10]
+                                    [--repeats 3] [--only rain,blast,rain-small]
 
-Two scenarios at destruction resolution 1 on a 4096×1024 world whose lower half is dirt:
+Scenarios, all at destruction resolution 1 with the lower half of the world dirt:
 
-* rain  -- 50,000 sand pixels at random in the top quarter, velocities within ±300 px/s;
-* blast -- 80 explosions of radius 40 spread along the surface.
+* rain        -- 4096×1024, 50,000 sand pixels at random in the top quarter,
+                 velocities within ±300 px/s (``--steps`` steps);
+* blast       -- 4096×1024, 80 explosions of radius 40 spread along the surface
+                 (``--steps`` steps);
+* rain-small  -- 1024×512, 10,000 sand pixels sprayed in 100 clumps of 100 (random
+                 points in the top quarter, velocities within ±300 px/s, spread 0.3;
+                 ``--small-steps`` steps): the scene where fixed per-step costs show.
 
-A particle-step is one moving pixel advanced by one step (the pixel count at the
-start of each step, summed).  The scalar reference (``kernels="scalar"``, the seed's
-algorithms one pixel at a time) runs the first ``--scalar-steps`` steps of the same
-scenario; the ratio compares both paths on that same slice, and the vectorised
-figure for the whole run is printed beside it.  Medians of ``--repeats`` runs.
+A particle-step is one moving pixel advanced by one step (the pixel count at the start
+of each step, summed).  ``vector`` and ``compiled`` run the whole scenario; the scalar
+reference (``kernels="scalar"``: the twins as plain Python, the seed's algorithm one
+pixel at a time) runs its first ``--scalar-steps`` steps, and the ratios to it compare
+every path on that same slice (where all three must end with the same state hash).
+Times are medians of ``--repeats`` runs (the scalar slice runs once); the compiled
+kernels are loaded (or compiled) once before anything is timed.  The output is
+markdown, ready to paste.
 """
 
 from __future__ import annotations
@@ -24,8 +33,10 @@ from typing import Callable
 import numpy as np
 
 from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.compiled import available
 
 WIDTH, HEIGHT = 4096, 1024
+SMALL = (1024, 512)
 
 
 def rain(kernels: str) -> Sandbox:
@@ -51,51 +62,107 @@ def blast(kernels: str) -> Sandbox:
     return sb
 
 
-def run(make: Callable[[str], Sandbox], kernels: str, steps: int) -> tuple[float, int, Sandbox]:
-    sb = make(kernels)
-    particle_steps = 0
-    start = time.perf_counter()
-    for _ in range(steps):
-        particle_steps += len(sb.pixels)
-        sb.step()
-    elapsed = time.perf_counter() - start
-    assert sb.census().balanced, sb.census()
-    return elapsed, particle_steps, sb
+def rain_small(kernels: str) -> Sandbox:
+    width, height = SMALL
+    sb = Sandbox(width, height, seed=7, destruction_resolution=1, kernels=kernels)
+    sb.paint_rect(0, height // 2, width, height // 2, "dirt")
+    rng = np.random.default_rng(7)
+    for _ in range(100):
+        sb.spray(float(rng.uniform(0, width)), float(rng.uniform(0, height / 4)),
+                 float(rng.uniform(-300, 300)), float(rng.uniform(-300, 300)), 100, "sand", spread=0.3)
+    return sb
 
 
-def measure(make: Callable[[str], Sandbox], kernels: str, steps: int, repeats: int) -> tuple[float, int]:
-    times, counts = [], []
+SCENARIOS: dict[str, tuple[str, Callable[[str], Sandbox]]] = {
+    "rain": (f"{WIDTH}×{HEIGHT}, 50k pixels", rain),
+    "blast": (f"{WIDTH}×{HEIGHT}, 80 × r40", blast),
+    "rain-small": (f"{SMALL[0]}×{SMALL[1]}, 10k pixels in clumps of 100", rain_small),
+}
+
+
+def run(make: Callable[[str], Sandbox], kernels: str, steps: int) -> tuple[float, int, str]:
+    """Seconds, particle-steps and the final state hash of one run."""
+    with make(kernels) as sb:
+        particle_steps = 0
+        start = time.perf_counter()
+        for _ in range(steps):
+            particle_steps += len(sb.pixels)
+            sb.step()
+        elapsed = time.perf_counter() - start
+        assert sb.census().balanced, sb.census()
+        return elapsed, particle_steps, sb.state_hash()
+
+
+def measure(make: Callable[[str], Sandbox], kernels: str, steps: int, repeats: int) -> tuple[float, int, str]:
+    times, results = [], set()
     for _ in range(repeats):
-        elapsed, particle_steps, sb = run(make, kernels, steps)
-        sb.close()
+        elapsed, particle_steps, digest = run(make, kernels, steps)
         times.append(elapsed)
-        counts.append(particle_steps)
-    assert len(set(counts)) == 1, "runs of one scenario must be identical"
-    return statistics.median(times), counts[0]
+        results.add((particle_steps, digest))
+    assert len(results) == 1, "runs of one scenario must be identical"
+    (particle_steps, digest), = results
+    return statistics.median(times), particle_steps, digest
+
+
+def _rate(count: int, seconds: float) -> str:
+    return f"{count / seconds / 1e6:.2f} M"
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--scalar-steps", type=int, default=20)
+    parser.add_argument("--steps", type=int, default=300, help="steps of rain and blast")
+    parser.add_argument("--small-steps", type=int, default=200, help="steps of rain-small")
+    parser.add_argument("--scalar-steps", type=int, default=10, help="steps of the slice all paths run")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--only", default=",".join(SCENARIOS), help="comma-separated scenarios")
     args = parser.parse_args(argv)
-    print(f"world {WIDTH}x{HEIGHT}, destruction resolution 1, medians of {args.repeats} runs\n")
-    header = ("| scenario | path | steps | particle-steps | seconds | particle-steps/s | "
-              "vector ÷ scalar |")
-    print(header)
-    print("|" + "---|" * 7)
-    for name, make in (("rain", rain), ("blast", blast)):
-        full_t, full_n = measure(make, "vector", args.steps, args.repeats)
-        slice_t, slice_n = measure(make, "vector", args.scalar_steps, args.repeats)
-        ref_t, ref_n = measure(make, "scalar", args.scalar_steps, 1)
-        assert ref_n == slice_n
-        vector_rate = slice_n / slice_t
-        scalar_rate = ref_n / ref_t
-        print(f"| {name} | vector | {args.steps} | {full_n:,} | {full_t:.3f} | {full_n / full_t:,.0f} | |")
-        print(f"| {name} | vector | {args.scalar_steps} | {slice_n:,} | {slice_t:.3f} | "
-              f"{vector_rate:,.0f} | {vector_rate / scalar_rate:.1f}× |")
-        print(f"| {name} | scalar | {args.scalar_steps} | {ref_n:,} | {ref_t:.3f} | {scalar_rate:,.0f} | |")
+    names = [name for name in args.only.split(",") if name]
+    unknown = sorted(set(names) - set(SCENARIOS))
+    if unknown:
+        parser.error(f"unknown scenarios {unknown}; choose from {list(SCENARIOS)}")
+    paths = ["vector"] + (["compiled"] if available() else [])
+    if "compiled" in paths:
+        start = time.perf_counter()
+        run(rain_small, "compiled", 2)  # load (or compile) the kernels before timing
+        print(f"compiled kernels ready in {time.perf_counter() - start:.2f} s (untimed below)\n")
+    else:
+        print("numba is not installed: the compiled path is left out\n")
+    full_rows, slice_rows = [], []
+    for name in names:
+        label, make = SCENARIOS[name]
+        steps = args.small_steps if name == "rain-small" else args.steps
+        full = {k: measure(make, k, steps, args.repeats) for k in paths}
+        part = {k: measure(make, k, args.scalar_steps, args.repeats) for k in paths}
+        part["scalar"] = measure(make, "scalar", args.scalar_steps, 1)
+        assert len({digest for _, _, digest in part.values()}) == 1, f"{name}: the paths disagree"
+        count = full["vector"][1]
+        row = f"| {name} | {label} | {steps} | {count:,} | {_rate(count, full['vector'][0])} |"
+        if "compiled" in full:
+            row += f" {_rate(count, full['compiled'][0])} | {full['vector'][0] / full['compiled'][0]:.1f}× |"
+        full_rows.append(row)
+        n = part["scalar"][1]
+        seconds = {k: part[k][0] for k in part}
+        row = (f"| {name} | {args.scalar_steps} | {n:,} | {_rate(n, seconds['scalar'])} | "
+               f"{_rate(n, seconds['vector'])} |")
+        if "compiled" in seconds:
+            row += f" {_rate(n, seconds['compiled'])} |"
+        row += f" {seconds['scalar'] / seconds['vector']:.1f}× |"
+        if "compiled" in seconds:
+            row += f" {seconds['scalar'] / seconds['compiled']:.1f}× |"
+        slice_rows.append(row)
+    compiled_cols = "compiled" in paths
+    print(f"Whole runs, particle-steps per second, medians of {args.repeats}:\n")
+    print("| scenario | world | steps | particle-steps | vector |" + (" compiled | compiled ÷ vector |"
+                                                                 if compiled_cols else ""))
+    print("|---|---|---:|---:|---:|" + ("---:|---:|" if compiled_cols else ""))
+    print("\n".join(full_rows))
+    print(f"\nThe first {args.scalar_steps} steps on every path (same state hash at the end); "
+          f"scalar = the plain-Python reference:\n")
+    print("| scenario | steps | particle-steps | scalar | vector |" + (" compiled |" if compiled_cols else "")
+          + " vector ÷ scalar |" + (" compiled ÷ scalar |" if compiled_cols else ""))
+    print("|---|---:|---:|---:|---:|" + ("---:|" if compiled_cols else "") + "---:|"
+          + ("---:|" if compiled_cols else ""))
+    print("\n".join(slice_rows))
 
 
 if __name__ == "__main__":

@@ -37,7 +37,9 @@ from pixel_terrain.engine.carve import carve, carve_scalar
 from pixel_terrain.engine.compiled import compiled, twin
 from pixel_terrain.engine.deposit import WINDOW_OFFSETS, deposit, deposit_cells, nearest_free, nearest_free_cell
 from pixel_terrain.engine.normals import normal_scalar, normals
-from pixel_terrain.engine.raycast import RayHits, empty_hits, raycast_first_hit, raycast_pixels_scalar
+from pixel_terrain.engine.pixels import compact_scalar
+from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, raycast_first_hit, unfilled_hits,
+                                          raycast_pixels_scalar)
 from pixel_terrain.engine.schedule import Phase, system
 
 if TYPE_CHECKING:
@@ -51,6 +53,11 @@ def _twin(sb: Sandbox, fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 _NO_OVERRIDES = np.zeros(0, dtype=np.float32)
+
+
+def _compact(sb: Sandbox) -> Callable[..., int] | None:
+    """How the pixel store compacts: the compiled one-pass loop on the compiled path."""
+    return compiled(compact_scalar) if sb.kernels == "compiled" else None
 
 
 def _overrides(array: np.ndarray | None) -> np.ndarray:
@@ -108,11 +115,13 @@ def raycast_collide(sb: Sandbox) -> None:
         sb.contacts = raycast_first_hit(terrain.material, terrain.width, terrain.height,
                                         x0, y0, x1, y1, occupancy=terrain, corner_safe=corner_safe)
         return
-    hits = empty_hits(len(pixels))
+    hits = unfilled_hits(len(pixels))
     _twin(sb, raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height,
                                      pixels.column("prev_x"), pixels.column("prev_y"),
-                                     pixels.column("x"), pixels.column("y"), corner_safe, hits.hit,
-                                     hits.step, hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
+                                     pixels.column("x"), pixels.column("y"), corner_safe,
+                                     # The reference walks every ray; compiled skips as vector does.
+                                     NO_BROAD_PHASE if sb.kernels == "scalar" else terrain.occupancy_table(),
+                                     hits.hit, hits.step, hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
     sb.contacts = hits
 
 
@@ -132,10 +141,14 @@ def stick_or_bounce(sb: Sandbox) -> None:
     if len(pixels) == 0 or contacts is None:
         return
     revision = sb.terrain.revision
-    if sb.kernels == "vector":
-        _respond_vector(sb, contacts)
-    else:
-        _respond_twin(sb, contacts)
+    if sb.kernels != "vector":
+        written = _respond_twin(sb, contacts)
+        sb.contacts = None
+        if len(written):
+            # Only a deposit can have buried a pixel (see below): look in its cells only.
+            _unbury_twin(sb, 0, written)
+        return
+    _respond_vector(sb, contacts)
     sb.contacts = None
     if sb.terrain.revision != revision:
         # Only a deposit can have buried a pixel: every ray that ended in the air
@@ -225,7 +238,8 @@ def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
     pixels.column("vy")[rows] = 0.0
 
 
-def _respond_twin(sb: Sandbox, contacts: RayHits) -> None:
+def _respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
+    """The twin path of the respond phase; returns the terrain cells deposits wrote."""
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     keep = np.ones(len(pixels), dtype=bool)
     escaped_mass, destroyed, written = _twin(sb, respond_scalar)(
@@ -241,7 +255,8 @@ def _respond_twin(sb: Sandbox, contacts: RayHits) -> None:
     sb.ledger.destroyed += int(destroyed)
     terrain.record_written(written, 0)
     if not keep.all():
-        pixels.keep(keep)
+        pixels.keep(keep, _compact(sb))
+    return written
 
 
 @twin
@@ -364,40 +379,65 @@ def unbury(sb: Sandbox, first: int = 0) -> None:
     pixels, terrain = sb.pixels, sb.terrain
     if len(pixels) <= first:
         return
+    if sb.kernels != "vector":
+        _unbury_twin(sb, first, _ANY_CELL)
+        return
     cx = np.floor(pixels.x[first:]).astype(np.int64)
     cy = np.floor(pixels.y[first:]).astype(np.int64)
     buried = np.flatnonzero(terrain.are_solid(cx, cy))
     if len(buried) == 0:
         return
-    rows = buried + first
-    if sb.kernels == "vector":
-        crushed = _move_to_cells(sb, rows, nearest_free(terrain, cx[buried], cy[buried]))
-        if len(crushed):
-            keep = np.ones(len(pixels), dtype=bool)
-            keep[crushed] = False
-            pixels.keep(keep)
-        return
+    crushed = _move_to_cells(sb, buried + first, nearest_free(terrain, cx[buried], cy[buried]))
+    if len(crushed):
+        keep = np.ones(len(pixels), dtype=bool)
+        keep[crushed] = False
+        pixels.keep(keep)
+
+
+_ANY_CELL = np.zeros(0, dtype=np.int64)
+
+
+def _unbury_twin(sb: Sandbox, first: int, written: np.ndarray) -> None:
+    pixels, terrain = sb.pixels, sb.terrain
     keep = np.ones(len(pixels), dtype=bool)
-    destroyed = _twin(sb, unbury_scalar)(pixels.column("x"), pixels.column("y"), pixels.column("prev_x"),
-                                         pixels.column("prev_y"), pixels.column("mass"), rows,
-                                         terrain.material, terrain.width, terrain.height, keep)
+    destroyed = _twin(sb, unbury_scalar)(pixels.column("x"), pixels.column("y"),
+                                         pixels.column("prev_x"), pixels.column("prev_y"),
+                                         pixels.column("mass"), first, written, terrain.material,
+                                         terrain.width, terrain.height, keep)
     sb.ledger.destroyed += int(destroyed)
     if not keep.all():
-        pixels.keep(keep)
+        pixels.keep(keep, _compact(sb))
 
 
 @twin
 def unbury_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
-                  mass: np.ndarray, rows: np.ndarray, terrain_material: np.ndarray, width: int,
-                  height: int, keep: np.ndarray) -> int:
-    """Move each pixel of ``rows`` (buried ones) to the nearest free cell of its cell; a
+                  mass: np.ndarray, first: int, written: np.ndarray, terrain_material: np.ndarray,
+                  width: int, height: int, keep: np.ndarray) -> int:
+    """Move each pixel from ``first`` on whose cell is solid to the nearest free cell; a
     pixel with nowhere to go (the world is full) is crushed: ``keep`` is cleared and its
-    mass returned (summed) as destroyed."""
+    mass returned (summed) as destroyed.  Moving a pixel changes no terrain, so each
+    pixel's test sees the terrain the first one saw.
+
+    ``written`` lists the only cells that can have become solid under a pixel (the
+    cells a deposit just wrote), or is empty when any cell may be: then a pixel whose
+    8×8 block holds none of them is passed over without reading the terrain.
+    """
+    blocks_wide = (width + 7) >> 3
+    screen = len(written) > 0
+    marked = np.zeros(blocks_wide * ((height + 7) >> 3) if screen else 0, dtype=np.bool_)
+    for k in range(len(written)):
+        marked[((written[k] // width) >> 3) * blocks_wide + ((written[k] % width) >> 3)] = True
     destroyed = 0
-    for k in range(len(rows)):
-        i = rows[k]
-        cell = nearest_free_cell(terrain_material, width, height, int(math.floor(x[i])),
-                                 int(math.floor(y[i])))
+    for i in range(first, len(x)):
+        cell_x = int(math.floor(x[i]))
+        cell_y = int(math.floor(y[i]))
+        if not (0 <= cell_x < width and 0 <= cell_y < height):
+            continue
+        if screen and not marked[(cell_y >> 3) * blocks_wide + (cell_x >> 3)]:
+            continue
+        if terrain_material[cell_x + cell_y * width] == 0:
+            continue
+        cell = nearest_free_cell(terrain_material, width, height, cell_x, cell_y)
         if cell < 0:
             destroyed += mass[i]
             keep[i] = False

@@ -16,7 +16,11 @@ contested cell -- is the order of creation.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
+
+from pixel_terrain.engine.compiled import twin
 
 _COLUMNS: dict[str, type] = {
     "x": np.float64, "y": np.float64, "prev_x": np.float64, "prev_y": np.float64,
@@ -90,9 +94,16 @@ class PixelStore:
             self._data[name][self._count:end] = value
         self._count = end
 
-    def keep(self, mask: np.ndarray) -> None:
-        """Keep only the pixels where ``mask`` is True, in their order."""
+    def keep(self, mask: np.ndarray, compact: Callable[..., int] | None = None) -> None:
+        """Keep only the pixels where ``mask`` is True, in their order.
+
+        ``compact`` is :func:`compact_scalar` or its compiled version, to compact all
+        columns in one pass; by default numpy compacts them one at a time.
+        """
         mask = np.asarray(mask, dtype=bool)
+        if compact is not None:
+            self._count = int(compact(mask, *(self._data[name][:self._count] for name in _COLUMNS)))
+            return
         kept = int(mask.sum())
         if kept == self._count:
             return
@@ -106,3 +117,26 @@ class PixelStore:
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of all columns (for hashing and saving)."""
         return {name: column[:self._count].copy() for name, column in self._data.items()}
+
+
+@twin
+def compact_scalar(keep: np.ndarray, x: np.ndarray, y: np.ndarray, prev_x: np.ndarray,
+                   prev_y: np.ndarray, vx: np.ndarray, vy: np.ndarray, material: np.ndarray,
+                   colour: np.ndarray, mass: np.ndarray) -> int:
+    """Move the rows where ``keep`` is True to the front of every column, in order; returns
+    how many were kept (the columns in :data:`PixelStore.columns` order)."""
+    kept = 0
+    for i in range(len(keep)):
+        if keep[i]:
+            if kept != i:
+                x[kept] = x[i]
+                y[kept] = y[i]
+                prev_x[kept] = prev_x[i]
+                prev_y[kept] = prev_y[i]
+                vx[kept] = vx[i]
+                vy[kept] = vy[i]
+                material[kept] = material[i]
+                colour[kept] = colour[i]
+                mass[kept] = mass[i]
+            kept += 1
+    return kept

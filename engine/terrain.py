@@ -37,6 +37,19 @@ OVERRIDE_DTYPE = np.float32
 MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
 
 
+def box_has_solid(table: np.ndarray, width: int, height: int, x0: int, y0: int, x1: int,
+                  y1: int) -> bool:
+    """Scalar twin of :meth:`Terrain.any_solid_in_boxes` for one inclusive box, asked of
+    an :meth:`Terrain.occupancy_table` (conservative; False for a box outside the world)."""
+    if x1 < 0 or x0 >= width or y1 < 0 or y0 >= height:
+        return False
+    bx0 = max(x0, 0) >> _BLOCK_SHIFT
+    by0 = max(y0, 0) >> _BLOCK_SHIFT
+    bx1 = min(x1, width - 1) >> _BLOCK_SHIFT
+    by1 = min(y1, height - 1) >> _BLOCK_SHIFT
+    return table[by1 + 1, bx1 + 1] - table[by0, bx1 + 1] - table[by1 + 1, bx0] + table[by0, bx0] > 0
+
+
 def check_size(width: object, height: object) -> tuple[int, int]:
     for name, value in (("width", width), ("height", height)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
@@ -133,6 +146,15 @@ class Terrain:
         return view
 
     # ---------------------------------------------------------- occupancy
+    def occupancy_table(self) -> np.ndarray:
+        """The summed-area table of solid cells per 8×8 block (int64, ``(blocks_high + 1,
+        blocks_wide + 1)``, zero first row and column), brought up to date; read-only use."""
+        if self._summed_area_stale:
+            grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)
+            np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[1:, 1:])
+            self._summed_area_stale = False
+        return self._summed_area
+
     def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
                            y1: np.ndarray) -> np.ndarray:
         """For inclusive cell boxes, whether any 8×8 block the box touches holds a solid cell.
@@ -141,10 +163,7 @@ class Terrain:
         solid, possibly True when the only solid cells share a block with the box.
         Boxes entirely outside the world are False (outside is air).
         """
-        if self._summed_area_stale:
-            grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)
-            np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[1:, 1:])
-            self._summed_area_stale = False
+        self.occupancy_table()
         # Clamp into the world, then to block coordinates (8 = 1 << 3).
         bx0 = np.maximum(x0, 0) >> _BLOCK_SHIFT
         by0 = np.maximum(y0, 0) >> _BLOCK_SHIFT
