@@ -8,12 +8,18 @@ random generator identically and give bit-identical states.
 
 Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
 
-* integration is semi-implicit Euler: ``v += g*dt`` then ``p += v*dt``;
+* integration is exact for constant gravity (``integrator="exact"``, the default):
+  ``p += v*dt + g*dt²/2`` then ``v += g*dt``; ``"euler"`` is the seed's semi-implicit
+  Euler, ``v += g*dt`` then ``p += v*dt``;
 * the ray runs from the cell of the previous position to the cell of the new one;
-* a hit slower than its stickiness threshold deposits its mass at the last empty
-  cell; a faster one is put at that cell, reflected about the surface normal at the
-  hit cell and scaled by its bounciness (a degenerate normal is replaced by the
-  reverse of the velocity);
+* a hit's *contact point* is the centre of the last empty cell clamped into the span
+  of the step's move, and its *contact speed* the speed there by energy,
+  ``sqrt(max(0, |v|² − 2·g·(y_end − y_contact)))``;
+* a hit whose contact speed is below its stickiness threshold deposits its mass at
+  the last empty cell; a faster one is put at the contact point, its velocity
+  reflected about the surface normal at the hit cell, rescaled to the contact speed
+  and scaled by its bounciness (a degenerate normal is replaced by the reverse of
+  the velocity), so a bounce never adds energy at any ``dt``;
 * the threshold and the bounciness of a hit are, first found wins: the hit cell's
   per-cell override (``Terrain.cell_stickiness`` / ``cell_bounciness``), the hit
   cell's material's ``surface_stickiness`` / ``surface_bounciness``, the moving
@@ -23,7 +29,9 @@ Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
 * a pixel that ends a step left of, right of or below the world, or more than one
   world height above it, has escaped;
 * at the end of the respond phase no moving pixel is inside solid: any that a
-  deposit buried is moved to the nearest free cell.
+  deposit buried is moved to the nearest free cell;
+* with ``settle=True`` (the default) deposited sand and dirt topple to their angle of
+  repose, one pass per step over the dirty chunks (rules in ``engine.settle``).
 """
 
 from __future__ import annotations
@@ -41,6 +49,7 @@ from pixel_terrain.engine.pixels import compact_scalar
 from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, raycast_first_hit, unfilled_hits,
                                           raycast_pixels_scalar)
 from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.settle import settle_pass
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -68,34 +77,53 @@ def _overrides(array: np.ndarray | None) -> np.ndarray:
 # ------------------------------------------------------------------ integrate
 @twin
 def integrate_scalar(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray,
-                     prev_x: np.ndarray, prev_y: np.ndarray, gravity: float, dt: float) -> None:
-    """Semi-implicit Euler, one pixel at a time (in place)."""
+                     prev_x: np.ndarray, prev_y: np.ndarray, gravity: float, dt: float,
+                     exact: bool, fall: float) -> None:
+    """One step under gravity, one pixel at a time (in place): exact for constant gravity
+    (``fall = g*dt²/2``) or the seed's semi-implicit Euler (see :func:`integrate`)."""
     for i in range(len(x)):
         prev_x[i] = x[i]
         prev_y[i] = y[i]
-        vy[i] = vy[i] + gravity * dt
-        x[i] = x[i] + vx[i] * dt
-        y[i] = y[i] + vy[i] * dt
+        if exact:
+            x[i] = x[i] + vx[i] * dt
+            y[i] = y[i] + (vy[i] * dt + fall)
+            vy[i] = vy[i] + gravity * dt
+        else:
+            vy[i] = vy[i] + gravity * dt
+            x[i] = x[i] + vx[i] * dt
+            y[i] = y[i] + vy[i] * dt
 
 
 @system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",))
 def integrate(sb: Sandbox) -> None:
-    """Semi-implicit Euler step of every moving pixel under gravity."""
+    """Move every moving pixel one step under gravity (``sb.integrator``).
+
+    ``"exact"`` is the closed form for constant gravity, ``p += v*dt + g*dt²/2`` then
+    ``v += g*dt``: a pixel follows its parabola with no error at any ``dt``.  ``"euler"``
+    is the seed's semi-implicit Euler, ``v += g*dt`` then ``p += v*dt``.
+    """
     pixels = sb.pixels
     if len(pixels) == 0:
         return
     dt, gravity = sb.dt, sb.gravity
     x, y = pixels.column("x"), pixels.column("y")
     vx, vy = pixels.column("vx"), pixels.column("vy")
+    exact = sb.integrator == "exact"
+    fall = 0.5 * gravity * dt * dt  # one Python float, the same in every twin
     if sb.kernels == "vector":
         pixels.column("prev_x")[:] = x
         pixels.column("prev_y")[:] = y
+        if exact:
+            x += vx * dt
+            y += vy * dt + fall
+            vy += gravity * dt
+            return
         vy += gravity * dt
         x += vx * dt
         y += vy * dt
         return
     _twin(sb, integrate_scalar)(x, y, vx, vy, pixels.column("prev_x"), pixels.column("prev_y"),
-                                gravity, dt)
+                                gravity, dt, exact, fall)
 
 
 # -------------------------------------------------------------------- collide
@@ -168,19 +196,24 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
     # else the moving pixel's own (NaN = not set; float32 overrides widen exactly).
     hit_cells = contacts.hit_x[hits] + contacts.hit_y[hits] * terrain.width
     hit_material = terrain.material[hit_cells]
+    # Where the pixel meets the surface and how fast it goes there (see _contact_point).
+    place_x, place_y, contact = _contact_point(
+        contacts.prev_x[hits], contacts.prev_y[hits], pixels.prev_x[hits], pixels.prev_y[hits],
+        x[hits], y[hits], speed[hits], sb.gravity)
     threshold = _prefer(materials.stickiness_column[material[hits]],
                         materials.surface_stickiness_column[hit_material])
     if terrain.cell_stickiness is not None:
         threshold = _prefer(threshold, terrain.cell_stickiness[hit_cells])
     # A scene without the "bounce" effect sticks every hit.
-    stick_hit = (speed[hits] < threshold) | (not sb.bounce_enabled)
+    stick_hit = (contact < threshold) | (not sb.bounce_enabled)
     sticks = np.zeros(len(pixels), dtype=bool)
     sticks[hits[stick_hit]] = True
     bounce_hit = ~stick_hit
     bounces = hits[bounce_hit]
     if len(bounces):
         nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height,
-                                     contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius)
+                                     contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius,
+                                     sb.normal_window)
         bvx, bvy, bspeed = vx[bounces], vy[bounces], speed[bounces]
         reverse = degenerate & (bspeed > 0)
         safe = np.where(reverse, bspeed, 1.0)
@@ -194,10 +227,13 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
                              materials.surface_bounciness_column[hit_material[bounce_hit]])
         if terrain.cell_bounciness is not None:
             bounciness = _prefer(bounciness, terrain.cell_bounciness[hit_cells[bounce_hit]])
-        vx[bounces] = rvx * bounciness
-        vy[bounces] = rvy * bounciness
-        x[bounces] = contacts.prev_x[bounces] + 0.5
-        y[bounces] = contacts.prev_y[bounces] + 0.5
+        # The reflected velocity keeps the speed the pixel has at the contact point.
+        scale = np.where(bspeed > 0, contact[bounce_hit] / np.where(bspeed > 0, bspeed, 1.0), 0.0)
+        factor = scale * bounciness
+        vx[bounces] = rvx * factor
+        vy[bounces] = rvy * factor
+        x[bounces] = place_x[bounce_hit]
+        y[bounces] = place_y[bounce_hit]
     gone = np.zeros(len(pixels), dtype=bool)
     inside = np.flatnonzero(started_inside)
     if len(inside):
@@ -214,6 +250,40 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
         _keep_in_flight(sb, stickers[left > 0], left[left > 0])
     if gone.any():
         pixels.keep(~gone)
+
+
+def _contact_point(cell_x: np.ndarray, cell_y: np.ndarray, x0: np.ndarray, y0: np.ndarray,
+                   x1: np.ndarray, y1: np.ndarray, speed: np.ndarray,
+                   gravity: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where a hit pixel is put back and its speed there: ``(x, y, contact_speed)``.
+
+    The point is the centre of the last air cell ``(cell_x, cell_y)`` clamped, per axis,
+    into the span the step covered (``x0..x1``, ``y0..y1``), so it is in that cell and
+    never higher than the pixel actually was.  The speed there follows from energy:
+    ``s² = |v1|² − 2·g·(y1 − y)`` (floored at 0), so a bounce never gains the height
+    it is moved back up (the seed kept the end-of-step speed at the cell centre and
+    gained energy with every bounce: 4.9× at dt = 1 s).
+    """
+    place_x = np.minimum(np.maximum(cell_x + 0.5, np.minimum(x0, x1)), np.maximum(x0, x1))
+    place_y = np.minimum(np.maximum(cell_y + 0.5, np.minimum(y0, y1)), np.maximum(y0, y1))
+    contact2 = np.maximum(speed * speed - 2.0 * gravity * (y1 - place_y), 0.0)
+    return place_x, place_y, np.sqrt(contact2)
+
+
+def _contact_point_scalar(cell_x: int, cell_y: int, x0: float, y0: float, x1: float, y1: float,
+                          speed: float, gravity: float) -> tuple[float, float, float]:
+    """Scalar twin of :func:`_contact_point` (the same float operations in the same order)."""
+    low, high = (x0, x1) if x0 <= x1 else (x1, x0)
+    place_x = cell_x + 0.5
+    place_x = low if place_x < low else place_x
+    place_x = high if place_x > high else place_x
+    low, high = (y0, y1) if y0 <= y1 else (y1, y0)
+    place_y = cell_y + 0.5
+    place_y = low if place_y < low else place_y
+    place_y = high if place_y > high else place_y
+    contact2 = speed * speed - 2.0 * gravity * (y1 - place_y)
+    contact2 = 0.0 if contact2 < 0.0 else contact2
+    return place_x, place_y, math.sqrt(contact2)
 
 
 def _prefer(base: np.ndarray, override: np.ndarray) -> np.ndarray:
@@ -250,10 +320,10 @@ def _respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
         terrain.height, materials.stickiness_column, materials.surface_stickiness_column,
         materials.bounciness_column, materials.surface_bounciness_column,
         _overrides(terrain.cell_stickiness), _overrides(terrain.cell_bounciness),
-        sb.bounce_enabled, sb.normal_radius, WINDOW_OFFSETS, keep)
+        sb.bounce_enabled, sb.normal_radius, sb.normal_window, sb.gravity, WINDOW_OFFSETS, keep)
     sb.ledger.escaped += int(escaped_mass)
     sb.ledger.destroyed += int(destroyed)
-    terrain.record_written(written, 0)
+    terrain.record_written(written, 0, loose=True)
     if not keep.all():
         pixels.keep(keep, _compact(sb))
     return written
@@ -268,7 +338,8 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
                    stickiness: np.ndarray, surface_stickiness: np.ndarray, bounciness: np.ndarray,
                    surface_bounciness: np.ndarray, cell_stickiness: np.ndarray,
                    cell_bounciness: np.ndarray, bounce_enabled: bool, normal_radius: int,
-                   offsets: np.ndarray, keep: np.ndarray) -> tuple[int, int, np.ndarray]:
+                   normal_window: str, gravity: float, offsets: np.ndarray,
+                   keep: np.ndarray) -> tuple[int, int, np.ndarray]:
     """Stick or bounce every pixel, one at a time (the rules in the module docstring).
 
     Writes the pixel columns and the terrain arrays in place and clears ``keep`` for
@@ -304,13 +375,15 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
         threshold = _prefer_scalar(stickiness[material[i]], surface_stickiness[hit_material])
         if len(cell_stickiness) > 0:
             threshold = _prefer_scalar(threshold, float(cell_stickiness[cell]))  # float32 widened
-        if speed < threshold or not bounce_enabled:
+        place_x, place_y, contact = _contact_point_scalar(before_x[i], before_y[i], prev_x[i], prev_y[i],
+                                                          x[i], y[i], speed, gravity)
+        if contact < threshold or not bounce_enabled:
             stickers[sticking] = i
             sticking += 1
             keep[i] = False
             continue
         nx, ny, degenerate = normal_scalar(terrain_material, width, height, hit_x[i], hit_y[i],
-                                           normal_radius)
+                                           normal_radius, normal_window)
         if degenerate and speed > 0:
             nx = -pvx / speed
             ny = -pvy / speed
@@ -318,13 +391,15 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
         if dot < 0:
             pvx = pvx - 2.0 * dot * nx
             pvy = pvy - 2.0 * dot * ny
-        factor = _prefer_scalar(bounciness[material[i]], surface_bounciness[hit_material])
+        bounce = _prefer_scalar(bounciness[material[i]], surface_bounciness[hit_material])
         if len(cell_bounciness) > 0:
-            factor = _prefer_scalar(factor, float(cell_bounciness[cell]))
+            bounce = _prefer_scalar(bounce, float(cell_bounciness[cell]))
+        # The reflected velocity keeps the speed the pixel has at the contact point.
+        factor = (contact / speed if speed > 0 else 0.0) * bounce
         vx[i] = pvx * factor
         vy[i] = pvy * factor
-        x[i] = before_x[i] + 0.5
-        y[i] = before_y[i] + 0.5
+        x[i] = place_x
+        y[i] = place_y
     # Deposits last, in pixel order: every bounce and unburial above saw the old terrain.
     cell_x = np.empty(sticking, dtype=np.int64)
     cell_y = np.empty(sticking, dtype=np.int64)
@@ -469,7 +544,33 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
     return len(debris)
 
 
-PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate)
+# -------------------------------------------------------------------- settle
+@system(phase=Phase.EXPLODE, reads=("materials",), writes=("terrain", "pixels", "ledger"),
+        after=("detonate?",))
+def settle(sb: Sandbox) -> None:
+    """One settling pass over the dirty chunks (nothing when none is dirty)."""
+    terrain = sb.terrain
+    if not terrain.track_settle or not terrain.settle_dirty:
+        return
+    chunks = np.array(sorted(terrain.settle_dirty), dtype=np.int64)
+    terrain.settle_dirty.clear()
+    sources, targets = settle_pass(sb, terrain, chunks)
+    if len(sources) == 0:
+        return
+    ids = terrain.material[sources]
+    colours = terrain.colour[sources]
+    none = np.zeros(len(sources), dtype=bool)
+    terrain.write(np.concatenate((sources, targets)), np.concatenate((np.zeros_like(ids), ids)),
+                  np.concatenate((np.zeros_like(colours), colours)),
+                  loose=np.concatenate((none, ~none)))
+    # A pixel in flight may sit in a cell that just filled (only the targets filled).
+    if sb.kernels == "vector":
+        unbury(sb)
+    else:
+        _unbury_twin(sb, 0, targets)
+
+
+PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate, settle)
 
 
 def physics_plugin(sb: Sandbox) -> None:

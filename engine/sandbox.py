@@ -28,7 +28,7 @@ from pixel_terrain.engine.clock import FixedClock, check_dt
 from pixel_terrain.engine.compiled import available
 from pixel_terrain.engine.ledger import Census, Ledger
 from pixel_terrain.engine.materials import AIR, MaterialTable
-from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, check_radius
+from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, NORMAL_WINDOWS, check_radius
 from pixel_terrain.engine.pixels import PixelStore
 from pixel_terrain.engine.raycast import RayHits
 from pixel_terrain.engine.schedule import ScheduleError, SystemFn, SystemSpec, build_schedule, spec_of
@@ -41,6 +41,7 @@ Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` f
 KERNELS = ("auto", "compiled", "vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
 TRAVERSALS = ("corner-safe", "bresenham")
+INTEGRATORS = ("exact", "euler")
 MAX_STEPS_PER_CALL = 1_000_000
 MAX_SPRAY = 10_000_000
 # Bounds that keep every product in the physics finite in float64 (a speed squared,
@@ -109,7 +110,8 @@ class Sandbox:
                  normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "auto",
                  max_steps_per_advance: int = 8, debris: str = "ejecta", traversal: str = "corner-safe",
                  materials: MaterialTable | None = None,
-                 plugins: Sequence[Plugin] | None = None) -> None:
+                 plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
+                 normal_window: str = DEFAULT_NORMAL_WINDOW) -> None:
         width, height = check_size(width, height)
         seed = _integer("seed", seed, 0)
         gravity = _bounded("gravity", gravity, MAX_GRAVITY)
@@ -122,6 +124,12 @@ class Sandbox:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
         if traversal not in TRAVERSALS:
             raise ValueError(f"traversal must be one of {TRAVERSALS}, got {traversal!r}")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        if not isinstance(settle, (bool, np.bool_)):
+            raise ValueError(f"settle must be True or False, got {settle!r}")
+        if normal_window not in NORMAL_WINDOWS:
+            raise ValueError(f"normal_window must be one of {NORMAL_WINDOWS}, got {normal_window!r}")
 
         self.seed = seed
         self.gravity = gravity
@@ -130,11 +138,16 @@ class Sandbox:
         self.kernels = kernels
         self.debris = debris
         self.traversal = traversal
+        self.integrator = integrator
+        self.settle_enabled = bool(settle)
+        self.normal_window = normal_window
         self.bounce_enabled = True   # scenes without the "bounce" effect turn it off
         self.effects: tuple[str, ...] = ()
         self.scene_name = ""
         self.materials = materials if materials is not None else MaterialTable()
         self.terrain = Terrain(width, height)
+        # Settling falls down (+y): a world without downward gravity has nothing to settle.
+        self.terrain.track_settle = self.settle_enabled and gravity > 0
         self.pixels = PixelStore()
         self.ledger = Ledger()
         self.clock = FixedClock(dt=dt, max_steps=max_steps)
@@ -379,13 +392,16 @@ class Sandbox:
                   self.traversal,
                   self.bounce_enabled,
                   self.clock.max_steps, tuple(self.materials),
-                  self.destruction_resolution, self.normal_radius, self.clock.steps,
+                  self.destruction_resolution, self.normal_radius, self.integrator, self.settle_enabled,
+                  self.normal_window, self.clock.steps,
                   self.clock.leftover, self.ledger.created, self.ledger.destroyed,
                   self.ledger.escaped, tuple(self.explosions))
         digest.update(repr(header).encode())
         digest.update(repr(self.rng.bit_generator.state).encode())
         digest.update(self.terrain.material.tobytes())
         digest.update(self.terrain.colour.tobytes())
+        digest.update(self.terrain.loose.tobytes())
+        digest.update(np.array(sorted(self.terrain.settle_dirty), dtype=np.int64).tobytes())
         for name, override in self.terrain.property_overrides().items():  # only when allocated
             digest.update(name.encode())
             digest.update(override.tobytes())
