@@ -1,8 +1,11 @@
 """Per-frame cost of simulation and rendering at 1280×720 with ~20,000 moving pixels.
 
-    python -m benchmarks.frame [--frames 300] [--warmup 120] [--target 20000] [--normals]
+    python -m benchmarks.frame [--frames 300] [--warmup 120] [--targets 20000,100000]
+                               [--kernels auto] [--normals]
 
-Headless (SDL's dummy video driver).  A ``Sandbox.generated(3072, 1024)`` world with
+Headless (SDL's dummy video driver).  Each ``--targets`` entry is one run (by default
+20,000 and 100,000 moving pixels) on the ``--kernels`` path (``auto``: compiled when
+numba is installed), and the table puts them side by side.  A ``Sandbox.generated(3072, 1024)`` world with
 the physics and game plugins; one player (``spawn_player`` with a
 ``ScriptedController``) runs back and forth, jumps, and fires small-radius bullets
 at the ground; the camera follows it.  Every frame the scene tops the moving
@@ -71,11 +74,13 @@ def _top_up(sb: Sandbox, camera: Camera, target: int, frame: int) -> None:
         sb.spray(float(x), float(y), 0.0, -650.0, per_source, material, spread=0.6)
 
 
-def run(frames: int, warmup: int, target: int, normals: bool, seed: int) -> dict[str, list[float]]:
+def run(frames: int, warmup: int, target: int, normals: bool, seed: int,
+        kernels: str = "auto") -> dict[str, list[float]]:
     pygame.init()
     screen = pygame.display.set_mode(VIEW)
     samples: dict[str, list[float]] = {"sim": [], "render": [], "total": [], "moving": [], "tiles": []}
-    with Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin]) as sb:
+    with Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin], kernels=kernels) as sb:
+        samples["kernels"] = [sb.kernels]  # type: ignore[list-item]
         spawn_player(sb, WORLD[0] / 2, 0, ScriptedController(_script),
                      weapon=Weapon(fire_interval=0.75, radius=25.0))
         camera = Camera(*VIEW, *WORLD)
@@ -110,26 +115,37 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--frames", type=int, default=300, help="measured frames (after the warm-up)")
     parser.add_argument("--warmup", type=int, default=120, help="frames run before measuring")
-    parser.add_argument("--target", type=int, default=20_000, help="moving pixels kept alive")
+    parser.add_argument("--targets", default="20000,100000", help="moving pixels kept alive, one run each")
+    parser.add_argument("--kernels", default="auto", help="kernel path (auto, compiled, vector, scalar)")
     parser.add_argument("--normals", action="store_true", help="draw the normals overlay too")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    if args.frames < 1 or args.warmup < 0 or args.target < 0:
-        parser.error("--frames must be >= 1, --warmup and --target >= 0")
-    wall = time.perf_counter()
-    s = run(args.frames, args.warmup, args.target, args.normals, args.seed)
-    wall = time.perf_counter() - wall
+    try:
+        targets = [int(t) for t in args.targets.split(",") if t]
+    except ValueError:
+        parser.error(f"--targets must be comma-separated ints, got {args.targets!r}")
+    if args.frames < 1 or args.warmup < 0 or not targets or min(targets) < 0:
+        parser.error("--frames must be >= 1, --warmup and every target >= 0")
+    runs, walls = [], []
+    for target in targets:
+        wall = time.perf_counter()
+        runs.append(run(args.frames, args.warmup, target, args.normals, args.seed, args.kernels))
+        walls.append(time.perf_counter() - wall)
+    kernels = runs[0]["kernels"][0]
     print(f"view {VIEW[0]}x{VIEW[1]}, world {WORLD[0]}x{WORLD[1]}, {args.frames} frames after "
-          f"{args.warmup} warm-up, dt = 1/60, normals overlay {'on' if args.normals else 'off'}\n")
-    print("| per frame | median ms | worst ms |")
-    print("|---|---:|---:|")
+          f"{args.warmup} warm-up, dt = 1/60, kernels {kernels!r}, normals overlay "
+          f"{'on' if args.normals else 'off'}; median ms per frame (worst in brackets)\n")
+    print("| per frame | " + " | ".join(f"{t:,} moving" for t in targets) + " |")
+    print("|---|" + "---:|" * len(targets))
     for key, label in (("sim", "simulation (`sb.step()`)"), ("render", "rendering (`Renderer.draw` + HUD)"),
                        ("total", "total")):
-        print(f"| {label} | {statistics.median(s[key]):.2f} | {max(s[key]):.2f} |")
-    print(f"\nmoving pixels: median {statistics.median(s['moving']):,.0f} "
-          f"(min {min(s['moving']):,}, max {max(s['moving']):,}); "
-          f"tiles uploaded per frame: median {statistics.median(s['tiles']):.0f}, max {max(s['tiles'])}; "
-          f"wall time {wall:.1f} s")
+        cells = [f"{statistics.median(s[key]):.2f} ({max(s[key]):.2f})" for s in runs]
+        print(f"| {label} | " + " | ".join(cells) + " |")
+    cells = [f"{statistics.median(s['moving']):,.0f}" for s in runs]
+    print("| moving pixels (median) | " + " | ".join(cells) + " |")
+    cells = [f"{statistics.median(s['tiles']):.0f}" for s in runs]
+    print("| tiles uploaded (median) | " + " | ".join(cells) + " |")
+    print("\nwall time " + ", ".join(f"{w:.1f} s" for w in walls) + "; target: total ≤ 16.7 ms median")
 
 
 if __name__ == "__main__":

@@ -110,6 +110,38 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
     material = np.asarray(material, dtype=np.uint8)
     colour = np.asarray(colour, dtype=np.uint32)
     active = np.flatnonzero(remaining > 0)
+    taken_cells: list[np.ndarray] = []
+    if 0 < len(active) <= _GRID_CELLS // len(WINDOW_OFFSETS):
+        _deposit_rounds_pruned(terrain, cell_x, cell_y, remaining, material, colour, active, taken_cells)
+    else:
+        _deposit_rounds(terrain, cell_x, cell_y, remaining, material, colour, active, taken_cells)
+    if taken_cells:
+        # Cells were written in place, round by round (each round sees the earlier ones
+        # taken); the terrain's books are brought up to date once, here.
+        terrain.record_written(np.concatenate(taken_cells), 0, loose=True)
+    return remaining
+
+
+def _claim(terrain: Terrain, claimants: np.ndarray, wanted: np.ndarray, remaining: np.ndarray,
+           material: np.ndarray, colour: np.ndarray, taken_cells: list[np.ndarray]) -> np.ndarray:
+    """One round's claims (``claimants`` ascending, each wanting a free cell): the lowest
+    index takes a contested cell.  Writes the cells in place; returns the winners."""
+    # Claimants are in ascending pixel order, so the first occurrence of a cell is its
+    # lowest-index claimant: the winner of a contested cell.
+    taken, first = np.unique(wanted, return_index=True)
+    winners = claimants[first]
+    terrain.material[taken] = material[winners]
+    terrain.colour[taken] = colour[winners]
+    taken_cells.append(taken)
+    remaining[winners] -= 1
+    return winners
+
+
+def _deposit_rounds(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, remaining: np.ndarray,
+                    material: np.ndarray, colour: np.ndarray, active: np.ndarray,
+                    taken_cells: list[np.ndarray]) -> None:
+    """The rounds as the rule states them, one offset at a time over the active pixels."""
+    width, height = terrain.width, terrain.height
     for offset_x, offset_y in WINDOW_OFFSETS:
         if len(active) == 0:
             break
@@ -118,17 +150,43 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
         inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
         cells = np.where(inside, x + y * width, 0)
         free = inside & (terrain.material[cells] == 0)
-        claimants = active[free]
-        if len(claimants):
-            wanted = cells[free]
-            # Claimants are in ascending pixel order, so the first occurrence of a
-            # cell is its lowest-index claimant: the winner of a contested cell.
-            taken, first = np.unique(wanted, return_index=True)
-            winners = claimants[first]
-            terrain.write(taken, material[winners], colour[winners], loose=True)
-            remaining[winners] -= 1
-        active = active[remaining[active] > 0]
-    return remaining
+        if free.any():
+            _claim(terrain, active[free], cells[free], remaining, material, colour, taken_cells)
+            active = active[remaining[active] > 0]
+
+
+def _deposit_rounds_pruned(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray,
+                           remaining: np.ndarray, material: np.ndarray, colour: np.ndarray,
+                           active: np.ndarray, taken_cells: list[np.ndarray]) -> None:
+    """The same rounds with every candidate cell looked up once, up front.
+
+    Cells only fill during a deposit, so a candidate that is not free before the first
+    round is never free in a later one: a pixel takes part in round ``t`` only if its
+    candidate ``t`` was free at the start, and leaves the rounds as soon as none of its
+    remaining candidates was (a pile-up's buried pixels stop at once instead of trying
+    all 49 offsets).  Same claims, same order, as :func:`_deposit_rounds`.
+    """
+    width, height = terrain.width, terrain.height
+    x = cell_x[active, None] + WINDOW_OFFSETS[None, :, 0]
+    y = cell_y[active, None] + WINDOW_OFFSETS[None, :, 1]
+    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+    grid = np.where(inside, x + y * width, 0)
+    open_at_start = inside & (terrain.material[grid] == 0)
+    # later[r, t]: some candidate t' >= t of row r was free at the start.
+    later = np.logical_or.accumulate(open_at_start[:, ::-1], axis=1)[:, ::-1]
+    rows = np.arange(len(active))
+    for t in range(len(WINDOW_OFFSETS)):
+        rows = rows[later[rows, t]]
+        if len(rows) == 0:
+            break
+        tries = rows[open_at_start[rows, t]]
+        if len(tries) == 0:
+            continue
+        cells = grid[tries, t]
+        free = terrain.material[cells] == 0
+        if free.any():
+            _claim(terrain, active[tries[free]], cells[free], remaining, material, colour, taken_cells)
+            rows = rows[remaining[active[rows]] > 0]
 
 
 def nearest_free_cell_global(terrain: Terrain, x: int, y: int) -> int:

@@ -412,6 +412,29 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
     out = empty_hits(count)
     if count == 0:
         return out
+    if occupancy is None:
+        _cast(material, width, height, start_x, start_y, last_x, last_y, None, corner_safe, out)
+        return out
+    # A first broad phase on each ray's whole box, which holds its clipped walk and side
+    # cells: the rays in open air (usually most) stop here, before any walk arithmetic.
+    near = np.flatnonzero(occupancy.any_solid_in_boxes(
+        np.minimum(start_x, last_x), np.minimum(start_y, last_y),
+        np.maximum(start_x, last_x), np.maximum(start_y, last_y)))
+    if len(near) == count:
+        _cast(material, width, height, start_x, start_y, last_x, last_y, occupancy, corner_safe, out)
+    elif len(near):
+        found = empty_hits(len(near))
+        _cast(material, width, height, start_x[near], start_y[near], last_x[near], last_y[near],
+              occupancy, corner_safe, found)
+        for name in RayHits.__slots__:
+            getattr(out, name)[near] = getattr(found, name)
+    return out
+
+
+def _cast(material: np.ndarray, width: int, height: int, start_x: np.ndarray, start_y: np.ndarray,
+          last_x: np.ndarray, last_y: np.ndarray, occupancy: Occupancy | None, corner_safe: bool,
+          out: RayHits) -> None:
+    """The clipped walks of every ray into ``out`` (with the broad phase on clipped boxes)."""
     walk = _walk(start_x, start_y, last_x, last_y)
     first, last = clip_steps(walk, width, height)
     candidates = np.flatnonzero(first <= last)
@@ -423,7 +446,7 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
         candidates = candidates[occupancy.any_solid_in_boxes(
             np.minimum(x0, x1), np.minimum(y0, y1), np.maximum(x0, x1), np.maximum(y0, y1))]
     if len(candidates) == 0:
-        return out
+        return
     lengths = last[candidates] - first[candidates] + 1
     total = int(lengths.sum())
     if total <= _MAX_POINTS_PER_BATCH:
@@ -436,4 +459,3 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
         batches = [b for b in np.split(candidates, np.unique(cut)) if len(b)]
     for rows in batches:
         _first_hits(material, width, walk, first, last, corner_safe, out, rows)
-    return out

@@ -259,10 +259,11 @@ class Terrain:
         ``SETTLE_MARGIN`` left, right and above to one below (chunks are wider than the
         box, so its four corners name every chunk it touches)."""
         right, bottom = self.width - 1, self.height - 1
-        x0 = np.clip(xs - SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
-        x1 = np.clip(xs + SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
-        y0 = np.clip(ys - SETTLE_MARGIN, 0, bottom) // SETTLE_CHUNK * self.chunks_wide
-        y1 = np.clip(ys + 1, 0, bottom) // SETTLE_CHUNK * self.chunks_wide
+        # (np.minimum/np.maximum: np.clip costs several times more on small arrays.)
+        x0 = np.maximum(xs - SETTLE_MARGIN, 0) // SETTLE_CHUNK
+        x1 = np.minimum(xs + SETTLE_MARGIN, right) // SETTLE_CHUNK
+        y0 = np.maximum(ys - SETTLE_MARGIN, 0) // SETTLE_CHUNK * self.chunks_wide
+        y1 = np.minimum(ys + 1, bottom) // SETTLE_CHUNK * self.chunks_wide
         ids = np.unique(np.concatenate((y0 + x0, y0 + x1, y1 + x0, y1 + x1)))
         self.settle_dirty.update(ids.tolist())
 

@@ -69,8 +69,8 @@ def test_integrators_agree_across_twins(seed, dt, integrator):
             for _ in range(12):
                 sb.step()
                 hashes.append((kernels, sb.state_hash()))
-    half = len(hashes) // 2
-    assert [h for _, h in hashes[:half]] == [h for _, h in hashes[half:]]
+    runs = {kernels: [h for k, h in hashes if k == kernels] for kernels in KERNELS}
+    assert all(run == runs["vector"] for run in runs.values()), list(runs)
 
 
 # ------------------------------------------------------------ energy
@@ -218,4 +218,4 @@ def test_sandbox_twins_agree_with_either_window(window):
             for _ in range(40):
                 sb.step()
             hashes[kernels] = sb.state_hash()
-    assert hashes["vector"] == hashes["scalar"]
+    assert len(set(map(str, hashes.values()))) == 1, list(hashes)

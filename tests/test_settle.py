@@ -236,7 +236,7 @@ def test_a_settling_sandbox_agrees_across_twins(seed, dt):
                 sb.step()
                 states.append(sb.state_hash())
             hashes[kernels] = states
-    assert hashes["vector"] == hashes["scalar"]
+    assert len(set(map(str, hashes.values()))) == 1, list(hashes)
 
 
 def test_a_save_mid_settle_continues_identically():
