@@ -1,7 +1,8 @@
 """Particle-steps per second of the three kernel paths, side by side, from one run.
 
     python -m benchmarks.throughput [--steps 300] [--small-steps 200] [--scalar-steps 10]
-                                    [--repeats 3] [--only rain,blast,rain-small]
+                                    [--small-scalar-steps 200] [--repeats 3]
+                                    [--only rain,blast,rain-small]
 
 Scenarios, all at destruction resolution 1 with the lower half of the world dirt:
 
@@ -16,8 +17,10 @@ Scenarios, all at destruction resolution 1 with the lower half of the world dirt
 A particle-step is one moving pixel advanced by one step (the pixel count at the start
 of each step, summed).  ``vector`` and ``compiled`` run the whole scenario; the scalar
 reference (``kernels="scalar"``: the twins as plain Python, the seed's algorithm one
-pixel at a time) runs its first ``--scalar-steps`` steps, and the ratios to it compare
-every path on that same slice (where all three must end with the same state hash).
+pixel at a time) runs the first ``--scalar-steps`` steps of rain and blast and the first
+``--small-scalar-steps`` of rain-small (by default all of it), and the ratios to it
+compare every path on that same slice (where all three must end with the same state
+hash).
 Times are medians of ``--repeats`` runs (the scalar slice runs once); the compiled
 kernels are loaded (or compiled) once before anything is timed.  The output is
 markdown, ready to paste.
@@ -113,6 +116,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=300, help="steps of rain and blast")
     parser.add_argument("--small-steps", type=int, default=200, help="steps of rain-small")
     parser.add_argument("--scalar-steps", type=int, default=10, help="steps of the slice all paths run")
+    parser.add_argument("--small-scalar-steps", type=int, default=200,
+                        help="steps of rain-small's slice all paths run")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--only", default=",".join(SCENARIOS), help="comma-separated scenarios")
     args = parser.parse_args(argv)
@@ -132,8 +137,9 @@ def main(argv: list[str] | None = None) -> None:
         label, make = SCENARIOS[name]
         steps = args.small_steps if name == "rain-small" else args.steps
         full = {k: measure(make, k, steps, args.repeats) for k in paths}
-        part = {k: measure(make, k, args.scalar_steps, args.repeats) for k in paths}
-        part["scalar"] = measure(make, "scalar", args.scalar_steps, 1)
+        slice_steps = args.small_scalar_steps if name == "rain-small" else args.scalar_steps
+        part = {k: measure(make, k, slice_steps, args.repeats) for k in paths}
+        part["scalar"] = measure(make, "scalar", slice_steps, 1)
         assert len({digest for _, _, digest in part.values()}) == 1, f"{name}: the paths disagree"
         count = full["vector"][1]
         row = f"| {name} | {label} | {steps} | {count:,} | {_rate(count, full['vector'][0])} |"
@@ -142,7 +148,7 @@ def main(argv: list[str] | None = None) -> None:
         full_rows.append(row)
         n = part["scalar"][1]
         seconds = {k: part[k][0] for k in part}
-        row = (f"| {name} | {args.scalar_steps} | {n:,} | {_rate(n, seconds['scalar'])} | "
+        row = (f"| {name} | {slice_steps} | {n:,} | {_rate(n, seconds['scalar'])} | "
                f"{_rate(n, seconds['vector'])} |")
         if "compiled" in seconds:
             row += f" {_rate(n, seconds['compiled'])} |"
@@ -156,8 +162,8 @@ def main(argv: list[str] | None = None) -> None:
                                                                  if compiled_cols else ""))
     print("|---|---|---:|---:|---:|" + ("---:|---:|" if compiled_cols else ""))
     print("\n".join(full_rows))
-    print(f"\nThe first {args.scalar_steps} steps on every path (same state hash at the end); "
-          f"scalar = the plain-Python reference:\n")
+    print("\nThe same first steps on every path (same state hash at the end); "
+          "scalar = the plain-Python reference:\n")
     print("| scenario | steps | particle-steps | scalar | vector |" + (" compiled |" if compiled_cols else "")
           + " vector ÷ scalar |" + (" compiled ÷ scalar |" if compiled_cols else ""))
     print("|---|---:|---:|---:|---:|" + ("---:|" if compiled_cols else "") + "---:|"

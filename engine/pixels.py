@@ -16,6 +16,7 @@ contested cell -- is the order of creation.
 
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -140,3 +141,29 @@ def compact_scalar(keep: np.ndarray, x: np.ndarray, y: np.ndarray, prev_x: np.nd
                 mass[kept] = mass[i]
             kept += 1
     return kept
+
+
+@twin
+def splat_scalar(x: np.ndarray, y: np.ndarray, colour: np.ndarray, mass: np.ndarray, left: int, top: int,
+                 view_width: int, view_height: int, opaque: int, overlay: np.ndarray,
+                 written: np.ndarray) -> int:
+    """Draw moving pixels into a flat ``(view_height * view_width)`` uint32 overlay whose
+    top-left is world cell ``(left, top)``: each pixel's cell with its colour ``| opaque``,
+    then, for pixels of mass > 1, the cells right, below and right-below (as 2×2), each
+    pass in pixel order, later writes winning.  ``written`` (at least ``4 * len(x)``
+    long) receives the flat cells written, in order; returns how many."""
+    count = 0
+    for k in range(4):
+        dx = 1 if k == 1 or k == 3 else 0
+        dy = 1 if k >= 2 else 0
+        for i in range(len(x)):
+            if k > 0 and mass[i] <= 1:
+                continue
+            px = int(math.floor(x[i])) - left + dx
+            py = int(math.floor(y[i])) - top + dy
+            if 0 <= px < view_width and 0 <= py < view_height:
+                cell = py * view_width + px
+                overlay[cell] = colour[i] | opaque
+                written[count] = cell
+                count += 1
+    return count

@@ -42,6 +42,8 @@ import numpy as np
 import pygame
 
 from pixel_terrain.components import Bullet, Intent, Player, Position
+from pixel_terrain.engine.compiled import compiled
+from pixel_terrain.engine.pixels import splat_scalar
 from pixel_terrain.engine.terrain import TILE_SIZE, Terrain
 from pixel_terrain.systems.game import entities_with, player_box
 
@@ -481,7 +483,13 @@ class Renderer:
         vw, vh = self.view_width, self.view_height
         parts: list[np.ndarray] = []
         pixels = sb.pixels
-        if len(pixels):
+        if len(pixels) and sb.kernels == "compiled":
+            # The same drawing, one compiled pass (engine.pixels.splat_scalar).
+            flat = np.empty(4 * len(pixels), dtype=np.int64)
+            drawn = compiled(splat_scalar)(pixels.x, pixels.y, pixels.colour, pixels.mass, int(camera.x),
+                                           int(camera.y), vw, vh, _OPAQUE, flat_overlay, flat)
+            parts.append(flat[:drawn])
+        elif len(pixels):
             px = np.floor(pixels.x).astype(np.int64) - camera.x
             py = np.floor(pixels.y).astype(np.int64) - camera.y
             colour = pixels.colour | _OPAQUE

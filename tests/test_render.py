@@ -24,6 +24,8 @@ from pixel_terrain.systems.render import (AIM_COLOUR, BACKDROP_LAYERS, BACKDROP_
                                           NORMAL_LENGTH, NORMAL_SPACING, PLAYER_COLOUR, Camera, Renderer,
                                           backdrop_heights, draw_hud, hud_lines)
 
+from pixel_terrain.engine.compiled import available as compiled_available  # noqa: E402
+
 POISON = 0xFF13579B
 
 
@@ -435,3 +437,27 @@ def test_the_first_frame_shows_no_fps_and_the_hud_has_a_dark_backdrop():
         brightness = lambda p: ((p >> 16) & 255) + ((p >> 8) & 255) + (p & 255)  # noqa: E731
         corner = (slice(2, 5), slice(4, 7))   # inside the backdrop, left of and above the text
         assert (brightness(hud[corner]) < brightness(plain[corner]) * 0.6).all()
+
+
+@pytest.mark.skipif(not compiled_available(), reason="numba is not installed (the 'fast' extra)")
+def test_the_compiled_overlay_draws_what_numpy_draws():
+    """On the compiled path the moving pixels are drawn by one compiled pass
+    (engine.pixels.splat_scalar): the same frames as the numpy drawing, 1×1 and 2×2
+    debris, pixels off the view and overlapping ones included, frame after frame."""
+    frames = {}
+    for kernels in ("vector", "compiled"):
+        with Sandbox.generated(160, 120, seed=4, kernels=kernels, destruction_resolution=2) as sb:
+            sb.explode(80, 70, 12)
+            sb.spray(20, 10, 600, -200, 80, "sand", spread=0.8)
+            surface = pygame.Surface((100, 70))
+            camera = Camera(100, 70, 160, 120)
+            camera.follow(90, 60)
+            renderer = Renderer(sb, 100, 70)
+            shots = []
+            for _ in range(12):
+                sb.step()
+                renderer.draw(surface, sb, camera)
+                shots.append(packed_frame(surface).copy())
+            frames[kernels] = shots
+    for a, b in zip(frames["vector"], frames["compiled"], strict=True):
+        assert np.array_equal(a, b)
