@@ -24,8 +24,9 @@ Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
   per-cell override (``Terrain.cell_stickiness`` / ``cell_bounciness``), the hit
   cell's material's ``surface_stickiness`` / ``surface_bounciness``, the moving
   pixel's material's ``stickiness`` / ``bounciness`` (NaN / None = not set);
-* a pixel whose ray starts inside solid (terrain appeared under it) moves to the
-  nearest free cell and keeps its velocity;
+* a pixel whose ray starts inside solid (a waiting pixel, or terrain appeared under
+  it) moves to the nearest air cell reachable from its cell through air alone, else
+  waits at rest;
 * a pixel that ends a step left of, right of or below the world, or more than one
   world height above it, has escaped;
 * at the end of the respond phase no moving pixel is inside solid: any that a
@@ -43,7 +44,8 @@ import numpy as np
 
 from pixel_terrain.engine.carve import carve, carve_scalar
 from pixel_terrain.engine.compiled import compiled, twin
-from pixel_terrain.engine.deposit import WINDOW_OFFSETS, deposit, deposit_cells, nearest_free, nearest_free_cell
+from pixel_terrain.engine.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSETS, deposit, deposit_cells,
+                                          nearest_free, nearest_free_cell)
 from pixel_terrain.engine.normals import normal_scalar, normals
 from pixel_terrain.engine.pixels import compact_scalar
 from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, raycast_first_hit, unfilled_hits,
@@ -53,6 +55,10 @@ from pixel_terrain.engine.settle import settle_pass
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
+
+
+# A pixel whose ray starts inside solid has no known way out but through air.
+NO_FRESH = np.zeros(0, dtype=np.int64)
 
 
 def _twin(sb: Sandbox, fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -168,23 +174,21 @@ def stick_or_bounce(sb: Sandbox) -> None:
     pixels, contacts = sb.pixels, sb.contacts
     if len(pixels) == 0 or contacts is None:
         return
-    revision = sb.terrain.revision
-    if sb.kernels != "vector":
-        written = _respond_twin(sb, contacts)
-        sb.contacts = None
-        if len(written):
-            # Only a deposit can have buried a pixel (see below): look in its cells only.
-            _unbury_twin(sb, 0, written)
-        return
-    _respond_vector(sb, contacts)
+    if sb.kernels == "vector":
+        written: list[np.ndarray] = []
+        _respond_vector(sb, contacts, written)
+        fresh = np.concatenate(written) if written else NO_CELLS
+    else:
+        fresh = _respond_twin(sb, contacts)
     sb.contacts = None
-    if sb.terrain.revision != revision:
+    if len(fresh):
         # Only a deposit can have buried a pixel: every ray that ended in the air
         # ended in an air cell, and bounces land on the air cell before the hit.
-        unbury(sb)
+        # The deposited cells were air: a buried pixel may pass back through them.
+        unbury(sb, fresh=np.sort(fresh))
 
 
-def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
+def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -> None:
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     x, y = pixels.column("x"), pixels.column("y")
     vx, vy = pixels.column("vx"), pixels.column("vy")
@@ -237,15 +241,15 @@ def _respond_vector(sb: Sandbox, contacts: RayHits) -> None:
     gone = np.zeros(len(pixels), dtype=bool)
     inside = np.flatnonzero(started_inside)
     if len(inside):
-        cells = nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside])
-        gone[_move_to_cells(sb, inside, cells)] = True
+        _move_to_cells(sb, inside, *nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside],
+                                                 NO_FRESH))
     left_world = ~contacts.hit & escaped(sb, x, y)
     sb.ledger.escaped += int(pixels.mass[left_world].sum())
     gone |= left_world
     stickers = np.flatnonzero(sticks)
     if len(stickers):
         left = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
-                       pixels.mass[stickers], material[stickers], pixels.colour[stickers])
+                       pixels.mass[stickers], material[stickers], pixels.colour[stickers], written)
         gone[stickers[left == 0]] = True
         _keep_in_flight(sb, stickers[left > 0], left[left > 0])
     if gone.any():
@@ -320,7 +324,8 @@ def _respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
         terrain.height, materials.stickiness_column, materials.surface_stickiness_column,
         materials.bounciness_column, materials.surface_bounciness_column,
         _overrides(terrain.cell_stickiness), _overrides(terrain.cell_bounciness),
-        sb.bounce_enabled, sb.normal_radius, sb.normal_window, sb.gravity, WINDOW_OFFSETS, keep)
+        sb.bounce_enabled, sb.normal_radius, sb.normal_window, sb.gravity, WINDOW_OFFSETS, _WINDOW_INDEX,
+        NO_FRESH, keep)
     sb.ledger.escaped += int(escaped_mass)
     sb.ledger.destroyed += int(destroyed)
     terrain.record_written(written, 0, loose=True)
@@ -339,6 +344,7 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
                    surface_bounciness: np.ndarray, cell_stickiness: np.ndarray,
                    cell_bounciness: np.ndarray, bounce_enabled: bool, normal_radius: int,
                    normal_window: str, gravity: float, offsets: np.ndarray,
+                   window_index: np.ndarray, no_fresh: np.ndarray,
                    keep: np.ndarray) -> tuple[int, int, np.ndarray]:
     """Stick or bounce every pixel, one at a time (the rules in the module docstring).
 
@@ -358,14 +364,10 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
                 keep[i] = False
             continue
         if step[i] == 0:
-            # The ray started inside solid: out to the nearest free cell, same velocity.
-            cell = nearest_free_cell(terrain_material, width, height, hit_x[i], hit_y[i])
-            if cell < 0:
-                destroyed += mass[i]
-                keep[i] = False
-            else:
-                x[i] = prev_x[i] = cell % width + 0.5
-                y[i] = prev_y[i] = cell // width + 0.5
+            # The ray started inside solid: out through air alone, same velocity, or wait.
+            found, free_x, free_y = nearest_free_cell(terrain_material, width, height, hit_x[i],
+                                                      hit_y[i], no_fresh, True)
+            _move_to_cell_scalar(x, y, prev_x, prev_y, vx, vy, i, found, free_x, free_y)
             continue
         pvx = vx[i]
         pvy = vy[i]
@@ -414,7 +416,7 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
         stick_material[k] = material[i]
         stick_colour[k] = colour[i]
     left, written = deposit_cells(terrain_material, terrain_colour, width, height, cell_x, cell_y,
-                                  stick_mass, stick_material, stick_colour, offsets)
+                                  stick_mass, stick_material, stick_colour, offsets, window_index)
     for k in range(sticking):
         if left[k] > 0:
             # No room in the window: wait at rest where the step began (see _keep_in_flight).
@@ -428,98 +430,93 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
     return escaped_mass, destroyed, written
 
 
-def _move_to_cells(sb: Sandbox, rows: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    """Put pixels ``rows`` at the centres of flat ``cells`` (previous position too).
+def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.ndarray,
+                   cell_y: np.ndarray) -> None:
+    """Put pixels ``rows`` at the centres of their found cells (previous position too).
 
-    Returns the rows that could not be placed (``cells == -1``: the world is full);
-    their mass is counted as destroyed and the caller removes them.
+    A pixel whose search found no cell waits: it stays at its previous position at
+    rest (inside solid) and is searched for again next step; its mass stays in flight.
     """
-    pixels, width = sb.pixels, sb.terrain.width
-    placed = cells >= 0
-    rows_placed, cells_placed = rows[placed], cells[placed]
-    for name, value in (("x", cells_placed % width + 0.5), ("y", cells_placed // width + 0.5)):
-        pixels.column(name)[rows_placed] = value
-        pixels.column("prev_" + name)[rows_placed] = value
-    crushed = rows[~placed]
-    sb.ledger.destroyed += int(pixels.mass[crushed].sum())
-    return crushed
+    pixels = sb.pixels
+    placed, waiting = rows[found], rows[~found]
+    for name, value in (("x", cell_x[found] + 0.5), ("y", cell_y[found] + 0.5)):
+        pixels.column(name)[placed] = value
+        pixels.column("prev_" + name)[placed] = value
+    for name in ("x", "y"):
+        pixels.column(name)[waiting] = pixels.column("prev_" + name)[waiting]
+    pixels.column("vx")[waiting] = 0.0
+    pixels.column("vy")[waiting] = 0.0
 
 
-def unbury(sb: Sandbox, first: int = 0) -> None:
-    """Move every moving pixel from index ``first`` on that sits inside solid to the nearest free cell.
+def _move_to_cell_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
+                         vx: np.ndarray, vy: np.ndarray, i: int, found: bool, cell_x: int,
+                         cell_y: int) -> None:
+    """Twin of :func:`_move_to_cells` for pixel ``i``: to the centre of its found cell
+    (previous position too), else waiting at rest at its previous position."""
+    if not found:
+        x[i] = prev_x[i]
+        y[i] = prev_y[i]
+        vx[i] = 0.0
+        vy[i] = 0.0
+        return
+    x[i] = prev_x[i] = cell_x + 0.5
+    y[i] = prev_y[i] = cell_y + 0.5
 
+
+def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None:
+    """Move every moving pixel from index ``first`` on that sits inside solid to the nearest
+    free cell it can reach (``engine.deposit.nearest_free``), keeping its velocity.
+
+    ``fresh`` is the sorted int64 array of flat cells that just turned from air to solid
+    (a paint, a deposit): a buried pixel may pass through them but never through solid
+    that was there before.  ``None`` means no such history (a spawn inside solid, a
+    loaded terrain): the nearest free cell of the bounded search, walls or not.
     Facade calls that change terrain under pixels pass ``first=0``; calls that add pixels
     pass the first new one, since pixels mid-step may sit inside solid until the respond
-    phase resolves them."""
+    phase resolves them.  A pixel the bounded search cannot free (buried deep, or sealed
+    in a pocket a deposit filled) waits at rest where it is; each step its ray starts
+    inside solid and it leaves as soon as air is reachable from its cell through air
+    alone (``NO_FRESH``), so it never crosses solid to get out."""
     pixels, terrain = sb.pixels, sb.terrain
     if len(pixels) <= first:
         return
     if sb.kernels != "vector":
-        _unbury_twin(sb, first, _ANY_CELL)
+        _twin(sb, unbury_scalar)(pixels.column("x"), pixels.column("y"), pixels.column("prev_x"),
+                                 pixels.column("prev_y"), pixels.column("vx"), pixels.column("vy"),
+                                 first, terrain.material, terrain.width, terrain.height,
+                                 NO_CELLS if fresh is None else fresh, fresh is not None)
         return
     cx = np.floor(pixels.x[first:]).astype(np.int64)
     cy = np.floor(pixels.y[first:]).astype(np.int64)
     buried = np.flatnonzero(terrain.are_solid(cx, cy))
     if len(buried) == 0:
         return
-    crushed = _move_to_cells(sb, buried + first, nearest_free(terrain, cx[buried], cy[buried]))
-    if len(crushed):
-        keep = np.ones(len(pixels), dtype=bool)
-        keep[crushed] = False
-        pixels.keep(keep)
-
-
-_ANY_CELL = np.zeros(0, dtype=np.int64)
-
-
-def _unbury_twin(sb: Sandbox, first: int, written: np.ndarray) -> None:
-    pixels, terrain = sb.pixels, sb.terrain
-    keep = np.ones(len(pixels), dtype=bool)
-    destroyed = _twin(sb, unbury_scalar)(pixels.column("x"), pixels.column("y"),
-                                         pixels.column("prev_x"), pixels.column("prev_y"),
-                                         pixels.column("mass"), first, written, terrain.material,
-                                         terrain.width, terrain.height, keep)
-    sb.ledger.destroyed += int(destroyed)
-    if not keep.all():
-        pixels.keep(keep, _compact(sb))
+    rows = buried + first
+    # A waiting pixel stays where it is: its previous position is its position.
+    pixels.column("prev_x")[rows] = pixels.x[rows]
+    pixels.column("prev_y")[rows] = pixels.y[rows]
+    _move_to_cells(sb, rows, *nearest_free(terrain, cx[buried], cy[buried], fresh))
 
 
 @twin
 def unbury_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
-                  mass: np.ndarray, first: int, written: np.ndarray, terrain_material: np.ndarray,
-                  width: int, height: int, keep: np.ndarray) -> int:
-    """Move each pixel from ``first`` on whose cell is solid to the nearest free cell; a
-    pixel with nowhere to go (the world is full) is crushed: ``keep`` is cleared and its
-    mass returned (summed) as destroyed.  Moving a pixel changes no terrain, so each
-    pixel's test sees the terrain the first one saw.
-
-    ``written`` lists the only cells that can have become solid under a pixel (the
-    cells a deposit just wrote), or is empty when any cell may be: then a pixel whose
-    8×8 block holds none of them is passed over without reading the terrain.
-    """
-    blocks_wide = (width + 7) >> 3
-    screen = len(written) > 0
-    marked = np.zeros(blocks_wide * ((height + 7) >> 3) if screen else 0, dtype=np.bool_)
-    for k in range(len(written)):
-        marked[((written[k] // width) >> 3) * blocks_wide + ((written[k] % width) >> 3)] = True
-    destroyed = 0
+                  vx: np.ndarray, vy: np.ndarray, first: int, terrain_material: np.ndarray,
+                  width: int, height: int, fresh: np.ndarray, walls: bool) -> None:
+    """:func:`unbury` one pixel at a time: each pixel from ``first`` on whose cell is solid
+    searches with :func:`~engine.deposit.nearest_free_cell` (``walls=False`` is
+    ``fresh=None``) and moves there or waits at rest.  Moving a pixel changes no terrain,
+    so each pixel's test sees the terrain the first one saw."""
     for i in range(first, len(x)):
         cell_x = int(math.floor(x[i]))
         cell_y = int(math.floor(y[i]))
-        if not (0 <= cell_x < width and 0 <= cell_y < height):
+        if not (0 <= cell_x < width and 0 <= cell_y < height) \
+                or terrain_material[cell_x + cell_y * width] == 0:
             continue
-        if screen and not marked[(cell_y >> 3) * blocks_wide + (cell_x >> 3)]:
-            continue
-        if terrain_material[cell_x + cell_y * width] == 0:
-            continue
-        cell = nearest_free_cell(terrain_material, width, height, cell_x, cell_y)
-        if cell < 0:
-            destroyed += mass[i]
-            keep[i] = False
-        else:
-            x[i] = prev_x[i] = cell % width + 0.5
-            y[i] = prev_y[i] = cell // width + 0.5
-    return destroyed
+        prev_x[i] = x[i]
+        prev_y[i] = y[i]
+        found, free_x, free_y = nearest_free_cell(terrain_material, width, height, cell_x, cell_y,
+                                                  fresh, walls)
+        _move_to_cell_scalar(x, y, prev_x, prev_y, vx, vy, i, found, free_x, free_y)
 
 
 # -------------------------------------------------------------------- explode
@@ -540,7 +537,11 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
         debris = carve_scalar(sb.terrain, sb.materials.strength_column, x, y, radius,
                               sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta",
                               kernel_of=lambda fn: _twin(sb, fn))
+    first = len(sb.pixels)
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
+    if first:
+        # A pixel waiting inside solid that the blast opened up leaves at once.
+        unbury(sb, 0, NO_FRESH)
     return len(debris)
 
 
@@ -566,11 +567,7 @@ def settle(sb: Sandbox) -> None:
     terrain.write(np.concatenate((sources, targets)), np.concatenate((np.zeros_like(ids), ids)),
                   np.concatenate((np.zeros_like(colours), colours)),
                   loose=np.concatenate((none, ~none)))
-    # A pixel in flight may sit in a cell that just filled (only the targets filled).
-    if sb.kernels == "vector":
-        unbury(sb)
-    else:
-        _unbury_twin(sb, 0, targets)
+    unbury(sb)  # a pixel in flight may sit in a cell that just filled
 
 
 PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate, settle)
