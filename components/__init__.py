@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from pixel_terrain.engine.ecs import ENTITY_REF
+
 
 @dataclass(slots=True)
 class Position:
@@ -77,11 +79,17 @@ class Player:
 
 @dataclass(slots=True)
 class Bullet:
-    """Flies like a moving pixel and explodes on contact."""
+    """A projectile: flies like a moving pixel (``gravity_scale`` of gravity) and, when it
+    bursts, blasts a disc of ``radius`` px with debris at ``debris_speed`` (0 = no blast).
+
+    What happens on a hit is data on further components (the *bullet traits*):
+    :class:`Penetrating`, :class:`Bouncing`, :class:`Fuse`, :class:`Splitting`.  A bullet
+    with none of them bursts in the first solid cell it meets.
+    """
 
     radius: float = 60.0          # explosion radius, px
     debris_speed: float = 800.0
-    owner: int = 0                # entity that fired it
+    owner: int = field(default=0, metadata=ENTITY_REF)  # entity that fired it
     gravity_scale: float = 1.0
 
 
@@ -90,7 +98,7 @@ class HeldBy:
     """A weapon entity is carried by ``holder``: it fires from the holder's position
     toward the holder's aim, when the holder's intent says so."""
 
-    holder: int
+    holder: int = field(metadata=ENTITY_REF)
 
 
 @dataclass(slots=True)
@@ -98,7 +106,8 @@ class Weapon:
     """Fires bullets toward the aim point, at its rate, from an optional magazine.
 
     Components on the weapon entity whose class sets ``bullet_trait = True`` (such as
-    :class:`Penetrating` or :class:`Bouncing`) are copied onto every bullet it fires.
+    :class:`Penetrating` or :class:`Bouncing`) are copied onto every bullet it fires:
+    a weapon's behaviour on hit is data on the weapon entity.
     """
 
     fire_interval: float = 0.150   # s between shots
@@ -122,16 +131,20 @@ class Weapon:
 class Arsenal:
     """The weapons (entities) a player carries and which one is in hand."""
 
-    weapons: list[int] = field(default_factory=list)
+    weapons: list[int] = field(default_factory=list, metadata=ENTITY_REF)
     active: int = 0
 
     def active_weapon(self) -> int | None:
         return self.weapons[self.active % len(self.weapons)] if self.weapons else None
 
 
+EVERY_MATERIAL = "*"  # in Bouncing.off: bounce off whatever is hit
+
+
 @dataclass(slots=True)
 class Penetrating:
-    """Bullet trait: passes through ``depth`` solid pixels, then explodes in the next one."""
+    """Bullet trait: passes through ``depth`` solid pixels (counted along its path, across
+    steps), then the next solid pixel is a hit like any other."""
 
     bullet_trait = True
     depth: int = 40
@@ -139,13 +152,36 @@ class Penetrating:
 
 @dataclass(slots=True)
 class Bouncing:
-    """Bullet trait: bounces off ``off_material`` about the surface normal (up to
-    ``bounces`` times, keeping ``restitution`` of its speed); explodes on anything else."""
+    """Bullet trait: a hit on a material named in ``off`` (``"*"``: every material)
+    reflects the bullet about the surface normal, keeping ``restitution`` of its speed,
+    up to ``bounces`` times (None: no limit); any other hit bursts."""
 
     bullet_trait = True
-    bounces: int = 5
-    off_material: str = "metal"
+    bounces: int | None = 5
+    off: tuple[str, ...] = ("metal",)
     restitution: float = 1.0
+
+
+@dataclass(slots=True)
+class Fuse:
+    """Bullet trait: bursts where it is once ``seconds`` of flight have passed (a hit that
+    is not a bounce still bursts it sooner)."""
+
+    bullet_trait = True
+    seconds: float = 2.0
+
+
+@dataclass(slots=True)
+class Splitting:
+    """Bullet trait: when it bursts it also throws ``parts`` bomblets in a fan of ``fan``
+    rad around straight up at ``speed`` px/s, each a plain bullet of blast ``radius``
+    that bursts on contact."""
+
+    bullet_trait = True
+    parts: int = 6
+    speed: float = 500.0
+    radius: float = 10.0
+    fan: float = 2.0
 
 
 @dataclass(slots=True)
@@ -161,5 +197,5 @@ class Sprayer:
     materials: tuple[str, ...] = field(default=("sand", "dirt", "rock", "metal", "sand"))
 
 
-__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "HeldBy", "Intent", "Penetrating", "IntentSource", "Player", "Position",
-           "PreviousPosition", "Sprayer", "Velocity", "Weapon"]
+__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "EVERY_MATERIAL", "Fuse", "HeldBy", "Intent", "IntentSource",
+           "Penetrating", "Player", "Position", "PreviousPosition", "Splitting", "Sprayer", "Velocity", "Weapon"]

@@ -34,9 +34,15 @@ def pour(sb: Sandbox, x: float, count: int, material: str, per_step: int = 10, y
 
 
 def settle_down(sb: Sandbox, limit: int = 5000) -> int:
-    """Step until nothing moves or waits to settle; returns the steps taken."""
+    """Step until nothing moves or waits to settle; returns the steps taken.
+
+    Pixels *waiting* at rest inside solid (sealed in by a deposit: the walls rule lets
+    them out only through air) count as settled."""
     for step in range(limit):
-        if len(sb.pixels) == 0 and not sb.terrain.settle_dirty:
+        pixels = sb.pixels
+        waiting = len(pixels) > 0 and not np.asarray(pixels.vx).any() and not np.asarray(pixels.vy).any() \
+            and sb.terrain.are_solid(np.floor(pixels.x).astype(np.int64), np.floor(pixels.y).astype(np.int64)).all()
+        if (len(pixels) == 0 or waiting) and not sb.terrain.settle_dirty:
             return step
         sb.step()
     raise AssertionError("still settling after the limit")
@@ -205,11 +211,11 @@ def test_settle_twins_agree_bit_for_bit(world, repose):
     """The vectorised pass and the plain-loop pass choose the same moves in the same order,
     for any terrain, loose marks, dirty chunks, repose angles and step parity."""
     material, loose, width, height, chunks, chunks_wide, step = world
-    table = MaterialTable()
+    base = {m.id: m for m in MaterialTable()}
     for ident, angle in zip((DIRT, SAND, 7), repose):
-        old = table[ident] if ident in table else None
-        table.register(Material(ident, old.name if old else "probe", old.palette if old else (1,),
-                                repose=angle))
+        old = base.get(ident)
+        base[ident] = Material(ident, old.name if old else "probe", old.palette if old else (1,), repose=angle)
+    table = MaterialTable(base.values())
     scratch = np.zeros(width * height, dtype=np.uint8)
     vs, vt = settle_moves(material, loose, width, height, chunks, chunks_wide,
                           table.repose_drop_column, table.repose_reach_column, step)
@@ -263,3 +269,20 @@ def test_bad_repose_is_refused():
     assert Material(9, "ok", (1,), repose=63.5).repose_steps == (2, 1)
     with pytest.raises(ValueError, match="settle"):
         Sandbox(8, 8, settle="yes")
+
+
+def test_big_writes_mark_a_superset_of_the_chunks_small_writes_mark(monkeypatch):
+    """Above _SETTLE_GRID_WRITE cells a write marks chunks on a chunk grid (no copies of
+    its cells): never fewer chunks than the exact per-cell marking."""
+    import pixel_terrain.engine.terrain as terrain_module
+    from pixel_terrain.engine.terrain import Terrain
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        w, h = int(rng.integers(1, 300)), int(rng.integers(1, 300))
+        flat = rng.choice(w * h, int(rng.integers(1, w * h + 1)), replace=False)
+        exact, grid = Terrain(w, h), Terrain(w, h)
+        exact.mark_settle(flat % w, flat // w)
+        monkeypatch.setattr(terrain_module, "_SETTLE_GRID_WRITE", 0)
+        grid.mark_settle(flat % w, flat // w)
+        monkeypatch.setattr(terrain_module, "_SETTLE_GRID_WRITE", 1 << 16)
+        assert exact.settle_dirty <= grid.settle_dirty

@@ -244,7 +244,8 @@ def _pour_into_a_well(width: int) -> tuple[int, int, int, str]:
     """Pour 5 sand pixels a step into an 8-px rock well until it is full and the pour
     buries itself; the rest of the world (``width`` wide) is rock."""
     from pixel_terrain.engine import deposit as module
-    with Sandbox(width, 40, seed=5) as sb:
+    # The work counters count the numpy twins' work.
+    with Sandbox(width, 40, seed=5, kernels="vector") as sb:
         sb.paint_rect(0, 0, width, 40, "rock")
         sb.paint_rect(2, 0, 8, 39, "air")
         raycast.WORK.reset()
