@@ -14,14 +14,16 @@ up to ``m`` static pixels into free cells near its target, by this rule (both tw
 * Rounds ``t = 0, 1, ...``: every pixel that still carries mass tries its target plus
   offset ``t``.  A cell is taken if it is inside the world and air; when several
   pixels try one cell the lowest pixel index takes it.  One unit of mass per taken cell.
-* Deposited cells are written *loose* (``Terrain.loose``): they may settle later.
 * Mass that finds no cell in the window is *returned*: the caller keeps it in flight
   (a pile-up settles over the next steps, as sand does) instead of searching far away.
 
 :func:`nearest_free` finds, for buried moving pixels, the nearest air cell reachable
 from where they are without crossing solid that was there before (see its twin's
 docstring): a bounded local search in tiers, never a scan of the world.
-:func:`deposit_scalar` and :func:`nearest_free_scalar` are the plain-loop twins.
+:func:`deposit_cells`, :func:`reachable_window_cells` and :func:`nearest_free_cell` are
+the plain-loop twins, over arrays so that the compiled path runs them too;
+:func:`deposit_scalar`, :func:`reachable_window_scalar` and :func:`nearest_free_scalar`
+call them on a :class:`Terrain`.
 """
 
 from __future__ import annotations
@@ -61,10 +63,15 @@ def reachable_window_scalar(terrain: Terrain, x: int, y: int, out: np.ndarray) -
 
     Cells outside the world are air (the sky over a wall is a way over it), as in the
     raycast; only cells inside the world can later be taken.  The centre counts only if
-    it is air.  A plain flood with a fixed-size stack (numba-compatible).
+    it is air.  (:func:`reachable_window_cells` on the terrain's arrays.)
     """
-    width, height = terrain.width, terrain.height
-    material = terrain.material
+    reachable_window_cells(terrain.material, terrain.width, terrain.height, int(x), int(y), out)
+
+
+def reachable_window_cells(material: np.ndarray, width: int, height: int, x: int, y: int,
+                           out: np.ndarray) -> None:
+    """:func:`reachable_window_scalar` on the flat material array: a plain flood with a
+    fixed-size stack (the twin the compiled path runs)."""
     for i in range(_SIDE * _SIDE):
         out[i] = False
     if 0 <= x < width and 0 <= y < height and material[x + y * width] != 0:
@@ -80,7 +87,8 @@ def reachable_window_scalar(terrain: Terrain, x: int, y: int, out: np.ndarray) -
         wy = here // _SIDE
         wx = here - wy * _SIDE
         for direction in range(4):
-            nx, ny = wx, wy
+            nx = wx
+            ny = wy
             if direction == 0:
                 nx = wx + 1
             elif direction == 1:
@@ -130,84 +138,138 @@ def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mas
 
     ``written``, if given, receives the arrays of cells written (for :func:`nearest_free`).
     """
-    width, height = terrain.width, terrain.height
-    remaining = [int(m) for m in mass]
-    # Reachability is decided on the terrain as the call finds it, before any write.
-    reach = np.zeros((len(remaining), _SIDE * _SIDE), dtype=bool)
-    for i in range(len(remaining)):
-        if remaining[i]:
-            reachable_window_scalar(terrain, int(cell_x[i]), int(cell_y[i]), reach[i])
-    for (offset_x, offset_y), window in zip(WINDOW_OFFSETS.tolist(), _WINDOW_INDEX.tolist()):
-        if not any(remaining):
+    remaining, cells = deposit_cells(terrain.material, terrain.colour, terrain.width, terrain.height,
+                                     np.asarray(cell_x, dtype=np.int64), np.asarray(cell_y, dtype=np.int64),
+                                     np.asarray(mass, dtype=np.int64), np.asarray(material, dtype=np.uint8),
+                                     np.asarray(colour, dtype=np.uint32), WINDOW_OFFSETS, _WINDOW_INDEX)
+    terrain.record_written(cells, 0, loose=True)
+    if written is not None and len(cells):
+        written.append(cells)
+    return remaining
+
+
+def deposit_cells(terrain_material: np.ndarray, terrain_colour: np.ndarray, width: int, height: int,
+                  cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray, material: np.ndarray,
+                  colour: np.ndarray, offsets: np.ndarray, window_index: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The deposit rule one pixel and one cell at a time, writing the terrain arrays in place.
+
+    Returns ``(remaining, cells)``: the mass left per pixel and the flat cells written
+    (all were air; the caller tells the terrain with :meth:`Terrain.record_written`).
+    Reachability is decided on the terrain as the call finds it, before any write.  A
+    cell written in a round is no longer air, so a later (higher-index) pixel of the
+    same round cannot take it: the lowest index wins, as the rule says.
+    """
+    count = len(cell_x)
+    remaining = np.empty(count, dtype=np.int64)
+    reach = np.zeros((count, _SIDE * _SIDE), dtype=np.bool_)
+    left = 0
+    for i in range(count):
+        remaining[i] = mass[i]
+        left += mass[i]
+        if mass[i] > 0:
+            reachable_window_cells(terrain_material, width, height, cell_x[i], cell_y[i], reach[i])
+    cells = np.empty(left, dtype=np.int64)
+    written = 0
+    for k in range(len(offsets)):
+        if left == 0:
             break
-        claimed: dict[int, int] = {}  # cell -> pixel, written once per round
-        for i in range(len(remaining)):
+        offset_x = offsets[k, 0]
+        offset_y = offsets[k, 1]
+        window = window_index[k]
+        for i in range(count):
             if remaining[i] == 0 or not reach[i, window]:
                 continue
-            x = int(cell_x[i]) + offset_x
-            y = int(cell_y[i]) + offset_y
-            cell = x + y * width
-            if 0 <= x < width and 0 <= y < height and terrain.material[cell] == 0 \
-                    and cell not in claimed:
-                claimed[cell] = i
+            x = cell_x[i] + offset_x
+            y = cell_y[i] + offset_y
+            if 0 <= x < width and 0 <= y < height and terrain_material[x + y * width] == 0:
+                cell = x + y * width
+                terrain_material[cell] = material[i]
+                terrain_colour[cell] = colour[i]
+                cells[written] = cell
+                written += 1
                 remaining[i] -= 1
-        if claimed:
-            cells = np.array(list(claimed), dtype=np.int64)
-            owners = list(claimed.values())
-            terrain.write(cells, np.asarray(material)[owners], np.asarray(colour)[owners], loose=True)
-            if written is not None:
-                written.append(cells)
-    return np.array(remaining, dtype=np.int64)
+                left -= 1
+    return remaining, cells[:written]
 
 
 def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
             material: np.ndarray, colour: np.ndarray,
             written: list[np.ndarray] | None = None) -> np.ndarray:
     """Vectorised :func:`deposit_scalar`; returns the mass left over per pixel."""
-    width, height = terrain.width, terrain.height
     cell_x = np.asarray(cell_x, dtype=np.int64)
     cell_y = np.asarray(cell_y, dtype=np.int64)
     remaining = np.asarray(mass, dtype=np.int64).copy()
     material = np.asarray(material, dtype=np.uint8)
     colour = np.asarray(colour, dtype=np.uint32)
     active = np.flatnonzero(remaining > 0)
-    reach = np.zeros((len(remaining), _SIDE * _SIDE), dtype=bool)
+    taken_cells: list[np.ndarray] = []
     if len(active):
-        # A pixel with no reachable free cell in the world takes part in no round: a
-        # pile-up waiting on a full pile costs one look at its window, not 49 rounds
-        # (and no flood when its window holds no free cell at all).
+        # A pixel whose window holds no free cell takes part in no round and needs no
+        # flood: a pile-up waiting on a full pile costs one look at its window.
         span = np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1)
         dy, dx = np.meshgrid(span, span, indexing="ij")
         x = cell_x[active, None] + dx.reshape(1, -1)
         y = cell_y[active, None] + dy.reshape(1, -1)
+        width, height = terrain.width, terrain.height
         inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
         room = inside & (terrain.material[np.where(inside, x + y * width, 0)] == 0)
         active = active[room.any(axis=1)]
-        room = room[room.any(axis=1)]
-        if len(active):
-            reach[active] = reachable_windows(terrain, cell_x[active], cell_y[active])
-            active = active[(room & reach[active]).any(axis=1)]
-    for (offset_x, offset_y), window in zip(WINDOW_OFFSETS, _WINDOW_INDEX):
-        if len(active) == 0:
-            break
-        x = cell_x[active] + offset_x
-        y = cell_y[active] + offset_y
-        inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-        cells = np.where(inside, x + y * width, 0)
-        free = inside & (terrain.material[cells] == 0) & reach[active, window]
-        claimants = active[free]
-        if len(claimants):
-            wanted = cells[free]
-            # Claimants are in ascending pixel order, so the first occurrence of a
-            # cell is its lowest-index claimant: the winner of a contested cell.
-            taken, first = np.unique(wanted, return_index=True)
-            winners = claimants[first]
-            terrain.write(taken, material[winners], colour[winners], loose=True)
-            if written is not None:
-                written.append(taken)
-            remaining[winners] -= 1
-        active = active[remaining[active] > 0]
+    if len(active):
+        _deposit_rounds(terrain, cell_x, cell_y, remaining, material, colour, active, taken_cells)
+    if taken_cells:
+        cells = np.concatenate(taken_cells)
+        # Cells were written in place, round by round (each round sees the earlier ones
+        # taken); the terrain's books are brought up to date once, here.
+        terrain.record_written(cells, 0, loose=True)
+        if written is not None:
+            written.append(cells)
     return remaining
+
+
+def _deposit_rounds(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, remaining: np.ndarray,
+                    material: np.ndarray, colour: np.ndarray, active: np.ndarray,
+                    taken_cells: list[np.ndarray]) -> None:
+    """The rounds with every candidate cell looked up once, up front.
+
+    A pixel's candidates are the cells reachable through air in its window
+    (:func:`reachable_windows`, on the terrain before any write).  Cells only fill
+    during a deposit, so a candidate that is not free before the first round is never
+    free in a later one: a pixel takes part in round ``t`` only if its candidate ``t``
+    was free and reachable at the start, and leaves the rounds as soon as none of its
+    remaining candidates was (a pile-up waiting on a full pile costs one window, not
+    49 rounds).  Same claims, in the same order, as the rule.
+    """
+    width, height = terrain.width, terrain.height
+    reach = reachable_windows(terrain, cell_x[active], cell_y[active])[:, _WINDOW_INDEX]
+    x = cell_x[active, None] + WINDOW_OFFSETS[None, :, 0]
+    y = cell_y[active, None] + WINDOW_OFFSETS[None, :, 1]
+    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+    grid = np.where(inside, x + y * width, 0)
+    open_at_start = inside & (terrain.material[grid] == 0) & reach
+    # later[r, t]: some candidate t' >= t of row r was open at the start.
+    later = np.logical_or.accumulate(open_at_start[:, ::-1], axis=1)[:, ::-1]
+    rows = np.arange(len(active))
+    for t in range(len(WINDOW_OFFSETS)):
+        rows = rows[later[rows, t]]
+        if len(rows) == 0:
+            break
+        tries = rows[open_at_start[rows, t]]
+        if len(tries) == 0:
+            continue
+        cells = grid[tries, t]
+        free = terrain.material[cells] == 0
+        if free.any():
+            claimants = active[tries[free]]
+            # Claimants are in ascending pixel order, so the first occurrence of a cell
+            # is its lowest-index claimant: the winner of a contested cell.
+            taken, first = np.unique(cells[free], return_index=True)
+            winners = claimants[first]
+            terrain.material[taken] = material[winners]
+            terrain.colour[taken] = colour[winners]
+            taken_cells.append(taken)
+            remaining[winners] -= 1
+            rows = rows[remaining[active[rows]] > 0]
 
 
 def _ordered_square(radius: int) -> np.ndarray:
@@ -233,6 +295,13 @@ UNBURY_RADII = (3, 8, 32)
 _UNBURY_ORDER = tuple(_ordered_square(r) for r in UNBURY_RADII)
 
 
+_UNBURY_RADII_ARRAY = np.array(UNBURY_RADII, dtype=np.int64)
+# The tiers' square orders end to end (a flat array the compiled twin can read).
+_UNBURY_ORDER_FLAT = np.concatenate(_UNBURY_ORDER).astype(np.int64)
+_UNBURY_ORDER_START = np.cumsum([0] + [len(order) for order in _UNBURY_ORDER]).astype(np.int64)
+NO_CELLS = np.zeros(0, dtype=np.int64)
+
+
 def _is_fresh_scalar(fresh: np.ndarray, cell: int) -> bool:
     """Binary search of a sorted int64 array (a plain loop)."""
     lo, hi = 0, len(fresh)
@@ -245,11 +314,12 @@ def _is_fresh_scalar(fresh: np.ndarray, cell: int) -> bool:
     return lo < len(fresh) and fresh[lo] == cell
 
 
-def _can_step_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray) -> bool:
-    """Whether any 4-neighbour of ``(x, y)`` is in the search region and air or fresh."""
-    width, height = terrain.width, terrain.height
+def _can_step_scalar(material: np.ndarray, loose: np.ndarray, width: int, height: int, x: int, y: int,
+                     fresh: np.ndarray) -> bool:
+    """Whether any 4-neighbour of ``(x, y)`` is in the search region and air, loose or fresh."""
     for direction in range(4):
-        cx, cy = x, y
+        cx = x
+        cy = y
         if direction == 0:
             cx = x + 1
         elif direction == 1:
@@ -260,7 +330,7 @@ def _can_step_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray) -> boo
             cy = y - 1
         if cx < 0 or cx >= width or cy < -height or cy >= height:
             continue
-        if cy < 0 or terrain.material[cx + cy * width] == 0 or terrain.loose[cx + cy * width] != 0 \
+        if cy < 0 or material[cx + cy * width] == 0 or loose[cx + cy * width] != 0 \
                 or _is_fresh_scalar(fresh, cx + cy * width):
             return True
     return False
@@ -287,18 +357,26 @@ def nearest_free_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray | No
       square's air cell nearest by (distance², lower, left), walls or not.
 
     ``found`` is False when no tier holds a target: the caller keeps the pixel waiting.
+    (:func:`nearest_free_cell` on the terrain's arrays.)
     """
-    width, height = terrain.width, terrain.height
-    material, loose = terrain.material, terrain.loose
-    if fresh is not None and not _can_step_scalar(terrain, x, y, fresh):
+    found, cell_x, cell_y = nearest_free_cell(terrain.material, terrain.loose, terrain.width,
+                                              terrain.height, int(x), int(y),
+                                              NO_CELLS if fresh is None else fresh, fresh is not None)
+    return bool(found), int(cell_x), int(cell_y)
+
+
+def nearest_free_cell(material: np.ndarray, loose: np.ndarray, width: int, height: int, x: int, y: int,
+                      fresh: np.ndarray, walls: bool) -> tuple[bool, int, int]:
+    """:func:`nearest_free_scalar` on the flat material array (the twin the compiled path
+    runs); ``walls=False`` is ``fresh=None`` (``fresh`` is then ignored)."""
+    if walls and not _can_step_scalar(material, loose, width, height, x, y, fresh):
         return False, x, y  # walled in on all four sides: no tier can reach anything
-    for tier in range(len(UNBURY_RADII)):
-        radius = UNBURY_RADII[tier]
+    for tier in range(len(_UNBURY_RADII_ARRAY)):
+        radius = _UNBURY_RADII_ARRAY[tier]
         side = 2 * radius + 1
-        if fresh is None:
-            order = _UNBURY_ORDER[tier]
-            for j in range(len(order)):
-                index = order[j]
+        if not walls:
+            for j in range(_UNBURY_ORDER_START[tier], _UNBURY_ORDER_START[tier + 1]):
+                index = _UNBURY_ORDER_FLAT[j]
                 wy = index // side
                 cx = x + index - wy * side - radius
                 cy = y + wy - radius
@@ -327,7 +405,8 @@ def nearest_free_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray | No
                 wy = here // side
                 wx = here - wy * side
                 for direction in range(4):
-                    nx, ny = wx, wy
+                    nx = wx
+                    ny = wy
                     if direction == 0:
                         nx = wx + 1
                     elif direction == 1:
@@ -356,7 +435,9 @@ def nearest_free_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray | No
                         if not found or d2 < best_d2 or (d2 == best_d2 and (
                                 -dy < -best_dy or (dy == best_dy and dx < best_dx))):
                             found = True
-                            best_d2, best_dy, best_dx = d2, dy, dx
+                            best_d2 = d2
+                            best_dy = dy
+                            best_dx = dx
             if found:
                 return True, x + best_dx, y + best_dy
     return False, x, y

@@ -55,10 +55,10 @@ _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": 
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
             "max_steps_per_advance", "debris", "integrator", "settle", "normal_window", "traversal")
-#: Saves written before exact gravity, settling and the round normal window lack those
-#: options; they ran with the seed's rules, so they continue with them.
-_SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square",
-               "traversal": "bresenham"}
+#: Saves written before exact gravity, settling, the round normal window and the
+#: corner-safe walk lack those options; they ran with the seed's rules, so they
+#: continue with them.
+_SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square", "traversal": "bresenham"}
 #: The largest entity id a save may hold (the loader creates every id up to it).
 MAX_ENTITY_ID = 1 << 22
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
@@ -96,8 +96,8 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                     "gravity": sb.gravity, "dt": sb.clock.dt, "destruction_resolution": sb.destruction_resolution,
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels,
                     "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris,
-                    "integrator": sb.integrator, "settle": sb.settle_enabled,
-                    "normal_window": sb.normal_window, "traversal": sb.traversal},
+                    "traversal": sb.traversal, "integrator": sb.integrator,
+                    "settle": sb.settle_enabled, "normal_window": sb.normal_window},
         "plugins": plugins,
         "materials": [dataclasses.asdict(m) for m in sb.materials],
         "ledger": [sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped],
@@ -180,6 +180,7 @@ def _float(value: Any, name: str) -> float:
 
 def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     options = header.get("options")
+    # Older saves lack some of the later rules' options (each defaults to the seed's).
     _expect(isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) <= set(options) <= set(_OPTIONS),
             f"options must hold exactly {list(_OPTIONS)}")
     for name, value in _SEED_RULES.items():
@@ -229,6 +230,9 @@ def load_decoded(header: dict[str, Any], arrays: dict[str, np.ndarray], sandbox_
     try:
         _check_arrays(header, arrays)
         options = dict(header["options"])
+        if options.get("kernels") == "compiled":
+            # The paths agree bit for bit: a save made with numba loads without it.
+            options["kernels"] = "auto"
         listed = header.get("plugins")
         _expect(isinstance(listed, list), "plugins must be a list of [name, config]")
         chosen = []

@@ -38,15 +38,19 @@ Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
 from pixel_terrain.engine.carve import carve, carve_scalar
-from pixel_terrain.engine.deposit import deposit, deposit_scalar, nearest_free, nearest_free_scalar
+from pixel_terrain.engine.compiled import compiled, twin
+from pixel_terrain.engine.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSETS, deposit, deposit_cells,
+                                          nearest_free, nearest_free_cell)
 from pixel_terrain.engine.normals import normal_scalar, normals
-from pixel_terrain.engine.raycast import RayHits, raycast_first_hit, raycast_first_hit_scalar
 from pixel_terrain.engine.events import EXPLOSION
+from pixel_terrain.engine.pixels import compact_scalar
+from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, raycast_first_hit, unfilled_hits,
+                                          raycast_pixels_scalar)
 from pixel_terrain.engine.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.settle import settle_pass
 
@@ -58,7 +62,45 @@ if TYPE_CHECKING:
 NO_FRESH = np.zeros(0, dtype=np.int64)
 
 
+def _twin(sb: Sandbox, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """The body ``sb.kernels`` asks for of the twin ``fn``: itself (``"scalar"``), or
+    the same function compiled with numba (``"compiled"``, see ``engine.compiled``)."""
+    return fn if sb.kernels == "scalar" else compiled(fn)
+
+
+_NO_OVERRIDES = np.zeros(0, dtype=np.float32)
+
+
+def _compact(sb: Sandbox) -> Callable[..., int] | None:
+    """How the pixel store compacts: the compiled one-pass loop on the compiled path."""
+    return compiled(compact_scalar) if sb.kernels == "compiled" else None
+
+
+def _overrides(array: np.ndarray | None) -> np.ndarray:
+    """A per-cell override array for the twins: empty when the world has none."""
+    return _NO_OVERRIDES if array is None else array
+
+
 # ------------------------------------------------------------------ integrate
+@twin
+def integrate_scalar(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray,
+                     prev_x: np.ndarray, prev_y: np.ndarray, gravity: float, dt: float,
+                     exact: bool, fall: float) -> None:
+    """One step under gravity, one pixel at a time (in place): exact for constant gravity
+    (``fall = g*dt²/2``) or the seed's semi-implicit Euler (see :func:`integrate`)."""
+    for i in range(len(x)):
+        prev_x[i] = x[i]
+        prev_y[i] = y[i]
+        if exact:
+            x[i] = x[i] + vx[i] * dt
+            y[i] = y[i] + (vy[i] * dt + fall)
+            vy[i] = vy[i] + gravity * dt
+        else:
+            vy[i] = vy[i] + gravity * dt
+            x[i] = x[i] + vx[i] * dt
+            y[i] = y[i] + vy[i] * dt
+
+
 @system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",), in_sets=(MOVEMENT,))
 def integrate(sb: Sandbox) -> None:
     """Move every moving pixel one step under gravity (``sb.integrator``).
@@ -90,17 +132,8 @@ def integrate(sb: Sandbox) -> None:
         return
     x, y = pixels.column("x"), pixels.column("y")
     vx, vy = pixels.column("vx"), pixels.column("vy")
-    pixels.column("prev_x")[:] = x
-    pixels.column("prev_y")[:] = y
-    for i in range(len(pixels)):
-        if exact:
-            x[i] = float(x[i]) + float(vx[i]) * dt
-            y[i] = float(y[i]) + (float(vy[i]) * dt + fall)
-            vy[i] = float(vy[i]) + gravity * dt
-        else:
-            vy[i] = float(vy[i]) + gravity * dt
-            x[i] = float(x[i]) + float(vx[i]) * dt
-            y[i] = float(y[i]) + float(vy[i]) * dt
+    _twin(sb, integrate_scalar)(x, y, vx, vy, pixels.column("prev_x"), pixels.column("prev_y"),
+                                gravity, dt, exact, fall)
 
 
 # -------------------------------------------------------------------- collide
@@ -111,25 +144,22 @@ def raycast_collide(sb: Sandbox) -> None:
     if len(pixels) == 0:
         sb.contacts = None
         return
-    x0 = np.floor(pixels.prev_x).astype(np.int64)
-    y0 = np.floor(pixels.prev_y).astype(np.int64)
-    x1 = np.floor(pixels.x).astype(np.int64)
-    y1 = np.floor(pixels.y).astype(np.int64)
     corner_safe = sb.traversal == "corner-safe"
     if sb.kernels == "vector":
+        x0 = np.floor(pixels.prev_x).astype(np.int64)
+        y0 = np.floor(pixels.prev_y).astype(np.int64)
+        x1 = np.floor(pixels.x).astype(np.int64)
+        y1 = np.floor(pixels.y).astype(np.int64)
         sb.contacts = raycast_first_hit(terrain.material, terrain.width, terrain.height,
                                         x0, y0, x1, y1, occupancy=terrain, corner_safe=corner_safe)
         return
-    count = len(pixels)
-    hits = RayHits(hit=np.zeros(count, dtype=bool), step=np.full(count, -1, dtype=np.int64),
-                   hit_x=np.full(count, -1, dtype=np.int64), hit_y=np.full(count, -1, dtype=np.int64),
-                   prev_x=np.full(count, -1, dtype=np.int64), prev_y=np.full(count, -1, dtype=np.int64))
-    for i in range(count):
-        found = raycast_first_hit_scalar(terrain.material, terrain.width, terrain.height,
-                                         int(x0[i]), int(y0[i]), int(x1[i]), int(y1[i]), corner_safe)
-        if found is not None:
-            hits.hit[i] = True
-            hits.step[i], hits.hit_x[i], hits.hit_y[i], hits.prev_x[i], hits.prev_y[i] = found
+    hits = unfilled_hits(len(pixels))
+    _twin(sb, raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height,
+                                     pixels.column("prev_x"), pixels.column("prev_y"),
+                                     pixels.column("x"), pixels.column("y"), corner_safe,
+                                     # The reference walks every ray; compiled skips as vector does.
+                                     NO_BROAD_PHASE if sb.kernels == "scalar" else terrain.occupancy_table(),
+                                     hits.hit, hits.step, hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
     sb.contacts = hits
 
 
@@ -148,17 +178,18 @@ def stick_or_bounce(sb: Sandbox) -> None:
     pixels, contacts = sb.pixels, sb.contacts
     if len(pixels) == 0 or contacts is None:
         return
-    written: list[np.ndarray] = []
     if sb.kernels == "vector":
+        written: list[np.ndarray] = []
         _respond_vector(sb, contacts, written)
+        fresh = np.concatenate(written) if written else NO_CELLS
     else:
-        _respond_scalar(sb, contacts, written)
+        fresh = _respond_twin(sb, contacts)
     sb.contacts = None
-    if written:
+    if len(fresh):
         # Only a deposit can have buried a pixel: every ray that ended in the air
         # ended in an air cell, and bounces land on the air cell before the hit.
         # The deposited cells were air: a buried pixel may pass back through them.
-        unbury(sb, fresh=np.sort(np.concatenate(written)))
+        unbury(sb, fresh=np.sort(fresh))
 
 
 def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -> None:
@@ -285,68 +316,122 @@ def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
     pixels.column("vy")[rows] = 0.0
 
 
-def _respond_scalar(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -> None:
+def _respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
+    """The twin path of the respond phase; returns the terrain cells deposits wrote."""
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
-    x, y = pixels.column("x"), pixels.column("y")
-    vx, vy = pixels.column("vx"), pixels.column("vy")
-    material, mass, colour = pixels.column("material"), pixels.column("mass"), pixels.column("colour")
-    width, height = terrain.width, terrain.height
     keep = np.ones(len(pixels), dtype=bool)
-    stickers: list[int] = []
+    escaped_mass, destroyed, written = _twin(sb, respond_scalar)(
+        pixels.column("x"), pixels.column("y"), pixels.column("prev_x"), pixels.column("prev_y"),
+        pixels.column("vx"), pixels.column("vy"), pixels.column("material"), pixels.column("mass"),
+        pixels.column("colour"), contacts.hit, contacts.step, contacts.hit_x, contacts.hit_y,
+        contacts.prev_x, contacts.prev_y, terrain.material, terrain.colour, terrain.loose,
+        terrain.width, terrain.height, materials.stickiness_column, materials.surface_stickiness_column,
+        materials.bounciness_column, materials.surface_bounciness_column,
+        _overrides(terrain.cell_stickiness), _overrides(terrain.cell_bounciness),
+        sb.bounce_enabled, sb.normal_radius, sb.normal_window, sb.gravity, WINDOW_OFFSETS, _WINDOW_INDEX,
+        NO_FRESH, keep)
+    sb.ledger.escaped += int(escaped_mass)
+    sb.ledger.destroyed += int(destroyed)
+    terrain.record_written(written, 0, loose=True)
+    if not keep.all():
+        pixels.keep(keep, _compact(sb))
+    return written
+
+
+@twin
+def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
+                   vx: np.ndarray, vy: np.ndarray, material: np.ndarray, mass: np.ndarray,
+                   colour: np.ndarray, hit: np.ndarray, step: np.ndarray, hit_x: np.ndarray,
+                   hit_y: np.ndarray, before_x: np.ndarray, before_y: np.ndarray,
+                   terrain_material: np.ndarray, terrain_colour: np.ndarray, terrain_loose: np.ndarray,
+                   width: int, height: int, stickiness: np.ndarray, surface_stickiness: np.ndarray, bounciness: np.ndarray,
+                   surface_bounciness: np.ndarray, cell_stickiness: np.ndarray,
+                   cell_bounciness: np.ndarray, bounce_enabled: bool, normal_radius: int,
+                   normal_window: str, gravity: float, offsets: np.ndarray,
+                   window_index: np.ndarray, no_fresh: np.ndarray,
+                   keep: np.ndarray) -> tuple[int, int, np.ndarray]:
+    """Stick or bounce every pixel, one at a time (the rules in the module docstring).
+
+    Writes the pixel columns and the terrain arrays in place and clears ``keep`` for
+    pixels that left; returns ``(escaped mass, destroyed mass, terrain cells written)``.
+    Empty override arrays mean the world has none.
+    """
+    count = len(x)
     escaped_mass = 0
-    for i in range(len(pixels)):
-        if not contacts.hit[i]:
+    destroyed = 0
+    stickers = np.empty(count, dtype=np.int64)
+    sticking = 0
+    for i in range(count):
+        if not hit[i]:
             if x[i] < 0 or x[i] >= width or y[i] >= height or y[i] < -height:
-                escaped_mass += int(mass[i])
+                escaped_mass += mass[i]
                 keep[i] = False
             continue
-        if contacts.step[i] == 0:
-            found, cx, cy = nearest_free_scalar(terrain, int(contacts.hit_x[i]), int(contacts.hit_y[i]),
-                                                NO_FRESH)
-            _move_to_cell_scalar(sb, i, found, cx, cy)
+        if step[i] == 0:
+            # The ray started inside solid: out through air and loose cells, same velocity, or wait.
+            found, free_x, free_y = nearest_free_cell(terrain_material, terrain_loose, width, height,
+                                                      hit_x[i], hit_y[i], no_fresh, True)
+            _move_to_cell_scalar(x, y, prev_x, prev_y, vx, vy, i, found, free_x, free_y)
             continue
-        pvx, pvy = float(vx[i]), float(vy[i])
+        pvx = vx[i]
+        pvy = vy[i]
         speed = math.sqrt(pvx * pvx + pvy * pvy)
-        cell = int(contacts.hit_x[i]) + int(contacts.hit_y[i]) * width
-        hit_material = int(terrain.material[cell])
-        threshold = _prefer_scalar(float(materials.stickiness_column[material[i]]),
-                                   float(materials.surface_stickiness_column[hit_material]))
-        if terrain.cell_stickiness is not None:
-            threshold = _prefer_scalar(threshold, float(terrain.cell_stickiness[cell]))
-        place_x, place_y, contact = _contact_point_scalar(
-            int(contacts.prev_x[i]), int(contacts.prev_y[i]), float(pixels.prev_x[i]),
-            float(pixels.prev_y[i]), float(x[i]), float(y[i]), speed, sb.gravity)
-        if contact < threshold or not sb.bounce_enabled:
-            stickers.append(i)
+        cell = hit_x[i] + hit_y[i] * width
+        hit_material = terrain_material[cell]
+        threshold = _prefer_scalar(stickiness[material[i]], surface_stickiness[hit_material])
+        if len(cell_stickiness) > 0:
+            threshold = _prefer_scalar(threshold, float(cell_stickiness[cell]))  # float32 widened
+        place_x, place_y, contact = _contact_point_scalar(before_x[i], before_y[i], prev_x[i], prev_y[i],
+                                                          x[i], y[i], speed, gravity)
+        if contact < threshold or not bounce_enabled:
+            stickers[sticking] = i
+            sticking += 1
             keep[i] = False
             continue
-        nx, ny, degenerate = normal_scalar(terrain.material, width, height, int(contacts.hit_x[i]),
-                                           int(contacts.hit_y[i]), sb.normal_radius, sb.normal_window)
+        nx, ny, degenerate = normal_scalar(terrain_material, width, height, hit_x[i], hit_y[i],
+                                           normal_radius, normal_window)
         if degenerate and speed > 0:
-            nx, ny = -pvx / speed, -pvy / speed
+            nx = -pvx / speed
+            ny = -pvy / speed
         dot = pvx * nx + pvy * ny
         if dot < 0:
-            pvx, pvy = pvx - 2.0 * dot * nx, pvy - 2.0 * dot * ny
-        bounciness = _prefer_scalar(float(materials.bounciness_column[material[i]]),
-                                    float(materials.surface_bounciness_column[hit_material]))
-        if terrain.cell_bounciness is not None:
-            bounciness = _prefer_scalar(bounciness, float(terrain.cell_bounciness[cell]))
-        factor = (contact / speed if speed > 0 else 0.0) * bounciness
+            pvx = pvx - 2.0 * dot * nx
+            pvy = pvy - 2.0 * dot * ny
+        bounce = _prefer_scalar(bounciness[material[i]], surface_bounciness[hit_material])
+        if len(cell_bounciness) > 0:
+            bounce = _prefer_scalar(bounce, float(cell_bounciness[cell]))
+        # The reflected velocity keeps the speed the pixel has at the contact point.
+        factor = (contact / speed if speed > 0 else 0.0) * bounce
         vx[i] = pvx * factor
         vy[i] = pvy * factor
         x[i] = place_x
         y[i] = place_y
-    sb.ledger.escaped += escaped_mass
-    if stickers:
-        index = np.array(stickers, dtype=np.int64)
-        left = deposit_scalar(terrain, contacts.prev_x[index], contacts.prev_y[index],
-                              mass[index], material[index], colour[index], written)
-        for i, mass_left in zip(stickers, left.tolist()):
-            if mass_left:
-                keep[i] = True
-                _keep_in_flight(sb, np.array([i]), np.array([mass_left]))
-    if not keep.all():
-        pixels.keep(keep)
+    # Deposits last, in pixel order: every bounce and unburial above saw the old terrain.
+    cell_x = np.empty(sticking, dtype=np.int64)
+    cell_y = np.empty(sticking, dtype=np.int64)
+    stick_mass = np.empty(sticking, dtype=np.int64)
+    stick_material = np.empty(sticking, dtype=np.uint8)
+    stick_colour = np.empty(sticking, dtype=np.uint32)
+    for k in range(sticking):
+        i = stickers[k]
+        cell_x[k] = before_x[i]
+        cell_y[k] = before_y[i]
+        stick_mass[k] = mass[i]
+        stick_material[k] = material[i]
+        stick_colour[k] = colour[i]
+    left, written = deposit_cells(terrain_material, terrain_colour, width, height, cell_x, cell_y,
+                                  stick_mass, stick_material, stick_colour, offsets, window_index)
+    for k in range(sticking):
+        if left[k] > 0:
+            # No room in the window: wait at rest where the step began (see _keep_in_flight).
+            i = stickers[k]
+            keep[i] = True
+            mass[i] = left[k]
+            x[i] = prev_x[i]
+            y[i] = prev_y[i]
+            vx[i] = 0.0
+            vy[i] = 0.0
+    return escaped_mass, destroyed, written
 
 
 def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.ndarray,
@@ -367,17 +452,19 @@ def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.
     pixels.column("vy")[waiting] = 0.0
 
 
-def _move_to_cell_scalar(sb: Sandbox, i: int, found: bool, cell_x: int, cell_y: int) -> None:
-    pixels = sb.pixels
+def _move_to_cell_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
+                         vx: np.ndarray, vy: np.ndarray, i: int, found: bool, cell_x: int,
+                         cell_y: int) -> None:
+    """Twin of :func:`_move_to_cells` for pixel ``i``: to the centre of its found cell
+    (previous position too), else waiting at rest at its previous position."""
     if not found:
-        pixels.column("x")[i] = pixels.prev_x[i]
-        pixels.column("y")[i] = pixels.prev_y[i]
-        pixels.column("vx")[i] = 0.0
-        pixels.column("vy")[i] = 0.0
+        x[i] = prev_x[i]
+        y[i] = prev_y[i]
+        vx[i] = 0.0
+        vy[i] = 0.0
         return
-    for name, value in (("x", cell_x + 0.5), ("y", cell_y + 0.5)):
-        pixels.column(name)[i] = value
-        pixels.column("prev_" + name)[i] = value
+    x[i] = prev_x[i] = cell_x + 0.5
+    y[i] = prev_y[i] = cell_y + 0.5
 
 
 def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None:
@@ -397,6 +484,12 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
     pixels, terrain = sb.pixels, sb.terrain
     if len(pixels) <= first:
         return
+    if sb.kernels != "vector":
+        _twin(sb, unbury_scalar)(pixels.column("x"), pixels.column("y"), pixels.column("prev_x"),
+                                 pixels.column("prev_y"), pixels.column("vx"), pixels.column("vy"),
+                                 first, terrain.material, terrain.loose, terrain.width, terrain.height,
+                                 NO_CELLS if fresh is None else fresh, fresh is not None)
+        return
     cx = np.floor(pixels.x[first:]).astype(np.int64)
     cy = np.floor(pixels.y[first:]).astype(np.int64)
     buried = np.flatnonzero(terrain.are_solid(cx, cy))
@@ -406,11 +499,28 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
     # A waiting pixel stays where it is: its previous position is its position.
     pixels.column("prev_x")[rows] = pixels.x[rows]
     pixels.column("prev_y")[rows] = pixels.y[rows]
-    if sb.kernels == "vector":
-        _move_to_cells(sb, rows, *nearest_free(terrain, cx[buried], cy[buried], fresh))
-        return
-    for row, i in zip(rows.tolist(), buried.tolist()):
-        _move_to_cell_scalar(sb, row, *nearest_free_scalar(terrain, int(cx[i]), int(cy[i]), fresh))
+    _move_to_cells(sb, rows, *nearest_free(terrain, cx[buried], cy[buried], fresh))
+
+
+@twin
+def unbury_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
+                  vx: np.ndarray, vy: np.ndarray, first: int, terrain_material: np.ndarray,
+                  terrain_loose: np.ndarray, width: int, height: int, fresh: np.ndarray, walls: bool) -> None:
+    """:func:`unbury` one pixel at a time: each pixel from ``first`` on whose cell is solid
+    searches with :func:`~engine.deposit.nearest_free_cell` (``walls=False`` is
+    ``fresh=None``) and moves there or waits at rest.  Moving a pixel changes no terrain,
+    so each pixel's test sees the terrain the first one saw."""
+    for i in range(first, len(x)):
+        cell_x = int(math.floor(x[i]))
+        cell_y = int(math.floor(y[i]))
+        if not (0 <= cell_x < width and 0 <= cell_y < height) \
+                or terrain_material[cell_x + cell_y * width] == 0:
+            continue
+        prev_x[i] = x[i]
+        prev_y[i] = y[i]
+        found, free_x, free_y = nearest_free_cell(terrain_material, terrain_loose, width, height,
+                                                  cell_x, cell_y, fresh, walls)
+        _move_to_cell_scalar(x, y, prev_x, prev_y, vx, vy, i, found, free_x, free_y)
 
 
 # -------------------------------------------------------------------- explode
@@ -430,9 +540,13 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
 
     The one path every blast takes (``Sandbox.explode``, the queue, chain reactions).
     """
-    kernel = carve if sb.kernels == "vector" else carve_scalar
-    debris = kernel(sb.terrain, sb.materials.strength_column, x, y, radius,
-                    sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
+    if sb.kernels == "vector":
+        debris = carve(sb.terrain, sb.materials.strength_column, x, y, radius,
+                       sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
+    else:
+        debris = carve_scalar(sb.terrain, sb.materials.strength_column, x, y, radius,
+                              sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta",
+                              kernel_of=lambda fn: _twin(sb, fn))
     first = len(sb.pixels)
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
     if first:

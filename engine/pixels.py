@@ -25,7 +25,12 @@ The price is memory: once stepped, the store holds up to two buffers per column.
 
 from __future__ import annotations
 
+import math
+from typing import Callable
+
 import numpy as np
+
+from pixel_terrain.engine.compiled import twin
 
 _COLUMNS: dict[str, type] = {
     "x": np.float64, "y": np.float64, "prev_x": np.float64, "prev_y": np.float64,
@@ -187,9 +192,16 @@ class PixelStore:
             self._data[name][self._count:end] = value
         self._count = end
 
-    def keep(self, mask: np.ndarray) -> None:
-        """Keep only the pixels where ``mask`` is True, in their order."""
+    def keep(self, mask: np.ndarray, compact: Callable[..., int] | None = None) -> None:
+        """Keep only the pixels where ``mask`` is True, in their order.
+
+        ``compact`` is :func:`compact_scalar` or its compiled version, to compact all
+        columns in one pass; by default numpy compacts them one at a time.
+        """
         mask = np.asarray(mask, dtype=bool)
+        if compact is not None:
+            self._count = int(compact(mask, *(self._data[name][:self._count] for name in _COLUMNS)))
+            return
         kept = int(mask.sum())
         if kept == self._count:
             return
@@ -207,3 +219,52 @@ class PixelStore:
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of all columns (for hashing and saving)."""
         return {name: column[:self._count].copy() for name, column in self._data.items()}
+
+
+@twin
+def compact_scalar(keep: np.ndarray, x: np.ndarray, y: np.ndarray, prev_x: np.ndarray,
+                   prev_y: np.ndarray, vx: np.ndarray, vy: np.ndarray, material: np.ndarray,
+                   colour: np.ndarray, mass: np.ndarray) -> int:
+    """Move the rows where ``keep`` is True to the front of every column, in order; returns
+    how many were kept (the columns in :data:`PixelStore.columns` order)."""
+    kept = 0
+    for i in range(len(keep)):
+        if keep[i]:
+            if kept != i:
+                x[kept] = x[i]
+                y[kept] = y[i]
+                prev_x[kept] = prev_x[i]
+                prev_y[kept] = prev_y[i]
+                vx[kept] = vx[i]
+                vy[kept] = vy[i]
+                material[kept] = material[i]
+                colour[kept] = colour[i]
+                mass[kept] = mass[i]
+            kept += 1
+    return kept
+
+
+@twin
+def splat_scalar(x: np.ndarray, y: np.ndarray, colour: np.ndarray, mass: np.ndarray, left: int, top: int,
+                 view_width: int, view_height: int, opaque: int, overlay: np.ndarray,
+                 written: np.ndarray) -> int:
+    """Draw moving pixels into a flat ``(view_height * view_width)`` uint32 overlay whose
+    top-left is world cell ``(left, top)``: each pixel's cell with its colour ``| opaque``,
+    then, for pixels of mass > 1, the cells right, below and right-below (as 2×2), each
+    pass in pixel order, later writes winning.  ``written`` (at least ``4 * len(x)``
+    long) receives the flat cells written, in order; returns how many."""
+    count = 0
+    for k in range(4):
+        dx = 1 if k == 1 or k == 3 else 0
+        dy = 1 if k >= 2 else 0
+        for i in range(len(x)):
+            if k > 0 and mass[i] <= 1:
+                continue
+            px = int(math.floor(x[i])) - left + dx
+            py = int(math.floor(y[i])) - top + dy
+            if 0 <= px < view_width and 0 <= py < view_height:
+                cell = py * view_width + px
+                overlay[cell] = colour[i] | opaque
+                written[count] = cell
+                count += 1
+    return count

@@ -33,10 +33,14 @@ cell itself when the start is solid, ``step == 0``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+
+from pixel_terrain.engine.compiled import twin
+from pixel_terrain.engine.terrain import box_has_solid
 
 # Points generated at once; long rays are processed in batches below this size
 # so a pixel at 10^6 px/s cannot allocate gigabytes.
@@ -172,6 +176,64 @@ def raycast_first_hit_scalar(material: np.ndarray, width: int, height: int,
         x += xinc2
         y += yinc2
     return None
+
+
+@twin
+def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, from_x: np.ndarray,
+                          from_y: np.ndarray, to_x: np.ndarray, to_y: np.ndarray, corner_safe: bool,
+                          occupancy: np.ndarray, hit: np.ndarray, step: np.ndarray, hit_x: np.ndarray,
+                          hit_y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray) -> None:
+    """Batch twin: :func:`raycast_first_hit_scalar` from the cell of ``(from_x, from_y)``
+    to the cell of ``(to_x, to_y)`` (float64 positions) for every pixel, written into
+    the :class:`RayHits` columns ``hit`` ... ``prev_y`` (every entry is written: a ray
+    that hits nothing gets False and -1, so the columns may start uninitialised).
+
+    ``occupancy`` is the terrain's :meth:`~Terrain.occupancy_table`, to skip rays whose
+    bounding box (which holds the walk and its side cells) touches no solid block, as
+    the numpy twin does; an empty ``(0, 0)`` table walks every ray, as the seed does
+    (the scalar reference).  Either way the result is the same.
+    """
+    broad_phase = occupancy.shape[0] > 0
+    for i in range(len(from_x)):
+        start_x = int(math.floor(from_x[i]))
+        start_y = int(math.floor(from_y[i]))
+        last_x = int(math.floor(to_x[i]))
+        last_y = int(math.floor(to_y[i]))
+        found = None
+        if not broad_phase or box_has_solid(occupancy, width, height, min(start_x, last_x),
+                                            min(start_y, last_y), max(start_x, last_x),
+                                            max(start_y, last_y)):
+            found = raycast_first_hit_scalar(material, width, height, start_x, start_y, last_x,
+                                             last_y, corner_safe)
+        if found is None:
+            hit[i] = False
+            step[i] = hit_x[i] = hit_y[i] = prev_x[i] = prev_y[i] = -1
+        else:
+            k, cell_x, cell_y, before_x, before_y = found
+            hit[i] = True
+            step[i] = k
+            hit_x[i] = cell_x
+            hit_y[i] = cell_y
+            prev_x[i] = before_x
+            prev_y[i] = before_y
+
+
+NO_BROAD_PHASE = np.zeros((0, 0), dtype=np.int64)
+
+
+def unfilled_hits(count: int) -> RayHits:
+    """A :class:`RayHits` of ``count`` rays with uninitialised columns (for a twin that
+    writes every entry)."""
+    return RayHits(hit=np.empty(count, dtype=bool), step=np.empty(count, dtype=np.int64),
+                   hit_x=np.empty(count, dtype=np.int64), hit_y=np.empty(count, dtype=np.int64),
+                   prev_x=np.empty(count, dtype=np.int64), prev_y=np.empty(count, dtype=np.int64))
+
+
+def empty_hits(count: int) -> RayHits:
+    """A :class:`RayHits` of ``count`` rays that hit nothing (to be filled in)."""
+    return RayHits(hit=np.zeros(count, dtype=bool), step=np.full(count, -1, dtype=np.int64),
+                   hit_x=np.full(count, -1, dtype=np.int64), hit_y=np.full(count, -1, dtype=np.int64),
+                   prev_x=np.full(count, -1, dtype=np.int64), prev_y=np.full(count, -1, dtype=np.int64))
 
 
 def ray_lengths(start_x: np.ndarray, start_y: np.ndarray, last_x: np.ndarray,
@@ -347,11 +409,32 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
     last_x = np.asarray(last_x, dtype=np.int64)
     last_y = np.asarray(last_y, dtype=np.int64)
     count = len(start_x)
-    out = RayHits(hit=np.zeros(count, dtype=bool), step=np.full(count, -1, dtype=np.int64),
-                  hit_x=np.full(count, -1, dtype=np.int64), hit_y=np.full(count, -1, dtype=np.int64),
-                  prev_x=np.full(count, -1, dtype=np.int64), prev_y=np.full(count, -1, dtype=np.int64))
+    out = empty_hits(count)
     if count == 0:
         return out
+    if occupancy is None:
+        _cast(material, width, height, start_x, start_y, last_x, last_y, None, corner_safe, out)
+        return out
+    # A first broad phase on each ray's whole box, which holds its clipped walk and side
+    # cells: the rays in open air (usually most) stop here, before any walk arithmetic.
+    near = np.flatnonzero(occupancy.any_solid_in_boxes(
+        np.minimum(start_x, last_x), np.minimum(start_y, last_y),
+        np.maximum(start_x, last_x), np.maximum(start_y, last_y)))
+    if len(near) == count:
+        _cast(material, width, height, start_x, start_y, last_x, last_y, occupancy, corner_safe, out)
+    elif len(near):
+        found = empty_hits(len(near))
+        _cast(material, width, height, start_x[near], start_y[near], last_x[near], last_y[near],
+              occupancy, corner_safe, found)
+        for name in RayHits.__slots__:
+            getattr(out, name)[near] = getattr(found, name)
+    return out
+
+
+def _cast(material: np.ndarray, width: int, height: int, start_x: np.ndarray, start_y: np.ndarray,
+          last_x: np.ndarray, last_y: np.ndarray, occupancy: Occupancy | None, corner_safe: bool,
+          out: RayHits) -> None:
+    """The clipped walks of every ray into ``out`` (with the broad phase on clipped boxes)."""
     walk = _walk(start_x, start_y, last_x, last_y)
     first, last = clip_steps(walk, width, height)
     candidates = np.flatnonzero(first <= last)
@@ -363,7 +446,7 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
         candidates = candidates[occupancy.any_solid_in_boxes(
             np.minimum(x0, x1), np.minimum(y0, y1), np.maximum(x0, x1), np.maximum(y0, y1))]
     if len(candidates) == 0:
-        return out
+        return
     lengths = last[candidates] - first[candidates] + 1
     total = int(lengths.sum())
     if total <= _MAX_POINTS_PER_BATCH:
@@ -376,4 +459,3 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
         batches = [b for b in np.split(candidates, np.unique(cut)) if len(b)]
     for rows in batches:
         _first_hits(material, width, walk, first, last, corner_safe, out, rows)
-    return out

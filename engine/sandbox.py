@@ -30,6 +30,7 @@ import numpy as np
 from pixel_terrain.engine import plugins as registry
 from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
 from pixel_terrain.engine.clock import FixedClock, check_dt
+from pixel_terrain.engine.compiled import available
 from pixel_terrain.engine.ecs import entity_ids, is_entity_field
 from pixel_terrain.engine.events import EXPLOSION, EventCodec, EventQueue
 from pixel_terrain.engine.ledger import Census, Ledger
@@ -47,7 +48,7 @@ if TYPE_CHECKING:
     from pixel_terrain.engine.worldgen import WorldParams
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
-KERNELS = ("vector", "scalar")
+KERNELS = ("auto", "compiled", "vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
 TRAVERSALS = ("corner-safe", "bresenham")
 INTEGRATORS = ("exact", "euler")
@@ -88,6 +89,19 @@ def _integer(name: str, value: object, low: int, high: int | None = None) -> int
         bound = f"{low}..{high}" if high is not None else f">= {low}"
         raise ValueError(f"{name} must be an int {bound}, got {value!r}")
     return int(value)
+
+
+def resolve_kernels(kernels: object) -> str:
+    """The kernel path a Sandbox runs for ``kernels``: ``"auto"`` is ``"compiled"`` when
+    numba is importable, else ``"vector"``; ``"compiled"`` without numba raises."""
+    if kernels not in KERNELS:
+        raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
+    if kernels == "auto":
+        return "compiled" if available() else "vector"
+    if kernels == "compiled" and not available():
+        raise ValueError("kernels='compiled' needs numba (install the 'fast' extra); "
+                         "use kernels='auto' to fall back to 'vector' without it")
+    return str(kernels)
 
 
 def _restore_in_place(current: Any, shallow: Any) -> None:
@@ -134,18 +148,18 @@ class Sandbox:
 
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
                  dt: float = 1 / 60, destruction_resolution: int = 2,
-                 normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "vector",
-                 max_steps_per_advance: int = 8, debris: str = "ejecta", materials: MaterialTable | None = None,
+                 normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "auto",
+                 max_steps_per_advance: int = 8, debris: str = "ejecta", traversal: str = "corner-safe",
+                 materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
-                 normal_window: str = DEFAULT_NORMAL_WINDOW, traversal: str = "corner-safe") -> None:
+                 normal_window: str = DEFAULT_NORMAL_WINDOW) -> None:
         width, height = check_size(width, height)
         seed = _integer("seed", seed, 0)
         gravity = _bounded("gravity", gravity, MAX_GRAVITY)
         dt = check_dt(dt)
         resolution = _integer("destruction_resolution", destruction_resolution, 1, 8)
         normal_radius = check_radius(normal_radius, "normal_radius")
-        if kernels not in KERNELS:
-            raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
+        kernels = resolve_kernels(kernels)
         max_steps = _integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
         if debris not in DEBRIS_MODES:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")

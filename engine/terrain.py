@@ -61,6 +61,19 @@ MAX_CELL_COORDINATE = 1 << 40
 WRITE_CELLS = 1 << 20  # cells a bulk write handles at once (bounds its temporaries)
 
 
+def box_has_solid(table: np.ndarray, width: int, height: int, x0: int, y0: int, x1: int,
+                  y1: int) -> bool:
+    """Scalar twin of :meth:`Terrain.any_solid_in_boxes` for one inclusive box, asked of
+    an :meth:`Terrain.occupancy_table` (conservative; False for a box outside the world)."""
+    if x1 < 0 or x0 >= width or y1 < 0 or y0 >= height:
+        return False
+    bx0 = max(x0, 0) >> _BLOCK_SHIFT
+    by0 = max(y0, 0) >> _BLOCK_SHIFT
+    bx1 = min(x1, width - 1) >> _BLOCK_SHIFT
+    by1 = min(y1, height - 1) >> _BLOCK_SHIFT
+    return table[by1 + 1, bx1 + 1] - table[by0, bx1 + 1] - table[by1 + 1, bx0] + table[by0, bx0] > 0
+
+
 def check_size(width: object, height: object) -> tuple[int, int]:
     """``(width, height)`` as ints; ``ValueError`` outside 1..32768 a side or 2^26 cells."""
     for name, value in (("width", width), ("height", height)):
@@ -280,6 +293,15 @@ class Terrain:
         return view
 
     # ---------------------------------------------------------- occupancy
+    def occupancy_table(self) -> np.ndarray:
+        """The summed-area table of solid cells per 8×8 block (int64, ``(blocks_high + 1,
+        blocks_wide + 1)``, zero first row and column), brought up to date; read-only use."""
+        if self._summed_area_stale:
+            grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)
+            np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[1:, 1:])
+            self._summed_area_stale = False
+        return self._summed_area
+
     def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
                            y1: np.ndarray) -> np.ndarray:
         """For inclusive cell boxes, whether any 8×8 block the box touches holds a solid cell.
@@ -288,10 +310,7 @@ class Terrain:
         solid, possibly True when the only solid cells share a block with the box.
         Boxes entirely outside the world are False (outside is air).
         """
-        if self._summed_area_stale:
-            grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)
-            np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[1:, 1:])
-            self._summed_area_stale = False
+        self.occupancy_table()
         # Clamp into the world, then to block coordinates (8 = 1 << 3).
         bx0 = np.maximum(x0, 0) >> _BLOCK_SHIFT
         by0 = np.maximum(y0, 0) >> _BLOCK_SHIFT
@@ -325,6 +344,37 @@ class Terrain:
             self._journal.append((flat_index.copy(), old_material, self.colour[flat_index],
                                   {name: array[flat_index] for name, array in self.property_overrides().items()},
                                   self.loose[flat_index]))
+        self.material[flat_index] = new_material
+        self.colour[flat_index] = np.where(new_material != 0, new_colour, 0)
+        self._account_written(flat_index, old_material, loose)
+
+    def record_written(self, flat_index: np.ndarray, old_material: np.ndarray | int,
+                       loose: np.ndarray | bool = False, old_colour: np.ndarray | int = 0) -> None:
+        """Account for cells a kernel has already written into ``material``/``colour``.
+
+        ``old_material`` and ``old_colour`` are what the cells held before (a scalar for
+        all, or one per cell; colour 0 by default: a kernel that writes air cells only
+        need not pass it); ``loose`` as in :meth:`write`.  Inside a transaction the old
+        values are journaled, as :meth:`write` journals them.  Keeps the counts,
+        occupancy, overrides, loose flags, dirty tiles, settle chunks and revision exact,
+        as :meth:`write` does.  Kernels must write colour 0 to air.
+        """
+        flat_index = np.asarray(flat_index, dtype=np.int64)
+        if flat_index.size == 0:
+            return
+        old_material = np.broadcast_to(np.asarray(old_material, dtype=np.uint8), flat_index.shape)
+        if self._journal is not None and self._journal_whole is None:
+            # The overrides and loose marks are still the old ones: only this call resets them.
+            self._journal.append((flat_index.copy(), old_material.copy(),
+                                  np.broadcast_to(np.asarray(old_colour, dtype=np.uint32), flat_index.shape).copy(),
+                                  {name: array[flat_index] for name, array in self.property_overrides().items()},
+                                  self.loose[flat_index]))
+        self._account_written(flat_index, old_material, loose)
+
+    def _account_written(self, flat_index: np.ndarray, old_material: np.ndarray,
+                         loose: np.ndarray | bool) -> None:
+        """Counts, occupancy, overrides, loose marks, dirty tiles, settle chunks, revision."""
+        new_material = self.material[flat_index]
         self._solid_by_material -= np.bincount(old_material, minlength=256)
         self._solid_by_material += np.bincount(new_material, minlength=256)
         delta = (new_material != 0).astype(np.int64) - (old_material != 0)
@@ -335,8 +385,6 @@ class Terrain:
             blocks = (ys[changed] // OCCUPANCY_BLOCK) * self.blocks_wide + xs[changed] // OCCUPANCY_BLOCK
             np.add.at(self._block_solid, blocks, delta[changed])
             self._summed_area_stale = True
-        self.material[flat_index] = new_material
-        self.colour[flat_index] = np.where(new_material != 0, new_colour, 0)
         # A written cell has its material's defaults (costs nothing without overrides).
         if self.cell_stickiness is not None:
             self.cell_stickiness[flat_index] = np.nan
@@ -395,10 +443,11 @@ class Terrain:
             self.settle_dirty.update(np.flatnonzero(near[1:-1, 1:-1]).tolist())
             return
         right, bottom = self.width - 1, self.height - 1
-        x0 = np.clip(xs - SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
-        x1 = np.clip(xs + SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
-        y0 = np.clip(ys - SETTLE_MARGIN, 0, bottom) // SETTLE_CHUNK * self.chunks_wide
-        y1 = np.clip(ys + 1, 0, bottom) // SETTLE_CHUNK * self.chunks_wide
+        # (np.minimum/np.maximum: np.clip costs several times more on small arrays.)
+        x0 = np.maximum(xs - SETTLE_MARGIN, 0) // SETTLE_CHUNK
+        x1 = np.minimum(xs + SETTLE_MARGIN, right) // SETTLE_CHUNK
+        y0 = np.maximum(ys - SETTLE_MARGIN, 0) // SETTLE_CHUNK * self.chunks_wide
+        y1 = np.minimum(ys + 1, bottom) // SETTLE_CHUNK * self.chunks_wide
         ids = np.unique(np.concatenate((y0 + x0, y0 + x1, y1 + x0, y1 + x1)))
         self.settle_dirty.update(ids.tolist())
 

@@ -9,8 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pixel_terrain.engine.deposit import (DEPOSIT_RADIUS, UNBURY_RADII, deposit, deposit_scalar, nearest_free,
-                                         nearest_free_scalar)
+from pixel_terrain.engine import compiled as compiled_module
+from pixel_terrain.engine.deposit import (DEPOSIT_RADIUS, NO_CELLS, UNBURY_RADII, deposit, deposit_scalar,
+                                         nearest_free, nearest_free_cell, nearest_free_scalar)
 from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND
 from strategies import deposit_inputs, make_terrain, point_arrays, terrains
 
@@ -268,6 +269,12 @@ def _nearest_both(terrain, xs, ys, fresh=None):
     scalar = [tuple(int(v) if i else bool(v) for i, v in enumerate(nearest_free_scalar(terrain, int(x), int(y), fresh)))
               for x, y in zip(xs, ys)]
     assert vector == scalar
+    if compiled_module.available():  # the third path: the same twin under numba
+        kernel = compiled_module.compiled(nearest_free_cell)
+        compiled = [(bool(f), int(cx), int(cy)) for f, cx, cy in (
+            kernel(terrain.material, terrain.loose, terrain.width, terrain.height, int(x), int(y),
+                   NO_CELLS if fresh is None else fresh, fresh is not None) for x, y in zip(xs, ys))]
+        assert compiled == scalar
     return vector
 
 

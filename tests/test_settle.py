@@ -16,7 +16,7 @@ from pixel_terrain.engine.materials import DIRT, METAL, ROCK, SAND, Material, Ma
 from pixel_terrain.engine.settle import settle_moves, settle_moves_scalar
 from pixel_terrain.engine.terrain import SETTLE_CHUNK
 
-KERNELS = ("vector", "scalar")
+from strategies import KERNELS  # every kernel path (compiled when numba is installed)
 
 
 def heights(sb: Sandbox, material: int | None = None) -> np.ndarray:
@@ -34,9 +34,15 @@ def pour(sb: Sandbox, x: float, count: int, material: str, per_step: int = 10, y
 
 
 def settle_down(sb: Sandbox, limit: int = 5000) -> int:
-    """Step until nothing moves or waits to settle; returns the steps taken."""
+    """Step until nothing moves or waits to settle; returns the steps taken.
+
+    Pixels *waiting* at rest inside solid (sealed in by a deposit: the walls rule lets
+    them out only through air) count as settled."""
     for step in range(limit):
-        if len(sb.pixels) == 0 and not sb.terrain.settle_dirty:
+        pixels = sb.pixels
+        waiting = len(pixels) > 0 and not np.asarray(pixels.vx).any() and not np.asarray(pixels.vy).any() \
+            and sb.terrain.are_solid(np.floor(pixels.x).astype(np.int64), np.floor(pixels.y).astype(np.int64)).all()
+        if (len(pixels) == 0 or waiting) and not sb.terrain.settle_dirty:
             return step
         sb.step()
     raise AssertionError("still settling after the limit")
@@ -236,7 +242,7 @@ def test_a_settling_sandbox_agrees_across_twins(seed, dt):
                 sb.step()
                 states.append(sb.state_hash())
             hashes[kernels] = states
-    assert hashes["vector"] == hashes["scalar"]
+    assert len(set(map(str, hashes.values()))) == 1, list(hashes)
 
 
 def test_a_save_mid_settle_continues_identically():

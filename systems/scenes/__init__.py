@@ -270,7 +270,7 @@ def import_plugin(entry: str, path: Path) -> Any:
         raise SceneError(f"{path}: plugins: {entry!r} cannot be imported: {error}") from None
 
 
-def load_scene(name_or_path: str | Path, *, kernels: str = "vector", plugins: Any = ()) -> "Sandbox":
+def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any = ()) -> "Sandbox":
     """Build the Sandbox a scene file describes (see the module docstring).
 
     ``plugins`` (objects) and the scene's own ``plugins`` (imported: a scene file is
