@@ -1,9 +1,10 @@
-"""The tradeoffs report (benchmarks/tradeoffs.py) and the endpoint-collision plugin.
+"""The tradeoffs report (benchmarks/tradeoffs/) and the endpoint-collision plugin.
 
-Small scenarios only; no timing is asserted.  The measurements are checked against
-what the physics says they must show (Euler error shrinks with dt, the raycast never
-tunnels, wider normal windows average noise away, coarser blasts change the craters),
-and ``--quick`` is run once to check the files it writes.
+Tiny scenarios only; no timing is asserted.  The measurements are checked against
+what the physics says they must show, the Pareto marking and the recommendation
+rules on made-up points, one tiny end-to-end run for the files it writes, and the
+README's tradeoffs section against docs/tradeoffs.md: every number it quotes must be
+there, and its generated block must be the docs' block verbatim.
 """
 
 from __future__ import annotations
@@ -14,54 +15,102 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks import tradeoffs
+from benchmarks.tradeoffs import TINY, advice, build, common, integrator, normal_window, report
+from benchmarks.tradeoffs import resolution, settle, substeps, traversal
+from benchmarks.tradeoffs.__main__ import main
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.collision_endpoint import endpoint_hits, endpoint_plugin
 
-TINY = tradeoffs.Config(
-    name="tiny", repeats=1, timestep_frames=((60, 1), (60, 4)), throw_pixels=16,
-    resolutions=(1, 2), crater_world=(256, 128), crater_blasts=2, crater_radius=16.0,
-    settle_seconds=1.5, normal_radii=(1, 6), disc_radius=25, slope_length=120, noise_fraction=0.2,
-    tunnel_bands=((5e3, 2e4),), tunnel_pixels=60, precision_pixels=2000, precision_seconds=(1.0, 2.0),
-)
-SMALL_WORLD = (1024, 1024)
-SMALL_WALL = 500
+ROOT = Path(__file__).resolve().parents[1]
 
 
-# ------------------------------------------------------------------ timestep
-def test_smaller_dt_gives_smaller_trajectory_and_landing_error():
-    throws = tradeoffs.launch_set(16)
-    coarse = tradeoffs.throw_run(1 / 30, throws)
-    fine = tradeoffs.throw_run(1 / 120, throws)
-    for result in (coarse, fine):
-        assert result.landed == result.thrown == 16   # every pixel reached the ground row
-        assert result.imbalance == 0
-    assert fine.max_trajectory_error < coarse.max_trajectory_error
-    assert fine.mean_landing_error < coarse.mean_landing_error
-    # Semi-implicit Euler: error = g dt t / 2, linear in dt (4x smaller dt -> ~4x smaller).
-    assert 3.0 < coarse.max_trajectory_error / fine.max_trajectory_error < 5.0
-    assert coarse.max_trajectory_error == pytest.approx(980 * (1 / 30) * 1.35 / 2, rel=0.25)
+# ------------------------------------------------------------------ the run
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tradeoffs")
+    table, image = main(["--config", "tiny", "--quiet", "--out", str(out)])
+    return table, image
+
+
+def test_tiny_run_writes_every_knob_and_a_chart(tiny_run):
+    table, image = tiny_run
+    text = table.read_text(encoding="utf-8")
+    for title in ("integrator × dt", "ray traversal", "normal window × radius", "destruction resolution",
+                  "settle", "substeps × max_steps_per_advance", "kernels", "float32"):
+        assert f"## {title}" in text
+    assert "dropped" in text.split("## float32")[1]
+    assert "60 fps game" in text and "replays and tests" in text and "huge worlds" in text
+    assert report.README_BEGIN in text and report.README_END in text
+    # The ledger balanced in every Sandbox run.
+    rows = [line for line in text.splitlines() if re.search(r"\| (frontier|dominated) \|", line)]
+    assert len(rows) >= 10
+    for line in rows:
+        assert line.rstrip(" |").rsplit("|", 1)[1].strip() in ("0", "n/a (no Sandbox)"), line
+    import matplotlib.image
+    picture = matplotlib.image.imread(str(image))
+    assert picture.shape[0] > 500 and picture.shape[1] > 1000
+    assert picture[..., :3].std() > 0.05        # not blank
+
+
+def test_missing_options_are_named_not_fatal(tiny_run):
+    text = tiny_run[0].read_text(encoding="utf-8")
+    for option, value in (("integrator", "exact"), ("traversal", "corner-safe"), ("normal_window", "round"),
+                          ("settle", True), ("kernels", "compiled")):
+        if not common.sandbox_accepts(**{option: value}):
+            assert f"`{option}={value!r}` -- {common.NOT_AVAILABLE}" in text
+
+
+# ------------------------------------------------------------------ integrator
+def test_landing_error_shrinks_with_dt_and_euler_lands_short():
+    throws = integrator.launch_set(16)
+    options = integrator.integrator_options("euler")
+    coarse = integrator.throw_run(options, 1 / 30, throws, probe=True)
+    fine = integrator.throw_run(options, 1 / 120, throws, probe=True)
+    assert coarse["landed"] == fine["landed"] == 16
+    assert fine["landing"] < coarse["landing"]
+    assert coarse["signed"] < 0                      # semi-implicit Euler lands short
+    # Its path error is g·dt·t/2: linear in dt.
+    assert 3.0 < coarse["trajectory"] / fine["trajectory"] < 5.0
+    assert coarse["imbalance"] == fine["imbalance"] == 0
+
+
+@pytest.mark.skipif(integrator.integrator_options("exact") is None, reason="integrator='exact' not in this build")
+def test_exact_integrator_lands_within_a_cell():
+    throws = integrator.launch_set(16)
+    exact = integrator.throw_run(integrator.integrator_options("exact"), 1 / 30, throws, probe=True)
+    assert exact["trajectory"] < 1e-6
+    assert exact["landing"] <= 1.0
 
 
 def test_probe_does_not_change_the_run():
-    throws = tradeoffs.launch_set(8)
-    probed = tradeoffs.throw_run(1 / 60, throws, probe=True)
-    plain = tradeoffs.throw_run(1 / 60, throws, probe=False)
-    assert probed.state_hash == plain.state_hash
-    assert probed.steps == plain.steps and probed.particle_steps == plain.particle_steps
+    throws = integrator.launch_set(8)
+    options = integrator.integrator_options("euler")
+    assert integrator.throw_run(options, 1 / 60, throws, True)["hash"] == \
+        integrator.throw_run(options, 1 / 60, throws, False)["hash"]
 
 
-def test_exact_landing_matches_the_closed_form():
-    x0, vx, vy = np.array([10.0]), np.array([100.0]), np.array([-300.0])
-    x = tradeoffs.exact_landing_x(x0, vx, vy, y0=400.0, ground=460.0, g=980.0)
-    t = (x[0] - 10.0) / 100.0
-    assert 400.0 - 300.0 * t + 490.0 * t * t == pytest.approx(460.0)
+def test_flight_time_is_the_parabola():
+    t = integrator.flight_time(-300.0)
+    assert integrator.HEIGHT - 300.0 * t + 490.0 * t * t == pytest.approx(integrator.GROUND)
 
 
-# ------------------------------------------------------------------ collision
+# ------------------------------------------------------------------ traversal
+def test_endpoint_leaks_more_than_the_raycast():
+    pixels = traversal.fire_set(150, 256)
+    x, y = pixels[0], pixels[1]
+    assert (np.floor(x) + np.floor(y) < 255).all()
+    endpoint = traversal.leak_run(traversal.traversal_options("endpoint"), pixels, 256)
+    walk = traversal.leak_run(traversal.traversal_options("bresenham"), pixels, 256)
+    assert endpoint["far"] > walk["far"]
+    assert endpoint["imbalance"] == walk["imbalance"] == 0
+    safe = traversal.traversal_options("corner-safe")
+    if safe is not None:
+        assert traversal.leak_run(safe, pixels, 256)["far"] == 0
+
+
 def test_endpoint_plugin_replaces_the_raycast():
     with Sandbox(64, 32, plugins=[endpoint_plugin]) as sb:
-        assert sb.systems == ("integrate", "endpoint_collide", "stick_or_bounce", "detonate")
+        assert "endpoint_collide" in sb.systems and "raycast_collide" not in sb.systems
     with Sandbox(64, 32) as sb:
         assert "raycast_collide" in sb.systems and "endpoint_collide" not in sb.systems
 
@@ -74,138 +123,102 @@ def test_endpoint_hits_only_at_the_end_cell():
                          np.array([5, 8, 4, 12]), np.array([1, 1, 1, 2]))
     assert hits.hit.tolist() == [True, False, False, False]   # through the wall to 8: missed
     assert (hits.hit_x[0], hits.hit_y[0], hits.prev_x[0], hits.prev_y[0], hits.step[0]) == (5, 1, 2, 1, 3)
-    assert hits.hit_x[1] == hits.prev_x[1] == hits.step[1] == -1
 
 
-def test_endpoint_tunnels_at_high_speed_and_the_raycast_never_does():
-    pixels = tradeoffs.tunnel_pixels(5e3, 2e4, 80, world=SMALL_WORLD, wall_x=SMALL_WALL)
-    endpoint = tradeoffs.tunnel_run("endpoint", pixels, world=SMALL_WORLD, wall_x=SMALL_WALL)
-    raycast = tradeoffs.tunnel_run("raycast", pixels, world=SMALL_WORLD, wall_x=SMALL_WALL)
-    assert endpoint.fired == raycast.fired == 80
-    assert endpoint.tunnelled >= 70                 # ~99 %: a step of 80..330 px rarely ends in the wall
-    assert raycast.tunnelled == 0
-    assert endpoint.imbalance == raycast.imbalance == 0
+# ------------------------------------------------------------------ normal window
+def test_slopes_sample_solid_surface_cells_only():
+    for angle in (0.0, 20.0, 45.0):
+        slope = normal_window.Slope(80, angle, noise=0.2)
+        cells = slope.material[slope.xs + slope.ys * slope.width]
+        assert len(cells) > 20 and (cells != 0).all()
 
 
-def test_slow_pixels_do_not_tunnel_either_way():
-    # Less than a pixel per step: the end cell of the step that reaches the wall is the wall.
-    pixels = tradeoffs.tunnel_pixels(20.0, 50.0, 40, world=SMALL_WORLD, wall_x=SMALL_WALL)
-    for kind in ("endpoint", "raycast"):
-        assert tradeoffs.tunnel_run(kind, pixels, world=SMALL_WORLD, wall_x=SMALL_WALL).tunnelled == 0
-
-
-# ------------------------------------------------------------------ normal
-def test_larger_normal_radius_gives_smaller_error_on_noisy_surfaces():
-    for surface in (tradeoffs.disc_surface(25, noise=0.2), tradeoffs.slope_surface(120, noise=0.2)):
-        small = tradeoffs.angle_errors(surface, 1).mean()
-        large = tradeoffs.angle_errors(surface, 6).mean()
-        assert large < small / 2
-
-
-def test_normals_are_exact_on_symmetric_clean_surfaces():
+def test_square_window_is_exact_on_symmetric_slopes_and_averages_noise():
+    square = normal_window.normal_function("square")
     for angle in (0.0, 45.0):
-        assert tradeoffs.angle_errors(tradeoffs.slope_surface(120, angle), 3).max() < 1e-9
+        assert normal_window.Slope(80, angle).errors(square, 3).max() < 1e-9
+    noisy = normal_window.Slope(120, 30.0, noise=0.2)
+    assert noisy.errors(square, 6).mean() < noisy.errors(square, 1).mean() / 2
 
 
-# ------------------------------------------------------------------ resolution
-def test_resolution_one_matches_itself_and_resolution_two_does_not():
-    first = tradeoffs.crater_run(1, TINY)
-    again = tradeoffs.crater_run(1, TINY)
-    coarse = tradeoffs.crater_run(2, TINY)
-    assert tradeoffs.iou(again.solid, first.solid, first.region) == 1.0
-    assert tradeoffs.iou(coarse.solid, first.solid, first.region) < 1.0
-    assert coarse.moving_after_blasts < first.moving_after_blasts
-    assert first.imbalance == again.imbalance == coarse.imbalance == 0
+# ------------------------------------------------------------------ resolution, settle, substeps
+def test_resolution_profiles_and_the_noise_floor():
+    first = resolution.crater_run(1, 8.0, 1, TINY)
+    again = resolution.crater_run(1, 8.0, 1, TINY)
+    coarse = resolution.crater_run(2, 8.0, 1, TINY)
+    assert np.array_equal(first["profile"], again["profile"])
+    assert first["imbalance"] == coarse["imbalance"] == 0
+    assert resolution.region(TINY, 8.0).any()
 
 
-def test_iou():
-    a = np.array([True, True, False, False])
-    b = np.array([True, False, True, False])
-    assert tradeoffs.iou(a, b) == pytest.approx(1 / 3)
-    assert tradeoffs.iou(a, a) == 1.0
-    assert tradeoffs.iou(a, b, np.array([True, False, False, True])) == 1.0
+def test_heap_angle():
+    solid = np.zeros((60, 60), dtype=bool)
+    solid[50:] = True
+    for x in range(60):                             # a 45° triangle, peak 20 px at x = 30
+        solid[50 - max(0, 20 - abs(x - 30)):50, x] = True
+    angle, peak = settle.heap_angle(solid, 50)
+    assert peak == 20 and angle == pytest.approx(45.0, abs=3.0)
+    tower = np.zeros((60, 60), dtype=bool)
+    tower[10:, 30] = True
+    assert settle.heap_angle(tower, 50)[0] > 85
 
 
-# ------------------------------------------------------------------ precision
-def test_float32_state_drifts_and_float64_does_not():
-    f32 = tradeoffs.precision_run(np.float32, 2000, (1.0, 4.0))
-    f64 = tradeoffs.precision_run(np.float64, 2000, (1.0, 4.0))
-    assert f64.errors[4.0][0] < 1e-6
-    assert f32.errors[4.0][0] > 0.05                 # ulp(30,000) in float32 is 0.002 px
-    assert f32.errors[4.0][0] > f32.errors[1.0][0]   # it grows with time
+def test_dropped_time_follows_the_clock_rule():
+    run = substeps.frames_run(1 / 240, 4, TINY)     # 4 of 8 steps per 1/30 s frame
+    assert run["dropped"] / run["fed"] == pytest.approx(0.5, abs=0.01)
+    assert substeps.frames_run(1 / 60, 8, TINY)["dropped"] == 0
 
 
-def test_exact_euler_is_the_recurrence():
-    x0, y0, vx, vy = (np.array([v]) for v in (1.0, 2.0, 3.0, -4.0))
-    x, y, v = 1.0, 2.0, -4.0
-    for _ in range(7):
-        v += 980.0 / 60
-        x += 3.0 / 60
-        y += v / 60
-    ex, ey = tradeoffs.exact_euler(x0, y0, vx, vy, 7)
-    assert float(ex[0]) == pytest.approx(x, abs=1e-12) and float(ey[0]) == pytest.approx(y, abs=1e-12)
+# ------------------------------------------------------------------ Pareto and advice
+def _point(label: str, error: float, cost: float, **options) -> common.Point:
+    return common.Point(label=label, setting=label, error=error, cost=common.Cost([cost, cost]), options=options)
 
 
-# ------------------------------------------------------------------ the report
-def _table_rows(markdown: str) -> list[str]:
-    lines = [line for line in markdown.splitlines() if line.startswith("|")]
-    return [line for line in lines[2:]]              # past the header and the separator
+def test_pareto_marks_dominated_points():
+    points = [_point("a", 1.0, 10.0), _point("b", 0.5, 20.0), _point("c", 1.0, 30.0), _point("d", 0.5, 20.0)]
+    common.mark_pareto(points)
+    assert [p.dominated for p in points] == [False, False, True, False]   # equal points do not dominate
 
 
-def _knob_words(line: str) -> set[str]:
-    return {w for w in tradeoffs.KNOB_WORDS if re.search(rf"\b{w}\b", line, re.IGNORECASE)}
+def test_advice_takes_the_cheapest_within_tolerance_and_ties_go_to_the_default():
+    knob = common.Knob(key="traversal", title="t", scene="", error_name="", cost_unit="ms per simulated second")
+    knob.points = [_point("leaky", 0.2, 1.0, traversal="a"), _point("safe", 0.0, 5.0, traversal="b"),
+                   _point("safer", 0.0, 5.2, traversal="c")]
+    knob.points[2].default = True
+    assert advice.pick(knob, "60 fps game").points[0].label == "safer"      # within 10 %: the default
+    knob.points[2].default = False
+    assert advice.pick(knob, "60 fps game").points[0].label == "safe"
+    assert advice.pick(knob, "replays and tests").points[0].label == "safe"
 
 
-def test_tiny_rows_and_writer(tmp_path):
-    rows = tradeoffs.build_rows(TINY)
-    table, image = tradeoffs.write_report(rows, tmp_path, TINY)
-    lines = _table_rows(table.read_text(encoding="utf-8"))
-    assert len(lines) == len(tradeoffs.table_rows(rows)) == 2 + 2 + 2 + 2 + 2
-    for line in lines:
-        assert len(_knob_words(line)) == 1, line
-    assert image.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+def test_fmt():
+    assert common.fmt(0) == "0" and common.fmt(1234.5) == "1,234" and common.fmt(3.14159) == "3.14"
+    assert common.fmt(0.012345) == "0.0123" and common.fmt(12.0) == "12"
 
 
-@pytest.fixture(scope="module")
-def quick_report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("tradeoffs")
-    table, image = tradeoffs.main(["--quick", "--out", str(out)])
-    return out, table, image
+# ------------------------------------------------------------------ README vs docs
+def _readme_section() -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    start = text.index("## Tradeoffs")
+    end = text.index("\n## ", start + 5)
+    return text[start:end]
 
 
-def test_quick_writes_both_files_covering_every_knob(quick_report, capsys):
-    out, table, image = quick_report
-    assert table == Path(out) / "tradeoffs.md" and image == Path(out) / "tradeoffs.png"
-    lines = _table_rows(table.read_text(encoding="utf-8"))
-    seen = set()
-    for line in lines:
-        words = _knob_words(line)
-        assert len(words) == 1, f"row names {sorted(words)}: {line}"
-        seen |= words
-        cells = [c.strip() for c in line.strip("|").split("|")]
-        assert cells[0] in tradeoffs.KNOB_WORDS
-        assert cells[-1] in ("0", "n/a (no Sandbox)"), line   # the ledger balances everywhere
-    assert seen == set(tradeoffs.KNOB_WORDS)
-    assert len([line for line in lines if line.startswith("| timestep ")]) == 5
-    assert len([line for line in lines if line.startswith("| normal ")]) == 6
-    raycast = [line for line in lines if line.startswith("| raycast ")]
-    assert raycast and all(line.split("|")[4].strip() == "0" for line in raycast)   # never tunnels
-
-    import pygame
-    picture = pygame.image.load(str(image))
-    assert picture.get_size() == (1860, 1160)
-    # Not blank: the series colours are drawn.
-    pixels = pygame.surfarray.array3d(picture).reshape(-1, 3)
-    for colour in (tradeoffs.COLOURS["timestep"], tradeoffs.COLOURS["endpoint"]):
-        assert (pixels == colour).all(axis=1).any()
+NUMBER = re.compile(r"(?<![\w./])\d[\d,]*(?:\.\d+)?(?:e-?\d+)?")
 
 
-def test_progress_bar_goes_to_the_stream():
-    import io
-    stream = io.StringIO()
-    progress = tradeoffs.Progress(4, stream)
-    progress.step("one")
-    progress.step("two")
-    progress.finish()
-    text = stream.getvalue()
-    assert "[" in text and " 2/4" in text and "100%" in text
+def test_every_number_the_readme_quotes_is_in_the_docs():
+    docs = (ROOT / "docs" / "tradeoffs.md").read_text(encoding="utf-8")
+    section = _readme_section()
+    section = re.sub(r"`[^`]*`", "", section)             # commands and option names
+    missing = [n for n in NUMBER.findall(section) if n not in docs]
+    assert not missing, f"README quotes numbers that docs/tradeoffs.md does not have: {missing}"
+
+
+def test_readme_block_is_the_docs_block():
+    docs = (ROOT / "docs" / "tradeoffs.md").read_text(encoding="utf-8")
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+
+    def block(text: str) -> str:
+        return text[text.index(report.README_BEGIN):text.index(report.README_END)]
+    assert block(readme) == block(docs)

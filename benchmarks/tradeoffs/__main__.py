@@ -1,0 +1,51 @@
+"""``python -m benchmarks.tradeoffs``: see the package docstring."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+from benchmarks.tradeoffs import CONFIGS, FULL, KNOB_KEYS, QUICK, build, tasks
+from benchmarks.tradeoffs import advice, chart, report
+from benchmarks.tradeoffs.common import Progress
+
+
+def main(argv: Sequence[str] | None = None) -> tuple[Path, Path]:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.tradeoffs", description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="smaller scenes (about half a minute)")
+    parser.add_argument("--config", choices=sorted(CONFIGS), help=argparse.SUPPRESS)
+    parser.add_argument("--out", default="out/tradeoffs", help="folder for tradeoffs.md and tradeoffs.png")
+    parser.add_argument("--only", default="", help=f"comma-separated knobs out of {', '.join(KNOB_KEYS)}")
+    parser.add_argument("--readme", default=None, help="also rewrite the generated block of this README")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    config = CONFIGS[args.config] if args.config else QUICK if args.quick else FULL
+    keys = tuple(k.strip() for k in args.only.split(",") if k.strip()) or KNOB_KEYS
+    unknown = [k for k in keys if k not in KNOB_KEYS]
+    if unknown:
+        parser.error(f"--only: unknown knob(s) {unknown}; choose from {', '.join(KNOB_KEYS)}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    progress = Progress(tasks(config, keys), quiet=args.quiet)
+    try:
+        knobs = build(config, keys, progress)
+    finally:
+        progress.close()
+    picks = advice.recommendations(knobs)
+    rows = advice.defaults(knobs, picks)
+    command = "python -m benchmarks.tradeoffs" + (" --quick" if config.name == "quick" else
+                                                  "" if config.name == "full" else f" --config {config.name}")
+    image = chart.draw(knobs, out / "tradeoffs.png", f"What accuracy costs ({config.name} run)")
+    table = report.write(knobs, picks, rows, out, config, time.perf_counter() - start, command)
+    if args.readme:
+        report.update_readme(Path(args.readme), report.readme_block(picks, rows, knobs))
+    print(f"wrote {table} and {image} in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+    return table, image
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,116 @@
+"""Knob: ``Sandbox(settle=True | False)``.
+
+Scene **sand pour**: sand poured from one point 150 px above a dirt floor (a few
+pixels each step, 60 px/s down with a little spread) for most of the run, then a
+second to come to rest.  Error: |slope of the heap − the material's angle of repose|
+(°).  The heap's slope is measured where the profile is steepest on average: half
+its peak height over half its width at half height (a 45° triangle gives 45°, a
+1-px tower nearly 90°).
+
+Cost: ms of wall time per simulated second of the sand pour.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from pixel_terrain.engine import Sandbox
+
+from benchmarks.tradeoffs.common import (NOT_AVAILABLE, Cost, Knob, Point, Progress, interleaved,
+                                         sandbox_accepts, shipped_default)
+from benchmarks.tradeoffs.config import Config
+
+KEY = "settle"
+TITLE = "settle"
+WORLD = (400, 260)
+FLOOR = 240
+FALLBACK_REPOSE = 45.0
+
+
+def settle_options(on: bool) -> dict | None:
+    if sandbox_accepts(settle=on):
+        return {"settle": on}
+    if not on and not sandbox_accepts(settle=False):
+        return {}        # a build without the option never settles
+    return None
+
+
+def repose_angle(sb: Sandbox, material: str = "sand") -> float | None:
+    row = sb.materials[sb.materials.resolve(material)] if hasattr(sb.materials, "__getitem__") else None
+    value = getattr(row, "repose", None)
+    return float(value) if value is not None else None
+
+
+def heap_angle(solid: np.ndarray, floor: int) -> tuple[float, float]:
+    """``(angle in degrees, peak height in px)`` of the heap on the floor."""
+    above = solid[:floor]
+    height = np.where(above.any(axis=0), floor - above.argmax(axis=0), 0).astype(np.float64)
+    peak = float(height.max())
+    if peak == 0:
+        return 0.0, 0.0
+    half_width = np.count_nonzero(height >= peak / 2) / 2
+    return math.degrees(math.atan2(peak / 2, max(half_width, 0.5))), peak
+
+
+def pour_run(options: dict, config: Config) -> dict:
+    with Sandbox(WORLD[0], WORLD[1], seed=4, **options) as sb:
+        sb.paint_rect(0, FLOOR, WORLD[0], WORLD[1] - FLOOR, "dirt")
+        steps = round(config.pour_seconds / sb.dt)
+        pour_steps = max(1, steps - round(1.0 / sb.dt))
+        per_step = -(-config.pour_pixels // pour_steps)
+        left = config.pour_pixels
+        start = time.perf_counter()
+        for i in range(steps):
+            if left > 0:
+                n = min(per_step, left)
+                sb.spray(WORLD[0] / 2, FLOOR - 150.0, 0.0, 60.0, n, "sand", spread=0.05)
+                left -= n
+            sb.step()
+        seconds = time.perf_counter() - start
+        angle, peak = heap_angle(sb.terrain.material_grid() != 0, FLOOR)
+        return {"seconds": seconds, "simulated": steps * sb.dt, "angle": angle, "peak": peak,
+                "repose": repose_angle(sb), "imbalance": abs(sb.census().imbalance),
+                "moving": len(sb.pixels), "hash": sb.state_hash()}
+
+
+def measure(config: Config, progress: Progress) -> Knob:
+    knob = Knob(
+        key=KEY, title=TITLE,
+        scene=f"sand pour: {config.pour_pixels:,} sand pixels poured onto a floor over {config.pour_seconds:g} s",
+        error_name="|heap slope − repose angle| (°)",
+        cost_unit="ms per simulated second of the sand pour",
+        reference="the material's angle of repose", log_error=False,
+        extra_names=["heap slope (°)", "repose (°)", "peak (px)"])
+    default = shipped_default("settle")
+    settings = []
+    for on in (True, False):
+        options = settle_options(on)
+        if options is None:
+            knob.missing.append(f"settle={on}: {NOT_AVAILABLE}")
+            continue
+        settings.append((on, options))
+    progress.describe("settle")
+    samples = interleaved([lambda o=o: pour_run(o, config) for _, o in settings], config.repeats,
+                          progress, "settle")
+    for (on, _), runs in zip(settings, samples):
+        if len({r["hash"] for r in runs}) != 1:
+            raise AssertionError("sand pour runs must be identical")
+        first = runs[0]
+        repose = first["repose"]
+        if repose is None:
+            repose = FALLBACK_REPOSE
+            note = "no repose angle in this build's material table: 45° (a square grid's diagonal) used"
+            if note not in knob.notes:
+                knob.notes.append(note)
+        knob.points.append(Point(
+            label="settle on" if on else "settle off", setting=f"settle={on}",
+            error=abs(first["angle"] - repose), cost=Cost([1e3 * r["seconds"] / r["simulated"] for r in runs]),
+            series="settle", extra={"heap slope (°)": first["angle"], "repose (°)": repose,
+                                    "peak (px)": first["peak"]},
+            imbalance=max(r["imbalance"] for r in runs),
+            default=(default is not None and bool(default) == on) or (default is None and not on),
+            options={"settle": on}))
+    return knob
