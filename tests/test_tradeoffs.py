@@ -136,7 +136,8 @@ def test_slopes_sample_solid_surface_cells_only():
 def test_square_window_is_exact_on_symmetric_slopes_and_averages_noise():
     square = normal_window.normal_function("square")
     for angle in (0.0, 45.0):
-        assert normal_window.Slope(80, angle).errors(square, 3).max() < 1e-9
+        # 1e-5°: arccos of a cosine one ulp below 1 is already ~1e-6°.
+        assert normal_window.Slope(80, angle).errors(square, 3).max() < 1e-5
     noisy = normal_window.Slope(120, 30.0, noise=0.2)
     assert noisy.errors(square, 6).mean() < noisy.errors(square, 1).mean() / 2
 

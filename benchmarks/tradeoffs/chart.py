@@ -64,9 +64,16 @@ def _panel(ax, knob: Knob) -> None:
             ax.annotate(p.label, (p.cost.median, p.error), textcoords="offset points", xytext=(5, 4),
                         fontsize=7, color="#333333" if not p.dominated else DOMINATED)
     if knob.floor is not None:
-        ax.axhline(knob.floor, color="#777777", ls=":", lw=1)
-        ax.annotate("seed-noise floor", (ax.get_xlim()[0], knob.floor), textcoords="offset points",
-                    xytext=(4, 3), fontsize=7, color="#555555")
+        # One floor per series where each series is its own scene, else the knob's.
+        floors = {s: next((p.extra.get("noise floor (px)") for p in points if p.series == s), None)
+                  for s in series} if knob.pareto_by_series else {None: knob.floor}
+        for s, floor in floors.items():
+            if floor is None or not math.isfinite(floor):
+                continue
+            ax.axhline(floor, color=colours[s] if s else "#777777", ls=":", lw=1.2)
+            ax.annotate("seed-noise floor" + (f" ({s})" if s else ""), (0.01, floor),
+                        xycoords=("axes fraction", "data"), textcoords="offset points", xytext=(2, 3),
+                        fontsize=6.5, color="#555555")
     if len(series) > 1:
         ax.legend(handles=[ax.scatter([], [], color=colours[s], s=30, label=s) for s in series],
                   fontsize=7, loc="best", frameon=False)

@@ -10,8 +10,8 @@ real time; 0.5 = half speed).  It is exact arithmetic, min(cap·dt, 1/30) of eac
 1/30 s, and the run checks it against the clock.
 
 Cost: ms of wall time per second of frames (30 frames) of the busy frames scene.
-Settings that run identically (same dt, a cap that no frame reaches: the same state
-hash) pool their timing samples.
+Settings that run identically (same dt, a cap that no frame reaches: the same
+steps per frame) pool their timing samples.
 """
 
 from __future__ import annotations
@@ -67,11 +67,13 @@ def measure(config: Config, progress: Progress) -> Knob:
                           config.repeats, progress, "substeps")
     # Settings whose runs are identical (same dt, a cap no frame reaches) are one
     # computation: they share their samples, so that noise does not rank them.
-    pooled: dict[str, list[float]] = {}
-    for runs in samples:
+    # (The hash includes the cap itself, so the key is dt and the steps each frame runs.)
+    pooled: dict[tuple, list[float]] = {}
+    for (dt, cap), runs in zip(settings, samples):
         if len({r["hash"] for r in runs}) != 1:
             raise AssertionError("busy frames runs must be identical")
-        pooled.setdefault(runs[0]["hash"], []).extend(1e3 * r["seconds"] / r["fed"] for r in runs)
+        pooled.setdefault((dt, min(cap, round(FRAME / dt))), []).extend(
+            1e3 * r["seconds"] / r["fed"] for r in runs)
     for (dt, cap), runs in zip(settings, samples):
         first = runs[0]
         dropped = first["dropped"] / first["fed"]
@@ -80,7 +82,7 @@ def measure(config: Config, progress: Progress) -> Knob:
             raise AssertionError(f"dropped {dropped} differs from the clock's rule {expected}")
         knob.points.append(Point(
             label=f"{dt_label(dt)}×{cap}", setting=f"dt={dt_label(dt)} s, max_steps_per_advance={cap}",
-            error=dropped, cost=Cost(pooled[first["hash"]]),
+            error=dropped, cost=Cost(pooled[(dt, min(cap, round(FRAME / dt)))]),
             series=f"dt {dt_label(dt)}", extra={"steps per frame": min(cap, round(FRAME / dt))},
             imbalance=max(r["imbalance"] for r in runs),
             default=(default_dt is not None and abs(dt - default_dt) < 1e-12 and cap == default_cap),
