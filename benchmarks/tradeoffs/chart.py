@@ -168,7 +168,8 @@ def draw(knobs: Sequence[Knob], path: Path, title: str) -> Path:
         ax.axis("off")
     fig.suptitle(title + "  (filled: Pareto frontier · hollow grey: dominated · red ring: shipped default · "
                  "bars: min–max of the repeats)", fontsize=11)
-    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    # Fixed margins: tight_layout measures every tick label and takes seconds.
+    fig.subplots_adjust(left=0.04, right=0.99, top=0.91, bottom=0.08, wspace=0.42, hspace=0.42)
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
