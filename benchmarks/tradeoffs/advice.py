@@ -6,7 +6,8 @@ Three uses, each a rule per knob applied to that run's numbers (never hand-picke
   tolerance (below); costs within 10 % of the cheapest count as equal, and such a
   tie goes to the shipped default;
 * **replays and tests** -- the most accurate setting that costs at most twice the
-  game pick (ties: the cheaper);
+  game pick (errors within 5 % of the least count as equal: the shipped default wins
+  such a tie, else the cheaper);
 * **huge worlds** -- the cheapest setting within the knob's looser tolerance (cost is
   what grows with the world).
 
@@ -27,10 +28,6 @@ USES = ("60 fps game", "replays and tests", "huge worlds")
 Rule = Callable[[Point, Knob], bool]
 
 
-def _best_error(knob: Knob) -> float:
-    return min(p.error for p in knob.points)
-
-
 def _floor_times(k: float) -> Rule:
     return lambda p, knob: p.error <= k * p.extra.get("noise floor (px)", math.inf)
 
@@ -47,8 +44,8 @@ RULES: dict[str, tuple[Rule, str, Rule, str]] = {
         lambda p, k: p.error == 0, "nothing leaks through a 1-px diagonal wall",
         lambda p, k: p.error == 0, "nothing leaks through a 1-px diagonal wall"),
     "normal_window": (
-        lambda p, k: p.error <= 1.25 * _best_error(k), "mean angle error within 25 % of the best measured",
-        lambda p, k: p.error <= 1.5 * _best_error(k), "mean angle error within 50 % of the best measured"),
+        lambda p, k: p.error <= 5.0, "mean angle error ≤ 5°",
+        lambda p, k: p.error <= 8.0, "mean angle error ≤ 8°"),
     "resolution": (
         _floor_times(1.5), "profile within 1.5× the seed-noise floor at both blast radii",
         _floor_times(3.0), "profile within 3× the seed-noise floor at both blast radii"),
@@ -122,7 +119,9 @@ def pick(knob: Knob, use: str) -> Pick | None:
                     f"nothing meets “{huge_text}”: the most accurate")
     budget = 2.0 * _cost(game)
     affordable = [g for g in groups if _cost(g) <= budget * (1 + 1e-9)]
-    chosen = min(affordable, key=lambda g: (_worst(g), _cost(g)))
+    least = min(_worst(g) for g in affordable)
+    tied = [g for g in affordable if _worst(g) <= least * (1 + ERROR_TIE) + 1e-12]
+    chosen = min(tied, key=lambda g: (not any(p.default for p in g), _cost(g)))
     return Pick(use, knob, chosen, "the most accurate at ≤ 2× the 60 fps pick's cost")
 
 
@@ -130,7 +129,8 @@ def _holds(group: Sequence[Point], rule: Rule, knob: Knob) -> bool:
     return all(rule(p, knob) for p in group)
 
 
-TIE = 0.10   # costs within 10 % of the cheapest count as equal (the machine's noise)
+TIE = 0.10         # costs within 10 % of the cheapest count as equal (the machine's noise)
+ERROR_TIE = 0.05   # errors within 5 % of the least count as equal
 
 
 def _cheapest(groups: list[list[Point]], rule: Rule, knob: Knob) -> list[Point]:

@@ -217,6 +217,8 @@ def fmt_cost(cost: Cost) -> str:
 
 
 def dt_label(dt: float) -> str:
+    if dt == 1.0:
+        return "1"
     inverse = 1.0 / dt
     return f"1/{round(inverse)}" if abs(inverse - round(inverse)) < 1e-9 else f"{dt:g}"
 

@@ -64,14 +64,14 @@ FULL = Config(
 
 QUICK = dataclasses.replace(
     FULL, name="quick", repeats=5,
-    dts=(1 / 30, 1 / 60, 1 / 120, 1 / 240), throw_pixels=300,
-    bounce_pixels=16, bounce_seconds=3.0,
+    dts=(1 / 30, 1 / 60, 1 / 120), throw_pixels=200,
+    bounce_pixels=12, bounce_seconds=2.0,
     traversal_pixels=1500, traversal_world=512,
     slope_length=120, batch_sizes=(1, 100, 2000),
-    blast_radii=(12.0, 32.0), crater_world=(384, 192), crater_blasts=3, crater_seeds=5,
-    crater_settle_seconds=1.5,
+    blast_radii=(12.0, 32.0), crater_world=(320, 160), crater_blasts=3, crater_seeds=5,
+    crater_settle_seconds=1.0,
     pour_pixels=600, pour_seconds=2.5,
-    step_caps=(1, 4, 8, 16), substep_frames=30, substep_pixels=600,
+    step_caps=(1, 4, 8, 16), substep_frames=20, substep_pixels=400,
     kernel_pixels=2000, kernel_steps=20,
 )
 

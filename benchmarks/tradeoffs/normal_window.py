@@ -83,7 +83,7 @@ def _timer(fn: Callable, slope: Slope, radius: int, batch: int) -> Callable[[], 
     reps = max(1, -(-batch // count))
     xs = np.tile(slope.xs, reps)[:batch]
     ys = np.tile(slope.ys, reps)[:batch]
-    calls = max(3, min(100, 10_000 // batch))
+    calls = max(3, min(60, 6_000 // batch))
 
     def run() -> float:
         start = time.perf_counter()
