@@ -37,8 +37,8 @@ def main(argv: Sequence[str] | None = None) -> tuple[Path, Path]:
         progress.close()
     picks = advice.recommendations(knobs)
     rows = advice.defaults(knobs, picks)
-    command = "python -m benchmarks.tradeoffs" + (" --quick" if config.name == "quick" else
-                                                  "" if config.name == "full" else f" --config {config.name}")
+    given = list(sys.argv[1:] if argv is None else argv)
+    command = " ".join(["python -m benchmarks.tradeoffs"] + [a for a in given if a != "--quiet"])
     image = chart.draw(knobs, out / "tradeoffs.png", f"What accuracy costs ({config.name} run)")
     table = report.write(knobs, picks, rows, out, config, time.perf_counter() - start, command)
     if args.readme:

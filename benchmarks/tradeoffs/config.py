@@ -48,14 +48,14 @@ class Config:
 
 
 FULL = Config(
-    name="full", repeats=7,
+    name="full", repeats=9,
     dts=(1 / 30, 1 / 60, 1 / 120, 1 / 240, 1 / 480), throw_pixels=2000,
     bounce_pixels=64, bounce_seconds=6.0, bounce_dts=(1 / 240, 1 / 60, 1 / 15, 0.25, 1.0),
     traversal_pixels=6000, traversal_world=1024,
     normal_radii=(1, 2, 3, 4, 5, 6), slope_angles=tuple(float(a) for a in range(0, 50, 5)),
     slope_length=200, noise_fraction=0.2, batch_sizes=(1, 100, 10_000),
     resolutions=(1, 2, 3, 4), blast_radii=(16.0, 48.0), crater_world=(1024, 384), crater_blasts=6,
-    crater_seeds=5, crater_settle_seconds=3.0,
+    crater_seeds=8, crater_settle_seconds=3.0,
     pour_pixels=3000, pour_seconds=6.0,
     substep_dts=(1 / 60, 1 / 120, 1 / 240, 1 / 480), step_caps=(1, 2, 4, 8, 16), substep_frames=60,
     substep_pixels=3000,
