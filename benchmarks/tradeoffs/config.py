@@ -56,7 +56,7 @@ FULL = Config(
     slope_length=200, noise_fraction=0.2, batch_sizes=(1, 100, 10_000),
     resolutions=(1, 2, 3, 4), blast_radii=(16.0, 48.0), crater_world=(1024, 384), crater_blasts=6,
     crater_seeds=8, crater_settle_seconds=3.0,
-    pour_pixels=3000, pour_seconds=6.0,
+    pour_pixels=2000, pour_seconds=4.0,
     substep_dts=(1 / 60, 1 / 120, 1 / 240, 1 / 480), step_caps=(1, 2, 4, 8, 16), substep_frames=60,
     substep_pixels=3000,
     kernel_pixels=20_000, kernel_steps=60,
@@ -70,7 +70,7 @@ QUICK = dataclasses.replace(
     slope_length=120, batch_sizes=(1, 100, 2000),
     blast_radii=(12.0, 32.0), crater_world=(320, 160), crater_blasts=3, crater_seeds=5,
     crater_settle_seconds=1.0,
-    pour_pixels=600, pour_seconds=2.5,
+    pour_pixels=600, pour_seconds=1.5,
     step_caps=(1, 4, 8, 16), substep_frames=20, substep_pixels=400,
     kernel_pixels=2000, kernel_steps=20,
 )
@@ -84,7 +84,7 @@ TINY = dataclasses.replace(
     normal_radii=(1, 3), slope_angles=(0.0, 30.0, 45.0), slope_length=60, batch_sizes=(1, 50),
     resolutions=(1, 2), blast_radii=(8.0,), crater_world=(160, 96), crater_blasts=2, crater_seeds=2,
     crater_settle_seconds=0.6,
-    pour_pixels=120, pour_seconds=1.0,
+    pour_pixels=120, pour_seconds=0.5,
     substep_dts=(1 / 60, 1 / 240), step_caps=(1, 8), substep_frames=4, substep_pixels=50,
     kernel_pixels=200, kernel_steps=4,
 )

@@ -1,9 +1,11 @@
 """Knob: ``Sandbox(settle=True | False)``.
 
 Scene **sand pour**: sand poured from one point 150 px above a dirt floor (a few
-pixels each step, 60 px/s down with a little spread) for most of the run, then a
-second to come to rest.  Error: |slope of the heap − the material's angle of repose|
-(°).  The heap's slope is measured where the profile is steepest on average: half
+pixels each step, 60 px/s down with a little spread), then steps until the terrain has
+not changed for half a second (the heap is at rest; a 60-px pile takes about 3 s to
+topple).  Error: |slope of the heap − the material's angle of repose|
+(°); the slope the grid can hold for it (the material's ``repose_steps``, drop
+cells per reach cells) is shown beside it.  The heap's slope is measured where the profile is steepest on average: half
 its peak height over half its width at half height (a 45° triangle gives 45°, a
 1-px tower nearly 90°).
 
@@ -38,10 +40,14 @@ def settle_options(on: bool) -> dict | None:
     return None
 
 
-def repose_angle(sb: Sandbox, material: str = "sand") -> float | None:
-    row = sb.materials[sb.materials.resolve(material)] if hasattr(sb.materials, "__getitem__") else None
+def repose_angle(sb: Sandbox, material: str = "sand") -> tuple[float | None, float | None]:
+    """``(repose, grid angle)`` in degrees: the material's angle of repose and the slope
+    the grid can hold for it (``repose_steps``: drop cells per reach cells), or None."""
+    row = sb.materials[material]
     value = getattr(row, "repose", None)
-    return float(value) if value is not None else None
+    steps = getattr(row, "repose_steps", None)
+    grid = math.degrees(math.atan2(*steps)) if steps and steps[0] else None
+    return (float(value) if value is not None else None), grid
 
 
 def heap_angle(solid: np.ndarray, floor: int) -> tuple[float, float]:
@@ -56,34 +62,45 @@ def heap_angle(solid: np.ndarray, floor: int) -> tuple[float, float]:
 
 
 def pour_run(options: dict, config: Config) -> dict:
+    """Pour, then step until the terrain has not changed for half a second (at most
+    ``4 ×`` the pour time): the heap is at rest."""
     with Sandbox(WORLD[0], WORLD[1], seed=4, **options) as sb:
         sb.paint_rect(0, FLOOR, WORLD[0], WORLD[1] - FLOOR, "dirt")
-        steps = round(config.pour_seconds / sb.dt)
-        pour_steps = max(1, steps - round(1.0 / sb.dt))
+        pour_steps = max(1, round(config.pour_seconds / sb.dt))
         per_step = -(-config.pour_pixels // pour_steps)
         left = config.pour_pixels
+        quiet = round(0.5 / sb.dt)
         start = time.perf_counter()
-        for i in range(steps):
+        for _ in range(pour_steps):
             if left > 0:
                 n = min(per_step, left)
                 sb.spray(WORLD[0] / 2, FLOOR - 150.0, 0.0, 60.0, n, "sand", spread=0.05)
                 left -= n
             sb.step()
+        steps = pour_steps
+        while steps < 5 * pour_steps:
+            revision = sb.terrain.revision
+            sb.step(quiet)
+            steps += quiet
+            if sb.terrain.revision == revision and len(sb.pixels) == 0:
+                break
         seconds = time.perf_counter() - start
         angle, peak = heap_angle(sb.terrain.material_grid() != 0, FLOOR)
+        repose, grid = repose_angle(sb)
         return {"seconds": seconds, "simulated": steps * sb.dt, "angle": angle, "peak": peak,
-                "repose": repose_angle(sb), "imbalance": abs(sb.census().imbalance),
-                "moving": len(sb.pixels), "hash": sb.state_hash()}
+                "repose": repose, "grid": grid, "imbalance": abs(sb.census().imbalance),
+                "moving": len(sb.pixels), "hash": sb.state_hash(), "rested": steps * sb.dt}
 
 
 def measure(config: Config, progress: Progress) -> Knob:
     knob = Knob(
         key=KEY, title=TITLE,
-        scene=f"sand pour: {config.pour_pixels:,} sand pixels poured onto a floor over {config.pour_seconds:g} s",
+        scene=(f"sand pour: {config.pour_pixels:,} sand pixels poured onto a floor over "
+               f"{config.pour_seconds:g} s, then until at rest"),
         error_name="|heap slope − repose angle| (°)",
         cost_unit="ms per simulated second of the sand pour",
         reference="the material's angle of repose", log_error=False,
-        extra_names=["heap slope (°)", "repose (°)", "peak (px)"])
+        extra_names=["heap slope (°)", "repose (°)", "grid angle (°)", "peak (px)", "at rest after (s)"])
     default = shipped_default("settle")
     settings = []
     for on in (True, False):
@@ -109,7 +126,8 @@ def measure(config: Config, progress: Progress) -> Knob:
             label="settle on" if on else "settle off", setting=f"settle={on}",
             error=abs(first["angle"] - repose), cost=Cost([1e3 * r["seconds"] / r["simulated"] for r in runs]),
             series="settle", extra={"heap slope (°)": first["angle"], "repose (°)": repose,
-                                    "peak (px)": first["peak"]},
+                                    "grid angle (°)": first["grid"], "peak (px)": first["peak"],
+                                    "at rest after (s)": first["rested"]},
             imbalance=max(r["imbalance"] for r in runs),
             default=(default is not None and bool(default) == on) or (default is None and not on),
             options={"settle": on}))
