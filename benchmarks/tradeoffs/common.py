@@ -102,11 +102,12 @@ class Knob:
 # ------------------------------------------------------------------ options
 def sandbox_accepts(**options: Any) -> bool:
     """Whether this build's ``Sandbox`` takes ``options`` (an unknown keyword or an
-    unknown value is a TypeError or ValueError there)."""
+    unknown value is a TypeError or ValueError there; a kernel path whose compiler is
+    not installed, an ImportError or RuntimeError)."""
     try:
         with Sandbox(8, 8, **options):
             return True
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, ImportError, RuntimeError):
         return False
 
 
