@@ -17,7 +17,9 @@ up to ``m`` static pixels into free cells near its target, by this rule (both tw
 :func:`nearest_free` finds, for buried moving pixels, the nearest air cell: by
 distance, then lower, then left, over the whole world.  It searches growing discs
 first, so its cost follows the depth of burial, not the size of the world.
-:func:`deposit_scalar` and :func:`nearest_free_scalar` are the plain-loop twins.
+:func:`deposit_cells` and :func:`nearest_free_cell` are the plain-loop twins (over arrays,
+so the compiled path runs them too); :func:`deposit_scalar` and :func:`nearest_free_scalar`
+call them on a :class:`Terrain`.
 """
 
 from __future__ import annotations
@@ -51,28 +53,51 @@ _DISC_OFFSETS = tuple(_ordered_offsets(r, disc=True) for r in _SEARCH_RADII)
 def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
                    material: np.ndarray, colour: np.ndarray) -> np.ndarray:
     """Deposit each pixel's mass near its cell; returns the mass left over per pixel."""
-    width, height = terrain.width, terrain.height
-    remaining = [int(m) for m in mass]
-    for offset_x, offset_y in WINDOW_OFFSETS.tolist():
-        if not any(remaining):
+    remaining, cells = deposit_cells(terrain.material, terrain.colour, terrain.width, terrain.height,
+                                     np.asarray(cell_x, dtype=np.int64), np.asarray(cell_y, dtype=np.int64),
+                                     np.asarray(mass, dtype=np.int64), np.asarray(material, dtype=np.uint8),
+                                     np.asarray(colour, dtype=np.uint32), WINDOW_OFFSETS)
+    terrain.record_written(cells, 0, loose=True)
+    return remaining
+
+
+def deposit_cells(terrain_material: np.ndarray, terrain_colour: np.ndarray, width: int, height: int,
+                  cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray, material: np.ndarray,
+                  colour: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The deposit rule one pixel and one cell at a time, writing the terrain arrays in place.
+
+    Returns ``(remaining, cells)``: the mass left per pixel and the flat cells written
+    (all were air; the caller tells the terrain with :meth:`Terrain.record_written`).
+    A cell written in a round is no longer air, so a later (higher-index) pixel of the
+    same round cannot take it: the lowest index wins, as the rule says.
+    """
+    count = len(cell_x)
+    remaining = np.empty(count, dtype=np.int64)
+    left = 0
+    for i in range(count):
+        remaining[i] = mass[i]
+        left += mass[i]
+    cells = np.empty(left, dtype=np.int64)
+    written = 0
+    for k in range(len(offsets)):
+        if left == 0:
             break
-        claimed: dict[int, int] = {}  # cell -> pixel, written once per round
-        for i in range(len(remaining)):
+        offset_x = offsets[k, 0]
+        offset_y = offsets[k, 1]
+        for i in range(count):
             if remaining[i] == 0:
                 continue
-            x = int(cell_x[i]) + offset_x
-            y = int(cell_y[i]) + offset_y
-            cell = x + y * width
-            if 0 <= x < width and 0 <= y < height and terrain.material[cell] == 0 \
-                    and cell not in claimed:
-                claimed[cell] = i
+            x = cell_x[i] + offset_x
+            y = cell_y[i] + offset_y
+            if 0 <= x < width and 0 <= y < height and terrain_material[x + y * width] == 0:
+                cell = x + y * width
+                terrain_material[cell] = material[i]
+                terrain_colour[cell] = colour[i]
+                cells[written] = cell
+                written += 1
                 remaining[i] -= 1
-        if claimed:
-            cells = list(claimed)
-            owners = list(claimed.values())
-            terrain.write(np.array(cells, dtype=np.int64), np.asarray(material)[owners],
-                          np.asarray(colour)[owners], loose=True)
-    return np.array(remaining, dtype=np.int64)
+                left -= 1
+    return remaining, cells[:written]
 
 
 def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
@@ -85,6 +110,38 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
     material = np.asarray(material, dtype=np.uint8)
     colour = np.asarray(colour, dtype=np.uint32)
     active = np.flatnonzero(remaining > 0)
+    taken_cells: list[np.ndarray] = []
+    if 0 < len(active) <= _GRID_CELLS // len(WINDOW_OFFSETS):
+        _deposit_rounds_pruned(terrain, cell_x, cell_y, remaining, material, colour, active, taken_cells)
+    else:
+        _deposit_rounds(terrain, cell_x, cell_y, remaining, material, colour, active, taken_cells)
+    if taken_cells:
+        # Cells were written in place, round by round (each round sees the earlier ones
+        # taken); the terrain's books are brought up to date once, here.
+        terrain.record_written(np.concatenate(taken_cells), 0, loose=True)
+    return remaining
+
+
+def _claim(terrain: Terrain, claimants: np.ndarray, wanted: np.ndarray, remaining: np.ndarray,
+           material: np.ndarray, colour: np.ndarray, taken_cells: list[np.ndarray]) -> np.ndarray:
+    """One round's claims (``claimants`` ascending, each wanting a free cell): the lowest
+    index takes a contested cell.  Writes the cells in place; returns the winners."""
+    # Claimants are in ascending pixel order, so the first occurrence of a cell is its
+    # lowest-index claimant: the winner of a contested cell.
+    taken, first = np.unique(wanted, return_index=True)
+    winners = claimants[first]
+    terrain.material[taken] = material[winners]
+    terrain.colour[taken] = colour[winners]
+    taken_cells.append(taken)
+    remaining[winners] -= 1
+    return winners
+
+
+def _deposit_rounds(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, remaining: np.ndarray,
+                    material: np.ndarray, colour: np.ndarray, active: np.ndarray,
+                    taken_cells: list[np.ndarray]) -> None:
+    """The rounds as the rule states them, one offset at a time over the active pixels."""
+    width, height = terrain.width, terrain.height
     for offset_x, offset_y in WINDOW_OFFSETS:
         if len(active) == 0:
             break
@@ -93,17 +150,43 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
         inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
         cells = np.where(inside, x + y * width, 0)
         free = inside & (terrain.material[cells] == 0)
-        claimants = active[free]
-        if len(claimants):
-            wanted = cells[free]
-            # Claimants are in ascending pixel order, so the first occurrence of a
-            # cell is its lowest-index claimant: the winner of a contested cell.
-            taken, first = np.unique(wanted, return_index=True)
-            winners = claimants[first]
-            terrain.write(taken, material[winners], colour[winners], loose=True)
-            remaining[winners] -= 1
-        active = active[remaining[active] > 0]
-    return remaining
+        if free.any():
+            _claim(terrain, active[free], cells[free], remaining, material, colour, taken_cells)
+            active = active[remaining[active] > 0]
+
+
+def _deposit_rounds_pruned(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray,
+                           remaining: np.ndarray, material: np.ndarray, colour: np.ndarray,
+                           active: np.ndarray, taken_cells: list[np.ndarray]) -> None:
+    """The same rounds with every candidate cell looked up once, up front.
+
+    Cells only fill during a deposit, so a candidate that is not free before the first
+    round is never free in a later one: a pixel takes part in round ``t`` only if its
+    candidate ``t`` was free at the start, and leaves the rounds as soon as none of its
+    remaining candidates was (a pile-up's buried pixels stop at once instead of trying
+    all 49 offsets).  Same claims, same order, as :func:`_deposit_rounds`.
+    """
+    width, height = terrain.width, terrain.height
+    x = cell_x[active, None] + WINDOW_OFFSETS[None, :, 0]
+    y = cell_y[active, None] + WINDOW_OFFSETS[None, :, 1]
+    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+    grid = np.where(inside, x + y * width, 0)
+    open_at_start = inside & (terrain.material[grid] == 0)
+    # later[r, t]: some candidate t' >= t of row r was free at the start.
+    later = np.logical_or.accumulate(open_at_start[:, ::-1], axis=1)[:, ::-1]
+    rows = np.arange(len(active))
+    for t in range(len(WINDOW_OFFSETS)):
+        rows = rows[later[rows, t]]
+        if len(rows) == 0:
+            break
+        tries = rows[open_at_start[rows, t]]
+        if len(tries) == 0:
+            continue
+        cells = grid[tries, t]
+        free = terrain.material[cells] == 0
+        if free.any():
+            _claim(terrain, active[tries[free]], cells[free], remaining, material, colour, taken_cells)
+            rows = rows[remaining[active[rows]] > 0]
 
 
 def nearest_free_cell_global(terrain: Terrain, x: int, y: int) -> int:
@@ -118,28 +201,39 @@ def nearest_free_cell_global(terrain: Terrain, x: int, y: int) -> int:
 
 
 def nearest_free_scalar(terrain: Terrain, x: int, y: int) -> int:
-    """Scalar twin of :func:`nearest_free` for one cell: a search in growing square rings.
+    """Scalar twin of :func:`nearest_free` for one cell (see :func:`nearest_free_cell`)."""
+    return int(nearest_free_cell(terrain.material, terrain.width, terrain.height, int(x), int(y)))
 
-    Ring ``r`` holds the cells at Chebyshev distance ``r``; once a free cell at squared
-    distance ``d2`` is known, rings with ``r * r > d2`` cannot hold a nearer one.
+
+def nearest_free_cell(material: np.ndarray, width: int, height: int, x: int, y: int) -> int:
+    """Flat index of the air cell nearest ``(x, y)`` (distance, then lower, then left), -1 if none.
+
+    A search in growing square rings: ring ``r`` holds the cells at Chebyshev distance
+    ``r``; once a free cell at squared distance ``d2`` is known, rings with
+    ``r * r > d2`` cannot hold a nearer one.
     """
-    width, height = terrain.width, terrain.height
-    best: tuple[int, int, int] | None = None  # (d2, -dy, dx) of the best free cell so far
+    best_d2 = -1  # the best free cell so far: (d2, -dy, dx) smallest
+    best_dx = 0
+    best_dy = 0
     limit = max(width, height) + abs(x) + abs(y)
     for r in range(limit + 1):
-        if best is not None and r * r > best[0]:
+        if best_d2 >= 0 and r * r > best_d2:
             break
         for dy in range(-r, r + 1):
             step = 1 if abs(dy) == r else 2 * r  # inner rows of a ring: only its two ends
             for dx in range(-r, r + 1, max(step, 1)):
-                cx, cy = x + dx, y + dy
-                if 0 <= cx < width and 0 <= cy < height and terrain.material[cx + cy * width] == 0:
-                    key = (dx * dx + dy * dy, -dy, dx)
-                    if best is None or key < best:
-                        best = key
-    if best is None:
+                cx = x + dx
+                cy = y + dy
+                if 0 <= cx < width and 0 <= cy < height and material[cx + cy * width] == 0:
+                    d2 = dx * dx + dy * dy
+                    if best_d2 < 0 or d2 < best_d2 or (d2 == best_d2 and (
+                            dy > best_dy or (dy == best_dy and dx < best_dx))):
+                        best_d2 = d2
+                        best_dx = dx
+                        best_dy = dy
+    if best_d2 < 0:
         return -1
-    return (x + best[2]) + (y - best[1]) * width
+    return (x + best_dx) + (y + best_dy) * width
 
 
 def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray) -> np.ndarray:

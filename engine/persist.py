@@ -115,8 +115,8 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                     "gravity": sb.gravity, "dt": sb.clock.dt, "destruction_resolution": sb.destruction_resolution,
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels,
                     "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris,
-                    "integrator": sb.integrator, "settle": sb.settle_enabled,
-                    "normal_window": sb.normal_window},
+                    "traversal": sb.traversal, "integrator": sb.integrator,
+                    "settle": sb.settle_enabled, "normal_window": sb.normal_window},
         "scene": getattr(sb, "scene_path", "") or "",
         "plugins": [] if getattr(sb, "scene_path", "") else [_plugin_name(p) for p in sb._applied],
         "materials": [dataclasses.asdict(m) for m in sb.materials],
@@ -210,6 +210,9 @@ def load(path: str | os.PathLike[str]) -> "Sandbox":
     except (KeyError, TypeError) as error:
         raise SaveError(f"{path}: corrupt header: {error!r}") from None
     options = dict(header["options"])
+    if options.get("kernels") == "compiled":
+        # The paths agree bit for bit: a save made with numba loads without it.
+        options["kernels"] = "auto"
     if header.get("scene"):
         from pixel_terrain.systems.scenes import load_scene  # interim back edge, replaced by the plugin registry
         sb = load_scene(header["scene"], kernels=options["kernels"])

@@ -25,6 +25,7 @@ import numpy as np
 
 from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
 from pixel_terrain.engine.clock import FixedClock, check_dt
+from pixel_terrain.engine.compiled import available
 from pixel_terrain.engine.ledger import Census, Ledger
 from pixel_terrain.engine.materials import AIR, MaterialTable
 from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, NORMAL_WINDOWS, check_radius
@@ -37,8 +38,9 @@ if TYPE_CHECKING:
     from pixel_terrain.engine.worldgen import WorldParams
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
-KERNELS = ("vector", "scalar")
+KERNELS = ("auto", "compiled", "vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
+TRAVERSALS = ("corner-safe", "bresenham")
 INTEGRATORS = ("exact", "euler")
 MAX_STEPS_PER_CALL = 1_000_000
 MAX_SPRAY = 10_000_000
@@ -79,6 +81,19 @@ def _integer(name: str, value: object, low: int, high: int | None = None) -> int
     return int(value)
 
 
+def resolve_kernels(kernels: object) -> str:
+    """The kernel path a Sandbox runs for ``kernels``: ``"auto"`` is ``"compiled"`` when
+    numba is importable, else ``"vector"``; ``"compiled"`` without numba raises."""
+    if kernels not in KERNELS:
+        raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
+    if kernels == "auto":
+        return "compiled" if available() else "vector"
+    if kernels == "compiled" and not available():
+        raise ValueError("kernels='compiled' needs numba (install the 'fast' extra); "
+                         "use kernels='auto' to fall back to 'vector' without it")
+    return str(kernels)
+
+
 def _release_world(name: str) -> None:
     if name not in esper.list_worlds():
         return
@@ -92,8 +107,9 @@ class Sandbox:
 
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
                  dt: float = 1 / 60, destruction_resolution: int = 2,
-                 normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "vector",
-                 max_steps_per_advance: int = 8, debris: str = "ejecta", materials: MaterialTable | None = None,
+                 normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "auto",
+                 max_steps_per_advance: int = 8, debris: str = "ejecta", traversal: str = "corner-safe",
+                 materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
                  normal_window: str = DEFAULT_NORMAL_WINDOW) -> None:
         width, height = check_size(width, height)
@@ -102,11 +118,12 @@ class Sandbox:
         dt = check_dt(dt)
         resolution = _integer("destruction_resolution", destruction_resolution, 1, 8)
         normal_radius = check_radius(normal_radius, "normal_radius")
-        if kernels not in KERNELS:
-            raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
+        kernels = resolve_kernels(kernels)
         max_steps = _integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
         if debris not in DEBRIS_MODES:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
+        if traversal not in TRAVERSALS:
+            raise ValueError(f"traversal must be one of {TRAVERSALS}, got {traversal!r}")
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         if not isinstance(settle, (bool, np.bool_)):
@@ -120,6 +137,7 @@ class Sandbox:
         self.normal_radius = normal_radius
         self.kernels = kernels
         self.debris = debris
+        self.traversal = traversal
         self.integrator = integrator
         self.settle_enabled = bool(settle)
         self.normal_window = normal_window
@@ -371,6 +389,7 @@ class Sandbox:
         """A digest of everything that decides the future: same seed and calls, same hash."""
         digest = hashlib.blake2b(digest_size=16)
         header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt, self.debris,
+                  self.traversal,
                   self.bounce_enabled,
                   self.clock.max_steps, tuple(self.materials),
                   self.destruction_resolution, self.normal_radius, self.integrator, self.settle_enabled,

@@ -23,7 +23,8 @@ world costs nothing at any size.  One pass per step, by this rule (both twins):
 A move writes the source as air and the target as the source's material and colour,
 loose (:meth:`Terrain.write`, which keeps the counts exact and marks the chunks near
 both dirty for the next pass); every pixel is kept, so the ledger is unchanged.
-:func:`settle_moves_scalar` is the plain-loop twin of :func:`settle_moves`; the system
+:func:`settle_moves_scalar` is the plain-loop twin of :func:`settle_moves` (and, compiled,
+the ``kernels="compiled"`` path); the system
 that runs a pass each step is ``engine.physics.settle``.
 """
 
@@ -33,6 +34,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pixel_terrain.engine.compiled import compiled, twin
 from pixel_terrain.engine.materials import MAX_REPOSE_STEPS
 from pixel_terrain.engine.terrain import SETTLE_CHUNK, Terrain
 
@@ -49,6 +51,7 @@ def _chunk_order(size: int) -> tuple[np.ndarray, np.ndarray]:
 _ORDER_X, _ORDER_Y = _chunk_order(SETTLE_CHUNK)
 
 
+@twin
 def settle_moves_scalar(material: np.ndarray, loose: np.ndarray, width: int, height: int,
                         chunks: np.ndarray, chunks_wide: int, drop: np.ndarray, reach: np.ndarray,
                         step: int, claimed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -186,6 +189,7 @@ def settle_pass(sb: Sandbox, terrain: Terrain, chunks: np.ndarray) -> tuple[np.n
                             materials.repose_reach_column, sb.clock.steps)
     if terrain.settle_scratch is None:
         terrain.settle_scratch = np.zeros(terrain.width * terrain.height, dtype=np.uint8)
-    return settle_moves_scalar(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
-                               terrain.chunks_wide, materials.repose_drop_column,
-                               materials.repose_reach_column, sb.clock.steps, terrain.settle_scratch)
+    moves = settle_moves_scalar if sb.kernels == "scalar" else compiled(settle_moves_scalar)
+    return moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
+                 terrain.chunks_wide, materials.repose_drop_column,
+                 materials.repose_reach_column, sb.clock.steps, terrain.settle_scratch)

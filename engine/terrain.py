@@ -48,6 +48,19 @@ OVERRIDE_DTYPE = np.float32
 MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
 
 
+def box_has_solid(table: np.ndarray, width: int, height: int, x0: int, y0: int, x1: int,
+                  y1: int) -> bool:
+    """Scalar twin of :meth:`Terrain.any_solid_in_boxes` for one inclusive box, asked of
+    an :meth:`Terrain.occupancy_table` (conservative; False for a box outside the world)."""
+    if x1 < 0 or x0 >= width or y1 < 0 or y0 >= height:
+        return False
+    bx0 = max(x0, 0) >> _BLOCK_SHIFT
+    by0 = max(y0, 0) >> _BLOCK_SHIFT
+    bx1 = min(x1, width - 1) >> _BLOCK_SHIFT
+    by1 = min(y1, height - 1) >> _BLOCK_SHIFT
+    return table[by1 + 1, bx1 + 1] - table[by0, bx1 + 1] - table[by1 + 1, bx0] + table[by0, bx0] > 0
+
+
 def check_size(width: object, height: object) -> tuple[int, int]:
     for name, value in (("width", width), ("height", height)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
@@ -154,6 +167,15 @@ class Terrain:
         return view
 
     # ---------------------------------------------------------- occupancy
+    def occupancy_table(self) -> np.ndarray:
+        """The summed-area table of solid cells per 8×8 block (int64, ``(blocks_high + 1,
+        blocks_wide + 1)``, zero first row and column), brought up to date; read-only use."""
+        if self._summed_area_stale:
+            grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)
+            np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[1:, 1:])
+            self._summed_area_stale = False
+        return self._summed_area
+
     def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
                            y1: np.ndarray) -> np.ndarray:
         """For inclusive cell boxes, whether any 8×8 block the box touches holds a solid cell.
@@ -162,10 +184,7 @@ class Terrain:
         solid, possibly True when the only solid cells share a block with the box.
         Boxes entirely outside the world are False (outside is air).
         """
-        if self._summed_area_stale:
-            grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)
-            np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[1:, 1:])
-            self._summed_area_stale = False
+        self.occupancy_table()
         # Clamp into the world, then to block coordinates (8 = 1 << 3).
         bx0 = np.maximum(x0, 0) >> _BLOCK_SHIFT
         by0 = np.maximum(y0, 0) >> _BLOCK_SHIFT
@@ -195,6 +214,24 @@ class Terrain:
         new_material = np.broadcast_to(np.asarray(material, dtype=np.uint8), flat_index.shape)
         new_colour = np.broadcast_to(np.asarray(colour, dtype=np.uint32), flat_index.shape)
         old_material = self.material[flat_index]
+        self.material[flat_index] = new_material
+        self.colour[flat_index] = np.where(new_material != 0, new_colour, 0)
+        self.record_written(flat_index, old_material, loose)
+
+    def record_written(self, flat_index: np.ndarray, old_material: np.ndarray | int,
+                       loose: np.ndarray | bool = False) -> None:
+        """Account for cells a kernel has already written into ``material``/``colour``.
+
+        ``old_material`` is what the cells held before (a scalar for all, or one per
+        cell); ``loose`` as in :meth:`write`.  Keeps the counts, occupancy, overrides,
+        loose flags, dirty tiles, settle chunks and revision exact, as :meth:`write` does
+        (which calls this).  Kernels must write colour 0 to air.
+        """
+        flat_index = np.asarray(flat_index, dtype=np.int64)
+        if flat_index.size == 0:
+            return
+        old_material = np.broadcast_to(np.asarray(old_material, dtype=np.uint8), flat_index.shape)
+        new_material = self.material[flat_index]
         self._solid_by_material -= np.bincount(old_material, minlength=256)
         self._solid_by_material += np.bincount(new_material, minlength=256)
         delta = (new_material != 0).astype(np.int64) - (old_material != 0)
@@ -205,8 +242,6 @@ class Terrain:
             blocks = (ys[changed] // OCCUPANCY_BLOCK) * self.blocks_wide + xs[changed] // OCCUPANCY_BLOCK
             np.add.at(self._block_solid, blocks, delta[changed])
             self._summed_area_stale = True
-        self.material[flat_index] = new_material
-        self.colour[flat_index] = np.where(new_material != 0, new_colour, 0)
         # A written cell has its material's defaults (costs nothing without overrides).
         if self.cell_stickiness is not None:
             self.cell_stickiness[flat_index] = np.nan
@@ -240,10 +275,11 @@ class Terrain:
         cell on a side, so it touches at most two chunks per axis and its four corners
         name them all)."""
         right, bottom = self.width - 1, self.height - 1
-        x0 = np.clip(xs - SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
-        x1 = np.clip(xs + SETTLE_MARGIN, 0, right) // SETTLE_CHUNK
-        y0 = np.clip(ys - SETTLE_MARGIN, 0, bottom) // SETTLE_CHUNK * self.chunks_wide
-        y1 = np.clip(ys + 1, 0, bottom) // SETTLE_CHUNK * self.chunks_wide
+        # (np.minimum/np.maximum: np.clip costs several times more on small arrays.)
+        x0 = np.maximum(xs - SETTLE_MARGIN, 0) // SETTLE_CHUNK
+        x1 = np.minimum(xs + SETTLE_MARGIN, right) // SETTLE_CHUNK
+        y0 = np.maximum(ys - SETTLE_MARGIN, 0) // SETTLE_CHUNK * self.chunks_wide
+        y1 = np.minimum(ys + 1, bottom) // SETTLE_CHUNK * self.chunks_wide
         ids = np.unique(np.concatenate((y0 + x0, y0 + x1, y1 + x0, y1 + x1)))
         self.settle_dirty.update(ids.tolist())
 

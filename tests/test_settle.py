@@ -16,7 +16,7 @@ from pixel_terrain.engine.materials import DIRT, METAL, ROCK, SAND, Material, Ma
 from pixel_terrain.engine.settle import settle_moves, settle_moves_scalar
 from pixel_terrain.engine.terrain import SETTLE_CHUNK
 
-KERNELS = ("vector", "scalar")
+from strategies import KERNELS  # every kernel path (compiled when numba is installed)
 
 
 def heights(sb: Sandbox, material: int | None = None) -> np.ndarray:
@@ -236,7 +236,7 @@ def test_a_settling_sandbox_agrees_across_twins(seed, dt):
                 sb.step()
                 states.append(sb.state_hash())
             hashes[kernels] = states
-    assert hashes["vector"] == hashes["scalar"]
+    assert len(set(map(str, hashes.values()))) == 1, list(hashes)
 
 
 def test_a_save_mid_settle_continues_identically():
