@@ -43,11 +43,41 @@ def tasks(config: Config, keys: tuple[str, ...] = KNOB_KEYS) -> int:
     return sum(count[k] for k in keys)
 
 
+def warm_up() -> None:
+    """Run every code path once, untimed: a compiled kernel path compiles (or loads its
+    cache) on first use, which is start-up cost, not the cost of a setting."""
+    from pixel_terrain.engine import Sandbox
+    from pixel_terrain.systems.collision_endpoint import endpoint_plugin
+    from benchmarks.tradeoffs.common import sandbox_accepts
+    variants: list[dict] = [{}, {"plugins": [endpoint_plugin]}]
+    for name, values in (("integrator", ("exact", "euler")), ("traversal", ("corner-safe", "bresenham")),
+                         ("normal_window", ("round", "square")), ("settle", (True, False)),
+                         ("kernels", ("vector", "compiled"))):
+        variants += [{name: v} for v in values if sandbox_accepts(**{name: v})]
+    for options in variants:
+        with Sandbox(96, 64, seed=1, **options) as sb:
+            sb.paint_rect(0, 40, 96, 24, "dirt")
+            sb.paint_rect(60, 10, 1, 30, "metal")
+            sb.explode(30.0, 40.0, 8.0)
+            sb.spray(20.0, 10.0, 400.0, 50.0, 40, "sand", spread=0.5)
+            sb.step(20)
+            sb.advance(0.05)
+
+
+def kernel_path() -> str:
+    """The kernel path a default Sandbox runs in this build and environment."""
+    from pixel_terrain.engine import Sandbox
+    with Sandbox(8, 8) as sb:
+        return str(sb.kernels)
+
+
 def build(config: Config, keys: tuple[str, ...] = KNOB_KEYS, progress: Progress | None = None) -> list[Knob]:
     """Measure the knobs named by ``keys`` and mark their Pareto frontiers."""
     own = progress is None
     progress = progress or Progress(tasks(config, keys), quiet=True)
     knobs = []
+    progress.describe("warm-up")
+    warm_up()
     try:
         for module in MODULES:
             if module.KEY in keys:

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from benchmarks.tradeoffs import CONFIGS, FULL, KNOB_KEYS, QUICK, build, tasks
+from benchmarks.tradeoffs import CONFIGS, FULL, KNOB_KEYS, QUICK, build, kernel_path, tasks
 from benchmarks.tradeoffs import advice, chart, report
 from benchmarks.tradeoffs.common import Progress
 
@@ -40,7 +40,8 @@ def main(argv: Sequence[str] | None = None) -> tuple[Path, Path]:
     given = list(sys.argv[1:] if argv is None else argv)
     command = " ".join(["python -m benchmarks.tradeoffs"] + [a for a in given if a != "--quiet"])
     image = chart.draw(knobs, out / "tradeoffs.png", f"What accuracy costs ({config.name} run)")
-    table = report.write(knobs, picks, rows, out, config, time.perf_counter() - start, command)
+    table = report.write(knobs, picks, rows, out, config, time.perf_counter() - start, command,
+                         kernel_path())
     if args.readme:
         report.update_readme(Path(args.readme), report.readme_block(picks, rows, knobs))
     print(f"wrote {table} and {image} in {time.perf_counter() - start:.1f} s", file=sys.stderr)

@@ -66,7 +66,7 @@ QUICK = dataclasses.replace(
     FULL, name="quick", repeats=5,
     dts=(1 / 30, 1 / 60, 1 / 120), throw_pixels=200,
     bounce_pixels=12, bounce_seconds=2.0,
-    traversal_pixels=1500, traversal_world=512,
+    traversal_pixels=2000, traversal_world=512,
     slope_length=120, batch_sizes=(1, 100, 2000),
     blast_radii=(12.0, 32.0), crater_world=(320, 160), crater_blasts=3, crater_seeds=5,
     crater_settle_seconds=1.0,

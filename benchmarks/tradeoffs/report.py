@@ -84,7 +84,7 @@ def knob_section(knob: Knob) -> str:
 
 
 def write(knobs: Sequence[Knob], picks: Sequence[Pick], rows: Sequence[DefaultRow], out: Path,
-          config: Config, elapsed: float, command: str) -> Path:
+          config: Config, elapsed: float, command: str, kernels: str = "") -> Path:
     total_points = sum(len(k.points) for k in knobs)
     head = [
         "# What accuracy costs",
@@ -96,7 +96,9 @@ def write(knobs: Sequence[Knob], picks: Sequence[Pick], rows: Sequence[DefaultRo
         f"whose order rotates each round so that load on a shared machine falls on all settings "
         f"alike.  Pareto: *frontier* = no other setting is both cheaper and more accurate; "
         f"*dominated* = one is.  `ledger` = the largest |census imbalance| (0: every pixel "
-        f"accounted for).",
+        f"accounted for).  Sandbox runs use the shipped `kernels` default, here the "
+        f"`{kernels or '?'}` path (except in the kernels rows); every code path ran once, untimed, "
+        f"before the first timing (a compiled path compiles or loads its cache then).",
         "",
         "![Error against cost per knob, Pareto frontiers, defaults](tradeoffs.png)",
         "",

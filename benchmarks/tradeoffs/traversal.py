@@ -6,10 +6,12 @@ x + y = N − 1, which touch only at their corners); its cells have a per-cell
 stickiness of 0, so every hit bounces and no deposit can spill past it.  Dirt pixels
 at log-uniform speeds of 30–3,000 px/s, aimed within ±60° of the line's normal, each
 starting a uniform fraction of its first step's travel before the line (as a pixel
-arriving from afar would), are run for one step of 1/60 s.  Error: the fraction that
+arriving from afar would), sprayed in clumps of 10 with a 10 % jitter, are run for one
+step of 1/60 s.  Error: the fraction that
 ends on the far side (moving or deposited).  The exact answer is 0.
 
-Cost: ms of wall time per simulated second of that step (the step's time × 60).
+Cost: ms of wall time per simulated second of that step (the step's time × 60), each
+sample the mean of four fresh scenes.
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ KEY = "traversal"
 TITLE = "ray traversal"
 DT = 1 / 60
 SPEEDS = (30.0, 3000.0)
+CLUMP = 10            # pixels per spray (jittered by 10 % of the speed)
+RUNS_PER_SAMPLE = 4   # a step is short: each timing sample adds up this many fresh scenes
 TRAVERSALS = ("corner-safe", "bresenham")
 
 
@@ -72,7 +76,10 @@ def fire_set(count: int, size: int, seed: int = 9) -> tuple[np.ndarray, ...]:
 
 
 def leak_run(options: dict, pixels, size: int) -> dict:
-    """One step of the diagonal wall with ``options``: far-side count, wall time, hash."""
+    """One step of the diagonal wall with ``options``: far-side count, wall time, hash.
+
+    Each ``(x, y, vx, vy)`` is a spray of ``CLUMP`` pixels with a little spread (seeded),
+    so that setting the scene up costs little beside the step it times."""
     line = size - 1
     with Sandbox(size, size, seed=2, dt=DT, **options) as sb:
         for i in range(size):
@@ -80,7 +87,7 @@ def leak_run(options: dict, pixels, size: int) -> dict:
         xs = np.arange(size, dtype=np.int64)
         sb.terrain.override_cells(xs + (line - xs) * size, stickiness=0.0)
         for a, b, c, d in zip(*(v.tolist() for v in pixels)):
-            sb.spray(a, b, c, d, 1, "dirt")
+            sb.spray(a, b, c, d, CLUMP, "dirt", spread=0.1)
         sb.schedule                          # built outside the timing
         np.count_nonzero(sb.terrain.material)
         start = time.perf_counter()
@@ -91,7 +98,7 @@ def leak_run(options: dict, pixels, size: int) -> dict:
         grid = sb.terrain.material_grid()
         ys, xs2 = np.nonzero(grid)
         far += int(np.count_nonzero(xs2 + ys > line))
-        return {"far": far, "fired": len(pixels[0]), "escaped": census.escaped, "seconds": seconds,
+        return {"far": far, "fired": len(pixels[0]) * CLUMP, "escaped": census.escaped, "seconds": seconds,
                 "imbalance": abs(census.imbalance), "hash": sb.state_hash()}
 
 
@@ -105,7 +112,7 @@ def measure(config: Config, progress: Progress) -> Knob:
         cost_unit="ms per simulated second of the diagonal wall",
         reference="0 (a wall is a wall)", log_error=False)
     default = shipped_default("traversal") or "bresenham"
-    pixels = fire_set(config.traversal_pixels, size)
+    pixels = fire_set(max(1, config.traversal_pixels // CLUMP), size)
     settings = []
     for name in TRAVERSALS + ("endpoint",):
         options = traversal_options(name)
@@ -114,8 +121,12 @@ def measure(config: Config, progress: Progress) -> Knob:
             continue
         settings.append((name, options))
     progress.describe("traversal")
-    samples = interleaved([lambda o=o: leak_run(o, pixels, size) for _, o in settings],
-                          config.repeats, progress, "traversal")
+    def sample(options: dict) -> dict:
+        runs = [leak_run(options, pixels, size) for _ in range(RUNS_PER_SAMPLE)]
+        return dict(runs[0], seconds=sum(r["seconds"] for r in runs) / len(runs),
+                    hash=runs[0]["hash"] if len({r["hash"] for r in runs}) == 1 else "differs")
+
+    samples = interleaved([lambda o=o: sample(o) for _, o in settings], config.repeats, progress, "traversal")
     for (name, _), runs in zip(settings, samples):
         if len({r["hash"] for r in runs}) != 1:
             raise AssertionError("diagonal wall runs must be identical")
