@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.tradeoffs import TINY, advice, build, common, integrator, normal_window, report
+from benchmarks.tradeoffs import TINY, advice, common, integrator, normal_window, report
 from benchmarks.tradeoffs import resolution, settle, substeps, traversal
 from benchmarks.tradeoffs.__main__ import main
 from pixel_terrain.engine import Sandbox

@@ -21,7 +21,7 @@ import numpy as np
 
 from pixel_terrain.engine import Sandbox
 
-from benchmarks.tradeoffs.common import Cost, Knob, Point, Progress, interleaved, shipped_default
+from benchmarks.tradeoffs.common import Cost, Knob, Point, Progress, shipped_default
 from benchmarks.tradeoffs.config import Config
 
 KEY = "resolution"

@@ -22,7 +22,6 @@ import time
 import numpy as np
 
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.collision_endpoint import endpoint_plugin
 
 from benchmarks.tradeoffs.common import (NOT_AVAILABLE, Cost, Knob, Point, Progress, interleaved,
