@@ -6,7 +6,9 @@ uniform number (in row-major order); it stays when the number is below its
 strength -- the cell's own override (``Terrain.cell_strength``) where set, else its
 material's -- so strength 1.0 never moves.  The removed cells are grouped
 by destruction block (``N×N`` cells aligned to the world grid) *and* material, so
-mass is conserved per material; each group becomes one moving pixel of mass
+mass is conserved per material, and each such group is split into its 4-connected
+pieces (debris never joins cells across a surviving wall); groups are ordered by
+(block, material, first cell), and each becomes one moving pixel of mass
 ``count``, placed at the centre of its first removed cell (always air now), with
 the colour of that cell, moving away from the blast centre at
 ``debris_speed * (1 - d / r)`` where ``d`` is the distance of the group's centroid.
@@ -86,6 +88,30 @@ def _unit_directions(dx: np.ndarray, dy: np.ndarray, dist: np.ndarray, jitter_x:
     return ux, uy
 
 
+def _component_labels(removed: np.ndarray, key: np.ndarray, rx: np.ndarray, width: int) -> np.ndarray:
+    """For removed cells (ascending flat indices), the first cell of the 4-connected
+    component each belongs to among the removed cells of its own block and material."""
+    label = removed.copy()
+    n = len(removed)
+    if n == 0:
+        return label
+    neighbours = []
+    for offset, valid in ((-1, rx > 0), (1, rx < width - 1), (-width, None), (width, None)):
+        target = removed + offset
+        where = np.minimum(np.searchsorted(removed, target), n - 1)
+        same = (removed[where] == target) & (key[where] == key)
+        if valid is not None:
+            same &= valid
+        neighbours.append((np.flatnonzero(same), where[same]))
+    while True:
+        # Label propagation: a block holds at most 64 cells, so this ends within 64 rounds.
+        before = label.copy()
+        for rows, other in neighbours:
+            np.minimum.at(label, rows, label[other])
+        if np.array_equal(label, before):
+            return label
+
+
 def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
           resolution: int, rng: np.random.Generator, debris_speed: float = DEFAULT_DEBRIS_SPEED,
           jitter: float = DEFAULT_JITTER, upward: bool = True) -> Debris:
@@ -117,8 +143,13 @@ def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, rad
     ry = removed // terrain.width
     blocks_wide = -(-terrain.width // resolution)
     key = ((ry // resolution) * blocks_wide + rx // resolution) * 256 + material
-    _, first, inverse, count = np.unique(key, return_index=True, return_inverse=True,
-                                         return_counts=True)
+    label = _component_labels(removed, key, rx, terrain.width)
+    # Groups in (block, material, first cell) order; a group's label is its first cell.
+    _, key_rank = np.unique(key, return_inverse=True)
+    _, label_rank = np.unique(label, return_inverse=True)
+    _, first, inverse, count = np.unique(key_rank.reshape(-1) * max(len(removed), 1) + label_rank.reshape(-1),
+                                         return_index=True, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
     groups = len(count)
     jitter_x = rng.uniform(-jitter, jitter, groups)
     jitter_y = rng.uniform(-jitter, jitter, groups)
@@ -197,13 +228,35 @@ def blast_cells_scalar(material: np.ndarray, width: int, x0: int, y0: int, x1: i
     return found[:count]
 
 
+def _find_sorted(values: np.ndarray, n: int, value: int) -> int:
+    """Index of ``value`` in the ascending ``values[:n]``, or -1 (a plain binary search)."""
+    lo = 0
+    hi = n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if values[mid] < value:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo if lo < n and values[lo] == value else -1
+
+
+def _root(parent: np.ndarray, k: int) -> int:
+    """Union-find root of ``k`` (with path halving)."""
+    while parent[k] != k:
+        parent[k] = parent[parent[k]]
+        k = parent[k]
+    return k
+
+
 @twin
 def remove_cells_scalar(material: np.ndarray, colour: np.ndarray, width: int, candidates: np.ndarray,
                         draws: np.ndarray, strength_column: np.ndarray, cell_strength: np.ndarray,
                         resolution: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                                   np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Remove each candidate whose draw is not below its strength (air written in place)
-    and group the removed cells by (destruction block, material), groups in key order.
+    and group the removed cells by (destruction block, material) and 4-connected piece,
+    groups in (key, first cell) order.
 
     Returns ``(removed, removed_material, first_cell, material, colour, count, sum_x,
     sum_y)``: the removed cells and what they held, then per group its first removed
@@ -237,11 +290,38 @@ def remove_cells_scalar(material: np.ndarray, colour: np.ndarray, width: int, ca
     for k in range(n):
         material[removed[k]] = 0
         colour[removed[k]] = 0
-    # A stable sort keeps each group's cells in row-major order: its first is first.
-    order = np.argsort(keys[:n], kind="mergesort")
+    # Split each (block, material) group into its 4-connected pieces: union-find over
+    # the removed cells (ascending), each root the piece's first cell.
+    parent = np.arange(n)
+    for k in range(n):
+        cell = removed[k]
+        for step in range(2):
+            if step == 0:
+                if cell % width == width - 1:
+                    continue
+                neighbour = cell + 1
+            else:
+                neighbour = cell + width
+            j = _find_sorted(removed, n, neighbour)
+            if j < 0 or keys[j] != keys[k]:
+                continue
+            a = _root(parent, k)
+            b = _root(parent, j)
+            if a != b:
+                if a < b:
+                    parent[b] = a
+                else:
+                    parent[a] = b
+    label = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        label[k] = _root(parent, k)
+    # Pieces in (key, first cell) order, cells in ascending order within a piece: two
+    # stable sorts (label indices grow with the cell, as the removed cells do).
+    by_label = np.argsort(label, kind="mergesort")
+    order = by_label[np.argsort(keys[:n][by_label], kind="mergesort")]
     groups = 0
     for k in range(n):
-        if k == 0 or keys[order[k]] != keys[order[k - 1]]:
+        if k == 0 or label[order[k]] != label[order[k - 1]]:
             groups += 1
     first_cell = np.empty(groups, dtype=np.int64)
     group_material = np.empty(groups, dtype=np.uint8)
@@ -252,7 +332,7 @@ def remove_cells_scalar(material: np.ndarray, colour: np.ndarray, width: int, ca
     g = -1
     for k in range(n):
         j = order[k]
-        if k == 0 or keys[j] != keys[order[k - 1]]:
+        if k == 0 or label[j] != label[order[k - 1]]:
             g += 1
             first_cell[g] = removed[j]
             group_material[g] = removed_material[j]
