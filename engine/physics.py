@@ -47,10 +47,11 @@ from pixel_terrain.engine.compiled import compiled, twin
 from pixel_terrain.engine.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSETS, deposit, deposit_cells,
                                           nearest_free, nearest_free_cell)
 from pixel_terrain.engine.normals import normal_scalar, normals
+from pixel_terrain.engine.events import EXPLOSION
 from pixel_terrain.engine.pixels import compact_scalar
 from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, raycast_first_hit, unfilled_hits,
                                           raycast_pixels_scalar)
-from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.schedule import DETONATION, MOVEMENT, Phase, system
 from pixel_terrain.engine.settle import settle_pass
 
 if TYPE_CHECKING:
@@ -100,7 +101,7 @@ def integrate_scalar(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarra
             y[i] = y[i] + vy[i] * dt
 
 
-@system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",))
+@system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",), in_sets=(MOVEMENT,))
 def integrate(sb: Sandbox) -> None:
     """Move every moving pixel one step under gravity (``sb.integrator``).
 
@@ -520,16 +521,22 @@ def unbury_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.n
 
 
 # -------------------------------------------------------------------- explode
-@system(phase=Phase.EXPLODE, reads=("materials",), writes=("explosions", "terrain", "pixels", "rng"))
+@system(phase=Phase.EXPLODE, reads=("materials",), writes=("explosions", "terrain", "pixels", "rng"),
+        emits=(EXPLOSION,), in_sets=(DETONATION,))
 def detonate(sb: Sandbox) -> None:
-    """Carve every queued explosion and launch its debris."""
-    while sb.explosions:
-        x, y, radius, debris_speed = sb.explosions.pop(0)
+    """Carve every queued explosion and launch its debris (blasts queued meanwhile wait a step)."""
+    queue = sb.resource("explosions")
+    pending = list(queue)
+    queue.clear()
+    for x, y, radius, debris_speed in pending:
         blast(sb, x, y, radius, debris_speed)
 
 
 def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -> int:
-    """Carve one explosion now; returns the number of debris pixels launched."""
+    """Carve one explosion now and emit its explosion event; returns debris pixels launched.
+
+    The one path every blast takes (``Sandbox.explode``, the queue, chain reactions).
+    """
     if sb.kernels == "vector":
         debris = carve(sb.terrain, sb.materials.strength_column, x, y, radius,
                        sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
@@ -542,6 +549,21 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
     if first:
         # A pixel waiting inside solid that the blast opened up leaves at once.
         unbury(sb, 0, NO_FRESH)
+    carved: dict[str, int] = {}
+    centroids: dict[str, list[float]] = {}
+    if len(debris):
+        mass = np.asarray(debris.mass, dtype=np.int64)
+        material = np.asarray(debris.material)
+        for material_id in np.unique(material).tolist():
+            rows = material == material_id
+            cells = int(mass[rows].sum())
+            name = sb.materials[int(material_id)].name
+            carved[name] = cells
+            centroids[name] = [float((np.asarray(debris.x)[rows] * mass[rows]).sum() / cells),
+                               float((np.asarray(debris.y)[rows] * mass[rows]).sum() / cells)]
+    sb.events.emit(EXPLOSION, {"x": float(x), "y": float(y), "radius": float(radius),
+                               "debris_speed": float(debris_speed), "debris": len(debris),
+                               "carved": carved, "centroids": centroids})
     return len(debris)
 
 

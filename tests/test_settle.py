@@ -34,9 +34,15 @@ def pour(sb: Sandbox, x: float, count: int, material: str, per_step: int = 10, y
 
 
 def settle_down(sb: Sandbox, limit: int = 5000) -> int:
-    """Step until nothing moves or waits to settle; returns the steps taken."""
+    """Step until nothing moves or waits to settle; returns the steps taken.
+
+    Pixels *waiting* at rest inside solid (sealed in by a deposit: the walls rule lets
+    them out only through air) count as settled."""
     for step in range(limit):
-        if len(sb.pixels) == 0 and not sb.terrain.settle_dirty:
+        pixels = sb.pixels
+        waiting = len(pixels) > 0 and not np.asarray(pixels.vx).any() and not np.asarray(pixels.vy).any() \
+            and sb.terrain.are_solid(np.floor(pixels.x).astype(np.int64), np.floor(pixels.y).astype(np.int64)).all()
+        if (len(pixels) == 0 or waiting) and not sb.terrain.settle_dirty:
             return step
         sb.step()
     raise AssertionError("still settling after the limit")
