@@ -60,9 +60,8 @@ def _panel(ax, knob: Knob) -> None:
         if p.default:
             ax.scatter(p.cost.median, p.error, s=190, facecolors="none", edgecolors=DEFAULT, linewidths=2,
                        zorder=4)
-        if not p.dominated or p.default:
-            ax.annotate(p.label, (p.cost.median, p.error), textcoords="offset points", xytext=(5, 4),
-                        fontsize=7, color="#333333" if not p.dominated else DOMINATED)
+        ax.annotate(p.label, (p.cost.median, p.error), textcoords="offset points", xytext=(5, 4),
+                    fontsize=7 if not p.dominated else 6, color="#333333" if not p.dominated else DOMINATED)
     if knob.floor is not None:
         # One floor per series where each series is its own scene, else the knob's.
         floors = {s: next((p.extra.get("noise floor (px)") for p in points if p.series == s), None)
@@ -95,13 +94,14 @@ def _plain_minor_ticks(ax) -> None:
     from matplotlib.ticker import FuncFormatter
 
     def plain(value: float, _: object) -> str:
-        return f"{value:g}"
+        return f"{value / 1000:g}k" if value >= 1000 else f"{value:g}"
 
     def two_and_five(value: float, _: object) -> str:
         if value <= 0:
             return ""
         mantissa = value / 10 ** math.floor(math.log10(value) + 1e-9)
-        return f"{value:g}" if round(mantissa) in (2, 5) and abs(mantissa - round(mantissa)) < 1e-6 else ""
+        keep = round(mantissa) in (2, 5) and abs(mantissa - round(mantissa)) < 1e-6
+        return plain(value, None) if keep else ""
 
     for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
         if scale == "log":

@@ -93,7 +93,7 @@ class Probe:
         self.stick_x = np.full(len(vx), np.nan)
 
     def plugin(self, sb: Sandbox) -> None:
-        @system(phase=Phase.COLLIDE, reads=("pixels", "contacts"), writes=("probe",),
+        @system(phase=Phase.COLLIDE, reads=("pixels", "contacts"), writes=(),
                 after=("raycast_collide",), name="throw_probe")
         def throw_probe(sandbox: Sandbox) -> None:
             self.observe(sandbox)
