@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from strategies import KERNEL_PARAMS, KERNELS
 
 from pixel_terrain.components import Arsenal, Bullet, Intent, Position, Sprayer, Velocity
 from pixel_terrain.engine import Phase, Sandbox, StepError, system
@@ -85,7 +86,7 @@ def _make(phase: Phase, kernels: str = "vector") -> Sandbox:
     return sb
 
 
-@pytest.mark.parametrize("kernels", ["vector", "scalar"])
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 @pytest.mark.parametrize("phase", PHASES, ids=[p.name for p in PHASES])
 def test_a_system_failing_in_each_phase_leaves_the_sandbox_as_before_the_step(phase, kernels):
     with _make(phase, kernels) as sb, _make(phase, kernels) as twin:
@@ -161,7 +162,7 @@ def test_keyboard_interrupt_mid_step_is_undone_and_passed_on_unwrapped():
         assert sb.state_hash() == before
 
 
-@pytest.mark.parametrize("kernels", ["vector", "scalar"])
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_rolled_back_pixel_store_has_its_rows_and_grows_again(kernels):
     """Copy-on-write and spare buffers: a rollback after the store grew past its capacity."""
     def grow(sb: Sandbox) -> None:
@@ -216,7 +217,7 @@ def test_a_step_inside_a_step_is_refused_not_silently_nested():
 
 @settings(max_examples=12, deadline=None)
 @given(phase=st.sampled_from(PHASES), fail_after=st.integers(0, 4), extra=st.integers(0, 3),
-       kernels=st.sampled_from(["vector", "scalar"]))
+       kernels=st.sampled_from(KERNELS))
 def test_any_failing_step_is_undone_and_the_run_continues_as_if_it_never_happened(phase, fail_after, extra,
                                                                                   kernels):
     with _make(phase, kernels) as sb, _make(phase, kernels) as twin:
@@ -230,4 +231,34 @@ def test_any_failing_step_is_undone_and_the_run_continues_as_if_it_never_happene
         sb.step(extra + 2)
         twin.step(extra + 2)
         assert sb.state_hash() == twin.state_hash() and sb.census().balanced
+        sb.terrain.check_consistency()
+
+
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
+def test_a_failed_step_puts_back_the_cells_and_colours_a_blast_carved(kernels):
+    """The twin carve writes air in place and tells the terrain afterwards
+    (``Terrain.record_written``); the undo journal must still hold each carved cell's
+    material *and colour*, on every kernel path."""
+    @system(phase=Phase.EXPLODE, name="after_blast", after=("detonation", "settle"), reads=("terrain",))
+    def after_blast(sb: Sandbox) -> None:
+        if sb.resource("fail_now"):
+            raise Boom("after the blast")
+
+    def plugin(sb: Sandbox) -> None:
+        sb.add_resource("fail_now", False)
+        sb.add_system(after_blast)
+
+    with Sandbox(60, 40, seed=5, kernels=kernels, plugins=[physics_plugin, plugin]) as sb:
+        sb.paint_rect(0, 20, 60, 20, "rock")
+        sb.paint_rect(20, 15, 20, 5, "dirt")
+        material, colour = sb.terrain.material.copy(), sb.terrain.colour.copy()
+        assert len(np.unique(colour[material != 0])) > 1  # textured: colours are not implied
+        sb.set_resource("fail_now", True)
+        sb.resource("explosions").append((30.0, 22.0, 8.0, 200.0))
+        before = sb.state_hash()
+        with pytest.raises(StepError):
+            sb.step()
+        assert np.array_equal(sb.terrain.material, material)
+        assert np.array_equal(sb.terrain.colour, colour)
+        assert sb.state_hash() == before
         sb.terrain.check_consistency()
