@@ -2,7 +2,7 @@
 
 Both are esper entities in the Sandbox's world, so a scene file can place any number
 of them: an :class:`Emitter` emits ``rate`` pixels per second at random points of
-its rectangle; a :class:`ScriptedExplosion` queues a blast at time ``at`` (seconds
+its rectangle (points of it inside solid are clogged and pour nothing); a :class:`ScriptedExplosion` queues a blast at time ``at`` (seconds
 of simulated time) and is then removed.  Randomness comes from ``sandbox.rng``.
 Both check their numbers when made (``ValueError`` naming the field), and the
 emitter's material is checked against the world's table when it emits (it must
@@ -97,10 +97,17 @@ def emit(sb: "Sandbox") -> None:
         xs = np.clip(emitter.x + sb.rng.uniform(0.0, emitter.width, count), 0.0, np.nextafter(width, 0))
         ys = np.clip(emitter.y + sb.rng.uniform(0.0, emitter.height, count), 0.0, np.nextafter(height, 0))
         jitter = sb.rng.uniform(-emitter.spread, emitter.spread, (2, count))
+        colours = sb.materials.pick_colours(material, count, sb.rng)
+        # A spout buried by its own pile is clogged there: no pixel is made inside solid
+        # (it would only wait in it), so a full world stops pouring and costs no more.
+        air = ~sb.terrain.are_solid(np.floor(xs).astype(np.int64), np.floor(ys).astype(np.int64))
+        poured = int(np.count_nonzero(air))
+        if poured == 0:
+            continue
         first = len(sb.pixels)
-        sb.pixels.add(xs, ys, emitter.vx + jitter[0], emitter.vy + jitter[1], material,
-                      sb.materials.pick_colours(material, count, sb.rng), 1)
-        sb.ledger.created += count
+        sb.pixels.add(xs[air], ys[air], emitter.vx + jitter[0][air], emitter.vy + jitter[1][air], material,
+                      colours[air], 1)
+        sb.ledger.created += poured
         unbury(sb, first)
 
 
