@@ -367,8 +367,8 @@ def nearest_free_scalar(terrain: Terrain, x: int, y: int, fresh: np.ndarray | No
 
 def nearest_free_cell(material: np.ndarray, loose: np.ndarray, width: int, height: int, x: int, y: int,
                       fresh: np.ndarray, walls: bool) -> tuple[bool, int, int]:
-    """:func:`nearest_free_scalar` on the flat material array (the twin the compiled path
-    runs); ``walls=False`` is ``fresh=None`` (``fresh`` is then ignored)."""
+    """:func:`nearest_free_scalar` on the flat material and loose arrays (the twin the
+    compiled path runs); ``walls=False`` is ``fresh=None`` (``fresh`` is then ignored)."""
     if walls and not _can_step_scalar(material, loose, width, height, x, y, fresh):
         return False, x, y  # walled in on all four sides: no tier can reach anything
     for tier in range(len(_UNBURY_RADII_ARRAY)):

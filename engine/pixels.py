@@ -200,6 +200,11 @@ class PixelStore:
         """
         mask = np.asarray(mask, dtype=bool)
         if compact is not None:
+            if self._tx_count is not None:
+                # The one-pass compaction works in place: set every original aside first.
+                for name in _COLUMNS:
+                    if name not in self._saved:
+                        self._swap(name, copy=True)
             self._count = int(compact(mask, *(self._data[name][:self._count] for name in _COLUMNS)))
             return
         kept = int(mask.sum())

@@ -262,3 +262,25 @@ def test_a_failed_step_puts_back_the_cells_and_colours_a_blast_carved(kernels):
         assert np.array_equal(sb.terrain.colour, colour)
         assert sb.state_hash() == before
         sb.terrain.check_consistency()
+
+
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
+def test_a_rollback_undoes_a_one_pass_compaction_of_columns_never_written(kernels):
+    """``PixelStore.keep(mask, compact)`` compacts every column in place: inside a
+    transaction the originals are set aside first, even columns nobody asked for."""
+    from pixel_terrain.engine.compiled import compiled
+    from pixel_terrain.engine.pixels import PixelStore, compact_scalar
+
+    store = PixelStore()
+    n = 50
+    store.add(np.arange(n, dtype=float), np.arange(n, dtype=float) * 2, np.ones(n), np.zeros(n),
+              np.full(n, 3, dtype=np.uint8), np.arange(n, dtype=np.uint32), np.arange(1, n + 1))
+    before = store.snapshot()
+    store.begin()
+    compact = None if kernels == "vector" else compact_scalar if kernels == "scalar" else compiled(compact_scalar)
+    store.keep(np.arange(n) % 3 == 0, compact)
+    assert len(store) == 17 and store.x.tolist() == list(range(0, n, 3))
+    store.rollback()
+    after = store.snapshot()
+    assert len(store) == n
+    assert all(np.array_equal(before[name], after[name]) for name in before)
