@@ -54,7 +54,7 @@ VERSION = 2
 _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": "float64", "vx": "float64",
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
-            "max_steps_per_advance", "debris", "integrator", "settle", "normal_window")
+            "max_steps_per_advance", "debris", "integrator", "settle", "normal_window", "traversal")
 #: Saves written before exact gravity, settling and the round normal window lack those
 #: options; they ran with the seed's rules, so they continue with them.
 _SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square"}
@@ -96,7 +96,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels,
                     "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris,
                     "integrator": sb.integrator, "settle": sb.settle_enabled,
-                    "normal_window": sb.normal_window},
+                    "normal_window": sb.normal_window, "traversal": sb.traversal},
         "plugins": plugins,
         "materials": [dataclasses.asdict(m) for m in sb.materials],
         "ledger": [sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped],
@@ -179,8 +179,8 @@ def _float(value: Any, name: str) -> float:
 
 def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     options = header.get("options")
-    _expect(isinstance(options, dict) and set(options) in (set(_OPTIONS), set(_OPTIONS) - set(_SEED_RULES)),
-            f"options must hold exactly {list(_OPTIONS)}")
+    _expect(isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) - {"traversal"} <= set(options)
+            <= set(_OPTIONS), f"options must hold exactly {list(_OPTIONS)}")
     for name, value in _SEED_RULES.items():
         options.setdefault(name, value)
     width = _int(options["width"], "options.width", 1, 1 << 15)

@@ -49,6 +49,7 @@ if TYPE_CHECKING:
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 KERNELS = ("vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
+TRAVERSALS = ("corner-safe", "bresenham")
 INTEGRATORS = ("exact", "euler")
 MAX_STEPS_PER_CALL = 1_000_000
 MAX_SPRAY = 10_000_000
@@ -136,7 +137,7 @@ class Sandbox:
                  normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "vector",
                  max_steps_per_advance: int = 8, debris: str = "ejecta", materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
-                 normal_window: str = DEFAULT_NORMAL_WINDOW) -> None:
+                 normal_window: str = DEFAULT_NORMAL_WINDOW, traversal: str = "corner-safe") -> None:
         width, height = check_size(width, height)
         seed = _integer("seed", seed, 0)
         gravity = _bounded("gravity", gravity, MAX_GRAVITY)
@@ -148,6 +149,8 @@ class Sandbox:
         max_steps = _integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
         if debris not in DEBRIS_MODES:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
+        if traversal not in TRAVERSALS:
+            raise ValueError(f"traversal must be one of {TRAVERSALS}, got {traversal!r}")
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         if not isinstance(settle, (bool, np.bool_)):
@@ -161,6 +164,7 @@ class Sandbox:
         self.normal_radius = normal_radius
         self.kernels = kernels
         self.debris = debris
+        self.traversal = traversal
         self.integrator = integrator
         self.settle_enabled = bool(settle)
         self.normal_window = normal_window
@@ -523,8 +527,9 @@ class Sandbox:
         """Fill a rectangle (clipped to the world) with ``material``; air erases.
 
         Returns the number of cells that changed from air to solid or back.  Moving
-        pixels inside newly solid cells are pushed to the nearest free cell (keeping
-        their velocity), so no moving pixel is ever inside solid.
+        pixels inside newly solid cells are pushed out (keeping their velocity) to the
+        nearest free cell reachable through the painted cells and air -- never to the
+        far side of solid that was there before (see ``physics.unbury``).
         """
         x = _integer("x", x, -(1 << 40))
         y = _integer("y", y, -(1 << 40))
@@ -536,14 +541,39 @@ class Sandbox:
         x1, y1 = min(x + w, terrain.width), min(y + h, terrain.height)
         if x0 >= x1 or y0 >= y1:
             return 0
+        fresh = self._fresh_cells(x0, y0, x1, y1) if material_id != AIR else None
         was_solid = terrain.fill_rect(x0, y0, x1, y1, material_id, self.materials)
         if material_id == AIR:
             self.ledger.destroyed += was_solid
+            # A pixel waiting inside solid that the erase opened up leaves at once.
+            self._unbury(fresh=np.zeros(0, dtype=np.int64))
             return was_solid
         created = (x1 - x0) * (y1 - y0) - was_solid
         self.ledger.created += created
-        self._unbury()
+        # The painted cells were air where a moving pixel was: it is pushed out through
+        # them, never through solid that was there before.
+        self._unbury(fresh=fresh)
         return created
+
+    def _fresh_cells(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+        """The air cells of the rectangle a paint is about to fill that an unbury search
+        can reach: those within the search radius of a moving pixel inside it (sorted
+        flat indices; empty when no moving pixel is inside, so a huge paint costs nothing)."""
+        from pixel_terrain.engine.deposit import UNBURY_RADII
+        pixels, terrain = self.pixels, self.terrain
+        if len(pixels) == 0:
+            return np.zeros(0, dtype=np.int64)
+        px = np.floor(pixels.x).astype(np.int64)
+        py = np.floor(pixels.y).astype(np.int64)
+        inside = (px >= x0) & (px < x1) & (py >= y0) & (py < y1)
+        if not inside.any():
+            return np.zeros(0, dtype=np.int64)
+        reach = UNBURY_RADII[-1]
+        bx0, bx1 = max(x0, int(px[inside].min()) - reach), min(x1, int(px[inside].max()) + reach + 1)
+        by0, by1 = max(y0, int(py[inside].min()) - reach), min(y1, int(py[inside].max()) + reach + 1)
+        ys, xs = np.mgrid[by0:by1, bx0:bx1]
+        flat = (xs + ys * terrain.width).reshape(-1).astype(np.int64)
+        return flat[terrain.material[flat] == AIR]
 
     def explode(self, x: float, y: float, radius: float, *,
                 debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
@@ -621,9 +651,9 @@ class Sandbox:
         self._unbury(first_new)
         return count
 
-    def _unbury(self, first: int = 0) -> None:
+    def _unbury(self, first: int = 0, fresh: np.ndarray | None = None) -> None:
         from pixel_terrain.engine.physics import unbury
-        unbury(self, first)
+        unbury(self, first, fresh)
 
     # ------------------------------------------------------------ queries
     def census(self) -> Census:
@@ -640,6 +670,7 @@ class Sandbox:
         """
         digest = hashlib.blake2b(digest_size=16)
         header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt, self.debris,
+                  self.traversal,
                   self.bounce_enabled,
                   self.clock.max_steps, tuple(self.materials),
                   self.destruction_resolution, self.normal_radius, self.integrator, self.settle_enabled,

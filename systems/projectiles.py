@@ -231,7 +231,8 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
                 cleared.append((start, int(material[start])))
                 material[start] = 0
         while True:
-            found = raycast_first_hit_scalar(material, width, height, start_x, start_y, end_x, end_y)
+            found = raycast_first_hit_scalar(material, width, height, start_x, start_y, end_x, end_y,
+                                             sb.traversal == "corner-safe")
             if found is None:
                 return False
             step, hit_x, hit_y, free_x, free_y = found
@@ -248,11 +249,10 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
     if _bounces_off(sb, bouncing, int(material[cell])):
         assert bouncing is not None
         if step == 0:  # it starts the step inside solid: bounce out to the nearest air
-            free = nearest_free_scalar(terrain, hit_x, hit_y)
-            if free < 0:
+            found, free_x, free_y = nearest_free_scalar(terrain, hit_x, hit_y)
+            if not found:
                 burst(sb, entity, hit_x + 0.5, hit_y + 0.5, hit_x + 0.5, hit_y + 0.5)
                 return True
-            free_x, free_y = free % width, free // width
         _bounce(sb, bouncing, position, previous, velocity, hit_x, hit_y, free_x, free_y)
         return False
     burst(sb, entity, hit_x + 0.5, hit_y + 0.5, free_x + 0.5, free_y + 0.5)

@@ -503,7 +503,7 @@ def test_a_penetrator_bursts_in_the_solid_cell_after_depth_along_its_path(depth,
     (A corner-safe walk would change the reference cells, not the rule.)"""
     from pixel_terrain.engine.raycast import bresenham_points
 
-    with armed(width=320, height=160) as sb:
+    with armed(width=320, height=160, traversal="bresenham") as sb:  # the reference is the seed's walk
         for x, w in walls:
             sb.paint_rect(x, 0, w, 160, "rock")   # rock: strength 1, nothing carved by others
         grid = sb.terrain.material_grid().copy()
