@@ -17,7 +17,7 @@ Loading trusts nothing in the file.  Plugins are looked up by name in the regist
 nowhere -- ``"sys:exit"`` say -- is a :class:`SaveError` and nothing is imported or
 called for it.  After decoding, everything is checked like fresh input -- sizes,
 dtypes, material ids, finite columns, positive integer masses, no moving pixel inside
-solid or escaped, the ledger's balance, the clock, the random state, every resource
+escaped, the ledger's balance, the clock, the random state, every resource
 (its codec validates), every entity's components (registered kinds only) -- and any
 failure, including any decoder's own exception, is a :class:`SaveError` (a
 ``ValueError``) naming what; the half-built sandbox is closed, never returned.
@@ -57,7 +57,8 @@ _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution"
             "max_steps_per_advance", "debris", "integrator", "settle", "normal_window", "traversal")
 #: Saves written before exact gravity, settling and the round normal window lack those
 #: options; they ran with the seed's rules, so they continue with them.
-_SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square"}
+_SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square",
+               "traversal": "bresenham"}
 #: The largest entity id a save may hold (the loader creates every id up to it).
 MAX_ENTITY_ID = 1 << 22
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
@@ -179,8 +180,8 @@ def _float(value: Any, name: str) -> float:
 
 def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     options = header.get("options")
-    _expect(isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) - {"traversal"} <= set(options)
-            <= set(_OPTIONS), f"options must hold exactly {list(_OPTIONS)}")
+    _expect(isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) <= set(options) <= set(_OPTIONS),
+            f"options must hold exactly {list(_OPTIONS)}")
     for name, value in _SEED_RULES.items():
         options.setdefault(name, value)
     width = _int(options["width"], "options.width", 1, 1 << 15)
@@ -308,9 +309,7 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
             f"pixels_material holds unknown or air ids {sorted(pixel_materials - set(sb.materials.ids()[1:].tolist()))}")
     x, y = columns["x"], columns["y"]
     _expect(not np.any(escaped(sb, x, y)), "a moving pixel is outside the world (escaped)")
-    inside = (y >= 0)
-    cells = np.floor(x[inside]).astype(np.int64) + np.floor(y[inside]).astype(np.int64) * terrain.width
-    _expect(not terrain.material[cells].any(), "a moving pixel is inside solid terrain")
+    # (a moving pixel may be inside solid: one waiting for a way out, see engine.deposit)
     pixels = sb.pixels
     pixels.clear()
     pixels.add(columns["x"], columns["y"], columns["vx"], columns["vy"], columns["material"],

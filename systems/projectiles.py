@@ -24,8 +24,9 @@ pixels' own traversal, so a change to that walk applies to bullets too.
 Its state is registered resources (``bullet_hits``, ``bullet_bounces``: saved, not
 hashed; ``bullet_overrides``: neither), read and written only through
 :func:`bullet_hits`, :func:`bullet_bounces` and :func:`custom_collision`.
-``collide_bullets`` joins the :data:`engine.schedule.BULLET_COLLISION` set: a plugin
-with a collision system of its own joins the same set and never names this one.
+``collide_bullets`` joins the :data:`engine.schedule.BULLET_COLLISION` set (chained:
+registration order): a plugin with a collision system of its own joins the same set
+and never names this one.
 """
 
 from __future__ import annotations
@@ -224,6 +225,7 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
     # the one shared traversal from the step's start.  Its start cell was counted when
     # the last step ended there (or is the muzzle).
     cleared: list[tuple[int, int]] = []
+    corner_safe = sb.traversal == "corner-safe"  # the moving pixels' walk (Sandbox(traversal=...))
     try:
         if penetrating is not None and 0 <= start_x < width and 0 <= start_y < height:
             start = start_x + start_y * width
@@ -232,7 +234,7 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
                 material[start] = 0
         while True:
             found = raycast_first_hit_scalar(material, width, height, start_x, start_y, end_x, end_y,
-                                             sb.traversal == "corner-safe")
+                                             corner_safe)
             if found is None:
                 return False
             step, hit_x, hit_y, free_x, free_y = found
@@ -249,8 +251,8 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
     if _bounces_off(sb, bouncing, int(material[cell])):
         assert bouncing is not None
         if step == 0:  # it starts the step inside solid: bounce out to the nearest air
-            found, free_x, free_y = nearest_free_scalar(terrain, hit_x, hit_y)
-            if not found:
+            found_free, free_x, free_y = nearest_free_scalar(terrain, hit_x, hit_y)
+            if not found_free:
                 burst(sb, entity, hit_x + 0.5, hit_y + 0.5, hit_x + 0.5, hit_y + 0.5)
                 return True
         _bounce(sb, bouncing, position, previous, velocity, hit_x, hit_y, free_x, free_y)
@@ -259,6 +261,10 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
     return True
 
 
+# It writes the bullet store (it deletes bullets, moves bouncers, throws bomblets) and
+# joins the bullet-collision set, a chained set: its members run in registration order,
+# so a plugin's collision system, which handles only the bullets carrying its own
+# trait, shares the store with it without naming it.
 @system(phase=Phase.COLLIDE, reads=("terrain", "materials"), writes=("bullets",),
         emits=("explosions", "bullet_hits", "bullet_bounces"), in_sets=(BULLET_COLLISION,))
 def collide_bullets(sb: "Sandbox") -> None:

@@ -439,9 +439,8 @@ def test_a_data_only_weapon_from_outside_composes_with_every_shipped_weapon():
             Bouncing(bounces=2, off=(EVERY_MATERIAL,), restitution=0.7), Fuse(seconds=1.0),
             Splitting(parts=3, speed=300.0, radius=6.0)])
 
-    # (wide enough that the lob lands and bounces inside the world, whatever the integrator)
-    with armed(*ALL_WEAPON_PLUGINS, mortar, width=500, height=200, gravity=980.0) as sb:
-        sb.paint_rect(0, 150, 500, 50, "dirt")
+    with armed(*ALL_WEAPON_PLUGINS, mortar, width=600, height=200, gravity=980.0) as sb:
+        sb.paint_rect(0, 150, 600, 50, "dirt")
         player = spawn_player(sb, 40, 140, FixedController(Intent(aim_x=200, aim_y=80, fire=True, switch=0)))
         with sb.world():
             from pixel_terrain.components import Arsenal
@@ -461,7 +460,7 @@ class Sticky:
     stuck: bool = False
 
 
-@system(phase=Phase.COLLIDE, reads=("terrain",), writes=("sticky_bullets",), in_sets=(BULLET_COLLISION,))
+@system(phase=Phase.COLLIDE, reads=("terrain", "bullets"), writes=("sticky_bullets",), in_sets=(BULLET_COLLISION,))
 def stick_bullets(sb) -> None:
     for _, (trait, position, velocity) in esper.get_components(Sticky, Position, Velocity):
         if sb.terrain.is_solid(math.floor(position.x), math.floor(position.y)):
@@ -481,6 +480,8 @@ def test_a_plugin_may_take_its_bullets_collision_over():
         sb.paint_rect(200, 0, 100, 160, "dirt")
         player = spawn_player(sb, 40, 80, FixedController(Intent(aim_x=300, aim_y=80, fire=True)))
         assert active_weapon(sb, player).name == "sticky"
+        # Ordered against the toolkit through the chained set alone (it reads what collide_bullets writes).
+        assert sb.systems.index("collide_bullets") < sb.systems.index("stick_bullets")
         sb.step(40)
         stuck = [t for _, (t, _) in entities_with(sb, Sticky, Bullet)]
         assert stuck and stuck[0].stuck and bullet_hits(sb) == []
@@ -500,10 +501,10 @@ def test_two_lambda_plugins_both_apply():
 def test_a_penetrator_bursts_in_the_solid_cell_after_depth_along_its_path(depth, speed, angle, walls):
     """Reference: the cells of each step's ray (bresenham_points, the seed's walk), the
     start cell of every step after the first dropped; the burst is solid cell ``depth``.
-    (A corner-safe walk would change the reference cells, not the rule.)"""
+    (The corner-safe walk, the default, adds side cells to the path, not another rule.)"""
     from pixel_terrain.engine.raycast import bresenham_points
 
-    with armed(width=320, height=160, traversal="bresenham") as sb:  # the reference is the seed's walk
+    with armed(width=320, height=160, traversal="bresenham") as sb:  # the reference walk
         for x, w in walls:
             sb.paint_rect(x, 0, w, 160, "rock")   # rock: strength 1, nothing carved by others
         grid = sb.terrain.material_grid().copy()
@@ -547,3 +548,24 @@ def test_a_bullet_bouncing_off_everything_never_rests_inside_solid(seed, vx, vy,
             assert math.isfinite(velocity.vx) and math.isfinite(velocity.vy)
             assert not sb.terrain.is_solid(math.floor(position.x), math.floor(position.y))
         assert bullet_hits(sb) == []
+
+
+def test_a_collision_plugin_applied_before_the_game_layer_still_composes():
+    with Sandbox(64, 64, plugins=[physics_plugin, sticky_plugin, game_plugin, *ALL_WEAPON_PLUGINS]) as sb:
+        assert {"stick_bullets", "collide_bullets"} <= set(sb.systems)
+
+
+@pytest.mark.parametrize("traversal", ["corner-safe", "bresenham"])
+def test_bullets_walk_the_sandboxs_ray_traversal(traversal):
+    """A 1-px 45° line stops a bullet under the corner-safe walk; the seed's walk slips
+    between its corners, as moving pixels do."""
+    with armed(width=160, height=160, traversal=traversal) as sb:
+        for x in range(0, 102):
+            sb.paint_rect(x, 101 - x, 1, 1, "metal")
+        shoot(sb, 20.5, 20.5, 600.0, 600.0, 0.0)
+        sb.step(20)
+        if traversal == "corner-safe":
+            (hx, hy), = bullet_hits(sb)
+            assert hx + hy == 101
+        else:
+            assert bullet_hits(sb) == []
