@@ -17,7 +17,7 @@ Loading trusts nothing in the file.  Plugins are looked up by name in the regist
 nowhere -- ``"sys:exit"`` say -- is a :class:`SaveError` and nothing is imported or
 called for it.  After decoding, everything is checked like fresh input -- sizes,
 dtypes, material ids, finite columns, positive integer masses, no moving pixel inside
-solid or escaped, the ledger's balance, the clock, the random state, every resource
+escaped, the ledger's balance, the clock, the random state, every resource
 (its codec validates), every entity's components (registered kinds only) -- and any
 failure, including any decoder's own exception, is a :class:`SaveError` (a
 ``ValueError``) naming what; the half-built sandbox is closed, never returned.
@@ -313,9 +313,7 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
             f"pixels_material holds unknown or air ids {sorted(pixel_materials - set(sb.materials.ids()[1:].tolist()))}")
     x, y = columns["x"], columns["y"]
     _expect(not np.any(escaped(sb, x, y)), "a moving pixel is outside the world (escaped)")
-    inside = (y >= 0)
-    cells = np.floor(x[inside]).astype(np.int64) + np.floor(y[inside]).astype(np.int64) * terrain.width
-    _expect(not terrain.material[cells].any(), "a moving pixel is inside solid terrain")
+    # (a moving pixel may be inside solid: one waiting for a way out, see engine.deposit)
     pixels = sb.pixels
     pixels.clear()
     pixels.add(columns["x"], columns["y"], columns["vx"], columns["vy"], columns["material"],

@@ -114,7 +114,6 @@ SEMANTIC_EDITS = {
                                 "radius must be a finite number"),
     "1e12 queued blast radius": (_header("resources", "explosions", value=[[1.0, 3.0, 1e12, 800.0]]),
                                  "radius must be a finite number in"),
-    "a pixel inside solid": (_set("pixels_y", 0, 3.5), "inside solid"),
     "an escaped pixel": (_set("pixels_x", 0, -5.0), "outside the world"),
     "unregistered component kind": (_header("entities", 0, 1, 0, 0, value="os:system"), "not registered"),
     "component field that does not exist": (_header("entities", 0, 1, 0, 1, value={"at": 5.0, "evil": 1}),
