@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-DEFAULT_NORMAL_RADIUS = 3
+DEFAULT_NORMAL_RADIUS = 4
 NORMAL_WINDOWS = ("round", "square")
 DEFAULT_NORMAL_WINDOW = "round"
 MAX_NORMAL_RADIUS = 16

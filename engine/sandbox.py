@@ -147,7 +147,7 @@ class Sandbox:
     """A destructible-terrain world; see the module docstring and README."""
 
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
-                 dt: float = 1 / 60, destruction_resolution: int = 2,
+                 dt: float = 1 / 60, destruction_resolution: int = 1,
                  normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "auto",
                  max_steps_per_advance: int = 8, debris: str = "ejecta", traversal: str = "corner-safe",
                  materials: MaterialTable | None = None,

@@ -294,7 +294,9 @@ def test_a_loaded_shotgun_fight_continues_identically(tmp_path):
     from pixel_terrain.systems.weapons import shotgun
 
     def build() -> tuple[Sandbox, Intent]:
-        sb = Sandbox(256, 128, seed=22, plugins=[physics_plugin, game_plugin, shotgun])
+        # The regression's own rules (the defaults it was found under): 2×2 debris blocks, radius-3 normals.
+        sb = Sandbox(256, 128, seed=22, destruction_resolution=2, normal_radius=3,
+                     plugins=[physics_plugin, game_plugin, shotgun])
         sb.paint_rect(0, 110, 256, 18, "dirt")
         for rect in SHOTGUN_RANGE:
             sb.paint_rect(*rect, "dirt")

@@ -152,14 +152,16 @@ def throw_run(options: dict, dt: float, throws, probe: bool) -> dict:
 
 def bounce_gain(options: dict, dt: float, count: int, seconds: float) -> tuple[float, int]:
     """Largest energy gain on the bounce floor, as a fraction of the drop energy."""
-    width, height, floor = max(8 * count, 64), 520, 480
+    # a margin either side: near the world's edge the normal window sees air beyond it
+    margin = 32
+    width, height, floor = max(8 * count, 64) + 2 * margin, 520, 480
     with Sandbox(width, height, seed=2, dt=dt, gravity=GRAVITY, **options) as sb:
         sb.paint_rect(0, floor, width, height - floor, "dirt")
         cells = np.arange(floor * width, height * width, dtype=np.int64)
         sb.terrain.override_cells(cells, stickiness=0.0, bounciness=1.0)
         drops = np.linspace(40.0, 400.0, count)
         for i, drop in enumerate(drops.tolist()):
-            sb.spray(8.0 * i + 4.5, floor - drop, 0.0, 0.0, 1, "dirt")
+            sb.spray(margin + 8.0 * i + 4.5, floor - drop, 0.0, 0.0, 1, "dirt")
         order = np.argsort(sb.pixels.x)
         start_y = sb.pixels.y[order].copy()
         energy0 = -GRAVITY * start_y
