@@ -158,7 +158,8 @@ def raycast_collide(sb: Sandbox) -> None:
                                      pixels.column("prev_x"), pixels.column("prev_y"),
                                      pixels.column("x"), pixels.column("y"), corner_safe,
                                      # The reference walks every ray; compiled skips as vector does.
-                                     NO_BROAD_PHASE if sb.kernels == "scalar" else terrain.occupancy_table(),
+                                     NO_BROAD_PHASE if sb.kernels == "scalar" else terrain.block_solid_counts(),
+                                     terrain.blocks_wide,
                                      hits.hit, hits.step, hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
     sb.contacts = hits
 

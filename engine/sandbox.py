@@ -30,7 +30,7 @@ import numpy as np
 from pixel_terrain.engine import plugins as registry
 from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
 from pixel_terrain.engine.clock import FixedClock, check_dt
-from pixel_terrain.engine.compiled import available
+from pixel_terrain.engine.compiled import available, compiled
 from pixel_terrain.engine.ecs import entity_ids, is_entity_field
 from pixel_terrain.engine.events import EXPLOSION, EventCodec, EventQueue
 from pixel_terrain.engine.ledger import Census, Ledger
@@ -41,7 +41,7 @@ from pixel_terrain.engine.raycast import RayHits
 from pixel_terrain.engine.resources import PLAIN, Codec, FunctionCodec, Resource, check_resource_name, plain_data
 from pixel_terrain.engine.schedule import (CORE_RESOURCES, SHIPPED_SETS, ScheduleError, SetSpec, SystemFn,
                                            SystemSpec, build_schedule, spec_of)
-from pixel_terrain.engine.terrain import Terrain, check_size
+from pixel_terrain.engine.terrain import Terrain, account_written_scalar, check_size
 from pixel_terrain.engine.transaction import StepCheckpoint, StepError
 
 if TYPE_CHECKING:
@@ -189,6 +189,8 @@ class Sandbox:
         self.terrain = Terrain(width, height)
         # Settling falls down (+y): a world without downward gravity has nothing to settle.
         self.terrain.track_settle = self.settle_enabled and gravity > 0
+        if kernels == "compiled":
+            self.terrain.accounting = compiled(account_written_scalar)
         self.pixels = PixelStore()
         self.ledger = Ledger()
         self.clock = FixedClock(dt=dt, max_steps=max_steps)

@@ -30,10 +30,11 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
+from pixel_terrain.engine.compiled import twin
 from pixel_terrain.engine.materials import AIR, MaterialTable
 from pixel_terrain.engine.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, check_radius,
                                           check_window, normal_scalar, normals)
@@ -61,17 +62,92 @@ MAX_CELL_COORDINATE = 1 << 40
 WRITE_CELLS = 1 << 20  # cells a bulk write handles at once (bounds its temporaries)
 
 
-def box_has_solid(table: np.ndarray, width: int, height: int, x0: int, y0: int, x1: int,
-                  y1: int) -> bool:
-    """Scalar twin of :meth:`Terrain.any_solid_in_boxes` for one inclusive box, asked of
-    an :meth:`Terrain.occupancy_table` (conservative; False for a box outside the world)."""
+def blocks_have_solid(block_solid: np.ndarray, blocks_wide: int, width: int, height: int, x0: int,
+                      y0: int, x1: int, y1: int) -> bool:
+    """Scalar twin of :meth:`Terrain.any_solid_in_boxes` for one inclusive box: whether any
+    8×8 block it touches holds a solid cell, read from the per-block solid counts
+    (:meth:`Terrain.block_solid_counts`).  Conservative, and the same answer, except that
+    a box over more than :data:`_BLOCKS_ASKED` blocks is answered True (the caller walks
+    it).  Needs no summed-area table, so nothing is rebuilt after a write."""
     if x1 < 0 or x0 >= width or y1 < 0 or y0 >= height:
         return False
     bx0 = max(x0, 0) >> _BLOCK_SHIFT
     by0 = max(y0, 0) >> _BLOCK_SHIFT
     bx1 = min(x1, width - 1) >> _BLOCK_SHIFT
     by1 = min(y1, height - 1) >> _BLOCK_SHIFT
-    return table[by1 + 1, bx1 + 1] - table[by0, bx1 + 1] - table[by1 + 1, bx0] + table[by0, bx0] > 0
+    if (bx1 - bx0 + 1) * (by1 - by0 + 1) > _BLOCKS_ASKED:
+        return True
+    for by in range(by0, by1 + 1):
+        row = by * blocks_wide
+        for bx in range(bx0, bx1 + 1):
+            if block_solid[row + bx] != 0:
+                return True
+    return False
+
+
+# A longer ray's box is not asked block by block: walking it is as cheap.
+_BLOCKS_ASKED = 16
+
+
+@twin
+def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new_loose: np.ndarray,
+                           material: np.ndarray, width: int, height: int, solid_by_material: np.ndarray,
+                           block_solid: np.ndarray, blocks_wide: int, loose: np.ndarray,
+                           loose_per_chunk: np.ndarray, chunks_wide: int, dirty_tiles: np.ndarray,
+                           tiles_wide: int, settle: bool, settle_mark: np.ndarray,
+                           settle_ids: np.ndarray) -> tuple[bool, int, int]:
+    """Twin of the bookkeeping :meth:`Terrain.write` does after cells changed, one cell at
+    a time: per-material solid counts, per-block solid counts, loose marks and their
+    per-chunk counts, dirty tiles and (``settle``) the settle chunks to wake.
+
+    ``flat_index`` are unique cells already holding their new ``material``;
+    ``old_material`` and ``new_loose`` hold one value per cell, or one for all.  The
+    chunk ids to wake are written to ``settle_ids`` (at least ``4 * len(flat_index)``
+    long) once each, in first-seen order; ``settle_mark`` (one per chunk, all 0) is
+    scratch and left all 0.  Returns ``(any block count changed, change of the loose
+    total, settle ids written)``.
+    """
+    right = width - 1
+    bottom = height - 1
+    one_old = len(old_material) == 1
+    one_loose = len(new_loose) == 1
+    blocks_changed = False
+    loose_delta = 0
+    marked = 0
+    for k in range(len(flat_index)):
+        cell = flat_index[k]
+        old = int(old_material[0]) if one_old else int(old_material[k])
+        new = int(material[cell])
+        solid_by_material[old] -= 1
+        solid_by_material[new] += 1
+        x = cell % width
+        y = cell // width
+        delta = (1 if new != 0 else 0) - (1 if old != 0 else 0)
+        if delta != 0:
+            block_solid[(y >> _BLOCK_SHIFT) * blocks_wide + (x >> _BLOCK_SHIFT)] += delta
+            blocks_changed = True
+        flag = new_loose[0] if one_loose else new_loose[k]
+        mark = 1 if flag and new != 0 else 0
+        moved = mark - int(loose[cell])
+        if moved != 0:
+            loose_per_chunk[(y // SETTLE_CHUNK) * chunks_wide + x // SETTLE_CHUNK] += moved
+            loose_delta += moved
+            loose[cell] = mark
+        dirty_tiles[(y // TILE_SIZE) * tiles_wide + x // TILE_SIZE] = True
+        if settle:
+            # The chunks of the box SETTLE_MARGIN left, right and above, one below (see mark_settle).
+            x0 = max(x - SETTLE_MARGIN, 0) // SETTLE_CHUNK
+            x1 = min(x + SETTLE_MARGIN, right) // SETTLE_CHUNK
+            y0 = max(y - SETTLE_MARGIN, 0) // SETTLE_CHUNK * chunks_wide
+            y1 = min(y + 1, bottom) // SETTLE_CHUNK * chunks_wide
+            for chunk in (y0 + x0, y0 + x1, y1 + x0, y1 + x1):
+                if settle_mark[chunk] == 0:
+                    settle_mark[chunk] = 1
+                    settle_ids[marked] = chunk
+                    marked += 1
+    for j in range(marked):
+        settle_mark[settle_ids[j]] = 0
+    return blocks_changed, loose_delta, marked
 
 
 def check_size(width: object, height: object) -> tuple[int, int]:
@@ -117,6 +193,15 @@ def check_cells(name: str, values: object, *, bounded: bool = True) -> np.ndarra
     return array.astype(np.int64)
 
 
+def _cells_or_one(values: np.ndarray | int | bool, dtype: type) -> np.ndarray:
+    """A contiguous 1-D array of per-cell values, or of one value for all cells (a scalar,
+    or a broadcast view of one): the shape :func:`account_written_scalar` takes."""
+    array = np.asarray(values)
+    if array.ndim == 0 or (array.ndim == 1 and len(array) > 1 and array.strides[0] == 0):
+        return np.full(1, array.reshape(-1)[0] if array.ndim else array, dtype=dtype)
+    return np.ascontiguousarray(array, dtype=dtype)
+
+
 class Terrain:
     """Static pixels of the world; see the module docstring."""
 
@@ -144,6 +229,10 @@ class Terrain:
         self._loose_total = 0
         self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
         self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
+        # How writes are accounted: None = numpy; the Sandbox's compiled path sets the
+        # compiled account_written_scalar (same results, without numpy's per-call cost).
+        self.accounting: Callable[..., tuple[bool, int, int]] | None = None
+        self._settle_mark = np.zeros(0, dtype=np.uint8)
         self.source = "blank"  # where the pixels came from (for messages)
         # Per-cell overrides, allocated on first use (NaN = the material's value):
         # surface stickiness / bounciness for pixels that hit the cell, and strength.
@@ -302,6 +391,11 @@ class Terrain:
             self._summed_area_stale = False
         return self._summed_area
 
+    def block_solid_counts(self) -> np.ndarray:
+        """Solid cells per 8×8 block, flat (``blocks_wide`` a row; int64, kept exact by
+        every write; read-only use): the compiled raycast's broad phase."""
+        return self._block_solid
+
     def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
                            y1: np.ndarray) -> np.ndarray:
         """For inclusive cell boxes, whether any 8×8 block the box touches holds a solid cell.
@@ -374,6 +468,17 @@ class Terrain:
     def _account_written(self, flat_index: np.ndarray, old_material: np.ndarray,
                          loose: np.ndarray | bool) -> None:
         """Counts, occupancy, overrides, loose marks, dirty tiles, settle chunks, revision."""
+        # A written cell has its material's defaults (costs nothing without overrides).
+        if self.cell_stickiness is not None:
+            self.cell_stickiness[flat_index] = np.nan
+        if self.cell_bounciness is not None:
+            self.cell_bounciness[flat_index] = np.nan
+        if self.cell_strength is not None:
+            self.cell_strength[flat_index] = np.nan
+        self.revision += 1
+        if self.accounting is not None and len(flat_index) <= _SETTLE_GRID_WRITE:
+            self._account_compiled(flat_index, old_material, loose)
+            return
         new_material = self.material[flat_index]
         self._solid_by_material -= np.bincount(old_material, minlength=256)
         self._solid_by_material += np.bincount(new_material, minlength=256)
@@ -385,13 +490,6 @@ class Terrain:
             blocks = (ys[changed] // OCCUPANCY_BLOCK) * self.blocks_wide + xs[changed] // OCCUPANCY_BLOCK
             np.add.at(self._block_solid, blocks, delta[changed])
             self._summed_area_stale = True
-        # A written cell has its material's defaults (costs nothing without overrides).
-        if self.cell_stickiness is not None:
-            self.cell_stickiness[flat_index] = np.nan
-        if self.cell_bounciness is not None:
-            self.cell_bounciness[flat_index] = np.nan
-        if self.cell_strength is not None:
-            self.cell_strength[flat_index] = np.nan
         if loose is not False or self._any_loose():  # else there is no loose mark to set or clear
             new_loose = np.broadcast_to(np.asarray(loose, dtype=bool), flat_index.shape) & (new_material != 0)
             loose_delta = new_loose.astype(np.int64) - self.loose[flat_index]
@@ -404,7 +502,24 @@ class Terrain:
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
         if self.track_settle:
             self.mark_settle(xs, ys)
-        self.revision += 1
+
+    def _account_compiled(self, flat_index: np.ndarray, old_material: np.ndarray,
+                          loose: np.ndarray | bool) -> None:
+        """:meth:`_account_written` through ``self.accounting`` (one compiled loop)."""
+        assert self.accounting is not None
+        if len(self._settle_mark) != self.chunks_wide * self.chunks_high:
+            self._settle_mark = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.uint8)
+        settle_ids = np.empty(4 * len(flat_index), dtype=np.int64)
+        changed, loose_delta, marked = self.accounting(
+            flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self.material,
+            self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self.loose,
+            self.loose_per_chunk, self.chunks_wide, self.dirty_tiles.reshape(-1), self.tiles_wide,
+            self.track_settle, self._settle_mark, settle_ids)
+        if changed:
+            self._summed_area_stale = True
+        self._loose_total += int(loose_delta)
+        if marked:
+            self.settle_dirty.update(settle_ids[:marked].tolist())
 
     def _any_loose(self) -> bool:
         return self._loose_total > 0
