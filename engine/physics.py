@@ -84,21 +84,32 @@ def _overrides(array: np.ndarray | None) -> np.ndarray:
 # ------------------------------------------------------------------ integrate
 @twin
 def integrate_scalar(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray,
+                     out_x: np.ndarray, out_y: np.ndarray, out_vx: np.ndarray, out_vy: np.ndarray,
                      prev_x: np.ndarray, prev_y: np.ndarray, gravity: float, dt: float,
                      exact: bool, fall: float) -> None:
-    """One step under gravity, one pixel at a time (in place): exact for constant gravity
-    (``fall = g*dt²/2``) or the seed's semi-implicit Euler (see :func:`integrate`)."""
+    """One step under gravity, one pixel at a time: exact for constant gravity
+    (``fall = g*dt²/2``) or the seed's semi-implicit Euler (see :func:`integrate`).
+
+    Reads ``x, y, vx, vy`` and writes the moved pixel to ``out_*`` and the old position
+    to ``prev_*``; an ``out_*`` array may be its input (in place), or a fresh buffer
+    (out of place: a step's undo snapshot then needs no copy of the column)."""
     for i in range(len(x)):
-        prev_x[i] = x[i]
-        prev_y[i] = y[i]
+        px = x[i]
+        py = y[i]
+        pvx = vx[i]
+        pvy = vy[i]
+        prev_x[i] = px
+        prev_y[i] = py
+        out_vx[i] = pvx
         if exact:
-            x[i] = x[i] + vx[i] * dt
-            y[i] = y[i] + (vy[i] * dt + fall)
-            vy[i] = vy[i] + gravity * dt
+            out_x[i] = px + pvx * dt
+            out_y[i] = py + (pvy * dt + fall)
+            out_vy[i] = pvy + gravity * dt
         else:
-            vy[i] = vy[i] + gravity * dt
-            x[i] = x[i] + vx[i] * dt
-            y[i] = y[i] + vy[i] * dt
+            pvy = pvy + gravity * dt
+            out_vy[i] = pvy
+            out_x[i] = px + pvx * dt
+            out_y[i] = py + pvy * dt
 
 
 @system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",), in_sets=(MOVEMENT,))
@@ -130,10 +141,17 @@ def integrate(sb: Sandbox) -> None:
         np.add(x, vx * dt, out=pixels.fresh_column("x"))
         np.add(y, vy * dt, out=pixels.fresh_column("y"))
         return
-    x, y = pixels.column("x"), pixels.column("y")
-    vx, vy = pixels.column("vx"), pixels.column("vy")
-    _twin(sb, integrate_scalar)(x, y, vx, vy, pixels.column("prev_x"), pixels.column("prev_y"),
-                                gravity, dt, exact, fall)
+    # Read the columns as they are, write every row into fresh buffers (as the vector
+    # branch does): no copy-on-write copies.  (The scalar reference runs in place.)
+    if sb.kernels == "scalar":
+        x, y = pixels.column("x"), pixels.column("y")
+        vx, vy = pixels.column("vx"), pixels.column("vy")
+        outputs = (x, y, vx, vy)
+    else:
+        x, y, vx, vy = pixels.x, pixels.y, pixels.vx, pixels.vy
+        outputs = tuple(pixels.fresh_column(name) for name in ("x", "y", "vx", "vy"))
+    _twin(sb, integrate_scalar)(x, y, vx, vy, *outputs, pixels.fresh_column("prev_x"),
+                                pixels.fresh_column("prev_y"), gravity, dt, exact, fall)
 
 
 # -------------------------------------------------------------------- collide
@@ -158,8 +176,7 @@ def raycast_collide(sb: Sandbox) -> None:
                                      pixels.column("prev_x"), pixels.column("prev_y"),
                                      pixels.column("x"), pixels.column("y"), corner_safe,
                                      # The reference walks every ray; compiled skips as vector does.
-                                     NO_BROAD_PHASE if sb.kernels == "scalar" else terrain.block_solid_counts(),
-                                     terrain.blocks_wide,
+                                     NO_BROAD_PHASE if sb.kernels == "scalar" else terrain.occupancy_table(),
                                      hits.hit, hits.step, hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
     sb.contacts = hits
 
@@ -321,16 +338,17 @@ def _respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
     """The twin path of the respond phase; returns the terrain cells deposits wrote."""
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     keep = np.ones(len(pixels), dtype=bool)
-    escaped_mass, destroyed, written = _twin(sb, respond_scalar)(
+    escaped_mass, destroyed, written, waiting_rows, waiting_mass = _twin(sb, respond_scalar)(
         pixels.column("x"), pixels.column("y"), pixels.column("prev_x"), pixels.column("prev_y"),
-        pixels.column("vx"), pixels.column("vy"), pixels.column("material"), pixels.column("mass"),
-        pixels.column("colour"), contacts.hit, contacts.step, contacts.hit_x, contacts.hit_y,
+        pixels.column("vx"), pixels.column("vy"), pixels.material, pixels.mass, pixels.colour, contacts.hit, contacts.step, contacts.hit_x, contacts.hit_y,
         contacts.prev_x, contacts.prev_y, terrain.material, terrain.colour, terrain.loose,
         terrain.width, terrain.height, materials.stickiness_column, materials.surface_stickiness_column,
         materials.bounciness_column, materials.surface_bounciness_column,
         _overrides(terrain.cell_stickiness), _overrides(terrain.cell_bounciness),
         sb.bounce_enabled, sb.normal_radius, sb.normal_window, sb.gravity, WINDOW_OFFSETS, _WINDOW_INDEX,
         NO_FRESH, keep)
+    if len(waiting_rows):
+        pixels.column("mass")[waiting_rows] = waiting_mass
     sb.ledger.escaped += int(escaped_mass)
     sb.ledger.destroyed += int(destroyed)
     terrain.record_written(written, 0, loose=True)
@@ -350,12 +368,13 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
                    cell_bounciness: np.ndarray, bounce_enabled: bool, normal_radius: int,
                    normal_window: str, gravity: float, offsets: np.ndarray,
                    window_index: np.ndarray, no_fresh: np.ndarray,
-                   keep: np.ndarray) -> tuple[int, int, np.ndarray]:
+                   keep: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
     """Stick or bounce every pixel, one at a time (the rules in the module docstring).
 
-    Writes the pixel columns and the terrain arrays in place and clears ``keep`` for
-    pixels that left; returns ``(escaped mass, destroyed mass, terrain cells written)``.
-    Empty override arrays mean the world has none.
+    Writes the position and velocity columns and the terrain arrays in place (it only
+    reads ``material``, ``mass`` and ``colour``) and clears ``keep`` for pixels that
+    left; returns ``(escaped mass, destroyed mass, terrain cells written, rows waiting
+    with mass left over, that mass)``.  Empty override arrays mean the world has none.
     """
     count = len(x)
     escaped_mass = 0
@@ -422,17 +441,26 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
         stick_colour[k] = colour[i]
     left, written = deposit_cells(terrain_material, terrain_colour, width, height, cell_x, cell_y,
                                   stick_mass, stick_material, stick_colour, offsets, window_index)
+    waiting = 0
+    for k in range(sticking):
+        if left[k] > 0:
+            waiting += 1
+    waiting_rows = np.empty(waiting, dtype=np.int64)
+    waiting_mass = np.empty(waiting, dtype=np.int64)
+    waiting = 0
     for k in range(sticking):
         if left[k] > 0:
             # No room in the window: wait at rest where the step began (see _keep_in_flight).
             i = stickers[k]
             keep[i] = True
-            mass[i] = left[k]
+            waiting_rows[waiting] = i
+            waiting_mass[waiting] = left[k]
+            waiting += 1
             x[i] = prev_x[i]
             y[i] = prev_y[i]
             vx[i] = 0.0
             vy[i] = 0.0
-    return escaped_mass, destroyed, written
+    return escaped_mass, destroyed, written, waiting_rows, waiting_mass
 
 
 def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.ndarray,

@@ -200,12 +200,16 @@ class PixelStore:
         """
         mask = np.asarray(mask, dtype=bool)
         if compact is not None:
-            if self._tx_count is not None:
-                # The one-pass compaction works in place: set every original aside first.
-                for name in _COLUMNS:
-                    if name not in self._saved:
-                        self._swap(name, copy=True)
-            self._count = int(compact(mask, *(self._data[name][:self._count] for name in _COLUMNS)))
+            # One pass over all columns: a column not yet set aside in this transaction
+            # is compacted from its original into the spare buffer (no copy), the
+            # others in place.
+            sources = []
+            for name in _COLUMNS:
+                sources.append(self._data[name][:self._count])
+                if self._tx_count is not None and name not in self._saved:
+                    self._swap(name, copy=False)
+            targets = [self._data[name][:self._count] for name in _COLUMNS]
+            self._count = int(compact(mask, *sources, *targets))
             return
         kept = int(mask.sum())
         if kept == self._count:
@@ -229,22 +233,25 @@ class PixelStore:
 @twin
 def compact_scalar(keep: np.ndarray, x: np.ndarray, y: np.ndarray, prev_x: np.ndarray,
                    prev_y: np.ndarray, vx: np.ndarray, vy: np.ndarray, material: np.ndarray,
-                   colour: np.ndarray, mass: np.ndarray) -> int:
-    """Move the rows where ``keep`` is True to the front of every column, in order; returns
-    how many were kept (the columns in :data:`PixelStore.columns` order)."""
+                   colour: np.ndarray, mass: np.ndarray, out_x: np.ndarray, out_y: np.ndarray,
+                   out_prev_x: np.ndarray, out_prev_y: np.ndarray, out_vx: np.ndarray,
+                   out_vy: np.ndarray, out_material: np.ndarray, out_colour: np.ndarray,
+                   out_mass: np.ndarray) -> int:
+    """Copy the rows where ``keep`` is True to the front of the ``out_*`` columns, in
+    order; returns how many were kept (the columns in :data:`PixelStore.columns` order).
+    An ``out_*`` column may be its input column (in place: a kept row only moves down)."""
     kept = 0
     for i in range(len(keep)):
         if keep[i]:
-            if kept != i:
-                x[kept] = x[i]
-                y[kept] = y[i]
-                prev_x[kept] = prev_x[i]
-                prev_y[kept] = prev_y[i]
-                vx[kept] = vx[i]
-                vy[kept] = vy[i]
-                material[kept] = material[i]
-                colour[kept] = colour[i]
-                mass[kept] = mass[i]
+            out_x[kept] = x[i]
+            out_y[kept] = y[i]
+            out_prev_x[kept] = prev_x[i]
+            out_prev_y[kept] = prev_y[i]
+            out_vx[kept] = vx[i]
+            out_vy[kept] = vy[i]
+            out_material[kept] = material[i]
+            out_colour[kept] = colour[i]
+            out_mass[kept] = mass[i]
             kept += 1
     return kept
 

@@ -40,7 +40,7 @@ from typing import Protocol
 import numpy as np
 
 from pixel_terrain.engine.compiled import twin
-from pixel_terrain.engine.terrain import blocks_have_solid
+from pixel_terrain.engine.terrain import box_has_solid
 
 # Points generated at once; long rays are processed in batches below this size
 # so a pixel at 10^6 px/s cannot allocate gigabytes.
@@ -181,29 +181,28 @@ def raycast_first_hit_scalar(material: np.ndarray, width: int, height: int,
 @twin
 def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, from_x: np.ndarray,
                           from_y: np.ndarray, to_x: np.ndarray, to_y: np.ndarray, corner_safe: bool,
-                          block_solid: np.ndarray, blocks_wide: int, hit: np.ndarray, step: np.ndarray, hit_x: np.ndarray,
+                          occupancy: np.ndarray, hit: np.ndarray, step: np.ndarray, hit_x: np.ndarray,
                           hit_y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray) -> None:
     """Batch twin: :func:`raycast_first_hit_scalar` from the cell of ``(from_x, from_y)``
     to the cell of ``(to_x, to_y)`` (float64 positions) for every pixel, written into
     the :class:`RayHits` columns ``hit`` ... ``prev_y`` (every entry is written: a ray
     that hits nothing gets False and -1, so the columns may start uninitialised).
 
-    ``block_solid`` is the terrain's per-block solid counts (``blocks_wide`` blocks a
-    row), to skip rays whose bounding box (which holds the walk and its side cells)
-    touches no solid block, as the numpy twin does (:func:`~engine.terrain.blocks_have_solid`,
-    which needs no summed-area table rebuilt after writes); an empty array walks every
-    ray, as the seed does (the scalar reference).  Either way the result is the same.
+    ``occupancy`` is the terrain's :meth:`~Terrain.occupancy_table`, to skip rays whose
+    bounding box (which holds the walk and its side cells) touches no solid block, as
+    the numpy twin does; an empty ``(0, 0)`` table walks every ray, as the seed does
+    (the scalar reference).  Either way the result is the same.
     """
-    broad_phase = len(block_solid) > 0
+    broad_phase = occupancy.shape[0] > 0
     for i in range(len(from_x)):
         start_x = int(math.floor(from_x[i]))
         start_y = int(math.floor(from_y[i]))
         last_x = int(math.floor(to_x[i]))
         last_y = int(math.floor(to_y[i]))
         found = None
-        if not broad_phase or blocks_have_solid(block_solid, blocks_wide, width, height,
-                                                min(start_x, last_x), min(start_y, last_y),
-                                                max(start_x, last_x), max(start_y, last_y)):
+        if not broad_phase or box_has_solid(occupancy, width, height, min(start_x, last_x),
+                                            min(start_y, last_y), max(start_x, last_x),
+                                            max(start_y, last_y)):
             found = raycast_first_hit_scalar(material, width, height, start_x, start_y, last_x,
                                              last_y, corner_safe)
         if found is None:
@@ -219,7 +218,7 @@ def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, from_x:
             prev_y[i] = before_y
 
 
-NO_BROAD_PHASE = np.zeros(0, dtype=np.int64)
+NO_BROAD_PHASE = np.zeros((0, 0), dtype=np.int64)
 
 
 def unfilled_hits(count: int) -> RayHits:

@@ -41,7 +41,7 @@ from pixel_terrain.engine.raycast import RayHits
 from pixel_terrain.engine.resources import PLAIN, Codec, FunctionCodec, Resource, check_resource_name, plain_data
 from pixel_terrain.engine.schedule import (CORE_RESOURCES, SHIPPED_SETS, ScheduleError, SetSpec, SystemFn,
                                            SystemSpec, build_schedule, spec_of)
-from pixel_terrain.engine.terrain import Terrain, account_written_scalar, check_size
+from pixel_terrain.engine.terrain import Terrain, account_written_scalar, check_size, summed_area_rows_scalar
 from pixel_terrain.engine.transaction import StepCheckpoint, StepError
 
 if TYPE_CHECKING:
@@ -191,6 +191,7 @@ class Sandbox:
         self.terrain.track_settle = self.settle_enabled and gravity > 0
         if kernels == "compiled":
             self.terrain.accounting = compiled(account_written_scalar)
+            self.terrain.summed_area_rows = compiled(summed_area_rows_scalar)
         self.pixels = PixelStore()
         self.ledger = Ledger()
         self.clock = FixedClock(dt=dt, max_steps=max_steps)

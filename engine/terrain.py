@@ -62,31 +62,31 @@ MAX_CELL_COORDINATE = 1 << 40
 WRITE_CELLS = 1 << 20  # cells a bulk write handles at once (bounds its temporaries)
 
 
-def blocks_have_solid(block_solid: np.ndarray, blocks_wide: int, width: int, height: int, x0: int,
-                      y0: int, x1: int, y1: int) -> bool:
-    """Scalar twin of :meth:`Terrain.any_solid_in_boxes` for one inclusive box: whether any
-    8×8 block it touches holds a solid cell, read from the per-block solid counts
-    (:meth:`Terrain.block_solid_counts`).  Conservative, and the same answer, except that
-    a box over more than :data:`_BLOCKS_ASKED` blocks is answered True (the caller walks
-    it).  Needs no summed-area table, so nothing is rebuilt after a write."""
+def box_has_solid(table: np.ndarray, width: int, height: int, x0: int, y0: int, x1: int,
+                  y1: int) -> bool:
+    """Scalar twin of :meth:`Terrain.any_solid_in_boxes` for one inclusive box, asked of
+    an :meth:`Terrain.occupancy_table` (conservative; False for a box outside the world)."""
     if x1 < 0 or x0 >= width or y1 < 0 or y0 >= height:
         return False
     bx0 = max(x0, 0) >> _BLOCK_SHIFT
     by0 = max(y0, 0) >> _BLOCK_SHIFT
     bx1 = min(x1, width - 1) >> _BLOCK_SHIFT
     by1 = min(y1, height - 1) >> _BLOCK_SHIFT
-    if (bx1 - bx0 + 1) * (by1 - by0 + 1) > _BLOCKS_ASKED:
-        return True
-    for by in range(by0, by1 + 1):
-        row = by * blocks_wide
-        for bx in range(bx0, bx1 + 1):
-            if block_solid[row + bx] != 0:
-                return True
-    return False
+    return table[by1 + 1, bx1 + 1] - table[by0, bx1 + 1] - table[by1 + 1, bx0] + table[by0, bx0] > 0
 
 
-# A longer ray's box is not asked block by block: walking it is as cheap.
-_BLOCKS_ASKED = 16
+@twin
+def summed_area_rows_scalar(block_solid: np.ndarray, blocks_wide: int, table: np.ndarray, first: int) -> None:
+    """Twin of the occupancy table rebuild (:meth:`Terrain.occupancy_table`) from block row
+    ``first`` on: ``table[r + 1, c + 1]`` = solid cells of blocks in rows ``<= r`` and
+    columns ``<= c``, built on row ``first`` of the table (rows above are unchanged)."""
+    rows = len(block_solid) // blocks_wide
+    for r in range(first, rows):
+        running = 0
+        base = r * blocks_wide
+        for c in range(blocks_wide):
+            running += block_solid[base + c]
+            table[r + 1, c + 1] = table[r, c + 1] + running
 
 
 @twin
@@ -95,7 +95,7 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
                            block_solid: np.ndarray, blocks_wide: int, loose: np.ndarray,
                            loose_per_chunk: np.ndarray, chunks_wide: int, dirty_tiles: np.ndarray,
                            tiles_wide: int, settle: bool, settle_mark: np.ndarray,
-                           settle_ids: np.ndarray) -> tuple[bool, int, int]:
+                           settle_ids: np.ndarray) -> tuple[int, int, int]:
     """Twin of the bookkeeping :meth:`Terrain.write` does after cells changed, one cell at
     a time: per-material solid counts, per-block solid counts, loose marks and their
     per-chunk counts, dirty tiles and (``settle``) the settle chunks to wake.
@@ -104,14 +104,15 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
     ``old_material`` and ``new_loose`` hold one value per cell, or one for all.  The
     chunk ids to wake are written to ``settle_ids`` (at least ``4 * len(flat_index)``
     long) once each, in first-seen order; ``settle_mark`` (one per chunk, all 0) is
-    scratch and left all 0.  Returns ``(any block count changed, change of the loose
-    total, settle ids written)``.
+    scratch and left all 0.  Returns ``(first block row whose solid count changed, or
+    ``len(block_solid) // blocks_wide`` if none; change of the loose total; settle ids
+    written)``.
     """
     right = width - 1
     bottom = height - 1
     one_old = len(old_material) == 1
     one_loose = len(new_loose) == 1
-    blocks_changed = False
+    first_row = len(block_solid) // blocks_wide
     loose_delta = 0
     marked = 0
     for k in range(len(flat_index)):
@@ -125,7 +126,8 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
         delta = (1 if new != 0 else 0) - (1 if old != 0 else 0)
         if delta != 0:
             block_solid[(y >> _BLOCK_SHIFT) * blocks_wide + (x >> _BLOCK_SHIFT)] += delta
-            blocks_changed = True
+            if y >> _BLOCK_SHIFT < first_row:
+                first_row = y >> _BLOCK_SHIFT
         flag = new_loose[0] if one_loose else new_loose[k]
         mark = 1 if flag and new != 0 else 0
         moved = mark - int(loose[cell])
@@ -147,7 +149,7 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
                     marked += 1
     for j in range(marked):
         settle_mark[settle_ids[j]] = 0
-    return blocks_changed, loose_delta, marked
+    return first_row, loose_delta, marked
 
 
 def check_size(width: object, height: object) -> tuple[int, int]:
@@ -215,7 +217,7 @@ class Terrain:
         self.blocks_high = -(-self.height // OCCUPANCY_BLOCK)
         self._block_solid = np.zeros(self.blocks_wide * self.blocks_high, dtype=np.int64)
         self._summed_area = np.zeros((self.blocks_high + 1, self.blocks_wide + 1), dtype=np.int64)
-        self._summed_area_stale = False
+        self._summed_area_from = self.blocks_high  # first block row the table is stale from
         self.tiles_wide = -(-self.width // TILE_SIZE)
         self.tiles_high = -(-self.height // TILE_SIZE)
         self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
@@ -231,7 +233,8 @@ class Terrain:
         self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
         # How writes are accounted: None = numpy; the Sandbox's compiled path sets the
         # compiled account_written_scalar (same results, without numpy's per-call cost).
-        self.accounting: Callable[..., tuple[bool, int, int]] | None = None
+        self.accounting: Callable[..., tuple[int, int, int]] | None = None
+        self.summed_area_rows: Callable[..., None] | None = None  # likewise, for the occupancy table
         self._settle_mark = np.zeros(0, dtype=np.uint8)
         self.source = "blank"  # where the pixels came from (for messages)
         # Per-cell overrides, allocated on first use (NaN = the material's value):
@@ -385,16 +388,22 @@ class Terrain:
     def occupancy_table(self) -> np.ndarray:
         """The summed-area table of solid cells per 8×8 block (int64, ``(blocks_high + 1,
         blocks_wide + 1)``, zero first row and column), brought up to date; read-only use."""
-        if self._summed_area_stale:
-            grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)
-            np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[1:, 1:])
-            self._summed_area_stale = False
+        first = self._summed_area_from
+        if first < self.blocks_high:
+            if self.summed_area_rows is not None:
+                self.summed_area_rows(self._block_solid, self.blocks_wide, self._summed_area, first)
+            else:
+                # Rows above `first` are unchanged: build on the table's row `first`.
+                grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)[first:]
+                np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[first + 1:, 1:])
+                self._summed_area[first + 1:, 1:] += self._summed_area[first, 1:]
+            self._summed_area_from = self.blocks_high
         return self._summed_area
 
-    def block_solid_counts(self) -> np.ndarray:
-        """Solid cells per 8×8 block, flat (``blocks_wide`` a row; int64, kept exact by
-        every write; read-only use): the compiled raycast's broad phase."""
-        return self._block_solid
+    def _stale_from(self, block_row: int) -> None:
+        """The occupancy table is stale from block row ``block_row`` on."""
+        if block_row < self._summed_area_from:
+            self._summed_area_from = block_row
 
     def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
                            y1: np.ndarray) -> np.ndarray:
@@ -489,7 +498,7 @@ class Terrain:
         if changed.any():
             blocks = (ys[changed] // OCCUPANCY_BLOCK) * self.blocks_wide + xs[changed] // OCCUPANCY_BLOCK
             np.add.at(self._block_solid, blocks, delta[changed])
-            self._summed_area_stale = True
+            self._stale_from(int(ys[changed].min()) // OCCUPANCY_BLOCK)
         if loose is not False or self._any_loose():  # else there is no loose mark to set or clear
             new_loose = np.broadcast_to(np.asarray(loose, dtype=bool), flat_index.shape) & (new_material != 0)
             loose_delta = new_loose.astype(np.int64) - self.loose[flat_index]
@@ -510,13 +519,12 @@ class Terrain:
         if len(self._settle_mark) != self.chunks_wide * self.chunks_high:
             self._settle_mark = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.uint8)
         settle_ids = np.empty(4 * len(flat_index), dtype=np.int64)
-        changed, loose_delta, marked = self.accounting(
+        first_row, loose_delta, marked = self.accounting(
             flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self.material,
             self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self.loose,
             self.loose_per_chunk, self.chunks_wide, self.dirty_tiles.reshape(-1), self.tiles_wide,
             self.track_settle, self._settle_mark, settle_ids)
-        if changed:
-            self._summed_area_stale = True
+        self._stale_from(first_row)
         self._loose_total += int(loose_delta)
         if marked:
             self.settle_dirty.update(settle_ids[:marked].tolist())
@@ -626,7 +634,7 @@ class Terrain:
         counts = padded.reshape(by1 - by0, OCCUPANCY_BLOCK, bx1 - bx0, OCCUPANCY_BLOCK).sum(axis=(1, 3),
                                                                                            dtype=np.int64)
         self._block_solid.reshape(self.blocks_high, self.blocks_wide)[by0:by1, bx0:bx1] = counts
-        self._summed_area_stale = True
+        self._stale_from(0)
 
     def load_arrays(self, material: np.ndarray, colour: np.ndarray) -> None:
         """Replace the whole terrain with (height, width) arrays of ids and colours."""
@@ -774,7 +782,7 @@ class Terrain:
     def _rebuild_counts(self) -> None:
         self._solid_by_material = self._material_counts()
         self._block_solid = self._block_counts()
-        self._summed_area_stale = True
+        self._stale_from(0)
         self.dirty_tiles[:] = True
         self.revision += 1
 

@@ -12,7 +12,7 @@ from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, Materia
 from pixel_terrain.engine.imagemap import write_png
 from pixel_terrain.engine.compiled import compiled
 from pixel_terrain.engine.terrain import (MAX_WORLD_CELLS, MAX_WORLD_SIDE, OCCUPANCY_BLOCK, TILE_SIZE, Terrain,
-                                        account_written_scalar, blocks_have_solid, check_size)
+                                        account_written_scalar, check_size, summed_area_rows_scalar)
 from strategies import ALL_IDS, NO_NUMBA, coords, make_terrain, material_grids, terrains
 
 SETTINGS = settings(deadline=None)
@@ -402,7 +402,7 @@ def test_from_png_unknown_mask_colour(tmp_path):
 def _derived(terrain: Terrain) -> dict[str, object]:
     return {"material": terrain.material.copy(), "colour": terrain.colour.copy(),
             "loose": terrain.loose.copy(), "loose_per_chunk": terrain.loose_per_chunk.copy(),
-            "loose_total": terrain._loose_total, "blocks": terrain.block_solid_counts().copy(),
+            "loose_total": terrain._loose_total, "blocks": terrain._block_solid.copy(),
             "by_material": terrain.solid_count_by_material(), "tiles": terrain.dirty_tiles.copy(),
             "settle": set(terrain.settle_dirty), "revision": terrain.revision,
             "table": terrain.occupancy_table().copy()}
@@ -412,11 +412,17 @@ def _derived(terrain: Terrain) -> dict[str, object]:
 @pytest.mark.parametrize("accounting", ["scalar", pytest.param("compiled", marks=NO_NUMBA)])
 @given(data=st.data(), grid=material_grids(min_side=1, max_side=40))
 def test_write_accounting_twin_agrees_with_numpy(accounting, data, grid):
-    """The compiled path's one-loop write bookkeeping (``account_written_scalar``) leaves
-    every derived count, mark and dirty set exactly as the numpy bookkeeping does, for
-    writes and kernel-reported writes, loose or not, one value or one per cell."""
+    """The compiled path's one-loop write bookkeeping (``account_written_scalar``, and
+    ``summed_area_rows_scalar`` rebuilding the occupancy table from the first changed
+    block row) leaves every derived count, mark, table and dirty set exactly as the numpy
+    bookkeeping does, for writes and kernel-reported writes, loose or not, one value or
+    one per cell."""
     numpy_side, twin_side = make_terrain(grid), make_terrain(grid)
-    twin_side.accounting = account_written_scalar if accounting == "scalar" else compiled(account_written_scalar)
+    if accounting == "scalar":
+        twin_side.accounting, twin_side.summed_area_rows = account_written_scalar, summed_area_rows_scalar
+    else:
+        twin_side.accounting = compiled(account_written_scalar)
+        twin_side.summed_area_rows = compiled(summed_area_rows_scalar)
     for terrain in (numpy_side, twin_side):
         terrain.track_settle = True
     for flat, material, colour in data.draw(write_batches(numpy_side, max_batches=5)):
@@ -433,29 +439,10 @@ def test_write_accounting_twin_agrees_with_numpy(accounting, data, grid):
             else:
                 terrain.write(flat, material, colour, loose=loose)
         a, b = _derived(numpy_side), _derived(twin_side)
+        full = numpy_side._summed_area.copy()
+        np.cumsum(np.cumsum(numpy_side._block_solid.reshape(numpy_side.blocks_high, numpy_side.blocks_wide),
+                            axis=0), axis=1, out=full[1:, 1:])
+        assert np.array_equal(a["table"], full)  # the partial rebuild is the whole one
         for key in a:
             assert np.array_equal(a[key], b[key]) if isinstance(a[key], np.ndarray) else a[key] == b[key], key
         twin_side.check_consistency()
-
-
-@SETTINGS
-@given(data=st.data(), terrain=terrains())
-def test_blocks_have_solid_is_the_twin_of_any_solid_in_boxes(data, terrain):
-    """The compiled broad phase (per-block counts, no summed-area table) gives the numpy
-    answer for every box of at most 16 blocks, and never misses a solid cell."""
-    x0, y0, x1, y1 = data.draw(boxes(terrain))
-    got = terrain.any_solid_in_boxes(x0, y0, x1, y1)
-    for i, box in enumerate(zip(x0.tolist(), y0.tolist(), x1.tolist(), y1.tolist())):
-        answer = blocks_have_solid(terrain.block_solid_counts(), terrain.blocks_wide, terrain.width,
-                                   terrain.height, *box)
-        a, c, d, e = box
-        outside = d < 0 or a >= terrain.width or e < 0 or c >= terrain.height
-        blocks = 0 if outside else (
-            (min(d, terrain.width - 1) // OCCUPANCY_BLOCK - max(a, 0) // OCCUPANCY_BLOCK + 1)
-            * (min(e, terrain.height - 1) // OCCUPANCY_BLOCK - max(c, 0) // OCCUPANCY_BLOCK + 1))
-        if blocks <= 16:
-            assert answer == bool(got[i]), box
-        else:
-            assert answer, box
-        if brute_any_solid(terrain, *box):
-            assert answer, box

@@ -266,8 +266,9 @@ def test_a_failed_step_puts_back_the_cells_and_colours_a_blast_carved(kernels):
 
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_rollback_undoes_a_one_pass_compaction_of_columns_never_written(kernels):
-    """``PixelStore.keep(mask, compact)`` compacts every column in place: inside a
-    transaction the originals are set aside first, even columns nobody asked for."""
+    """``PixelStore.keep(mask, compact)`` compacts every column in one pass: inside a
+    transaction a column not yet set aside is compacted from its original into the
+    spare buffer (the original stays the snapshot), one already written in place."""
     from pixel_terrain.engine.compiled import compiled
     from pixel_terrain.engine.pixels import PixelStore, compact_scalar
 
@@ -278,8 +279,12 @@ def test_a_rollback_undoes_a_one_pass_compaction_of_columns_never_written(kernel
     before = store.snapshot()
     store.begin()
     compact = None if kernels == "vector" else compact_scalar if kernels == "scalar" else compiled(compact_scalar)
+    store.column("vx")[3] = 99.0  # one column already set aside and written this step
     store.keep(np.arange(n) % 3 == 0, compact)
     assert len(store) == 17 and store.x.tolist() == list(range(0, n, 3))
+    assert store.vx.tolist() == [1.0, 99.0] + [1.0] * 15
+    assert store.mass.tolist() == list(range(1, n + 1, 3))
+    assert store.colour.tolist() == list(range(0, n, 3))
     store.rollback()
     after = store.snapshot()
     assert len(store) == n
