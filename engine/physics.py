@@ -53,6 +53,7 @@ from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, raycast_first
                                           raycast_pixels_scalar)
 from pixel_terrain.engine.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.settle import settle_pass
+from pixel_terrain.engine.terrain import BLOCK_SHIFT
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -177,6 +178,7 @@ def raycast_collide(sb: Sandbox) -> None:
                                      pixels.column("x"), pixels.column("y"), corner_safe,
                                      # The reference walks every ray; compiled skips as vector does.
                                      NO_BROAD_PHASE if sb.kernels == "scalar" else terrain.occupancy_table(),
+                                     0 if sb.kernels == "scalar" else terrain.first_solid_row(),
                                      hits.hit, hits.step, hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
     sb.contacts = hits
 
@@ -517,7 +519,11 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
         _twin(sb, unbury_scalar)(pixels.column("x"), pixels.column("y"), pixels.column("prev_x"),
                                  pixels.column("prev_y"), pixels.column("vx"), pixels.column("vy"),
                                  first, terrain.material, terrain.loose, terrain.width, terrain.height,
-                                 NO_CELLS if fresh is None else fresh, fresh is not None)
+                                 NO_CELLS if fresh is None else fresh, fresh is not None,
+                                 # The compiled path skips pixels above all solid and pixels
+                                 # in all-air 8×8 blocks without reading the terrain.
+                                 NO_CELLS if sb.kernels == "scalar" else terrain.block_solid_counts(),
+                                 terrain.blocks_wide, 0 if sb.kernels == "scalar" else terrain.first_solid_row())
         return
     cx = np.floor(pixels.x[first:]).astype(np.int64)
     cy = np.floor(pixels.y[first:]).astype(np.int64)
@@ -534,16 +540,28 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
 @twin
 def unbury_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
                   vx: np.ndarray, vy: np.ndarray, first: int, terrain_material: np.ndarray,
-                  terrain_loose: np.ndarray, width: int, height: int, fresh: np.ndarray, walls: bool) -> None:
+                  terrain_loose: np.ndarray, width: int, height: int, fresh: np.ndarray, walls: bool,
+                  block_solid: np.ndarray, blocks_wide: int, top_row: int) -> None:
     """:func:`unbury` one pixel at a time: each pixel from ``first`` on whose cell is solid
     searches with :func:`~engine.deposit.nearest_free_cell` (``walls=False`` is
     ``fresh=None``) and moves there or waits at rest.  Moving a pixel changes no terrain,
-    so each pixel's test sees the terrain the first one saw."""
+    so each pixel's test sees the terrain the first one saw.
+
+    ``top_row`` (a row no solid lies above, :meth:`~engine.terrain.Terrain.first_solid_row`;
+    0 = not used) and ``block_solid`` (the terrain's per-block solid counts,
+    ``blocks_wide`` a row; empty = not used) let a pixel above all solid, or in an 8×8
+    block without solid, skip the terrain read: the same answer, for less."""
+    skip_air_blocks = len(block_solid) > 0
     for i in range(first, len(x)):
+        if y[i] < top_row:
+            continue
         cell_x = int(math.floor(x[i]))
         cell_y = int(math.floor(y[i]))
-        if not (0 <= cell_x < width and 0 <= cell_y < height) \
-                or terrain_material[cell_x + cell_y * width] == 0:
+        if not (0 <= cell_x < width and 0 <= cell_y < height):
+            continue
+        if skip_air_blocks and block_solid[(cell_y >> BLOCK_SHIFT) * blocks_wide + (cell_x >> BLOCK_SHIFT)] == 0:
+            continue
+        if terrain_material[cell_x + cell_y * width] == 0:
             continue
         prev_x[i] = x[i]
         prev_y[i] = y[i]

@@ -181,7 +181,7 @@ def raycast_first_hit_scalar(material: np.ndarray, width: int, height: int,
 @twin
 def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, from_x: np.ndarray,
                           from_y: np.ndarray, to_x: np.ndarray, to_y: np.ndarray, corner_safe: bool,
-                          occupancy: np.ndarray, hit: np.ndarray, step: np.ndarray, hit_x: np.ndarray,
+                          occupancy: np.ndarray, top_row: int, hit: np.ndarray, step: np.ndarray, hit_x: np.ndarray,
                           hit_y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray) -> None:
     """Batch twin: :func:`raycast_first_hit_scalar` from the cell of ``(from_x, from_y)``
     to the cell of ``(to_x, to_y)`` (float64 positions) for every pixel, written into
@@ -190,11 +190,17 @@ def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, from_x:
 
     ``occupancy`` is the terrain's :meth:`~Terrain.occupancy_table`, to skip rays whose
     bounding box (which holds the walk and its side cells) touches no solid block, as
-    the numpy twin does; an empty ``(0, 0)`` table walks every ray, as the seed does
+    the numpy twin does, and ``top_row`` (a row no solid lies above,
+    :meth:`~engine.terrain.Terrain.first_solid_row`) skips rays that stay above it
+    before anything else; an empty ``(0, 0)`` table walks every ray, as the seed does
     (the scalar reference).  Either way the result is the same.
     """
     broad_phase = occupancy.shape[0] > 0
     for i in range(len(from_x)):
+        if broad_phase and from_y[i] < top_row and to_y[i] < top_row:
+            hit[i] = False
+            step[i] = hit_x[i] = hit_y[i] = prev_x[i] = prev_y[i] = -1
+            continue
         start_x = int(math.floor(from_x[i]))
         start_y = int(math.floor(from_y[i]))
         last_x = int(math.floor(to_x[i]))

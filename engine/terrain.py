@@ -40,7 +40,8 @@ from pixel_terrain.engine.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_
                                           check_window, normal_scalar, normals)
 
 OCCUPANCY_BLOCK = 8
-_BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
+BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
+_BLOCK_SHIFT = BLOCK_SHIFT
 TILE_SIZE = 64
 SETTLE_CHUNK = 16
 SETTLE_MARGIN = 8  # >= MAX_REPOSE_STEPS: how far a settling cell looks beside and below it
@@ -404,6 +405,17 @@ class Terrain:
         """The occupancy table is stale from block row ``block_row`` on."""
         if block_row < self._summed_area_from:
             self._summed_area_from = block_row
+
+    def first_solid_row(self) -> int:
+        """A row no solid cell lies above: the top row of the first 8×8 block row holding
+        solid (``height`` when the world is all air).  From the occupancy table, O(log)."""
+        per_row = self.occupancy_table()[1:, -1]  # solid cells in block rows 0..r, cumulative
+        return min(int(np.searchsorted(per_row, 1)) * OCCUPANCY_BLOCK, self.height)
+
+    def block_solid_counts(self) -> np.ndarray:
+        """Solid cells per 8×8 block, flat (``blocks_wide`` a row, int64), exact after every
+        write; read-only use."""
+        return self._block_solid
 
     def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
                            y1: np.ndarray) -> np.ndarray:

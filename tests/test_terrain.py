@@ -446,3 +446,19 @@ def test_write_accounting_twin_agrees_with_numpy(accounting, data, grid):
         for key in a:
             assert np.array_equal(a[key], b[key]) if isinstance(a[key], np.ndarray) else a[key] == b[key], key
         twin_side.check_consistency()
+
+
+@SETTINGS
+@given(data=st.data(), terrain=terrains())
+def test_first_solid_row_has_no_solid_above_it(data, terrain):
+    """What the compiled broad phases skip on: no solid cell lies above
+    ``first_solid_row()``, which is the top of the 8-row band holding the topmost solid
+    cell (``height`` for an all-air world), and stays so after writes."""
+    for flat, material, colour in [(np.zeros(0, dtype=np.int64), 0, 0)] + data.draw(write_batches(terrain, 3)):
+        terrain.write(flat, material, colour)
+        rows = np.flatnonzero(terrain.material_grid().any(axis=1))
+        top = terrain.first_solid_row()
+        if len(rows) == 0:
+            assert top == terrain.height
+        else:
+            assert top == rows[0] // OCCUPANCY_BLOCK * OCCUPANCY_BLOCK
