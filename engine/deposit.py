@@ -50,6 +50,7 @@ def _ordered_offsets(radius: int, disc: bool) -> np.ndarray:
 
 
 WINDOW_OFFSETS = _ordered_offsets(DEPOSIT_RADIUS, disc=False)
+assert WINDOW_OFFSETS[0].tolist() == [0, 0]  # round 0 is the pixel's own cell (deposit_cells)
 
 
 _SIDE = 2 * DEPOSIT_RADIUS + 1
@@ -158,27 +159,65 @@ def deposit_cells(terrain_material: np.ndarray, terrain_colour: np.ndarray, widt
     (all were air; the caller tells the terrain with :meth:`Terrain.record_written`).
     Reachability is decided on the terrain as the call finds it, before any write.  A
     cell written in a round is no longer air, so a later (higher-index) pixel of the
-    same round cannot take it: the lowest index wins, as the rule says.
+    same round cannot take it: the lowest index wins, as the rule says.  Windows are
+    flooded only for pixels that round 0 (their own cell) leaves with mass.
     """
     count = len(cell_x)
     remaining = np.empty(count, dtype=np.int64)
-    reach = np.zeros((count, _SIDE * _SIDE), dtype=np.bool_)
     left = 0
     for i in range(count):
         remaining[i] = mass[i]
         left += mass[i]
-        if mass[i] > 0:
-            reachable_window_cells(terrain_material, width, height, cell_x[i], cell_y[i], reach[i])
     cells = np.empty(left, dtype=np.int64)
     written = 0
-    for k in range(len(offsets)):
+    # Round 0 is each pixel's own cell (offset (0, 0) comes first): reachable exactly when
+    # it was air before the call, taken when it is air still, so no flood is needed yet.
+    for i in range(count):
+        if remaining[i] == 0:
+            continue
+        x = cell_x[i]
+        y = cell_y[i]
+        if 0 <= x < width and 0 <= y < height and terrain_material[x + y * width] == 0:
+            cell = x + y * width
+            terrain_material[cell] = material[i]
+            terrain_colour[cell] = colour[i]
+            cells[written] = cell
+            written += 1
+            remaining[i] -= 1
+            left -= 1
+    if left == 0:
+        return remaining, cells[:written]
+    # The pixels with mass left flood their windows on the terrain as the call found it:
+    # the cells round 0 took are air again meanwhile.
+    pending = 0
+    for i in range(count):
+        if remaining[i] > 0:
+            pending += 1
+    rows = np.empty(pending, dtype=np.int64)
+    pending = 0
+    for i in range(count):
+        if remaining[i] > 0:
+            rows[pending] = i
+            pending += 1
+    taken = np.empty(written, dtype=np.uint8)
+    for j in range(written):
+        taken[j] = terrain_material[cells[j]]
+        terrain_material[cells[j]] = 0
+    reach = np.zeros((pending, _SIDE * _SIDE), dtype=np.bool_)
+    for r in range(pending):
+        i = rows[r]
+        reachable_window_cells(terrain_material, width, height, cell_x[i], cell_y[i], reach[r])
+    for j in range(written):
+        terrain_material[cells[j]] = taken[j]
+    for k in range(1, len(offsets)):
         if left == 0:
             break
         offset_x = offsets[k, 0]
         offset_y = offsets[k, 1]
         window = window_index[k]
-        for i in range(count):
-            if remaining[i] == 0 or not reach[i, window]:
+        for r in range(pending):
+            i = rows[r]
+            if remaining[i] == 0 or not reach[r, window]:
                 continue
             x = cell_x[i] + offset_x
             y = cell_y[i] + offset_y
