@@ -199,10 +199,19 @@ def check_cells(name: str, values: object, *, bounded: bool = True) -> np.ndarra
 def _cells_or_one(values: np.ndarray | int | bool, dtype: type) -> np.ndarray:
     """A contiguous 1-D array of per-cell values, or of one value for all cells (a scalar,
     or a broadcast view of one): the shape :func:`account_written_scalar` takes."""
+    if isinstance(values, (bool, int, np.integer, np.bool_)):
+        key = (dtype, int(values))
+        one = _ONE_VALUE.get(key)
+        if one is None:
+            one = _ONE_VALUE[key] = np.full(1, values, dtype=dtype)  # never written: shared
+        return one
     array = np.asarray(values)
     if array.ndim == 0 or (array.ndim == 1 and len(array) > 1 and array.strides[0] == 0):
         return np.full(1, array.reshape(-1)[0] if array.ndim else array, dtype=dtype)
     return np.ascontiguousarray(array, dtype=dtype)
+
+
+_ONE_VALUE: dict[tuple[type, int], np.ndarray] = {}
 
 
 class Terrain:
@@ -237,6 +246,7 @@ class Terrain:
         self.accounting: Callable[..., tuple[int, int, int]] | None = None
         self.summed_area_rows: Callable[..., None] | None = None  # likewise, for the occupancy table
         self._settle_mark = np.zeros(0, dtype=np.uint8)
+        self._dirty_view: np.ndarray | None = None
         self.source = "blank"  # where the pixels came from (for messages)
         # Per-cell overrides, allocated on first use (NaN = the material's value):
         # surface stickiness / bounciness for pixels that hit the cell, and strength.
@@ -452,15 +462,18 @@ class Terrain:
         flat_index = np.asarray(flat_index, dtype=np.int64)
         if flat_index.size == 0:
             return
-        new_material = np.broadcast_to(np.asarray(material, dtype=np.uint8), flat_index.shape)
-        new_colour = np.broadcast_to(np.asarray(colour, dtype=np.uint32), flat_index.shape)
         old_material = self.material[flat_index]
         if self._journal is not None and self._journal_whole is None:
             self._journal.append((flat_index.copy(), old_material, self.colour[flat_index],
                                   {name: array[flat_index] for name, array in self.property_overrides().items()},
                                   self.loose[flat_index]))
-        self.material[flat_index] = new_material
-        self.colour[flat_index] = np.where(new_material != 0, new_colour, 0)
+        if np.ndim(material) == 0:  # one material (no broadcast copies): its colour, or 0 for air
+            self.material[flat_index] = material
+            self.colour[flat_index] = colour if int(material) != 0 else 0
+        else:
+            new_material = np.asarray(material, dtype=np.uint8)
+            self.material[flat_index] = new_material
+            self.colour[flat_index] = np.where(new_material != 0, colour, 0)
         self._account_written(flat_index, old_material, loose)
 
     def record_written(self, flat_index: np.ndarray, old_material: np.ndarray | int,
@@ -477,16 +490,16 @@ class Terrain:
         flat_index = np.asarray(flat_index, dtype=np.int64)
         if flat_index.size == 0:
             return
-        old_material = np.broadcast_to(np.asarray(old_material, dtype=np.uint8), flat_index.shape)
         if self._journal is not None and self._journal_whole is None:
-            # The overrides and loose marks are still the old ones: only this call resets them.
-            self._journal.append((flat_index.copy(), old_material.copy(),
-                                  np.broadcast_to(np.asarray(old_colour, dtype=np.uint32), flat_index.shape).copy(),
+            # The overrides and loose marks are still the old ones: only this call resets
+            # them.  (One value for all cells is kept as it is: write() takes either.)
+            self._journal.append((flat_index.copy(), np.array(old_material, dtype=np.uint8),
+                                  np.array(old_colour, dtype=np.uint32),
                                   {name: array[flat_index] for name, array in self.property_overrides().items()},
                                   self.loose[flat_index]))
         self._account_written(flat_index, old_material, loose)
 
-    def _account_written(self, flat_index: np.ndarray, old_material: np.ndarray,
+    def _account_written(self, flat_index: np.ndarray, old_material: np.ndarray | int,
                          loose: np.ndarray | bool) -> None:
         """Counts, occupancy, overrides, loose marks, dirty tiles, settle chunks, revision."""
         # A written cell has its material's defaults (costs nothing without overrides).
@@ -500,6 +513,7 @@ class Terrain:
         if self.accounting is not None and len(flat_index) <= _SETTLE_GRID_WRITE:
             self._account_compiled(flat_index, old_material, loose)
             return
+        old_material = np.broadcast_to(np.asarray(old_material, dtype=np.uint8), flat_index.shape)
         new_material = self.material[flat_index]
         self._solid_by_material -= np.bincount(old_material, minlength=256)
         self._solid_by_material += np.bincount(new_material, minlength=256)
@@ -524,7 +538,7 @@ class Terrain:
         if self.track_settle:
             self.mark_settle(xs, ys)
 
-    def _account_compiled(self, flat_index: np.ndarray, old_material: np.ndarray,
+    def _account_compiled(self, flat_index: np.ndarray, old_material: np.ndarray | int,
                           loose: np.ndarray | bool) -> None:
         """:meth:`_account_written` through ``self.accounting`` (one compiled loop)."""
         assert self.accounting is not None
@@ -534,12 +548,20 @@ class Terrain:
         first_row, loose_delta, marked = self.accounting(
             flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self.material,
             self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self.loose,
-            self.loose_per_chunk, self.chunks_wide, self.dirty_tiles.reshape(-1), self.tiles_wide,
+            self.loose_per_chunk, self.chunks_wide, self._flat_dirty_tiles(), self.tiles_wide,
             self.track_settle, self._settle_mark, settle_ids)
         self._stale_from(first_row)
         self._loose_total += int(loose_delta)
         if marked:
             self.settle_dirty.update(settle_ids[:marked].tolist())
+
+    def _flat_dirty_tiles(self) -> np.ndarray:
+        """A flat view of ``dirty_tiles`` (kept while the array is the same object)."""
+        view = self._dirty_view
+        if view is None or view.base is not self.dirty_tiles:
+            view = self._dirty_view = self.dirty_tiles.reshape(-1)
+            assert view.base is self.dirty_tiles, "dirty_tiles must be a C-contiguous (tiles_high, tiles_wide) array"
+        return view
 
     def _any_loose(self) -> bool:
         return self._loose_total > 0
