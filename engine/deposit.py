@@ -58,6 +58,18 @@ _SIDE = 2 * DEPOSIT_RADIUS + 1
 _WINDOW_INDEX = (WINDOW_OFFSETS[:, 1] + DEPOSIT_RADIUS) * _SIDE + WINDOW_OFFSETS[:, 0] + DEPOSIT_RADIUS
 
 
+def neighbour(x: int, y: int, direction: int) -> tuple[int, int]:
+    """The 4-neighbour of ``(x, y)`` in ``direction`` 0..3: right, left, below, above
+    (the order every flood and search here visits them in)."""
+    if direction == 0:
+        return x + 1, y
+    if direction == 1:
+        return x - 1, y
+    if direction == 2:
+        return x, y + 1
+    return x, y - 1
+
+
 def reachable_window_scalar(terrain: Terrain, x: int, y: int, out: np.ndarray) -> None:
     """Mark in ``out`` (49 bools, row-major 7×7 window around ``(x, y)``) the cells reachable
     from the centre through air, 4-connected, without leaving the window.
@@ -88,16 +100,7 @@ def reachable_window_cells(material: np.ndarray, width: int, height: int, x: int
         wy = here // _SIDE
         wx = here - wy * _SIDE
         for direction in range(4):
-            nx = wx
-            ny = wy
-            if direction == 0:
-                nx = wx + 1
-            elif direction == 1:
-                nx = wx - 1
-            elif direction == 2:
-                ny = wy + 1
-            else:
-                ny = wy - 1
+            nx, ny = neighbour(wx, wy, direction)
             if nx < 0 or nx >= _SIDE or ny < 0 or ny >= _SIDE or out[ny * _SIDE + nx]:
                 continue
             cx = x + nx - DEPOSIT_RADIUS
@@ -357,16 +360,7 @@ def _can_step_scalar(material: np.ndarray, loose: np.ndarray, width: int, height
                      fresh: np.ndarray) -> bool:
     """Whether any 4-neighbour of ``(x, y)`` is in the search region and air, loose or fresh."""
     for direction in range(4):
-        cx = x
-        cy = y
-        if direction == 0:
-            cx = x + 1
-        elif direction == 1:
-            cx = x - 1
-        elif direction == 2:
-            cy = y + 1
-        else:
-            cy = y - 1
+        cx, cy = neighbour(x, y, direction)
         if cx < 0 or cx >= width or cy < -height or cy >= height:
             continue
         if cy < 0 or material[cx + cy * width] == 0 or loose[cx + cy * width] != 0 \
@@ -444,16 +438,7 @@ def nearest_free_cell(material: np.ndarray, loose: np.ndarray, width: int, heigh
                 wy = here // side
                 wx = here - wy * side
                 for direction in range(4):
-                    nx = wx
-                    ny = wy
-                    if direction == 0:
-                        nx = wx + 1
-                    elif direction == 1:
-                        nx = wx - 1
-                    elif direction == 2:
-                        ny = wy + 1
-                    else:
-                        ny = wy - 1
+                    nx, ny = neighbour(wx, wy, direction)
                     if nx < 0 or nx >= side or ny < 0 or ny >= side or reached[ny * side + nx]:
                         continue
                     cx = x + nx - radius
