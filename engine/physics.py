@@ -627,7 +627,8 @@ def settle(sb: Sandbox) -> None:
     terrain = sb.terrain
     if not terrain.track_settle or not terrain.settle_dirty:
         return
-    chunks = np.array(sorted(terrain.settle_dirty), dtype=np.int64)
+    chunks = np.fromiter(terrain.settle_dirty, dtype=np.int64, count=len(terrain.settle_dirty))
+    chunks.sort()
     terrain.settle_dirty.clear()
     chunks = chunks[terrain.loose_per_chunk[chunks] > 0]  # nothing can move in a chunk without loose cells
     if len(chunks) == 0:
@@ -643,7 +644,8 @@ def settle(sb: Sandbox) -> None:
                   loose=np.concatenate((none, ~none)))
     # A pixel in flight may sit in a cell that just filled: it leaves through the
     # topple targets (air a moment ago) and air, never through older solid.
-    unbury(sb, fresh=np.unique(targets))
+    # (Each target is claimed once: sorting them is np.unique, for less.)
+    unbury(sb, fresh=np.sort(targets))
 
 
 PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate, settle)
