@@ -2,8 +2,9 @@
 
 Owns two flat arrays indexed ``x + y * width``: ``material`` (uint8, 0 = air,
 anything else solid) and ``colour`` (uint32 packed B,G,R,A, ready to copy into a
-pygame surface).  Every write goes through :meth:`Terrain.write`, which keeps
-three derived things exact and cheap to ask:
+pygame surface).  Every write goes through :meth:`Terrain.write` (or, for cells a kernel
+wrote itself, :meth:`Terrain.record_written`), which keeps these derived things
+exact and cheap to ask:
 
 * the solid-pixel count, total and per material (so the ledger never scans the world);
 * a coarse occupancy grid of 8×8 blocks with a summed-area table, which answers
@@ -13,6 +14,12 @@ three derived things exact and cheap to ask:
   (``settle_dirty``, flat chunk ids): every write marks the chunks of the cells it
   changed and of the cells within ``SETTLE_MARGIN`` beside and above them (those whose
   next move may depend on them), and ``engine.settle`` visits only those.
+
+On the compiled kernel path the bookkeeping after a write is one compiled loop
+(:func:`account_written_scalar`, the twin of the numpy accounting in
+:meth:`Terrain._account_written`) and the summed-area table is rebuilt only from the
+first block row a write changed (:func:`summed_area_rows_scalar`); the Sandbox sets
+``Terrain.accounting`` and ``Terrain.summed_area_rows`` to them.
 
 ``loose`` (uint8 per cell) marks static pixels that may settle: a deposit writes its
 cells loose, any other write (paint, carve, load) not; it is never set on air.

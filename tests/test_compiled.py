@@ -23,13 +23,14 @@ from pixel_terrain.engine.normals import normal_scalar
 from pixel_terrain.engine.physics import integrate_scalar, respond_scalar, unbury_scalar
 from pixel_terrain.engine.raycast import clip_steps_scalar, raycast_first_hit_scalar, raycast_pixels_scalar
 from pixel_terrain.engine.sandbox import resolve_kernels
-from pixel_terrain.engine.terrain import account_written_scalar
+from pixel_terrain.engine.terrain import account_written_scalar, summed_area_rows_scalar
 
 
 def test_the_batch_twins_are_registered():
     registered = compiled_module.twins()
     for fn in (integrate_scalar, raycast_pixels_scalar, respond_scalar, unbury_scalar,
-               blast_cells_scalar, remove_cells_scalar, debris_motion_scalar, account_written_scalar):
+               blast_cells_scalar, remove_cells_scalar, debris_motion_scalar, account_written_scalar,
+               summed_area_rows_scalar):
         assert fn in registered, fn.__name__
 
 
@@ -49,6 +50,7 @@ def test_compiled_kernels_are_the_scalar_twins_themselves():
         assert kernel.py_func.__code__ is fn.__code__, fn.__name__
         assert kernel.targetoptions.get("fastmath", False) is False
     assert sb.terrain.accounting is compiled_module.compiled(account_written_scalar)
+    assert sb.terrain.summed_area_rows is compiled_module.compiled(summed_area_rows_scalar)
     respond = compiled_module.compiled(respond_scalar)
     assert respond.py_func.__globals__["normal_scalar"] is compiled_module.compiled(normal_scalar)
 
