@@ -115,7 +115,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
         "terrain_material": sb.terrain.material.reshape(sb.terrain.shape),
         "terrain_colour": sb.terrain.colour.reshape(sb.terrain.shape),
         "terrain_loose": sb.terrain.loose.reshape(sb.terrain.shape),
-        "terrain_settle_dirty": np.array(sorted(sb.terrain.settle_dirty), dtype=np.int64),
+        "terrain_settle_dirty": sb.terrain.settle_dirty.ids().astype(np.int64),
     }
     for name, override in sb.terrain.property_overrides().items():
         arrays["override_" + name] = override

@@ -627,8 +627,7 @@ def settle(sb: Sandbox) -> None:
     terrain = sb.terrain
     if not terrain.track_settle or not terrain.settle_dirty:
         return
-    chunks = np.fromiter(terrain.settle_dirty, dtype=np.int64, count=len(terrain.settle_dirty))
-    chunks.sort()
+    chunks = terrain.settle_dirty.ids()
     terrain.settle_dirty.clear()
     chunks = chunks[terrain.loose_per_chunk[chunks] > 0]  # nothing can move in a chunk without loose cells
     if len(chunks) == 0:

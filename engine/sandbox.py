@@ -702,7 +702,7 @@ class Sandbox:
         digest.update(self.terrain.material.tobytes())
         digest.update(self.terrain.colour.tobytes())
         digest.update(self.terrain.loose.tobytes())
-        digest.update(np.array(sorted(self.terrain.settle_dirty), dtype=np.int64).tobytes())
+        digest.update(self.terrain.settle_dirty.ids().astype(np.int64).tobytes())
         for name, override in self.terrain.property_overrides().items():  # only when allocated
             digest.update(name.encode())
             digest.update(override.tobytes())

@@ -37,7 +37,8 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Callable, Sequence
+from collections.abc import MutableSet
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -102,19 +103,17 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
                            material: np.ndarray, width: int, height: int, solid_by_material: np.ndarray,
                            block_solid: np.ndarray, blocks_wide: int, loose: np.ndarray,
                            loose_per_chunk: np.ndarray, chunks_wide: int, dirty_tiles: np.ndarray,
-                           tiles_wide: int, settle: bool, settle_mark: np.ndarray,
-                           settle_ids: np.ndarray) -> tuple[int, int, int]:
+                           tiles_wide: int, settle: bool, settle_mask: np.ndarray) -> tuple[int, int, int]:
     """Twin of the bookkeeping :meth:`Terrain.write` does after cells changed, one cell at
     a time: per-material solid counts, per-block solid counts, loose marks and their
     per-chunk counts, dirty tiles and (``settle``) the settle chunks to wake.
 
     ``flat_index`` are unique cells already holding their new ``material``;
     ``old_material`` and ``new_loose`` hold one value per cell, or one for all.  The
-    chunk ids to wake are written to ``settle_ids`` (at least ``4 * len(flat_index)``
-    long) once each, in first-seen order; ``settle_mark`` (one per chunk, all 0) is
-    scratch and left all 0.  Returns ``(first block row whose solid count changed, or
-    ``len(block_solid) // blocks_wide`` if none; change of the loose total; settle ids
-    written)``.
+    chunks to wake are set in ``settle_mask`` (one byte per chunk: the
+    :class:`ChunkSet`'s mask).  Returns ``(first block row whose solid count changed,
+    or ``len(block_solid) // blocks_wide`` if none; change of the loose total; chunks
+    newly marked)``.
     """
     right = width - 1
     bottom = height - 1
@@ -151,12 +150,9 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
             y0 = max(y - SETTLE_MARGIN, 0) // SETTLE_CHUNK * chunks_wide
             y1 = min(y + 1, bottom) // SETTLE_CHUNK * chunks_wide
             for chunk in (y0 + x0, y0 + x1, y1 + x0, y1 + x1):
-                if settle_mark[chunk] == 0:
-                    settle_mark[chunk] = 1
-                    settle_ids[marked] = chunk
+                if settle_mask[chunk] == 0:
+                    settle_mask[chunk] = 1
                     marked += 1
-    for j in range(marked):
-        settle_mark[settle_ids[j]] = 0
     return first_row, loose_delta, marked
 
 
@@ -203,6 +199,94 @@ def check_cells(name: str, values: object, *, bounded: bool = True) -> np.ndarra
     return array.astype(np.int64)
 
 
+class ChunkSet(MutableSet[int]):
+    """The dirty settle chunks: a set of flat chunk ids kept as one byte per chunk.
+
+    A set as far as callers go (``in``, iteration in ascending order, ``len``, ``add``,
+    ``update``, ``clear``, comparisons), and a mask (:attr:`mask`) the bookkeeping
+    marks directly, with no Python int per chunk.  Inside a transaction
+    (:meth:`begin`) the mask is copied on its first change only, so a step that wakes
+    nothing copies nothing.
+    """
+
+    __slots__ = ("mask", "_maybe_any", "_journaling", "_saved")
+
+    def __init__(self, size: int) -> None:
+        self.mask = np.zeros(size, dtype=np.uint8)
+        self._maybe_any = False  # False: certainly empty (an idle step asks for free)
+        self._journaling = False
+        self._saved: np.ndarray | None = None
+
+    # transactions
+    def begin(self) -> None:
+        self._journaling, self._saved = True, None
+
+    def commit(self) -> None:
+        self._journaling, self._saved = False, None
+
+    def rollback(self) -> None:
+        if self._saved is not None:
+            self.mask[:] = self._saved
+            self._maybe_any = True
+        self.commit()
+
+    def will_change(self) -> None:
+        """Call before marking :attr:`mask` directly."""
+        if self._journaling and self._saved is None:
+            self._saved = self.mask.copy()
+        self._maybe_any = True
+
+    # the set protocol
+    def ids(self) -> np.ndarray:
+        """The chunk ids, ascending (int64)."""
+        return np.flatnonzero(self.mask) if self._maybe_any else np.zeros(0, dtype=np.int64)
+
+    def __contains__(self, chunk: object) -> bool:
+        return isinstance(chunk, (int, np.integer)) and 0 <= int(chunk) < len(self.mask) \
+            and bool(self.mask[int(chunk)])
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self.ids().tolist())
+
+    def __len__(self) -> int:
+        return int(np.count_nonzero(self.mask)) if self._maybe_any else 0
+
+    def __bool__(self) -> bool:
+        if self._maybe_any and not self.mask.any():
+            self._maybe_any = False
+        return self._maybe_any
+
+    def __repr__(self) -> str:
+        return f"ChunkSet({self.ids().tolist()})"
+
+    def _checked(self, chunks: object) -> np.ndarray:
+        ids = np.asarray(list(chunks) if not isinstance(chunks, np.ndarray) else chunks).reshape(-1)
+        if ids.size and (ids.dtype.kind not in "iu" or ids.min() < 0 or ids.max() >= len(self.mask)):
+            raise ValueError(f"settle chunk ids must be ints in 0..{len(self.mask) - 1}")
+        return ids.astype(np.int64, copy=False)
+
+    def add(self, chunk: int) -> None:
+        self.update(np.array([chunk]))
+
+    def discard(self, chunk: int) -> None:
+        if chunk in self:
+            self.will_change()
+            self.mask[int(chunk)] = 0
+
+    def update(self, chunks: object) -> None:
+        """Add every id of ``chunks`` (any iterable of ints, or an int array)."""
+        ids = self._checked(chunks)
+        if ids.size:
+            self.will_change()
+            self.mask[ids] = 1
+
+    def clear(self) -> None:
+        if self._maybe_any:
+            self.will_change()
+            self.mask[:] = 0
+            self._maybe_any = False
+
+
 def _cells_or_one(values: np.ndarray | int | bool, dtype: type) -> np.ndarray:
     """A contiguous 1-D array of per-cell values, or of one value for all cells (a scalar,
     or a broadcast view of one): the shape :func:`account_written_scalar` takes."""
@@ -243,7 +327,7 @@ class Terrain:
         self.track_settle = False  # the Sandbox turns it on when settling is enabled
         self.chunks_wide = -(-self.width // SETTLE_CHUNK)
         self.chunks_high = -(-self.height // SETTLE_CHUNK)
-        self.settle_dirty: set[int] = set()
+        self.settle_dirty = ChunkSet(self.chunks_wide * self.chunks_high)
         self.loose_per_chunk = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.int64)
         self._loose_total = 0
         self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
@@ -252,7 +336,6 @@ class Terrain:
         # compiled account_written_scalar (same results, without numpy's per-call cost).
         self.accounting: Callable[..., tuple[int, int, int]] | None = None
         self.summed_area_rows: Callable[..., None] | None = None  # likewise, for the occupancy table
-        self._settle_mark = np.zeros(0, dtype=np.uint8)
         self._dirty_view: np.ndarray | None = None
         self.source = "blank"  # where the pixels came from (for messages)
         # Per-cell overrides, allocated on first use (NaN = the material's value):
@@ -264,7 +347,6 @@ class Terrain:
         self._journal: list[tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray], np.ndarray]] | None \
             = None
         self._journal_whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None = None
-        self._journal_settle: set[int] = set()  # the dirty settle chunks at begin()
         self._journal_overrides: dict[str, np.ndarray | None] = {}
 
     # ------------------------------------------------------------ transactions
@@ -279,14 +361,14 @@ class Terrain:
         self._journal = []
         self._journal_whole = None
         self._journal_overrides = {name: getattr(self, name) for name in OVERRIDE_NAMES}
-        self._journal_settle = set(self.settle_dirty)
+        self.settle_dirty.begin()
 
     def commit(self) -> None:
         """Keep every write since :meth:`begin` and stop journaling."""
         self._journal = None
         self._journal_whole = None
         self._journal_overrides = {}
-        self._journal_settle = set()
+        self.settle_dirty.commit()
 
     def rollback(self) -> None:
         """Undo every write since :meth:`begin` (counts, occupancy and overrides too)."""
@@ -315,8 +397,7 @@ class Terrain:
             if original is not None and current is not None and current is not original:
                 original[:] = current  # keep the array object callers may hold
             setattr(self, name, original)
-        self.settle_dirty.clear()
-        self.settle_dirty.update(self._journal_settle)
+        self.settle_dirty.rollback()
         self.commit()
 
     def _journal_everything(self) -> None:
@@ -549,18 +630,15 @@ class Terrain:
                           loose: np.ndarray | bool) -> None:
         """:meth:`_account_written` through ``self.accounting`` (one compiled loop)."""
         assert self.accounting is not None
-        if len(self._settle_mark) != self.chunks_wide * self.chunks_high:
-            self._settle_mark = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.uint8)
-        settle_ids = np.empty(4 * len(flat_index), dtype=np.int64)
-        first_row, loose_delta, marked = self.accounting(
+        if self.track_settle:
+            self.settle_dirty.will_change()
+        first_row, loose_delta, _ = self.accounting(
             flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self.material,
             self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self.loose,
             self.loose_per_chunk, self.chunks_wide, self._flat_dirty_tiles(), self.tiles_wide,
-            self.track_settle, self._settle_mark, settle_ids)
+            self.track_settle, self.settle_dirty.mask)
         self._stale_from(first_row)
         self._loose_total += int(loose_delta)
-        if marked:
-            self.settle_dirty.update(settle_ids[:marked].tolist())
 
     def _flat_dirty_tiles(self) -> np.ndarray:
         """A flat view of ``dirty_tiles`` (kept while the array is the same object)."""
@@ -589,7 +667,7 @@ class Terrain:
         cy0 = max(y0 - SETTLE_MARGIN, 0) // SETTLE_CHUNK
         cy1 = min(y1, self.height - 1) // SETTLE_CHUNK
         rows = np.arange(cy0, cy1 + 1, dtype=np.int64)[:, None] * self.chunks_wide
-        self.settle_dirty.update((rows + np.arange(cx0, cx1 + 1, dtype=np.int64)[None, :]).reshape(-1).tolist())
+        self.settle_dirty.update((rows + np.arange(cx0, cx1 + 1, dtype=np.int64)[None, :]).reshape(-1))
 
     def mark_settle(self, xs: np.ndarray, ys: np.ndarray) -> None:
         """Mark the settle chunks a change at cells ``(xs, ys)`` may wake: the box from
@@ -604,7 +682,7 @@ class Terrain:
             near = grid.copy()
             near[1:-1, 1:-1] |= grid[:-2, 1:-1] | grid[2:, 1:-1] | grid[1:-1, :-2] | grid[1:-1, 2:] \
                 | grid[:-2, :-2] | grid[:-2, 2:] | grid[2:, :-2] | grid[2:, 2:]
-            self.settle_dirty.update(np.flatnonzero(near[1:-1, 1:-1]).tolist())
+            self.settle_dirty.update(np.flatnonzero(near[1:-1, 1:-1]))
             return
         right, bottom = self.width - 1, self.height - 1
         # (np.minimum/np.maximum: np.clip costs several times more on small arrays.)
@@ -612,8 +690,8 @@ class Terrain:
         x1 = np.minimum(xs + SETTLE_MARGIN, right) // SETTLE_CHUNK
         y0 = np.maximum(ys - SETTLE_MARGIN, 0) // SETTLE_CHUNK * self.chunks_wide
         y1 = np.minimum(ys + 1, bottom) // SETTLE_CHUNK * self.chunks_wide
-        ids = np.unique(np.concatenate((y0 + x0, y0 + x1, y1 + x0, y1 + x1)))
-        self.settle_dirty.update(ids.tolist())
+        # (Marked in the mask as they come: no np.unique needed.)
+        self.settle_dirty.update(np.concatenate((y0 + x0, y0 + x1, y1 + x0, y1 + x1)))
 
     def fill_rect(self, x0: int, y0: int, x1: int, y1: int, material_id: int,
                   materials: MaterialTable) -> int:

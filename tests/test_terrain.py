@@ -12,7 +12,8 @@ from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, Materia
 from pixel_terrain.engine.imagemap import write_png
 from pixel_terrain.engine.compiled import compiled
 from pixel_terrain.engine.terrain import (MAX_WORLD_CELLS, MAX_WORLD_SIDE, OCCUPANCY_BLOCK, TILE_SIZE, Terrain,
-                                        account_written_scalar, check_size, summed_area_rows_scalar)
+                                        ChunkSet, account_written_scalar, check_size,
+                                        summed_area_rows_scalar)
 from strategies import ALL_IDS, NO_NUMBA, coords, make_terrain, material_grids, terrains
 
 SETTINGS = settings(deadline=None)
@@ -462,3 +463,40 @@ def test_first_solid_row_has_no_solid_above_it(data, terrain):
             assert top == terrain.height
         else:
             assert top == rows[0] // OCCUPANCY_BLOCK * OCCUPANCY_BLOCK
+
+
+@SETTINGS
+@given(ops=st.lists(st.tuples(st.sampled_from(["add", "update", "discard", "clear", "begin", "commit", "rollback"]),
+                              st.lists(st.integers(0, 29), max_size=6)), max_size=30))
+def test_chunk_set_is_a_set_with_undo(ops):
+    """The dirty settle chunks behave as a Python set of ids (ascending iteration), and a
+    rollback restores them as they were at begin()."""
+    chunks, shadow, saved = ChunkSet(30), set(), None
+    for op, ids in ops:
+        if op == "add" and ids:
+            chunks.add(ids[0]); shadow.add(ids[0])
+        elif op == "update":
+            chunks.update(ids if len(ids) % 2 else np.array(ids, dtype=np.int64)); shadow.update(ids)
+        elif op == "discard" and ids:
+            chunks.discard(ids[0]); shadow.discard(ids[0])
+        elif op == "clear":
+            chunks.clear(); shadow.clear()
+        elif op == "begin":
+            chunks.begin(); saved = set(shadow)
+        elif op == "commit":
+            chunks.commit(); saved = None
+        elif op == "rollback":
+            chunks.rollback()
+            if saved is not None:
+                shadow = saved
+            saved = None
+        assert list(chunks) == sorted(shadow) and len(chunks) == len(shadow) and bool(chunks) == bool(shadow)
+        assert chunks.ids().tolist() == sorted(shadow) and all(i in chunks for i in shadow)
+
+
+def test_chunk_set_refuses_ids_outside_the_world():
+    chunks = ChunkSet(4)
+    for bad in ([4], [-1], [1.5]):
+        with pytest.raises(ValueError, match="settle chunk ids must be ints in 0..3"):
+            chunks.update(bad)
+    assert not chunks
