@@ -2,7 +2,7 @@
 
     python -m benchmarks.throughput [--steps 300] [--small-steps 200] [--scalar-steps 10]
                                     [--small-scalar-steps 200] [--repeats 3]
-                                    [--only rain,blast,rain-small]
+                                    [--only rain,blast,rain-small,blast-small]
 
 Scenarios, all at destruction resolution 1 with the lower half of the world dirt:
 
@@ -12,7 +12,12 @@ Scenarios, all at destruction resolution 1 with the lower half of the world dirt
                  (``--steps`` steps);
 * rain-small  -- 1024×512, 10,000 sand pixels sprayed in 100 clumps of 100 (random
                  points in the top quarter, velocities within ±300 px/s, spread 0.3;
-                 ``--small-steps`` steps): the scene where fixed per-step costs show.
+                 ``--small-steps`` steps): the scene where fixed per-step costs show;
+* blast-small -- 2048×512, 40 explosions of radius 40 spread along the surface
+                 (``--small-steps`` steps).
+
+rain-small and both blasts are the scenes of the issue that set the targets (its
+"rain" is rain-small); rain is a bigger rain for the steady per-pixel cost.
 
 A particle-step is one moving pixel advanced by one step (the pixel count at the start
 of each step, summed).  ``vector`` and ``compiled`` run the whole scenario; the scalar
@@ -76,11 +81,22 @@ def rain_small(kernels: str) -> Sandbox:
     return sb
 
 
+def blast_small(kernels: str) -> Sandbox:
+    width, height = 2048, 512
+    sb = Sandbox(width, height, seed=7, destruction_resolution=1, kernels=kernels)
+    sb.paint_rect(0, height // 2, width, height // 2, "dirt")
+    for x in np.linspace(40, width - 40, 40):
+        sb.explode(float(x), height / 2, 40.0)
+    return sb
+
+
 SCENARIOS: dict[str, tuple[str, Callable[[str], Sandbox]]] = {
     "rain": (f"{WIDTH}×{HEIGHT}, 50k pixels", rain),
     "blast": (f"{WIDTH}×{HEIGHT}, 80 × r40", blast),
     "rain-small": (f"{SMALL[0]}×{SMALL[1]}, 10k pixels in clumps of 100", rain_small),
+    "blast-small": ("2048×512, 40 × r40", blast_small),
 }
+SMALL_SCENES = ("rain-small", "blast-small")  # run --small-steps steps
 
 
 def run(make: Callable[[str], Sandbox], kernels: str, steps: int) -> tuple[float, int, str]:
@@ -114,7 +130,7 @@ def _rate(count: int, seconds: float) -> str:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=300, help="steps of rain and blast")
-    parser.add_argument("--small-steps", type=int, default=200, help="steps of rain-small")
+    parser.add_argument("--small-steps", type=int, default=200, help="steps of rain-small and blast-small")
     parser.add_argument("--scalar-steps", type=int, default=10, help="steps of the slice all paths run")
     parser.add_argument("--small-scalar-steps", type=int, default=200,
                         help="steps of rain-small's slice all paths run")
@@ -128,14 +144,17 @@ def main(argv: list[str] | None = None) -> None:
     paths = ["vector"] + (["compiled"] if available() else [])
     if "compiled" in paths:
         start = time.perf_counter()
-        run(rain_small, "compiled", 2)  # load (or compile) the kernels before timing
+        # Load (or compile) every kernel the scenarios call before timing: numba loads
+        # each one from its cache when first called.
+        run(rain_small, "compiled", 80)
+        run(blast_small, "compiled", 5)
         print(f"compiled kernels ready in {time.perf_counter() - start:.2f} s (untimed below)\n")
     else:
         print("numba is not installed: the compiled path is left out\n")
     full_rows, slice_rows = [], []
     for name in names:
         label, make = SCENARIOS[name]
-        steps = args.small_steps if name == "rain-small" else args.steps
+        steps = args.small_steps if name in SMALL_SCENES else args.steps
         full = {k: measure(make, k, steps, args.repeats) for k in paths}
         slice_steps = args.small_scalar_steps if name == "rain-small" else args.scalar_steps
         part = {k: measure(make, k, slice_steps, args.repeats) for k in paths}
