@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Any, Callable, Protocol
 
@@ -113,3 +114,88 @@ def check_resource_name(name: object) -> str:
         raise ValueError(f"name must be a non-empty identifier-like string (letters, digits, _ and .), "
                          f"got {name!r}")
     return name
+
+
+class _LogSnapshot:
+    """What an :class:`AppendLog` must go back to: its length, and its items if something
+    other than an append changed it since."""
+
+    __slots__ = ("length", "items", "__weakref__")
+
+    def __init__(self, length: int) -> None:
+        self.length = length
+        self.items: list[Any] | None = None
+
+
+class AppendLog(list):  # type: ignore[type-arg]
+    """A list resource that systems append to (a history: hits, bounces...), whose undo
+    snapshot costs the same however long it grows.
+
+    A step's undo (and an atomic ``use``) remembers only the length: undoing drops what
+    was appended since.  Anything else that changes the list (assigning or deleting
+    items, inserting, popping, sorting, clearing) first copies what a live snapshot
+    needs, so the undo stays exact whatever a system does to it.  Otherwise a list.
+    """
+
+    def __init__(self, *args: Any) -> None:
+        super().__init__(*args)
+        self._snapshots: list[weakref.ref[_LogSnapshot]] = []
+
+    def snapshot(self) -> _LogSnapshot:
+        self._snapshots = [ref for ref in self._snapshots if ref() is not None]
+        taken = _LogSnapshot(len(self))
+        self._snapshots.append(weakref.ref(taken))
+        return taken
+
+    def restore_snapshot(self, taken: _LogSnapshot) -> None:
+        if taken.items is not None:
+            list.__setitem__(self, slice(None), taken.items)
+        else:
+            list.__delitem__(self, slice(taken.length, None))
+
+    def _before_change(self) -> None:
+        for ref in self._snapshots:
+            taken = ref()
+            if taken is not None and taken.items is None:
+                # Only appends happened since it was taken: its items are the first ones.
+                taken.items = list.__getitem__(self, slice(0, taken.length))
+
+    # Every list method that changes items other than by appending copies first.
+    def __setitem__(self, index: Any, value: Any) -> None:
+        self._before_change()
+        list.__setitem__(self, index, value)
+
+    def __delitem__(self, index: Any) -> None:
+        self._before_change()
+        list.__delitem__(self, index)
+
+    def __imul__(self, times: Any) -> "AppendLog":
+        self._before_change()
+        return list.__imul__(self, times)  # type: ignore[return-value]
+
+    def insert(self, index: Any, value: Any) -> None:
+        self._before_change()
+        list.insert(self, index, value)
+
+    def pop(self, index: Any = -1) -> Any:
+        self._before_change()
+        return list.pop(self, index)
+
+    def remove(self, value: Any) -> None:
+        self._before_change()
+        list.remove(self, value)
+
+    def clear(self) -> None:
+        self._before_change()
+        list.clear(self)
+
+    def sort(self, *args: Any, **kwargs: Any) -> None:
+        self._before_change()
+        list.sort(self, *args, **kwargs)
+
+    def reverse(self) -> None:
+        self._before_change()
+        list.reverse(self)
+
+    def __reduce__(self) -> Any:  # copies and pickles are plain lists of the items
+        return (AppendLog, (list(self),))

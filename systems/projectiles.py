@@ -42,7 +42,7 @@ from pixel_terrain.engine.deposit import nearest_free_scalar
 from pixel_terrain.engine.ecs import query
 from pixel_terrain.engine.physics import escaped
 from pixel_terrain.engine.raycast import raycast_first_hit_scalar
-from pixel_terrain.engine.resources import FunctionCodec
+from pixel_terrain.engine.resources import AppendLog, FunctionCodec
 from pixel_terrain.engine.schedule import BULLET_COLLISION, MOVEMENT, Phase, system
 
 if TYPE_CHECKING:
@@ -55,7 +55,7 @@ MAX_SPEED = 1e6  # px/s, the facade's bound on any speed
 
 
 # ------------------------------------------------------------------ state
-def _decode_cells(data: Any) -> list[tuple[int, int]]:
+def _decode_cells(data: Any) -> AppendLog:
     if not isinstance(data, list):
         raise ValueError(f"expected a list of [x, y] cells, got {type(data).__name__}")
     cells = []
@@ -63,7 +63,7 @@ def _decode_cells(data: Any) -> list[tuple[int, int]]:
         if not (isinstance(item, list) and len(item) == 2 and all(type(v) is int for v in item)):
             raise ValueError(f"expected [x, y] int cells, got {item!r}")
         cells.append((item[0], item[1]))
-    return cells
+    return AppendLog(cells)
 
 
 #: Cell logs are saved (tools and tests read them after a load) but not hashed: they
@@ -75,8 +75,10 @@ def setup(sb: "Sandbox") -> None:
     """The toolkit's resources and bullet-trait component stores on ``sb`` (idempotent)."""
     if sb.has_resource("bullet_hits"):
         return
-    sb.add_resource("bullet_hits", [], hashed=False, codec=CELLS)     # cell of every burst, in order
-    sb.add_resource("bullet_bounces", [], hashed=False, codec=CELLS)  # cell of every bounce, in order
+    # Cell of every burst, and of every bounce, in order: histories that only grow, so
+    # AppendLogs (a step's undo remembers their length, not their items).
+    sb.add_resource("bullet_hits", AppendLog(), hashed=False, codec=CELLS)
+    sb.add_resource("bullet_bounces", AppendLog(), hashed=False, codec=CELLS)
     # Bullet traits whose plugin does the collision itself (not state: plugins re-register it).
     sb.add_resource("bullet_overrides", set(), saved=False, hashed=False)
     for kind in (Penetrating, Bouncing, Fuse, Splitting):

@@ -289,3 +289,66 @@ def test_a_rollback_undoes_a_one_pass_compaction_of_columns_never_written(kernel
     after = store.snapshot()
     assert len(store) == n
     assert all(np.array_equal(before[name], after[name]) for name in before)
+
+
+# ------------------------------------------------------------ append-only logs
+_LOG_OPS = st.lists(st.tuples(st.sampled_from(["append", "extend", "set", "del", "insert", "pop", "clear",
+                                               "sort", "reverse", "snapshot", "restore"]),
+                              st.integers(-3, 5)), max_size=40)
+
+
+@settings(deadline=None)
+@given(ops=_LOG_OPS)
+def test_an_append_log_restores_every_snapshot_exactly(ops):
+    """``AppendLog`` (the bullet logs) snapshots its length only, yet every live snapshot
+    restores it exactly whatever happened since: appends, and any other change."""
+    from pixel_terrain.engine.resources import AppendLog
+
+    log, shadow, taken = AppendLog([7, 8]), [7, 8], []
+    for op, n in ops:
+        if op == "append":
+            log.append(n); shadow.append(n)
+        elif op == "extend":
+            log.extend([n, n]); shadow.extend([n, n])
+        elif op == "set" and shadow:
+            log[n % len(shadow)] = 99; shadow[n % len(shadow)] = 99
+        elif op == "del" and shadow:
+            del log[n % len(shadow):]; del shadow[n % len(shadow):]
+        elif op == "insert":
+            log.insert(n, 42); shadow.insert(n, 42)
+        elif op == "pop" and shadow:
+            assert log.pop() == shadow.pop()
+        elif op == "clear":
+            log.clear(); shadow.clear()
+        elif op == "sort":
+            log.sort(); shadow.sort()
+        elif op == "reverse":
+            log.reverse(); shadow.reverse()
+        elif op == "snapshot":
+            taken.append((log.snapshot(), list(shadow)))
+        elif op == "restore" and taken:
+            snapshot, items = taken[n % len(taken)]
+            log.restore_snapshot(snapshot)
+            shadow = list(items)
+            del taken[n % len(taken):]  # later snapshots are of a future that did not happen
+        assert list(log) == shadow
+
+
+def test_a_failed_step_undoes_a_long_bullet_log_without_copying_it():
+    """The bullet logs are AppendLogs: a step's undo keeps their length, not a copy of
+    every burst so far, and a failed step still drops what it appended."""
+    from pixel_terrain.engine.resources import AppendLog
+
+    def boom(sb: Sandbox) -> None:
+        sb.bullet_hits.append((1, 1))
+        if sb.clock.steps == 3:
+            raise Boom("after a burst")
+
+    with Sandbox(64, 32, plugins=[physics_plugin, game_plugin]) as sb:
+        assert isinstance(sb.bullet_hits, AppendLog)
+        sb.add_system(system(phase=Phase.RESPOND, name="boom")(boom))
+        sb.bullet_hits.extend([(i, i) for i in range(9_997)])
+        sb.step(3)  # three bursts appended and kept
+        with pytest.raises(StepError):
+            sb.step()
+        assert len(sb.bullet_hits) == 10_000 and sb.bullet_hits[-4:] == [(9_996, 9_996)] + [(1, 1)] * 3
