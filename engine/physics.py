@@ -342,8 +342,9 @@ def _respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
     keep = np.ones(len(pixels), dtype=bool)
     escaped_mass, destroyed, written, waiting_rows, waiting_mass = _twin(sb, respond_scalar)(
         pixels.column("x"), pixels.column("y"), pixels.column("prev_x"), pixels.column("prev_y"),
-        pixels.column("vx"), pixels.column("vy"), pixels.material, pixels.mass, pixels.colour, contacts.hit, contacts.step, contacts.hit_x, contacts.hit_y,
-        contacts.prev_x, contacts.prev_y, terrain.material, terrain.colour, terrain.loose,
+        pixels.column("vx"), pixels.column("vy"), pixels.material, pixels.mass, pixels.colour,
+        contacts.hit, contacts.step, contacts.hit_x, contacts.hit_y, contacts.prev_x, contacts.prev_y,
+        terrain.material, terrain.colour, terrain.loose,
         terrain.width, terrain.height, materials.stickiness_column, materials.surface_stickiness_column,
         materials.bounciness_column, materials.surface_bounciness_column,
         _overrides(terrain.cell_stickiness), _overrides(terrain.cell_bounciness),
