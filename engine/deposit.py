@@ -110,24 +110,57 @@ def reachable_window_cells(material: np.ndarray, width: int, height: int, x: int
 
 def reachable_windows(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray) -> np.ndarray:
     """Vectorised :func:`reachable_window_scalar`: an (n, 49) bool array."""
+    cell_x = np.asarray(cell_x, dtype=np.int64)
+    cell_y = np.asarray(cell_y, dtype=np.int64)
+    _, free, inside = _window_cells(terrain, cell_x, cell_y)
+    bits = _flood_bits(free | ~inside)
+    return ((bits[:, None] >> _WINDOW_BIT[None, :]) & _ONE) != 0
+
+
+# The 7×7 window row-major (index (dy + 3) * 7 + dx + 3), and each cell's bit in a
+# uint64 that holds the window as 7 rows of 8 bits (bit 8·row + column; the eighth
+# column and the eighth row are always clear, so a shift never wraps a flood).
+_WINDOW_DX = np.tile(np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1), _SIDE).astype(np.int64)
+_WINDOW_DY = np.repeat(np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1), _SIDE).astype(np.int64)
+_WINDOW_BIT = ((_WINDOW_DY + DEPOSIT_RADIUS) * 8 + _WINDOW_DX + DEPOSIT_RADIUS).astype(np.uint64)
+_WINDOW_WEIGHT = np.left_shift(np.uint64(1), _WINDOW_BIT)
+_ONE = np.uint64(1)
+_CENTRE_BIT = np.uint64(1 << (DEPOSIT_RADIUS * 8 + DEPOSIT_RADIUS))
+_SHIFT_ROW = np.uint64(8)
+# Candidate t's bit (offsets in deposit order).
+_ORDER_BIT = _WINDOW_BIT[_WINDOW_INDEX]
+
+
+def _window_cells(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(cells, free, inside)`` of the row-major 7×7 windows around the cells, (n, 49)
+    each: the flat cell (0 outside the world), whether it is air inside the world, and
+    whether it is inside the world."""
     width, height = terrain.width, terrain.height
-    span = np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1)
-    x = cell_x[:, None, None] + span[None, None, :]
-    y = cell_y[:, None, None] + span[None, :, None]
+    x = cell_x[:, None] + _WINDOW_DX[None, :]
+    y = cell_y[:, None] + _WINDOW_DY[None, :]
     inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-    air = ~inside | (terrain.material[np.where(inside, x + y * width, 0)] == 0)
-    reach = np.zeros(air.shape, dtype=bool)
-    c = DEPOSIT_RADIUS
-    reach[:, c, c] = air[:, c, c]
+    cells = np.where(inside, x + y * width, 0)
+    free = terrain.material[cells] == 0
+    free &= inside
+    return cells, free, inside
+
+
+def _flood_bits(air: np.ndarray) -> np.ndarray:
+    """The cells reachable from the centre through ``air`` ((n, 49) bools, row-major
+    windows), 4-connected within the window, as one uint64 bit mask per window (see
+    ``_WINDOW_BIT``): the flood of :func:`reachable_window_cells`, a shift per direction."""
+    open_bits = air @ _WINDOW_WEIGHT  # distinct powers of two: the sum is the bitwise or
+    reach = open_bits & _CENTRE_BIT
     while True:
-        grown = reach.copy()
-        grown[:, 1:, :] |= reach[:, :-1, :]
-        grown[:, :-1, :] |= reach[:, 1:, :]
-        grown[:, :, 1:] |= reach[:, :, :-1]
-        grown[:, :, :-1] |= reach[:, :, 1:]
-        grown &= air
+        grown = reach << _ONE
+        grown |= reach >> _ONE
+        grown |= reach << _SHIFT_ROW
+        grown |= reach >> _SHIFT_ROW
+        grown |= reach
+        grown &= open_bits
         if np.array_equal(grown, reach):
-            return reach.reshape(len(cell_x), _SIDE * _SIDE)
+            return reach
         reach = grown
 
 
@@ -199,77 +232,98 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
     """Vectorised :func:`deposit_scalar`; returns the mass left over per pixel."""
     cell_x = np.asarray(cell_x, dtype=np.int64)
     cell_y = np.asarray(cell_y, dtype=np.int64)
-    remaining = np.asarray(mass, dtype=np.int64).copy()
+    remaining = np.array(mass, dtype=np.int64)
     material = np.asarray(material, dtype=np.uint8)
     colour = np.asarray(colour, dtype=np.uint32)
     active = np.flatnonzero(remaining > 0)
-    taken_cells: list[np.ndarray] = []
-    if len(active):
-        # A pixel whose window holds no free cell takes part in no round and needs no
-        # flood: a pile-up waiting on a full pile costs one look at its window.
-        span = np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1)
-        dy, dx = np.meshgrid(span, span, indexing="ij")
-        x = cell_x[active, None] + dx.reshape(1, -1)
-        y = cell_y[active, None] + dy.reshape(1, -1)
-        width, height = terrain.width, terrain.height
-        inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-        room = inside & (terrain.material[np.where(inside, x + y * width, 0)] == 0)
-        active = active[room.any(axis=1)]
-    if len(active):
-        _deposit_rounds(terrain, cell_x, cell_y, remaining, material, colour, active, taken_cells)
-    if taken_cells:
-        cells = np.concatenate(taken_cells)
+    if len(active) == 0:
+        return remaining
+    # Every window cell looked up once, for the room test, the flood and the rounds.
+    cells, free, inside = _window_cells(terrain, cell_x[active], cell_y[active])
+    # A pixel whose window holds no free cell takes part in no round and needs no
+    # flood: a pile-up waiting on a full pile costs one look at its window.
+    room = free.any(axis=1)
+    if not room.all():
+        active, cells, free, inside = active[room], cells[room], free[room], inside[room]
+        if len(active) == 0:
+            return remaining
+    taken = _deposit_rounds(terrain, remaining, material, colour, active, cells, free, inside)
+    if len(taken):
         # Cells were written in place, round by round (each round sees the earlier ones
         # taken); the terrain's books are brought up to date once, here.
-        terrain.record_written(cells, 0, loose=True)
+        terrain.record_written(taken, 0, loose=True)
         if written is not None:
-            written.append(cells)
+            written.append(taken)
     return remaining
 
 
-def _deposit_rounds(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, remaining: np.ndarray,
-                    material: np.ndarray, colour: np.ndarray, active: np.ndarray,
-                    taken_cells: list[np.ndarray]) -> None:
-    """The rounds with every candidate cell looked up once, up front.
+def _deposit_rounds(terrain: Terrain, remaining: np.ndarray, material: np.ndarray, colour: np.ndarray,
+                    active: np.ndarray, cells: np.ndarray, free: np.ndarray, inside: np.ndarray
+                    ) -> np.ndarray:
+    """The rounds with every candidate cell looked up once, up front; returns the cells
+    written (each once).
 
-    A pixel's candidates are the cells reachable through air in its window
-    (:func:`reachable_windows`, on the terrain before any write).  Cells only fill
+    ``cells``, ``free`` and ``inside`` are the row-major windows of the ``active``
+    pixels (:func:`_window_cells`).  A pixel's candidates are the cells reachable
+    through air in its window (on the terrain before any write).  Cells only fill
     during a deposit, so a candidate that is not free before the first round is never
     free in a later one: a pixel takes part in round ``t`` only if its candidate ``t``
-    was free and reachable at the start, and leaves the rounds as soon as none of its
-    remaining candidates was (a pile-up waiting on a full pile costs one window, not
-    49 rounds).  Same claims, in the same order, as the rule.
+    was free and reachable at the start, and the rounds end once no pixel with mass
+    left has such a candidate to come.  In one round all pixels try the same offset, so
+    two of them can only contend for a cell when they share a target cell; the lowest
+    index wins.  Same claims, in the same order, as the rule.
     """
-    width, height = terrain.width, terrain.height
-    reach = reachable_windows(terrain, cell_x[active], cell_y[active])[:, _WINDOW_INDEX]
-    x = cell_x[active, None] + WINDOW_OFFSETS[None, :, 0]
-    y = cell_y[active, None] + WINDOW_OFFSETS[None, :, 1]
-    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-    grid = np.where(inside, x + y * width, 0)
-    open_at_start = inside & (terrain.material[grid] == 0) & reach
-    # later[r, t]: some candidate t' >= t of row r was open at the start.
-    later = np.logical_or.accumulate(open_at_start[:, ::-1], axis=1)[:, ::-1]
-    rows = np.arange(len(active))
-    for t in range(len(WINDOW_OFFSETS)):
-        rows = rows[later[rows, t]]
-        if len(rows) == 0:
+    reach = _flood_bits(free | ~inside)
+    # open_t[t, r]: candidate t of row r was free and reachable at the start (a row per
+    # round, contiguous).
+    open_t = (((reach[None, :] >> _ORDER_BIT[:, None]) & _ONE) != 0)
+    open_t &= free.T[_WINDOW_INDEX]
+    grid_t = cells.T[_WINDOW_INDEX]
+    rounds = np.flatnonzero(open_t.any(axis=1)).tolist()
+    # The last round each row has a candidate in (-1: none).
+    last_open = np.where(open_t.any(axis=0), len(WINDOW_OFFSETS) - 1 - np.argmax(open_t[::-1], axis=0), -1)
+    alive = remaining[active] > 0
+    horizon = int(last_open.max())
+    # Rows sharing a target cell are the only ones that can contend within a round.
+    target = cells[:, len(WINDOW_OFFSETS) // 2]
+    shared = len(np.unique(target)) < len(target)
+    single = bool((remaining[active] == 1).all())
+    terrain_material, terrain_colour = terrain.material, terrain.colour
+    taken_cells: list[np.ndarray] = []
+    for t in rounds:
+        if t > horizon:
             break
-        tries = rows[open_at_start[rows, t]]
+        tries = np.flatnonzero(open_t[t] & alive)
         if len(tries) == 0:
             continue
-        cells = grid[tries, t]
-        free = terrain.material[cells] == 0
-        if free.any():
-            claimants = active[tries[free]]
-            # Claimants are in ascending pixel order, so the first occurrence of a cell
-            # is its lowest-index claimant: the winner of a contested cell.
-            taken, first = np.unique(cells[free], return_index=True)
-            winners = claimants[first]
-            terrain.material[taken] = material[winners]
-            terrain.colour[taken] = colour[winners]
-            taken_cells.append(taken)
+        claim = grid_t[t, tries]
+        free_now = terrain_material[claim] == 0
+        if not free_now.all():
+            tries, claim = tries[free_now], claim[free_now]
+            if len(tries) == 0:
+                continue
+        if shared and len(tries) > 1:
+            # Tries are in ascending pixel order: a cell's first occurrence is its
+            # lowest-index claimant, the winner of a contested cell.
+            claim, first = np.unique(claim, return_index=True)
+            tries = tries[first]
+        winners = active[tries]
+        terrain_material[claim] = material[winners]
+        terrain_colour[claim] = colour[winners]
+        taken_cells.append(claim)
+        if single:
+            remaining[winners] = 0
+            alive[tries] = False
+        else:
             remaining[winners] -= 1
-            rows = rows[remaining[active[rows]] > 0]
+            alive[tries] = remaining[winners] > 0
+        if single or not alive[tries].all():
+            if not alive.any():
+                break
+            horizon = int(last_open[alive].max())
+    if not taken_cells:
+        return NO_CELLS
+    return taken_cells[0] if len(taken_cells) == 1 else np.concatenate(taken_cells)
 
 
 def _ordered_square(radius: int) -> np.ndarray:

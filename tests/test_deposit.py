@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from pixel_terrain.engine import compiled as compiled_module
 from pixel_terrain.engine.deposit import (DEPOSIT_RADIUS, NO_CELLS, UNBURY_RADII, deposit, deposit_scalar,
-                                         nearest_free, nearest_free_cell, nearest_free_scalar)
+                                         nearest_free, nearest_free_cell, nearest_free_scalar,
+                                         reachable_window_scalar, reachable_windows)
 from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND
 from strategies import deposit_inputs, make_terrain, point_arrays, terrains
 
@@ -43,6 +44,30 @@ def test_deposit_matches_scalar(data, terrain):
     assert np.array_equal(vec_t.solid_count_by_material(), sca_t.solid_count_by_material())
     vec_t.check_consistency()
     sca_t.check_consistency()
+
+
+@SETTINGS
+@given(data=st.data(), terrain=terrains())
+def test_unit_mass_deposit_matches_scalar(data, terrain):
+    """Pixels of mass 1 (sand rain) take the one-claim-per-pixel shortcut of the rounds."""
+    cell_x, cell_y, mass, material, colour = data.draw(deposit_inputs(terrain))
+    vec_t, left_v, sca_t, left_s = run_both(terrain, (cell_x, cell_y, np.ones_like(mass), material, colour))
+    assert left_v.tolist() == left_s.tolist()
+    assert np.array_equal(vec_t.material, sca_t.material)
+    assert np.array_equal(vec_t.colour, sca_t.colour)
+    vec_t.check_consistency()
+
+
+@SETTINGS
+@given(data=st.data(), terrain=terrains())
+def test_reachable_windows_match_scalar(data, terrain):
+    cell_x, cell_y = data.draw(point_arrays(terrain))
+    got = reachable_windows(terrain, cell_x, cell_y)
+    assert got.shape == (len(cell_x), (2 * DEPOSIT_RADIUS + 1) ** 2) and got.dtype == bool
+    for i in range(len(cell_x)):
+        want = np.zeros((2 * DEPOSIT_RADIUS + 1) ** 2, dtype=bool)
+        reachable_window_scalar(terrain, int(cell_x[i]), int(cell_y[i]), want)
+        assert got[i].tolist() == want.tolist()
 
 
 @SETTINGS
