@@ -112,12 +112,6 @@ def settle_moves_scalar(material: np.ndarray, loose: np.ndarray, width: int, hei
     return sources[:count], targets[:count]
 
 
-def _air(material: np.ndarray, width: int, height: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Whether cells are air inside the world (outside counts as solid here)."""
-    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-    return inside & (material[np.where(inside, x + y * width, 0)] == 0)
-
-
 def settle_moves(material: np.ndarray, loose: np.ndarray, width: int, height: int,
                  chunks: np.ndarray, chunks_wide: int, drop: np.ndarray, reach: np.ndarray,
                  step: int) -> tuple[np.ndarray, np.ndarray]:
@@ -125,7 +119,7 @@ def settle_moves(material: np.ndarray, loose: np.ndarray, width: int, height: in
     chunks = np.asarray(chunks, dtype=np.int64)
     base_x = (chunks % chunks_wide) * SETTLE_CHUNK
     base_y = (chunks // chunks_wide) * SETTLE_CHUNK
-    cells = (base_x + base_y * width)[:, None] + (_ORDER_X + _ORDER_Y * width)[None, :]
+    cells = (base_x + base_y * width)[:, None] + _order_flat(width)[None, :]
     edge = (base_x + SETTLE_CHUNK > width) | (base_y + SETTLE_CHUNK > height)
     if edge.any():  # chunks on the right or bottom edge are cut by the world
         inside = np.ones(cells.shape, dtype=bool)
@@ -135,48 +129,86 @@ def settle_moves(material: np.ndarray, loose: np.ndarray, width: int, height: in
     else:
         cell = cells.reshape(-1)
     cell = cell[loose[cell] != 0]
-    k = drop[material[cell]]
-    cell, k = cell[k > 0], k[k > 0]
-    x = cell % width
-    y = cell // width
-    # Only cells with air below or beside can move (every side move's path starts there).
+    # Only cells with air below or beside can move (every side move's path starts
+    # there).  The flat neighbours left and right are a superset of the side cells (the
+    # row's ends see the next row's): the exact rule below refuses what it must.
     last = len(material) - 1
-    fall = (y + 1 < height) & (material[np.minimum(cell + width, last)] == 0)
-    open_side = fall | ((x > 0) & (material[np.maximum(cell - 1, 0)] == 0)) \
-        | ((x + 1 < width) & (material[np.minimum(cell + 1, last)] == 0))
-    cell, k, x, y, fall = cell[open_side], k[open_side], x[open_side], y[open_side], fall[open_side]
-    J = reach[material[cell]]
+    fall = (cell + width <= last) & (material[np.minimum(cell + width, last)] == 0)
+    near_air = fall | (material[np.maximum(cell - 1, 0)] == 0) | (material[np.minimum(cell + 1, last)] == 0)
+    cell, fall = cell[near_air], fall[near_air]
+    kind = material[cell]
+    k = drop[kind]
+    settling = k > 0
+    if not settling.all():
+        cell, fall, kind, k = cell[settling], fall[settling], kind[settling], k[settling]
     target = np.where(fall, cell + width, -1)
-    pending = ~fall
-    first = np.where((x + y + step) % 2 == 0, 1, -1)
-    max_reach = int(J.max()) if len(J) else 0
-    max_drop = int(k.max()) if len(k) else 0
-    for side in range(2):
-        s = first if side == 0 else -first
-        blocked = np.zeros(len(cell), dtype=bool)
-        for j in range(1, min(max_reach, MAX_REPOSE_STEPS) + 1):
-            active = np.flatnonzero(pending & (j <= J) & ~blocked)
-            if len(active) == 0:
-                break
-            tx = x[active] + s[active] * j
-            ty = y[active]
-            path = _air(material, width, height, tx, ty)
-            blocked[active[~path]] = True
-            ok = path.copy()
-            ka = k[active]
-            for d in range(1, max_drop + 1):
-                ok &= (d > ka) | _air(material, width, height, tx, ty + d)
-            moved = active[ok]
-            target[moved] = tx[ok] + (ty[ok] + 1) * width
-            pending[moved] = False
+    sides = np.flatnonzero(~fall)
+    if len(sides):
+        target[sides] = _side_targets(material, width, height, cell[sides], k[sides],
+                                      reach[kind[sides]], step)
     wants = np.flatnonzero(target >= 0)
     if len(wants) == 0:
-        empty = np.zeros(0, dtype=np.int64)
-        return empty, empty
+        return _NO_MOVES, _NO_MOVES
     # Candidates are in visiting order: a target's first occurrence is its winner.
-    _, first_claim = np.unique(target[wants], return_index=True)
-    winners = wants[np.sort(first_claim)]
-    return cell[winners], target[winners]
+    wanted = target[wants]
+    order = np.argsort(wanted, kind="stable")
+    repeat = wanted[order[1:]] == wanted[order[:-1]]
+    if repeat.any():
+        keep = np.ones(len(wants), dtype=bool)
+        keep[order[1:][repeat]] = False
+        wants = wants[keep]
+    return cell[wants], target[wants]
+
+
+_NO_MOVES = np.zeros(0, dtype=np.int64)
+_ORDER_BY_WIDTH: dict[int, np.ndarray] = {}
+
+
+def _order_flat(width: int) -> np.ndarray:
+    """Flat offsets of a chunk's cells in visiting order, for a world ``width`` wide (cached)."""
+    order = _ORDER_BY_WIDTH.get(width)
+    if order is None:
+        order = _ORDER_BY_WIDTH.setdefault(width, _ORDER_X + _ORDER_Y * width)
+    return order
+
+
+def _side_targets(material: np.ndarray, width: int, height: int, cell: np.ndarray, k: np.ndarray,
+                  reach: np.ndarray, step: int) -> np.ndarray:
+    """The side move of each cell that cannot fall (flat target, -1 for none): both sides
+    and every ``j`` and ``d`` at once, then the scan order of the rule (the first side
+    first, the nearest ``j`` first, a side's path ending at its first solid cell)."""
+    y = cell // width
+    x = cell - y * width
+    first = np.where((x + y + step) % 2 == 0, 1, -1)
+    max_reach = min(int(reach.max()), MAX_REPOSE_STEPS)
+    max_drop = int(k.max())
+    if max_reach == 0:
+        return np.full(len(cell), -1, dtype=np.int64)
+    # (n, 2 sides, reach): side 0 is `first`, side 1 the other.
+    j = np.arange(1, max_reach + 1, dtype=np.int64)
+    shift = first[:, None, None] * np.array([1, -1], dtype=np.int64)[None, :, None] * j[None, None, :]
+    tx = x[:, None, None] + shift
+    in_row = (tx >= 0) & (tx < width)
+    column = np.where(in_row, cell[:, None, None] + shift, 0)  # the path cell (tx, y)
+    path = in_row & (material[column] == 0)
+    # A side's path ends at its first solid cell, and at the material's reach.
+    path = np.logical_and.accumulate(path, axis=2) & (j[None, None, :] <= reach[:, None, None])
+    good = path
+    for d in range(1, max_drop + 1):
+        below = column + d * width
+        needed = d <= k
+        if not needed.any():
+            break
+        in_world = (y + d < height)[:, None, None]
+        open_below = in_world & (material[np.where(path & in_world, below, 0)] == 0)
+        good = good & (open_below | ~needed[:, None, None])
+    on_side = good.any(axis=2)
+    nearest = good.argmax(axis=2)
+    side = np.where(on_side[:, 0], 0, 1)
+    rows = np.arange(len(cell))
+    chosen = on_side[rows, side]
+    spot = column[rows, side, nearest[rows, side]] + width
+    return np.where(chosen, spot, -1)
 
 
 def settle_pass(sb: Sandbox, terrain: Terrain, chunks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
