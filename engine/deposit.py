@@ -112,45 +112,59 @@ def reachable_windows(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray) 
     """Vectorised :func:`reachable_window_scalar`: an (n, 49) bool array."""
     cell_x = np.asarray(cell_x, dtype=np.int64)
     cell_y = np.asarray(cell_y, dtype=np.int64)
-    _, free, inside = _window_cells(terrain, cell_x, cell_y)
-    bits = _flood_bits(free | ~inside)
+    if len(cell_x) == 0:
+        return np.zeros((0, _SIDE * _SIDE), dtype=bool)
+    _, free, outside = _windows(terrain, cell_x, cell_y)
+    bits = _flood_bits(free if outside is None else free | outside)
     return ((bits[:, None] >> _WINDOW_BIT[None, :]) & _ONE) != 0
 
 
-# The 7×7 window row-major (index (dy + 3) * 7 + dx + 3), and each cell's bit in a
-# uint64 that holds the window as 7 rows of 8 bits (bit 8·row + column; the eighth
-# column and the eighth row are always clear, so a shift never wraps a flood).
-_WINDOW_DX = np.tile(np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1), _SIDE).astype(np.int64)
-_WINDOW_DY = np.repeat(np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1), _SIDE).astype(np.int64)
-_WINDOW_BIT = ((_WINDOW_DY + DEPOSIT_RADIUS) * 8 + _WINDOW_DX + DEPOSIT_RADIUS).astype(np.uint64)
-_WINDOW_WEIGHT = np.left_shift(np.uint64(1), _WINDOW_BIT)
+# Each cell of the 7×7 window has a bit in a uint64 that holds the window as 7 rows of
+# 8 bits (bit 8·row + column; the eighth column and the eighth row stay clear, so a
+# shift never wraps a flood).  _WINDOW_BIT is row-major, _OFFSET_BIT in deposit order.
+_SPAN = np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1, dtype=np.int64)
+_WINDOW_BIT = ((np.repeat(_SPAN, _SIDE) + DEPOSIT_RADIUS) * 8 + np.tile(_SPAN, _SIDE)
+               + DEPOSIT_RADIUS).astype(np.uint64)
+_OFFSET_BIT = _WINDOW_BIT[_WINDOW_INDEX]
+_OFFSET_WEIGHT = np.left_shift(np.uint64(1), _OFFSET_BIT)
 _ONE = np.uint64(1)
 _CENTRE_BIT = np.uint64(1 << (DEPOSIT_RADIUS * 8 + DEPOSIT_RADIUS))
 _SHIFT_ROW = np.uint64(8)
-# Candidate t's bit (offsets in deposit order).
-_ORDER_BIT = _WINDOW_BIT[_WINDOW_INDEX]
+# Per offset (deposit order), the row of _SPAN its dx and its dy are.
+_OFFSET_DX_ROW = WINDOW_OFFSETS[:, 0] + DEPOSIT_RADIUS
+_OFFSET_DY_ROW = WINDOW_OFFSETS[:, 1] + DEPOSIT_RADIUS
+_OFFSET_FLAT: dict[int, np.ndarray] = {}
 
 
-def _window_cells(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(cells, free, inside)`` of the row-major 7×7 windows around the cells, (n, 49)
-    each: the flat cell (0 outside the world), whether it is air inside the world, and
-    whether it is inside the world."""
+def _windows(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """``(cells, free, outside)`` of the 7×7 windows around the cells, (49, n) each with
+    the offsets in deposit order (a row per round): the flat cell (0 outside the world),
+    whether it is air inside the world, and whether it is outside the world (None when
+    every window lies inside it)."""
     width, height = terrain.width, terrain.height
-    x = cell_x[:, None] + _WINDOW_DX[None, :]
-    y = cell_y[:, None] + _WINDOW_DY[None, :]
-    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-    cells = np.where(inside, x + y * width, 0)
+    flat = _OFFSET_FLAT.get(width)
+    if flat is None:
+        flat = _OFFSET_FLAT.setdefault(width, WINDOW_OFFSETS[:, 0] + WINDOW_OFFSETS[:, 1] * width)
+    r = DEPOSIT_RADIUS
+    if cell_x.min() >= r and cell_x.max() < width - r and cell_y.min() >= r and cell_y.max() < height - r:
+        cells = (cell_x + cell_y * width)[None, :] + flat[:, None]
+        return cells, terrain.material[cells] == 0, None
+    x = cell_x[None, :] + _SPAN[:, None]
+    y = cell_y[None, :] + _SPAN[:, None]
+    inside = ((x >= 0) & (x < width))[_OFFSET_DX_ROW] & ((y >= 0) & (y < height))[_OFFSET_DY_ROW]
+    cells = np.where(inside, (cell_x + cell_y * width)[None, :] + flat[:, None], 0)
     free = terrain.material[cells] == 0
     free &= inside
-    return cells, free, inside
+    return cells, free, ~inside
 
 
 def _flood_bits(air: np.ndarray) -> np.ndarray:
-    """The cells reachable from the centre through ``air`` ((n, 49) bools, row-major
-    windows), 4-connected within the window, as one uint64 bit mask per window (see
-    ``_WINDOW_BIT``): the flood of :func:`reachable_window_cells`, a shift per direction."""
-    open_bits = air @ _WINDOW_WEIGHT  # distinct powers of two: the sum is the bitwise or
+    """The cells reachable from the centre through ``air`` ((49, n) bools, offsets in
+    deposit order), 4-connected within the window, as one uint64 bit mask per window
+    (see ``_OFFSET_BIT``): the flood of :func:`reachable_window_cells`, a shift per
+    direction."""
+    open_bits = _OFFSET_WEIGHT @ air  # distinct powers of two: the sum is the bitwise or
     reach = open_bits & _CENTRE_BIT
     while True:
         grown = reach << _ONE
@@ -238,16 +252,23 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
     active = np.flatnonzero(remaining > 0)
     if len(active) == 0:
         return remaining
+    # Pixels sharing a target cell share its window, its candidates and their order:
+    # each target is looked at once, its pixels queue for it in index order.
+    queue, starts, ends = _queues(cell_x[active], cell_y[active])
+    queue = active[queue]
+    lead = queue[starts]
     # Every window cell looked up once, for the room test, the flood and the rounds.
-    cells, free, inside = _window_cells(terrain, cell_x[active], cell_y[active])
-    # A pixel whose window holds no free cell takes part in no round and needs no
+    cells, free, outside = _windows(terrain, cell_x[lead], cell_y[lead])
+    # A target whose window holds no free cell takes part in no round and needs no
     # flood: a pile-up waiting on a full pile costs one look at its window.
-    room = free.any(axis=1)
+    room = free.any(axis=0)
     if not room.all():
-        active, cells, free, inside = active[room], cells[room], free[room], inside[room]
-        if len(active) == 0:
+        starts, ends, cells, free = starts[room], ends[room], cells[:, room], free[:, room]
+        if outside is not None:
+            outside = outside[:, room]
+        if len(starts) == 0:
             return remaining
-    taken = _deposit_rounds(terrain, remaining, material, colour, active, cells, free, inside)
+    taken = _deposit_rounds(terrain, remaining, material, colour, queue, starts, ends, cells, free, outside)
     if len(taken):
         # Cells were written in place, round by round (each round sees the earlier ones
         # taken); the terrain's books are brought up to date once, here.
@@ -257,37 +278,56 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
     return remaining
 
 
+def _queues(cell_x: np.ndarray, cell_y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows grouped by target cell: ``(queue, starts, ends)``, the rows ordered by target
+    and, within one target, ascending; target ``g`` holds ``queue[starts[g]:ends[g]]``."""
+    count = len(cell_x)
+    if count == 1:
+        return np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64)
+    queue = np.lexsort((cell_x, cell_y))  # stable: equal targets keep ascending rows
+    qx, qy = cell_x[queue], cell_y[queue]
+    new = np.empty(count, dtype=bool)
+    new[0] = True
+    np.not_equal(qx[1:], qx[:-1], out=new[1:])
+    new[1:] |= qy[1:] != qy[:-1]
+    starts = np.flatnonzero(new)
+    ends = np.empty_like(starts)
+    ends[:-1] = starts[1:]
+    ends[-1] = count
+    return queue, starts, ends
+
+
 def _deposit_rounds(terrain: Terrain, remaining: np.ndarray, material: np.ndarray, colour: np.ndarray,
-                    active: np.ndarray, cells: np.ndarray, free: np.ndarray, inside: np.ndarray
-                    ) -> np.ndarray:
+                    queue: np.ndarray, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray,
+                    free: np.ndarray, outside: np.ndarray | None) -> np.ndarray:
     """The rounds with every candidate cell looked up once, up front; returns the cells
     written (each once).
 
-    ``cells``, ``free`` and ``inside`` are the row-major windows of the ``active``
-    pixels (:func:`_window_cells`).  A pixel's candidates are the cells reachable
-    through air in its window (on the terrain before any write).  Cells only fill
-    during a deposit, so a candidate that is not free before the first round is never
-    free in a later one: a pixel takes part in round ``t`` only if its candidate ``t``
-    was free and reachable at the start, and the rounds end once no pixel with mass
-    left has such a candidate to come.  In one round all pixels try the same offset, so
-    two of them can only contend for a cell when they share a target cell; the lowest
-    index wins.  Same claims, in the same order, as the rule.
+    Target ``g``'s pixels are ``queue[starts[g]:ends[g]]`` (ascending) and column ``g``
+    of ``cells``, ``free`` and ``outside`` is its window (:func:`_windows`).  A
+    target's candidates are the cells reachable through air in its window (on the
+    terrain before any write).  Cells only fill during a deposit, so a candidate that is
+    not free before the first round is never free in a later one: a target takes part
+    in round ``t`` only if its candidate ``t`` was free and reachable at the start, and
+    the rounds end once no target with a pixel left has such a candidate to come.  In
+    one round every pixel tries the same offset, so only pixels of one target contend
+    for a cell: the lowest index with mass left takes it, the others of that target find
+    it taken.  Same claims, in the same order, as the rule.
     """
-    reach = _flood_bits(free | ~inside)
-    # open_t[t, r]: candidate t of row r was free and reachable at the start (a row per
-    # round, contiguous).
-    open_t = (((reach[None, :] >> _ORDER_BIT[:, None]) & _ONE) != 0)
-    open_t &= free.T[_WINDOW_INDEX]
-    grid_t = cells.T[_WINDOW_INDEX]
+    reach = _flood_bits(free if outside is None else free | outside)
+    # open_t[t, g]: candidate t of target g was free and reachable at the start (a row
+    # per round, contiguous).
+    open_t = (((reach[None, :] >> _OFFSET_BIT[:, None]) & _ONE) != 0)
+    open_t &= free
+    grid_t = cells
     rounds = np.flatnonzero(open_t.any(axis=1)).tolist()
-    # The last round each row has a candidate in (-1: none).
+    # The last round each target has a candidate in (-1: none).
     last_open = np.where(open_t.any(axis=0), len(WINDOW_OFFSETS) - 1 - np.argmax(open_t[::-1], axis=0), -1)
-    alive = remaining[active] > 0
     horizon = int(last_open.max())
-    # Rows sharing a target cell are the only ones that can contend within a round.
-    target = cells[:, len(WINDOW_OFFSETS) // 2]
-    shared = len(np.unique(target)) < len(target)
-    single = bool((remaining[active] == 1).all())
+    # Each target's next pixel to serve (an index into queue) and whether it has one.
+    head = starts.copy()
+    alive = np.ones(len(starts), dtype=bool)
+    single = bool((remaining[queue] == 1).all())
     terrain_material, terrain_colour = terrain.material, terrain.colour
     taken_cells: list[np.ndarray] = []
     for t in rounds:
@@ -302,25 +342,23 @@ def _deposit_rounds(terrain: Terrain, remaining: np.ndarray, material: np.ndarra
             tries, claim = tries[free_now], claim[free_now]
             if len(tries) == 0:
                 continue
-        if shared and len(tries) > 1:
-            # Tries are in ascending pixel order: a cell's first occurrence is its
-            # lowest-index claimant, the winner of a contested cell.
-            claim, first = np.unique(claim, return_index=True)
-            tries = tries[first]
-        winners = active[tries]
+        winners = queue[head[tries]]
         terrain_material[claim] = material[winners]
         terrain_colour[claim] = colour[winners]
         taken_cells.append(claim)
         if single:
             remaining[winners] = 0
-            alive[tries] = False
+            served = tries
         else:
             remaining[winners] -= 1
-            alive[tries] = remaining[winners] > 0
-        if single or not alive[tries].all():
-            if not alive.any():
-                break
-            horizon = int(last_open[alive].max())
+            served = tries[remaining[winners] == 0]
+            if len(served) == 0:
+                continue
+        head[served] += 1
+        alive[served] = head[served] < ends[served]
+        if not alive.any():
+            break
+        horizon = int(last_open[alive].max())
     if not taken_cells:
         return NO_CELLS
     return taken_cells[0] if len(taken_cells) == 1 else np.concatenate(taken_cells)
