@@ -40,7 +40,7 @@ from typing import Protocol
 import numpy as np
 
 from pixel_terrain.engine.compiled import twin
-from pixel_terrain.engine.terrain import box_has_solid
+from pixel_terrain.engine.terrain import OCCUPANCY_BLOCK, box_has_solid
 
 # Points generated at once; long rays are processed in batches below this size
 # so a pixel at 10^6 px/s cannot allocate gigabytes.
@@ -48,6 +48,8 @@ _MAX_POINTS_PER_BATCH = 1 << 20
 
 
 class Occupancy(Protocol):
+    def occupancy_table(self) -> np.ndarray: ...
+
     def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
                            y1: np.ndarray) -> np.ndarray: ...
 
@@ -387,8 +389,12 @@ def _first_hits(material: np.ndarray, width: int, walk: _Walk, first: np.ndarray
         return
     # Points are in ray order then scan order, so the first event of a ray is the
     # first occurrence of its ray id among the event points.
-    hit_rays, first_event = np.unique(ray[points], return_index=True)
-    point = points[first_event]
+    event_rays = ray[points]
+    opens = np.empty(len(points), dtype=bool)
+    opens[0] = True
+    np.not_equal(event_rays[1:], event_rays[:-1], out=opens[1:])
+    point = points[opens]
+    hit_rays = event_rays[opens]
     step = k[point]
     prev_x, prev_y, _ = walk.point(hit_rays, np.maximum(step - 1, 0))
     out.hit[hit_rays] = True
@@ -417,9 +423,16 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
         return out
     # A first broad phase on each ray's whole box, which holds its clipped walk and side
     # cells: the rays in open air (usually most) stop here, before any walk arithmetic.
-    near = np.flatnonzero(occupancy.any_solid_in_boxes(
-        np.minimum(start_x, last_x), np.minimum(start_y, last_y),
-        np.maximum(start_x, last_x), np.maximum(start_y, last_y)))
+    # Boxes wholly above the topmost block row holding solid need no look at all.
+    bottom = np.maximum(start_y, last_y)
+    low = np.flatnonzero(bottom >= _top_solid_row(occupancy))
+    if len(low) == 0:
+        return out
+    if len(low) < count:
+        sx, sy, lx, ly, bottom = start_x[low], start_y[low], last_x[low], last_y[low], bottom[low]
+    else:
+        sx, sy, lx, ly = start_x, start_y, last_x, last_y
+    near = low[occupancy.any_solid_in_boxes(np.minimum(sx, lx), np.minimum(sy, ly), np.maximum(sx, lx), bottom)]
     if len(near) == count:
         _cast(material, width, height, start_x, start_y, last_x, last_y, occupancy, corner_safe, out)
     elif len(near):
@@ -431,14 +444,38 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
     return out
 
 
+def _top_solid_row(occupancy: Occupancy) -> int:
+    """A row no solid cell lies above: the first row of the topmost block row of the
+    occupancy table that holds solid (past the last block row when none does)."""
+    totals = occupancy.occupancy_table()[1:, -1]  # solid cells in block rows 0..r, per r
+    return int(np.searchsorted(totals, 0, side="right")) * OCCUPANCY_BLOCK
+
+
+def _all_inside(width: int, height: int, start_x: np.ndarray, start_y: np.ndarray, last_x: np.ndarray,
+                last_y: np.ndarray) -> bool:
+    """Whether both ends of every ray (so every point of its walk) lie in the world."""
+    return len(start_x) == 0 or (
+        min(int(start_x.min()), int(last_x.min())) >= 0 and max(int(start_x.max()), int(last_x.max())) < width
+        and min(int(start_y.min()), int(last_y.min())) >= 0
+        and max(int(start_y.max()), int(last_y.max())) < height)
+
+
 def _cast(material: np.ndarray, width: int, height: int, start_x: np.ndarray, start_y: np.ndarray,
           last_x: np.ndarray, last_y: np.ndarray, occupancy: Occupancy | None, corner_safe: bool,
           out: RayHits) -> None:
     """The clipped walks of every ray into ``out`` (with the broad phase on clipped boxes)."""
     walk = _walk(start_x, start_y, last_x, last_y)
-    first, last = clip_steps(walk, width, height)
-    candidates = np.flatnonzero(first <= last)
-    if occupancy is not None and len(candidates):
+    if _all_inside(width, height, start_x, start_y, last_x, last_y):
+        # Every ray lies in the world: no walk is clipped, and the clipped boxes are the
+        # whole boxes the caller's broad phase has already asked about.
+        first, last = np.zeros(len(start_x), dtype=np.int64), walk.den
+        candidates = np.arange(len(start_x))
+        unclipped = True
+    else:
+        unclipped = False
+        first, last = clip_steps(walk, width, height)
+        candidates = np.flatnonzero(first <= last)
+    if occupancy is not None and len(candidates) and not unclipped:
         # Broad phase: the clipped walk (and its side cells) lies inside the bounding
         # box of its first and last in-world points.
         x0, y0, _ = walk.point(candidates, first[candidates])

@@ -98,6 +98,29 @@ def test_vector_matches_scalar(data, terrain, use_occupancy, corner_safe):
 
 
 @SETTINGS
+@given(data=st.data(), terrain=terrains(), use_occupancy=st.booleans(), corner_safe=st.booleans())
+def test_vector_matches_scalar_on_rays_inside_the_world(data, terrain, use_occupancy, corner_safe):
+    """Rays with both ends in the world skip the clip (and the second broad phase)."""
+    sx, sy, ex, ey = data.draw(rays(terrain, margin=0))
+    inside = (ex >= 0) & (ex < terrain.width) & (ey >= 0) & (ey < terrain.height)
+    sx, sy, ex, ey = sx[inside], sy[inside], ex[inside], ey[inside]
+    hits = raycast_first_hit(terrain.material, terrain.width, terrain.height, sx, sy, ex, ey,
+                             occupancy=terrain if use_occupancy else None, corner_safe=corner_safe)
+    assert_same_as_scalar(terrain, sx, sy, ex, ey, hits, corner_safe)
+
+
+@SETTINGS
+@given(terrain=terrains())
+def test_no_solid_cell_lies_above_the_top_solid_row(terrain):
+    top = raycast._top_solid_row(terrain)
+    rows = np.flatnonzero(terrain.material.reshape(terrain.height, terrain.width).any(axis=1))
+    if len(rows):
+        assert top <= rows[0] < top + 8
+    else:
+        assert top >= terrain.height
+
+
+@SETTINGS
 @given(data=st.data(), terrain=terrains(max_side=20))
 def test_scalar_matches_point_walk(data, terrain):
     """The scalar twin is the first solid point of the seed's point sequence
