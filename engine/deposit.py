@@ -134,6 +134,10 @@ _SHIFT_ROW = np.uint64(8)
 _OFFSET_DX_ROW = WINDOW_OFFSETS[:, 0] + DEPOSIT_RADIUS
 _OFFSET_DY_ROW = WINDOW_OFFSETS[:, 1] + DEPOSIT_RADIUS
 _OFFSET_FLAT: dict[int, np.ndarray] = {}
+# Row-major window index -> its offset's place in deposit order, and its dx and dy rows.
+_DEPOSIT_ORDER_OF_WINDOW = np.argsort(_WINDOW_INDEX)
+_WINDOW_DX_ROW = np.tile(np.arange(_SIDE), _SIDE)
+_WINDOW_DY_ROW = np.repeat(np.arange(_SIDE), _SIDE)
 
 
 def _windows(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray
@@ -542,6 +546,82 @@ def _fresh_mask(fresh: np.ndarray, cells: np.ndarray) -> np.ndarray:
     return fresh[where] == cells
 
 
+# The first unbury tier is the deposit window: its order as bits, and the bits of the
+# centre's four neighbours.
+assert UNBURY_RADII[0] == DEPOSIT_RADIUS
+_FIRST_TIER_BIT = _WINDOW_BIT[_UNBURY_ORDER[0]]
+_NEIGHBOUR_BITS = np.uint64(sum(1 << (DEPOSIT_RADIUS * 8 + DEPOSIT_RADIUS + shift) for shift in (1, -1, 8, -8)))
+_WINDOW_WEIGHT = np.left_shift(np.uint64(1), _WINDOW_BIT)
+_NO_BITS = np.uint64(0)
+
+
+def _loose_or_fresh(terrain: Terrain, cells: np.ndarray, fresh: np.ndarray) -> np.ndarray:
+    """Whether in-world ``cells`` are loose or fresh (a pixel may walk through them)."""
+    out = terrain.loose[cells] != 0
+    if len(fresh):
+        out |= _fresh_mask(fresh, cells)
+    return out
+
+
+def _first_tier_by_moves(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, fresh: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first tier of :func:`nearest_free` with ``fresh``, all pixels at once, each 7×7
+    square a uint64 bit mask (``_WINDOW_BIT``): ``(has, best, can_step)``, whether air
+    was reached, the row-major window index of the best air cell of the first layer
+    that reached any (ties in the tier's order), and whether any of the four
+    neighbours is in the region and air, loose or fresh (else no tier can move)."""
+    width, height = terrain.width, terrain.height
+    r = DEPOSIT_RADIUS
+    count = len(cell_x)
+    base = cell_x + cell_y * width
+    flat = _OFFSET_FLAT.get(width)
+    if flat is None:
+        flat = _OFFSET_FLAT.setdefault(width, WINDOW_OFFSETS[:, 0] + WINDOW_OFFSETS[:, 1] * width)
+    row_major = flat[_DEPOSIT_ORDER_OF_WINDOW]
+    if cell_x.min() >= r and cell_x.max() < width - r and cell_y.min() >= r and cell_y.max() < height - r:
+        cells = base[None, :] + row_major[:, None]
+        air = terrain.material[cells] == 0
+        passable = air | _loose_or_fresh(terrain, cells, fresh)
+    else:
+        x = cell_x[None, :] + _SPAN[:, None]
+        y = cell_y[None, :] + _SPAN[:, None]
+        x_ok = (x >= 0) & (x < width)
+        region = x_ok[_WINDOW_DX_ROW] & ((y >= -height) & (y < height))[_WINDOW_DY_ROW]
+        in_world = region & (y >= 0)[_WINDOW_DY_ROW]
+        cells = np.where(in_world, base[None, :] + row_major[:, None], 0)
+        air = region & (~in_world | (terrain.material[cells] == 0))
+        passable = air | (in_world & _loose_or_fresh(terrain, cells, fresh))
+    WORK.cells += cells.size
+    air_bits = _WINDOW_WEIGHT @ air
+    passable_bits = _WINDOW_WEIGHT @ passable
+    can_step = (passable_bits & _NEIGHBOUR_BITS) != 0
+    has = np.zeros(count, dtype=bool)
+    best_bits = np.zeros(count, dtype=np.uint64)
+    undecided = can_step.copy()
+    reached = np.full(count, _CENTRE_BIT, dtype=np.uint64)
+    while undecided.any():
+        grown = reached << _ONE
+        grown |= reached >> _ONE
+        grown |= reached << _SHIFT_ROW
+        grown |= reached >> _SHIFT_ROW
+        grown &= passable_bits
+        grown |= reached
+        layer = grown & ~reached
+        target = layer & air_bits
+        WORK.cells += int(undecided.sum()) * _SIDE * _SIDE
+        done = undecided & (target != _NO_BITS)
+        best_bits[done] = target[done]
+        has |= done
+        undecided &= ~done & (layer != _NO_BITS)
+        reached = grown
+    best = np.zeros(count, dtype=np.int64)
+    hit = np.flatnonzero(has)
+    if len(hit):
+        in_order = ((best_bits[hit, None] >> _FIRST_TIER_BIT[None, :]) & _ONE) != 0
+        best[hit] = _UNBURY_ORDER[0][in_order.argmax(axis=1)]
+    return has, best, can_step
+
+
 def _nearest_by_moves(air: np.ndarray, passable: np.ndarray, radius: int, order: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
     """Breadth-first floods of (n, side, side) squares from their centres, all at once:
@@ -587,20 +667,20 @@ def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray,
     found = np.zeros(len(cell_x), dtype=bool)
     out_x, out_y = cell_x.copy(), cell_y.copy()
     pending = np.arange(len(cell_x))
+    tiers = zip(UNBURY_RADII, _UNBURY_ORDER)
     if fresh is not None and len(pending):
+        # The first tier's 7×7 squares as bit masks (the deposit window's layout).
+        has, best, can_step = _first_tier_by_moves(terrain, cell_x, cell_y, fresh)
+        hit = np.flatnonzero(has)
+        if len(hit):
+            found[hit] = True
+            out_x[hit] = cell_x[hit] + best[hit] % _SIDE - DEPOSIT_RADIUS
+            out_y[hit] = cell_y[hit] + best[hit] // _SIDE - DEPOSIT_RADIUS
         # Walled in on all four sides: no tier can reach anything (a waiting pixel deep
-        # inside solid costs four cells a step, not three squares).
-        can_step = np.zeros(len(cell_x), dtype=bool)
-        for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            x, y = cell_x + dx, cell_y + dy
-            region = (x >= 0) & (x < width) & (y >= -height) & (y < height)
-            in_world = region & (y >= 0)
-            cells = np.where(in_world, x + y * width, 0)
-            can_step |= region & (~in_world | (terrain.material[cells] == 0)
-                                  | (in_world & ((terrain.loose[cells] != 0) | _fresh_mask(fresh, cells))))
-        WORK.cells += 4 * len(cell_x)
-        pending = pending[can_step]
-    for radius, order in zip(UNBURY_RADII, _UNBURY_ORDER):
+        # inside solid costs one square a step, not three).
+        pending = np.flatnonzero(~has & can_step)
+        next(tiers)
+    for radius, order in tiers:
         if len(pending) == 0:
             break
         side = 2 * radius + 1
