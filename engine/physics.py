@@ -194,12 +194,52 @@ def stick_or_bounce(sb: Sandbox) -> None:
 
 def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -> None:
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
-    x, y = pixels.column("x"), pixels.column("y")
-    vx, vy = pixels.column("vx"), pixels.column("vy")
+    hit_rows = np.flatnonzero(contacts.hit)
+    # Escapes: only a ray that hit nothing can have left the world (a hit's pixel is
+    # put back at or before its hit).  Read-only views: nothing is written yet.
+    left_world = escaped(sb, pixels.x, pixels.y)
+    if len(hit_rows):
+        left_world[hit_rows] = False
+    gone = left_world if left_world.any() else None
+    if gone is not None:
+        sb.ledger.escaped += int(pixels.mass[gone].sum())
+    if len(hit_rows) == 0:
+        if gone is not None:
+            pixels.keep(~gone)
+        return
+    at_start = contacts.step[hit_rows] == 0
+    inside = hit_rows[at_start] if at_start.any() else NO_FRESH
+    hits = hit_rows[~at_start] if len(inside) else hit_rows
+    stickers = NO_FRESH
+    if len(hits):
+        stickers = _stick_or_bounce_hits(sb, contacts, hits)
+    if len(inside):
+        _move_to_cells(sb, inside, *nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside],
+                                                 NO_FRESH))
+    if len(stickers):
+        left = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
+                       pixels.mass[stickers], pixels.material[stickers], pixels.colour[stickers], written)
+        placed = left == 0
+        if not placed.all():
+            waiting = ~placed
+            _keep_in_flight(sb, stickers[waiting], left[waiting])
+        if placed.any():
+            if gone is None:
+                gone = np.zeros(len(pixels), dtype=bool)
+            gone[stickers[placed]] = True
+    if gone is not None:
+        pixels.keep(~gone)
+
+
+def _stick_or_bounce_hits(sb: Sandbox, contacts: RayHits, hits: np.ndarray) -> np.ndarray:
+    """Bounce the fast ones of the pixels ``hits`` (rays that hit after their start cell,
+    ascending) in place; returns the slow ones, which stick (ascending)."""
+    if not sb.bounce_enabled:  # a scene without the "bounce" effect sticks every hit
+        return hits
+    pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     material = pixels.material  # read only: no copy-on-write copy
-    speed = np.sqrt(vx * vx + vy * vy)
-    started_inside = contacts.hit & (contacts.step == 0)
-    hits = np.flatnonzero(contacts.hit & (contacts.step > 0))
+    hvx, hvy = pixels.vx[hits], pixels.vy[hits]
+    speed = np.sqrt(hvx * hvx + hvy * hvy)
     # The surface rules: per-cell override, else the hit material's surface value,
     # else the moving pixel's own (NaN = not set; float32 overrides widen exactly).
     hit_cells = contacts.hit_x[hits] + contacts.hit_y[hits] * terrain.width
@@ -207,57 +247,41 @@ def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -
     # Where the pixel meets the surface and how fast it goes there (see _contact_point).
     place_x, place_y, contact = _contact_point(
         contacts.prev_x[hits], contacts.prev_y[hits], pixels.prev_x[hits], pixels.prev_y[hits],
-        x[hits], y[hits], speed[hits], sb.gravity)
-    threshold = _prefer(materials.stickiness_column[material[hits]],
+        pixels.x[hits], pixels.y[hits], speed, sb.gravity)
+    hit_pixel_material = material[hits]
+    threshold = _prefer(materials.stickiness_column[hit_pixel_material],
                         materials.surface_stickiness_column[hit_material])
     if terrain.cell_stickiness is not None:
         threshold = _prefer(threshold, terrain.cell_stickiness[hit_cells])
-    # A scene without the "bounce" effect sticks every hit.
-    stick_hit = (contact < threshold) | (not sb.bounce_enabled)
-    sticks = np.zeros(len(pixels), dtype=bool)
-    sticks[hits[stick_hit]] = True
+    stick_hit = contact < threshold
+    if stick_hit.all():
+        return hits
     bounce_hit = ~stick_hit
     bounces = hits[bounce_hit]
-    if len(bounces):
-        nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height,
-                                     contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius,
-                                     sb.normal_window)
-        bvx, bvy, bspeed = vx[bounces], vy[bounces], speed[bounces]
-        reverse = degenerate & (bspeed > 0)
-        safe = np.where(reverse, bspeed, 1.0)
-        nx = np.where(reverse, -bvx / safe, nx)
-        ny = np.where(reverse, -bvy / safe, ny)
-        dot = bvx * nx + bvy * ny
-        approaching = dot < 0
-        rvx = np.where(approaching, bvx - 2.0 * dot * nx, bvx)
-        rvy = np.where(approaching, bvy - 2.0 * dot * ny, bvy)
-        bounciness = _prefer(materials.bounciness_column[material[bounces]],
-                             materials.surface_bounciness_column[hit_material[bounce_hit]])
-        if terrain.cell_bounciness is not None:
-            bounciness = _prefer(bounciness, terrain.cell_bounciness[hit_cells[bounce_hit]])
-        # The reflected velocity keeps the speed the pixel has at the contact point.
-        scale = np.where(bspeed > 0, contact[bounce_hit] / np.where(bspeed > 0, bspeed, 1.0), 0.0)
-        factor = scale * bounciness
-        vx[bounces] = rvx * factor
-        vy[bounces] = rvy * factor
-        x[bounces] = place_x[bounce_hit]
-        y[bounces] = place_y[bounce_hit]
-    gone = np.zeros(len(pixels), dtype=bool)
-    inside = np.flatnonzero(started_inside)
-    if len(inside):
-        _move_to_cells(sb, inside, *nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside],
-                                                 NO_FRESH))
-    left_world = ~contacts.hit & escaped(sb, x, y)
-    sb.ledger.escaped += int(pixels.mass[left_world].sum())
-    gone |= left_world
-    stickers = np.flatnonzero(sticks)
-    if len(stickers):
-        left = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
-                       pixels.mass[stickers], material[stickers], pixels.colour[stickers], written)
-        gone[stickers[left == 0]] = True
-        _keep_in_flight(sb, stickers[left > 0], left[left > 0])
-    if gone.any():
-        pixels.keep(~gone)
+    nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height,
+                                 contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius,
+                                 sb.normal_window)
+    bvx, bvy, bspeed = hvx[bounce_hit], hvy[bounce_hit], speed[bounce_hit]
+    reverse = degenerate & (bspeed > 0)
+    safe = np.where(reverse, bspeed, 1.0)
+    nx = np.where(reverse, -bvx / safe, nx)
+    ny = np.where(reverse, -bvy / safe, ny)
+    dot = bvx * nx + bvy * ny
+    approaching = dot < 0
+    rvx = np.where(approaching, bvx - 2.0 * dot * nx, bvx)
+    rvy = np.where(approaching, bvy - 2.0 * dot * ny, bvy)
+    bounciness = _prefer(materials.bounciness_column[hit_pixel_material[bounce_hit]],
+                         materials.surface_bounciness_column[hit_material[bounce_hit]])
+    if terrain.cell_bounciness is not None:
+        bounciness = _prefer(bounciness, terrain.cell_bounciness[hit_cells[bounce_hit]])
+    # The reflected velocity keeps the speed the pixel has at the contact point.
+    scale = np.where(bspeed > 0, contact[bounce_hit] / np.where(bspeed > 0, bspeed, 1.0), 0.0)
+    factor = scale * bounciness
+    pixels.column("vx")[bounces] = rvx * factor
+    pixels.column("vy")[bounces] = rvy * factor
+    pixels.column("x")[bounces] = place_x[bounce_hit]
+    pixels.column("y")[bounces] = place_y[bounce_hit]
+    return hits[stick_hit]
 
 
 def _contact_point(cell_x: np.ndarray, cell_y: np.ndarray, x0: np.ndarray, y0: np.ndarray,
@@ -434,6 +458,21 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
     return escaped_mass, destroyed, written
 
 
+def solid_cells(material: np.ndarray, width: int, height: int, cell_x: np.ndarray,
+                cell_y: np.ndarray) -> np.ndarray:
+    """Whether int64 cells are solid (outside the world is air): ``Terrain.are_solid``
+    without its argument checks, for the hot path (twin: ``Terrain.is_solid``)."""
+    # Viewed unsigned, a negative coordinate is huge: one comparison per axis.
+    inside = cell_x.view(np.uint64) < width
+    inside &= cell_y.view(np.uint64) < height
+    flat = cell_y * width
+    flat += cell_x
+    flat[~inside] = 0
+    solid = material[flat] != 0
+    solid &= inside
+    return solid
+
+
 def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.ndarray,
                    cell_y: np.ndarray) -> None:
     """Put pixels ``rows`` at the centres of their found cells (previous position too).
@@ -492,7 +531,7 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
         return
     cx = np.floor(pixels.x[first:]).astype(np.int64)
     cy = np.floor(pixels.y[first:]).astype(np.int64)
-    buried = np.flatnonzero(terrain.are_solid(cx, cy))
+    buried = np.flatnonzero(solid_cells(terrain.material, terrain.width, terrain.height, cx, cy))
     if len(buried) == 0:
         return
     rows = buried + first
