@@ -367,11 +367,13 @@ def _first_hits(material: np.ndarray, width: int, walk: _Walk, first: np.ndarray
     event = material[x + y * width] != 0
     hit_x, hit_y = x, y
     if corner_safe and total > 1:
-        # A step k > first starts at the point before it in this array.
-        after = np.flatnonzero(k[1:] > first[ray[1:]]) + 1
-        before = after - 1
-        diagonal = minor[after] != minor[before]
-        after, before = after[diagonal], before[diagonal]
+        # A step k > first starts at the point before it in this array (of its ray):
+        # the diagonal ones are those where the minor axis moves.
+        diagonal = minor[1:] != minor[:-1]
+        diagonal &= local[1:] == local[:-1]
+        after = np.flatnonzero(diagonal)
+        before = after
+        after = after + 1
         major_is_x = walk.x_major[ray[after]]
         # Side cells: the major-axis move first, then the minor-axis one.
         side_x = np.where(major_is_x, x[after], x[before])
@@ -396,7 +398,15 @@ def _first_hits(material: np.ndarray, width: int, walk: _Walk, first: np.ndarray
     point = points[opens]
     hit_rays = event_rays[opens]
     step = k[point]
-    prev_x, prev_y, _ = walk.point(hit_rays, np.maximum(step - 1, 0))
+    # The cell before a hit is the point before it in this array, unless the hit is its
+    # ray's first point: then the start cell itself (step 0), or the point before the
+    # walk entered the world (clipped rays).
+    ray_first = first[hit_rays]
+    earlier = np.where(step > ray_first, point - 1, point)
+    prev_x, prev_y = x[earlier], y[earlier]
+    entered = np.flatnonzero((step == ray_first) & (ray_first > 0))
+    if len(entered):
+        prev_x[entered], prev_y[entered], _ = walk.point(hit_rays[entered], step[entered] - 1)
     out.hit[hit_rays] = True
     out.step[hit_rays] = step
     out.hit_x[hit_rays] = hit_x[point]
