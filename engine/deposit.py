@@ -337,7 +337,7 @@ def _deposit_rounds(terrain: Terrain, remaining: np.ndarray, material: np.ndarra
     for t in rounds:
         if t > horizon:
             break
-        tries = np.flatnonzero(open_t[t] & alive)
+        tries = (open_t[t] & alive).nonzero()[0]
         if len(tries) == 0:
             continue
         claim = grid_t[t, tries]
@@ -608,7 +608,7 @@ def _first_tier_by_moves(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarra
         grown |= reached
         layer = grown & ~reached
         target = layer & air_bits
-        WORK.cells += int(undecided.sum()) * _SIDE * _SIDE
+        WORK.cells += cells.size
         done = undecided & (target != _NO_BITS)
         best_bits[done] = target[done]
         has |= done

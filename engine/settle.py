@@ -179,36 +179,40 @@ def _side_targets(material: np.ndarray, width: int, height: int, cell: np.ndarra
     first, the nearest ``j`` first, a side's path ending at its first solid cell)."""
     y = cell // width
     x = cell - y * width
-    first = np.where((x + y + step) % 2 == 0, 1, -1)
+    # s = +1 first when x + y + step is even, else -1.
+    first = 1 - 2 * ((x + y + step) & 1)
     max_reach = min(int(reach.max()), MAX_REPOSE_STEPS)
-    max_drop = int(k.max())
     if max_reach == 0:
         return np.full(len(cell), -1, dtype=np.int64)
-    # (n, 2 sides, reach): side 0 is `first`, side 1 the other.
-    j = np.arange(1, max_reach + 1, dtype=np.int64)
-    shift = first[:, None, None] * np.array([1, -1], dtype=np.int64)[None, :, None] * j[None, None, :]
-    tx = x[:, None, None] + shift
+    # (n, 2·reach), in scan order: side `first` for j = 1..reach, then the other side.
+    shift = first[:, None] * _SIDE_SHIFTS[max_reach][None, :]
+    j = _SIDE_STEPS[max_reach]
+    tx = x[:, None] + shift
     in_row = (tx >= 0) & (tx < width)
-    column = np.where(in_row, cell[:, None, None] + shift, 0)  # the path cell (tx, y)
+    column = np.where(in_row, cell[:, None] + shift, 0)  # the path cell (tx, y)
     path = in_row & (material[column] == 0)
     # A side's path ends at its first solid cell, and at the material's reach.
-    path = np.logical_and.accumulate(path, axis=2) & (j[None, None, :] <= reach[:, None, None])
+    path = np.logical_and.accumulate(path.reshape(len(cell), 2, max_reach), axis=2).reshape(len(cell), -1)
+    path &= j[None, :] <= reach[:, None]
     good = path
-    for d in range(1, max_drop + 1):
-        below = column + d * width
+    for d in range(1, int(k.max()) + 1):
+        in_world = (y + d < height)[:, None]
+        open_below = material[np.where(path & in_world, column + d * width, 0)] == 0
+        open_below &= in_world
         needed = d <= k
-        if not needed.any():
-            break
-        in_world = (y + d < height)[:, None, None]
-        open_below = in_world & (material[np.where(path & in_world, below, 0)] == 0)
-        good = good & (open_below | ~needed[:, None, None])
-    on_side = good.any(axis=2)
-    nearest = good.argmax(axis=2)
-    side = np.where(on_side[:, 0], 0, 1)
-    rows = np.arange(len(cell))
-    chosen = on_side[rows, side]
-    spot = column[rows, side, nearest[rows, side]] + width
-    return np.where(chosen, spot, -1)
+        if not needed.all():
+            open_below |= ~needed[:, None]
+        good = good & open_below
+    nearest = good.argmax(axis=1)
+    spot = np.take_along_axis(column, nearest[:, None], axis=1)[:, 0] + width
+    return np.where(good.any(axis=1), spot, -1)
+
+
+# Per reach r: the j of each of the 2·r side cells, and their column shifts +1..+r, -1..-r
+# (times the first side's sign: scan order).
+_SIDE_STEPS = {r: np.tile(np.arange(1, r + 1, dtype=np.int64), 2) for r in range(1, MAX_REPOSE_STEPS + 1)}
+_SIDE_SHIFTS = {r: np.concatenate((np.arange(1, r + 1), -np.arange(1, r + 1))).astype(np.int64)
+                for r in range(1, MAX_REPOSE_STEPS + 1)}
 
 
 def settle_pass(sb: Sandbox, terrain: Terrain, chunks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
