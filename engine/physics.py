@@ -481,12 +481,17 @@ def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.
     rest (inside solid) and is searched for again next step; its mass stays in flight.
     """
     pixels = sb.pixels
+    x, y, prev_x, prev_y = (pixels.column(name) for name in ("x", "y", "prev_x", "prev_y"))
+    if found.all():
+        placed_x, placed_y = cell_x + 0.5, cell_y + 0.5
+        x[rows] = prev_x[rows] = placed_x
+        y[rows] = prev_y[rows] = placed_y
+        return
     placed, waiting = rows[found], rows[~found]
-    for name, value in (("x", cell_x[found] + 0.5), ("y", cell_y[found] + 0.5)):
-        pixels.column(name)[placed] = value
-        pixels.column("prev_" + name)[placed] = value
-    for name in ("x", "y"):
-        pixels.column(name)[waiting] = pixels.column("prev_" + name)[waiting]
+    x[placed] = prev_x[placed] = cell_x[found] + 0.5
+    y[placed] = prev_y[placed] = cell_y[found] + 0.5
+    x[waiting] = prev_x[waiting]
+    y[waiting] = prev_y[waiting]
     pixels.column("vx")[waiting] = 0.0
     pixels.column("vy")[waiting] = 0.0
 
