@@ -435,7 +435,7 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
     # cells: the rays in open air (usually most) stop here, before any walk arithmetic.
     # Boxes wholly above the topmost block row holding solid need no look at all.
     bottom = np.maximum(start_y, last_y)
-    low = np.flatnonzero(bottom >= _top_solid_row(occupancy))
+    low = np.flatnonzero(bottom >= top_solid_row(occupancy))
     if len(low) == 0:
         return out
     if len(low) < count:
@@ -454,7 +454,7 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
     return out
 
 
-def _top_solid_row(occupancy: Occupancy) -> int:
+def top_solid_row(occupancy: Occupancy) -> int:
     """A row no solid cell lies above: the first row of the topmost block row of the
     occupancy table that holds solid (past the last block row when none does)."""
     totals = occupancy.occupancy_table()[1:, -1]  # solid cells in block rows 0..r, per r
