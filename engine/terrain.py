@@ -2,8 +2,9 @@
 
 Owns two flat arrays indexed ``x + y * width``: ``material`` (uint8, 0 = air,
 anything else solid) and ``colour`` (uint32 packed B,G,R,A, ready to copy into a
-pygame surface).  Every write goes through :meth:`Terrain.write`, which keeps
-three derived things exact and cheap to ask:
+pygame surface).  Every write goes through :meth:`Terrain.write` (or, for cells a kernel
+wrote itself, :meth:`Terrain.record_written`), which keeps these derived things
+exact and cheap to ask:
 
 * the solid-pixel count, total and per material (so the ledger never scans the world);
 * a coarse occupancy grid of 8×8 blocks with a summed-area table, which answers
@@ -13,6 +14,12 @@ three derived things exact and cheap to ask:
   (``settle_dirty``, flat chunk ids): every write marks the chunks of the cells it
   changed and of the cells within ``SETTLE_MARGIN`` beside and above them (those whose
   next move may depend on them), and ``engine.settle`` visits only those.
+
+On the compiled kernel path the bookkeeping after a write is one compiled loop
+(:func:`account_written_scalar`, the twin of the numpy accounting in
+:meth:`Terrain._account_written`) and the summed-area table is rebuilt only from the
+first block row a write changed (:func:`summed_area_rows_scalar`); the Sandbox sets
+``Terrain.accounting`` and ``Terrain.summed_area_rows`` to them.
 
 ``loose`` (uint8 per cell) marks static pixels that may settle: a deposit writes its
 cells loose, any other write (paint, carve, load) not; it is never set on air.
@@ -30,16 +37,18 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
+from pixel_terrain.engine.compiled import twin
 from pixel_terrain.engine.materials import AIR, MaterialTable
 from pixel_terrain.engine.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, check_radius,
                                           check_window, normal_scalar, normals)
 
 OCCUPANCY_BLOCK = 8
-_BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
+BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
+_BLOCK_SHIFT = BLOCK_SHIFT
 TILE_SIZE = 64
 SETTLE_CHUNK = 16
 SETTLE_MARGIN = 8  # >= MAX_REPOSE_STEPS: how far a settling cell looks beside and below it
@@ -72,6 +81,83 @@ def box_has_solid(table: np.ndarray, width: int, height: int, x0: int, y0: int, 
     bx1 = min(x1, width - 1) >> _BLOCK_SHIFT
     by1 = min(y1, height - 1) >> _BLOCK_SHIFT
     return table[by1 + 1, bx1 + 1] - table[by0, bx1 + 1] - table[by1 + 1, bx0] + table[by0, bx0] > 0
+
+
+@twin
+def summed_area_rows_scalar(block_solid: np.ndarray, blocks_wide: int, table: np.ndarray, first: int) -> None:
+    """Twin of the occupancy table rebuild (:meth:`Terrain.occupancy_table`) from block row
+    ``first`` on: ``table[r + 1, c + 1]`` = solid cells of blocks in rows ``<= r`` and
+    columns ``<= c``, built on row ``first`` of the table (rows above are unchanged)."""
+    rows = len(block_solid) // blocks_wide
+    for r in range(first, rows):
+        running = 0
+        base = r * blocks_wide
+        for c in range(blocks_wide):
+            running += block_solid[base + c]
+            table[r + 1, c + 1] = table[r, c + 1] + running
+
+
+@twin
+def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new_loose: np.ndarray,
+                           material: np.ndarray, width: int, height: int, solid_by_material: np.ndarray,
+                           block_solid: np.ndarray, blocks_wide: int, loose: np.ndarray,
+                           loose_per_chunk: np.ndarray, chunks_wide: int, dirty_tiles: np.ndarray,
+                           tiles_wide: int, settle: bool, settle_mark: np.ndarray,
+                           settle_ids: np.ndarray) -> tuple[int, int, int]:
+    """Twin of the bookkeeping :meth:`Terrain.write` does after cells changed, one cell at
+    a time: per-material solid counts, per-block solid counts, loose marks and their
+    per-chunk counts, dirty tiles and (``settle``) the settle chunks to wake.
+
+    ``flat_index`` are unique cells already holding their new ``material``;
+    ``old_material`` and ``new_loose`` hold one value per cell, or one for all.  The
+    chunk ids to wake are written to ``settle_ids`` (at least ``4 * len(flat_index)``
+    long) once each, in first-seen order; ``settle_mark`` (one per chunk, all 0) is
+    scratch and left all 0.  Returns ``(first block row whose solid count changed, or
+    ``len(block_solid) // blocks_wide`` if none; change of the loose total; settle ids
+    written)``.
+    """
+    right = width - 1
+    bottom = height - 1
+    one_old = len(old_material) == 1
+    one_loose = len(new_loose) == 1
+    first_row = len(block_solid) // blocks_wide
+    loose_delta = 0
+    marked = 0
+    for k in range(len(flat_index)):
+        cell = flat_index[k]
+        old = int(old_material[0]) if one_old else int(old_material[k])
+        new = int(material[cell])
+        solid_by_material[old] -= 1
+        solid_by_material[new] += 1
+        x = cell % width
+        y = cell // width
+        delta = (1 if new != 0 else 0) - (1 if old != 0 else 0)
+        if delta != 0:
+            block_solid[(y >> _BLOCK_SHIFT) * blocks_wide + (x >> _BLOCK_SHIFT)] += delta
+            if y >> _BLOCK_SHIFT < first_row:
+                first_row = y >> _BLOCK_SHIFT
+        flag = new_loose[0] if one_loose else new_loose[k]
+        mark = 1 if flag and new != 0 else 0
+        moved = mark - int(loose[cell])
+        if moved != 0:
+            loose_per_chunk[(y // SETTLE_CHUNK) * chunks_wide + x // SETTLE_CHUNK] += moved
+            loose_delta += moved
+            loose[cell] = mark
+        dirty_tiles[(y // TILE_SIZE) * tiles_wide + x // TILE_SIZE] = True
+        if settle:
+            # The chunks of the box SETTLE_MARGIN left, right and above, one below (see mark_settle).
+            x0 = max(x - SETTLE_MARGIN, 0) // SETTLE_CHUNK
+            x1 = min(x + SETTLE_MARGIN, right) // SETTLE_CHUNK
+            y0 = max(y - SETTLE_MARGIN, 0) // SETTLE_CHUNK * chunks_wide
+            y1 = min(y + 1, bottom) // SETTLE_CHUNK * chunks_wide
+            for chunk in (y0 + x0, y0 + x1, y1 + x0, y1 + x1):
+                if settle_mark[chunk] == 0:
+                    settle_mark[chunk] = 1
+                    settle_ids[marked] = chunk
+                    marked += 1
+    for j in range(marked):
+        settle_mark[settle_ids[j]] = 0
+    return first_row, loose_delta, marked
 
 
 def check_size(width: object, height: object) -> tuple[int, int]:
@@ -117,6 +203,24 @@ def check_cells(name: str, values: object, *, bounded: bool = True) -> np.ndarra
     return array.astype(np.int64)
 
 
+def _cells_or_one(values: np.ndarray | int | bool, dtype: type) -> np.ndarray:
+    """A contiguous 1-D array of per-cell values, or of one value for all cells (a scalar,
+    or a broadcast view of one): the shape :func:`account_written_scalar` takes."""
+    if isinstance(values, (bool, int, np.integer, np.bool_)):
+        key = (dtype, int(values))
+        one = _ONE_VALUE.get(key)
+        if one is None:
+            one = _ONE_VALUE[key] = np.full(1, values, dtype=dtype)  # never written: shared
+        return one
+    array = np.asarray(values)
+    if array.ndim == 0 or (array.ndim == 1 and len(array) > 1 and array.strides[0] == 0):
+        return np.full(1, array.reshape(-1)[0] if array.ndim else array, dtype=dtype)
+    return np.ascontiguousarray(array, dtype=dtype)
+
+
+_ONE_VALUE: dict[tuple[type, int], np.ndarray] = {}
+
+
 class Terrain:
     """Static pixels of the world; see the module docstring."""
 
@@ -130,7 +234,7 @@ class Terrain:
         self.blocks_high = -(-self.height // OCCUPANCY_BLOCK)
         self._block_solid = np.zeros(self.blocks_wide * self.blocks_high, dtype=np.int64)
         self._summed_area = np.zeros((self.blocks_high + 1, self.blocks_wide + 1), dtype=np.int64)
-        self._summed_area_stale = False
+        self._summed_area_from = self.blocks_high  # first block row the table is stale from
         self.tiles_wide = -(-self.width // TILE_SIZE)
         self.tiles_high = -(-self.height // TILE_SIZE)
         self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
@@ -144,6 +248,12 @@ class Terrain:
         self._loose_total = 0
         self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
         self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
+        # How writes are accounted: None = numpy; the Sandbox's compiled path sets the
+        # compiled account_written_scalar (same results, without numpy's per-call cost).
+        self.accounting: Callable[..., tuple[int, int, int]] | None = None
+        self.summed_area_rows: Callable[..., None] | None = None  # likewise, for the occupancy table
+        self._settle_mark = np.zeros(0, dtype=np.uint8)
+        self._dirty_view: np.ndarray | None = None
         self.source = "blank"  # where the pixels came from (for messages)
         # Per-cell overrides, allocated on first use (NaN = the material's value):
         # surface stickiness / bounciness for pixels that hit the cell, and strength.
@@ -296,11 +406,33 @@ class Terrain:
     def occupancy_table(self) -> np.ndarray:
         """The summed-area table of solid cells per 8×8 block (int64, ``(blocks_high + 1,
         blocks_wide + 1)``, zero first row and column), brought up to date; read-only use."""
-        if self._summed_area_stale:
-            grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)
-            np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[1:, 1:])
-            self._summed_area_stale = False
+        first = self._summed_area_from
+        if first < self.blocks_high:
+            if self.summed_area_rows is not None:
+                self.summed_area_rows(self._block_solid, self.blocks_wide, self._summed_area, first)
+            else:
+                # Rows above `first` are unchanged: build on the table's row `first`.
+                grid = self._block_solid.reshape(self.blocks_high, self.blocks_wide)[first:]
+                np.cumsum(np.cumsum(grid, axis=0), axis=1, out=self._summed_area[first + 1:, 1:])
+                self._summed_area[first + 1:, 1:] += self._summed_area[first, 1:]
+            self._summed_area_from = self.blocks_high
         return self._summed_area
+
+    def _stale_from(self, block_row: int) -> None:
+        """The occupancy table is stale from block row ``block_row`` on."""
+        if block_row < self._summed_area_from:
+            self._summed_area_from = block_row
+
+    def first_solid_row(self) -> int:
+        """A row no solid cell lies above: the top row of the first 8×8 block row holding
+        solid (``height`` when the world is all air).  From the occupancy table, O(log)."""
+        per_row = self.occupancy_table()[1:, -1]  # solid cells in block rows 0..r, cumulative
+        return min(int(np.searchsorted(per_row, 1)) * OCCUPANCY_BLOCK, self.height)
+
+    def block_solid_counts(self) -> np.ndarray:
+        """Solid cells per 8×8 block, flat (``blocks_wide`` a row, int64), exact after every
+        write; read-only use."""
+        return self._block_solid
 
     def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
                            y1: np.ndarray) -> np.ndarray:
@@ -337,15 +469,18 @@ class Terrain:
         flat_index = np.asarray(flat_index, dtype=np.int64)
         if flat_index.size == 0:
             return
-        new_material = np.broadcast_to(np.asarray(material, dtype=np.uint8), flat_index.shape)
-        new_colour = np.broadcast_to(np.asarray(colour, dtype=np.uint32), flat_index.shape)
         old_material = self.material[flat_index]
         if self._journal is not None and self._journal_whole is None:
             self._journal.append((flat_index.copy(), old_material, self.colour[flat_index],
                                   {name: array[flat_index] for name, array in self.property_overrides().items()},
                                   self.loose[flat_index]))
-        self.material[flat_index] = new_material
-        self.colour[flat_index] = np.where(new_material != 0, new_colour, 0)
+        if np.ndim(material) == 0:  # one material (no broadcast copies): its colour, or 0 for air
+            self.material[flat_index] = material
+            self.colour[flat_index] = colour if int(material) != 0 else 0
+        else:
+            new_material = np.asarray(material, dtype=np.uint8)
+            self.material[flat_index] = new_material
+            self.colour[flat_index] = np.where(new_material != 0, colour, 0)
         self._account_written(flat_index, old_material, loose)
 
     def record_written(self, flat_index: np.ndarray, old_material: np.ndarray | int,
@@ -362,18 +497,30 @@ class Terrain:
         flat_index = np.asarray(flat_index, dtype=np.int64)
         if flat_index.size == 0:
             return
-        old_material = np.broadcast_to(np.asarray(old_material, dtype=np.uint8), flat_index.shape)
         if self._journal is not None and self._journal_whole is None:
-            # The overrides and loose marks are still the old ones: only this call resets them.
-            self._journal.append((flat_index.copy(), old_material.copy(),
-                                  np.broadcast_to(np.asarray(old_colour, dtype=np.uint32), flat_index.shape).copy(),
+            # The overrides and loose marks are still the old ones: only this call resets
+            # them.  (One value for all cells is kept as it is: write() takes either.)
+            self._journal.append((flat_index.copy(), np.array(old_material, dtype=np.uint8),
+                                  np.array(old_colour, dtype=np.uint32),
                                   {name: array[flat_index] for name, array in self.property_overrides().items()},
                                   self.loose[flat_index]))
         self._account_written(flat_index, old_material, loose)
 
-    def _account_written(self, flat_index: np.ndarray, old_material: np.ndarray,
+    def _account_written(self, flat_index: np.ndarray, old_material: np.ndarray | int,
                          loose: np.ndarray | bool) -> None:
         """Counts, occupancy, overrides, loose marks, dirty tiles, settle chunks, revision."""
+        # A written cell has its material's defaults (costs nothing without overrides).
+        if self.cell_stickiness is not None:
+            self.cell_stickiness[flat_index] = np.nan
+        if self.cell_bounciness is not None:
+            self.cell_bounciness[flat_index] = np.nan
+        if self.cell_strength is not None:
+            self.cell_strength[flat_index] = np.nan
+        self.revision += 1
+        if self.accounting is not None and len(flat_index) <= _SETTLE_GRID_WRITE:
+            self._account_compiled(flat_index, old_material, loose)
+            return
+        old_material = np.broadcast_to(np.asarray(old_material, dtype=np.uint8), flat_index.shape)
         new_material = self.material[flat_index]
         self._solid_by_material -= np.bincount(old_material, minlength=256)
         self._solid_by_material += np.bincount(new_material, minlength=256)
@@ -384,14 +531,7 @@ class Terrain:
         if changed.any():
             blocks = (ys[changed] // OCCUPANCY_BLOCK) * self.blocks_wide + xs[changed] // OCCUPANCY_BLOCK
             np.add.at(self._block_solid, blocks, delta[changed])
-            self._summed_area_stale = True
-        # A written cell has its material's defaults (costs nothing without overrides).
-        if self.cell_stickiness is not None:
-            self.cell_stickiness[flat_index] = np.nan
-        if self.cell_bounciness is not None:
-            self.cell_bounciness[flat_index] = np.nan
-        if self.cell_strength is not None:
-            self.cell_strength[flat_index] = np.nan
+            self._stale_from(int(ys[changed].min()) // OCCUPANCY_BLOCK)
         if loose is not False or self._any_loose():  # else there is no loose mark to set or clear
             new_loose = np.broadcast_to(np.asarray(loose, dtype=bool), flat_index.shape) & (new_material != 0)
             loose_delta = new_loose.astype(np.int64) - self.loose[flat_index]
@@ -404,7 +544,31 @@ class Terrain:
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
         if self.track_settle:
             self.mark_settle(xs, ys)
-        self.revision += 1
+
+    def _account_compiled(self, flat_index: np.ndarray, old_material: np.ndarray | int,
+                          loose: np.ndarray | bool) -> None:
+        """:meth:`_account_written` through ``self.accounting`` (one compiled loop)."""
+        assert self.accounting is not None
+        if len(self._settle_mark) != self.chunks_wide * self.chunks_high:
+            self._settle_mark = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.uint8)
+        settle_ids = np.empty(4 * len(flat_index), dtype=np.int64)
+        first_row, loose_delta, marked = self.accounting(
+            flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self.material,
+            self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self.loose,
+            self.loose_per_chunk, self.chunks_wide, self._flat_dirty_tiles(), self.tiles_wide,
+            self.track_settle, self._settle_mark, settle_ids)
+        self._stale_from(first_row)
+        self._loose_total += int(loose_delta)
+        if marked:
+            self.settle_dirty.update(settle_ids[:marked].tolist())
+
+    def _flat_dirty_tiles(self) -> np.ndarray:
+        """A flat view of ``dirty_tiles`` (kept while the array is the same object)."""
+        view = self._dirty_view
+        if view is None or view.base is not self.dirty_tiles:
+            view = self._dirty_view = self.dirty_tiles.reshape(-1)
+            assert view.base is self.dirty_tiles, "dirty_tiles must be a C-contiguous (tiles_high, tiles_wide) array"
+        return view
 
     def _any_loose(self) -> bool:
         return self._loose_total > 0
@@ -511,7 +675,7 @@ class Terrain:
         counts = padded.reshape(by1 - by0, OCCUPANCY_BLOCK, bx1 - bx0, OCCUPANCY_BLOCK).sum(axis=(1, 3),
                                                                                            dtype=np.int64)
         self._block_solid.reshape(self.blocks_high, self.blocks_wide)[by0:by1, bx0:bx1] = counts
-        self._summed_area_stale = True
+        self._stale_from(0)
 
     def load_arrays(self, material: np.ndarray, colour: np.ndarray) -> None:
         """Replace the whole terrain with (height, width) arrays of ids and colours."""
@@ -659,7 +823,7 @@ class Terrain:
     def _rebuild_counts(self) -> None:
         self._solid_by_material = self._material_counts()
         self._block_solid = self._block_counts()
-        self._summed_area_stale = True
+        self._stale_from(0)
         self.dirty_tiles[:] = True
         self.revision += 1
 

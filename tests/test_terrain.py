@@ -11,8 +11,10 @@ from pixel_terrain.engine.imagemap import default_mask_colours
 from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
 from pixel_terrain.engine.physics import solid_cells
 from pixel_terrain.engine.imagemap import write_png
-from pixel_terrain.engine.terrain import MAX_WORLD_CELLS, MAX_WORLD_SIDE, OCCUPANCY_BLOCK, TILE_SIZE, Terrain, check_size
-from strategies import ALL_IDS, coords, make_terrain, material_grids, terrains
+from pixel_terrain.engine.compiled import compiled
+from pixel_terrain.engine.terrain import (MAX_WORLD_CELLS, MAX_WORLD_SIDE, OCCUPANCY_BLOCK, TILE_SIZE, Terrain,
+                                        account_written_scalar, check_size, summed_area_rows_scalar)
+from strategies import ALL_IDS, NO_NUMBA, coords, make_terrain, material_grids, terrains
 
 SETTINGS = settings(deadline=None)
 
@@ -398,3 +400,69 @@ def test_from_png_unknown_mask_colour(tmp_path):
     with pytest.raises(ValueError, match="mask") as info:
         Terrain.from_png(tmp_path / "img.png", table, mask=tmp_path / "mask.png")
     assert "(1, 2, 3)" in str(info.value)
+
+
+# ------------------------------------------- write accounting and broad phase twins
+def _derived(terrain: Terrain) -> dict[str, object]:
+    return {"material": terrain.material.copy(), "colour": terrain.colour.copy(),
+            "loose": terrain.loose.copy(), "loose_per_chunk": terrain.loose_per_chunk.copy(),
+            "loose_total": terrain._loose_total, "blocks": terrain._block_solid.copy(),
+            "by_material": terrain.solid_count_by_material(), "tiles": terrain.dirty_tiles.copy(),
+            "settle": set(terrain.settle_dirty), "revision": terrain.revision,
+            "table": terrain.occupancy_table().copy()}
+
+
+@SETTINGS
+@pytest.mark.parametrize("accounting", ["scalar", pytest.param("compiled", marks=NO_NUMBA)])
+@given(data=st.data(), grid=material_grids(min_side=1, max_side=40))
+def test_write_accounting_twin_agrees_with_numpy(accounting, data, grid):
+    """The compiled path's one-loop write bookkeeping (``account_written_scalar``, and
+    ``summed_area_rows_scalar`` rebuilding the occupancy table from the first changed
+    block row) leaves every derived count, mark, table and dirty set exactly as the numpy
+    bookkeeping does, for writes and kernel-reported writes, loose or not, one value or
+    one per cell."""
+    numpy_side, twin_side = make_terrain(grid), make_terrain(grid)
+    if accounting == "scalar":
+        twin_side.accounting, twin_side.summed_area_rows = account_written_scalar, summed_area_rows_scalar
+    else:
+        twin_side.accounting = compiled(account_written_scalar)
+        twin_side.summed_area_rows = compiled(summed_area_rows_scalar)
+    for terrain in (numpy_side, twin_side):
+        terrain.track_settle = True
+    for flat, material, colour in data.draw(write_batches(numpy_side, max_batches=5)):
+        loose = data.draw(st.one_of(st.booleans(), st.lists(st.booleans(), min_size=len(flat),
+                                                             max_size=len(flat)).map(np.array)))
+        reported = data.draw(st.booleans())
+        for terrain in (numpy_side, twin_side):
+            if reported:  # a kernel wrote the cells; the terrain is told what they held
+                old_material = terrain.material[flat].copy()
+                old_colour = terrain.colour[flat].copy()
+                terrain.material[flat] = material
+                terrain.colour[flat] = np.where(terrain.material[flat] != 0, colour, 0)
+                terrain.record_written(flat, old_material, loose=loose, old_colour=old_colour)
+            else:
+                terrain.write(flat, material, colour, loose=loose)
+        a, b = _derived(numpy_side), _derived(twin_side)
+        full = numpy_side._summed_area.copy()
+        np.cumsum(np.cumsum(numpy_side._block_solid.reshape(numpy_side.blocks_high, numpy_side.blocks_wide),
+                            axis=0), axis=1, out=full[1:, 1:])
+        assert np.array_equal(a["table"], full)  # the partial rebuild is the whole one
+        for key in a:
+            assert np.array_equal(a[key], b[key]) if isinstance(a[key], np.ndarray) else a[key] == b[key], key
+        twin_side.check_consistency()
+
+
+@SETTINGS
+@given(data=st.data(), terrain=terrains())
+def test_first_solid_row_has_no_solid_above_it(data, terrain):
+    """What the compiled broad phases skip on: no solid cell lies above
+    ``first_solid_row()``, which is the top of the 8-row band holding the topmost solid
+    cell (``height`` for an all-air world), and stays so after writes."""
+    for flat, material, colour in [(np.zeros(0, dtype=np.int64), 0, 0)] + data.draw(write_batches(terrain, 3)):
+        terrain.write(flat, material, colour)
+        rows = np.flatnonzero(terrain.material_grid().any(axis=1))
+        top = terrain.first_solid_row()
+        if len(rows) == 0:
+            assert top == terrain.height
+        else:
+            assert top == rows[0] // OCCUPANCY_BLOCK * OCCUPANCY_BLOCK
