@@ -134,6 +134,8 @@ _OFFSET_WEIGHT = np.left_shift(np.uint64(1), _OFFSET_BIT)
 _ONE = np.uint64(1)
 _CENTRE_BIT = np.uint64(1 << (DEPOSIT_RADIUS * 8 + DEPOSIT_RADIUS))
 _SHIFT_ROW = np.uint64(8)
+_TOP_ROW = np.uint64((1 << _SIDE) - 1)  # the window's top row (dy = -3)
+_NO_BITS = np.uint64(0)
 # Per offset (deposit order), the row of _SPAN its dx and its dy are.
 _OFFSET_DX_ROW = WINDOW_OFFSETS[:, 0] + DEPOSIT_RADIUS
 _OFFSET_DY_ROW = WINDOW_OFFSETS[:, 1] + DEPOSIT_RADIUS
@@ -173,17 +175,29 @@ def _flood_bits(air: np.ndarray) -> np.ndarray:
     (see ``_OFFSET_BIT``): the flood of :func:`reachable_window_cells`, a shift per
     direction."""
     open_bits = _OFFSET_WEIGHT @ air  # distinct powers of two: the sum is the bitwise or
-    reach = open_bits & _CENTRE_BIT
+    # Most windows are open sky over a surface: the centre and the top row are air and
+    # every air cell has air above it.  Then every air cell is reachable (up from the
+    # centre, along the top row, down its column) and no flood is needed.
+    open_sky = (open_bits & _TOP_ROW) == _TOP_ROW
+    open_sky &= (open_bits & ~(open_bits << _SHIFT_ROW) & ~_TOP_ROW) == _NO_BITS
+    open_sky &= (open_bits & _CENTRE_BIT) != _NO_BITS
+    if open_sky.all():
+        return open_bits
+    rest = (~open_sky).nonzero()[0]
+    open_rest = open_bits[rest]
+    reach = open_rest & _CENTRE_BIT
     while True:
         grown = reach << _ONE
         grown |= reach >> _ONE
         grown |= reach << _SHIFT_ROW
         grown |= reach >> _SHIFT_ROW
         grown |= reach
-        grown &= open_bits
+        grown &= open_rest
         if np.array_equal(grown, reach):
-            return reach
+            break
         reach = grown
+    open_bits[rest] = reach
+    return open_bits
 
 
 def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
@@ -576,7 +590,6 @@ assert UNBURY_RADII[0] == DEPOSIT_RADIUS
 _FIRST_TIER_BIT = _WINDOW_BIT[_UNBURY_ORDER[0]]
 _NEIGHBOUR_BITS = np.uint64(sum(1 << (DEPOSIT_RADIUS * 8 + DEPOSIT_RADIUS + shift) for shift in (1, -1, 8, -8)))
 _WINDOW_WEIGHT = np.left_shift(np.uint64(1), _WINDOW_BIT)
-_NO_BITS = np.uint64(0)
 
 
 def _loose_or_fresh(terrain: Terrain, cells: np.ndarray, fresh: np.ndarray) -> np.ndarray:

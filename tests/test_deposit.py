@@ -14,7 +14,7 @@ from pixel_terrain.engine.deposit import (DEPOSIT_RADIUS, NO_CELLS, UNBURY_RADII
                                          nearest_free, nearest_free_cell, nearest_free_scalar,
                                          reachable_window_scalar, reachable_windows)
 from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND
-from strategies import deposit_inputs, make_terrain, point_arrays, terrains
+from strategies import deposit_inputs, make_terrain, material_grids, point_arrays, terrains
 
 SETTINGS = settings(deadline=None)
 
@@ -68,6 +68,29 @@ def test_reachable_windows_match_scalar(data, terrain):
         want = np.zeros((2 * DEPOSIT_RADIUS + 1) ** 2, dtype=bool)
         reachable_window_scalar(terrain, int(cell_x[i]), int(cell_y[i]), want)
         assert got[i].tolist() == want.tolist()
+
+
+@SETTINGS
+@given(data=st.data(), grid=material_grids(min_side=4, modes=("floor", "air")), overhangs=st.integers(0, 6),
+       seed=st.integers(0, 2**32 - 1))
+def test_windows_over_a_surface_match_scalar(data, grid, overhangs, seed):
+    """Sky over a ground line, with a few cells hanging in the air: most windows take the
+    open-sky shortcut of the flood, the ones under an overhang flood."""
+    rng = np.random.default_rng(seed)
+    grid = grid.copy()
+    grid.reshape(-1)[rng.integers(0, grid.size, overhangs)] = ROCK
+    terrain = make_terrain(grid)
+    cell_x, cell_y = data.draw(point_arrays(terrain, max_size=40))
+    got = reachable_windows(terrain, cell_x, cell_y)
+    for i in range(len(cell_x)):
+        want = np.zeros((2 * DEPOSIT_RADIUS + 1) ** 2, dtype=bool)
+        reachable_window_scalar(terrain, int(cell_x[i]), int(cell_y[i]), want)
+        assert got[i].tolist() == want.tolist()
+    ones = np.ones(len(cell_x), dtype=np.int64)
+    vec_t, left_v, sca_t, left_s = run_both(terrain, (cell_x, cell_y, ones, np.full(len(cell_x), SAND, np.uint8),
+                                                       np.arange(1, len(cell_x) + 1, dtype=np.uint32)))
+    assert left_v.tolist() == left_s.tolist()
+    assert np.array_equal(vec_t.material, sca_t.material) and np.array_equal(vec_t.colour, sca_t.colour)
 
 
 @SETTINGS
