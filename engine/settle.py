@@ -177,31 +177,33 @@ def _side_targets(material: np.ndarray, width: int, height: int, cell: np.ndarra
     """The side move of each cell that cannot fall (flat target, -1 for none): both sides
     and every ``j`` and ``d`` at once, then the scan order of the rule (the first side
     first, the nearest ``j`` first, a side's path ending at its first solid cell)."""
-    y = cell // width
-    x = cell - y * width
-    # s = +1 first when x + y + step is even, else -1.
-    first = 1 - 2 * ((x + y + step) & 1)
+    y, x = np.divmod(cell, width)
     max_reach = min(int(reach.max()), MAX_REPOSE_STEPS)
     if max_reach == 0:
         return np.full(len(cell), -1, dtype=np.int64)
-    # (n, 2·reach), in scan order: side `first` for j = 1..reach, then the other side.
-    shift = first[:, None] * _SIDE_SHIFTS[max_reach][None, :]
-    j = _SIDE_STEPS[max_reach]
+    # (n, 2·reach), in scan order: side s = +1 first when x + y + step is even, else -1,
+    # for j = 1..reach, then the other side.
+    odd = ((x + y + step) & 1).astype(bool)
+    shift = np.where(odd[:, None], -_SIDE_SHIFTS[max_reach], _SIDE_SHIFTS[max_reach])
     tx = x[:, None] + shift
-    in_row = (tx >= 0) & (tx < width)
+    in_row = tx.view(np.uint64) < width  # 0 <= tx < width
     column = np.where(in_row, cell[:, None] + shift, 0)  # the path cell (tx, y)
     path = in_row & (material[column] == 0)
     # A side's path ends at its first solid cell, and at the material's reach.
     path = np.logical_and.accumulate(path.reshape(len(cell), 2, max_reach), axis=2).reshape(len(cell), -1)
-    path &= j[None, :] <= reach[:, None]
+    path &= _SIDE_STEPS[max_reach][None, :] <= reach[:, None]
     good = path
-    for d in range(1, int(k.max()) + 1):
-        in_world = (y + d < height)[:, None]
-        open_below = material[np.where(path & in_world, column + d * width, 0)] == 0
-        open_below &= in_world
-        needed = d <= k
-        if not needed.all():
-            open_below |= ~needed[:, None]
+    max_drop, min_drop = int(k.max()), int(k.min())
+    below_in_world = int(y.max()) + max_drop < height
+    for d in range(1, max_drop + 1):
+        if below_in_world:
+            open_below = material[np.where(path, column + d * width, 0)] == 0
+        else:
+            in_world = (y + d < height)[:, None]
+            open_below = material[np.where(path & in_world, column + d * width, 0)] == 0
+            open_below &= in_world
+        if d > min_drop:
+            open_below |= (d > k)[:, None]
         good = good & open_below
     nearest = good.argmax(axis=1)
     spot = np.take_along_axis(column, nearest[:, None], axis=1)[:, 0] + width
