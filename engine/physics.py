@@ -49,7 +49,7 @@ from pixel_terrain.engine.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSET
 from pixel_terrain.engine.normals import normal_scalar, normals
 from pixel_terrain.engine.events import EXPLOSION
 from pixel_terrain.engine.pixels import compact_scalar
-from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, raycast_first_hit,
+from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
                                           raycast_pixels_scalar, top_solid_row, unfilled_hits)
 from pixel_terrain.engine.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.settle import settle_pass
@@ -168,22 +168,15 @@ def raycast_collide(sb: Sandbox) -> None:
         # A ray whose lower end lies above every solid cell hits nothing: those rays (in
         # a rain, most of them) are told apart on the float positions, before any cell.
         low = (np.maximum(pixels.prev_y, pixels.y) >= top_solid_row(terrain)).nonzero()[0]
-        if len(low) == len(pixels):
-            sb.contacts = raycast_first_hit(
-                terrain.material, terrain.width, terrain.height, np.floor(pixels.prev_x).astype(np.int64),
-                np.floor(pixels.prev_y).astype(np.int64), np.floor(pixels.x).astype(np.int64),
-                np.floor(pixels.y).astype(np.int64), occupancy=terrain, corner_safe=corner_safe)
-            return
         sb.contacts = contacts = empty_hits(len(pixels))
         if len(low):
-            found = raycast_first_hit(
-                terrain.material, terrain.width, terrain.height, np.floor(pixels.prev_x[low]).astype(np.int64),
-                np.floor(pixels.prev_y[low]).astype(np.int64), np.floor(pixels.x[low]).astype(np.int64),
-                np.floor(pixels.y[low]).astype(np.int64), occupancy=terrain, corner_safe=corner_safe)
-            rows = low[found.hit]
-            if len(rows):
-                for name in RayHits.__slots__:
-                    getattr(contacts, name)[rows] = getattr(found, name)[found.hit]
+            every = len(low) == len(pixels)
+            found = first_hits(terrain.material, terrain.width, terrain.height,
+                               *(np.floor(column if every else column[low]).astype(np.int64)
+                                 for column in (pixels.prev_x, pixels.prev_y, pixels.x, pixels.y)),
+                               occupancy=terrain, corner_safe=corner_safe)
+            if found is not None:
+                fill_hits(contacts, found, None if every else low)
         return
     hits = unfilled_hits(len(pixels))
     _twin(sb, raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height,

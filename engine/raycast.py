@@ -359,8 +359,13 @@ def clipped_lengths(width: int, height: int, start_x: np.ndarray, start_y: np.nd
     return np.maximum(last - first + 1, 0)
 
 
+# Hits found by the walks, compact: (rays, step, hit_x, hit_y, prev_x, prev_y), int64
+# arrays of one entry per ray that hit, ``rays`` indexing the rays walked (ascending).
+_Found = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
 def _first_hits(material: np.ndarray, width: int, walk: _Walk, first: np.ndarray,
-                last: np.ndarray, corner_safe: bool, out: RayHits, rows: np.ndarray) -> None:
+                last: np.ndarray, corner_safe: bool, rows: np.ndarray) -> _Found | None:
     lengths = last[rows] - first[rows] + 1
     total = int(lengths.sum())
     WORK.points += total
@@ -392,9 +397,9 @@ def _first_hits(material: np.ndarray, width: int, walk: _Walk, first: np.ndarray
         hit_x, hit_y = x.copy(), y.copy()
         hit_x[blocked] = side_x[pinched]
         hit_y[blocked] = side_y[pinched]
-    points = np.flatnonzero(event)
+    points = event.nonzero()[0]
     if len(points) == 0:
-        return
+        return None
     # Points are in ray order then scan order, so the first event of a ray is the
     # first occurrence of its ray id among the event points.
     event_rays = ray[points]
@@ -413,12 +418,7 @@ def _first_hits(material: np.ndarray, width: int, walk: _Walk, first: np.ndarray
     entered = np.flatnonzero((step == ray_first) & (ray_first > 0))
     if len(entered):
         prev_x[entered], prev_y[entered], _ = walk.point(hit_rays[entered], step[entered] - 1)
-    out.hit[hit_rays] = True
-    out.step[hit_rays] = step
-    out.hit_x[hit_rays] = hit_x[point]
-    out.hit_y[hit_rays] = hit_y[point]
-    out.prev_x[hit_rays] = prev_x
-    out.prev_y[hit_rays] = prev_y
+    return hit_rays, step, hit_x[point], hit_y[point], prev_x, prev_y
 
 
 def raycast_first_hit(material: np.ndarray, width: int, height: int,
@@ -430,34 +430,51 @@ def raycast_first_hit(material: np.ndarray, width: int, height: int,
     start_y = np.asarray(start_y, dtype=np.int64)
     last_x = np.asarray(last_x, dtype=np.int64)
     last_y = np.asarray(last_y, dtype=np.int64)
+    out = empty_hits(len(start_x))
+    found = first_hits(material, width, height, start_x, start_y, last_x, last_y, occupancy, corner_safe)
+    if found is not None:
+        fill_hits(out, found)
+    return out
+
+
+def fill_hits(out: RayHits, found: _Found, rows: np.ndarray | None = None) -> None:
+    """Write compact hits into ``out`` (at ``rows[rays]`` when the rays were a subset)."""
+    rays = found[0] if rows is None else rows[found[0]]
+    out.hit[rays] = True
+    for column, values in zip((out.step, out.hit_x, out.hit_y, out.prev_x, out.prev_y), found[1:]):
+        column[rays] = values
+
+
+def first_hits(material: np.ndarray, width: int, height: int, start_x: np.ndarray, start_y: np.ndarray,
+               last_x: np.ndarray, last_y: np.ndarray, occupancy: Occupancy | None = None,
+               corner_safe: bool = True) -> _Found | None:
+    """:func:`raycast_first_hit` for int64 arrays, the rays that hit only (None: none did)."""
     count = len(start_x)
-    out = empty_hits(count)
     if count == 0:
-        return out
+        return None
     if occupancy is None:
-        _cast(material, width, height, start_x, start_y, last_x, last_y, None, corner_safe, out)
-        return out
+        return _cast(material, width, height, start_x, start_y, last_x, last_y, None, corner_safe)
     # A first broad phase on each ray's whole box, which holds its clipped walk and side
     # cells: the rays in open air (usually most) stop here, before any walk arithmetic.
     # Boxes wholly above the topmost block row holding solid need no look at all.
     bottom = np.maximum(start_y, last_y)
-    low = np.flatnonzero(bottom >= top_solid_row(occupancy))
+    low = (bottom >= top_solid_row(occupancy)).nonzero()[0]
     if len(low) == 0:
-        return out
+        return None
     if len(low) < count:
         sx, sy, lx, ly, bottom = start_x[low], start_y[low], last_x[low], last_y[low], bottom[low]
     else:
         sx, sy, lx, ly = start_x, start_y, last_x, last_y
     near = low[occupancy.any_solid_in_boxes(np.minimum(sx, lx), np.minimum(sy, ly), np.maximum(sx, lx), bottom)]
     if len(near) == count:
-        _cast(material, width, height, start_x, start_y, last_x, last_y, occupancy, corner_safe, out)
-    elif len(near):
-        found = empty_hits(len(near))
-        _cast(material, width, height, start_x[near], start_y[near], last_x[near], last_y[near],
-              occupancy, corner_safe, found)
-        for name in RayHits.__slots__:
-            getattr(out, name)[near] = getattr(found, name)
-    return out
+        return _cast(material, width, height, start_x, start_y, last_x, last_y, occupancy, corner_safe)
+    if len(near) == 0:
+        return None
+    found = _cast(material, width, height, start_x[near], start_y[near], last_x[near], last_y[near],
+                  occupancy, corner_safe)
+    if found is None:
+        return None
+    return (near[found[0]],) + found[1:]
 
 
 def top_solid_row(occupancy: Occupancy) -> int:
@@ -477,9 +494,9 @@ def _all_inside(width: int, height: int, start_x: np.ndarray, start_y: np.ndarra
 
 
 def _cast(material: np.ndarray, width: int, height: int, start_x: np.ndarray, start_y: np.ndarray,
-          last_x: np.ndarray, last_y: np.ndarray, occupancy: Occupancy | None, corner_safe: bool,
-          out: RayHits) -> None:
-    """The clipped walks of every ray into ``out`` (with the broad phase on clipped boxes)."""
+          last_x: np.ndarray, last_y: np.ndarray, occupancy: Occupancy | None, corner_safe: bool
+          ) -> _Found | None:
+    """The clipped walks of every ray (with the broad phase on clipped boxes): its hits."""
     walk = _walk(start_x, start_y, last_x, last_y)
     if _all_inside(width, height, start_x, start_y, last_x, last_y):
         # Every ray lies in the world: no walk is clipped, and the clipped boxes are the
@@ -499,7 +516,7 @@ def _cast(material: np.ndarray, width: int, height: int, start_x: np.ndarray, st
         candidates = candidates[occupancy.any_solid_in_boxes(
             np.minimum(x0, x1), np.minimum(y0, y1), np.maximum(x0, x1), np.maximum(y0, y1))]
     if len(candidates) == 0:
-        return
+        return None
     lengths = last[candidates] - first[candidates] + 1
     total = int(lengths.sum())
     if total <= _MAX_POINTS_PER_BATCH:
@@ -510,5 +527,8 @@ def _cast(material: np.ndarray, width: int, height: int, start_x: np.ndarray, st
         cut = np.searchsorted(np.cumsum(lengths), np.arange(_MAX_POINTS_PER_BATCH, total,
                                                             _MAX_POINTS_PER_BATCH), side="right")
         batches = [b for b in np.split(candidates, np.unique(cut)) if len(b)]
-    for rows in batches:
-        _first_hits(material, width, walk, first, last, corner_safe, out, rows)
+    found = [hits for hits in (_first_hits(material, width, walk, first, last, corner_safe, rows)
+                               for rows in batches) if hits is not None]
+    if len(found) <= 1:
+        return found[0] if found else None
+    return tuple(np.concatenate(parts) for parts in zip(*found))  # type: ignore[return-value]

@@ -345,9 +345,9 @@ def test_many_rays_are_batched_and_agree():
     calls = []
     real = raycast._first_hits
 
-    def spy(material, width, walk, first, last, corner_safe, out, rows):
+    def spy(material, width, walk, first, last, corner_safe, rows):
         calls.append(len(rows))
-        return real(material, width, walk, first, last, corner_safe, out, rows)
+        return real(material, width, walk, first, last, corner_safe, rows)
 
     with mock.patch.object(raycast, "_MAX_POINTS_PER_BATCH", 500), mock.patch.object(raycast, "_first_hits", spy):
         hits = raycast_first_hit(terrain.material, 50, 40, sx, sy, ex, ey)
