@@ -239,9 +239,10 @@ def unfilled_hits(count: int) -> RayHits:
 
 def empty_hits(count: int) -> RayHits:
     """A :class:`RayHits` of ``count`` rays that hit nothing (to be filled in)."""
-    return RayHits(hit=np.zeros(count, dtype=bool), step=np.full(count, -1, dtype=np.int64),
-                   hit_x=np.full(count, -1, dtype=np.int64), hit_y=np.full(count, -1, dtype=np.int64),
-                   prev_x=np.full(count, -1, dtype=np.int64), prev_y=np.full(count, -1, dtype=np.int64))
+    # The five int columns are the rows of one block: one allocation, not five.
+    step, hit_x, hit_y, prev_x, prev_y = np.full((5, count), -1, dtype=np.int64)
+    return RayHits(hit=np.zeros(count, dtype=bool), step=step, hit_x=hit_x, hit_y=hit_y, prev_x=prev_x,
+                   prev_y=prev_y)
 
 
 def ray_lengths(start_x: np.ndarray, start_y: np.ndarray, last_x: np.ndarray,
