@@ -50,7 +50,7 @@ from pixel_terrain.engine.normals import normal_scalar, normals
 from pixel_terrain.engine.events import EXPLOSION
 from pixel_terrain.engine.pixels import compact_scalar
 from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
-                                          raycast_pixels_scalar, top_solid_row, unfilled_hits)
+                                          raycast_pixels_scalar, unfilled_hits)
 from pixel_terrain.engine.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.settle import settle_pass
 from pixel_terrain.engine.terrain import BLOCK_SHIFT
@@ -167,7 +167,7 @@ def raycast_collide(sb: Sandbox) -> None:
     if sb.kernels == "vector":
         # A ray whose lower end lies above every solid cell hits nothing: those rays (in
         # a rain, most of them) are told apart on the float positions, before any cell.
-        low = (np.maximum(pixels.prev_y, pixels.y) >= top_solid_row(terrain)).nonzero()[0]
+        low = (np.maximum(pixels.prev_y, pixels.y) >= terrain.first_solid_row()).nonzero()[0]
         sb.contacts = contacts = empty_hits(len(pixels))
         if len(low):
             every = len(low) == len(pixels)

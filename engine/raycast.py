@@ -40,7 +40,7 @@ from typing import Protocol
 import numpy as np
 
 from pixel_terrain.engine.compiled import twin
-from pixel_terrain.engine.terrain import OCCUPANCY_BLOCK, box_has_solid
+from pixel_terrain.engine.terrain import box_has_solid
 
 # Points generated at once; long rays are processed in batches below this size
 # so a pixel at 10^6 px/s cannot allocate gigabytes.
@@ -48,7 +48,7 @@ _MAX_POINTS_PER_BATCH = 1 << 20
 
 
 class Occupancy(Protocol):
-    def occupancy_table(self) -> np.ndarray: ...
+    def first_solid_row(self) -> int: ...
 
     def any_solid_in_boxes(self, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
                            y1: np.ndarray) -> np.ndarray: ...
@@ -459,7 +459,7 @@ def first_hits(material: np.ndarray, width: int, height: int, start_x: np.ndarra
     # cells: the rays in open air (usually most) stop here, before any walk arithmetic.
     # Boxes wholly above the topmost block row holding solid need no look at all.
     bottom = np.maximum(start_y, last_y)
-    low = (bottom >= top_solid_row(occupancy)).nonzero()[0]
+    low = (bottom >= occupancy.first_solid_row()).nonzero()[0]
     if len(low) == 0:
         return None
     if len(low) < count:
@@ -476,13 +476,6 @@ def first_hits(material: np.ndarray, width: int, height: int, start_x: np.ndarra
     if found is None:
         return None
     return (near[found[0]],) + found[1:]
-
-
-def top_solid_row(occupancy: Occupancy) -> int:
-    """A row no solid cell lies above: the first row of the topmost block row of the
-    occupancy table that holds solid (past the last block row when none does)."""
-    totals = occupancy.occupancy_table()[1:, -1]  # solid cells in block rows 0..r, per r
-    return int(np.searchsorted(totals, 0, side="right")) * OCCUPANCY_BLOCK
 
 
 def _all_inside(width: int, height: int, start_x: np.ndarray, start_y: np.ndarray, last_x: np.ndarray,

@@ -110,17 +110,6 @@ def test_vector_matches_scalar_on_rays_inside_the_world(data, terrain, use_occup
 
 
 @SETTINGS
-@given(terrain=terrains())
-def test_no_solid_cell_lies_above_the_top_solid_row(terrain):
-    top = raycast.top_solid_row(terrain)
-    rows = np.flatnonzero(terrain.material.reshape(terrain.height, terrain.width).any(axis=1))
-    if len(rows):
-        assert top <= rows[0] < top + 8
-    else:
-        assert top >= terrain.height
-
-
-@SETTINGS
 @given(data=st.data(), terrain=terrains(max_side=20))
 def test_scalar_matches_point_walk(data, terrain):
     """The scalar twin is the first solid point of the seed's point sequence
