@@ -114,25 +114,90 @@ def reachable_window_cells(material: np.ndarray, width: int, height: int, x: int
 
 def reachable_windows(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray) -> np.ndarray:
     """Vectorised :func:`reachable_window_scalar`: an (n, 49) bool array."""
+    cell_x = np.asarray(cell_x, dtype=np.int64)
+    cell_y = np.asarray(cell_y, dtype=np.int64)
+    if len(cell_x) == 0:
+        return np.zeros((0, _SIDE * _SIDE), dtype=bool)
+    _, free, outside = _windows(terrain, cell_x, cell_y)
+    bits = _flood_bits(free if outside is None else free | outside)
+    return ((bits[:, None] >> _WINDOW_BIT[None, :]) & _ONE) != 0
+
+
+# Each cell of the 7×7 window has a bit in a uint64 that holds the window as 7 rows of
+# 8 bits (bit 8·row + column; the eighth column and the eighth row stay clear, so a
+# shift never wraps a flood).  _WINDOW_BIT is row-major, _OFFSET_BIT in deposit order.
+_SPAN = np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1, dtype=np.int64)
+_WINDOW_BIT = ((np.repeat(_SPAN, _SIDE) + DEPOSIT_RADIUS) * 8 + np.tile(_SPAN, _SIDE)
+               + DEPOSIT_RADIUS).astype(np.uint64)
+_OFFSET_BIT = _WINDOW_BIT[_WINDOW_INDEX]
+_OFFSET_WEIGHT = np.left_shift(np.uint64(1), _OFFSET_BIT)
+_ONE = np.uint64(1)
+_CENTRE_BIT = np.uint64(1 << (DEPOSIT_RADIUS * 8 + DEPOSIT_RADIUS))
+_SHIFT_ROW = np.uint64(8)
+_TOP_ROW = np.uint64((1 << _SIDE) - 1)  # the window's top row (dy = -3)
+_NO_BITS = np.uint64(0)
+# Per offset (deposit order), the row of _SPAN its dx and its dy are.
+_OFFSET_DX_ROW = WINDOW_OFFSETS[:, 0] + DEPOSIT_RADIUS
+_OFFSET_DY_ROW = WINDOW_OFFSETS[:, 1] + DEPOSIT_RADIUS
+_OFFSET_FLAT: dict[int, np.ndarray] = {}
+# Row-major window index -> its offset's place in deposit order, and its dx and dy rows.
+_DEPOSIT_ORDER_OF_WINDOW = np.argsort(_WINDOW_INDEX)
+_WINDOW_DX_ROW = np.tile(np.arange(_SIDE), _SIDE)
+_WINDOW_DY_ROW = np.repeat(np.arange(_SIDE), _SIDE)
+
+
+def _windows(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """``(cells, free, outside)`` of the 7×7 windows around the cells, (49, n) each with
+    the offsets in deposit order (a row per round): the flat cell (0 outside the world),
+    whether it is air inside the world, and whether it is outside the world (None when
+    every window lies inside it)."""
     width, height = terrain.width, terrain.height
-    span = np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1)
-    x = cell_x[:, None, None] + span[None, None, :]
-    y = cell_y[:, None, None] + span[None, :, None]
-    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-    air = ~inside | (terrain.material[np.where(inside, x + y * width, 0)] == 0)
-    reach = np.zeros(air.shape, dtype=bool)
-    c = DEPOSIT_RADIUS
-    reach[:, c, c] = air[:, c, c]
+    flat = _OFFSET_FLAT.get(width)
+    if flat is None:
+        flat = _OFFSET_FLAT.setdefault(width, WINDOW_OFFSETS[:, 0] + WINDOW_OFFSETS[:, 1] * width)
+    r = DEPOSIT_RADIUS
+    if cell_x.min() >= r and cell_x.max() < width - r and cell_y.min() >= r and cell_y.max() < height - r:
+        cells = (cell_x + cell_y * width)[None, :] + flat[:, None]
+        return cells, terrain.material[cells] == 0, None
+    x = cell_x[None, :] + _SPAN[:, None]
+    y = cell_y[None, :] + _SPAN[:, None]
+    inside = ((x >= 0) & (x < width))[_OFFSET_DX_ROW] & ((y >= 0) & (y < height))[_OFFSET_DY_ROW]
+    cells = np.where(inside, (cell_x + cell_y * width)[None, :] + flat[:, None], 0)
+    free = terrain.material[cells] == 0
+    free &= inside
+    return cells, free, ~inside
+
+
+def _flood_bits(air: np.ndarray) -> np.ndarray:
+    """The cells reachable from the centre through ``air`` ((49, n) bools, offsets in
+    deposit order), 4-connected within the window, as one uint64 bit mask per window
+    (see ``_OFFSET_BIT``): the flood of :func:`reachable_window_cells`, a shift per
+    direction."""
+    open_bits = _OFFSET_WEIGHT @ air  # distinct powers of two: the sum is the bitwise or
+    # Most windows are open sky over a surface: the centre and the top row are air and
+    # every air cell has air above it.  Then every air cell is reachable (up from the
+    # centre, along the top row, down its column) and no flood is needed.
+    open_sky = (open_bits & _TOP_ROW) == _TOP_ROW
+    open_sky &= (open_bits & ~(open_bits << _SHIFT_ROW) & ~_TOP_ROW) == _NO_BITS
+    open_sky &= (open_bits & _CENTRE_BIT) != _NO_BITS
+    if open_sky.all():
+        return open_bits
+    rest = (~open_sky).nonzero()[0]
+    open_rest = open_bits[rest]
+    reach = open_rest & _CENTRE_BIT
     while True:
-        grown = reach.copy()
-        grown[:, 1:, :] |= reach[:, :-1, :]
-        grown[:, :-1, :] |= reach[:, 1:, :]
-        grown[:, :, 1:] |= reach[:, :, :-1]
-        grown[:, :, :-1] |= reach[:, :, 1:]
-        grown &= air
+        grown = reach << _ONE
+        grown |= reach >> _ONE
+        grown |= reach << _SHIFT_ROW
+        grown |= reach >> _SHIFT_ROW
+        grown |= reach
+        grown &= open_rest
         if np.array_equal(grown, reach):
-            return reach.reshape(len(cell_x), _SIDE * _SIDE)
+            break
         reach = grown
+    open_bits[rest] = reach
+    return open_bits
 
 
 def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.ndarray,
@@ -241,77 +306,122 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
     """Vectorised :func:`deposit_scalar`; returns the mass left over per pixel."""
     cell_x = np.asarray(cell_x, dtype=np.int64)
     cell_y = np.asarray(cell_y, dtype=np.int64)
-    remaining = np.asarray(mass, dtype=np.int64).copy()
+    remaining = np.array(mass, dtype=np.int64)
     material = np.asarray(material, dtype=np.uint8)
     colour = np.asarray(colour, dtype=np.uint32)
     active = np.flatnonzero(remaining > 0)
-    taken_cells: list[np.ndarray] = []
-    if len(active):
-        # A pixel whose window holds no free cell takes part in no round and needs no
-        # flood: a pile-up waiting on a full pile costs one look at its window.
-        span = np.arange(-DEPOSIT_RADIUS, DEPOSIT_RADIUS + 1)
-        dy, dx = np.meshgrid(span, span, indexing="ij")
-        x = cell_x[active, None] + dx.reshape(1, -1)
-        y = cell_y[active, None] + dy.reshape(1, -1)
-        width, height = terrain.width, terrain.height
-        inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-        room = inside & (terrain.material[np.where(inside, x + y * width, 0)] == 0)
-        active = active[room.any(axis=1)]
-    if len(active):
-        _deposit_rounds(terrain, cell_x, cell_y, remaining, material, colour, active, taken_cells)
-    if taken_cells:
-        cells = np.concatenate(taken_cells)
+    if len(active) == 0:
+        return remaining
+    # Pixels sharing a target cell share its window, its candidates and their order:
+    # each target is looked at once, its pixels queue for it in index order.
+    queue, starts, ends = _queues(cell_x[active], cell_y[active])
+    queue = active[queue]
+    lead = queue[starts]
+    # Every window cell looked up once, for the room test, the flood and the rounds.
+    cells, free, outside = _windows(terrain, cell_x[lead], cell_y[lead])
+    # A target whose window holds no free cell takes part in no round and needs no
+    # flood: a pile-up waiting on a full pile costs one look at its window.
+    room = free.any(axis=0)
+    if not room.all():
+        starts, ends, cells, free = starts[room], ends[room], cells[:, room], free[:, room]
+        if outside is not None:
+            outside = outside[:, room]
+        if len(starts) == 0:
+            return remaining
+    taken = _deposit_rounds(terrain, remaining, material, colour, queue, starts, ends, cells, free, outside)
+    if len(taken):
         # Cells were written in place, round by round (each round sees the earlier ones
         # taken); the terrain's books are brought up to date once, here.
-        terrain.record_written(cells, 0, loose=True)
+        terrain.record_written(taken, 0, loose=True)
         if written is not None:
-            written.append(cells)
+            written.append(taken)
     return remaining
 
 
-def _deposit_rounds(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, remaining: np.ndarray,
-                    material: np.ndarray, colour: np.ndarray, active: np.ndarray,
-                    taken_cells: list[np.ndarray]) -> None:
-    """The rounds with every candidate cell looked up once, up front.
+def _queues(cell_x: np.ndarray, cell_y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows grouped by target cell: ``(queue, starts, ends)``, the rows ordered by target
+    and, within one target, ascending; target ``g`` holds ``queue[starts[g]:ends[g]]``."""
+    count = len(cell_x)
+    if count == 1:
+        return np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64)
+    queue = np.lexsort((cell_x, cell_y))  # stable: equal targets keep ascending rows
+    qx, qy = cell_x[queue], cell_y[queue]
+    new = np.empty(count, dtype=bool)
+    new[0] = True
+    np.not_equal(qx[1:], qx[:-1], out=new[1:])
+    new[1:] |= qy[1:] != qy[:-1]
+    starts = np.flatnonzero(new)
+    ends = np.empty_like(starts)
+    ends[:-1] = starts[1:]
+    ends[-1] = count
+    return queue, starts, ends
 
-    A pixel's candidates are the cells reachable through air in its window
-    (:func:`reachable_windows`, on the terrain before any write).  Cells only fill
-    during a deposit, so a candidate that is not free before the first round is never
-    free in a later one: a pixel takes part in round ``t`` only if its candidate ``t``
-    was free and reachable at the start, and leaves the rounds as soon as none of its
-    remaining candidates was (a pile-up waiting on a full pile costs one window, not
-    49 rounds).  Same claims, in the same order, as the rule.
+
+def _deposit_rounds(terrain: Terrain, remaining: np.ndarray, material: np.ndarray, colour: np.ndarray,
+                    queue: np.ndarray, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray,
+                    free: np.ndarray, outside: np.ndarray | None) -> np.ndarray:
+    """The rounds with every candidate cell looked up once, up front; returns the cells
+    written (each once).
+
+    Target ``g``'s pixels are ``queue[starts[g]:ends[g]]`` (ascending) and column ``g``
+    of ``cells``, ``free`` and ``outside`` is its window (:func:`_windows`).  A
+    target's candidates are the cells reachable through air in its window (on the
+    terrain before any write).  Cells only fill during a deposit, so a candidate that is
+    not free before the first round is never free in a later one: a target takes part
+    in round ``t`` only if its candidate ``t`` was free and reachable at the start, and
+    the rounds end once no target with a pixel left has such a candidate to come.  In
+    one round every pixel tries the same offset, so only pixels of one target contend
+    for a cell: the lowest index with mass left takes it, the others of that target find
+    it taken.  Same claims, in the same order, as the rule.
     """
-    width, height = terrain.width, terrain.height
-    reach = reachable_windows(terrain, cell_x[active], cell_y[active])[:, _WINDOW_INDEX]
-    x = cell_x[active, None] + WINDOW_OFFSETS[None, :, 0]
-    y = cell_y[active, None] + WINDOW_OFFSETS[None, :, 1]
-    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-    grid = np.where(inside, x + y * width, 0)
-    open_at_start = inside & (terrain.material[grid] == 0) & reach
-    # later[r, t]: some candidate t' >= t of row r was open at the start.
-    later = np.logical_or.accumulate(open_at_start[:, ::-1], axis=1)[:, ::-1]
-    rows = np.arange(len(active))
-    for t in range(len(WINDOW_OFFSETS)):
-        rows = rows[later[rows, t]]
-        if len(rows) == 0:
+    reach = _flood_bits(free if outside is None else free | outside)
+    # open_t[t, g]: candidate t of target g was free and reachable at the start (a row
+    # per round, contiguous).
+    open_t = (((reach[None, :] >> _OFFSET_BIT[:, None]) & _ONE) != 0)
+    open_t &= free
+    grid_t = cells
+    rounds = np.flatnonzero(open_t.any(axis=1)).tolist()
+    # The last round each target has a candidate in (-1: none).
+    last_open = np.where(open_t.any(axis=0), len(WINDOW_OFFSETS) - 1 - np.argmax(open_t[::-1], axis=0), -1)
+    horizon = int(last_open.max())
+    # Each target's next pixel to serve (an index into queue) and whether it has one.
+    head = starts.copy()
+    alive = np.ones(len(starts), dtype=bool)
+    single = bool((remaining[queue] == 1).all())
+    terrain_material, terrain_colour = terrain.material, terrain.colour
+    taken_cells: list[np.ndarray] = []
+    for t in rounds:
+        if t > horizon:
             break
-        tries = rows[open_at_start[rows, t]]
+        tries = (open_t[t] & alive).nonzero()[0]
         if len(tries) == 0:
             continue
-        cells = grid[tries, t]
-        free = terrain.material[cells] == 0
-        if free.any():
-            claimants = active[tries[free]]
-            # Claimants are in ascending pixel order, so the first occurrence of a cell
-            # is its lowest-index claimant: the winner of a contested cell.
-            taken, first = np.unique(cells[free], return_index=True)
-            winners = claimants[first]
-            terrain.material[taken] = material[winners]
-            terrain.colour[taken] = colour[winners]
-            taken_cells.append(taken)
+        claim = grid_t[t, tries]
+        free_now = terrain_material[claim] == 0
+        if not free_now.all():
+            tries, claim = tries[free_now], claim[free_now]
+            if len(tries) == 0:
+                continue
+        winners = queue[head[tries]]
+        terrain_material[claim] = material[winners]
+        terrain_colour[claim] = colour[winners]
+        taken_cells.append(claim)
+        if single:
+            remaining[winners] = 0
+            served = tries
+        else:
             remaining[winners] -= 1
-            rows = rows[remaining[active[rows]] > 0]
+            served = tries[remaining[winners] == 0]
+            if len(served) == 0:
+                continue
+        head[served] += 1
+        alive[served] = head[served] < ends[served]
+        if not alive.any():
+            break
+        horizon = int(last_open[alive].max())
+    if not taken_cells:
+        return NO_CELLS
+    return taken_cells[0] if len(taken_cells) == 1 else np.concatenate(taken_cells)
 
 
 def _ordered_square(radius: int) -> np.ndarray:
@@ -474,6 +584,81 @@ def _fresh_mask(fresh: np.ndarray, cells: np.ndarray) -> np.ndarray:
     return fresh[where] == cells
 
 
+# The first unbury tier is the deposit window: its order as bits, and the bits of the
+# centre's four neighbours.
+assert UNBURY_RADII[0] == DEPOSIT_RADIUS
+_FIRST_TIER_BIT = _WINDOW_BIT[_UNBURY_ORDER[0]]
+_NEIGHBOUR_BITS = np.uint64(sum(1 << (DEPOSIT_RADIUS * 8 + DEPOSIT_RADIUS + shift) for shift in (1, -1, 8, -8)))
+_WINDOW_WEIGHT = np.left_shift(np.uint64(1), _WINDOW_BIT)
+
+
+def _loose_or_fresh(terrain: Terrain, cells: np.ndarray, fresh: np.ndarray) -> np.ndarray:
+    """Whether in-world ``cells`` are loose or fresh (a pixel may walk through them)."""
+    out = terrain.loose[cells] != 0
+    if len(fresh):
+        out |= _fresh_mask(fresh, cells)
+    return out
+
+
+def _first_tier_by_moves(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, fresh: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first tier of :func:`nearest_free` with ``fresh``, all pixels at once, each 7×7
+    square a uint64 bit mask (``_WINDOW_BIT``): ``(has, best, can_step)``, whether air
+    was reached, the row-major window index of the best air cell of the first layer
+    that reached any (ties in the tier's order), and whether any of the four
+    neighbours is in the region and air, loose or fresh (else no tier can move)."""
+    width, height = terrain.width, terrain.height
+    r = DEPOSIT_RADIUS
+    count = len(cell_x)
+    base = cell_x + cell_y * width
+    flat = _OFFSET_FLAT.get(width)
+    if flat is None:
+        flat = _OFFSET_FLAT.setdefault(width, WINDOW_OFFSETS[:, 0] + WINDOW_OFFSETS[:, 1] * width)
+    row_major = flat[_DEPOSIT_ORDER_OF_WINDOW]
+    if cell_x.min() >= r and cell_x.max() < width - r and cell_y.min() >= r and cell_y.max() < height - r:
+        cells = base[None, :] + row_major[:, None]
+        air = terrain.material[cells] == 0
+        passable = air | _loose_or_fresh(terrain, cells, fresh)
+    else:
+        x = cell_x[None, :] + _SPAN[:, None]
+        y = cell_y[None, :] + _SPAN[:, None]
+        x_ok = (x >= 0) & (x < width)
+        region = x_ok[_WINDOW_DX_ROW] & ((y >= -height) & (y < height))[_WINDOW_DY_ROW]
+        in_world = region & (y >= 0)[_WINDOW_DY_ROW]
+        cells = np.where(in_world, base[None, :] + row_major[:, None], 0)
+        air = region & (~in_world | (terrain.material[cells] == 0))
+        passable = air | (in_world & _loose_or_fresh(terrain, cells, fresh))
+    WORK.cells += cells.size
+    air_bits = _WINDOW_WEIGHT @ air
+    passable_bits = _WINDOW_WEIGHT @ passable
+    can_step = (passable_bits & _NEIGHBOUR_BITS) != 0
+    has = np.zeros(count, dtype=bool)
+    best_bits = np.zeros(count, dtype=np.uint64)
+    undecided = can_step.copy()
+    reached = np.full(count, _CENTRE_BIT, dtype=np.uint64)
+    while undecided.any():
+        grown = reached << _ONE
+        grown |= reached >> _ONE
+        grown |= reached << _SHIFT_ROW
+        grown |= reached >> _SHIFT_ROW
+        grown &= passable_bits
+        grown |= reached
+        layer = grown & ~reached
+        target = layer & air_bits
+        WORK.cells += cells.size
+        done = undecided & (target != _NO_BITS)
+        best_bits[done] = target[done]
+        has |= done
+        undecided &= ~done & (layer != _NO_BITS)
+        reached = grown
+    best = np.zeros(count, dtype=np.int64)
+    hit = np.flatnonzero(has)
+    if len(hit):
+        in_order = ((best_bits[hit, None] >> _FIRST_TIER_BIT[None, :]) & _ONE) != 0
+        best[hit] = _UNBURY_ORDER[0][in_order.argmax(axis=1)]
+    return has, best, can_step
+
+
 def _nearest_by_moves(air: np.ndarray, passable: np.ndarray, radius: int, order: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
     """Breadth-first floods of (n, side, side) squares from their centres, all at once:
@@ -519,20 +704,20 @@ def nearest_free(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray,
     found = np.zeros(len(cell_x), dtype=bool)
     out_x, out_y = cell_x.copy(), cell_y.copy()
     pending = np.arange(len(cell_x))
+    tiers = zip(UNBURY_RADII, _UNBURY_ORDER)
     if fresh is not None and len(pending):
+        # The first tier's 7×7 squares as bit masks (the deposit window's layout).
+        has, best, can_step = _first_tier_by_moves(terrain, cell_x, cell_y, fresh)
+        hit = np.flatnonzero(has)
+        if len(hit):
+            found[hit] = True
+            out_x[hit] = cell_x[hit] + best[hit] % _SIDE - DEPOSIT_RADIUS
+            out_y[hit] = cell_y[hit] + best[hit] // _SIDE - DEPOSIT_RADIUS
         # Walled in on all four sides: no tier can reach anything (a waiting pixel deep
-        # inside solid costs four cells a step, not three squares).
-        can_step = np.zeros(len(cell_x), dtype=bool)
-        for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            x, y = cell_x + dx, cell_y + dy
-            region = (x >= 0) & (x < width) & (y >= -height) & (y < height)
-            in_world = region & (y >= 0)
-            cells = np.where(in_world, x + y * width, 0)
-            can_step |= region & (~in_world | (terrain.material[cells] == 0)
-                                  | (in_world & ((terrain.loose[cells] != 0) | _fresh_mask(fresh, cells))))
-        WORK.cells += 4 * len(cell_x)
-        pending = pending[can_step]
-    for radius, order in zip(UNBURY_RADII, _UNBURY_ORDER):
+        # inside solid costs one square a step, not three).
+        pending = np.flatnonzero(~has & can_step)
+        next(tiers)
+    for radius, order in tiers:
         if len(pending) == 0:
             break
         side = 2 * radius + 1

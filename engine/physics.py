@@ -49,8 +49,8 @@ from pixel_terrain.engine.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSET
 from pixel_terrain.engine.normals import normal_scalar, normals
 from pixel_terrain.engine.events import EXPLOSION
 from pixel_terrain.engine.pixels import compact_scalar
-from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, raycast_first_hit, unfilled_hits,
-                                          raycast_pixels_scalar)
+from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
+                                          raycast_pixels_scalar, unfilled_hits)
 from pixel_terrain.engine.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.settle import settle_pass
 from pixel_terrain.engine.terrain import BLOCK_SHIFT
@@ -165,12 +165,18 @@ def raycast_collide(sb: Sandbox) -> None:
         return
     corner_safe = sb.traversal == "corner-safe"
     if sb.kernels == "vector":
-        x0 = np.floor(pixels.prev_x).astype(np.int64)
-        y0 = np.floor(pixels.prev_y).astype(np.int64)
-        x1 = np.floor(pixels.x).astype(np.int64)
-        y1 = np.floor(pixels.y).astype(np.int64)
-        sb.contacts = raycast_first_hit(terrain.material, terrain.width, terrain.height,
-                                        x0, y0, x1, y1, occupancy=terrain, corner_safe=corner_safe)
+        # A ray whose lower end lies above every solid cell hits nothing: those rays (in
+        # a rain, most of them) are told apart on the float positions, before any cell.
+        low = (np.maximum(pixels.prev_y, pixels.y) >= terrain.first_solid_row()).nonzero()[0]
+        sb.contacts = contacts = empty_hits(len(pixels))
+        if len(low):
+            every = len(low) == len(pixels)
+            found = first_hits(terrain.material, terrain.width, terrain.height,
+                               *(np.floor(column if every else column[low]).astype(np.int64)
+                                 for column in (pixels.prev_x, pixels.prev_y, pixels.x, pixels.y)),
+                               occupancy=terrain, corner_safe=corner_safe)
+            if found is not None:
+                fill_hits(contacts, found, None if every else low)
         return
     hits = unfilled_hits(len(pixels))
     _twin(sb, raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height,
@@ -214,12 +220,52 @@ def stick_or_bounce(sb: Sandbox) -> None:
 
 def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -> None:
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
-    x, y = pixels.column("x"), pixels.column("y")
-    vx, vy = pixels.column("vx"), pixels.column("vy")
+    hit_rows = np.flatnonzero(contacts.hit)
+    # Escapes: only a ray that hit nothing can have left the world (a hit's pixel is
+    # put back at or before its hit).  Read-only views: nothing is written yet.
+    left_world = escaped(sb, pixels.x, pixels.y)
+    if len(hit_rows):
+        left_world[hit_rows] = False
+    gone = left_world if left_world.any() else None
+    if gone is not None:
+        sb.ledger.escaped += int(pixels.mass[gone].sum())
+    if len(hit_rows) == 0:
+        if gone is not None:
+            pixels.keep(~gone)
+        return
+    at_start = contacts.step[hit_rows] == 0
+    inside = hit_rows[at_start] if at_start.any() else NO_FRESH
+    hits = hit_rows[~at_start] if len(inside) else hit_rows
+    stickers = NO_FRESH
+    if len(hits):
+        stickers = _stick_or_bounce_hits(sb, contacts, hits)
+    if len(inside):
+        _move_to_cells(sb, inside, *nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside],
+                                                 NO_FRESH))
+    if len(stickers):
+        left = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
+                       pixels.mass[stickers], pixels.material[stickers], pixels.colour[stickers], written)
+        placed = left == 0
+        if not placed.all():
+            waiting = ~placed
+            _keep_in_flight(sb, stickers[waiting], left[waiting])
+        if placed.any():
+            if gone is None:
+                gone = np.zeros(len(pixels), dtype=bool)
+            gone[stickers[placed]] = True
+    if gone is not None:
+        pixels.keep(~gone)
+
+
+def _stick_or_bounce_hits(sb: Sandbox, contacts: RayHits, hits: np.ndarray) -> np.ndarray:
+    """Bounce the fast ones of the pixels ``hits`` (rays that hit after their start cell,
+    ascending) in place; returns the slow ones, which stick (ascending)."""
+    if not sb.bounce_enabled:  # a scene without the "bounce" effect sticks every hit
+        return hits
+    pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     material = pixels.material  # read only: no copy-on-write copy
-    speed = np.sqrt(vx * vx + vy * vy)
-    started_inside = contacts.hit & (contacts.step == 0)
-    hits = np.flatnonzero(contacts.hit & (contacts.step > 0))
+    hvx, hvy = pixels.vx[hits], pixels.vy[hits]
+    speed = np.sqrt(hvx * hvx + hvy * hvy)
     # The surface rules: per-cell override, else the hit material's surface value,
     # else the moving pixel's own (NaN = not set; float32 overrides widen exactly).
     hit_cells = contacts.hit_x[hits] + contacts.hit_y[hits] * terrain.width
@@ -227,57 +273,41 @@ def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -
     # Where the pixel meets the surface and how fast it goes there (see _contact_point).
     place_x, place_y, contact = _contact_point(
         contacts.prev_x[hits], contacts.prev_y[hits], pixels.prev_x[hits], pixels.prev_y[hits],
-        x[hits], y[hits], speed[hits], sb.gravity)
-    threshold = _prefer(materials.stickiness_column[material[hits]],
+        pixels.x[hits], pixels.y[hits], speed, sb.gravity)
+    hit_pixel_material = material[hits]
+    threshold = _prefer(materials.stickiness_column[hit_pixel_material],
                         materials.surface_stickiness_column[hit_material])
     if terrain.cell_stickiness is not None:
         threshold = _prefer(threshold, terrain.cell_stickiness[hit_cells])
-    # A scene without the "bounce" effect sticks every hit.
-    stick_hit = (contact < threshold) | (not sb.bounce_enabled)
-    sticks = np.zeros(len(pixels), dtype=bool)
-    sticks[hits[stick_hit]] = True
+    stick_hit = contact < threshold
+    if stick_hit.all():
+        return hits
     bounce_hit = ~stick_hit
     bounces = hits[bounce_hit]
-    if len(bounces):
-        nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height,
-                                     contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius,
-                                     sb.normal_window)
-        bvx, bvy, bspeed = vx[bounces], vy[bounces], speed[bounces]
-        reverse = degenerate & (bspeed > 0)
-        safe = np.where(reverse, bspeed, 1.0)
-        nx = np.where(reverse, -bvx / safe, nx)
-        ny = np.where(reverse, -bvy / safe, ny)
-        dot = bvx * nx + bvy * ny
-        approaching = dot < 0
-        rvx = np.where(approaching, bvx - 2.0 * dot * nx, bvx)
-        rvy = np.where(approaching, bvy - 2.0 * dot * ny, bvy)
-        bounciness = _prefer(materials.bounciness_column[material[bounces]],
-                             materials.surface_bounciness_column[hit_material[bounce_hit]])
-        if terrain.cell_bounciness is not None:
-            bounciness = _prefer(bounciness, terrain.cell_bounciness[hit_cells[bounce_hit]])
-        # The reflected velocity keeps the speed the pixel has at the contact point.
-        scale = np.where(bspeed > 0, contact[bounce_hit] / np.where(bspeed > 0, bspeed, 1.0), 0.0)
-        factor = scale * bounciness
-        vx[bounces] = rvx * factor
-        vy[bounces] = rvy * factor
-        x[bounces] = place_x[bounce_hit]
-        y[bounces] = place_y[bounce_hit]
-    gone = np.zeros(len(pixels), dtype=bool)
-    inside = np.flatnonzero(started_inside)
-    if len(inside):
-        _move_to_cells(sb, inside, *nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside],
-                                                 NO_FRESH))
-    left_world = ~contacts.hit & escaped(sb, x, y)
-    sb.ledger.escaped += int(pixels.mass[left_world].sum())
-    gone |= left_world
-    stickers = np.flatnonzero(sticks)
-    if len(stickers):
-        left = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
-                       pixels.mass[stickers], material[stickers], pixels.colour[stickers], written)
-        gone[stickers[left == 0]] = True
-        _keep_in_flight(sb, stickers[left > 0], left[left > 0])
-    if gone.any():
-        pixels.keep(~gone)
+    nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height,
+                                 contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius,
+                                 sb.normal_window)
+    bvx, bvy, bspeed = hvx[bounce_hit], hvy[bounce_hit], speed[bounce_hit]
+    reverse = degenerate & (bspeed > 0)
+    safe = np.where(reverse, bspeed, 1.0)
+    nx = np.where(reverse, -bvx / safe, nx)
+    ny = np.where(reverse, -bvy / safe, ny)
+    dot = bvx * nx + bvy * ny
+    approaching = dot < 0
+    rvx = np.where(approaching, bvx - 2.0 * dot * nx, bvx)
+    rvy = np.where(approaching, bvy - 2.0 * dot * ny, bvy)
+    bounciness = _prefer(materials.bounciness_column[hit_pixel_material[bounce_hit]],
+                         materials.surface_bounciness_column[hit_material[bounce_hit]])
+    if terrain.cell_bounciness is not None:
+        bounciness = _prefer(bounciness, terrain.cell_bounciness[hit_cells[bounce_hit]])
+    # The reflected velocity keeps the speed the pixel has at the contact point.
+    scale = np.where(bspeed > 0, contact[bounce_hit] / np.where(bspeed > 0, bspeed, 1.0), 0.0)
+    factor = scale * bounciness
+    pixels.column("vx")[bounces] = rvx * factor
+    pixels.column("vy")[bounces] = rvy * factor
+    pixels.column("x")[bounces] = place_x[bounce_hit]
+    pixels.column("y")[bounces] = place_y[bounce_hit]
+    return hits[stick_hit]
 
 
 def _contact_point(cell_x: np.ndarray, cell_y: np.ndarray, x0: np.ndarray, y0: np.ndarray,
@@ -466,6 +496,21 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
     return escaped_mass, destroyed, written, waiting_rows, waiting_mass
 
 
+def solid_cells(material: np.ndarray, width: int, height: int, cell_x: np.ndarray,
+                cell_y: np.ndarray) -> np.ndarray:
+    """Whether int64 cells are solid (outside the world is air): ``Terrain.are_solid``
+    without its argument checks, for the hot path (twin: ``Terrain.is_solid``)."""
+    # Viewed unsigned, a negative coordinate is huge: one comparison per axis.
+    inside = cell_x.view(np.uint64) < width
+    inside &= cell_y.view(np.uint64) < height
+    flat = cell_y * width
+    flat += cell_x
+    flat[~inside] = 0
+    solid = material[flat] != 0
+    solid &= inside
+    return solid
+
+
 def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.ndarray,
                    cell_y: np.ndarray) -> None:
     """Put pixels ``rows`` at the centres of their found cells (previous position too).
@@ -474,12 +519,17 @@ def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.
     rest (inside solid) and is searched for again next step; its mass stays in flight.
     """
     pixels = sb.pixels
+    x, y, prev_x, prev_y = (pixels.column(name) for name in ("x", "y", "prev_x", "prev_y"))
+    if found.all():
+        placed_x, placed_y = cell_x + 0.5, cell_y + 0.5
+        x[rows] = prev_x[rows] = placed_x
+        y[rows] = prev_y[rows] = placed_y
+        return
     placed, waiting = rows[found], rows[~found]
-    for name, value in (("x", cell_x[found] + 0.5), ("y", cell_y[found] + 0.5)):
-        pixels.column(name)[placed] = value
-        pixels.column("prev_" + name)[placed] = value
-    for name in ("x", "y"):
-        pixels.column(name)[waiting] = pixels.column("prev_" + name)[waiting]
+    x[placed] = prev_x[placed] = cell_x[found] + 0.5
+    y[placed] = prev_y[placed] = cell_y[found] + 0.5
+    x[waiting] = prev_x[waiting]
+    y[waiting] = prev_y[waiting]
     pixels.column("vx")[waiting] = 0.0
     pixels.column("vy")[waiting] = 0.0
 
@@ -528,7 +578,7 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
         return
     cx = np.floor(pixels.x[first:]).astype(np.int64)
     cy = np.floor(pixels.y[first:]).astype(np.int64)
-    buried = np.flatnonzero(terrain.are_solid(cx, cy))
+    buried = np.flatnonzero(solid_cells(terrain.material, terrain.width, terrain.height, cx, cy))
     if len(buried) == 0:
         return
     rows = buried + first

@@ -98,6 +98,18 @@ def test_vector_matches_scalar(data, terrain, use_occupancy, corner_safe):
 
 
 @SETTINGS
+@given(data=st.data(), terrain=terrains(), use_occupancy=st.booleans(), corner_safe=st.booleans())
+def test_vector_matches_scalar_on_rays_inside_the_world(data, terrain, use_occupancy, corner_safe):
+    """Rays with both ends in the world skip the clip (and the second broad phase)."""
+    sx, sy, ex, ey = data.draw(rays(terrain, margin=0))
+    inside = (ex >= 0) & (ex < terrain.width) & (ey >= 0) & (ey < terrain.height)
+    sx, sy, ex, ey = sx[inside], sy[inside], ex[inside], ey[inside]
+    hits = raycast_first_hit(terrain.material, terrain.width, terrain.height, sx, sy, ex, ey,
+                             occupancy=terrain if use_occupancy else None, corner_safe=corner_safe)
+    assert_same_as_scalar(terrain, sx, sy, ex, ey, hits, corner_safe)
+
+
+@SETTINGS
 @given(data=st.data(), terrain=terrains(max_side=20))
 def test_scalar_matches_point_walk(data, terrain):
     """The scalar twin is the first solid point of the seed's point sequence
@@ -322,9 +334,9 @@ def test_many_rays_are_batched_and_agree():
     calls = []
     real = raycast._first_hits
 
-    def spy(material, width, walk, first, last, corner_safe, out, rows):
+    def spy(material, width, walk, first, last, corner_safe, rows):
         calls.append(len(rows))
-        return real(material, width, walk, first, last, corner_safe, out, rows)
+        return real(material, width, walk, first, last, corner_safe, rows)
 
     with mock.patch.object(raycast, "_MAX_POINTS_PER_BATCH", 500), mock.patch.object(raycast, "_first_hits", spy):
         hits = raycast_first_hit(terrain.material, 50, 40, sx, sy, ex, ey)
