@@ -601,26 +601,31 @@ class Terrain:
         if self.accounting is not None and len(flat_index) <= _SETTLE_GRID_WRITE:
             self._account_compiled(flat_index, old_material, loose)
             return
-        old_material = np.broadcast_to(np.asarray(old_material, dtype=np.uint8), flat_index.shape)
         new_material = self.material[flat_index]
-        self._solid_by_material -= np.bincount(old_material, minlength=256)
+        new_solid = new_material != 0
         self._solid_by_material += np.bincount(new_material, minlength=256)
-        delta = (new_material != 0).astype(np.int64) - (old_material != 0)
-        changed = delta != 0
-        xs = flat_index % self.width
-        ys = flat_index // self.width
+        if np.ndim(old_material) == 0:  # one old value for all (a kernel's record of air it filled)
+            old = int(old_material)
+            self._solid_by_material[old] -= len(flat_index)
+            changed = new_solid if old == 0 else ~new_solid
+        else:
+            old_material = np.asarray(old_material, dtype=np.uint8)
+            self._solid_by_material -= np.bincount(old_material, minlength=256)
+            changed = new_solid != (old_material != 0)
+        ys, xs = np.divmod(flat_index, self.width)
         if changed.any():
-            blocks = (ys[changed] // OCCUPANCY_BLOCK) * self.blocks_wide + xs[changed] // OCCUPANCY_BLOCK
-            np.add.at(self._block_solid, blocks, delta[changed])
-            self._stale_from(int(ys[changed].min()) // OCCUPANCY_BLOCK)
+            rows = ys[changed]
+            blocks = (rows >> _BLOCK_SHIFT) * self.blocks_wide + (xs[changed] >> _BLOCK_SHIFT)
+            np.add.at(self._block_solid, blocks, np.where(new_solid[changed], 1, -1))
+            self._stale_from(int(rows.min()) >> _BLOCK_SHIFT)
         if loose is not False or self._any_loose():  # else there is no loose mark to set or clear
-            new_loose = np.broadcast_to(np.asarray(loose, dtype=bool), flat_index.shape) & (new_material != 0)
-            loose_delta = new_loose.astype(np.int64) - self.loose[flat_index]
-            moved = loose_delta != 0
+            new_loose = new_solid & np.asarray(loose, dtype=bool) if np.ndim(loose) else (new_solid if loose else np.zeros_like(new_solid))
+            moved = new_loose != (self.loose[flat_index] != 0)
             if moved.any():
                 chunk = (ys[moved] // SETTLE_CHUNK) * self.chunks_wide + xs[moved] // SETTLE_CHUNK
-                np.add.at(self.loose_per_chunk, chunk, loose_delta[moved])
-                self._loose_total += int(loose_delta[moved].sum())
+                step = np.where(new_loose[moved], 1, -1)
+                np.add.at(self.loose_per_chunk, chunk, step)
+                self._loose_total += int(step.sum())
             self.loose[flat_index] = new_loose
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
         if self.track_settle:
@@ -690,8 +695,12 @@ class Terrain:
         x1 = np.minimum(xs + SETTLE_MARGIN, right) // SETTLE_CHUNK
         y0 = np.maximum(ys - SETTLE_MARGIN, 0) // SETTLE_CHUNK * self.chunks_wide
         y1 = np.minimum(ys + 1, bottom) // SETTLE_CHUNK * self.chunks_wide
-        # (Marked in the mask as they come: no np.unique needed.)
-        self.settle_dirty.update(np.concatenate((y0 + x0, y0 + x1, y1 + x0, y1 + x1)))
+        # Marked in the mask as they come (no np.unique; the ids are in range by construction).
+        chunks = self.settle_dirty
+        chunks.will_change()
+        for row in (y0, y1):
+            chunks.mask[row + x0] = 1
+            chunks.mask[row + x1] = 1
 
     def fill_rect(self, x0: int, y0: int, x1: int, y1: int, material_id: int,
                   materials: MaterialTable) -> int:

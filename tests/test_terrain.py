@@ -434,9 +434,12 @@ def test_write_accounting_twin_agrees_with_numpy(accounting, data, grid):
         loose = data.draw(st.one_of(st.booleans(), st.lists(st.booleans(), min_size=len(flat),
                                                              max_size=len(flat)).map(np.array)))
         reported = data.draw(st.booleans())
+        one_old = data.draw(st.booleans())
         for terrain in (numpy_side, twin_side):
             if reported:  # a kernel wrote the cells; the terrain is told what they held
                 old_material = terrain.material[flat].copy()
+                if one_old and len(flat) and (old_material == old_material[0]).all():
+                    old_material = int(old_material[0])  # one value for all, as deposits report air
                 old_colour = terrain.colour[flat].copy()
                 terrain.material[flat] = material
                 terrain.colour[flat] = np.where(terrain.material[flat] != 0, colour, 0)
