@@ -1,7 +1,7 @@
 """Particle-steps per second of the three kernel paths, side by side, from one run.
 
     python -m benchmarks.throughput [--steps 300] [--small-steps 200] [--scalar-steps 10]
-                                    [--small-scalar-steps 200] [--repeats 3]
+                                    [--small-scalar-steps 200] [--repeats 5]
                                     [--only rain,blast,rain-small,blast-small]
 
 Scenarios, all at destruction resolution 1 with the lower half of the world dirt:
@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scalar-steps", type=int, default=10, help="steps of the slice all paths run")
     parser.add_argument("--small-scalar-steps", type=int, default=200,
                         help="steps of rain-small's slice all paths run")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--only", default=",".join(SCENARIOS), help="comma-separated scenarios")
     args = parser.parse_args(argv)
     names = [name for name in args.only.split(",") if name]

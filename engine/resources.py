@@ -127,6 +127,9 @@ class _LogSnapshot:
         self.items: list[Any] | None = None
 
 
+_SHORT_LOG = 32  # items up to which a snapshot is a copy
+
+
 class AppendLog(list):  # type: ignore[type-arg]
     """A list resource that systems append to (a history: hits, bounces...), whose undo
     snapshot costs the same however long it grows.
@@ -141,14 +144,20 @@ class AppendLog(list):  # type: ignore[type-arg]
         super().__init__(*args)
         self._snapshots: list[weakref.ref[_LogSnapshot]] = []
 
-    def snapshot(self) -> _LogSnapshot:
-        self._snapshots = [ref for ref in self._snapshots if ref() is not None]
+    def snapshot(self) -> _LogSnapshot | list[Any]:
+        if len(self) <= _SHORT_LOG:
+            return list(self)  # a short log is copied: cheaper than keeping track
+        snapshots = self._snapshots
+        if len(snapshots) > 8:  # drop the snapshots nobody holds any more
+            self._snapshots = snapshots = [ref for ref in snapshots if ref() is not None]
         taken = _LogSnapshot(len(self))
-        self._snapshots.append(weakref.ref(taken))
+        snapshots.append(weakref.ref(taken))
         return taken
 
-    def restore_snapshot(self, taken: _LogSnapshot) -> None:
-        if taken.items is not None:
+    def restore_snapshot(self, taken: _LogSnapshot | list[Any]) -> None:
+        if isinstance(taken, list):
+            list.__setitem__(self, slice(None), taken)
+        elif taken.items is not None:
             list.__setitem__(self, slice(None), taken.items)
         else:
             list.__delitem__(self, slice(taken.length, None))

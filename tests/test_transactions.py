@@ -298,13 +298,14 @@ _LOG_OPS = st.lists(st.tuples(st.sampled_from(["append", "extend", "set", "del",
 
 
 @settings(deadline=None)
-@given(ops=_LOG_OPS)
-def test_an_append_log_restores_every_snapshot_exactly(ops):
-    """``AppendLog`` (the bullet logs) snapshots its length only, yet every live snapshot
-    restores it exactly whatever happened since: appends, and any other change."""
+@given(ops=_LOG_OPS, start=st.sampled_from([2, 31, 40]))
+def test_an_append_log_restores_every_snapshot_exactly(ops, start):
+    """``AppendLog`` (the bullet logs) snapshots a long log's length only (a short one is
+    copied), yet every live snapshot restores it exactly whatever happened since:
+    appends, and any other change."""
     from pixel_terrain.engine.resources import AppendLog
 
-    log, shadow, taken = AppendLog([7, 8]), [7, 8], []
+    log, shadow, taken = AppendLog(range(start)), list(range(start)), []
     for op, n in ops:
         if op == "append":
             log.append(n); shadow.append(n)
