@@ -496,21 +496,6 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
     return escaped_mass, destroyed, written, waiting_rows, waiting_mass
 
 
-def solid_cells(material: np.ndarray, width: int, height: int, cell_x: np.ndarray,
-                cell_y: np.ndarray) -> np.ndarray:
-    """Whether int64 cells are solid (outside the world is air): ``Terrain.are_solid``
-    without its argument checks, for the hot path (twin: ``Terrain.is_solid``)."""
-    # Viewed unsigned, a negative coordinate is huge: one comparison per axis.
-    inside = cell_x.view(np.uint64) < width
-    inside &= cell_y.view(np.uint64) < height
-    flat = cell_y * width
-    flat += cell_x
-    flat[~inside] = 0
-    solid = material[flat] != 0
-    solid &= inside
-    return solid
-
-
 def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.ndarray,
                    cell_y: np.ndarray) -> None:
     """Put pixels ``rows`` at the centres of their found cells (previous position too).
@@ -578,7 +563,7 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
         return
     cx = np.floor(pixels.x[first:]).astype(np.int64)
     cy = np.floor(pixels.y[first:]).astype(np.int64)
-    buried = np.flatnonzero(solid_cells(terrain.material, terrain.width, terrain.height, cx, cy))
+    buried = np.flatnonzero(terrain.are_solid(cx, cy))
     if len(buried) == 0:
         return
     rows = buried + first

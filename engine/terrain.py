@@ -49,7 +49,6 @@ from pixel_terrain.engine.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_
 
 OCCUPANCY_BLOCK = 8
 BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
-_BLOCK_SHIFT = BLOCK_SHIFT
 TILE_SIZE = 64
 SETTLE_CHUNK = 16
 SETTLE_MARGIN = 8  # >= MAX_REPOSE_STEPS: how far a settling cell looks beside and below it
@@ -77,10 +76,10 @@ def box_has_solid(table: np.ndarray, width: int, height: int, x0: int, y0: int, 
     an :meth:`Terrain.occupancy_table` (conservative; False for a box outside the world)."""
     if x1 < 0 or x0 >= width or y1 < 0 or y0 >= height:
         return False
-    bx0 = max(x0, 0) >> _BLOCK_SHIFT
-    by0 = max(y0, 0) >> _BLOCK_SHIFT
-    bx1 = min(x1, width - 1) >> _BLOCK_SHIFT
-    by1 = min(y1, height - 1) >> _BLOCK_SHIFT
+    bx0 = max(x0, 0) >> BLOCK_SHIFT
+    by0 = max(y0, 0) >> BLOCK_SHIFT
+    bx1 = min(x1, width - 1) >> BLOCK_SHIFT
+    by1 = min(y1, height - 1) >> BLOCK_SHIFT
     return table[by1 + 1, bx1 + 1] - table[by0, bx1 + 1] - table[by1 + 1, bx0] + table[by0, bx0] > 0
 
 
@@ -132,9 +131,9 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
         y = cell // width
         delta = (1 if new != 0 else 0) - (1 if old != 0 else 0)
         if delta != 0:
-            block_solid[(y >> _BLOCK_SHIFT) * blocks_wide + (x >> _BLOCK_SHIFT)] += delta
-            if y >> _BLOCK_SHIFT < first_row:
-                first_row = y >> _BLOCK_SHIFT
+            block_solid[(y >> BLOCK_SHIFT) * blocks_wide + (x >> BLOCK_SHIFT)] += delta
+            if y >> BLOCK_SHIFT < first_row:
+                first_row = y >> BLOCK_SHIFT
         flag = new_loose[0] if one_loose else new_loose[k]
         mark = 1 if flag and new != 0 else 0
         moved = mark - int(loose[cell])
@@ -288,18 +287,15 @@ class ChunkSet(MutableSet[int]):
 
 
 def _cells_or_one(values: np.ndarray | int | bool, dtype: type) -> np.ndarray:
-    """A contiguous 1-D array of per-cell values, or of one value for all cells (a scalar,
-    or a broadcast view of one): the shape :func:`account_written_scalar` takes."""
+    """A contiguous 1-D array of per-cell values, or of one value for all cells (a scalar
+    gives a shared one-value array): the shape :func:`account_written_scalar` takes."""
     if isinstance(values, (bool, int, np.integer, np.bool_)):
         key = (dtype, int(values))
         one = _ONE_VALUE.get(key)
         if one is None:
             one = _ONE_VALUE[key] = np.full(1, values, dtype=dtype)  # never written: shared
         return one
-    array = np.asarray(values)
-    if array.ndim == 0 or (array.ndim == 1 and len(array) > 1 and array.strides[0] == 0):
-        return np.full(1, array.reshape(-1)[0] if array.ndim else array, dtype=dtype)
-    return np.ascontiguousarray(array, dtype=dtype)
+    return np.ascontiguousarray(values, dtype=dtype)  # (a 0-d array becomes one value)
 
 
 _ONE_VALUE: dict[tuple[type, int], np.ndarray] = {}
@@ -336,7 +332,6 @@ class Terrain:
         # compiled account_written_scalar (same results, without numpy's per-call cost).
         self.accounting: Callable[..., tuple[int, int, int]] | None = None
         self.summed_area_rows: Callable[..., None] | None = None  # likewise, for the occupancy table
-        self._dirty_view: np.ndarray | None = None
         self.source = "blank"  # where the pixels came from (for messages)
         # Per-cell overrides, allocated on first use (NaN = the material's value):
         # surface stickiness / bounciness for pixels that hit the cell, and strength.
@@ -429,10 +424,15 @@ class Terrain:
         ys = check_cells("ys", ys, bounded=False)
         if xs.shape != ys.shape:
             raise ValueError(f"xs and ys must have one shape, got {xs.shape} and {ys.shape}")
-        inside = (xs >= 0) & (xs < self.width) & (ys >= 0) & (ys < self.height)
-        out = np.zeros(xs.shape, dtype=bool)
-        out[inside] = self.material[xs[inside] + ys[inside] * self.width] != 0
-        return out
+        # Viewed unsigned, a negative coordinate is huge: one comparison per axis.
+        inside = xs.view(np.uint64) < self.width
+        inside &= ys.view(np.uint64) < self.height
+        flat = ys * self.width
+        flat += xs
+        flat[~inside] = 0
+        solid = self.material[flat] != 0
+        solid &= inside
+        return solid
 
     def material_at(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
         """Material ids at arrays of cells (air outside the world)."""
@@ -525,10 +525,10 @@ class Terrain:
         """
         self.occupancy_table()
         # Clamp into the world, then to block coordinates (8 = 1 << 3).
-        bx0 = np.maximum(x0, 0) >> _BLOCK_SHIFT
-        by0 = np.maximum(y0, 0) >> _BLOCK_SHIFT
-        bx1 = np.minimum(x1, self.width - 1) >> _BLOCK_SHIFT
-        by1 = np.minimum(y1, self.height - 1) >> _BLOCK_SHIFT
+        bx0 = np.maximum(x0, 0) >> BLOCK_SHIFT
+        by0 = np.maximum(y0, 0) >> BLOCK_SHIFT
+        bx1 = np.minimum(x1, self.width - 1) >> BLOCK_SHIFT
+        by1 = np.minimum(y1, self.height - 1) >> BLOCK_SHIFT
         np.minimum(bx0, self.blocks_wide - 1, out=bx0)
         np.minimum(by0, self.blocks_high - 1, out=by0)
         np.maximum(bx1, 0, out=bx1)
@@ -615,11 +615,14 @@ class Terrain:
         ys, xs = np.divmod(flat_index, self.width)
         if changed.any():
             rows = ys[changed]
-            blocks = (rows >> _BLOCK_SHIFT) * self.blocks_wide + (xs[changed] >> _BLOCK_SHIFT)
+            blocks = (rows >> BLOCK_SHIFT) * self.blocks_wide + (xs[changed] >> BLOCK_SHIFT)
             np.add.at(self._block_solid, blocks, np.where(new_solid[changed], 1, -1))
-            self._stale_from(int(rows.min()) >> _BLOCK_SHIFT)
+            self._stale_from(int(rows.min()) >> BLOCK_SHIFT)
         if loose is not False or self._any_loose():  # else there is no loose mark to set or clear
-            new_loose = new_solid & np.asarray(loose, dtype=bool) if np.ndim(loose) else (new_solid if loose else np.zeros_like(new_solid))
+            if np.ndim(loose):
+                new_loose = new_solid & np.asarray(loose, dtype=bool)
+            else:
+                new_loose = new_solid if loose else np.zeros_like(new_solid)
             moved = new_loose != (self.loose[flat_index] != 0)
             if moved.any():
                 chunk = (ys[moved] // SETTLE_CHUNK) * self.chunks_wide + xs[moved] // SETTLE_CHUNK
@@ -637,21 +640,15 @@ class Terrain:
         assert self.accounting is not None
         if self.track_settle:
             self.settle_dirty.will_change()
+        dirty_tiles = self.dirty_tiles.reshape(-1)  # a view: the kernel marks tiles in place
+        assert dirty_tiles.base is self.dirty_tiles, "dirty_tiles must be C-contiguous"
         first_row, loose_delta, _ = self.accounting(
             flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self.material,
             self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self.loose,
-            self.loose_per_chunk, self.chunks_wide, self._flat_dirty_tiles(), self.tiles_wide,
+            self.loose_per_chunk, self.chunks_wide, dirty_tiles, self.tiles_wide,
             self.track_settle, self.settle_dirty.mask)
         self._stale_from(first_row)
         self._loose_total += int(loose_delta)
-
-    def _flat_dirty_tiles(self) -> np.ndarray:
-        """A flat view of ``dirty_tiles`` (kept while the array is the same object)."""
-        view = self._dirty_view
-        if view is None or view.base is not self.dirty_tiles:
-            view = self._dirty_view = self.dirty_tiles.reshape(-1)
-            assert view.base is self.dirty_tiles, "dirty_tiles must be a C-contiguous (tiles_high, tiles_wide) array"
-        return view
 
     def _any_loose(self) -> bool:
         return self._loose_total > 0
@@ -762,7 +759,7 @@ class Terrain:
         counts = padded.reshape(by1 - by0, OCCUPANCY_BLOCK, bx1 - bx0, OCCUPANCY_BLOCK).sum(axis=(1, 3),
                                                                                            dtype=np.int64)
         self._block_solid.reshape(self.blocks_high, self.blocks_wide)[by0:by1, bx0:bx1] = counts
-        self._stale_from(0)
+        self._stale_from(by0)  # block rows above the box are unchanged
 
     def load_arrays(self, material: np.ndarray, colour: np.ndarray) -> None:
         """Replace the whole terrain with (height, width) arrays of ids and colours."""

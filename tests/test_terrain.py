@@ -9,7 +9,6 @@ from hypothesis import strategies as st
 
 from pixel_terrain.engine.imagemap import default_mask_colours
 from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
-from pixel_terrain.engine.physics import solid_cells
 from pixel_terrain.engine.imagemap import write_png
 from pixel_terrain.engine.compiled import compiled
 from pixel_terrain.engine.terrain import (MAX_WORLD_CELLS, MAX_WORLD_SIDE, OCCUPANCY_BLOCK, TILE_SIZE, Terrain,
@@ -189,8 +188,6 @@ def test_is_solid_and_are_solid(data, terrain):
     expected = [0 <= x < terrain.width and 0 <= y < terrain.height and grid[y, x] != 0 for x, y in pts]
     assert [terrain.is_solid(x, y) for x, y in pts] == expected
     assert terrain.are_solid(xs, ys).tolist() == expected
-    # The unchecked twin unbury uses on the hot path.
-    assert solid_cells(terrain.material, terrain.width, terrain.height, xs, ys).tolist() == expected
     ids = [int(grid[y, x]) if 0 <= x < terrain.width and 0 <= y < terrain.height else 0 for x, y in pts]
     assert terrain.material_at(xs, ys).tolist() == ids
 
@@ -202,7 +199,6 @@ def test_out_of_bounds_is_air():
     xs = np.array([-1, 0, 4, 3, 2])
     ys = np.array([0, -1, 0, 3, 1])
     assert terrain.are_solid(xs, ys).tolist() == [False, False, False, False, True]
-    assert solid_cells(terrain.material, 4, 3, xs, ys).tolist() == [False, False, False, False, True]
 
 
 def test_material_grid_is_read_only():
