@@ -4,8 +4,8 @@
 
 Runs the scene headless and prints, per window of ``--window`` steps, the median and
 worst wall time of one step, the moving pixels, and two deterministic work counters:
-the ray points walked (``engine.raycast.WORK``) and the cells the unbury search looked
-at (``engine.deposit.WORK``), per step.  The last line compares the late median step
+the ray points walked (``engine.kernels.raycast.WORK``) and the cells the unbury search looked
+at (``engine.kernels.deposit.WORK``), per step.  The last line compares the late median step
 cost (last window) with the early one (the first window after the warm-up).  Its piles
 reach the emitters after about 1,100 steps; before issue 11 each buried pixel then
 scanned the whole world, and a step took about a second.  Timings are printed, never

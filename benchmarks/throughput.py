@@ -41,7 +41,7 @@ from typing import Callable
 import numpy as np
 
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.compiled import available
+from pixel_terrain.engine.kernels.compiled import available
 
 WIDTH, HEIGHT = 4096, 1024
 SMALL = (1024, 512)

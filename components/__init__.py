@@ -1,7 +1,7 @@
 """esper components of game objects: players, bullets, weapons and what they share.
 
 Moving terrain pixels are *not* entities: there can be hundreds of thousands of
-them, so they live as numpy columns in :class:`engine.pixels.PixelStore`.  esper
+them, so they live as numpy columns in :class:`engine.world.pixels.PixelStore`.  esper
 holds the few game objects, each a plain dataclass component on an entity of the
 Sandbox's own world.  Defaults are the seed demo's constants.
 
@@ -21,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-from pixel_terrain.engine.ecs import ENTITY_REF
+from pixel_terrain.engine.ecs.queries import ENTITY_REF
 
 MAX_COORDINATE = 1e9   # px; as the Sandbox facade allows for blast centres
 MAX_SPEED = 1e6        # px/s

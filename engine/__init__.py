@@ -3,13 +3,13 @@
 ``from engine import Sandbox`` is the facade; the rest are its parts.
 """
 
-from pixel_terrain.engine.ledger import Census, Ledger
-from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, Material, MaterialTable
-from pixel_terrain.engine.pixels import PixelStore
+from pixel_terrain.engine.world.ledger import Census, Ledger
+from pixel_terrain.engine.world.materials import AIR, DIRT, METAL, ROCK, SAND, Material, MaterialTable
+from pixel_terrain.engine.world.pixels import PixelStore
 from pixel_terrain.engine.sandbox import Sandbox
-from pixel_terrain.engine.schedule import Phase, ScheduleError, SetSpec, SystemSpec, build_schedule, system
-from pixel_terrain.engine.terrain import Terrain
-from pixel_terrain.engine.transaction import StepError
+from pixel_terrain.engine.ecs.schedule import Phase, ScheduleError, SetSpec, SystemSpec, build_schedule, system
+from pixel_terrain.engine.world.terrain import Terrain
+from pixel_terrain.engine.ecs.transaction import StepError
 
 __all__ = [
     "AIR", "DIRT", "METAL", "ROCK", "SAND", "Census", "Ledger", "Material", "MaterialTable",

@@ -6,7 +6,7 @@ beside it.  Every system has two bodies chosen by ``sandbox.kernels``: ``"vector
 a time, the reference the tests and benchmarks compare against).  Both consume the
 random generator identically and give bit-identical states.
 
-Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
+Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels.carve``):
 
 * integration is exact for constant gravity (``integrator="exact"``, the default):
   ``p += v*dt + g*dt²/2`` then ``v += g*dt``; ``"euler"`` is the seed's semi-implicit
@@ -32,7 +32,7 @@ Rules this module owns (see also ``engine.deposit`` and ``engine.carve``):
 * at the end of the respond phase no moving pixel is inside solid: any that a
   deposit buried is moved to the nearest free cell;
 * with ``settle=True`` (the default) deposited sand and dirt topple to their angle of
-  repose, one pass per step over the dirty chunks (rules in ``engine.settle``).
+  repose, one pass per step over the dirty chunks (rules in ``engine.kernels.settle``).
 """
 
 from __future__ import annotations
@@ -42,18 +42,18 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from pixel_terrain.engine.carve import carve, carve_scalar
-from pixel_terrain.engine.compiled import compiled, twin
-from pixel_terrain.engine.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSETS, deposit, deposit_cells,
+from pixel_terrain.engine.kernels.carve import carve, carve_scalar
+from pixel_terrain.engine.kernels.compiled import compiled, twin
+from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSETS, deposit, deposit_cells,
                                           nearest_free, nearest_free_cell)
-from pixel_terrain.engine.normals import normal_scalar, normals
-from pixel_terrain.engine.events import EXPLOSION
-from pixel_terrain.engine.pixels import compact_scalar
-from pixel_terrain.engine.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
+from pixel_terrain.engine.kernels.normals import normal_scalar, normals
+from pixel_terrain.engine.ecs.events import EXPLOSION
+from pixel_terrain.engine.world.pixels import compact_scalar
+from pixel_terrain.engine.kernels.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
                                           raycast_pixels_scalar, unfilled_hits)
-from pixel_terrain.engine.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
-from pixel_terrain.engine.settle import settle_pass
-from pixel_terrain.engine.terrain import BLOCK_SHIFT
+from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
+from pixel_terrain.engine.kernels.settle import settle_pass
+from pixel_terrain.engine.world.terrain import BLOCK_SHIFT
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -65,7 +65,7 @@ NO_FRESH = np.zeros(0, dtype=np.int64)
 
 def _twin(sb: Sandbox, fn: Callable[..., Any]) -> Callable[..., Any]:
     """The body ``sb.kernels`` asks for of the twin ``fn``: itself (``"scalar"``), or
-    the same function compiled with numba (``"compiled"``, see ``engine.compiled``)."""
+    the same function compiled with numba (``"compiled"``, see ``engine.kernels.compiled``)."""
     return fn if sb.kernels == "scalar" else compiled(fn)
 
 
@@ -129,7 +129,7 @@ def integrate(sb: Sandbox) -> None:
     fall = 0.5 * gravity * dt * dt  # one Python float, the same in both twins
     if sb.kernels == "vector":
         # Every column written here is rewritten whole, from the old values into
-        # fresh buffers: a step's undo snapshot (engine.transaction) then costs no copy.
+        # fresh buffers: a step's undo snapshot (engine.ecs.transaction) then costs no copy.
         x, y, vx, old_vy = pixels.x, pixels.y, pixels.vx, pixels.vy
         np.copyto(pixels.fresh_column("prev_x"), x)
         np.copyto(pixels.fresh_column("prev_y"), y)
@@ -536,7 +536,7 @@ def _move_to_cell_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_
 
 def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None:
     """Move every moving pixel from index ``first`` on that sits inside solid to the nearest
-    free cell it can reach (``engine.deposit.nearest_free``), keeping its velocity.
+    free cell it can reach (``engine.kernels.deposit.nearest_free``), keeping its velocity.
 
     ``fresh`` is the sorted int64 array of flat cells that just turned from air to solid
     (a paint, a deposit): a buried pixel may pass through them but never through solid
@@ -579,11 +579,11 @@ def unbury_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.n
                   terrain_loose: np.ndarray, width: int, height: int, fresh: np.ndarray, walls: bool,
                   block_solid: np.ndarray, blocks_wide: int, top_row: int) -> None:
     """:func:`unbury` one pixel at a time: each pixel from ``first`` on whose cell is solid
-    searches with :func:`~engine.deposit.nearest_free_cell` (``walls=False`` is
+    searches with :func:`~engine.kernels.deposit.nearest_free_cell` (``walls=False`` is
     ``fresh=None``) and moves there or waits at rest.  Moving a pixel changes no terrain,
     so each pixel's test sees the terrain the first one saw.
 
-    ``top_row`` (a row no solid lies above, :meth:`~engine.terrain.Terrain.first_solid_row`;
+    ``top_row`` (a row no solid lies above, :meth:`~engine.world.terrain.Terrain.first_solid_row`;
     0 = not used) and ``block_solid`` (the terrain's per-block solid counts,
     ``blocks_wide`` a row; empty = not used) let a pixel above all solid, or in an 8×8
     block without solid, skip the terrain read: the same answer, for less."""

@@ -27,25 +27,25 @@ from typing import TYPE_CHECKING, Any, Callable, Iterator, Mapping, Sequence
 import esper
 import numpy as np
 
-from pixel_terrain.engine import plugins as registry
-from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
-from pixel_terrain.engine.clock import FixedClock, check_dt
-from pixel_terrain.engine.compiled import available, compiled
-from pixel_terrain.engine.ecs import entity_ids, is_entity_field
-from pixel_terrain.engine.events import EXPLOSION, EventCodec, EventQueue
-from pixel_terrain.engine.ledger import Census, Ledger
-from pixel_terrain.engine.materials import AIR, MaterialTable
-from pixel_terrain.engine.normals import DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, NORMAL_WINDOWS, check_radius
-from pixel_terrain.engine.pixels import PixelStore
-from pixel_terrain.engine.raycast import RayHits
-from pixel_terrain.engine.resources import PLAIN, Codec, FunctionCodec, Resource, check_resource_name, plain_data
-from pixel_terrain.engine.schedule import (CORE_RESOURCES, SHIPPED_SETS, ScheduleError, SetSpec, SystemFn,
+from pixel_terrain.engine.ecs import plugins as registry
+from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
+from pixel_terrain.engine.world.clock import FixedClock, check_dt
+from pixel_terrain.engine.kernels.compiled import available, compiled
+from pixel_terrain.engine.ecs.queries import entity_ids, is_entity_field
+from pixel_terrain.engine.ecs.events import EXPLOSION, EventCodec, EventQueue
+from pixel_terrain.engine.world.ledger import Census, Ledger
+from pixel_terrain.engine.world.materials import AIR, MaterialTable
+from pixel_terrain.engine.kernels.normals import DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, NORMAL_WINDOWS, check_radius
+from pixel_terrain.engine.world.pixels import PixelStore
+from pixel_terrain.engine.kernels.raycast import RayHits
+from pixel_terrain.engine.ecs.resources import PLAIN, Codec, FunctionCodec, Resource, check_resource_name, plain_data
+from pixel_terrain.engine.ecs.schedule import (CORE_RESOURCES, SHIPPED_SETS, ScheduleError, SetSpec, SystemFn,
                                            SystemSpec, build_schedule, spec_of)
-from pixel_terrain.engine.terrain import Terrain, account_written_scalar, check_size, summed_area_rows_scalar
-from pixel_terrain.engine.transaction import StepCheckpoint, StepError
+from pixel_terrain.engine.world.terrain import Terrain, account_written_scalar, check_size, summed_area_rows_scalar
+from pixel_terrain.engine.ecs.transaction import StepCheckpoint, StepError
 
 if TYPE_CHECKING:
-    from pixel_terrain.engine.worldgen import WorldParams
+    from pixel_terrain.engine.world.worldgen import WorldParams
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 KERNELS = ("auto", "compiled", "vector", "scalar")
@@ -385,7 +385,7 @@ class Sandbox:
         ``saved=False`` marks a component that is not state (a controller: where
         intents come from); saves and ``state_hash`` skip it.  Saved components must
         be dataclasses whose fields are plain data; entity-id fields are marked with
-        ``metadata=engine.ecs.ENTITY_REF``.
+        ``metadata=engine.ecs.queries.ENTITY_REF``.
         """
         if not isinstance(kind, type):
             raise ValueError(f"kind must be a class, got {kind!r}")
@@ -432,7 +432,7 @@ class Sandbox:
         """Register named state a plugin owns; returns ``value``.
 
         ``saved``: written by :meth:`save` and restored by :meth:`load`; ``hashed``:
-        part of :meth:`state_hash`.  Either needs ``codec`` (see ``engine.resources``;
+        part of :meth:`state_hash`.  Either needs ``codec`` (see ``engine.ecs.resources``;
         default: plain JSON data).  A name already registered is a ``ValueError``
         (never a silent replacement).
         """
@@ -463,7 +463,7 @@ class Sandbox:
         return tuple(sorted(self._resources))
 
     def resource_entries(self) -> list[Resource]:
-        """The registered resources (name order), for engine.persist."""
+        """The registered resources (name order), for engine.io.persist."""
         return [self._resources[n] for n in sorted(self._resources)]
 
     def __getattr__(self, name: str) -> Any:
@@ -476,7 +476,7 @@ class Sandbox:
 
     @property
     def events(self) -> EventQueue:
-        """The event queue (see ``engine.events``)."""
+        """The event queue (see ``engine.ecs.events``)."""
         return self._resources["event_queue"].value
 
     @property
@@ -496,7 +496,7 @@ class Sandbox:
 
         Each step is a transaction: if a system raises, that step is undone (the
         sandbox is exactly as before it, same ``state_hash``) and
-        :class:`engine.transaction.StepError` names the system, the original error
+        :class:`engine.ecs.transaction.StepError` names the system, the original error
         chained as its cause.  Steps of this call that completed stand.
         """
         n = _integer("n", n, 0, MAX_STEPS_PER_CALL)
@@ -576,7 +576,7 @@ class Sandbox:
         """The air cells of the rectangle a paint is about to fill that an unbury search
         can reach: those within the search radius of a moving pixel inside it (sorted
         flat indices; empty when no moving pixel is inside, so a huge paint costs nothing)."""
-        from pixel_terrain.engine.deposit import UNBURY_RADII
+        from pixel_terrain.engine.kernels.deposit import UNBURY_RADII
         pixels, terrain = self.pixels, self.terrain
         if len(pixels) == 0:
             return np.zeros(0, dtype=np.int64)
@@ -757,8 +757,8 @@ class Sandbox:
 
     # ------------------------------------------------------------ files
     def save(self, path: str) -> None:
-        """Write everything that decides the future to ``path`` (atomic; see engine.persist)."""
-        from pixel_terrain.engine.persist import save
+        """Write everything that decides the future to ``path`` (atomic; see engine.io.persist)."""
+        from pixel_terrain.engine.io.persist import save
         save(self, path)
 
     @classmethod
@@ -772,7 +772,7 @@ class Sandbox:
         empty, foreign or corrupt file raises ``SaveError`` (a ``ValueError``) and
         loads nothing.
         """
-        from pixel_terrain.engine.persist import load
+        from pixel_terrain.engine.io.persist import load
         return load(path, cls, plugins=plugins)
 
     def __repr__(self) -> str:
@@ -822,7 +822,7 @@ class Sandbox:
     def generated(cls, width: int, height: int, *, world_seed: int | None = None,
                   params: "WorldParams | None" = None, **options: object) -> "Sandbox":
         """A sandbox over the procedural default world (hills, caves, rock layers)."""
-        from pixel_terrain.engine.worldgen import WorldParams, generate_world
+        from pixel_terrain.engine.world.worldgen import WorldParams, generate_world
         sandbox = cls(width, height, **options)  # type: ignore[arg-type]
         try:
             grid = generate_world(sandbox.terrain.width, sandbox.terrain.height,
@@ -846,7 +846,7 @@ class Sandbox:
         materials = options.get("materials")
         table = materials if isinstance(materials, MaterialTable) else MaterialTable()
         terrain = Terrain.from_png(path, table, mask=mask, material=material, air_colour=air_colour)
-        from pixel_terrain.engine.imagemap import read_property_mask  # read and checked before a sandbox exists
+        from pixel_terrain.engine.io.imagemap import read_property_mask  # read and checked before a sandbox exists
         overrides = None if properties is None else \
             read_property_mask(properties, terrain.width, terrain.height, "properties")
         options["materials"] = table

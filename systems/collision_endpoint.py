@@ -7,7 +7,7 @@ step therefore passes through it ("tunnels").  The engine's ``raycast_collide``
 scans every cell of the Bresenham line instead and never does.
 
 :func:`endpoint_collide` replaces ``raycast_collide`` in the COLLIDE phase and writes
-``sandbox.contacts`` in the same form (:class:`engine.raycast.RayHits`), so the
+``sandbox.contacts`` in the same form (:class:`engine.kernels.raycast.RayHits`), so the
 respond system (``stick_or_bounce``) is unchanged: a pixel hits only when its end
 cell is solid, the hit cell is the end cell, the cell before it is the start cell
 (``step`` is the ray's length, or 0 when the start and end cell are the same).
@@ -28,8 +28,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pixel_terrain.engine.raycast import RayHits
-from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.kernels.raycast import RayHits
+from pixel_terrain.engine.ecs.schedule import Phase, system
 from pixel_terrain.engine.physics import detonate, integrate, stick_or_bounce
 
 if TYPE_CHECKING:

@@ -19,8 +19,8 @@ import esper
 import numpy as np
 
 from pixel_terrain.components import MAX_COORDINATE, MAX_SPEED, flag_field, name_field, real_field
-from pixel_terrain.engine.ecs import query_one
-from pixel_terrain.engine.schedule import FIRING, Phase, system
+from pixel_terrain.engine.ecs.queries import query_one
+from pixel_terrain.engine.ecs.schedule import FIRING, Phase, system
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox

@@ -25,8 +25,8 @@ import esper
 
 from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition,
                                       Sprayer, Velocity, Weapon, check_intent)
-from pixel_terrain.engine.ecs import query
-from pixel_terrain.engine.schedule import CONTROLS, FIRING, MOVEMENT, Phase, system
+from pixel_terrain.engine.ecs.queries import query
+from pixel_terrain.engine.ecs.schedule import CONTROLS, FIRING, MOVEMENT, Phase, system
 from pixel_terrain.systems import projectiles
 from pixel_terrain.systems.projectiles import (READY, bullet_escaped, bullet_hits, collide_bullets, fire_bullet,
                                                move_bullets)
@@ -283,7 +283,7 @@ def game_setup(sb: "Sandbox") -> None:
     """
     if sb.has_resource("weapon_kinds"):
         return
-    # The game layer's state is resources (saved and hashed through engine.resources)
+    # The game layer's state is resources (saved and hashed through engine.ecs.resources)
     # and component stores with access names; the projectile toolkit registers its own.
     projectiles.setup(sb)
     sb.add_resource("weapon_kinds", {}, saved=False, hashed=False)  # name -> factory of a weapon's components

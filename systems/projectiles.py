@@ -18,13 +18,13 @@ cell in :func:`bullet_hits`, throws any bomblets and deletes the bullet.  A bull
 that leaves the world (the moving pixels' escape rule) is deleted without a blast.
 
 Two systems do all of it: :func:`move_bullets` (integrate) and :func:`collide_bullets`
-(collide).  Its rays are :func:`engine.raycast.raycast_first_hit_scalar`, the moving
+(collide).  Its rays are :func:`engine.kernels.raycast.raycast_first_hit_scalar`, the moving
 pixels' own traversal, so a change to that walk applies to bullets too.
 
 Its state is registered resources (``bullet_hits``, ``bullet_bounces``: saved, not
 hashed; ``bullet_overrides``: neither), read and written only through
 :func:`bullet_hits`, :func:`bullet_bounces` and :func:`custom_collision`.
-``collide_bullets`` joins the :data:`engine.schedule.BULLET_COLLISION` set (chained:
+``collide_bullets`` joins the :data:`engine.ecs.schedule.BULLET_COLLISION` set (chained:
 registration order): a plugin with a collision system of its own joins the same set
 and never names this one.
 """
@@ -38,12 +38,12 @@ import esper
 
 from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Fuse, Penetrating, Position,
                                       PreviousPosition, Splitting, Velocity)
-from pixel_terrain.engine.deposit import nearest_free_scalar
-from pixel_terrain.engine.ecs import query
+from pixel_terrain.engine.kernels.deposit import nearest_free_scalar
+from pixel_terrain.engine.ecs.queries import query
 from pixel_terrain.engine.physics import escaped
-from pixel_terrain.engine.raycast import raycast_first_hit_scalar
-from pixel_terrain.engine.resources import AppendLog, FunctionCodec
-from pixel_terrain.engine.schedule import BULLET_COLLISION, MOVEMENT, Phase, system
+from pixel_terrain.engine.kernels.raycast import raycast_first_hit_scalar
+from pixel_terrain.engine.ecs.resources import AppendLog, FunctionCodec
+from pixel_terrain.engine.ecs.schedule import BULLET_COLLISION, MOVEMENT, Phase, system
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox

@@ -42,9 +42,9 @@ import numpy as np
 import pygame
 
 from pixel_terrain.components import Bullet, Intent, Player, Position
-from pixel_terrain.engine.compiled import compiled
-from pixel_terrain.engine.pixels import splat_scalar
-from pixel_terrain.engine.terrain import TILE_SIZE, Terrain
+from pixel_terrain.engine.kernels.compiled import compiled
+from pixel_terrain.engine.world.pixels import splat_scalar
+from pixel_terrain.engine.world.terrain import TILE_SIZE, Terrain
 from pixel_terrain.systems.game import entities_with, player_box
 
 if TYPE_CHECKING:
@@ -484,7 +484,7 @@ class Renderer:
         parts: list[np.ndarray] = []
         pixels = sb.pixels
         if len(pixels) and sb.kernels == "compiled":
-            # The same drawing, one compiled pass (engine.pixels.splat_scalar).
+            # The same drawing, one compiled pass (engine.world.pixels.splat_scalar).
             flat = np.empty(4 * len(pixels), dtype=np.int64)
             drawn = compiled(splat_scalar)(pixels.x, pixels.y, pixels.colour, pixels.mass, int(camera.x),
                                            int(camera.y), vw, vh, _OPAQUE, flat_overlay, flat)

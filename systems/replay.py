@@ -1,7 +1,7 @@
 """Replays: record the intents of a run, play them back in lockstep, verify every frame.
 
 A replay file is a zip holding ``start.save`` (the sandbox as the recording began, see
-:mod:`engine.persist`) and ``replay.json``: the steps each frame ran, the state hash
+:mod:`engine.io.persist`) and ``replay.json``: the steps each frame ran, the state hash
 after each frame, and every intent each controlled entity received, by step.  Playing
 it back runs the same steps per frame with the recorded intents and compares the
 state hash after every frame, as OpenLiero verifies its replays.  No pygame here.
@@ -22,10 +22,10 @@ from typing import TYPE_CHECKING, Any
 import esper
 
 from pixel_terrain.components import Controlled, Intent
-from pixel_terrain.engine.ecs import query_one
-from pixel_terrain.engine.files import atomic_write
-from pixel_terrain.engine.persist import SaveError
-from pixel_terrain.engine.transaction import StepError
+from pixel_terrain.engine.ecs.queries import query_one
+from pixel_terrain.engine.io.files import atomic_write
+from pixel_terrain.engine.io.persist import SaveError
+from pixel_terrain.engine.ecs.transaction import StepError
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox

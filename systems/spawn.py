@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from pixel_terrain.engine.terrain import Terrain
+    from pixel_terrain.engine.world.terrain import Terrain
 
 SPAWN_SEARCH = 256  # px either side of the requested column searched for room to stand
 

@@ -13,9 +13,9 @@ from hypothesis.extra import numpy as hnp
 
 import pytest
 
-from pixel_terrain.engine.compiled import available as compiled_available
-from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
-from pixel_terrain.engine.terrain import Terrain
+from pixel_terrain.engine.kernels.compiled import available as compiled_available
+from pixel_terrain.engine.world.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
+from pixel_terrain.engine.world.terrain import Terrain
 
 # The kernel paths every twin test runs: "compiled" needs numba (the 'fast' extra,
 # which the 'test' extra pulls in); without it the compiled case is skipped, saying so.
@@ -172,8 +172,8 @@ def seeds() -> st.SearchStrategy[int]:
 def buried_but_not_waiting(sb) -> list[tuple[int, int]]:
     """Moving pixels inside solid that are not *waiting*: a pixel may sit inside solid
     only at rest and with no air reachable from its cell through air within the unbury
-    search (engine.deposit.nearest_free with no fresh cells)."""
-    from pixel_terrain.engine.deposit import nearest_free
+    search (engine.kernels.deposit.nearest_free with no fresh cells)."""
+    from pixel_terrain.engine.kernels.deposit import nearest_free
 
     pixels = sb.pixels
     if len(pixels) == 0:

@@ -23,7 +23,7 @@ from pixel_terrain.engine import Material, Sandbox, StepError
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.game import FixedController, game_plugin, spawn_player
 from pixel_terrain.systems.replay import Replay
-from pixel_terrain.engine.imagemap import write_png
+from pixel_terrain.engine.io.imagemap import write_png
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -194,7 +194,7 @@ def _edited_save(tmp, edit):
     import io
     import json
 
-    from pixel_terrain.engine.persist import read_bytes
+    from pixel_terrain.engine.io.persist import read_bytes
     with Sandbox(8, 8) as sb:
         sb.paint_rect(0, 6, 8, 2, "dirt")
         sb.spray(2, 1, 10, 0, 3, "sand")

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pixel_terrain.engine.carve import Debris, carve, carve_scalar
-from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
+from pixel_terrain.engine.kernels.carve import Debris, carve, carve_scalar
+from pixel_terrain.engine.world.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
 from strategies import explosions, make_terrain, seeds, terrains
 
 SETTINGS = settings(deadline=None)

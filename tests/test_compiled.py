@@ -16,14 +16,14 @@ import pytest
 from strategies import NO_NUMBA
 
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine import compiled as compiled_module
-from pixel_terrain.engine.carve import blast_cells_scalar, debris_motion_scalar, remove_cells_scalar
-from pixel_terrain.engine.deposit import deposit_cells, nearest_free_cell
-from pixel_terrain.engine.normals import normal_scalar
+from pixel_terrain.engine.kernels import compiled as compiled_module
+from pixel_terrain.engine.kernels.carve import blast_cells_scalar, debris_motion_scalar, remove_cells_scalar
+from pixel_terrain.engine.kernels.deposit import deposit_cells, nearest_free_cell
+from pixel_terrain.engine.kernels.normals import normal_scalar
 from pixel_terrain.engine.physics import integrate_scalar, respond_scalar, unbury_scalar
-from pixel_terrain.engine.raycast import clip_steps_scalar, raycast_first_hit_scalar, raycast_pixels_scalar
+from pixel_terrain.engine.kernels.raycast import clip_steps_scalar, raycast_first_hit_scalar, raycast_pixels_scalar
 from pixel_terrain.engine.sandbox import resolve_kernels
-from pixel_terrain.engine.terrain import account_written_scalar, summed_area_rows_scalar
+from pixel_terrain.engine.world.terrain import account_written_scalar, summed_area_rows_scalar
 
 
 def test_the_batch_twins_are_registered():
@@ -74,7 +74,7 @@ def test_the_engine_works_without_numba(tmp_path):
         import sys
         sys.modules["numba"] = None  # import numba now raises ImportError
         from pixel_terrain.engine import Sandbox
-        from pixel_terrain.engine.compiled import available
+        from pixel_terrain.engine.kernels.compiled import available
         assert not available()
         hashes = []
         for kernels in ("auto", "vector", "scalar"):

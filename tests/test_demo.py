@@ -25,7 +25,7 @@ pygame = pytest.importorskip("pygame")
 from pixel_terrain.components import Bullet, Player, Position, Velocity  # noqa: E402
 from pixel_terrain.demo.__main__ import Demo, demo_plugins, main, offered_materials, parse_args  # noqa: E402
 from pixel_terrain.engine import Sandbox  # noqa: E402
-from pixel_terrain.engine.imagemap import read_png, write_png  # noqa: E402
+from pixel_terrain.engine.io.imagemap import read_png, write_png  # noqa: E402
 from pixel_terrain.systems.game import box_blocked, entities_with, player_box  # noqa: E402
 from pixel_terrain.systems.render import SKY_COLOUR  # noqa: E402
 from pixel_terrain.systems.scenes import list_scenes, load_scene  # noqa: E402

@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pixel_terrain.engine import compiled as compiled_module
-from pixel_terrain.engine.deposit import (DEPOSIT_RADIUS, NO_CELLS, UNBURY_RADII, deposit, deposit_scalar,
+from pixel_terrain.engine.kernels import compiled as compiled_module
+from pixel_terrain.engine.kernels.deposit import (DEPOSIT_RADIUS, NO_CELLS, UNBURY_RADII, deposit, deposit_scalar,
                                          nearest_free, nearest_free_cell, nearest_free_scalar,
                                          reachable_window_scalar, reachable_windows)
-from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND
+from pixel_terrain.engine.world.materials import AIR, DIRT, METAL, ROCK, SAND
 from strategies import deposit_inputs, make_terrain, material_grids, point_arrays, terrains
 
 SETTINGS = settings(deadline=None)
@@ -429,7 +429,7 @@ def test_nearest_free_empty_input():
 
 def test_no_whole_world_scan_is_left():
     """A buried pixel costs a bounded local search: the whole-world scan is gone."""
-    from pixel_terrain.engine import deposit as module
+    from pixel_terrain.engine.kernels import deposit as module
     assert not hasattr(module, "nearest_free_cell_global")
 
 
@@ -453,7 +453,7 @@ def test_nearest_free_many_points_chunked():
     candidate grid is chunked and both twins agree."""
     from unittest import mock
 
-    from pixel_terrain.engine import deposit as module
+    from pixel_terrain.engine.kernels import deposit as module
     side = 130
     c = side // 2
     grid = np.full((side, side), ROCK, dtype=np.uint8)

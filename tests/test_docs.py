@@ -10,7 +10,7 @@ import numpy as np
 from docs.examples import ash, cluster_bomb, glass, wind
 from pixel_terrain.components import Bullet, Intent
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.events import EXPLOSION
+from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.game import FixedController, entities_with, game_plugin, spawn_player
 from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS

@@ -13,7 +13,7 @@ import pytest
 from pixel_terrain.components import Bullet, Controlled, Intent, Player, Position, Sprayer, Velocity, Weapon
 from pixel_terrain.engine import Sandbox, StepError
 from pixel_terrain.engine.physics import physics_plugin
-from pixel_terrain.engine.terrain import Terrain
+from pixel_terrain.engine.world.terrain import Terrain
 from pixel_terrain.systems.emitters import Emitter, ScriptedExplosion, emitters_plugin
 from pixel_terrain.systems.game import FixedController, entities_with, game_plugin, spawn_player
 from pixel_terrain.systems.scenes import load_scene

@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.materials import Material, MaterialTable, pack_bgra
-from pixel_terrain.engine.normals import normal_scalar, normals
+from pixel_terrain.engine.world.materials import Material, MaterialTable, pack_bgra
+from pixel_terrain.engine.kernels.normals import normal_scalar, normals
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.materials import glue, rubber
 

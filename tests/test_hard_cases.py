@@ -31,11 +31,11 @@ from strategies import KERNEL_PARAMS, KERNELS
 
 from strategies import buried_but_not_waiting
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.materials import MaterialTable
-from pixel_terrain.engine.normals import FALLBACK_NORMAL, MAX_NORMAL_RADIUS, normal_scalar, normals
-from pixel_terrain.engine.raycast import raycast_first_hit, raycast_first_hit_scalar
-from pixel_terrain.engine.schedule import Phase, system
-from pixel_terrain.engine.terrain import MAX_WORLD_SIDE, Terrain
+from pixel_terrain.engine.world.materials import MaterialTable
+from pixel_terrain.engine.kernels.normals import FALLBACK_NORMAL, MAX_NORMAL_RADIUS, normal_scalar, normals
+from pixel_terrain.engine.kernels.raycast import raycast_first_hit, raycast_first_hit_scalar
+from pixel_terrain.engine.ecs.schedule import Phase, system
+from pixel_terrain.engine.world.terrain import MAX_WORLD_SIDE, Terrain
 from pixel_terrain.systems.materials import rubber
 from pixel_terrain.engine.physics import physics_plugin
 

@@ -18,9 +18,9 @@ from hypothesis import strategies as st
 from strategies import KERNEL_PARAMS, KERNELS
 
 from pixel_terrain.engine import Material, MaterialTable, Sandbox
-from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
-from pixel_terrain.engine.imagemap import decode_property_mask
-from pixel_terrain.engine.materials import DIRT, SAND, pack_bgra
+from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
+from pixel_terrain.engine.io.imagemap import decode_property_mask
+from pixel_terrain.engine.world.materials import DIRT, SAND, pack_bgra
 from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS, glue, rubber, tnt
 from pixel_terrain.engine.physics import physics_plugin
 

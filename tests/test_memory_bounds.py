@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine import carve as carve_module
-from pixel_terrain.engine import terrain as terrain_module
+from pixel_terrain.engine.kernels import carve as carve_module
+from pixel_terrain.engine.world import terrain as terrain_module
 
 resource = pytest.importorskip("resource")
 

@@ -9,10 +9,10 @@ import pytest
 
 from pixel_terrain.components import Intent
 from pixel_terrain.engine import Phase, Sandbox, ScheduleError, SystemSpec, build_schedule, system
-from pixel_terrain.engine import plugins as registry
-from pixel_terrain.engine.events import EXPLOSION
+from pixel_terrain.engine.ecs import plugins as registry
+from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.physics import physics_plugin
-from pixel_terrain.engine.schedule import BULLET_COLLISION, SetSpec
+from pixel_terrain.engine.ecs.schedule import BULLET_COLLISION, SetSpec
 from pixel_terrain.systems.game import FixedController, game_plugin, register_weapon, spawn_player
 from pixel_terrain.systems.materials import tnt
 from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
@@ -262,7 +262,7 @@ def test_every_shipped_plugin_is_in_the_entry_point_registry():
 
 
 def test_a_failed_step_undoes_the_resources_and_events_it_touched():
-    from pixel_terrain.engine.transaction import StepError
+    from pixel_terrain.engine.ecs.transaction import StepError
 
     @system(phase=Phase.COLLIDE, writes=("tally",), emits=("ping",))
     def tally_then_fail(sb):

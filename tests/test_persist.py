@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from pixel_terrain.systems.scenes import load_scene
 from pixel_terrain.components import Controlled, Intent
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.persist import SaveError
+from pixel_terrain.engine.io.persist import SaveError
 from pixel_terrain.systems.game import ScriptedController, game_plugin, spawn_player
 from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
 from pixel_terrain.engine.physics import physics_plugin

@@ -1,4 +1,4 @@
-"""PNG files through Pillow (engine.imagemap): decoding rules and size checks from the header.
+"""PNG files through Pillow (engine.io.imagemap): decoding rules and size checks from the header.
 
 The codec itself is Pillow's; these tests pin what the engine relies on: RGBA out,
 ``has_alpha`` from an alpha channel or ``tRNS``, 16-bit samples reduced to their
@@ -16,11 +16,11 @@ import pytest
 from PIL import Image, ImageFile
 
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.imagemap import (MAX_IMAGE_PIXELS, MAX_WORLD_SIDE, PNGError, read_png,
+from pixel_terrain.engine.io.imagemap import (MAX_IMAGE_PIXELS, MAX_WORLD_SIDE, PNGError, read_png,
                                            read_property_mask, write_png)
-from pixel_terrain.engine.materials import MaterialTable
-from pixel_terrain.engine.terrain import MAX_WORLD_SIDE as TERRAIN_MAX_SIDE
-from pixel_terrain.engine.terrain import Terrain
+from pixel_terrain.engine.world.materials import MaterialTable
+from pixel_terrain.engine.world.terrain import MAX_WORLD_SIDE as TERRAIN_MAX_SIDE
+from pixel_terrain.engine.world.terrain import Terrain
 
 
 def _chunk(kind: bytes, body: bytes) -> bytes:

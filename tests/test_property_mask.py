@@ -1,6 +1,6 @@
 """Per-cell property overrides: the property-mask PNG, the rules that use it, resets, errors.
 
-Encoding under test (documented in engine.imagemap.decode_property_mask): alpha 0 =
+Encoding under test (documented in engine.io.imagemap.decode_property_mask): alpha 0 =
 no override; R = surface stickiness R*10 px/s (255 = infinite); G = surface
 bounciness G/255; B = strength B/255.  Expected values are written out by hand.
 """
@@ -17,10 +17,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pixel_terrain.engine import Sandbox, Terrain
-from pixel_terrain.engine.carve import carve, carve_scalar
-from pixel_terrain.engine.imagemap import decode_property_mask
-from pixel_terrain.engine.materials import DIRT, METAL, MaterialTable
-from pixel_terrain.engine.imagemap import write_png
+from pixel_terrain.engine.kernels.carve import carve, carve_scalar
+from pixel_terrain.engine.io.imagemap import decode_property_mask
+from pixel_terrain.engine.world.materials import DIRT, METAL, MaterialTable
+from pixel_terrain.engine.io.imagemap import write_png
 from strategies import KERNEL_PARAMS, KERNELS, explosions, seeds, terrains
 from pixel_terrain.systems.materials import glue, rubber
 from pixel_terrain.engine.physics import physics_plugin

@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pixel_terrain.engine import raycast
-from pixel_terrain.engine.materials import DIRT, ROCK, SAND
-from pixel_terrain.engine.raycast import bresenham_points, ray_lengths, raycast_first_hit, raycast_first_hit_scalar
+from pixel_terrain.engine.kernels import raycast
+from pixel_terrain.engine.world.materials import DIRT, ROCK, SAND
+from pixel_terrain.engine.kernels.raycast import bresenham_points, ray_lengths, raycast_first_hit, raycast_first_hit_scalar
 from strategies import make_terrain, rays, terrains
 
 SETTINGS = settings(deadline=None)

@@ -17,14 +17,14 @@ import esper  # noqa: E402
 
 from pixel_terrain.components import Intent, Player, Position  # noqa: E402
 from pixel_terrain.engine import Sandbox  # noqa: E402
-from pixel_terrain.engine.terrain import TILE_SIZE  # noqa: E402
+from pixel_terrain.engine.world.terrain import TILE_SIZE  # noqa: E402
 from pixel_terrain.systems.game import fire_bullet, player_box, spawn_player  # noqa: E402
 from pixel_terrain.systems.render import (AIM_COLOUR, BACKDROP_LAYERS, BACKDROP_PERIOD,  # noqa: E402
                                           BEDROCK_COLOUR, BULLET_COLOUR, NORMAL_BASE_COLOUR, NORMAL_COLOUR,
                                           NORMAL_LENGTH, NORMAL_SPACING, PLAYER_COLOUR, Camera, Renderer,
                                           backdrop_heights, draw_hud, hud_lines)
 
-from pixel_terrain.engine.compiled import available as compiled_available  # noqa: E402
+from pixel_terrain.engine.kernels.compiled import available as compiled_available  # noqa: E402
 
 POISON = 0xFF13579B
 
@@ -442,7 +442,7 @@ def test_the_first_frame_shows_no_fps_and_the_hud_has_a_dark_backdrop():
 @pytest.mark.skipif(not compiled_available(), reason="numba is not installed (the 'fast' extra)")
 def test_the_compiled_overlay_draws_what_numpy_draws():
     """On the compiled path the moving pixels are drawn by one compiled pass
-    (engine.pixels.splat_scalar): the same frames as the numpy drawing, 1×1 and 2×2
+    (engine.world.pixels.splat_scalar): the same frames as the numpy drawing, 1×1 and 2×2
     debris, pixels off the view and overlapping ones included, frame after frame."""
     frames = {}
     for kernels in ("vector", "compiled"):

@@ -18,7 +18,7 @@ import pytest
 
 from pixel_terrain.components import Intent
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.persist import SaveError
+from pixel_terrain.engine.io.persist import SaveError
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.game import ScriptedController, game_plugin, spawn_player
 from pixel_terrain.systems.replay import Replay, ReplayError, ReplayMismatch, ReplayRecorder

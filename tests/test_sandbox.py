@@ -22,7 +22,7 @@ from strategies import KERNEL_PARAMS, KERNELS
 
 from strategies import buried_but_not_waiting
 from pixel_terrain.engine import METAL, MaterialTable, PixelStore, Sandbox, Terrain
-from pixel_terrain.engine.carve import DEFAULT_DEBRIS_SPEED
+from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
 
 SOLIDS = ("dirt", "sand", "rock", "metal")
 NAN, INF = float("nan"), float("inf")

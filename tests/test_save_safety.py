@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.persist import SaveError, load_decoded, read_bytes
+from pixel_terrain.engine.io.persist import SaveError, load_decoded, read_bytes
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.emitters import ScriptedExplosion, events_plugin
 from pixel_terrain.systems.scenes import SCENE_DIR, load_scene

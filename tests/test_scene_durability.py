@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from pixel_terrain.engine.terrain import MAX_WORLD_CELLS
+from pixel_terrain.engine.world.terrain import MAX_WORLD_CELLS
 from pixel_terrain.systems.scenes import SceneError, load_scene
 
 SMALL = '''

@@ -140,7 +140,7 @@ def test_effect_dependencies_are_pulled_in():
 
 
 def test_png_scene_loads_its_image_relative_to_the_file(tmp_path):
-    from pixel_terrain.engine.imagemap import write_png
+    from pixel_terrain.engine.io.imagemap import write_png
     image = np.zeros((40, 50, 4), dtype=np.uint8)
     image[30:, :] = (100, 90, 80, 255)
     write_png(tmp_path / "map.png", image)
@@ -178,7 +178,7 @@ def _write_scene(tmp_path, text, name="open.toml"):
 def test_a_scene_loads_a_plugin_file_beside_it_and_accepts_what_it_adds(tmp_path):
     from pixel_terrain.systems.scenes import SceneError
     (tmp_path / "goo.py").write_text(
-        "from pixel_terrain.engine.materials import pack_bgra\n"
+        "from pixel_terrain.engine.world.materials import pack_bgra\n"
         "def register(sb):\n"
         "    sb.materials.add('goo', (pack_bgra(10, 200, 10),), stickiness=50.0)\n", encoding="utf-8")
     path = _write_scene(tmp_path, 'plugins = ["./goo.py"]\neffects = ["stick"]\nmaterials = ["goo"]\n'

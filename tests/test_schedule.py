@@ -1,4 +1,4 @@
-"""Tests for engine.schedule: phase order, `after` edges, ambiguity detection, plugins."""
+"""Tests for engine.ecs.schedule: phase order, `after` edges, ambiguity detection, plugins."""
 
 from __future__ import annotations
 

@@ -12,9 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.materials import DIRT, METAL, ROCK, SAND, Material, MaterialTable
-from pixel_terrain.engine.settle import settle_moves, settle_moves_scalar
-from pixel_terrain.engine.terrain import SETTLE_CHUNK
+from pixel_terrain.engine.world.materials import DIRT, METAL, ROCK, SAND, Material, MaterialTable
+from pixel_terrain.engine.kernels.settle import settle_moves, settle_moves_scalar
+from pixel_terrain.engine.world.terrain import SETTLE_CHUNK
 
 from strategies import KERNELS  # every kernel path (compiled when numba is installed)
 
@@ -274,8 +274,8 @@ def test_bad_repose_is_refused():
 def test_big_writes_mark_a_superset_of_the_chunks_small_writes_mark(monkeypatch):
     """Above _SETTLE_GRID_WRITE cells a write marks chunks on a chunk grid (no copies of
     its cells): never fewer chunks than the exact per-cell marking."""
-    import pixel_terrain.engine.terrain as terrain_module
-    from pixel_terrain.engine.terrain import Terrain
+    import pixel_terrain.engine.world.terrain as terrain_module
+    from pixel_terrain.engine.world.terrain import Terrain
     rng = np.random.default_rng(1)
     for _ in range(20):
         w, h = int(rng.integers(1, 300)), int(rng.integers(1, 300))

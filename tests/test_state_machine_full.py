@@ -264,7 +264,7 @@ def test_a_loaded_game_resolves_simultaneous_bullet_hits_in_the_same_order(tmp_p
     Bullet set keeps its grown 32-slot table (7 before 8), the loaded copy's fresh 8-slot
     table holds 8 in slot 0 and 7 in slot 7.  Both bullets land in the same step, and their
     explosions must be queued in the same order in both (systems query entities sorted by
-    id, ``engine.ecs``; iterating esper's sets directly made the copy diverge)."""
+    id, ``engine.ecs.queries``; iterating esper's sets directly made the copy diverge)."""
     with Sandbox(W, H, plugins=[physics_plugin, game_plugin]) as sb:
         sb.paint_rect(0, 40, W, 8, "dirt")
         with sb.world():

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pixel_terrain.engine.imagemap import default_mask_colours
-from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
-from pixel_terrain.engine.imagemap import write_png
-from pixel_terrain.engine.compiled import compiled
-from pixel_terrain.engine.terrain import (MAX_WORLD_CELLS, MAX_WORLD_SIDE, OCCUPANCY_BLOCK, TILE_SIZE, Terrain,
+from pixel_terrain.engine.io.imagemap import default_mask_colours
+from pixel_terrain.engine.world.materials import AIR, DIRT, METAL, ROCK, SAND, MaterialTable
+from pixel_terrain.engine.io.imagemap import write_png
+from pixel_terrain.engine.kernels.compiled import compiled
+from pixel_terrain.engine.world.terrain import (MAX_WORLD_CELLS, MAX_WORLD_SIDE, OCCUPANCY_BLOCK, TILE_SIZE, Terrain,
                                         ChunkSet, account_written_scalar, check_size,
                                         summed_area_rows_scalar)
 from strategies import ALL_IDS, NO_NUMBA, coords, make_terrain, material_grids, terrains

@@ -269,8 +269,8 @@ def test_a_rollback_undoes_a_one_pass_compaction_of_columns_never_written(kernel
     """``PixelStore.keep(mask, compact)`` compacts every column in one pass: inside a
     transaction a column not yet set aside is compacted from its original into the
     spare buffer (the original stays the snapshot), one already written in place."""
-    from pixel_terrain.engine.compiled import compiled
-    from pixel_terrain.engine.pixels import PixelStore, compact_scalar
+    from pixel_terrain.engine.kernels.compiled import compiled
+    from pixel_terrain.engine.world.pixels import PixelStore, compact_scalar
 
     store = PixelStore()
     n = 50
@@ -303,7 +303,7 @@ def test_an_append_log_restores_every_snapshot_exactly(ops, start):
     """``AppendLog`` (the bullet logs) snapshots a long log's length only (a short one is
     copied), yet every live snapshot restores it exactly whatever happened since:
     appends, and any other change."""
-    from pixel_terrain.engine.resources import AppendLog
+    from pixel_terrain.engine.ecs.resources import AppendLog
 
     log, shadow, taken = AppendLog(range(start)), list(range(start)), []
     for op, n in ops:
@@ -338,7 +338,7 @@ def test_an_append_log_restores_every_snapshot_exactly(ops, start):
 def test_a_failed_step_undoes_a_long_bullet_log_without_copying_it():
     """The bullet logs are AppendLogs: a step's undo keeps their length, not a copy of
     every burst so far, and a failed step still drops what it appended."""
-    from pixel_terrain.engine.resources import AppendLog
+    from pixel_terrain.engine.ecs.resources import AppendLog
 
     def boom(sb: Sandbox) -> None:
         sb.bullet_hits.append((1, 1))

@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pixel_terrain.engine import Sandbox, raycast
-from pixel_terrain.engine.materials import METAL
+from pixel_terrain.engine.world.materials import METAL
 
 CHEAP = settings(deadline=None, max_examples=25, suppress_health_check=[HealthCheck.too_slow])
 
@@ -189,7 +189,7 @@ def test_a_deeply_buried_pixel_costs_a_local_search(kernels):
     of radius 3, 8 and 32 around it (no whole-world scan exists any more), finds nothing,
     and the pixel waits at rest, its mass still in flight (the ledger stays exact).  It
     never jumps through the rock to an air pocket; once a shaft reaches it, it is freed."""
-    from pixel_terrain.engine import deposit as module
+    from pixel_terrain.engine.kernels import deposit as module
     assert not hasattr(module, "nearest_free_cell_global")
     with Sandbox(600, 600, kernels=kernels) as sb:
         sb.spray(300.5, 300.5, 0.0, 0.0, 1, "sand")
@@ -243,7 +243,7 @@ def test_debris_never_merges_across_a_diagonal_wall_at_resolution_2(kernels):
 def _pour_into_a_well(width: int) -> tuple[int, int, int, str]:
     """Pour 5 sand pixels a step into an 8-px rock well until it is full and the pour
     buries itself; the rest of the world (``width`` wide) is rock."""
-    from pixel_terrain.engine import deposit as module
+    from pixel_terrain.engine.kernels import deposit as module
     # The work counters count the numpy twins' work.
     with Sandbox(width, 40, seed=5, kernels="vector") as sb:
         sb.paint_rect(0, 0, width, 40, "rock")

@@ -20,7 +20,7 @@ from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Controll
                                       Position, PreviousPosition, Splitting, Velocity, Weapon)
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.physics import physics_plugin
-from pixel_terrain.engine.schedule import BULLET_COLLISION, Phase, build_schedule, system
+from pixel_terrain.engine.ecs.schedule import BULLET_COLLISION, Phase, build_schedule, system
 from pixel_terrain.systems.game import (FixedController, ScriptedController, active_weapon, entities_with, fire_bullet,
                                         game_plugin, register_weapon, spawn_player)
 from pixel_terrain.systems.projectiles import bullet_bounces, bullet_hits
@@ -502,7 +502,7 @@ def test_a_penetrator_bursts_in_the_solid_cell_after_depth_along_its_path(depth,
     """Reference: the cells of each step's ray (bresenham_points, the seed's walk), the
     start cell of every step after the first dropped; the burst is solid cell ``depth``.
     (The corner-safe walk, the default, adds side cells to the path, not another rule.)"""
-    from pixel_terrain.engine.raycast import bresenham_points
+    from pixel_terrain.engine.kernels.raycast import bresenham_points
 
     with armed(width=320, height=160, traversal="bresenham") as sb:  # the reference walk
         for x, w in walls:

@@ -1,4 +1,4 @@
-"""Tests for engine.worldgen: determinism, layout invariants, validation."""
+"""Tests for engine.world.worldgen: determinism, layout invariants, validation."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pixel_terrain.engine.worldgen import (
+from pixel_terrain.engine.world.worldgen import (
     AIR,
     DIRT,
     METAL,

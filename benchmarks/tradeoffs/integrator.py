@@ -30,7 +30,7 @@ import numpy as np
 
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.physics import physics_plugin
-from pixel_terrain.engine.schedule import Phase, system
+from pixel_terrain.engine.ecs.schedule import Phase, system
 from pixel_terrain.systems.materials import glue
 
 from benchmarks.tradeoffs.common import (NOT_AVAILABLE, Cost, Knob, Point, Progress, dt_label,

@@ -8,7 +8,7 @@ the line's exact normal.  Error: the mean angle (°) over all slopes, clean and 
 weighted alike; the worst slope's mean is shown beside it (a window's bias depends
 on the angle).
 
-Cost: µs per call of ``engine.normals.normals`` at the stated batch sizes (the
+Cost: µs per call of ``engine.kernels.normals.normals`` at the stated batch sizes (the
 number of normals asked in one call; a step asks one per bouncing pixel).  The chart
 uses the batch of 100.
 """
@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from pixel_terrain.engine import normals as normals_module
+from pixel_terrain.engine.kernels import normals as normals_module
 
 from benchmarks.tradeoffs.common import (NOT_AVAILABLE, Cost, Knob, Point, Progress, interleaved,
                                          sandbox_accepts, shipped_default)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from pixel_terrain.engine.materials import pack_bgra
+from pixel_terrain.engine.world.materials import pack_bgra
 
 NAME = "glue"
 PALETTE = (pack_bgra(236, 228, 160), pack_bgra(226, 216, 146), pack_bgra(244, 238, 178))

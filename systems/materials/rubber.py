@@ -19,7 +19,7 @@ height per bounce, and needed 200 px/s to hide the resulting floor cycle.)
 
 from __future__ import annotations
 
-from pixel_terrain.engine.materials import pack_bgra
+from pixel_terrain.engine.world.materials import pack_bgra
 
 NAME = "rubber"
 PALETTE = (pack_bgra(46, 44, 52), pack_bgra(38, 36, 44), pack_bgra(56, 52, 62))

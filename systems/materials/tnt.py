@@ -1,7 +1,7 @@
 """TNT: a reactive material -- carved TNT sets off a secondary blast.
 
 Static TNT is soft (blasts take all of it).  :func:`react_tnt` reads the explosion
-events (``engine.events.EXPLOSION``; every blast emits one, whatever caused it) and,
+events (``engine.ecs.events.EXPLOSION``; every blast emits one, whatever caused it) and,
 for each blast that carved TNT cells, queues a secondary blast at the centre of the
 carved TNT, its radius growing with the square root of the TNT carved (a bigger
 charge, a bigger blast).  Queued blasts are carved in the next step's explode phase,
@@ -15,10 +15,10 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from pixel_terrain.engine.events import EXPLOSION
-from pixel_terrain.engine.materials import pack_bgra
+from pixel_terrain.engine.ecs.events import EXPLOSION
+from pixel_terrain.engine.world.materials import pack_bgra
 from pixel_terrain.engine.sandbox import MAX_RADIUS
-from pixel_terrain.engine.schedule import EXPLOSION_REACTIONS, Phase, system
+from pixel_terrain.engine.ecs.schedule import EXPLOSION_REACTIONS, Phase, system
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox

@@ -3,7 +3,7 @@
 A scene names its ``effects``; each effect brings the systems it needs and pulls in
 the effects it depends on (listed in :data:`EFFECTS`), and nothing else is scheduled:
 a sand rain has no player, bullet or explosion system.  The file also gives the world
-(size, seed), the terrain (procedural with :class:`engine.worldgen.WorldParams`
+(size, seed), the terrain (procedural with :class:`engine.world.worldgen.WorldParams`
 fields, or a PNG with an optional mask and property mask), simulation parameters,
 extra weapon and material plugins, and entities: players, emitters, scripted
 explosions and painted rectangles.
@@ -213,7 +213,7 @@ def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int,
     height = world.get("height", int, 512, low=1, high=1 << 15)
     seed = world.get("seed", int, 0, low=0)
     world.check_unknown()
-    from pixel_terrain.engine.terrain import check_size
+    from pixel_terrain.engine.world.terrain import check_size
     try:
         check_size(width, height)
     except ValueError as error:
@@ -411,15 +411,15 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
 
 def _installed_plugin(name: str) -> Any:
     """A plugin an installed distribution declares under ``name`` (None if none)."""
-    from pixel_terrain.engine import plugins as registry
+    from pixel_terrain.engine.ecs import plugins as registry
     if name not in registry.installed():
         return None
     return registry.resolve(name)
 
 
 def _load_terrain(sb: "Sandbox", path: Path, table: dict[str, Any], width: int, height: int) -> None:
-    from pixel_terrain.engine.terrain import Terrain
-    from pixel_terrain.engine.worldgen import WorldParams, generate_world
+    from pixel_terrain.engine.world.terrain import Terrain
+    from pixel_terrain.engine.world.worldgen import WorldParams, generate_world
 
     reader = _Reader(path, table, "[terrain] ")
     source = reader.get("source", str, "procedural", choices=("procedural", "png", "empty"))

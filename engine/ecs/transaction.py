@@ -7,16 +7,16 @@ exception is its ``__cause__``).  What is restored, and what it costs a step tha
 does not fail:
 
 * the pixel store -- copy-on-write per column into a second buffer kept beside each
-  column (:meth:`engine.pixels.PixelStore.begin`); columns a step rewrites whole copy
+  column (:meth:`engine.world.pixels.PixelStore.begin`); columns a step rewrites whole copy
   nothing (a pixel-heavy step costs 12-22 % more with the undo: see the README);
-* the terrain -- an undo journal of the cells written (:meth:`engine.terrain.Terrain.begin`);
+* the terrain -- an undo journal of the cells written (:meth:`engine.world.terrain.Terrain.begin`);
 * the ledger, the clock and the random generator's state -- a few numbers;
 * every attribute of the sandbox (rebinding), with lists, dicts, sets and numpy
   arrays held in them (the explosion queue, plugin queues) copied one level deep;
 * every registered resource (containers copied one level deep, the event queue by
   its own snapshot);
 * the esper world -- every entity and its components' attribute values
-  (:class:`engine.ecs.WorldSnapshot`), for the few game objects there are.
+  (:class:`engine.ecs.queries.WorldSnapshot`), for the few game objects there are.
 
 The material table and the schedule are not restored: systems do not change them.
 """
@@ -27,11 +27,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pixel_terrain.engine.ecs import WorldSnapshot
+from pixel_terrain.engine.ecs.queries import WorldSnapshot
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
-    from pixel_terrain.engine.schedule import SystemSpec
+    from pixel_terrain.engine.ecs.schedule import SystemSpec
 
 _CONTAINERS = (list, dict, set, np.ndarray)
 

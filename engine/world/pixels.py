@@ -30,7 +30,7 @@ from typing import Callable
 
 import numpy as np
 
-from pixel_terrain.engine.compiled import twin
+from pixel_terrain.engine.kernels.compiled import twin
 
 _COLUMNS: dict[str, type] = {
     "x": np.float64, "y": np.float64, "prev_x": np.float64, "prev_y": np.float64,

@@ -7,7 +7,7 @@ different orders, and order decides which bullet's explosion is queued first.  E
 system that iterates entities uses these instead: results sorted by entity id.
 
 :class:`WorldSnapshot` records a world's entities and components so that a failed
-step can be undone (see :mod:`engine.transaction`).
+step can be undone (see :mod:`engine.ecs.transaction`).
 """
 
 from __future__ import annotations

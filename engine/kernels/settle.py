@@ -34,9 +34,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pixel_terrain.engine.compiled import compiled, twin
-from pixel_terrain.engine.materials import MAX_REPOSE_STEPS
-from pixel_terrain.engine.terrain import SETTLE_CHUNK, Terrain
+from pixel_terrain.engine.kernels.compiled import compiled, twin
+from pixel_terrain.engine.world.materials import MAX_REPOSE_STEPS
+from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, Terrain
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox

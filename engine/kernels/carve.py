@@ -36,8 +36,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from pixel_terrain.engine.compiled import twin
-from pixel_terrain.engine.terrain import Terrain
+from pixel_terrain.engine.kernels.compiled import twin
+from pixel_terrain.engine.world.terrain import Terrain
 
 DEFAULT_DEBRIS_SPEED = 800.0
 DEFAULT_JITTER = 0.15
@@ -191,7 +191,7 @@ def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: flo
     The loops are the twins :func:`blast_cells_scalar`, :func:`remove_cells_scalar` and
     :func:`debris_motion_scalar`; the random numbers are drawn between them, as
     :func:`carve` draws them.  ``kernel_of`` maps each twin to the function that runs
-    it (the compiled path passes ``engine.compiled.compiled``); by default they run as
+    it (the compiled path passes ``engine.kernels.compiled.compiled``); by default they run as
     plain Python.
     """
     run = kernel_of if kernel_of is not None else (lambda fn: fn)

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pixel_terrain.engine.terrain import Terrain
+from pixel_terrain.engine.world.terrain import Terrain
 
 DEPOSIT_RADIUS = 3
 _GRID_CELLS = 1 << 21

@@ -78,8 +78,8 @@ __all__ = [
     "cave_skin",
 ]
 
-# Material ids.  engine.materials will re-export these with the same values.
-from pixel_terrain.engine.materials import AIR, DIRT, METAL, ROCK, SAND  # noqa: E402  (re-exported)
+# Material ids.  engine.world.materials will re-export these with the same values.
+from pixel_terrain.engine.world.materials import AIR, DIRT, METAL, ROCK, SAND  # noqa: E402  (re-exported)
 MATERIAL_IDS: tuple[int, ...] = (AIR, DIRT, SAND, ROCK, METAL)
 
 # Threshold estimation on a strided subsample: exact quantiles of tens of

@@ -13,7 +13,7 @@ exact and cheap to ask:
 * when settling is on (``track_settle``), a set of dirty 16×16 *settle chunks*
   (``settle_dirty``, flat chunk ids): every write marks the chunks of the cells it
   changed and of the cells within ``SETTLE_MARGIN`` beside and above them (those whose
-  next move may depend on them), and ``engine.settle`` visits only those.
+  next move may depend on them), and ``engine.kernels.settle`` visits only those.
 
 On the compiled kernel path the bookkeeping after a write is one compiled loop
 (:func:`account_written_scalar`, the twin of the numpy accounting in
@@ -30,7 +30,7 @@ until something sets them, then flat float32 arrays where NaN means "use the
 material's value".  They belong to static pixels: they are NaN on every air cell,
 and :meth:`Terrain.write` resets every written cell to NaN (a carved, painted or
 newly deposited pixel has its material's defaults).  :meth:`Terrain.load_property_mask`
-loads them from a PNG (see :func:`engine.imagemap.read_property_mask`).
+loads them from a PNG (see :func:`engine.io.imagemap.read_property_mask`).
 """
 
 from __future__ import annotations
@@ -42,9 +42,9 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
-from pixel_terrain.engine.compiled import twin
-from pixel_terrain.engine.materials import AIR, MaterialTable
-from pixel_terrain.engine.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, check_radius,
+from pixel_terrain.engine.kernels.compiled import twin
+from pixel_terrain.engine.world.materials import AIR, MaterialTable
+from pixel_terrain.engine.kernels.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, check_radius,
                                           check_window, normal_scalar, normals)
 
 OCCUPANCY_BLOCK = 8
@@ -882,11 +882,11 @@ class Terrain:
     def load_property_mask(self, path: str | os.PathLike[str], argument: str = "path") -> int:
         """Replace the per-cell overrides with those of a property-mask PNG of this size.
 
-        See :func:`engine.imagemap.read_property_mask` for the encoding.  Raises
+        See :func:`engine.io.imagemap.read_property_mask` for the encoding.  Raises
         ``ValueError`` naming ``argument`` (terrain unchanged) if the file is not a PNG
         or its size differs; returns the number of solid cells with overrides.
         """
-        from pixel_terrain.engine.imagemap import read_property_mask
+        from pixel_terrain.engine.io.imagemap import read_property_mask
         stickiness, bounciness, strength = read_property_mask(path, self.width, self.height, argument)
         return self.set_property_overrides(stickiness, bounciness, strength)
 
@@ -976,6 +976,6 @@ class Terrain:
         palette colour, and black is air); without a mask every solid pixel is
         ``material``.
         """
-        from pixel_terrain.engine.imagemap import load_terrain_png
+        from pixel_terrain.engine.io.imagemap import load_terrain_png
         return load_terrain_png(cls, path, materials, mask=mask, material=material,
                                 air_colour=air_colour, mask_colours=mask_colours)

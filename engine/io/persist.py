@@ -13,7 +13,7 @@ Writing is atomic: the file is written next to its destination and renamed over 
 so a crash mid-save leaves the old file intact.
 
 Loading trusts nothing in the file.  Plugins are looked up by name in the registry
-(``engine.plugins``: the caller's plugins and installed entry points); a name found
+(``engine.ecs.plugins``: the caller's plugins and installed entry points); a name found
 nowhere -- ``"sys:exit"`` say -- is a :class:`SaveError` and nothing is imported or
 called for it.  After decoding, everything is checked like fresh input -- sizes,
 dtypes, material ids, finite columns, positive integer masses, no moving pixel inside
@@ -41,10 +41,10 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import esper
 import numpy as np
 
-from pixel_terrain.engine import plugins as registry
-from pixel_terrain.engine.ecs import is_entity_field
-from pixel_terrain.engine.files import atomic_write
-from pixel_terrain.engine.resources import plain_data
+from pixel_terrain.engine.ecs import plugins as registry
+from pixel_terrain.engine.ecs.queries import is_entity_field
+from pixel_terrain.engine.io.files import atomic_write
+from pixel_terrain.engine.ecs.resources import plain_data
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -260,7 +260,7 @@ def load_decoded(header: dict[str, Any], arrays: dict[str, np.ndarray], sandbox_
 
 
 def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
-    from pixel_terrain.engine.materials import AIR, Material
+    from pixel_terrain.engine.world.materials import AIR, Material
     from pixel_terrain.engine.physics import escaped
 
     # materials: the plugins rebuilt the table; the save may add rows, never contradict one
@@ -313,7 +313,7 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
             f"pixels_material holds unknown or air ids {sorted(pixel_materials - set(sb.materials.ids()[1:].tolist()))}")
     x, y = columns["x"], columns["y"]
     _expect(not np.any(escaped(sb, x, y)), "a moving pixel is outside the world (escaped)")
-    # (a moving pixel may be inside solid: one waiting for a way out, see engine.deposit)
+    # (a moving pixel may be inside solid: one waiting for a way out, see engine.kernels.deposit)
     pixels = sb.pixels
     pixels.clear()
     pixels.add(columns["x"], columns["y"], columns["vx"], columns["vy"], columns["material"],

@@ -1,0 +1,1 @@
+"""File formats: saves, PNG maps and screenshots, atomic writes."""

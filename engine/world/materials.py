@@ -1,0 +1,289 @@
+"""The material table: what each terrain material id means.
+
+A material id is a ``uint8`` stored per terrain cell (0 is air) and per moving
+pixel.  The table owns, for every id, its name, its colour palette (packed
+``uint32`` in B,G,R,A byte order, the layout of a pygame alpha surface) and the
+three numbers the physics reads:
+
+* ``stickiness`` -- a moving pixel of this material slower than this (px/s)
+  sticks where it hits; faster ones bounce;
+* ``bounciness`` -- the factor (0..1) a bounce scales the reflected velocity by;
+* ``strength`` -- the chance (0..1) that an explosion leaves a static pixel of
+  this material in place; 1.0 is indestructible.
+
+``stickiness`` may be ``math.inf`` (a pixel that sticks at any speed, like glue).
+Two optional *surface* numbers say how a static pixel of the material treats the
+pixels that hit it; when set they replace, for that hit, the moving pixel's own:
+
+* ``surface_stickiness`` -- a pixel that hits this material sticks when slower than
+  this (px/s, ``>= 0``, may be ``math.inf``: everything sticks to glue);
+* ``surface_bounciness`` -- the factor (0..1) a bounce off this material scales the
+  reflected velocity by.
+
+One optional number makes a material *loose* (it settles, see ``engine.kernels.settle``):
+
+* ``repose`` -- its angle of repose in degrees (``0 < repose < 90``); deposited
+  pixels of it topple until no slope is steeper.  The grid holds only some slopes,
+  so it is quantised: ``tan(repose) >= 1`` allows ``drop = round(tan)`` cells of step
+  per column (45°, 63°, 72°...), a shallower one one cell per ``reach =
+  round(1/tan)`` columns (27°, 18°, 14°...).  ``None`` (rock, metal) never moves.
+
+``None`` (the default) means "no surface rule": the moving pixel's own stickiness
+and bounciness decide, as before.  A per-cell override (``Terrain.cell_stickiness``,
+``Terrain.cell_bounciness``, loaded from a property mask) beats both.
+
+The physics reads the numbers as columns (``stickiness_column`` ...) indexed by
+material id, so a lookup for many pixels is one fancy index; the surface columns
+hold NaN where a material sets no surface rule.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Iterator
+
+import numpy as np
+
+AIR = 0
+DIRT = 1
+SAND = 2
+ROCK = 3
+METAL = 4
+
+MAX_MATERIALS = 256
+MAX_REPOSE_STEPS = 8  # drop and reach are at most this many cells (repose 7°..83°)
+
+
+def pack_bgra(r: int, g: int, b: int, a: int = 255) -> int:
+    """Pack an RGBA colour into the uint32 whose little-endian bytes are B,G,R,A."""
+    for name, value in (("r", r), ("g", g), ("b", b), ("a", a)):
+        if not (isinstance(value, (int, np.integer)) and 0 <= int(value) <= 255):
+            raise ValueError(f"{name} must be an int in 0..255, got {value!r}")
+    return int(b) | (int(g) << 8) | (int(r) << 16) | (int(a) << 24)
+
+
+def unpack_bgra(colour: int) -> tuple[int, int, int, int]:
+    """Inverse of :func:`pack_bgra`: (r, g, b, a)."""
+    colour = int(colour)
+    return (colour >> 16) & 255, (colour >> 8) & 255, colour & 255, (colour >> 24) & 255
+
+
+@dataclass(frozen=True, slots=True)
+class Material:
+    """One row of the material table."""
+
+    id: int
+    name: str
+    palette: tuple[int, ...]  # packed B,G,R,A colours; a pixel picks one at random
+    stickiness: float = 1500.0
+    bounciness: float = 0.85
+    strength: float = 0.0
+    surface_stickiness: float | None = None  # how a static pixel of it treats hits; None = no rule
+    surface_bounciness: float | None = None
+    repose: float | None = None  # angle of repose in degrees; None = never settles
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.id, int) and 0 <= self.id < MAX_MATERIALS):
+            raise ValueError(f"id must be an int in 0..{MAX_MATERIALS - 1}, got {self.id!r}")
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"name must be a non-empty string, got {self.name!r}")
+        if self.id != AIR and not self.palette:
+            raise ValueError(f"palette of material {self.name!r} must hold at least one colour")
+        for colour in self.palette:
+            if not (isinstance(colour, int) and 0 <= colour < 2**32):
+                raise ValueError(f"palette colours must be packed uint32 ints, got {colour!r}")
+        if not (_is_number(self.stickiness) and self.stickiness >= 0):
+            raise ValueError(f"stickiness must be a speed >= 0 px/s (math.inf: sticks at any speed), "
+                             f"got {self.stickiness!r}")
+        if not (_is_number(self.bounciness) and 0.0 <= self.bounciness <= 1.0):
+            raise ValueError(f"bounciness must be in 0..1, got {self.bounciness!r}")
+        if not (_is_number(self.strength) and 0.0 <= self.strength <= 1.0):
+            raise ValueError(f"strength must be in 0..1, got {self.strength!r}")
+        if self.surface_stickiness is not None \
+                and not (_is_number(self.surface_stickiness) and self.surface_stickiness >= 0):
+            raise ValueError(f"surface_stickiness must be None or a speed >= 0 px/s (math.inf: "
+                             f"everything sticks), got {self.surface_stickiness!r}")
+        if self.surface_bounciness is not None \
+                and not (_is_number(self.surface_bounciness) and 0.0 <= self.surface_bounciness <= 1.0):
+            raise ValueError(f"surface_bounciness must be None or in 0..1, got {self.surface_bounciness!r}")
+        if self.repose is not None and not (_is_number(self.repose) and 0.0 < self.repose < 90.0):
+            raise ValueError(f"repose must be None (never settles) or an angle in degrees, "
+                             f"0 < repose < 90, got {self.repose!r}")
+
+    @property
+    def repose_steps(self) -> tuple[int, int]:
+        """``(drop, reach)`` of the quantised repose slope (``(0, 0)``: never settles)."""
+        if self.repose is None:
+            return 0, 0
+        slope = math.tan(math.radians(self.repose))
+        if slope >= 1.0:
+            return min(MAX_REPOSE_STEPS, max(1, round(slope))), 1
+        return 1, min(MAX_REPOSE_STEPS, max(1, round(1.0 / slope)))
+
+
+def _is_number(value: object) -> bool:
+    """A real number that is not NaN (infinities pass; range checks follow)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+        and not math.isnan(value)
+
+
+def _default_materials() -> list[Material]:
+    # Stickiness and bounce follow the seed demo (sprayed pixels stick below
+    # 1500 px/s, bounces keep 85 %); strengths make rock tougher than dirt and
+    # metal indestructible, as Step 8 of the seed suggests.  Deposited sand and dirt
+    # settle (sand to 30°, which the grid holds as 27°: a step per two columns; dirt
+    # to 45°); rock and metal stay where they land.
+    return [
+        Material(AIR, "air", (), stickiness=0.0, bounciness=0.0, strength=0.0),
+        Material(DIRT, "dirt", (pack_bgra(122, 84, 48), pack_bgra(110, 74, 40), pack_bgra(134, 94, 56),
+                                pack_bgra(101, 68, 37)), stickiness=1500.0, bounciness=0.85, strength=0.0,
+                 repose=45.0),
+        Material(SAND, "sand", (pack_bgra(222, 196, 128), pack_bgra(210, 182, 112), pack_bgra(232, 208, 144)),
+                 stickiness=2000.0, bounciness=0.5, strength=0.0, repose=30.0),
+        Material(ROCK, "rock", (pack_bgra(120, 120, 124), pack_bgra(104, 104, 110), pack_bgra(136, 134, 138)),
+                 stickiness=1000.0, bounciness=0.85, strength=0.6),
+        Material(METAL, "metal", (pack_bgra(150, 164, 180), pack_bgra(170, 184, 198)),
+                 stickiness=400.0, bounciness=0.9, strength=1.0),
+    ]
+
+
+class MaterialTable:
+    """Materials by id and by name, with the physics numbers as numpy columns."""
+
+    def __init__(self, materials: Iterable[Material] | None = None) -> None:
+        self._by_id: dict[int, Material] = {}
+        self._by_name: dict[str, Material] = {}
+        self.stickiness_column = np.zeros(MAX_MATERIALS, dtype=np.float64)
+        self.bounciness_column = np.zeros(MAX_MATERIALS, dtype=np.float64)
+        self.strength_column = np.zeros(MAX_MATERIALS, dtype=np.float64)
+        # NaN = the material sets no surface rule (the moving pixel's own number decides).
+        self.surface_stickiness_column = np.full(MAX_MATERIALS, np.nan, dtype=np.float64)
+        self.surface_bounciness_column = np.full(MAX_MATERIALS, np.nan, dtype=np.float64)
+        # The quantised repose slope (0 = never settles), read by engine.kernels.settle.
+        self.repose_drop_column = np.zeros(MAX_MATERIALS, dtype=np.int64)
+        self.repose_reach_column = np.zeros(MAX_MATERIALS, dtype=np.int64)
+        for material in _default_materials() if materials is None else materials:
+            self.register(material)
+        if AIR not in self._by_id:
+            self.register(_default_materials()[0])
+
+    def register(self, material: Material) -> Material:
+        """Add ``material`` under its own id; registering the same material again is fine.
+
+        An id or a name already held by a *different* material is a ``ValueError``:
+        never a silent replacement.  Plugins use :meth:`add`, which assigns the id.
+        """
+        clash = self._by_name.get(material.name)
+        if clash is not None and clash != material:
+            raise ValueError(f"material name {material.name!r} is already registered (id {clash.id}) "
+                             f"with other properties")
+        old = self._by_id.get(material.id)
+        if old is not None and old != material:
+            raise ValueError(f"material id {material.id} is already {old.name!r}; cannot register "
+                             f"{material.name!r} there")
+        self._store(material)
+        return material
+
+    def add(self, name: str, palette: tuple[int, ...], **properties: float | None) -> Material:
+        """Register a new material, assigning it the lowest free id; returns it.
+
+        The same material (name and properties) added again returns the existing row;
+        a name already used with other properties is a ``ValueError``.
+        """
+        existing = self._by_name.get(name)
+        if existing is not None:
+            candidate = Material(existing.id, name, tuple(palette), **properties)  # type: ignore[arg-type]
+            if candidate != existing:
+                raise ValueError(f"material name {name!r} is already registered (id {existing.id}) "
+                                 f"with other properties")
+            return existing
+        free = next((i for i in range(1, MAX_MATERIALS) if i not in self._by_id), None)
+        if free is None:
+            raise ValueError(f"the material table is full ({MAX_MATERIALS} ids)")
+        return self.register(Material(free, name, tuple(palette), **properties))  # type: ignore[arg-type]
+
+    def snapshot(self) -> tuple[Material, ...]:
+        """The rows, for :meth:`restore` (a plugin that fails is rolled back with it)."""
+        return tuple(self)
+
+    def restore(self, rows: tuple[Material, ...]) -> None:
+        """Go back to exactly ``rows`` (from :meth:`snapshot`)."""
+        for material in list(self._by_id.values()):
+            if material not in rows:
+                del self._by_id[material.id]
+                del self._by_name[material.name]
+                self._clear_columns(material.id)
+        for material in rows:
+            self._store(material)
+
+    def _clear_columns(self, material_id: int) -> None:
+        for column in (self.stickiness_column, self.bounciness_column, self.strength_column):
+            column[material_id] = 0.0
+        self.surface_stickiness_column[material_id] = np.nan
+        self.surface_bounciness_column[material_id] = np.nan
+        self.repose_drop_column[material_id] = self.repose_reach_column[material_id] = 0
+
+    def _store(self, material: Material) -> None:
+        self._by_id[material.id] = material
+        self._by_name[material.name] = material
+        self.stickiness_column[material.id] = material.stickiness
+        self.bounciness_column[material.id] = material.bounciness
+        self.strength_column[material.id] = material.strength
+        self.surface_stickiness_column[material.id] = (np.nan if material.surface_stickiness is None
+                                                       else material.surface_stickiness)
+        self.surface_bounciness_column[material.id] = (np.nan if material.surface_bounciness is None
+                                                       else material.surface_bounciness)
+        self.repose_drop_column[material.id], self.repose_reach_column[material.id] = material.repose_steps
+
+    def resolve(self, material: int | str, argument: str = "material") -> int:
+        """The id of ``material`` (an id or a name); ``ValueError`` naming ``argument`` if unknown."""
+        if isinstance(material, str):
+            found = self._by_name.get(material)
+        elif isinstance(material, (int, np.integer)) and not isinstance(material, bool):
+            found = self._by_id.get(int(material))
+        else:
+            found = None
+        if found is None:
+            raise ValueError(f"{argument} must be one of {sorted(self._by_name)} (or their ids "
+                             f"{sorted(self._by_id)}), got {material!r}")
+        return found.id
+
+    def __getitem__(self, key: int | str) -> Material:
+        return self._by_id[self.resolve(key)]
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._by_id or key in self._by_name
+
+    def __iter__(self) -> Iterator[Material]:
+        return iter(sorted(self._by_id.values(), key=lambda m: m.id))
+
+    def __len__(self) -> int:
+        return len(self._by_id)
+
+    def ids(self) -> np.ndarray:
+        return np.array(sorted(self._by_id), dtype=np.uint8)
+
+    def pick_colours(self, material_id: int, count: int, rng: np.random.Generator) -> np.ndarray:
+        """``count`` colours drawn from the palette of ``material_id`` (uint32)."""
+        palette = np.asarray(self._by_id[material_id].palette or (0,), dtype=np.uint32)
+        return palette[rng.integers(0, len(palette), size=count)]
+
+    def colour_by_position(self, material_ids: np.ndarray, flat_index: np.ndarray) -> np.ndarray:
+        """Deterministic textured colours: palette entry chosen by a hash of the cell index."""
+        out = np.zeros(material_ids.shape, dtype=np.uint32)
+        # A splitmix-style integer mix: neighbouring cells land on unrelated palette
+        # entries, with no stripes (a plain multiplicative hash shows diagonals).
+        mixed = flat_index.astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+        mixed ^= mixed >> np.uint64(31)
+        mixed *= np.uint64(0xBF58476D1CE4E5B9)
+        mixed ^= mixed >> np.uint64(29)
+        for material in self._by_id.values():
+            if material.id == AIR:
+                continue
+            where = material_ids == material.id
+            if not where.any():
+                continue
+            palette = np.asarray(material.palette, dtype=np.uint32)
+            out[where] = palette[(mixed[where] % np.uint64(len(palette))).astype(np.intp)]
+        return out
