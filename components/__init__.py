@@ -22,9 +22,8 @@ from typing import Protocol
 import numpy as np
 
 from pixel_terrain.engine.ecs.queries import ENTITY_REF
+from pixel_terrain.engine.limits import MAX_COORDINATE, MAX_SPEED
 
-MAX_COORDINATE = 1e9   # px; as the Sandbox facade allows for blast centres
-MAX_SPEED = 1e6        # px/s
 # numpy scalars count as numbers wherever Python numbers do.
 _REAL_TYPES = (int, float, np.integer, np.floating)
 _INT_TYPES = (int, np.integer)

@@ -29,6 +29,8 @@ import numpy as np
 
 from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
+from pixel_terrain.engine.limits import (MAX_COORDINATE, MAX_GRAVITY, MAX_RADIUS, MAX_SPEED, MAX_SPRAY, MAX_SPREAD,
+                                          MAX_STEPS_PER_CALL, bounded, finite, integer)
 from pixel_terrain.engine.world.clock import FixedClock, check_dt
 from pixel_terrain.engine.kernels.compiled import available, compiled
 from pixel_terrain.engine.ecs.queries import entity_ids, is_entity_field
@@ -52,43 +54,7 @@ KERNELS = ("auto", "compiled", "vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
 TRAVERSALS = ("corner-safe", "bresenham")
 INTEGRATORS = ("exact", "euler")
-MAX_STEPS_PER_CALL = 1_000_000
-MAX_SPRAY = 10_000_000
-# Bounds that keep every product in the physics finite in float64 (a speed squared,
-# a coordinate plus a radius); far beyond any game (the world is at most 32768 px).
-MAX_SPEED = 1e6          # px/s (issue catalogue: speeds up to 10^6 stay exact)
-MAX_COORDINATE = 1e9     # px, for blast centres
-MAX_RADIUS = 1e6         # px
-MAX_GRAVITY = 1e6        # px/s²
-MAX_SPREAD = 2.0         # jitter as a fraction of the speed: sprayed speeds stay <= 3 * MAX_SPEED
-
 _world_names = itertools.count()
-
-
-def _finite(name: str, value: object) -> float:
-    try:
-        number = float(value) if not isinstance(value, bool) and isinstance(
-            value, (int, float, np.integer, np.floating)) else math.nan
-    except OverflowError:  # an int beyond float range
-        number = math.nan
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return number
-
-
-def _bounded(name: str, value: object, limit: float) -> float:
-    number = _finite(name, value)
-    if abs(number) > limit:
-        raise ValueError(f"{name} must be a finite number in -{limit:g}..{limit:g}, got {value!r}")
-    return number
-
-
-def _integer(name: str, value: object, low: int, high: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-            or int(value) < low or (high is not None and int(value) > high):
-        bound = f"{low}..{high}" if high is not None else f">= {low}"
-        raise ValueError(f"{name} must be an int {bound}, got {value!r}")
-    return int(value)
 
 
 def resolve_kernels(kernels: object) -> str:
@@ -154,13 +120,13 @@ class Sandbox:
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
                  normal_window: str = DEFAULT_NORMAL_WINDOW) -> None:
         width, height = check_size(width, height)
-        seed = _integer("seed", seed, 0)
-        gravity = _bounded("gravity", gravity, MAX_GRAVITY)
+        seed = integer("seed", seed, 0)
+        gravity = bounded("gravity", gravity, MAX_GRAVITY)
         dt = check_dt(dt)
-        resolution = _integer("destruction_resolution", destruction_resolution, 1, 8)
+        resolution = integer("destruction_resolution", destruction_resolution, 1, 8)
         normal_radius = check_radius(normal_radius, "normal_radius")
         kernels = resolve_kernels(kernels)
-        max_steps = _integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
+        max_steps = integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
         if debris not in DEBRIS_MODES:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
         if traversal not in TRAVERSALS:
@@ -499,7 +465,7 @@ class Sandbox:
         :class:`engine.ecs.transaction.StepError` names the system, the original error
         chained as its cause.  Steps of this call that completed stand.
         """
-        n = _integer("n", n, 0, MAX_STEPS_PER_CALL)
+        n = integer("n", n, 0, MAX_STEPS_PER_CALL)
         if self.closed:
             raise RuntimeError("this sandbox is closed")
         schedule = self.schedule
@@ -548,10 +514,10 @@ class Sandbox:
         nearest free cell reachable through the painted cells and air -- never to the
         far side of solid that was there before (see ``physics.unbury``).
         """
-        x = _integer("x", x, -(1 << 40))
-        y = _integer("y", y, -(1 << 40))
-        w = _integer("w", w, 1)
-        h = _integer("h", h, 1)
+        x = integer("x", x, -(1 << 40))
+        y = integer("y", y, -(1 << 40))
+        w = integer("w", w, 1)
+        h = integer("h", h, 1)
         material_id = self.materials.resolve(material)
         terrain = self.terrain
         x0, y0 = max(x, 0), max(y, 0)
@@ -616,12 +582,12 @@ class Sandbox:
     @staticmethod
     def _check_blast(x: float, y: float, radius: float,
                      debris_speed: float) -> tuple[float, float, float, float]:
-        x = _bounded("x", x, MAX_COORDINATE)
-        y = _bounded("y", y, MAX_COORDINATE)
-        radius = _bounded("radius", radius, MAX_RADIUS)
+        x = bounded("x", x, MAX_COORDINATE)
+        y = bounded("y", y, MAX_COORDINATE)
+        radius = bounded("radius", radius, MAX_RADIUS)
         if radius < 0:
             raise ValueError(f"radius must be in 0..{MAX_RADIUS:g}, got {radius!r}")
-        debris_speed = _bounded("debris_speed", debris_speed, MAX_SPEED)
+        debris_speed = bounded("debris_speed", debris_speed, MAX_SPEED)
         if debris_speed < 0:
             raise ValueError(f"debris_speed must be in 0..{MAX_SPEED:g}, got {debris_speed!r}")
         return x, y, radius, debris_speed
@@ -638,19 +604,19 @@ class Sandbox:
         Each pixel's velocity is jittered by up to ``spread`` times the speed on each
         axis (seeded).  Pixels that start inside solid are moved to the nearest free cell.
         """
-        x = _finite("x", x)
-        y = _finite("y", y)
+        x = finite("x", x)
+        y = finite("y", y)
         if not (0 <= x < self.terrain.width):
             raise ValueError(f"x must be inside the world, 0 <= x < {self.terrain.width}, got {x!r}")
         if not (0 <= y < self.terrain.height):
             raise ValueError(f"y must be inside the world, 0 <= y < {self.terrain.height}, got {y!r}")
-        vx = _bounded("vx", vx, MAX_SPEED)
-        vy = _bounded("vy", vy, MAX_SPEED)
-        count = _integer("count", count, 0, MAX_SPRAY)
+        vx = bounded("vx", vx, MAX_SPEED)
+        vy = bounded("vy", vy, MAX_SPEED)
+        count = integer("count", count, 0, MAX_SPRAY)
         material_id = self.materials.resolve(material)
         if material_id == AIR:
             raise ValueError("material must be solid to spray, got air")
-        spread = _finite("spread", spread)
+        spread = finite("spread", spread)
         if not 0 <= spread <= MAX_SPREAD:
             raise ValueError(f"spread must be in 0..{MAX_SPREAD:g} (a fraction of the speed), got {spread!r}")
         if count == 0:

@@ -38,6 +38,7 @@ import esper
 
 from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Fuse, Penetrating, Position,
                                       PreviousPosition, Splitting, Velocity)
+from pixel_terrain.engine.limits import MAX_SPEED
 from pixel_terrain.engine.kernels.deposit import nearest_free_scalar
 from pixel_terrain.engine.ecs.queries import query
 from pixel_terrain.engine.physics import escaped
@@ -51,7 +52,6 @@ if TYPE_CHECKING:
 # Accumulated float time may fall a hair short of a whole interval.
 READY = 1e-12
 MAX_BOMBLETS = 256
-MAX_SPEED = 1e6  # px/s, the facade's bound on any speed
 
 
 # ------------------------------------------------------------------ state

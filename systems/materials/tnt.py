@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.world.materials import pack_bgra
-from pixel_terrain.engine.sandbox import MAX_RADIUS
+from pixel_terrain.engine.limits import MAX_RADIUS
 from pixel_terrain.engine.ecs.schedule import EXPLOSION_REACTIONS, Phase, system
 
 if TYPE_CHECKING:
