@@ -432,14 +432,6 @@ class Sandbox:
         """The registered resources (name order), for engine.io.persist."""
         return [self._resources[n] for n in sorted(self._resources)]
 
-    def __getattr__(self, name: str) -> Any:
-        # Resources read as attributes too (``sandbox.explosions``); only reached when
-        # normal lookup fails, so real attributes always win.
-        resources = self.__dict__.get("_resources")
-        if resources is not None and name in resources:
-            return resources[name].value
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-
     @property
     def events(self) -> EventQueue:
         """The event queue (see ``engine.ecs.events``)."""
@@ -595,7 +587,7 @@ class Sandbox:
     def queue_explosion(self, x: float, y: float, radius: float, *,
                         debris_speed: float = DEFAULT_DEBRIS_SPEED) -> None:
         """Blast during the next step's explode phase (what bullets do)."""
-        self.explosions.append(self._check_blast(x, y, radius, debris_speed))
+        self._resources["explosions"].value.append(self._check_blast(x, y, radius, debris_speed))
 
     def spray(self, x: float, y: float, vx: float, vy: float, count: int, material: int | str,
               spread: float = 0.0) -> int:

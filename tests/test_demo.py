@@ -36,7 +36,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def weapon_names() -> list[str]:
     with Sandbox(8, 8, plugins=demo_plugins()) as sb:
-        return list(sb.weapon_kinds)
+        return list(sb.resource("weapon_kinds"))
 
 
 def summary_of(out: str) -> str:

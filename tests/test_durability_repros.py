@@ -99,7 +99,7 @@ def test_a_nan_aim_assigned_to_an_uncontrolled_intent_fails_only_its_step():
         assert sb.state_hash() == before
         intent.aim_x = 70.0
         sb.step(5)
-        assert entities_with(sb, Bullet) or sb.explosions or sb.census().balanced
+        assert entities_with(sb, Bullet) or sb.resource("explosions") or sb.census().balanced
 
 
 def test_an_emitter_of_air_in_the_world_fails_its_step_instead_of_breaking_the_ledger():

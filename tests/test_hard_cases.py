@@ -441,7 +441,7 @@ def test_advance_with_huge_elapsed_time_is_capped(seconds, cap, dt):
         sb.paint_rect(0, 24, 32, 8, "dirt")
         sb.spray(16.5, 4.5, 300.0, 0.0, 20, "sand", spread=0.5)
         assert sb.advance(seconds) == cap
-        assert sb.systems_run[0] == cap == sb.clock.steps
+        assert sb.resource("systems_run")[0] == cap == sb.clock.steps
         clock = sb.clock
         assert 0.0 <= clock.leftover < dt
         assert math.isfinite(clock.dropped_seconds)
@@ -451,7 +451,7 @@ def test_advance_with_huge_elapsed_time_is_capped(seconds, cap, dt):
         leftover = clock.leftover
         ran = sb.advance(dt)
         assert ran == (2 if leftover + dt >= 2 * dt - 1e-9 * dt else 1)
-        assert sb.systems_run[0] == cap + ran and 0.0 <= clock.leftover < dt
+        assert sb.resource("systems_run")[0] == cap + ran and 0.0 <= clock.leftover < dt
         assert_sane(sb)
         assert_round_trip(sb, steps=3)
 

@@ -105,7 +105,8 @@ def test_resources_are_named_state_saved_and_hashed_as_declared(tmp_path):
         sb.add_resource("score", {"red": 0}, saved=True, hashed=True)
         sb.add_resource("log", [], saved=True, hashed=False)
         sb.add_resource("cache", object(), saved=False, hashed=False)
-        assert sb.resource("score") == {"red": 0} and sb.score is sb.resource("score")
+        assert sb.resource("score") == {"red": 0}
+        assert not hasattr(sb, "score")  # resources are read through sb.resource only
         hashed = sb.state_hash()
         assert hashed != before
         sb.resource("log").append("not state")
@@ -279,10 +280,10 @@ def test_a_failed_step_undoes_the_resources_and_events_it_touched():
 
     with Sandbox(16, 16, plugins=[physics_plugin, plugin]) as sb:
         sb.step(2)
-        before = (sb.state_hash(), list(sb.resource("tally")), len(sb.events), list(sb.explosions))
+        before = (sb.state_hash(), list(sb.resource("tally")), len(sb.events), list(sb.resource("explosions")))
         with pytest.raises(StepError, match="tally_then_fail"):
             sb.step()
-        assert (sb.state_hash(), list(sb.resource("tally")), len(sb.events), list(sb.explosions)) == before
+        assert (sb.state_hash(), list(sb.resource("tally")), len(sb.events), list(sb.resource("explosions"))) == before
 
 
 def test_a_failed_plugin_leaves_the_event_queue_itself_in_place(tmp_path):

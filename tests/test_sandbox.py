@@ -265,14 +265,14 @@ def test_bad_inputs_raise_naming_the_argument_and_change_nothing(kernels):
             before_hash = sb.state_hash()
             before_census = sb.census()
             before_pixels = sb.pixels.snapshot()
-            before_explosions = list(sb.explosions)
+            before_explosions = list(sb.resource("explosions"))
             dropped = sb.clock.dropped_seconds
             with pytest.raises(ValueError) as info:
                 call(sb)
             assert re.search(rf"\b{argument}\b", str(info.value)), (argument, str(info.value))
             assert sb.state_hash() == before_hash, f"{argument}: state changed"
             assert sb.census() == before_census
-            assert sb.explosions == before_explosions
+            assert sb.resource("explosions") == before_explosions
             assert sb.clock.dropped_seconds == dropped
             after_pixels = sb.pixels.snapshot()
             assert all(np.array_equal(before_pixels[k], after_pixels[k]) for k in before_pixels)

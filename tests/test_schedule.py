@@ -195,12 +195,12 @@ def test_user_plugin_systems_run_each_step_in_their_phase():
     @system(phase=Phase.RENDER, reads=("pixels",))
     def render_counter(sb):
         # Render runs last: explosions were carved, contacts consumed, clock not yet advanced.
-        log.append(("render", sb.clock.steps, len(sb.explosions), sb.contacts is None,
+        log.append(("render", sb.clock.steps, len(sb.resource("explosions")), sb.contacts is None,
                     esper.current_world == sb.world_name))
 
     @system(phase=Phase.INPUT, writes=("explosions",))
     def input_probe(sb):
-        log.append(("input", sb.clock.steps, len(sb.explosions), esper.current_world == sb.world_name))
+        log.append(("input", sb.clock.steps, len(sb.resource("explosions")), esper.current_world == sb.world_name))
 
     def my_plugin(sb):
         sb.add_system(render_counter)

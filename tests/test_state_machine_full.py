@@ -280,7 +280,7 @@ def test_a_loaded_game_resolves_simultaneous_bullet_hits_in_the_same_order(tmp_p
                 sb.step()
                 copy.step()
                 assert copy.state_hash() == sb.state_hash(), (
-                    f"diverged after {k + 1} steps: hits {sb.bullet_hits} vs {copy.bullet_hits}")
+                    f"diverged after {k + 1} steps: hits {sb.resource('bullet_hits')} vs {copy.resource('bullet_hits')}")
 
 
 SHOTGUN_RANGE = [(223, 0, 4, 36), (143, 64, 1, 26), (161, 56, 2, 29), (209, 86, 8, 15), (108, 15, 3, 30),
@@ -318,4 +318,4 @@ def test_a_loaded_shotgun_fight_continues_identically(tmp_path):
                 sb.step()
                 copy.step()
                 assert copy.state_hash() == sb.state_hash(), (
-                    f"diverged after {k + 1} steps: hits {sb.bullet_hits[-4:]} vs {copy.bullet_hits[-4:]}")
+                    f"diverged after {k + 1} steps: hits {sb.resource('bullet_hits')[-4:]} vs {copy.resource('bullet_hits')[-4:]}")

@@ -54,9 +54,8 @@ def _vandal(sb: Sandbox) -> None:
     sb.terrain.override_cells(np.arange(120 * 60, 120 * 61), bounciness=0.25)
     sb.ledger.created += 11
     sb.rng.random(5)
-    sb.explosions.append((5.0, 5.0, 3.0, 100.0))
-    sb.bullet_hits.append((1, 1))
-    sb.new_attribute = "left behind"
+    sb.resource("explosions").append((5.0, 5.0, 3.0, 100.0))
+    sb.resource("bullet_hits").append((1, 1))
     for entity, (position,) in entities_with(sb, Position):
         position.x += 2
     for entity, (arsenal,) in entities_with(sb, Arsenal):
@@ -106,7 +105,6 @@ def test_a_system_failing_in_each_phase_leaves_the_sandbox_as_before_the_step(ph
         assert sb.state_hash() == before
         assert sb.census() == census and sb.census().balanced
         assert sb.clock.steps == steps
-        assert not hasattr(sb, "new_attribute")
         assert _world_listing(sb) == world  # same entities, components, values and order
         sb.terrain.check_consistency()
         # A retry fails the same way and changes nothing either (no pixel moves twice).
@@ -341,15 +339,15 @@ def test_a_failed_step_undoes_a_long_bullet_log_without_copying_it():
     from pixel_terrain.engine.ecs.resources import AppendLog
 
     def boom(sb: Sandbox) -> None:
-        sb.bullet_hits.append((1, 1))
+        sb.resource("bullet_hits").append((1, 1))
         if sb.clock.steps == 3:
             raise Boom("after a burst")
 
     with Sandbox(64, 32, plugins=[physics_plugin, game_plugin]) as sb:
-        assert isinstance(sb.bullet_hits, AppendLog)
+        assert isinstance(sb.resource("bullet_hits"), AppendLog)
         sb.add_system(system(phase=Phase.RESPOND, name="boom")(boom))
-        sb.bullet_hits.extend([(i, i) for i in range(9_997)])
+        sb.resource("bullet_hits").extend([(i, i) for i in range(9_997)])
         sb.step(3)  # three bursts appended and kept
         with pytest.raises(StepError):
             sb.step()
-        assert len(sb.bullet_hits) == 10_000 and sb.bullet_hits[-4:] == [(9_996, 9_996)] + [(1, 1)] * 3
+        assert len(sb.resource("bullet_hits")) == 10_000 and sb.resource("bullet_hits")[-4:] == [(9_996, 9_996)] + [(1, 1)] * 3
