@@ -15,11 +15,7 @@ sandbox is left exactly as it was.
 from __future__ import annotations
 
 import contextlib
-import copy
-import dataclasses
-import hashlib
 import itertools
-import json
 import math
 import weakref
 from typing import TYPE_CHECKING, Any, Callable, Iterator, Mapping, Sequence
@@ -27,24 +23,22 @@ from typing import TYPE_CHECKING, Any, Callable, Iterator, Mapping, Sequence
 import esper
 import numpy as np
 
-from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
 from pixel_terrain.engine.limits import (MAX_COORDINATE, MAX_GRAVITY, MAX_RADIUS, MAX_SPEED, MAX_SPRAY, MAX_SPREAD,
                                           MAX_STEPS_PER_CALL, bounded, finite, integer)
 from pixel_terrain.engine.world.clock import FixedClock, check_dt
 from pixel_terrain.engine.kernels.compiled import available, compiled
-from pixel_terrain.engine.ecs.queries import entity_ids, is_entity_field
+from pixel_terrain.engine.ecs import state
 from pixel_terrain.engine.ecs.events import EXPLOSION, EventCodec, EventQueue
+from pixel_terrain.engine.ecs.host import PluginHost
 from pixel_terrain.engine.world.ledger import Census, Ledger
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
 from pixel_terrain.engine.kernels.normals import DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, NORMAL_WINDOWS, check_radius
 from pixel_terrain.engine.world.pixels import PixelStore
 from pixel_terrain.engine.kernels.raycast import RayHits
-from pixel_terrain.engine.ecs.resources import PLAIN, Codec, FunctionCodec, Resource, check_resource_name, plain_data
-from pixel_terrain.engine.ecs.schedule import (CORE_RESOURCES, SHIPPED_SETS, ScheduleError, SetSpec, SystemFn,
-                                           SystemSpec, build_schedule, spec_of)
+from pixel_terrain.engine.ecs.resources import FunctionCodec, plain_data
 from pixel_terrain.engine.world.terrain import Terrain, account_written_scalar, check_size, summed_area_rows_scalar
-from pixel_terrain.engine.ecs.transaction import StepCheckpoint, StepError
+from pixel_terrain.engine.ecs.transaction import StepError
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.world.worldgen import WorldParams
@@ -70,37 +64,6 @@ def resolve_kernels(kernels: object) -> str:
     return str(kernels)
 
 
-def _restore_in_place(current: Any, shallow: Any) -> None:
-    """Put a list, dict or set back to its shallow copy, keeping its identity (others hold it)."""
-    if isinstance(current, list):
-        current[:] = shallow
-    elif isinstance(current, (dict, set)):
-        current.clear()
-        current.update(shallow)
-
-
-def _component_fields(component: object, rank: dict[int, int] | None, strict: bool = False) -> Any:
-    if not dataclasses.is_dataclass(component):
-        if strict:
-            raise ValueError("components must be dataclasses to be saved")
-        return repr(component)
-    out: dict[str, Any] = {}
-    for f in dataclasses.fields(component):
-        value = getattr(component, f.name)
-        if rank is not None and is_entity_field(f):
-            if isinstance(value, (list, tuple)):
-                value = [rank.get(v, -1) for v in value]
-            else:
-                value = rank.get(value, -1)
-        try:
-            out[f.name] = plain_data(value, f.name)
-        except ValueError:
-            if strict:
-                raise
-            out[f.name] = repr(value)  # not plain data (NaN, an object): hashed by repr, refused by save
-    return out
-
-
 def _release_world(name: str) -> None:
     if name not in esper.list_worlds():
         return
@@ -109,7 +72,7 @@ def _release_world(name: str) -> None:
     esper.delete_world(name)
 
 
-class Sandbox:
+class Sandbox(PluginHost):
     """A destructible-terrain world; see the module docstring and README."""
 
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
@@ -163,18 +126,7 @@ class Sandbox:
         self.clock = FixedClock(dt=dt, max_steps=max_steps)
         self.rng = np.random.Generator(np.random.PCG64(seed))
         self.contacts: RayHits | None = None
-        self._resources: dict[str, Resource] = {}
-        self._specs: list[SystemSpec] = []
-        self._sets: list[SetSpec] = list(SHIPPED_SETS)
-        self._schedule: tuple[SystemSpec, ...] | None = None
-        self.components: dict[str, type] = {}
-        self._component_access: dict[str, str] = {}   # component name -> access name
-        self._unsaved_components: set[type] = set()
-        self._plugin_names: list[str] = []           # top-level plugins: what a save records
-        self._plugin_configs: list[dict[str, Any]] = []
-        self._all_plugin_names: list[str] = []
-        self._applied: list[object] = []
-        self._applying = 0
+        self._init_host()
         # The core's own resources: blasts waiting for the explode phase, and events.
         self.add_resource("explosions", [], codec=FunctionCodec(self._encode_blasts, self._decode_blasts))
         events = EventQueue()
@@ -232,222 +184,6 @@ class Sandbox:
     def dt(self) -> float:
         return self.clock.dt
 
-    def use(self, plugin: object, *, name: str | None = None, **config: Any) -> None:
-        """Apply a plugin: a function ``fn(sandbox, **config)`` or a module with ``register``.
-
-        A plugin registers what it brings -- components (:meth:`register_component`),
-        systems (:meth:`add_system`), sets (:meth:`add_set`), resources
-        (:meth:`add_resource`), materials (``sandbox.materials.add``), event kinds
-        (``sandbox.events.declare``) -- and nothing under ``engine/`` needs to change
-        for it.  Each plugin applies once.  ``config`` (plain JSON data) is passed to it
-        and saved with it; ``name`` is its registry name (default: its entry point's
-        name if an installed distribution declares it, else ``module:qualname``) --
-        a save names plugins only so, and :meth:`load` resolves only such names.
-
-        Atomic: a plugin that raises leaves nothing registered (systems, sets,
-        components, materials, resources, event kinds, entities), and can be fixed and
-        applied again.
-        """
-        register = getattr(plugin, "register", None) if not callable(plugin) else plugin
-        if not callable(register):
-            raise ValueError(f"plugins must be functions fn(sandbox) or modules with register(sandbox), "
-                             f"got {plugin!r}")
-        if any(applied is plugin for applied in self._applied):
-            return
-        try:
-            config = plain_data(config, "config")
-        except ValueError as error:
-            raise ValueError(f"plugin config must be plain data: {error}") from None
-        plugin_name = name if name is not None else registry.name_of(plugin)
-        if name is None and plugin_name in self._all_plugin_names and "<" in plugin_name:
-            # two local functions (lambdas) share a qualname: number them (they cannot be saved anyway)
-            plugin_name = f"{plugin_name}#{sum(n.startswith(plugin_name) for n in self._all_plugin_names) + 1}"
-        if plugin_name in self._all_plugin_names:
-            raise ValueError(f"a different plugin is already applied under the name {plugin_name!r}")
-        checkpoint = self._checkpoint()
-        nested = self._applying > 0
-        self._applying += 1
-        try:
-            register(self, **config)
-        except BaseException:
-            self._rollback(checkpoint)
-            raise
-        finally:
-            self._applying -= 1
-        # Recorded once it succeeded, so a plugin that raised can be fixed and applied again.
-        # A plugin another plugin applies is re-applied by that one: only top-level ones are
-        # recorded for saving.
-        self._applied.append(plugin)
-        self._all_plugin_names.append(plugin_name)
-        if not nested:
-            self._plugin_names.append(plugin_name)
-            self._plugin_configs.append(config)
-
-    @property
-    def plugins(self) -> tuple[str, ...]:
-        """The registry names of every applied plugin (those applied by others too), in order."""
-        return tuple(self._all_plugin_names)
-
-    @property
-    def plugin_configs(self) -> tuple[tuple[str, dict[str, Any]], ...]:
-        """``(name, config)`` of every applied plugin, in order (what a save records)."""
-        return tuple(zip(self._plugin_names, (copy.deepcopy(c) for c in self._plugin_configs)))
-
-    def _checkpoint(self) -> dict[str, Any]:
-        resources = {}
-        for name, res in self._resources.items():
-            value = res.value
-            kept = value.snapshot() if hasattr(value, "restore_snapshot") else copy.copy(value)
-            resources[name] = (res, value, kept, res.saved, res.hashed, res.codec)
-        with self.world():
-            entities = set(esper.get_entities())
-        return {"plugins": (len(self._applied), len(self._all_plugin_names), len(self._plugin_names)),
-                "specs": len(self._specs), "sets": len(self._sets), "components": dict(self.components),
-                "access": dict(self._component_access), "unsaved": set(self._unsaved_components),
-                "resources": resources, "materials": self.materials.snapshot(),
-                "kinds": set(self.events.kinds), "entities": entities,
-                "bounce": self.bounce_enabled, "effects": self.effects, "scene_name": self.scene_name}
-
-    def _rollback(self, checkpoint: dict[str, Any]) -> None:
-        applied, all_names, top = checkpoint["plugins"]
-        del self._applied[applied:]
-        del self._all_plugin_names[all_names:]
-        del self._plugin_names[top:]
-        del self._plugin_configs[top:]
-        del self._specs[checkpoint["specs"]:]
-        del self._sets[checkpoint["sets"]:]
-        self.components = checkpoint["components"]
-        self._component_access = checkpoint["access"]
-        self._unsaved_components = checkpoint["unsaved"]
-        old = checkpoint["resources"]
-        for name in list(self._resources):
-            if name not in old:
-                del self._resources[name]
-        for name, (res, value, kept, saved, hashed, codec) in old.items():
-            res.saved, res.hashed, res.codec = saved, hashed, codec
-            if hasattr(value, "restore_snapshot"):  # the event queue: restored in place
-                value.restore_snapshot(kept)
-                res.value = value
-            else:  # the original value, containers put back to their contents
-                res.value = value
-                _restore_in_place(value, kept)
-            self._resources[name] = res
-        self.materials.restore(checkpoint["materials"])
-        self.events.kinds.clear()
-        self.events.kinds.update(checkpoint["kinds"])
-        self.bounce_enabled = checkpoint["bounce"]
-        self.effects = checkpoint["effects"]
-        self.scene_name = checkpoint["scene_name"]
-        if not self.closed:
-            with self.world():
-                for entity in sorted(set(esper.get_entities()) - checkpoint["entities"]):
-                    esper.delete_entity(entity, immediate=True)
-
-    def register_component(self, kind: type, *, access: str | None = None, saved: bool = True) -> type:
-        """Declare a component type a plugin brings (listed in ``sandbox.components``).
-
-        ``access`` is the name systems use for this store in ``reads``/``writes``
-        (default: the class name; several kinds may share one, e.g. ``"bullets"``).
-        ``saved=False`` marks a component that is not state (a controller: where
-        intents come from); saves and ``state_hash`` skip it.  Saved components must
-        be dataclasses whose fields are plain data; entity-id fields are marked with
-        ``metadata=engine.ecs.queries.ENTITY_REF``.
-        """
-        if not isinstance(kind, type):
-            raise ValueError(f"kind must be a class, got {kind!r}")
-        existing = self.components.get(kind.__name__)
-        if existing is not None and existing is not kind:
-            raise ValueError(f"a different component is already registered as {kind.__name__!r}")
-        if access is not None:
-            check_resource_name(access)
-        self.components[kind.__name__] = kind
-        if access is not None or kind.__name__ not in self._component_access:
-            self._component_access[kind.__name__] = access or kind.__name__
-        if not saved:
-            self._unsaved_components.add(kind)
-        return kind
-
-    def add_system(self, fn: SystemFn | SystemSpec) -> None:
-        """Register a system (before the first step; the schedule is then fixed)."""
-        if self._schedule is not None:
-            raise ScheduleError("the schedule is already built; add systems before the first step")
-        self._specs.append(spec_of(fn))
-
-    def add_set(self, name: str, *, after: Sequence[str] = (), before: Sequence[str] = (), doc: str = "",
-                chain: bool = False) -> None:
-        """Declare a system set and order it (``after``/``before`` name systems or sets).
-
-        Declaring a shipped set again adds an order to it; systems join sets with
-        ``@system(in_sets=(...))``.  ``chain``: the members of one phase run in
-        registration order.
-        """
-        if self._schedule is not None:
-            raise ScheduleError("the schedule is already built; add sets before the first step")
-        check_resource_name(name)
-        self._sets.append(SetSpec(name, tuple(after), tuple(before), doc, chain))
-
-    def known_access(self) -> set[str]:
-        """Every name a system may read, write or emit: core state, resources, event
-        kinds, component stores (class and access names)."""
-        return (set(CORE_RESOURCES) | set(self._resources) | set(self.events.kinds) | set(self.components)
-                | set(self._component_access.values()))
-
-    # ---------------------------------------------------------- resources
-    def add_resource(self, name: str, value: Any, *, saved: bool = True, hashed: bool = True,
-                     codec: Codec | None = None) -> Any:
-        """Register named state a plugin owns; returns ``value``.
-
-        ``saved``: written by :meth:`save` and restored by :meth:`load`; ``hashed``:
-        part of :meth:`state_hash`.  Either needs ``codec`` (see ``engine.ecs.resources``;
-        default: plain JSON data).  A name already registered is a ``ValueError``
-        (never a silent replacement).
-        """
-        check_resource_name(name)
-        if name in self._resources or name in CORE_RESOURCES:
-            raise ValueError(f"a resource named {name!r} is already registered")
-        self._resources[name] = Resource(name, value, bool(saved), bool(hashed), codec or PLAIN)
-        return value
-
-    def resource(self, name: str) -> Any:
-        """The value of resource ``name``; ``ValueError`` listing the registered ones."""
-        res = self._resources.get(name)
-        if res is None:
-            raise ValueError(f"name must be a registered resource {sorted(self._resources)}, got {name!r}")
-        return res.value
-
-    def set_resource(self, name: str, value: Any) -> None:
-        """Replace the value of a registered resource."""
-        self.resource(name)
-        self._resources[name].value = value
-
-    def has_resource(self, name: str) -> bool:
-        return name in self._resources
-
-    @property
-    def resources(self) -> tuple[str, ...]:
-        """The registered resource names, sorted."""
-        return tuple(sorted(self._resources))
-
-    def resource_entries(self) -> list[Resource]:
-        """The registered resources (name order), for engine.io.persist."""
-        return [self._resources[n] for n in sorted(self._resources)]
-
-    @property
-    def events(self) -> EventQueue:
-        """The event queue (see ``engine.ecs.events``)."""
-        return self._resources["event_queue"].value
-
-    @property
-    def schedule(self) -> tuple[SystemSpec, ...]:
-        """The systems in run order (built once, on first use)."""
-        if self._schedule is None:
-            self._schedule = build_schedule(self._specs, sets=self._sets, known=self.known_access())
-        return self._schedule
-
-    @property
-    def systems(self) -> tuple[str, ...]:
-        return tuple(spec.name for spec in self.schedule)
-
     # --------------------------------------------------------------- time
     def step(self, n: int = 1) -> None:
         """Run ``n`` fixed steps of ``dt``.
@@ -463,7 +199,7 @@ class Sandbox:
         schedule = self.schedule
         with self.world():
             for _ in range(n):
-                checkpoint = StepCheckpoint(self)
+                checkpoint = state.Checkpoint(self)
                 spec = None
                 try:
                     self.events.start_step(self.clock.steps)
@@ -643,38 +379,7 @@ class Sandbox:
         them) and every entity with every saved component, whichever plugins are loaded
         (entities by rank, so ids that differ only in the gaps hash the same).
         """
-        digest = hashlib.blake2b(digest_size=16)
-        header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt, self.debris,
-                  self.traversal,
-                  self.bounce_enabled,
-                  self.clock.max_steps, tuple(self.materials),
-                  self.destruction_resolution, self.normal_radius, self.integrator, self.settle_enabled,
-                  self.normal_window, self.clock.steps,
-                  self.clock.leftover, self.ledger.created, self.ledger.destroyed,
-                  self.ledger.escaped)
-        digest.update(repr(header).encode())
-        digest.update(repr(self.rng.bit_generator.state).encode())
-        # the plugins and their configuration: a scene's is its whole definition
-        # (configured plugins only: an observer such as a probe does not change the state)
-        digest.update(json.dumps([pc for pc in self.plugin_configs if pc[1]], sort_keys=True).encode())
-        digest.update(self.terrain.material.tobytes())
-        digest.update(self.terrain.colour.tobytes())
-        digest.update(self.terrain.loose.tobytes())
-        digest.update(self.terrain.settle_dirty.ids().astype(np.int64).tobytes())
-        for name, override in self.terrain.property_overrides().items():  # only when allocated
-            digest.update(name.encode())
-            digest.update(override.tobytes())
-        for name, column in self.pixels.snapshot().items():
-            digest.update(name.encode())
-            digest.update(column.tobytes())
-        for res in self.resource_entries():
-            if res.hashed:
-                digest.update(res.name.encode())
-                digest.update(res.digest_bytes())
-        if not self.closed:
-            digest.update(json.dumps(self.entity_records(ranked=True), sort_keys=True,
-                                     separators=(",", ":"), allow_nan=True).encode())
-        return digest.hexdigest()
+        return state.state_hash(self)
 
     def entity_records(self, *, ranked: bool = False, strict: bool = False) -> list[list[Any]]:
         """Every entity with its saved components: ``[id, [[kind, {field: value}], ...]]``.
@@ -685,33 +390,7 @@ class Sandbox:
         With ``strict`` (saving), an unregistered component or a field that is not plain
         data is a ``ValueError``; otherwise such values are described by ``repr``.
         """
-        records: list[list[Any]] = []
-        with self.world():
-            ids = entity_ids()
-            rank = {e: i for i, e in enumerate(ids)}
-            for entity in ids:
-                components = []
-                for component in esper.components_for_entity(entity):
-                    kind = type(component)
-                    if kind in self._unsaved_components:
-                        continue
-                    name = self._component_name(kind)
-                    if strict and ":" in name:
-                        raise ValueError(f"entity {entity} has a component {name} that no plugin registered "
-                                         f"(sandbox.register_component)")
-                    try:
-                        fields = _component_fields(component, rank if ranked else None, strict)
-                    except ValueError as error:
-                        raise ValueError(f"entity {entity}, component {name}: {error}") from None
-                    components.append([name, fields])
-                components.sort(key=lambda c: c[0])
-                records.append([rank[entity] if ranked else entity, components])
-        return records
-
-    def _component_name(self, kind: type) -> str:
-        if self.components.get(kind.__name__) is kind:
-            return kind.__name__
-        return f"{kind.__module__}:{kind.__qualname__}"  # unregistered: hashed, but cannot be saved
+        return state.entity_records(self, ranked=ranked, strict=strict)
 
     # ------------------------------------------------------------ files
     def save(self, path: str) -> None:

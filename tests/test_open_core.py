@@ -223,7 +223,6 @@ class Flaky:
         sb.materials.add("goo", (0xFF00FF00,))
         sb.events.declare("marked")
         register_weapon(sb, "marker gun", lambda: [Marker()])
-        sb.bounce_enabled = False
         with sb.world():
             esper.create_entity(Marker(5))
         if self.broken:

@@ -102,6 +102,8 @@ SHIPPED_SETS: tuple[SetSpec, ...] = (
             doc="explode: reactions to explosion events and material behaviours, in registration order"),
 )
 
+CORE_SETS = SHIPPED_SETS
+
 #: Access names of the core state every Sandbox has (persisted by the core itself).
 CORE_RESOURCES: tuple[str, ...] = ("terrain", "pixels", "materials", "ledger", "clock", "rng", "gravity",
                                    "contacts")

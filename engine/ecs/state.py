@@ -1,0 +1,221 @@
+"""The Sandbox's state as data: its hash, its entity records, and its one undo.
+
+What decides a sandbox's future is *declared*, never found by looking at its
+attributes: the core state (:data:`CORE_STATE`: terrain, pixel store, ledger, clock,
+random generator, the last step's contacts), the plugin host's registries, every
+registered resource, and the entities of its esper world.  Three things read that
+declaration:
+
+* :func:`state_hash` -- a digest of it (same seed and calls, same hash);
+* :func:`entity_records` -- every entity with its saved components (saves and the hash);
+* :class:`Checkpoint` -- the one undo, used by ``Sandbox.step`` (a system that raises
+  undoes its step) and by ``Sandbox.use`` (a plugin that raises leaves nothing behind).
+
+What a checkpoint restores, and what it costs a step that does not fail:
+
+* the pixel store -- copy-on-write per column into a second buffer kept beside each
+  column (:meth:`engine.world.pixels.PixelStore.begin`); columns a step rewrites whole copy
+  nothing (a pixel-heavy step costs 12-22 % more with the undo: see the README);
+* the terrain -- an undo journal of the cells written (:meth:`engine.world.terrain.Terrain.begin`);
+* the ledger, the clock, the random generator's state and the contacts -- a few numbers;
+* the registries -- applied plugins, systems, sets, components, materials, event kinds;
+* every registered resource (new ones dropped; values rebound, containers copied one
+  level deep, objects with ``snapshot``/``restore_snapshot`` -- the event queue -- by
+  their own snapshot);
+* the esper world -- every entity and its components' attribute values
+  (:class:`engine.ecs.queries.WorldSnapshot`), for the few game objects there are.
+
+An attribute a plugin sets on the sandbox object is not state: register a resource.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from typing import TYPE_CHECKING, Any
+
+import esper
+import numpy as np
+
+from pixel_terrain.engine.ecs.queries import WorldSnapshot, entity_ids, is_entity_field
+from pixel_terrain.engine.ecs.resources import plain_data
+
+if TYPE_CHECKING:
+    from pixel_terrain.engine.sandbox import Sandbox
+
+#: The Sandbox fields that hold simulation state (the options are fixed at construction).
+CORE_STATE = ("terrain", "pixels", "ledger", "clock", "rng", "contacts")
+
+_CONTAINERS = (list, dict, set, np.ndarray)
+
+
+class Checkpoint:
+    """The declared state of a sandbox as it was when made; :meth:`rollback` puts it back.
+
+    A step's checkpoint journals pixels and terrain (a step inside a step is refused);
+    a plugin's journals them only when it is the outermost (a plugin applied by another
+    plugin is covered by the outer one's journal).
+    """
+
+    __slots__ = ("sandbox", "journal", "ledger", "clock", "rng", "contacts", "host", "materials", "resources",
+                 "world")
+
+    def __init__(self, sandbox: "Sandbox", *, nested: bool = False) -> None:
+        self.sandbox = sandbox
+        self.journal = not (nested and sandbox.pixels.in_transaction)
+        if self.journal:
+            sandbox.pixels.begin()
+            sandbox.terrain.begin()
+        ledger, clock = sandbox.ledger, sandbox.clock
+        self.ledger = (ledger.created, ledger.destroyed, ledger.escaped)
+        self.clock = (clock.steps, clock.leftover, clock.dropped_seconds)
+        self.rng = sandbox.rng.bit_generator.state
+        self.contacts = sandbox.contacts
+        self.host = (len(sandbox._applied), len(sandbox._all_plugin_names), len(sandbox._plugin_names),
+                     len(sandbox._specs), len(sandbox._sets), dict(sandbox.components),
+                     dict(sandbox._component_access), set(sandbox._unsaved_components))
+        self.materials = sandbox.materials.snapshot()
+        self.resources = {name: (res, res.value, _snapshot(res.value), res.saved, res.hashed, res.codec)
+                          for name, res in sandbox._resources.items()}
+        self.world: WorldSnapshot | None = None
+        if not sandbox.closed:
+            with sandbox.world():
+                self.world = WorldSnapshot()
+
+    def commit(self) -> None:
+        if self.journal:
+            self.sandbox.pixels.commit()
+            self.sandbox.terrain.commit()
+
+    def rollback(self) -> None:
+        sb = self.sandbox
+        if self.journal:
+            sb.pixels.rollback()
+            sb.terrain.rollback()
+        sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped = self.ledger
+        sb.clock.steps, sb.clock.leftover, sb.clock.dropped_seconds = self.clock
+        sb.rng.bit_generator.state = self.rng
+        sb.contacts = self.contacts
+        applied, all_names, top, specs, sets, components, access, unsaved = self.host
+        del sb._applied[applied:]
+        del sb._all_plugin_names[all_names:]
+        del sb._plugin_names[top:]
+        del sb._plugin_configs[top:]
+        del sb._specs[specs:]
+        del sb._sets[sets:]
+        sb.components, sb._component_access, sb._unsaved_components = components, access, unsaved
+        sb.materials.restore(self.materials)
+        sb._resources.clear()
+        for name, (res, value, snapshot, saved, hashed, codec) in self.resources.items():
+            res.value, res.saved, res.hashed, res.codec = value, saved, hashed, codec
+            _restore(value, snapshot)
+            sb._resources[name] = res
+        if self.world is not None and not sb.closed:
+            with sb.world():
+                self.world.restore()
+
+
+def _snapshot(value: Any) -> Any:
+    if hasattr(value, "snapshot") and hasattr(value, "restore_snapshot"):
+        return value.snapshot()
+    if isinstance(value, _CONTAINERS):
+        return value.copy()
+    return None
+
+
+def _restore(value: Any, snapshot: Any) -> None:
+    if snapshot is None:
+        return
+    if hasattr(value, "restore_snapshot"):
+        value.restore_snapshot(snapshot)
+    elif isinstance(value, np.ndarray):
+        value[...] = snapshot
+    else:
+        value.clear()
+        if isinstance(value, list):
+            value.extend(snapshot)
+        else:
+            value.update(snapshot)
+
+
+def state_hash(sb: "Sandbox") -> str:
+    """A digest of everything that decides the future (see ``Sandbox.state_hash``)."""
+    digest = hashlib.blake2b(digest_size=16)
+    header = (sb.terrain.width, sb.terrain.height, sb.gravity, sb.clock.dt, sb.debris, sb.traversal,
+              sb.bounce_enabled, sb.clock.max_steps, tuple(sb.materials),
+              sb.destruction_resolution, sb.normal_radius, sb.integrator, sb.settle_enabled,
+              sb.normal_window, sb.clock.steps, sb.clock.leftover, sb.ledger.created, sb.ledger.destroyed,
+              sb.ledger.escaped)
+    digest.update(repr(header).encode())
+    digest.update(repr(sb.rng.bit_generator.state).encode())
+    # the plugins and their configuration: a scene's is its whole definition
+    # (configured plugins only: an observer such as a probe does not change the state)
+    digest.update(json.dumps([pc for pc in sb.plugin_configs if pc[1]], sort_keys=True).encode())
+    digest.update(sb.terrain.material.tobytes())
+    digest.update(sb.terrain.colour.tobytes())
+    digest.update(sb.terrain.loose.tobytes())
+    digest.update(sb.terrain.settle_dirty.ids().astype(np.int64).tobytes())
+    for name, override in sb.terrain.property_overrides().items():  # only when allocated
+        digest.update(name.encode())
+        digest.update(override.tobytes())
+    for name, column in sb.pixels.snapshot().items():
+        digest.update(name.encode())
+        digest.update(column.tobytes())
+    for res in sb.resource_entries():
+        if res.hashed:
+            digest.update(res.name.encode())
+            digest.update(res.digest_bytes())
+    if not sb.closed:
+        digest.update(json.dumps(entity_records(sb, ranked=True), sort_keys=True,
+                                 separators=(",", ":"), allow_nan=True).encode())
+    return digest.hexdigest()
+
+
+def entity_records(sb: "Sandbox", *, ranked: bool = False, strict: bool = False) -> list[list[Any]]:
+    """Every entity with its saved components (see ``Sandbox.entity_records``)."""
+    records: list[list[Any]] = []
+    with sb.world():
+        ids = entity_ids()
+        rank = {e: i for i, e in enumerate(ids)}
+        for entity in ids:
+            components = []
+            for component in esper.components_for_entity(entity):
+                kind = type(component)
+                if not sb.is_saved_component(kind):
+                    continue
+                name = sb.component_name(kind)
+                if strict and ":" in name:
+                    raise ValueError(f"entity {entity} has a component {name} that no plugin registered "
+                                     f"(sandbox.register_component)")
+                try:
+                    fields = component_fields(component, rank if ranked else None, strict)
+                except ValueError as error:
+                    raise ValueError(f"entity {entity}, component {name}: {error}") from None
+                components.append([name, fields])
+            components.sort(key=lambda c: c[0])
+            records.append([rank[entity] if ranked else entity, components])
+    return records
+
+
+def component_fields(component: object, rank: dict[int, int] | None, strict: bool = False) -> Any:
+    """A component's fields as plain data (entity references by ``rank`` when given)."""
+    if not dataclasses.is_dataclass(component):
+        if strict:
+            raise ValueError("components must be dataclasses to be saved")
+        return repr(component)
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(component):
+        value = getattr(component, f.name)
+        if rank is not None and is_entity_field(f):
+            if isinstance(value, (list, tuple)):
+                value = [rank.get(v, -1) for v in value]
+            else:
+                value = rank.get(value, -1)
+        try:
+            out[f.name] = plain_data(value, f.name)
+        except ValueError:
+            if strict:
+                raise
+            out[f.name] = repr(value)  # not plain data (NaN, an object): hashed by repr, refused by save
+    return out
