@@ -160,7 +160,8 @@ def build_world(args: argparse.Namespace, plugins: list[Any]) -> "Sandbox":
 
     if args.scene:
         sb = load_scene(args.scene, plugins=import_plugins(args.plugin))
-        print(f"demo: scene {sb.scene_name}: effects {', '.join(sb.effects)}; systems {', '.join(sb.systems)}")
+        scene = sb.resource("scene")
+        print(f"demo: scene {scene['name']}: effects {', '.join(scene['effects'])}; systems {', '.join(sb.systems)}")
         return sb
     if args.terrain:
         sb = Sandbox.from_png(args.terrain, mask=args.mask, air_colour=args.air_colour,
@@ -225,7 +226,7 @@ class Demo:
         sb = self.sb
         materials = offered_materials(sb)
         self.keyboard = PygameController(self.camera.screen_to_world, materials=materials)
-        if sb.scene_name:
+        if sb.has_resource("scene"):
             players = entities_with(sb, Player, Position)
             if not players:
                 self.player = None
@@ -321,7 +322,7 @@ class Demo:
         material = "scripted" if self.args.headless or self.keyboard is None else self.keyboard.spray_material
         count = len(self.keyboard.materials) if self.keyboard is not None else 1
         keys = "1" if count == 1 else f"1-{count}"
-        scene = f"scene: {sb.scene_name}   " if sb.scene_name else ""
+        scene = f"scene: {sb.resource('scene')['name']}   " if sb.has_resource("scene") else ""
         held = (f"weapon: {self.weapon_text()} (wheel, Q/E)   spray: {material} ({keys})   "
                 if self.player is not None else "no player   ")
         hud = hud_lines(self.fps, self.sim_ms, self.renderer.render_ms, sb,

@@ -81,7 +81,7 @@ class Sandbox(PluginHost):
                  max_steps_per_advance: int = 8, debris: str = "ejecta", traversal: str = "corner-safe",
                  materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
-                 normal_window: str = DEFAULT_NORMAL_WINDOW) -> None:
+                 normal_window: str = DEFAULT_NORMAL_WINDOW, bounce: bool = True) -> None:
         width, height = check_size(width, height)
         seed = integer("seed", seed, 0)
         gravity = bounded("gravity", gravity, MAX_GRAVITY)
@@ -96,8 +96,9 @@ class Sandbox(PluginHost):
             raise ValueError(f"traversal must be one of {TRAVERSALS}, got {traversal!r}")
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
-        if not isinstance(settle, (bool, np.bool_)):
-            raise ValueError(f"settle must be True or False, got {settle!r}")
+        for option, value in (("settle", settle), ("bounce", bounce)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{option} must be True or False, got {value!r}")
         if normal_window not in NORMAL_WINDOWS:
             raise ValueError(f"normal_window must be one of {NORMAL_WINDOWS}, got {normal_window!r}")
 
@@ -111,9 +112,7 @@ class Sandbox(PluginHost):
         self.integrator = integrator
         self.settle_enabled = bool(settle)
         self.normal_window = normal_window
-        self.bounce_enabled = True   # scenes without the "bounce" effect turn it off
-        self.effects: tuple[str, ...] = ()
-        self.scene_name = ""
+        self.bounce_enabled = bool(bounce)  # False: every hit sticks (a scene without the "bounce" effect)
         self.materials = materials if materials is not None else MaterialTable()
         self.terrain = Terrain(width, height)
         # Settling falls down (+y): a world without downward gravity has nothing to settle.

@@ -20,7 +20,7 @@ import numpy as np
 
 from pixel_terrain.components import MAX_COORDINATE, MAX_SPEED, flag_field, name_field, real_field
 from pixel_terrain.engine.ecs.queries import query_one
-from pixel_terrain.engine.ecs.schedule import FIRING, Phase, system
+from pixel_terrain.engine.ecs.schedule import FIRING, MOVEMENT, Phase, system
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -77,9 +77,13 @@ class ScriptedExplosion:
 
 
 @system(phase=Phase.INTEGRATE, reads=("materials",), writes=("pixels", "ledger", "rng", "emitters"),
-        after=("integrate", "fire_sprayers?", "fire_weapons?"), in_sets=(FIRING,))
+        after=(MOVEMENT, FIRING), in_sets=(FIRING,))
 def emit(sb: "Sandbox") -> None:
-    """Each active emitter adds its share of pixels for this step (new pixels start next step)."""
+    """Each active emitter adds its share of pixels for this step (new pixels start next step).
+
+    It fires with the ``firing`` set, after everything that moves and after every other
+    member of the set (weapons and sprayers), ordered by set, never by another plugin's
+    system name."""
     from pixel_terrain.engine.physics import unbury
 
     width, height = sb.terrain.width, sb.terrain.height

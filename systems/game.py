@@ -26,7 +26,7 @@ import esper
 from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition,
                                       Sprayer, Velocity, Weapon, check_intent)
 from pixel_terrain.engine.ecs.queries import query
-from pixel_terrain.engine.ecs.schedule import CONTROLS, FIRING, MOVEMENT, Phase, system
+from pixel_terrain.engine.ecs.schedule import BULLET_COLLISION, CONTROLS, FIRING, MOVEMENT, Phase, SetSpec, system
 from pixel_terrain.systems import projectiles
 from pixel_terrain.systems.projectiles import (READY, bullet_escaped, bullet_hits, collide_bullets, fire_bullet,
                                                move_bullets)
@@ -276,8 +276,16 @@ GAME_SYSTEMS = (read_intents, select_weapon, move_players, move_bullets, fire_we
                 collide_bullets)
 
 
+#: The game layer's system sets (declared by :func:`game_setup`; names in ``engine.ecs.schedule``).
+GAME_SETS: tuple[SetSpec, ...] = (
+    SetSpec(CONTROLS, doc="input: controllers become intents"),
+    SetSpec(FIRING, after=(MOVEMENT,), doc="integrate: weapons, sprayers and emitters fire from where things are"),
+    SetSpec(BULLET_COLLISION, chain=True, doc="collide: each weapon's projectile collision, in registration order"),
+)
+
+
 def game_setup(sb: "Sandbox") -> None:
-    """The game layer's resources and components, without systems (idempotent).
+    """The game layer's sets, resources and components, without systems (idempotent).
 
     Scenes use it to add only the game systems their effects call for.
     """
@@ -285,6 +293,9 @@ def game_setup(sb: "Sandbox") -> None:
         return
     # The game layer's state is resources (saved and hashed through engine.ecs.resources)
     # and component stores with access names; the projectile toolkit registers its own.
+    for game_set in GAME_SETS:
+        sb.add_set(game_set.name, after=game_set.after, before=game_set.before, doc=game_set.doc,
+                   chain=game_set.chain)
     projectiles.setup(sb)
     sb.add_resource("weapon_kinds", {}, saved=False, hashed=False)  # name -> factory of a weapon's components
     for kind, access in ((Position, "positions"), (PreviousPosition, "positions"), (Velocity, "velocities"),

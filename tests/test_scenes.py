@@ -33,7 +33,8 @@ def test_the_four_scenes_ship():
 def test_each_scene_schedules_exactly_what_its_effects_imply(name):
     with load_scene(name) as sb:
         assert set(sb.systems) == EXPECTED[name]
-        implied = {system for effect in resolve_effects(list(sb.effects)) for system in EFFECTS[effect].systems}
+        implied = {fn.spec.name for effect in resolve_effects(list(sb.resource("scene")["effects"]))
+                   for fn in EFFECTS[effect].systems}
         assert set(sb.systems) == implied  # weapons are data: they bring no system of their own
         assert len(sb.systems) == len(set(sb.systems))
 

@@ -10,8 +10,8 @@ plugin's system: every weapon's collision system joins :data:`BULLET_COLLISION`,
 material that reacts to blasts joins :data:`EXPLOSION_REACTIONS` (which runs after
 :data:`DETONATION`), and so on.  ``after``/``before`` may name a system or a set
 (ordering against every member of the set in the same phase); a :class:`SetSpec`
-orders a whole set against other sets or systems.  The shipped sets are
-:data:`SHIPPED_SETS`.
+orders a whole set against other sets or systems.  The core declares
+:data:`CORE_SETS`; plugins declare theirs (the game layer's: ``systems.game.GAME_SETS``).
 
 **Access.** ``reads`` and ``writes`` name resources (``Sandbox.add_resource``), the
 core state (:data:`CORE_RESOURCES`) or component stores (``register_component(kind,
@@ -60,18 +60,9 @@ class ScheduleError(ValueError):
 
 SystemFn = Callable[["Sandbox"], None]
 
-# ---------------------------------------------------------------- shipped sets
-#: INPUT: systems that turn controllers into intents (``read_intents``).
-CONTROLS = "controls"
-#: INTEGRATE: systems that move things (``integrate``, ``move_players``, ``move_bullets``).
+# ---------------------------------------------------------------- core sets
+#: INTEGRATE: systems that move things (``integrate``; the game's ``move_players``, ``move_bullets``).
 MOVEMENT = "movement"
-#: INTEGRATE, after :data:`MOVEMENT`: systems that fire or emit from where things now are.
-FIRING = "firing"
-#: COLLIDE, *chained* (members run in registration order): every projectile collision
-#: system -- the toolkit's ``collide_bullets`` and any weapon's own; each handles only the
-#: bullets carrying its own trait, so the order between them is harmless, and a member
-#: may read the ``bullets`` store another member writes without naming it.
-BULLET_COLLISION = "bullet_collision"
 #: EXPLODE: systems that carve queued explosions (``detonate``).
 DETONATION = "detonation"
 #: EXPLODE, after :data:`DETONATION`, *chained* (members run in registration order, so
@@ -79,6 +70,15 @@ DETONATION = "detonation"
 #: other): systems that react to this step's explosion events (reactive materials such as
 #: TNT queue secondary blasts here: they carve next step) and other material behaviours.
 EXPLOSION_REACTIONS = "explosion_reactions"
+
+#: Names of the game layer's sets, importable from here for plugins written against
+#: them; the sets themselves (their order and chaining) are declared by the game plugin
+#: (``systems.game.GAME_SETS``): ``controls`` (INPUT: controllers become intents),
+#: ``firing`` (INTEGRATE, after movement: weapons, sprayers and emitters fire from where
+#: things are) and ``bullet_collision`` (COLLIDE, chained: every projectile collision).
+CONTROLS = "controls"
+FIRING = "firing"
+BULLET_COLLISION = "bullet_collision"
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,17 +92,14 @@ class SetSpec:
     chain: bool = False  # members of one phase run in registration order (an explicit order)
 
 
-SHIPPED_SETS: tuple[SetSpec, ...] = (
-    SetSpec(CONTROLS, doc="input: controllers become intents"),
+#: The sets every Sandbox declares (the core systems join them); plugins add their own
+#: with ``Sandbox.add_set``.
+CORE_SETS: tuple[SetSpec, ...] = (
     SetSpec(MOVEMENT, doc="integrate: everything moves"),
-    SetSpec(FIRING, after=(MOVEMENT,), doc="integrate: weapons, sprayers and emitters fire from where things are"),
-    SetSpec(BULLET_COLLISION, chain=True, doc="collide: each weapon's projectile collision, in registration order"),
     SetSpec(DETONATION, doc="explode: queued explosions are carved"),
     SetSpec(EXPLOSION_REACTIONS, after=(DETONATION,), chain=True,
             doc="explode: reactions to explosion events and material behaviours, in registration order"),
 )
-
-CORE_SETS = SHIPPED_SETS
 
 #: Access names of the core state every Sandbox has (persisted by the core itself).
 CORE_RESOURCES: tuple[str, ...] = ("terrain", "pixels", "materials", "ledger", "clock", "rng", "gravity",
@@ -167,7 +164,7 @@ def _conflict(a: SystemSpec, b: SystemSpec) -> set[str]:
     return (wa & (wb | rb | eb)) | (wb & (ra | ea)) | (ea & rb) | (eb & ra)
 
 
-def build_schedule(systems: Sequence[SystemSpec | SystemFn], *, sets: Iterable[SetSpec] = SHIPPED_SETS,
+def build_schedule(systems: Sequence[SystemSpec | SystemFn], *, sets: Iterable[SetSpec] = CORE_SETS,
                    known: Iterable[str] | None = None) -> tuple[SystemSpec, ...]:
     """Order ``systems`` deterministically; raise :class:`ScheduleError` on any ambiguity.
 

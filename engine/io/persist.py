@@ -54,7 +54,7 @@ VERSION = 2
 _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": "float64", "vx": "float64",
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
-            "max_steps_per_advance", "debris", "integrator", "settle", "normal_window", "traversal")
+            "max_steps_per_advance", "debris", "integrator", "settle", "normal_window", "traversal", "bounce")
 #: Saves written before exact gravity, settling, the round normal window and the
 #: corner-safe walk lack those options; they ran with the seed's rules, so they
 #: continue with them.
@@ -97,14 +97,13 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels,
                     "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris,
                     "traversal": sb.traversal, "integrator": sb.integrator,
-                    "settle": sb.settle_enabled, "normal_window": sb.normal_window},
+                    "settle": sb.settle_enabled, "normal_window": sb.normal_window, "bounce": sb.bounce_enabled},
         "plugins": plugins,
         "materials": [dataclasses.asdict(m) for m in sb.materials],
         "ledger": [sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped],
         "clock": {"steps": sb.clock.steps, "leftover": sb.clock.leftover,
                   "dropped_seconds": sb.clock.dropped_seconds},
         "rng": sb.rng.bit_generator.state,
-        "bounce_enabled": sb.bounce_enabled,
         "resources": resources,
         "entities": entities,
         "terrain_source": sb.terrain.source,
@@ -181,10 +180,15 @@ def _float(value: Any, name: str) -> float:
 def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     options = header.get("options")
     # Older saves lack some of the later rules' options (each defaults to the seed's).
-    _expect(isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) <= set(options) <= set(_OPTIONS),
+    _expect(isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) - {"bounce"} <= set(options)
+            <= set(_OPTIONS),
             f"options must hold exactly {list(_OPTIONS)}")
     for name, value in _SEED_RULES.items():
         options.setdefault(name, value)
+    if "bounce" not in options:  # older saves kept it beside the options, as "bounce_enabled"
+        _expect("bounce_enabled" in header, "options.bounce (or an older save's bounce_enabled) is missing")
+        options["bounce"] = header["bounce_enabled"]
+    _expect(isinstance(options["bounce"], bool), f"options.bounce must be true or false, got {options['bounce']!r}")
     width = _int(options["width"], "options.width", 1, 1 << 15)
     height = _int(options["height"], "options.height", 1, 1 << 15)
     size = width * height
@@ -342,9 +346,6 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
     state = header["rng"]
     _expect(isinstance(state, dict) and state.get("bit_generator") == "PCG64", "rng must be a PCG64 state")
     sb.rng.bit_generator.state = state
-    bounce = header["bounce_enabled"]
-    _expect(isinstance(bounce, bool), "bounce_enabled must be true or false")
-    sb.bounce_enabled = bounce
 
     saved = header["resources"]
     _expect(isinstance(saved, dict), "resources must be an object")

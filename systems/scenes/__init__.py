@@ -21,7 +21,10 @@ import math
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
+
+from pixel_terrain.engine import physics
+from pixel_terrain.systems import emitters, game
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -31,39 +34,43 @@ SCENE_DIR = Path(__file__).resolve().parent
 
 @dataclass(frozen=True)
 class Effect:
-    """What one effect name brings: systems (by name) and the effects it needs."""
+    """What one effect name brings: its systems (functions), the effects it needs, the
+    component types it registers (a type, or ``(type, access)``) and an optional
+    ``setup(sandbox)`` run before its systems are added (idempotent, e.g. the game layer's)."""
 
-    systems: tuple[str, ...]
+    systems: tuple[Any, ...] = ()
     requires: tuple[str, ...] = ()
     doc: str = ""
+    components: tuple[Any, ...] = ()
+    setup: Callable[["Sandbox"], None] | None = None
 
 
+#: An effect a plugin registers is an :class:`Effect` like the shipped ones (the old name).
+PluginEffect = Effect
+
+_GAME = dict(setup=game.game_setup)
+
+#: The shipped effects: name -> :class:`Effect` (plugins add theirs with :func:`register_effect`).
 EFFECTS: dict[str, Effect] = {
-    "stick": Effect(("integrate", "raycast_collide", "stick_or_bounce"), (),
+    "stick": Effect((physics.integrate, physics.raycast_collide, physics.stick_or_bounce), (),
                     "moving pixels fly, raycast against the terrain and stick where they land"),
     "gravity": Effect((), ("stick",), "gravity pulls moving pixels down (without it gravity is 0)"),
     "bounce": Effect((), ("stick",), "fast hits bounce about the surface normal (without it every hit sticks)"),
-    "explosions": Effect(("detonate",), ("stick",), "queued explosions carve the terrain into debris"),
-    "players": Effect(("read_intents", "move_players"), (), "player boxes that run, jump and collide"),
-    "bullets": Effect(("move_bullets", "collide_bullets"), ("explosions",), "bullets fly and explode on contact"),
-    "weapons": Effect(("select_weapon", "fire_weapons"), ("players", "bullets"),
-                      "players fire the weapons listed under `weapons`"),
-    "spray": Effect(("fire_sprayers",), ("players", "stick"), "players spray moving pixels"),
-    "emitters": Effect(("emit",), ("stick",), "emitters rain moving pixels over an area"),
-    "events": Effect(("run_events",), ("explosions",), "scripted explosions at given times"),
-    "settle": Effect(("settle",), ("stick",),
+    "explosions": Effect((physics.detonate,), ("stick",), "queued explosions carve the terrain into debris"),
+    "players": Effect((game.read_intents, game.move_players), (), "player boxes that run, jump and collide", **_GAME),
+    "bullets": Effect((game.move_bullets, game.collide_bullets), ("explosions",), "bullets fly and explode on contact",
+                      **_GAME),
+    "weapons": Effect((game.select_weapon, game.fire_weapons), ("players", "bullets"),
+                      "players fire the weapons listed under `weapons`", **_GAME),
+    "spray": Effect((game.fire_sprayers,), ("players", "stick"), "players spray moving pixels", **_GAME),
+    "emitters": Effect((emitters.emit,), ("stick",), "emitters rain moving pixels over an area",
+                       ((emitters.Emitter, "emitters"),)),
+    "events": Effect((emitters.run_events,), ("explosions",), "scripted explosions at given times",
+                     ((emitters.ScriptedExplosion, "events"),)),
+    "settle": Effect((physics.settle,), ("stick",),
                      "deposited sand and dirt topple to their angle of repose (heaps, not whiskers)"),
     "render": Effect((), (), "the demo draws the scene (no simulation system)"),
 }
-
-
-def _system_table() -> dict[str, Any]:
-    from pixel_terrain.engine import physics
-    from pixel_terrain.systems import emitters, game
-    table = {fn.spec.name: fn for fn in (*physics.PHYSICS_SYSTEMS, *game.GAME_SYSTEMS)}
-    table["emit"] = emitters.emit
-    table["run_events"] = emitters.run_events
-    return table
 
 
 def _weapon_plugins() -> dict[str, Any]:
@@ -74,16 +81,6 @@ def _weapon_plugins() -> dict[str, Any]:
 def _material_plugins() -> dict[str, Any]:
     from pixel_terrain.systems import materials
     return {module.__name__.rsplit(".", 1)[-1]: module for module in materials.ALL_MATERIAL_PLUGINS}
-
-
-@dataclass(frozen=True)
-class PluginEffect:
-    """An effect a plugin brings: its systems (functions) and the effects it needs."""
-
-    systems: tuple[Any, ...]
-    requires: tuple[str, ...] = ()
-    doc: str = ""
-    components: tuple[type, ...] = ()
 
 
 def register_effect(sb: "Sandbox", name: str, *, systems: tuple[Any, ...] = (), requires: tuple[str, ...] = (),
@@ -97,11 +94,12 @@ def register_effect(sb: "Sandbox", name: str, *, systems: tuple[Any, ...] = (), 
     table = sb.resource("scene_effects")
     if name in EFFECTS or name in table:
         raise ValueError(f"an effect named {name!r} is already registered")
-    table[name] = PluginEffect(tuple(systems), tuple(requires), doc, tuple(components))
+    table[name] = Effect(tuple(systems), tuple(requires), doc, tuple(components))
 
 
-def _effect_table(sb: "Sandbox | None") -> dict[str, Any]:
-    table: dict[str, Any] = dict(EFFECTS)
+def effect_table(sb: "Sandbox | None") -> dict[str, Effect]:
+    """Every effect a scene on ``sb`` may list: the shipped ones and those its plugins registered."""
+    table: dict[str, Effect] = dict(EFFECTS)
     if sb is not None and sb.has_resource("scene_effects"):
         table.update(sb.resource("scene_effects"))
     return table
@@ -234,6 +232,7 @@ def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int,
         max_steps_per_advance=sim.get("max_steps_per_advance", int, 8, low=1, high=10_000),
         kernels=kernels,
         settle=isinstance(effects_listed, list) and "settle" in effects_listed,
+        bounce=isinstance(effects_listed, list) and "bounce" in effects_listed,
     )
     sim.check_unknown()
     return width, height, options
@@ -305,7 +304,7 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any 
     except ValueError as error:
         raise SceneError(f"{path}: {error}") from None
     try:
-        effects = list(sb.effects)
+        effects = list(sb.resource("scene")["effects"])
         _load_terrain(sb, path, data.get("terrain", {}), width, height)
         _place_entities(sb, path, data, effects)
         sb.schedule  # build now: an ambiguous or broken pipeline fails here, naming the systems
@@ -339,7 +338,7 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
     for array in ("players", "emitters", "events", "rects"):
         top.tables(array)
     top.get("plugins", list, [])
-    table = _effect_table(sb)
+    table = effect_table(sb)
     requested = top.strings("effects", tuple(table))
     if not requested:
         raise top.fail("effects", f"a scene needs at least one effect; valid choices: {sorted(table)}")
@@ -357,32 +356,25 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
             raise top.fail(array, f"needs the effect {effect!r} in effects; effects listed: {requested}")
     if weapons and "weapons" not in effects:
         raise top.fail("weapons", f"needs the effect 'weapons' in effects; effects listed: {requested}")
+    if ("bounce" in effects) != sb.bounce_enabled:  # an option of the Sandbox, as load_scene builds it
+        raise top.fail("effects", f"{'lists' if 'bounce' in effects else 'lacks'} the effect 'bounce' but the "
+                                  f"sandbox was made with bounce={sb.bounce_enabled}; build scenes with load_scene")
 
-    systems = _system_table()
-    if any(e in effects for e in ("players", "bullets", "weapons", "spray")):
-        from pixel_terrain.systems.game import game_setup
-        game_setup(sb)
-    if "emitters" in effects:
-        from pixel_terrain.systems.emitters import Emitter
-        sb.register_component(Emitter, access="emitters")
-    if "events" in effects:
-        from pixel_terrain.systems.emitters import ScriptedExplosion
-        sb.register_component(ScriptedExplosion, access="events")
     added: set[str] = set()
-    for effect in effects:
+    set_up: list[Any] = []
+    for effect in effects:  # setups and components first, then the systems in effect order
         entry = table[effect]
-        if isinstance(entry, PluginEffect):
-            for kind in entry.components:
-                sb.register_component(kind)
-            for fn in entry.systems:
-                if fn.spec.name not in added:
-                    added.add(fn.spec.name)
-                    sb.add_system(fn)
-        else:
-            for system_name in entry.systems:
-                if system_name not in added:
-                    added.add(system_name)
-                    sb.add_system(systems[system_name])
+        if entry.setup is not None and entry.setup not in set_up:
+            set_up.append(entry.setup)
+            entry.setup(sb)
+        for kind in entry.components:
+            kind, access = kind if isinstance(kind, tuple) else (kind, None)
+            sb.register_component(kind, access=access)
+    for effect in effects:
+        for fn in table[effect].systems:
+            if fn.spec.name not in added:
+                added.add(fn.spec.name)
+                sb.add_system(fn)
     for weapon in weapons:
         kinds = sb.resource("weapon_kinds") if sb.has_resource("weapon_kinds") else {}
         if weapon in kinds:
@@ -403,10 +395,8 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
         if material not in sb.materials:
             raise top.fail("materials", f"unknown {material!r}; valid choices: "
                                         f"{sorted(set(_material_plugins()) | {m.name for m in sb.materials})}")
-    sb.scene_name = path.stem
-    sb.effects = tuple(effects)
-    sb.bounce_enabled = "bounce" in effects
-    sb.add_resource("scene", {"name": sb.scene_name, "path": origin, "text": text}, saved=False, hashed=False)
+    sb.add_resource("scene", {"name": path.stem, "path": origin, "text": text, "effects": tuple(effects)},
+                    saved=False, hashed=False)
 
 
 def _installed_plugin(name: str) -> Any:

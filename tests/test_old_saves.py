@@ -1,0 +1,52 @@
+"""Saves written before ``bounce`` became a Sandbox option (it sat beside the options as
+``bounce_enabled``) still load: same state hash, same bounce rule, and they save anew
+with ``bounce`` among the options."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pixel_terrain.engine import Sandbox
+
+SAVES = Path(__file__).parent / "fixtures" / "saves"
+
+#: name -> (state hash when saved, bounce): written by the code before the option existed.
+OLD_SAVES = {
+    "no_bounce": ("08624dd43a123bdcba9e859a43e95b4b", False),
+    "bounce_players": ("955940b3e045020a76dbdb5aa88cd854", True),
+}
+
+
+def _header(path: Path) -> dict:
+    with np.load(path) as arrays:
+        return json.loads(arrays["header"].tobytes().decode("utf-8"))
+
+
+@pytest.mark.parametrize("name", sorted(OLD_SAVES))
+def test_a_save_with_the_old_bounce_key_loads_to_the_same_state(name, tmp_path):
+    digest, bounce = OLD_SAVES[name]
+    path = SAVES / f"{name}.sav"
+    old = _header(path)
+    assert "bounce" not in old["options"] and old["bounce_enabled"] is bounce  # truly the old layout
+    with Sandbox.load(str(path)) as sb:
+        assert sb.state_hash() == digest
+        assert sb.bounce_enabled is bounce
+        sb.step(10)
+        assert sb.census().balanced
+        again = tmp_path / "again.sav"
+        sb.save(str(again))
+        new = _header(again)
+        assert new["options"]["bounce"] is bounce and "bounce_enabled" not in new
+        with Sandbox.load(str(again)) as copy:
+            assert copy.state_hash() == sb.state_hash()
+
+
+def test_bounce_is_a_constructor_option_checked_like_the_others():
+    with Sandbox(8, 8, bounce=False) as sb:
+        assert sb.bounce_enabled is False
+    with pytest.raises(ValueError, match="bounce must be True or False"):
+        Sandbox(8, 8, bounce="no")
