@@ -16,32 +16,30 @@ from __future__ import annotations
 
 import contextlib
 import itertools
-import math
 import weakref
-from typing import TYPE_CHECKING, Any, Callable, Iterator, Mapping, Sequence
+from typing import Callable, Iterator, Sequence
 
 import esper
 import numpy as np
 
 from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
-from pixel_terrain.engine.limits import (MAX_COORDINATE, MAX_GRAVITY, MAX_RADIUS, MAX_SPEED, MAX_SPRAY, MAX_SPREAD,
+from pixel_terrain.engine.limits import (MAX_GRAVITY, MAX_SPEED, MAX_SPRAY, MAX_SPREAD,
                                           MAX_STEPS_PER_CALL, bounded, finite, integer)
 from pixel_terrain.engine.world.clock import FixedClock, check_dt
 from pixel_terrain.engine.kernels.compiled import available, compiled
 from pixel_terrain.engine.ecs import state
 from pixel_terrain.engine.ecs.events import EXPLOSION, EventCodec, EventQueue
 from pixel_terrain.engine.ecs.host import PluginHost
+from pixel_terrain.engine.ecs.state import StateRecords
+from pixel_terrain.engine.io.worlds import WorldFiles
 from pixel_terrain.engine.world.ledger import Census, Ledger
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
 from pixel_terrain.engine.kernels.normals import DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, NORMAL_WINDOWS, check_radius
 from pixel_terrain.engine.world.pixels import PixelStore
 from pixel_terrain.engine.kernels.raycast import RayHits
-from pixel_terrain.engine.ecs.resources import FunctionCodec, plain_data
+from pixel_terrain.engine.world.edits import Blast, blast_codec, check_blast, fresh_cells, spray_velocities
 from pixel_terrain.engine.world.terrain import Terrain, account_written_scalar, check_size, summed_area_rows_scalar
 from pixel_terrain.engine.ecs.transaction import StepError
-
-if TYPE_CHECKING:
-    from pixel_terrain.engine.world.worldgen import WorldParams
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 KERNELS = ("auto", "compiled", "vector", "scalar")
@@ -72,8 +70,13 @@ def _release_world(name: str) -> None:
     esper.delete_world(name)
 
 
-class Sandbox(PluginHost):
-    """A destructible-terrain world; see the module docstring and README."""
+class Sandbox(PluginHost, StateRecords, WorldFiles):
+    """A destructible-terrain world; see the module docstring and README.
+
+    Plugins, registries and the schedule: ``engine.ecs.host.PluginHost``; the hash and
+    entity records: ``engine.ecs.state.StateRecords``; files and generated worlds:
+    ``engine.io.worlds.WorldFiles``.
+    """
 
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
                  dt: float = 1 / 60, destruction_resolution: int = 1,
@@ -127,7 +130,8 @@ class Sandbox(PluginHost):
         self.contacts: RayHits | None = None
         self._init_host()
         # The core's own resources: blasts waiting for the explode phase, and events.
-        self.add_resource("explosions", [], codec=FunctionCodec(self._encode_blasts, self._decode_blasts))
+        blasts: list[Blast] = []
+        self.add_resource("explosions", blasts, codec=blast_codec(blasts))
         events = EventQueue()
         events.declare(EXPLOSION)
         self.add_resource("event_queue", events, codec=EventCodec(events))
@@ -251,7 +255,7 @@ class Sandbox(PluginHost):
         x1, y1 = min(x + w, terrain.width), min(y + h, terrain.height)
         if x0 >= x1 or y0 >= y1:
             return 0
-        fresh = self._fresh_cells(x0, y0, x1, y1) if material_id != AIR else None
+        fresh = fresh_cells(self.pixels, terrain, x0, y0, x1, y1) if material_id != AIR else None
         was_solid = terrain.fill_rect(x0, y0, x1, y1, material_id, self.materials)
         if material_id == AIR:
             self.ledger.destroyed += was_solid
@@ -265,64 +269,17 @@ class Sandbox(PluginHost):
         self._unbury(fresh=fresh)
         return created
 
-    def _fresh_cells(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
-        """The air cells of the rectangle a paint is about to fill that an unbury search
-        can reach: those within the search radius of a moving pixel inside it (sorted
-        flat indices; empty when no moving pixel is inside, so a huge paint costs nothing)."""
-        from pixel_terrain.engine.kernels.deposit import UNBURY_RADII
-        pixels, terrain = self.pixels, self.terrain
-        if len(pixels) == 0:
-            return np.zeros(0, dtype=np.int64)
-        px = np.floor(pixels.x).astype(np.int64)
-        py = np.floor(pixels.y).astype(np.int64)
-        inside = (px >= x0) & (px < x1) & (py >= y0) & (py < y1)
-        if not inside.any():
-            return np.zeros(0, dtype=np.int64)
-        reach = UNBURY_RADII[-1]
-        bx0, bx1 = max(x0, int(px[inside].min()) - reach), min(x1, int(px[inside].max()) + reach + 1)
-        by0, by1 = max(y0, int(py[inside].min()) - reach), min(y1, int(py[inside].max()) + reach + 1)
-        ys, xs = np.mgrid[by0:by1, bx0:bx1]
-        flat = (xs + ys * terrain.width).reshape(-1).astype(np.int64)
-        return flat[terrain.material[flat] == AIR]
-
     def explode(self, x: float, y: float, radius: float, *,
                 debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
         """Blast now: carve a disc and launch the debris; returns debris pixels launched."""
-        x, y, radius, debris_speed = self._check_blast(x, y, radius, debris_speed)
+        x, y, radius, debris_speed = check_blast(x, y, radius, debris_speed)
         from pixel_terrain.engine.physics import blast
         return blast(self, x, y, radius, debris_speed)
-
-    def _encode_blasts(self, queue: list[tuple[float, float, float, float]]) -> Any:
-        return plain_data([list(blast) for blast in queue], "explosions")
-
-    def _decode_blasts(self, data: Any) -> list[tuple[float, float, float, float]]:
-        if not isinstance(data, list) or len(data) > MAX_SPRAY:
-            raise ValueError("explosions must be a list of [x, y, radius, debris_speed]")
-        queue = []
-        for item in data:
-            if not isinstance(item, list) or len(item) != 4:
-                raise ValueError(f"explosions: expected [x, y, radius, debris_speed], got {item!r}")
-            queue.append(self._check_blast(*item))
-        self._resources["explosions"].value[:] = queue
-        return self._resources["explosions"].value
-
-    @staticmethod
-    def _check_blast(x: float, y: float, radius: float,
-                     debris_speed: float) -> tuple[float, float, float, float]:
-        x = bounded("x", x, MAX_COORDINATE)
-        y = bounded("y", y, MAX_COORDINATE)
-        radius = bounded("radius", radius, MAX_RADIUS)
-        if radius < 0:
-            raise ValueError(f"radius must be in 0..{MAX_RADIUS:g}, got {radius!r}")
-        debris_speed = bounded("debris_speed", debris_speed, MAX_SPEED)
-        if debris_speed < 0:
-            raise ValueError(f"debris_speed must be in 0..{MAX_SPEED:g}, got {debris_speed!r}")
-        return x, y, radius, debris_speed
 
     def queue_explosion(self, x: float, y: float, radius: float, *,
                         debris_speed: float = DEFAULT_DEBRIS_SPEED) -> None:
         """Blast during the next step's explode phase (what bullets do)."""
-        self._resources["explosions"].value.append(self._check_blast(x, y, radius, debris_speed))
+        self.resource("explosions").append(check_blast(x, y, radius, debris_speed))
 
     def spray(self, x: float, y: float, vx: float, vy: float, count: int, material: int | str,
               spread: float = 0.0) -> int:
@@ -348,14 +305,10 @@ class Sandbox(PluginHost):
             raise ValueError(f"spread must be in 0..{MAX_SPREAD:g} (a fraction of the speed), got {spread!r}")
         if count == 0:
             return 0
-        speed = math.sqrt(vx * vx + vy * vy)
-        # Jitter uniform in a disc (not a square) of radius spread * speed.
-        angle = self.rng.uniform(0.0, 2.0 * math.pi, count)
-        reach = np.sqrt(self.rng.uniform(0.0, 1.0, count)) * (spread * speed)
-        jitter = (np.cos(angle) * reach, np.sin(angle) * reach)
+        velocities = spray_velocities(self.rng, vx, vy, spread, count)
         colours = self.materials.pick_colours(material_id, count, self.rng)
         first_new = len(self.pixels)
-        self.pixels.add(np.full(count, x), np.full(count, y), vx + jitter[0], vy + jitter[1],
+        self.pixels.add(np.full(count, x), np.full(count, y), *velocities,
                         material_id, colours, 1)
         self.ledger.created += count
         self._unbury(first_new)
@@ -370,46 +323,6 @@ class Sandbox(PluginHost):
         return Census(static=self.terrain.solid_count(), dynamic=self.pixels.total_mass(),
                       created=self.ledger.created, destroyed=self.ledger.destroyed,
                       escaped=self.ledger.escaped)
-
-    def state_hash(self) -> str:
-        """A digest of everything that decides the future: same seed and calls, same hash.
-
-        Covers the core state, every hashed resource (a scene's full definition among
-        them) and every entity with every saved component, whichever plugins are loaded
-        (entities by rank, so ids that differ only in the gaps hash the same).
-        """
-        return state.state_hash(self)
-
-    def entity_records(self, *, ranked: bool = False, strict: bool = False) -> list[list[Any]]:
-        """Every entity with its saved components: ``[id, [[kind, {field: value}], ...]]``.
-
-        Components registered with ``saved=False`` are left out.  With ``ranked``,
-        entity ids -- the entity's own and those in fields marked ``ENTITY_REF`` -- are
-        replaced by the entity's rank in id order (-1 for a dead one): what the hash sees.
-        With ``strict`` (saving), an unregistered component or a field that is not plain
-        data is a ``ValueError``; otherwise such values are described by ``repr``.
-        """
-        return state.entity_records(self, ranked=ranked, strict=strict)
-
-    # ------------------------------------------------------------ files
-    def save(self, path: str) -> None:
-        """Write everything that decides the future to ``path`` (atomic; see engine.io.persist)."""
-        from pixel_terrain.engine.io.persist import save
-        save(self, path)
-
-    @classmethod
-    def load(cls, path: str, *, plugins: Sequence[object] | Mapping[str, object] = ()) -> "Sandbox":
-        """The sandbox saved at ``path``: the same ``state_hash``, and it continues identically.
-
-        The save names its plugins by registry name; each must be one of ``plugins``
-        (objects, matched by their registry name, or a mapping name -> plugin) or a
-        plugin an installed distribution declares (entry-point group
-        ``pixel_terrain.plugins``).  Nothing else is imported or called.  A truncated,
-        empty, foreign or corrupt file raises ``SaveError`` (a ``ValueError``) and
-        loads nothing.
-        """
-        from pixel_terrain.engine.io.persist import load
-        return load(path, cls, plugins=plugins)
 
     def __repr__(self) -> str:
         c = self.census()
@@ -440,65 +353,3 @@ class Sandbox(PluginHost):
         else:
             self.ledger.destroyed += before - after
         self._unbury()
-
-    @classmethod
-    def from_terrain(cls, terrain: Terrain, **options: object) -> "Sandbox":
-        """A sandbox the size of ``terrain`` holding its pixels (they count as created)."""
-        if not isinstance(terrain, Terrain):
-            raise ValueError(f"terrain must be a Terrain, got {type(terrain).__name__}")
-        sandbox = cls(terrain.width, terrain.height, **options)  # type: ignore[arg-type]
-        try:
-            sandbox.load_terrain(terrain)
-        except Exception:
-            sandbox.close()
-            raise
-        return sandbox
-
-    @classmethod
-    def generated(cls, width: int, height: int, *, world_seed: int | None = None,
-                  params: "WorldParams | None" = None, **options: object) -> "Sandbox":
-        """A sandbox over the procedural default world (hills, caves, rock layers)."""
-        from pixel_terrain.engine.world.worldgen import WorldParams, generate_world
-        sandbox = cls(width, height, **options)  # type: ignore[arg-type]
-        try:
-            grid = generate_world(sandbox.terrain.width, sandbox.terrain.height,
-                                  seed=sandbox.seed if world_seed is None else world_seed,
-                                  params=params if params is not None else WorldParams())
-            sandbox.load_terrain(Terrain.from_material_grid(grid, sandbox.materials))
-        except Exception:
-            sandbox.close()
-            raise
-        return sandbox
-
-    @classmethod
-    def from_png(cls, path: str, *, mask: str | None = None, material: int | str = "dirt",
-                 air_colour: Sequence[int] | None = None, properties: str | None = None,
-                 **options: object) -> "Sandbox":
-        """A sandbox the size of a PNG image whose non-transparent pixels are solid.
-
-        ``properties`` is an optional property-mask PNG of the same size (per-cell
-        surface stickiness, bounciness and strength; see :meth:`load_property_mask`).
-        """
-        materials = options.get("materials")
-        table = materials if isinstance(materials, MaterialTable) else MaterialTable()
-        terrain = Terrain.from_png(path, table, mask=mask, material=material, air_colour=air_colour)
-        from pixel_terrain.engine.io.imagemap import read_property_mask  # read and checked before a sandbox exists
-        overrides = None if properties is None else \
-            read_property_mask(properties, terrain.width, terrain.height, "properties")
-        options["materials"] = table
-        sandbox = cls.from_terrain(terrain, **options)
-        if overrides is not None:
-            sandbox.terrain.set_property_overrides(*overrides)
-        return sandbox
-
-    def load_property_mask(self, path: str) -> int:
-        """Replace the per-cell overrides with a property-mask PNG of the world's size.
-
-        Per pixel: alpha 0 = no override; R = surface stickiness (0..254 -> 0..2540 px/s,
-        255 = infinite, like glue); G = surface bounciness (G/255); B = strength (B/255).
-        Overrides on air cells are dropped, and any later write of a cell (paint, carve,
-        deposit) resets it to its material's values.  Returns the solid cells overridden.
-        A file that is not a PNG, or of another size, raises ``ValueError`` naming
-        ``path`` and leaves the sandbox unchanged.
-        """
-        return self.terrain.load_property_mask(path, "path")

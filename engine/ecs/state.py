@@ -219,3 +219,29 @@ def component_fields(component: object, rank: dict[int, int] | None, strict: boo
                 raise
             out[f.name] = repr(value)  # not plain data (NaN, an object): hashed by repr, refused by save
     return out
+
+
+class StateRecords:
+    """The Sandbox's hash and entity records as methods; mixed into ``engine.sandbox.Sandbox``."""
+
+    def state_hash(self) -> str:
+        """A digest of everything that decides the future: same seed and calls, same hash.
+
+        Covers the core state, every hashed resource (a scene's full definition among
+        them) and every entity with every saved component, whichever plugins are loaded
+        (entities by rank, so ids that differ only in the gaps hash the same).
+        """
+        return state_hash(self)  # type: ignore[arg-type]
+
+    def entity_records(self, *, ranked: bool = False, strict: bool = False) -> list[list[Any]]:
+        """Every entity with its saved components: ``[id, [[kind, {field: value}], ...]]``.
+
+        Components registered with ``saved=False`` are left out.  With ``ranked``,
+        entity ids -- the entity's own and those in fields marked ``ENTITY_REF`` -- are
+        replaced by the entity's rank in id order (-1 for a dead one): what the hash sees.
+        With ``strict`` (saving), an unregistered component or a field that is not plain
+        data is a ``ValueError``; otherwise such values are described by ``repr``.
+        """
+        return entity_records(self,  # type: ignore[arg-type]
+                               ranked=ranked, strict=strict)
+
