@@ -52,3 +52,19 @@ def test_a_spout_that_buries_itself_stops_and_nothing_waits_inside_solid():
         assert sb.census().created == created_before     # the full box takes nothing more
         assert len(sb.pixels) <= moving_before
         assert _balanced(sb)
+
+
+def test_the_emitter_orders_itself_by_sets_after_every_other_firing_system():
+    """``emit`` names sets, never another plugin's system, and still runs after everything
+    that moves and every other member of ``firing`` (the game plugin's set)."""
+    from pixel_terrain.engine.ecs.schedule import FIRING, MOVEMENT
+    from pixel_terrain.systems.emitters import emit
+    from pixel_terrain.systems.game import game_plugin
+
+    assert set(emit.spec.after) == {MOVEMENT, FIRING}
+    with Sandbox(32, 24, plugins=[physics_plugin, game_plugin, emitters_plugin]) as sb:
+        order = list(sb.systems)
+        for earlier in ("integrate", "move_players", "move_bullets", "fire_weapons", "fire_sprayers"):
+            assert order.index(earlier) < order.index("emit"), earlier
+    with Sandbox(32, 24, plugins=[physics_plugin, emitters_plugin]) as sb:  # no game: still after integrate
+        assert sb.systems.index("integrate") < sb.systems.index("emit")

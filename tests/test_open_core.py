@@ -299,3 +299,31 @@ def test_a_failed_plugin_leaves_the_event_queue_itself_in_place(tmp_path):
         sb.save(tmp_path / "q.save")
         with Sandbox.load(tmp_path / "q.save") as copy:
             assert copy.state_hash() == sb.state_hash()
+
+
+def test_a_plugin_that_raises_is_undone_like_a_failed_step_pixels_terrain_and_ledger_too():
+    def painter(sb):
+        sb.paint_rect(0, 10, 16, 6, "dirt")
+        sb.spray(4, 4, 10, 0, 5, "sand")
+        raise RuntimeError("painter bug")
+
+    with Sandbox(16, 16, plugins=[physics_plugin]) as sb:
+        sb.paint_rect(0, 14, 16, 2, "rock")
+        before, census = sb.state_hash(), sb.census()
+        with pytest.raises(RuntimeError, match="painter bug"):
+            sb.use(painter)
+        assert sb.state_hash() == before and sb.census() == census and len(sb.pixels) == 0
+        sb.step(3)  # and the journals are closed: steps still undo and commit
+        assert sb.census().balanced
+
+
+def test_the_game_sets_are_declared_by_the_game_plugin_not_the_core():
+    from pixel_terrain.engine.ecs.schedule import CORE_SETS
+    from pixel_terrain.systems.game import GAME_SETS
+
+    core = {s.name for s in CORE_SETS}
+    assert {"movement", "detonation", "explosion_reactions"} == core
+    assert not core & {s.name for s in GAME_SETS}
+    with Sandbox(8, 8, plugins=[physics_plugin]) as bare, Sandbox(8, 8, plugins=[physics_plugin, game_plugin]) as game:
+        assert not {s.name for s in bare._sets} & {"controls", "firing", "bullet_collision"}
+        assert {"controls", "firing", "bullet_collision"} <= {s.name for s in game._sets}

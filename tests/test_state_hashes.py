@@ -1,0 +1,57 @@
+"""Pinned state hashes of a few scenarios: a move of code (the Sandbox split, the plugin
+host, the undo) changes no simulation result.  A deliberate change of a physical rule
+changes these on purpose: re-pin them in the same commit and say why."""
+
+from __future__ import annotations
+
+import esper
+import pytest
+
+from pixel_terrain.components import Intent
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.game import game_plugin, spawn_player
+from pixel_terrain.systems.scenes import load_scene
+from pixel_terrain.systems.weapons import cluster_bomb, grenade
+
+
+def _blast_and_spray() -> Sandbox:
+    sb = Sandbox.generated(200, 120, seed=3, kernels="vector")
+    sb.explode(100, 60, 20)
+    sb.spray(50, 10, 100, -50, 300, "sand", 0.3)
+    sb.step(30)
+    return sb
+
+
+def _game_with_weapons() -> Sandbox:
+    sb = Sandbox.generated(160, 100, seed=5, kernels="vector",
+                           plugins=[physics_plugin, game_plugin, grenade, cluster_bomb])
+    player = spawn_player(sb, 40, 10)
+    sb.step(5)
+    with sb.world():
+        esper.component_for_entity(player, Intent).fire = True
+    sb.step(40)
+    return sb
+
+
+def _scene(name: str) -> Sandbox:
+    sb = load_scene(name, kernels="vector")
+    sb.step(25)
+    return sb
+
+
+CASES = {
+    "blast and spray": (_blast_and_spray, "d7c98adbe9899f20048c189f9dfa0f4e"),
+    "game with weapons": (_game_with_weapons, "61d4ece355506fb966792bde53889e77"),
+    "scene caves": (lambda: _scene("caves"), "3b65f30e193ce208a2b742b03fa48394"),
+    "scene sand-rain": (lambda: _scene("sand-rain"), "ade0cec1bd31781861082c4068284eb9"),
+    "scene artillery": (lambda: _scene("artillery"), "d8c0eff875b2191c1f2723fa65fa7fac"),
+    "scene bounce-lab": (lambda: _scene("bounce-lab"), "c5335c3c0412fa4db9c2cdd16e1e3aaa"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_the_state_hash_of_a_pinned_scenario_is_unchanged(name):
+    build, digest = CASES[name]
+    with build() as sb:
+        assert sb.state_hash() == digest
