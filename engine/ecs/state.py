@@ -44,7 +44,9 @@ from pixel_terrain.engine.ecs.resources import plain_data
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
-#: The Sandbox fields that hold simulation state (the options are fixed at construction).
+#: The Sandbox fields that hold simulation state (the options are fixed at construction):
+#: a rollback rebinds each, and puts the contents of the mutable ones back (pixels and
+#: terrain by their journals; ledger, clock and generator by value).
 CORE_STATE = ("terrain", "pixels", "ledger", "clock", "rng", "contacts")
 
 _CONTAINERS = (list, dict, set, np.ndarray)
@@ -58,7 +60,7 @@ class Checkpoint:
     plugin is covered by the outer one's journal).
     """
 
-    __slots__ = ("sandbox", "journal", "ledger", "clock", "rng", "contacts", "host", "materials", "resources",
+    __slots__ = ("sandbox", "journal", "fields", "ledger", "clock", "rng", "host", "materials", "resources",
                  "world")
 
     def __init__(self, sandbox: "Sandbox", *, nested: bool = False) -> None:
@@ -67,11 +69,11 @@ class Checkpoint:
         if self.journal:
             sandbox.pixels.begin()
             sandbox.terrain.begin()
+        self.fields = {name: getattr(sandbox, name) for name in CORE_STATE}  # rebound on rollback
         ledger, clock = sandbox.ledger, sandbox.clock
         self.ledger = (ledger.created, ledger.destroyed, ledger.escaped)
         self.clock = (clock.steps, clock.leftover, clock.dropped_seconds)
         self.rng = sandbox.rng.bit_generator.state
-        self.contacts = sandbox.contacts
         self.host = (len(sandbox._applied), len(sandbox._all_plugin_names), len(sandbox._plugin_names),
                      len(sandbox._specs), len(sandbox._sets), dict(sandbox.components),
                      dict(sandbox._component_access), set(sandbox._unsaved_components))
@@ -90,13 +92,14 @@ class Checkpoint:
 
     def rollback(self) -> None:
         sb = self.sandbox
+        for name, value in self.fields.items():
+            setattr(sb, name, value)
         if self.journal:
             sb.pixels.rollback()
             sb.terrain.rollback()
         sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped = self.ledger
         sb.clock.steps, sb.clock.leftover, sb.clock.dropped_seconds = self.clock
         sb.rng.bit_generator.state = self.rng
-        sb.contacts = self.contacts
         applied, all_names, top, specs, sets, components, access, unsaved = self.host
         del sb._applied[applied:]
         del sb._all_plugin_names[all_names:]
