@@ -17,12 +17,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from pixel_terrain.engine.ecs.queries import ENTITY_REF
 from pixel_terrain.engine.limits import MAX_COORDINATE, MAX_SPEED
+
+if TYPE_CHECKING:
+    from pixel_terrain.engine.sandbox import Sandbox
 
 # numpy scalars count as numbers wherever Python numbers do.
 _REAL_TYPES = (int, float, np.integer, np.floating)
@@ -133,7 +136,7 @@ def check_intent(intent: "Intent") -> "Intent":
 class IntentSource(Protocol):
     """Anything that decides a player's intent each step: a keyboard, a script, a replay."""
 
-    def intent(self, sandbox: object, entity: int) -> Intent: ...
+    def intent(self, sandbox: Sandbox, entity: int) -> Intent: ...
 
 
 @dataclass(slots=True)

@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import esper
 
 from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition,
                                       Sprayer, Velocity, Weapon, check_intent)
-from pixel_terrain.engine.ecs.queries import query
+from pixel_terrain.engine.ecs.queries import components_of, query
 from pixel_terrain.engine.ecs.schedule import CONTROLS, FIRING, MOVEMENT, Phase, system
 from pixel_terrain.systems import projectiles
 from pixel_terrain.systems.projectiles import (READY, bullet_escaped, bullet_hits, collide_bullets, fire_bullet,
@@ -253,7 +253,8 @@ def _shoot(sb: "Sandbox", weapon_entity: int, weapon: Weapon, position: Position
     """One shot: ``pellets`` bullets, directions jittered within ±spread (seeded)."""
     ux, uy = _aim(position, intent)
     base = math.atan2(uy, ux)
-    traits = [c for c in esper.components_for_entity(weapon_entity) if getattr(type(c), "bullet_trait", False)]
+    # Bullet traits are dataclass components, copied for each pellet.
+    traits: list[Any] = [c for c in components_of(weapon_entity) if getattr(type(c), "bullet_trait", False)]
     jitters = sb.rng.uniform(-weapon.spread, weapon.spread, weapon.pellets) if weapon.spread else \
         [0.0] * weapon.pellets
     for jitter in jitters:
@@ -369,8 +370,9 @@ def active_weapon(sb: "Sandbox", player: int) -> Weapon | None:
         return esper.try_component(weapon_entity, Weapon) if weapon_entity is not None else None
 
 
-def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, tuple[object, ...]]]:
-    """Snapshot of ``query(*kinds)`` in the sandbox's world."""
+def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, Any]]:
+    """Snapshot of ``query(*kinds)`` in the sandbox's world (components typed ``Any``, as
+    :func:`query`'s: their types are the ``kinds`` asked for)."""
     with sb.world():
         return list(query(*kinds))
 

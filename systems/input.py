@@ -74,14 +74,14 @@ class PygameController:
         elif kind == pygame.KEYUP:
             self.held_keys.discard(event.key)
         elif kind == pygame.MOUSEBUTTONDOWN:
-            self.mouse = tuple(event.pos)  # type: ignore[assignment]
+            self.mouse = tuple(event.pos)
             self.held_buttons.add(event.button)
             self._tapped_buttons.add(event.button)
         elif kind == pygame.MOUSEBUTTONUP:
-            self.mouse = tuple(event.pos)  # type: ignore[assignment]
+            self.mouse = tuple(event.pos)
             self.held_buttons.discard(event.button)
         elif kind == pygame.MOUSEMOTION:
-            self.mouse = tuple(event.pos)  # type: ignore[assignment]
+            self.mouse = tuple(event.pos)
         elif kind == pygame.MOUSEWHEEL and event.y:
             self.pending_switch += -1 if event.y > 0 else 1
         elif kind == pygame.WINDOWFOCUSLOST:

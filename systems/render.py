@@ -235,6 +235,7 @@ def backdrop_heights(width: int, view_height: int) -> list[np.ndarray]:
 # ---------------------------------------------------------------- renderer
 def _parse_sizes(args: tuple[object, ...]) -> tuple[tuple[int, int] | None, int, int]:
     """``(view_w, view_h)``, ``(world, view_w, view_h)`` or ``(world_w, world_h, view_w, view_h)``."""
+    view: Sequence[object]
     if len(args) == 2:
         world = None
         view = args
@@ -284,7 +285,9 @@ class Renderer:
         view = (self.view_height, self.view_width)
         self.overlay = np.zeros(view, dtype=np.uint32)
         self._overlay_flat = self.overlay.reshape(-1)
-        self._overlay_surface = pygame.image.frombuffer(self.overlay, (self.view_width, self.view_height), "BGRA")
+        # An ndarray is a buffer, but numpy's stubs declare its __buffer__ only for Python >= 3.12.
+        self._overlay_surface = pygame.image.frombuffer(self.overlay, (self.view_width, self.view_height),  # type: ignore[arg-type]
+                                                        "BGRA")
         self._written = np.zeros(0, dtype=np.int64)
         self._sky = self._make_sky(self.view_width, self.view_height)
         self._normals_key: tuple[object, ...] | None = None
@@ -295,7 +298,7 @@ class Renderer:
     # ------------------------------------------------------------ buffers
     def _allocate(self, width: int, height: int) -> None:
         self.buffer = np.zeros((height, width), dtype=np.uint32)
-        self.surface = pygame.image.frombuffer(self.buffer, (width, height), "BGRA")
+        self.surface = pygame.image.frombuffer(self.buffer, (width, height), "BGRA")  # type: ignore[arg-type]  # as above
 
     @staticmethod
     def _make_sky(width: int, height: int) -> pygame.Surface:

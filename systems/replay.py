@@ -74,7 +74,7 @@ class ReplayRecorder:
         sb = self.sandbox
         with tempfile.TemporaryDirectory() as folder:
             path = Path(folder) / "start.save"
-            sb.save(path)
+            sb.save(str(path))
             self.start = path.read_bytes()
         with sb.world():
             for entity, controlled in query_one(Controlled):
@@ -214,7 +214,7 @@ class Replay:
             with tempfile.TemporaryDirectory() as folder:
                 path = Path(folder) / "start.save"
                 path.write_bytes(self.start)
-                sb = Sandbox.load(path, plugins=plugins)
+                sb = Sandbox.load(str(path), plugins=plugins)
         except Exception as error:  # the embedded save is decoded like the rest of the file
             raise ReplayError(f"{self.path}: its start save does not load: {type(error).__name__}: {error}") \
                 from error
@@ -239,7 +239,11 @@ class Replay:
         """Run recorded frame ``index`` on ``sb``; raise :class:`ReplayMismatch` if it differs."""
         steps, elapsed, expected = self.frames[index], self.elapsed[index], self.hashes[index]
         try:
-            ran = sb.advance(elapsed) if elapsed is not None else (sb.step(steps) or steps)
+            if elapsed is not None:
+                ran = sb.advance(elapsed)
+            else:
+                sb.step(steps)
+                ran = steps
         except StepError as error:  # the recorded intents broke a system (the step was undone)
             raise ReplayError(f"{self.path}: frame {index} does not replay: {error}") from error
         if ran != steps:

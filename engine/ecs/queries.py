@@ -27,6 +27,12 @@ def query(*kinds: type) -> list[tuple[int, Any]]:
     return sorted(esper.get_components(*kinds), key=_BY_ENTITY)
 
 
+def components_of(entity: int) -> tuple[object, ...]:
+    """``esper.components_for_entity(entity)``, typed (esper's own signature leaves the
+    component type unbound)."""
+    return esper.components_for_entity(entity)
+
+
 def query_one(kind: type) -> list[tuple[int, Any]]:
     """``esper.get_component(kind)`` -- ``(entity, component)`` -- by entity id."""
     return sorted(esper.get_component(kind), key=_BY_ENTITY)
@@ -118,7 +124,7 @@ class WorldSnapshot:
 
     def __init__(self) -> None:
         self.entities = {entity: tuple((type(component), component, _fields_of(component))
-                                       for component in esper.components_for_entity(entity))
+                                       for component in components_of(entity))
                          for entity in esper.get_entities()}
 
     def _unchanged_membership(self) -> bool:

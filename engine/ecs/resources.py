@@ -21,7 +21,7 @@ import json
 import math
 import weakref
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Protocol, Self, SupportsIndex
 
 
 class Codec(Protocol):
@@ -130,7 +130,7 @@ class _LogSnapshot:
 _SHORT_LOG = 32  # items up to which a snapshot is a copy
 
 
-class AppendLog(list):  # type: ignore[type-arg]
+class AppendLog(list[Any]):
     """A list resource that systems append to (a history: hits, bounces...), whose undo
     snapshot costs the same however long it grows.
 
@@ -178,9 +178,9 @@ class AppendLog(list):  # type: ignore[type-arg]
         self._before_change()
         list.__delitem__(self, index)
 
-    def __imul__(self, times: Any) -> "AppendLog":
+    def __imul__(self, times: SupportsIndex) -> Self:
         self._before_change()
-        return list.__imul__(self, times)  # type: ignore[return-value]
+        return list.__imul__(self, times)
 
     def insert(self, index: Any, value: Any) -> None:
         self._before_change()

@@ -122,7 +122,8 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
     for name, column in sb.pixels.snapshot().items():
         arrays["pixels_" + name] = column
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
+    # numpy's stub would match the **arrays mapping against its allow_pickle: bool keyword.
+    np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
     atomic_write(path, buffer.getvalue())
 
 
@@ -181,8 +182,8 @@ def _float(value: Any, name: str) -> float:
 def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     options = header.get("options")
     # Older saves lack some of the later rules' options (each defaults to the seed's).
-    _expect(isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) <= set(options) <= set(_OPTIONS),
-            f"options must hold exactly {list(_OPTIONS)}")
+    if not (isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) <= set(options) <= set(_OPTIONS)):
+        raise ValueError(f"options must hold exactly {list(_OPTIONS)}")
     for name, value in _SEED_RULES.items():
         options.setdefault(name, value)
     width = _int(options["width"], "options.width", 1, 1 << 15)
@@ -196,8 +197,8 @@ def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     counts = set()
     for name, dtype in _PIXEL_DTYPES.items():
         array = arrays.get("pixels_" + name)
-        _expect(array is not None and array.dtype == dtype and array.ndim == 1,
-                f"pixels_{name} missing or not a {dtype} column")
+        if not (array is not None and array.dtype == dtype and array.ndim == 1):
+            raise ValueError(f"pixels_{name} missing or not a {dtype} column")
         counts.add(len(array))
     _expect(len(counts) == 1, "pixel columns differ in length")
     loose = arrays.get("terrain_loose")
@@ -234,7 +235,8 @@ def load_decoded(header: dict[str, Any], arrays: dict[str, np.ndarray], sandbox_
             # The paths agree bit for bit: a save made with numba loads without it.
             options["kernels"] = "auto"
         listed = header.get("plugins")
-        _expect(isinstance(listed, list), "plugins must be a list of [name, config]")
+        if not isinstance(listed, list):
+            raise ValueError("plugins must be a list of [name, config]")
         chosen = []
         for item in listed:
             _expect(isinstance(item, list) and len(item) == 2 and isinstance(item[0], str)
@@ -277,10 +279,10 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
     _expect(len(sb.materials) == len(saved_rows), "materials: the plugins register materials the save lacks")
 
     terrain = sb.terrain
-    material = arrays["terrain_material"]
-    unknown = set(np.unique(material).tolist()) - set(sb.materials.ids().tolist())
+    material_ids = arrays["terrain_material"]
+    unknown = set(np.unique(material_ids).tolist()) - set(sb.materials.ids().tolist())
     _expect(not unknown, f"terrain holds unknown material ids {sorted(unknown)}")
-    terrain.load_arrays(material, arrays["terrain_colour"])
+    terrain.load_arrays(material_ids, arrays["terrain_colour"])
     source = header.get("terrain_source", terrain.source)
     _expect(isinstance(source, str), "terrain_source must be a string")
     terrain.source = source
@@ -378,8 +380,9 @@ def _restore_entities(sb: "Sandbox", records: Any) -> None:
                     and isinstance(item[1], dict), f"entity {entity}: each component is [kind, fields]")
             kind_name, fields = item
             kind = sb.components.get(kind_name)
-            _expect(kind is not None and dataclasses.is_dataclass(kind),
-                    f"entity {entity}: component kind {kind_name!r} is not registered by the save's plugins")
+            if not (kind is not None and dataclasses.is_dataclass(kind)):
+                raise ValueError(f"entity {entity}: component kind {kind_name!r} is not registered by the save's "
+                                 "plugins")
             _expect(kind_name not in kinds_seen, f"entity {entity}: component {kind_name} twice")
             kinds_seen.add(kind_name)
             declared = {f.name: f for f in dataclasses.fields(kind)}

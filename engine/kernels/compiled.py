@@ -33,7 +33,7 @@ import sys
 import tempfile
 import types
 from pathlib import Path
-from typing import Any, Callable, TypeVar
+from typing import Any, Callable, TypeGuard, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -79,7 +79,7 @@ def compiled(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 # ------------------------------------------------------------------ building
-def _is_ours(value: object) -> bool:
+def _is_ours(value: object) -> TypeGuard[types.FunctionType]:
     return isinstance(value, types.FunctionType) and value.__module__.startswith(_PACKAGE) \
         and value.__closure__ is None
 
@@ -158,10 +158,12 @@ def _build(roots: list[Callable[..., Any]]) -> None:
     # The fingerprint covers functions compiled earlier too: their code is linked in.
     directory = cache_root() / _fingerprint(closure)
     functions = [fn for fn in closure if fn not in _COMPILED]
-    rebuilt: dict[types.FunctionType, Any] = {}
+    rebuilt: dict[Callable[..., Any], Callable[..., Any]] = {}
     tables: dict[int, dict[str, Any]] = {}
-    previous = config.CACHE_DIR
-    config.CACHE_DIR = str(directory)  # read when each dispatcher sets up its cache
+    # numba's config module makes its settings at import time (from the environment),
+    # so mypy sees no CACHE_DIR attribute.
+    previous = config.CACHE_DIR  # type: ignore[attr-defined]
+    config.CACHE_DIR = str(directory)  # type: ignore[attr-defined]  # read when each dispatcher sets up its cache
     try:
         for fn in functions:
             # One globals table per module, shared by its rebuilt functions; the
@@ -173,8 +175,8 @@ def _build(roots: list[Callable[..., Any]]) -> None:
             copy.__doc__ = fn.__doc__
             rebuilt[fn] = numba.njit(cache=True)(copy)
     finally:
-        config.CACHE_DIR = previous
-    known = {**_COMPILED, **rebuilt}
+        config.CACHE_DIR = previous  # type: ignore[attr-defined]
+    known: dict[Callable[..., Any], Callable[..., Any]] = {**_COMPILED, **rebuilt}
     for table in tables.values():
         for name, value in table.items():
             if isinstance(value, types.FunctionType) and value in known:

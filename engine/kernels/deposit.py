@@ -39,9 +39,9 @@ _GRID_CELLS = 1 << 21
 def _ordered_offsets(radius: int, disc: bool) -> np.ndarray:
     """Offsets within ``radius`` ordered by (distance², -dy, dx); a disc or a square."""
     span = np.arange(-radius, radius + 1)
-    dy, dx = np.meshgrid(span, span, indexing="ij")
-    dx = dx.reshape(-1)
-    dy = dy.reshape(-1)
+    grid_y, grid_x = np.meshgrid(span, span, indexing="ij")
+    dx = grid_x.reshape(-1)
+    dy = grid_y.reshape(-1)
     d2 = dx * dx + dy * dy
     if disc:
         dx, dy, d2 = dx[d2 <= radius * radius], dy[d2 <= radius * radius], d2[d2 <= radius * radius]

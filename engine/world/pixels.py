@@ -29,10 +29,11 @@ import math
 from typing import Callable
 
 import numpy as np
+from numpy.typing import DTypeLike
 
 from pixel_terrain.engine.kernels.compiled import twin
 
-_COLUMNS: dict[str, type] = {
+_COLUMNS: dict[str, DTypeLike] = {
     "x": np.float64, "y": np.float64, "prev_x": np.float64, "prev_y": np.float64,
     "vx": np.float64, "vy": np.float64, "material": np.uint8, "colour": np.uint32, "mass": np.int64,
 }
@@ -55,7 +56,7 @@ class PixelStore:
         for name, dtype in _COLUMNS.items():
             self._allocate(name, max(capacity, 1), dtype)
 
-    def _allocate(self, name: str, capacity: int, dtype: object) -> np.ndarray:
+    def _allocate(self, name: str, capacity: int, dtype: DTypeLike) -> np.ndarray:
         """One allocation per column holding the column and its spare buffer side by side.
 
         A separate spare, allocated mid-step among a step's temporaries, can make the C

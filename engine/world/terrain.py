@@ -38,9 +38,10 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import MutableSet
-from typing import Callable, Iterator, Sequence
+from typing import Callable, Iterable, Iterator, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
@@ -258,7 +259,7 @@ class ChunkSet(MutableSet[int]):
     def __repr__(self) -> str:
         return f"ChunkSet({self.ids().tolist()})"
 
-    def _checked(self, chunks: object) -> np.ndarray:
+    def _checked(self, chunks: Iterable[int] | np.ndarray) -> np.ndarray:
         ids = np.asarray(list(chunks) if not isinstance(chunks, np.ndarray) else chunks).reshape(-1)
         if ids.size and (ids.dtype.kind not in "iu" or ids.min() < 0 or ids.max() >= len(self.mask)):
             raise ValueError(f"settle chunk ids must be ints in 0..{len(self.mask) - 1}")
@@ -272,7 +273,7 @@ class ChunkSet(MutableSet[int]):
             self.will_change()
             self.mask[int(chunk)] = 0
 
-    def update(self, chunks: object) -> None:
+    def update(self, chunks: Iterable[int] | np.ndarray) -> None:
         """Add every id of ``chunks`` (any iterable of ints, or an int array)."""
         ids = self._checked(chunks)
         if ids.size:
@@ -789,7 +790,7 @@ class Terrain:
         self._journal_everything()
         self.cell_stickiness = self.cell_bounciness = self.cell_strength = None
 
-    def _check_override(self, name: str, values: object, shape: tuple[int, ...]) -> np.ndarray:
+    def _check_override(self, name: str, values: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
         """``values`` as a float array of ``shape`` (NaN = no override), range-checked like a Material."""
         array = np.asarray(values)
         if array.dtype.kind not in "fiu":
@@ -823,7 +824,7 @@ class Terrain:
         anything; returns the number of solid cells with at least one override.
         """
         size = self.width * self.height
-        checked = {}
+        checked: dict[str, np.ndarray | None] = {}
         for name, values in (("stickiness", stickiness), ("bounciness", bounciness),
                              ("strength", strength)):
             if values is None:
@@ -853,8 +854,8 @@ class Terrain:
         self.cell_strength = arrays["strength"]
         return int(np.count_nonzero(overridden))
 
-    def override_cells(self, flat_index: np.ndarray | int, *, stickiness: object = None,
-                       bounciness: object = None, strength: object = None) -> int:
+    def override_cells(self, flat_index: np.ndarray | int, *, stickiness: ArrayLike | None = None,
+                       bounciness: ArrayLike | None = None, strength: ArrayLike | None = None) -> int:
         """Set per-cell overrides of some cells (a value, or one per cell; NaN clears).
 
         Only solid cells take overrides (air cells in ``flat_index`` are skipped);

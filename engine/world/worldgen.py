@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from typing import Any
 from dataclasses import dataclass
 
 import numpy as np
@@ -194,7 +195,7 @@ def _smoothstep(t: np.ndarray) -> np.ndarray:
     return t
 
 
-def _lattice(n: int, scale: float, rng: np.random.Generator, dtype: type) -> tuple[np.ndarray, np.ndarray, int]:
+def _lattice(n: int, scale: float, rng: np.random.Generator, dtype: type[np.floating[Any]]) -> tuple[np.ndarray, np.ndarray, int]:
     """Lattice cell index and smoothstep weight for ``n`` samples at ``scale`` px per cell."""
     # A random phase keeps octaves from sharing lattice lines, which would
     # otherwise stack into visible grid-aligned seams.
@@ -215,7 +216,7 @@ def _fbm_points(
     scale: float,
     rng: np.random.Generator,
     octaves: int,
-    dtype: type = np.float64,
+    dtype: type[np.floating[Any]] = np.float64,
 ) -> np.ndarray:
     """Fractal value noise at arbitrary points ``(x, y)`` (px), in [0, 1]."""
     out = np.zeros(np.broadcast_shapes(x.shape, y.shape), dtype=dtype)
@@ -277,7 +278,7 @@ def _clamp_step(step: int, width: int, height: int) -> int:
     return max(1, min(step, max(width, height)))
 
 
-def _coarse_points(width: int, height: int, step: int, dtype: type) -> tuple[np.ndarray, np.ndarray]:
+def _coarse_points(width: int, height: int, step: int, dtype: type[np.floating[Any]]) -> tuple[np.ndarray, np.ndarray]:
     """Sample coordinates every ``step`` px, one past the far edge on each axis."""
     cw = (width - 1) // step + 2
     ch = (height - 1) // step + 2
@@ -286,7 +287,7 @@ def _coarse_points(width: int, height: int, step: int, dtype: type) -> tuple[np.
     return x, y
 
 
-def _upsample(coarse: np.ndarray, step: int, width: int, height: int, dtype: type) -> np.ndarray:
+def _upsample(coarse: np.ndarray, step: int, width: int, height: int, dtype: type[np.floating[Any]]) -> np.ndarray:
     """Bilinear upsampling of samples taken every ``step`` px to full size."""
     c = coarse.astype(dtype, copy=False)
     if step == 1:
@@ -310,7 +311,7 @@ def _noise_2d(
     scale: float,
     rng: np.random.Generator,
     octaves: int,
-    dtype: type,
+    dtype: type[np.floating[Any]],
 ) -> np.ndarray:
     step = _clamp_step(_coarse_step(scale, octaves), width, height)
     x, y = _coarse_points(width, height, step, dtype)
@@ -494,10 +495,11 @@ def generate_world(
     soil = _noise_2d(width, height, soil_scale, rock_rng, 3, f32)
     # Capped by the world height so huge cave scales can't scramble the layers.
     rough = f32(max(1.0, min(0.35 * soil_scale, 0.05 * height)))
-    rock = soil - f32(0.5)
-    rock *= rough
-    rock += rows
-    rock = rock >= rock_top[None, :]
+    boundary = soil - f32(0.5)
+    boundary *= rough
+    boundary += rows
+    rock = boundary >= rock_top[None, :]
+    del boundary
     rock &= ground
     world[rock] = ROCK
 

@@ -23,6 +23,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from pixel_terrain.engine.ecs.schedule import spec_of
+
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
@@ -60,7 +62,7 @@ EFFECTS: dict[str, Effect] = {
 def _system_table() -> dict[str, Any]:
     from pixel_terrain.engine import physics
     from pixel_terrain.systems import emitters, game
-    table = {fn.spec.name: fn for fn in (*physics.PHYSICS_SYSTEMS, *game.GAME_SYSTEMS)}
+    table = {spec_of(fn).name: fn for fn in (*physics.PHYSICS_SYSTEMS, *game.GAME_SYSTEMS)}
     table["emit"] = emitters.emit
     table["run_events"] = emitters.run_events
     return table
@@ -135,7 +137,8 @@ class _Reader:
             raise self.fail(key, f"expected {getattr(kind, '__name__', kind)}, got {value!r}")
         if isinstance(value, float) and not math.isfinite(value):
             raise self.fail(key, f"must be finite, got {value!r}")
-        if low is not None and value < low or high is not None and value > high:
+        number: Any = value  # a number whenever a bound is given
+        if low is not None and number < low or high is not None and number > high:
             raise self.fail(key, f"must be in {low}..{high}, got {value!r}")
         if choices and value not in choices:
             raise self.fail(key, f"must be one of {list(choices)}, got {value!r}")
@@ -299,7 +302,9 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any 
     width, height, options = _scene_options(path, data, kernels)
     config = {"text": text, "origin": str(path.resolve())}
     try:
-        sb = Sandbox(width, height, plugins=[*plugins, *outside, (scene_plugin, config)], **options)
+        # Plugins come as functions, modules and (function, config) pairs.
+        chosen: list[Any] = [*plugins, *outside, (scene_plugin, config)]
+        sb = Sandbox(width, height, plugins=chosen, **options)
     except SceneError:
         raise
     except ValueError as error:
@@ -334,8 +339,8 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
     path = Path(origin)
     data = _parse(text, path)
     top = _Reader(path, data, "")
-    for table in ("world", "terrain", "simulation"):
-        top.get(table, dict, {})
+    for section in ("world", "terrain", "simulation"):
+        top.get(section, dict, {})
     for array in ("players", "emitters", "events", "rects"):
         top.tables(array)
     top.get("plugins", list, [])
