@@ -22,49 +22,38 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from pixel_terrain.engine.ecs.queries import ENTITY_REF
-from pixel_terrain.engine.limits import MAX_COORDINATE, MAX_SPEED
+from pixel_terrain.engine.limits import MAX_COORDINATE, MAX_SPEED, flag, int_in, is_int, number_in
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
-# numpy scalars count as numbers wherever Python numbers do.
-_REAL_TYPES = (int, float, np.integer, np.floating)
-_INT_TYPES = (int, np.integer)
-_BOOL_TYPES = (bool, np.bool_)
+# Field checks for ``__post_init__``: each names ``Component.field`` in its error (the
+# rules are the shared validators of engine.limits) and stores the converted value.
+def _label(owner: object, name: str) -> str:
+    return f"{type(owner).__name__}.{name}"
 
 
 def real_field(owner: object, name: str, low: float, high: float, *, low_open: bool = False) -> None:
     """Check ``owner.name`` is a finite real number in ``low..high`` (stored as float)."""
-    value = getattr(owner, name)
-    try:
-        number = float(value) if isinstance(value, _REAL_TYPES) and not isinstance(value, _BOOL_TYPES) \
-            else math.nan
-    except OverflowError:
-        number = math.nan
-    if not (math.isfinite(number) and (low < number if low_open else low <= number) and number <= high):
-        accepted = f"({low:g}, {high:g}]" if low_open else f"{low:g}..{high:g}"
-        raise ValueError(f"{type(owner).__name__}.{name} must be a finite number in {accepted}, got {value!r}")
+    number = number_in(_label(owner, name), getattr(owner, name), low, high, low_open=low_open)
     object.__setattr__(owner, name, number)
 
 
 def int_field(owner: object, name: str, low: int, high: int) -> None:
-    value = getattr(owner, name)
-    if isinstance(value, _BOOL_TYPES) or not isinstance(value, _INT_TYPES) or not low <= int(value) <= high:
-        raise ValueError(f"{type(owner).__name__}.{name} must be an int in {low}..{high}, got {value!r}")
-    object.__setattr__(owner, name, int(value))
+    """Check ``owner.name`` is an int in ``low..high`` (stored as int)."""
+    object.__setattr__(owner, name, int_in(_label(owner, name), getattr(owner, name), low, high))
 
 
 def flag_field(owner: object, name: str) -> None:
-    value = getattr(owner, name)
-    if not isinstance(value, _BOOL_TYPES):
-        raise ValueError(f"{type(owner).__name__}.{name} must be True or False, got {value!r}")
-    object.__setattr__(owner, name, bool(value))
+    """Check ``owner.name`` is a bool (stored as bool)."""
+    object.__setattr__(owner, name, flag(_label(owner, name), getattr(owner, name)))
 
 
 def name_field(owner: object, name: str) -> None:
+    """Check ``owner.name`` is a material name or id (resolved later, by the material table)."""
     value = getattr(owner, name)
-    if not isinstance(value, str) and (isinstance(value, _BOOL_TYPES) or not isinstance(value, _INT_TYPES)):
-        raise ValueError(f"{type(owner).__name__}.{name} must be a material name or id, got {value!r}")
+    if not isinstance(value, str) and not is_int(value):
+        raise ValueError(f"{_label(owner, name)} must be a material name or id, got {value!r}")
 
 
 @dataclass(slots=True)

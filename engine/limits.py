@@ -1,14 +1,27 @@
 """Every numeric limit of the framework and the validators that enforce them: one home
 for each bound, used by the engine, the components, the systems and the save format.
 
-Each validator names the argument and the accepted range in its ``ValueError``.
+Each validator names the argument and the accepted range in its ``ValueError`` and
+returns the value converted (a float, an int, a bool).  Modules with checks of their
+own (cell coordinates, a step's ``dt``, a component's fields) build them from these.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, TypeGuard
 
 import numpy as np
+
+# World size.  At most 2^26 cells (an 8192×8192 world, or 32768×2048): the terrain
+# then holds 320 MiB (a uint8 material and a uint32 colour per cell), and every
+# operation works in memory proportional to the cells it touches.  Larger worlds are
+# refused up front rather than failing later with MemoryError.
+MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
+MAX_WORLD_CELLS = 1 << 26
+# Cell coordinates given to queries: far outside any world, and small enough that
+# index arithmetic (x + y * width, a normal's window) stays exact in int64.
+MAX_CELL_COORDINATE = 1 << 40
 
 MAX_STEPS_PER_CALL = 1_000_000
 MAX_SPRAY = 10_000_000
@@ -21,13 +34,24 @@ MAX_GRAVITY = 1e6        # px/s²
 MAX_SPREAD = 2.0         # jitter as a fraction of the speed: sprayed speeds stay <= 3 * MAX_SPEED
 
 
+def is_int(value: object) -> TypeGuard[int | np.integer[Any]]:
+    """An int or numpy integer, never a bool (``True`` is an int to Python, never a count)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def as_real(value: object) -> float:
+    """``value`` as a float; NaN unless it is a real number (no bool) within float range."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return math.nan
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond float range, such as 10**400
+        return math.nan
+
+
 def finite(name: str, value: object) -> float:
     """``value`` as a float, or ``ValueError`` naming ``name`` unless it is a finite real."""
-    try:
-        number = float(value) if not isinstance(value, bool) and isinstance(  # type: ignore[arg-type]
-            value, (int, float, np.integer, np.floating)) else math.nan
-    except OverflowError:  # an int beyond float range
-        number = math.nan
+    number = as_real(value)
     if not math.isfinite(number):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
     return number
@@ -41,10 +65,59 @@ def bounded(name: str, value: object, limit: float) -> float:
     return number
 
 
+def number_in(name: str, value: object, low: float, high: float, *, low_open: bool = False) -> float:
+    """``value`` as a float in ``low..high`` (``(low, high]`` if ``low_open``), else
+    ``ValueError`` naming ``name`` and the range."""
+    number = as_real(value)
+    if not (math.isfinite(number) and (low < number if low_open else low <= number) and number <= high):
+        accepted = f"({low:g}, {high:g}]" if low_open else f"{low:g}..{high:g}"
+        raise ValueError(f"{name} must be a finite number in {accepted}, got {value!r}")
+    return number
+
+
+def positive(name: str, value: object) -> float:
+    """``value`` as a finite float ``> 0``, else ``ValueError`` naming ``name``."""
+    number = as_real(value)
+    if not (math.isfinite(number) and number > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return number
+
+
 def integer(name: str, value: object, low: int, high: int | None = None) -> int:
     """``value`` as an int in ``low..high`` (no bool, no float), else ``ValueError``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-            or int(value) < low or (high is not None and int(value) > high):
+    if not is_int(value) or int(value) < low or (high is not None and int(value) > high):
         bound = f"{low}..{high}" if high is not None else f">= {low}"
         raise ValueError(f"{name} must be an int {bound}, got {value!r}")
     return int(value)
+
+
+def int_in(name: str, value: object, low: int, high: int) -> int:
+    """``value`` as an int in ``low..high``; ``ValueError`` says "an int in low..high"."""
+    if not is_int(value) or not low <= int(value) <= high:
+        raise ValueError(f"{name} must be an int in {low}..{high}, got {value!r}")
+    return int(value)
+
+
+def flag(name: str, value: object) -> bool:
+    """``value`` as a bool (Python or numpy), else ``ValueError`` naming ``name``."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def rgb_triple(name: str, value: object) -> tuple[int, int, int]:
+    """``value`` as three ints R, G, B in 0..255, else ``ValueError`` naming ``name``."""
+    try:
+        channels = tuple(int(v) for v in value)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        channels = ()
+    if len(channels) != 3 or not all(0 <= v <= 255 for v in channels):
+        raise ValueError(f"{name} must be three ints R,G,B in 0..255, got {value!r}")
+    return channels[0], channels[1], channels[2]
+
+
+def one_of(name: str, value: object, choices: tuple[object, ...]) -> object:
+    """``value`` if it is one of ``choices``, else ``ValueError`` listing them."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+    return value

@@ -38,7 +38,7 @@ import esper
 
 from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Fuse, Penetrating, Position,
                                       PreviousPosition, Splitting, Velocity)
-from pixel_terrain.engine.limits import MAX_SPEED
+from pixel_terrain.engine.limits import MAX_RADIUS, MAX_SPEED, integer, number_in
 from pixel_terrain.engine.kernels.deposit import nearest_free_scalar
 from pixel_terrain.engine.ecs.queries import query
 from pixel_terrain.engine.physics import escaped
@@ -102,30 +102,16 @@ def custom_collision(sb: "Sandbox") -> set[type]:
 
 
 # ------------------------------------------------------------- validation
-def _number(name: str, value: object, low: float, high: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or not low <= value <= high:
-        raise ValueError(f"{name} must be a finite number in {low:g}..{high:g}, got {value!r}")
-    return float(value)
-
-
-def _count(name: str, value: object, low: int, high: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low or (high is not None and value > high):
-        bound = f"{low}..{high}" if high is not None else f">= {low}"
-        raise ValueError(f"{name} must be an int {bound}, got {value!r}")
-    return value
-
-
 def check_traits(sb: "Sandbox", components: Iterable[object]) -> None:
     """Raise ``ValueError`` naming the field if a bullet trait's data is out of range
     (a material that ``sb`` does not know, a negative depth, ...)."""
     for trait in components:
         if isinstance(trait, Penetrating):
-            _count("Penetrating.depth", trait.depth, 0)
+            integer("Penetrating.depth", trait.depth, 0)
         elif isinstance(trait, Bouncing):
             if trait.bounces is not None:
-                _count("Bouncing.bounces", trait.bounces, 0)
-            _number("Bouncing.restitution", trait.restitution, 0.0, 1.0)
+                integer("Bouncing.bounces", trait.bounces, 0)
+            number_in("Bouncing.restitution", trait.restitution, 0.0, 1.0)
             if not isinstance(trait.off, tuple) or not trait.off:
                 raise ValueError(f"Bouncing.off must be a non-empty tuple of material names "
                                  f"(or ({EVERY_MATERIAL!r},)), got {trait.off!r}")
@@ -133,12 +119,12 @@ def check_traits(sb: "Sandbox", components: Iterable[object]) -> None:
                 if name != EVERY_MATERIAL:
                     sb.materials.resolve(name, "Bouncing.off")
         elif isinstance(trait, Fuse):
-            _number("Fuse.seconds", trait.seconds, 0.0, 1e9)
+            number_in("Fuse.seconds", trait.seconds, 0.0, 1e9)
         elif isinstance(trait, Splitting):
-            _count("Splitting.parts", trait.parts, 0, MAX_BOMBLETS)
-            _number("Splitting.speed", trait.speed, 0.0, MAX_SPEED)
-            _number("Splitting.radius", trait.radius, 0.0, 1e6)
-            _number("Splitting.fan", trait.fan, 0.0, 2 * math.pi)
+            integer("Splitting.parts", trait.parts, 0, MAX_BOMBLETS)
+            number_in("Splitting.speed", trait.speed, 0.0, MAX_SPEED)
+            number_in("Splitting.radius", trait.radius, 0.0, MAX_RADIUS)
+            number_in("Splitting.fan", trait.fan, 0.0, 2 * math.pi)
 
 
 # ------------------------------------------------------------------ flying

@@ -43,6 +43,7 @@ import pygame
 
 from pixel_terrain.components import Bullet, Intent, Player, Position
 from pixel_terrain.engine.kernels.compiled import compiled
+from pixel_terrain.engine.limits import MAX_WORLD_SIDE, finite, int_in
 from pixel_terrain.engine.world.pixels import splat_scalar
 from pixel_terrain.engine.world.terrain import TILE_SIZE, Terrain
 from pixel_terrain.systems.game import entities_with, player_box
@@ -82,9 +83,7 @@ _OPAQUE = np.uint32(0xFF000000)
 
 
 def _check_side(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= int(value) <= 1 << 15:
-        raise ValueError(f"{name} must be an int in 1..32768, got {value!r}")
-    return int(value)
+    return int_in(name, value, 1, MAX_WORLD_SIDE)
 
 
 def _rgb(packed: int) -> tuple[int, int, int]:
@@ -112,12 +111,9 @@ class Camera:
 
     def follow(self, x: float, y: float) -> None:
         """Centre the view on world point ``(x, y)``, clamped to the world."""
-        for name, value in (("x", x), ("y", y)):
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not math.isfinite(float(value)):
-                raise ValueError(f"{name} must be a finite number, got {value!r}")
-        self.x = self._axis(float(x), self.view_width, self.world_width)
-        self.y = self._axis(float(y), self.view_height, self.world_height)
+        centre_x, centre_y = finite("x", x), finite("y", y)
+        self.x = self._axis(centre_x, self.view_width, self.world_width)
+        self.y = self._axis(centre_y, self.view_height, self.world_height)
 
     def clamp(self) -> None:
         """Pull the current ``(x, y)`` back inside the world (or centre a small world)."""

@@ -11,6 +11,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pixel_terrain.engine.limits import integer
+
 if TYPE_CHECKING:
     from pixel_terrain.engine.world.terrain import Terrain
 
@@ -25,9 +27,8 @@ def standing_spot(terrain: "Terrain", x: float, width: int = 15, height: int = 1
     ``x`` within :data:`SPAWN_SEARCH` px wins, and the box rests on that surface.
     Where no position has room, the nearest one stands on top of the world.
     """
-    for name, value in (("width", width), ("height", height)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    integer("width", width, 1)
+    integer("height", height, 1)
     if not np.isfinite(x):
         raise ValueError(f"x must be a finite number, got {x!r}")
     w = min(int(width), terrain.width)

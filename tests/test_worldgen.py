@@ -388,7 +388,7 @@ def test_world_params_rejects_bad_values(field: str, value: object) -> None:
     with pytest.raises(ValueError, match=field) as info:
         WorldParams(**{field: value})
     # The message states the accepted range, not just the name.
-    assert any(token in str(info.value) for token in ("[", ">", "int"))
+    assert any(token in str(info.value) for token in ("..", ">", "int"))
 
 
 def test_world_params_accepts_range_edges() -> None:

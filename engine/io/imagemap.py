@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from PIL import Image, UnidentifiedImageError
 
 from pixel_terrain.engine.io.files import atomic_write
+from pixel_terrain.engine.limits import MAX_WORLD_SIDE, rgb_triple
 from pixel_terrain.engine.world.materials import AIR, MaterialTable, unpack_bgra
 
 if TYPE_CHECKING:
@@ -40,7 +41,6 @@ DEFAULT_AIR_COLOUR = (0, 0, 0)
 # Largest image decoded, in pixels (1 GiB as RGBA, e.g. 16384 x 8192); each side at
 # most MAX_WORLD_SIDE.  Both are checked from the header, before decoding.
 MAX_IMAGE_PIXELS = 1 << 28
-MAX_WORLD_SIDE = 1 << 15  # engine.world.terrain.MAX_WORLD_SIDE (terrain imports this module, not vice versa)
 
 
 class PNGError(ValueError):
@@ -138,16 +138,6 @@ PROPERTY_STICKINESS_STEP = 10.0  # px/s per unit of the red channel (0..254 -> 0
 PROPERTY_STICKINESS_INFINITE = 255  # red 255: infinite stickiness (everything sticks, glue)
 
 
-def _check_rgb(name: str, value: Sequence[int]) -> tuple[int, int, int]:
-    try:
-        rgb = tuple(int(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be three ints R,G,B in 0..255, got {value!r}") from None
-    if len(rgb) != 3 or not all(0 <= v <= 255 for v in rgb):
-        raise ValueError(f"{name} must be three ints R,G,B in 0..255, got {value!r}")
-    return rgb  # type: ignore[return-value]
-
-
 def default_mask_colours(materials: MaterialTable) -> dict[tuple[int, int, int], int]:
     """Each material's first palette colour names it in a mask; black is air."""
     colours: dict[tuple[int, int, int], int] = {DEFAULT_AIR_COLOUR: AIR}
@@ -172,7 +162,7 @@ def load_terrain_png(cls: type["Terrain"], path: str | os.PathLike[str], materia
     default_id = materials.resolve(material, "material")
     if default_id == AIR:
         raise ValueError("material must be a solid material, got air")
-    key = _check_rgb("air_colour", air_colour if air_colour is not None else DEFAULT_AIR_COLOUR)
+    key = rgb_triple("air_colour", air_colour if air_colour is not None else DEFAULT_AIR_COLOUR)
     rgba, has_alpha = read_png(path)
     if has_alpha:
         solid = rgba[..., 3] > 0
@@ -182,7 +172,7 @@ def load_terrain_png(cls: type["Terrain"], path: str | os.PathLike[str], materia
     if mask is not None:
         # The mask's header is checked against the image's size before the mask is decoded.
         mask_rgba, _ = read_png(mask, size=(rgba.shape[1], rgba.shape[0]), argument="mask")
-        table = {_check_rgb("mask_colours key", k): materials.resolve(v, "mask_colours value")
+        table = {rgb_triple("mask_colours key", k): materials.resolve(v, "mask_colours value")
                  for k, v in (mask_colours or default_mask_colours(materials)).items()}
         packed = (mask_rgba[..., 0].astype(np.uint32) << 16) | (mask_rgba[..., 1].astype(np.uint32) << 8) \
             | mask_rgba[..., 2]

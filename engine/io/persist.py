@@ -44,6 +44,7 @@ import numpy as np
 from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.ecs.queries import is_entity_field
 from pixel_terrain.engine.io.files import atomic_write
+from pixel_terrain.engine.limits import MAX_WORLD_SIDE, finite, integer
 from pixel_terrain.engine.ecs.resources import plain_data
 
 if TYPE_CHECKING:
@@ -166,19 +167,6 @@ def _expect(condition: bool, message: str) -> None:
         raise ValueError(message)
 
 
-def _int(value: Any, name: str, low: int = 0, high: int | None = None) -> int:
-    _expect(isinstance(value, int) and not isinstance(value, bool) and value >= low
-            and (high is None or value <= high),
-            f"{name} must be an int >= {low}" + (f" and <= {high}" if high is not None else "") + f", got {value!r}")
-    return int(value)
-
-
-def _float(value: Any, name: str) -> float:
-    _expect(isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value),
-            f"{name} must be a finite number, got {value!r}")
-    return float(value)
-
-
 def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     options = header.get("options")
     # Older saves lack some of the later rules' options (each defaults to the seed's).
@@ -186,8 +174,8 @@ def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
         raise ValueError(f"options must hold exactly {list(_OPTIONS)}")
     for name, value in _SEED_RULES.items():
         options.setdefault(name, value)
-    width = _int(options["width"], "options.width", 1, 1 << 15)
-    height = _int(options["height"], "options.height", 1, 1 << 15)
+    width = integer("options.width", options["width"], 1, MAX_WORLD_SIDE)
+    height = integer("options.height", options["height"], 1, MAX_WORLD_SIDE)
     size = width * height
     for name, dtype in (("terrain_material", "uint8"), ("terrain_colour", "uint32")):
         array = arrays.get(name)
@@ -325,7 +313,7 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
 
     ledger = header["ledger"]
     _expect(isinstance(ledger, list) and len(ledger) == 3, "ledger must be [created, destroyed, escaped]")
-    created, destroyed, gone = (_int(v, f"ledger[{i}]") for i, v in enumerate(ledger))
+    created, destroyed, gone = (integer(f"ledger[{i}]", v, 0) for i, v in enumerate(ledger))
     static, dynamic = terrain.solid_count(), pixels.total_mass()
     _expect(static + dynamic == created - destroyed - gone,
             f"ledger does not balance: static {static} + dynamic {dynamic} != created {created} - destroyed "
@@ -334,10 +322,10 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
 
     clock = header["clock"]
     _expect(isinstance(clock, dict), "clock must be an object")
-    steps = _int(clock["steps"], "clock.steps")
-    leftover = _float(clock["leftover"], "clock.leftover")
+    steps = integer("clock.steps", clock["steps"], 0)
+    leftover = finite("clock.leftover", clock["leftover"])
     _expect(0.0 <= leftover < sb.clock.dt, f"clock.leftover must be in 0..dt ({sb.clock.dt}), got {leftover!r}")
-    dropped = _float(clock["dropped_seconds"], "clock.dropped_seconds")
+    dropped = finite("clock.dropped_seconds", clock["dropped_seconds"])
     _expect(dropped >= 0, f"clock.dropped_seconds must be >= 0, got {dropped!r}")
     sb.clock.steps, sb.clock.leftover, sb.clock.dropped_seconds = steps, leftover, dropped
 
@@ -370,7 +358,7 @@ def _restore_entities(sb: "Sandbox", records: Any) -> None:
     for record in records:
         _expect(isinstance(record, list) and len(record) == 2 and isinstance(record[1], list),
                 "entities: each is [id, components]")
-        entity = _int(record[0], "entity id (ids increase)", last + 1, MAX_ENTITY_ID)
+        entity = integer("entity id (ids increase)", record[0], last + 1, MAX_ENTITY_ID)
         last = entity
         highest = max(highest, entity)
         components = []
@@ -394,7 +382,7 @@ def _restore_entities(sb: "Sandbox", records: Any) -> None:
                 if is_entity_field(declared[name]):
                     refs = value if isinstance(value, list) else [value]
                     for ref in refs:
-                        highest = max(highest, _int(ref, f"entity {entity} {kind_name}.{name}", 0, MAX_ENTITY_ID))
+                        highest = max(highest, integer(f"entity {entity} {kind_name}.{name}", ref, 0, MAX_ENTITY_ID))
                 if isinstance(value, list) and str(declared[name].type).startswith(("tuple", "Tuple")):
                     value = tuple(value)
                 values[name] = value

@@ -25,6 +25,8 @@ import math
 
 import numpy as np
 
+from pixel_terrain.engine.limits import int_in, one_of
+
 DEFAULT_NORMAL_RADIUS = 4
 NORMAL_WINDOWS = ("round", "square")
 DEFAULT_NORMAL_WINDOW = "round"
@@ -33,15 +35,13 @@ FALLBACK_NORMAL = (0.0, -1.0)
 
 
 def check_radius(radius: int, name: str = "radius") -> int:
-    if isinstance(radius, bool) or not isinstance(radius, (int, np.integer)) \
-            or not 1 <= int(radius) <= MAX_NORMAL_RADIUS:
-        raise ValueError(f"{name} must be an int in 1..{MAX_NORMAL_RADIUS}, got {radius!r}")
-    return int(radius)
+    """A normal's window radius: an int in 1..MAX_NORMAL_RADIUS."""
+    return int_in(name, radius, 1, MAX_NORMAL_RADIUS)
 
 
 def check_window(window: str, name: str = "window") -> str:
-    if window not in NORMAL_WINDOWS:
-        raise ValueError(f"{name} must be one of {NORMAL_WINDOWS}, got {window!r}")
+    """A normal's window shape: one of NORMAL_WINDOWS."""
+    one_of(name, window, NORMAL_WINDOWS)
     return window
 
 

@@ -12,28 +12,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
+from pixel_terrain.engine.limits import as_real
 
 # Float time accumulated from many small frames can fall a hair short of a whole
 # step; this tolerance counts such a remainder as a step.
 _STEP_EPSILON = 1e-9
 
 
-_NUMBERS = (int, float, np.integer, np.floating)  # numpy scalars count as numbers
-
-
-def _seconds(value: object) -> float:
-    """``value`` as a float, NaN if it is not a real number or beyond float range."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, _NUMBERS):
-        return math.nan
-    try:
-        return float(value)  # type: ignore[arg-type]
-    except OverflowError:  # an int beyond float range, such as 10**400
-        return math.nan
-
-
 def check_dt(dt: object) -> float:
-    number = _seconds(dt)
+    """A step's length: a finite number of seconds in (0, 1], as a float."""
+    number = as_real(dt)
     if not (math.isfinite(number) and 0.0 < number <= 1.0):
         raise ValueError(f"dt must be a finite number of seconds in (0, 1], got {dt!r}")
     return number
@@ -49,7 +37,7 @@ class FixedClock:
 
     def plan(self, seconds: float) -> int:
         """How many steps ``seconds`` more of wall time buys; updates the leftover."""
-        number = _seconds(seconds)
+        number = as_real(seconds)
         finite = math.isfinite(number) and number >= 0
         available = self.leftover + number
         if not finite:

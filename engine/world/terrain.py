@@ -44,6 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from pixel_terrain.engine.kernels.compiled import twin
+from pixel_terrain.engine.limits import MAX_CELL_COORDINATE, MAX_WORLD_CELLS, MAX_WORLD_SIDE, int_in, is_int
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
 from pixel_terrain.engine.kernels.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, check_radius,
                                           check_window, normal_scalar, normals)
@@ -57,17 +58,6 @@ assert 2 * SETTLE_MARGIN + 1 <= SETTLE_CHUNK + 1  # see mark_settle
 _SETTLE_GRID_WRITE = 1 << 16  # writes of more cells mark settle chunks on a grid
 OVERRIDE_NAMES = ("cell_stickiness", "cell_bounciness", "cell_strength")
 OVERRIDE_DTYPE = np.float32
-MAX_WORLD_SIDE = 1 << 15  # coordinates stay exact in float32 pixel maths and int64 indices
-
-
-# At most 2^26 cells (an 8192×8192 world, or 32768×2048): the terrain then holds
-# 320 MiB (a uint8 material and a uint32 colour per cell), and every operation
-# works in memory proportional to the cells it touches.  Larger worlds are refused
-# up front rather than failing later with MemoryError.
-MAX_WORLD_CELLS = 1 << 26
-# Cell coordinates given to queries: far outside any world, and small enough that
-# index arithmetic (x + y * width, a normal's window) stays exact in int64.
-MAX_CELL_COORDINATE = 1 << 40
 WRITE_CELLS = 1 << 20  # cells a bulk write handles at once (bounds its temporaries)
 
 
@@ -158,19 +148,16 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
 
 def check_size(width: object, height: object) -> tuple[int, int]:
     """``(width, height)`` as ints; ``ValueError`` outside 1..32768 a side or 2^26 cells."""
-    for name, value in (("width", width), ("height", height)):
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
-                or not 1 <= int(value) <= MAX_WORLD_SIDE:
-            raise ValueError(f"{name} must be an int in 1..{MAX_WORLD_SIDE}, got {value!r}")
-    if int(width) * int(height) > MAX_WORLD_CELLS:  # type: ignore[call-overload]
+    sides = int_in("width", width, 1, MAX_WORLD_SIDE), int_in("height", height, 1, MAX_WORLD_SIDE)
+    if sides[0] * sides[1] > MAX_WORLD_CELLS:
         raise ValueError(f"width * height must be at most {MAX_WORLD_CELLS:,} cells (e.g. 8192x8192), "
-                         f"got {width}x{height} = {int(width) * int(height):,}")  # type: ignore[call-overload]
-    return int(width), int(height)  # type: ignore[call-overload]
+                         f"got {width}x{height} = {sides[0] * sides[1]:,}")
+    return sides
 
 
 def check_cell(name: str, value: object) -> int:
     """A cell coordinate: an int (or an integral float, numpy scalars too) within ±2^40."""
-    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+    if is_int(value):
         number = int(value)
     elif isinstance(value, (float, np.floating)) and math.isfinite(value) and float(value).is_integer():
         number = int(value)

@@ -59,11 +59,12 @@ runtime is dominated by a few full-size float32 passes (~0.2 s for
 from __future__ import annotations
 
 import math
-import numbers
-from typing import Any
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+
+from pixel_terrain.engine.limits import integer, number_in, positive
 
 __all__ = [
     "AIR",
@@ -110,32 +111,6 @@ _SLAB_TRIES = 16
 # --------------------------------------------------------------------------
 
 
-def _is_int(value: object) -> bool:
-    # bool is an int subclass but width=True is never what the caller meant.
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
-
-
-def _is_real(value: object) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
-def _check_positive_int(name: str, value: object) -> int:
-    if not _is_int(value) or int(value) < 1:  # type: ignore[call-overload]
-        raise ValueError(f"{name} must be a positive int (>= 1), got {value!r}")
-    return int(value)  # type: ignore[call-overload]
-
-
-def _check_range(name: str, value: object, lo: float, hi: float) -> None:
-    if not _is_real(value) or not (lo <= float(value) <= hi):  # type: ignore[arg-type]
-        raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
-
-
-def _check_positive_finite(name: str, value: object) -> None:
-    ok = _is_real(value) and math.isfinite(float(value)) and float(value) > 0  # type: ignore[arg-type]
-    if not ok:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-
-
 # --------------------------------------------------------------------------
 # parameters
 # --------------------------------------------------------------------------
@@ -160,15 +135,15 @@ class WorldParams:
     metal_slabs: int = 3  # number of indestructible metal slabs (small horizontal plates) buried in the world
 
     def __post_init__(self) -> None:
-        _check_range("surface", self.surface, 0.0, 1.0)
-        _check_range("hill_amplitude", self.hill_amplitude, 0.0, 1.0)
-        _check_positive_finite("hill_wavelength", self.hill_wavelength)
-        _check_range("cave_density", self.cave_density, 0.0, 0.6)
-        _check_positive_finite("cave_scale", self.cave_scale)
-        _check_range("rock_depth", self.rock_depth, 0.0, 1.0)
-        _check_range("sand_pockets", self.sand_pockets, 0.0, 1.0)
-        if not _is_int(self.metal_slabs) or int(self.metal_slabs) < 0:
-            raise ValueError(f"metal_slabs must be an int >= 0, got {self.metal_slabs!r}")
+        # Checked, not converted: the fields keep the values given.
+        number_in("surface", self.surface, 0.0, 1.0)
+        number_in("hill_amplitude", self.hill_amplitude, 0.0, 1.0)
+        positive("hill_wavelength", self.hill_wavelength)
+        number_in("cave_density", self.cave_density, 0.0, 0.6)
+        positive("cave_scale", self.cave_scale)
+        number_in("rock_depth", self.rock_depth, 0.0, 1.0)
+        number_in("sand_pockets", self.sand_pockets, 0.0, 1.0)
+        integer("metal_slabs", self.metal_slabs, 0)
 
 
 def floor_rows(height: int) -> int:
@@ -347,11 +322,10 @@ def value_noise(
     [0, 1]; it clusters around 0.5, so threshold by quantile rather than by
     absolute value.
     """
-    width = _check_positive_int("width", width)
-    height = _check_positive_int("height", height)
-    _check_positive_finite("scale", scale)
-    if not _is_int(octaves) or int(octaves) < 1:
-        raise ValueError(f"octaves must be an int >= 1, got {octaves!r}")
+    width = integer("width", width, 1)
+    height = integer("height", height, 1)
+    positive("scale", scale)
+    integer("octaves", octaves, 1)
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     out = _noise_2d(width, height, float(scale), rng, int(octaves), np.float64)
@@ -450,10 +424,9 @@ def generate_world(
     ``seed`` must be a non-negative int (what ``numpy.random.default_rng``
     accepts).  See the module docstring for the exact guarantees.
     """
-    width = _check_positive_int("width", width)
-    height = _check_positive_int("height", height)
-    if not _is_int(seed) or int(seed) < 0:
-        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    width = integer("width", width, 1)
+    height = integer("height", height, 1)
+    integer("seed", seed, 0)
     if not isinstance(params, WorldParams):
         raise ValueError(f"params must be a WorldParams, got {type(params).__name__}")
     p = params

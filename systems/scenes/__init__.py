@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pixel_terrain.engine.ecs.schedule import spec_of
+from pixel_terrain.engine.limits import MAX_WORLD_SIDE
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -212,8 +213,8 @@ def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int,
     """The Sandbox's constructor options a scene gives (checked)."""
     effects_listed = data.get("effects", [])
     world = _Reader(path, data.get("world", {}) if isinstance(data.get("world", {}), dict) else {}, "[world] ")
-    width = world.get("width", int, 1024, low=1, high=1 << 15)
-    height = world.get("height", int, 512, low=1, high=1 << 15)
+    width = world.get("width", int, 1024, low=1, high=MAX_WORLD_SIDE)
+    height = world.get("height", int, 512, low=1, high=MAX_WORLD_SIDE)
     seed = world.get("seed", int, 0, low=0)
     world.check_unknown()
     from pixel_terrain.engine.world.terrain import check_size
