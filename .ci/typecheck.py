@@ -3,7 +3,8 @@
 An editable install maps ``pixel_terrain.engine`` to the folder ``engine/`` (and so on)
 through an import hook, which mypy cannot follow (it reads ``sys.path`` and ``.pth``
 files, never import hooks).  So this asks the interpreter where each installed
-subpackage really lives, links those folders under ``build/mypy-shim/pixel_terrain/``, puts it on ``MYPYPATH`` and runs mypy with the ``[tool.mypy]`` settings of
+subpackage really lives, links those folders under ``build/mypy-shim/pixel_terrain/``,
+puts that on ``MYPYPATH`` and runs mypy with the ``[tool.mypy]`` settings of
 ``pyproject.toml`` (which name the packages checked).  Reported paths are mapped back
 to the real files.  Extra arguments pass through to mypy.
 """

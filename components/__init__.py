@@ -19,8 +19,6 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
-import numpy as np
-
 from pixel_terrain.engine.ecs.queries import ENTITY_REF
 from pixel_terrain.engine.limits import MAX_COORDINATE, MAX_SPEED, flag, int_in, is_int, number_in
 

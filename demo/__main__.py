@@ -17,7 +17,8 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any
+from collections.abc import Callable, Sequence
 
 from pixel_terrain.systems.spawn import standing_spot
 
@@ -325,7 +326,8 @@ class Demo:
         held = (f"weapon: {self.weapon_text()} (wheel, Q/E)   spray: {material} ({keys})   "
                 if self.player is not None else "no player   ")
         hud = hud_lines(self.fps, self.sim_ms, self.renderer.render_ms, sb,
-                        [f"{scene}{held}N normals  P pause  R reset  Esc quit" + ("   [paused]" if self.paused else "")])
+                        [f"{scene}{held}N normals  P pause  R reset  Esc quit"
+                         + ("   [paused]" if self.paused else "")])
         self.renderer.draw(self.screen, sb, self.camera, hud=hud)
         self.frames += 1
         if (self.args.headless or self.replay is not None) and self.frames >= self.args.frames:

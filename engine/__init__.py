@@ -13,6 +13,6 @@ from pixel_terrain.engine.ecs.transaction import StepError
 
 __all__ = [
     "AIR", "DIRT", "METAL", "ROCK", "SAND", "Census", "Ledger", "Material", "MaterialTable",
-    "Phase", "PixelStore", "Sandbox", "ScheduleError", "SetSpec", "StepError", "SystemSpec", "Terrain", "build_schedule",
-    "system",
+    "Phase", "PixelStore", "Sandbox", "ScheduleError", "SetSpec", "StepError", "SystemSpec", "Terrain",
+    "build_schedule", "system",
 ]

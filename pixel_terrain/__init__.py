@@ -11,14 +11,11 @@ scene file.  Nothing imported here pulls in pygame.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from pixel_terrain.engine import Census, Material, MaterialTable, Phase, Sandbox, ScheduleError, system
 
 __version__ = "0.2.0"
-
-if TYPE_CHECKING:
-    from pixel_terrain.systems.scenes import SceneError
 
 
 def load_scene(scene: str, **options: Any) -> Sandbox:

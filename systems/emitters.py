@@ -2,8 +2,9 @@
 
 Both are esper entities in the Sandbox's world, so a scene file can place any number
 of them: an :class:`Emitter` emits ``rate`` pixels per second at random points of
-its rectangle (points of it inside solid are clogged and pour nothing); a :class:`ScriptedExplosion` queues a blast at time ``at`` (seconds
-of simulated time) and is then removed.  Randomness comes from ``sandbox.rng``.
+its rectangle (points of it inside solid are clogged and pour nothing); a
+:class:`ScriptedExplosion` queues a blast at time ``at`` (seconds of simulated time)
+and is then removed.  Randomness comes from ``sandbox.rng``.
 Both check their numbers when made (``ValueError`` naming the field), and the
 emitter's material is checked against the world's table when it emits (it must
 be solid: an emitter creates matter).

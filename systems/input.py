@@ -16,7 +16,7 @@ normals, quit) are the demo's.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import pygame
 

@@ -36,7 +36,8 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import TYPE_CHECKING
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 import pygame
@@ -203,7 +204,8 @@ def draw_hud(surface: pygame.Surface, lines: Iterable[str], *, x: int = 8, y: in
 
 def hud_lines(fps: float | None, sim_ms: float, render_ms: float, sandbox: "Sandbox",
               extra: Sequence[str] = ()) -> list[str]:
-    """The standard HUD: FPS (``--`` before a frame was timed), sim and render ms, moving pixels, the census, then ``extra``."""
+    """The standard HUD: FPS (``--`` before a frame was timed), sim and render ms, moving
+    pixels, the census, then ``extra``."""
     c = sandbox.census()
     shown = "   --" if fps is None or not math.isfinite(fps) else f"{fps:5.1f}"
     return [f"FPS {shown}   sim {sim_ms:5.2f} ms   render {render_ms:5.2f} ms   "
@@ -588,5 +590,6 @@ class Renderer:
         return self._packed(surface)
 
 
-__all__ = ["AIM_COLOUR", "BACKDROP_LAYERS", "BACKDROP_PERIOD", "BEDROCK_COLOUR", "BULLET_COLOUR", "Camera", "NORMAL_BASE_COLOUR", "NORMAL_COLOUR",
-           "PLAYER_COLOUR", "Renderer", "SKY_COLOUR", "SKY_HORIZON", "backdrop_heights", "draw_hud", "hud_lines"]
+__all__ = ["AIM_COLOUR", "BACKDROP_LAYERS", "BACKDROP_PERIOD", "BEDROCK_COLOUR", "BULLET_COLOUR", "Camera",
+           "NORMAL_BASE_COLOUR", "NORMAL_COLOUR", "PLAYER_COLOUR", "Renderer", "SKY_COLOUR", "SKY_HORIZON",
+           "backdrop_heights", "draw_hud", "hud_lines"]

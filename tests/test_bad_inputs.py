@@ -12,7 +12,7 @@ import re
 import textwrap
 import zipfile
 from pathlib import Path
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -159,7 +159,8 @@ CATALOGUE: list[tuple[str, str, str, Callable[[Path], Callable[[], object]]]] = 
      lambda tmp: lambda: Sandbox.load(_edited_save(tmp, lambda h, a: h["ledger"].__setitem__(0, 10**6)))),
     ("replay file truncated or foreign", "ReplayError", "not a replay file",
      lambda tmp: lambda: Replay.read(_bytes_file(tmp, "x.replay", b"hello"))),
-    ("replay field of the wrong type or out of range", "ReplayError", "corrupt replay: ValueError: frames must be a list",
+    ("replay field of the wrong type or out of range", "ReplayError",
+     "corrupt replay: ValueError: frames must be a list",
      lambda tmp: lambda: Replay.read(_replay_file(tmp, frames="many"))),
     ("world above 2^26 cells (8192x8192)", "ValueError", "width * height must be at most 67,108,864 cells",
      lambda tmp: lambda: Sandbox(8192, 8193)),

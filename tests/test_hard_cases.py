@@ -65,8 +65,6 @@ def assert_sane(sb: Sandbox) -> None:
         assert np.isfinite(column).all(), (name, column[~np.isfinite(column)])
     assert (np.asarray(pixels.mass) >= 1).all()
     if len(pixels):
-        cx = np.floor(pixels.x).astype(np.int64)
-        cy = np.floor(pixels.y).astype(np.int64)
         assert not buried_but_not_waiting(sb), "moving pixels inside solid (and not waiting)"
     terrain.check_consistency()
 
@@ -765,7 +763,7 @@ def test_a_pixel_dropped_on_flat_ground_comes_to_rest(floor, pixel, height):
     with Sandbox(48, 300, plugins=[physics_plugin, rubber]) as sb:
         sb.paint_rect(0, 290, 48, 10, floor)
         sb.spray(20.5, 289.5 - height, 0.0, 0.0, 1, pixel)
-        for steps in range(1, REST_BOUND + 1):
+        for _steps in range(1, REST_BOUND + 1):
             sb.step()
             if not len(sb.pixels):
                 break

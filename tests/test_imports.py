@@ -13,7 +13,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = "pixel_terrain"
@@ -173,7 +172,7 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 
 def test_esper_is_used_through_its_public_api_only() -> None:
     bad = []
-    for module, path in MODULES.items():
+    for _module, path in MODULES.items():
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Attribute) and node.attr.startswith("_") and \
                     isinstance(node.value, ast.Name) and node.value.id == "esper":

@@ -238,7 +238,7 @@ def test_a_pixel_on_a_two_pixel_rubber_bar_comes_to_rest(kernels):
         sb.paint_rect(15, 40, 2, 1, "rubber")
         assert sb.terrain.normal(16, 40) == (1.0, 0.0)
         sb.spray(16.5, 2.5, 0.0, 0.0, 1, "sand")  # hits the bar at about 270 px/s
-        for step in range(60):
+        for step in range(60):  # noqa: B007  (step is read after the loop)
             sb.step()
             if len(sb.pixels) == 0:
                 break
@@ -264,7 +264,7 @@ def test_everything_comes_to_rest_on_bumpy_rubber(seed):
         for _ in range(120):
             sb.spray(float(rng.uniform(4, 92)), float(rng.uniform(290, 320)), float(rng.uniform(-600, 600)),
                      float(rng.uniform(-300, 600)), 1, "sand")
-        for step in range(2000):
+        for _step in range(2000):
             sb.step()
             if len(sb.pixels) == 0:
                 break

@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pixel_terrain.engine.world.materials import DIRT, METAL, ROCK
-from pixel_terrain.engine.kernels.normals import DEFAULT_NORMAL_RADIUS, FALLBACK_NORMAL, MAX_NORMAL_RADIUS, normal_scalar, normals
+from pixel_terrain.engine.kernels.normals import (DEFAULT_NORMAL_RADIUS, FALLBACK_NORMAL, MAX_NORMAL_RADIUS,
+                                                  normal_scalar, normals)
 from strategies import make_terrain, point_arrays, terrains
 
 SETTINGS = settings(deadline=None)

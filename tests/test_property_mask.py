@@ -21,7 +21,7 @@ from pixel_terrain.engine.kernels.carve import carve, carve_scalar
 from pixel_terrain.engine.io.imagemap import decode_property_mask
 from pixel_terrain.engine.world.materials import DIRT, METAL, MaterialTable
 from pixel_terrain.engine.io.imagemap import write_png
-from strategies import KERNEL_PARAMS, KERNELS, explosions, seeds, terrains
+from strategies import KERNEL_PARAMS, explosions, seeds, terrains
 from pixel_terrain.systems.materials import glue, rubber
 from pixel_terrain.engine.physics import physics_plugin
 

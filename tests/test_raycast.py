@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 
 from pixel_terrain.engine.kernels import raycast
 from pixel_terrain.engine.world.materials import DIRT, ROCK, SAND
-from pixel_terrain.engine.kernels.raycast import bresenham_points, ray_lengths, raycast_first_hit, raycast_first_hit_scalar
+from pixel_terrain.engine.kernels.raycast import (bresenham_points, ray_lengths, raycast_first_hit,
+                                                  raycast_first_hit_scalar)
 from strategies import make_terrain, rays, terrains
 
 SETTINGS = settings(deadline=None)

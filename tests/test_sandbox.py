@@ -55,8 +55,6 @@ def assert_sane_pixels(sb: Sandbox) -> None:
         assert np.isfinite(getattr(p, name)).all(), f"non-finite {name}"
     if len(p):
         assert (p.mass >= 1).all()
-        cx = np.floor(p.x).astype(np.int64)
-        cy = np.floor(p.y).astype(np.int64)
         assert not buried_but_not_waiting(sb), "moving pixels inside solid (and not waiting)"
 
 
@@ -581,7 +579,8 @@ def test_scalar_and_vector_agree_on_a_busy_generated_world():
             for sb in (vec, *others):
                 sb.step()
             for other in others:
-                assert vec.state_hash() == other.state_hash(), f"step {step} ({other.kernels}): {state_diff(vec, other)}"
+                assert vec.state_hash() == other.state_hash(), \
+                    f"step {step} ({other.kernels}): {state_diff(vec, other)}"
             max_pixels = max(max_pixels, len(vec.pixels))
         assert max_pixels > 50 and vec.ledger.escaped > 0 and solid_cells(vec) != static0
 

@@ -195,7 +195,6 @@ def test_a_scene_loads_a_plugin_file_beside_it_and_accepts_what_it_adds(tmp_path
 
 
 def test_an_effect_name_cannot_be_registered_twice():
-    from pixel_terrain.engine import Sandbox
     from pixel_terrain.systems.scenes import register_effect
     with Sandbox(8, 8) as sb:
         register_effect(sb, "breeze")

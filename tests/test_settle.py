@@ -135,7 +135,7 @@ def test_settling_conserves_mass_per_material_and_goes_idle(kernels):
     the same over every pass; once settled, the settle work counter stops."""
     with Sandbox(128, 96, seed=4, kernels=kernels) as sb:
         sb.paint_rect(0, 90, 128, 6, "rock")
-        for i in range(30):
+        for _i in range(30):
             sb.spray(40.5, 2.5, 0.0, 0.0, 8, "sand")
             sb.spray(90.5, 2.5, 0.0, 0.0, 8, "dirt")
             counts = sb.terrain.solid_count_by_material() + _moving_by_material(sb)

@@ -1,8 +1,9 @@
 """A stateful hypothesis test over the whole facade with the game layer.
 
 ``Sandbox(64, 48, plugins=EVERYTHING)`` -- every shipped plugin (physics, game, emitters,
-events, every weapon and material) and every docs example in ONE sandbox -- with one player driven by a :class:`FixedController` whose
-:class:`Intent` the rules change (fire, aim, weapon switch, run, jump, spray).  Rules:
+events, every weapon and material) and every docs example in ONE sandbox -- with one
+player driven by a :class:`FixedController` whose :class:`Intent` the rules change
+(fire, aim, weapon switch, run, jump, spray).  Rules:
 paint (also right over the player), explode, queue an explosion, spray, fire (anywhere,
 or at a solid cell), control, drop a row of slow bullets, step, advance (including a
 10^6 s frame) and save/load -- save to a temporary file, load it, check the hash
@@ -36,7 +37,8 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, pr
 from strategies import buried_but_not_waiting
 from pixel_terrain.components import Bullet, Controlled, Intent, Player, Position, Velocity
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.systems.game import FixedController, entities_with, fire_bullet, game_plugin, player_box, spawn_player
+from pixel_terrain.systems.game import (FixedController, entities_with, fire_bullet, game_plugin, player_box,
+                                        spawn_player)
 from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.emitters import emitters_plugin, events_plugin

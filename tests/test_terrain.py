@@ -477,17 +477,23 @@ def test_chunk_set_is_a_set_with_undo(ops):
     chunks, shadow, saved = ChunkSet(30), set(), None
     for op, ids in ops:
         if op == "add" and ids:
-            chunks.add(ids[0]); shadow.add(ids[0])
+            chunks.add(ids[0])
+            shadow.add(ids[0])
         elif op == "update":
-            chunks.update(ids if len(ids) % 2 else np.array(ids, dtype=np.int64)); shadow.update(ids)
+            chunks.update(ids if len(ids) % 2 else np.array(ids, dtype=np.int64))
+            shadow.update(ids)
         elif op == "discard" and ids:
-            chunks.discard(ids[0]); shadow.discard(ids[0])
+            chunks.discard(ids[0])
+            shadow.discard(ids[0])
         elif op == "clear":
-            chunks.clear(); shadow.clear()
+            chunks.clear()
+            shadow.clear()
         elif op == "begin":
-            chunks.begin(); saved = set(shadow)
+            chunks.begin()
+            saved = set(shadow)
         elif op == "commit":
-            chunks.commit(); saved = None
+            chunks.commit()
+            saved = None
         elif op == "rollback":
             chunks.rollback()
             if saved is not None:

@@ -19,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import KERNEL_PARAMS, KERNELS
 
-from pixel_terrain.components import Arsenal, Bullet, Intent, Position, Sprayer, Velocity
+from pixel_terrain.components import Arsenal, Bullet, Intent, Position, Velocity
 from pixel_terrain.engine import Phase, Sandbox, StepError, system
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.emitters import Emitter, emitters_plugin, events_plugin
@@ -57,7 +57,7 @@ def _vandal(sb: Sandbox) -> None:
     sb.explosions.append((5.0, 5.0, 3.0, 100.0))
     sb.bullet_hits.append((1, 1))
     sb.new_attribute = "left behind"
-    for entity, (position,) in entities_with(sb, Position):
+    for _entity, (position,) in entities_with(sb, Position):
         position.x += 2
     for entity, (arsenal,) in entities_with(sb, Arsenal):
         arsenal.weapons.append(999)  # a container inside a component
@@ -308,23 +308,31 @@ def test_an_append_log_restores_every_snapshot_exactly(ops, start):
     log, shadow, taken = AppendLog(range(start)), list(range(start)), []
     for op, n in ops:
         if op == "append":
-            log.append(n); shadow.append(n)
+            log.append(n)
+            shadow.append(n)
         elif op == "extend":
-            log.extend([n, n]); shadow.extend([n, n])
+            log.extend([n, n])
+            shadow.extend([n, n])
         elif op == "set" and shadow:
-            log[n % len(shadow)] = 99; shadow[n % len(shadow)] = 99
+            log[n % len(shadow)] = 99
+            shadow[n % len(shadow)] = 99
         elif op == "del" and shadow:
-            del log[n % len(shadow):]; del shadow[n % len(shadow):]
+            del log[n % len(shadow):]
+            del shadow[n % len(shadow):]
         elif op == "insert":
-            log.insert(n, 42); shadow.insert(n, 42)
+            log.insert(n, 42)
+            shadow.insert(n, 42)
         elif op == "pop" and shadow:
             assert log.pop() == shadow.pop()
         elif op == "clear":
-            log.clear(); shadow.clear()
+            log.clear()
+            shadow.clear()
         elif op == "sort":
-            log.sort(); shadow.sort()
+            log.sort()
+            shadow.sort()
         elif op == "reverse":
-            log.reverse(); shadow.reverse()
+            log.reverse()
+            shadow.reverse()
         elif op == "snapshot":
             taken.append((log.snapshot(), list(shadow)))
         elif op == "restore" and taken:

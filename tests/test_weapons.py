@@ -16,8 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Controlled, Fuse, Intent, Penetrating,
-                                      Position, PreviousPosition, Splitting, Velocity, Weapon)
+from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Fuse, Intent, Penetrating,
+                                      Position, Splitting, Velocity, Weapon)
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.engine.ecs.schedule import BULLET_COLLISION, Phase, build_schedule, system

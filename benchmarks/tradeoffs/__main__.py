@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Sequence
+from collections.abc import Sequence
 
 from benchmarks.tradeoffs import CONFIGS, FULL, KNOB_KEYS, QUICK, build, kernel_path, tasks
 from benchmarks.tradeoffs import advice, chart, report

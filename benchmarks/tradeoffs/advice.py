@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 from benchmarks.tradeoffs.common import Knob, Point, fmt, short_unit, shipped_default
 

@@ -212,7 +212,7 @@ def measure(config: Config, progress: Progress) -> Knob:
     progress.step()
     samples = interleaved([lambda o=o, d=d: _timed_run(o, d, throws) for _, o, d in settings],
                           config.repeats, progress, "integrator")
-    for (name, options, dt), result, runs in zip(settings, probed, samples):
+    for (name, _options, dt), result, runs in zip(settings, probed, samples):
         hashes = {h for _, h in runs}
         if hashes != {result["hash"]}:
             raise AssertionError("the probe changed the throw run")

@@ -18,7 +18,7 @@ from __future__ import annotations
 import inspect
 import math
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -117,7 +117,7 @@ def measure(config: Config, progress: Progress) -> Knob:
         settings.extend((window, fn, r) for r in config.normal_radii)
     progress.describe("normal window: errors")
     found = []
-    for window, fn, radius in settings:
+    for _window, fn, radius in settings:
         per_clean = [float(s.errors(fn, radius).mean()) for s in clean]
         per_noisy = [float(s.errors(fn, radius).mean()) for s in noisy]
         worst = int(np.argmax(per_clean))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import platform
 from pathlib import Path
-from typing import Sequence
+from collections.abc import Sequence
 
 from benchmarks.tradeoffs.advice import DefaultRow, Pick, _value
 from benchmarks.tradeoffs.common import Knob, fmt, fmt_cost
@@ -106,7 +106,8 @@ def write(knobs: Sequence[Knob], picks: Sequence[Pick], rows: Sequence[DefaultRo
         "",
         "Rules: *60 fps game* = the cheapest setting within the game tolerance (costs within 10 % "
         "count as equal, and a tie goes to the shipped default); *replays and tests* = the most "
-        "accurate at ≤ 2× that cost (errors within 5 % count as equal; the default wins a tie); *huge worlds* = the cheapest within a looser tolerance.  Where "
+        "accurate at ≤ 2× that cost (errors within 5 % count as equal; the default wins a tie); "
+        "*huge worlds* = the cheapest within a looser tolerance.  Where "
         "a knob has two scenes, errors and costs read `first / second`.",
         "",
         readme_block(picks, rows, knobs),

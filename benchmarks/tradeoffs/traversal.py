@@ -87,7 +87,7 @@ def leak_run(options: dict, pixels, size: int) -> dict:
         sb.terrain.override_cells(xs + (line - xs) * size, stickiness=0.0)
         for a, b, c, d in zip(*(v.tolist() for v in pixels)):
             sb.spray(a, b, c, d, CLUMP, "dirt", spread=0.1)
-        sb.schedule                          # built outside the timing
+        sb.schedule  # noqa: B018  (built outside the timing)
         np.count_nonzero(sb.terrain.material)
         start = time.perf_counter()
         sb.step()

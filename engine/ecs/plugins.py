@@ -17,7 +17,7 @@ from __future__ import annotations
 import functools
 import types
 from importlib.metadata import EntryPoint, entry_points
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 GROUP = "pixel_terrain.plugins"
 

@@ -21,7 +21,8 @@ import json
 import math
 import weakref
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol, Self, SupportsIndex
+from typing import Any, Protocol, Self, SupportsIndex
+from collections.abc import Callable
 
 
 class Codec(Protocol):

@@ -37,7 +37,8 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable, Iterable, Sequence
+from typing import TYPE_CHECKING
+from collections.abc import Callable, Iterable, Sequence
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox

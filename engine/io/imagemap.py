@@ -24,7 +24,8 @@ import os
 import struct
 import warnings
 import zlib
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray

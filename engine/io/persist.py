@@ -32,11 +32,10 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
-import math
 import os
-import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping, Sequence
 
 import esper
 import numpy as np
@@ -299,8 +298,9 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
                 f"{MAX_PIXEL_SPEED:g} px/s")
     _expect(not (columns["mass"] < 1).any(), "pixels_mass must be positive integers")
     pixel_materials = set(np.unique(columns["material"]).tolist())
+    solid_ids = set(sb.materials.ids()[1:].tolist())
     _expect(AIR not in pixel_materials and pixel_materials <= set(sb.materials.ids().tolist()),
-            f"pixels_material holds unknown or air ids {sorted(pixel_materials - set(sb.materials.ids()[1:].tolist()))}")
+            f"pixels_material holds unknown or air ids {sorted(pixel_materials - solid_ids)}")
     x, y = columns["x"], columns["y"]
     _expect(not np.any(escaped(sb, x, y)), "a moving pixel is outside the world (escaped)")
     # (a moving pixel may be inside solid: one waiting for a way out, see engine.kernels.deposit)

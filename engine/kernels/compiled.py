@@ -33,7 +33,8 @@ import sys
 import tempfile
 import types
 from pathlib import Path
-from typing import Any, Callable, TypeGuard, TypeVar
+from typing import Any, TypeGuard, TypeVar
+from collections.abc import Callable
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -26,7 +26,7 @@ The price is memory: once stepped, the store holds up to two buffers per column.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import DTypeLike

@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import MutableSet
-from typing import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike

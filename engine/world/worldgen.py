@@ -170,7 +170,8 @@ def _smoothstep(t: np.ndarray) -> np.ndarray:
     return t
 
 
-def _lattice(n: int, scale: float, rng: np.random.Generator, dtype: type[np.floating[Any]]) -> tuple[np.ndarray, np.ndarray, int]:
+def _lattice(n: int, scale: float, rng: np.random.Generator,
+             dtype: type[np.floating[Any]]) -> tuple[np.ndarray, np.ndarray, int]:
     """Lattice cell index and smoothstep weight for ``n`` samples at ``scale`` px per cell."""
     # A random phase keeps octaves from sharing lattice lines, which would
     # otherwise stack into visible grid-aligned seams.

@@ -314,7 +314,7 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any 
         effects = list(sb.effects)
         _load_terrain(sb, path, data.get("terrain", {}), width, height)
         _place_entities(sb, path, data, effects)
-        sb.schedule  # build now: an ambiguous or broken pipeline fails here, naming the systems
+        sb.schedule  # noqa: B018  (build now: an ambiguous or broken pipeline fails here, naming the systems)
     except SceneError:
         sb.close()
         raise
@@ -354,7 +354,7 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
     for key, values in (("weapons", weapons), ("materials", material_names)):
         if not all(isinstance(v, str) for v in values) or len(set(values)) != len(values):
             raise top.fail(key, f"must be a list of distinct names, got {values!r}")
-    name = top.get("name", str, path.stem)
+    top.get("name", str, path.stem)
     top.get("description", str, "")
     top.check_unknown()
     effects = resolve_effects(requested, table)
