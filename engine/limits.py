@@ -1,5 +1,8 @@
-"""Every numeric limit of the framework and the validators that enforce them: one home
-for each bound, used by the engine, the components, the systems and the save format.
+"""The framework's shared numeric limits and the validators that enforce them: one home
+for each bound that more than one module uses (the engine, the components, the systems
+and the save format).  A bound that only one module knows of stays beside its rule
+(``MAX_NORMAL_RADIUS`` in ``engine.kernels.normals``, ``MAX_ENTITY_ID`` in
+``engine.io.persist``, a replay's frame limits in ``systems.replay``).
 
 Each validator names the argument and the accepted range in its ``ValueError`` and
 returns the value converted (a float, an int, a bool).  Modules with checks of their

@@ -654,8 +654,8 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
 
 
 # -------------------------------------------------------------------- settle
-# In the detonation set (after detonate): reactions to explosions, which run after that
-# set, see the terrain settled.
+# In no set; after DETONATION and EXPLOSION_REACTIONS: reactions see the terrain as
+# the blasts left it (not yet settled), then one pass settles every chunk dirtied.
 @system(phase=Phase.EXPLODE, reads=("materials",), writes=("terrain", "pixels", "ledger"),
         after=(DETONATION, EXPLOSION_REACTIONS))
 def settle(sb: Sandbox) -> None:

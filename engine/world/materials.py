@@ -28,9 +28,9 @@ One optional number makes a material *loose* (it settles, see ``engine.kernels.s
   per column (45°, 63°, 72°...), a shallower one one cell per ``reach =
   round(1/tan)`` columns (27°, 18°, 14°...).  ``None`` (rock, metal) never moves.
 
-``None`` (the default) means "no surface rule": the moving pixel's own stickiness
-and bounciness decide, as before.  A per-cell override (``Terrain.cell_stickiness``,
-``Terrain.cell_bounciness``, loaded from a property mask) beats both.
+``None`` (the default) means "no surface rule".  Which of a hit's candidates decides
+(a per-cell override, the surface rule, the moving pixel's own number) is a physics
+rule, stated once in :mod:`engine.physics`.
 
 The physics reads the numbers as columns (``stickiness_column`` ...) indexed by
 material id, so a lookup for many pixels is one fancy index; the surface columns
