@@ -39,7 +39,7 @@ def _rgb(text: str) -> tuple[int, int, int]:
         raise argparse.ArgumentTypeError(f"expected R,G,B with each 0..255, got {text!r}") from None
     if len(parts) != 3 or not all(0 <= p <= 255 for p in parts):
         raise argparse.ArgumentTypeError(f"expected R,G,B with each 0..255, got {text!r}")
-    return parts  # type: ignore[return-value]
+    return parts[0], parts[1], parts[2]
 
 
 def _description() -> str:
