@@ -17,7 +17,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import weakref
-from typing import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 import esper
 import numpy as np
@@ -34,7 +34,8 @@ from pixel_terrain.engine.ecs.state import StateRecords
 from pixel_terrain.engine.io.worlds import WorldFiles
 from pixel_terrain.engine.world.ledger import Census, Ledger
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
-from pixel_terrain.engine.kernels.normals import DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, NORMAL_WINDOWS, check_radius
+from pixel_terrain.engine.kernels.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, NORMAL_WINDOWS,
+                                                  check_radius)
 from pixel_terrain.engine.world.pixels import PixelStore
 from pixel_terrain.engine.kernels.raycast import RayHits
 from pixel_terrain.engine.world.edits import Blast, blast_codec, check_blast, fresh_cells, spray_velocities

@@ -1,8 +1,9 @@
 """A stateful hypothesis test over the whole facade with the game layer.
 
 ``Sandbox(64, 48, plugins=EVERYTHING)`` -- every shipped plugin (physics, game, emitters,
-events, every weapon and material) and every docs example in ONE sandbox -- with one player driven by a :class:`FixedController` whose
-:class:`Intent` the rules change (fire, aim, weapon switch, run, jump, spray).  Rules:
+events, every weapon and material) and every docs example in ONE sandbox -- with one
+player driven by a :class:`FixedController` whose :class:`Intent` the rules change
+(fire, aim, weapon switch, run, jump, spray).  Rules:
 paint (also right over the player), explode, queue an explosion, spray, fire (anywhere,
 or at a solid cell), control, drop a row of slow bullets, step, advance (including a
 10^6 s frame) and save/load -- save to a temporary file, load it, check the hash
@@ -36,7 +37,8 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, pr
 from strategies import buried_but_not_waiting
 from pixel_terrain.components import Bullet, Controlled, Intent, Player, Position, Velocity
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.systems.game import FixedController, entities_with, fire_bullet, game_plugin, player_box, spawn_player
+from pixel_terrain.systems.game import (FixedController, entities_with, fire_bullet, game_plugin, player_box,
+                                        spawn_player)
 from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.emitters import emitters_plugin, events_plugin
@@ -280,7 +282,8 @@ def test_a_loaded_game_resolves_simultaneous_bullet_hits_in_the_same_order(tmp_p
                 sb.step()
                 copy.step()
                 assert copy.state_hash() == sb.state_hash(), (
-                    f"diverged after {k + 1} steps: hits {sb.resource('bullet_hits')} vs {copy.resource('bullet_hits')}")
+                    f"diverged after {k + 1} steps: hits {sb.resource('bullet_hits')} vs "
+                    f"{copy.resource('bullet_hits')}")
 
 
 SHOTGUN_RANGE = [(223, 0, 4, 36), (143, 64, 1, 26), (161, 56, 2, 29), (209, 86, 8, 15), (108, 15, 3, 30),
@@ -318,4 +321,5 @@ def test_a_loaded_shotgun_fight_continues_identically(tmp_path):
                 sb.step()
                 copy.step()
                 assert copy.state_hash() == sb.state_hash(), (
-                    f"diverged after {k + 1} steps: hits {sb.resource('bullet_hits')[-4:]} vs {copy.resource('bullet_hits')[-4:]}")
+                    f"diverged after {k + 1} steps: hits {sb.resource('bullet_hits')[-4:]} vs "
+                    f"{copy.resource('bullet_hits')[-4:]}")

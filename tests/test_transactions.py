@@ -19,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import KERNEL_PARAMS, KERNELS
 
-from pixel_terrain.components import Arsenal, Bullet, Intent, Position, Sprayer, Velocity
+from pixel_terrain.components import Arsenal, Bullet, Intent, Position, Velocity
 from pixel_terrain.engine import Phase, Sandbox, StepError, system
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.emitters import Emitter, emitters_plugin, events_plugin
@@ -56,7 +56,7 @@ def _vandal(sb: Sandbox) -> None:
     sb.rng.random(5)
     sb.resource("explosions").append((5.0, 5.0, 3.0, 100.0))
     sb.resource("bullet_hits").append((1, 1))
-    for entity, (position,) in entities_with(sb, Position):
+    for _entity, (position,) in entities_with(sb, Position):
         position.x += 2
     for entity, (arsenal,) in entities_with(sb, Arsenal):
         arsenal.weapons.append(999)  # a container inside a component
@@ -306,23 +306,31 @@ def test_an_append_log_restores_every_snapshot_exactly(ops, start):
     log, shadow, taken = AppendLog(range(start)), list(range(start)), []
     for op, n in ops:
         if op == "append":
-            log.append(n); shadow.append(n)
+            log.append(n)
+            shadow.append(n)
         elif op == "extend":
-            log.extend([n, n]); shadow.extend([n, n])
+            log.extend([n, n])
+            shadow.extend([n, n])
         elif op == "set" and shadow:
-            log[n % len(shadow)] = 99; shadow[n % len(shadow)] = 99
+            log[n % len(shadow)] = 99
+            shadow[n % len(shadow)] = 99
         elif op == "del" and shadow:
-            del log[n % len(shadow):]; del shadow[n % len(shadow):]
+            del log[n % len(shadow):]
+            del shadow[n % len(shadow):]
         elif op == "insert":
-            log.insert(n, 42); shadow.insert(n, 42)
+            log.insert(n, 42)
+            shadow.insert(n, 42)
         elif op == "pop" and shadow:
             assert log.pop() == shadow.pop()
         elif op == "clear":
-            log.clear(); shadow.clear()
+            log.clear()
+            shadow.clear()
         elif op == "sort":
-            log.sort(); shadow.sort()
+            log.sort()
+            shadow.sort()
         elif op == "reverse":
-            log.reverse(); shadow.reverse()
+            log.reverse()
+            shadow.reverse()
         elif op == "snapshot":
             taken.append((log.snapshot(), list(shadow)))
         elif op == "restore" and taken:
@@ -350,4 +358,5 @@ def test_a_failed_step_undoes_a_long_bullet_log_without_copying_it():
         sb.step(3)  # three bursts appended and kept
         with pytest.raises(StepError):
             sb.step()
-        assert len(sb.resource("bullet_hits")) == 10_000 and sb.resource("bullet_hits")[-4:] == [(9_996, 9_996)] + [(1, 1)] * 3
+        hits = sb.resource("bullet_hits")
+        assert len(hits) == 10_000 and hits[-4:] == [(9_996, 9_996)] + [(1, 1)] * 3

@@ -11,7 +11,8 @@ from them on first use.  It owns no simulation state of its own; the core state
 from __future__ import annotations
 
 import copy
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any
+from collections.abc import Sequence
 
 from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.ecs.events import EventQueue
@@ -209,7 +210,7 @@ class PluginHost:
     @property
     def events(self) -> EventQueue:
         """The event queue (see ``engine.ecs.events``)."""
-        return self._resources["event_queue"].value  # type: ignore[no-any-return]
+        return self._resources["event_queue"].value
 
     # ------------------------------------------------------------ schedule
     @property

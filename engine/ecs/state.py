@@ -35,10 +35,9 @@ import hashlib
 import json
 from typing import TYPE_CHECKING, Any
 
-import esper
 import numpy as np
 
-from pixel_terrain.engine.ecs.queries import WorldSnapshot, entity_ids, is_entity_field
+from pixel_terrain.engine.ecs.queries import WorldSnapshot, components_of, entity_ids, is_entity_field
 from pixel_terrain.engine.ecs.resources import plain_data
 
 if TYPE_CHECKING:
@@ -182,8 +181,8 @@ def entity_records(sb: "Sandbox", *, ranked: bool = False, strict: bool = False)
         ids = entity_ids()
         rank = {e: i for i, e in enumerate(ids)}
         for entity in ids:
-            components = []
-            for component in esper.components_for_entity(entity):
+            components: list[list[Any]] = []
+            for component in components_of(entity):
                 kind = type(component)
                 if not sb.is_saved_component(kind):
                     continue

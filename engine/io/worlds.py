@@ -7,7 +7,8 @@ Saving and loading are ``engine.io.persist``; terrain from images is
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING, cast
+from collections.abc import Mapping, Sequence
 
 from pixel_terrain.engine.world.materials import MaterialTable
 from pixel_terrain.engine.world.terrain import Terrain
@@ -28,7 +29,7 @@ class WorldFiles:
         save(self, path)  # type: ignore[arg-type]
 
     @classmethod
-    def load(cls: type["Sandbox"], path: str, *, plugins: Sequence[object] | Mapping[str, object] = ()) -> "Sandbox":
+    def load(cls, path: str, *, plugins: Sequence[object] | Mapping[str, object] = ()) -> "Sandbox":
         """The sandbox saved at ``path``: the same ``state_hash``, and it continues identically.
 
         The save names its plugins by registry name; each must be one of ``plugins``
@@ -39,14 +40,14 @@ class WorldFiles:
         loads nothing.
         """
         from pixel_terrain.engine.io.persist import load
-        return load(path, cls, plugins=plugins)
+        return load(path, cast("type[Sandbox]", cls), plugins=plugins)
 
     @classmethod
-    def from_terrain(cls: type["Sandbox"], terrain: Terrain, **options: object) -> "Sandbox":
+    def from_terrain(cls, terrain: Terrain, **options: object) -> "Sandbox":
         """A sandbox the size of ``terrain`` holding its pixels (they count as created)."""
         if not isinstance(terrain, Terrain):
             raise ValueError(f"terrain must be a Terrain, got {type(terrain).__name__}")
-        sandbox = cls(terrain.width, terrain.height, **options)  # type: ignore[arg-type]
+        sandbox = cast("type[Sandbox]", cls)(terrain.width, terrain.height, **options)  # type: ignore[arg-type]
         try:
             sandbox.load_terrain(terrain)
         except Exception:
@@ -55,11 +56,11 @@ class WorldFiles:
         return sandbox
 
     @classmethod
-    def generated(cls: type["Sandbox"], width: int, height: int, *, world_seed: int | None = None,
+    def generated(cls, width: int, height: int, *, world_seed: int | None = None,
                   params: "WorldParams | None" = None, **options: object) -> "Sandbox":
         """A sandbox over the procedural default world (hills, caves, rock layers)."""
         from pixel_terrain.engine.world.worldgen import WorldParams, generate_world
-        sandbox = cls(width, height, **options)  # type: ignore[arg-type]
+        sandbox = cast("type[Sandbox]", cls)(width, height, **options)  # type: ignore[arg-type]
         try:
             grid = generate_world(sandbox.terrain.width, sandbox.terrain.height,
                                   seed=sandbox.seed if world_seed is None else world_seed,
@@ -71,7 +72,7 @@ class WorldFiles:
         return sandbox
 
     @classmethod
-    def from_png(cls: type["Sandbox"], path: str, *, mask: str | None = None, material: int | str = "dirt",
+    def from_png(cls, path: str, *, mask: str | None = None, material: int | str = "dirt",
                  air_colour: Sequence[int] | None = None, properties: str | None = None,
                  **options: object) -> "Sandbox":
         """A sandbox the size of a PNG image whose non-transparent pixels are solid.

@@ -21,9 +21,12 @@ import math
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
 
 from pixel_terrain.engine import physics
+from pixel_terrain.engine.ecs.schedule import spec_of
+from pixel_terrain.engine.limits import MAX_WORLD_SIDE
 from pixel_terrain.systems import emitters, game
 
 if TYPE_CHECKING:
@@ -48,8 +51,6 @@ class Effect:
 #: An effect a plugin registers is an :class:`Effect` like the shipped ones (the old name).
 PluginEffect = Effect
 
-_GAME = dict(setup=game.game_setup)
-
 #: The shipped effects: name -> :class:`Effect` (plugins add theirs with :func:`register_effect`).
 EFFECTS: dict[str, Effect] = {
     "stick": Effect((physics.integrate, physics.raycast_collide, physics.stick_or_bounce), (),
@@ -57,12 +58,13 @@ EFFECTS: dict[str, Effect] = {
     "gravity": Effect((), ("stick",), "gravity pulls moving pixels down (without it gravity is 0)"),
     "bounce": Effect((), ("stick",), "fast hits bounce about the surface normal (without it every hit sticks)"),
     "explosions": Effect((physics.detonate,), ("stick",), "queued explosions carve the terrain into debris"),
-    "players": Effect((game.read_intents, game.move_players), (), "player boxes that run, jump and collide", **_GAME),
+    "players": Effect((game.read_intents, game.move_players), (), "player boxes that run, jump and collide",
+                      setup=game.game_setup),
     "bullets": Effect((game.move_bullets, game.collide_bullets), ("explosions",), "bullets fly and explode on contact",
-                      **_GAME),
+                      setup=game.game_setup),
     "weapons": Effect((game.select_weapon, game.fire_weapons), ("players", "bullets"),
-                      "players fire the weapons listed under `weapons`", **_GAME),
-    "spray": Effect((game.fire_sprayers,), ("players", "stick"), "players spray moving pixels", **_GAME),
+                      "players fire the weapons listed under `weapons`", setup=game.game_setup),
+    "spray": Effect((game.fire_sprayers,), ("players", "stick"), "players spray moving pixels", setup=game.game_setup),
     "emitters": Effect((emitters.emit,), ("stick",), "emitters rain moving pixels over an area",
                        ((emitters.Emitter, "emitters"),)),
     "events": Effect((emitters.run_events,), ("explosions",), "scripted explosions at given times",
@@ -133,7 +135,8 @@ class _Reader:
             raise self.fail(key, f"expected {getattr(kind, '__name__', kind)}, got {value!r}")
         if isinstance(value, float) and not math.isfinite(value):
             raise self.fail(key, f"must be finite, got {value!r}")
-        if low is not None and value < low or high is not None and value > high:
+        number: Any = value  # a number whenever a bound is given
+        if low is not None and number < low or high is not None and number > high:
             raise self.fail(key, f"must be in {low}..{high}, got {value!r}")
         if choices and value not in choices:
             raise self.fail(key, f"must be one of {list(choices)}, got {value!r}")
@@ -207,8 +210,8 @@ def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int,
     """The Sandbox's constructor options a scene gives (checked)."""
     effects_listed = data.get("effects", [])
     world = _Reader(path, data.get("world", {}) if isinstance(data.get("world", {}), dict) else {}, "[world] ")
-    width = world.get("width", int, 1024, low=1, high=1 << 15)
-    height = world.get("height", int, 512, low=1, high=1 << 15)
+    width = world.get("width", int, 1024, low=1, high=MAX_WORLD_SIDE)
+    height = world.get("height", int, 512, low=1, high=MAX_WORLD_SIDE)
     seed = world.get("seed", int, 0, low=0)
     world.check_unknown()
     from pixel_terrain.engine.world.terrain import check_size
@@ -298,7 +301,9 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any 
     width, height, options = _scene_options(path, data, kernels)
     config = {"text": text, "origin": str(path.resolve())}
     try:
-        sb = Sandbox(width, height, plugins=[*plugins, *outside, (scene_plugin, config)], **options)
+        # Plugins come as functions, modules and (function, config) pairs.
+        chosen: list[Any] = [*plugins, *outside, (scene_plugin, config)]
+        sb = Sandbox(width, height, plugins=chosen, **options)
     except SceneError:
         raise
     except ValueError as error:
@@ -307,7 +312,7 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any 
         effects = list(sb.resource("scene")["effects"])
         _load_terrain(sb, path, data.get("terrain", {}), width, height)
         _place_entities(sb, path, data, effects)
-        sb.schedule  # build now: an ambiguous or broken pipeline fails here, naming the systems
+        sb.schedule  # noqa: B018  (build now: an ambiguous or broken pipeline fails here, naming the systems)
     except SceneError:
         sb.close()
         raise
@@ -333,8 +338,8 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
     path = Path(origin)
     data = _parse(text, path)
     top = _Reader(path, data, "")
-    for table in ("world", "terrain", "simulation"):
-        top.get(table, dict, {})
+    for section in ("world", "terrain", "simulation"):
+        top.get(section, dict, {})
     for array in ("players", "emitters", "events", "rects"):
         top.tables(array)
     top.get("plugins", list, [])
@@ -347,7 +352,7 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
     for key, values in (("weapons", weapons), ("materials", material_names)):
         if not all(isinstance(v, str) for v in values) or len(set(values)) != len(values):
             raise top.fail(key, f"must be a list of distinct names, got {values!r}")
-    name = top.get("name", str, path.stem)
+    top.get("name", str, path.stem)
     top.get("description", str, "")
     top.check_unknown()
     effects = resolve_effects(requested, table)
@@ -372,8 +377,8 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
             sb.register_component(kind, access=access)
     for effect in effects:
         for fn in table[effect].systems:
-            if fn.spec.name not in added:
-                added.add(fn.spec.name)
+            if spec_of(fn).name not in added:
+                added.add(spec_of(fn).name)
                 sb.add_system(fn)
     for weapon in weapons:
         kinds = sb.resource("weapon_kinds") if sb.has_resource("weapon_kinds") else {}
