@@ -8,11 +8,7 @@ import numpy as np
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.emitters import Emitter, emitters_plugin
 from pixel_terrain.engine.physics import physics_plugin
-
-
-def _balanced(sb: Sandbox) -> bool:
-    c = sb.census()
-    return c.static + c.dynamic == c.created - c.destroyed - c.escaped
+from helpers import ledger_balances
 
 
 def test_an_emitter_inside_solid_creates_nothing_and_the_ledger_balances():
@@ -24,7 +20,7 @@ def test_an_emitter_inside_solid_creates_nothing_and_the_ledger_balances():
         sb.step(10)
         assert sb.census().created == created
         assert len(sb.pixels) == 0
-        assert _balanced(sb)
+        assert ledger_balances(sb)
 
 
 def test_an_emitter_pours_only_where_its_area_is_air():
@@ -35,7 +31,7 @@ def test_an_emitter_pours_only_where_its_area_is_air():
         sb.step(1)
         assert len(sb.pixels) > 0
         assert (np.floor(sb.pixels.y) < 8).all()        # every new pixel started in the air
-        assert _balanced(sb)
+        assert ledger_balances(sb)
 
 
 def test_a_spout_that_buries_itself_stops_and_nothing_waits_inside_solid():
@@ -51,4 +47,4 @@ def test_a_spout_that_buries_itself_stops_and_nothing_waits_inside_solid():
         sb.step(60)
         assert sb.census().created == created_before     # the full box takes nothing more
         assert len(sb.pixels) <= moving_before
-        assert _balanced(sb)
+        assert ledger_balances(sb)

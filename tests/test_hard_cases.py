@@ -29,17 +29,15 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from strategies import KERNEL_PARAMS, KERNELS
 
-from strategies import buried_but_not_waiting
 from pixel_terrain.engine import Sandbox
-from pixel_terrain.engine.world.materials import MaterialTable
 from pixel_terrain.engine.kernels.normals import FALLBACK_NORMAL, MAX_NORMAL_RADIUS, normal_scalar, normals
 from pixel_terrain.engine.kernels.raycast import raycast_first_hit, raycast_first_hit_scalar
 from pixel_terrain.engine.ecs.schedule import Phase, system
-from pixel_terrain.engine.world.terrain import MAX_WORLD_SIDE, Terrain
+from pixel_terrain.engine.world.terrain import MAX_WORLD_SIDE
 from pixel_terrain.systems.materials import rubber
 from pixel_terrain.engine.physics import physics_plugin
-
-COLUMNS = ("x", "y", "prev_x", "prev_y", "vx", "vy")
+from helpers import assert_sane
+from strategies import make_terrain
 
 
 def examples(divisor: int) -> settings:
@@ -53,24 +51,6 @@ CHEAP = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 # ---------------------------------------------------------------- the checks
-def assert_sane(sb: Sandbox) -> None:
-    """The invariants every hard case must keep after every call."""
-    census = sb.census()
-    terrain, pixels = sb.terrain, sb.pixels
-    assert census.balanced, census
-    assert census.static == int(np.count_nonzero(terrain.material)), census
-    assert census.dynamic == int(np.asarray(pixels.mass).sum()), census
-    for name in COLUMNS:
-        column = np.asarray(getattr(pixels, name))
-        assert np.isfinite(column).all(), (name, column[~np.isfinite(column)])
-    assert (np.asarray(pixels.mass) >= 1).all()
-    if len(pixels):
-        cx = np.floor(pixels.x).astype(np.int64)
-        cy = np.floor(pixels.y).astype(np.int64)
-        assert not buried_but_not_waiting(sb), "moving pixels inside solid (and not waiting)"
-    terrain.check_consistency()
-
-
 def run(sb: Sandbox, steps: int) -> list[str]:
     """Step ``steps`` times, checking after each; the state hash after each step."""
     hashes = []
@@ -793,10 +773,6 @@ def test_a_rubber_bounce_round_trips_through_a_save_and_agrees_between_kernels()
 
 
 # ---------------------------------------------------------------- normals
-def _terrain(grid_: np.ndarray) -> Terrain:
-    return Terrain.from_material_grid(np.asarray(grid_, dtype=np.uint8), MaterialTable())
-
-
 def _patterns(side: int) -> dict[str, np.ndarray]:
     ys, xs = np.mgrid[0:side, 0:side]
     isolated = np.zeros((side, side), dtype=np.uint8)
@@ -820,7 +796,7 @@ def test_normals_of_degenerate_windows_fall_back_to_up(pattern, radius):
     exactly the fallback (0, -1) and flagged degenerate, never NaN.  Everywhere else on
     such worlds (windows cut by the world edge) it is finite and of unit length."""
     side = 2 * MAX_NORMAL_RADIUS + 9
-    terrain = _terrain(_patterns(side)[pattern])
+    terrain = make_terrain(_patterns(side)[pattern])
     span = np.arange(-3, side + 3)
     xs, ys = (a.reshape(-1) for a in np.meshgrid(span, span))
     nx, ny, degenerate = normals(terrain.material, side, side, xs, ys, radius)
@@ -851,7 +827,7 @@ def test_normals_of_degenerate_windows_fall_back_to_up(pattern, radius):
 def test_normals_are_finite_unit_vectors_on_any_terrain(data, side, radius, density):
     seed = data.draw(st.integers(0, 2**32))
     rng = np.random.default_rng(seed)
-    terrain = _terrain((rng.random((side, side)) < density).astype(np.uint8))
+    terrain = make_terrain((rng.random((side, side)) < density).astype(np.uint8))
     span = np.arange(-2, side + 2)
     xs, ys = (a.reshape(-1) for a in np.meshgrid(span, span))
     nx, ny, degenerate = normals(terrain.material, side, side, xs, ys, radius)

@@ -23,15 +23,10 @@ from pixel_terrain.engine.io.imagemap import decode_property_mask
 from pixel_terrain.engine.world.materials import DIRT, SAND, pack_bgra
 from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS, glue, rubber, tnt
 from pixel_terrain.engine.physics import physics_plugin
+from helpers import ledger_balances
 
 PLUGINS = [physics_plugin, rubber, glue]
 SLOW = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-
-
-def balanced(sb: Sandbox) -> bool:
-    static = int(np.count_nonzero(sb.terrain.material))
-    dynamic = int(np.asarray(sb.pixels.mass, dtype=np.int64).sum())
-    return static + dynamic == sb.ledger.created - sb.ledger.destroyed - sb.ledger.escaped
 
 
 def wall_world(kernels: str, wall: str, **options) -> Sandbox:
@@ -133,7 +128,7 @@ def test_glue_catches_a_pixel_that_bounces_off_dirt(kernels):
         assert len(sb.pixels) == 1
         assert sb.pixels.vx[0] == -5000.0 * 0.85 and sb.pixels.vy[0] == 0.0
         assert (sb.pixels.x[0], sb.pixels.y[0]) == (39.5, 16.5)
-        assert balanced(sb)
+        assert ledger_balances(sb)
     with wall_world(kernels, "glue") as sb:
         static = sb.census().static
         sb.spray(10.5, 16.5, 5000.0, 0.0, 1, "dirt")
@@ -141,7 +136,7 @@ def test_glue_catches_a_pixel_that_bounces_off_dirt(kernels):
         assert len(sb.pixels) == 0
         assert sb.census().static == static + 1
         assert sb.terrain.material[39 + 16 * 64] == DIRT  # deposited in the last empty cell
-        assert balanced(sb)
+        assert ledger_balances(sb)
 
 
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
@@ -152,7 +147,7 @@ def test_sprayed_glue_sticks_to_dirt_at_any_speed(kernels, speed):
         sb.step(2)  # 1600 px/s needs two steps to reach the wall
         assert len(sb.pixels) == 0
         assert sb.terrain.material[39 + 16 * 64] == sb.materials.resolve("glue")
-        assert balanced(sb)
+        assert ledger_balances(sb)
 
 
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
@@ -181,7 +176,7 @@ def drop(kernels: str, floor: str, vy: float, steps: int) -> tuple[int, int | No
     for step in range(steps):
         before = float(sb.pixels.vy[0])
         sb.step()
-        assert balanced(sb), step
+        assert ledger_balances(sb), step
         if len(sb.pixels) == 0:
             rest = step
             break
@@ -269,7 +264,7 @@ def test_everything_comes_to_rest_on_bumpy_rubber(seed):
             if len(sb.pixels) == 0:
                 break
         assert len(sb.pixels) == 0, f"{len(sb.pixels)} pixels still bouncing after 2000 steps"
-        assert balanced(sb) and sb.ledger.escaped == 0
+        assert ledger_balances(sb) and sb.ledger.escaped == 0
         assert np.count_nonzero(sb.terrain.material == SAND) == 120
 
 
@@ -367,7 +362,7 @@ def test_vector_and_scalar_agree_with_rubber_glue_and_overrides(scenario):
             for sb in every:
                 sb.step()
             assert len({sb.state_hash() for sb in every}) == 1, f"step {step}"
-            assert all(balanced(sb) for sb in every), f"ledger at step {step}"
+            assert all(ledger_balances(sb) for sb in every), f"ledger at step {step}"
         for other in others:
             for name, override in vec.terrain.property_overrides().items():
                 assert override.tobytes() == getattr(other.terrain, name).tobytes(), name

@@ -8,7 +8,7 @@ import esper
 import pytest
 
 from pixel_terrain.components import Intent
-from pixel_terrain.engine import Phase, Sandbox, ScheduleError, SystemSpec, build_schedule, system
+from pixel_terrain.engine import Phase, Sandbox, ScheduleError, build_schedule, system
 from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.physics import physics_plugin
@@ -16,18 +16,7 @@ from pixel_terrain.engine.ecs.schedule import BULLET_COLLISION, SetSpec
 from pixel_terrain.systems.game import FixedController, game_plugin, register_weapon, spawn_player
 from pixel_terrain.systems.materials import tnt
 from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
-
-
-def _noop(sb) -> None:  # pragma: no cover - never run
-    pass
-
-
-def spec(name, phase=Phase.INTEGRATE, **kw) -> SystemSpec:
-    return SystemSpec(name=name, phase=phase, fn=_noop, **{k: tuple(v) for k, v in kw.items()})
-
-
-def names(specs, **kw) -> list[str]:
-    return [s.name for s in build_schedule(specs, **kw)]
+from helpers import schedule_names as names, spec
 
 
 # ------------------------------------------------------------------ ordering

@@ -20,6 +20,7 @@ from pixel_terrain.systems.game import ScriptedController, game_plugin, spawn_pl
 from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
+from helpers import assert_continue_alike
 
 EVERYTHING = [physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS, *ALL_MATERIAL_PLUGINS]
 
@@ -51,10 +52,7 @@ def test_round_trip_gives_the_same_hash_and_continues_identically(tmp_path):
             assert copy.systems == sb.systems
             with copy.world():  # controllers are not state: reattach one
                 esper.add_component(player, Controlled(ScriptedController(script)))
-            for _ in range(60):
-                sb.step()
-                copy.step()
-                assert copy.state_hash() == sb.state_hash()
+            assert_continue_alike(sb, copy, 60)
 
 
 def test_a_scene_round_trips(tmp_path):

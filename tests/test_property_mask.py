@@ -21,9 +21,10 @@ from pixel_terrain.engine.kernels.carve import carve, carve_scalar
 from pixel_terrain.engine.io.imagemap import decode_property_mask
 from pixel_terrain.engine.world.materials import DIRT, METAL, MaterialTable
 from pixel_terrain.engine.io.imagemap import write_png
-from strategies import KERNEL_PARAMS, KERNELS, explosions, seeds, terrains
+from strategies import KERNEL_PARAMS, explosions, seeds, terrains
 from pixel_terrain.systems.materials import glue, rubber
 from pixel_terrain.engine.physics import physics_plugin
+from helpers import ledger_balances
 
 PLUGINS = [physics_plugin, rubber, glue]
 NAMES = ("cell_stickiness", "cell_bounciness", "cell_strength")
@@ -35,12 +36,6 @@ def mask(width: int, height: int, cells: dict[tuple[int, int], tuple[int, int, i
     for (x, y), rgb in cells.items():
         rgba[y, x] = (*rgb, 255)
     return rgba
-
-
-def balanced(sb: Sandbox) -> bool:
-    static = int(np.count_nonzero(sb.terrain.material))
-    dynamic = int(np.asarray(sb.pixels.mass, dtype=np.int64).sum())
-    return static + dynamic == sb.ledger.created - sb.ledger.destroyed - sb.ledger.escaped
 
 
 def overrides_of(sb: Sandbox, x: int, y: int) -> tuple[float, float, float]:
@@ -105,7 +100,7 @@ def test_strength_one_cells_survive_a_blast_that_takes_their_neighbours(kernels,
         assert (grid[blast & strong & solid_before] == DIRT).all()
         assert (grid[blast & ~strong & solid_before] == 0).all()
         assert (grid[~blast & solid_before] == DIRT).all()
-        assert balanced(sb)
+        assert ledger_balances(sb)
 
 
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
@@ -140,7 +135,7 @@ def test_a_glue_valued_cell_in_a_dirt_wall_catches_a_fast_pixel(kernels, tmp_pat
         assert len(sb.pixels) == 1 and sb.pixels.y[0] == 10.5
         assert sb.pixels.vx[0] == -5000.0 * 0.85  # the other bounced as dirt does
         assert sb.terrain.material[39 + 16 * 64] == DIRT  # the caught one is static
-        assert balanced(sb)
+        assert ledger_balances(sb)
 
 
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
@@ -227,7 +222,7 @@ def test_a_carved_and_redeposited_glue_cell_is_plain_dirt_again(kernels, tmp_pat
         sb.spray(16.5, 5.5, 0.0, 5000.0, 1, "sand")
         sb.step()
         assert len(sb.pixels) == 1 and sb.pixels.vy[0] < 0  # bounced off plain dirt
-        assert balanced(sb)
+        assert ledger_balances(sb)
 
 
 def test_a_world_without_overrides_never_allocates_them():

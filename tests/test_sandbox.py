@@ -20,9 +20,9 @@ from hypothesis import HealthCheck, given, settings, target
 from hypothesis import strategies as st
 from strategies import KERNEL_PARAMS, KERNELS
 
-from strategies import buried_but_not_waiting
 from pixel_terrain.engine import METAL, MaterialTable, PixelStore, Sandbox, Terrain
 from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
+from helpers import assert_ledger_balances, assert_pixels_sane, solid_cells
 
 SOLIDS = ("dirt", "sand", "rock", "metal")
 NAN, INF = float("nan"), float("inf")
@@ -31,35 +31,6 @@ SLOW = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow, Heal
 
 
 # ------------------------------------------------------------------ helpers
-def solid_cells(sb: Sandbox) -> int:
-    return int(np.count_nonzero(sb.terrain.material_grid()))
-
-
-def assert_ledger_balances(sb: Sandbox) -> None:
-    """static + dynamic == created - destroyed - escaped, static/dynamic counted afresh."""
-    static = solid_cells(sb)
-    dynamic = int(np.asarray(sb.pixels.mass, dtype=np.int64).sum())
-    ledger = sb.ledger
-    assert static + dynamic == ledger.created - ledger.destroyed - ledger.escaped, (
-        f"ledger imbalance: static={static} dynamic={dynamic} created={ledger.created} "
-        f"destroyed={ledger.destroyed} escaped={ledger.escaped}")
-    census = sb.census()
-    assert (census.static, census.dynamic) == (static, dynamic)
-    assert census.balanced and census.imbalance == 0
-    assert min(ledger.created, ledger.destroyed, ledger.escaped) >= 0
-
-
-def assert_sane_pixels(sb: Sandbox) -> None:
-    p = sb.pixels
-    for name in ("x", "y", "vx", "vy", "prev_x", "prev_y"):
-        assert np.isfinite(getattr(p, name)).all(), f"non-finite {name}"
-    if len(p):
-        assert (p.mass >= 1).all()
-        cx = np.floor(p.x).astype(np.int64)
-        cy = np.floor(p.y).astype(np.int64)
-        assert not buried_but_not_waiting(sb), "moving pixels inside solid (and not waiting)"
-
-
 def clipped_air(sb: Sandbox, x: int, y: int, w: int, h: int) -> tuple[int, int]:
     """(air cells, solid cells) of a rect clipped to the world, by slicing the grid."""
     grid = np.asarray(sb.terrain.material_grid())
@@ -302,7 +273,7 @@ def run_checked(sb: Sandbox, calls) -> None:
     for call in calls:
         call(sb)
         assert_ledger_balances(sb)
-        assert_sane_pixels(sb)
+        assert_pixels_sane(sb)
         sb.terrain.check_consistency()
 
 
@@ -556,7 +527,7 @@ def test_scalar_vector_and_compiled_kernels_agree_bit_for_bit(scenario):
             same(f"step {step}")
             peak = max(peak, len(vec.pixels))
         assert_ledger_balances(vec)
-        assert_sane_pixels(vec)
+        assert_pixels_sane(vec)
         target(float(peak), label="peak moving pixels")
 
 
@@ -732,7 +703,7 @@ def test_painting_over_a_moving_pixel_pushes_it_out(kernels):
         assert not sb.terrain.is_solid(math.floor(x), math.floor(y))
         assert (math.floor(x) - 12) ** 2 + (math.floor(y) - 14) ** 2 == _nearest_air_distance2(sb, 12, 14)
         sb.step(5)
-        assert_sane_pixels(sb)
+        assert_pixels_sane(sb)
         assert_ledger_balances(sb)
 
 
@@ -752,7 +723,7 @@ def test_painting_over_moving_pixels_never_leaves_one_inside_solid(seed, kernels
         for x, y, w, h, material, steps in paints:
             sb.step(steps)
             sb.paint_rect(x, y, w, h, material)
-            assert_sane_pixels(sb)
+            assert_pixels_sane(sb)
             assert_ledger_balances(sb)
 
 
@@ -1002,4 +973,4 @@ def test_explode_with_huge_finite_values_rejects_or_works(x, y, radius, speed):
             assert sb.state_hash() == before
             return
         assert_ledger_balances(sb)
-        assert_sane_pixels(sb)
+        assert_pixels_sane(sb)

@@ -8,13 +8,13 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
-from pathlib import Path
 from typing import Any
 
 import pytest
 
 from pixel_terrain.engine.world.terrain import MAX_WORLD_CELLS
 from pixel_terrain.systems.scenes import SceneError, load_scene
+from helpers import write_file
 
 SMALL = '''
 name = "small"
@@ -69,15 +69,6 @@ debris_speed = 300.0
 '''
 
 
-def _write(tmp_path: Path, text: str | bytes, name: str = "scene.toml") -> Path:
-    path = tmp_path / name
-    if isinstance(text, bytes):
-        path.write_bytes(text)
-    else:
-        path.write_text(text)
-    return path
-
-
 def _toml(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -121,7 +112,7 @@ def test_every_bad_value_of_every_key_is_a_scene_error_or_a_working_scene(tmp_pa
             for key in leaf[:-1]:
                 target = target[key]
             target[leaf[-1]] = bad
-            path = _write(tmp_path, _dump(data))
+            path = write_file(tmp_path, _dump(data))
             tried += 1
             try:
                 sb = load_scene(path)
@@ -137,43 +128,43 @@ def test_every_bad_value_of_every_key_is_a_scene_error_or_a_working_scene(tmp_pa
 
 
 def test_rects_of_plain_numbers_are_a_scene_error_not_a_type_error(tmp_path):
-    path = _write(tmp_path, 'effects = ["stick"]\nrects = [1, 2]\n')
+    path = write_file(tmp_path, 'effects = ["stick"]\nrects = [1, 2]\n')
     with pytest.raises(SceneError, match=r"scene\.toml: \[\[rects\]\] #1: expected a table"):
         load_scene(path)
 
 
 def test_players_of_plain_numbers_are_a_scene_error_not_a_type_error(tmp_path):
-    path = _write(tmp_path, 'effects = ["players"]\nplayers = [1]\n')
+    path = write_file(tmp_path, 'effects = ["players"]\nplayers = [1]\n')
     with pytest.raises(SceneError, match=r"\[\[players\]\] #1: expected a table"):
         load_scene(path)
 
 
 def test_a_scene_that_is_not_utf8_is_a_scene_error_naming_the_file(tmp_path):
-    path = _write(tmp_path, b'effects = ["stick"]\nname = "caf\xe9"\n')
+    path = write_file(tmp_path, b'effects = ["stick"]\nname = "caf\xe9"\n')
     with pytest.raises(SceneError, match=r"scene\.toml: not UTF-8"):
         load_scene(path)
 
 
 def test_an_emitter_of_air_is_refused_because_it_would_destroy_mass(tmp_path):
-    path = _write(tmp_path, 'effects = ["emitters"]\n[[emitters]]\nx = 1.0\nmaterial = "air"\n')
+    path = write_file(tmp_path, 'effects = ["emitters"]\n[[emitters]]\nx = 1.0\nmaterial = "air"\n')
     with pytest.raises(SceneError, match=r"\[\[emitters\]\] #1 material: must be a solid material"):
         load_scene(path)
 
 
 def test_an_effects_list_of_numbers_is_a_scene_error(tmp_path):
-    path = _write(tmp_path, 'effects = [1, [2]]\n')
+    path = write_file(tmp_path, 'effects = [1, [2]]\n')
     with pytest.raises(SceneError, match="effects: expected a list of names"):
         load_scene(path)
 
 
 def test_a_world_above_the_cell_limit_is_a_scene_error_up_front(tmp_path):
-    path = _write(tmp_path, 'effects = ["stick"]\n[world]\nwidth = 32768\nheight = 32768\n')
+    path = write_file(tmp_path, 'effects = ["stick"]\n[world]\nwidth = 32768\nheight = 32768\n')
     with pytest.raises(SceneError, match=f"\\[world\\] width: width \\* height must be at most {MAX_WORLD_CELLS:,}"):
         load_scene(path)
 
 
 def test_png_terrain_of_air_is_refused_because_its_solid_pixels_are_matter(tmp_path):
-    path = _write(tmp_path, 'effects = ["stick"]\n[world]\nwidth = 8\nheight = 8\n'
+    path = write_file(tmp_path, 'effects = ["stick"]\n[world]\nwidth = 8\nheight = 8\n'
                             '[terrain]\nsource = "png"\npath = "map.png"\nmaterial = "air"\n')
     with pytest.raises(SceneError, match=r"\[terrain\] material: must be a solid material"):
         load_scene(path)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from pixel_terrain.systems.scenes import load_scene
-from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.scenes import EFFECTS, SceneError, list_scenes, resolve_effects
+from helpers import write_file
 
 PLAYER_SYSTEMS = {"read_intents", "move_players", "select_weapon"}
 BULLET_SYSTEMS = {"move_bullets", "collide_bullets", "fire_weapons"}
@@ -94,9 +94,7 @@ def test_without_the_bounce_effect_every_hit_sticks(tmp_path):
 
 
 def write(tmp_path, text: str):
-    path = tmp_path / "scene.toml"
-    path.write_text(textwrap.dedent(text))
-    return path
+    return write_file(tmp_path, textwrap.dedent(text))
 
 
 @pytest.mark.parametrize("text, key, hint", [
@@ -169,27 +167,21 @@ def test_png_scene_loads_its_image_relative_to_the_file(tmp_path):
 
 
 # ------------------------------------------------------------ open lists (issue 10)
-def _write_scene(tmp_path, text, name="open.toml"):
-    path = tmp_path / name
-    path.write_text(text, encoding="utf-8")
-    return path
-
-
 def test_a_scene_loads_a_plugin_file_beside_it_and_accepts_what_it_adds(tmp_path):
     from pixel_terrain.systems.scenes import SceneError
     (tmp_path / "goo.py").write_text(
         "from pixel_terrain.engine.world.materials import pack_bgra\n"
         "def register(sb):\n"
         "    sb.materials.add('goo', (pack_bgra(10, 200, 10),), stickiness=50.0)\n", encoding="utf-8")
-    path = _write_scene(tmp_path, 'plugins = ["./goo.py"]\neffects = ["stick"]\nmaterials = ["goo"]\n'
-                                  '[terrain]\nsource = "empty"\n[[rects]]\nx = 0\ny = 10\nw = 8\nh = 2\n'
-                                  'material = "goo"\n[world]\nwidth = 16\nheight = 16\n')
+    path = write_file(tmp_path, 'plugins = ["./goo.py"]\neffects = ["stick"]\nmaterials = ["goo"]\n'
+                                '[terrain]\nsource = "empty"\n[[rects]]\nx = 0\ny = 10\nw = 8\nh = 2\n'
+                                'material = "goo"\n[world]\nwidth = 16\nheight = 16\n')
     with load_scene(path) as sb:
         assert "goo" in sb.materials and sb.census().static == 16
-    missing = _write_scene(tmp_path, 'plugins = ["./nothing.py"]\neffects = ["stick"]\n', "missing.toml")
+    missing = write_file(tmp_path, 'plugins = ["./nothing.py"]\neffects = ["stick"]\n', "missing.toml")
     with pytest.raises(SceneError, match="plugins: './nothing.py'"):
         load_scene(missing)
-    unknown = _write_scene(tmp_path, 'effects = ["stick"]\nmaterials = ["unobtainium"]\n', "unknown.toml")
+    unknown = write_file(tmp_path, 'effects = ["stick"]\nmaterials = ["unobtainium"]\n', "unknown.toml")
     with pytest.raises(SceneError, match="materials: unknown 'unobtainium'"):
         load_scene(unknown)
 

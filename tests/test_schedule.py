@@ -9,19 +9,7 @@ from hypothesis import strategies as st
 
 from pixel_terrain.engine import Phase, Sandbox, ScheduleError, SystemSpec, build_schedule, system
 from pixel_terrain.engine.physics import physics_plugin
-
-
-def _noop(sb) -> None:  # pragma: no cover - never run
-    pass
-
-
-def spec(name: str, phase: Phase = Phase.INTEGRATE, *, reads=(), writes=(), after=()) -> SystemSpec:
-    return SystemSpec(name=name, phase=phase, fn=_noop, reads=tuple(reads), writes=tuple(writes),
-                      after=tuple(after))
-
-
-def names(specs) -> list[str]:
-    return [s.name for s in build_schedule(specs)]
+from helpers import schedule_names as names, spec
 
 
 # ------------------------------------------------------------------ ordering

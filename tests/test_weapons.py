@@ -24,6 +24,7 @@ from pixel_terrain.engine.ecs.schedule import BULLET_COLLISION, Phase, build_sch
 from pixel_terrain.systems.game import (FixedController, ScriptedController, active_weapon, entities_with, fire_bullet,
                                         game_plugin, register_weapon, spawn_player)
 from pixel_terrain.systems.projectiles import bullet_bounces, bullet_hits
+from helpers import assert_continue_alike
 from pixel_terrain.systems.weapons import (ALL_WEAPON_PLUGINS, bouncer, cluster_bomb, grenade, penetrator, rifle,
                                            shotgun)
 
@@ -413,11 +414,7 @@ def test_a_save_with_bullets_in_flight_continues_identically(tmp_path):
         path = tmp_path / "flight.save"
         sb.save(path)
         with Sandbox.load(path) as copy:
-            assert copy.state_hash() == sb.state_hash()
-            for _ in range(150):
-                sb.step()
-                copy.step()
-                assert copy.state_hash() == sb.state_hash()
+            assert_continue_alike(sb, copy, 150)
             assert bullet_hits(copy) == bullet_hits(sb) and len(bullet_hits(sb)) > 6
 
 
