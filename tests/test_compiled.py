@@ -2,7 +2,7 @@
 engine runs without numba.
 
 Bit-for-bit agreement of all three paths on random scenes is tested beside the other
-twin tests (test_sandbox, test_materials, test_hard_cases, test_property_mask all run
+twin tests (test_sandbox, test_materials, test_numerical_stability, test_property_mask all run
 every path in ``strategies.KERNELS``).
 """
 

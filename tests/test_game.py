@@ -1,4 +1,4 @@
-"""The game layer: player box collision (Step 6), weapons, bullets and the spray."""
+"""The game layer: player box collision, weapons, bullets and the spray."""
 
 from __future__ import annotations
 

@@ -166,7 +166,7 @@ def test_png_scene_loads_its_image_relative_to_the_file(tmp_path):
         load_scene(str(bad))
 
 
-# ------------------------------------------------------------ open lists (issue 10)
+# ------------------------------------------------------------ open lists
 def test_a_scene_loads_a_plugin_file_beside_it_and_accepts_what_it_adds(tmp_path):
     from pixel_terrain.systems.scenes import SceneError
     (tmp_path / "goo.py").write_text(

@@ -1,4 +1,4 @@
-"""Settling (issue 11): deposited sand and dirt topple to their angle of repose, only in
+"""Settling: deposited sand and dirt topple to their angle of repose, only in
 dirty chunks, ledger-exact, deterministic, with a scalar twin that agrees bit for bit."""
 
 from __future__ import annotations

@@ -46,7 +46,7 @@ from docs.examples import ash, cluster_bomb, glass, wind
 DOCS_EXAMPLES = [cluster_bomb, ash, glass, wind]
 
 W, H = 64, 48
-# Every shipped plugin and every docs example, in one sandbox (issue 10: they compose).
+# Every shipped plugin and every docs example, in one sandbox (they compose).
 EVERYTHING = [physics_plugin, game_plugin, emitters_plugin, events_plugin, *ALL_WEAPON_PLUGINS,
               *ALL_MATERIAL_PLUGINS, *DOCS_EXAMPLES]
 MATERIALS = ("dirt", "sand", "rock", "metal", "rubber", "glue", "tnt", "ash", "glass")

@@ -1,8 +1,8 @@
-"""Walls are walls (issue 11): matter never ends on the far side of solid it did not
+"""Walls are walls: matter never ends on the far side of solid it did not
 carve through -- not by the ray walk, a deposit, an unbury or a debris block -- and
 the costs that used to grow with a ray's full length or a burial's depth are bounded.
 
-Each case of the issue is one named test here; the hypothesis tests build closed metal
+Each known way through a wall is one named test here; the hypothesis tests build closed metal
 boxes split by a wall (1-3 px, straight or an 8-connected diagonal at a random angle)
 and check, after random sprays at random speeds, that every deposited cell and every
 moving pixel lies in the 4-connected air region the spray started in.

@@ -1,4 +1,4 @@
-"""Physical fidelity (issue 11): exact gravity, bounces that never add energy, the round
+"""Physical fidelity: exact gravity, bounces that never add energy, the round
 normal window.  Settling has its own file (test_settle.py)."""
 
 from __future__ import annotations
@@ -122,7 +122,7 @@ def test_a_bounce_never_adds_energy(dt, bounciness, surface, drop, vx, vy, integ
 
 @pytest.mark.parametrize("dt", [1 / 60, 0.25, 1.0])
 def test_a_pixel_on_a_floor_never_gains_energy_measured(dt):
-    """The issue's case: dropped from rest onto metal (here perfectly elastic, b = 1, so
+    """A pixel dropped from rest onto metal (here perfectly elastic, b = 1, so
     nothing hides a gain), its energy stays at most its starting energy (the seed's rule
     reached 1.23x at dt = 0.25 s and 4.9x at 1 s for a 100 px drop; 1.3x at 1/60 s,
     16x at 0.25 s and 245x at 1 s for a 2 px drop)."""

@@ -162,13 +162,13 @@ def test_a_callers_plugin_is_accepted_by_name_and_only_when_passed(tmp_path):
     with Sandbox(8, 8, plugins=[physics_plugin, _local_plugin]) as sb:
         sb.resource("visits")[0] = 7
         sb.save(tmp_path / "local.save")
-        assert "test_save_safety:_local_plugin" in sb.plugins
+        assert "test_save_corruption:_local_plugin" in sb.plugins
         with pytest.raises(SaveError, match="not a known plugin"):
             Sandbox.load(tmp_path / "local.save")
         with Sandbox.load(tmp_path / "local.save", plugins=[_local_plugin]) as copy:
             assert copy.resource("visits") == [7] and copy.state_hash() == sb.state_hash()
         with Sandbox.load(tmp_path / "local.save",
-                          plugins={"test_save_safety:_local_plugin": _local_plugin}) as copy:
+                          plugins={"test_save_corruption:_local_plugin": _local_plugin}) as copy:
             assert copy.resource("visits") == [7]
 
 

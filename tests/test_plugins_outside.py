@@ -1,4 +1,4 @@
-"""Issue 10's acceptance: a game's own folder never shadows the framework, and a plugin
+"""Plugins from outside the source tree: a game's own folder never shadows the framework, and a plugin
 package written outside the source tree composes, loads from a scene and the demo, and
 survives a save -- with no private attribute or global touched."""
 

@@ -1,6 +1,7 @@
-"""The repro cases of the durability issue (mid-step failures, scenes, memory, unclear
-errors), one named test each.  Scene-file cases are in test_scene_durability.py,
-replay cases in test_replay_durability.py, memory bounds in test_memory_bounds.py."""
+"""Clear errors: a bad value fails where it is made or fails only its own step (the sandbox
+recovers), and a query out of range is a ValueError, never an overflow or index error.
+Scene-file cases are in test_scene_bad_input.py, replay cases in test_replay_corruption.py,
+memory bounds in test_memory_bounds.py."""
 
 from __future__ import annotations
 
