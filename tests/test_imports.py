@@ -5,12 +5,18 @@
 * ``engine/`` and ``components/`` never import pygame;
 * no import circle spans files (imports under ``if TYPE_CHECKING:`` are for the type
   checker only and do not count; imports inside functions do);
-* every import of the framework goes through the one namespace, ``pixel_terrain``.
+* every import of the framework goes through the one namespace, ``pixel_terrain``;
+* every name the README, ``docs/extending.md`` and the examples import (or name as
+  ``pixel_terrain.a.b``) still imports from where they say.
 """
 
 from __future__ import annotations
 
 import ast
+import importlib
+import re
+import textwrap
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -179,3 +185,89 @@ def test_esper_is_used_through_its_public_api_only() -> None:
                     isinstance(node.value, ast.Name) and node.value.id == "esper":
                 bad.append(f"{path.relative_to(ROOT)}:{node.lineno} esper.{node.attr}")
     assert not bad, bad
+
+
+# ------------------------------------------------------------ documented names
+# Where a plugin author learns the names to import.  Each name imported there must still
+# import from where it is documented (re-exported where it moved).
+DOCUMENTS = ("README.md", "docs/extending.md")
+EXAMPLE_FILES = ("docs/examples/*.py", "examples/*.py", "examples/**/*.py")
+# Dotted names in the documents' prose that are not importable by design.
+NOT_IMPORTABLE = {
+    "pixel_terrain.plugins": "the entry-point group plugins are declared in",
+}
+FENCE = re.compile(r"^```[^\n]*\n(.*?)^```", re.MULTILINE | re.DOTALL)
+IMPORT_LINE = re.compile(r"^[ \t]*(?:from[ \t]+pixel_terrain\b|import[ \t]+pixel_terrain\b)[^\n]*"
+                         r"(?:\([^)]*\))?", re.MULTILINE)
+DOTTED = re.compile(r"`(pixel_terrain(?:\.[A-Za-z_]\w*)+)")
+
+
+def _framework_imports(source: str) -> Iterator[tuple[str, str | None]]:
+    """(module, name or None) for every absolute ``pixel_terrain`` import in ``source``."""
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and not node.level and node.module and \
+                node.module.split(".")[0] == PACKAGE:
+            yield from ((node.module, alias.name) for alias in node.names)
+        elif isinstance(node, ast.Import):
+            yield from ((alias.name, None) for alias in node.names if alias.name.split(".")[0] == PACKAGE)
+
+
+def _code_of(document: str) -> Iterator[str]:
+    """Every piece of Python a document shows: whole fenced blocks that parse, and the
+    import statements of those that do not (a shell session, a fragment)."""
+    for block in FENCE.findall(document):
+        try:
+            ast.parse(block)
+        except SyntaxError:
+            yield from (textwrap.dedent(line) for line in IMPORT_LINE.findall(block))
+        else:
+            yield block
+
+
+def _documented_imports() -> dict[str, set[tuple[str, str | None]]]:
+    found: dict[str, set[tuple[str, str | None]]] = {}
+    for name in DOCUMENTS:
+        text = (ROOT / name).read_text(encoding="utf-8")
+        imports = {pair for code in _code_of(text) for pair in _framework_imports(code)}
+        for dotted in DOTTED.findall(text):
+            if dotted not in NOT_IMPORTABLE:
+                imports.add((dotted, "*"))  # a module, or a module's attribute
+        found[name] = imports
+    for pattern in EXAMPLE_FILES:
+        for path in sorted(ROOT.glob(pattern)):
+            found[str(path.relative_to(ROOT))] = set(_framework_imports(path.read_text(encoding="utf-8")))
+    return found
+
+
+DOCUMENTED = _documented_imports()
+
+
+def _resolve(module: str, name: str | None) -> None:
+    """Import ``from module import name`` (``name`` None: ``import module``; "*": ``module``
+    is a module or an attribute of one)."""
+    if name == "*":
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as error:
+            parent, _, attribute = module.rpartition(".")
+            if error.name != module or not parent:
+                raise
+            _resolve(parent, attribute)
+        return
+    imported = importlib.import_module(module)
+    if name is not None and not hasattr(imported, name):
+        importlib.import_module(f"{module}.{name}")  # a submodule, or ModuleNotFoundError
+
+
+def test_the_documents_and_examples_import_framework_names() -> None:
+    """The parser finds what it must (else the import test below would pass vacuously)."""
+    assert ("pixel_terrain.engine", "Sandbox") in DOCUMENTED["README.md"] | DOCUMENTED["docs/extending.md"]
+    assert ("pixel_terrain.engine.schedule", "system") in DOCUMENTED["docs/extending.md"]
+    assert ("pixel_terrain.systems.game", "spawn_player") in DOCUMENTED["examples/game.py"]
+    assert all(DOCUMENTED[str(path.relative_to(ROOT))] for path in (ROOT / "docs/examples").glob("[!_]*.py"))
+
+
+@pytest.mark.parametrize("source, module, name", sorted(
+    (source, module, name or "") for source, pairs in DOCUMENTED.items() for module, name in pairs))
+def test_every_documented_name_imports_from_where_it_is_documented(source: str, module: str, name: str) -> None:
+    _resolve(module, name or None)
