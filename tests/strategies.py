@@ -22,6 +22,10 @@ from pixel_terrain.engine.world.terrain import Terrain
 NO_NUMBA = pytest.mark.skipif(not compiled_available(), reason="numba is not installed (the 'fast' extra)")
 KERNELS = ("vector", "scalar") + (("compiled",) if compiled_available() else ())
 KERNEL_PARAMS = ["vector", "scalar", pytest.param("compiled", marks=NO_NUMBA)]
+# The same, with the scalar path (pure Python, the slowest) left out of the fast loop
+# (`pytest -m "not slow"`) where a test costs seconds on it.
+KERNEL_PARAMS_SCALAR_SLOW = ["vector", pytest.param("scalar", marks=pytest.mark.slow),
+                             pytest.param("compiled", marks=NO_NUMBA)]
 
 SOLID_IDS = (DIRT, SAND, ROCK, METAL)
 ALL_IDS = (AIR,) + SOLID_IDS

@@ -61,6 +61,7 @@ def test_vector_matches_scalar(data, terrain, seed):
 
 
 # ---------------------------------------------------------------- invariants
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains(), seed=seeds(), scalar=st.booleans())
 def test_invariants(data, terrain, seed, scalar):
@@ -137,6 +138,7 @@ def test_radius_zero_removes_nothing(terrain, seed, x, y, resolution, upward):
         assert np.array_equal(after.colour, terrain.colour)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains(), seed=seeds())
 def test_resolution_one_gives_one_debris_per_cell(data, terrain, seed):

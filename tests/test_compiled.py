@@ -67,6 +67,7 @@ def test_unknown_kernels_name_the_choices():
         Sandbox(8, 8, kernels="numba")
 
 
+@pytest.mark.slow
 def test_the_engine_works_without_numba(tmp_path):
     """With numba unimportable, "auto" is "vector", "compiled" raises a clear error, the
     scalar and vector paths agree, and a save made with compiled kernels loads."""

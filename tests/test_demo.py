@@ -55,6 +55,7 @@ def stands_on_ground(sb: Sandbox, entity: int) -> bool:
 
 
 # ------------------------------------------------------------- headless runs
+@pytest.mark.slow
 def test_headless_demo_writes_a_screenshot_and_one_summary_line(tmp_path, capsys):
     shot = tmp_path / "shot.png"
     assert main(["--headless", "--frames", "40", "--width", "320", "--height", "200",
@@ -69,6 +70,7 @@ def test_headless_demo_writes_a_screenshot_and_one_summary_line(tmp_path, capsys
     assert not np.all(rgba[-1, :, :3] == sky, axis=-1).any()
 
 
+@pytest.mark.slow
 def test_the_dummy_driver_alone_runs_the_scripted_session_and_ends(tmp_path):
     env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy")
     script = Path(sys.executable).parent / "pixel-terrain"
@@ -135,6 +137,7 @@ def test_demo_lists_scenes_and_runs_one_headless(tmp_path, capsys):
     assert read_png(shot)[0].shape == (180, 320, 4)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", list_scenes())
 def test_every_shipped_scene_runs_600_headless_frames(tmp_path, capsys, scene):
     assert main(["--headless", "--scene", scene, "--frames", "600", "--width", "320", "--height", "180",
@@ -150,6 +153,7 @@ def test_the_demo_offers_only_materials_the_scene_loads():
         assert all(name in sb.materials for name in offered)
 
 
+@pytest.mark.slow
 def test_demo_records_a_replay_and_plays_it_back_verified(tmp_path, capsys):
     run = tmp_path / "run.replay"
     assert main(["--headless", "--frames", "25", "--width", "320", "--height", "180",

@@ -31,6 +31,7 @@ def placed_cells(before, after):
 
 
 # ------------------------------------------------------------ twin agreement
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains())
 def test_deposit_matches_scalar(data, terrain):
@@ -46,6 +47,7 @@ def test_deposit_matches_scalar(data, terrain):
     sca_t.check_consistency()
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains())
 def test_unit_mass_deposit_matches_scalar(data, terrain):
@@ -58,6 +60,7 @@ def test_unit_mass_deposit_matches_scalar(data, terrain):
     vec_t.check_consistency()
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains())
 def test_reachable_windows_match_scalar(data, terrain):
@@ -70,6 +73,7 @@ def test_reachable_windows_match_scalar(data, terrain):
         assert got[i].tolist() == want.tolist()
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), grid=material_grids(min_side=4, modes=("floor", "air")), overhangs=st.integers(0, 6),
        seed=st.integers(0, 2**32 - 1))
@@ -93,6 +97,7 @@ def test_windows_over_a_surface_match_scalar(data, grid, overhangs, seed):
     assert np.array_equal(vec_t.material, sca_t.material) and np.array_equal(vec_t.colour, sca_t.colour)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains())
 def test_deposit_conserves_and_stays_local(data, terrain):
@@ -352,6 +357,7 @@ def test_nearest_free_matches_scalar_and_definition(case):
         assert answer == nearest_free_brute(terrain, x, y, fresh)
 
 
+@pytest.mark.slow
 @settings(deadline=None, max_examples=30)
 @given(seed=st.integers(0, 2**32 - 1), holes=st.integers(0, 4), side=st.integers(40, 100),
        fill=st.floats(0.0, 1.0))
@@ -448,6 +454,7 @@ def test_deposit_then_consistent_counts(kernel):
     assert np.array_equal(terrain.solid_count_by_material(), counts)
 
 
+@pytest.mark.slow
 def test_nearest_free_many_points_chunked():
     """Hundreds of points that need the widest tier, with and without fresh cells: the
     candidate grid is chunked and both twins agree."""

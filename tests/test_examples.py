@@ -23,6 +23,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 WORMS_MAP = EXAMPLES / "maps" / "worms-isle.png"
 
 
+@pytest.mark.slow
 def test_the_game_of_ones_own_is_short_and_runs_headless(tmp_path):
     source = (EXAMPLES / "game.py").read_text(encoding="utf-8")
     assert len(source.splitlines()) <= 60

@@ -160,6 +160,7 @@ def test_sprayer_emits_bursts_toward_the_aim():
         assert sb.census().balanced
 
 
+@pytest.mark.slow
 def test_scripted_game_is_deterministic():
     def script(step: int) -> Intent:
         return Intent(move=1 if (step // 40) % 2 == 0 else -1, jump=step % 50 == 0,

@@ -57,6 +57,7 @@ def test_euler_keeps_the_seeds_recurrence_bit_for_bit_and_errs_by_its_known_amou
     assert abs(paths["exact"] - ballistic) < 1e-9
 
 
+@pytest.mark.slow
 @settings(deadline=None, max_examples=25)
 @given(seed=st.integers(0, 2**16), dt=st.sampled_from([1 / 120, 1 / 60, 1 / 30, 0.25, 1.0]),
        integrator=st.sampled_from(["exact", "euler"]))
@@ -86,6 +87,7 @@ def _energy(sb: Sandbox, floor_y: float) -> np.ndarray:
     return 0.5 * (vx * vx + vy * vy) + sb.gravity * (floor_y - y)
 
 
+@pytest.mark.slow
 @settings(deadline=None, max_examples=40)
 @given(dt=st.one_of(st.floats(1e-3, 1.0), st.sampled_from([1 / 60, 0.25, 1.0])),
        bounciness=st.one_of(st.floats(0.0, 1.0), st.just(1.0)),

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import ast
+import functools
 import importlib
 import re
 import textwrap
@@ -49,9 +50,14 @@ def _is_type_checking(node: ast.If) -> bool:
         (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
+@functools.cache  # each file parsed once for all the tests that read it
+def _tree(path: Path) -> ast.Module:
+    return ast.parse(path.read_text(encoding="utf-8"))
+
+
 def _imports(path: Path, module: str) -> list[tuple[str, int]]:
     """(imported module, line) for every import in ``path`` outside TYPE_CHECKING blocks."""
-    tree = ast.parse(path.read_text(encoding="utf-8"))
+    tree = _tree(path)
     is_package = path.name == "__init__.py"
     found: list[tuple[str, int]] = []
 
@@ -78,6 +84,7 @@ def _imports(path: Path, module: str) -> list[tuple[str, int]]:
     return found
 
 
+@functools.cache
 def _graph() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
     for module, path in MODULES.items():
@@ -180,7 +187,7 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 def test_esper_is_used_through_its_public_api_only() -> None:
     bad = []
     for module, path in MODULES.items():
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        for node in ast.walk(_tree(path)):
             if isinstance(node, ast.Attribute) and node.attr.startswith("_") and \
                     isinstance(node.value, ast.Name) and node.value.id == "esper":
                 bad.append(f"{path.relative_to(ROOT)}:{node.lineno} esper.{node.attr}")

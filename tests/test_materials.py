@@ -338,6 +338,7 @@ def apply(sb: Sandbox, action) -> object:
     raise AssertionError(kind)
 
 
+@pytest.mark.slow
 @given(scenarios())
 @SLOW
 def test_vector_and_scalar_agree_with_rubber_glue_and_overrides(scenario):

@@ -34,6 +34,7 @@ def _run_limited(body: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=300)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_AS is enforced as documented on Linux")
 def test_whole_world_paint_and_a_big_explosion_of_an_8192_world_fit_in_1_gib():
     """Whole-world paint used to build int64 index grids over the world (5.6 GB peak
@@ -50,6 +51,7 @@ def test_whole_world_paint_and_a_big_explosion_of_an_8192_world_fit_in_1_gib():
     assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr[-2000:]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_AS is enforced as documented on Linux")
 def test_the_limit_is_real_an_unbanded_whole_world_grid_does_not_fit():
     """The guard of the test above: building one int64 index grid over the world fails."""

@@ -35,6 +35,7 @@ def window_sum(terrain, x, y, r, window="square"):
 
 
 # ------------------------------------------------------------ twin agreement
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains(), radius=st.integers(1, 6), window=st.sampled_from(["round", "square"]))
 def test_vector_matches_scalar(data, terrain, radius, window):
@@ -50,6 +51,7 @@ def test_vector_matches_scalar(data, terrain, radius, window):
         assert bool(degenerate[i]) is sdeg
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains(), radius=st.integers(1, 6), window=st.sampled_from(["round", "square"]))
 def test_finite_unit_or_fallback(data, terrain, radius, window):

@@ -105,6 +105,7 @@ def below(value: float) -> float:
 
 
 # ---------------------------------------------------------- grazing a wall
+@pytest.mark.slow
 @CHEAP
 @given(gap=st.floats(0.0, 1.0), angle=st.floats(0.0, 0.05), speed=st.floats(0.0, 1e5),
        upward=st.booleans(), gravity=st.sampled_from([0.0, 980.0]), material=st.sampled_from(["dirt", "metal"]))
@@ -136,6 +137,7 @@ def test_grazing_along_a_vertical_wall(gap, angle, speed, upward, gravity, mater
     assert_kernels_agree(scenario)
 
 
+@pytest.mark.slow
 @CHEAP
 @given(gap=st.floats(0.0, 1.0), angle=st.floats(0.0, 0.05), speed=st.floats(0.0, 1e5),
        leftward=st.booleans(), gravity=st.sampled_from([0.0, 980.0]), material=st.sampled_from(["dirt", "metal"]))
@@ -163,6 +165,7 @@ def test_grazing_along_a_horizontal_wall(gap, angle, speed, leftward, gravity, m
 
 
 # ------------------------------------------------------ corners and gaps
+@pytest.mark.slow
 @CHEAP
 @given(x0=st.floats(1.0, 18.0), y0=st.floats(1.0, 18.0), scale=st.floats(0.5, 600.0),
        corner=st.sampled_from(["top-left", "top-right", "bottom-left", "bottom-right"]),
@@ -332,6 +335,7 @@ def _wall_scenario(kernels: str, speed: float, direction: str, material: str, wa
             yield sb.state_hash()
 
 
+@pytest.mark.slow
 @examples(2)
 @given(speed=SPEEDS, direction=st.sampled_from(sorted(DIRECTIONS)),
        material=st.sampled_from(["dirt", "sand", "rock", "metal"]), wall=st.sampled_from(["dirt", "metal"]),
@@ -359,6 +363,7 @@ def test_a_1e6_speed_hit_round_trips_through_a_save():
 
 
 # ------------------------------------------------------------------ dt
+@pytest.mark.slow
 @examples(2)
 @given(dt=st.floats(1e-5, 1 / 15), seed=st.integers(0, 2**32))
 @example(dt=1e-5, seed=0)
@@ -491,6 +496,7 @@ def _disc_cells(width: int, height: int, x: float, y: float, radius: float) -> n
     return dx * dx + dy * dy < radius * radius
 
 
+@pytest.mark.slow
 @examples(2)
 @given(anchor=st.sampled_from(ANCHORS), outside=st.floats(0.0, 2.0),
        radius=st.one_of(st.sampled_from([0.0, 5e-324, 0.5, 1.0, 60.0, 1e6]), st.floats(0.0, 80.0)),
@@ -580,6 +586,7 @@ def _expected_nearest_free(terrain: np.ndarray, cx: int, cy: int) -> tuple[int, 
     return None
 
 
+@pytest.mark.slow
 @CHEAP
 @given(rect=st.tuples(st.integers(0, 30), st.integers(0, 20), st.integers(1, 40), st.integers(1, 30)),
        where=st.tuples(st.floats(0.0, 1.0, exclude_max=True), st.floats(0.0, 1.0, exclude_max=True)),
@@ -610,6 +617,7 @@ def test_pixels_sprayed_into_a_filled_region_end_outside_solid(rect, where, coun
         run(sb, 5)
 
 
+@pytest.mark.slow
 @CHEAP
 @given(seed=st.integers(0, 2**32), paints=st.lists(
     st.tuples(st.integers(-5, 40), st.integers(-5, 30), st.integers(1, 45), st.integers(1, 35),
@@ -650,6 +658,7 @@ def _shaft_fill(sb: Sandbox) -> np.ndarray:
     return grid(sb)[:WELL_H - 1, SHAFT] != 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("material, vy, batches", [("sand", 100.0, 1), ("sand", 0.0, 10), ("dirt", 0.0, 10),
                                                     ("dirt", 400.0, 20), ("sand", 1000.0, 10),
                                                     ("metal", 300.0, 20), ("sand", 1500.0, 4),
@@ -821,6 +830,7 @@ def test_normals_of_degenerate_windows_fall_back_to_up(pattern, radius):
             (nx[i], ny[i], bool(degenerate[i]))
 
 
+@pytest.mark.slow
 @CHEAP
 @given(data=st.data(), side=st.integers(1, 24), radius=st.integers(1, MAX_NORMAL_RADIUS),
        density=st.floats(0.0, 1.0))
@@ -871,6 +881,7 @@ def _widest(kernels: str) -> Iterator[str]:
         yield sb.state_hash()
 
 
+@pytest.mark.slow
 def test_the_widest_world_keeps_positions_exact():
     """A 32768×8 world (the largest side): a pixel flying at x ≈ 32,700 moves exactly,
     sticks at the exact cell before a wall at the far edge, a blast at x ≈ 32,760 carves
@@ -899,6 +910,7 @@ def _tallest(kernels: str) -> Iterator[str]:
         yield sb.state_hash()
 
 
+@pytest.mark.slow
 def test_the_tallest_world_keeps_positions_exact():
     """An 8×32768 world: a pixel falling at y ≈ 32,700 moves exactly and lands on the
     exact cell above the floor; a blast on the bottom edge and a top-to-bottom 10^6 px/s
@@ -913,6 +925,7 @@ def test_a_world_one_larger_than_the_largest_is_refused():
 
 
 # ------------------------------------------- scalar == vector on the worst
+@pytest.mark.slow
 @examples(2)
 @given(shots=st.lists(st.tuples(
     st.sampled_from(["corner", "gap", "wall"]), st.floats(0.5, 1e6), st.floats(-0.01, 0.01),

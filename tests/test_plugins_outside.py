@@ -40,6 +40,7 @@ def _env() -> dict[str, str]:
     return env
 
 
+@pytest.mark.slow
 def test_the_readme_example_runs_beside_a_games_own_components_engine_and_demo(tmp_path):
     first = re.findall(r"```python\n(.*?)```", README, re.S)[0]
     (tmp_path / "components.py").write_text("raise ImportError('the game\\'s own components.py was imported')\n")
@@ -123,6 +124,7 @@ def test_a_scene_file_loads_the_outside_plugin_by_module_path_and_its_save_loads
             assert copy.state_hash() == sb.state_hash() and copy.systems == sb.systems
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("via", ["module", "script"])
 def test_the_demo_loads_the_outside_plugin_with_dash_dash_plugin(tmp_path, via):
     env = _env()

@@ -330,6 +330,7 @@ def test_programmatic_overrides_are_validated(kwargs, argument):
 
 
 # ------------------------------------------------------ carve twins with overrides
+@pytest.mark.slow
 @settings(deadline=None)
 @given(data=st.data(), terrain=terrains(), seed=seeds(), override_seed=st.integers(0, 2**32 - 1))
 def test_carve_twins_agree_with_per_cell_strength(data, terrain, seed, override_seed):

@@ -86,6 +86,7 @@ def assert_same_as_scalar(terrain, sx, sy, ex, ey, hits, corner_safe=True):
 
 
 # ------------------------------------------------------------ twin agreement
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains(), use_occupancy=st.booleans(), corner_safe=st.booleans())
 def test_vector_matches_scalar(data, terrain, use_occupancy, corner_safe):
@@ -97,6 +98,7 @@ def test_vector_matches_scalar(data, terrain, use_occupancy, corner_safe):
     assert_same_as_scalar(terrain, sx, sy, ex, ey, hits, corner_safe)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains(), use_occupancy=st.booleans(), corner_safe=st.booleans())
 def test_vector_matches_scalar_on_rays_inside_the_world(data, terrain, use_occupancy, corner_safe):
@@ -109,6 +111,7 @@ def test_vector_matches_scalar_on_rays_inside_the_world(data, terrain, use_occup
     assert_same_as_scalar(terrain, sx, sy, ex, ey, hits, corner_safe)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains(max_side=20))
 def test_scalar_matches_point_walk(data, terrain):
@@ -133,6 +136,7 @@ def test_clipped_lengths_count_the_in_world_points(sx, sy, ex, ey):
                                    np.array([ey])).tolist() == [inside]
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains(max_side=20), batch=st.integers(1, 40),
        use_occupancy=st.booleans())

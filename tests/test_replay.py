@@ -43,6 +43,7 @@ def record(tmp_path, frames: int = 90):
     return sb, recorder, path
 
 
+@pytest.mark.slow
 def test_replaying_gives_the_identical_hash_sequence_every_frame(tmp_path):
     sb, recorder, path = record(tmp_path)
     with sb:

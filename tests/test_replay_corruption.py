@@ -54,6 +54,7 @@ def _outcome(path: Path) -> str:
     return "identical"
 
 
+@pytest.mark.slow
 def test_a_byte_flip_sweep_raises_only_replay_errors_or_plays_back_identically(tmp_path):
     original = _small_replay(tmp_path)
     data = original.read_bytes()

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, target
 from hypothesis import strategies as st
-from strategies import KERNEL_PARAMS, KERNELS
+from strategies import KERNEL_PARAMS, KERNEL_PARAMS_SCALAR_SLOW, KERNELS
 
 from pixel_terrain.engine import METAL, MaterialTable, PixelStore, Sandbox, Terrain
 from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
@@ -322,7 +322,7 @@ SCENARIOS = {
 }
 
 
-@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS_SCALAR_SLOW)
 @pytest.mark.parametrize("resolution", [1, 2, 3])
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
 def test_ledger_balances_after_every_call(scenario, resolution, kernels):
@@ -494,6 +494,7 @@ def twin_scenarios(draw):
     return width, height, options, setup, sorted(events, key=lambda e: e[0]), steps
 
 
+@pytest.mark.slow
 @given(twin_scenarios())
 @SLOW
 def test_scalar_vector_and_compiled_kernels_agree_bit_for_bit(scenario):
@@ -531,6 +532,7 @@ def test_scalar_vector_and_compiled_kernels_agree_bit_for_bit(scenario):
         target(float(peak), label="peak moving pixels")
 
 
+@pytest.mark.slow
 def test_scalar_and_vector_agree_on_a_busy_generated_world():
     """A fixed, busy scenario: caves, many blasts, pile-ups, bounces, escapes (every path)."""
     with contextlib.ExitStack() as stack:
@@ -707,6 +709,7 @@ def test_painting_over_a_moving_pixel_pushes_it_out(kernels):
         assert_ledger_balances(sb)
 
 
+@pytest.mark.slow
 @given(seed=st.integers(0, 1000), kernels=st.sampled_from(KERNELS),
        sprays=st.lists(st.tuples(st.floats(0, 40, exclude_max=True), st.floats(0, 30, exclude_max=True),
                                  st.floats(-3000, 3000), st.floats(-3000, 3000), st.integers(1, 30)),
@@ -886,6 +889,7 @@ def test_sandboxes_have_separate_esper_worlds():
         assert (in_a, in_b) == (3, 0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["close", "drop"])
 def test_many_sandboxes_leave_no_worlds_behind(how):
     before = len(esper.list_worlds())

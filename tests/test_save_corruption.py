@@ -46,6 +46,7 @@ def _write(path: Path, header: dict, arrays: dict) -> None:
     path.write_bytes(buffer.getvalue())
 
 
+@pytest.mark.slow
 def test_every_single_byte_flip_is_refused_or_loads_the_identical_state(tmp_path):
     with tiny() as sb:
         path = tmp_path / "tiny.save"
@@ -237,6 +238,7 @@ def test_the_hash_covers_the_whole_scene_definition(tmp_path):
         assert first.state_hash() != second.state_hash()
 
 
+@pytest.mark.slow
 def test_every_single_byte_flip_of_a_replay_is_refused_caught_or_identical(tmp_path):
     from pixel_terrain.components import Intent
     from pixel_terrain.systems.game import ScriptedController, game_plugin, spawn_player

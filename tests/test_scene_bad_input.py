@@ -99,6 +99,7 @@ def _leaves(data: Any, path: tuple = ()) -> list[tuple]:
 BAD_VALUES = [1, -1, 1.5, float("nan"), float("inf"), "x", True, [1], [], {"a": 1}, 10 ** 18]
 
 
+@pytest.mark.slow
 def test_every_bad_value_of_every_key_is_a_scene_error_or_a_working_scene(tmp_path):
     """Each leaf of a scene using every table, replaced by values of other types and
     ranges: loading raises SceneError naming the file, or the scene loads and runs."""

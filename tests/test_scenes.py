@@ -50,6 +50,7 @@ def test_artillery_has_only_scripted_explosions_and_bounce_lab_none():
         assert not set(sb.systems) & (BULLET_SYSTEMS | EXPLOSION_SYSTEMS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_each_scene_runs_with_the_ledger_balanced(name):
     with load_scene(name) as sb:

@@ -43,6 +43,7 @@ def test_ties_are_broken_by_registration_order():
     assert names(specs) == ["root", "y", "x"]
 
 
+@pytest.mark.slow
 @given(st.data())
 @settings(deadline=None)
 def test_random_dags_respect_edges_and_are_deterministic(data):

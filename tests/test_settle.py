@@ -228,6 +228,7 @@ def test_settle_twins_agree_bit_for_bit(world, repose):
     assert (loose[vs] != 0).all() and (material[vt] == 0).all()
 
 
+@pytest.mark.slow
 @settings(deadline=None, max_examples=12)
 @given(seed=st.integers(0, 2**16), dt=st.sampled_from([1 / 60, 1 / 30]))
 def test_a_settling_sandbox_agrees_across_twins(seed, dt):

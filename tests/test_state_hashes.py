@@ -26,7 +26,7 @@ from pixel_terrain.systems.game import FixedController, game_plugin, spawn_playe
 from pixel_terrain.systems.scenes import load_scene
 from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
 
-from strategies import KERNEL_PARAMS
+from strategies import KERNEL_PARAMS, KERNEL_PARAMS_SCALAR_SLOW
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 
@@ -102,8 +102,17 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
 }
 
 
-@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
-@pytest.mark.parametrize("scenario", list(SCENARIOS))
+def _pinned_runs() -> Iterator[object]:
+    """(scenario, kernels) pairs; the game and the shipped scene take seconds on the
+    scalar path, which leaves them out of the fast loop there."""
+    for scenario in SCENARIOS:
+        heavy = scenario in ("player fires", "shipped scene")
+        for param in KERNEL_PARAMS_SCALAR_SLOW if heavy else KERNEL_PARAMS:
+            kernels, marks = (param, ()) if isinstance(param, str) else (param.values[0], param.marks)
+            yield pytest.param(scenario, kernels, marks=marks, id=f"{scenario}-{kernels}")
+
+
+@pytest.mark.parametrize("scenario, kernels", _pinned_runs())
 def test_state_hashes_are_unchanged(scenario: str, kernels: str, tmp_path: Path) -> None:
     run, pinned = SCENARIOS[scenario]
     assert list(run(kernels, tmp_path)) == pinned

@@ -51,7 +51,8 @@ from pixel_terrain.components import Controlled, Intent, Player, Position, Veloc
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.emitters import emitters_plugin, events_plugin
-from pixel_terrain.systems.game import FixedController, entities_with, fire_bullet, game_plugin, player_box, spawn_player
+from pixel_terrain.systems.game import (FixedController, entities_with, fire_bullet, game_plugin, player_box,
+                                        spawn_player)
 from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
 from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
 from docs.examples import ash, cluster_bomb, glass, wind

@@ -54,6 +54,7 @@ def write_batches(draw, terrain: Terrain, max_batches: int = 8):
     return batches
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains())
 def test_writes_keep_counts_exact(data, terrain):
@@ -130,6 +131,7 @@ def boxes(draw, terrain: Terrain, max_size: int = 30):
     return np.array(out, dtype=np.int64).reshape(-1, 4).T
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains())
 def test_any_solid_in_boxes_never_misses(data, terrain):
@@ -145,6 +147,7 @@ def test_any_solid_in_boxes_never_misses(data, terrain):
             assert not got[i], b
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains())
 def test_any_solid_in_boxes_block_semantics(data, terrain):
@@ -161,6 +164,7 @@ def test_any_solid_in_boxes_block_semantics(data, terrain):
         assert got[i] == brute_any_solid(terrain, xa, ya, xb, yb)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains())
 def test_occupancy_follows_writes(data, terrain):
@@ -264,6 +268,7 @@ def test_from_material_grid_validates():
         Terrain.from_material_grid(np.full((2, 2), 99, dtype=np.uint8), MaterialTable())
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(grid=material_grids())
 def test_from_material_grid_palette_colours(grid):
@@ -409,6 +414,7 @@ def _derived(terrain: Terrain) -> dict[str, object]:
             "table": terrain.occupancy_table().copy()}
 
 
+@pytest.mark.slow
 @SETTINGS
 @pytest.mark.parametrize("accounting", ["scalar", pytest.param("compiled", marks=NO_NUMBA)])
 @given(data=st.data(), grid=material_grids(min_side=1, max_side=40))
@@ -452,6 +458,7 @@ def test_write_accounting_twin_agrees_with_numpy(accounting, data, grid):
         twin_side.check_consistency()
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains())
 def test_first_solid_row_has_no_solid_above_it(data, terrain):

@@ -32,6 +32,7 @@ def tiny_run(tmp_path_factory):
     return table, image
 
 
+@pytest.mark.slow
 def test_tiny_run_writes_every_knob_and_a_chart(tiny_run):
     table, image = tiny_run
     text = table.read_text(encoding="utf-8")
@@ -52,6 +53,7 @@ def test_tiny_run_writes_every_knob_and_a_chart(tiny_run):
     assert picture[..., :3].std() > 0.05        # not blank
 
 
+@pytest.mark.slow
 def test_missing_options_are_named_not_fatal(tiny_run):
     text = tiny_run[0].read_text(encoding="utf-8")
     for option, value in (("integrator", "exact"), ("traversal", "corner-safe"), ("normal_window", "round"),

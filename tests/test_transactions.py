@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from strategies import KERNEL_PARAMS, KERNELS
+from strategies import KERNEL_PARAMS, KERNEL_PARAMS_SCALAR_SLOW, KERNELS
 
 from pixel_terrain.components import Arsenal, Bullet, Intent, Position, Sprayer, Velocity
 from pixel_terrain.engine import Phase, Sandbox, StepError, system
@@ -86,7 +86,7 @@ def _make(phase: Phase, kernels: str = "vector") -> Sandbox:
     return sb
 
 
-@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS_SCALAR_SLOW)
 @pytest.mark.parametrize("phase", PHASES, ids=[p.name for p in PHASES])
 def test_a_system_failing_in_each_phase_leaves_the_sandbox_as_before_the_step(phase, kernels):
     with _make(phase, kernels) as sb, _make(phase, kernels) as twin:
@@ -215,6 +215,7 @@ def test_a_step_inside_a_step_is_refused_not_silently_nested():
         sb.step()
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None)
 @given(phase=st.sampled_from(PHASES), fail_after=st.integers(0, 4), extra=st.integers(0, 3),
        kernels=st.sampled_from(KERNELS))

@@ -104,6 +104,7 @@ def test_45_degree_metal_line_does_not_leak():
     assert leaked["corner-safe"] == 0
 
 
+@pytest.mark.slow
 @CHEAP
 @given(thickness=st.integers(1, 3), diagonal=st.booleans(), x0=st.integers(12, 36), x1=st.integers(12, 36),
        speed=st.floats(20.0, 20000.0), angle=st.floats(-math.pi, math.pi), gravity=st.sampled_from([0.0, 980.0]),

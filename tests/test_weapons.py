@@ -406,6 +406,7 @@ def fill_the_air(sb: Sandbox) -> None:
     shoot(sb, 100.5, 20.5, 600.0, 400.0, 5.0, Bouncing(bounces=3))
 
 
+@pytest.mark.slow
 def test_a_save_with_bullets_in_flight_continues_identically(tmp_path):
     with armed(*ALL_WEAPON_PLUGINS, width=400, height=200, gravity=980.0, seed=4) as sb:
         fill_the_air(sb)
@@ -492,6 +493,7 @@ def test_two_lambda_plugins_both_apply():
 
 
 # ----------------------------------------------------------------- properties
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None)
 @given(depth=st.integers(0, 30), speed=st.floats(200.0, 4000.0), angle=st.floats(-0.6, 0.6),
        walls=st.lists(st.tuples(st.integers(40, 280), st.integers(1, 12)), min_size=1, max_size=4))
@@ -527,6 +529,7 @@ def test_a_penetrator_bursts_in_the_solid_cell_after_depth_along_its_path(depth,
         assert (sb.terrain.material_grid() == grid).all()
 
 
+@pytest.mark.slow
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**16), vx=st.floats(-3000, 3000), vy=st.floats(-3000, 3000),
        restitution=st.floats(0.0, 1.0))
