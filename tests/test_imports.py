@@ -22,6 +22,7 @@ from pathlib import Path
 
 import pytest
 
+
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = "pixel_terrain"
 # The card's folders and the name each has once installed.
@@ -186,7 +187,7 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 
 def test_esper_is_used_through_its_public_api_only() -> None:
     bad = []
-    for module, path in MODULES.items():
+    for _module, path in MODULES.items():
         for node in ast.walk(_tree(path)):
             if isinstance(node, ast.Attribute) and node.attr.startswith("_") and \
                     isinstance(node.value, ast.Name) and node.value.id == "esper":

@@ -754,7 +754,7 @@ def test_a_pixel_dropped_on_flat_ground_comes_to_rest(floor, pixel, height):
     with Sandbox(48, 300, plugins=[physics_plugin, rubber]) as sb:
         sb.paint_rect(0, 290, 48, 10, floor)
         sb.spray(20.5, 289.5 - height, 0.0, 0.0, 1, pixel)
-        for steps in range(1, REST_BOUND + 1):
+        for _steps in range(1, REST_BOUND + 1):
             sb.step()
             if not len(sb.pixels):
                 break

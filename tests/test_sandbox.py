@@ -554,7 +554,8 @@ def test_scalar_and_vector_agree_on_a_busy_generated_world():
             for sb in (vec, *others):
                 sb.step()
             for other in others:
-                assert vec.state_hash() == other.state_hash(), f"step {step} ({other.kernels}): {state_diff(vec, other)}"
+                assert vec.state_hash() == other.state_hash(), \
+                    f"step {step} ({other.kernels}): {state_diff(vec, other)}"
             max_pixels = max(max_pixels, len(vec.pixels))
         assert max_pixels > 50 and vec.ledger.escaped > 0 and solid_cells(vec) != static0
 
