@@ -1,4 +1,4 @@
-"""The game layer: player box collision (Step 6), weapons, bullets and the spray."""
+"""The game layer: player box collision, weapons, bullets and the spray."""
 
 from __future__ import annotations
 
@@ -160,6 +160,7 @@ def test_sprayer_emits_bursts_toward_the_aim():
         assert sb.census().balanced
 
 
+@pytest.mark.slow
 def test_scripted_game_is_deterministic():
     def script(step: int) -> Intent:
         return Intent(move=1 if (step // 40) % 2 == 0 else -1, jump=step % 50 == 0,

@@ -1,57 +1,126 @@
-"""Pinned state hashes of a few scenarios: a move of code (the Sandbox split, the plugin
-host, the undo) changes no simulation result.  A deliberate change of a physical rule
-changes these on purpose: re-pin them in the same commit and say why."""
+"""Regression pins: the ``state_hash`` of a few scenarios, on every kernel path.
+
+This is the one module where literal results are right.  The engine is being
+restructured (kernels chosen once, a slimmer Sandbox, scene facts out of the core)
+under the rule that no simulation result changes; these digests were computed on the
+code before that restructuring and pinned here so that any change to what a step
+computes -- or to what the state hash covers -- shows up as a failure.  If a change of
+results is ever intended, re-pin the values in the same commit and say why.
+
+Each scenario is checked at a few points of its run (pixels in flight, after impacts,
+settled) and on the "scalar", "vector" and "compiled" paths, which must all give the
+same digest.  The scenarios are small so the module stays fast.
+"""
 
 from __future__ import annotations
 
-import esper
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
 import pytest
 
 from pixel_terrain.components import Intent
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.physics import physics_plugin
-from pixel_terrain.systems.game import game_plugin, spawn_player
+from pixel_terrain.systems.game import FixedController, game_plugin, spawn_player
 from pixel_terrain.systems.scenes import load_scene
-from pixel_terrain.systems.weapons import cluster_bomb, grenade
+from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
+
+from strategies import KERNEL_PARAMS, KERNEL_PARAMS_SCALAR_SLOW
+
+FIXTURES = Path(__file__).resolve().parent / "fixtures"
 
 
-def _blast_and_spray() -> Sandbox:
-    sb = Sandbox.generated(200, 120, seed=3, kernels="vector")
-    sb.explode(100, 60, 20)
-    sb.spray(50, 10, 100, -50, 300, "sand", 0.3)
-    sb.step(30)
-    return sb
+def _blast_spray_settle(kernels: str, tmp_path: Path) -> Iterator[str]:
+    """Dirt and a sand heap, a blast in them, sand sprayed over it, stepped until it settles."""
+    with Sandbox(96, 64, seed=11, kernels=kernels) as sb:
+        sb.paint_rect(0, 40, 96, 24, "dirt")
+        sb.paint_rect(30, 30, 20, 10, "sand")
+        sb.explode(40, 42, 9)
+        sb.spray(20.5, 10.5, 150.0, -200.0, 60, "sand", spread=0.8)
+        for steps in (5, 25, 60):
+            sb.step(steps)
+            yield sb.state_hash()
 
 
-def _game_with_weapons() -> Sandbox:
-    sb = Sandbox.generated(160, 100, seed=5, kernels="vector",
-                           plugins=[physics_plugin, game_plugin, grenade, cluster_bomb])
-    player = spawn_player(sb, 40, 10)
-    sb.step(5)
-    with sb.world():
-        esper.component_for_entity(player, Intent).fire = True
-    sb.step(40)
-    return sb
+def _player_fires(kernels: str, tmp_path: Path) -> Iterator[str]:
+    """The game with every shipped weapon: a player standing on dirt fires at the ground."""
+    with Sandbox(240, 120, seed=3, kernels=kernels,
+                 plugins=[physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS]) as sb:
+        sb.paint_rect(0, 70, 240, 50, "dirt")
+        spawn_player(sb, 40, 50, FixedController(Intent(aim_x=110, aim_y=80, fire=True)))
+        for steps in (10, 20, 30):
+            sb.step(steps)
+            yield sb.state_hash()
 
 
-def _scene(name: str) -> Sandbox:
-    sb = load_scene(name, kernels="vector")
-    sb.step(25)
-    return sb
+def _shipped_scene(kernels: str, tmp_path: Path) -> Iterator[str]:
+    """The shipped "artillery" scene through its first scripted explosion."""
+    with load_scene("artillery", kernels=kernels) as sb:
+        yield sb.state_hash()
+        for steps in (35, 10):
+            sb.step(steps)
+            yield sb.state_hash()
 
 
-CASES = {
-    "blast and spray": (_blast_and_spray, "d7c98adbe9899f20048c189f9dfa0f4e"),
-    "game with weapons": (_game_with_weapons, "61d4ece355506fb966792bde53889e77"),
-    "scene caves": (lambda: _scene("caves"), "3b65f30e193ce208a2b742b03fa48394"),
-    "scene sand-rain": (lambda: _scene("sand-rain"), "ade0cec1bd31781861082c4068284eb9"),
-    "scene artillery": (lambda: _scene("artillery"), "d8c0eff875b2191c1f2723fa65fa7fac"),
-    "scene bounce-lab": (lambda: _scene("bounce-lab"), "c5335c3c0412fa4db9c2cdd16e1e3aaa"),
+def _mid_flight(sb: Sandbox) -> None:
+    sb.paint_rect(0, 44, 96, 20, "rock")
+    sb.paint_rect(10, 36, 40, 8, "sand")
+    sb.explode(30, 40, 7)
+    sb.spray(70.5, 8.5, -120.0, 0.0, 40, "sand", spread=0.5)
+    sb.step(8)
+
+
+def _loaded_and_stepped(path: Path) -> Iterator[str]:
+    with Sandbox.load(str(path)) as loaded:
+        yield loaded.state_hash()
+        loaded.step(30)
+        yield loaded.state_hash()
+
+
+def _saved_and_loaded(kernels: str, tmp_path: Path) -> Iterator[str]:
+    """A run saved with 104 pixels in flight, loaded back and stepped on."""
+    with Sandbox(96, 64, seed=7, kernels=kernels) as sb:
+        _mid_flight(sb)
+        sb.save(str(tmp_path / "mid-flight.save"))
+    yield from _loaded_and_stepped(tmp_path / "mid-flight.save")
+
+
+SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
+    "blast, spray and settle": (_blast_spray_settle, [
+        "d3e5ab9925db518f2b0eee5988e0fa7b", "0d0f54283b92c5b5fe4086e4093ecd30", "91abd940e16e8a5ff9930cc09911c0f8",
+    ]),
+    "player fires": (_player_fires, [
+        "d1c03f80a92f7d309501388bb505b2fa", "dacf30904602dcc2ae6f8050fa4bf81a", "097bfa016adc8a0147179f34c1c963f5",
+    ]),
+    "shipped scene": (_shipped_scene, [
+        "037f51d7c4dd1f061fd9b035451188b2", "c67f198c9ac7fd1c4c136b8611ae3021", "470581d2d64840e01e6a74c4b73e2137",
+    ]),
+    "saved and loaded": (_saved_and_loaded, [
+        "e4a99410d6ee362062d7da06e1bfa40a", "54d5d4c54f1343011b510c9b2d42f726",
+    ]),
 }
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
-def test_the_state_hash_of_a_pinned_scenario_is_unchanged(name):
-    build, digest = CASES[name]
-    with build() as sb:
-        assert sb.state_hash() == digest
+def _pinned_runs() -> Iterator[object]:
+    """(scenario, kernels) pairs; the game and the shipped scene take seconds on the
+    scalar path, which leaves them out of the fast loop there."""
+    for scenario in SCENARIOS:
+        heavy = scenario in ("player fires", "shipped scene")
+        for param in KERNEL_PARAMS_SCALAR_SLOW if heavy else KERNEL_PARAMS:
+            kernels, marks = (param, ()) if isinstance(param, str) else (param.values[0], param.marks)
+            yield pytest.param(scenario, kernels, marks=marks, id=f"{scenario}-{kernels}")
+
+
+@pytest.mark.parametrize("scenario, kernels", _pinned_runs())
+def test_state_hashes_are_unchanged(scenario: str, kernels: str, tmp_path: Path) -> None:
+    run, pinned = SCENARIOS[scenario]
+    assert list(run(kernels, tmp_path)) == pinned
+
+
+def test_a_save_written_before_the_restructuring_loads_to_the_same_hashes() -> None:
+    """``fixtures/mid-flight.save`` is the "saved and loaded" run's file as the code before
+    the restructuring wrote it (kernels="vector"): it must still load, and load to the
+    same state, stepping on to the same digests as a fresh save."""
+    _, pinned = SCENARIOS["saved and loaded"]
+    assert list(_loaded_and_stepped(FIXTURES / "mid-flight.save")) == pinned

@@ -24,6 +24,7 @@ from pixel_terrain.engine.ecs.schedule import BULLET_COLLISION, Phase, build_sch
 from pixel_terrain.systems.game import (FixedController, ScriptedController, active_weapon, entities_with, fire_bullet,
                                         game_plugin, register_weapon, spawn_player)
 from pixel_terrain.systems.projectiles import bullet_bounces, bullet_hits
+from helpers import assert_continue_alike
 from pixel_terrain.systems.weapons import (ALL_WEAPON_PLUGINS, bouncer, cluster_bomb, grenade, penetrator, rifle,
                                            shotgun)
 
@@ -405,6 +406,7 @@ def fill_the_air(sb: Sandbox) -> None:
     shoot(sb, 100.5, 20.5, 600.0, 400.0, 5.0, Bouncing(bounces=3))
 
 
+@pytest.mark.slow
 def test_a_save_with_bullets_in_flight_continues_identically(tmp_path):
     with armed(*ALL_WEAPON_PLUGINS, width=400, height=200, gravity=980.0, seed=4) as sb:
         fill_the_air(sb)
@@ -413,11 +415,7 @@ def test_a_save_with_bullets_in_flight_continues_identically(tmp_path):
         path = tmp_path / "flight.save"
         sb.save(path)
         with Sandbox.load(path) as copy:
-            assert copy.state_hash() == sb.state_hash()
-            for _ in range(150):
-                sb.step()
-                copy.step()
-                assert copy.state_hash() == sb.state_hash()
+            assert_continue_alike(sb, copy, 150)
             assert bullet_hits(copy) == bullet_hits(sb) and len(bullet_hits(sb)) > 6
 
 
@@ -495,6 +493,7 @@ def test_two_lambda_plugins_both_apply():
 
 
 # ----------------------------------------------------------------- properties
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None)
 @given(depth=st.integers(0, 30), speed=st.floats(200.0, 4000.0), angle=st.floats(-0.6, 0.6),
        walls=st.lists(st.tuples(st.integers(40, 280), st.integers(1, 12)), min_size=1, max_size=4))
@@ -530,6 +529,7 @@ def test_a_penetrator_bursts_in_the_solid_cell_after_depth_along_its_path(depth,
         assert (sb.terrain.material_grid() == grid).all()
 
 
+@pytest.mark.slow
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**16), vx=st.floats(-3000, 3000), vy=st.floats(-3000, 3000),
        restitution=st.floats(0.0, 1.0))
