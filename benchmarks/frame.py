@@ -80,7 +80,7 @@ def run(frames: int, warmup: int, target: int, normals: bool, seed: int,
     screen = pygame.display.set_mode(VIEW)
     samples: dict[str, list[float]] = {"sim": [], "render": [], "total": [], "moving": [], "tiles": []}
     with Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin], kernels=kernels) as sb:
-        samples["kernels"] = [sb.kernels]  # type: ignore[list-item]
+        samples["kernels"] = [sb.kernels.name]  # type: ignore[list-item]
         spawn_player(sb, WORLD[0] / 2, 0, ScriptedController(_script),
                      weapon=Weapon(fire_interval=0.75, radius=25.0))
         camera = Camera(*VIEW, *WORLD)

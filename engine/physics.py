@@ -1,10 +1,11 @@
 """The core physics systems: integrate, raycast collision, stick or bounce, explosions.
 
 Each system is a plain function over the Sandbox with its phase and access declared
-beside it.  Every system has two bodies chosen by ``sandbox.kernels``: ``"vector"``
-(numpy over all pixels at once) and ``"scalar"`` (the seed's algorithm one pixel at
-a time, the reference the tests and benchmarks compare against).  Both consume the
-random generator identically and give bit-identical states.
+beside it.  Each runs its phase through ``sandbox.kernels`` (``engine.kernels.paths``,
+the kernel path chosen once): numpy over all pixels at once (``"vector"``), or the
+scalar twins one pixel at a time (``"scalar"``, the reference; ``"compiled"``, the
+same code under numba).  All consume the random generator identically and give
+bit-identical states.
 
 Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels.carve``):
 
@@ -38,22 +39,20 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pixel_terrain.engine.kernels.carve import carve, carve_scalar
-from pixel_terrain.engine.kernels.compiled import compiled, twin
+from pixel_terrain.engine.kernels.columns import (DepositWindow, HitColumns, MotionColumns, PixelColumns, SurfaceRules,
+                                                  TerrainGrid)
+from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSETS, deposit, deposit_cells,
                                           nearest_free, nearest_free_cell)
 from pixel_terrain.engine.kernels.normals import normal_scalar, normals
 from pixel_terrain.engine.ecs.events import EXPLOSION
-from pixel_terrain.engine.world.pixels import compact_scalar
-from pixel_terrain.engine.kernels.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
-                                          raycast_pixels_scalar, unfilled_hits)
+from pixel_terrain.engine.kernels.raycast import RayHits
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
-from pixel_terrain.engine.kernels.settle import settle_pass
-from pixel_terrain.engine.world.terrain import BLOCK_SHIFT
+from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, Terrain
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -63,23 +62,18 @@ if TYPE_CHECKING:
 NO_FRESH = np.zeros(0, dtype=np.int64)
 
 
-def _twin(sb: Sandbox, fn: Callable[..., Any]) -> Callable[..., Any]:
-    """The body ``sb.kernels`` asks for of the twin ``fn``: itself (``"scalar"``), or
-    the same function compiled with numba (``"compiled"``, see ``engine.kernels.compiled``)."""
-    return fn if sb.kernels == "scalar" else compiled(fn)
-
-
 _NO_OVERRIDES = np.zeros(0, dtype=np.float32)
-
-
-def _compact(sb: Sandbox) -> Callable[..., int] | None:
-    """How the pixel store compacts: the compiled one-pass loop on the compiled path."""
-    return compiled(compact_scalar) if sb.kernels == "compiled" else None
 
 
 def _overrides(array: np.ndarray | None) -> np.ndarray:
     """A per-cell override array for the twins: empty when the world has none."""
     return _NO_OVERRIDES if array is None else array
+
+
+def terrain_grid(terrain: Terrain) -> TerrainGrid:
+    """The terrain's cell arrays as the twins take them."""
+    return TerrainGrid(material=terrain.material, colour=terrain.colour, loose=terrain.loose,
+                       width=terrain.width, height=terrain.height)
 
 
 # ------------------------------------------------------------------ integrate
@@ -127,32 +121,7 @@ def integrate(sb: Sandbox) -> None:
     dt, gravity = sb.dt, sb.gravity
     exact = sb.integrator == "exact"
     fall = 0.5 * gravity * dt * dt  # one Python float, the same in both twins
-    if sb.kernels == "vector":
-        # Every column written here is rewritten whole, from the old values into
-        # fresh buffers: a step's undo snapshot (engine.ecs.transaction) then costs no copy.
-        x, y, vx, old_vy = pixels.x, pixels.y, pixels.vx, pixels.vy
-        np.copyto(pixels.fresh_column("prev_x"), x)
-        np.copyto(pixels.fresh_column("prev_y"), y)
-        if exact:
-            np.add(x, vx * dt, out=pixels.fresh_column("x"))
-            np.add(y, old_vy * dt + fall, out=pixels.fresh_column("y"))
-            np.add(old_vy, gravity * dt, out=pixels.fresh_column("vy"))
-            return
-        vy = np.add(old_vy, gravity * dt, out=pixels.fresh_column("vy"))
-        np.add(x, vx * dt, out=pixels.fresh_column("x"))
-        np.add(y, vy * dt, out=pixels.fresh_column("y"))
-        return
-    # Read the columns as they are, write every row into fresh buffers (as the vector
-    # branch does): no copy-on-write copies.  (The scalar reference runs in place.)
-    if sb.kernels == "scalar":
-        x, y = pixels.column("x"), pixels.column("y")
-        vx, vy = pixels.column("vx"), pixels.column("vy")
-        outputs = (x, y, vx, vy)
-    else:
-        x, y, vx, vy = pixels.x, pixels.y, pixels.vx, pixels.vy
-        outputs = tuple(pixels.fresh_column(name) for name in ("x", "y", "vx", "vy"))
-    _twin(sb, integrate_scalar)(x, y, vx, vy, *outputs, pixels.fresh_column("prev_x"),
-                                pixels.fresh_column("prev_y"), gravity, dt, exact, fall)
+    sb.kernels.integrate(pixels, gravity, dt, exact, fall)
 
 
 # -------------------------------------------------------------------- collide
@@ -163,30 +132,7 @@ def raycast_collide(sb: Sandbox) -> None:
     if len(pixels) == 0:
         sb.contacts = None
         return
-    corner_safe = sb.traversal == "corner-safe"
-    if sb.kernels == "vector":
-        # A ray whose lower end lies above every solid cell hits nothing: those rays (in
-        # a rain, most of them) are told apart on the float positions, before any cell.
-        low = (np.maximum(pixels.prev_y, pixels.y) >= terrain.first_solid_row()).nonzero()[0]
-        sb.contacts = contacts = empty_hits(len(pixels))
-        if len(low):
-            every = len(low) == len(pixels)
-            found = first_hits(terrain.material, terrain.width, terrain.height,
-                               *(np.floor(column if every else column[low]).astype(np.int64)
-                                 for column in (pixels.prev_x, pixels.prev_y, pixels.x, pixels.y)),
-                               occupancy=terrain, corner_safe=corner_safe)
-            if found is not None:
-                fill_hits(contacts, found, None if every else low)
-        return
-    hits = unfilled_hits(len(pixels))
-    _twin(sb, raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height,
-                                     pixels.column("prev_x"), pixels.column("prev_y"),
-                                     pixels.column("x"), pixels.column("y"), corner_safe,
-                                     # The reference walks every ray; compiled skips as vector does.
-                                     NO_BROAD_PHASE if sb.kernels == "scalar" else terrain.occupancy_table(),
-                                     0 if sb.kernels == "scalar" else terrain.first_solid_row(),
-                                     hits.hit, hits.step, hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
-    sb.contacts = hits
+    sb.contacts = sb.kernels.raycast(terrain, pixels, sb.traversal == "corner-safe")
 
 
 # -------------------------------------------------------------------- respond
@@ -204,18 +150,20 @@ def stick_or_bounce(sb: Sandbox) -> None:
     pixels, contacts = sb.pixels, sb.contacts
     if len(pixels) == 0 or contacts is None:
         return
-    if sb.kernels == "vector":
-        written: list[np.ndarray] = []
-        _respond_vector(sb, contacts, written)
-        fresh = np.concatenate(written) if written else NO_CELLS
-    else:
-        fresh = _respond_twin(sb, contacts)
+    fresh = sb.kernels.respond(sb, contacts)
     sb.contacts = None
     if len(fresh):
         # Only a deposit can have buried a pixel: every ray that ended in the air
         # ended in an air cell, and bounces land on the air cell before the hit.
         # The deposited cells were air: a buried pixel may pass back through them.
         unbury(sb, fresh=np.sort(fresh))
+
+
+def respond_vector(sb: Sandbox, contacts: RayHits) -> np.ndarray:
+    """The numpy body of the respond phase; returns the terrain cells deposits wrote."""
+    written: list[np.ndarray] = []
+    _respond_vector(sb, contacts, written)
+    return np.concatenate(written) if written else NO_CELLS
 
 
 def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -> None:
@@ -366,41 +314,39 @@ def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
     pixels.column("vy")[rows] = 0.0
 
 
-def _respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
-    """The twin path of the respond phase; returns the terrain cells deposits wrote."""
+def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
+    """The twin body of the respond phase (:func:`respond_scalar` as ``sb.kernels`` runs
+    twins); returns the terrain cells deposits wrote."""
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     keep = np.ones(len(pixels), dtype=bool)
-    escaped_mass, destroyed, written, waiting_rows, waiting_mass = _twin(sb, respond_scalar)(
-        pixels.column("x"), pixels.column("y"), pixels.column("prev_x"), pixels.column("prev_y"),
-        pixels.column("vx"), pixels.column("vy"), pixels.material, pixels.mass, pixels.colour,
-        contacts.hit, contacts.step, contacts.hit_x, contacts.hit_y, contacts.prev_x, contacts.prev_y,
-        terrain.material, terrain.colour, terrain.loose,
-        terrain.width, terrain.height, materials.stickiness_column, materials.surface_stickiness_column,
-        materials.bounciness_column, materials.surface_bounciness_column,
-        _overrides(terrain.cell_stickiness), _overrides(terrain.cell_bounciness),
-        sb.bounce_enabled, sb.normal_radius, sb.normal_window, sb.gravity, WINDOW_OFFSETS, _WINDOW_INDEX,
-        NO_FRESH, keep)
+    columns = PixelColumns(x=pixels.column("x"), y=pixels.column("y"), prev_x=pixels.column("prev_x"),
+                           prev_y=pixels.column("prev_y"), vx=pixels.column("vx"), vy=pixels.column("vy"),
+                           material=pixels.material, mass=pixels.mass, colour=pixels.colour)
+    hits = HitColumns(hit=contacts.hit, step=contacts.step, hit_x=contacts.hit_x, hit_y=contacts.hit_y,
+                      prev_x=contacts.prev_x, prev_y=contacts.prev_y)
+    surface = SurfaceRules(stickiness=materials.stickiness_column,
+                           surface_stickiness=materials.surface_stickiness_column,
+                           bounciness=materials.bounciness_column,
+                           surface_bounciness=materials.surface_bounciness_column,
+                           cell_stickiness=_overrides(terrain.cell_stickiness),
+                           cell_bounciness=_overrides(terrain.cell_bounciness))
+    escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
+        columns, hits, terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius, sb.normal_window,
+        sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, index=_WINDOW_INDEX), NO_FRESH, keep)
     if len(waiting_rows):
         pixels.column("mass")[waiting_rows] = waiting_mass
     sb.ledger.escaped += int(escaped_mass)
     sb.ledger.destroyed += int(destroyed)
     terrain.record_written(written, 0, loose=True)
     if not keep.all():
-        pixels.keep(keep, _compact(sb))
+        pixels.keep(keep, sb.kernels.compact)
     return written
 
 
 @twin
-def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
-                   vx: np.ndarray, vy: np.ndarray, material: np.ndarray, mass: np.ndarray,
-                   colour: np.ndarray, hit: np.ndarray, step: np.ndarray, hit_x: np.ndarray,
-                   hit_y: np.ndarray, before_x: np.ndarray, before_y: np.ndarray,
-                   terrain_material: np.ndarray, terrain_colour: np.ndarray, terrain_loose: np.ndarray,
-                   width: int, height: int, stickiness: np.ndarray, surface_stickiness: np.ndarray, bounciness: np.ndarray,
-                   surface_bounciness: np.ndarray, cell_stickiness: np.ndarray,
-                   cell_bounciness: np.ndarray, bounce_enabled: bool, normal_radius: int,
-                   normal_window: str, gravity: float, offsets: np.ndarray,
-                   window_index: np.ndarray, no_fresh: np.ndarray,
+def respond_scalar(pixels: PixelColumns, hits: HitColumns, terrain: TerrainGrid, surface: SurfaceRules,
+                   bounce_enabled: bool, normal_radius: int, normal_window: str, gravity: float,
+                   window: DepositWindow, no_fresh: np.ndarray,
                    keep: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
     """Stick or bounce every pixel, one at a time (the rules in the module docstring).
 
@@ -409,6 +355,15 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
     left; returns ``(escaped mass, destroyed mass, terrain cells written, rows waiting
     with mass left over, that mass)``.  Empty override arrays mean the world has none.
     """
+    x, y, prev_x, prev_y, vx, vy = pixels.x, pixels.y, pixels.prev_x, pixels.prev_y, pixels.vx, pixels.vy
+    material, mass, colour = pixels.material, pixels.mass, pixels.colour
+    hit, step, hit_x, hit_y = hits.hit, hits.step, hits.hit_x, hits.hit_y
+    before_x, before_y = hits.prev_x, hits.prev_y
+    terrain_material, terrain_colour, terrain_loose = terrain.material, terrain.colour, terrain.loose
+    width, height = terrain.width, terrain.height
+    stickiness, surface_stickiness = surface.stickiness, surface.surface_stickiness
+    bounciness, surface_bounciness = surface.bounciness, surface.surface_bounciness
+    cell_stickiness, cell_bounciness = surface.cell_stickiness, surface.cell_bounciness
     count = len(x)
     escaped_mass = 0
     destroyed = 0
@@ -424,7 +379,7 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
             # The ray started inside solid: out through air and loose cells, same velocity, or wait.
             found, free_x, free_y = nearest_free_cell(terrain_material, terrain_loose, width, height,
                                                       hit_x[i], hit_y[i], no_fresh, True)
-            _move_to_cell_scalar(x, y, prev_x, prev_y, vx, vy, i, found, free_x, free_y)
+            _move_to_cell_scalar(pixels, i, found, free_x, free_y)
             continue
         pvx = vx[i]
         pvy = vy[i]
@@ -473,7 +428,7 @@ def respond_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.
         stick_material[k] = material[i]
         stick_colour[k] = colour[i]
     left, written = deposit_cells(terrain_material, terrain_colour, width, height, cell_x, cell_y,
-                                  stick_mass, stick_material, stick_colour, offsets, window_index)
+                                  stick_mass, stick_material, stick_colour, window.offsets, window.index)
     waiting = 0
     for k in range(sticking):
         if left[k] > 0:
@@ -519,11 +474,11 @@ def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.
     pixels.column("vy")[waiting] = 0.0
 
 
-def _move_to_cell_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
-                         vx: np.ndarray, vy: np.ndarray, i: int, found: bool, cell_x: int,
+def _move_to_cell_scalar(motion: MotionColumns | PixelColumns, i: int, found: bool, cell_x: int,
                          cell_y: int) -> None:
     """Twin of :func:`_move_to_cells` for pixel ``i``: to the centre of its found cell
     (previous position too), else waiting at rest at its previous position."""
+    x, y, prev_x, prev_y, vx, vy = motion.x, motion.y, motion.prev_x, motion.prev_y, motion.vx, motion.vy
     if not found:
         x[i] = prev_x[i]
         y[i] = prev_y[i]
@@ -551,16 +506,24 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
     pixels, terrain = sb.pixels, sb.terrain
     if len(pixels) <= first:
         return
-    if sb.kernels != "vector":
-        _twin(sb, unbury_scalar)(pixels.column("x"), pixels.column("y"), pixels.column("prev_x"),
-                                 pixels.column("prev_y"), pixels.column("vx"), pixels.column("vy"),
-                                 first, terrain.material, terrain.loose, terrain.width, terrain.height,
-                                 NO_CELLS if fresh is None else fresh, fresh is not None,
-                                 # The compiled path skips pixels above all solid and pixels
-                                 # in all-air 8×8 blocks without reading the terrain.
-                                 NO_CELLS if sb.kernels == "scalar" else terrain.block_solid_counts(),
-                                 terrain.blocks_wide, 0 if sb.kernels == "scalar" else terrain.first_solid_row())
-        return
+    sb.kernels.unbury(sb, first, fresh)
+
+
+def unbury_twin(sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
+    """The twin body of :func:`unbury` (:func:`unbury_scalar` as ``sb.kernels`` runs twins)."""
+    pixels, terrain, kernels = sb.pixels, sb.terrain, sb.kernels
+    motion = MotionColumns(x=pixels.column("x"), y=pixels.column("y"), prev_x=pixels.column("prev_x"),
+                           prev_y=pixels.column("prev_y"), vx=pixels.column("vx"), vy=pixels.column("vy"))
+    # With a broad phase (the compiled path) pixels above all solid and pixels in
+    # all-air 8×8 blocks are skipped without reading the terrain.
+    kernels.run(unbury_scalar)(motion, first, terrain_grid(terrain), NO_CELLS if fresh is None else fresh,
+                               fresh is not None, kernels.block_solid_counts(terrain), terrain.blocks_wide,
+                               kernels.first_solid_row(terrain))
+
+
+def unbury_vector(sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
+    """The numpy body of :func:`unbury`."""
+    pixels, terrain = sb.pixels, sb.terrain
     cx = np.floor(pixels.x[first:]).astype(np.int64)
     cy = np.floor(pixels.y[first:]).astype(np.int64)
     buried = np.flatnonzero(terrain.are_solid(cx, cy))
@@ -574,9 +537,7 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
 
 
 @twin
-def unbury_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray,
-                  vx: np.ndarray, vy: np.ndarray, first: int, terrain_material: np.ndarray,
-                  terrain_loose: np.ndarray, width: int, height: int, fresh: np.ndarray, walls: bool,
+def unbury_scalar(motion: MotionColumns, first: int, terrain: TerrainGrid, fresh: np.ndarray, walls: bool,
                   block_solid: np.ndarray, blocks_wide: int, top_row: int) -> None:
     """:func:`unbury` one pixel at a time: each pixel from ``first`` on whose cell is solid
     searches with :func:`~engine.kernels.deposit.nearest_free_cell` (``walls=False`` is
@@ -587,6 +548,8 @@ def unbury_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.n
     0 = not used) and ``block_solid`` (the terrain's per-block solid counts,
     ``blocks_wide`` a row; empty = not used) let a pixel above all solid, or in an 8×8
     block without solid, skip the terrain read: the same answer, for less."""
+    x, y, prev_x, prev_y = motion.x, motion.y, motion.prev_x, motion.prev_y
+    terrain_material, terrain_loose, width, height = terrain.material, terrain.loose, terrain.width, terrain.height
     skip_air_blocks = len(block_solid) > 0
     for i in range(first, len(x)):
         if y[i] < top_row:
@@ -603,7 +566,7 @@ def unbury_scalar(x: np.ndarray, y: np.ndarray, prev_x: np.ndarray, prev_y: np.n
         prev_y[i] = y[i]
         found, free_x, free_y = nearest_free_cell(terrain_material, terrain_loose, width, height,
                                                   cell_x, cell_y, fresh, walls)
-        _move_to_cell_scalar(x, y, prev_x, prev_y, vx, vy, i, found, free_x, free_y)
+        _move_to_cell_scalar(motion, i, found, free_x, free_y)
 
 
 # -------------------------------------------------------------------- explode
@@ -623,13 +586,8 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
 
     The one path every blast takes (``Sandbox.explode``, the queue, chain reactions).
     """
-    if sb.kernels == "vector":
-        debris = carve(sb.terrain, sb.materials.strength_column, x, y, radius,
-                       sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
-    else:
-        debris = carve_scalar(sb.terrain, sb.materials.strength_column, x, y, radius,
-                              sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta",
-                              kernel_of=lambda fn: _twin(sb, fn))
+    debris = sb.kernels.carve(sb.terrain, sb.materials.strength_column, x, y, radius,
+                              sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
     first = len(sb.pixels)
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
     if first:
@@ -668,7 +626,8 @@ def settle(sb: Sandbox) -> None:
     chunks = chunks[terrain.loose_per_chunk[chunks] > 0]  # nothing can move in a chunk without loose cells
     if len(chunks) == 0:
         return
-    sources, targets = settle_pass(sb, terrain, chunks)
+    terrain.settle_work += len(chunks)
+    sources, targets = sb.kernels.settle(terrain, sb.materials, chunks, sb.clock.steps)
     if len(sources) == 0:
         return
     ids = terrain.material[sources]

@@ -32,7 +32,7 @@ from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
 from pixel_terrain.engine.limits import (MAX_COORDINATE, MAX_GRAVITY, MAX_RADIUS, MAX_SPEED, MAX_SPRAY, MAX_SPREAD,
                                           MAX_STEPS_PER_CALL, bounded, finite, integer)
 from pixel_terrain.engine.world.clock import FixedClock, check_dt
-from pixel_terrain.engine.kernels.compiled import available, compiled
+from pixel_terrain.engine.kernels.paths import KERNELS, Kernels, kernels_for, resolve_kernels  # noqa: F401 (re-exported)
 from pixel_terrain.engine.ecs.queries import entity_ids, is_entity_field
 from pixel_terrain.engine.ecs.events import EXPLOSION, EventCodec, EventQueue
 from pixel_terrain.engine.world.ledger import Census, Ledger
@@ -43,31 +43,17 @@ from pixel_terrain.engine.kernels.raycast import RayHits
 from pixel_terrain.engine.ecs.resources import PLAIN, Codec, FunctionCodec, Resource, check_resource_name, plain_data
 from pixel_terrain.engine.ecs.schedule import (CORE_RESOURCES, SHIPPED_SETS, ScheduleError, SetSpec, SystemFn,
                                            SystemSpec, build_schedule, spec_of)
-from pixel_terrain.engine.world.terrain import Terrain, account_written_scalar, check_size, summed_area_rows_scalar
+from pixel_terrain.engine.world.terrain import Terrain, check_size
 from pixel_terrain.engine.ecs.transaction import StepCheckpoint, StepError
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.world.worldgen import WorldParams
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
-KERNELS = ("auto", "compiled", "vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
 TRAVERSALS = ("corner-safe", "bresenham")
 INTEGRATORS = ("exact", "euler")
 _world_names = itertools.count()
-
-
-def resolve_kernels(kernels: object) -> str:
-    """The kernel path a Sandbox runs for ``kernels``: ``"auto"`` is ``"compiled"`` when
-    numba is importable, else ``"vector"``; ``"compiled"`` without numba raises."""
-    if kernels not in KERNELS:
-        raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
-    if kernels == "auto":
-        return "compiled" if available() else "vector"
-    if kernels == "compiled" and not available():
-        raise ValueError("kernels='compiled' needs numba (install the 'fast' extra); "
-                         "use kernels='auto' to fall back to 'vector' without it")
-    return str(kernels)
 
 
 def _restore_in_place(current: Any, shallow: Any) -> None:
@@ -125,7 +111,7 @@ class Sandbox:
         dt = check_dt(dt)
         resolution = integer("destruction_resolution", destruction_resolution, 1, 8)
         normal_radius = check_radius(normal_radius, "normal_radius")
-        kernels = resolve_kernels(kernels)
+        chosen_kernels = kernels_for(kernels)
         max_steps = integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
         if debris not in DEBRIS_MODES:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
@@ -142,7 +128,7 @@ class Sandbox:
         self.gravity = gravity
         self.destruction_resolution = resolution
         self.normal_radius = normal_radius
-        self.kernels = kernels
+        self.kernels: Kernels = chosen_kernels
         self.debris = debris
         self.traversal = traversal
         self.integrator = integrator
@@ -155,9 +141,7 @@ class Sandbox:
         self.terrain = Terrain(width, height)
         # Settling falls down (+y): a world without downward gravity has nothing to settle.
         self.terrain.track_settle = self.settle_enabled and gravity > 0
-        if kernels == "compiled":
-            self.terrain.accounting = compiled(account_written_scalar)
-            self.terrain.summed_area_rows = compiled(summed_area_rows_scalar)
+        self.kernels.account(self.terrain)
         self.pixels = PixelStore()
         self.ledger = Ledger()
         self.clock = FixedClock(dt=dt, max_steps=max_steps)

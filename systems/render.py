@@ -42,8 +42,6 @@ import numpy as np
 import pygame
 
 from pixel_terrain.components import Bullet, Intent, Player, Position
-from pixel_terrain.engine.kernels.compiled import compiled
-from pixel_terrain.engine.world.pixels import splat_scalar
 from pixel_terrain.engine.world.terrain import TILE_SIZE, Terrain
 from pixel_terrain.systems.game import entities_with, player_box
 
@@ -483,11 +481,12 @@ class Renderer:
         vw, vh = self.view_width, self.view_height
         parts: list[np.ndarray] = []
         pixels = sb.pixels
-        if len(pixels) and sb.kernels == "compiled":
+        splat = sb.kernels.splat
+        if len(pixels) and splat is not None:
             # The same drawing, one compiled pass (engine.world.pixels.splat_scalar).
             flat = np.empty(4 * len(pixels), dtype=np.int64)
-            drawn = compiled(splat_scalar)(pixels.x, pixels.y, pixels.colour, pixels.mass, int(camera.x),
-                                           int(camera.y), vw, vh, _OPAQUE, flat_overlay, flat)
+            drawn = splat(pixels.x, pixels.y, pixels.colour, pixels.mass, int(camera.x),
+                          int(camera.y), vw, vh, _OPAQUE, flat_overlay, flat)
             parts.append(flat[:drawn])
         elif len(pixels):
             px = np.floor(pixels.x).astype(np.int64) - camera.x

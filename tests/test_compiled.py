@@ -59,7 +59,7 @@ def test_compiled_kernels_are_the_scalar_twins_themselves():
 def test_auto_picks_compiled_when_numba_imports():
     assert resolve_kernels("auto") == "compiled"
     with Sandbox(8, 8) as sb:
-        assert sb.kernels == "compiled"
+        assert sb.kernels.name == "compiled"
 
 
 def test_unknown_kernels_name_the_choices():
@@ -79,7 +79,7 @@ def test_the_engine_works_without_numba(tmp_path):
         hashes = []
         for kernels in ("auto", "vector", "scalar"):
             with Sandbox(48, 32, seed=5, kernels=kernels) as sb:
-                assert sb.kernels == ("vector" if kernels == "auto" else kernels)
+                assert sb.kernels.name == ("vector" if kernels == "auto" else kernels)
                 sb.paint_rect(0, 20, 48, 12, "dirt")
                 sb.spray(24, 4, 400, -300, 40, "sand", spread=0.8)
                 sb.explode(12, 20, 6)
@@ -92,11 +92,12 @@ def test_the_engine_works_without_numba(tmp_path):
             assert "numba" in str(error) and "fast" in str(error), error
         else:
             raise AssertionError("kernels='compiled' without numba must raise")
+        from pixel_terrain.engine.kernels.paths import CompiledKernels
         with Sandbox(8, 8, kernels="vector") as sb:
-            sb.kernels = "compiled"  # as if saved on a machine with numba
+            sb.kernels = CompiledKernels()  # as if saved on a machine with numba (never run here)
             sb.save({str(tmp_path / "game.save")!r})
         with Sandbox.load({str(tmp_path / "game.save")!r}) as loaded:
-            assert loaded.kernels == "vector"
+            assert loaded.kernels.name == "vector"
         assert "numba" not in [name for name, module in sys.modules.items() if module is not None]
         print("ok")
     """)

@@ -535,7 +535,7 @@ def test_scalar_vector_and_compiled_kernels_agree_bit_for_bit(scenario):
         def same(where):
             for other in others:
                 assert vec.state_hash() == other.state_hash(), \
-                    f"{where}: vector vs {other.kernels}: {state_diff(vec, other)}"
+                    f"{where}: vector vs {other.kernels.name}: {state_diff(vec, other)}"
 
         def apply_all(action):
             results = [_apply(sb, action) for sb in (vec, *others)]
@@ -581,7 +581,7 @@ def test_scalar_and_vector_agree_on_a_busy_generated_world():
             for sb in (vec, *others):
                 sb.step()
             for other in others:
-                assert vec.state_hash() == other.state_hash(), f"step {step} ({other.kernels}): {state_diff(vec, other)}"
+                assert vec.state_hash() == other.state_hash(), f"step {step} ({other.kernels.name}): {state_diff(vec, other)}"
             max_pixels = max(max_pixels, len(vec.pixels))
         assert max_pixels > 50 and vec.ledger.escaped > 0 and solid_cells(vec) != static0
 

@@ -148,7 +148,7 @@ class SandboxMachine(RuleBasedStateMachine):
         if self.sb is None:
             return
         try:
-            for kernels in (self.sb.kernels, "scalar"):
+            for kernels in (self.sb.kernels.name, "scalar"):
                 with Sandbox(W, H, kernels=kernels, **self.options) as replay:
                     for k, (name, args, kwargs, result, digest) in enumerate(self.log):
                         again = _call(replay, name, args, kwargs)

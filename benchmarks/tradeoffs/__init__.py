@@ -68,7 +68,7 @@ def kernel_path() -> str:
     """The kernel path a default Sandbox runs in this build and environment."""
     from pixel_terrain.engine import Sandbox
     with Sandbox(8, 8) as sb:
-        return str(sb.kernels)
+        return sb.kernels.name
 
 
 def build(config: Config, keys: tuple[str, ...] = KNOB_KEYS, progress: Progress | None = None) -> list[Knob]:

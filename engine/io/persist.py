@@ -94,7 +94,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
         "format": FORMAT, "version": VERSION,
         "options": {"width": sb.terrain.width, "height": sb.terrain.height, "seed": sb.seed,
                     "gravity": sb.gravity, "dt": sb.clock.dt, "destruction_resolution": sb.destruction_resolution,
-                    "normal_radius": sb.normal_radius, "kernels": sb.kernels,
+                    "normal_radius": sb.normal_radius, "kernels": sb.kernels.name,
                     "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris,
                     "traversal": sb.traversal, "integrator": sb.integrator,
                     "settle": sb.settle_enabled, "normal_window": sb.normal_window},

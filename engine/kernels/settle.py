@@ -30,16 +30,11 @@ that runs a pass each step is ``engine.physics.settle``.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from pixel_terrain.engine.kernels.compiled import compiled, twin
+from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.world.materials import MAX_REPOSE_STEPS
-from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, Terrain
-
-if TYPE_CHECKING:
-    from pixel_terrain.engine.sandbox import Sandbox
+from pixel_terrain.engine.world.terrain import SETTLE_CHUNK
 
 
 def _chunk_order(size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -215,19 +210,3 @@ def _side_targets(material: np.ndarray, width: int, height: int, cell: np.ndarra
 _SIDE_STEPS = {r: np.tile(np.arange(1, r + 1, dtype=np.int64), 2) for r in range(1, MAX_REPOSE_STEPS + 1)}
 _SIDE_SHIFTS = {r: np.concatenate((np.arange(1, r + 1), -np.arange(1, r + 1))).astype(np.int64)
                 for r in range(1, MAX_REPOSE_STEPS + 1)}
-
-
-def settle_pass(sb: Sandbox, terrain: Terrain, chunks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The moves of one pass over ``chunks`` with ``sb.kernels``; counts the work done."""
-    materials = sb.materials
-    terrain.settle_work += len(chunks)
-    if sb.kernels == "vector":
-        return settle_moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
-                            terrain.chunks_wide, materials.repose_drop_column,
-                            materials.repose_reach_column, sb.clock.steps)
-    if terrain.settle_scratch is None:
-        terrain.settle_scratch = np.zeros(terrain.width * terrain.height, dtype=np.uint8)
-    moves = settle_moves_scalar if sb.kernels == "scalar" else compiled(settle_moves_scalar)
-    return moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
-                 terrain.chunks_wide, materials.repose_drop_column,
-                 materials.repose_reach_column, sb.clock.steps, terrain.settle_scratch)

@@ -1,0 +1,267 @@
+"""The kernel path, chosen once: :class:`Kernels` and the three paths it can be.
+
+Every rule is written once, as a scalar twin (the ``*_scalar`` functions); a Sandbox
+runs them on one of three paths, all bit-identical:
+
+* ``"scalar"`` -- the twins as plain Python, with no broad phase (the reference: every
+  ray walked, every pixel's cell read);
+* ``"compiled"`` -- the same twins compiled with numba (``engine.kernels.compiled``),
+  with the broad phase the numpy path uses (the occupancy table, the first solid row,
+  the per-block solid counts), compiled pixel compaction, terrain accounting and splat;
+* ``"vector"`` -- the numpy fallbacks, held to the twins by tests.
+
+:func:`kernels_for` resolves the Sandbox option (``"auto"``: compiled when numba
+imports, else vector) to one :class:`Kernels` object, ``sandbox.kernels``; the systems
+call its per-phase operations (``integrate``, ``raycast``, ``respond``, ``unbury``,
+``carve``, ``settle``; ``compact``, ``account``, ``splat``) and its broad-phase inputs
+without ever asking which path it is.  ``kernels.name`` is the path's name, the string
+a save records.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Callable, ClassVar
+
+import numpy as np
+
+from pixel_terrain.engine.kernels.carve import Debris, carve, carve_scalar
+from pixel_terrain.engine.kernels.compiled import available, compiled
+from pixel_terrain.engine.kernels.deposit import NO_CELLS
+from pixel_terrain.engine.kernels.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
+                                                  raycast_pixels_scalar, unfilled_hits)
+from pixel_terrain.engine.kernels.settle import settle_moves, settle_moves_scalar
+from pixel_terrain.engine.physics import (integrate_scalar, respond_twin, respond_vector, unbury_twin,
+                                          unbury_vector)
+from pixel_terrain.engine.world.pixels import compact_scalar, splat_scalar
+from pixel_terrain.engine.world.terrain import Terrain, account_written_scalar, summed_area_rows_scalar
+
+if TYPE_CHECKING:
+    from pixel_terrain.engine.sandbox import Sandbox
+    from pixel_terrain.engine.world.materials import MaterialTable
+    from pixel_terrain.engine.world.pixels import PixelStore
+
+KERNELS = ("auto", "compiled", "vector", "scalar")
+
+Twin = Callable[..., Any]
+
+
+def resolve_kernels(kernels: object) -> str:
+    """The kernel path a Sandbox runs for ``kernels``: ``"auto"`` is ``"compiled"`` when
+    numba is importable, else ``"vector"``; ``"compiled"`` without numba raises."""
+    if kernels not in KERNELS:
+        raise ValueError(f"kernels must be one of {KERNELS}, got {kernels!r}")
+    if kernels == "auto":
+        return "compiled" if available() else "vector"
+    if kernels == "compiled" and not available():
+        raise ValueError("kernels='compiled' needs numba (install the 'fast' extra); "
+                         "use kernels='auto' to fall back to 'vector' without it")
+    return str(kernels)
+
+
+def kernels_for(kernels: object) -> Kernels:
+    """The :class:`Kernels` of the Sandbox option ``kernels`` (see :func:`resolve_kernels`)."""
+    return _PATHS[resolve_kernels(kernels)]()
+
+
+class Kernels:
+    """One kernel path: the operations each phase runs, picked once per Sandbox.
+
+    Subclasses are the three paths; the systems only call these methods.
+    """
+
+    name: ClassVar[str]
+    #: How :meth:`PixelStore.keep` compacts: one compiled pass, or ``None`` (numpy, a column at a time).
+    compact: Callable[..., int] | None = None
+    #: The renderer's one-pass pixel splat (:func:`engine.world.pixels.splat_scalar`
+    #: compiled), or ``None``: the renderer draws with numpy.
+    splat: Callable[..., int] | None = None
+
+    def __repr__(self) -> str:
+        return f"<Kernels {self.name!r}>"
+
+    # ------------------------------------------------------------ broad phase
+    def occupancy_table(self, terrain: Terrain) -> np.ndarray:
+        """The occupancy table the twin raycast skips empty boxes with (empty: no broad phase)."""
+        return NO_BROAD_PHASE
+
+    def first_solid_row(self, terrain: Terrain) -> int:
+        """A row no solid lies above, for the twins to skip what is above it (0: no broad phase)."""
+        return 0
+
+    def block_solid_counts(self, terrain: Terrain) -> np.ndarray:
+        """The per-block solid counts the twin unbury skips all-air blocks with (empty: none)."""
+        return NO_CELLS
+
+    # ----------------------------------------------------------------- phases
+    def run(self, twin: Twin) -> Twin:
+        """The function that runs the scalar twin ``twin`` on this path."""
+        raise NotImplementedError(f"the {self.name!r} path runs no twins")
+
+    def account(self, terrain: Terrain) -> None:
+        """Give ``terrain`` this path's write accounting (default: its numpy one)."""
+
+    def integrate(self, pixels: PixelStore, gravity: float, dt: float, exact: bool, fall: float) -> None:
+        """Move every pixel one step (``engine.physics.integrate_scalar``'s rule)."""
+        raise NotImplementedError
+
+    def raycast(self, terrain: Terrain, pixels: PixelStore, corner_safe: bool) -> RayHits:
+        """Every pixel's ray from its previous cell to its current cell."""
+        raise NotImplementedError
+
+    def respond(self, sb: Sandbox, contacts: RayHits) -> np.ndarray:
+        """Stick or bounce every hit (``engine.physics.respond_scalar``'s rule); returns
+        the terrain cells deposits wrote."""
+        raise NotImplementedError
+
+    def unbury(self, sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
+        """Free every pixel from ``first`` on that sits inside solid (``engine.physics.unbury``)."""
+        raise NotImplementedError
+
+    def carve(self, terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
+              resolution: int, rng: np.random.Generator, debris_speed: float, upward: bool) -> Debris:
+        """Carve one blast (``engine.kernels.carve``); returns its debris."""
+        raise NotImplementedError
+
+    def settle(self, terrain: Terrain, materials: MaterialTable, chunks: np.ndarray,
+               step: int) -> tuple[np.ndarray, np.ndarray]:
+        """The moves ``(sources, targets)`` of one settling pass over ``chunks`` (``engine.kernels.settle``)."""
+        raise NotImplementedError
+
+
+class VectorKernels(Kernels):
+    """The numpy path: every phase over all pixels at once."""
+
+    name = "vector"
+
+    def integrate(self, pixels: PixelStore, gravity: float, dt: float, exact: bool, fall: float) -> None:
+        # Every column written here is rewritten whole, from the old values into
+        # fresh buffers: a step's undo snapshot (engine.ecs.transaction) then costs no copy.
+        x, y, vx, old_vy = pixels.x, pixels.y, pixels.vx, pixels.vy
+        np.copyto(pixels.fresh_column("prev_x"), x)
+        np.copyto(pixels.fresh_column("prev_y"), y)
+        if exact:
+            np.add(x, vx * dt, out=pixels.fresh_column("x"))
+            np.add(y, old_vy * dt + fall, out=pixels.fresh_column("y"))
+            np.add(old_vy, gravity * dt, out=pixels.fresh_column("vy"))
+            return
+        vy = np.add(old_vy, gravity * dt, out=pixels.fresh_column("vy"))
+        np.add(x, vx * dt, out=pixels.fresh_column("x"))
+        np.add(y, vy * dt, out=pixels.fresh_column("y"))
+
+    def raycast(self, terrain: Terrain, pixels: PixelStore, corner_safe: bool) -> RayHits:
+        # A ray whose lower end lies above every solid cell hits nothing: those rays (in
+        # a rain, most of them) are told apart on the float positions, before any cell.
+        low = (np.maximum(pixels.prev_y, pixels.y) >= terrain.first_solid_row()).nonzero()[0]
+        contacts = empty_hits(len(pixels))
+        if len(low):
+            every = len(low) == len(pixels)
+            found = first_hits(terrain.material, terrain.width, terrain.height,
+                               *(np.floor(column if every else column[low]).astype(np.int64)
+                                 for column in (pixels.prev_x, pixels.prev_y, pixels.x, pixels.y)),
+                               occupancy=terrain, corner_safe=corner_safe)
+            if found is not None:
+                fill_hits(contacts, found, None if every else low)
+        return contacts
+
+    def respond(self, sb: Sandbox, contacts: RayHits) -> np.ndarray:
+        return respond_vector(sb, contacts)
+
+    def unbury(self, sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
+        unbury_vector(sb, first, fresh)
+
+    def carve(self, terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
+              resolution: int, rng: np.random.Generator, debris_speed: float, upward: bool) -> Debris:
+        return carve(terrain, strength_column, x, y, radius, resolution, rng, debris_speed, upward=upward)
+
+    def settle(self, terrain: Terrain, materials: MaterialTable, chunks: np.ndarray,
+               step: int) -> tuple[np.ndarray, np.ndarray]:
+        return settle_moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
+                            terrain.chunks_wide, materials.repose_drop_column,
+                            materials.repose_reach_column, step)
+
+
+class ScalarKernels(Kernels):
+    """The reference path: the scalar twins as plain Python, no broad phase."""
+
+    name = "scalar"
+
+    def run(self, twin: Twin) -> Twin:
+        return twin
+
+    def integrate(self, pixels: PixelStore, gravity: float, dt: float, exact: bool, fall: float) -> None:
+        # The reference runs in place.
+        x, y = pixels.column("x"), pixels.column("y")
+        vx, vy = pixels.column("vx"), pixels.column("vy")
+        self.run(integrate_scalar)(x, y, vx, vy, x, y, vx, vy, pixels.fresh_column("prev_x"),
+                                   pixels.fresh_column("prev_y"), gravity, dt, exact, fall)
+
+    def raycast(self, terrain: Terrain, pixels: PixelStore, corner_safe: bool) -> RayHits:
+        hits = unfilled_hits(len(pixels))
+        self.run(raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height,
+                                        pixels.column("prev_x"), pixels.column("prev_y"),
+                                        pixels.column("x"), pixels.column("y"), corner_safe,
+                                        self.occupancy_table(terrain), self.first_solid_row(terrain),
+                                        hits.hit, hits.step, hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
+        return hits
+
+    def respond(self, sb: Sandbox, contacts: RayHits) -> np.ndarray:
+        return respond_twin(sb, contacts)
+
+    def unbury(self, sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
+        unbury_twin(sb, first, fresh)
+
+    def carve(self, terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
+              resolution: int, rng: np.random.Generator, debris_speed: float, upward: bool) -> Debris:
+        return carve_scalar(terrain, strength_column, x, y, radius, resolution, rng, debris_speed,
+                            upward=upward, kernel_of=self.run)
+
+    def settle(self, terrain: Terrain, materials: MaterialTable, chunks: np.ndarray,
+               step: int) -> tuple[np.ndarray, np.ndarray]:
+        if terrain.settle_scratch is None:
+            terrain.settle_scratch = np.zeros(terrain.width * terrain.height, dtype=np.uint8)
+        return self.run(settle_moves_scalar)(terrain.material, terrain.loose, terrain.width, terrain.height,
+                                             chunks, terrain.chunks_wide, materials.repose_drop_column,
+                                             materials.repose_reach_column, step, terrain.settle_scratch)
+
+
+class CompiledKernels(ScalarKernels):
+    """The scalar twins compiled with numba, with the numpy path's broad phase."""
+
+    name = "compiled"
+
+    @property  # type: ignore[override]
+    def compact(self) -> Callable[..., int]:
+        return compiled(compact_scalar)
+
+    @property  # type: ignore[override]
+    def splat(self) -> Callable[..., int]:
+        return compiled(splat_scalar)
+
+    def run(self, twin: Twin) -> Twin:
+        return compiled(twin)
+
+    def occupancy_table(self, terrain: Terrain) -> np.ndarray:
+        return terrain.occupancy_table()
+
+    def first_solid_row(self, terrain: Terrain) -> int:
+        return terrain.first_solid_row()
+
+    def block_solid_counts(self, terrain: Terrain) -> np.ndarray:
+        return terrain.block_solid_counts()
+
+    def account(self, terrain: Terrain) -> None:
+        terrain.accounting = compiled(account_written_scalar)
+        terrain.summed_area_rows = compiled(summed_area_rows_scalar)
+
+    def integrate(self, pixels: PixelStore, gravity: float, dt: float, exact: bool, fall: float) -> None:
+        # Read the columns as they are, write every row into fresh buffers (as the vector
+        # path does): no copy-on-write copies.
+        x, y, vx, vy = pixels.x, pixels.y, pixels.vx, pixels.vy  # (before fresh_column swaps them)
+        outputs = tuple(pixels.fresh_column(name) for name in ("x", "y", "vx", "vy"))
+        self.run(integrate_scalar)(x, y, vx, vy, *outputs,
+                                   pixels.fresh_column("prev_x"), pixels.fresh_column("prev_y"),
+                                   gravity, dt, exact, fall)
+
+
+_PATHS: dict[str, type[Kernels]] = {"vector": VectorKernels, "scalar": ScalarKernels,
+                                    "compiled": CompiledKernels}
