@@ -43,14 +43,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pixel_terrain.engine.kernels.columns import (DepositWindow, HitColumns, MotionColumns, PixelColumns, SurfaceRules,
-                                                  TerrainGrid)
+from pixel_terrain.engine.kernels.columns import (DepositWindow, FlightColumns, HitColumns, MotionColumns,
+                                                  PixelColumns, SurfaceRules, TerrainGrid)
 from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSETS, deposit, deposit_cells,
                                           nearest_free, nearest_free_cell)
 from pixel_terrain.engine.kernels.normals import normal_scalar, normals
 from pixel_terrain.engine.ecs.events import EXPLOSION
-from pixel_terrain.engine.kernels.raycast import RayHits
+from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, Terrain
 
@@ -78,16 +78,16 @@ def terrain_grid(terrain: Terrain) -> TerrainGrid:
 
 # ------------------------------------------------------------------ integrate
 @twin
-def integrate_scalar(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray,
-                     out_x: np.ndarray, out_y: np.ndarray, out_vx: np.ndarray, out_vy: np.ndarray,
-                     prev_x: np.ndarray, prev_y: np.ndarray, gravity: float, dt: float,
+def integrate_scalar(now: FlightColumns, out: MotionColumns, gravity: float, dt: float,
                      exact: bool, fall: float) -> None:
     """One step under gravity, one pixel at a time: exact for constant gravity
     (``fall = g*dt²/2``) or the seed's semi-implicit Euler (see :func:`integrate`).
 
-    Reads ``x, y, vx, vy`` and writes the moved pixel to ``out_*`` and the old position
-    to ``prev_*``; an ``out_*`` array may be its input (in place), or a fresh buffer
-    (out of place: a step's undo snapshot then needs no copy of the column)."""
+    Reads ``now`` and writes the moved pixel to ``out.x, .y, .vx, .vy`` and the old
+    position to ``out.prev_x, .prev_y``; an ``out`` array may be its ``now`` array (in
+    place), or a fresh buffer (out of place: a step's undo snapshot then needs no copy)."""
+    x, y, vx, vy = now.x, now.y, now.vx, now.vy
+    out_x, out_y, out_vx, out_vy, prev_x, prev_y = out.x, out.y, out.vx, out.vy, out.prev_x, out.prev_y
     for i in range(len(x)):
         px = x[i]
         py = y[i]
@@ -322,8 +322,6 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
     columns = PixelColumns(x=pixels.column("x"), y=pixels.column("y"), prev_x=pixels.column("prev_x"),
                            prev_y=pixels.column("prev_y"), vx=pixels.column("vx"), vy=pixels.column("vy"),
                            material=pixels.material, mass=pixels.mass, colour=pixels.colour)
-    hits = HitColumns(hit=contacts.hit, step=contacts.step, hit_x=contacts.hit_x, hit_y=contacts.hit_y,
-                      prev_x=contacts.prev_x, prev_y=contacts.prev_y)
     surface = SurfaceRules(stickiness=materials.stickiness_column,
                            surface_stickiness=materials.surface_stickiness_column,
                            bounciness=materials.bounciness_column,
@@ -331,7 +329,7 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
                            cell_stickiness=_overrides(terrain.cell_stickiness),
                            cell_bounciness=_overrides(terrain.cell_bounciness))
     escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
-        columns, hits, terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius, sb.normal_window,
+        columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius, sb.normal_window,
         sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, index=_WINDOW_INDEX), NO_FRESH, keep)
     if len(waiting_rows):
         pixels.column("mass")[waiting_rows] = waiting_mass

@@ -15,9 +15,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pixel_terrain.engine.kernels.raycast as raycast_module
-from pixel_terrain.engine.kernels.columns import MotionColumns, TerrainGrid
+from pixel_terrain.engine.kernels.columns import MotionColumns, RayColumns, TerrainGrid
 from pixel_terrain.engine.kernels.deposit import NO_CELLS
-from pixel_terrain.engine.kernels.raycast import NO_BROAD_PHASE, raycast_pixels_scalar, unfilled_hits
+from pixel_terrain.engine.kernels.raycast import NO_BROAD_PHASE, hit_columns, raycast_pixels_scalar, unfilled_hits
 from pixel_terrain.engine.physics import unbury_scalar
 from pixel_terrain.engine.world.materials import ROCK
 from pixel_terrain.engine.world.terrain import box_has_solid
@@ -38,9 +38,8 @@ def _ray_columns(terrain, data):
 
 def _cast(terrain, columns, corner_safe, occupancy, top_row):
     hits = unfilled_hits(len(columns[0]))
-    raycast_pixels_scalar(terrain.material, terrain.width, terrain.height, *columns, corner_safe,
-                          occupancy, top_row, hits.hit, hits.step, hits.hit_x, hits.hit_y,
-                          hits.prev_x, hits.prev_y)
+    raycast_pixels_scalar(terrain.material, terrain.width, terrain.height, RayColumns(*columns), corner_safe,
+                          occupancy, top_row, hit_columns(hits))
     return hits
 
 

@@ -25,6 +25,24 @@ class MotionColumns(NamedTuple):
     vy: np.ndarray
 
 
+class FlightColumns(NamedTuple):
+    """A moving pixel's position and velocity (float64, one entry a pixel)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+
+
+class RayColumns(NamedTuple):
+    """Rays between float positions (float64, one entry a ray): from ``from_*`` to ``to_*``."""
+
+    from_x: np.ndarray
+    from_y: np.ndarray
+    to_x: np.ndarray
+    to_y: np.ndarray
+
+
 class PixelColumns(NamedTuple):
     """Every column of the moving pixels (``engine.world.pixels.PixelStore``)."""
 

@@ -25,10 +25,11 @@ from typing import TYPE_CHECKING, Any, Callable, ClassVar
 import numpy as np
 
 from pixel_terrain.engine.kernels.carve import Debris, carve, carve_scalar
+from pixel_terrain.engine.kernels.columns import FlightColumns, MotionColumns, RayColumns
 from pixel_terrain.engine.kernels.compiled import available, compiled
 from pixel_terrain.engine.kernels.deposit import NO_CELLS
 from pixel_terrain.engine.kernels.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
-                                                  raycast_pixels_scalar, unfilled_hits)
+                                                  hit_columns, raycast_pixels_scalar, unfilled_hits)
 from pixel_terrain.engine.kernels.settle import settle_moves, settle_moves_scalar
 from pixel_terrain.engine.physics import (integrate_scalar, respond_twin, respond_vector, unbury_twin,
                                           unbury_vector)
@@ -190,18 +191,19 @@ class ScalarKernels(Kernels):
 
     def integrate(self, pixels: PixelStore, gravity: float, dt: float, exact: bool, fall: float) -> None:
         # The reference runs in place.
-        x, y = pixels.column("x"), pixels.column("y")
-        vx, vy = pixels.column("vx"), pixels.column("vy")
-        self.run(integrate_scalar)(x, y, vx, vy, x, y, vx, vy, pixels.fresh_column("prev_x"),
-                                   pixels.fresh_column("prev_y"), gravity, dt, exact, fall)
+        now = FlightColumns(x=pixels.column("x"), y=pixels.column("y"), vx=pixels.column("vx"),
+                            vy=pixels.column("vy"))
+        out = MotionColumns(x=now.x, y=now.y, prev_x=pixels.fresh_column("prev_x"),
+                            prev_y=pixels.fresh_column("prev_y"), vx=now.vx, vy=now.vy)
+        self.run(integrate_scalar)(now, out, gravity, dt, exact, fall)
 
     def raycast(self, terrain: Terrain, pixels: PixelStore, corner_safe: bool) -> RayHits:
         hits = unfilled_hits(len(pixels))
-        self.run(raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height,
-                                        pixels.column("prev_x"), pixels.column("prev_y"),
-                                        pixels.column("x"), pixels.column("y"), corner_safe,
+        rays = RayColumns(from_x=pixels.column("prev_x"), from_y=pixels.column("prev_y"),
+                          to_x=pixels.column("x"), to_y=pixels.column("y"))
+        self.run(raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height, rays, corner_safe,
                                         self.occupancy_table(terrain), self.first_solid_row(terrain),
-                                        hits.hit, hits.step, hits.hit_x, hits.hit_y, hits.prev_x, hits.prev_y)
+                                        hit_columns(hits))
         return hits
 
     def respond(self, sb: Sandbox, contacts: RayHits) -> np.ndarray:
@@ -256,11 +258,11 @@ class CompiledKernels(ScalarKernels):
     def integrate(self, pixels: PixelStore, gravity: float, dt: float, exact: bool, fall: float) -> None:
         # Read the columns as they are, write every row into fresh buffers (as the vector
         # path does): no copy-on-write copies.
-        x, y, vx, vy = pixels.x, pixels.y, pixels.vx, pixels.vy  # (before fresh_column swaps them)
-        outputs = tuple(pixels.fresh_column(name) for name in ("x", "y", "vx", "vy"))
-        self.run(integrate_scalar)(x, y, vx, vy, *outputs,
-                                   pixels.fresh_column("prev_x"), pixels.fresh_column("prev_y"),
-                                   gravity, dt, exact, fall)
+        now = FlightColumns(x=pixels.x, y=pixels.y, vx=pixels.vx, vy=pixels.vy)  # before fresh_column swaps them
+        out = MotionColumns(x=pixels.fresh_column("x"), y=pixels.fresh_column("y"),
+                            prev_x=pixels.fresh_column("prev_x"), prev_y=pixels.fresh_column("prev_y"),
+                            vx=pixels.fresh_column("vx"), vy=pixels.fresh_column("vy"))
+        self.run(integrate_scalar)(now, out, gravity, dt, exact, fall)
 
 
 _PATHS: dict[str, type[Kernels]] = {"vector": VectorKernels, "scalar": ScalarKernels,

@@ -39,6 +39,7 @@ from typing import Protocol
 
 import numpy as np
 
+from pixel_terrain.engine.kernels.columns import HitColumns, RayColumns
 from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.world.terrain import box_has_solid
 
@@ -181,14 +182,12 @@ def raycast_first_hit_scalar(material: np.ndarray, width: int, height: int,
 
 
 @twin
-def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, from_x: np.ndarray,
-                          from_y: np.ndarray, to_x: np.ndarray, to_y: np.ndarray, corner_safe: bool,
-                          occupancy: np.ndarray, top_row: int, hit: np.ndarray, step: np.ndarray, hit_x: np.ndarray,
-                          hit_y: np.ndarray, prev_x: np.ndarray, prev_y: np.ndarray) -> None:
+def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, rays: RayColumns, corner_safe: bool,
+                          occupancy: np.ndarray, top_row: int, out: HitColumns) -> None:
     """Batch twin: :func:`raycast_first_hit_scalar` from the cell of ``(from_x, from_y)``
-    to the cell of ``(to_x, to_y)`` (float64 positions) for every pixel, written into
-    the :class:`RayHits` columns ``hit`` ... ``prev_y`` (every entry is written: a ray
-    that hits nothing gets False and -1, so the columns may start uninitialised).
+    to the cell of ``(to_x, to_y)`` (float64 positions) for every ray, written into
+    the :class:`RayHits` columns ``out.hit`` ... ``out.prev_y`` (every entry is written: a
+    ray that hits nothing gets False and -1, so the columns may start uninitialised).
 
     ``occupancy`` is the terrain's :meth:`~Terrain.occupancy_table`, to skip rays whose
     bounding box (which holds the walk and its side cells) touches no solid block, as
@@ -197,6 +196,8 @@ def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, from_x:
     before anything else; an empty ``(0, 0)`` table walks every ray, as the seed does
     (the scalar reference).  Either way the result is the same.
     """
+    from_x, from_y, to_x, to_y = rays.from_x, rays.from_y, rays.to_x, rays.to_y
+    hit, step, hit_x, hit_y, prev_x, prev_y = out.hit, out.step, out.hit_x, out.hit_y, out.prev_x, out.prev_y
     broad_phase = occupancy.shape[0] > 0
     for i in range(len(from_x)):
         if broad_phase and from_y[i] < top_row and to_y[i] < top_row:
@@ -227,6 +228,12 @@ def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, from_x:
 
 
 NO_BROAD_PHASE = np.zeros((0, 0), dtype=np.int64)
+
+
+def hit_columns(hits: RayHits) -> HitColumns:
+    """The columns of ``hits`` as the twins take them."""
+    return HitColumns(hit=hits.hit, step=hits.step, hit_x=hits.hit_x, hit_y=hits.hit_y,
+                      prev_x=hits.prev_x, prev_y=hits.prev_y)
 
 
 def unfilled_hits(count: int) -> RayHits:

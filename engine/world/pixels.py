@@ -30,6 +30,7 @@ from typing import Callable
 
 import numpy as np
 
+from pixel_terrain.engine.kernels.columns import PixelColumns
 from pixel_terrain.engine.kernels.compiled import twin
 
 _COLUMNS: dict[str, type] = {
@@ -203,13 +204,13 @@ class PixelStore:
             # One pass over all columns: a column not yet set aside in this transaction
             # is compacted from its original into the spare buffer (no copy), the
             # others in place.
-            sources = []
+            sources = {}
             for name in _COLUMNS:
-                sources.append(self._data[name][:self._count])
+                sources[name] = self._data[name][:self._count]
                 if self._tx_count is not None and name not in self._saved:
                     self._swap(name, copy=False)
-            targets = [self._data[name][:self._count] for name in _COLUMNS]
-            self._count = int(compact(mask, *sources, *targets))
+            targets = {name: self._data[name][:self._count] for name in _COLUMNS}
+            self._count = int(compact(mask, PixelColumns(**sources), PixelColumns(**targets)))
             return
         kept = int(mask.sum())
         if kept == self._count:
@@ -231,15 +232,14 @@ class PixelStore:
 
 
 @twin
-def compact_scalar(keep: np.ndarray, x: np.ndarray, y: np.ndarray, prev_x: np.ndarray,
-                   prev_y: np.ndarray, vx: np.ndarray, vy: np.ndarray, material: np.ndarray,
-                   colour: np.ndarray, mass: np.ndarray, out_x: np.ndarray, out_y: np.ndarray,
-                   out_prev_x: np.ndarray, out_prev_y: np.ndarray, out_vx: np.ndarray,
-                   out_vy: np.ndarray, out_material: np.ndarray, out_colour: np.ndarray,
-                   out_mass: np.ndarray) -> int:
-    """Copy the rows where ``keep`` is True to the front of the ``out_*`` columns, in
-    order; returns how many were kept (the columns in :data:`PixelStore.columns` order).
-    An ``out_*`` column may be its input column (in place: a kept row only moves down)."""
+def compact_scalar(keep: np.ndarray, source: PixelColumns, out: PixelColumns) -> int:
+    """Copy the rows of ``source`` where ``keep`` is True to the front of the ``out``
+    columns, in order; returns how many were kept.  An ``out`` column may be its
+    ``source`` column (in place: a kept row only moves down)."""
+    x, y, prev_x, prev_y, vx, vy = source.x, source.y, source.prev_x, source.prev_y, source.vx, source.vy
+    material, colour, mass = source.material, source.colour, source.mass
+    out_x, out_y, out_prev_x, out_prev_y = out.x, out.y, out.prev_x, out.prev_y
+    out_vx, out_vy, out_material, out_colour, out_mass = out.vx, out.vy, out.material, out.colour, out.mass
     kept = 0
     for i in range(len(keep)):
         if keep[i]:
