@@ -330,7 +330,7 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
                            cell_bounciness=_overrides(terrain.cell_bounciness))
     escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
         columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius, sb.normal_window,
-        sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, index=_WINDOW_INDEX), NO_FRESH, keep)
+        sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX), NO_FRESH, keep)
     if len(waiting_rows):
         pixels.column("mass")[waiting_rows] = waiting_mass
     sb.ledger.escaped += int(escaped_mass)
@@ -426,7 +426,7 @@ def respond_scalar(pixels: PixelColumns, hits: HitColumns, terrain: TerrainGrid,
         stick_material[k] = material[i]
         stick_colour[k] = colour[i]
     left, written = deposit_cells(terrain_material, terrain_colour, width, height, cell_x, cell_y,
-                                  stick_mass, stick_material, stick_colour, window.offsets, window.index)
+                                  stick_mass, stick_material, stick_colour, window.offsets, window.offset_index)
     waiting = 0
     for k in range(sticking):
         if left[k] > 0:
@@ -501,8 +501,7 @@ def unbury(sb: Sandbox, first: int = 0, fresh: np.ndarray | None = None) -> None
     in a pocket a deposit filled) waits at rest where it is; each step its ray starts
     inside solid and it leaves as soon as air is reachable from its cell through air and
     loose cells (``NO_FRESH``), so it never crosses a wall to get out."""
-    pixels, terrain = sb.pixels, sb.terrain
-    if len(pixels) <= first:
+    if len(sb.pixels) <= first:
         return
     sb.kernels.unbury(sb, first, fresh)
 

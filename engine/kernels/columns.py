@@ -94,4 +94,4 @@ class DepositWindow(NamedTuple):
     """Where a deposit looks for room: ``engine.kernels.deposit.WINDOW_OFFSETS`` and its index."""
 
     offsets: np.ndarray
-    index: np.ndarray
+    offset_index: np.ndarray

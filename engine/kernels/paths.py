@@ -71,11 +71,17 @@ class Kernels:
     """
 
     name: ClassVar[str]
-    #: How :meth:`PixelStore.keep` compacts: one compiled pass, or ``None`` (numpy, a column at a time).
-    compact: Callable[..., int] | None = None
-    #: The renderer's one-pass pixel splat (:func:`engine.world.pixels.splat_scalar`
-    #: compiled), or ``None``: the renderer draws with numpy.
-    splat: Callable[..., int] | None = None
+
+    @property
+    def compact(self) -> Callable[..., int] | None:
+        """How :meth:`PixelStore.keep` compacts: one compiled pass, or ``None`` (numpy, a column at a time)."""
+        return None
+
+    @property
+    def splat(self) -> Callable[..., int] | None:
+        """The renderer's one-pass pixel splat (:func:`engine.world.pixels.splat_scalar`
+        compiled), or ``None``: the renderer draws with numpy."""
+        return None
 
     def __repr__(self) -> str:
         return f"<Kernels {self.name!r}>"
@@ -231,11 +237,11 @@ class CompiledKernels(ScalarKernels):
 
     name = "compiled"
 
-    @property  # type: ignore[override]
+    @property
     def compact(self) -> Callable[..., int]:
         return compiled(compact_scalar)
 
-    @property  # type: ignore[override]
+    @property
     def splat(self) -> Callable[..., int]:
         return compiled(splat_scalar)
 
