@@ -162,9 +162,9 @@ class VectorKernels(Kernels):
         contacts = empty_hits(len(pixels))
         if len(low):
             every = len(low) == len(pixels)
-            found = first_hits(terrain.material, terrain.width, terrain.height,
-                               *(np.floor(column if every else column[low]).astype(np.int64)
-                                 for column in (pixels.prev_x, pixels.prev_y, pixels.x, pixels.y)),
+            start_x, start_y, last_x, last_y = (np.floor(column if every else column[low]).astype(np.int64)
+                                                for column in (pixels.prev_x, pixels.prev_y, pixels.x, pixels.y))
+            found = first_hits(terrain.material, terrain.width, terrain.height, start_x, start_y, last_x, last_y,
                                occupancy=terrain, corner_safe=corner_safe)
             if found is not None:
                 fill_hits(contacts, found, None if every else low)
