@@ -329,8 +329,9 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
                            cell_stickiness=_overrides(terrain.cell_stickiness),
                            cell_bounciness=_overrides(terrain.cell_bounciness))
     escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
-        columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius, sb.normal_window,
-        sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX), NO_FRESH, keep)
+        columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,
+        sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),
+        NO_FRESH, keep)
     if len(waiting_rows):
         pixels.column("mass")[waiting_rows] = waiting_mass
     sb.ledger.escaped += int(escaped_mass)
