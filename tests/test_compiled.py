@@ -2,7 +2,7 @@
 engine runs without numba.
 
 Bit-for-bit agreement of all three paths on random scenes is tested beside the other
-twin tests (test_sandbox, test_materials, test_hard_cases, test_property_mask all run
+twin tests (test_sandbox, test_materials, test_numerical_stability, test_property_mask all run
 every path in ``strategies.KERNELS``).
 """
 
@@ -67,6 +67,7 @@ def test_unknown_kernels_name_the_choices():
         Sandbox(8, 8, kernels="numba")
 
 
+@pytest.mark.slow
 def test_the_engine_works_without_numba(tmp_path):
     """With numba unimportable, "auto" is "vector", "compiled" raises a clear error, the
     scalar and vector paths agree, and a save made with compiled kernels loads."""
