@@ -94,7 +94,8 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
         "d1c03f80a92f7d309501388bb505b2fa", "dacf30904602dcc2ae6f8050fa4bf81a", "097bfa016adc8a0147179f34c1c963f5",
     ]),
     "shipped scene": (_shipped_scene, [
-        "037f51d7c4dd1f061fd9b035451188b2", "c67f198c9ac7fd1c4c136b8611ae3021", "470581d2d64840e01e6a74c4b73e2137",
+        # re-pinned once the scene file's folder left the hash (the simulation itself did not change)
+        "7b729801c9fcb777edf0f6ae5ae343f6", "51b96e40baec46475ccec5a7ee0628c6", "b58f6c64ffbe9bae7793bb947c2b3498",
     ]),
     "saved and loaded": (_saved_and_loaded, [
         "e4a99410d6ee362062d7da06e1bfa40a", "54d5d4c54f1343011b510c9b2d42f726",
@@ -124,3 +125,19 @@ def test_a_save_written_before_the_restructuring_loads_to_the_same_hashes() -> N
     same state, stepping on to the same digests as a fresh save."""
     _, pinned = SCENARIOS["saved and loaded"]
     assert list(_loaded_and_stepped(FIXTURES / "mid-flight.save")) == pinned
+
+
+def test_a_scene_hashes_alike_wherever_its_file_lies(tmp_path: Path) -> None:
+    """The scene's folder is not state: a copy elsewhere is the same world (a replay
+    recorded in one clone verifies in another)."""
+    from pixel_terrain.systems.scenes import scene_path
+    text = scene_path("artillery").read_text()
+    hashes = []
+    for folder in ("one", "two/deeper"):
+        copy = tmp_path / folder / "artillery.toml"
+        copy.parent.mkdir(parents=True)
+        copy.write_text(text)
+        with load_scene(str(copy), kernels="vector") as sb:
+            sb.step(5)
+            hashes.append(sb.state_hash())
+    assert hashes[0] == hashes[1]

@@ -141,6 +141,10 @@ def _restore(value: Any, snapshot: Any) -> None:
             value.update(snapshot)
 
 
+# Plugin configuration keys that say where a plugin's files live, not what the world is.
+LOCATION_KEYS = frozenset({"origin"})
+
+
 def state_hash(sb: "Sandbox") -> str:
     """A digest of everything that decides the future (see ``Sandbox.state_hash``)."""
     digest = hashlib.blake2b(digest_size=16)
@@ -152,8 +156,12 @@ def state_hash(sb: "Sandbox") -> str:
     digest.update(repr(header).encode())
     digest.update(repr(sb.rng.bit_generator.state).encode())
     # the plugins and their configuration: a scene's is its whole definition
-    # (configured plugins only: an observer such as a probe does not change the state)
-    digest.update(json.dumps([pc for pc in sb.plugin_configs if pc[1]], sort_keys=True).encode())
+    # (configured plugins only: an observer such as a probe does not change the state).
+    # Where a plugin's files lie is not state: the same scene in another folder (a fresh
+    # clone, another machine) is the same world and must hash alike.
+    configured = [(name, {k: v for k, v in config.items() if k not in LOCATION_KEYS})
+                  for name, config in sb.plugin_configs if config]
+    digest.update(json.dumps(configured, sort_keys=True).encode())
     digest.update(sb.terrain.material.tobytes())
     digest.update(sb.terrain.colour.tobytes())
     digest.update(sb.terrain.loose.tobytes())
