@@ -39,7 +39,7 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, overload
 
 import numpy as np
 
@@ -136,6 +136,10 @@ def raycast_collide(sb: Sandbox) -> None:
 
 
 # -------------------------------------------------------------------- respond
+@overload
+def escaped(sb: Sandbox, x: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+@overload
+def escaped(sb: Sandbox, x: float, y: float) -> bool: ...
 def escaped(sb: Sandbox, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray | bool:
     """The escape rule for anything that flies (pixels, bullets): left of, right of or
     below the world, or more than one world height above it.  Arrays or scalars."""
@@ -167,14 +171,14 @@ def respond_vector(sb: Sandbox, contacts: RayHits) -> np.ndarray:
 
 
 def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -> None:
-    pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
+    pixels, terrain = sb.pixels, sb.terrain
     hit_rows = np.flatnonzero(contacts.hit)
     # Escapes: only a ray that hit nothing can have left the world (a hit's pixel is
     # put back at or before its hit).  Read-only views: nothing is written yet.
     left_world = escaped(sb, pixels.x, pixels.y)
     if len(hit_rows):
         left_world[hit_rows] = False
-    gone = left_world if left_world.any() else None
+    gone: np.ndarray | None = left_world if left_world.any() else None
     if gone is not None:
         sb.ledger.escaped += int(pixels.mass[gone].sum())
     if len(hit_rows) == 0:
