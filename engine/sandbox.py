@@ -65,6 +65,12 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
     Plugins, registries and the schedule: ``engine.ecs.host.PluginHost``; the hash and
     entity records: ``engine.ecs.state.StateRecords``; files and generated worlds:
     ``engine.io.worlds.WorldFiles``.
+
+    ``plugins``: omitted, the world gets the core physics (``physics_plugin``); an
+    empty list is a bare world (no system at all).  Plugins that register no core
+    physics system -- ``plugins=[ice]`` -- get the core physics applied after them
+    (so pixels fall and queued blasts carve), unless one of them declares
+    ``replaces_physics = True`` (it picks the core systems itself, as a scene does).
     """
 
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
@@ -138,9 +144,22 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
                     self.use(plugin[0], **plugin[1])
                 else:
                     self.use(plugin)
+            if plugins and not self._schedules_physics():
+                # Plugins that bring a material or a weapon do not make pixels fall:
+                # the core physics comes with them unless one of them chose the physics.
+                from pixel_terrain.engine.physics import physics_plugin
+                self.use(physics_plugin)
         except BaseException:
             self.close()  # a plugin that fails leaves no esper world behind
             raise
+
+    def _schedules_physics(self) -> bool:
+        """Whether a core physics system is registered, or a plugin declared
+        ``replaces_physics = True`` (it picks the core systems itself, like a scene)."""
+        from pixel_terrain.engine.physics import PHYSICS_SYSTEMS
+        core = {id(fn) for fn in PHYSICS_SYSTEMS}
+        return (any(id(spec.fn) in core for spec in self._specs)
+                or any(getattr(p, "replaces_physics", False) for p in self._applied))
 
     # ----------------------------------------------------------- lifecycle
     def close(self) -> None:

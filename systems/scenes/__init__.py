@@ -404,6 +404,10 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
                     saved=False, hashed=False)
 
 
+#: A scene schedules exactly the core systems its effects name: no implied physics.
+scene_plugin.replaces_physics = True  # type: ignore[attr-defined]
+
+
 def _installed_plugin(name: str) -> Any:
     """A plugin an installed distribution declares under ``name`` (None if none)."""
     from pixel_terrain.engine.ecs import plugins as registry
