@@ -34,3 +34,101 @@ def test_physics_is_not_added_twice_nor_to_a_bare_world():
         assert default.plugins == ("physics",)
     with Sandbox(8, 8, plugins=[]) as bare:                # explicitly empty: nothing scheduled
         assert bare.systems == ()
+
+
+# ------------------------------------------------------- plugin names and provenance
+OUTSIDER = '''
+def register(sb):
+    sb.materials.add("hijacked", (0xFF00FF00,), stickiness=1.0, bounciness=0.0, strength=1.0)
+
+def frost(sb):
+    sb.materials.add("frost", (0xFFEEEEFF,), stickiness=1.0, bounciness=0.0, strength=1.0)
+'''
+
+
+def _distribution(site, name: str, version: str, entry_points: dict[str, str]) -> None:
+    """A real installed distribution: a dist-info folder on a sys.path entry."""
+    info = site / f"{name}-{version}.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: {version}\n")
+    lines = "".join(f"{key} = {value}\n" for key, value in entry_points.items())
+    (info / "entry_points.txt").write_text(f"[pixel_terrain.plugins]\n{lines}")
+
+
+@pytest.fixture
+def site(tmp_path, monkeypatch):
+    """A folder on sys.path for throwaway distributions; the registry re-reads entry points."""
+    from pixel_terrain.engine.ecs import plugins as registry
+    folder = tmp_path / "site"
+    folder.mkdir()
+    (folder / "outsider_plugins.py").write_text(OUTSIDER)
+    monkeypatch.syspath_prepend(str(folder))
+    registry.refresh()
+    yield folder
+    monkeypatch.undo()
+    registry.refresh()
+
+
+def test_a_shipped_name_cannot_be_taken_by_another_distribution(site, tmp_path):
+    from pixel_terrain.engine.ecs import plugins as registry
+    from pixel_terrain.systems.materials import tnt
+    _distribution(site, "outsider", "1.0", {"tnt": "outsider_plugins:register"})
+    registry.refresh()
+    with pytest.warns(registry.PluginNameWarning, match=r"'tnt'.*outsider 1\.0.*pixel-terrain"):
+        assert registry.resolve("tnt") is tnt
+    assert registry.installed()["tnt"] == "pixel_terrain.systems.materials.tnt"
+    with Sandbox(16, 16, plugins=[physics_plugin, tnt]) as sb:
+        sb.save(tmp_path / "tnt.save")
+    with pytest.warns(registry.PluginNameWarning), Sandbox.load(tmp_path / "tnt.save") as copy:  # still ours
+        assert "tnt" in copy.materials and "hijacked" not in copy.materials
+
+
+def test_two_distributions_claiming_one_name_is_an_error_naming_both(site):
+    from pixel_terrain.engine.ecs import plugins as registry
+    _distribution(site, "outsider", "1.0", {"frost": "outsider_plugins:frost"})
+    _distribution(site, "rival", "2.5", {"frost": "outsider_plugins:register"})
+    registry.refresh()
+    with pytest.raises(registry.PluginNameClash, match=r"'frost'.*outsider 1\.0.*rival 2\.5"):
+        registry.resolve("frost")
+    import outsider_plugins
+    with pytest.raises(ValueError, match=r"'frost'.*outsider 1\.0.*rival 2\.5"):
+        Sandbox(8, 8, plugins=[physics_plugin, outsider_plugins.frost])
+
+
+def _header_edit(path, edit) -> None:
+    import io
+    import json
+
+    from pixel_terrain.engine.io.persist import read_bytes
+    header, arrays = read_bytes(path.read_bytes(), "edit")
+    edit(header)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
+                        **{k: v for k, v in arrays.items() if k != "header"})
+    path.write_bytes(buffer.getvalue())
+
+
+def test_a_save_records_each_plugins_distribution_and_refuses_another_version(site, tmp_path):
+    from pixel_terrain.engine.ecs import plugins as registry
+    from pixel_terrain.engine.io.persist import SaveError, read_bytes
+    _distribution(site, "outsider", "1.0", {"frost": "outsider_plugins:frost"})
+    registry.refresh()
+    import outsider_plugins
+    with Sandbox(8, 8, plugins=[physics_plugin, outsider_plugins.frost]) as sb:
+        assert sb.plugins == ("physics", "frost")
+        sb.save(tmp_path / "frost.save")
+    header, _ = read_bytes((tmp_path / "frost.save").read_bytes(), "frost")
+    assert header["provenance"]["frost"] == ["outsider", "1.0"]
+    assert header["provenance"]["physics"][0] == "pixel-terrain"
+    with Sandbox.load(tmp_path / "frost.save") as copy:
+        assert "frost" in copy.materials
+    (site / "outsider-1.0.dist-info").rename(site / "outsider-1.1.dist-info")
+    meta = site / "outsider-1.1.dist-info" / "METADATA"
+    meta.write_text(meta.read_text().replace("1.0", "1.1"))
+    registry.refresh()
+    with pytest.raises(SaveError, match=r"'frost'.*outsider 1\.0.*outsider 1\.1"):
+        Sandbox.load(tmp_path / "frost.save")
+    # a save written before provenance was recorded is accepted as it is
+    _header_edit(tmp_path / "frost.save", lambda header: header.pop("provenance"))
+    with Sandbox.load(tmp_path / "frost.save") as copy:
+        assert "frost" in copy.materials

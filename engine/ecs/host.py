@@ -40,6 +40,7 @@ class PluginHost:
         self._unsaved_components: set[type] = set()
         self._plugin_names: list[str] = []           # top-level plugins: what a save records
         self._plugin_configs: list[dict[str, Any]] = []
+        self._plugin_provenance: dict[str, tuple[str, str] | None] = {}
         self._all_plugin_names: list[str] = []
         self._applied: list[object] = []
         self._applying = 0
@@ -96,6 +97,7 @@ class PluginHost:
         if not nested:
             self._plugin_names.append(plugin_name)
             self._plugin_configs.append(config)
+            self._plugin_provenance[plugin_name] = registry.provenance(plugin_name, plugin)
 
     @property
     def plugins(self) -> tuple[str, ...]:
@@ -106,6 +108,12 @@ class PluginHost:
     def plugin_configs(self) -> tuple[tuple[str, dict[str, Any]], ...]:
         """``(name, config)`` of every applied plugin, in order (what a save records)."""
         return tuple(zip(self._plugin_names, (copy.deepcopy(c) for c in self._plugin_configs)))
+
+    @property
+    def plugin_provenance(self) -> dict[str, tuple[str, str] | None]:
+        """Top-level plugin name -> (distribution, version) that provided it (None: the
+        caller's own plugin); a save records it and loading refuses a mismatch."""
+        return dict(self._plugin_provenance)
 
     # ---------------------------------------------------------- registries
     def register_component(self, kind: type, *, access: str | None = None, saved: bool = True) -> type:

@@ -99,6 +99,8 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                     "traversal": sb.traversal, "integrator": sb.integrator,
                     "settle": sb.settle_enabled, "normal_window": sb.normal_window, "bounce": sb.bounce_enabled},
         "plugins": plugins,
+        # which distribution and version provided each plugin (None: the caller's own)
+        "provenance": {name: list(found) if found else None for name, found in sb.plugin_provenance.items()},
         "materials": [dataclasses.asdict(m) for m in sb.materials],
         "ledger": [sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped],
         "clock": {"steps": sb.clock.steps, "leftover": sb.clock.leftover,
@@ -235,7 +237,8 @@ def load_decoded(header: dict[str, Any], arrays: dict[str, np.ndarray], sandbox_
             _expect(isinstance(item, list) and len(item) == 2 and isinstance(item[0], str)
                     and isinstance(item[1], dict), f"plugins: bad entry {item!r}")
             chosen.append((registry.resolve(item[0], plugins), item[1], item[0]))
-    except registry.UnknownPlugin as error:
+        _check_provenance(header.get("provenance"), chosen)
+    except (registry.UnknownPlugin, _ProvenanceMismatch) as error:
         raise SaveError(f"{where}: {error}") from None
     except (ValueError, TypeError, KeyError) as error:
         raise SaveError(f"{where}: corrupt save: {error}") from None
@@ -252,6 +255,33 @@ def load_decoded(header: dict[str, Any], arrays: dict[str, np.ndarray], sandbox_
         sb.close()
         raise SaveError(f"{where}: corrupt save: {type(error).__name__}: {error}") from None
     return sb
+
+
+class _ProvenanceMismatch(ValueError):
+    pass
+
+
+def _describe(found: Any) -> str:
+    return f"{found[0]} {found[1]}" if found else "no installed distribution (a caller's own plugin)"
+
+
+def _check_provenance(saved: Any, chosen: list[tuple[object, dict[str, Any], str]]) -> None:
+    """Each plugin must come from the distribution and version the save names; a save
+    without provenance (written before it was recorded) or a plugin it lacks is accepted."""
+    if saved is None:
+        return
+    _expect(isinstance(saved, dict), "provenance must be a table of plugin name -> [distribution, version]")
+    for plugin, _config, name in chosen:
+        if name not in saved:
+            continue
+        then = saved[name]
+        _expect(then is None or (isinstance(then, list) and len(then) == 2 and all(isinstance(v, str) for v in then)),
+                f"provenance: bad entry for {name!r}: {then!r}")
+        now = registry.provenance(name, plugin)
+        if (list(now) if now else None) != then:
+            raise _ProvenanceMismatch(
+                f"plugin {name!r} was saved with {_describe(then)} but {_describe(now)} provides it now; "
+                f"install {_describe(then)} to load this save")
 
 
 def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:

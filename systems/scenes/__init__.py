@@ -411,7 +411,7 @@ scene_plugin.replaces_physics = True  # type: ignore[attr-defined]
 def _installed_plugin(name: str) -> Any:
     """A plugin an installed distribution declares under ``name`` (None if none)."""
     from pixel_terrain.engine.ecs import plugins as registry
-    if name not in registry.installed():
+    if name not in registry.installed() and name not in registry.clashes():
         return None
     return registry.resolve(name)
 
