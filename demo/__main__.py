@@ -152,7 +152,7 @@ def demo_plugins(extra: Sequence[str] = ()) -> list[Any]:
 def import_plugins(names: Sequence[str]) -> list[Any]:
     """The modules ``--plugin`` names (``ValueError`` naming one that cannot be imported)."""
     from pixel_terrain.systems.scenes import import_plugin
-    return [import_plugin(name, Path.cwd() / "--plugin") for name in names]
+    return [import_plugin(name, Path.cwd(), "--plugin") for name in names]
 
 
 def build_world(args: argparse.Namespace, plugins: list[Any]) -> "Sandbox":

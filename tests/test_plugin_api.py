@@ -132,3 +132,117 @@ def test_a_save_records_each_plugins_distribution_and_refuses_another_version(si
     _header_edit(tmp_path / "frost.save", lambda header: header.pop("provenance"))
     with Sandbox.load(tmp_path / "frost.save") as copy:
         assert "frost" in copy.materials
+
+
+# ------------------------------------------------------------------ file plugins
+GUSTY = '''
+from . import gust_helpers as helpers  # a relative import of a sibling file
+import gust_helpers as absolute        # and the same folder importable as a plain path
+from pixel_terrain.systems.scenes import register_effect
+
+def register(sandbox):
+    assert absolute.STRENGTH == helpers.STRENGTH
+    sandbox.materials.add(helpers.NAME, (0xFF8080FF,), stickiness=1.0, bounciness=0.0, strength=1.0)
+'''
+PACKAGE = '''
+from .parts import MATERIAL
+
+def register(sandbox):
+    sandbox.materials.add(MATERIAL, (0xFF80FF80,), stickiness=1.0, bounciness=0.0, strength=1.0)
+'''
+FILE_SCENE = '''
+name = "local"
+plugins = ["./gusty.py", "./packed/"]
+effects = ["gravity", "stick", "explosions", "weapons"]
+weapons = ["rifle"]
+materials = ["gust_stone", "packed_stone"]
+[world]
+width = 48
+height = 32
+[terrain]
+source = "empty"
+[[rects]]
+x = 0
+y = 24
+w = 48
+h = 8
+material = "gust_stone"
+[[players]]
+x = 10
+y = 20
+'''
+
+
+def _file_scene(folder):
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "gust_helpers.py").write_text('NAME = "gust_stone"\nSTRENGTH = 3\n')
+    (folder / "gusty.py").write_text(GUSTY)
+    (folder / "packed").mkdir(exist_ok=True)
+    (folder / "packed" / "__init__.py").write_text(PACKAGE)
+    (folder / "packed" / "parts.py").write_text('MATERIAL = "packed_stone"\n')
+    (folder / "local.toml").write_text(FILE_SCENE)
+    return folder / "local.toml"
+
+
+def test_file_plugins_are_real_modules_with_sibling_imports_and_stable_names(tmp_path):
+    import sys
+
+    from pixel_terrain.systems.scenes import load_scene
+    scene = _file_scene(tmp_path / "scene")
+    with load_scene(scene) as sb, load_scene(scene) as again:
+        assert "gust_stone" in sb.materials and "packed_stone" in sb.materials
+        file_plugins = [name for name in sb.plugins if name.endswith((".gusty", ".packed"))]
+        assert len(file_plugins) == 2 and again.plugins == sb.plugins
+        for name in file_plugins:
+            module = sys.modules[name]
+            assert module.__spec__ is not None and module.__spec__.origin.startswith(str(tmp_path))
+
+
+def test_a_save_and_a_replay_of_a_scene_with_file_plugins_load_without_passing_them(tmp_path):
+    from pixel_terrain.systems.replay import Replay, ReplayRecorder
+    from pixel_terrain.systems.scenes import load_scene
+    scene = _file_scene(tmp_path / "scene")
+    with load_scene(scene) as sb:
+        sb.step(3)
+        sb.save(tmp_path / "local.save")
+        recorder = ReplayRecorder(sb)
+        for _ in range(3):
+            sb.step(2)
+            recorder.frame()
+        recorder.write(tmp_path / "local.replay")
+        with Sandbox.load(tmp_path / "local.save") as copy:
+            assert "packed_stone" in copy.materials
+    replay = Replay.read(tmp_path / "local.replay")
+    with replay.sandbox() as played:
+        assert replay.play(played) == 3
+
+
+def test_the_docs_windy_replay_plays_with_plain_replay(tmp_path, capsys):
+    from pathlib import Path
+
+    from pixel_terrain.demo.__main__ import main
+    windy = Path(__file__).resolve().parents[1] / "docs" / "examples" / "windy.toml"
+    run = tmp_path / "windy.replay"
+    assert main(["--headless", "--frames", "4", "--scene", str(windy), "--record", str(run)]) == 0
+    assert main(["--headless", "--replay", str(run)]) == 0
+    assert "replay verified: 4 frames" in capsys.readouterr().out
+
+
+def test_plugin_errors_name_their_real_origin_and_both_ways_to_give_a_plugin(tmp_path, monkeypatch):
+    from pixel_terrain.demo.__main__ import import_plugins
+    from pixel_terrain.systems.scenes import SceneError, load_scene
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ValueError) as flag:
+        import_plugins(["./missing.py"])
+    message = str(flag.value)
+    assert "--plugin" in message and "<cwd>" not in message and str(tmp_path / "--plugin") not in message
+    assert "plugins = [" in message and str(tmp_path / "missing.py") in message
+    (tmp_path / "s.toml").write_text('plugins = ["./gone.py"]\neffects = ["stick"]\n')
+    with pytest.raises(SceneError) as flag:
+        load_scene(tmp_path / "s.toml")
+    message = str(flag.value)
+    assert str(tmp_path / "s.toml") in message and "--plugin" in message and "plugins = [" in message
+    (tmp_path / "broken.py").write_text("raise RuntimeError('boom')\n")
+    with pytest.raises(ValueError, match=r"broken\.py.*boom") as flag:
+        import_plugins(["broken.py"])
+    assert "--plugin" in str(flag.value)

@@ -201,4 +201,5 @@ def resolve(name: str, given: Sequence[object] | Mapping[str, object] = ()) -> o
             raise UnknownPlugin(f"plugin {name!r} is installed ({ep.value}) but cannot be loaded: "
                                 f"{error!r}") from None
     raise UnknownPlugin(f"plugin {name!r} is not a known plugin (installed: {sorted(installed())}); "
-                        f"pass it to load(..., plugins=[...]) if you trust it")
+                        f"pass it to load(..., plugins=[...]) if you trust it (the demo: --plugin "
+                        f"MODULE_OR_FILE; a scene: its `plugins = [...]` list)")

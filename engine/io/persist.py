@@ -232,12 +232,14 @@ def load_decoded(header: dict[str, Any], arrays: dict[str, np.ndarray], sandbox_
         listed = header.get("plugins")
         if not isinstance(listed, list):
             raise ValueError("plugins must be a list of [name, config]")
-        chosen = []
         for item in listed:
             _expect(isinstance(item, list) and len(item) == 2 and isinstance(item[0], str)
                     and isinstance(item[1], dict), f"plugins: bad entry {item!r}")
-            chosen.append((registry.resolve(item[0], plugins), item[1], item[0]))
+        plugins = _with_bundled(listed, plugins, where)
+        chosen = [(registry.resolve(name, plugins), config, name) for name, config in listed]
         _check_provenance(header.get("provenance"), chosen)
+    except SaveError:
+        raise
     except (registry.UnknownPlugin, _ProvenanceMismatch) as error:
         raise SaveError(f"{where}: {error}") from None
     except (ValueError, TypeError, KeyError) as error:
@@ -255,6 +257,35 @@ def load_decoded(header: dict[str, Any], arrays: dict[str, np.ndarray], sandbox_
         sb.close()
         raise SaveError(f"{where}: corrupt save: {type(error).__name__}: {error}") from None
     return sb
+
+
+def _with_bundled(listed: list[list[Any]], plugins: Sequence[object] | Mapping[str, object],
+                  where: str) -> Sequence[object] | Mapping[str, object]:
+    """``plugins`` and, if a saved name is otherwise unknown, the plugins that the known
+    ones bundle: a known plugin with ``bundled_plugins(config)`` (the scene plugin: the
+    files its scene lists, imported from where the scene says) offers them."""
+    def known(name: str) -> object | None:
+        try:
+            return registry.resolve(name, plugins)
+        except registry.UnknownPlugin:
+            return None
+
+    found = [(known(name), config) for name, config in listed]
+    if all(plugin is not None for plugin, _ in found):
+        return plugins
+    extra: list[object] = []
+    for plugin, config in found:
+        offer = getattr(plugin, "bundled_plugins", None)
+        if callable(offer):
+            try:
+                extra.extend(offer(config))
+            except ValueError as error:
+                raise SaveError(f"{where}: the plugins its scene names do not load: {error}") from None
+    if not extra:
+        return plugins
+    if isinstance(plugins, Mapping):
+        return {**{registry.identity(p): p for p in extra}, **plugins}
+    return [*plugins, *extra]
 
 
 class _ProvenanceMismatch(ValueError):

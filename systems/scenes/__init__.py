@@ -241,35 +241,73 @@ def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int,
     return width, height, options
 
 
-def import_plugin(entry: str, path: Path) -> Any:
-    """A plugin named by trusted input: ``package.module`` (imported) or ``./file.py`` (a file
-    relative to ``path``'s folder; ``path`` is the scene, or ``--plugin`` for the demo)."""
-    import importlib
+#: Where file plugins live in ``sys.modules``: one package per folder, named by its path.
+FILE_PLUGIN_PACKAGE = "pixel_terrain_file_plugins"
+#: Every plugin error ends with this: what a plugin entry is, and both ways to give one.
+PLUGIN_HELP = ("a plugin is a module path (package.module) or a file (./x.py, or a package folder ./x/ "
+               "with __init__.py): list it in a scene's `plugins = [...]` (files relative to the scene) "
+               "or give it to the demo with --plugin MODULE_OR_FILE (files relative to the working folder)")
+
+
+def _folder_package(folder: Path) -> str:
+    """The package whose ``__path__`` is ``folder`` (made once): files in it import as its
+    submodules, so a plugin's relative imports (``from . import helpers``) find its siblings."""
+    import hashlib
+    import importlib.machinery
     import importlib.util
     import sys
 
-    if entry.endswith(".py") or entry.startswith(("./", "../", "/")):
-        file = (path.parent / entry).resolve()
-        if not file.is_file():
-            raise SceneError(f"{path}: plugins: {entry!r}: no such file {file}")
-        module_name = f"pixel_terrain_scene_plugin.{file.stem}"
-        if module_name in sys.modules and getattr(sys.modules[module_name], "__file__", None) == str(file):
-            return sys.modules[module_name]
-        spec = importlib.util.spec_from_file_location(module_name, file)
-        if spec is None or spec.loader is None:
-            raise SceneError(f"{path}: plugins: {entry!r} cannot be imported")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[module_name] = module
+    if FILE_PLUGIN_PACKAGE not in sys.modules:
+        root = importlib.machinery.ModuleSpec(FILE_PLUGIN_PACKAGE, None, is_package=True)
+        root.submodule_search_locations = []
+        sys.modules[FILE_PLUGIN_PACKAGE] = importlib.util.module_from_spec(root)
+    name = f"{FILE_PLUGIN_PACKAGE}.f{hashlib.sha256(str(folder).encode()).hexdigest()[:12]}"
+    if name not in sys.modules:
+        spec = importlib.machinery.ModuleSpec(name, None, is_package=True)
+        spec.submodule_search_locations = [str(folder)]
+        package = importlib.util.module_from_spec(spec)
+        package.__doc__ = f"file plugins in {folder}"
+        sys.modules[name] = package
+        setattr(sys.modules[FILE_PLUGIN_PACKAGE], name.rsplit(".", 1)[1], package)
+    return name
+
+
+def import_plugin(entry: str, base: Path, origin: str) -> Any:
+    """A plugin named by trusted input: ``package.module`` (imported) or a file -- ``./x.py``,
+    or a package folder ``./x/`` -- relative to ``base`` (a scene's folder, or the working
+    folder for the demo's ``--plugin``).  ``origin`` says where the entry was written
+    (``"<scene file>: plugins"``, ``"--plugin"``); every error names it and :data:`PLUGIN_HELP`.
+
+    A file imports as a real module: ``<FILE_PLUGIN_PACKAGE>.f<hash of its folder>.<name>``,
+    the same name each time for the same file (its registry name, which saves record), with
+    its folder as that package's path (relative imports of siblings work) and on ``sys.path``
+    (plain ``import sibling`` works too)."""
+    import importlib
+    import sys
+
+    target = (base / entry)
+    if _is_file_entry(entry):
+        file = target.resolve()
+        if file.is_dir():
+            if not (file / "__init__.py").is_file():
+                raise SceneError(f"{origin}: {entry!r}: the folder {file} has no __init__.py; {PLUGIN_HELP}")
+        elif not file.is_file() or file.suffix != ".py":
+            raise SceneError(f"{origin}: {entry!r}: no such file {file}; {PLUGIN_HELP}")
+        stem = file.name if file.is_dir() else file.stem
+        if not stem.isidentifier():
+            raise SceneError(f"{origin}: {entry!r}: {stem!r} is not a Python module name; {PLUGIN_HELP}")
+        folder = str(file.parent)
+        if folder not in sys.path:
+            sys.path.append(folder)
+        module_name = f"{_folder_package(file.parent)}.{stem}"
         try:
-            spec.loader.exec_module(module)
+            return importlib.import_module(module_name)
         except Exception as error:
-            del sys.modules[module_name]
-            raise SceneError(f"{path}: plugins: {entry!r} failed to import: {error!r}") from None
-        return module
+            raise SceneError(f"{origin}: {entry!r} ({file}) failed to import: {error!r}; {PLUGIN_HELP}") from None
     try:
         return importlib.import_module(entry)
     except ImportError as error:
-        raise SceneError(f"{path}: plugins: {entry!r} cannot be imported: {error}") from None
+        raise SceneError(f"{origin}: {entry!r} cannot be imported: {error}; {PLUGIN_HELP}") from None
 
 
 def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any = ()) -> "Sandbox":
@@ -297,7 +335,7 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any 
     for entry in listed:
         if not isinstance(entry, str) or not entry:
             raise top.fail("plugins", f"entries must be module paths or files, got {entry!r}")
-    outside = [import_plugin(entry, path) for entry in listed]
+    outside = [import_plugin(entry, path.parent, f"{path}: plugins") for entry in listed]
     width, height, options = _scene_options(path, data, kernels)
     config = {"text": text, "origin": str(path.resolve())}
     try:
@@ -404,8 +442,30 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
                     saved=False, hashed=False)
 
 
+def bundled_plugins(config: dict[str, Any]) -> list[Any]:
+    """The file plugins a scene's ``plugins`` list names, imported from where the scene
+    says (the folder of the ``origin`` a save records): what loading a save or a replay
+    of the scene needs, as loading the scene itself would (``engine.io.persist`` asks for
+    them only when a saved plugin name is otherwise unknown).  Module paths are not
+    imported for a save: those must be installed or passed, as for any save."""
+    text, origin = config.get("text"), config.get("origin")
+    if not isinstance(text, str) or not isinstance(origin, str) or origin.startswith("<"):
+        return []
+    path = Path(origin)
+    listed = _Reader(path, _parse(text, path), "").get("plugins", list, [])
+    return [import_plugin(entry, path.parent, f"{path} (the scene this save was made from): plugins")
+            for entry in listed if isinstance(entry, str) and _is_file_entry(entry)]
+
+
+def _is_file_entry(entry: str) -> bool:
+    """``./x.py``, ``../x/``, ``/abs/x.py``, ``x.py``: a file or package folder, not a module path."""
+    return entry.endswith((".py", "/")) or entry.startswith(("./", "../", "/"))
+
+
 #: A scene schedules exactly the core systems its effects name: no implied physics.
 scene_plugin.replaces_physics = True  # type: ignore[attr-defined]
+#: Saves and replays of a scene find its file plugins where the scene says.
+scene_plugin.bundled_plugins = bundled_plugins  # type: ignore[attr-defined]
 
 
 def _installed_plugin(name: str) -> Any:
