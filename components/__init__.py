@@ -206,8 +206,12 @@ class Weapon:
     rounds: int = 0                # rounds left in the magazine
     reload_left: float = 0.0       # s until the reload completes
     cooldown: float = 0.0          # s until the next shot
+    gravity_scale: float = 1.0     # of gravity, for its bullets (0: they fly straight)
+    debris_speed: float = 800.0    # px/s, the debris of its bullets' blasts
 
     def __post_init__(self) -> None:
+        real_field(self, "gravity_scale", -1e3, 1e3)
+        real_field(self, "debris_speed", 0, MAX_SPEED)
         # A zero interval would fire forever within one step.
         real_field(self, "fire_interval", 0, 1e6, low_open=True)
         real_field(self, "muzzle_speed", 0, MAX_SPEED)
@@ -235,6 +239,7 @@ class Arsenal:
 
 
 EVERY_MATERIAL = "*"  # in Bouncing.off: bounce off whatever is hit
+SURFACE = "surface"  # as Bouncing.restitution: the hit surface's own bounciness
 
 
 @dataclass(slots=True)
@@ -249,13 +254,16 @@ class Penetrating:
 @dataclass(slots=True)
 class Bouncing:
     """Bullet trait: a hit on a material named in ``off`` (``"*"``: every material)
-    reflects the bullet about the surface normal, keeping ``restitution`` of its speed,
-    up to ``bounces`` times (None: no limit); any other hit bursts."""
+    reflects the bullet about the surface normal (the sandbox's ``normal_radius`` and
+    ``normal_window``), keeping ``restitution`` of its speed, up to ``bounces`` times
+    (None: no limit); any other hit bursts.  ``restitution=SURFACE``: the hit surface's
+    own bounciness, as for moving pixels (the cell's override, else the material's
+    ``surface_bounciness``, else its ``bounciness``)."""
 
     bullet_trait = True
     bounces: int | None = 5
     off: tuple[str, ...] = ("metal",)
-    restitution: float = 1.0
+    restitution: float | str = 1.0
 
 
 @dataclass(slots=True)
@@ -303,6 +311,6 @@ class Sprayer:
         real_field(self, "cooldown", -1e6, 1e6)
 
 
-__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "EVERY_MATERIAL", "Fuse", "HeldBy", "Intent", "IntentSource",
+__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "EVERY_MATERIAL", "SURFACE", "Fuse", "HeldBy", "Intent", "IntentSource",
            "Penetrating", "Player", "Position", "PreviousPosition", "Splitting", "Sprayer", "Velocity", "Weapon",
            "check_intent", "flag_field", "int_field", "name_field", "real_field"]

@@ -262,7 +262,8 @@ def _shoot(sb: "Sandbox", weapon_entity: int, weapon: Weapon, position: Position
         angle = base + float(jitter)
         fire_bullet(sb, position.x, position.y, math.cos(angle) * weapon.muzzle_speed,
                     math.sin(angle) * weapon.muzzle_speed, weapon.radius, holder,
-                    traits=[replace(trait) for trait in traits])
+                    traits=[replace(trait) for trait in traits], debris_speed=weapon.debris_speed,
+                    gravity_scale=weapon.gravity_scale)
 
 
 def _holder(held: HeldBy) -> tuple[Position | None, Intent]:
@@ -366,6 +367,11 @@ def register_weapon(sb: "Sandbox", name: str, factory: Callable[[], list[object]
         raise ValueError(f"name must be a non-empty string, got {name!r}")
     if name in weapon_kinds(sb):
         raise ValueError(f"a weapon named {name!r} is already registered")
+    for kind in takes_over_collision:
+        if not isinstance(kind, type) or getattr(kind, "bullet_trait", False) is not True:
+            raise ValueError(f"takes_over_collision: {getattr(kind, '__name__', kind)!r} is not a bullet trait: "
+                             f"its class needs bullet_trait = True (copied onto every bullet it fires); "
+                             f"without it its bullets would fly as plain ones")
     components = factory()
     projectiles.check_traits(sb, components)
     for component in components:

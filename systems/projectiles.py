@@ -37,7 +37,7 @@ from collections.abc import Iterable
 
 import esper
 
-from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Fuse, Penetrating, Position,
+from pixel_terrain.components import (EVERY_MATERIAL, SURFACE, Bouncing, Bullet, Fuse, Penetrating, Position,
                                       PreviousPosition, Splitting, Velocity)
 from pixel_terrain.engine.limits import MAX_RADIUS, MAX_SPEED, integer, number_in
 from pixel_terrain.engine.kernels.deposit import nearest_free_scalar
@@ -112,7 +112,11 @@ def check_traits(sb: "Sandbox", components: Iterable[object]) -> None:
         elif isinstance(trait, Bouncing):
             if trait.bounces is not None:
                 integer("Bouncing.bounces", trait.bounces, 0)
-            number_in("Bouncing.restitution", trait.restitution, 0.0, 1.0)
+            if trait.restitution != SURFACE:
+                if isinstance(trait.restitution, str):
+                    raise ValueError(f"Bouncing.restitution must be a number in 0..1 or SURFACE "
+                                     f"({SURFACE!r}: the hit surface's bounciness), got {trait.restitution!r}")
+                number_in("Bouncing.restitution", trait.restitution, 0.0, 1.0)
             if not isinstance(trait.off, tuple) or not trait.off:
                 raise ValueError(f"Bouncing.off must be a non-empty tuple of material names "
                                  f"(or ({EVERY_MATERIAL!r},)), got {trait.off!r}")
@@ -163,17 +167,31 @@ def _bounces_off(sb: "Sandbox", trait: Bouncing | None, material_id: int) -> boo
     return False
 
 
+def surface_restitution(sb: "Sandbox", x: int, y: int) -> float:
+    """The bounciness of the surface at cell ``(x, y)``, first found wins: the cell's
+    override (``Terrain.cell_bounciness``), its material's ``surface_bounciness``, its
+    material's ``bounciness`` (what ``Bouncing(restitution=SURFACE)`` keeps)."""
+    terrain, materials = sb.terrain, sb.materials
+    cell = x + y * terrain.width
+    if terrain.cell_bounciness is not None and not math.isnan(float(terrain.cell_bounciness[cell])):
+        return float(terrain.cell_bounciness[cell])
+    material = int(terrain.material[cell])
+    surface = float(materials.surface_bounciness_column[material])
+    return surface if not math.isnan(surface) else float(materials.bounciness_column[material])
+
+
 def _bounce(sb: "Sandbox", trait: Bouncing, position: Position, previous: PreviousPosition,
             velocity: Velocity, hit_x: int, hit_y: int, free_x: int, free_y: int) -> None:
     """Reflect about the normal at the hit cell, keep ``restitution`` of the speed, and
     put the bullet on the free cell it came from."""
-    nx, ny = sb.terrain.normal(hit_x, hit_y, sb.normal_radius)
+    nx, ny = sb.terrain.normal(hit_x, hit_y, sb.normal_radius, sb.normal_window)
     dot = velocity.vx * nx + velocity.vy * ny
     if dot < 0:  # only a velocity into the surface is reflected
         velocity.vx -= 2 * dot * nx
         velocity.vy -= 2 * dot * ny
-    velocity.vx *= trait.restitution
-    velocity.vy *= trait.restitution
+    restitution = surface_restitution(sb, hit_x, hit_y) if trait.restitution == SURFACE else float(trait.restitution)
+    velocity.vx *= restitution
+    velocity.vy *= restitution
     position.x, position.y = free_x + 0.5, free_y + 0.5
     previous.x, previous.y = position.x, position.y
     if trait.bounces is not None:
@@ -276,4 +294,5 @@ def collide_bullets(sb: "Sandbox") -> None:
 
 
 __all__ = ["MAX_BOMBLETS", "READY", "bullet_bounces", "bullet_escaped", "bullet_hits", "burst", "check_traits",
-           "CELLS", "collide_bullets", "custom_collision", "fire_bullet", "move_bullets", "setup"]
+           "CELLS", "collide_bullets", "custom_collision", "fire_bullet", "move_bullets", "setup",
+           "surface_restitution"]

@@ -246,3 +246,79 @@ def test_plugin_errors_name_their_real_origin_and_both_ways_to_give_a_plugin(tmp
     with pytest.raises(ValueError, match=r"broken\.py.*boom") as flag:
         import_plugins(["broken.py"])
     assert "--plugin" in str(flag.value)
+
+
+# ------------------------------------------------------------------ bullet traits
+def _weapon_world(**options):
+    from pixel_terrain.systems.game import game_plugin
+    return Sandbox(64, 64, plugins=[physics_plugin, game_plugin, rubber], **options)
+
+
+def test_register_weapon_refuses_a_collision_takeover_by_a_class_that_is_no_bullet_trait():
+    from dataclasses import dataclass
+
+    from pixel_terrain.components import Weapon
+    from pixel_terrain.systems.game import register_weapon, weapon_kinds
+
+    @dataclass
+    class Sticky:  # bullet_trait = True forgotten: its bullets would fly as plain ones
+        strength: float = 1.0
+
+    with _weapon_world() as sb:
+        with pytest.raises(ValueError, match=r"Sticky.*bullet_trait = True"):
+            register_weapon(sb, "sticky gun", lambda: [Weapon(name="sticky gun"), Sticky()],
+                            takes_over_collision=(Sticky,))
+        assert "sticky gun" not in weapon_kinds(sb)
+
+
+def test_a_weapon_gives_its_bullets_gravity_scale_and_debris_speed(tmp_path):
+    from pixel_terrain.components import Bullet, Intent, Weapon
+    from pixel_terrain.systems.game import FixedController, entities_with, spawn_player
+    with pytest.raises(ValueError, match="gravity_scale"):
+        Weapon(gravity_scale=float("nan"))
+    with pytest.raises(ValueError, match="debris_speed"):
+        Weapon(debris_speed=-1.0)
+    with _weapon_world() as sb:
+        intent = Intent(aim_x=60.0, aim_y=10.0, fire=True)
+        spawn_player(sb, 10, 10, FixedController(intent),
+                     weapon=Weapon(gravity_scale=0.25, debris_speed=123.0))
+        sb.step()
+        bullets = entities_with(sb, Bullet)
+        assert bullets and all(b.gravity_scale == 0.25 and b.debris_speed == 123.0 for _, (b,) in bullets)
+        sb.save(tmp_path / "w.save")
+        with Sandbox.load(tmp_path / "w.save") as copy:
+            weapons = entities_with(copy, Weapon)
+            assert [(w.gravity_scale, w.debris_speed) for _, (w,) in weapons] == [(0.25, 123.0)]
+
+
+@pytest.mark.parametrize("window", ["round", "square"])
+def test_surface_restitution_takes_the_hit_surfaces_bounciness_and_the_sandboxs_normal_window(window):
+    import math
+
+    from pixel_terrain.components import SURFACE, Bouncing, Velocity
+    from pixel_terrain.systems.projectiles import bullet_bounces, check_traits, fire_bullet
+    with _weapon_world(gravity=0.0, normal_window=window) as sb:
+        check_traits(sb, [Bouncing(restitution=SURFACE, off=("*",))])
+        with pytest.raises(ValueError, match="restitution"):
+            check_traits(sb, [Bouncing(restitution="bouncy", off=("*",))])
+        # a rubber slope (a staircase) that round and square windows see differently
+        for k in range(20):
+            sb.paint_rect(20 + k, 44 - k // 2, 1, 20, "rubber")
+        sb.paint_rect(0, 50, 20, 14, "dirt")
+        with sb.world():
+            bullet = fire_bullet(sb, 30.0, 10.5, 0.0, 300.0, 4.0,
+                                 traits=[Bouncing(bounces=None, restitution=SURFACE, off=("*",))])
+        for _ in range(40):
+            sb.step()
+            if bullet_bounces(sb):
+                break
+        (hit_x, hit_y), = bullet_bounces(sb)
+        nx, ny = sb.terrain.normal(hit_x, hit_y, sb.normal_radius, sb.normal_window)
+        other = "square" if window == "round" else "round"
+        assert (nx, ny) != sb.terrain.normal(hit_x, hit_y, sb.normal_radius, other)  # the window matters here
+        dot = 300.0 * ny
+        expected = (0.0 - 2 * dot * nx) * 0.9, (300.0 - 2 * dot * ny) * 0.9   # rubber: 0.9
+        with sb.world():
+            velocity = __import__("esper").component_for_entity(bullet, Velocity)
+        assert math.isclose(velocity.vx, expected[0], abs_tol=1e-9)
+        assert math.isclose(velocity.vy, expected[1], abs_tol=1e-9)

@@ -38,7 +38,8 @@ def _game_with_weapons() -> Sandbox:
 
 CASES = {
     "blast and spray": (_blast_and_spray, "d7c98adbe9899f20048c189f9dfa0f4e"),
-    "game with weapons": (_game_with_weapons, "61d4ece355506fb966792bde53889e77"),
+    # re-pinned when Weapon gained gravity_scale and debris_speed (the simulation did not change)
+    "game with weapons": (_game_with_weapons, "8101cbe2021a845863a8f530c2341ffe"),
 }
 
 

@@ -438,8 +438,12 @@ def _restore_entities(sb: "Sandbox", records: Any) -> None:
             _expect(kind_name not in kinds_seen, f"entity {entity}: component {kind_name} twice")
             kinds_seen.add(kind_name)
             declared = {f.name: f for f in dataclasses.fields(kind)}
-            _expect(set(fields) == set(declared), f"entity {entity}: {kind_name} fields {sorted(fields)} are not "
-                    f"{sorted(declared)}")
+            # A field added since the save was written takes its default (older saves load);
+            # an unknown field, or a missing one without a default, is refused.
+            defaulted = {name for name, f in declared.items() if f.default is not dataclasses.MISSING
+                         or f.default_factory is not dataclasses.MISSING}
+            _expect(set(fields) <= set(declared) and set(declared) - set(fields) <= defaulted,
+                    f"entity {entity}: {kind_name} fields {sorted(fields)} are not {sorted(declared)}")
             values = {}
             for name, value in fields.items():
                 value = plain_data(value, f"entity {entity} {kind_name}.{name}")
