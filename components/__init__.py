@@ -100,6 +100,7 @@ class Intent:
     spray: bool = False
     spray_material: str = "sand"
     switch: int = 0          # -1 previous weapon, +1 next weapon, 0 keep
+    select: int | str | None = None  # a weapon to take: arsenal index or Weapon.name (None: keep)
 
     def __post_init__(self) -> None:
         check_intent(self)
@@ -117,6 +118,16 @@ def check_intent(intent: "Intent") -> "Intent":
     flag_field(intent, "spray")
     name_field(intent, "spray_material")
     int_field(intent, "switch", -1000, 1000)
+    if intent.select is not None:
+        if isinstance(intent.select, str):
+            if not intent.select:
+                raise ValueError("Intent.select must be None, an arsenal index 0..1000 or a weapon name, got ''")
+        else:
+            try:
+                int_field(intent, "select", 0, 1000)
+            except ValueError:
+                raise ValueError(f"Intent.select must be None, an arsenal index 0..1000 or a weapon name, "
+                                 f"got {intent.select!r}") from None
     return intent
 
 

@@ -157,12 +157,46 @@ def read_intents(sb: "Sandbox") -> None:
             setattr(intent, f.name, getattr(fresh, f.name))
 
 
-@system(phase=Phase.INPUT, reads=("intents",), writes=("arsenals",), after=("read_intents",))
+@system(phase=Phase.INPUT, reads=("intents", "weapons"), writes=("arsenals",), after=("read_intents",))
 def select_weapon(sb: "Sandbox") -> None:
-    """``Intent.switch`` cycles the weapon in hand (mouse wheel, Q/E)."""
+    """``Intent.select`` takes a weapon by arsenal index or ``Weapon.name`` (an index or a
+    name the arsenal lacks is a ``ValueError`` listing it); ``Intent.switch`` cycles the
+    weapon in hand (mouse wheel, Q/E), after a selection."""
     for _, (arsenal, intent) in query(Arsenal, Intent):
+        if intent.select is not None and arsenal.weapons:
+            arsenal.active = _arsenal_index(arsenal, intent.select)
         if intent.switch and arsenal.weapons:
             arsenal.active = (arsenal.active + intent.switch) % len(arsenal.weapons)
+
+
+def _arsenal_index(arsenal: Arsenal, select: int | str) -> int:
+    names = [weapon.name if (weapon := esper.try_component(w, Weapon)) is not None else None
+             for w in arsenal.weapons]
+    if isinstance(select, str):
+        if select in names:
+            return names.index(select)
+    elif 0 <= select < len(names):
+        return select
+    raise ValueError(f"Intent.select must name a weapon of the arsenal: an index 0..{len(names) - 1} or one of "
+                     f"{names}, got {select!r}")
+
+
+def attach_controller(sb: "Sandbox", player: int, controller: object) -> None:
+    """Drive ``player`` (a scene's, a loaded save's, any entity with a :class:`Player`) by
+    ``controller`` (anything with ``intent(sandbox, entity) -> Intent``), replacing the
+    controller it had.  Controllers are not state: saves leave them out, so a loaded
+    player is attached again with this."""
+    if not callable(getattr(controller, "intent", None)):
+        raise ValueError(f"controller must have an intent(sandbox, entity) method, got {controller!r}")
+    with sb.world():
+        if not (isinstance(player, int) and esper.entity_exists(player) and esper.has_component(player, Player)):
+            players = [entity for entity, _ in esper.get_component(Player)]
+            raise ValueError(f"player must be a player entity of this sandbox {players}, got {player!r}")
+        if esper.has_component(player, Controlled):
+            esper.remove_component(player, Controlled)
+        if not esper.has_component(player, Intent):
+            esper.add_component(player, Intent())
+        esper.add_component(player, Controlled(controller))  # type: ignore[arg-type]
 
 
 @system(phase=Phase.INTEGRATE, reads=("intents", "terrain", "gravity"), writes=("players",), in_sets=(MOVEMENT,))
@@ -401,7 +435,7 @@ def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
     return left, top, player.width, player.height
 
 
-__all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "active_weapon", "box_blocked", "bullet_escaped",
+__all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "active_weapon", "attach_controller", "box_blocked", "bullet_escaped",
            "bullet_hits", "collide_bullets", "entities_with", "fire_bullet", "fire_sprayers", "fire_weapons",
            "game_plugin", "move_bullets", "move_players", "player_box", "push_out", "read_intents",
            "register_weapon", "select_weapon", "spawn_player", "weapon_kinds"]

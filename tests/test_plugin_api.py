@@ -322,3 +322,82 @@ def test_surface_restitution_takes_the_hit_surfaces_bounciness_and_the_sandboxs_
             velocity = __import__("esper").component_for_entity(bullet, Velocity)
         assert math.isclose(velocity.vx, expected[0], abs_tol=1e-9)
         assert math.isclose(velocity.vy, expected[1], abs_tol=1e-9)
+
+
+# ------------------------------------------------------------------ the player API
+def _arsenal_scene(folder, weapons):
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "arms.toml").write_text(f'''
+effects = ["gravity", "stick", "explosions", "weapons"]
+weapons = {weapons!r}
+[world]
+width = 64
+height = 48
+[terrain]
+source = "empty"
+[[rects]]
+x = 0
+y = 40
+w = 64
+h = 8
+material = "rock"
+[[players]]
+x = 20
+y = 30
+''')
+    return folder / "arms.toml"
+
+
+def test_a_controller_attaches_to_a_scenes_player_and_a_loaded_saves(tmp_path):
+    from pixel_terrain.components import Bullet, Intent, Player
+    from pixel_terrain.systems.game import FixedController, attach_controller, entities_with
+    from pixel_terrain.systems.scenes import load_scene
+    with load_scene(_arsenal_scene(tmp_path, ["rifle"])) as sb:
+        (player, _), = entities_with(sb, Player)
+        with pytest.raises(ValueError, match="intent"):
+            attach_controller(sb, player, object())
+        with pytest.raises(ValueError, match="player"):
+            attach_controller(sb, 999, FixedController())
+        sb.save(tmp_path / "arms.save")
+    with Sandbox.load(tmp_path / "arms.save") as copy:
+        (player, _), = entities_with(copy, Player)
+        attach_controller(copy, player, FixedController(Intent(aim_x=60, aim_y=30, fire=True)))
+        copy.step(2)
+        assert entities_with(copy, Bullet)
+
+
+def test_intent_select_picks_a_weapon_by_index_or_name():
+    from pixel_terrain.components import Arsenal, Intent
+    from pixel_terrain.systems.game import FixedController, active_weapon, attach_controller, game_plugin, spawn_player
+    from pixel_terrain.systems.weapons import grenade, rifle, shotgun
+    with pytest.raises(ValueError, match="select"):
+        Intent(select=-2)
+    with pytest.raises(ValueError, match="select"):
+        Intent(select=1.5)
+    with Sandbox(64, 48, plugins=[physics_plugin, game_plugin, rifle, shotgun, grenade]) as sb:
+        player = spawn_player(sb, 20, 20)
+        attach_controller(sb, player, FixedController(Intent(select=2)))
+        sb.step()
+        assert active_weapon(sb, player).name == "grenade"
+        attach_controller(sb, player, FixedController(Intent(select="shotgun")))
+        sb.step()
+        assert active_weapon(sb, player).name == "shotgun"
+        attach_controller(sb, player, FixedController(Intent(select="laser")))
+        from pixel_terrain.engine.ecs.transaction import StepError
+        with pytest.raises(StepError, match=r"rifle.*shotgun.*grenade.*laser"):
+            sb.step()
+        with sb.world():
+            assert __import__("esper").component_for_entity(player, Arsenal).active == 1   # unchanged
+
+
+def test_a_scenes_weapons_list_is_the_arsenal_in_its_order(tmp_path):
+    from pixel_terrain.components import Arsenal, Weapon
+    from pixel_terrain.systems.game import entities_with, weapon_kinds
+    from pixel_terrain.systems.scenes import load_scene
+    from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
+    with load_scene(_arsenal_scene(tmp_path, ["grenade", "rifle"]), plugins=ALL_WEAPON_PLUGINS) as sb:
+        assert list(weapon_kinds(sb)) == ["grenade", "rifle"]
+        (_, (arsenal,)), = entities_with(sb, Arsenal)
+        with sb.world():
+            names = [__import__("esper").component_for_entity(w, Weapon).name for w in arsenal.weapons]
+        assert names == ["grenade", "rifle"]

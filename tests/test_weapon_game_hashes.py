@@ -38,8 +38,8 @@ def _game_with_weapons() -> Sandbox:
 
 CASES = {
     "blast and spray": (_blast_and_spray, "d7c98adbe9899f20048c189f9dfa0f4e"),
-    # re-pinned when Weapon gained gravity_scale and debris_speed (the simulation did not change)
-    "game with weapons": (_game_with_weapons, "8101cbe2021a845863a8f530c2341ffe"),
+    # re-pinned when Weapon gained gravity_scale and debris_speed and Intent select (the simulation did not change)
+    "game with weapons": (_game_with_weapons, "70545fb3f8bd89e201a4ec6a73a9cf11"),
 }
 
 

@@ -429,6 +429,13 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
         if weapon not in kinds:
             raise top.fail("weapons", f"unknown {weapon!r}; valid choices: "
                                       f"{sorted(set(_weapon_plugins()) | set(kinds))} (or a weapon a plugin registers)")
+    if weapons:
+        # The scene's list is the arsenal, in its order: weapons its plugins registered
+        # beside those are left out of the players it spawns.
+        kinds = sb.resource("weapon_kinds")
+        listed = {weapon: kinds[weapon] for weapon in weapons}
+        kinds.clear()
+        kinds.update(listed)
     for material in material_names:
         if material in sb.materials:
             continue
