@@ -401,3 +401,48 @@ def test_a_scenes_weapons_list_is_the_arsenal_in_its_order(tmp_path):
         with sb.world():
             names = [__import__("esper").component_for_entity(w, Weapon).name for w in arsenal.weapons]
         assert names == ["grenade", "rifle"]
+
+
+# ------------------------------------------------------------------ the cell index
+@pytest.mark.parametrize("kernels", ["scalar", "vector", "compiled"])
+def test_cells_of_a_material_match_a_full_scan_through_every_kind_of_write(kernels, tmp_path):
+    from pixel_terrain.engine.ecs.schedule import Phase, system
+    from pixel_terrain.engine.world.terrain import Terrain
+
+    def scan(sb, material):
+        return np.flatnonzero(sb.terrain.material == material)
+
+    def agree(sb):
+        for material in (dirt, sand, rock):
+            assert np.array_equal(sb.terrain.cells_of(material), scan(sb, material)), material
+
+    @system(phase=Phase.RENDER)
+    def broken(sb):
+        if sb.clock.steps == 20:
+            sb.terrain.write(np.arange(0, 64 * 10, dtype=np.int64), dirt, 1)   # then the step fails
+            raise RuntimeError("undo me")
+
+    with Sandbox(64, 48, kernels=kernels, plugins=[physics_plugin, lambda sb: sb.add_system(broken)]) as sb:
+        dirt, sand, rock = (sb.materials.resolve(name) for name in ("dirt", "sand", "rock"))
+        with pytest.raises(ValueError, match="material"):
+            sb.terrain.cells_of(0)
+        sb.paint_rect(0, 30, 64, 18, "dirt")
+        assert np.array_equal(sb.terrain.cells_of(dirt), scan(sb, dirt))   # asked: indexed from now on
+        sb.terrain.cells_of(sand)
+        sb.paint_rect(20, 26, 10, 10, "rock")          # the fill fast path
+        agree(sb)
+        sb.explode(32, 32, 6)                           # carving
+        sb.spray(16, 5, 40, 0, 80, "sand", spread=0.3)  # deposits, then settling
+        for _ in range(20):
+            sb.step()
+        assert len(sb.terrain.cells_of(sand)) > 0 and sb.terrain.loose.any()   # sand landed loose
+        agree(sb)
+        with pytest.raises(Exception, match="undo me"):
+            sb.step()                                   # a rolled-back step
+        agree(sb)
+        sb.paint_rect(0, 40, 30, 8, "air")
+        blank = Terrain(64, 48)
+        sb.load_terrain(blank)                          # a whole-terrain replacement
+        agree(sb)
+        assert len(sb.terrain.cells_of(dirt)) == 0
+        sb.terrain.check_consistency()

@@ -46,6 +46,7 @@ from numpy.typing import ArrayLike
 from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.limits import MAX_CELL_COORDINATE, MAX_WORLD_CELLS, MAX_WORLD_SIDE, int_in, is_int
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
+from pixel_terrain.engine.world.cell_index import CellIndex
 from pixel_terrain.engine.kernels.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, check_radius,
                                           check_window, normal_scalar, normals)
 
@@ -331,6 +332,7 @@ class Terrain:
             = None
         self._journal_whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None = None
         self._journal_overrides: dict[str, np.ndarray | None] = {}
+        self._cell_index = CellIndex(size)  # cells of the materials cells_of was asked for
 
     # ------------------------------------------------------------ transactions
     def begin(self) -> None:
@@ -435,6 +437,14 @@ class Terrain:
 
     def solid_count(self) -> int:
         return int(self._solid_by_material[1:].sum())
+
+    def cells_of(self, material: int) -> np.ndarray:
+        """Flat indices (``x + y * width``, ascending, a fresh array) of the cells holding
+        solid ``material`` (an id 1..255).  The first call scans the world; from then on the
+        write bookkeeping keeps that material's cells, so a call costs its cells, not the
+        world's (``engine.world.cell_index``)."""
+        material = int_in("material", material, 1, 255)
+        return self._cell_index.cells(material, self.material)
 
     def solid_count_by_material(self) -> np.ndarray:
         """Solid cells per material id (length 256, index 0 unused)."""
@@ -586,6 +596,8 @@ class Terrain:
         if self.cell_strength is not None:
             self.cell_strength[flat_index] = np.nan
         self.revision += 1
+        if self._cell_index:
+            self._cell_index.written(flat_index, old_material, self.material)
         if self.accounting is not None and len(flat_index) <= _SETTLE_GRID_WRITE:
             self._account_compiled(flat_index, old_material, loose)
             return
@@ -711,6 +723,7 @@ class Terrain:
                 self.write(flat, ids, materials.colour_by_position(ids, flat))
                 continue
             cells = material_grid[top:bottom, x0:x1]
+            old_cells = cells.reshape(-1).copy() if self._cell_index else None
             before = np.bincount(cells.reshape(-1), minlength=256)
             was_solid += int(len(flat) - before[0])
             self._solid_by_material -= before
@@ -723,6 +736,8 @@ class Terrain:
                 colour_grid[top:bottom, x0:x1] = materials.colour_by_position(ids, flat).reshape(cells.shape)
             for array in self.property_overrides().values():
                 array.reshape(self.height, self.width)[top:bottom, x0:x1] = np.nan
+            if old_cells is not None:
+                self._cell_index.written(flat, old_cells, self.material)
             self._recount_blocks(x0, top, x1, bottom)
             if self._loose_total:  # painted cells are not loose
                 loose = self.loose.reshape(self.height, self.width)[top:bottom, x0:x1]
@@ -898,6 +913,7 @@ class Terrain:
         self._stale_from(0)
         self.dirty_tiles[:] = True
         self.revision += 1
+        self._cell_index.rebuild(self.material)
 
     def check_consistency(self) -> None:
         """Raise AssertionError if a derived count disagrees with the arrays (for tests)."""
@@ -911,6 +927,7 @@ class Terrain:
         assert (padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide, SETTLE_CHUNK).sum(
             axis=(1, 3)).reshape(-1) == self.loose_per_chunk).all(), "loose counts per chunk drifted"
         assert self._loose_total == int(np.count_nonzero(self.loose)), "loose total drifted"
+        self._cell_index.check(self.material)
         for name, array in self.property_overrides().items():
             assert array.shape == self.material.shape, f"{name} has the wrong size"
             assert np.isnan(array[self.material == 0]).all(), f"{name} overrides an air cell"
