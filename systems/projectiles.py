@@ -37,7 +37,7 @@ from collections.abc import Iterable
 
 import esper
 
-from pixel_terrain.components import (EVERY_MATERIAL, SURFACE, Bouncing, Bullet, Fuse, Penetrating, Position,
+from pixel_terrain.components import (EVERY_MATERIAL, SURFACE, Bouncing, Bullet, Fuse, Penetrating, Player, Position,
                                       PreviousPosition, Splitting, Velocity)
 from pixel_terrain.engine.limits import MAX_RADIUS, MAX_SPEED, integer, number_in
 from pixel_terrain.engine.kernels.deposit import nearest_free_scalar
@@ -293,6 +293,69 @@ def collide_bullets(sb: "Sandbox") -> None:
                 burst(sb, entity, position.x, position.y, position.x, position.y)
 
 
+# ----------------------------------------------------------- hitting players
+def segment_box_entry(x0: float, y0: float, x1: float, y1: float, left: float, top: float,
+                      right: float, bottom: float) -> float | None:
+    """Where the segment ``(x0, y0) -> (x1, y1)`` first enters the box ``[left, right) x
+    [top, bottom)``, as a fraction 0..1 of the segment (0: it starts inside); None if it
+    misses (the slab test)."""
+    low, high = 0.0, 1.0
+    for start, delta, lo, hi in ((x0, x1 - x0, left, right), (y0, y1 - y0, top, bottom)):
+        if delta == 0.0:
+            if not lo <= start < hi:
+                return None
+            continue
+        a, b = (lo - start) / delta, (hi - start) / delta
+        low, high = max(low, min(a, b)), min(high, max(a, b))
+        if low > high:
+            return None
+    return low
+
+
+def first_player_hit(sb: "Sandbox", owner: int, x0: float, y0: float, x1: float,
+                     y1: float) -> tuple[int, float, float] | None:
+    """The first player box (any but ``owner``'s) the segment enters and the point where
+    it does, unless terrain lies on the way there; None if none (inside the world context)."""
+    best: tuple[float, int, float, float, float, float] | None = None
+    for entity, (player, position) in query(Player, Position):
+        if entity == owner:
+            continue
+        left, top = math.floor(position.x - player.width / 2), math.floor(position.y - player.height / 2)
+        fraction = segment_box_entry(x0, y0, x1, y1, left, top, left + player.width, top + player.height)
+        if fraction is not None and (best is None or fraction < best[0]):
+            best = (fraction, entity, left, top, left + player.width, top + player.height)
+    if best is None:
+        return None
+    fraction, entity, left, top, right, bottom = best
+    # the entry point, kept inside the box (it lies on its edge)
+    x = min(max(x0 + (x1 - x0) * fraction, left), math.nextafter(right, -math.inf))
+    y = min(max(y0 + (y1 - y0) * fraction, top), math.nextafter(bottom, -math.inf))
+    terrain = sb.terrain
+    if raycast_first_hit_scalar(terrain.material, terrain.width, terrain.height, math.floor(x0), math.floor(y0),
+                                math.floor(x), math.floor(y), sb.traversal == "corner-safe") is not None:
+        return None  # terrain takes the bullet first (collide_bullets)
+    return entity, x, y
+
+
+@system(phase=Phase.COLLIDE, reads=("terrain", "players", "positions"), writes=("bullets",),
+        emits=("explosions", "bullet_hits"), before=(BULLET_COLLISION,))
+def hit_players(sb: "Sandbox") -> None:
+    """A bullet whose step enters another player's box before any terrain bursts there
+    (its shooter's own box never stops it)."""
+    for entity, (bullet, position, previous) in query(Bullet, Position, PreviousPosition):
+        hit = first_player_hit(sb, bullet.owner, previous.x, previous.y, position.x, position.y)
+        if hit is not None:
+            _, x, y = hit
+            burst(sb, entity, x, y, x, y)
+
+
+def player_hits_plugin(sb: "Sandbox") -> None:
+    """Toolkit bullets burst on the players they fly into (with the game plugin): what a
+    health plugin builds on (the blast, ``bullet_hits``, the ``explosion`` event)."""
+    setup(sb)
+    sb.add_system(hit_players)
+
+
 __all__ = ["MAX_BOMBLETS", "READY", "bullet_bounces", "bullet_escaped", "bullet_hits", "burst", "check_traits",
            "CELLS", "collide_bullets", "custom_collision", "fire_bullet", "move_bullets", "setup",
-           "surface_restitution"]
+           "surface_restitution", "segment_box_entry", "first_player_hit", "hit_players", "player_hits_plugin"]

@@ -446,3 +446,31 @@ def test_cells_of_a_material_match_a_full_scan_through_every_kind_of_write(kerne
         agree(sb)
         assert len(sb.terrain.cells_of(dirt)) == 0
         sb.terrain.check_consistency()
+
+
+# ------------------------------------------------------------ bullets that hit players
+@pytest.mark.parametrize("cover", [False, True])
+def test_toolkit_bullets_burst_on_the_first_player_they_fly_into(cover):
+    from pixel_terrain.components import Intent, Player, Position, Weapon
+    from pixel_terrain.systems.game import (FixedController, entities_with, game_plugin, player_box,
+                                            spawn_player)
+    from pixel_terrain.systems.projectiles import bullet_hits, player_hits_plugin
+    with Sandbox(200, 60, gravity=0.0, plugins=[physics_plugin, game_plugin, player_hits_plugin]) as sb:
+        sb.paint_rect(0, 50, 200, 10, "rock")
+        sb.paint_rect(190, 0, 10, 50, "rock")                 # the far wall
+        if cover:
+            sb.paint_rect(100, 0, 4, 50, "rock")
+        target = spawn_player(sb, 150, 40)
+        spawn_player(sb, 30, 40, FixedController(Intent(aim_x=195, aim_y=40, fire=True)),
+                     weapon=Weapon(radius=0.0, fire_interval=10.0))
+        for _ in range(20):
+            sb.step()
+            if bullet_hits(sb):
+                break
+        (x, y), = bullet_hits(sb)[:1]
+        (player, position), = [(p, pos) for e, (p, pos) in entities_with(sb, Player, Position) if e == target]
+        left, top, w, h = player_box(player, position)
+        if cover:
+            assert 99 <= x <= 100                              # the cover took it
+        else:
+            assert left <= x < left + w and top <= y < top + h  # it burst on the target, not the wall
