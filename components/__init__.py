@@ -322,6 +322,7 @@ class Sprayer:
         real_field(self, "cooldown", -1e6, 1e6)
 
 
-__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "EVERY_MATERIAL", "SURFACE", "Fuse", "HeldBy", "Intent", "IntentSource",
+__all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "EVERY_MATERIAL", "SURFACE",
+           "Fuse", "HeldBy", "Intent", "IntentSource",
            "Penetrating", "Player", "Position", "PreviousPosition", "Splitting", "Sprayer", "Velocity", "Weapon",
            "check_intent", "flag_field", "int_field", "name_field", "real_field"]

@@ -435,7 +435,8 @@ def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
     return left, top, player.width, player.height
 
 
-__all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "active_weapon", "attach_controller", "box_blocked", "bullet_escaped",
+__all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "active_weapon", "attach_controller",
+           "box_blocked", "bullet_escaped",
            "bullet_hits", "collide_bullets", "entities_with", "fire_bullet", "fire_sprayers", "fire_weapons",
            "game_plugin", "move_bullets", "move_players", "player_box", "push_out", "read_intents",
            "register_weapon", "select_weapon", "spawn_player", "weapon_kinds"]

@@ -19,7 +19,7 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 #: the hash stopped covering (the state itself is as saved).
 OLD_SAVES = {
     "no_bounce": ("64c63270dde4bc91de05b3d1cf6bd445", False),
-    # its players' weapons load with the Weapon fields added since (gravity_scale, debris_speed) and Intent.select: defaults
+    # its players load with the Weapon and Intent fields added since (gravity_scale, debris_speed, select): defaults
     "bounce_players": ("51b9655f9de84faaa08a4140347d7afe", True),
 }
 

@@ -91,7 +91,7 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
         "d3e5ab9925db518f2b0eee5988e0fa7b", "0d0f54283b92c5b5fe4086e4093ecd30", "91abd940e16e8a5ff9930cc09911c0f8",
     ]),
     "player fires": (_player_fires, [
-        # re-pinned when Weapon gained gravity_scale and debris_speed and Intent select (saved fields; the simulation did not change)
+        # re-pinned when Weapon gained gravity_scale, debris_speed and Intent select (the simulation did not change)
         "48ffe64ebc24408d6a85bf277fdeee41", "0afd9c539ef02d7d057ca340d2d6737b", "faf1f2e2df88ef8f945646b5ff7e438c",
     ]),
     "shipped scene": (_shipped_scene, [
