@@ -15,7 +15,12 @@ so a crash mid-save leaves the old file intact.
 Loading trusts nothing in the file.  Plugins are looked up by name in the registry
 (``engine.ecs.plugins``: the caller's plugins and installed entry points); a name found
 nowhere -- ``"sys:exit"`` say -- is a :class:`SaveError` and nothing is imported or
-called for it.  After decoding, everything is checked like fresh input -- sizes,
+called for it.  The one exception: a known plugin may *bundle* others
+(``bundled_plugins(config)``: the scene plugin imports the file plugins its scene lists,
+from where the scene says), asked only when a saved name is otherwise unknown.  The
+header's ``provenance`` records which distribution and version provided each plugin;
+a plugin that now comes from another is a :class:`SaveError` naming both (a save
+without it, written before it was recorded, is accepted).  After decoding, everything is checked like fresh input -- sizes,
 dtypes, material ids, finite columns, positive integer masses, no moving pixel inside
 escaped, the ledger's balance, the clock, the random state, every resource
 (its codec validates), every entity's components (registered kinds only) -- and any
