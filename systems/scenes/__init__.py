@@ -428,7 +428,8 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
         kinds = sb.resource("weapon_kinds") if sb.has_resource("weapon_kinds") else {}
         if weapon not in kinds:
             raise top.fail("weapons", f"unknown {weapon!r}; valid choices: "
-                                      f"{sorted(set(_weapon_plugins()) | set(kinds))} (or a weapon a plugin registers)")
+                                      f"{sorted(set(_weapon_plugins()) | set(kinds))} (or a weapon a plugin registers; "
+                                      f"{PLUGIN_HELP})")
     if weapons:
         # The scene's list is the arsenal, in its order: weapons its plugins registered
         # beside those are left out of the players it spawns.
@@ -444,7 +445,8 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
             sb.use(plugin)
         if material not in sb.materials:
             raise top.fail("materials", f"unknown {material!r}; valid choices: "
-                                        f"{sorted(set(_material_plugins()) | {m.name for m in sb.materials})}")
+                                        f"{sorted(set(_material_plugins()) | {m.name for m in sb.materials})} "
+                                        f"(or a material a plugin registers; {PLUGIN_HELP})")
     sb.add_resource("scene", {"name": path.stem, "path": origin, "text": text, "effects": tuple(effects)},
                     saved=False, hashed=False)
 
