@@ -28,6 +28,13 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
 * a pixel whose ray starts inside solid (a waiting pixel, or terrain appeared under
   it) moves to the nearest air cell reachable from its cell through air and loose
   cells, else waits at rest;
+* *parking*: a waiting pixel (one whose search found no cell) is parked, and searches
+  again only once terrain within the search's reach of its cell (``UNBURY_REACH``
+  cells, rounded out to whole settle chunks: ``Terrain.change_stamp``) has been
+  written since it parked; until then it waits at rest without searching.  A search
+  reads nothing beyond that reach, so on unchanged terrain it would fail again:
+  parking changes no result, only the cost (a search with ``fresh=None``, which may
+  cross walls, still searches parked pixels too);
 * a pixel that ends a step left of, right of or below the world, or more than one
   world height above it, has escaped;
 * at the end of the respond phase no moving pixel is inside solid: any that a
@@ -44,15 +51,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pixel_terrain.engine.kernels.columns import (DepositWindow, FlightColumns, HitColumns, MotionColumns,
-                                                  PixelColumns, SurfaceRules, TerrainGrid)
+                                                  ParkingGrid, PixelColumns, SurfaceRules, TerrainGrid)
 from pixel_terrain.engine.kernels.compiled import twin
-from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSETS, deposit, deposit_cells,
-                                          nearest_free, nearest_free_cell)
+from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, UNBURY_RADII, WINDOW_OFFSETS, deposit,
+                                                  deposit_cells, nearest_free, nearest_free_cell)
 from pixel_terrain.engine.kernels.normals import normal_scalar, normals
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
-from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, Terrain
+from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, SETTLE_CHUNK, Terrain
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -74,6 +81,55 @@ def terrain_grid(terrain: Terrain) -> TerrainGrid:
     """The terrain's cell arrays as the twins take them."""
     return TerrainGrid(material=terrain.material, colour=terrain.colour, loose=terrain.loose,
                        width=terrain.width, height=terrain.height)
+
+
+# ------------------------------------------------------------------- parking
+# How far from its cell a search for a free cell reads the terrain (its last tier's
+# square): a change beyond it cannot change what the search finds.
+UNBURY_REACH = max(UNBURY_RADII)
+
+
+def parking_grid(terrain: Terrain) -> ParkingGrid:
+    """The terrain's change stamps as the twins take them (see "parking" above)."""
+    return ParkingGrid(stamp=terrain.change_stamp, chunks_wide=terrain.chunks_wide,
+                       chunks_high=terrain.chunks_high, chunk=SETTLE_CHUNK, reach=UNBURY_REACH,
+                       revision=terrain.revision)
+
+
+def woken_scalar(parking: ParkingGrid, cell_x: int, cell_y: int, parked_at: int) -> bool:
+    """Whether a pixel parked at ``parked_at`` (a revision plus one) at cell ``(cell_x,
+    cell_y)`` is woken: a settle chunk within ``reach`` of the cell was written since."""
+    reach, chunk, last_x, last_y = parking.reach, parking.chunk, parking.chunks_wide - 1, parking.chunks_high - 1
+    x0 = min(max((cell_x - reach) // chunk, 0), last_x)
+    x1 = min(max((cell_x + reach) // chunk, 0), last_x)
+    y0 = min(max((cell_y - reach) // chunk, 0), last_y)
+    y1 = min(max((cell_y + reach) // chunk, 0), last_y)
+    stamp, wide = parking.stamp, parking.chunks_wide
+    for cy in range(y0, y1 + 1):
+        for cx in range(x0, x1 + 1):
+            if stamp[cy * wide + cx] >= parked_at:
+                return True
+    return False
+
+
+# The search's reach is whole chunks, so a cell's window is its chunk's neighbours
+# within _REACH_CHUNKS (clipped to the world): the same chunks woken_scalar visits.
+assert UNBURY_REACH % SETTLE_CHUNK == 0
+_REACH_CHUNKS = UNBURY_REACH // SETTLE_CHUNK
+_CHUNK_SPAN = np.arange(-_REACH_CHUNKS, _REACH_CHUNKS + 1, dtype=np.int64)
+
+
+def woken(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, parked_at: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`woken_scalar`: per pixel, whether terrain near it changed since it parked."""
+    wide, high = terrain.chunks_wide, terrain.chunks_high
+    # Waiting pixels crowd into few chunks: each chunk's window is read once.
+    chunks, inverse = np.unique((cell_y // SETTLE_CHUNK) * wide + cell_x // SETTLE_CHUNK, return_inverse=True)
+    chunk_y, chunk_x = np.divmod(chunks, wide)
+    # A neighbour beyond the world's edge is clipped onto the edge chunk, which is in the window anyway.
+    xs = np.minimum(np.maximum(chunk_x[:, None] + _CHUNK_SPAN[None, :], 0), wide - 1)
+    ys = np.minimum(np.maximum(chunk_y[:, None] + _CHUNK_SPAN[None, :], 0), high - 1) * wide
+    latest = terrain.change_stamp[ys[:, :, None] + xs[:, None, :]].reshape(len(chunks), -1).max(axis=1)
+    return latest[inverse.reshape(-1)] >= parked_at
 
 
 # ------------------------------------------------------------------ integrate
@@ -177,19 +233,27 @@ def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -
     gone = left_world if left_world.any() else None
     if gone is not None:
         sb.ledger.escaped += int(pixels.mass[gone].sum())
+    at_start = contacts.step[hit_rows] == 0
+    inside = hit_rows[at_start] if at_start.any() else NO_FRESH
+    if pixels.parked.any():
+        # Every pixel whose ray did not start inside solid is out of waiting.
+        out = np.ones(len(pixels), dtype=bool)
+        out[inside] = False
+        pixels.column("parked")[out] = 0
     if len(hit_rows) == 0:
         if gone is not None:
             pixels.keep(~gone)
         return
-    at_start = contacts.step[hit_rows] == 0
-    inside = hit_rows[at_start] if at_start.any() else NO_FRESH
     hits = hit_rows[~at_start] if len(inside) else hit_rows
     stickers = NO_FRESH
     if len(hits):
         stickers = _stick_or_bounce_hits(sb, contacts, hits)
     if len(inside):
-        _move_to_cells(sb, inside, *nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside],
-                                                 NO_FRESH))
+        inside = inside[_searching(sb, inside, contacts.hit_x[inside], contacts.hit_y[inside])]
+    if len(inside):
+        found, cell_x, cell_y = nearest_free(terrain, contacts.hit_x[inside], contacts.hit_y[inside], NO_FRESH)
+        _park(sb, inside, found)
+        _move_to_cells(sb, inside, found, cell_x, cell_y)
     if len(stickers):
         left = deposit(terrain, contacts.prev_x[stickers], contacts.prev_y[stickers],
                        pixels.mass[stickers], pixels.material[stickers], pixels.colour[stickers], written)
@@ -302,6 +366,34 @@ def _prefer_scalar(base: float, override: float) -> float:
     return base if math.isnan(override) else override
 
 
+def _searching(sb: Sandbox, rows: np.ndarray, cell_x: np.ndarray, cell_y: np.ndarray) -> np.ndarray:
+    """Which of the buried pixels ``rows`` (at cells ``cell_x, cell_y``) search (a mask):
+    the unparked and the woken.  The others wait at rest where they are, as a failed
+    search leaves them (:func:`_move_to_cells`)."""
+    parked_at = sb.pixels.parked[rows]
+    asleep = parked_at != 0
+    if not asleep.any():
+        return ~asleep
+    sleeping = np.flatnonzero(asleep)
+    asleep[sleeping] = ~woken(sb.terrain, cell_x[sleeping], cell_y[sleeping], parked_at[sleeping])
+    if not asleep.any():
+        return ~asleep
+    waiting = rows[asleep]
+    pixels = sb.pixels
+    pixels.column("x")[waiting] = pixels.prev_x[waiting]
+    pixels.column("y")[waiting] = pixels.prev_y[waiting]
+    pixels.column("vx")[waiting] = 0.0
+    pixels.column("vy")[waiting] = 0.0
+    return ~asleep
+
+
+def _park(sb: Sandbox, rows: np.ndarray, found: np.ndarray) -> None:
+    """After a search for pixels ``rows``: park those it found no cell for, unpark the rest."""
+    if found.all() and not sb.pixels.parked[rows].any():
+        return
+    sb.pixels.column("parked")[rows] = np.where(found, 0, sb.terrain.revision + 1)
+
+
 def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
     """Mass a pile-up had no room for: its move is undone and it waits at rest where the
     step began, so it drops onto the pile next step (unbury frees it if buried).  Its
@@ -321,7 +413,8 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
     keep = np.ones(len(pixels), dtype=bool)
     columns = PixelColumns(x=pixels.column("x"), y=pixels.column("y"), prev_x=pixels.column("prev_x"),
                            prev_y=pixels.column("prev_y"), vx=pixels.column("vx"), vy=pixels.column("vy"),
-                           material=pixels.material, mass=pixels.mass, colour=pixels.colour)
+                           material=pixels.material, mass=pixels.mass, colour=pixels.colour,
+                           parked=pixels.column("parked"))
     surface = SurfaceRules(stickiness=materials.stickiness_column,
                            surface_stickiness=materials.surface_stickiness_column,
                            bounciness=materials.bounciness_column,
@@ -331,7 +424,7 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
     escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
         columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,
         sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),
-        NO_FRESH, keep)
+        NO_FRESH, keep, parking_grid(terrain))
     if len(waiting_rows):
         pixels.column("mass")[waiting_rows] = waiting_mass
     sb.ledger.escaped += int(escaped_mass)
@@ -345,17 +438,19 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
 @twin
 def respond_scalar(pixels: PixelColumns, hits: HitColumns, terrain: TerrainGrid, surface: SurfaceRules,
                    bounce_enabled: bool, normal_radius: int, normal_window: str, gravity: float,
-                   window: DepositWindow, no_fresh: np.ndarray,
-                   keep: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
+                   window: DepositWindow, no_fresh: np.ndarray, keep: np.ndarray,
+                   parking: ParkingGrid) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
     """Stick or bounce every pixel, one at a time (the rules in the module docstring).
 
     Writes the position and velocity columns and the terrain arrays in place (it only
-    reads ``material``, ``mass`` and ``colour``) and clears ``keep`` for pixels that
+    reads ``material``, ``mass`` and ``colour``; ``parked`` it parks and unparks pixels
+    in, see "parking" in the module docstring) and clears ``keep`` for pixels that
     left; returns ``(escaped mass, destroyed mass, terrain cells written, rows waiting
     with mass left over, that mass)``.  Empty override arrays mean the world has none.
+    ``parking`` holds the terrain's change stamps.
     """
     x, y, prev_x, prev_y, vx, vy = pixels.x, pixels.y, pixels.prev_x, pixels.prev_y, pixels.vx, pixels.vy
-    material, mass, colour = pixels.material, pixels.mass, pixels.colour
+    material, mass, colour, parked = pixels.material, pixels.mass, pixels.colour, pixels.parked
     hit, step, hit_x, hit_y = hits.hit, hits.step, hits.hit_x, hits.hit_y
     before_x, before_y = hits.prev_x, hits.prev_y
     terrain_material, terrain_colour, terrain_loose = terrain.material, terrain.colour, terrain.loose
@@ -369,6 +464,8 @@ def respond_scalar(pixels: PixelColumns, hits: HitColumns, terrain: TerrainGrid,
     stickers = np.empty(count, dtype=np.int64)
     sticking = 0
     for i in range(count):
+        if parked[i] != 0 and (not hit[i] or step[i] != 0):
+            parked[i] = 0  # its ray starts in air: it is out of waiting
         if not hit[i]:
             if x[i] < 0 or x[i] >= width or y[i] >= height or y[i] < -height:
                 escaped_mass += mass[i]
@@ -376,8 +473,12 @@ def respond_scalar(pixels: PixelColumns, hits: HitColumns, terrain: TerrainGrid,
             continue
         if step[i] == 0:
             # The ray started inside solid: out through air and loose cells, same velocity, or wait.
+            if parked[i] != 0 and not woken_scalar(parking, hit_x[i], hit_y[i], parked[i]):
+                _move_to_cell_scalar(pixels, i, False, 0, 0)  # parked: it would find nothing
+                continue
             found, free_x, free_y = nearest_free_cell(terrain_material, terrain_loose, width, height,
                                                       hit_x[i], hit_y[i], no_fresh, True)
+            parked[i] = 0 if found else parking.revision + 1
             _move_to_cell_scalar(pixels, i, found, free_x, free_y)
             continue
         pvx = vx[i]
@@ -516,7 +617,7 @@ def unbury_twin(sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
     # all-air 8×8 blocks are skipped without reading the terrain.
     kernels.run(unbury_scalar)(motion, first, terrain_grid(terrain), NO_CELLS if fresh is None else fresh,
                                fresh is not None, kernels.block_solid_counts(terrain), terrain.blocks_wide,
-                               kernels.first_solid_row(terrain))
+                               kernels.first_solid_row(terrain), parking_grid(terrain), pixels.column("parked"))
 
 
 def unbury_vector(sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
@@ -531,12 +632,22 @@ def unbury_vector(sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
     # A waiting pixel stays where it is: its previous position is its position.
     pixels.column("prev_x")[rows] = pixels.x[rows]
     pixels.column("prev_y")[rows] = pixels.y[rows]
-    _move_to_cells(sb, rows, *nearest_free(terrain, cx[buried], cy[buried], fresh))
+    cx, cy = cx[buried], cy[buried]
+    if fresh is not None:  # (a search that may cross walls is not one a parked pixel failed)
+        searching = _searching(sb, rows, cx, cy)
+        if not searching.all():
+            rows, cx, cy = rows[searching], cx[searching], cy[searching]
+        if len(rows) == 0:
+            return
+    found, cell_x, cell_y = nearest_free(terrain, cx, cy, fresh)
+    _park(sb, rows, found)
+    _move_to_cells(sb, rows, found, cell_x, cell_y)
 
 
 @twin
 def unbury_scalar(motion: MotionColumns, first: int, terrain: TerrainGrid, fresh: np.ndarray, walls: bool,
-                  block_solid: np.ndarray, blocks_wide: int, top_row: int) -> None:
+                  block_solid: np.ndarray, blocks_wide: int, top_row: int, parking: ParkingGrid,
+                  parked: np.ndarray) -> None:
     """:func:`unbury` one pixel at a time: each pixel from ``first`` on whose cell is solid
     searches with :func:`~engine.kernels.deposit.nearest_free_cell` (``walls=False`` is
     ``fresh=None``) and moves there or waits at rest.  Moving a pixel changes no terrain,
@@ -545,7 +656,10 @@ def unbury_scalar(motion: MotionColumns, first: int, terrain: TerrainGrid, fresh
     ``top_row`` (a row no solid lies above, :meth:`~engine.world.terrain.Terrain.first_solid_row`;
     0 = not used) and ``block_solid`` (the terrain's per-block solid counts,
     ``blocks_wide`` a row; empty = not used) let a pixel above all solid, or in an 8×8
-    block without solid, skip the terrain read: the same answer, for less."""
+    block without solid, skip the terrain read: the same answer, for less.  A parked
+    pixel (``parked``, see "parking" in the module docstring) that ``parking`` does not
+    wake waits without searching, unless ``walls`` is False; every search parks or
+    unparks the pixel it was for."""
     x, y, prev_x, prev_y = motion.x, motion.y, motion.prev_x, motion.prev_y
     terrain_material, terrain_loose, width, height = terrain.material, terrain.loose, terrain.width, terrain.height
     skip_air_blocks = len(block_solid) > 0
@@ -562,8 +676,12 @@ def unbury_scalar(motion: MotionColumns, first: int, terrain: TerrainGrid, fresh
             continue
         prev_x[i] = x[i]
         prev_y[i] = y[i]
+        if walls and parked[i] != 0 and not woken_scalar(parking, cell_x, cell_y, parked[i]):
+            _move_to_cell_scalar(motion, i, False, 0, 0)  # parked: it would find nothing
+            continue
         found, free_x, free_y = nearest_free_cell(terrain_material, terrain_loose, width, height,
                                                   cell_x, cell_y, fresh, walls)
+        parked[i] = 0 if found else parking.revision + 1
         _move_to_cell_scalar(motion, i, found, free_x, free_y)
 
 

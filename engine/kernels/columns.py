@@ -44,7 +44,8 @@ class RayColumns(NamedTuple):
 
 
 class PixelColumns(NamedTuple):
-    """Every column of the moving pixels (``engine.world.pixels.PixelStore``)."""
+    """Every column of the moving pixels (``engine.world.pixels.PixelStore``), its
+    ``parked`` cache too (int64: 0, or the terrain revision it parked at plus one)."""
 
     x: np.ndarray
     y: np.ndarray
@@ -55,6 +56,21 @@ class PixelColumns(NamedTuple):
     material: np.ndarray
     mass: np.ndarray
     colour: np.ndarray
+    parked: np.ndarray
+
+
+class ParkingGrid(NamedTuple):
+    """What a waiting pixel needs to know whether terrain near it changed since it parked:
+    the terrain's per-chunk change stamps (``Terrain.change_stamp``, ``chunks_wide`` a
+    row, ``chunks_high`` rows of ``chunk`` cells), how far a search reads around its
+    cell (``reach``) and the terrain's revision now (``revision``)."""
+
+    stamp: np.ndarray
+    chunks_wide: int
+    chunks_high: int
+    chunk: int
+    reach: int
+    revision: int
 
 
 class HitColumns(NamedTuple):

@@ -10,6 +10,14 @@ position, px), ``prev_x``, ``prev_y`` (position at the start of the step),
 ``vx``, ``vy`` (px/s), ``material`` (uint8), ``colour`` (uint32 B,G,R,A), ``mass``
 (int64: the number of terrain pixels this moving pixel stands for).
 
+One more column, ``parked`` (int64), is a cache rather than state: 0 for a pixel
+that is not waiting, else one more than the terrain revision at which it was found
+waiting inside solid with no way out (see "parking" in ``engine.physics``).  It
+changes no result -- a parked pixel is one whose search would fail again -- so it is
+neither saved nor hashed (:meth:`PixelStore.snapshot` leaves it out; a loaded pixel
+starts unparked and parks again at its first search), but it is compacted, grown and
+rolled back with the other columns, so an undone step undoes its parking too.
+
 Removal is a stable compaction, so pixel order -- which decides who wins a
 contested cell -- is the order of creation.
 
@@ -38,6 +46,9 @@ _COLUMNS: dict[str, DTypeLike] = {
     "x": np.float64, "y": np.float64, "prev_x": np.float64, "prev_y": np.float64,
     "vx": np.float64, "vy": np.float64, "material": np.uint8, "colour": np.uint32, "mass": np.int64,
 }
+# Derived columns (see the module docstring): kept with the rows, never saved or hashed.
+_CACHE_COLUMNS: dict[str, DTypeLike] = {"parked": np.int64}
+_ALL_COLUMNS = {**_COLUMNS, **_CACHE_COLUMNS}
 _INITIAL_CAPACITY = 1024
 
 
@@ -54,7 +65,7 @@ class PixelStore:
         self._saved: dict[str, np.ndarray] = {}
         self._spare: dict[str, np.ndarray] = {}
         self._data: dict[str, np.ndarray] = {}
-        for name, dtype in _COLUMNS.items():
+        for name, dtype in _ALL_COLUMNS.items():
             self._allocate(name, max(capacity, 1), dtype)
 
     def _allocate(self, name: str, capacity: int, dtype: DTypeLike) -> np.ndarray:
@@ -91,6 +102,7 @@ class PixelStore:
     material = property(lambda self: self._view("material"))
     colour = property(lambda self: self._view("colour"))
     mass = property(lambda self: self._view("mass"))
+    parked = property(lambda self: self._view("parked"))
 
     def column(self, name: str) -> np.ndarray:
         """Writable view of one column (for systems).
@@ -189,7 +201,7 @@ class PixelStore:
         self._reserve(self._count + count)
         end = self._count + count
         values = {"x": x, "y": y, "prev_x": x, "prev_y": y, "vx": vx, "vy": vy,
-                  "material": material, "colour": colour, "mass": mass}
+                  "material": material, "colour": colour, "mass": mass, "parked": 0}
         for name, value in values.items():
             self._data[name][self._count:end] = value
         self._count = end
@@ -206,11 +218,11 @@ class PixelStore:
             # is compacted from its original into the spare buffer (no copy), the
             # others in place.
             sources = {}
-            for name in _COLUMNS:
+            for name in _ALL_COLUMNS:
                 sources[name] = self._data[name][:self._count]
                 if self._tx_count is not None and name not in self._saved:
                     self._swap(name, copy=False)
-            targets = {name: self._data[name][:self._count] for name in _COLUMNS}
+            targets = {name: self._data[name][:self._count] for name in _ALL_COLUMNS}
             self._count = int(compact(mask, PixelColumns(**sources), PixelColumns(**targets)))
             return
         kept = int(mask.sum())
@@ -228,8 +240,8 @@ class PixelStore:
         self._count = 0
 
     def snapshot(self) -> dict[str, np.ndarray]:
-        """Copies of all columns (for hashing and saving)."""
-        return {name: column[:self._count].copy() for name, column in self._data.items()}
+        """Copies of all state columns (for hashing and saving; not the ``parked`` cache)."""
+        return {name: self._data[name][:self._count].copy() for name in _COLUMNS}
 
 
 @twin
@@ -238,9 +250,10 @@ def compact_scalar(keep: np.ndarray, source: PixelColumns, out: PixelColumns) ->
     columns, in order; returns how many were kept.  An ``out`` column may be its
     ``source`` column (in place: a kept row only moves down)."""
     x, y, prev_x, prev_y, vx, vy = source.x, source.y, source.prev_x, source.prev_y, source.vx, source.vy
-    material, colour, mass = source.material, source.colour, source.mass
+    material, colour, mass, parked = source.material, source.colour, source.mass, source.parked
     out_x, out_y, out_prev_x, out_prev_y = out.x, out.y, out.prev_x, out.prev_y
     out_vx, out_vy, out_material, out_colour, out_mass = out.vx, out.vy, out.material, out.colour, out.mass
+    out_parked = out.parked
     kept = 0
     for i in range(len(keep)):
         if keep[i]:
@@ -253,6 +266,7 @@ def compact_scalar(keep: np.ndarray, source: PixelColumns, out: PixelColumns) ->
             out_material[kept] = material[i]
             out_colour[kept] = colour[i]
             out_mass[kept] = mass[i]
+            out_parked[kept] = parked[i]
             kept += 1
     return kept
 

@@ -93,10 +93,12 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
                            material: np.ndarray, width: int, height: int, solid_by_material: np.ndarray,
                            block_solid: np.ndarray, blocks_wide: int, loose: np.ndarray,
                            loose_per_chunk: np.ndarray, chunks_wide: int, dirty_tiles: np.ndarray,
-                           tiles_wide: int, settle: bool, settle_mask: np.ndarray) -> tuple[int, int, int]:
+                           tiles_wide: int, settle: bool, settle_mask: np.ndarray, change_stamp: np.ndarray,
+                           revision: int) -> tuple[int, int, int]:
     """Twin of the bookkeeping :meth:`Terrain.write` does after cells changed, one cell at
     a time: per-material solid counts, per-block solid counts, loose marks and their
-    per-chunk counts, dirty tiles and (``settle``) the settle chunks to wake.
+    per-chunk counts, dirty tiles, the chunks' change stamps (set to ``revision``) and
+    (``settle``) the settle chunks to wake.
 
     ``flat_index`` are unique cells already holding their new ``material``;
     ``old_material`` and ``new_loose`` hold one value per cell, or one for all.  The
@@ -133,6 +135,7 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
             loose_delta += moved
             loose[cell] = mark
         dirty_tiles[(y // TILE_SIZE) * tiles_wide + x // TILE_SIZE] = True
+        change_stamp[(y // SETTLE_CHUNK) * chunks_wide + x // SETTLE_CHUNK] = revision
         if settle:
             # The chunks of the box SETTLE_MARGIN left, right and above, one below (see mark_settle).
             x0 = max(x - SETTLE_MARGIN, 0) // SETTLE_CHUNK
@@ -313,6 +316,12 @@ class Terrain:
         self.chunks_high = -(-self.height // SETTLE_CHUNK)
         self.settle_dirty = ChunkSet(self.chunks_wide * self.chunks_high)
         self.loose_per_chunk = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.int64)
+        # The revision of the last write that touched each settle chunk (a cell's
+        # material or loose mark): waiting pixels park until a chunk near them is
+        # written after they parked (see engine.physics, "parking").  Never restored
+        # by a rollback (its rewrites stamp again): a stamp is at least as new as the
+        # last change, which is all parking needs.
+        self.change_stamp = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.int64)
         self._loose_total = 0
         self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
         self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
@@ -619,6 +628,7 @@ class Terrain:
                 self._loose_total += int(step.sum())
             self.loose[flat_index] = new_loose
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
+        self.change_stamp[(ys // SETTLE_CHUNK) * self.chunks_wide + xs // SETTLE_CHUNK] = self.revision
         if self.track_settle:
             self.mark_settle(xs, ys)
 
@@ -634,7 +644,7 @@ class Terrain:
             flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self.material,
             self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self.loose,
             self.loose_per_chunk, self.chunks_wide, dirty_tiles, self.tiles_wide,
-            self.track_settle, self.settle_dirty.mask)
+            self.track_settle, self.settle_dirty.mask, self.change_stamp, self.revision)
         self._stale_from(first_row)
         self._loose_total += int(loose_delta)
 
@@ -649,6 +659,8 @@ class Terrain:
         self.loose_per_chunk[:] = padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide,
                                                  SETTLE_CHUNK).sum(axis=(1, 3)).reshape(-1)
         self._loose_total = int(self.loose_per_chunk.sum())
+        self.revision += 1
+        self.change_stamp[:] = self.revision  # any loose mark may have changed
 
     def _mark_settle_box(self, x0: int, y0: int, x1: int, y1: int) -> None:
         """:meth:`mark_settle` for every cell of the box ``[x0, x1) × [y0, y1)``."""
@@ -734,6 +746,9 @@ class Terrain:
             self.dirty_tiles[top // TILE_SIZE:(bottom - 1) // TILE_SIZE + 1,
                              x0 // TILE_SIZE:(x1 - 1) // TILE_SIZE + 1] = True
             self.revision += 1
+            self.change_stamp.reshape(self.chunks_high, self.chunks_wide)[
+                top // SETTLE_CHUNK:(bottom - 1) // SETTLE_CHUNK + 1,
+                x0 // SETTLE_CHUNK:(x1 - 1) // SETTLE_CHUNK + 1] = self.revision
         return was_solid
 
     def _recount_blocks(self, x0: int, y0: int, x1: int, y1: int) -> None:
@@ -898,6 +913,7 @@ class Terrain:
         self._stale_from(0)
         self.dirty_tiles[:] = True
         self.revision += 1
+        self.change_stamp[:] = self.revision
 
     def check_consistency(self) -> None:
         """Raise AssertionError if a derived count disagrees with the arrays (for tests)."""
