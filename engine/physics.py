@@ -625,7 +625,10 @@ def unbury_vector(sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
     pixels, terrain = sb.pixels, sb.terrain
     cx = np.floor(pixels.x[first:]).astype(np.int64)
     cy = np.floor(pixels.y[first:]).astype(np.int64)
-    buried = np.flatnonzero(terrain.are_solid(cx, cy))
+    solid = terrain.are_solid(cx, cy)
+    if pixels.parked[first:].any():
+        pixels.column("parked")[first:][~solid] = 0  # terrain under them was cleared: out of waiting
+    buried = np.flatnonzero(solid)
     if len(buried) == 0:
         return
     rows = buried + first
@@ -642,6 +645,20 @@ def unbury_vector(sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
     found, cell_x, cell_y = nearest_free(terrain, cx, cy, fresh)
     _park(sb, rows, found)
     _move_to_cells(sb, rows, found, cell_x, cell_y)
+
+
+def _in_solid_scalar(x: float, y: float, material: np.ndarray, width: int, height: int, skip_air_blocks: bool,
+                     block_solid: np.ndarray, blocks_wide: int, top_row: int) -> bool:
+    """Whether position ``(x, y)`` is inside a solid cell (the broad phase first, as in :func:`unbury_scalar`)."""
+    if y < top_row:
+        return False
+    cell_x = int(math.floor(x))
+    cell_y = int(math.floor(y))
+    if not (0 <= cell_x < width and 0 <= cell_y < height):
+        return False
+    if skip_air_blocks and block_solid[(cell_y >> BLOCK_SHIFT) * blocks_wide + (cell_x >> BLOCK_SHIFT)] == 0:
+        return False
+    return bool(material[cell_x + cell_y * width] != 0)
 
 
 @twin
@@ -664,16 +681,13 @@ def unbury_scalar(motion: MotionColumns, first: int, terrain: TerrainGrid, fresh
     terrain_material, terrain_loose, width, height = terrain.material, terrain.loose, terrain.width, terrain.height
     skip_air_blocks = len(block_solid) > 0
     for i in range(first, len(x)):
-        if y[i] < top_row:
+        if not _in_solid_scalar(x[i], y[i], terrain_material, width, height, skip_air_blocks, block_solid,
+                                blocks_wide, top_row):
+            if parked[i] != 0:
+                parked[i] = 0  # terrain under it was cleared: it is out of waiting
             continue
         cell_x = int(math.floor(x[i]))
         cell_y = int(math.floor(y[i]))
-        if not (0 <= cell_x < width and 0 <= cell_y < height):
-            continue
-        if skip_air_blocks and block_solid[(cell_y >> BLOCK_SHIFT) * blocks_wide + (cell_x >> BLOCK_SHIFT)] == 0:
-            continue
-        if terrain_material[cell_x + cell_y * width] == 0:
-            continue
         prev_x[i] = x[i]
         prev_y[i] = y[i]
         if walls and parked[i] != 0 and not woken_scalar(parking, cell_x, cell_y, parked[i]):

@@ -654,13 +654,17 @@ class Terrain:
     def set_loose(self, loose: np.ndarray) -> None:
         """Replace the loose marks (flat, one per cell; dropped on air) and their chunk counts."""
         self.loose[:] = (np.asarray(loose) != 0) & (self.material != 0)
+        self._count_loose()
+        self.revision += 1
+        self.change_stamp[:] = self.revision  # any loose mark may have changed
+
+    def _count_loose(self) -> None:
+        """Recount the loose marks per chunk and in all."""
         padded = np.zeros((self.chunks_high * SETTLE_CHUNK, self.chunks_wide * SETTLE_CHUNK), dtype=np.int64)
         padded[:self.height, :self.width] = self.loose.reshape(self.height, self.width)
         self.loose_per_chunk[:] = padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide,
                                                  SETTLE_CHUNK).sum(axis=(1, 3)).reshape(-1)
         self._loose_total = int(self.loose_per_chunk.sum())
-        self.revision += 1
-        self.change_stamp[:] = self.revision  # any loose mark may have changed
 
     def _mark_settle_box(self, x0: int, y0: int, x1: int, y1: int) -> None:
         """:meth:`mark_settle` for every cell of the box ``[x0, x1) × [y0, y1)``."""
@@ -740,7 +744,7 @@ class Terrain:
                 loose = self.loose.reshape(self.height, self.width)[top:bottom, x0:x1]
                 if loose.any():
                     loose[...] = 0
-                    self.set_loose(self.loose)
+                    self._count_loose()  # (the box's chunks are stamped below)
             if self.track_settle:
                 self._mark_settle_box(x0, top, x1, bottom)
             self.dirty_tiles[top // TILE_SIZE:(bottom - 1) // TILE_SIZE + 1,
