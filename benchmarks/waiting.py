@@ -3,9 +3,11 @@
     python -m benchmarks.waiting [--waiting 1000] [--steps 200] [--kernels compiled vector scalar]
 
 A 512×256 world whose lower half is a sand pile (loose cells, as a deposit leaves
-them) under a light sand rain.  The buried scene also sprays ``--waiting`` pixels
-deep inside the pile, more than the unburial search's reach from any air: each is a
-*waiting pixel*, at rest inside solid until terrain near it changes.  Per kernel
+them) under a light sand rain.  The buried scene also has a spout deep inside the
+pile, more than the unburial search's reach from any air, with clogging off
+(``emitters_plugin(clog=False)``): during the warm-up it pours ``--waiting`` pixels,
+then stops.  Each is a *waiting pixel*, at rest inside solid until terrain near it
+changes.  Per kernel
 path it prints the median and worst step time of both scenes side by side (the
 waiting pixels parked vs. none at all), their ratio, and the cells the numpy
 unburial search looked at per step (``engine.kernels.deposit.WORK``, deterministic).
@@ -32,21 +34,29 @@ from pixel_terrain.systems.emitters import Emitter, emitters_plugin
 WIDTH, HEIGHT, GROUND = 512, 256, 128
 
 
-def scene(kernels: str, waiting: int) -> Sandbox:
-    """The pile under the rain, with ``waiting`` pixels buried in it (0 = none)."""
-    sb = Sandbox(WIDTH, HEIGHT, kernels=kernels, seed=1, plugins=(physics_plugin, emitters_plugin))
+def scene(kernels: str, waiting: int, warmup: int) -> tuple[Sandbox, int | None]:
+    """The pile under the rain, and the entity of a spout buried in it that pours
+    ``waiting`` pixels over ``warmup`` steps (none if ``waiting`` is 0)."""
+    sb = Sandbox(WIDTH, HEIGHT, kernels=kernels, seed=1, plugins=(physics_plugin,))
+    sb.use(emitters_plugin, clog=False)
     sb.paint_rect(0, GROUND, WIDTH, HEIGHT - GROUND, "sand")
     sb.terrain.set_loose(sb.terrain.material != 0)  # a pile: deposited, loose sand
+    spout = None
     with sb.world():
         esper.create_entity(Emitter(x=0, y=0, width=WIDTH, height=8, rate=600, material="sand"))
-    spouts = 50
-    for k in range(spouts):
-        # Spouts 60..100 px deep: the search (reach 32) finds no air from any of them.
-        count = waiting // spouts + (1 if k < waiting % spouts else 0)
-        x = 64 + (k * 7919) % (WIDTH - 128)
-        y = GROUND + 60 + (k * 104729) % 40
-        sb.spray(x + 0.5, y + 0.5, 0.0, 0.0, count, "sand")
-    return sb
+        if waiting:
+            # 60..100 px deep: the search (reach 32) finds no air from any point of it.
+            spout = esper.create_entity(Emitter(x=64, y=GROUND + 60, width=WIDTH - 128, height=40,
+                                                rate=waiting / (warmup * sb.dt), material="sand"))
+    return sb, spout
+
+
+def warm_up(sb: Sandbox, spout: int | None, steps: int) -> None:
+    """``steps`` steps, then the buried spout stops (its pixels stay, waiting)."""
+    sb.step(steps)
+    if spout is not None:
+        with sb.world():
+            esper.component_for_entity(spout, Emitter).active = False
 
 
 def buried(sb: Sandbox) -> int:
@@ -80,10 +90,13 @@ def main() -> None:
           f"{'search cells/step':>18}")
     for kernels in args.kernels:
         steps = args.steps if kernels != "scalar" else max(10, args.steps // 10)
-        with scene(kernels, args.waiting) as loaded, scene(kernels, 0) as empty:
-            for _ in range(args.warmup if kernels != "scalar" else max(5, args.warmup // 10)):
-                loaded.step()
-                empty.step()
+        warmup = args.warmup if kernels != "scalar" else max(5, args.warmup // 10)
+        (loaded, spout), (empty, _) = scene(kernels, args.waiting, warmup), scene(kernels, 0, warmup)
+        with loaded, empty:
+            warm_up(loaded, spout, warmup)
+            warm_up(empty, None, warmup)
+            loaded.step(2)  # (the last poured pixels park)
+            empty.step(2)
             count = buried(loaded)
             # Interleaved windows, so load on the machine falls on both alike.
             loaded_runs, empty_runs = [], []

@@ -30,7 +30,7 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
   cells, else waits at rest;
 * *parking*: a waiting pixel (one whose search found no cell) is parked, and searches
   again only once terrain within the search's reach of its cell (``UNBURY_REACH``
-  cells, rounded out to whole settle chunks: ``Terrain.change_stamp``) has been
+  cells, rounded out to whole settle chunks: ``Terrain.near_change_stamp``) has been
   written since it parked; until then it waits at rest without searching.  A search
   reads nothing beyond that reach, so on unchanged terrain it would fail again:
   parking changes no result, only the cost (a search with ``fresh=None``, which may
@@ -59,7 +59,7 @@ from pixel_terrain.engine.kernels.normals import normal_scalar, normals
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
-from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, SETTLE_CHUNK, Terrain
+from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, SETTLE_CHUNK, WAKE_REACH, Terrain
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -87,49 +87,26 @@ def terrain_grid(terrain: Terrain) -> TerrainGrid:
 # How far from its cell a search for a free cell reads the terrain (its last tier's
 # square): a change beyond it cannot change what the search finds.
 UNBURY_REACH = max(UNBURY_RADII)
+assert UNBURY_REACH <= WAKE_REACH  # the terrain's near stamps cover every cell a search reads
 
 
 def parking_grid(terrain: Terrain) -> ParkingGrid:
-    """The terrain's change stamps as the twins take them (see "parking" above)."""
-    return ParkingGrid(stamp=terrain.change_stamp, chunks_wide=terrain.chunks_wide,
-                       chunks_high=terrain.chunks_high, chunk=SETTLE_CHUNK, reach=UNBURY_REACH,
-                       revision=terrain.revision)
+    """The terrain's near-change stamps as the twins take them (see "parking" above)."""
+    return ParkingGrid(near_stamp=terrain.near_change_stamp, chunks_wide=terrain.chunks_wide,
+                       chunk=SETTLE_CHUNK, revision=terrain.revision)
 
 
 def woken_scalar(parking: ParkingGrid, cell_x: int, cell_y: int, parked_at: int) -> bool:
     """Whether a pixel parked at ``parked_at`` (a revision plus one) at cell ``(cell_x,
-    cell_y)`` is woken: a settle chunk within ``reach`` of the cell was written since."""
-    reach, chunk, last_x, last_y = parking.reach, parking.chunk, parking.chunks_wide - 1, parking.chunks_high - 1
-    x0 = min(max((cell_x - reach) // chunk, 0), last_x)
-    x1 = min(max((cell_x + reach) // chunk, 0), last_x)
-    y0 = min(max((cell_y - reach) // chunk, 0), last_y)
-    y1 = min(max((cell_y + reach) // chunk, 0), last_y)
-    stamp, wide = parking.stamp, parking.chunks_wide
-    for cy in range(y0, y1 + 1):
-        for cx in range(x0, x1 + 1):
-            if stamp[cy * wide + cx] >= parked_at:
-                return True
-    return False
-
-
-# The search's reach is whole chunks, so a cell's window is its chunk's neighbours
-# within _REACH_CHUNKS (clipped to the world): the same chunks woken_scalar visits.
-assert UNBURY_REACH % SETTLE_CHUNK == 0
-_REACH_CHUNKS = UNBURY_REACH // SETTLE_CHUNK
-_CHUNK_SPAN = np.arange(-_REACH_CHUNKS, _REACH_CHUNKS + 1, dtype=np.int64)
+    cell_y)`` is woken: terrain within ``WAKE_REACH`` of its chunk was written since."""
+    return bool(parking.near_stamp[(cell_y // parking.chunk) * parking.chunks_wide + cell_x // parking.chunk]
+                >= parked_at)
 
 
 def woken(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, parked_at: np.ndarray) -> np.ndarray:
     """Vectorised :func:`woken_scalar`: per pixel, whether terrain near it changed since it parked."""
-    wide, high = terrain.chunks_wide, terrain.chunks_high
-    # Waiting pixels crowd into few chunks: each chunk's window is read once.
-    chunks, inverse = np.unique((cell_y // SETTLE_CHUNK) * wide + cell_x // SETTLE_CHUNK, return_inverse=True)
-    chunk_y, chunk_x = np.divmod(chunks, wide)
-    # A neighbour beyond the world's edge is clipped onto the edge chunk, which is in the window anyway.
-    xs = np.minimum(np.maximum(chunk_x[:, None] + _CHUNK_SPAN[None, :], 0), wide - 1)
-    ys = np.minimum(np.maximum(chunk_y[:, None] + _CHUNK_SPAN[None, :], 0), high - 1) * wide
-    latest = terrain.change_stamp[ys[:, :, None] + xs[:, None, :]].reshape(len(chunks), -1).max(axis=1)
-    return latest[inverse.reshape(-1)] >= parked_at
+    chunks = (cell_y // SETTLE_CHUNK) * terrain.chunks_wide + cell_x // SETTLE_CHUNK
+    return terrain.near_change_stamp[chunks] >= parked_at
 
 
 # ------------------------------------------------------------------ integrate

@@ -2,7 +2,8 @@
 
 Both are esper entities in the Sandbox's world, so a scene file can place any number
 of them: an :class:`Emitter` emits ``rate`` pixels per second at random points of
-its rectangle (points of it inside solid are clogged and pour nothing); a
+its rectangle (by default points of it inside solid are *clogged* and pour nothing:
+``emitters_plugin(sandbox, clog=False)`` pours there too); a
 :class:`ScriptedExplosion` queues a blast at time ``at`` (seconds of simulated time)
 and is then removed.  Randomness comes from ``sandbox.rng``.
 Both check their numbers when made (``ValueError`` naming the field), and the
@@ -27,6 +28,7 @@ if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
 MAX_RATE = 1e7  # pixels per second
+CLOGGING = "emitter_clogging"  # the resource holding emitters_plugin's ``clog`` (when it is off)
 
 
 @dataclass(slots=True)
@@ -99,9 +101,14 @@ def emit(sb: "Sandbox") -> None:
         ys = np.clip(emitter.y + sb.rng.uniform(0.0, emitter.height, count), 0.0, np.nextafter(height, 0))
         jitter = sb.rng.uniform(-emitter.spread, emitter.spread, (2, count))
         colours = sb.materials.pick_colours(material, count, sb.rng)
-        # A spout buried by its own pile is clogged there: no pixel is made inside solid
-        # (it would only wait in it), so a full world stops pouring and costs no more.
-        air = ~sb.terrain.are_solid(np.floor(xs).astype(np.int64), np.floor(ys).astype(np.int64))
+        # A spout buried by its own pile is clogged there (unless clogging is off): no
+        # pixel is made inside solid, so a world filled up to its spouts stops pouring
+        # instead of making matter that has nowhere to go.  (Not for cost: a pixel made
+        # where it finds no way out is parked, and waits for almost nothing.)
+        if sb.has_resource(CLOGGING) and not sb.resource(CLOGGING):
+            air = np.ones(count, dtype=bool)
+        else:
+            air = ~sb.terrain.are_solid(np.floor(xs).astype(np.int64), np.floor(ys).astype(np.int64))
         poured = int(np.count_nonzero(air))
         if poured == 0:
             continue
@@ -122,7 +129,13 @@ def run_events(sb: "Sandbox") -> None:
             esper.delete_entity(entity, immediate=True)
 
 
-def emitters_plugin(sb: "Sandbox") -> None:
+def emitters_plugin(sb: "Sandbox", *, clog: bool = True) -> None:
+    """Emitters (``clog``: whether a spout's points inside solid pour nothing; the default)."""
+    if not isinstance(clog, bool):
+        raise ValueError(f"clog must be True or False, got {clog!r}")
+    if not clog:
+        # Saved and hashed through the plugin's config, which a load applies again.
+        sb.add_resource(CLOGGING, False, saved=False, hashed=False)
     sb.register_component(Emitter, access="emitters")
     sb.add_system(emit)
 

@@ -18,7 +18,7 @@ import pixel_terrain.engine.kernels.raycast as raycast_module
 from pixel_terrain.engine.kernels.columns import MotionColumns, RayColumns, TerrainGrid
 from pixel_terrain.engine.kernels.deposit import NO_CELLS
 from pixel_terrain.engine.kernels.raycast import NO_BROAD_PHASE, hit_columns, raycast_pixels_scalar, unfilled_hits
-from pixel_terrain.engine.physics import unbury_scalar
+from pixel_terrain.engine.physics import parking_grid, unbury_scalar
 from pixel_terrain.engine.world.materials import ROCK
 from pixel_terrain.engine.world.terrain import box_has_solid
 from strategies import _seeded_grid as seeded_grid, make_terrain, rays, terrains
@@ -101,7 +101,9 @@ def _unbury(terrain, motion, first, fresh, walls, block_solid, top_row):
     moved = MotionColumns(*(column.copy() for column in motion))
     grid = TerrainGrid(material=terrain.material, colour=terrain.colour, loose=terrain.loose,
                        width=terrain.width, height=terrain.height)
-    unbury_scalar(moved, first, grid, fresh, walls, block_solid, terrain.blocks_wide, top_row)
+    unparked = np.zeros(len(motion.x), dtype=np.int64)  # no pixel parked: every buried one searches
+    unbury_scalar(moved, first, grid, fresh, walls, block_solid, terrain.blocks_wide, top_row,
+                  parking_grid(terrain), unparked)
     return moved
 
 

@@ -24,7 +24,7 @@ from pixel_terrain.engine import Sandbox, StepError, system
 from pixel_terrain.engine.ecs.schedule import Phase
 from pixel_terrain.engine.kernels import deposit
 from pixel_terrain.engine.physics import UNBURY_REACH, parking_grid, physics_plugin, woken, woken_scalar
-from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, Terrain
+from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, WAKE_CHUNKS, Terrain, account_written_scalar
 
 from helpers import assert_sane
 from strategies import KERNEL_PARAMS
@@ -103,31 +103,32 @@ def test_parked_pixels_do_not_wake_for_changes_beyond_the_search_reach(kernels):
         assert_sane(sb)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(width=st.integers(1, 150), height=st.integers(1, 150), data=st.data())
-def test_woken_vector_matches_its_scalar_twin(width, height, data):
-    terrain = Terrain(width, height)
-    seed = data.draw(st.integers(0, 2**32 - 1))
-    rng = np.random.default_rng(seed)
-    terrain.change_stamp[:] = rng.integers(0, 50, len(terrain.change_stamp))
-    count = data.draw(st.integers(1, 20))
-    cell_x = rng.integers(0, width, count)
-    cell_y = rng.integers(0, height, count)
-    parked_at = rng.integers(1, 52, count)
-    grid = parking_grid(terrain)
-    expected = [woken_scalar(grid, int(x), int(y), int(p)) for x, y, p in zip(cell_x, cell_y, parked_at)]
-    assert woken(terrain, cell_x, cell_y, parked_at).tolist() == expected
-    # The twin reads exactly the chunks within reach: one written just beyond stays unseen.
-    terrain.change_stamp[:] = 0
-    x, y = int(cell_x[0]), int(cell_y[0])
-    grid = parking_grid(terrain)
-    for cx in range(terrain.chunks_wide):
-        for cy in range(terrain.chunks_high):
-            terrain.change_stamp[cy * terrain.chunks_wide + cx] = 7
-            near = (cx * SETTLE_CHUNK <= x + UNBURY_REACH and (cx + 1) * SETTLE_CHUNK > x - UNBURY_REACH
-                    and cy * SETTLE_CHUNK <= y + UNBURY_REACH and (cy + 1) * SETTLE_CHUNK > y - UNBURY_REACH)
-            assert woken_scalar(grid, x, y, 7) == near
-            terrain.change_stamp[cy * terrain.chunks_wide + cx] = 0
+def test_a_write_wakes_exactly_the_chunks_within_reach_on_both_accountings(width, height, data):
+    """A cell written stamps the near stamps of every chunk within the search's reach
+    (rounded out to whole chunks), on the numpy and the compiled-loop accounting alike,
+    and the vector and scalar wake tests agree."""
+    x = data.draw(st.integers(0, width - 1))
+    y = data.draw(st.integers(0, height - 1))
+    for accounting in (None, account_written_scalar):
+        terrain = Terrain(width, height)
+        terrain.accounting = accounting
+        parked_at = terrain.revision + 1
+        terrain.write(np.array([x + y * width]), 2, 0xFF000000)
+        cells_y, cells_x = np.divmod(np.arange(width * height), width)
+        woke = woken(terrain, cells_x, cells_y, np.full(width * height, parked_at))
+        grid = parking_grid(terrain)
+        assert woke.tolist() == [woken_scalar(grid, int(cx), int(cy), parked_at)
+                                 for cx, cy in zip(cells_x, cells_y)]
+        # Every cell whose search square holds the written cell is woken; none whose
+        # chunk is more than the reach (in chunks) away.
+        reads_it = (np.abs(cells_x - x) <= UNBURY_REACH) & (np.abs(cells_y - y) <= UNBURY_REACH)
+        assert woke[reads_it].all()
+        far = (np.abs(cells_x // SETTLE_CHUNK - x // SETTLE_CHUNK) > WAKE_CHUNKS) | \
+            (np.abs(cells_y // SETTLE_CHUNK - y // SETTLE_CHUNK) > WAKE_CHUNKS)
+        assert not woke[far].any()
+        assert not woken(terrain, cells_x, cells_y, np.full(width * height, terrain.revision + 1)).any()
 
 
 def _scripted_run(kernels: str) -> list[tuple[str, np.ndarray]]:

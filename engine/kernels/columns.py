@@ -61,15 +61,12 @@ class PixelColumns(NamedTuple):
 
 class ParkingGrid(NamedTuple):
     """What a waiting pixel needs to know whether terrain near it changed since it parked:
-    the terrain's per-chunk change stamps (``Terrain.change_stamp``, ``chunks_wide`` a
-    row, ``chunks_high`` rows of ``chunk`` cells), how far a search reads around its
-    cell (``reach``) and the terrain's revision now (``revision``)."""
+    the terrain's per-chunk near-change stamps (``Terrain.near_change_stamp``,
+    ``chunks_wide`` a row of ``chunk``-cell chunks) and its revision now (``revision``)."""
 
-    stamp: np.ndarray
+    near_stamp: np.ndarray
     chunks_wide: int
-    chunks_high: int
     chunk: int
-    reach: int
     revision: int
 
 

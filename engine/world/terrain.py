@@ -54,6 +54,11 @@ BLOCK_SHIFT = 3  # log2(OCCUPANCY_BLOCK)
 TILE_SIZE = 64
 SETTLE_CHUNK = 16
 SETTLE_MARGIN = 8  # >= MAX_REPOSE_STEPS: how far a settling cell looks beside and below it
+# How far from a waiting pixel's cell a terrain change wakes it, in cells: the reach of
+# the unburial search (engine.kernels.deposit.UNBURY_RADII), a whole number of chunks.
+WAKE_REACH = 32
+WAKE_CHUNKS = WAKE_REACH // SETTLE_CHUNK
+assert WAKE_CHUNKS * SETTLE_CHUNK == WAKE_REACH
 assert 2 * SETTLE_MARGIN + 1 <= SETTLE_CHUNK + 1  # see mark_settle
 _SETTLE_GRID_WRITE = 1 << 16  # writes of more cells mark settle chunks on a grid
 OVERRIDE_NAMES = ("cell_stickiness", "cell_bounciness", "cell_strength")
@@ -94,11 +99,12 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
                            block_solid: np.ndarray, blocks_wide: int, loose: np.ndarray,
                            loose_per_chunk: np.ndarray, chunks_wide: int, dirty_tiles: np.ndarray,
                            tiles_wide: int, settle: bool, settle_mask: np.ndarray, change_stamp: np.ndarray,
-                           revision: int) -> tuple[int, int, int]:
+                           near_change_stamp: np.ndarray, chunks_high: int, revision: int) -> tuple[int, int, int]:
     """Twin of the bookkeeping :meth:`Terrain.write` does after cells changed, one cell at
     a time: per-material solid counts, per-block solid counts, loose marks and their
-    per-chunk counts, dirty tiles, the chunks' change stamps (set to ``revision``) and
-    (``settle``) the settle chunks to wake.
+    per-chunk counts, dirty tiles, the chunks' change stamps (set to ``revision``: the
+    written chunk's ``change_stamp``, and ``near_change_stamp`` of every chunk within
+    ``WAKE_CHUNKS`` of it, ``chunks_high`` rows) and (``settle``) the settle chunks to wake.
 
     ``flat_index`` are unique cells already holding their new ``material``;
     ``old_material`` and ``new_loose`` hold one value per cell, or one for all.  The
@@ -135,7 +141,13 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
             loose_delta += moved
             loose[cell] = mark
         dirty_tiles[(y // TILE_SIZE) * tiles_wide + x // TILE_SIZE] = True
-        change_stamp[(y // SETTLE_CHUNK) * chunks_wide + x // SETTLE_CHUNK] = revision
+        chunk_x = x // SETTLE_CHUNK
+        chunk_y = y // SETTLE_CHUNK
+        if change_stamp[chunk_y * chunks_wide + chunk_x] != revision:  # once per chunk and write
+            change_stamp[chunk_y * chunks_wide + chunk_x] = revision
+            for near_y in range(max(chunk_y - WAKE_CHUNKS, 0), min(chunk_y + WAKE_CHUNKS, chunks_high - 1) + 1):
+                for near_x in range(max(chunk_x - WAKE_CHUNKS, 0), min(chunk_x + WAKE_CHUNKS, chunks_wide - 1) + 1):
+                    near_change_stamp[near_y * chunks_wide + near_x] = revision
         if settle:
             # The chunks of the box SETTLE_MARGIN left, right and above, one below (see mark_settle).
             x0 = max(x - SETTLE_MARGIN, 0) // SETTLE_CHUNK
@@ -317,11 +329,13 @@ class Terrain:
         self.settle_dirty = ChunkSet(self.chunks_wide * self.chunks_high)
         self.loose_per_chunk = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.int64)
         # The revision of the last write that touched each settle chunk (a cell's
-        # material or loose mark): waiting pixels park until a chunk near them is
-        # written after they parked (see engine.physics, "parking").  Never restored
-        # by a rollback (its rewrites stamp again): a stamp is at least as new as the
-        # last change, which is all parking needs.
+        # material or loose mark), and of the last one within WAKE_CHUNKS chunks of it:
+        # a waiting pixel parks until the near stamp of its chunk is newer than its
+        # parking (see engine.physics, "parking").  Never restored by a rollback (its
+        # rewrites stamp again): a stamp is at least as new as the last change, which
+        # is all parking needs.
         self.change_stamp = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.int64)
+        self.near_change_stamp = np.zeros(self.chunks_wide * self.chunks_high, dtype=np.int64)
         self._loose_total = 0
         self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
         self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
@@ -628,7 +642,7 @@ class Terrain:
                 self._loose_total += int(step.sum())
             self.loose[flat_index] = new_loose
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
-        self.change_stamp[(ys // SETTLE_CHUNK) * self.chunks_wide + xs // SETTLE_CHUNK] = self.revision
+        self._stamp_chunks(np.unique((ys // SETTLE_CHUNK) * self.chunks_wide + xs // SETTLE_CHUNK))
         if self.track_settle:
             self.mark_settle(xs, ys)
 
@@ -644,9 +658,33 @@ class Terrain:
             flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self.material,
             self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self.loose,
             self.loose_per_chunk, self.chunks_wide, dirty_tiles, self.tiles_wide,
-            self.track_settle, self.settle_dirty.mask, self.change_stamp, self.revision)
+            self.track_settle, self.settle_dirty.mask, self.change_stamp, self.near_change_stamp, self.chunks_high,
+            self.revision)
         self._stale_from(first_row)
         self._loose_total += int(loose_delta)
+
+    def _stamp_chunks(self, chunks: np.ndarray) -> None:
+        """Stamp the (unique) written ``chunks`` and those within ``WAKE_CHUNKS`` of them with the revision."""
+        self.change_stamp[chunks] = self.revision
+        if len(chunks) > 64:  # a big write: by its bounding box (a superset, for less)
+            chunk_y, chunk_x = np.divmod(chunks, self.chunks_wide)
+            self._stamp_box(int(chunk_x.min()), int(chunk_y.min()), int(chunk_x.max()), int(chunk_y.max()),
+                            written=False)
+            return
+        span = np.arange(-WAKE_CHUNKS, WAKE_CHUNKS + 1, dtype=np.int64)
+        chunk_y, chunk_x = np.divmod(chunks, self.chunks_wide)
+        near_x = np.minimum(np.maximum(chunk_x[:, None] + span[None, :], 0), self.chunks_wide - 1)
+        near_y = np.minimum(np.maximum(chunk_y[:, None] + span[None, :], 0), self.chunks_high - 1)
+        self.near_change_stamp[near_y[:, :, None] * self.chunks_wide + near_x[:, None, :]] = self.revision
+
+    def _stamp_box(self, cx0: int, cy0: int, cx1: int, cy1: int, written: bool = True) -> None:
+        """Stamp the chunks ``cx0..cx1 × cy0..cy1`` (if ``written``) and those within
+        ``WAKE_CHUNKS`` of them with the revision."""
+        if written:
+            self.change_stamp.reshape(self.chunks_high, self.chunks_wide)[cy0:cy1 + 1, cx0:cx1 + 1] = self.revision
+        self.near_change_stamp.reshape(self.chunks_high, self.chunks_wide)[
+            max(cy0 - WAKE_CHUNKS, 0):cy1 + WAKE_CHUNKS + 1,
+            max(cx0 - WAKE_CHUNKS, 0):cx1 + WAKE_CHUNKS + 1] = self.revision
 
     def _any_loose(self) -> bool:
         return self._loose_total > 0
@@ -656,7 +694,7 @@ class Terrain:
         self.loose[:] = (np.asarray(loose) != 0) & (self.material != 0)
         self._count_loose()
         self.revision += 1
-        self.change_stamp[:] = self.revision  # any loose mark may have changed
+        self.change_stamp[:] = self.near_change_stamp[:] = self.revision  # any loose mark may have changed
 
     def _count_loose(self) -> None:
         """Recount the loose marks per chunk and in all."""
@@ -750,9 +788,8 @@ class Terrain:
             self.dirty_tiles[top // TILE_SIZE:(bottom - 1) // TILE_SIZE + 1,
                              x0 // TILE_SIZE:(x1 - 1) // TILE_SIZE + 1] = True
             self.revision += 1
-            self.change_stamp.reshape(self.chunks_high, self.chunks_wide)[
-                top // SETTLE_CHUNK:(bottom - 1) // SETTLE_CHUNK + 1,
-                x0 // SETTLE_CHUNK:(x1 - 1) // SETTLE_CHUNK + 1] = self.revision
+            self._stamp_box(x0 // SETTLE_CHUNK, top // SETTLE_CHUNK, (x1 - 1) // SETTLE_CHUNK,
+                            (bottom - 1) // SETTLE_CHUNK)
         return was_solid
 
     def _recount_blocks(self, x0: int, y0: int, x1: int, y1: int) -> None:
@@ -917,7 +954,7 @@ class Terrain:
         self._stale_from(0)
         self.dirty_tiles[:] = True
         self.revision += 1
-        self.change_stamp[:] = self.revision
+        self.change_stamp[:] = self.near_change_stamp[:] = self.revision
 
     def check_consistency(self) -> None:
         """Raise AssertionError if a derived count disagrees with the arrays (for tests)."""
