@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import esper
+import pytest
 import numpy as np
 
 from pixel_terrain.engine import Sandbox
@@ -64,3 +65,36 @@ def test_the_emitter_orders_itself_by_sets_after_every_other_firing_system():
             assert order.index(earlier) < order.index("emit"), earlier
     with Sandbox(32, 24, plugins=[physics_plugin, emitters_plugin]) as sb:  # no game: still after integrate
         assert sb.systems.index("integrate") < sb.systems.index("emit")
+
+
+def test_an_unclogged_spout_buried_deep_pours_pixels_that_park_and_wait_for_nothing():
+    # Clogging off: a spout deep inside a pile still pours; its pixels find no air within
+    # the search's reach, park, and cost no search until the pile near them changes.
+    from pixel_terrain.engine.kernels import deposit
+
+    with Sandbox(160, 160, plugins=(physics_plugin,)) as sb:
+        sb.use(emitters_plugin, clog=False)
+        sb.paint_rect(0, 40, 160, 120, "sand")
+        sb.terrain.set_loose(sb.terrain.material != 0)  # a pile: deposited, loose sand
+        with sb.world():
+            esper.create_entity(Emitter(x=60, y=100, width=20, height=10, rate=1200, material="sand"))
+        sb.step(10)
+        assert len(sb.pixels) > 0 and (sb.pixels.parked != 0).all()
+        assert ledger_balances(sb)
+        poured = len(sb.pixels)
+        with sb.world():
+            for _, emitter in esper.get_component(Emitter):
+                emitter.active = False
+        deposit.WORK.reset()
+        sb.step(5)
+        assert len(sb.pixels) == poured and deposit.WORK.cells == 0
+        sb.paint_rect(50, 40, 40, 58, "air")  # opened down to just above the spout
+        sb.step(30)
+        assert len(sb.pixels) == 0        # out, down and deposited
+        assert ledger_balances(sb)
+
+
+def test_clog_must_be_a_bool():
+    with Sandbox(16, 16, plugins=(physics_plugin,)) as sb:
+        with pytest.raises(ValueError, match="clog must be True or False"):
+            sb.use(emitters_plugin, clog="no")
