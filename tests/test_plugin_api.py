@@ -474,3 +474,48 @@ def test_toolkit_bullets_burst_on_the_first_player_they_fly_into(cover):
             assert 99 <= x <= 100                              # the cover took it
         else:
             assert left <= x < left + w and top <= y < top + h  # it burst on the target, not the wall
+
+
+def test_cells_of_follows_any_sequence_of_terrain_writes():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from pixel_terrain.engine.world.materials import MaterialTable
+    from pixel_terrain.engine.world.terrain import Terrain
+
+    ops = st.lists(st.tuples(st.sampled_from(["write", "record", "fill", "load", "undo"]),
+                             st.lists(st.integers(0, 16 * 12 - 1), min_size=1, max_size=40, unique=True),
+                             st.integers(0, 3)), max_size=25)
+
+    @settings(max_examples=60, deadline=None)
+    @given(ops)
+    def run(steps):
+        table = MaterialTable()
+        terrain = Terrain(16, 12)
+        for material in (1, 2, 3):
+            terrain.cells_of(material)
+        for op, cells, material in steps:
+            cells = np.array(cells, dtype=np.int64)
+            if op == "write":
+                terrain.write(cells, material, 7 if material else 0)
+            elif op == "record":      # a kernel filled air cells itself
+                air = cells[terrain.material[cells] == 0]
+                terrain.material[air], terrain.colour[air] = max(material, 1), 7
+                terrain.record_written(air, 0)
+            elif op == "fill":
+                x, y = int(cells[0]) % 16, int(cells[0]) // 16
+                terrain.fill_rect(x, y, min(x + 5, 16), min(y + 4, 12), material, table)
+            elif op == "load":
+                grid = np.zeros((12, 16), dtype=np.uint8)
+                grid.reshape(-1)[cells] = material
+                terrain.load_arrays(grid, grid.astype(np.uint32))
+            else:                     # a transaction undone
+                terrain.begin()
+                terrain.write(cells, material, 7 if material else 0)
+                terrain.fill_rect(0, 0, 4, 4, 3, table)
+                terrain.rollback()
+            for material_id in (1, 2, 3):
+                assert np.array_equal(terrain.cells_of(material_id), np.flatnonzero(terrain.material == material_id))
+            terrain.check_consistency()
+
+    run()

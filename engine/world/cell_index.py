@@ -77,9 +77,11 @@ class CellIndex:
         assert self.slot is not None
         new = material[flat_index]
         old = np.asarray(old_material, dtype=np.uint8)
+        # Every cell leaves its old list before any enters a new one: the slot array is
+        # shared, so a cell moving between two watched materials must be taken out of the
+        # first list before its slot names a place in the second.
         for material_id, members in self.lists.items():
-            is_new = new == material_id
-            was = old == material_id
+            is_new, was = new == material_id, old == material_id
             leaving = flat_index[was & ~is_new] if old.ndim else (flat_index[~is_new] if was else flat_index[:0])
             if len(leaving):
                 places = self.slot[leaving]
@@ -87,6 +89,8 @@ class CellIndex:
                 members.cells[places] = -1
                 self.slot[leaving] = -1
                 members.live -= len(places)
+        for material_id, members in self.lists.items():
+            is_new, was = new == material_id, old == material_id
             entering = flat_index[is_new & ~was] if old.ndim else (flat_index[is_new] if not was else flat_index[:0])
             if len(entering):
                 end = members.used + len(entering)
