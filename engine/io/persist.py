@@ -20,7 +20,8 @@ called for it.  The one exception: a known plugin may *bundle* others
 from where the scene says), asked only when a saved name is otherwise unknown.  The
 header's ``provenance`` records which distribution and version provided each plugin;
 a plugin that now comes from another is a :class:`SaveError` naming both (a save
-without it, written before it was recorded, is accepted).  After decoding, everything is checked like fresh input -- sizes,
+without it, written before it was recorded, is accepted).  After decoding, everything
+is checked like fresh input -- sizes,
 dtypes, material ids, finite columns, positive integer masses, no moving pixel inside
 escaped, the ledger's balance, the clock, the random state, every resource
 (its codec validates), every entity's components (registered kinds only) -- and any
