@@ -143,18 +143,38 @@ class Controlled:
     source: IntentSource
 
 
+#: Largest walkable slope a player may be given (deg): steeper is a wall, not a climb.
+MAX_CLIMB_SLOPE = 85.0
+
+
 @dataclass(slots=True)
 class Player:
-    """A box that runs, jumps and collides with the terrain (the seed's Step 6)."""
+    """A box that runs, jumps, climbs and collides with the terrain.
+
+    The climb (Worms-style): a blocked step sideways may rise up to ``step_up`` px,
+    but only while the ground over the next half box width rises no steeper than
+    ``max_slope`` degrees (rough 2-3 px steps on a 45 degree hill walk; a cliff does
+    not).  The collision footprint narrows at the feet to ``foot_width`` columns under
+    the centre, with sides steeper than ``max_slope``, so on any walkable slope the box
+    stands on the ground under its centre instead of hanging by a corner.
+
+    Blasts push: an explosion of radius ``R`` gives a player within
+    ``knockback_reach * R`` of it (nearest point of the box) a speed of
+    ``knockback * R * (1 - distance / reach)`` px/s away from the blast centre.
+    """
 
     width: int = 15
     height: int = 15
     run_accel: float = 40.0      # px/s added per step while a direction is held
     run_speed: float = 500.0     # px/s, top running speed
     jump_speed: float = 500.0    # px/s, upward speed of a jump
-    friction: float = 0.8        # horizontal speed kept per step with no direction held
-    step_up: int = 1             # px ledge the player walks up
+    friction: float = 0.8        # horizontal speed kept per step on the ground with no direction held
+    step_up: int = 4             # px a walking box may rise in one column
     on_ground: bool = False
+    max_slope: float = 50.0      # deg: steepest ground the box walks up without a jump
+    foot_width: int = 3          # columns of the footprint's bottom row, centred
+    knockback: float = 12.0      # px/s of push per px of blast radius, at the blast centre
+    knockback_reach: float = 2.0  # blasts push out to this multiple of their radius
 
     def __post_init__(self) -> None:
         int_field(self, "width", 1, 1024)
@@ -165,6 +185,10 @@ class Player:
         real_field(self, "friction", 0, 1)
         int_field(self, "step_up", 0, 1024)
         flag_field(self, "on_ground")
+        real_field(self, "max_slope", 0, MAX_CLIMB_SLOPE)
+        int_field(self, "foot_width", 1, self.width)
+        real_field(self, "knockback", 0, 1e4)
+        real_field(self, "knockback_reach", 0, 100, low_open=True)
 
 
 @dataclass(slots=True)
@@ -314,5 +338,5 @@ class Sprayer:
 
 
 __all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "EVERY_MATERIAL", "Fuse", "HeldBy", "Intent", "IntentSource",
-           "Penetrating", "Player", "Position", "PreviousPosition", "Splitting", "Sprayer", "Velocity", "Weapon",
+           "MAX_CLIMB_SLOPE", "Penetrating", "Player", "Position", "PreviousPosition", "Splitting", "Sprayer", "Velocity", "Weapon",
            "check_intent", "flag_field", "int_field", "name_field", "real_field"]

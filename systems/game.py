@@ -9,24 +9,32 @@ Bullets -- flying, hitting, bursting -- are the projectile toolkit's
 
 Player collision is the seed's box against the terrain, made tunnel-proof: the
 box moves in steps of at most one pixel, so it cannot pass a 1-px floor at any
-speed; a blocked horizontal step first tries to climb ``step_up`` pixels; a box
-that finds itself inside terrain (spawned there, or terrain landed on it) is
-pushed to the nearest free spot, preferring up.  The world's left, right and
-bottom edges are walls for players; the sky is open.
+speed.  Its collision footprint narrows at the feet (:func:`footprint`), so it
+stands on the ground under its centre on a slope.  A blocked horizontal step
+climbs up to ``step_up`` pixels while the ground ahead is no steeper than
+``max_slope`` (:func:`climb_rise`); a walking box steps down onto ground that
+falls away by at most as much.  A box that finds itself inside terrain (spawned
+there, or terrain landed on it) is pushed to the nearest free spot, preferring up.
+The world's left, right and bottom edges are walls for players; the sky is open.
+Blasts push players away (:func:`knock_back_players`, from the explosion events).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, fields, replace
 from typing import TYPE_CHECKING, Callable
 
 import esper
+import numpy as np
 
 from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition,
                                       Sprayer, Velocity, Weapon, check_intent)
 from pixel_terrain.engine.ecs.queries import query
-from pixel_terrain.engine.ecs.schedule import CONTROLS, FIRING, MOVEMENT, Phase, system
+from pixel_terrain.engine.ecs.events import EXPLOSION
+from pixel_terrain.engine.ecs.schedule import CONTROLS, EXPLOSION_REACTIONS, FIRING, MOVEMENT, Phase, system
+from pixel_terrain.engine.limits import MAX_SPEED
 from pixel_terrain.systems import projectiles
 from pixel_terrain.systems.projectiles import (READY, bullet_escaped, bullet_hits, collide_bullets, fire_bullet,
                                                move_bullets)
@@ -59,13 +67,41 @@ class FixedController:
 
 
 # ------------------------------------------------------------ box collision
+#: The footprint's sides are this much steeper than the walkable slope (deg), so on
+#: any walkable slope the box rests on its feet, not on the side of its footprint.
+FOOT_MARGIN = 10.0
+#: Steepest footprint side (deg): a vertical side would make a foot of one column.
+MAX_FOOT_SIDE = 85.0
+
+
 def box_cells(player: Player, x: float, y: float) -> tuple[int, int]:
     """Top-left cell of the box centred at ``(x, y)``."""
     return math.floor(x - player.width / 2), math.floor(y - player.height / 2)
 
 
+@functools.lru_cache(maxsize=256)
+def _footprint(width: int, height: int, foot_width: int, max_slope: float) -> np.ndarray:
+    rows_per_column = math.tan(math.radians(min(max_slope + FOOT_MARGIN, MAX_FOOT_SIDE)))
+    offset = np.abs(np.arange(width) + 0.5 - width / 2)               # column centre to box centre, px
+    rise = np.arange(height)[::-1, None]                                # rows above the bottom row
+    half = foot_width / 2 + rise / rows_per_column
+    shape = offset[None, :] <= half + 1e-9
+    shape.flags.writeable = False
+    return shape
+
+
+def footprint(player: Player) -> np.ndarray:
+    """The cells of the box that collide (``height`` x ``width`` bools, read-only).
+
+    The full box above; toward the bottom the rows narrow to ``foot_width`` centred
+    columns, each side rising ``max_slope + FOOT_MARGIN`` degrees: a player on a slope
+    stands on the ground under its centre, its lower corners free over the hillside.
+    """
+    return _footprint(player.width, player.height, player.foot_width, player.max_slope)
+
+
 def box_blocked(sb: "Sandbox", player: Player, left: int, top: int) -> bool:
-    """Whether the box with top-left cell ``(left, top)`` overlaps solid or a world wall."""
+    """Whether the footprint with box top-left cell ``(left, top)`` overlaps solid or a world wall."""
     terrain = sb.terrain
     if left < 0 or left + player.width > terrain.width or top + player.height > terrain.height:
         return True
@@ -73,7 +109,21 @@ def box_blocked(sb: "Sandbox", player: Player, left: int, top: int) -> bool:
     if y0 >= top + player.height:
         return False  # entirely above the world: open sky
     grid = terrain.material.reshape(terrain.height, terrain.width)
-    return bool(grid[y0:top + player.height, left:left + player.width].any())
+    window = grid[y0:top + player.height, left:left + player.width]
+    return bool(np.logical_and(window, footprint(player)[y0 - top:]).any())
+
+
+def ground_gap(sb: "Sandbox", player: Player, position: Position) -> int | None:
+    """Free rows between the box's bottom and the first solid cell of the column under its
+    centre (0: standing on it; None: no solid below in the world)."""
+    terrain = sb.terrain
+    column = math.floor(position.x)
+    bottom = box_cells(player, position.x, position.y)[1] + player.height
+    if not 0 <= column < terrain.width:
+        return None
+    below = terrain.material.reshape(terrain.height, terrain.width)[max(bottom, 0):, column]
+    solid = np.flatnonzero(below)
+    return int(solid[0]) if solid.size else None
 
 
 def push_out(sb: "Sandbox", player: Player, position: Position) -> bool:
@@ -104,11 +154,56 @@ def push_out(sb: "Sandbox", player: Player, position: Position) -> bool:
     return True
 
 
+def _rise_to_free(sb: "Sandbox", player: Player, left: int, top: int, limit: int) -> int | None:
+    """Smallest rise in ``0..limit`` that frees the footprint at ``(left, top)``."""
+    for rise in range(limit + 1):
+        if not box_blocked(sb, player, left, top - rise):
+            return rise
+    return None
+
+
+def climb_rise(sb: "Sandbox", player: Player, left: int, top: int, direction: int) -> int | None:
+    """The rise (px) a blocked sideways step to box cell ``(left, top)`` climbs, or None.
+
+    None when no rise up to ``step_up`` frees the box, or when the ground over the
+    next ``width // 2 + 1`` columns rises steeper than ``max_slope`` (with one pixel of
+    slack for the raster): rough steps on a walkable hill climb, a cliff does not.
+    """
+    rise = _rise_to_free(sb, player, left, top, player.step_up)
+    if not rise:
+        return rise
+    span = player.width // 2 + 1
+    allowed = span * math.tan(math.radians(player.max_slope)) + 1.0
+    total, at_left, at_top = rise, left, top - rise
+    for _ in range(span - 1):
+        at_left += direction
+        more = _rise_to_free(sb, player, at_left, at_top, math.floor(allowed) - total)
+        if more is None:
+            return None  # the ground ahead rises too steeply (or a wall stands there)
+        total += more
+        at_top -= more
+    return rise
+
+
+def _snap_down(sb: "Sandbox", player: Player, position: Position) -> bool:
+    """A walking box whose ground fell away by at most ``step_up`` px steps down onto it."""
+    left, top = box_cells(player, position.x, position.y)
+    if box_blocked(sb, player, left, top + 1):
+        return False
+    for drop in range(1, player.step_up + 1):
+        if box_blocked(sb, player, left, top + drop + 1):
+            position.y += drop
+            return True
+    return False
+
+
 def _sweep_player(sb: "Sandbox", player: Player, position: Position, velocity: Velocity) -> None:
     dx = velocity.vx * sb.dt
     dy = velocity.vy * sb.dt
     steps = max(1, math.ceil(max(abs(dx), abs(dy))))
     step_x, step_y = dx / steps, dy / steps
+    walking = player.on_ground and velocity.vy >= 0  # on the ground and not jumping: keep to it
+    direction = 1 if step_x > 0 else -1
     player.on_ground = False
     for _ in range(steps):
         if step_x:
@@ -116,17 +211,16 @@ def _sweep_player(sb: "Sandbox", player: Player, position: Position, velocity: V
             left, top = box_cells(player, new_x, position.y)
             if not box_blocked(sb, player, left, top):
                 position.x = new_x
+                if walking and _snap_down(sb, player, position):
+                    velocity.vy = 0.0
             else:
-                climbed = False
-                for rise in range(1, player.step_up + 1):
-                    if not box_blocked(sb, player, left, top - rise):
-                        position.x = new_x
-                        position.y -= rise
-                        climbed = True
-                        break
-                if not climbed:
+                rise = climb_rise(sb, player, left, top, direction)
+                if rise is None:
                     velocity.vx = 0.0
                     step_x = 0.0
+                else:
+                    position.x = new_x
+                    position.y -= rise
         if step_y:
             new_y = position.y + step_y
             left, top = box_cells(player, position.x, new_y)
@@ -140,6 +234,27 @@ def _sweep_player(sb: "Sandbox", player: Player, position: Position, velocity: V
     left, top = box_cells(player, position.x, position.y)
     if box_blocked(sb, player, left, top + 1):
         player.on_ground = True
+
+
+# ------------------------------------------------------------- blasts
+def blast_exposure(player: Player, position: Position, x: float, y: float,
+                   reach: float) -> tuple[float, float, float]:
+    """How hard a blast at ``(x, y)`` reaching ``reach`` px hits the box: ``(fraction, ux, uy)``.
+
+    ``fraction`` falls linearly from 1 (the blast centre on or in the box) to 0 at
+    ``reach`` px from the box's nearest point; ``(ux, uy)`` is the unit vector from the
+    blast centre to the box centre (straight up when they coincide).
+    """
+    half_w, half_h = player.width / 2, player.height / 2
+    gap_x = max(abs(x - position.x) - half_w, 0.0)
+    gap_y = max(abs(y - position.y) - half_h, 0.0)
+    distance = math.hypot(gap_x, gap_y)
+    fraction = max(0.0, 1.0 - distance / reach) if reach > 0 else 0.0
+    dx, dy = position.x - x, position.y - y
+    length = math.hypot(dx, dy)
+    if length == 0:
+        return fraction, 0.0, -1.0
+    return fraction, dx / length, dy / length
 
 
 # ---------------------------------------------------------------- systems
@@ -171,9 +286,10 @@ def move_players(sb: "Sandbox") -> None:
                                                                           Intent):
         push_out(sb, player, position)
         if intent.move:
-            velocity.vx = max(-player.run_speed, min(player.run_speed,
-                                                     velocity.vx + intent.move * player.run_accel))
-        else:
+            # Running never brakes a faster flight (a blast's push) in the run's direction.
+            limit = max(player.run_speed, abs(velocity.vx))
+            velocity.vx = max(-limit, min(limit, velocity.vx + intent.move * player.run_accel))
+        elif player.on_ground:
             velocity.vx *= player.friction
         if intent.jump and player.on_ground:
             velocity.vy = -player.jump_speed
@@ -181,6 +297,22 @@ def move_players(sb: "Sandbox") -> None:
         _sweep_player(sb, player, position, velocity)
 
 
+@system(phase=Phase.EXPLODE, reads=(EXPLOSION, "players", "positions"), writes=("velocities",),
+        in_sets=(EXPLOSION_REACTIONS,))
+def knock_back_players(sb: "Sandbox") -> None:
+    """Every blast pushes the players near it away from its centre (see :class:`Player`)."""
+    blasts = sb.events.read(EXPLOSION, "knock_back_players")
+    if not blasts:
+        return
+    for _, (player, position, velocity) in query(Player, Position, Velocity):
+        for blast in blasts:
+            radius = float(blast["radius"])
+            fraction, ux, uy = blast_exposure(player, position, float(blast["x"]), float(blast["y"]),
+                                              radius * player.knockback_reach)
+            speed = player.knockback * radius * fraction
+            if speed > 0:
+                velocity.vx = max(-MAX_SPEED, min(MAX_SPEED, velocity.vx + ux * speed))
+                velocity.vy = max(-MAX_SPEED, min(MAX_SPEED, velocity.vy + uy * speed))
 
 
 def _tick(cooldown: float, dt: float, held: bool) -> float:
@@ -273,7 +405,7 @@ def _holder(held: HeldBy) -> tuple[Position | None, Intent]:
 
 
 GAME_SYSTEMS = (read_intents, select_weapon, move_players, move_bullets, fire_weapons, fire_sprayers,
-                collide_bullets)
+                collide_bullets, knock_back_players)
 
 
 def game_setup(sb: "Sandbox") -> None:
@@ -382,6 +514,6 @@ def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
 
 
 __all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "active_weapon", "box_blocked", "bullet_escaped",
-           "bullet_hits", "collide_bullets", "entities_with", "fire_bullet", "fire_sprayers", "fire_weapons",
-           "game_plugin", "move_bullets", "move_players", "player_box", "push_out", "read_intents",
+           "blast_exposure", "bullet_hits", "climb_rise", "collide_bullets", "entities_with", "fire_bullet", "fire_sprayers", "fire_weapons",
+           "footprint", "game_plugin", "ground_gap", "knock_back_players", "move_bullets", "move_players", "player_box", "push_out", "read_intents",
            "register_weapon", "select_weapon", "spawn_player", "weapon_kinds"]

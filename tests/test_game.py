@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from pixel_terrain.components import Bullet, Intent, Player, Position, Sprayer, Velocity, Weapon
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.game import (FixedController, ScriptedController, box_blocked, entities_with, fire_bullet,
+                                        footprint,
                           game_plugin, player_box, spawn_player)
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.projectiles import bullet_hits
@@ -25,9 +26,11 @@ def the_player(sb: Sandbox) -> tuple[Player, Position, Velocity]:
 
 
 def box_overlaps_solid(sb: Sandbox, player: Player, position: Position) -> bool:
+    """Whether any cell of the player's collision footprint is solid."""
     left, top, w, h = player_box(player, position)
     ys, xs = np.mgrid[top:top + h, left:left + w]
-    return bool(sb.terrain.are_solid(xs.ravel(), ys.ravel()).any())
+    shape = footprint(player)
+    return bool(sb.terrain.are_solid(xs[shape], ys[shape]).any())
 
 
 def test_player_lands_on_flat_ground_and_rests_on_it():
@@ -44,18 +47,20 @@ def test_player_lands_on_flat_ground_and_rests_on_it():
         assert player.on_ground and velocity.vy == 0.0
 
 
-def test_player_walks_up_a_one_pixel_ledge_but_not_a_two_pixel_wall():
+def test_player_walks_up_a_step_up_ledge_but_not_a_cliff():
     with Sandbox(200, 80, plugins=PLUGINS) as sb:
         sb.paint_rect(0, 60, 200, 20, "dirt")
-        sb.paint_rect(80, 59, 120, 1, "dirt")    # a 1-px step at x = 80
-        sb.paint_rect(140, 57, 60, 2, "dirt")    # then a 2-px wall at x = 140
-        spawn_player(sb, 40, 52, FixedController(Intent(move=1)))
+        sb.paint_rect(80, 56, 120, 4, "dirt")    # a 4-px ledge (the default step_up) at x = 80
+        sb.paint_rect(140, 36, 60, 20, "dirt")   # then a 20-px cliff at x = 140
+        spawn_player(sb, 40, 40, FixedController(Intent(move=1)))
         for _ in range(240):
             sb.step()
         player, position, _ = the_player(sb)
         left, top, w, h = player_box(player, position)
-        assert left + w == 140       # stopped against the 2-px wall
-        assert top + h == 59         # standing on the 1-px step it climbed
+        assert player.step_up == 4
+        assert 120 < position.x < 140                       # up the ledge, stopped at the cliff
+        assert box_blocked(sb, player, left + 1, top - player.step_up)  # which no climb passes
+        assert top + h == 56 and player.on_ground           # standing on the ledge it climbed
 
 
 @settings(max_examples=30, deadline=None)

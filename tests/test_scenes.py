@@ -17,7 +17,8 @@ EXPLOSION_SYSTEMS = {"detonate", "run_events"}
 
 EXPECTED = {
     "caves": {"read_intents", "select_weapon", "integrate", "move_players", "move_bullets", "fire_weapons",
-              "fire_sprayers", "raycast_collide", "collide_bullets", "stick_or_bounce", "detonate", "settle"},
+              "fire_sprayers", "raycast_collide", "collide_bullets", "stick_or_bounce", "detonate", "settle",
+              "knock_back_players"},
     "sand-rain": {"integrate", "emit", "raycast_collide", "stick_or_bounce", "settle"},
     "artillery": {"run_events", "integrate", "raycast_collide", "stick_or_bounce", "detonate", "settle"},
     "bounce-lab": {"read_intents", "integrate", "move_players", "fire_sprayers", "emit", "raycast_collide",
@@ -133,7 +134,9 @@ def test_unknown_scene_name_lists_the_shipped_ones():
 
 
 def test_effect_dependencies_are_pulled_in():
-    assert resolve_effects(["weapons"]) == ["players", "stick", "explosions", "bullets", "weapons"]
+    # Players and explosions together bring the blast push of their own accord.
+    assert resolve_effects(["weapons"]) == ["players", "stick", "explosions", "bullets", "weapons", "knockback"]
+    assert "knockback" not in resolve_effects(["players", "spray"])
     for name, effect in EFFECTS.items():
         for dependency in effect.requires:
             assert dependency in EFFECTS, (name, dependency)

@@ -36,6 +36,7 @@ class Effect:
     systems: tuple[str, ...]
     requires: tuple[str, ...] = ()
     doc: str = ""
+    implied_by: tuple[str, ...] = ()  # joins by itself when every one of these effects is in
 
 
 EFFECTS: dict[str, Effect] = {
@@ -44,7 +45,9 @@ EFFECTS: dict[str, Effect] = {
     "gravity": Effect((), ("stick",), "gravity pulls moving pixels down (without it gravity is 0)"),
     "bounce": Effect((), ("stick",), "fast hits bounce about the surface normal (without it every hit sticks)"),
     "explosions": Effect(("detonate",), ("stick",), "queued explosions carve the terrain into debris"),
-    "players": Effect(("read_intents", "move_players"), (), "player boxes that run, jump and collide"),
+    "players": Effect(("read_intents", "move_players"), (), "player boxes that run, jump, climb and collide"),
+    "knockback": Effect(("knock_back_players",), ("players", "explosions"), "blasts push players away",
+                        implied_by=("players", "explosions")),
     "bullets": Effect(("move_bullets", "collide_bullets"), ("explosions",), "bullets fly and explode on contact"),
     "weapons": Effect(("select_weapon", "fire_weapons"), ("players", "bullets"),
                       "players fire the weapons listed under `weapons`"),
@@ -180,6 +183,10 @@ def resolve_effects(requested: list[str], table: dict[str, Any] | None = None) -
 
     for name in requested:
         add(name)
+    for name, effect in table.items():
+        implied_by = getattr(effect, "implied_by", ())
+        if implied_by and all(other in wanted for other in implied_by):
+            add(name)
     return wanted
 
 

@@ -1,0 +1,125 @@
+"""The health plugin: blasts hurt players by distance, a player at 0 is out, health persists."""
+
+from __future__ import annotations
+
+import pytest
+
+from pixel_terrain.components import Player, Position
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.game import FixedController, entities_with, game_plugin, spawn_player
+from pixel_terrain.systems.health import (PLAYER_OUT, Health, add_health, alive_players, blast_damage, health_of,
+                                          health_plugin, hud_text, players_out)
+
+PLUGINS = [physics_plugin, game_plugin, health_plugin]
+GROUND = 150
+
+
+def arena(width: int = 400) -> Sandbox:
+    sb = Sandbox(width, 200, plugins=PLUGINS)
+    sb.paint_rect(0, GROUND, width, 50, "metal")  # metal: blasts do not carve it, so players stay put
+    return sb
+
+
+def standing_player(sb: Sandbox, x: float) -> int:
+    return spawn_player(sb, x, GROUND - 8, FixedController())
+
+
+def hp(sb: Sandbox, entity: int) -> float:
+    health = health_of(sb, entity)
+    assert health is not None
+    return health.hp
+
+
+def test_players_get_default_health_on_their_first_step():
+    with arena() as sb:
+        entity = standing_player(sb, 100)
+        assert health_of(sb, entity) is None
+        sb.step()
+        assert hp(sb, entity) == 100.0 and alive_players(sb) == [entity]
+        assert hud_text(sb) == f"health: P{entity} 100"
+
+
+def test_blast_damage_falls_with_distance_to_zero_at_the_reach():
+    with arena(800) as sb:
+        radius = 40.0
+        near, mid, far, beyond = (standing_player(sb, x) for x in (100, 300, 500, 700))
+        sb.step()
+        # Blasts level with the box centres, each at its own distance from the box's near side.
+        offsets = {near: 0.0, mid: 20.0, far: 45.0, beyond: 61.0}  # reach = 1.5 * 40 = 60 px
+        for entity, gap in offsets.items():
+            (_, (player, position)), = [e for e in entities_with(sb, Player, Position) if e[0] == entity]
+            sb.explode(position.x - player.width / 2 - gap, position.y, radius)
+        sb.step()
+        taken = {entity: 100.0 - hp(sb, entity) for entity in offsets}
+        assert taken[near] == pytest.approx(40.0)                     # 1 hp per px of radius, at the centre
+        assert taken[near] > taken[mid] > taken[far] > 0.0
+        assert taken[mid] == pytest.approx(40.0 * (1 - 20 / 60))
+        assert taken[far] == pytest.approx(40.0 * (1 - 45 / 60))
+        assert taken[beyond] == 0.0
+
+
+def test_player_at_zero_is_out_and_the_game_goes_on():
+    with arena() as sb:
+        first, second = standing_player(sb, 100), standing_player(sb, 300)
+        sb.step()
+        add_health(sb, first, Health(hp=30.0))
+        (_, (player, position)), = [e for e in entities_with(sb, Player, Position) if e[0] == first]
+        sb.explode(position.x, position.y, 40.0)   # 40 hp at the centre: more than it has
+        sb.step()
+        assert alive_players(sb) == [second]
+        assert players_out(sb) == [first]
+        assert health_of(sb, first) is None
+        assert [e["entity"] for e in sb.events.emitted(PLAYER_OUT)] == [first]
+        # Its weapons went with it; the other player and every system carry on.
+        assert hud_text(sb) == f"health: P{first} out  P{second} 100"
+        sb.step(30)
+        assert alive_players(sb) == [second] and sb.census().balanced
+
+
+def test_health_is_saved_loaded_and_hashed(tmp_path):
+    with arena() as sb:
+        first, second = standing_player(sb, 100), standing_player(sb, 300)
+        sb.step()
+        add_health(sb, second, Health(hp=55.0, max_hp=80.0))
+        sb.explode(100, GROUND - 8, 20.0)
+        sb.step()
+        path = tmp_path / "duel.save"
+        sb.save(path)
+        with Sandbox.load(path, plugins=PLUGINS) as copy:
+            assert copy.state_hash() == sb.state_hash()
+            assert hp(copy, first) == hp(sb, first) < 100.0
+            assert health_of(copy, second) == Health(hp=55.0, max_hp=80.0)
+
+
+def test_damage_is_deterministic():
+    def run() -> str:
+        with arena() as sb:
+            standing_player(sb, 100)
+            standing_player(sb, 160)
+            sb.step()
+            sb.queue_explosion(130, GROUND - 4, 30.0)
+            sb.step(5)
+            return sb.state_hash()
+    assert run() == run()
+
+
+def test_pure_damage_rule_matches_the_formula():
+    player, position = Player(), Position(100.0, 50.0)
+    health = Health(blast_damage=2.0, blast_reach=2.0)
+    assert blast_damage(health, player, position, 100.0, 50.0, 10.0) == 20.0            # inside the box
+    assert blast_damage(health, player, position, 100.0 + 7.5 + 10.0, 50.0, 10.0) == pytest.approx(10.0)
+    assert blast_damage(health, player, position, 100.0 + 7.5 + 20.0, 50.0, 10.0) == 0.0
+
+
+@pytest.mark.parametrize("field, value", [("hp", -1.0), ("hp", 101.0), ("max_hp", 0.0), ("max_hp", float("nan")),
+                                          ("blast_damage", -0.5), ("blast_reach", 0.0), ("hp", "full")])
+def test_health_rejects_bad_fields_naming_them(field, value):
+    with pytest.raises(ValueError, match=f"Health.{field} must be"):
+        Health(**{field: value})
+
+
+def test_add_health_rejects_a_non_player():
+    with arena() as sb:
+        with pytest.raises(ValueError, match="entity must be a player"):
+            add_health(sb, 999)
