@@ -172,7 +172,7 @@ class Player:
     step_up: int = 4             # px a walking box may rise in one column
     on_ground: bool = False
     max_slope: float = 50.0      # deg: steepest ground the box walks up without a jump
-    foot_width: int = 3          # columns of the footprint's bottom row, centred
+    foot_width: int = 1          # columns of the footprint's bottom row, centred
     knockback: float = 12.0      # px/s of push per px of blast radius, at the blast centre
     knockback_reach: float = 2.0  # blasts push out to this multiple of their radius
 

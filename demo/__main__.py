@@ -170,6 +170,14 @@ def build_world(args: argparse.Namespace, plugins: list[Any]) -> "Sandbox":
     return Sandbox.generated(args.world_width, args.world_height, seed=args.seed, plugins=plugins)
 
 
+def spawn_spot(sb: "Sandbox", x: float | None = None) -> tuple[float, float]:
+    """Where the demo's player starts: standing on the ground near column ``x``
+    (default: a quarter of the way across the world)."""
+    from pixel_terrain.components import Player
+    player = Player()
+    return standing_spot(sb.terrain, sb.terrain.width / 4 if x is None else x, player.width, player.height)
+
+
 def _print_scenes() -> None:
     import tomllib
 
@@ -231,9 +239,10 @@ class Demo:
                 self.player = None
                 return
             entity, (player, position) = players[0]
+            x, y = standing_spot(sb.terrain, position.x, player.width, player.height)
         else:
-            entity, player, position = None, Player(), Position(sb.terrain.width / 4, 0)
-        x, y = standing_spot(sb.terrain, position.x, player.width, player.height)
+            entity = None
+            x, y = spawn_spot(sb)
         source = (ScriptedController(headless_script(sb.terrain.width, sb.terrain.height, x, materials))
                   if self.args.headless else self.keyboard)
         if entity is None:

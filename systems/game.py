@@ -313,6 +313,8 @@ def knock_back_players(sb: "Sandbox") -> None:
             if speed > 0:
                 velocity.vx = max(-MAX_SPEED, min(MAX_SPEED, velocity.vx + ux * speed))
                 velocity.vy = max(-MAX_SPEED, min(MAX_SPEED, velocity.vy + uy * speed))
+                if velocity.vy < 0:
+                    player.on_ground = False  # thrown: no jump from the air, no step down to the ground
 
 
 def _tick(cooldown: float, dt: float, held: bool) -> float:
