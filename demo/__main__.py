@@ -64,12 +64,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--air-colour", type=_rgb, default=None, metavar="R,G,B",
                         help="key colour of air for images without alpha (default 0,0,0: black is air, "
                              "as on Worms-style 24-bit maps)")
+    parser.add_argument("--air-tolerance", type=int, default=0, metavar="N",
+                        help="with --terrain: pixels whose every channel is within N (0-254) of the air "
+                             "colour are air too (the dark anti-aliasing halo of Worms-style maps); with "
+                             "alpha, pixels of alpha <= N; default 0")
     parser.add_argument("--scene", metavar="NAME",
                         help="build the world from a scene file (a path, or a name from --list-scenes): "
                              "only the effects it calls for are simulated")
     parser.add_argument("--list-scenes", action="store_true", help="list the shipped scenes and exit")
     parser.add_argument("--plugin", action="append", default=[], metavar="MODULE",
-                        help="also apply this plugin (a module path such as mypkg.weapons, or a FILE.py); "
+                        help="also apply this plugin (an installed plugin such as health, a module path "
+                             "such as mypkg.weapons, or a FILE.py); "
                              "repeatable; it runs with the demo's rights: name only code you trust")
     parser.add_argument("--record", metavar="RUN.replay",
                         help="record the run's intents and per-frame state hashes to a replay file")
@@ -92,6 +97,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         parser.error("--frames must be at least 1")
     if args.mask and not args.terrain:
         parser.error("--mask needs --terrain")
+    from pixel_terrain.engine.io.imagemap import MAX_AIR_TOLERANCE
+    if not 0 <= args.air_tolerance <= MAX_AIR_TOLERANCE:
+        parser.error(f"--air-tolerance must be in 0..{MAX_AIR_TOLERANCE}, got {args.air_tolerance}")
+    if args.air_tolerance and not args.terrain:
+        parser.error("--air-tolerance needs --terrain")
     if args.record and args.replay:
         parser.error("--record and --replay exclude each other")
     if args.replay and (args.scene or args.terrain):
@@ -140,7 +150,8 @@ def headless_script(world_width: int, world_height: int, start_x: float,
 
 def demo_plugins(extra: Sequence[str] = ()) -> list[Any]:
     """The plugins the demo builds a world with: physics, the game, every shipped weapon and
-    material, then the ``--plugin`` ones (module paths or files)."""
+    material, then the ``--plugin`` ones (installed plugin names such as ``health``, module
+    paths or files)."""
     from pixel_terrain.engine.physics import physics_plugin
     from pixel_terrain.systems.game import game_plugin
     from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
@@ -149,9 +160,12 @@ def demo_plugins(extra: Sequence[str] = ()) -> list[Any]:
 
 
 def import_plugins(names: Sequence[str]) -> list[Any]:
-    """The modules ``--plugin`` names (``ValueError`` naming one that cannot be imported)."""
+    """The plugins ``--plugin`` names: an installed plugin's registry name (``health``), else a
+    module path or a file (``ValueError`` naming one that cannot be imported)."""
+    from pixel_terrain.engine.ecs.plugins import installed, resolve
     from pixel_terrain.systems.scenes import import_plugin
-    return [import_plugin(name, Path.cwd() / "--plugin") for name in names]
+    return [resolve(name) if name in installed() else import_plugin(name, Path.cwd() / "--plugin")
+            for name in names]
 
 
 def build_world(args: argparse.Namespace, plugins: list[Any]) -> "Sandbox":
@@ -164,7 +178,7 @@ def build_world(args: argparse.Namespace, plugins: list[Any]) -> "Sandbox":
         return sb
     if args.terrain:
         sb = Sandbox.from_png(args.terrain, mask=args.mask, air_colour=args.air_colour,
-                              seed=args.seed, plugins=plugins)
+                              air_tolerance=args.air_tolerance, seed=args.seed, plugins=plugins)
         print(f"demo: terrain {sb.terrain.source}")
         return sb
     return Sandbox.generated(args.world_width, args.world_height, seed=args.seed, plugins=plugins)
@@ -232,7 +246,11 @@ class Demo:
 
         sb = self.sb
         materials = offered_materials(sb)
+        previous = self.keyboard
         self.keyboard = PygameController(self.camera.screen_to_world, materials=materials)
+        if previous is not None:
+            # A reset keeps the hand on the mouse: the aim follows it at once, held keys stay held.
+            self.keyboard.take_over(previous)
         if sb.scene_name:
             players = entities_with(sb, Player, Position)
             if not players:
@@ -279,10 +297,11 @@ class Demo:
 
     # ------------------------------------------------------------ frame
     def weapon_text(self) -> str:
-        from pixel_terrain.systems.game import active_weapon
+        """The weapon in the player's hand ("none" where the world fires no weapons)."""
+        from pixel_terrain.systems.game import active_weapon, fires_weapons
 
         weapon = active_weapon(self.sb, self.player) if self.player is not None else None
-        if weapon is None:
+        if weapon is None or not fires_weapons(self.sb):
             return "none"
         if not weapon.magazine:
             return weapon.name
@@ -295,7 +314,6 @@ class Demo:
         """
         from pixel_terrain.components import Player, Position
         from pixel_terrain.systems.game import entities_with
-        from pixel_terrain.systems.render import hud_lines
         from pixel_terrain.systems.replay import ReplayMismatch
 
         sb = self.sb
@@ -304,7 +322,8 @@ class Demo:
         if self.keyboard is not None:
             self.keyboard.enabled = not self.paused
             if self.paused:
-                self.keyboard.clear_presses()  # a click on a paused game fires nothing later
+                # A click on a paused game fires nothing later; a weapon picked meanwhile stays picked.
+                self.keyboard.clear_presses(keep_switch=True)
         if not self.paused:
             start = time.perf_counter()
             if self.replay is not None:
@@ -327,19 +346,37 @@ class Demo:
             self.camera.follow(position.x, position.y)
         else:
             self.camera.follow(sb.terrain.width / 2, sb.terrain.height / 2)
-        material = "scripted" if self.args.headless or self.keyboard is None else self.keyboard.spray_material
-        count = len(self.keyboard.materials) if self.keyboard is not None else 1
-        keys = "1" if count == 1 else f"1-{count}"
-        scene = f"scene: {sb.scene_name}   " if sb.scene_name else ""
-        held = (f"weapon: {self.weapon_text()} (wheel, Q/E)   spray: {material} ({keys})   "
-                if self.player is not None else "no player   ")
-        hud = hud_lines(self.fps, self.sim_ms, self.renderer.render_ms, sb,
-                        [f"{scene}{held}N normals  P pause  R reset  Esc quit" + ("   [paused]" if self.paused else "")])
+        hud = self.hud_lines()
         self.renderer.draw(self.screen, sb, self.camera, hud=hud)
         self.frames += 1
         if (self.args.headless or self.replay is not None) and self.frames >= self.args.frames:
             self.running = False
         return 0
+
+    def hud_lines(self) -> list[str]:
+        """The HUD: the standard lines, then the scene, what the player holds, and the keys.
+
+        The weapon is named only where the world fires weapons, the spray only where it sprays.
+        """
+        from pixel_terrain.systems.game import fires_weapons, sprays, player_exists
+        from pixel_terrain.systems.render import hud_lines
+
+        sb = self.sb
+        scene = f"scene: {sb.scene_name}   " if sb.scene_name else ""
+        if self.player is None:
+            held = "no player   "
+        elif not player_exists(sb, self.player):
+            held = "player out (R resets)   "
+        else:
+            held = f"weapon: {self.weapon_text()} (wheel, Q/E)   " if fires_weapons(sb) else ""
+            if sprays(sb):
+                material = ("scripted" if self.args.headless or self.keyboard is None
+                            else self.keyboard.spray_material)
+                count = len(self.keyboard.materials) if self.keyboard is not None else 1
+                keys = "1" if count == 1 else f"1-{count}"
+                held += f"spray: {material} ({keys})   "
+        return hud_lines(self.fps, self.sim_ms, self.renderer.render_ms, sb,
+                         [f"{scene}{held}N normals  P pause  R reset  Esc quit" + ("   [paused]" if self.paused else "")])
 
     def summary(self) -> str:
         """The exit line: frames, the census and the weapon held."""

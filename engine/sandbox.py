@@ -803,15 +803,19 @@ class Sandbox:
     @classmethod
     def from_png(cls, path: str, *, mask: str | None = None, material: int | str = "dirt",
                  air_colour: Sequence[int] | None = None, properties: str | None = None,
-                 **options: object) -> "Sandbox":
+                 air_tolerance: int = 0, **options: object) -> "Sandbox":
         """A sandbox the size of a PNG image whose non-transparent pixels are solid.
+
+        Without alpha, ``air_colour`` is the key colour of air and ``air_tolerance``
+        (0..254) how far each channel may be from it (see ``Terrain.from_png``).
 
         ``properties`` is an optional property-mask PNG of the same size (per-cell
         surface stickiness, bounciness and strength; see :meth:`load_property_mask`).
         """
         materials = options.get("materials")
         table = materials if isinstance(materials, MaterialTable) else MaterialTable()
-        terrain = Terrain.from_png(path, table, mask=mask, material=material, air_colour=air_colour)
+        terrain = Terrain.from_png(path, table, mask=mask, material=material, air_colour=air_colour,
+                                   air_tolerance=air_tolerance)
         from pixel_terrain.engine.io.imagemap import read_property_mask  # read and checked before a sandbox exists
         overrides = None if properties is None else \
             read_property_mask(properties, terrain.width, terrain.height, "properties")

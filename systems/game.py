@@ -69,7 +69,7 @@ class FixedController:
 # ------------------------------------------------------------ box collision
 #: The footprint's sides are this much steeper than the walkable slope (deg), so on
 #: any walkable slope the box rests on its feet, not on the side of its footprint.
-FOOT_MARGIN = 10.0
+FOOT_MARGIN = 3.0
 #: Steepest footprint side (deg): a vertical side would make a foot of one column.
 MAX_FOOT_SIDE = 85.0
 
@@ -503,6 +503,22 @@ def active_weapon(sb: "Sandbox", player: int) -> Weapon | None:
         return esper.try_component(weapon_entity, Weapon) if weapon_entity is not None else None
 
 
+def fires_weapons(sb: "Sandbox") -> bool:
+    """Whether this world's schedule fires weapons (a scene may have players but no weapons)."""
+    return "fire_weapons" in sb.systems
+
+
+def sprays(sb: "Sandbox") -> bool:
+    """Whether this world's schedule lets players spray pixels."""
+    return "fire_sprayers" in sb.systems
+
+
+def player_exists(sb: "Sandbox", entity: int) -> bool:
+    """Whether ``entity`` is still a player (not out, not deleted)."""
+    with sb.world():
+        return esper.entity_exists(entity) and esper.try_component(entity, Player) is not None
+
+
 def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, tuple[object, ...]]]:
     """Snapshot of ``query(*kinds)`` in the sandbox's world."""
     with sb.world():
@@ -517,5 +533,5 @@ def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
 
 __all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "active_weapon", "box_blocked", "bullet_escaped",
            "blast_exposure", "bullet_hits", "climb_rise", "collide_bullets", "entities_with", "fire_bullet", "fire_sprayers", "fire_weapons",
-           "footprint", "game_plugin", "ground_gap", "knock_back_players", "move_bullets", "move_players", "player_box", "push_out", "read_intents",
-           "register_weapon", "select_weapon", "spawn_player", "weapon_kinds"]
+           "fires_weapons", "footprint", "game_plugin", "ground_gap", "knock_back_players", "move_bullets", "move_players", "player_box", "player_exists", "push_out", "read_intents",
+           "register_weapon", "select_weapon", "spawn_player", "sprays", "weapon_kinds"]

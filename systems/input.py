@@ -89,18 +89,32 @@ class PygameController:
             self.held_keys.clear()
             self.held_buttons.clear()
 
-    def clear_presses(self) -> None:
-        """Forget presses not yet consumed by a step (the demo calls it while paused)."""
+    def clear_presses(self, *, keep_switch: bool = False) -> None:
+        """Forget presses not yet consumed by a step (the demo calls it while paused).
+
+        ``keep_switch``: weapon picks (Q/E, wheel) are kept for the next step that runs,
+        so a weapon chosen while paused is in hand when play resumes.
+        """
         self._tapped_keys.clear()
         self._tapped_buttons.clear()
-        self.pending_switch = 0
+        if not keep_switch:
+            self.pending_switch = 0
+
+    def take_over(self, previous: "PygameController") -> None:
+        """Continue from ``previous`` (the demo's reset): the mouse where it is, held keys and
+        buttons held, the spray material if this world offers it."""
+        self.mouse = previous.mouse
+        self.held_keys = set(previous.held_keys)
+        self.held_buttons = set(previous.held_buttons)
+        if previous.spray_material in self.materials:
+            self.spray_material = previous.spray_material
 
     def _down(self, keys: Sequence[int]) -> bool:
         return any(k in self.held_keys or k in self._tapped_keys for k in keys)
 
     def intent(self, sandbox: object, entity: int) -> Intent:
         if not self.enabled:
-            self.clear_presses()
+            self.clear_presses(keep_switch=True)
             return Intent(aim_x=self._last.aim_x, aim_y=self._last.aim_y)
         aim_x, aim_y = self.screen_to_world(*self.mouse)
         move = int(self._down(RIGHT_KEYS)) - int(self._down(LEFT_KEYS))

@@ -45,7 +45,7 @@ from pixel_terrain.components import Bullet, Intent, Player, Position
 from pixel_terrain.engine.kernels.compiled import compiled
 from pixel_terrain.engine.world.pixels import splat_scalar
 from pixel_terrain.engine.world.terrain import TILE_SIZE, Terrain
-from pixel_terrain.systems.game import entities_with, player_box
+from pixel_terrain.systems.game import footprint, entities_with, player_box
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -207,14 +207,35 @@ def draw_hud(surface: pygame.Surface, lines: Iterable[str], *, x: int = 8, y: in
 
 def hud_lines(fps: float | None, sim_ms: float, render_ms: float, sandbox: "Sandbox",
               extra: Sequence[str] = ()) -> list[str]:
-    """The standard HUD: FPS (``--`` before a frame was timed), sim and render ms, moving pixels, the census, then ``extra``."""
+    """The standard HUD: FPS (``--`` before a frame was timed), sim and render ms, moving pixels, the census,
+    each player's health (with the health plugin), then ``extra``."""
+    from pixel_terrain.systems.health import hud_text
+
     c = sandbox.census()
     shown = "   --" if fps is None or not math.isfinite(fps) else f"{fps:5.1f}"
+    health = hud_text(sandbox)  # only with the health plugin
     return [f"FPS {shown}   sim {sim_ms:5.2f} ms   render {render_ms:5.2f} ms   "
             f"moving {len(sandbox.pixels):,}",
             f"static {c.static:,}  dynamic {c.dynamic:,}  created {c.created:,}  "
             f"destroyed {c.destroyed:,}  escaped {c.escaped:,}",
+            *([health] if health else []),
             *extra]
+
+
+def footprint_outline(player: Player, left: float, top: float) -> list[tuple[float, float]]:
+    """The player's collision footprint (:func:`systems.game.footprint`) as a polygon with
+    its top-left cell at ``(left, top)``: the box, narrowing to the feet."""
+    shape = footprint(player)
+    right_side: list[tuple[float, float]] = []
+    left_side: list[tuple[float, float]] = []
+    for row in range(shape.shape[0]):
+        columns = np.flatnonzero(shape[row])
+        if not columns.size:
+            continue
+        # pygame fills a polygon's edges too: the vertices sit on the outer cells themselves.
+        right_side.append((left + int(columns[-1]), top + row))
+        left_side.append((left + int(columns[0]), top + row))
+    return right_side + left_side[::-1]
 
 
 def backdrop_heights(width: int, view_height: int) -> list[np.ndarray]:
@@ -521,10 +542,10 @@ class Renderer:
         if players:
             intents = {entity: components[0] for entity, components in entities_with(sb, Intent)}
             for entity, (player, position) in players:
-                left, top, w, h = player_box(player, position)
-                rect = pygame.Rect(left - camera.x, top - camera.y, w, h)
-                surface.fill(PLAYER_COLOUR, rect)
-                pygame.draw.rect(surface, PLAYER_OUTLINE, rect, 1)
+                left, top, _, _ = player_box(player, position)
+                outline = footprint_outline(player, left - camera.x, top - camera.y)
+                pygame.draw.polygon(surface, PLAYER_COLOUR, outline)
+                pygame.draw.polygon(surface, PLAYER_OUTLINE, outline, 1)
                 intent = intents.get(entity)
                 if intent is not None:
                     dx, dy = intent.aim_x - position.x, intent.aim_y - position.y

@@ -8,7 +8,9 @@ atomically.  Anything that is not a readable PNG raises :class:`PNGError`.
 
 The seed's rule: the terrain and its texture are one image, and a pixel is solid
 when it is not transparent (alpha > 0).  Images without an alpha channel -- most
-Worms-style maps -- use a key colour for air instead (black unless told).  An
+Worms-style maps -- use a key colour for air instead (black unless told); an air
+tolerance also makes air of pixels near the key (the dark anti-aliasing halo such
+maps draw around their shapes) or, with alpha, of nearly transparent pixels.  An
 optional material mask of the same size names each solid pixel's material by
 colour (the seed's Step 1 mask approach).
 
@@ -37,6 +39,8 @@ if TYPE_CHECKING:
     from pixel_terrain.engine.world.terrain import Terrain
 
 DEFAULT_AIR_COLOUR = (0, 0, 0)
+#: Largest air tolerance: how far (per channel, 0..255) a pixel may be from the air key.
+MAX_AIR_TOLERANCE = 254
 # Largest image decoded, in pixels (1 GiB as RGBA, e.g. 16384 x 8192); each side at
 # most MAX_WORLD_SIDE.  Both are checked from the header, before decoding.
 MAX_IMAGE_PIXELS = 1 << 28
@@ -157,27 +161,45 @@ def default_mask_colours(materials: MaterialTable) -> dict[tuple[int, int, int],
     return colours
 
 
-def solid_rule(has_alpha: bool, air_colour: Sequence[int] | None) -> str:
+def check_air_tolerance(value: object) -> int:
+    """``air_tolerance`` as an int in ``0..MAX_AIR_TOLERANCE`` (``ValueError`` naming it otherwise)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
+            or not 0 <= int(value) <= MAX_AIR_TOLERANCE:
+        raise ValueError(f"air_tolerance must be an int in 0..{MAX_AIR_TOLERANCE}, got {value!r}")
+    return int(value)
+
+
+def air_pixels(rgba: np.ndarray, has_alpha: bool, key: Sequence[int], tolerance: int = 0) -> np.ndarray:
+    """Which pixels of an image are air: alpha at most ``tolerance`` (images with alpha),
+    else every channel within ``tolerance`` of the ``key`` colour (near-black
+    anti-aliasing halos around a Worms-style map's shapes are air with a tolerance)."""
     if has_alpha:
-        return "alpha: pixels with alpha > 0 are solid"
+        return rgba[..., 3] <= tolerance
+    distance = np.abs(rgba[..., :3].astype(np.int16) - np.array(key, dtype=np.int16)).max(axis=-1)
+    return distance <= tolerance
+
+
+def solid_rule(has_alpha: bool, air_colour: Sequence[int] | None, tolerance: int = 0) -> str:
+    if has_alpha:
+        return f"alpha: pixels with alpha > {tolerance} are solid"
     rgb = DEFAULT_AIR_COLOUR if air_colour is None else tuple(air_colour)
-    return f"key colour: the image has no alpha, so pixels of colour {','.join(map(str, rgb))} are air"
+    within = f" (each channel within {tolerance})" if tolerance else ""
+    return f"key colour: the image has no alpha, so pixels of colour {','.join(map(str, rgb))}{within} are air"
 
 
 def load_terrain_png(cls: type["Terrain"], path: str | os.PathLike[str], materials: MaterialTable, *,
                      mask: str | os.PathLike[str] | None = None, material: int | str = "dirt",
                      air_colour: Sequence[int] | None = None,
-                     mask_colours: dict[tuple[int, int, int], int | str] | None = None) -> "Terrain":
+                     mask_colours: dict[tuple[int, int, int], int | str] | None = None,
+                     air_tolerance: int = 0) -> "Terrain":
     """See :meth:`engine.world.terrain.Terrain.from_png`; sets ``terrain.source`` to the rule used."""
     default_id = materials.resolve(material, "material")
     if default_id == AIR:
         raise ValueError("material must be a solid material, got air")
     key = _check_rgb("air_colour", air_colour if air_colour is not None else DEFAULT_AIR_COLOUR)
+    tolerance = check_air_tolerance(air_tolerance)
     rgba, has_alpha = read_png(path)
-    if has_alpha:
-        solid = rgba[..., 3] > 0
-    else:
-        solid = ~np.all(rgba[..., :3] == np.array(key, dtype=np.uint8), axis=-1)
+    solid = ~air_pixels(rgba, has_alpha, key, tolerance)
     ids: np.ndarray | int = default_id
     if mask is not None:
         # The mask's header is checked against the image's size before the mask is decoded.
@@ -200,7 +222,7 @@ def load_terrain_png(cls: type["Terrain"], path: str | os.PathLike[str], materia
         mask_ids = lookup_ids[where]
         ids = np.where(mask_ids == AIR, default_id, mask_ids)
     terrain = cls.from_rgba(rgba, materials, solid=solid, material=ids)
-    terrain.source = f"{os.fspath(path)}: {solid_rule(has_alpha, key)}"
+    terrain.source = f"{os.fspath(path)}: {solid_rule(has_alpha, key, tolerance)}"
     return terrain
 
 

@@ -967,10 +967,13 @@ class Terrain:
     def from_png(cls, path: str | os.PathLike[str], materials: MaterialTable, *,
                  mask: str | os.PathLike[str] | None = None, material: int | str = "dirt",
                  air_colour: Sequence[int] | None = None,
-                 mask_colours: dict[tuple[int, int, int], int | str] | None = None) -> "Terrain":
+                 mask_colours: dict[tuple[int, int, int], int | str] | None = None,
+                 air_tolerance: int = 0) -> "Terrain":
         """Load terrain from a PNG: non-transparent pixels are solid (the seed's rule).
 
-        Images without alpha use ``air_colour`` (an RGB key, black by default) as air.
+        Images without alpha use ``air_colour`` (an RGB key, black by default) as air;
+        ``air_tolerance`` (0..254) also makes air of pixels whose every channel is
+        within it of the key (with alpha: pixels whose alpha is at most it).
         ``mask`` is an optional image of the same size whose colours name materials
         (``mask_colours`` maps RGB to a material; by default each material's first
         palette colour, and black is air); without a mask every solid pixel is
@@ -978,4 +981,4 @@ class Terrain:
         """
         from pixel_terrain.engine.io.imagemap import load_terrain_png
         return load_terrain_png(cls, path, materials, mask=mask, material=material,
-                                air_colour=air_colour, mask_colours=mask_colours)
+                                air_colour=air_colour, mask_colours=mask_colours, air_tolerance=air_tolerance)
