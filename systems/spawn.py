@@ -18,22 +18,31 @@ SPAWN_SEARCH = 256  # px either side of the requested column searched for room t
 
 
 def standing_spot(terrain: "Terrain", x: float, width: int = 15, height: int = 15) -> tuple[float, float]:
-    """Centre of a ``width`` x ``height`` box standing on the topmost surface near column ``x``.
+    """Centre of a ``width`` x ``height`` player standing on the topmost surface near column ``x``.
 
     Among box positions whose columns have room above their topmost solid cell
     (a column with no solid at all stands on the world's bottom), the one nearest
-    ``x`` within :data:`SPAWN_SEARCH` px wins, and the box rests on that surface.
+    ``x`` within :data:`SPAWN_SEARCH` px wins, and the player rests on that surface:
+    its collision footprint (a default :class:`components.Player` of that size, see
+    :func:`systems.game.footprint`) touches the ground, as it would after landing.
     Where no position has room, the nearest one stands on top of the world.
     """
+    from pixel_terrain.components import Player
+    from pixel_terrain.systems.game import footprint
+
     for name, value in (("width", width), ("height", height)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
             raise ValueError(f"{name} must be an int >= 1, got {value!r}")
     if not np.isfinite(x):
         raise ValueError(f"x must be a finite number, got {x!r}")
     w = min(int(width), terrain.width)
+    shape = footprint(Player(width=w, height=min(int(height), 1024)))
+    # Free rows under each footprint column, above the box's bottom edge.
+    clearance = np.argmax(shape[::-1], axis=0)
     grid = terrain.material.reshape(terrain.height, terrain.width) != 0
     top = np.where(grid.any(axis=0), grid.argmax(axis=0), terrain.height)   # first solid row per column
-    floors = np.lib.stride_tricks.sliding_window_view(top, w).min(axis=1)   # per box left edge
+    windows = np.lib.stride_tricks.sliding_window_view(top, w)
+    floors = (windows + clearance[None, :]).min(axis=1)                      # per box left edge
     lefts = np.arange(floors.size)
     distance = np.abs(lefts - (float(x) - w / 2))
     fits = (floors >= height) & (distance <= SPAWN_SEARCH)

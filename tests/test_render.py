@@ -18,7 +18,7 @@ import esper  # noqa: E402
 from pixel_terrain.components import Intent, Player, Position  # noqa: E402
 from pixel_terrain.engine import Sandbox  # noqa: E402
 from pixel_terrain.engine.world.terrain import TILE_SIZE  # noqa: E402
-from pixel_terrain.systems.game import fire_bullet, player_box, spawn_player  # noqa: E402
+from pixel_terrain.systems.game import fire_bullet, footprint, player_box, spawn_player  # noqa: E402
 from pixel_terrain.systems.render import (AIM_COLOUR, BACKDROP_LAYERS, BACKDROP_PERIOD,  # noqa: E402
                                           BEDROCK_COLOUR, BULLET_COLOUR, NORMAL_BASE_COLOUR, NORMAL_COLOUR,
                                           NORMAL_LENGTH, NORMAL_SPACING, PLAYER_COLOUR, Camera, Renderer,
@@ -340,8 +340,17 @@ def test_players_their_aim_and_bullets_are_drawn():
         renderer.draw(surface, sb)
         frame = packed_frame(surface)
         ys, xs = np.mgrid[0:150, 0:200]
-        box = (xs >= left) & (xs < left + w) & (ys >= top) & (ys < top + h)
-        interior = (xs > left) & (xs < left + w - 1) & (ys > top) & (ys < top + h - 1) & (abs(ys - 60) > 1)
+        # The player is drawn as its collision footprint: the box narrowing to the feet.
+        shape = footprint(Player())
+        box = np.zeros((150, 200), dtype=bool)
+        box[top:top + h, left:left + w] = shape
+        inner = shape.copy()
+        inner[1:-1, 1:-1] = shape[:-2, 1:-1] & shape[2:, 1:-1] & shape[1:-1, :-2] & shape[1:-1, 2:]
+        inner[[0, -1], :] = False
+        inner[:, [0, -1]] = False
+        interior = np.zeros_like(box)
+        interior[top:top + h, left:left + w] = inner
+        interior &= abs(ys - 60) > 1
         aim = ~box & (abs(ys - 60) <= 1) & (xs <= 100 + 25)
         bullet = (abs(xs - 150) <= 1) & (abs(ys - 30) <= 1)
         player_colour = 0xFF000000 | (PLAYER_COLOUR[0] << 16) | (PLAYER_COLOUR[1] << 8) | PLAYER_COLOUR[2]

@@ -362,7 +362,8 @@ def test_all_shipped_plugins_build_an_unambiguous_schedule():
     with armed(*ALL_WEAPON_PLUGINS) as sb:
         order = build_schedule(sb._specs)  # rebuilt from the registered specs: raises on ambiguity
         assert [s.name for s in order] == list(sb.systems)
-        assert [s.name for s in order][-2:] == ["detonate", "settle"]
+        # Blasts are carved, then push the players (a reaction), then the terrain settles.
+        assert [s.name for s in order][-3:] == ["detonate", "knock_back_players", "settle"]
 
 
 def test_the_schedule_of_every_shipped_plugin_together_is_unambiguous():
