@@ -123,3 +123,32 @@ def test_add_health_rejects_a_non_player():
     with arena() as sb:
         with pytest.raises(ValueError, match="entity must be a player"):
             add_health(sb, 999)
+
+
+def test_a_failed_step_undoes_damage_knockback_and_a_knock_out():
+    from pixel_terrain.components import Velocity
+    from pixel_terrain.engine import Phase, StepError, system
+
+    @system(phase=Phase.RENDER, reads=("health",))
+    def fail_after_the_blast(sb: Sandbox) -> None:
+        if sb.events.emitted("explosion"):
+            raise RuntimeError("boom")
+
+    with Sandbox(400, 200, plugins=[*PLUGINS, lambda sb: sb.add_system(fail_after_the_blast)]) as sb:
+        sb.paint_rect(0, GROUND, 400, 50, "metal")
+        first, second = standing_player(sb, 100), standing_player(sb, 300)
+        sb.step()
+        add_health(sb, first, Health(hp=10.0))
+        (_, (player, position)), = [e for e in entities_with(sb, Player, Position) if e[0] == second]
+        sb.queue_explosion(position.x, position.y, 30.0)        # hurts and pushes the second
+        sb.queue_explosion(100, GROUND - 8, 30.0)                # knocks the first out
+        before = sb.state_hash()
+        (_, (velocity,)), = [e for e in entities_with(sb, Velocity) if e[0] == second]
+        speed_before = (velocity.vx, velocity.vy)
+        with pytest.raises(StepError, match="fail_after_the_blast"):
+            sb.step()
+        assert sb.state_hash() == before
+        assert alive_players(sb) == [first, second] and players_out(sb) == []
+        assert hp(sb, first) == 10.0 and hp(sb, second) == 100.0
+        (_, (velocity,)), = [e for e in entities_with(sb, Velocity) if e[0] == second]
+        assert (velocity.vx, velocity.vy) == speed_before
