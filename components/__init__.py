@@ -160,7 +160,8 @@ class Player:
 
     Blasts push: an explosion of radius ``R`` gives a player within
     ``knockback_reach * R`` of it (nearest point of the box) a speed of
-    ``knockback * R * (1 - distance / reach)`` px/s away from the blast centre.
+    ``knockback * R * (1 - distance / reach)`` px/s away from the blast centre, the
+    direction tilted up by ``knockback_lift`` (a blast throws players up and away).
     """
 
     width: int = 15
@@ -173,8 +174,9 @@ class Player:
     on_ground: bool = False
     max_slope: float = 50.0      # deg: steepest ground the box walks up without a jump
     foot_width: int = 1          # columns of the footprint's bottom row, centred
-    knockback: float = 12.0      # px/s of push per px of blast radius, at the blast centre
+    knockback: float = 8.0       # px/s of push per px of blast radius, at the blast centre
     knockback_reach: float = 2.0  # blasts push out to this multiple of their radius
+    knockback_lift: float = 0.5  # upward tilt of the push: (away + lift * up), normalised
 
     def __post_init__(self) -> None:
         int_field(self, "width", 1, 1024)
@@ -189,6 +191,7 @@ class Player:
         int_field(self, "foot_width", 1, self.width)
         real_field(self, "knockback", 0, 1e4)
         real_field(self, "knockback_reach", 0, 100, low_open=True)
+        real_field(self, "knockback_lift", 0, 10)
 
 
 @dataclass(slots=True)

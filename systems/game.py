@@ -300,7 +300,7 @@ def move_players(sb: "Sandbox") -> None:
 @system(phase=Phase.EXPLODE, reads=(EXPLOSION, "players", "positions"), writes=("velocities",),
         in_sets=(EXPLOSION_REACTIONS,))
 def knock_back_players(sb: "Sandbox") -> None:
-    """Every blast pushes the players near it away from its centre (see :class:`Player`)."""
+    """Every blast pushes the players near it away from its centre and up (see :class:`Player`)."""
     blasts = sb.events.read(EXPLOSION, "knock_back_players")
     if not blasts:
         return
@@ -311,6 +311,11 @@ def knock_back_players(sb: "Sandbox") -> None:
                                               radius * player.knockback_reach)
             speed = player.knockback * radius * fraction
             if speed > 0:
+                uy -= player.knockback_lift
+                length = math.hypot(ux, uy)
+                if length == 0:
+                    continue  # straight down, cancelled by as much lift: no push
+                ux, uy = ux / length, uy / length
                 velocity.vx = max(-MAX_SPEED, min(MAX_SPEED, velocity.vx + ux * speed))
                 velocity.vy = max(-MAX_SPEED, min(MAX_SPEED, velocity.vy + uy * speed))
                 if velocity.vy < 0:

@@ -119,7 +119,8 @@ def test_the_climb_is_configurable():
 @pytest.mark.parametrize("field, value, accepted", [("max_slope", 86.0, "0..85"), ("max_slope", -1.0, "0..85"),
                                                     ("max_slope", math.nan, "0..85"), ("step_up", -1, "0..1024"),
                                                     ("foot_width", 16, "1..15"), ("knockback", -1.0, "0..10000"),
-                                                    ("knockback_reach", 0.0, "(0, 100]")])
+                                                    ("knockback_reach", 0.0, "(0, 100]"),
+                                                    ("knockback_lift", -0.1, "0..10")])
 def test_climb_and_push_fields_are_validated(field, value, accepted):
     with pytest.raises(ValueError, match=rf"Player\.{field} must be .*{re.escape(accepted)}"):
         Player(**{field: value})
@@ -170,7 +171,9 @@ def test_knockback_falls_with_distance_and_points_away_from_the_blast():
             player, position, velocity = players[entity]
             pushes.append(math.hypot(velocity.vx, velocity.vy))
             if gap < 60:
-                assert velocity.vx > 0                                   # away from the blast: right
+                assert velocity.vx > 0                                   # away from the blast: right ...
+                lift = player.knockback_lift
+                assert velocity.vy / velocity.vx == pytest.approx(-lift)  # ... and tilted up by the lift
                 expected = player.knockback * radius * (1 - gap / (player.knockback_reach * radius))
                 assert pushes[-1] == pytest.approx(expected, rel=1e-6)
     assert all(a > b for a, b in zip(pushes, pushes[1:5]))

@@ -5,6 +5,7 @@
 ``hill``: the demo's own seed-0 world; the player walks right from the demo's spawn
 for at most 240 steps or until x = 1528 (half-way up the first hill), 3x zoom.
 ``slope``: a player dropped onto a 50 degree rock slope rests for 2 s, 6x zoom.
+``knockback`` (after only): a blast beside a player and the path it is thrown on, 3x zoom.
 The ``before`` pictures were drawn by this script on the code before players climbed.
 """
 
@@ -71,6 +72,31 @@ def slope(out: Path) -> str:
     return f"slope: ground under the centre {gap} px below the box"
 
 
+def knockback(out: Path) -> str:
+    """A rifle blast (radius 60) 30 px left of a standing player on dirt: the
+    player's path over the next 1.5 s, a dot every 3 steps."""
+    width, height = 400, 135
+    sb = Sandbox(width, height, seed=1, plugins=[physics_plugin, game_plugin])
+    sb.paint_rect(0, 100, width, height - 100, "dirt")
+    spawn_player(sb, 90, 92, FixedController(Intent(aim_x=300.0, aim_y=92.0)))
+    sb.step(10)
+    (_, (player, position)), = entities_with(sb, Player, Position)
+    sb.explode(position.x - player.width / 2 - 30, position.y + 4, 60.0)
+    path = []
+    for _ in range(90):
+        sb.step()
+        (_, (player, position)), = entities_with(sb, Player, Position)
+        path.append((position.x, position.y))
+    zoom = 3
+    view = pygame.Surface((width, height))
+    Renderer(sb, width, height, parallax=False).draw(view, sb, Camera(width, height, width, height))
+    picture = pygame.transform.scale(view, (width * zoom, height * zoom))
+    for x, y in path[::3]:
+        pygame.draw.circle(picture, (255, 230, 90), (round(x * zoom), round(y * zoom)), 3)
+    pygame.image.save(picture, str(out))
+    return f"knockback: landed {path[-1][0] - 90:.0f} px to the right, highest {92 - min(y for _, y in path):.0f} px up"
+
+
 def main(suffix: str) -> None:
     pygame.display.init()
     pygame.font.init()
@@ -78,6 +104,8 @@ def main(suffix: str) -> None:
     IMAGES.mkdir(exist_ok=True)
     print(hill(IMAGES / f"players-hill-{suffix}.png"))
     print(slope(IMAGES / f"players-slope-{suffix}.png"))
+    if suffix != "before":  # blasts did not push players before
+        print(knockback(IMAGES / "players-knockback.png"))
     pygame.quit()
 
 
