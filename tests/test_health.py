@@ -152,3 +152,35 @@ def test_a_failed_step_undoes_damage_knockback_and_a_knock_out():
         assert hp(sb, first) == 10.0 and hp(sb, second) == 100.0
         (_, (velocity,)), = [e for e in entities_with(sb, Velocity) if e[0] == second]
         assert (velocity.vx, velocity.vy) == speed_before
+
+
+def test_a_two_player_duel_is_the_game_plugin_plus_health():
+    """One player fires the rifle at the other until it is out; the shooter stays in."""
+    from pixel_terrain.components import Intent
+
+    class AimAt:
+        """Fires every 20 steps at the target's feet (bullets burst on terrain, not on players)."""
+
+        def __init__(self, target: int) -> None:
+            self.target = target
+
+        def intent(self, sb: Sandbox, entity: int) -> Intent:
+            import esper
+            position = esper.try_component(self.target, Position)
+            if position is None:
+                return Intent()
+            return Intent(aim_x=position.x, aim_y=position.y + 8, fire=sb.clock.steps % 20 == 0)
+
+    with Sandbox(800, 200, seed=3, plugins=PLUGINS) as sb:
+        sb.paint_rect(0, GROUND, 800, 50, "rock")
+        sb.paint_rect(60, GROUND - 60, 80, 60, "metal")          # the shooter's tower, looking down
+        target = standing_player(sb, 260)
+        shooter = spawn_player(sb, 132, GROUND - 68, AimAt(target))  # at the tower's edge
+        for _ in range(900):
+            sb.step()
+            if target in players_out(sb):
+                break
+        assert players_out(sb) == [target] and alive_players(sb) == [shooter]
+        assert hp(sb, shooter) == 100.0   # its blasts land far below it: out of reach
+        sb.step(40)                       # the shooter aims at nobody now; nothing breaks
+        assert sb.census().balanced
