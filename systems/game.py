@@ -24,17 +24,23 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
 
 import esper
 import numpy as np
 
 from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition,
                                       Sprayer, Velocity, Weapon, check_intent)
+<<<<<<< HEAD
 from pixel_terrain.engine.ecs.queries import query
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.ecs.schedule import CONTROLS, EXPLOSION_REACTIONS, FIRING, MOVEMENT, Phase, system
 from pixel_terrain.engine.limits import MAX_SPEED
+=======
+from pixel_terrain.engine.ecs.queries import components_of, query
+from pixel_terrain.engine.ecs.schedule import CONTROLS, FIRING, MOVEMENT, Phase, system
+>>>>>>> main
 from pixel_terrain.systems import projectiles
 from pixel_terrain.systems.projectiles import (READY, bullet_escaped, bullet_hits, collide_bullets, fire_bullet,
                                                move_bullets)
@@ -392,7 +398,8 @@ def _shoot(sb: "Sandbox", weapon_entity: int, weapon: Weapon, position: Position
     """One shot: ``pellets`` bullets, directions jittered within ±spread (seeded)."""
     ux, uy = _aim(position, intent)
     base = math.atan2(uy, ux)
-    traits = [c for c in esper.components_for_entity(weapon_entity) if getattr(type(c), "bullet_trait", False)]
+    # Bullet traits are dataclass components, copied for each pellet.
+    traits: list[Any] = [c for c in components_of(weapon_entity) if getattr(type(c), "bullet_trait", False)]
     jitters = sb.rng.uniform(-weapon.spread, weapon.spread, weapon.pellets) if weapon.spread else \
         [0.0] * weapon.pellets
     for jitter in jitters:
@@ -508,6 +515,7 @@ def active_weapon(sb: "Sandbox", player: int) -> Weapon | None:
         return esper.try_component(weapon_entity, Weapon) if weapon_entity is not None else None
 
 
+<<<<<<< HEAD
 def fires_weapons(sb: "Sandbox") -> bool:
     """Whether this world's schedule fires weapons (a scene may have players but no weapons)."""
     return "fire_weapons" in sb.systems
@@ -526,6 +534,11 @@ def player_exists(sb: "Sandbox", entity: int) -> bool:
 
 def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, tuple[object, ...]]]:
     """Snapshot of ``query(*kinds)`` in the sandbox's world."""
+=======
+def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, Any]]:
+    """Snapshot of ``query(*kinds)`` in the sandbox's world (components typed ``Any``, as
+    :func:`query`'s: their types are the ``kinds`` asked for)."""
+>>>>>>> main
     with sb.world():
         return list(query(*kinds))
 

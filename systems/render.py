@@ -36,13 +36,15 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import TYPE_CHECKING
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 import pygame
 
 from pixel_terrain.components import Bullet, Intent, Player, Position
 from pixel_terrain.engine.kernels.compiled import compiled
+from pixel_terrain.engine.limits import MAX_WORLD_SIDE, finite, int_in
 from pixel_terrain.engine.world.pixels import splat_scalar
 from pixel_terrain.engine.world.terrain import TILE_SIZE, Terrain
 from pixel_terrain.systems.game import footprint, entities_with, player_box
@@ -82,9 +84,7 @@ _OPAQUE = np.uint32(0xFF000000)
 
 
 def _check_side(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= int(value) <= 1 << 15:
-        raise ValueError(f"{name} must be an int in 1..32768, got {value!r}")
-    return int(value)
+    return int_in(name, value, 1, MAX_WORLD_SIDE)
 
 
 def _rgb(packed: int) -> tuple[int, int, int]:
@@ -112,12 +112,9 @@ class Camera:
 
     def follow(self, x: float, y: float) -> None:
         """Centre the view on world point ``(x, y)``, clamped to the world."""
-        for name, value in (("x", x), ("y", y)):
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not math.isfinite(float(value)):
-                raise ValueError(f"{name} must be a finite number, got {value!r}")
-        self.x = self._axis(float(x), self.view_width, self.world_width)
-        self.y = self._axis(float(y), self.view_height, self.world_height)
+        centre_x, centre_y = finite("x", x), finite("y", y)
+        self.x = self._axis(centre_x, self.view_width, self.world_width)
+        self.y = self._axis(centre_y, self.view_height, self.world_height)
 
     def clamp(self) -> None:
         """Pull the current ``(x, y)`` back inside the world (or centre a small world)."""
@@ -207,10 +204,15 @@ def draw_hud(surface: pygame.Surface, lines: Iterable[str], *, x: int = 8, y: in
 
 def hud_lines(fps: float | None, sim_ms: float, render_ms: float, sandbox: "Sandbox",
               extra: Sequence[str] = ()) -> list[str]:
+<<<<<<< HEAD
     """The standard HUD: FPS (``--`` before a frame was timed), sim and render ms, moving pixels, the census,
     each player's health (with the health plugin), then ``extra``."""
     from pixel_terrain.systems.health import hud_text
 
+=======
+    """The standard HUD: FPS (``--`` before a frame was timed), sim and render ms, moving
+    pixels, the census, then ``extra``."""
+>>>>>>> main
     c = sandbox.census()
     shown = "   --" if fps is None or not math.isfinite(fps) else f"{fps:5.1f}"
     health = hud_text(sandbox)  # only with the health plugin
@@ -256,6 +258,7 @@ def backdrop_heights(width: int, view_height: int) -> list[np.ndarray]:
 # ---------------------------------------------------------------- renderer
 def _parse_sizes(args: tuple[object, ...]) -> tuple[tuple[int, int] | None, int, int]:
     """``(view_w, view_h)``, ``(world, view_w, view_h)`` or ``(world_w, world_h, view_w, view_h)``."""
+    view: Sequence[object]
     if len(args) == 2:
         world = None
         view = args
@@ -305,7 +308,9 @@ class Renderer:
         view = (self.view_height, self.view_width)
         self.overlay = np.zeros(view, dtype=np.uint32)
         self._overlay_flat = self.overlay.reshape(-1)
-        self._overlay_surface = pygame.image.frombuffer(self.overlay, (self.view_width, self.view_height), "BGRA")
+        # An ndarray is a buffer, but numpy's stubs declare its __buffer__ only for Python >= 3.12.
+        self._overlay_surface = pygame.image.frombuffer(self.overlay, (self.view_width, self.view_height),  # type: ignore[arg-type]
+                                                        "BGRA")
         self._written = np.zeros(0, dtype=np.int64)
         self._sky = self._make_sky(self.view_width, self.view_height)
         self._normals_key: tuple[object, ...] | None = None
@@ -316,7 +321,7 @@ class Renderer:
     # ------------------------------------------------------------ buffers
     def _allocate(self, width: int, height: int) -> None:
         self.buffer = np.zeros((height, width), dtype=np.uint32)
-        self.surface = pygame.image.frombuffer(self.buffer, (width, height), "BGRA")
+        self.surface = pygame.image.frombuffer(self.buffer, (width, height), "BGRA")  # type: ignore[arg-type]  # as above
 
     @staticmethod
     def _make_sky(width: int, height: int) -> pygame.Surface:
@@ -610,5 +615,6 @@ class Renderer:
         return self._packed(surface)
 
 
-__all__ = ["AIM_COLOUR", "BACKDROP_LAYERS", "BACKDROP_PERIOD", "BEDROCK_COLOUR", "BULLET_COLOUR", "Camera", "NORMAL_BASE_COLOUR", "NORMAL_COLOUR",
-           "PLAYER_COLOUR", "Renderer", "SKY_COLOUR", "SKY_HORIZON", "backdrop_heights", "draw_hud", "hud_lines"]
+__all__ = ["AIM_COLOUR", "BACKDROP_LAYERS", "BACKDROP_PERIOD", "BEDROCK_COLOUR", "BULLET_COLOUR", "Camera",
+           "NORMAL_BASE_COLOUR", "NORMAL_COLOUR", "PLAYER_COLOUR", "Renderer", "SKY_COLOUR", "SKY_HORIZON",
+           "backdrop_heights", "draw_hud", "hud_lines"]

@@ -25,6 +25,7 @@ from pixel_terrain.components import Controlled, Intent
 from pixel_terrain.engine.ecs.queries import query_one
 from pixel_terrain.engine.io.files import atomic_write
 from pixel_terrain.engine.io.persist import SaveError
+from pixel_terrain.engine.limits import int_in
 from pixel_terrain.engine.ecs.transaction import StepError
 
 if TYPE_CHECKING:
@@ -74,7 +75,7 @@ class ReplayRecorder:
         sb = self.sandbox
         with tempfile.TemporaryDirectory() as folder:
             path = Path(folder) / "start.save"
-            sb.save(path)
+            sb.save(str(path))
             self.start = path.read_bytes()
         with sb.world():
             for entity, controlled in query_one(Controlled):
@@ -122,12 +123,6 @@ class ReplayMismatch(ReplayError, AssertionError):
 MAX_FRAME_STEPS = 10_000      # steps one recorded frame may run
 MAX_FRAME_SECONDS = 1e6       # seconds one recorded frame may feed to advance
 MAX_ENTRY_BYTES = 1 << 28     # an archive member larger than this is not ours
-
-
-def _whole(value: object, what: str, low: int, high: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ValueError(f"{what} must be an int in {low}..{high}, got {value!r}")
-    return value
 
 
 def _list(value: object, what: str) -> list[Any]:
@@ -179,8 +174,8 @@ class Replay:
 
     @classmethod
     def _decode(cls, start: bytes, data: dict[str, Any]) -> "Replay":
-        controlled = [_whole(e, "controlled entity", 1, 1 << 62) for e in _list(data["controlled"], "controlled")]
-        frames = [_whole(n, "frame steps", 0, MAX_FRAME_STEPS) for n in _list(data["frames"], "frames")]
+        controlled = [int_in("controlled entity", e, 1, 1 << 62) for e in _list(data["controlled"], "controlled")]
+        frames = [int_in("frame steps", n, 0, MAX_FRAME_STEPS) for n in _list(data["frames"], "frames")]
         elapsed: list[float | None] = []
         for t in _list(data["elapsed"], "elapsed"):
             if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float))
@@ -199,7 +194,7 @@ class Replay:
             step, entity, fields = _list(entry, "an intent entry")
             if not isinstance(fields, dict):
                 raise ValueError(f"intent fields must be an object, got {fields!r}")
-            key = (_whole(step, "intent step", 0, 1 << 62), _whole(entity, "intent entity", 1, 1 << 62))
+            key = (int_in("intent step", step, 0, 1 << 62), int_in("intent entity", entity, 1, 1 << 62))
             intents[key] = Intent(**fields)  # the Intent checks every field
         return cls(start, controlled, frames, elapsed, hashes, intents)
 
@@ -214,7 +209,7 @@ class Replay:
             with tempfile.TemporaryDirectory() as folder:
                 path = Path(folder) / "start.save"
                 path.write_bytes(self.start)
-                sb = Sandbox.load(path, plugins=plugins)
+                sb = Sandbox.load(str(path), plugins=plugins)
         except Exception as error:  # the embedded save is decoded like the rest of the file
             raise ReplayError(f"{self.path}: its start save does not load: {type(error).__name__}: {error}") \
                 from error
@@ -239,7 +234,11 @@ class Replay:
         """Run recorded frame ``index`` on ``sb``; raise :class:`ReplayMismatch` if it differs."""
         steps, elapsed, expected = self.frames[index], self.elapsed[index], self.hashes[index]
         try:
-            ran = sb.advance(elapsed) if elapsed is not None else (sb.step(steps) or steps)
+            if elapsed is not None:
+                ran = sb.advance(elapsed)
+            else:
+                sb.step(steps)
+                ran = steps
         except StepError as error:  # the recorded intents broke a system (the step was undone)
             raise ReplayError(f"{self.path}: frame {index} does not replay: {error}") from error
         if ran != steps:
