@@ -347,19 +347,7 @@ class Demo:
             self.camera.follow(position.x, position.y)
         else:
             self.camera.follow(sb.terrain.width / 2, sb.terrain.height / 2)
-<<<<<<< HEAD
         hud = self.hud_lines()
-=======
-        material = "scripted" if self.args.headless or self.keyboard is None else self.keyboard.spray_material
-        count = len(self.keyboard.materials) if self.keyboard is not None else 1
-        keys = "1" if count == 1 else f"1-{count}"
-        scene = f"scene: {sb.scene_name}   " if sb.scene_name else ""
-        held = (f"weapon: {self.weapon_text()} (wheel, Q/E)   spray: {material} ({keys})   "
-                if self.player is not None else "no player   ")
-        hud = hud_lines(self.fps, self.sim_ms, self.renderer.render_ms, sb,
-                        [f"{scene}{held}N normals  P pause  R reset  Esc quit"
-                         + ("   [paused]" if self.paused else "")])
->>>>>>> main
         self.renderer.draw(self.screen, sb, self.camera, hud=hud)
         self.frames += 1
         if (self.args.headless or self.replay is not None) and self.frames >= self.args.frames:

@@ -32,15 +32,10 @@ import numpy as np
 
 from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition,
                                       Sprayer, Velocity, Weapon, check_intent)
-<<<<<<< HEAD
-from pixel_terrain.engine.ecs.queries import query
 from pixel_terrain.engine.ecs.events import EXPLOSION
+from pixel_terrain.engine.ecs.queries import components_of, query
 from pixel_terrain.engine.ecs.schedule import CONTROLS, EXPLOSION_REACTIONS, FIRING, MOVEMENT, Phase, system
 from pixel_terrain.engine.limits import MAX_SPEED
-=======
-from pixel_terrain.engine.ecs.queries import components_of, query
-from pixel_terrain.engine.ecs.schedule import CONTROLS, FIRING, MOVEMENT, Phase, system
->>>>>>> main
 from pixel_terrain.systems import projectiles
 from pixel_terrain.systems.projectiles import (READY, bullet_escaped, bullet_hits, collide_bullets, fire_bullet,
                                                move_bullets)
@@ -515,7 +510,6 @@ def active_weapon(sb: "Sandbox", player: int) -> Weapon | None:
         return esper.try_component(weapon_entity, Weapon) if weapon_entity is not None else None
 
 
-<<<<<<< HEAD
 def fires_weapons(sb: "Sandbox") -> bool:
     """Whether this world's schedule fires weapons (a scene may have players but no weapons)."""
     return "fire_weapons" in sb.systems
@@ -532,13 +526,9 @@ def player_exists(sb: "Sandbox", entity: int) -> bool:
         return esper.entity_exists(entity) and esper.try_component(entity, Player) is not None
 
 
-def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, tuple[object, ...]]]:
-    """Snapshot of ``query(*kinds)`` in the sandbox's world."""
-=======
 def entities_with(sb: "Sandbox", *kinds: type) -> list[tuple[int, Any]]:
     """Snapshot of ``query(*kinds)`` in the sandbox's world (components typed ``Any``, as
     :func:`query`'s: their types are the ``kinds`` asked for)."""
->>>>>>> main
     with sb.world():
         return list(query(*kinds))
 

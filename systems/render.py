@@ -204,15 +204,10 @@ def draw_hud(surface: pygame.Surface, lines: Iterable[str], *, x: int = 8, y: in
 
 def hud_lines(fps: float | None, sim_ms: float, render_ms: float, sandbox: "Sandbox",
               extra: Sequence[str] = ()) -> list[str]:
-<<<<<<< HEAD
-    """The standard HUD: FPS (``--`` before a frame was timed), sim and render ms, moving pixels, the census,
-    each player's health (with the health plugin), then ``extra``."""
+    """The standard HUD: FPS (``--`` before a frame was timed), sim and render ms, moving
+    pixels, the census, each player's health (with the health plugin), then ``extra``."""
     from pixel_terrain.systems.health import hud_text
 
-=======
-    """The standard HUD: FPS (``--`` before a frame was timed), sim and render ms, moving
-    pixels, the census, then ``extra``."""
->>>>>>> main
     c = sandbox.census()
     shown = "   --" if fps is None or not math.isfinite(fps) else f"{fps:5.1f}"
     health = hud_text(sandbox)  # only with the health plugin

@@ -187,12 +187,8 @@ def load_terrain_png(cls: type["Terrain"], path: str | os.PathLike[str], materia
     default_id = materials.resolve(material, "material")
     if default_id == AIR:
         raise ValueError("material must be a solid material, got air")
-<<<<<<< HEAD
-    key = _check_rgb("air_colour", air_colour if air_colour is not None else DEFAULT_AIR_COLOUR)
-    tolerance = check_air_tolerance(air_tolerance)
-=======
     key = rgb_triple("air_colour", air_colour if air_colour is not None else DEFAULT_AIR_COLOUR)
->>>>>>> main
+    tolerance = check_air_tolerance(air_tolerance)
     rgba, has_alpha = read_png(path)
     solid = ~air_pixels(rgba, has_alpha, key, tolerance)
     ids: np.ndarray | int = default_id
