@@ -331,5 +331,5 @@ class Sprayer:
 
 
 __all__ = ["Arsenal", "Bouncing", "Bullet", "Controlled", "EVERY_MATERIAL", "Fuse", "HeldBy", "Intent", "IntentSource",
-           "MAX_CLIMB_SLOPE", "Penetrating", "Player", "Position", "PreviousPosition", "Splitting", "Sprayer", "Velocity", "Weapon",
-           "check_intent", "flag_field", "int_field", "name_field", "real_field"]
+           "MAX_CLIMB_SLOPE", "Penetrating", "Player", "Position", "PreviousPosition", "Splitting", "Sprayer",
+           "Velocity", "Weapon", "check_intent", "flag_field", "int_field", "name_field", "real_field"]

@@ -377,7 +377,8 @@ class Demo:
                 keys = "1" if count == 1 else f"1-{count}"
                 held += f"spray: {material} ({keys})   "
         return hud_lines(self.fps, self.sim_ms, self.renderer.render_ms, sb,
-                         [f"{scene}{held}N normals  P pause  R reset  Esc quit" + ("   [paused]" if self.paused else "")])
+                         [f"{scene}{held}N normals  P pause  R reset  Esc quit"
+                          + ("   [paused]" if self.paused else "")])
 
     def summary(self) -> str:
         """The exit line: frames, the census and the weapon held."""

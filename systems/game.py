@@ -539,7 +539,8 @@ def player_box(player: Player, position: Position) -> tuple[int, int, int, int]:
     return left, top, player.width, player.height
 
 
-__all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "active_weapon", "box_blocked", "bullet_escaped",
-           "blast_exposure", "bullet_hits", "climb_rise", "collide_bullets", "entities_with", "fire_bullet", "fire_sprayers", "fire_weapons",
-           "fires_weapons", "footprint", "game_plugin", "ground_gap", "knock_back_players", "move_bullets", "move_players", "player_box", "player_exists", "push_out", "read_intents",
-           "register_weapon", "select_weapon", "spawn_player", "sprays", "weapon_kinds"]
+__all__ = ["FixedController", "GAME_SYSTEMS", "ScriptedController", "active_weapon", "blast_exposure", "box_blocked",
+           "bullet_escaped", "bullet_hits", "climb_rise", "collide_bullets", "entities_with", "fire_bullet",
+           "fire_sprayers", "fire_weapons", "fires_weapons", "footprint", "game_plugin", "ground_gap",
+           "knock_back_players", "move_bullets", "move_players", "player_box", "player_exists", "push_out",
+           "read_intents", "register_weapon", "select_weapon", "spawn_player", "sprays", "weapon_kinds"]

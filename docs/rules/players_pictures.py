@@ -44,14 +44,16 @@ def hill(out: Path) -> str:
     sb = build_world(parse_args([]), demo_plugins())
     x, y = standing_spot(sb.terrain, sb.terrain.width / 4, 15, 15)
     spawn_player(sb, x, y, ScriptedController(lambda step: Intent(move=1, aim_x=4000.0, aim_y=300.0)))
-    for step in range(240):
+    steps = 0
+    while steps < 240:
         sb.step()
+        steps += 1
         (_, (player, position)), = entities_with(sb, Player, Position)
         if position.x >= 1528:
             break
     save(sb, 400, 225, 3, (position.x, position.y), out)
     sb.close()
-    return f"hill: after {step + 1} steps x = {position.x:.1f}, on the ground: {player.on_ground}"
+    return f"hill: after {steps} steps x = {position.x:.1f}, on the ground: {player.on_ground}"
 
 
 def slope(out: Path) -> str:
