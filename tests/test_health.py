@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from pixel_terrain.components import Player, Position
@@ -159,7 +161,7 @@ def test_a_two_player_duel_is_the_game_plugin_plus_health():
     from pixel_terrain.components import Intent
 
     class AimAt:
-        """Fires every 20 steps at the target's feet (bullets burst on terrain, not on players)."""
+        """Fires every 20 steps at the target's feet."""
 
         def __init__(self, target: int) -> None:
             self.target = target
@@ -174,9 +176,10 @@ def test_a_two_player_duel_is_the_game_plugin_plus_health():
     with Sandbox(800, 200, seed=3, plugins=PLUGINS) as sb:
         sb.paint_rect(0, GROUND, 800, 50, "rock")
         sb.paint_rect(60, GROUND - 60, 80, 60, "metal")          # the shooter's tower, looking down
+        sb.paint_rect(270, GROUND - 100, 10, 100, "metal")       # a wall the target is pushed against
         target = standing_player(sb, 260)
         shooter = spawn_player(sb, 132, GROUND - 68, AimAt(target))  # at the tower's edge
-        for _ in range(900):
+        for _ in range(300):
             sb.step()
             if target in players_out(sb):
                 break
@@ -184,3 +187,41 @@ def test_a_two_player_duel_is_the_game_plugin_plus_health():
         assert hp(sb, shooter) == 100.0   # its blasts land far below it: out of reach
         sb.step(40)                       # the shooter aims at nobody now; nothing breaks
         assert sb.census().balanced
+
+
+def test_a_bullet_bursts_on_the_player_it_flies_into_but_not_on_its_shooter():
+    from pixel_terrain.components import Bullet
+    from pixel_terrain.systems.game import fire_bullet
+    from pixel_terrain.systems.projectiles import bullet_hits
+
+    with arena(600) as sb:
+        shooter, target = standing_player(sb, 100), standing_player(sb, 400)
+        sb.step()
+        (_, (_, at)), = [e for e in entities_with(sb, Player, Position) if e[0] == target]
+        at = Position(at.x, at.y)  # where it was hit (the blast then pushes it)
+        with sb.world():
+            # From inside the shooter's own box, level, fast: it must pass the shooter and stop at the target.
+            fire_bullet(sb, 100.0, at.y, 3000.0, 0.0, 20.0, shooter)
+        for _ in range(10):
+            sb.step()
+        assert not entities_with(sb, Bullet)
+        (hit_x, hit_y), = bullet_hits(sb)
+        assert hit_x == math.floor(at.x - 7.5) and at.y - 7.5 <= hit_y < at.y + 7.5  # the box's near side
+        assert hp(sb, target) == pytest.approx(80.0)   # a radius-20 burst on the box: 20 hp
+        assert hp(sb, shooter) == 100.0
+
+
+def test_terrain_in_front_of_a_player_takes_the_bullet_first():
+    from pixel_terrain.systems.game import fire_bullet
+    from pixel_terrain.systems.projectiles import bullet_hits
+
+    with arena(600) as sb:
+        sb.paint_rect(300, GROUND - 40, 6, 40, "metal")
+        shooter, target = standing_player(sb, 100), standing_player(sb, 400)
+        sb.step()
+        (_, (_, at)), = [e for e in entities_with(sb, Player, Position) if e[0] == target]
+        with sb.world():
+            fire_bullet(sb, 100.0, at.y, 3000.0, 0.0, 20.0, shooter)
+        sb.step(10)
+        (hit_x, _), = bullet_hits(sb)
+        assert hit_x == 300 and hp(sb, target) == 100.0
