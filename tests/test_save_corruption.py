@@ -46,6 +46,7 @@ def _write(path: Path, header: dict, arrays: dict) -> None:
     path.write_bytes(buffer.getvalue())
 
 
+@pytest.mark.slow
 def test_every_single_byte_flip_is_refused_or_loads_the_identical_state(tmp_path):
     with tiny() as sb:
         path = tmp_path / "tiny.save"
@@ -162,13 +163,13 @@ def test_a_callers_plugin_is_accepted_by_name_and_only_when_passed(tmp_path):
     with Sandbox(8, 8, plugins=[physics_plugin, _local_plugin]) as sb:
         sb.resource("visits")[0] = 7
         sb.save(tmp_path / "local.save")
-        assert "test_save_safety:_local_plugin" in sb.plugins
+        assert "test_save_corruption:_local_plugin" in sb.plugins
         with pytest.raises(SaveError, match="not a known plugin"):
             Sandbox.load(tmp_path / "local.save")
         with Sandbox.load(tmp_path / "local.save", plugins=[_local_plugin]) as copy:
             assert copy.resource("visits") == [7] and copy.state_hash() == sb.state_hash()
         with Sandbox.load(tmp_path / "local.save",
-                          plugins={"test_save_safety:_local_plugin": _local_plugin}) as copy:
+                          plugins={"test_save_corruption:_local_plugin": _local_plugin}) as copy:
             assert copy.resource("visits") == [7]
 
 
@@ -237,6 +238,7 @@ def test_the_hash_covers_the_whole_scene_definition(tmp_path):
         assert first.state_hash() != second.state_hash()
 
 
+@pytest.mark.slow
 def test_every_single_byte_flip_of_a_replay_is_refused_caught_or_identical(tmp_path):
     from pixel_terrain.components import Intent
     from pixel_terrain.systems.game import ScriptedController, game_plugin, spawn_player
