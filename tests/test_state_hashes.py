@@ -90,8 +90,11 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
     "blast, spray and settle": (_blast_spray_settle, [
         "d3e5ab9925db518f2b0eee5988e0fa7b", "0d0f54283b92c5b5fe4086e4093ecd30", "91abd940e16e8a5ff9930cc09911c0f8",
     ]),
+    # Re-pinned when players learned to climb: the Player component gained the climb,
+    # footprint and knockback fields (the hash covers them), the box rests on its
+    # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
-        "d1c03f80a92f7d309501388bb505b2fa", "dacf30904602dcc2ae6f8050fa4bf81a", "097bfa016adc8a0147179f34c1c963f5",
+        "e91cf765598aa447f25567febb22b6e2", "0ae3fc5672c2caa44c6250a7f53d8bd8", "2ffe8b1317e85a82d8b9949258ba1ac3",
     ]),
     "shipped scene": (_shipped_scene, [
         "037f51d7c4dd1f061fd9b035451188b2", "c67f198c9ac7fd1c4c136b8611ae3021", "470581d2d64840e01e6a74c4b73e2137",
