@@ -30,10 +30,10 @@ def surface_rows(sb: Sandbox) -> np.ndarray:
     return grid.argmax(axis=0)
 
 
-def ramp_world(angle: float, step: int = 1, height: int = 300) -> Sandbox:
+def ramp_world(angle: float, step: int = 1, height: int = 300, mirrored: bool = False) -> Sandbox:
     """Flat ground at row 250 up to x = 100, then a ramp of ``angle`` degrees whose
     surface rises in steps of ``step`` px (1: a smooth raster line; 3: rough steps),
-    up to a plateau 100 px higher."""
+    up to a plateau 100 px higher (``mirrored``: the same, right to left)."""
     base, rise_total, foot = 250, 100, 100
     slope = math.tan(math.radians(angle))
     width = foot + (math.ceil(rise_total / slope) if slope else 0) + 150
@@ -42,7 +42,7 @@ def ramp_world(angle: float, step: int = 1, height: int = 300) -> Sandbox:
         rise = 0.0 if x < foot else min(rise_total, (x - foot + 1) * slope)
         rise = math.floor(rise / step) * step
         top = base - int(rise)
-        sb.paint_rect(x, top, 1, height - top, "rock")
+        sb.paint_rect(width - 1 - x if mirrored else x, top, 1, height - top, "rock")
     return sb
 
 
@@ -205,3 +205,17 @@ def test_knockback_is_deterministic():
             return sb.state_hash()
     assert run() == run()
 
+
+
+@pytest.mark.parametrize("angle", [30, 48])
+def test_the_climb_is_the_same_walking_left(angle):
+    with ramp_world(angle, 3, mirrored=True) as sb:
+        width = sb.terrain.width
+        spawn_player(sb, width - 40, 235, FixedController(Intent(move=-1)))
+        lowest_vy = 0.0
+        for _ in range(360):
+            sb.step()
+            _, position, velocity = the_player(sb)
+            lowest_vy = min(lowest_vy, velocity.vy)
+    plateau_x = width - (100 + 100 / math.tan(math.radians(angle)))
+    assert position.x < plateau_x - 10 and lowest_vy > -100.0
