@@ -226,7 +226,8 @@ def players_out(sb: "Sandbox") -> list[int]:
 
 
 def hud_text(sb: "Sandbox") -> str | None:
-    """``"health: P1 100  P2 40  P3 out"`` -- None when the world has no health plugin."""
+    """``"health: P1 100  P2 40  P3 out"`` -- players numbered in the order they were made
+    (out ones too); None when the world has no health plugin or no player with health."""
     if not sb.has_resource("players_out"):
         return None
     with sb.world():
@@ -235,7 +236,7 @@ def hud_text(sb: "Sandbox") -> str | None:
         shown[entity] = "out"
     if not shown:
         return None
-    return "health: " + "  ".join(f"P{entity} {text}" for entity, text in sorted(shown.items()))
+    return "health: " + "  ".join(f"P{number} {shown[entity]}" for number, entity in enumerate(sorted(shown), 1))
 
 
 __all__ = ["HEALTH_SYSTEMS", "Health", "PLAYER_OUT", "add_health", "alive_players", "blast_damage", "box_entry",

@@ -163,6 +163,6 @@ def test_health_plugin_shows_in_the_hud():
     demo = make_demo("--world-width", "640", "--world-height", "240", "--plugin", "health", "--headless")
     try:
         demo.frame(1 / 60)
-        assert f"health: P{demo.player} 100" in demo.hud_lines()
+        assert "health: P1 100" in demo.hud_lines()
     finally:
         demo.sb.close()

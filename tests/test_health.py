@@ -39,7 +39,7 @@ def test_players_get_default_health_on_their_first_step():
         assert health_of(sb, entity) is None
         sb.step()
         assert hp(sb, entity) == 100.0 and alive_players(sb) == [entity]
-        assert hud_text(sb) == f"health: P{entity} 100"
+        assert hud_text(sb) == "health: P1 100"
 
 
 def test_blast_damage_falls_with_distance_to_zero_at_the_reach():
@@ -74,7 +74,7 @@ def test_player_at_zero_is_out_and_the_game_goes_on():
         assert health_of(sb, first) is None
         assert [e["entity"] for e in sb.events.emitted(PLAYER_OUT)] == [first]
         # Its weapons went with it; the other player and every system carry on.
-        assert hud_text(sb) == f"health: P{first} out  P{second} 100"
+        assert hud_text(sb) == "health: P1 out  P2 100"
         sb.step(30)
         assert alive_players(sb) == [second] and sb.census().balanced
 
