@@ -175,7 +175,8 @@ def build_world(args: argparse.Namespace, plugins: list[Any]) -> "Sandbox":
 
     if args.scene:
         sb = load_scene(args.scene, plugins=import_plugins(args.plugin))
-        print(f"demo: scene {sb.scene_name}: effects {', '.join(sb.effects)}; systems {', '.join(sb.systems)}")
+        scene = sb.resource("scene")
+        print(f"demo: scene {scene['name']}: effects {', '.join(scene['effects'])}; systems {', '.join(sb.systems)}")
         return sb
     if args.terrain:
         sb = Sandbox.from_png(args.terrain, mask=args.mask, air_colour=args.air_colour,
@@ -252,7 +253,7 @@ class Demo:
         if previous is not None:
             # A reset keeps the hand on the mouse: the aim follows it at once, held keys stay held.
             self.keyboard.take_over(previous)
-        if sb.scene_name:
+        if sb.has_resource("scene"):
             players = entities_with(sb, Player, Position)
             if not players:
                 self.player = None
@@ -363,7 +364,7 @@ class Demo:
         from pixel_terrain.systems.render import hud_lines
 
         sb = self.sb
-        scene = f"scene: {sb.scene_name}   " if sb.scene_name else ""
+        scene = f"scene: {sb.resource('scene')['name']}   " if sb.has_resource("scene") else ""
         if self.player is None:
             held = "no player   "
         elif not player_exists(sb, self.player):
