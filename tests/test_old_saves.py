@@ -16,10 +16,11 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 
 #: name -> (state hash when saved, bounce): written by the code before the option existed.
 #: bounce_players is a scene: its digest is the one without the scene file's folder, which
-#: the hash stopped covering (the state itself is as saved).
+#: the hash stopped covering (the state itself is as saved), and with the fields Player
+#: gained since (the climb, footprint and knockback ones, loaded at their defaults).
 OLD_SAVES = {
     "no_bounce": ("08624dd43a123bdcba9e859a43e95b4b", False),
-    "bounce_players": ("3bc1245b14bfcb9a44a30214191fe37b", True),
+    "bounce_players": ("8b9a90908e01ea51ca4cf956df672b12", True),
 }
 
 

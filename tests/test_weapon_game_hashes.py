@@ -38,7 +38,9 @@ def _game_with_weapons() -> Sandbox:
 
 CASES = {
     "blast and spray": (_blast_and_spray, "d7c98adbe9899f20048c189f9dfa0f4e"),
-    "game with weapons": (_game_with_weapons, "61d4ece355506fb966792bde53889e77"),
+    # Re-pinned when players learned to climb: the Player component's climb, footprint and
+    # knockback fields (covered by the hash), the narrowed footprint and the blast push.
+    "game with weapons": (_game_with_weapons, "c7279450e249eb2254919cbb30d6b238"),
 }
 
 

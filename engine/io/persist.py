@@ -377,8 +377,12 @@ def _restore_entities(sb: "Sandbox", records: Any) -> None:
             _expect(kind_name not in kinds_seen, f"entity {entity}: component {kind_name} twice")
             kinds_seen.add(kind_name)
             declared = {f.name: f for f in dataclasses.fields(kind)}
-            _expect(set(fields) == set(declared), f"entity {entity}: {kind_name} fields {sorted(fields)} are not "
-                    f"{sorted(declared)}")
+            # A save from before a component gained a field (with a default) loads with
+            # that default; a field the component does not have, or lacks no default for, is refused.
+            optional = {name for name, f in declared.items()
+                        if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
+            _expect(set(fields) <= set(declared) and set(declared) - set(fields) <= optional,
+                    f"entity {entity}: {kind_name} fields {sorted(fields)} are not {sorted(declared)}")
             values = {}
             for name, value in fields.items():
                 value = plain_data(value, f"entity {entity} {kind_name}.{name}")
