@@ -15,11 +15,12 @@ from pixel_terrain.engine import Sandbox
 SAVES = Path(__file__).parent / "fixtures" / "saves"
 
 #: name -> (state hash when saved, bounce): written by the code before the option existed.
-#: bounce_players is a scene: its digest is the one without the scene file's folder, which
-#: the hash stopped covering (the state itself is as saved), and with the fields Player
-#: gained since (the climb, footprint and knockback ones, loaded at their defaults).
+#: Both are scenes: their digests are the ones without the scene file's folder, which
+#: the hash stopped covering (the state itself is as saved); bounce_players' also covers
+#: the fields Player gained since (the climb, footprint and knockback ones, loaded at
+#: their defaults).
 OLD_SAVES = {
-    "no_bounce": ("08624dd43a123bdcba9e859a43e95b4b", False),
+    "no_bounce": ("64c63270dde4bc91de05b3d1cf6bd445", False),
     "bounce_players": ("8b9a90908e01ea51ca4cf956df672b12", True),
 }
 
