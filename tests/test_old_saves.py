@@ -15,12 +15,15 @@ from pixel_terrain.engine import Sandbox
 SAVES = Path(__file__).parent / "fixtures" / "saves"
 
 #: name -> (state hash when saved, bounce): written by the code before the option existed.
-#: Both are scenes: their digests are is the one without the scene file's folder, which
-#: the hash stopped covering (the state itself is as saved).
+#: Both are scenes: their digests are the ones without the scene file's folder, which
+#: the hash stopped covering (the state itself is as saved); bounce_players' also covers
+#: the fields Player gained since (the climb, footprint and knockback ones, loaded at
+#: their defaults).
 OLD_SAVES = {
     "no_bounce": ("64c63270dde4bc91de05b3d1cf6bd445", False),
-    # its players load with the Weapon and Intent fields added since (gravity_scale, debris_speed, select): defaults
-    "bounce_players": ("51b9655f9de84faaa08a4140347d7afe", True),
+    # with the Player fields (climbing) and the Weapon and Intent fields (gravity_scale, debris_speed,
+    # select) added since: their defaults
+    "bounce_players": ("3e03696c77e032c5a5fef45393d03339", True),
 }
 
 

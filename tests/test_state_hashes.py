@@ -90,9 +90,12 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
     "blast, spray and settle": (_blast_spray_settle, [
         "d3e5ab9925db518f2b0eee5988e0fa7b", "0d0f54283b92c5b5fe4086e4093ecd30", "91abd940e16e8a5ff9930cc09911c0f8",
     ]),
+    # Re-pinned when players learned to climb: the Player component gained the climb,
+    # footprint and knockback fields (the hash covers them), the box rests on its
+    # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
         # re-pinned when Weapon gained gravity_scale, debris_speed and Intent select (the simulation did not change)
-        "48ffe64ebc24408d6a85bf277fdeee41", "0afd9c539ef02d7d057ca340d2d6737b", "faf1f2e2df88ef8f945646b5ff7e438c",
+        "6f8775f5eb0be82cab69e50c962da4eb", "9428eb08b7797d7fe53f01f3711e4162", "4024412af718beb805988229d9e7bd13",
     ]),
     "shipped scene": (_shipped_scene, [
         # re-pinned once the scene file's folder left the hash (the simulation itself did not change)

@@ -38,8 +38,10 @@ def _game_with_weapons() -> Sandbox:
 
 CASES = {
     "blast and spray": (_blast_and_spray, "d7c98adbe9899f20048c189f9dfa0f4e"),
-    # re-pinned when Weapon gained gravity_scale and debris_speed and Intent select (the simulation did not change)
-    "game with weapons": (_game_with_weapons, "70545fb3f8bd89e201a4ec6a73a9cf11"),
+    # Re-pinned when players learned to climb: the Player component's climb, footprint and
+    # knockback fields (covered by the hash), the narrowed footprint and the blast push.
+    # and again when Weapon gained gravity_scale and debris_speed and Intent select (the simulation did not change)
+    "game with weapons": (_game_with_weapons, "6aa4dfa6189f67e733659b94c6025c00"),
 }
 
 
