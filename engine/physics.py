@@ -625,11 +625,12 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
     """
     if sb.kernels == "vector":
         debris = carve(sb.terrain, sb.materials.strength_column, x, y, radius,
-                       sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
+                       sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta",
+                       hardness=sb.crater == "hardness", gravity=sb.gravity)
     else:
         debris = carve_scalar(sb.terrain, sb.materials.strength_column, x, y, radius,
                               sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta",
-                              kernel_of=lambda fn: _twin(sb, fn))
+                              hardness=sb.crater == "hardness", gravity=sb.gravity, kernel_of=lambda fn: _twin(sb, fn))
     first = len(sb.pixels)
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
     if first:

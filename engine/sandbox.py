@@ -52,6 +52,7 @@ if TYPE_CHECKING:
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 KERNELS = ("auto", "compiled", "vector", "scalar")
 DEBRIS_MODES = ("ejecta", "radial")
+CRATER_RULES = ("hardness", "chance")
 TRAVERSALS = ("corner-safe", "bresenham")
 INTEGRATORS = ("exact", "euler")
 _world_names = itertools.count()
@@ -115,7 +116,8 @@ class Sandbox:
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
                  dt: float = 1 / 60, destruction_resolution: int = 1,
                  normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "auto",
-                 max_steps_per_advance: int = 8, debris: str = "ejecta", traversal: str = "corner-safe",
+                 max_steps_per_advance: int = 8, debris: str = "ejecta", crater: str = "hardness",
+                 traversal: str = "corner-safe",
                  materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
                  normal_window: str = DEFAULT_NORMAL_WINDOW) -> None:
@@ -129,6 +131,8 @@ class Sandbox:
         max_steps = integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
         if debris not in DEBRIS_MODES:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
+        if crater not in CRATER_RULES:
+            raise ValueError(f"crater must be one of {CRATER_RULES}, got {crater!r}")
         if traversal not in TRAVERSALS:
             raise ValueError(f"traversal must be one of {TRAVERSALS}, got {traversal!r}")
         if integrator not in INTEGRATORS:
@@ -144,6 +148,7 @@ class Sandbox:
         self.normal_radius = normal_radius
         self.kernels = kernels
         self.debris = debris
+        self.crater = crater
         self.traversal = traversal
         self.integrator = integrator
         self.settle_enabled = bool(settle)
@@ -653,7 +658,7 @@ class Sandbox:
         """
         digest = hashlib.blake2b(digest_size=16)
         header = (self.terrain.width, self.terrain.height, self.gravity, self.clock.dt, self.debris,
-                  self.traversal,
+                  self.crater, self.traversal,
                   self.bounce_enabled,
                   self.clock.max_steps, tuple(self.materials),
                   self.destruction_resolution, self.normal_radius, self.integrator, self.settle_enabled,

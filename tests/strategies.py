@@ -142,7 +142,8 @@ def explosions(draw, terrain: Terrain, margin: int = MARGIN) -> dict:
     return dict(x=draw(centre(terrain.width)), y=draw(centre(terrain.height)), radius=radius,
                 resolution=draw(st.integers(1, 4)), upward=draw(st.booleans()),
                 debris_speed=draw(st.sampled_from([800.0, 1.0, 123.456])),
-                jitter=draw(st.sampled_from([0.15, 0.0, 0.5])))
+                jitter=draw(st.sampled_from([0.15, 0.0, 0.5])), hardness=draw(st.booleans()),
+                gravity=draw(st.sampled_from([0.0, 980.0, -300.0, 12.5])))
 
 
 @st.composite

@@ -1,8 +1,10 @@
-"""carve (numpy) against carve_scalar (the seed's explode loop), plus invariants."""
+"""carve (numpy) against carve_scalar (the seed's explode loop), plus invariants: the
+hardness crater, the seed's chance rule, the ejecta curtain and the radial launch."""
 
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 import pytest
@@ -27,6 +29,32 @@ def run(kernel, terrain, seed, strength=STRENGTH, **kw):
     return terrain, debris, rng
 
 
+def with_rubble(terrain, seed):
+    """``terrain`` with about a third of its solid cells marked loose (deposited rubble)."""
+    if seed is None:
+        return terrain
+    terrain = copy.deepcopy(terrain)
+    solid = np.flatnonzero(terrain.material != AIR)
+    chosen = solid[np.random.default_rng(seed).random(len(solid)) < 0.35]
+    terrain.write(chosen, terrain.material[chosen], terrain.colour[chosen], loose=True)
+    return terrain
+
+
+def surface_normal(terrain, x, y, radius):
+    """Independent reference: the unit vector opposite the mean offset of the solid cells
+    whose centre is inside the blast, or None when that offset is under r / 8 (buried)."""
+    cells = np.flatnonzero(in_blast(terrain.width, terrain.height, x, y, radius).reshape(-1)
+                           & (terrain.material != AIR))
+    if len(cells) == 0:
+        return None
+    mx = float(np.mean(cells % terrain.width + 0.5)) - x
+    my = float(np.mean(cells // terrain.width + 0.5)) - y
+    length = math.hypot(mx, my)
+    if length < radius / 8 + 1e-9:
+        return None
+    return -mx / length, -my / length
+
+
 def in_blast(width, height, x, y, radius):
     """Independent reference: cells whose centre is strictly inside the radius."""
     out = np.zeros((height, width), dtype=bool)
@@ -39,8 +67,9 @@ def in_blast(width, height, x, y, radius):
 
 # ------------------------------------------------------------ twin agreement
 @SETTINGS
-@given(data=st.data(), terrain=terrains(), seed=seeds())
-def test_vector_matches_scalar(data, terrain, seed):
+@given(data=st.data(), terrain=terrains(), seed=seeds(), rubble=st.none() | st.integers(0, 2**32 - 1))
+def test_vector_matches_scalar(data, terrain, seed, rubble):
+    terrain = with_rubble(terrain, rubble)
     kw = data.draw(explosions(terrain))
     vec_t, vec_d, vec_rng = run(carve, terrain, seed, **kw)
     sca_t, sca_d, sca_rng = run(carve_scalar, terrain, seed, **kw)
@@ -62,8 +91,10 @@ def test_vector_matches_scalar(data, terrain, seed):
 
 # ---------------------------------------------------------------- invariants
 @SETTINGS
-@given(data=st.data(), terrain=terrains(), seed=seeds(), scalar=st.booleans())
-def test_invariants(data, terrain, seed, scalar):
+@given(data=st.data(), terrain=terrains(), seed=seeds(), scalar=st.booleans(),
+       rubble=st.none() | st.integers(0, 2**32 - 1))
+def test_invariants(data, terrain, seed, scalar, rubble):
+    terrain = with_rubble(terrain, rubble)
     kw = data.draw(explosions(terrain))
     kernel = carve_scalar if scalar else carve
     after, debris, _ = run(kernel, terrain, seed, **kw)
@@ -80,9 +111,19 @@ def test_invariants(data, terrain, seed, scalar):
         assert int(debris.mass[debris.material == mat].sum()) == int((removed & (before_m == mat)).sum())
     # Metal is indestructible.
     assert not (removed & (before_m == METAL)).any()
-    # Soft materials (strength 0) in the blast are all removed.
-    soft = blast & ((before_m == DIRT) | (before_m == SAND))
+    # Soft materials (strength 0) and rubble (loose, not metal) in the blast are all removed.
+    soft = blast & ((before_m == DIRT) | (before_m == SAND) | ((terrain.loose != 0) & (before_m != METAL)))
     assert removed[soft].all()
+    if kw["hardness"]:
+        # A clean crater: exactly the cells whose blast intensity 1 - (d/r)^2 exceeds
+        # their strength (rock 0.6) are gone.
+        w = terrain.width
+        cells = np.arange(terrain.width * terrain.height)
+        ddx, ddy = cells % w + 0.5 - kw["x"], cells // w + 0.5 - kw["y"]
+        intact_rock = (before_m == ROCK) & (terrain.loose == 0)
+        radius = kw["radius"]
+        inside = ddx * ddx + ddy * ddy < radius * radius * (1.0 - STRENGTH[ROCK])
+        assert np.array_equal(removed[intact_rock], (blast & inside)[intact_rock])
     res = kw["resolution"]
     assert ((debris.mass >= 1) & (debris.mass <= res * res)).all()
     assert (debris.material != AIR).all()
@@ -117,12 +158,17 @@ def test_invariants(data, terrain, seed, scalar):
                     seen.add(n)
                     stack.append(n)
     assert pieces == len(debris)
-    # Speeds: finite, no faster than debris_speed.
+    # Speeds: finite; without gravity no faster than debris_speed (with it, ejecta are
+    # lifted against gravity).
     speed = np.hypot(debris.vx, debris.vy)
     assert np.isfinite(debris.vx).all() and np.isfinite(debris.vy).all()
-    assert (speed <= kw["debris_speed"] * (1 + 1e-12)).all()
-    if kw["upward"]:
-        assert (debris.vy <= 0).all()
+    if kw["gravity"] == 0.0:
+        assert (speed <= kw["debris_speed"] * (1 + 1e-12)).all()
+        normal = surface_normal(terrain, kw["x"], kw["y"], kw["radius"]) if len(debris) else None
+        if kw["upward"] and normal is not None and kw["jitter"] <= 0.15:
+            # Ejecta leave through the surface: their velocity has a positive share along
+            # its normal (the curtain is at most 71.6 degrees off it, the jitter 12.2).
+            assert (debris.vx * normal[0] + debris.vy * normal[1] > 0).all()
 
 
 @SETTINGS
@@ -193,11 +239,49 @@ def test_materials_split_groups():
         assert sorted(zip(debris.material.tolist(), debris.mass.tolist())) == [(DIRT, 7), (SAND, 8)]
 
 
-def test_strength_is_a_probability():
-    """Rock (strength 0.6) survives a blast about 60 % of the time; the draw decides."""
+def test_hardness_carves_a_clean_disc_of_radius_r_sqrt_of_one_minus_strength():
+    """Rock (0.6) in a radius-20 blast loses every cell within 20 * sqrt(0.4) = 12.65 of
+    the centre and nothing else: no survivors inside, no holes outside."""
     grid = np.full((40, 40), ROCK, dtype=np.uint8)
     terrain = make_terrain(grid)
-    after, debris, _ = run(carve, terrain, 12345, x=20.0, y=20.0, radius=100.0, resolution=1)
+    for kernel in (carve, carve_scalar):
+        after, debris, _ = run(kernel, terrain, 3, x=20.0, y=20.0, radius=20.0, resolution=1)
+        j, i = np.mgrid[0:40, 0:40]
+        d = np.hypot(i + 0.5 - 20.0, j + 0.5 - 20.0)
+        gone = after.material_grid() == AIR
+        assert np.array_equal(gone, d < 20.0 * math.sqrt(0.4))
+        assert int(debris.mass.sum()) == int(gone.sum())
+        # The same mass the chance rule removes on average: (1 - s) pi r^2.
+        assert gone.sum() == pytest.approx(0.4 * math.pi * 20.0 ** 2, rel=0.03)
+
+
+def test_a_cells_own_strength_beats_its_materials_and_rubble_has_none():
+    grid = np.full((30, 30), ROCK, dtype=np.uint8)
+    grid[:, 20:] = METAL
+    terrain = make_terrain(grid)
+    strength = np.full(900, np.nan)
+    strength[15 * 30 + 15] = 1.0   # a rock cell at the centre that cannot break
+    strength[15 * 30 + 5] = 0.0    # a rock cell far out that breaks like dirt
+    terrain.set_property_overrides(strength=strength)
+    rubble = np.array([4 * 30 + 15, 15 * 30 + 22])  # loose rock at d = 11, loose metal at d = 7
+    terrain.write(rubble, terrain.material[rubble], terrain.colour[rubble], loose=True)
+    for kernel in (carve, carve_scalar):
+        after, _, _ = run(kernel, terrain, 0, x=15.5, y=15.5, radius=12.0, resolution=1)
+        grid_after = after.material_grid()
+        assert grid_after[15, 15] == ROCK          # own strength 1.0
+        assert grid_after[15, 5] == AIR            # own strength 0 at d = 10 > 12 * sqrt(0.4)
+        assert grid_after[15, 4] == ROCK           # its neighbour is plain rock at d = 11
+        assert grid_after[4, 15] == AIR            # loose rock is rubble: carved at d = 11
+        assert grid_after[15, 22] == METAL         # loose metal is still indestructible
+        assert (grid_after[:, 20:] == METAL).all()
+
+
+def test_the_seed_chance_rule_is_a_probability():
+    """crater="chance": rock (strength 0.6) survives a blast about 60 % of the time; the draw decides."""
+    grid = np.full((40, 40), ROCK, dtype=np.uint8)
+    terrain = make_terrain(grid)
+    after, debris, _ = run(carve, terrain, 12345, x=20.0, y=20.0, radius=100.0, resolution=1,
+                           hardness=False)
     kept = after.solid_count() / 1600
     assert 0.5 < kept < 0.7
     # The same cells are removed as the draws say, in row-major order.
@@ -225,14 +309,70 @@ def test_speed_and_direction_radial():
         assert centre.sum() == 1 and speed[centre][0] == pytest.approx(100.0)
 
 
-def test_upward_ejecta_point_up():
-    grid = np.full((30, 30), DIRT, dtype=np.uint8)
+def elevation(debris):
+    """Launch angle above the horizontal, in degrees (y grows down)."""
+    return np.degrees(np.arctan2(-debris.vy, np.abs(debris.vx)))
+
+
+def test_ejecta_on_flat_ground_open_as_a_curtain_near_45_degrees():
+    grid = np.zeros((60, 100), dtype=np.uint8)
+    grid[30:] = DIRT
     terrain = make_terrain(grid)
     for kernel in (carve, carve_scalar):
-        _, debris, _ = run(kernel, terrain, 9, x=15.0, y=15.0, radius=8.0, resolution=2, upward=True)
-        assert len(debris) > 0
-        moving = np.hypot(debris.vx, debris.vy) > 0
-        assert (debris.vy[moving] < 0).all()
+        _, plain, _ = run(kernel, terrain, 9, x=50.0, y=30.0, radius=20.0, resolution=1, jitter=0.0)
+        # Each half leaves on its own side (no crossing streams).
+        left, right = plain.x < 50.0, plain.x > 50.0
+        assert (plain.vx[left] < 0).all() and (plain.vx[right] > 0).all()
+        _, debris, _ = run(kernel, terrain, 9, x=50.0, y=30.0, radius=20.0, resolution=1, upward=True)
+        assert len(debris) > 600
+        up = elevation(debris)
+        assert (debris.vy < 0).all()
+        assert up.min() > 33.0  # 45 degrees less the jitter
+        # At most half within 30 degrees of vertical; the median near 45-60.
+        assert np.mean(up > 60.0) < 0.5
+        assert 42.0 < np.median(up) < 62.0
+        # Inner material is faster.
+        d = np.hypot(debris.x - 50.0, debris.y - 30.0)
+        speed = np.hypot(debris.vx, debris.vy)
+        assert np.corrcoef(d, speed)[0, 1] < -0.9
+
+
+def test_a_blast_under_a_ceiling_throws_ejecta_down_and_one_at_a_wall_sideways():
+    ceiling = np.zeros((60, 60), dtype=np.uint8)
+    ceiling[:20] = ROCK
+    wall = np.zeros((60, 60), dtype=np.uint8)
+    wall[:, 40:] = DIRT
+    for grid, x, y, check in ((ceiling, 30.0, 20.0, lambda d: (d.vy > 0).all()),
+                              (wall, 40.0, 30.0, lambda d: (d.vx < 0).all())):
+        for kernel in (carve, carve_scalar):
+            _, debris, _ = run(kernel, make_terrain(grid), 4, x=x, y=y, radius=10.0, resolution=1)
+            assert len(debris) > 50 and check(debris)
+
+
+def test_a_buried_blast_throws_its_debris_radially():
+    grid = np.full((40, 40), DIRT, dtype=np.uint8)
+    terrain = make_terrain(grid)
+    for kernel in (carve, carve_scalar):
+        _, debris, _ = run(kernel, terrain, 9, x=20.0, y=20.0, radius=8.0, resolution=1, upward=True,
+                           jitter=0.0, gravity=980.0)
+        dx, dy = debris.x - 20.0, debris.y - 20.0
+        # Straight away from the centre (no lift: a buried blast has no way out to aim at).
+        np.testing.assert_allclose(debris.vx * dy, debris.vy * dx, atol=1e-9)
+        assert (debris.vx * dx + debris.vy * dy > 0).all()
+
+
+def test_ejecta_are_lifted_against_gravity_by_the_time_they_take_to_cross_the_crater():
+    grid = np.zeros((60, 100), dtype=np.uint8)
+    grid[30:] = DIRT
+    terrain = make_terrain(grid)
+    _, still, _ = run(carve, terrain, 9, x=50.0, y=30.0, radius=20.0, resolution=1, gravity=0.0)
+    _, lifted, _ = run(carve, terrain, 9, x=50.0, y=30.0, radius=20.0, resolution=1, gravity=980.0)
+    speed = np.hypot(still.vx, still.vy)
+    reach = np.hypot(still.x - 50.0, still.y - 30.0).max() + 1.0  # first cells: within one cell of the centroid
+    assert np.array_equal(lifted.vx, still.vx)
+    lift = still.vy - lifted.vy
+    assert (lift > 0).all()
+    np.testing.assert_allclose(lift * speed, 980.0 * reach / 2, rtol=0.05)
 
 
 @pytest.mark.parametrize("centre", [(-30.0, 5.0), (5.0, -30.0), (100.0, 100.0), (-0.5, -0.5)])
@@ -247,7 +387,8 @@ def test_blast_outside_the_world(centre):
 
 @pytest.mark.parametrize("resolution", [1, 2, 3, 4])
 @pytest.mark.parametrize("upward", [True, False])
-def test_vector_matches_scalar_fixed_scenarios(resolution, upward):
+@pytest.mark.parametrize("hardness", [True, False])
+def test_vector_matches_scalar_fixed_scenarios(resolution, upward, hardness):
     """A deterministic sweep (partial blocks at crater edges, mixed materials, off-grid centres)."""
     rng = np.random.default_rng(resolution * 10 + upward)
     grid = rng.choice(np.array([AIR, DIRT, SAND, ROCK, METAL], dtype=np.uint8), (37, 41),
@@ -255,7 +396,8 @@ def test_vector_matches_scalar_fixed_scenarios(resolution, upward):
     terrain = make_terrain(grid)
     for k in range(12):
         kw = dict(x=float(rng.uniform(-5, 46)), y=float(rng.uniform(-5, 42)),
-                  radius=float(rng.uniform(0.5, 25)), resolution=resolution, upward=upward)
+                  radius=float(rng.uniform(0.5, 25)), resolution=resolution, upward=upward, hardness=hardness,
+                  gravity=980.0 * (k % 2))
         vec_t, vec_d, vec_rng = run(carve, terrain, k, **kw)
         sca_t, sca_d, sca_rng = run(carve_scalar, terrain, k, **kw)
         for name in COLUMNS:

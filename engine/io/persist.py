@@ -54,11 +54,12 @@ VERSION = 2
 _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": "float64", "vx": "float64",
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
-            "max_steps_per_advance", "debris", "integrator", "settle", "normal_window", "traversal")
-#: Saves written before exact gravity, settling, the round normal window and the
-#: corner-safe walk lack those options; they ran with the seed's rules, so they
-#: continue with them.
-_SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square", "traversal": "bresenham"}
+            "max_steps_per_advance", "debris", "crater", "integrator", "settle", "normal_window", "traversal")
+#: Saves written before exact gravity, settling, the round normal window, the
+#: corner-safe walk and hardness craters lack those options; they ran with the seed's
+#: rules, so they continue with them.
+_SEED_RULES = {"crater": "chance", "integrator": "euler", "settle": False, "normal_window": "square",
+               "traversal": "bresenham"}
 #: The largest entity id a save may hold (the loader creates every id up to it).
 MAX_ENTITY_ID = 1 << 22
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
@@ -95,7 +96,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
         "options": {"width": sb.terrain.width, "height": sb.terrain.height, "seed": sb.seed,
                     "gravity": sb.gravity, "dt": sb.clock.dt, "destruction_resolution": sb.destruction_resolution,
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels,
-                    "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris,
+                    "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris, "crater": sb.crater,
                     "traversal": sb.traversal, "integrator": sb.integrator,
                     "settle": sb.settle_enabled, "normal_window": sb.normal_window},
         "plugins": plugins,

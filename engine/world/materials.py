@@ -8,8 +8,9 @@ three numbers the physics reads:
 * ``stickiness`` -- a moving pixel of this material slower than this (px/s)
   sticks where it hits; faster ones bounce;
 * ``bounciness`` -- the factor (0..1) a bounce scales the reflected velocity by;
-* ``strength`` -- the chance (0..1) that an explosion leaves a static pixel of
-  this material in place; 1.0 is indestructible.
+* ``strength`` -- the blast intensity (0..1) the material withstands: a blast of
+  radius ``r`` carves it within ``r √(1 - strength)`` (``engine.kernels.carve``);
+  0 carves the whole blast, 1.0 is indestructible.
 
 ``stickiness`` may be ``math.inf`` (a pixel that sticks at any speed, like glue).
 Two optional *surface* numbers say how a static pixel of the material treats the
