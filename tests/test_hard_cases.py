@@ -576,7 +576,7 @@ def test_a_blast_larger_than_the_world_takes_everything_but_metal_and_round_trip
         terrain = grid(sb)
         assert (terrain[:, 20:24] == 4).all()          # metal: strength 1.0
         assert not (terrain == 1).any()                # dirt: strength 0
-        assert 0 < (terrain == 3).sum() < rock         # rock: strength 0.6, some stays
+        assert rock > 0 and not (terrain == 3).any()   # rock: strength 0.6, crater radius 0.63e6
         run(sb, 5)
         assert_round_trip(sb, steps=10)
 

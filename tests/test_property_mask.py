@@ -382,14 +382,15 @@ def test_a_speed_just_below_a_per_cell_threshold_sticks(kernels, tmp_path):
 
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_draw_just_below_a_per_cell_strength_keeps_the_cell(kernels):
-    """Find a seed whose first draw d rounds *up* to float32 s; with strength s the cell
-    must stay (d < s in float64), though float32(d) < s is False."""
+    """The seed's chance rule (``crater="chance"``): find a seed whose first draw d rounds
+    *up* to float32 s; with strength s the cell must stay (d < s in float64), though
+    float32(d) < s is False."""
     for seed in range(200):
         d = np.random.default_rng(seed).random()
         s = np.float32(d)
         if float(s) > d:
             break
-    with Sandbox(8, 8, seed=seed, kernels=kernels) as sb:
+    with Sandbox(8, 8, seed=seed, kernels=kernels, crater="chance") as sb:
         sb.paint_rect(0, 0, 8, 8, "dirt")
         sb.terrain.override_cells(3 + 3 * 8, strength=float(s))
         assert sb.explode(3.5, 3.5, 0.6) == 0  # one candidate cell, one draw: it stays

@@ -102,8 +102,9 @@ def test_bounce_only_off_the_listed_materials():
         sb.paint_rect(0, 0, 300, 10, "dirt")      # not listed: a ceiling
         shoot(sb, 150.5, 50.5, 2000.0, 0.0, 4.0, Bouncing(bounces=3, off=("metal", "rock")))
         shoot(sb, 150.5, 50.5, 0.0, -2000.0, 4.0, Bouncing(bounces=3, off=("metal", "rock")))
+        walls = sb.terrain.material_grid().copy()  # the last burst carves the rock it bounced off
         step_until_hits(sb, 2, limit=200)
-        hit_materials = [int(sb.terrain.material_grid()[y, x]) for x, y in bullet_bounces(sb)]
+        hit_materials = [int(walls[y, x]) for x, y in bullet_bounces(sb)]
         assert sorted(set(hit_materials)) == sorted({sb.materials.resolve("metal"), sb.materials.resolve("rock")})
         # The one going up burst at once on the dirt; the other used its 3 bounces and
         # burst against a wall on the fourth hit.
