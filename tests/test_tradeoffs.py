@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from benchmarks.tradeoffs import TINY, advice, common, integrator, normal_window, report
-from benchmarks.tradeoffs import resolution, settle, substeps, traversal
+from benchmarks.tradeoffs import craters, resolution, settle, substeps, traversal
 from benchmarks.tradeoffs.__main__ import main
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.collision_endpoint import endpoint_hits, endpoint_plugin
@@ -36,7 +36,7 @@ def test_tiny_run_writes_every_knob_and_a_chart(tiny_run):
     table, image = tiny_run
     text = table.read_text(encoding="utf-8")
     for title in ("integrator × dt", "ray traversal", "normal window × radius", "destruction resolution",
-                  "settle", "substeps × max_steps_per_advance", "kernels", "float32"):
+                  "settle", "substeps × max_steps_per_advance", "kernels", "crater × debris", "float32"):
         assert f"## {title}" in text
     assert "dropped" in text.split("## float32")[1]
     assert "60 fps game" in text and "replays and tests" in text and "huge worlds" in text
@@ -55,7 +55,7 @@ def test_tiny_run_writes_every_knob_and_a_chart(tiny_run):
 def test_missing_options_are_named_not_fatal(tiny_run):
     text = tiny_run[0].read_text(encoding="utf-8")
     for option, value in (("integrator", "exact"), ("traversal", "corner-safe"), ("normal_window", "round"),
-                          ("settle", True), ("kernels", "compiled")):
+                          ("settle", True), ("kernels", "compiled"), ("crater", "hardness")):
         if not common.sandbox_accepts(**{option: value}):
             assert f"`{option}={value!r}` -- {common.NOT_AVAILABLE}" in text
 
@@ -173,6 +173,17 @@ def test_dropped_time_follows_the_clock_rule():
 # ------------------------------------------------------------------ Pareto and advice
 def _point(label: str, error: float, cost: float, **options) -> common.Point:
     return common.Point(label=label, setting=label, error=error, cost=common.Cost([cost, cost]), options=options)
+
+
+# ------------------------------------------------------------------ crater
+def test_the_hardness_crater_stays_open_where_the_seed_rules_refill_it():
+    config = TINY
+    hard = craters.setting_run(craters.crater_options("hardness", "ejecta"), config)["runs"]
+    seed = craters.setting_run(craters.crater_options("chance", "radial"), config)["runs"]
+    for material in craters.MATERIALS:
+        assert hard[material]["refilled"] < 0.4 < seed[material]["refilled"], material
+        assert hard[material]["near_vertical"] <= 0.5
+        assert hard[material]["imbalance"] == seed[material]["imbalance"] == 0
 
 
 def test_pareto_marks_dominated_points():

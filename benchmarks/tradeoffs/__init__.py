@@ -17,7 +17,9 @@ One module per knob (each docstring names its scene, reference and cost unit):
 (round / square × radius on slopes 0°–45°), :mod:`.resolution` (destruction
 resolution 1–4 at two blast radii, seed-averaged profiles and their noise floor),
 :mod:`.settle` (on / off: heap slope vs repose), :mod:`.substeps` (dt ×
-``max_steps_per_advance``: time dropped) and :mod:`.kernels` (vector / compiled).
+``max_steps_per_advance``: time dropped), :mod:`.kernels` (vector / compiled) and
+:mod:`.craters` (hardness / chance crater × ejecta / radial debris: carved cells
+refilled).
 float32 is not an option of the engine and is dropped (the report says so).  A
 setting whose option this build lacks is listed as "option not available in this
 build" instead of failing.
@@ -25,12 +27,12 @@ build" instead of failing.
 
 from __future__ import annotations
 
-from benchmarks.tradeoffs import (integrator, kernels, normal_window, resolution, settle, substeps,
-                                  traversal)
+from benchmarks.tradeoffs import (craters, integrator, kernels, normal_window, resolution, settle,
+                                  substeps, traversal)
 from benchmarks.tradeoffs.common import Knob, Point, Progress, mark_knob
 from benchmarks.tradeoffs.config import CONFIGS, FULL, QUICK, TINY, Config
 
-MODULES = (integrator, traversal, normal_window, resolution, settle, substeps, kernels)
+MODULES = (integrator, traversal, normal_window, resolution, settle, substeps, kernels, craters)
 KNOB_KEYS = tuple(m.KEY for m in MODULES)
 
 
@@ -39,7 +41,8 @@ def tasks(config: Config, keys: tuple[str, ...] = KNOB_KEYS) -> int:
     count = {"integrator": 1 + config.repeats, "traversal": config.repeats,
              "normal_window": 1 + config.repeats,
              "resolution": len(config.blast_radii) * config.crater_seeds,
-             "settle": config.repeats, "substeps": config.repeats, "kernels": config.repeats}
+             "settle": config.repeats, "substeps": config.repeats, "kernels": config.repeats,
+             "crater": config.repeats}
     return sum(count[k] for k in keys)
 
 
@@ -52,7 +55,8 @@ def warm_up() -> None:
     variants: list[dict] = [{}, {"plugins": [endpoint_plugin]}]
     for name, values in (("integrator", ("exact", "euler")), ("traversal", ("corner-safe", "bresenham")),
                          ("normal_window", ("round", "square")), ("settle", (True, False)),
-                         ("kernels", ("vector", "compiled"))):
+                         ("kernels", ("vector", "compiled")), ("crater", ("hardness", "chance")),
+                         ("debris", ("ejecta", "radial"))):
         variants += [{name: v} for v in values if sandbox_accepts(**{name: v})]
     for options in variants:
         with Sandbox(96, 64, seed=1, **options) as sb:

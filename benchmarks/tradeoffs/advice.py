@@ -58,6 +58,9 @@ RULES: dict[str, tuple[Rule, str, Rule, str]] = {
     "kernels": (
         lambda p, k: p.error == 0, "bit-identical to the vector kernel",
         lambda p, k: p.error == 0, "bit-identical to the vector kernel"),
+    "crater": (
+        lambda p, k: p.error <= 0.4, "at least 60 % of a crater still open after the debris lands",
+        lambda p, k: p.error <= 0.4, "at least 60 % of a crater still open after the debris lands"),
 }
 
 
@@ -158,7 +161,8 @@ def recommendations(knobs: Sequence[Knob]) -> list[Pick]:
 OPTION_KNOBS = (("integrator", "integrator"), ("dt", "integrator"), ("traversal", "traversal"),
                 ("normal_window", "normal_window"), ("normal_radius", "normal_window"),
                 ("destruction_resolution", "resolution"), ("settle", "settle"),
-                ("max_steps_per_advance", "substeps"), ("kernels", "kernels"))
+                ("max_steps_per_advance", "substeps"), ("kernels", "kernels"), ("crater", "crater"),
+                ("debris", "crater"))
 
 
 @dataclass

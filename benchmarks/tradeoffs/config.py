@@ -45,6 +45,10 @@ class Config:
     # kernels
     kernel_pixels: int
     kernel_steps: int
+    # crater x debris
+    ejecta_world: tuple[int, int]
+    ejecta_radius: float
+    ejecta_seconds: float
 
 
 FULL = Config(
@@ -60,6 +64,7 @@ FULL = Config(
     substep_dts=(1 / 60, 1 / 120, 1 / 240, 1 / 480), step_caps=(1, 2, 4, 8, 16), substep_frames=60,
     substep_pixels=3000,
     kernel_pixels=20_000, kernel_steps=60,
+    ejecta_world=(1400, 480), ejecta_radius=60.0, ejecta_seconds=3.0,
 )
 
 QUICK = dataclasses.replace(
@@ -73,6 +78,7 @@ QUICK = dataclasses.replace(
     pour_pixels=600, pour_seconds=1.5,
     step_caps=(1, 4, 8, 16), substep_frames=20, substep_pixels=400,
     kernel_pixels=2000, kernel_steps=20,
+    ejecta_world=(720, 240), ejecta_radius=30.0, ejecta_seconds=1.5,
 )
 
 # For the tests: every code path, in a second or two per knob.  Not for numbers.
@@ -87,6 +93,7 @@ TINY = dataclasses.replace(
     pour_pixels=120, pour_seconds=0.5,
     substep_dts=(1 / 60, 1 / 240), step_caps=(1, 8), substep_frames=4, substep_pixels=50,
     kernel_pixels=200, kernel_steps=4,
+    ejecta_world=(240, 96), ejecta_radius=10.0, ejecta_seconds=0.5,
 )
 
 CONFIGS = {c.name: c for c in (FULL, QUICK, TINY)}
