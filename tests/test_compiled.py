@@ -17,7 +17,8 @@ from strategies import NO_NUMBA
 
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.kernels import compiled as compiled_module
-from pixel_terrain.engine.kernels.carve import blast_cells_scalar, debris_motion_scalar, remove_cells_scalar
+from pixel_terrain.engine.kernels.carve import (blast_cells_scalar, blast_surface_scalar, debris_motion_scalar,
+                                                remove_cells_scalar)
 from pixel_terrain.engine.kernels.deposit import deposit_cells, nearest_free_cell
 from pixel_terrain.engine.kernels.normals import normal_scalar
 from pixel_terrain.engine.physics import integrate_scalar, respond_scalar, unbury_scalar
@@ -29,7 +30,8 @@ from pixel_terrain.engine.world.terrain import account_written_scalar, summed_ar
 def test_the_batch_twins_are_registered():
     registered = compiled_module.twins()
     for fn in (integrate_scalar, raycast_pixels_scalar, respond_scalar, unbury_scalar,
-               blast_cells_scalar, remove_cells_scalar, debris_motion_scalar, account_written_scalar,
+               blast_cells_scalar, blast_surface_scalar, remove_cells_scalar, debris_motion_scalar,
+               account_written_scalar,
                summed_area_rows_scalar):
         assert fn in registered, fn.__name__
 
@@ -45,7 +47,7 @@ def test_compiled_kernels_are_the_scalar_twins_themselves():
         sb.step(30)
     for fn in (integrate_scalar, raycast_pixels_scalar, respond_scalar, unbury_scalar,
                raycast_first_hit_scalar, clip_steps_scalar, normal_scalar, deposit_cells, nearest_free_cell,
-               blast_cells_scalar, remove_cells_scalar, debris_motion_scalar):
+               blast_cells_scalar, blast_surface_scalar, remove_cells_scalar, debris_motion_scalar):
         kernel = compiled_module.compiled(fn)
         assert kernel.py_func.__code__ is fn.__code__, fn.__name__
         assert kernel.targetoptions.get("fastmath", False) is False

@@ -15,6 +15,7 @@ from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.game import ScriptedController, game_plugin, spawn_player
 from pixel_terrain.systems.projectiles import bullet_hits
 from pixel_terrain.systems.weapons import rifle
+from strategies import KERNELS
 
 WIDTH, HEIGHT, GROUND = 1400, 500, 360
 RADIUS = 60.0  # the rifle's blast
@@ -114,3 +115,28 @@ def test_a_rock_tower_falls_to_fifteen_rifle_shots():
     found = shoot_the_tower()
     assert found["hits"] == 15 and found["census"].balanced
     assert found["standing"] < 0.3, found
+
+
+# ------------------------------------------------------------ every path, one rule
+def cratered_hillside(kernels: str) -> str:
+    """Blasts on a slope, a wall, under a ledge, buried and in mid-air, over rubble and
+    a cell painted indestructible; the state hash after the debris has flown."""
+    with Sandbox(160, 100, seed=11, kernels=kernels) as sb:
+        for x in range(160):
+            sb.paint_rect(x, 60 - x // 4, 1, 40 + x // 4, "rock" if x > 80 else "dirt")
+        sb.paint_rect(100, 10, 12, 30, "metal")
+        sb.paint_rect(40, 20, 30, 6, "rock")             # a ledge
+        sb.terrain.override_cells(np.arange(58 * 160 + 20, 58 * 160 + 40), strength=1.0)
+        sb.spray(60.0, 5.0, 0.0, 50.0, 200, "rock", spread=0.3)
+        sb.step(40)                                      # rubble lands
+        for x, y, radius in ((30.0, 52.0, 9.0), (99.5, 30.0, 8.0), (55.0, 27.0, 6.0), (140.0, 90.0, 5.0),
+                             (20.0, 5.0, 4.0), (62.0, 44.0, 12.0)):
+            sb.explode(x, y, radius)
+        sb.step(60)
+        assert sb.census().balanced
+        return sb.state_hash()
+
+
+def test_every_kernel_path_carves_and_launches_alike():
+    hashes = {kernels: cratered_hillside(kernels) for kernels in KERNELS}
+    assert len(set(hashes.values())) == 1, hashes
