@@ -565,7 +565,8 @@ class Sandbox:
 
     def explode(self, x: float, y: float, radius: float, *,
                 debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
-        """Blast now: carve a disc and launch the debris; returns debris pixels launched."""
+        """Blast now: carve a crater and launch its debris (``crater`` and ``debris`` options,
+        rules in ``engine.kernels.carve``); returns debris pixels launched."""
         x, y, radius, debris_speed = self._check_blast(x, y, radius, debris_speed)
         from pixel_terrain.engine.physics import blast
         return blast(self, x, y, radius, debris_speed)

@@ -133,7 +133,7 @@ def test_a_carved_crater_shows_the_background_not_terrain(parallax):
         surface = screen(160, 100)
         renderer.draw(surface, sb)
         before = sb.terrain.colour_grid().copy()
-        sb.explode(80, 60, 10)
+        sb.explode(80, 42, 10)  # at the surface: the ejecta leave the crater
         sb.step(3)  # let the debris fly out of the crater
         renderer.draw(surface, sb)
         frame = packed_frame(surface)
