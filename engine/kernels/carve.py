@@ -153,8 +153,8 @@ def _directions(dx: np.ndarray, dy: np.ndarray, dist: np.ndarray, jitter_x: np.n
         run = reach - np.abs(along)
         least = CURTAIN_MIN_RUN * reach
         run = np.where(run > least, run, least)
-        lift = CURTAIN_CLEARANCE * depth
-        rise = np.where(lift > run, lift, run)
+        steep = CURTAIN_CLEARANCE * depth
+        rise = np.where(steep > run, steep, run)
         ux = side * spread * run * tx + rise * nx
         uy = side * spread * run * ty + rise * ny
         length = np.sqrt(ux * ux + uy * uy)
@@ -272,6 +272,7 @@ def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, rad
     speed = debris_speed * (1.0 - falloff * (dist / radius)) if groups else np.zeros(0)
     vy = uy * speed
     if upward and not buried and gravity != 0.0:
+        # Lifted against gravity over the time it takes to cross the crater.
         moving = speed > 0.0
         vy = np.where(moving, vy - gravity * (crater_reach(dist) / np.where(moving, speed, 1.0)) * 0.5, vy)
     first_cell = removed[first]
