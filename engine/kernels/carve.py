@@ -33,11 +33,12 @@ tangent ``(-n_y, n_x)`` and ``spread`` the disc's air over its solid (1 on flat
 ground, less in a hollow, more on a peak; at most ``CURTAIN_MAX_SPREAD``).  A group at
 ``along`` (its offset along ``t``) and ``depth`` (below the surface line through the
 centre, along ``-n``) leaves on its own side (``sign(along)``; a random side when 0)
-in the direction ``side·spread·run·t + rise·n``, with ``run = max(reach - |along|,
-CURTAIN_MIN_RUN·reach)`` (its distance to the rim) and ``rise = max(run,
-CURTAIN_CLEARANCE·depth)``: on flat ground 45° from the surface -- the ejecta
-curtain -- steepened just enough for a deep cell's path to meet the surface short of
-the rim instead of hitting the crater wall; narrower in a hollow, wider on a peak.
+in the direction ``side·spread·run·t + rise·n``, with ``run = max((1 -
+CURTAIN_MARGIN)·reach - |along|, CURTAIN_MIN_RUN·reach)`` (its distance to a rim drawn
+a little inside the crater) and ``rise = max(run, CURTAIN_CLEARANCE·depth)``: on flat
+ground 45° from the surface -- the ejecta curtain -- steepened just enough for a deep
+cell's path to meet the surface short of the rim instead of hitting the crater wall;
+narrower in a hollow, wider on a peak.
 Its speed is ``debris_speed·(1 - EJECTA_FALLOFF·d / r)``: inner material is fastest
 and flies farthest; rim material is slowest and still lands outside the crater.
 The vertical velocity then gains ``-gravity·(reach / speed) / 2``: lifted against
@@ -75,7 +76,8 @@ DEFAULT_DEBRIS_SPEED = 800.0
 DEFAULT_JITTER = 0.15
 EJECTA_FALLOFF = 0.45     # speed at the blast radius is 1 - this of the centre's
 CURTAIN_MIN_RUN = 0.02    # a rim cell's run is at least this part of the reach (keeps it above 0)
-CURTAIN_CLEARANCE = 1.75  # rise over depth: a deep cell's path meets the surface 1/1.75 of the way to the rim
+CURTAIN_MARGIN = 0.1      # paths aim inside a rim drawn this part of the reach within the crater
+CURTAIN_CLEARANCE = 1.4   # rise over depth: a deep cell's path meets the surface 1/1.4 of the way to that rim
 BURIED_FRACTION = 0.125   # mean solid offset below this part of r: the blast has no open side
 CURTAIN_MAX_SPREAD = 3.0  # air over solid in the disc caps here (a curtain at most 71.6° off the normal)
 SCAN_CELLS = 1 << 20  # cells of the blast's box examined at once (bounds the scan's memory)
@@ -150,7 +152,7 @@ def _directions(dx: np.ndarray, dy: np.ndarray, dist: np.ndarray, jitter_x: np.n
         along = dx * tx + dy * ty
         depth = -(dx * nx + dy * ny)
         side = np.where(along > 0.0, 1.0, np.where(along < 0.0, -1.0, np.where(random_x < 0.0, -1.0, 1.0)))
-        run = reach - np.abs(along)
+        run = reach * (1.0 - CURTAIN_MARGIN) - np.abs(along)
         least = CURTAIN_MIN_RUN * reach
         run = np.where(run > least, run, least)
         steep = CURTAIN_CLEARANCE * depth
@@ -523,7 +525,7 @@ def debris_motion_scalar(count: np.ndarray, sum_x: np.ndarray, sum_y: np.ndarray
                 side = -1.0
             else:
                 side = 1.0
-            run = reach - abs(along)
+            run = reach * (1.0 - CURTAIN_MARGIN) - abs(along)
             least = CURTAIN_MIN_RUN * reach
             if not run > least:
                 run = least
