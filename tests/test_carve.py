@@ -90,6 +90,7 @@ def test_vector_matches_scalar(data, terrain, seed, rubble):
 
 
 # ---------------------------------------------------------------- invariants
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains(), seed=seeds(), scalar=st.booleans(),
        rubble=st.none() | st.integers(0, 2**32 - 1))
@@ -183,6 +184,7 @@ def test_radius_zero_removes_nothing(terrain, seed, x, y, resolution, upward):
         assert np.array_equal(after.colour, terrain.colour)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), terrain=terrains(), seed=seeds())
 def test_resolution_one_gives_one_debris_per_cell(data, terrain, seed):

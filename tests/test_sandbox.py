@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, target
 from hypothesis import strategies as st
-from strategies import KERNEL_PARAMS, KERNELS
+from strategies import KERNEL_PARAMS, KERNEL_PARAMS_SCALAR_SLOW, KERNELS
 
-from strategies import buried_but_not_waiting
 from pixel_terrain.engine import METAL, MaterialTable, PixelStore, Sandbox, Terrain
 from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
+from helpers import assert_ledger_balances, assert_pixels_sane, solid_cells
 
 SOLIDS = ("dirt", "sand", "rock", "metal")
 NAN, INF = float("nan"), float("inf")
@@ -31,33 +31,6 @@ SLOW = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow, Heal
 
 
 # ------------------------------------------------------------------ helpers
-def solid_cells(sb: Sandbox) -> int:
-    return int(np.count_nonzero(sb.terrain.material_grid()))
-
-
-def assert_ledger_balances(sb: Sandbox) -> None:
-    """static + dynamic == created - destroyed - escaped, static/dynamic counted afresh."""
-    static = solid_cells(sb)
-    dynamic = int(np.asarray(sb.pixels.mass, dtype=np.int64).sum())
-    ledger = sb.ledger
-    assert static + dynamic == ledger.created - ledger.destroyed - ledger.escaped, (
-        f"ledger imbalance: static={static} dynamic={dynamic} created={ledger.created} "
-        f"destroyed={ledger.destroyed} escaped={ledger.escaped}")
-    census = sb.census()
-    assert (census.static, census.dynamic) == (static, dynamic)
-    assert census.balanced and census.imbalance == 0
-    assert min(ledger.created, ledger.destroyed, ledger.escaped) >= 0
-
-
-def assert_sane_pixels(sb: Sandbox) -> None:
-    p = sb.pixels
-    for name in ("x", "y", "vx", "vy", "prev_x", "prev_y"):
-        assert np.isfinite(getattr(p, name)).all(), f"non-finite {name}"
-    if len(p):
-        assert (p.mass >= 1).all()
-        assert not buried_but_not_waiting(sb), "moving pixels inside solid (and not waiting)"
-
-
 def clipped_air(sb: Sandbox, x: int, y: int, w: int, h: int) -> tuple[int, int]:
     """(air cells, solid cells) of a rect clipped to the world, by slicing the grid."""
     grid = np.asarray(sb.terrain.material_grid())
@@ -263,14 +236,14 @@ def test_bad_inputs_raise_naming_the_argument_and_change_nothing(kernels):
             before_hash = sb.state_hash()
             before_census = sb.census()
             before_pixels = sb.pixels.snapshot()
-            before_explosions = list(sb.explosions)
+            before_explosions = list(sb.resource("explosions"))
             dropped = sb.clock.dropped_seconds
             with pytest.raises(ValueError) as info:
                 call(sb)
             assert re.search(rf"\b{argument}\b", str(info.value)), (argument, str(info.value))
             assert sb.state_hash() == before_hash, f"{argument}: state changed"
             assert sb.census() == before_census
-            assert sb.explosions == before_explosions
+            assert sb.resource("explosions") == before_explosions
             assert sb.clock.dropped_seconds == dropped
             after_pixels = sb.pixels.snapshot()
             assert all(np.array_equal(before_pixels[k], after_pixels[k]) for k in before_pixels)
@@ -300,7 +273,7 @@ def run_checked(sb: Sandbox, calls) -> None:
     for call in calls:
         call(sb)
         assert_ledger_balances(sb)
-        assert_sane_pixels(sb)
+        assert_pixels_sane(sb)
         sb.terrain.check_consistency()
 
 
@@ -349,7 +322,7 @@ SCENARIOS = {
 }
 
 
-@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS_SCALAR_SLOW)
 @pytest.mark.parametrize("resolution", [1, 2, 3])
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
 def test_ledger_balances_after_every_call(scenario, resolution, kernels):
@@ -521,6 +494,7 @@ def twin_scenarios(draw):
     return width, height, options, setup, sorted(events, key=lambda e: e[0]), steps
 
 
+@pytest.mark.slow
 @given(twin_scenarios())
 @SLOW
 def test_scalar_vector_and_compiled_kernels_agree_bit_for_bit(scenario):
@@ -533,7 +507,7 @@ def test_scalar_vector_and_compiled_kernels_agree_bit_for_bit(scenario):
         def same(where):
             for other in others:
                 assert vec.state_hash() == other.state_hash(), \
-                    f"{where}: vector vs {other.kernels}: {state_diff(vec, other)}"
+                    f"{where}: vector vs {other.kernels.name}: {state_diff(vec, other)}"
 
         def apply_all(action):
             results = [_apply(sb, action) for sb in (vec, *others)]
@@ -554,10 +528,11 @@ def test_scalar_vector_and_compiled_kernels_agree_bit_for_bit(scenario):
             same(f"step {step}")
             peak = max(peak, len(vec.pixels))
         assert_ledger_balances(vec)
-        assert_sane_pixels(vec)
+        assert_pixels_sane(vec)
         target(float(peak), label="peak moving pixels")
 
 
+@pytest.mark.slow
 def test_scalar_and_vector_agree_on_a_busy_generated_world():
     """A fixed, busy scenario: caves, many blasts, pile-ups, bounces, escapes (every path)."""
     with contextlib.ExitStack() as stack:
@@ -580,7 +555,7 @@ def test_scalar_and_vector_agree_on_a_busy_generated_world():
                 sb.step()
             for other in others:
                 assert vec.state_hash() == other.state_hash(), \
-                    f"step {step} ({other.kernels}): {state_diff(vec, other)}"
+                    f"step {step} ({other.kernels.name}): {state_diff(vec, other)}"
             max_pixels = max(max_pixels, len(vec.pixels))
         assert max_pixels > 50 and vec.ledger.escaped > 0 and solid_cells(vec) != static0
 
@@ -731,10 +706,11 @@ def test_painting_over_a_moving_pixel_pushes_it_out(kernels):
         assert not sb.terrain.is_solid(math.floor(x), math.floor(y))
         assert (math.floor(x) - 12) ** 2 + (math.floor(y) - 14) ** 2 == _nearest_air_distance2(sb, 12, 14)
         sb.step(5)
-        assert_sane_pixels(sb)
+        assert_pixels_sane(sb)
         assert_ledger_balances(sb)
 
 
+@pytest.mark.slow
 @given(seed=st.integers(0, 1000), kernels=st.sampled_from(KERNELS),
        sprays=st.lists(st.tuples(st.floats(0, 40, exclude_max=True), st.floats(0, 30, exclude_max=True),
                                  st.floats(-3000, 3000), st.floats(-3000, 3000), st.integers(1, 30)),
@@ -751,7 +727,7 @@ def test_painting_over_moving_pixels_never_leaves_one_inside_solid(seed, kernels
         for x, y, w, h, material, steps in paints:
             sb.step(steps)
             sb.paint_rect(x, y, w, h, material)
-            assert_sane_pixels(sb)
+            assert_pixels_sane(sb)
             assert_ledger_balances(sb)
 
 
@@ -914,6 +890,7 @@ def test_sandboxes_have_separate_esper_worlds():
         assert (in_a, in_b) == (3, 0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["close", "drop"])
 def test_many_sandboxes_leave_no_worlds_behind(how):
     before = len(esper.list_worlds())
@@ -1001,4 +978,4 @@ def test_explode_with_huge_finite_values_rejects_or_works(x, y, radius, speed):
             assert sb.state_hash() == before
             return
         assert_ledger_balances(sb)
-        assert_sane_pixels(sb)
+        assert_pixels_sane(sb)

@@ -9,19 +9,7 @@ from hypothesis import strategies as st
 
 from pixel_terrain.engine import Phase, Sandbox, ScheduleError, SystemSpec, build_schedule, system
 from pixel_terrain.engine.physics import physics_plugin
-
-
-def _noop(sb) -> None:  # pragma: no cover - never run
-    pass
-
-
-def spec(name: str, phase: Phase = Phase.INTEGRATE, *, reads=(), writes=(), after=()) -> SystemSpec:
-    return SystemSpec(name=name, phase=phase, fn=_noop, reads=tuple(reads), writes=tuple(writes),
-                      after=tuple(after))
-
-
-def names(specs) -> list[str]:
-    return [s.name for s in build_schedule(specs)]
+from helpers import schedule_names as names, spec
 
 
 # ------------------------------------------------------------------ ordering
@@ -55,6 +43,7 @@ def test_ties_are_broken_by_registration_order():
     assert names(specs) == ["root", "y", "x"]
 
 
+@pytest.mark.slow
 @given(st.data())
 @settings(deadline=None)
 def test_random_dags_respect_edges_and_are_deterministic(data):
@@ -195,12 +184,12 @@ def test_user_plugin_systems_run_each_step_in_their_phase():
     @system(phase=Phase.RENDER, reads=("pixels",))
     def render_counter(sb):
         # Render runs last: explosions were carved, contacts consumed, clock not yet advanced.
-        log.append(("render", sb.clock.steps, len(sb.explosions), sb.contacts is None,
+        log.append(("render", sb.clock.steps, len(sb.resource("explosions")), sb.contacts is None,
                     esper.current_world == sb.world_name))
 
     @system(phase=Phase.INPUT, writes=("explosions",))
     def input_probe(sb):
-        log.append(("input", sb.clock.steps, len(sb.explosions), esper.current_world == sb.world_name))
+        log.append(("input", sb.clock.steps, len(sb.resource("explosions")), esper.current_world == sb.world_name))
 
     def my_plugin(sb):
         sb.add_system(render_counter)

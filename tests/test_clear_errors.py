@@ -1,6 +1,7 @@
-"""The repro cases of the durability issue (mid-step failures, scenes, memory, unclear
-errors), one named test each.  Scene-file cases are in test_scene_durability.py,
-replay cases in test_replay_durability.py, memory bounds in test_memory_bounds.py."""
+"""Clear errors: a bad value fails where it is made or fails only its own step (the sandbox
+recovers), and a query out of range is a ValueError, never an overflow or index error.
+Scene-file cases are in test_scene_bad_input.py, replay cases in test_replay_corruption.py,
+memory bounds in test_memory_bounds.py."""
 
 from __future__ import annotations
 
@@ -99,7 +100,7 @@ def test_a_nan_aim_assigned_to_an_uncontrolled_intent_fails_only_its_step():
         assert sb.state_hash() == before
         intent.aim_x = 70.0
         sb.step(5)
-        assert entities_with(sb, Bullet) or sb.explosions or sb.census().balanced
+        assert entities_with(sb, Bullet) or sb.resource("explosions") or sb.census().balanced
 
 
 def test_an_emitter_of_air_in_the_world_fails_its_step_instead_of_breaking_the_ledger():

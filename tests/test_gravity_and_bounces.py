@@ -1,4 +1,4 @@
-"""Physical fidelity (issue 11): exact gravity, bounces that never add energy, the round
+"""Physical fidelity: exact gravity, bounces that never add energy, the round
 normal window.  Settling has its own file (test_settle.py)."""
 
 from __future__ import annotations
@@ -57,6 +57,7 @@ def test_euler_keeps_the_seeds_recurrence_bit_for_bit_and_errs_by_its_known_amou
     assert abs(paths["exact"] - ballistic) < 1e-9
 
 
+@pytest.mark.slow
 @settings(deadline=None, max_examples=25)
 @given(seed=st.integers(0, 2**16), dt=st.sampled_from([1 / 120, 1 / 60, 1 / 30, 0.25, 1.0]),
        integrator=st.sampled_from(["exact", "euler"]))
@@ -86,6 +87,7 @@ def _energy(sb: Sandbox, floor_y: float) -> np.ndarray:
     return 0.5 * (vx * vx + vy * vy) + sb.gravity * (floor_y - y)
 
 
+@pytest.mark.slow
 @settings(deadline=None, max_examples=40)
 @given(dt=st.one_of(st.floats(1e-3, 1.0), st.sampled_from([1 / 60, 0.25, 1.0])),
        bounciness=st.one_of(st.floats(0.0, 1.0), st.just(1.0)),
@@ -122,7 +124,7 @@ def test_a_bounce_never_adds_energy(dt, bounciness, surface, drop, vx, vy, integ
 
 @pytest.mark.parametrize("dt", [1 / 60, 0.25, 1.0])
 def test_a_pixel_on_a_floor_never_gains_energy_measured(dt):
-    """The issue's case: dropped from rest onto metal (here perfectly elastic, b = 1, so
+    """A pixel dropped from rest onto metal (here perfectly elastic, b = 1, so
     nothing hides a gain), its energy stays at most its starting energy (the seed's rule
     reached 1.23x at dt = 0.25 s and 4.9x at 1 s for a 100 px drop; 1.3x at 1/60 s,
     16x at 0.25 s and 245x at 1 s for a 2 px drop)."""

@@ -1,0 +1,149 @@
+"""Regression pins: the ``state_hash`` of a few scenarios, on every kernel path.
+
+This is the one module where literal results are right.  The engine is being
+restructured (kernels chosen once, a slimmer Sandbox, scene facts out of the core)
+under the rule that no simulation result changes; these digests were computed on the
+code before that restructuring and pinned here so that any change to what a step
+computes -- or to what the state hash covers -- shows up as a failure.  If a change of
+results is ever intended, re-pin the values in the same commit and say why.
+
+Each scenario is checked at a few points of its run (pixels in flight, after impacts,
+settled) and on the "scalar", "vector" and "compiled" paths, which must all give the
+same digest.  The scenarios are small so the module stays fast.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from pixel_terrain.components import Intent
+from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.game import FixedController, game_plugin, spawn_player
+from pixel_terrain.systems.scenes import load_scene
+from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
+
+from strategies import KERNEL_PARAMS, KERNEL_PARAMS_SCALAR_SLOW
+
+FIXTURES = Path(__file__).resolve().parent / "fixtures"
+
+
+def _blast_spray_settle(kernels: str, tmp_path: Path) -> Iterator[str]:
+    """Dirt and a sand heap, a blast in them, sand sprayed over it, stepped until it settles."""
+    with Sandbox(96, 64, seed=11, kernels=kernels) as sb:
+        sb.paint_rect(0, 40, 96, 24, "dirt")
+        sb.paint_rect(30, 30, 20, 10, "sand")
+        sb.explode(40, 42, 9)
+        sb.spray(20.5, 10.5, 150.0, -200.0, 60, "sand", spread=0.8)
+        for steps in (5, 25, 60):
+            sb.step(steps)
+            yield sb.state_hash()
+
+
+def _player_fires(kernels: str, tmp_path: Path) -> Iterator[str]:
+    """The game with every shipped weapon: a player standing on dirt fires at the ground."""
+    with Sandbox(240, 120, seed=3, kernels=kernels,
+                 plugins=[physics_plugin, game_plugin, *ALL_WEAPON_PLUGINS]) as sb:
+        sb.paint_rect(0, 70, 240, 50, "dirt")
+        spawn_player(sb, 40, 50, FixedController(Intent(aim_x=110, aim_y=80, fire=True)))
+        for steps in (10, 20, 30):
+            sb.step(steps)
+            yield sb.state_hash()
+
+
+def _shipped_scene(kernels: str, tmp_path: Path) -> Iterator[str]:
+    """The shipped "artillery" scene through its first scripted explosion."""
+    with load_scene("artillery", kernels=kernels) as sb:
+        yield sb.state_hash()
+        for steps in (35, 10):
+            sb.step(steps)
+            yield sb.state_hash()
+
+
+def _mid_flight(sb: Sandbox) -> None:
+    sb.paint_rect(0, 44, 96, 20, "rock")
+    sb.paint_rect(10, 36, 40, 8, "sand")
+    sb.explode(30, 40, 7)
+    sb.spray(70.5, 8.5, -120.0, 0.0, 40, "sand", spread=0.5)
+    sb.step(8)
+
+
+def _loaded_and_stepped(path: Path) -> Iterator[str]:
+    with Sandbox.load(str(path)) as loaded:
+        yield loaded.state_hash()
+        loaded.step(30)
+        yield loaded.state_hash()
+
+
+def _saved_and_loaded(kernels: str, tmp_path: Path) -> Iterator[str]:
+    """A run saved with 104 pixels in flight, loaded back and stepped on."""
+    with Sandbox(96, 64, seed=7, kernels=kernels) as sb:
+        _mid_flight(sb)
+        sb.save(str(tmp_path / "mid-flight.save"))
+    yield from _loaded_and_stepped(tmp_path / "mid-flight.save")
+
+
+SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
+    # Every scenario re-pinned when strength became hardness and debris an ejecta curtain
+    # (engine.kernels.carve): the craters, the debris and the hashed options changed on purpose.
+    "blast, spray and settle": (_blast_spray_settle, [
+        "692095032a0d893695f23c11c8bef5a3", "7c8ccf086a182d57134598f3cab8bb0c", "48468a2e59e2583c07fa48759270135c",
+    ]),
+    "player fires": (_player_fires, [
+        "61a58b3b0df24be1b13fd6aae833a261", "674b48ac946e075962c7a93c433b2c74", "0ae5ecff2b9ea9a0ecb691add69ba454",
+    ]),
+    "shipped scene": (_shipped_scene, [
+        "ca9205120bf9d8a6003362dbe49fd21d", "d00a108029e668526827dc560c622fef", "2e6414a531cb15a456a98371a8e81bf6",
+    ]),
+    "saved and loaded": (_saved_and_loaded, [
+        "a24e578c4f55726753f4ce3fad86b079", "2ac56fdb8b1332d1315ea088c2adfcb1",
+    ]),
+}
+#: ``fixtures/mid-flight.save`` loaded and stepped: it was written before hardness craters,
+#: so it continues with the seed's chance rule it ran under (crater="chance"), and its
+#: state (a porous crater) is not a fresh run's any more.
+FIXTURE_PINS = ["44424441675ddae3cc96a9e5e9f299ca", "f44ae5c34201a1b32c23a65b3a8713e9"]
+
+
+def _pinned_runs() -> Iterator[object]:
+    """(scenario, kernels) pairs; the game and the shipped scene take seconds on the
+    scalar path, which leaves them out of the fast loop there."""
+    for scenario in SCENARIOS:
+        heavy = scenario in ("player fires", "shipped scene")
+        for param in KERNEL_PARAMS_SCALAR_SLOW if heavy else KERNEL_PARAMS:
+            kernels, marks = (param, ()) if isinstance(param, str) else (param.values[0], param.marks)
+            yield pytest.param(scenario, kernels, marks=marks, id=f"{scenario}-{kernels}")
+
+
+@pytest.mark.parametrize("scenario, kernels", _pinned_runs())
+def test_state_hashes_are_unchanged(scenario: str, kernels: str, tmp_path: Path) -> None:
+    run, pinned = SCENARIOS[scenario]
+    assert list(run(kernels, tmp_path)) == pinned
+
+
+def test_a_save_written_before_the_restructuring_loads_to_the_same_hashes() -> None:
+    """``fixtures/mid-flight.save`` is the "saved and loaded" run's file as the code before
+    the restructuring wrote it (kernels="vector"): it must still load, under the crater
+    rule it was made with, and step on to the same digests every time."""
+    with Sandbox.load(str(FIXTURES / "mid-flight.save")) as loaded:
+        assert loaded.crater == "chance"
+    assert list(_loaded_and_stepped(FIXTURES / "mid-flight.save")) == FIXTURE_PINS
+
+
+def test_a_scene_hashes_alike_wherever_its_file_lies(tmp_path: Path) -> None:
+    """The scene's folder is not state: a copy elsewhere is the same world (a replay
+    recorded in one clone verifies in another)."""
+    from pixel_terrain.systems.scenes import scene_path
+    text = scene_path("artillery").read_text()
+    hashes = []
+    for folder in ("one", "two/deeper"):
+        copy = tmp_path / folder / "artillery.toml"
+        copy.parent.mkdir(parents=True)
+        copy.write_text(text)
+        with load_scene(str(copy), kernels="vector") as sb:
+            sb.step(5)
+            hashes.append(sb.state_hash())
+    assert hashes[0] == hashes[1]
