@@ -14,10 +14,13 @@ from pixel_terrain.engine import Sandbox
 
 SAVES = Path(__file__).parent / "fixtures" / "saves"
 
-#: name -> (state hash when saved, bounce): written by the code before the option existed.
+#: name -> (state hash, bounce): written by the code before the option existed.  The
+#: hashes were those when saved (08624dd4..., 955940b3...) until the state hash began to
+#: cover the crater rule, which these saves, older than hardness craters, load as the
+#: seed's "chance": re-pinned then.
 OLD_SAVES = {
-    "no_bounce": ("08624dd43a123bdcba9e859a43e95b4b", False),
-    "bounce_players": ("955940b3e045020a76dbdb5aa88cd854", True),
+    "no_bounce": ("1b8464fc13f36d98a1443717cca54e00", False),
+    "bounce_players": ("b2e10bf2eb097f2fb313bd35006277cb", True),
 }
 
 
@@ -34,7 +37,7 @@ def test_a_save_with_the_old_bounce_key_loads_to_the_same_state(name, tmp_path):
     assert "bounce" not in old["options"] and old["bounce_enabled"] is bounce  # truly the old layout
     with Sandbox.load(str(path)) as sb:
         assert sb.state_hash() == digest
-        assert sb.bounce_enabled is bounce
+        assert sb.bounce_enabled is bounce and sb.crater == "chance"
         sb.step(10)
         assert sb.census().balanced
         again = tmp_path / "again.sav"
