@@ -89,7 +89,7 @@ def measure(config: Config, progress: Progress) -> Knob:
     progress.describe("crater")
     samples = interleaved([lambda o=o: setting_run(o, config) for *_, o in settings], config.repeats,
                           progress, "crater")
-    for (crater, debris, options), runs in zip(settings, samples):
+    for (crater, debris, _), runs in zip(settings, samples):
         if len({r["hash"] for r in runs}) != 1:
             raise AssertionError("crater runs must be identical")
         first = runs[0]["runs"]

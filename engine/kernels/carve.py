@@ -286,7 +286,8 @@ def carve(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, rad
 def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
                  resolution: int, rng: np.random.Generator, debris_speed: float = DEFAULT_DEBRIS_SPEED,
                  jitter: float = DEFAULT_JITTER, upward: bool = True, hardness: bool = True,
-                 gravity: float = 0.0, kernel_of: Callable[[Callable[..., Any]], Callable[..., Any]] | None = None) -> Debris:
+                 gravity: float = 0.0,
+                 kernel_of: Callable[[Callable[..., Any]], Callable[..., Any]] | None = None) -> Debris:
     """The seed's ``explode`` loop, one cell at a time; same result as :func:`carve`.
 
     The loops are the twins :func:`blast_cells_scalar`, :func:`blast_surface_scalar`,
