@@ -140,3 +140,18 @@ def cratered_hillside(kernels: str) -> str:
 def test_every_kernel_path_carves_and_launches_alike():
     hashes = {kernels: cratered_hillside(kernels) for kernels in KERNELS}
     assert len(set(hashes.values())) == 1, hashes
+
+
+def test_a_scene_chooses_its_crater_rule(tmp_path):
+    from pixel_terrain.systems.scenes import load_scene
+    text = ('effects = ["gravity", "stick", "explosions"]\n[world]\nwidth = 40\nheight = 30\n'
+            '[terrain]\nsource = "empty"\n[simulation]\ncrater = "{}"\n')
+    for rule in ("chance", "hardness"):
+        path = tmp_path / f"{rule}.toml"
+        path.write_text(text.format(rule))
+        with load_scene(str(path)) as sb:
+            assert sb.crater == rule
+    path = tmp_path / "bad.toml"
+    path.write_text(text.format("porous"))
+    with pytest.raises(ValueError, match="crater"):
+        load_scene(str(path))
