@@ -14,10 +14,10 @@ from pixel_terrain.engine import Sandbox
 
 SAVES = Path(__file__).parent / "fixtures" / "saves"
 
-#: name -> (state hash, bounce): written by the code before the option existed.  The
-#: hashes were those when saved (08624dd4..., 955940b3...) until the state hash began to
-#: cover the crater rule, which these saves, older than hardness craters, load as the
-#: seed's "chance": re-pinned then.
+#: name -> (state hash, bounce): written by the code before the option existed.  Both
+#: are scenes: their digests are the ones without the scene file's folder, which the hash
+#: stopped covering, and with the crater rule, which it began to cover (these saves,
+#: older than hardness craters, load as the seed's "chance"); the state itself is as saved.
 OLD_SAVES = {
     "no_bounce": ("1b8464fc13f36d98a1443717cca54e00", False),
     "bounce_players": ("b2e10bf2eb097f2fb313bd35006277cb", True),
