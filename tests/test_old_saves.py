@@ -18,9 +18,11 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 #: are scenes: their digests are the ones without the scene file's folder, which the hash
 #: stopped covering, and with the crater rule, which it began to cover (these saves,
 #: older than hardness craters, load as the seed's "chance"); the state itself is as saved.
+#: bounce_players' also covers the fields Player gained since (the climb, footprint and
+#: knockback ones, loaded at their defaults).
 OLD_SAVES = {
     "no_bounce": ("1b8464fc13f36d98a1443717cca54e00", False),
-    "bounce_players": ("b2e10bf2eb097f2fb313bd35006277cb", True),
+    "bounce_players": ("7b08bb8e4a03b1ab8889b0258b590ac9", True),
 }
 
 

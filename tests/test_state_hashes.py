@@ -92,8 +92,11 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
     "blast, spray and settle": (_blast_spray_settle, [
         "692095032a0d893695f23c11c8bef5a3", "7c8ccf086a182d57134598f3cab8bb0c", "48468a2e59e2583c07fa48759270135c",
     ]),
+    # Re-pinned when players learned to climb: the Player component gained the climb,
+    # footprint and knockback fields (the hash covers them), the box rests on its
+    # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
-        "61a58b3b0df24be1b13fd6aae833a261", "674b48ac946e075962c7a93c433b2c74", "0ae5ecff2b9ea9a0ecb691add69ba454",
+        "0c2ddf23c85b39ad98afa5c67533e879", "dfc632ed56dc97b5adb9fa7c97301007", "9cde6ec240098dc79aa3cf6e514163b4",
     ]),
     "shipped scene": (_shipped_scene, [
         "ca9205120bf9d8a6003362dbe49fd21d", "d00a108029e668526827dc560c622fef", "2e6414a531cb15a456a98371a8e81bf6",
