@@ -36,12 +36,13 @@ def _game_with_weapons() -> Sandbox:
     return sb
 
 
+# Re-pinned when strength became hardness and debris an ejecta curtain (engine.kernels.carve),
+# and "game with weapons" again when players learned to climb: the Player component's climb,
+# footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push.
 CASES = {
-    "blast and spray": (_blast_and_spray, "d7c98adbe9899f20048c189f9dfa0f4e"),
-    # Re-pinned when players learned to climb: the Player component's climb, footprint and
-    # knockback fields (covered by the hash), the narrowed footprint and the blast push.
-    # and again when Weapon gained gravity_scale and debris_speed and Intent select (the simulation did not change)
-    "game with weapons": (_game_with_weapons, "6aa4dfa6189f67e733659b94c6025c00"),
+    "blast and spray": (_blast_and_spray, "48b26530b849e3adce4fc5934cac18b3"),
+    # re-pinned when Weapon gained gravity_scale and debris_speed and Intent select (the simulation did not change)
+    "game with weapons": (_game_with_weapons, "021b56c1dae3da7d15e1e9f10c82f456"),
 }
 
 
