@@ -19,10 +19,11 @@ def test_a_world_whose_plugins_schedule_no_physics_gets_the_core_physics(tmp_pat
         sb.spray(16, 4, 0, 0, 5, "rubber")
         sb.queue_explosion(8, 26, 3)
         before = sb.terrain.solid_count()
-        sb.step(30)
-        assert sb.pixels.column("y").max() > 8            # the sprayed pixels fell
+        sb.step()
         assert sb.terrain.material.reshape(32, 32)[26, 8] == 0   # the queued blast carved
-        assert sb.terrain.solid_count() != before
+        assert sb.terrain.solid_count() < before
+        sb.step(29)
+        assert sb.pixels.column("y").max() > 8            # the sprayed pixels fell
         sb.save(tmp_path / "w.save")
         with Sandbox.load(tmp_path / "w.save", plugins=[rubber]) as copy:
             assert copy.systems == sb.systems and copy.state_hash() == sb.state_hash()
