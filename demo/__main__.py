@@ -80,9 +80,29 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--headless", action="store_true",
                         help="no window: a scripted player, the dummy video driver, a screenshot")
     parser.add_argument("--frames", type=int, default=180, help="frames to run headless (default 180)")
-    parser.add_argument("--screenshot", default="demo-shot.png", metavar="OUT.png",
-                        help="where the headless run writes its last frame (default demo-shot.png)")
+    parser.add_argument("--screenshot", default=None, metavar="OUT.png",
+                        help="where the headless run writes its last frame (default: demo-shot.png in a "
+                             "new temporary folder, never the current one; the path is printed)")
+    parser.add_argument("--version", action="version", version=f"{PROG} {_version()}")
     return parser
+
+
+def _version() -> str:
+    """The installed distribution's version (the package's own when run from a source tree)."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version(PROG)
+    except PackageNotFoundError:
+        from pixel_terrain import __version__
+        return __version__
+
+
+def screenshot_path(requested: str | None) -> Path:
+    """Where the headless run writes its last frame: the path asked for, else a fresh temporary folder."""
+    if requested:
+        return Path(requested)
+    import tempfile
+    return Path(tempfile.mkdtemp(prefix="pixel-terrain-")) / "demo-shot.png"
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -412,8 +432,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if replay is not None:
             print(f"replay verified: {demo.frames} frames with identical state hashes")
         if args.headless:
-            pygame.image.save(screen, args.screenshot)
-            print(f"screenshot: {args.screenshot}")
+            shot = screenshot_path(args.screenshot)
+            pygame.image.save(screen, str(shot))
+            print(f"screenshot: {shot}")
         print(demo.summary(), flush=True)
     finally:
         demo.sb.close()

@@ -7,6 +7,7 @@ real window on an Xvfb display and types into it with xdotool.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -79,7 +80,19 @@ def test_the_dummy_driver_alone_runs_the_scripted_session_and_ends(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "running the scripted headless session" in done.stdout
     assert summary_of(done.stdout).startswith("summary: frames 5;")
-    assert (tmp_path / "demo-shot.png").exists()
+    # Without --screenshot the frame goes to a fresh temporary folder, never the current one.
+    assert not (tmp_path / "demo-shot.png").exists()
+    shot = Path(re.search(r"^screenshot: (.+)$", done.stdout, re.M).group(1))
+    assert shot.name == "demo-shot.png" and shot.exists() and shot.parent != tmp_path
+    shutil.rmtree(shot.parent)
+
+
+def test_version_prints_the_distribution_version(capsys):
+    from importlib.metadata import version
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"pixel-terrain {version('pixel-terrain')}"
 
 
 def test_help_names_the_command_and_lists_the_options(capsys):
