@@ -1,4 +1,4 @@
-"""The bad-input catalogue: every row of README's table is a test, and the table matches.
+"""The bad-input catalogue: every row of the table in docs/saves.md is a test, and the table matches.
 
 Each entry: what is wrong, the exception class, a fragment its message must contain,
 and a function that provokes it in ``tmp``.  Errors must leave state unchanged; the
@@ -218,16 +218,16 @@ def test_each_bad_input_gets_its_error(tmp_path, what, error, fragment, provoke)
     assert fragment in str(raised.value)
 
 
-def test_the_readme_table_is_the_catalogue():
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = readme.split("### Bad input", 1)[1].split("\n## ", 1)[0]
+def test_the_documented_table_is_the_catalogue():
+    page = (ROOT / "docs" / "saves.md").read_text(encoding="utf-8")
+    section = page.split("### Bad input", 1)[1].split("\n## ", 1)[0]
     rows = re.findall(r"^\| (.+?) \| `(\w+)` \| (.+?) \|$", section, re.M)
     assert [(what, error, fragment.strip("`").replace("\\|", "|")) for what, error, fragment in rows] == \
         [(what, error, fragment) for what, error, fragment, _ in CATALOGUE]
 
 
 def readme_table() -> str:
-    """The table for README.md, generated from the catalogue (python -c to refresh it)."""
+    """The table for docs/saves.md, generated from the catalogue (python -c to refresh it)."""
     lines = ["| bad input | error | message contains |", "|---|---|---|"]
     lines += [f"| {what} | `{error}` | `{fragment.replace('|', chr(92) + '|')}` |"
               for what, error, fragment, _ in CATALOGUE]

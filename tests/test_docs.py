@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from docs.examples import ash, cluster_bomb, glass, wind
+from examples.plugins import ash, cluster_bomb, glass, wind
 from pixel_terrain.components import Bullet, Intent
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.ecs.events import EXPLOSION
@@ -24,9 +24,9 @@ EXAMPLES = [cluster_bomb, ash, glass, wind]
 
 def test_every_included_file_block_is_the_file_itself():
     included = re.findall(r"<!-- file: (\S+) -->\n```\w+\n(.*?)```", GUIDE, re.S)
-    assert {path for path, _ in included} == {"docs/examples/cluster_bomb.py", "docs/examples/ash.py",
-                                              "docs/examples/glass.py", "docs/examples/wind.py",
-                                              "docs/examples/windy.toml"}
+    assert {path for path, _ in included} == {"examples/plugins/cluster_bomb.py", "examples/plugins/ash.py",
+                                              "examples/plugins/glass.py", "examples/plugins/wind.py",
+                                              "examples/plugins/windy.toml"}
     for path, block in included:
         assert block == (ROOT / path).read_text(encoding="utf-8"), f"{path} differs from the guide"
 
@@ -95,7 +95,7 @@ def test_glass_shatters_around_a_blast_that_touches_it():
 
 
 def test_wind_is_an_effect_only_scenes_that_list_it_schedule(tmp_path):
-    with load_scene(ROOT / "docs" / "examples" / "windy.toml") as sb:
+    with load_scene(ROOT / "examples" / "plugins" / "windy.toml") as sb:
         assert "blow" in sb.systems and "shatter_glass" in sb.systems and "burst_clusters" in sb.systems
         kinds = sb.resource("weapon_kinds")
         assert set(kinds) == {"rifle", "cluster bomb"}

@@ -41,7 +41,7 @@ from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.emitters import emitters_plugin, events_plugin
 from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
-from docs.examples import ash, cluster_bomb, glass, wind
+from examples.plugins import ash, cluster_bomb, glass, wind
 
 DOCS_EXAMPLES = [cluster_bomb, ash, glass, wind]
 

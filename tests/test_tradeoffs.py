@@ -3,7 +3,7 @@
 Tiny scenarios only; no timing is asserted.  The measurements are checked against
 what the physics says they must show, the Pareto marking and the recommendation
 rules on made-up points, one tiny end-to-end run for the files it writes, and the
-README's tradeoffs section against docs/tradeoffs.md: every number it quotes must be
+tradeoffs section of docs/performance.md against docs/tradeoffs.md: every number it quotes must be
 there, and its generated block must be the docs' block verbatim.
 """
 
@@ -197,9 +197,12 @@ def test_fmt():
     assert common.fmt(0.012345) == "0.0123" and common.fmt(12.0) == "12"
 
 
-# ------------------------------------------------------------------ README vs docs
+# ------------------------------------------------------------------ the performance page vs the report
+PERFORMANCE = ROOT / "docs" / "performance.md"   # where --readme writes the generated block
+
+
 def _readme_section() -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    text = PERFORMANCE.read_text(encoding="utf-8")
     start = text.index("## Tradeoffs")
     end = text.index("\n## ", start + 5)
     return text[start:end]
@@ -208,17 +211,17 @@ def _readme_section() -> str:
 NUMBER = re.compile(r"(?<![\w./])\d[\d,]*(?:\.\d+)?(?:e-?\d+)?")
 
 
-def test_every_number_the_readme_quotes_is_in_the_docs():
+def test_every_number_the_performance_page_quotes_is_in_the_report():
     docs = (ROOT / "docs" / "tradeoffs.md").read_text(encoding="utf-8")
     section = _readme_section()
     section = re.sub(r"`[^`]*`", "", section)             # commands and option names
     missing = [n for n in NUMBER.findall(section) if n not in docs]
-    assert not missing, f"README quotes numbers that docs/tradeoffs.md does not have: {missing}"
+    assert not missing, f"docs/performance.md quotes numbers that docs/tradeoffs.md does not have: {missing}"
 
 
-def test_readme_block_is_the_docs_block():
+def test_the_performance_page_block_is_the_report_block():
     docs = (ROOT / "docs" / "tradeoffs.md").read_text(encoding="utf-8")
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    readme = PERFORMANCE.read_text(encoding="utf-8")
 
     def block(text: str) -> str:
         return text[text.index(report.README_BEGIN):text.index(report.README_END)]

@@ -1,7 +1,7 @@
 """What accuracy costs: every knob a user can turn, against an exact or converged
 reference, with its cost from the same run.
 
-    python -m benchmarks.tradeoffs [--quick] [--out DIR] [--only KNOB,...] [--readme README.md]
+    python -m benchmarks.tradeoffs [--quick] [--out DIR] [--only KNOB,...] [--readme docs/performance.md]
 
 Writes ``DIR/tradeoffs.md`` (recommendations, defaults, one table per knob) and
 ``DIR/tradeoffs.png`` (error against cost per knob with its Pareto frontier, and an
@@ -9,7 +9,7 @@ overview of absolute costs); tqdm shows progress on stderr.  ``--readme`` also c
 the generated recommendations and defaults block into that README.  The committed
 docs are one full run::
 
-    python -m benchmarks.tradeoffs --out docs --readme README.md
+    python -m benchmarks.tradeoffs --out docs --readme docs/performance.md
 
 One module per knob (each docstring names its scene, reference and cost unit):
 :mod:`.integrator` (integrator × dt, landing error, bounce energy),

@@ -1,8 +1,8 @@
 """The markdown report: recommendations, defaults, then one table per knob.
 
 Every number the README quotes comes from here (``README_BEGIN`` … ``README_END``
-holds the block that ``--readme`` copies into the README, and a test checks that
-every number in the README's tradeoffs section appears in ``docs/tradeoffs.md``).
+holds the block that ``--readme`` copies into docs/performance.md, and a test checks that
+every number in that page's tradeoffs section appears in ``docs/tradeoffs.md``).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ does not fail:
 
 * the pixel store -- copy-on-write per column into a second buffer kept beside each
   column (:meth:`engine.world.pixels.PixelStore.begin`); columns a step rewrites whole copy
-  nothing (a pixel-heavy step costs 12-22 % more with the undo: see the README);
+  nothing (a pixel-heavy step costs 12-22 % more with the undo: see docs/saves.md, "Failed steps");
 * the terrain -- an undo journal of the cells written (:meth:`engine.world.terrain.Terrain.begin`);
 * the ledger, the clock and the random generator's state -- a few numbers;
 * every attribute of the sandbox (rebinding), with lists, dicts, sets and numpy

@@ -12,7 +12,7 @@ Every mistake is a :class:`SceneError` (a ``ValueError``) that names the file, t
 and the valid choices: values of the wrong type, out of range or naming nothing known,
 arrays whose items are not tables, files that are not UTF-8 TOML, and materials that
 create matter (emitters) given as air.
-The format is documented in README.md ("Scenes") and by the shipped scene files beside this module.
+The format is documented in docs/scenes.md (every key) and by the shipped scene files beside this module.
 """
 
 from __future__ import annotations

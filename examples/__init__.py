@@ -1,0 +1,1 @@
+"""The examples gallery: small games (run as scripts) and copy-from plugins (``examples.plugins``)."""
