@@ -6,6 +6,8 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
+from PIL import Image
 
 from examples.plugins import ash, cluster_bomb, glass, wind
 from pixel_terrain.components import Bullet, Intent
@@ -120,3 +122,68 @@ def test_every_shipped_plugin_and_every_example_share_one_unambiguous_schedule()
 def test_rifle_alone_with_the_examples_keeps_the_schedule_unambiguous():
     with Sandbox(50, 50, plugins=[physics_plugin, game_plugin, rifle, cluster_bomb, ash]) as sb:
         assert sb.systems[-2:] == ("crumble_ash", "settle")  # settle runs after every reaction
+
+
+# ------------------------------------------------------------------ the scenes reference
+SCENES_PAGE = (ROOT / "docs" / "scenes.md").read_text(encoding="utf-8")
+SCENE_ARRAYS = ("rects", "players", "emitters", "events")
+
+
+def _documented_keys(section: str) -> set[str]:
+    """First-column keys of the markdown tables in one part of the reference."""
+    keys: set[str] = set()
+    for cell in re.findall(r"^\| (`[^|]+`) \|", section, re.M):
+        keys |= set(re.findall(r"`(\w+)`", cell))
+    return keys
+
+
+def _reference_part(heading: str) -> str:
+    part = SCENES_PAGE.split("## Every key", 1)[1].split(f"### {heading}\n", 1)[1]
+    return part.split("\n### ", 1)[0]
+
+
+def _valid_keys(tmp_path: Path, text: str) -> set[str]:
+    """The keys the loader itself accepts where the scene has a key ``bogus``."""
+    scene = tmp_path / "probe.toml"
+    scene.write_text(text, encoding="utf-8")
+    with pytest.raises(ValueError, match="bogus: unknown key; valid keys") as raised:
+        load_scene(scene).close()
+    return set(re.findall(r"'(\w+)'", str(raised.value).split("valid keys:", 1)[1]))
+
+
+ALL_EFFECTS = 'effects = ["gravity", "stick", "players", "emitters", "events"]\n'
+
+
+def test_the_scenes_reference_lists_every_top_level_key(tmp_path):
+    documented = _documented_keys(_reference_part("Top level")) | {"world", "terrain", "simulation", *SCENE_ARRAYS}
+    assert _valid_keys(tmp_path, ALL_EFFECTS + "bogus = 1\n") == documented
+
+
+@pytest.mark.parametrize("table", ["world", "simulation"])
+def test_the_scenes_reference_lists_every_key_of_a_table(tmp_path, table):
+    assert _valid_keys(tmp_path, ALL_EFFECTS + f"[{table}]\nbogus = 1\n") == \
+        _documented_keys(_reference_part(f"`[{table}]`"))
+
+
+@pytest.mark.parametrize("source", ["procedural", "png", "empty"])
+def test_the_scenes_reference_lists_every_terrain_key_of_each_source(tmp_path, source):
+    part = _reference_part("`[terrain]`")
+    common = _documented_keys(part.split("\nWith ", 1)[0])
+    own = part.split(f'With `source = "{source}"`', 1)[1].split("\nWith ", 1)[0]
+    image = tmp_path / "map.png"
+    Image.new("RGB", (8, 8)).save(image)
+    extra = f'path = "{image.name}"\n' if source == "png" else ""
+    assert _valid_keys(tmp_path, ALL_EFFECTS + f'[world]\nwidth = 8\nheight = 8\n[terrain]\nsource = "{source}"\n'
+                       + extra + "bogus = 1\n") == common | _documented_keys(own)
+
+
+@pytest.mark.parametrize("array", SCENE_ARRAYS)
+def test_the_scenes_reference_lists_every_key_of_an_entity_array(tmp_path, array):
+    assert _valid_keys(tmp_path, ALL_EFFECTS + f"[[{array}]]\nbogus = 1\n") == \
+        _documented_keys(_reference_part(f"`[[{array}]]`"))
+
+
+def test_the_old_docs_examples_import_still_names_the_same_modules():
+    import docs.examples
+    import docs.examples.wind
+    assert docs.examples.ash is ash and docs.examples.wind is wind

@@ -5,8 +5,8 @@ normalise: the normal points away from the mass of solid nearby.  The window is
 ``window="square"`` (the seed's ``(2r+1)²`` cells) or ``"round"`` (the cells within
 ``r + 0.5`` of the point, i.e. ``ox² + oy² <= r² + r``).  A square window weighs the
 diagonals more than the axes and biases slopes between them (measured: up to 6.6°
-off on a 30° slope); the round one is nearly isotropic (see the README's
-"The rules, exactly" for the measured errors).
+off on a 30° slope); the round one is nearly isotropic (see docs/rules/physics.md,
+"Normals", for the measured errors).
 
 The seed divides by the length of that sum, which is zero when the window is
 uniform (all solid or all air), holds an isolated pixel, or is symmetric (a
