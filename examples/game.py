@@ -1,24 +1,28 @@
 """A game of one's own on pixel-terrain: a PNG map, a player with weapons, the render loop.
 
-``python examples/game.py [MAP.png] [--frames N]``: A/D run, W/space jump, left click fires,
-Q/E or the wheel switch weapons, Esc quits; under SDL's dummy video driver it runs N frames.
+``python examples/game.py [MAP.png] [--frames N] [--screenshot OUT.png]``: A/D run, W/space jump,
+left click fires, Q/E or the wheel switch weapons, Esc quits; under SDL's dummy video driver
+it runs N frames and exits.
 """
 
 import argparse
 import os
+import time
 from pathlib import Path
 
-import esper
-import pygame
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # no banner on import
 
-from pixel_terrain import Sandbox
-from pixel_terrain.components import Position
-from pixel_terrain.engine.physics import physics_plugin
-from pixel_terrain.systems.game import active_weapon, game_plugin, spawn_player
-from pixel_terrain.systems.input import PygameController
-from pixel_terrain.systems.render import Camera, Renderer, hud_lines
-from pixel_terrain.systems.spawn import standing_spot
-from pixel_terrain.systems.weapons import rifle, shotgun
+import esper  # noqa: E402
+import pygame  # noqa: E402
+
+from pixel_terrain import Sandbox  # noqa: E402
+from pixel_terrain.components import Position  # noqa: E402
+from pixel_terrain.engine.physics import physics_plugin  # noqa: E402
+from pixel_terrain.systems.game import active_weapon, game_plugin, spawn_player  # noqa: E402
+from pixel_terrain.systems.input import PygameController  # noqa: E402
+from pixel_terrain.systems.render import Camera, Renderer, hud_lines  # noqa: E402
+from pixel_terrain.systems.spawn import standing_spot  # noqa: E402
+from pixel_terrain.systems.weapons import rifle, shotgun  # noqa: E402
 
 MAP = Path(__file__).with_name("maps") / "worms-isle.png"  # 24-bit RGB: black is air
 
@@ -27,9 +31,11 @@ def main(argv: list[str] | None = None) -> str:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("map", nargs="?", default=str(MAP))
     parser.add_argument("--frames", type=int, default=120, help="frames to run without a display")
+    parser.add_argument("--screenshot", help="write the last frame to this PNG")
     args = parser.parse_args(argv)
     headless = os.environ.get("SDL_VIDEODRIVER") == "dummy"
-    pygame.init()
+    pygame.display.init()  # only the display and fonts: no audio device is opened
+    pygame.font.init()
     screen = pygame.display.set_mode((960, 540))
     with Sandbox.from_png(args.map, plugins=[physics_plugin, game_plugin, rifle, shotgun]) as sb:
         camera = Camera(960, 540, sb.terrain.width, sb.terrain.height)
@@ -41,16 +47,20 @@ def main(argv: list[str] | None = None) -> str:
             for event in pygame.event.get():
                 running &= not (event.type == pygame.QUIT or getattr(event, "key", None) == pygame.K_ESCAPE)
                 controller.handle_event(event)
+            start = time.perf_counter()
             sb.advance(sb.dt if headless else clock.tick(120) / 1000)
+            sim_ms = (time.perf_counter() - start) * 1000
             with sb.world():
                 position = esper.component_for_entity(player, Position)
             camera.follow(position.x, position.y)
             weapon = active_weapon(sb, player)
-            renderer.draw(screen, sb, camera, hud=hud_lines(clock.get_fps() or None, 0.0, renderer.render_ms, sb,
+            renderer.draw(screen, sb, camera, hud=hud_lines(clock.get_fps() or None, sim_ms, renderer.render_ms, sb,
                                                             [f"weapon: {weapon.name if weapon else 'none'}"]))
             pygame.display.flip()
             frame += 1
         line = f"game: {frame} frames on {Path(args.map).name}; player at ({position.x:.0f}, {position.y:.0f})"
+    if args.screenshot:
+        pygame.image.save(screen, args.screenshot)
     pygame.quit()
     print(line)
     return line
