@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import re
+import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -187,3 +189,43 @@ def test_the_old_docs_examples_import_still_names_the_same_modules():
     import docs.examples
     import docs.examples.wind
     assert docs.examples.ash is ash and docs.examples.wind is wind
+
+
+# ------------------------------------------------------------------ every page's code runs
+SNIPPET = re.compile(r'^--8<-- "([^"]+)"$', re.M)
+PAGES = sorted(p for p in (ROOT / "docs").rglob("*.md") if "api" not in p.relative_to(ROOT / "docs").parts)
+PAGE_BLOCKS = [(page, i, block) for page in PAGES
+               for i, block in enumerate(re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), re.S))]
+
+
+def test_the_guides_have_code_to_run():
+    assert {page.name for page, _, _ in PAGE_BLOCKS} >= {"getting-started.md", "tutorial.md", "extending.md",
+                                                         "schedule.md", "game-layer.md", "physics.md"}
+
+
+@pytest.mark.parametrize("page, index, block", PAGE_BLOCKS,
+                         ids=[f"{p.relative_to(ROOT / 'docs')}:{i}" for p, i, _ in PAGE_BLOCKS])
+def test_every_python_block_of_the_docs_runs(page, index, block, monkeypatch):
+    import esper
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    monkeypatch.setenv("SDL_AUDIODRIVER", "dummy")
+    monkeypatch.chdir(ROOT)   # blocks name repository files (examples/maps/...) from the top folder
+    # A snippet line (the site includes the file there) runs as the file itself.
+    source = SNIPPET.sub(lambda m: (ROOT / m.group(1)).read_text(encoding="utf-8"), block)
+    module = types.ModuleType(f"docs_block_{page.stem.replace('-', '_')}_{index}")
+    monkeypatch.setitem(sys.modules, module.__name__, module)   # dataclasses look their module up
+    included = SNIPPET.findall(block)
+    module.__file__ = str(ROOT / included[0]) if included else str(page)   # an included file runs as itself
+    namespace = module.__dict__
+    worlds = set(esper.list_worlds())
+    exec(compile(source, f"{page.name} block {index}", "exec"), namespace)
+    for value in namespace.values():   # a block that leaves a sandbox open (no `with`) is closed here
+        if type(value).__name__ == "Sandbox" and callable(getattr(value, "close", None)):
+            value.close()
+    assert set(esper.list_worlds()) <= worlds
+
+
+def test_every_snippet_the_site_includes_exists():
+    for page in PAGES:
+        for target in SNIPPET.findall(page.read_text(encoding="utf-8")):
+            assert (ROOT / target).is_file(), f"{page.name} includes {target}"
