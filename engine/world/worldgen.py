@@ -59,10 +59,12 @@ runtime is dominated by a few full-size float32 passes (~0.2 s for
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+
+from pixel_terrain.engine.limits import integer, number_in, positive
 
 __all__ = [
     "AIR",
@@ -109,32 +111,6 @@ _SLAB_TRIES = 16
 # --------------------------------------------------------------------------
 
 
-def _is_int(value: object) -> bool:
-    # bool is an int subclass but width=True is never what the caller meant.
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
-
-
-def _is_real(value: object) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
-def _check_positive_int(name: str, value: object) -> int:
-    if not _is_int(value) or int(value) < 1:  # type: ignore[call-overload]
-        raise ValueError(f"{name} must be a positive int (>= 1), got {value!r}")
-    return int(value)  # type: ignore[call-overload]
-
-
-def _check_range(name: str, value: object, lo: float, hi: float) -> None:
-    if not _is_real(value) or not (lo <= float(value) <= hi):  # type: ignore[arg-type]
-        raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
-
-
-def _check_positive_finite(name: str, value: object) -> None:
-    ok = _is_real(value) and math.isfinite(float(value)) and float(value) > 0  # type: ignore[arg-type]
-    if not ok:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-
-
 # --------------------------------------------------------------------------
 # parameters
 # --------------------------------------------------------------------------
@@ -159,15 +135,15 @@ class WorldParams:
     metal_slabs: int = 3  # number of indestructible metal slabs (small horizontal plates) buried in the world
 
     def __post_init__(self) -> None:
-        _check_range("surface", self.surface, 0.0, 1.0)
-        _check_range("hill_amplitude", self.hill_amplitude, 0.0, 1.0)
-        _check_positive_finite("hill_wavelength", self.hill_wavelength)
-        _check_range("cave_density", self.cave_density, 0.0, 0.6)
-        _check_positive_finite("cave_scale", self.cave_scale)
-        _check_range("rock_depth", self.rock_depth, 0.0, 1.0)
-        _check_range("sand_pockets", self.sand_pockets, 0.0, 1.0)
-        if not _is_int(self.metal_slabs) or int(self.metal_slabs) < 0:
-            raise ValueError(f"metal_slabs must be an int >= 0, got {self.metal_slabs!r}")
+        # Checked, not converted: the fields keep the values given.
+        number_in("surface", self.surface, 0.0, 1.0)
+        number_in("hill_amplitude", self.hill_amplitude, 0.0, 1.0)
+        positive("hill_wavelength", self.hill_wavelength)
+        number_in("cave_density", self.cave_density, 0.0, 0.6)
+        positive("cave_scale", self.cave_scale)
+        number_in("rock_depth", self.rock_depth, 0.0, 1.0)
+        number_in("sand_pockets", self.sand_pockets, 0.0, 1.0)
+        integer("metal_slabs", self.metal_slabs, 0)
 
 
 def floor_rows(height: int) -> int:
@@ -194,7 +170,8 @@ def _smoothstep(t: np.ndarray) -> np.ndarray:
     return t
 
 
-def _lattice(n: int, scale: float, rng: np.random.Generator, dtype: type) -> tuple[np.ndarray, np.ndarray, int]:
+def _lattice(n: int, scale: float, rng: np.random.Generator,
+             dtype: type[np.floating[Any]]) -> tuple[np.ndarray, np.ndarray, int]:
     """Lattice cell index and smoothstep weight for ``n`` samples at ``scale`` px per cell."""
     # A random phase keeps octaves from sharing lattice lines, which would
     # otherwise stack into visible grid-aligned seams.
@@ -215,7 +192,7 @@ def _fbm_points(
     scale: float,
     rng: np.random.Generator,
     octaves: int,
-    dtype: type = np.float64,
+    dtype: type[np.floating[Any]] = np.float64,
 ) -> np.ndarray:
     """Fractal value noise at arbitrary points ``(x, y)`` (px), in [0, 1]."""
     out = np.zeros(np.broadcast_shapes(x.shape, y.shape), dtype=dtype)
@@ -277,7 +254,7 @@ def _clamp_step(step: int, width: int, height: int) -> int:
     return max(1, min(step, max(width, height)))
 
 
-def _coarse_points(width: int, height: int, step: int, dtype: type) -> tuple[np.ndarray, np.ndarray]:
+def _coarse_points(width: int, height: int, step: int, dtype: type[np.floating[Any]]) -> tuple[np.ndarray, np.ndarray]:
     """Sample coordinates every ``step`` px, one past the far edge on each axis."""
     cw = (width - 1) // step + 2
     ch = (height - 1) // step + 2
@@ -286,7 +263,7 @@ def _coarse_points(width: int, height: int, step: int, dtype: type) -> tuple[np.
     return x, y
 
 
-def _upsample(coarse: np.ndarray, step: int, width: int, height: int, dtype: type) -> np.ndarray:
+def _upsample(coarse: np.ndarray, step: int, width: int, height: int, dtype: type[np.floating[Any]]) -> np.ndarray:
     """Bilinear upsampling of samples taken every ``step`` px to full size."""
     c = coarse.astype(dtype, copy=False)
     if step == 1:
@@ -310,7 +287,7 @@ def _noise_2d(
     scale: float,
     rng: np.random.Generator,
     octaves: int,
-    dtype: type,
+    dtype: type[np.floating[Any]],
 ) -> np.ndarray:
     step = _clamp_step(_coarse_step(scale, octaves), width, height)
     x, y = _coarse_points(width, height, step, dtype)
@@ -346,11 +323,10 @@ def value_noise(
     [0, 1]; it clusters around 0.5, so threshold by quantile rather than by
     absolute value.
     """
-    width = _check_positive_int("width", width)
-    height = _check_positive_int("height", height)
-    _check_positive_finite("scale", scale)
-    if not _is_int(octaves) or int(octaves) < 1:
-        raise ValueError(f"octaves must be an int >= 1, got {octaves!r}")
+    width = integer("width", width, 1)
+    height = integer("height", height, 1)
+    positive("scale", scale)
+    integer("octaves", octaves, 1)
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     out = _noise_2d(width, height, float(scale), rng, int(octaves), np.float64)
@@ -449,10 +425,9 @@ def generate_world(
     ``seed`` must be a non-negative int (what ``numpy.random.default_rng``
     accepts).  See the module docstring for the exact guarantees.
     """
-    width = _check_positive_int("width", width)
-    height = _check_positive_int("height", height)
-    if not _is_int(seed) or int(seed) < 0:
-        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    width = integer("width", width, 1)
+    height = integer("height", height, 1)
+    integer("seed", seed, 0)
     if not isinstance(params, WorldParams):
         raise ValueError(f"params must be a WorldParams, got {type(params).__name__}")
     p = params
@@ -494,10 +469,11 @@ def generate_world(
     soil = _noise_2d(width, height, soil_scale, rock_rng, 3, f32)
     # Capped by the world height so huge cave scales can't scramble the layers.
     rough = f32(max(1.0, min(0.35 * soil_scale, 0.05 * height)))
-    rock = soil - f32(0.5)
-    rock *= rough
-    rock += rows
-    rock = rock >= rock_top[None, :]
+    boundary = soil - f32(0.5)
+    boundary *= rough
+    boundary += rows
+    rock = boundary >= rock_top[None, :]
+    del boundary
     rock &= ground
     world[rock] = ROCK
 
