@@ -38,7 +38,8 @@ def main(argv: list[str] | None = None) -> str:
         w, h = sb.terrain.width, sb.terrain.height
         camera, renderer, clock = Camera(*VIEW, w, h), Renderer(sb, *VIEW), pygame.time.Clock()
         centre, radius, frame, running = [w / 2, h / 2], 30, 0, True
-        about = f"{Path(args.map).name}: {w}x{h}, {sb.terrain.solid_count():,} solid; {sb.terrain.source.split(': ', 1)[-1]}"
+        rule = sb.terrain.source.split(": ", 1)[-1]    # how the image was read (the path dropped)
+        about = f"{Path(args.map).name}: {w}x{h}, {sb.terrain.solid_count():,} solid; {rule}"
         while running and not (headless and frame >= args.frames):
             for event in pygame.event.get():
                 running &= not (event.type == pygame.QUIT or getattr(event, "key", None) == pygame.K_ESCAPE)

@@ -65,8 +65,8 @@ def main(argv: list[str] | None = None) -> str:
                                                     [f"{picked + 1}: {PALETTE[picked]}"]))
             for i, name in enumerate(PALETTE):   # packed B,G,R,A colours; the picked swatch stands out
                 c = 0xFF14141E if name == "air" else sb.materials[name].palette[0]
-                box = pygame.Rect(W - SWATCH - 6, 6 + i * SWATCH, SWATCH - 2, SWATCH - 2)
-                pygame.draw.rect(screen, tuple(c.to_bytes(4, "little")[2::-1]), box.inflate(8, 4) if i == picked else box)
+                box = pygame.Rect(W - SWATCH - 6, 6 + i * SWATCH, SWATCH - 2, SWATCH - 2).inflate(8 * (i == picked), 0)
+                pygame.draw.rect(screen, tuple(c.to_bytes(4, "little")[2::-1]), box)
             pygame.display.flip()
             frame += 1
         line = f"sand toy: {frame} frames; {len(sb.pixels):,} moving; {sb.census()}"

@@ -19,7 +19,7 @@ def main(argv: Sequence[str] | None = None) -> tuple[Path, Path]:
     parser.add_argument("--config", choices=sorted(CONFIGS), help=argparse.SUPPRESS)
     parser.add_argument("--out", default="out/tradeoffs", help="folder for tradeoffs.md and tradeoffs.png")
     parser.add_argument("--only", default="", help=f"comma-separated knobs out of {', '.join(KNOB_KEYS)}")
-    parser.add_argument("--readme", default=None, help="also rewrite the generated block of this page (docs/performance.md)")
+    parser.add_argument("--readme", default=None, help="also rewrite the generated block of this page")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     config = CONFIGS[args.config] if args.config else QUICK if args.quick else FULL
