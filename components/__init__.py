@@ -80,6 +80,8 @@ class PreviousPosition:
 
 @dataclass(slots=True)
 class Velocity:
+    """Velocity in px/s; each component finite and within ``±MAX_SPEED`` (``engine.limits``)."""
+
     vx: float = 0.0
     vy: float = 0.0
 
@@ -231,6 +233,7 @@ class Arsenal:
     active: int = 0
 
     def active_weapon(self) -> int | None:
+        """The weapon entity in hand (``active`` wraps around the list), or None if there is none."""
         return self.weapons[self.active % len(self.weapons)] if self.weapons else None
 
 

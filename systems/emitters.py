@@ -123,10 +123,12 @@ def run_events(sb: "Sandbox") -> None:
 
 
 def emitters_plugin(sb: "Sandbox") -> None:
+    """Register the emitters component and the ``emit`` system (emitters rain pixels over an area)."""
     sb.register_component(Emitter, access="emitters")
     sb.add_system(emit)
 
 
 def events_plugin(sb: "Sandbox") -> None:
+    """Register scripted explosions and the ``run_events`` system (blasts at given times)."""
     sb.register_component(ScriptedExplosion, access="events")
     sb.add_system(run_events)

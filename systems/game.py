@@ -46,6 +46,7 @@ class ScriptedController:
     script: Callable[[int], Intent]
 
     def intent(self, sandbox: "Sandbox", entity: int) -> Intent:
+        """The script's intent for the sandbox's current step number."""
         return self.script(sandbox.clock.steps)
 
 
@@ -56,6 +57,7 @@ class FixedController:
     fixed: Intent = field(default_factory=Intent)
 
     def intent(self, sandbox: "Sandbox", entity: int) -> Intent:
+        """The fixed intent, every step."""
         return self.fixed
 
 

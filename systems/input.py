@@ -99,6 +99,7 @@ class PygameController:
         return any(k in self.held_keys or k in self._tapped_keys for k in keys)
 
     def intent(self, sandbox: object, entity: int) -> Intent:
+        """This step's intent from the held keys and buttons and the latched presses (then forgotten)."""
         if not self.enabled:
             self.clear_presses()
             return Intent(aim_x=self._last.aim_x, aim_y=self._last.aim_y)

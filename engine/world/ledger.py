@@ -27,10 +27,12 @@ class Census:
 
     @property
     def balanced(self) -> bool:
+        """True when ``static + dynamic == created - destroyed - escaped``."""
         return self.static + self.dynamic == self.created - self.destroyed - self.escaped
 
     @property
     def imbalance(self) -> int:
+        """``static + dynamic - (created - destroyed - escaped)``: 0 when every pixel is accounted for."""
         return self.static + self.dynamic - (self.created - self.destroyed - self.escaped)
 
 

@@ -262,6 +262,7 @@ class MaterialTable:
         return len(self._by_id)
 
     def ids(self) -> np.ndarray:
+        """The registered material ids, ascending."""
         return np.array(sorted(self._by_id), dtype=np.uint8)
 
     def pick_colours(self, material_id: int, count: int, rng: np.random.Generator) -> np.ndarray:

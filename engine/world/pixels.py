@@ -73,6 +73,7 @@ class PixelStore:
 
     @property
     def capacity(self) -> int:
+        """Rows allocated for moving pixels (grows as needed)."""
         return min(len(column) for column in self._data.values())
 
     def _view(self, name: str) -> np.ndarray:
@@ -126,6 +127,7 @@ class PixelStore:
     # ------------------------------------------------------------ transactions
     @property
     def in_transaction(self) -> bool:
+        """True while a step's checkpoint is open."""
         return self._tx_count is not None
 
     def begin(self) -> None:
@@ -158,6 +160,7 @@ class PixelStore:
         self._reserve(capacity)
 
     def total_mass(self) -> int:
+        """Terrain pixels the moving pixels carry (the census's ``dynamic``)."""
         return int(self._data["mass"][:self._count].sum())
 
     def _reserve(self, needed: int) -> None:
@@ -224,6 +227,7 @@ class PixelStore:
         self._count = kept
 
     def clear(self) -> None:
+        """Remove every moving pixel."""
         self._count = 0
 
     def snapshot(self) -> dict[str, np.ndarray]:

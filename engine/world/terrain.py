@@ -393,11 +393,13 @@ class Terrain:
     # ---------------------------------------------------------------- queries
     @property
     def shape(self) -> tuple[int, int]:
+        """(height, width) of the grid views."""
         return self.height, self.width
 
     # The queries check their arguments like the facade (``ValueError`` naming them):
     # cell coordinates are ints or integral floats (numpy scalars too) within ±2^40.
     def in_bounds(self, x: int, y: int) -> bool:
+        """Whether cell ``(x, y)`` lies inside the world."""
         x, y = check_cell("x", x), check_cell("y", y)
         return 0 <= x < self.width and 0 <= y < self.height
 
@@ -434,6 +436,7 @@ class Terrain:
         return out
 
     def solid_count(self) -> int:
+        """Solid (non-air) cells in the whole terrain, kept exact by every write."""
         return int(self._solid_by_material[1:].sum())
 
     def solid_count_by_material(self) -> np.ndarray:
@@ -467,6 +470,7 @@ class Terrain:
         return view
 
     def colour_grid(self) -> np.ndarray:
+        """The colours as a (height, width) uint32 view (packed B,G,R,A)."""
         view = self.colour.reshape(self.height, self.width).view()
         view.flags.writeable = False
         return view

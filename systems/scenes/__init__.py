@@ -199,6 +199,7 @@ def scene_path(name_or_path: str | Path) -> Path:
 
 
 def list_scenes() -> list[str]:
+    """The shipped scenes' names (the TOML files beside this module), sorted."""
     return sorted(p.stem for p in SCENE_DIR.glob("*.toml"))
 
 
