@@ -34,8 +34,7 @@ def main(argv: list[str] | None = None) -> str:
     parser.add_argument("--screenshot", help="write the last frame to this PNG")
     args = parser.parse_args(argv)
     headless = os.environ.get("SDL_VIDEODRIVER") == "dummy"
-    pygame.display.init()  # only the display and fonts: no audio device is opened
-    pygame.font.init()
+    pygame.display.init()  # only the display (the HUD starts its fonts): no audio device is opened
     screen = pygame.display.set_mode((960, 540))
     with Sandbox.from_png(args.map, plugins=[physics_plugin, game_plugin, rifle, shotgun]) as sb:
         camera = Camera(960, 540, sb.terrain.width, sb.terrain.height)

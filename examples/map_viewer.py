@@ -31,8 +31,7 @@ def main(argv: list[str] | None = None) -> str:
     parser.add_argument("--frames", type=int, default=120, help="frames to run without a display")
     parser.add_argument("--screenshot", help="write the last frame to this PNG")
     args, headless = parser.parse_args(argv), os.environ.get("SDL_VIDEODRIVER") == "dummy"
-    pygame.display.init()  # only the display and fonts: no audio device is opened
-    pygame.font.init()
+    pygame.display.init()  # only the display (the HUD starts its fonts): no audio device is opened
     screen = pygame.display.set_mode(VIEW)
     with Sandbox.from_png(args.map, air_colour=args.air_colour) as sb:   # a ValueError names a bad map
         w, h = sb.terrain.width, sb.terrain.height

@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> str:
     parser.add_argument("--frames", type=int, default=300, help="frames to run without a display")
     parser.add_argument("--screenshot", help="write the last frame to this PNG")
     args, headless = parser.parse_args(argv), os.environ.get("SDL_VIDEODRIVER") == "dummy"
-    pygame.display.init(), pygame.font.init()  # only the display and fonts: no audio device is opened
+    pygame.display.init()  # only the display (the HUD starts its fonts): no audio device is opened
     screen = pygame.display.set_mode((W, H))
     with Sandbox(W, H, plugins=[physics_plugin, rubber, glue]) as sb:
         sb.paint_rect(0, H - 12, W, 12, "rock")

@@ -721,7 +721,7 @@ def test_a_single_200_pixel_dump_into_a_well_is_all_accounted_for():
 
 @pytest.mark.parametrize("material, count", [("dirt", 200), ("dirt", 250), ("rock", 200)])
 def test_pixels_waiting_on_a_full_pile_land_on_it(material, count):
-    """The README: mass a pile-up has no room for "is not dropped: its move is undone and
+    """docs/rules/physics.md: mass a pile-up has no room for "is not dropped: its move is undone and
     it lands on top of the pile next step".  Poured at once into a 1-px well, every pixel
     lands in the well.  (Waiting pixels used to keep the speed gravity gave them every step
     they waited, so the last ones outgrew their stickiness and bounced out: 4 of 200 dirt
