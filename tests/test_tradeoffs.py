@@ -204,8 +204,8 @@ PERFORMANCE = ROOT / "docs" / "performance.md"   # where --readme writes the gen
 def _readme_section() -> str:
     text = PERFORMANCE.read_text(encoding="utf-8")
     start = text.index("## Tradeoffs")
-    end = text.index("\n## ", start + 5)
-    return text[start:end]
+    end = text.find("\n## ", start + 5)   # the section runs to the next one, or to the page's end
+    return text[start:] if end < 0 else text[start:end]
 
 
 NUMBER = re.compile(r"(?<![\w./])\d[\d,]*(?:\.\d+)?(?:e-?\d+)?")
