@@ -47,6 +47,7 @@ def test_every_example_is_at_most_80_lines(source):
     assert len((EXAMPLES / source).read_text(encoding="utf-8").splitlines()) <= 80
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script", GALLERY)
 def test_every_gallery_example_runs_headless_quietly_and_writes_its_screenshot(tmp_path, script):
     arguments, expected, size = GALLERY[script]
@@ -64,6 +65,7 @@ def test_every_gallery_example_runs_headless_quietly_and_writes_its_screenshot(t
     assert sorted(path.name for path in tmp_path.iterdir()) == ["shot.png"]  # nothing else left behind
 
 
+@pytest.mark.slow
 def test_the_drill_is_its_own_distribution_whose_entry_point_the_registry_and_scenes_find(tmp_path):
     """The drill's pyproject declares its entry point; metadata written from that declaration
     (what installing it writes) makes the plugin registry, a scene and a save find it by name.
