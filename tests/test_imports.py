@@ -6,7 +6,7 @@
 * no import circle spans files (imports under ``if TYPE_CHECKING:`` are for the type
   checker only and do not count; imports inside functions do);
 * every import of the framework goes through the one namespace, ``pixel_terrain``;
-* every name the README, ``docs/extending.md`` and the examples import (or name as
+* every name the README, the docs pages and the examples import (or name as
   ``pixel_terrain.a.b``) still imports from where they say.
 """
 
@@ -198,7 +198,8 @@ def test_esper_is_used_through_its_public_api_only() -> None:
 # ------------------------------------------------------------ documented names
 # Where a plugin author learns the names to import.  Each name imported there must still
 # import from where it is documented (re-exported where it moved).
-DOCUMENTS = ("README.md", "CHANGELOG.md", *sorted(str(path.relative_to(ROOT)) for path in (ROOT / "docs").rglob("*.md")))
+DOCUMENTS = ("README.md", "CHANGELOG.md",
+             *sorted(str(path.relative_to(ROOT)) for path in (ROOT / "docs").rglob("*.md")))
 EXAMPLE_FILES = ("docs/examples/*.py", "examples/*.py", "examples/**/*.py")
 # Dotted names in the documents' prose that are not importable by design.
 NOT_IMPORTABLE = {
