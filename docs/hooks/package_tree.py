@@ -9,6 +9,7 @@ mkdocstrings handler reads the package from there (``paths`` in mkdocs.yml).
 from __future__ import annotations
 
 import ast
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -91,3 +92,13 @@ def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
     listed = [f"| [{_title(p)}]({p.name}) | |" for p in sorted(RULES.glob("*.md"))
               if p.name != "index.md" and f"({p.name})" not in markdown]
     return markdown.replace(RULES_MARKER, "\n".join(listed))
+
+
+# ------------------------------------------------------------ docstring roles
+# The docstrings cross-reference in Sphinx style (:class:`Camera`); the rendered page keeps
+# the name as code and drops the role, which means nothing to a reader.
+SPHINX_ROLE = re.compile(r":(?:class|func|meth|mod|data|attr|exc|obj):(?=<code>)")
+
+
+def on_page_content(html: str, page: Any, config: Any, files: Any) -> str:
+    return SPHINX_ROLE.sub("", html)
