@@ -82,6 +82,7 @@ nav:
       - rules/index.md
       - The rules, exactly: rules/physics.md
       - Scalar twins and kernel paths: rules/kernels.md
+      - Players, knockback and health: rules/players.md
       - Hard cases: rules/hard-cases.md
   - Architecture: architecture.md
   - Performance:
