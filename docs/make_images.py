@@ -24,7 +24,7 @@ GALLERY = {  # example script -> its arguments for the screenshot
     "game.py": ["--frames", "120"],
     "sand_toy.py": ["--frames", "300"],
     "map_viewer.py": ["--frames", "120"],
-    "duel.py": ["--frames", "420"],
+    "duel.py": ["--frames", "185"],
 }
 
 

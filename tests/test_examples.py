@@ -28,6 +28,7 @@ GALLERY = {  # script -> (arguments, what its last line starts with, the view's 
     "game.py": (["--frames", "40"], "game: 40 frames on worms-isle.png", (960, 540)),
     "sand_toy.py": (["--frames", "90"], "sand toy: 90 frames;", (640, 360)),
     "map_viewer.py": (["--frames", "30"], "map viewer: 30 frames on worms-isle.png: 1500x700", (960, 540)),
+    "duel.py": (["--frames", "600"], "duel: turn ", (960, 540)),
 }
 DRILL = EXAMPLES / "drill-plugin"
 
@@ -56,6 +57,8 @@ def test_every_gallery_example_runs_headless_quietly_and_writes_its_screenshot(t
                           cwd=tmp_path, env=_headless_env(), capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr
     assert done.stdout.splitlines()[-1].startswith(expected), done.stdout
+    if script == "duel.py":   # the bots' duel ends: health taken, knockback, a player out
+        assert done.stdout.splitlines()[-1].endswith(" out"), done.stdout
     assert "pygame-ce" not in done.stdout and "Hello from the pygame community" not in done.stdout  # no banner
     assert "ALSA" not in done.stderr and "audio" not in done.stderr.lower(), done.stderr  # no mixer opened
     with Image.open(shot) as image:
