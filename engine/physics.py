@@ -698,7 +698,8 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
     The one path every blast takes (``Sandbox.explode``, the queue, chain reactions).
     """
     debris = sb.kernels.carve(sb.terrain, sb.materials.strength_column, x, y, radius,
-                              sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
+                              sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta",
+                              hardness=sb.crater == "hardness", gravity=sb.gravity)
     first = len(sb.pixels)
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
     if first:

@@ -44,6 +44,7 @@ from pixel_terrain.engine.ecs.transaction import StepError
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 DEBRIS_MODES = ("ejecta", "radial")
+CRATER_RULES = ("hardness", "chance")
 TRAVERSALS = ("corner-safe", "bresenham")
 INTEGRATORS = ("exact", "euler")
 _world_names = itertools.count()
@@ -70,7 +71,8 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
     def __init__(self, width: int, height: int, *, seed: int = 0, gravity: float = 980.0,
                  dt: float = 1 / 60, destruction_resolution: int = 1,
                  normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "auto",
-                 max_steps_per_advance: int = 8, debris: str = "ejecta", traversal: str = "corner-safe",
+                 max_steps_per_advance: int = 8, debris: str = "ejecta", crater: str = "hardness",
+                 traversal: str = "corner-safe",
                  materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
                  normal_window: str = DEFAULT_NORMAL_WINDOW, bounce: bool = True) -> None:
@@ -84,6 +86,8 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         max_steps = integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
         if debris not in DEBRIS_MODES:
             raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
+        if crater not in CRATER_RULES:
+            raise ValueError(f"crater must be one of {CRATER_RULES}, got {crater!r}")
         if traversal not in TRAVERSALS:
             raise ValueError(f"traversal must be one of {TRAVERSALS}, got {traversal!r}")
         if integrator not in INTEGRATORS:
@@ -100,6 +104,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         self.normal_radius = normal_radius
         self.kernels: Kernels = chosen_kernels
         self.debris = debris
+        self.crater = crater
         self.traversal = traversal
         self.integrator = integrator
         self.settle_enabled = bool(settle)
@@ -258,7 +263,8 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
 
     def explode(self, x: float, y: float, radius: float, *,
                 debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
-        """Blast now: carve a disc and launch the debris; returns debris pixels launched."""
+        """Blast now: carve a crater and launch its debris (``crater`` and ``debris`` options,
+        rules in ``engine.kernels.carve``); returns debris pixels launched."""
         x, y, radius, debris_speed = check_blast(x, y, radius, debris_speed)
         from pixel_terrain.engine.physics import blast
         return blast(self, x, y, radius, debris_speed)

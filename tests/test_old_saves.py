@@ -14,14 +14,15 @@ from pixel_terrain.engine import Sandbox
 
 SAVES = Path(__file__).parent / "fixtures" / "saves"
 
-#: name -> (state hash when saved, bounce): written by the code before the option existed.
-#: Both are scenes: their digests are the ones without the scene file's folder, which
-#: the hash stopped covering (the state itself is as saved); bounce_players' also covers
-#: the fields Player gained since (the climb, footprint and knockback ones, loaded at
-#: their defaults).
+#: name -> (state hash, bounce): written by the code before the option existed.  Both
+#: are scenes: their digests are the ones without the scene file's folder, which the hash
+#: stopped covering, and with the crater rule, which it began to cover (these saves,
+#: older than hardness craters, load as the seed's "chance"); the state itself is as saved.
+#: bounce_players' also covers the fields Player gained since (the climb, footprint and
+#: knockback ones, loaded at their defaults).
 OLD_SAVES = {
-    "no_bounce": ("64c63270dde4bc91de05b3d1cf6bd445", False),
-    "bounce_players": ("8b9a90908e01ea51ca4cf956df672b12", True),
+    "no_bounce": ("1b8464fc13f36d98a1443717cca54e00", False),
+    "bounce_players": ("7b08bb8e4a03b1ab8889b0258b590ac9", True),
 }
 
 
@@ -38,7 +39,7 @@ def test_a_save_with_the_old_bounce_key_loads_to_the_same_state(name, tmp_path):
     assert "bounce" not in old["options"] and old["bounce_enabled"] is bounce  # truly the old layout
     with Sandbox.load(str(path)) as sb:
         assert sb.state_hash() == digest
-        assert sb.bounce_enabled is bounce
+        assert sb.bounce_enabled is bounce and sb.crater == "chance"
         sb.step(10)
         assert sb.census().balanced
         again = tmp_path / "again.sav"

@@ -87,23 +87,28 @@ def _saved_and_loaded(kernels: str, tmp_path: Path) -> Iterator[str]:
 
 
 SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
+    # Every scenario re-pinned when strength became hardness and debris an ejecta curtain
+    # (engine.kernels.carve): the craters, the debris and the hashed options changed on purpose.
     "blast, spray and settle": (_blast_spray_settle, [
-        "d3e5ab9925db518f2b0eee5988e0fa7b", "0d0f54283b92c5b5fe4086e4093ecd30", "91abd940e16e8a5ff9930cc09911c0f8",
+        "692095032a0d893695f23c11c8bef5a3", "7c8ccf086a182d57134598f3cab8bb0c", "48468a2e59e2583c07fa48759270135c",
     ]),
     # Re-pinned when players learned to climb: the Player component gained the climb,
     # footprint and knockback fields (the hash covers them), the box rests on its
     # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
-        "e91cf765598aa447f25567febb22b6e2", "0ae3fc5672c2caa44c6250a7f53d8bd8", "2ffe8b1317e85a82d8b9949258ba1ac3",
+        "0c2ddf23c85b39ad98afa5c67533e879", "dfc632ed56dc97b5adb9fa7c97301007", "9cde6ec240098dc79aa3cf6e514163b4",
     ]),
     "shipped scene": (_shipped_scene, [
-        # re-pinned once the scene file's folder left the hash (the simulation itself did not change)
-        "7b729801c9fcb777edf0f6ae5ae343f6", "51b96e40baec46475ccec5a7ee0628c6", "b58f6c64ffbe9bae7793bb947c2b3498",
+        "ca9205120bf9d8a6003362dbe49fd21d", "d00a108029e668526827dc560c622fef", "2e6414a531cb15a456a98371a8e81bf6",
     ]),
     "saved and loaded": (_saved_and_loaded, [
-        "e4a99410d6ee362062d7da06e1bfa40a", "54d5d4c54f1343011b510c9b2d42f726",
+        "a24e578c4f55726753f4ce3fad86b079", "2ac56fdb8b1332d1315ea088c2adfcb1",
     ]),
 }
+#: ``fixtures/mid-flight.save`` loaded and stepped: it was written before hardness craters,
+#: so it continues with the seed's chance rule it ran under (crater="chance"), and its
+#: state (a porous crater) is not a fresh run's any more.
+FIXTURE_PINS = ["44424441675ddae3cc96a9e5e9f299ca", "f44ae5c34201a1b32c23a65b3a8713e9"]
 
 
 def _pinned_runs() -> Iterator[object]:
@@ -124,10 +129,11 @@ def test_state_hashes_are_unchanged(scenario: str, kernels: str, tmp_path: Path)
 
 def test_a_save_written_before_the_restructuring_loads_to_the_same_hashes() -> None:
     """``fixtures/mid-flight.save`` is the "saved and loaded" run's file as the code before
-    the restructuring wrote it (kernels="vector"): it must still load, and load to the
-    same state, stepping on to the same digests as a fresh save."""
-    _, pinned = SCENARIOS["saved and loaded"]
-    assert list(_loaded_and_stepped(FIXTURES / "mid-flight.save")) == pinned
+    the restructuring wrote it (kernels="vector"): it must still load, under the crater
+    rule it was made with, and step on to the same digests every time."""
+    with Sandbox.load(str(FIXTURES / "mid-flight.save")) as loaded:
+        assert loaded.crater == "chance"
+    assert list(_loaded_and_stepped(FIXTURES / "mid-flight.save")) == FIXTURE_PINS
 
 
 def test_a_scene_hashes_alike_wherever_its_file_lies(tmp_path: Path) -> None:
