@@ -127,9 +127,13 @@ def test_a_drill_bullet_bores_through_rock_then_bursts_into_bomblets(monkeypatch
                 break
         (x, y), = bullet_hits(sb)                            # one drill bullet burst ...
         assert (x, y) == (100 + pixel_terrain_drill.DEPTH, 100)  # ... in the cell after the 80 it bored
-        assert len(entities_with(sb, Bullet)) == 4           # and threw its four bomblets
-        sb.step()
-        assert len(bullet_hits(sb)) == 5 and sb.census().balanced
+        assert len(entities_with(sb, Bullet)) == 4           # and threw its four bomblets,
+        for _ in range(120):                                  # which burst in turn where they land
+            sb.step()
+            assert sb.census().balanced
+            if not entities_with(sb, Bullet):
+                break
+        assert len(bullet_hits(sb)) == 5
 
 
 def test_the_worms_map_is_a_24_bit_image_with_overhangs_and_black_air():
