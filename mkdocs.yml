@@ -2,8 +2,6 @@
 # (.ci/run builds it so; a broken link, a missing page or an API name that does not resolve fails).
 site_name: pixel-terrain
 site_description: Fully destructible pixel terrain as an ECS on esper, numpy and pygame-ce
-repo_url: https://github.com/pixel-terrain/pixel-terrain
-edit_uri: ""
 docs_dir: docs
 site_dir: site
 strict: true
