@@ -222,7 +222,7 @@ def test_the_docs_windy_replay_plays_with_plain_replay(tmp_path, capsys):
     from pathlib import Path
 
     from pixel_terrain.demo.__main__ import main
-    windy = Path(__file__).resolve().parents[1] / "docs" / "examples" / "windy.toml"
+    windy = Path(__file__).resolve().parents[1] / "examples" / "plugins" / "windy.toml"
     run = tmp_path / "windy.replay"
     assert main(["--headless", "--frames", "4", "--scene", str(windy), "--record", str(run)]) == 0
     assert main(["--headless", "--replay", str(run)]) == 0

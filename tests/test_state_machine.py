@@ -55,7 +55,7 @@ from pixel_terrain.systems.game import (FixedController, entities_with, fire_bul
                                         spawn_player)
 from pixel_terrain.systems.materials import ALL_MATERIAL_PLUGINS
 from pixel_terrain.systems.weapons import ALL_WEAPON_PLUGINS
-from docs.examples import ash, cluster_bomb, glass, wind
+from examples.plugins import ash, cluster_bomb, glass, wind
 
 W, H = 64, 48
 SPEED = st.floats(-3000, 3000, allow_nan=False)
