@@ -71,8 +71,9 @@ def _overrides(array: np.ndarray | None) -> np.ndarray:
 
 
 def terrain_grid(terrain: Terrain) -> TerrainGrid:
-    """The terrain's cell arrays as the twins take them."""
-    return TerrainGrid(material=terrain.material, colour=terrain.colour, loose=terrain.loose,
+    """The terrain's cell arrays as the twins take them (writable: they record what they write)."""
+    cells = terrain.kernel_arrays()
+    return TerrainGrid(material=cells.material, colour=cells.colour, loose=cells.loose,
                        width=terrain.width, height=terrain.height)
 
 

@@ -204,7 +204,8 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
               velocity: Velocity) -> bool:
     """Resolve this step's ray; True if the bullet burst (and is gone)."""
     terrain = sb.terrain
-    material, width, height = terrain.material, terrain.width, terrain.height
+    # writable: the cells a penetrator passes are cleared for the walk and put back below
+    material, width, height = terrain.kernel_arrays().material, terrain.width, terrain.height
     start_x, start_y = math.floor(previous.x), math.floor(previous.y)
     end_x, end_y = math.floor(position.x), math.floor(position.y)
     penetrating = esper.try_component(entity, Penetrating)

@@ -909,7 +909,7 @@ def test_many_sandboxes_leave_no_worlds_behind(how):
 def test_from_terrain_failure_leaves_no_world():
     before = list(esper.list_worlds())
     bad = Terrain(8, 8)
-    bad.material[3] = 200  # no such material
+    bad.kernel_arrays().material[3] = 200  # no such material (written past the API)
     with pytest.raises(ValueError, match="unknown material"):
         Sandbox.from_terrain(bad)
     with pytest.raises(ValueError, match="terrain"):

@@ -443,8 +443,9 @@ def test_write_accounting_twin_agrees_with_numpy(accounting, data, grid):
                 if one_old and len(flat) and (old_material == old_material[0]).all():
                     old_material = int(old_material[0])  # one value for all, as deposits report air
                 old_colour = terrain.colour[flat].copy()
-                terrain.material[flat] = material
-                terrain.colour[flat] = np.where(terrain.material[flat] != 0, colour, 0)
+                cells = terrain.kernel_arrays()
+                cells.material[flat] = material
+                cells.colour[flat] = np.where(cells.material[flat] != 0, colour, 0)
                 terrain.record_written(flat, old_material, loose=loose, old_colour=old_colour)
             else:
                 terrain.write(flat, material, colour, loose=loose)

@@ -22,6 +22,7 @@ queue bullets and scripted events fill, chain reactions -- goes through one func
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 from pixel_terrain.engine.ecs.resources import plain_data
@@ -87,7 +88,9 @@ class EventQueue:
 
     def snapshot(self) -> tuple[Any, ...]:
         """The queue's contents, for :meth:`restore_snapshot` (a failed step is undone)."""
-        return (list(self._events), self._next, dict(self._cursors), self._step, set(self.kinds))
+        # payloads are handed to readers, who may edit them: copied deep (they are small)
+        events = [(seq, step, kind, copy.deepcopy(payload)) for seq, step, kind, payload in self._events]
+        return (events, self._next, dict(self._cursors), self._step, set(self.kinds))
 
     def restore_snapshot(self, snapshot: tuple[Any, ...]) -> None:
         events, self._next, cursors, self._step, kinds = snapshot

@@ -168,19 +168,30 @@ class PluginHost:
                 | set(self._component_access.values()))
 
     # ---------------------------------------------------------- resources
-    def add_resource(self, name: str, value: Any, *, saved: bool = True, hashed: bool = True,
-                     codec: Codec | None = None) -> Any:
+    def add_resource(self, name: str, value: Any, *, saved: bool | None = None, hashed: bool | None = None,
+                     codec: Codec | None = None, transient: bool = False) -> Any:
         """Register named state a plugin owns; returns ``value``.
 
-        ``saved``: written by :meth:`save` and restored by :meth:`load`; ``hashed``:
-        part of :meth:`state_hash`.  Either needs ``codec`` (see ``engine.ecs.resources``;
-        default: plain JSON data).  A name already registered is a ``ValueError``
-        (never a silent replacement).
+        ``saved`` (default True): written by :meth:`save` and restored by :meth:`load`;
+        ``hashed`` (default True): part of :meth:`state_hash`.  Either needs ``codec``
+        (see ``engine.ecs.resources``; default: plain JSON data).  A failed step or
+        plugin puts every resource back, nested containers included.  ``transient``: a
+        cache that decides nothing -- neither saved nor hashed, and not copied by the
+        undo (a failed step leaves its contents as they are; it is only rebound); it
+        cannot also be ``saved`` or ``hashed``.  A name already registered is a
+        ``ValueError`` (never a silent replacement).
         """
         check_resource_name(name)
+        if not isinstance(transient, bool):
+            raise ValueError(f"transient must be True or False, got {transient!r}")
+        if transient and (saved or hashed):
+            raise ValueError("a transient resource is neither saved nor hashed: "
+                             "pass transient=True without saved=True or hashed=True")
         if name in self._resources or name in CORE_RESOURCES:
             raise ValueError(f"a resource named {name!r} is already registered")
-        self._resources[name] = Resource(name, value, bool(saved), bool(hashed), codec or PLAIN)
+        keep = not transient
+        self._resources[name] = Resource(name, value, keep if saved is None else bool(saved),
+                                         keep if hashed is None else bool(hashed), codec or PLAIN, transient)
         return value
 
     def resource(self, name: str) -> Any:

@@ -99,6 +99,7 @@ class Resource:
     saved: bool
     hashed: bool
     codec: Codec
+    transient: bool = False  # a cache: neither saved nor hashed, and not copied by the undo
 
     def encoded(self) -> Any:
         try:

@@ -19,8 +19,9 @@ What a checkpoint restores, and what it costs a step that does not fail:
 * the terrain -- an undo journal of the cells written (:meth:`engine.world.terrain.Terrain.begin`);
 * the ledger, the clock, the random generator's state and the contacts -- a few numbers;
 * the registries -- applied plugins, systems, sets, components, materials, event kinds;
-* every registered resource (new ones dropped; values rebound, containers copied one
-  level deep, objects with ``snapshot``/``restore_snapshot`` -- the event queue -- by
+* every registered resource (new ones dropped; values rebound, containers copied so that
+  no edit at any depth survives -- one level when their items are immutable, else deep --,
+  ``transient`` ones (caches) not copied at all, objects with ``snapshot``/``restore_snapshot`` -- the event queue -- by
   their own snapshot);
 * the esper world -- every entity and its components' attribute values
   (:class:`engine.ecs.queries.WorldSnapshot`), for the few game objects there are.
@@ -30,6 +31,7 @@ An attribute a plugin sets on the sandbox object is not state: register a resour
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import json
@@ -77,7 +79,8 @@ class Checkpoint:
                      len(sandbox._specs), len(sandbox._sets), dict(sandbox.components),
                      dict(sandbox._component_access), set(sandbox._unsaved_components))
         self.materials = sandbox.materials.snapshot()
-        self.resources = {name: (res, res.value, _snapshot(res.value), res.saved, res.hashed, res.codec)
+        self.resources = {name: (res, res.value, None if res.transient else _snapshot(res.value), res.saved,
+                                 res.hashed, res.codec)
                           for name, res in sandbox._resources.items()}
         self.world: WorldSnapshot | None = None
         if not sandbox.closed:
@@ -118,11 +121,32 @@ class Checkpoint:
                 self.world.restore()
 
 
+_ATOMS = (int, float, str, bytes, bool, type(None), complex, np.generic)
+
+
+def _flat(items: Any) -> bool:
+    """True if no item is itself mutable (tuples of atoms count as atoms)."""
+    for item in items:
+        if not isinstance(item, _ATOMS) and not (isinstance(item, tuple) and all(isinstance(i, _ATOMS) for i in item)):
+            return False
+    return True
+
+
+def frozen_copy(value: Any) -> Any:
+    """A copy of a container that later edits of ``value`` at any depth cannot reach:
+    one level when its items are immutable (the common case: cheap), else a deep copy."""
+    if isinstance(value, np.ndarray):
+        return value.copy() if value.dtype != object else copy.deepcopy(value)
+    if isinstance(value, dict):
+        return value.copy() if _flat(value.keys()) and _flat(value.values()) else copy.deepcopy(value)
+    return value.copy() if _flat(value) else copy.deepcopy(value)
+
+
 def _snapshot(value: Any) -> Any:
     if hasattr(value, "snapshot") and hasattr(value, "restore_snapshot"):
         return value.snapshot()
     if isinstance(value, _CONTAINERS):
-        return value.copy()
+        return frozen_copy(value)
     return None
 
 
@@ -134,6 +158,7 @@ def _restore(value: Any, snapshot: Any) -> None:
     elif isinstance(value, np.ndarray):
         value[...] = snapshot
     else:
+        # the snapshot itself goes in (not a copy): a checkpoint is rolled back once
         value.clear()
         if isinstance(value, list):
             value.extend(snapshot)

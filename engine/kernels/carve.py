@@ -202,7 +202,7 @@ def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: flo
     draws = rng.random(len(candidates))
     cell_strength = terrain.cell_strength
     (removed, removed_material, removed_colour, first_cell, group_material, group_colour, count,
-     sum_x, sum_y) = run(remove_cells_scalar)(terrain.material, terrain.colour, width, candidates, draws,
+     sum_x, sum_y) = run(remove_cells_scalar)(*terrain.kernel_arrays()[:2], width, candidates, draws,
                                        strength_column, _NO_STRENGTH if cell_strength is None
                                        else cell_strength, resolution)
     terrain.record_written(removed, removed_material, old_colour=removed_colour)

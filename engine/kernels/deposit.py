@@ -207,7 +207,7 @@ def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mas
 
     ``written``, if given, receives the arrays of cells written (for :func:`nearest_free`).
     """
-    remaining, cells = deposit_cells(terrain.material, terrain.colour, terrain.width, terrain.height,
+    remaining, cells = deposit_cells(*terrain.kernel_arrays()[:2], terrain.width, terrain.height,
                                      np.asarray(cell_x, dtype=np.int64), np.asarray(cell_y, dtype=np.int64),
                                      np.asarray(mass, dtype=np.int64), np.asarray(material, dtype=np.uint8),
                                      np.asarray(colour, dtype=np.uint32), WINDOW_OFFSETS, _WINDOW_INDEX)
@@ -388,7 +388,7 @@ def _deposit_rounds(terrain: Terrain, remaining: np.ndarray, material: np.ndarra
     head = starts.copy()
     alive = np.ones(len(starts), dtype=bool)
     single = bool((remaining[queue] == 1).all())
-    terrain_material, terrain_colour = terrain.material, terrain.colour
+    terrain_material, terrain_colour, _ = terrain.kernel_arrays()  # written here, recorded by the caller
     taken_cells: list[np.ndarray] = []
     for t in rounds:
         if t > horizon:

@@ -39,6 +39,7 @@ import math
 import os
 from collections.abc import MutableSet
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -289,14 +290,28 @@ def _cells_or_one(values: np.ndarray | int | bool, dtype: type) -> np.ndarray:
 _ONE_VALUE: dict[tuple[type, int], np.ndarray] = {}
 
 
+class KernelArrays(NamedTuple):
+    """The terrain's three cell arrays (flat, ``x + y * width``)."""
+
+    material: np.ndarray
+    colour: np.ndarray
+    loose: np.ndarray
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.flags.writeable = False
+    return view
+
+
 class Terrain:
     """Static pixels of the world; see the module docstring."""
 
     def __init__(self, width: int, height: int) -> None:
         self.width, self.height = check_size(width, height)
         size = self.width * self.height
-        self.material = np.zeros(size, dtype=np.uint8)
-        self.colour = np.zeros(size, dtype=np.uint32)
+        self._material = np.zeros(size, dtype=np.uint8)
+        self._colour = np.zeros(size, dtype=np.uint32)
         self._solid_by_material = np.zeros(256, dtype=np.int64)
         self.blocks_wide = -(-self.width // OCCUPANCY_BLOCK)
         self.blocks_high = -(-self.height // OCCUPANCY_BLOCK)
@@ -307,7 +322,7 @@ class Terrain:
         self.tiles_high = -(-self.height // TILE_SIZE)
         self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
         self.revision = 0  # bumped by every write (a cheap 'terrain may have changed' flag)
-        self.loose = np.zeros(size, dtype=np.uint8)
+        self._loose = np.zeros(size, dtype=np.uint8)
         self.track_settle = False  # the Sandbox turns it on when settling is enabled
         self.chunks_wide = -(-self.width // SETTLE_CHUNK)
         self.chunks_high = -(-self.height // SETTLE_CHUNK)
@@ -331,6 +346,42 @@ class Terrain:
             = None
         self._journal_whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None = None
         self._journal_overrides: dict[str, np.ndarray | None] = {}
+        self._views = KernelArrays(*(_read_only(a) for a in (self._material, self._colour, self._loose)))
+
+    # ------------------------------------------------------------ the arrays
+    # Read-only views for callers: a direct write would slip past the counts, the undo
+    # journal, the ledger and the broad phase, so it raises.  Writes go through
+    # write()/fill_rect()/load_arrays()/set_loose(), or a kernel writes the arrays of
+    # kernel_arrays() in place and reports what it wrote with record_written().
+    @property
+    def material(self) -> np.ndarray:
+        """Material id per cell (flat, uint8, 0 = air); read-only."""
+        return self._views.material
+
+    @property
+    def colour(self) -> np.ndarray:
+        """Packed B,G,R,A colour per cell (flat, uint32, 0 on air); read-only."""
+        return self._views.colour
+
+    @property
+    def loose(self) -> np.ndarray:
+        """1 on deposited cells that may still settle (flat, uint8); read-only."""
+        return self._views.loose
+
+    def __getstate__(self) -> dict[str, object]:  # copies and pickles: the views follow their arrays
+        state = dict(self.__dict__)
+        del state["_views"]
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._views = KernelArrays(*(_read_only(a) for a in (self._material, self._colour, self._loose)))
+
+    def kernel_arrays(self) -> KernelArrays:
+        """The writable ``material``, ``colour`` and ``loose`` arrays, for kernels that
+        write cells in place; the caller must then :meth:`record_written` every cell it
+        wrote (before anything else reads the counts), so the journal and counts hold."""
+        return KernelArrays(self._material, self._colour, self._loose)
 
     # ------------------------------------------------------------ transactions
     def begin(self) -> None:
@@ -362,8 +413,8 @@ class Terrain:
         if whole is not None:
             # The terrain as it was at the first whole-terrain operation...
             material, colour, overrides, loose = whole
-            self.material[:] = material
-            self.colour[:] = colour
+            self._material[:] = material
+            self._colour[:] = colour
             for name, array in overrides.items():
                 setattr(self, name, array)
             self._rebuild_counts()
@@ -544,12 +595,12 @@ class Terrain:
                                   {name: array[flat_index] for name, array in self.property_overrides().items()},
                                   self.loose[flat_index]))
         if np.ndim(material) == 0:  # one material (no broadcast copies): its colour, or 0 for air
-            self.material[flat_index] = material
-            self.colour[flat_index] = colour if int(material) != 0 else 0
+            self._material[flat_index] = material
+            self._colour[flat_index] = colour if int(material) != 0 else 0
         else:
             new_material = np.asarray(material, dtype=np.uint8)
-            self.material[flat_index] = new_material
-            self.colour[flat_index] = np.where(new_material != 0, colour, 0)
+            self._material[flat_index] = new_material
+            self._colour[flat_index] = np.where(new_material != 0, colour, 0)
         self._account_written(flat_index, old_material, loose)
 
     def record_written(self, flat_index: np.ndarray, old_material: np.ndarray | int,
@@ -617,7 +668,7 @@ class Terrain:
                 step = np.where(new_loose[moved], 1, -1)
                 np.add.at(self.loose_per_chunk, chunk, step)
                 self._loose_total += int(step.sum())
-            self.loose[flat_index] = new_loose
+            self._loose[flat_index] = new_loose
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
         if self.track_settle:
             self.mark_settle(xs, ys)
@@ -631,8 +682,8 @@ class Terrain:
         dirty_tiles = self.dirty_tiles.reshape(-1)  # a view: the kernel marks tiles in place
         assert dirty_tiles.base is self.dirty_tiles, "dirty_tiles must be C-contiguous"
         first_row, loose_delta, _ = self.accounting(
-            flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self.material,
-            self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self.loose,
+            flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self._material,
+            self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self._loose,
             self.loose_per_chunk, self.chunks_wide, dirty_tiles, self.tiles_wide,
             self.track_settle, self.settle_dirty.mask)
         self._stale_from(first_row)
@@ -643,7 +694,7 @@ class Terrain:
 
     def set_loose(self, loose: np.ndarray) -> None:
         """Replace the loose marks (flat, one per cell; dropped on air) and their chunk counts."""
-        self.loose[:] = (np.asarray(loose) != 0) & (self.material != 0)
+        self._loose[:] = (np.asarray(loose) != 0) & (self.material != 0)
         padded = np.zeros((self.chunks_high * SETTLE_CHUNK, self.chunks_wide * SETTLE_CHUNK), dtype=np.int64)
         padded[:self.height, :self.width] = self.loose.reshape(self.height, self.width)
         self.loose_per_chunk[:] = padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide,
@@ -698,8 +749,8 @@ class Terrain:
         """
         columns = np.arange(x0, x1, dtype=np.int64)
         band = max(1, WRITE_CELLS // max(len(columns), 1))
-        material_grid = self.material.reshape(self.height, self.width)
-        colour_grid = self.colour.reshape(self.height, self.width)
+        material_grid = self._material.reshape(self.height, self.width)
+        colour_grid = self._colour.reshape(self.height, self.width)
         was_solid = 0
         for top in range(y0, y1, band):
             bottom = min(top + band, y1)
@@ -725,7 +776,7 @@ class Terrain:
                 array.reshape(self.height, self.width)[top:bottom, x0:x1] = np.nan
             self._recount_blocks(x0, top, x1, bottom)
             if self._loose_total:  # painted cells are not loose
-                loose = self.loose.reshape(self.height, self.width)[top:bottom, x0:x1]
+                loose = self._loose.reshape(self.height, self.width)[top:bottom, x0:x1]
                 if loose.any():
                     loose[...] = 0
                     self.set_loose(self.loose)
@@ -758,10 +809,10 @@ class Terrain:
         if colour.shape != self.shape:
             raise ValueError(f"colour must have shape {self.shape} (height, width), got {colour.shape}")
         self._journal_everything()
-        self.material[:] = material.reshape(-1)
-        self.colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
+        self._material[:] = material.reshape(-1)
+        self._colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
         self.clear_property_overrides()  # every cell was written
-        self.loose[:] = 0  # loaded pixels stand as drawn; only deposits settle
+        self._loose[:] = 0  # loaded pixels stand as drawn; only deposits settle
         self.loose_per_chunk[:] = 0
         self._loose_total = 0
         self.settle_dirty.clear()

@@ -1,0 +1,148 @@
+"""State that changes only through the API, and an undo that covers all of it.
+
+* The terrain's arrays (``material``, ``colour``, ``loose``) are read-only views: a
+  direct write raises instead of slipping past the ledger, the undo and the broad phase.
+* A failed step undoes the material table and nested containers inside resources; a
+  ``transient`` resource (a cache) is neither saved, hashed nor copied by the undo.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from pixel_terrain.engine import Phase, Sandbox, StepError, system
+from pixel_terrain.engine.physics import physics_plugin
+
+
+@pytest.fixture
+def sb():
+    with Sandbox(64, 48, seed=5, plugins=[physics_plugin]) as sandbox:
+        sandbox.paint_rect(0, 30, 64, 18, "dirt")
+        yield sandbox
+
+
+@pytest.mark.parametrize("name", ["material", "colour", "loose"])
+def test_a_direct_write_into_a_terrain_array_raises_and_changes_nothing(sb, name):
+    before = sb.state_hash()
+    array = getattr(sb.terrain, name)
+    with pytest.raises(ValueError, match="read-only"):
+        array[0] = 1
+    with pytest.raises(ValueError, match="read-only"):
+        array.reshape(sb.terrain.shape)[5, 5] = 1
+    assert sb.state_hash() == before
+    sb.terrain.check_consistency()
+
+
+def test_terrain_arrays_cannot_be_rebound(sb):
+    with pytest.raises(AttributeError):
+        sb.terrain.material = np.zeros_like(sb.terrain.material)
+
+
+@pytest.mark.parametrize("kernels", ["scalar", "vector", "compiled"])
+def test_every_internal_writer_still_writes_through_the_read_only_views(kernels):
+    """Paint, blast, spray, deposit and settle write the real arrays; the views show it."""
+    with Sandbox(64, 48, seed=5, plugins=[physics_plugin], kernels=kernels) as sb:
+        _blast_spray_and_settle(sb)
+
+
+def _blast_spray_and_settle(sb: Sandbox) -> None:
+    sb.paint_rect(0, 30, 64, 18, "dirt")
+    solid = int(np.count_nonzero(sb.terrain.material))
+    sb.explode(32, 32, 6, debris_speed=400)
+    sb.spray(20, 5, 0, 30, 40, "sand")
+    sb.step(60)
+    assert int(np.count_nonzero(sb.terrain.material)) != solid
+    assert not sb.terrain.material.flags.writeable
+    sb.terrain.check_consistency()
+    assert sb.census().balanced
+
+
+def _fail_once(sb: Sandbox, act, phase: Phase = Phase.RESPOND) -> None:
+    """Register a system that does ``act(sb)`` then raises, on the next step only."""
+    armed = {"on": True}
+
+    def failing(sandbox: Sandbox) -> None:
+        if armed["on"]:
+            armed["on"] = False
+            act(sandbox)
+            raise RuntimeError("after the act")
+
+    sb.add_system(system(phase=phase, name="act_then_fail")(failing))
+
+
+def _assert_failed_step_undone(sb: Sandbox, act) -> None:
+    _fail_once(sb, act)
+    before = sb.state_hash()
+    with pytest.raises(StepError):
+        sb.step()
+    assert sb.state_hash() == before
+    sb.terrain.check_consistency()
+    assert sb.census().balanced
+    sb.step()  # the next step runs
+
+
+def test_a_material_added_by_a_failed_step_is_gone(sb):
+    names = [m.name for m in sb.materials]
+
+    def add(sandbox: Sandbox) -> None:
+        sandbox.materials.add("glass", (0xFF00FFFF,), stickiness=10.0, bounciness=0.5, strength=0.1)
+
+    _assert_failed_step_undone(sb, add)
+    assert [m.name for m in sb.materials] == names
+    assert "glass" not in names
+
+
+def test_a_nested_container_in_a_resource_is_undone(sb):
+    sb.add_resource("scores", {"teams": [1, 2], "by_name": {"a": [3]}})
+
+    def edit(sandbox: Sandbox) -> None:
+        scores = sandbox.resource("scores")
+        scores["teams"].append(99)
+        scores["by_name"]["a"][0] = -1
+
+    _assert_failed_step_undone(sb, edit)
+    assert sb.resource("scores") == {"teams": [1, 2], "by_name": {"a": [3]}}
+
+
+def test_an_edited_event_payload_is_undone(sb):
+    events = sb.events
+    events.declare("ping")
+    events.emit("ping", {"who": [1, 2]})
+    payload_before = copy.deepcopy(events.emitted("ping"))
+
+    def edit(sandbox: Sandbox) -> None:
+        for payload in sandbox.events.emitted("ping"):
+            payload["who"].append(3)
+            payload["extra"] = True
+
+    _assert_failed_step_undone(sb, edit)
+    assert events.emitted("ping") == payload_before == [{"who": [1, 2]}]
+
+
+def test_a_transient_resource_is_neither_saved_nor_hashed_nor_copied_by_the_undo(sb, tmp_path):
+    cache = np.zeros(1_000_000)
+    sb.add_resource("cache", cache, transient=True)
+    before = sb.state_hash()
+    cache[:10] = 7.0  # a cache changes freely: not state
+    assert sb.state_hash() == before
+    sb.save(tmp_path / "world.zip")
+    entry = next(r for r in sb.resource_entries() if r.name == "cache")
+    assert (entry.saved, entry.hashed, entry.transient) == (False, False, True)
+
+    def write(sandbox: Sandbox) -> None:
+        sandbox.resource("cache")[:] = 1.0
+
+    _fail_once(sb, write)
+    with pytest.raises(StepError):
+        sb.step()
+    assert sb.resource("cache") is cache and (cache == 1.0).all()  # not copied, so not put back
+
+
+def test_a_transient_resource_cannot_also_be_saved_or_hashed(sb):
+    with pytest.raises(ValueError, match="transient"):
+        sb.add_resource("cache", [], transient=True, saved=True)
+    with pytest.raises(ValueError, match="transient"):
+        sb.add_resource("cache", [], transient=True, hashed=True)
