@@ -146,3 +146,48 @@ def test_a_transient_resource_cannot_also_be_saved_or_hashed(sb):
         sb.add_resource("cache", [], transient=True, saved=True)
     with pytest.raises(ValueError, match="transient"):
         sb.add_resource("cache", [], transient=True, hashed=True)
+
+
+# ------------------------------------------------------------ entity references
+def _game() -> Sandbox:
+    from pixel_terrain.systems.game import game_plugin
+    sandbox = Sandbox(64, 48, seed=5, plugins=[physics_plugin, game_plugin])
+    sandbox.paint_rect(0, 30, 64, 18, "dirt")
+    return sandbox
+
+
+def test_an_entity_reference_may_hold_no_entity_and_its_save_loads(tmp_path):
+    import esper
+
+    from pixel_terrain.components import Arsenal, HeldBy, Position
+    from pixel_terrain.engine import NO_ENTITY
+    from pixel_terrain.engine.ecs.queries import NO_ENTITY as documented
+    assert NO_ENTITY is documented
+    with _game() as sb:
+        with sb.world():
+            esper.create_entity(Position(3, 3), HeldBy(NO_ENTITY))
+            esper.create_entity(Position(4, 4), Arsenal([NO_ENTITY]))
+        sb.step(2)
+        sb.save(tmp_path / "world.save")
+        with Sandbox.load(tmp_path / "world.save") as copy_:
+            assert copy_.state_hash() == sb.state_hash()
+            copy_.step(2)
+            sb.step(2)
+            assert copy_.state_hash() == sb.state_hash()
+
+
+@pytest.mark.parametrize("bad", [-2, -1000, 1 << 40, 2.5])
+def test_a_save_refuses_what_the_load_would_refuse(tmp_path, bad):
+    import esper
+
+    from pixel_terrain.components import HeldBy, Position
+    from pixel_terrain.engine import NO_ENTITY
+    from pixel_terrain.engine.io.persist import SaveError
+    with _game() as sb:
+        with sb.world():
+            held = HeldBy(NO_ENTITY)
+            esper.create_entity(Position(3, 3), held)
+            held.holder = bad  # edited after it was made
+        with pytest.raises(SaveError, match="holder"):
+            sb.save(tmp_path / "world.save")
+        assert not (tmp_path / "world.save").exists()

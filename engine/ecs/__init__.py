@@ -6,6 +6,7 @@ only through their own begin/commit/rollback).  Nothing here knows about physics
 ``from pixel_terrain.engine.ecs import query`` is the documented way to iterate entities.
 """
 
-from pixel_terrain.engine.ecs.queries import WorldSnapshot, entity_ids, is_entity_field, query, query_one
+from pixel_terrain.engine.ecs.queries import (NO_ENTITY, WorldSnapshot, entity_ids, is_entity_field, query,
+                                              query_one)
 
-__all__ = ["WorldSnapshot", "entity_ids", "is_entity_field", "query", "query_one"]
+__all__ = ["NO_ENTITY", "WorldSnapshot", "entity_ids", "is_entity_field", "query", "query_one"]

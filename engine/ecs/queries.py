@@ -44,6 +44,19 @@ def query_one(kind: type) -> list[tuple[int, Any]]:
 #: rank, so two worlds whose ids differ only in the gaps hash the same.
 ENTITY_REF = {"pixel_terrain.entity": True}
 
+#: The value of an entity reference that names no entity (a weapon nobody holds, an
+#: empty slot).  esper's ids start at 1, so it is never a real id; saves write it and
+#: loads accept it, and the hash sees it as it sees a dead entity's id.
+NO_ENTITY = -1
+
+
+def check_entity_ref(where: str, value: object, highest: int) -> int:
+    """``value`` as an entity reference: :data:`NO_ENTITY` or an id in ``0..highest``;
+    ``ValueError`` naming ``where`` otherwise (the one check saves and loads share)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not (value == NO_ENTITY or 0 <= value <= highest):
+        raise ValueError(f"{where} must be an entity id in 0..{highest} or NO_ENTITY ({NO_ENTITY}), got {value!r}")
+    return int(value)
+
 
 def is_entity_field(f: Any) -> bool:
     return bool(f.metadata.get("pixel_terrain.entity"))

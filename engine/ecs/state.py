@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pixel_terrain.engine.ecs.queries import WorldSnapshot, components_of, entity_ids, is_entity_field
+from pixel_terrain.engine.ecs.queries import NO_ENTITY, WorldSnapshot, components_of, entity_ids, is_entity_field
 from pixel_terrain.engine.ecs.resources import plain_data
 
 if TYPE_CHECKING:
@@ -244,9 +244,9 @@ def component_fields(component: object, rank: dict[int, int] | None, strict: boo
         value = getattr(component, f.name)
         if rank is not None and is_entity_field(f):
             if isinstance(value, (list, tuple)):
-                value = [rank.get(v, -1) for v in value]
+                value = [rank.get(v, NO_ENTITY) for v in value]
             else:
-                value = rank.get(value, -1)
+                value = rank.get(value, NO_ENTITY)
         try:
             out[f.name] = plain_data(value, f.name)
         except ValueError:
@@ -273,7 +273,7 @@ class StateRecords:
 
         Components registered with ``saved=False`` are left out.  With ``ranked``,
         entity ids -- the entity's own and those in fields marked ``ENTITY_REF`` -- are
-        replaced by the entity's rank in id order (-1 for a dead one): what the hash sees.
+        replaced by the entity's rank in id order (``NO_ENTITY`` for a dead one or none): what the hash sees.
         With ``strict`` (saving), an unregistered component or a field that is not plain
         data is a ``ValueError``; otherwise such values are described by ``repr``.
         """

@@ -41,7 +41,7 @@ import esper
 import numpy as np
 
 from pixel_terrain.engine.ecs import plugins as registry
-from pixel_terrain.engine.ecs.queries import is_entity_field
+from pixel_terrain.engine.ecs.queries import check_entity_ref, is_entity_field
 from pixel_terrain.engine.io.files import atomic_write
 from pixel_terrain.engine.limits import MAX_WORLD_SIDE, finite, integer
 from pixel_terrain.engine.ecs.resources import plain_data
@@ -88,6 +88,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                 raise SaveError(f"cannot save: {error}") from None
     try:
         entities = sb.entity_records(strict=True)
+        parse_entities(sb, json.loads(json.dumps(entities)))  # what the load will check, on what it will read
     except ValueError as error:
         raise SaveError(f"cannot save: {error}") from None
     header = {
@@ -354,6 +355,14 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
 
 
 def _restore_entities(sb: "Sandbox", records: Any) -> None:
+    built, highest = parse_entities(sb, records)
+    _build_entities(sb, built, highest)
+
+
+def parse_entities(sb: "Sandbox", records: Any) -> tuple[list[tuple[int, list[Any]]], int]:
+    """Check saved entity records and make their components (each validates itself);
+    ``ValueError`` naming what is wrong.  Saving runs the same checks on what it writes,
+    so nothing a save writes can fail to load."""
     _expect(isinstance(records, list), "entities must be a list")
     built: list[tuple[int, list[Any]]] = []
     last = 0
@@ -385,12 +394,20 @@ def _restore_entities(sb: "Sandbox", records: Any) -> None:
                 if is_entity_field(declared[name]):
                     refs = value if isinstance(value, list) else [value]
                     for ref in refs:
-                        highest = max(highest, integer(f"entity {entity} {kind_name}.{name}", ref, 0, MAX_ENTITY_ID))
+                        highest = max(highest, check_entity_ref(f"entity {entity} {kind_name}.{name}", ref,
+                                                                MAX_ENTITY_ID))
                 if isinstance(value, list) and str(declared[name].type).startswith(("tuple", "Tuple")):
                     value = tuple(value)
                 values[name] = value
-            components.append(kind(**values))
+            try:
+                components.append(kind(**values))
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"entity {entity}: {kind_name}: {error}") from None
         built.append((entity, components))
+    return built, highest
+
+
+def _build_entities(sb: "Sandbox", built: list[tuple[int, list[Any]]], highest: int) -> None:
     with sb.world():
         esper.clear_database()
         alive = {entity for entity, _ in built}
