@@ -19,8 +19,9 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
-from pixel_terrain.engine.ecs.queries import ENTITY_REF
-from pixel_terrain.engine.limits import MAX_COORDINATE, MAX_SPEED, flag, int_in, is_int, number_in
+from pixel_terrain.engine.ecs.queries import ENTITY_REF, check_entity_ref
+from pixel_terrain.engine.limits import (MAX_ARSENAL, MAX_BOMBLETS, MAX_COORDINATE, MAX_COUNT, MAX_ENTITY_ID,
+                                         MAX_RADIUS, MAX_SECONDS, MAX_SPEED, flag, int_in, is_int, number_in)
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -40,6 +41,11 @@ def real_field(owner: object, name: str, low: float, high: float, *, low_open: b
 def int_field(owner: object, name: str, low: int, high: int) -> None:
     """Check ``owner.name`` is an int in ``low..high`` (stored as int)."""
     object.__setattr__(owner, name, int_in(_label(owner, name), getattr(owner, name), low, high))
+
+
+def entity_field(owner: object, name: str) -> None:
+    """Check ``owner.name`` is an entity id or ``NO_ENTITY`` (stored as int)."""
+    object.__setattr__(owner, name, check_entity_ref(_label(owner, name), getattr(owner, name), MAX_ENTITY_ID))
 
 
 def flag_field(owner: object, name: str) -> None:
@@ -185,6 +191,9 @@ class HeldBy:
 
     holder: int = field(metadata=ENTITY_REF)
 
+    def __post_init__(self) -> None:
+        entity_field(self, "holder")
+
 
 @dataclass(slots=True)
 class Weapon:
@@ -230,6 +239,13 @@ class Arsenal:
     weapons: list[int] = field(default_factory=list, metadata=ENTITY_REF)
     active: int = 0
 
+    def __post_init__(self) -> None:
+        label = _label(self, "weapons")
+        if not isinstance(self.weapons, list) or len(self.weapons) > MAX_ARSENAL:
+            raise ValueError(f"{label} must be a list of at most {MAX_ARSENAL} entity ids, got {self.weapons!r}")
+        self.weapons = [check_entity_ref(label, weapon, MAX_ENTITY_ID) for weapon in self.weapons]
+        int_field(self, "active", 0, MAX_COUNT)
+
     def active_weapon(self) -> int | None:
         return self.weapons[self.active % len(self.weapons)] if self.weapons else None
 
@@ -245,6 +261,9 @@ class Penetrating:
     bullet_trait = True
     depth: int = 40
 
+    def __post_init__(self) -> None:
+        int_field(self, "depth", 0, MAX_COUNT)
+
 
 @dataclass(slots=True)
 class Bouncing:
@@ -257,6 +276,17 @@ class Bouncing:
     off: tuple[str, ...] = ("metal",)
     restitution: float = 1.0
 
+    def __post_init__(self) -> None:
+        if self.bounces is not None:
+            int_field(self, "bounces", 0, MAX_COUNT)
+        off = self.off
+        if not isinstance(off, (tuple, list)) or not off or len(off) > 256 \
+                or not all(isinstance(name, str) and name for name in off):
+            raise ValueError(f"{_label(self, 'off')} must be a non-empty tuple of material names "
+                             f"(or ({EVERY_MATERIAL!r},)), got {off!r}")
+        self.off = tuple(off)
+        real_field(self, "restitution", 0.0, 1.0)
+
 
 @dataclass(slots=True)
 class Fuse:
@@ -265,6 +295,9 @@ class Fuse:
 
     bullet_trait = True
     seconds: float = 2.0
+
+    def __post_init__(self) -> None:
+        real_field(self, "seconds", 0.0, MAX_SECONDS)
 
 
 @dataclass(slots=True)
@@ -278,6 +311,12 @@ class Splitting:
     speed: float = 500.0
     radius: float = 10.0
     fan: float = 2.0
+
+    def __post_init__(self) -> None:
+        int_field(self, "parts", 0, MAX_BOMBLETS)
+        real_field(self, "speed", 0.0, MAX_SPEED)
+        real_field(self, "radius", 0.0, MAX_RADIUS)
+        real_field(self, "fan", 0.0, 2 * math.pi)
 
 
 @dataclass(slots=True)

@@ -1,8 +1,8 @@
 """The framework's shared numeric limits and the validators that enforce them: one home
 for each bound that more than one module uses (the engine, the components, the systems
 and the save format).  A bound that only one module knows of stays beside its rule
-(``MAX_NORMAL_RADIUS`` in ``engine.kernels.normals``, ``MAX_ENTITY_ID`` in
-``engine.io.persist``, a replay's frame limits in ``systems.replay``).
+(``MAX_NORMAL_RADIUS`` in ``engine.kernels.normals``, a replay's frame limits in
+``systems.replay``).
 
 Each validator names the argument and the accepted range in its ``ValueError`` and
 returns the value converted (a float, an int, a bool).  Modules with checks of their
@@ -35,6 +35,15 @@ MAX_COORDINATE = 1e9     # px, for blast centres and entity positions
 MAX_RADIUS = 1e6         # px
 MAX_GRAVITY = 1e6        # px/s²
 MAX_SPREAD = 2.0         # jitter as a fraction of the speed: sprayed speeds stay <= 3 * MAX_SPEED
+
+# Entities and the game objects components describe (checked when a component is made,
+# so a save that loads can run).  A save holds ids up to MAX_ENTITY_ID (the loader
+# recreates every id up to the highest).
+MAX_ENTITY_ID = 1 << 22
+MAX_BOMBLETS = 256             # bomblets one splitting bullet throws
+MAX_COUNT = 1_000_000_000      # a bounded count: bounces, penetrated cells, an arsenal's index
+MAX_SECONDS = 1e9              # s: fuses, timers
+MAX_ARSENAL = 1024             # weapons one arsenal holds
 
 
 def is_int(value: object) -> TypeGuard[int | np.integer[Any]]:

@@ -39,7 +39,7 @@ import esper
 
 from pixel_terrain.components import (EVERY_MATERIAL, Bouncing, Bullet, Fuse, Penetrating, Position,
                                       PreviousPosition, Splitting, Velocity)
-from pixel_terrain.engine.limits import MAX_RADIUS, MAX_SPEED, integer, number_in
+from pixel_terrain.engine.limits import MAX_BOMBLETS, MAX_RADIUS, MAX_SPEED, integer, number_in
 from pixel_terrain.engine.kernels.deposit import nearest_free_scalar
 from pixel_terrain.engine.ecs.queries import query
 from pixel_terrain.engine.physics import escaped
@@ -52,7 +52,6 @@ if TYPE_CHECKING:
 
 # Accumulated float time may fall a hair short of a whole interval.
 READY = 1e-12
-MAX_BOMBLETS = 256
 
 
 # ------------------------------------------------------------------ state

@@ -191,3 +191,145 @@ def test_a_save_refuses_what_the_load_would_refuse(tmp_path, bad):
         with pytest.raises(SaveError, match="holder"):
             sb.save(tmp_path / "world.save")
         assert not (tmp_path / "world.save").exists()
+
+
+# ------------------------------------------------------------ components check themselves
+def _bad_components():
+    from pixel_terrain.components import Arsenal, Bouncing, Fuse, HeldBy, Penetrating, Splitting
+    from pixel_terrain.engine.limits import MAX_BOMBLETS
+    return [
+        ("Splitting.parts", lambda: Splitting(parts=10**9)),
+        ("Splitting.parts", lambda: Splitting(parts=MAX_BOMBLETS + 1)),
+        ("Splitting.parts", lambda: Splitting(parts=-1)),
+        ("Splitting.speed", lambda: Splitting(speed=float("nan"))),
+        ("Splitting.radius", lambda: Splitting(radius=-1.0)),
+        ("Splitting.fan", lambda: Splitting(fan=100.0)),
+        ("Fuse.seconds", lambda: Fuse(seconds=-1.0)),
+        ("Fuse.seconds", lambda: Fuse(seconds=float("inf"))),
+        ("Penetrating.depth", lambda: Penetrating(depth=-3)),
+        ("Penetrating.depth", lambda: Penetrating(depth=2.5)),
+        ("Bouncing.bounces", lambda: Bouncing(bounces=-1)),
+        ("Bouncing.restitution", lambda: Bouncing(restitution=1.5)),
+        ("Bouncing.off", lambda: Bouncing(off=())),
+        ("Bouncing.off", lambda: Bouncing(off=("metal", 3))),
+        ("Arsenal.weapons", lambda: Arsenal(weapons=[1, "x"])),
+        ("Arsenal.weapons", lambda: Arsenal(weapons=[-7])),
+        ("Arsenal.active", lambda: Arsenal(weapons=[1], active=-1)),
+        ("HeldBy.holder", lambda: HeldBy(-2)),
+        ("HeldBy.holder", lambda: HeldBy(1.5)),
+    ]
+
+
+@pytest.mark.parametrize("field_name,make", _bad_components(), ids=[f"{n}-{i}" for i, (n, _) in
+                                                                   enumerate(_bad_components())])
+def test_a_component_refuses_bad_values_when_made(field_name, make):
+    with pytest.raises(ValueError, match=field_name.replace(".", r"\.")):
+        make()
+
+
+def test_good_components_are_accepted_as_they_are():
+    from pixel_terrain.components import Arsenal, Bouncing, Fuse, HeldBy, Penetrating, Splitting
+    from pixel_terrain.engine import NO_ENTITY
+    assert Splitting(parts=0).parts == 0 and Fuse(seconds=0.0).seconds == 0.0
+    assert Penetrating(depth=0).depth == 0 and Bouncing(bounces=None).bounces is None
+    assert HeldBy(NO_ENTITY).holder == NO_ENTITY and Arsenal([2, 3], 1).active_weapon() == 3
+
+
+def _save_with_field_edit(tmp_path, edit) -> "Path":
+    """A saved game with a cluster bomb in flight, its header edited by ``edit``."""
+    import json
+    import zipfile
+
+    from pixel_terrain.components import Splitting
+    from pixel_terrain.systems.game import fire_bullet
+    path = tmp_path / "world.save"
+    with _game() as sb:
+        with sb.world():
+            fire_bullet(sb, 10, 10, 50, 0, 5.0, traits=[Splitting(parts=4)])
+        sb.save(path)
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    header_member = next(n for n in members if n.startswith("header"))
+    import io as _io
+    raw = np.load(_io.BytesIO(members[header_member]))
+    header = json.loads(raw.tobytes().decode("utf-8"))
+    edit(header)
+    buffer = _io.BytesIO()
+    np.save(buffer, np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8))
+    members[header_member] = buffer.getvalue()
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return path
+
+
+def test_a_save_with_too_many_bomblets_is_refused_on_load(tmp_path):
+    from pixel_terrain.engine.io.persist import SaveError
+
+    def edit(header):
+        for _entity, components in header["entities"]:
+            for kind, fields in components:
+                if "Splitting" in kind:
+                    fields["parts"] = 10**9
+
+    path = _save_with_field_edit(tmp_path, edit)
+    with pytest.raises(SaveError, match="Splitting.parts"):
+        Sandbox.load(path)
+
+
+def _wrong_crc(path, member: str) -> None:
+    """Rewrite the save with ``member``'s recorded CRC off by one (its data intact and
+    well-formed: only the CRC check can tell)."""
+    import struct
+    import zipfile
+    data = bytearray(path.read_bytes())
+    with zipfile.ZipFile(path) as archive:
+        info = archive.getinfo(member)
+    wrong = struct.pack("<I", (info.CRC + 1) & 0xFFFFFFFF)
+    data[info.header_offset + 14:info.header_offset + 18] = wrong  # the local header's CRC
+    central = data.index(b"PK\x01\x02" + data[info.header_offset + 4:info.header_offset + 14][:0])
+    while True:  # the central directory entry naming the member
+        name_length = struct.unpack_from("<H", data, central + 28)[0]
+        if bytes(data[central + 46:central + 46 + name_length]) == member.encode():
+            data[central + 16:central + 20] = wrong
+            break
+        extra, comment = struct.unpack_from("<HH", data, central + 30)
+        central += 46 + name_length + extra + comment
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("member", ["terrain_colour.npy", "terrain_material.npy", "header.npy"])
+def test_a_save_member_whose_crc_does_not_match_is_a_save_error(tmp_path, member):
+    from pixel_terrain.engine.io.persist import SaveError
+    path = tmp_path / "world.save"
+    with _game() as sb:
+        sb.save(path)
+    _wrong_crc(path, member)
+    with pytest.raises(SaveError, match="(?i)crc|corrupt"):
+        Sandbox.load(path)
+
+
+def test_a_save_with_two_members_of_one_name_is_a_save_error(tmp_path):
+    """A flipped name byte can make two members share a name: which one is read would
+    be the reader's whim, so such a file is refused."""
+    import zipfile
+
+    from pixel_terrain.engine.io.persist import SaveError
+    path = tmp_path / "world.save"
+    with _game() as sb:
+        sb.save(path)
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    twice = tmp_path / "twice.save"
+    import warnings
+    with zipfile.ZipFile(twice, "w") as archive, warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # zipfile warns of the duplicate name
+        for name, data in members.items():
+            archive.writestr(name, data)
+        import io as _io
+        colour = np.load(_io.BytesIO(members["terrain_colour.npy"]))
+        recoloured = _io.BytesIO()
+        np.save(recoloured, np.where(colour != 0, colour ^ 0x00010101, 0).astype(colour.dtype))
+        archive.writestr("terrain_colour.npy", recoloured.getvalue())  # well-formed, another state
+    with pytest.raises(SaveError, match="twice|duplicate"):
+        Sandbox.load(twice)

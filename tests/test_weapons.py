@@ -341,20 +341,22 @@ def test_only_the_weapon_in_hand_fires():
         assert len(entities_with(sb, Bullet)) == 1  # the rifle, not the shotgun's pellets
 
 
-@pytest.mark.parametrize("trait, field", [
-    (Bouncing(off=("unobtainium",)), "Bouncing.off"),
-    (Bouncing(off=()), "Bouncing.off"),
-    (Bouncing(restitution=1.5), "Bouncing.restitution"),
-    (Bouncing(bounces=-1), "Bouncing.bounces"),
-    (Penetrating(depth=-1), "Penetrating.depth"),
-    (Fuse(seconds=math.nan), "Fuse.seconds"),
-    (Splitting(parts=10_000), "Splitting.parts"),
-    (Splitting(speed=-1.0), "Splitting.speed"),
+@pytest.mark.parametrize("make, field", [
+    (lambda: Bouncing(off=("unobtainium",)), "Bouncing.off"),
+    (lambda: Bouncing(off=()), "Bouncing.off"),
+    (lambda: Bouncing(restitution=1.5), "Bouncing.restitution"),
+    (lambda: Bouncing(bounces=-1), "Bouncing.bounces"),
+    (lambda: Penetrating(depth=-1), "Penetrating.depth"),
+    (lambda: Fuse(seconds=math.nan), "Fuse.seconds"),
+    (lambda: Splitting(parts=10_000), "Splitting.parts"),
+    (lambda: Splitting(speed=-1.0), "Splitting.speed"),
 ])
-def test_bad_trait_data_is_refused_and_registers_nothing(trait, field):
+def test_bad_trait_data_is_refused_and_registers_nothing(make, field):
+    """Refused when the trait is made (its own range), or when registered (a material the
+    sandbox does not know)."""
     with armed() as sb:
         with pytest.raises(ValueError, match=field.replace(".", r"\.")):
-            register_weapon(sb, "broken", lambda: [Weapon(name="broken"), trait])
+            register_weapon(sb, "broken", lambda: [Weapon(name="broken"), make()])
         register_weapon(sb, "broken", lambda: [Weapon(name="broken")])  # the name is still free
 
 

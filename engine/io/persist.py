@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import zipfile
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -43,7 +44,7 @@ import numpy as np
 from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.ecs.queries import check_entity_ref, is_entity_field
 from pixel_terrain.engine.io.files import atomic_write
-from pixel_terrain.engine.limits import MAX_WORLD_SIDE, finite, integer
+from pixel_terrain.engine.limits import MAX_ENTITY_ID, MAX_WORLD_SIDE, finite, integer
 from pixel_terrain.engine.ecs.resources import plain_data
 
 if TYPE_CHECKING:
@@ -59,8 +60,6 @@ _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution"
 #: corner-safe walk lack those options; they ran with the seed's rules, so they
 #: continue with them.
 _SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square", "traversal": "bresenham"}
-#: The largest entity id a save may hold (the loader creates every id up to it).
-MAX_ENTITY_ID = 1 << 22
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
 
 
@@ -141,8 +140,17 @@ def read_bytes(data: bytes, where: str) -> tuple[dict[str, Any], dict[str, np.nd
     if not data:
         raise SaveError(f"{where}: empty file, not a save")
     try:
+        with zipfile.ZipFile(io.BytesIO(data)) as members:
+            names = members.namelist()
+            if len(set(names)) != len(names):
+                raise SaveError(f"{where}: a member name appears twice (a corrupt save)")
+            bad = members.testzip()  # every member read in full: its CRC is checked
+            if bad is not None:
+                raise SaveError(f"{where}: member {bad!r} is corrupt (its CRC does not match)")
         with np.load(io.BytesIO(data), allow_pickle=False) as archive:
             arrays = {name: archive[name] for name in archive.files}
+    except SaveError:
+        raise
     except Exception as error:  # zipfile, zlib, numpy's header parser, MemoryError: all mean "corrupt"
         raise SaveError(f"{where}: not a save file (or truncated): {type(error).__name__}: {error}") from None
     if "header" not in arrays or arrays["header"].dtype != np.uint8 or arrays["header"].ndim != 1:
