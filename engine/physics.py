@@ -333,15 +333,16 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
                            surface_bounciness=materials.surface_bounciness_column,
                            cell_stickiness=_overrides(terrain.cell_stickiness),
                            cell_bounciness=_overrides(terrain.cell_bounciness))
-    escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
-        columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,
-        sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),
-        NO_FRESH, keep)
+    with terrain.kernel_writes():  # (written, then recorded, uninterrupted)
+        escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
+            columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,
+            sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),
+            NO_FRESH, keep)
+        terrain.record_written(written, 0, loose=True)
     if len(waiting_rows):
         pixels.column("mass")[waiting_rows] = waiting_mass
     sb.ledger.escaped += int(escaped_mass)
     sb.ledger.destroyed += int(destroyed)
-    terrain.record_written(written, 0, loose=True)
     if not keep.all():
         pixels.keep(keep, sb.kernels.compact)
     return written

@@ -40,7 +40,7 @@ from pixel_terrain.engine.world.pixels import PixelStore
 from pixel_terrain.engine.kernels.raycast import RayHits
 from pixel_terrain.engine.world.edits import Blast, blast_codec, check_blast, fresh_cells, spray_velocities
 from pixel_terrain.engine.world.terrain import Terrain, check_size
-from pixel_terrain.engine.ecs.transaction import StepError
+from pixel_terrain.engine.ecs.transaction import StepError, interrupt_behind, interrupts_held
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 DEBRIS_MODES = ("ejecta", "radial")
@@ -189,19 +189,31 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         schedule = self.schedule
         with self.world():
             for _ in range(n):
-                checkpoint = state.Checkpoint(self)
+                # Setting up, committing and rolling back the undo run with interrupts held
+                # (delivered right after): a step is either wholly undone or wholly kept.
+                checkpoint: state.Checkpoint | None = None
+                committed = False
                 spec = None
                 try:
+                    with interrupts_held():
+                        checkpoint = state.Checkpoint(self)
                     self.events.start_step(self.clock.steps)
                     for spec in schedule:
                         spec.fn(self)
-                    self.clock.steps += 1
+                    with interrupts_held():
+                        self.clock.steps += 1
+                        checkpoint.commit()
+                        committed = True
                 except BaseException as error:
-                    checkpoint.rollback()
-                    if spec is None or not isinstance(error, Exception):
-                        raise  # KeyboardInterrupt and the like: undone, passed on as they are
+                    if checkpoint is not None and not committed:
+                        with interrupts_held():
+                            checkpoint.rollback()
+                    interrupt = interrupt_behind(error)
+                    if interrupt is not None:
+                        raise interrupt from None  # undone (or kept whole), passed on as it is
+                    if committed or spec is None or not isinstance(error, Exception):
+                        raise
                     raise StepError(spec, self.clock.steps, error) from error
-                checkpoint.commit()
 
     def advance(self, seconds: float) -> int:
         """Feed wall time to the fixed-step accumulator; runs and returns the steps it buys.

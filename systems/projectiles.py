@@ -263,7 +263,9 @@ def collide_bullets(sb: "Sandbox") -> None:
     for entity, (_, position, previous, velocity) in query(Bullet, Position, PreviousPosition, Velocity):
         if overrides and any(esper.has_component(entity, kind) for kind in overrides):
             continue  # a plugin's own collision system handles this bullet
-        if _fly_step(sb, entity, position, previous, velocity):
+        with sb.terrain.kernel_writes():  # a penetrator's cleared cells are always put back
+            burst_now = _fly_step(sb, entity, position, previous, velocity)
+        if burst_now:
             continue
         if bullet_escaped(sb, position):
             esper.delete_entity(entity, immediate=True)

@@ -67,9 +67,20 @@ class Checkpoint:
     def __init__(self, sandbox: "Sandbox", *, nested: bool = False) -> None:
         self.sandbox = sandbox
         self.journal = not (nested and sandbox.pixels.in_transaction)
-        if self.journal:
-            sandbox.pixels.begin()
-            sandbox.terrain.begin()
+        began = False
+        try:
+            if self.journal:
+                began = not sandbox.pixels.in_transaction  # (else begin() refuses a step inside a step)
+                sandbox.pixels.begin()
+                sandbox.terrain.begin()
+            self._take(sandbox)
+        except BaseException:
+            if began:  # nothing has changed since begin(): end the journals, leave no trace
+                sandbox.terrain.rollback()
+                sandbox.pixels.rollback()
+            raise
+
+    def _take(self, sandbox: "Sandbox") -> None:
         self.fields = {name: getattr(sandbox, name) for name in CORE_STATE}  # rebound on rollback
         ledger, clock = sandbox.ledger, sandbox.clock
         self.ledger = (ledger.created, ledger.destroyed, ledger.escaped)

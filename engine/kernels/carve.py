@@ -201,11 +201,12 @@ def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: flo
     candidates = run(blast_cells_scalar)(terrain.material, width, x0, y0, x1, y1, x, y, radius)
     draws = rng.random(len(candidates))
     cell_strength = terrain.cell_strength
-    (removed, removed_material, removed_colour, first_cell, group_material, group_colour, count,
-     sum_x, sum_y) = run(remove_cells_scalar)(*terrain.kernel_arrays()[:2], width, candidates, draws,
-                                       strength_column, _NO_STRENGTH if cell_strength is None
-                                       else cell_strength, resolution)
-    terrain.record_written(removed, removed_material, old_colour=removed_colour)
+    with terrain.kernel_writes() as grid:  # (written, then recorded, uninterrupted)
+        (removed, removed_material, removed_colour, first_cell, group_material, group_colour, count,
+         sum_x, sum_y) = run(remove_cells_scalar)(grid.material, grid.colour, width, candidates, draws,
+                                           strength_column, _NO_STRENGTH if cell_strength is None
+                                           else cell_strength, resolution)
+        terrain.record_written(removed, removed_material, old_colour=removed_colour)
     groups = len(count)
     jitter_x = rng.uniform(-jitter, jitter, groups)
     jitter_y = rng.uniform(-jitter, jitter, groups)

@@ -207,11 +207,12 @@ def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mas
 
     ``written``, if given, receives the arrays of cells written (for :func:`nearest_free`).
     """
-    remaining, cells = deposit_cells(*terrain.kernel_arrays()[:2], terrain.width, terrain.height,
-                                     np.asarray(cell_x, dtype=np.int64), np.asarray(cell_y, dtype=np.int64),
-                                     np.asarray(mass, dtype=np.int64), np.asarray(material, dtype=np.uint8),
-                                     np.asarray(colour, dtype=np.uint32), WINDOW_OFFSETS, _WINDOW_INDEX)
-    terrain.record_written(cells, 0, loose=True)
+    with terrain.kernel_writes() as grid:  # (written, then recorded, uninterrupted)
+        remaining, cells = deposit_cells(grid.material, grid.colour, terrain.width, terrain.height,
+                                         np.asarray(cell_x, dtype=np.int64), np.asarray(cell_y, dtype=np.int64),
+                                         np.asarray(mass, dtype=np.int64), np.asarray(material, dtype=np.uint8),
+                                         np.asarray(colour, dtype=np.uint32), WINDOW_OFFSETS, _WINDOW_INDEX)
+        terrain.record_written(cells, 0, loose=True)
     if written is not None and len(cells):
         written.append(cells)
     return remaining
@@ -328,13 +329,14 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
             outside = outside[:, room]
         if len(starts) == 0:
             return remaining
-    taken = _deposit_rounds(terrain, remaining, material, colour, queue, starts, ends, cells, free, outside)
-    if len(taken):
-        # Cells were written in place, round by round (each round sees the earlier ones
-        # taken); the terrain's books are brought up to date once, here.
-        terrain.record_written(taken, 0, loose=True)
-        if written is not None:
-            written.append(taken)
+    with terrain.kernel_writes():  # (written, then recorded, uninterrupted)
+        taken = _deposit_rounds(terrain, remaining, material, colour, queue, starts, ends, cells, free, outside)
+        if len(taken):
+            # Cells were written in place, round by round (each round sees the earlier ones
+            # taken); the terrain's books are brought up to date once, here.
+            terrain.record_written(taken, 0, loose=True)
+    if len(taken) and written is not None:
+        written.append(taken)
     return remaining
 
 

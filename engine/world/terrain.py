@@ -35,15 +35,18 @@ loads them from a PNG (see :func:`engine.io.imagemap.read_property_mask`).
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
 import os
 from collections.abc import MutableSet
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from pixel_terrain.engine.ecs.transaction import interrupts_held
 from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.limits import MAX_CELL_COORDINATE, MAX_WORLD_CELLS, MAX_WORLD_SIDE, int_in, is_int
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
@@ -298,6 +301,19 @@ class KernelArrays(NamedTuple):
     loose: np.ndarray
 
 
+_Method = TypeVar("_Method", bound=Callable[..., Any])
+
+
+def _uninterrupted(method: _Method) -> _Method:
+    """Run ``method`` with Ctrl-C held: a cell write and its bookkeeping (counts, journal,
+    loose marks) happen together or not at all, so an undo never replays onto half-kept books."""
+    @functools.wraps(method)
+    def held(*args: Any, **kwargs: Any) -> Any:
+        with interrupts_held():
+            return method(*args, **kwargs)
+    return held  # type: ignore[return-value]
+
+
 def _read_only(array: np.ndarray) -> np.ndarray:
     view = array.view()
     view.flags.writeable = False
@@ -376,6 +392,14 @@ class Terrain:
     def __setstate__(self, state: dict[str, object]) -> None:
         self.__dict__.update(state)
         self._views = KernelArrays(*(_read_only(a) for a in (self._material, self._colour, self._loose)))
+
+    @contextlib.contextmanager
+    def kernel_writes(self) -> Iterator[KernelArrays]:
+        """:meth:`kernel_arrays` for a block that writes cells in place and then records
+        them: a Ctrl-C is held until the block ends, so it never lands between a write
+        and its record (which the undo would miss)."""
+        with interrupts_held():
+            yield self.kernel_arrays()
 
     def kernel_arrays(self) -> KernelArrays:
         """The writable ``material``, ``colour`` and ``loose`` arrays, for kernels that
@@ -581,6 +605,7 @@ class Terrain:
         return overlaps & (count > 0)
 
     # ---------------------------------------------------------------- writes
+    @_uninterrupted
     def write(self, flat_index: np.ndarray, material: np.ndarray | int,
               colour: np.ndarray | int, loose: np.ndarray | bool = False) -> None:
         """Set cells (unique flat indices) to ``material``/``colour``; keeps counts exact.
@@ -603,6 +628,7 @@ class Terrain:
             self._colour[flat_index] = np.where(new_material != 0, colour, 0)
         self._account_written(flat_index, old_material, loose)
 
+    @_uninterrupted
     def record_written(self, flat_index: np.ndarray, old_material: np.ndarray | int,
                        loose: np.ndarray | bool = False, old_colour: np.ndarray | int = 0) -> None:
         """Account for cells a kernel has already written into ``material``/``colour``.
@@ -692,6 +718,7 @@ class Terrain:
     def _any_loose(self) -> bool:
         return self._loose_total > 0
 
+    @_uninterrupted
     def set_loose(self, loose: np.ndarray) -> None:
         """Replace the loose marks (flat, one per cell; dropped on air) and their chunk counts."""
         self._loose[:] = (np.asarray(loose) != 0) & (self.material != 0)
@@ -738,6 +765,7 @@ class Terrain:
             chunks.mask[row + x0] = 1
             chunks.mask[row + x1] = 1
 
+    @_uninterrupted
     def fill_rect(self, x0: int, y0: int, x1: int, y1: int, material_id: int,
                   materials: MaterialTable) -> int:
         """Set cells ``x0 <= x < x1``, ``y0 <= y < y1`` (inside the world) to ``material_id``,
@@ -800,6 +828,7 @@ class Terrain:
         self._block_solid.reshape(self.blocks_high, self.blocks_wide)[by0:by1, bx0:bx1] = counts
         self._stale_from(by0)  # block rows above the box are unchanged
 
+    @_uninterrupted
     def load_arrays(self, material: np.ndarray, colour: np.ndarray) -> None:
         """Replace the whole terrain with (height, width) arrays of ids and colours."""
         material = np.asarray(material)
@@ -823,6 +852,7 @@ class Terrain:
         """The allocated override arrays by name (empty when the world has none)."""
         return {name: array for name in OVERRIDE_NAMES if (array := getattr(self, name)) is not None}
 
+    @_uninterrupted
     def clear_property_overrides(self) -> None:
         """Drop every per-cell override (all cells use their material's values)."""
         self._journal_everything()
@@ -851,6 +881,7 @@ class Terrain:
             raise ValueError(f"{name} must be {accepted}, got e.g. {given[bad][0]!r}")
         return array
 
+    @_uninterrupted
     def set_property_overrides(self, stickiness: np.ndarray | None = None,
                                bounciness: np.ndarray | None = None,
                                strength: np.ndarray | None = None) -> int:
@@ -892,6 +923,7 @@ class Terrain:
         self.cell_strength = arrays["strength"]
         return int(np.count_nonzero(overridden))
 
+    @_uninterrupted
     def override_cells(self, flat_index: np.ndarray | int, *, stickiness: ArrayLike | None = None,
                        bounciness: ArrayLike | None = None, strength: ArrayLike | None = None) -> int:
         """Set per-cell overrides of some cells (a value, or one per cell; NaN clears).

@@ -1,0 +1,149 @@
+"""Steps atomic against any exception at any point, interrupts included.
+
+An interrupt (``KeyboardInterrupt``) may land anywhere in ``Sandbox.step``: while the
+undo is set up, inside a system, inside a compiled kernel, while the step commits.
+Whatever it hits, the sandbox comes out either as before the step or as after it --
+same hash as one of the two, consistent terrain, a balanced census -- the next step
+runs, and the interrupt surfaces as ``KeyboardInterrupt``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import _thread
+
+import numpy as np
+import pytest
+from strategies import KERNELS
+
+from pixel_terrain.engine import Phase, Sandbox, StepError, system
+from pixel_terrain.engine.ecs import state
+from pixel_terrain.engine.physics import physics_plugin
+from pixel_terrain.systems.game import game_plugin
+
+
+def _busy(kernels: str = "vector", extra=()) -> Sandbox:
+    sb = Sandbox(96, 64, seed=7, kernels=kernels, plugins=[physics_plugin, game_plugin, *extra])
+    sb.paint_rect(0, 40, 96, 24, "dirt")
+    sb.spray(10, 10, 300, 0, 200, "sand", spread=0.3)
+    sb.step(3)
+    return sb
+
+
+def _sound(sb: Sandbox, allowed: set[str]) -> None:
+    assert sb.state_hash() in allowed
+    sb.terrain.check_consistency()
+    assert sb.census().balanced
+    assert not sb.pixels.in_transaction
+    sb.step()  # the next step runs
+
+
+@pytest.mark.parametrize("where", ["pixels.begin", "terrain.begin", "snapshot"])
+def test_an_interrupt_while_the_undo_is_set_up_leaves_a_sandbox_that_steps(monkeypatch, where):
+    with _busy() as sb:
+        before = sb.state_hash()
+        real = {"terrain.begin": type(sb.terrain).begin, "pixels.begin": type(sb.pixels).begin}
+
+        def interrupted(*args, **kwargs):
+            raise KeyboardInterrupt
+
+        if where == "snapshot":
+            monkeypatch.setattr(state, "WorldSnapshot", interrupted)
+        elif where == "terrain.begin":
+            monkeypatch.setattr(type(sb.terrain), "begin", interrupted)
+        else:
+            def begin_then_interrupt(self):
+                real["pixels.begin"](self)
+                raise KeyboardInterrupt
+            monkeypatch.setattr(type(sb.pixels), "begin", begin_then_interrupt)
+        with pytest.raises(KeyboardInterrupt):
+            sb.step()
+        monkeypatch.undo()
+        _sound(sb, {before})
+
+
+def test_an_interrupt_while_the_step_commits_keeps_the_whole_step(monkeypatch):
+    with _busy() as sb:
+        with Sandbox(96, 64, seed=7, kernels="vector", plugins=[physics_plugin, game_plugin]) as twin:
+            twin.paint_rect(0, 40, 96, 24, "dirt")
+            twin.spray(10, 10, 300, 0, 200, "sand", spread=0.3)
+            twin.step(4)
+            after = twin.state_hash()
+        real_commit = type(sb.terrain).commit
+
+        def commit_then_interrupt(self):  # a Ctrl-C arrives while the step commits
+            _thread.interrupt_main()
+            real_commit(self)
+
+        monkeypatch.setattr(type(sb.terrain), "commit", commit_then_interrupt)
+        with pytest.raises(KeyboardInterrupt):
+            sb.step()
+        monkeypatch.undo()
+        _sound(sb, {after})
+
+
+def test_an_interrupt_inside_a_compiled_kernel_surfaces_as_keyboard_interrupt():
+    """numba reports an interrupt that lands in compiled code as a SystemError whose
+    context is the KeyboardInterrupt: the step passes the interrupt on, not a StepError."""
+    def compiled_like(sb: Sandbox) -> None:
+        if sb.clock.steps == 4:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt:
+                raise SystemError("<built-in function> returned a result with an exception set")
+
+    def plugin(sb: Sandbox) -> None:
+        sb.add_system(system(phase=Phase.RESPOND, name="compiled_like")(compiled_like))
+
+    with _busy(extra=[plugin]) as sb:
+        sb.step()
+        before = sb.state_hash()
+        with pytest.raises(KeyboardInterrupt):
+            sb.step()
+        assert sb.state_hash() == before
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kernels", KERNELS)
+def test_a_timer_interrupt_anywhere_in_a_step_is_undone_or_the_step_stands(kernels):
+    """Hundreds of interrupts at random moments in ``step()``: each leaves the sandbox as
+    a twin that never was interrupted, before or after the step (the hash, consistent
+    terrain, a balanced census), and it steps on: 0 inexact rollbacks."""
+    rng = np.random.default_rng(11)
+    with _busy(kernels) as sb, _busy(kernels) as twin:
+        start = time.perf_counter()
+        sb.step()
+        twin.step()
+        duration = max(time.perf_counter() - start, 1e-4)
+        inexact, interrupted, surfaced_wrong = [], 0, 0
+        for attempt in range(300):
+            steps = sb.clock.steps
+            timer = threading.Timer(float(rng.uniform(0.0, 1.3 * duration)), _thread.interrupt_main)
+            try:
+                timer.start()  # (a short delay lands in here)
+                sb.step()
+                timer.join()  # the interrupt may land here, after the step
+                time.sleep(0.002)
+            except KeyboardInterrupt:
+                interrupted += 1
+            except StepError:
+                surfaced_wrong += 1
+            timer.join()
+            if sb.clock.steps != steps:
+                twin.step()
+            try:
+                sb.terrain.check_consistency()
+                exact = (sb.state_hash() == twin.state_hash() and sb.census().balanced
+                         and not sb.pixels.in_transaction)
+            except AssertionError:
+                exact = False
+            if not exact:
+                inexact.append(attempt)
+                break
+        assert surfaced_wrong == 0
+        assert inexact == []
+        assert interrupted > 20  # the timer did land inside steps
+        sb.step()
+        twin.step()
+        assert sb.state_hash() == twin.state_hash()
