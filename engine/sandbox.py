@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import threading
 import weakref
 from collections.abc import Callable, Iterator, Sequence
 
@@ -42,6 +43,10 @@ from pixel_terrain.engine.world.edits import Blast, blast_codec, check_blast, fr
 from pixel_terrain.engine.world.terrain import Terrain, check_size
 from pixel_terrain.engine.ecs.transaction import StepError, interrupt_behind, interrupts_held
 
+#: Held while a sandbox's esper world is current (see ``Sandbox.world``): esper's current
+#: world is process-global, so threads take turns with it.
+ESPER_WORLD_LOCK = threading.RLock()
+
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 DEBRIS_MODES = ("ejecta", "radial")
 TRAVERSALS = ("corner-safe", "bresenham")
@@ -52,11 +57,12 @@ _world_names = itertools.count()
 
 
 def _release_world(name: str) -> None:
-    if name not in esper.list_worlds():
-        return
-    if esper.current_world == name:
-        esper.switch_world("default")
-    esper.delete_world(name)
+    with ESPER_WORLD_LOCK:
+        if name not in esper.list_worlds():
+            return
+        if esper.current_world == name:
+            esper.switch_world("default")
+        esper.delete_world(name)
 
 
 class Sandbox(PluginHost, StateRecords, WorldFiles):
@@ -124,9 +130,10 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         self.add_resource("event_queue", events, codec=EventCodec(events))
 
         self.world_name = f"sandbox-{next(_world_names)}"
-        previous = esper.current_world
-        esper.switch_world(self.world_name)
-        esper.switch_world(previous)
+        with ESPER_WORLD_LOCK:
+            previous = esper.current_world
+            esper.switch_world(self.world_name)
+            esper.switch_world(previous)
         self._finalizer = weakref.finalize(self, _release_world, self.world_name)
 
         if plugins is None:
@@ -159,15 +166,21 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
 
     @contextlib.contextmanager
     def world(self) -> Iterator[None]:
-        """Make this sandbox's esper world current for the block (restored after)."""
+        """Make this sandbox's esper world current for the block (restored after).
+
+        esper keeps one current world per process, so the block holds a process-wide
+        lock: sandboxes used from different threads take turns (each runs its own
+        entities), and one thread's nested blocks go on as before.
+        """
         if self.closed:
             raise RuntimeError("this sandbox is closed")
-        previous = esper.current_world
-        esper.switch_world(self.world_name)
-        try:
-            yield
-        finally:
-            esper.switch_world(previous)
+        with ESPER_WORLD_LOCK:
+            previous = esper.current_world
+            esper.switch_world(self.world_name)
+            try:
+                yield
+            finally:
+                esper.switch_world(previous)
 
     # ------------------------------------------------------------ systems
     @property

@@ -147,3 +147,45 @@ def test_a_timer_interrupt_anywhere_in_a_step_is_undone_or_the_step_stands(kerne
         sb.step()
         twin.step()
         assert sb.state_hash() == twin.state_hash()
+
+
+# ------------------------------------------------------------------ threads
+def _game_world(seed: int) -> Sandbox:
+    from pixel_terrain.components import Intent
+    from pixel_terrain.systems.game import FixedController, spawn_player
+    sb = Sandbox(120, 80, seed=seed, kernels="vector", plugins=[physics_plugin, game_plugin])
+    sb.paint_rect(0, 50, 120, 30, "dirt")
+    spawn_player(sb, 20 + seed, 40, FixedController(Intent(aim_x=100, aim_y=70, fire=True, spray=True)))
+    return sb
+
+
+def test_sandboxes_stepped_in_two_threads_each_run_their_own_entities():
+    """esper keeps one current world per process: steps in different threads take turns
+    with it, so each sandbox ends exactly as when stepped alone."""
+    alone = []
+    for seed in (1, 2):
+        with _game_world(seed) as sb:
+            sb.step(40)
+            alone.append(sb.state_hash())
+    worlds = [_game_world(1), _game_world(2)]
+    errors: list[BaseException] = []
+
+    def run(sb: Sandbox) -> None:
+        try:
+            for _ in range(40):
+                sb.step()
+                time.sleep(0)  # hand over between steps
+        except BaseException as error:  # pragma: no cover - reported below
+            errors.append(error)
+
+    threads = [threading.Thread(target=run, args=(sb,)) for sb in worlds]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    try:
+        assert errors == []
+        assert [sb.state_hash() for sb in worlds] == alone
+    finally:
+        for sb in worlds:
+            sb.close()
