@@ -53,6 +53,7 @@ from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, Terrain
+from pixel_terrain.engine.world.edits import check_blast_memory
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -590,6 +591,7 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
 
     The one path every blast takes (``Sandbox.explode``, the queue, chain reactions).
     """
+    check_blast_memory(sb.terrain, x, y, radius)  # refused before anything is carved
     debris = sb.kernels.carve(sb.terrain, sb.materials.strength_column, x, y, radius,
                               sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta")
     first = len(sb.pixels)

@@ -189,3 +189,46 @@ def test_sandboxes_stepped_in_two_threads_each_run_their_own_entities():
     finally:
         for sb in worlds:
             sb.close()
+
+
+# ------------------------------------------------------------------ memory
+def test_a_blast_that_cannot_fit_in_memory_is_refused_before_it_carves(monkeypatch):
+    from pixel_terrain.engine.world import edits
+    monkeypatch.setattr(edits, "free_memory", lambda: 32 << 20)  # 32 MiB left
+    with Sandbox(1024, 1024, seed=3, plugins=[physics_plugin]) as sb:
+        sb.paint_rect(0, 0, 1024, 1024, "dirt")
+        before = sb.state_hash()
+        with pytest.raises(ValueError, match="radius.*MiB"):
+            sb.explode(512, 512, 2000)
+        assert sb.state_hash() == before
+        sb.terrain.check_consistency()
+        assert sb.census().balanced
+        sb.explode(512, 512, 30)  # a blast that fits goes ahead
+        assert sb.census().balanced
+
+
+@pytest.mark.slow
+def test_a_maximal_blast_under_an_address_space_cap_is_a_clear_error(tmp_path):
+    """In a child process capped a little above what the world needs: the blast is refused
+    with a ValueError, nothing carved, the census balanced (not MemoryError after carving)."""
+    import subprocess
+    import sys
+    import textwrap
+    script = textwrap.dedent("""
+        import resource
+        from pixel_terrain.engine import Sandbox
+        from pixel_terrain.engine.physics import physics_plugin
+        sb = Sandbox(4096, 2048, seed=1, kernels="vector", plugins=[physics_plugin])
+        sb.paint_rect(0, 0, 4096, 2048, "dirt")
+        size = next(int(l.split()[1]) * 1024 for l in open("/proc/self/status") if l.startswith("VmSize:"))
+        resource.setrlimit(resource.RLIMIT_AS, (size + (400 << 20), resource.RLIM_INFINITY))
+        before = sb.census()
+        try:
+            sb.explode(2048, 1024, 5000)
+        except ValueError as error:
+            print("refused", sb.census() == before and sb.census().balanced, error)
+        else:
+            print("carved", sb.census().balanced)
+    """)
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert result.stdout.startswith("refused True"), (result.stdout, result.stderr[-2000:])

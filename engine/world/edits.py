@@ -36,6 +36,55 @@ def check_blast(x: float, y: float, radius: float, debris_speed: float) -> Blast
     return x, y, radius, debris_speed
 
 
+#: Peak bytes a blast needs per cell it may carve (candidates, draws, the removed cells'
+#: journal, debris columns and the pixel store's growth; measured: 9.5 GB for the
+#: 67M cells of a maximal blast on an 8192² world).
+BLAST_BYTES_PER_CELL = 160
+#: Blasts that may need less than this are never measured against free memory.
+_BLAST_MEMORY_CHECKED_FROM = 64 << 20
+
+
+def free_memory() -> int | None:
+    """Bytes this process may still allocate (the smaller of the system's available
+    memory and room under an address-space limit), or None where that is unknown."""
+    room: int | None = None
+    try:
+        with open("/proc/meminfo", encoding="ascii") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    room = int(line.split()[1]) * 1024
+                    break
+    except (OSError, ValueError):
+        pass
+    try:
+        import resource
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            with open("/proc/self/status", encoding="ascii") as status:
+                size = next(int(line.split()[1]) * 1024 for line in status if line.startswith("VmSize:"))
+            room = soft - size if room is None else min(room, soft - size)
+    except (ImportError, OSError, ValueError, StopIteration):
+        pass
+    return room
+
+
+def check_blast_memory(terrain: Terrain, x: float, y: float, radius: float) -> None:
+    """Refuse, before anything is carved, a blast whose memory cannot fit: a
+    ``ValueError`` naming ``radius``, the cells it may carve and the memory free."""
+    x0, y0 = max(math.floor(x - radius), 0), max(math.floor(y - radius), 0)
+    x1, y1 = min(math.ceil(x + radius), terrain.width - 1), min(math.ceil(y + radius), terrain.height - 1)
+    if x1 < x0 or y1 < y0:
+        return
+    cells = min((x1 - x0 + 1) * (y1 - y0 + 1), terrain.solid_count())
+    need = cells * BLAST_BYTES_PER_CELL
+    if need < _BLAST_MEMORY_CHECKED_FROM:
+        return
+    room = free_memory()
+    if room is not None and need > room:
+        raise ValueError(f"radius {radius:g} at ({x:g}, {y:g}) may carve {cells} cells, which needs about "
+                         f"{need >> 20} MiB; only {max(room, 0) >> 20} MiB are free: use a smaller radius")
+
+
 def blast_codec(queue: list[Blast]) -> FunctionCodec:
     """The save codec of the blast queue ``queue`` (loading refills that same list)."""
 
