@@ -47,7 +47,7 @@ from pixel_terrain.engine.kernels.columns import (DepositWindow, FlightColumns, 
                                                   PixelColumns, SurfaceRules, TerrainGrid)
 from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSETS, deposit, deposit_cells,
-                                          nearest_free, nearest_free_cell)
+                                          may_deposit_into, nearest_free, nearest_free_cell)
 from pixel_terrain.engine.kernels.normals import normal_scalar, normals
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns
@@ -334,7 +334,9 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
                            surface_bounciness=materials.surface_bounciness_column,
                            cell_stickiness=_overrides(terrain.cell_stickiness),
                            cell_bounciness=_overrides(terrain.cell_bounciness))
-    with terrain.kernel_writes():  # (written, then recorded, uninterrupted)
+    hit = np.asarray(contacts.hit, dtype=bool)  # deposits land in the windows of cells before hits
+    may_write = may_deposit_into(terrain, np.asarray(contacts.prev_x)[hit], np.asarray(contacts.prev_y)[hit])
+    with terrain.kernel_writes(may_write):  # (written, then recorded, uninterrupted; undone if it raises)
         escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
             columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,
             sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),

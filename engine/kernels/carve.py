@@ -201,7 +201,7 @@ def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: flo
     candidates = run(blast_cells_scalar)(terrain.material, width, x0, y0, x1, y1, x, y, radius)
     draws = rng.random(len(candidates))
     cell_strength = terrain.cell_strength
-    with terrain.kernel_writes() as grid:  # (written, then recorded, uninterrupted)
+    with terrain.kernel_writes(candidates) as grid:  # (written, then recorded, uninterrupted; undone if it raises)
         (removed, removed_material, removed_colour, first_cell, group_material, group_colour, count,
          sum_x, sum_y) = run(remove_cells_scalar)(grid.material, grid.colour, width, candidates, draws,
                                            strength_column, _NO_STRENGTH if cell_strength is None

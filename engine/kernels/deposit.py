@@ -146,6 +146,16 @@ _WINDOW_DX_ROW = np.tile(np.arange(_SIDE), _SIDE)
 _WINDOW_DY_ROW = np.repeat(np.arange(_SIDE), _SIDE)
 
 
+def may_deposit_into(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray) -> np.ndarray | None:
+    """A superset of the cells deposits at ``(cell_x, cell_y)`` may write (the air of
+    their windows), for ``Terrain.kernel_writes``; None outside a transaction (no undo)."""
+    cell_x = np.asarray(cell_x, dtype=np.int64).reshape(-1)
+    if not terrain.in_transaction or len(cell_x) == 0:
+        return None
+    cells, free, _ = _windows(terrain, cell_x, np.asarray(cell_y, dtype=np.int64).reshape(-1))
+    return cells[free]
+
+
 def _windows(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """``(cells, free, outside)`` of the 7×7 windows around the cells, (49, n) each with
@@ -207,7 +217,7 @@ def deposit_scalar(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mas
 
     ``written``, if given, receives the arrays of cells written (for :func:`nearest_free`).
     """
-    with terrain.kernel_writes() as grid:  # (written, then recorded, uninterrupted)
+    with terrain.kernel_writes(may_deposit_into(terrain, cell_x, cell_y)) as grid:  # (see deposit())
         remaining, cells = deposit_cells(grid.material, grid.colour, terrain.width, terrain.height,
                                          np.asarray(cell_x, dtype=np.int64), np.asarray(cell_y, dtype=np.int64),
                                          np.asarray(mass, dtype=np.int64), np.asarray(material, dtype=np.uint8),
@@ -329,7 +339,7 @@ def deposit(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, mass: np.n
             outside = outside[:, room]
         if len(starts) == 0:
             return remaining
-    with terrain.kernel_writes():  # (written, then recorded, uninterrupted)
+    with terrain.kernel_writes(cells[free]):  # (written, then recorded, uninterrupted; undone if it raises)
         taken = _deposit_rounds(terrain, remaining, material, colour, queue, starts, ends, cells, free, outside)
         if len(taken):
             # Cells were written in place, round by round (each round sees the earlier ones

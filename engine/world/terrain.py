@@ -308,9 +308,13 @@ def _uninterrupted(method: _Method) -> _Method:
     """Run ``method`` with Ctrl-C held: a cell write and its bookkeeping (counts, journal,
     loose marks) happen together or not at all, so an undo never replays onto half-kept books."""
     @functools.wraps(method)
-    def held(*args: Any, **kwargs: Any) -> Any:
+    def held(self: "Terrain", *args: Any, **kwargs: Any) -> Any:
         with interrupts_held():
-            return method(*args, **kwargs)
+            try:
+                return method(self, *args, **kwargs)
+            except BaseException:
+                self._books_suspect = True  # counts may be half updated: an undo recounts them
+                raise
     return held  # type: ignore[return-value]
 
 
@@ -363,6 +367,7 @@ class Terrain:
         self._journal_whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None = None
         self._journal_overrides: dict[str, np.ndarray | None] = {}
         self._views = KernelArrays(*(_read_only(a) for a in (self._material, self._colour, self._loose)))
+        self._books_suspect = False  # a write raised midway: the next rollback recounts
 
     # ------------------------------------------------------------ the arrays
     # Read-only views for callers: a direct write would slip past the counts, the undo
@@ -393,13 +398,36 @@ class Terrain:
         self.__dict__.update(state)
         self._views = KernelArrays(*(_read_only(a) for a in (self._material, self._colour, self._loose)))
 
+    @property
+    def in_transaction(self) -> bool:
+        """True between :meth:`begin` and :meth:`commit`/:meth:`rollback`."""
+        return self._journal is not None
+
     @contextlib.contextmanager
-    def kernel_writes(self) -> Iterator[KernelArrays]:
+    def kernel_writes(self, may_write: np.ndarray | None = None) -> Iterator[KernelArrays]:
         """:meth:`kernel_arrays` for a block that writes cells in place and then records
         them: a Ctrl-C is held until the block ends, so it never lands between a write
-        and its record (which the undo would miss)."""
+        and its record (which the undo would miss).
+
+        ``may_write`` (flat cells, a superset of those the block may write): inside a
+        transaction their values are kept first, so that if the block raises before it
+        records its writes the cells are put back as they were (journal before write).
+        """
         with interrupts_held():
-            yield self.kernel_arrays()
+            saved = None
+            journal = self._journal
+            if may_write is not None and journal is not None:
+                cells = np.asarray(may_write, dtype=np.int64).reshape(-1)
+                saved = (cells, self._material[cells], self._colour[cells], self._loose[cells])  # (copies)
+            mark = len(journal) if journal is not None else 0
+            try:
+                yield self.kernel_arrays()
+            except BaseException:
+                self._books_suspect = True
+                if saved is not None and self._journal is journal and len(journal) == mark:
+                    cells, material, colour, loose = saved  # nothing recorded yet: put the cells back
+                    self._material[cells], self._colour[cells], self._loose[cells] = material, colour, loose
+                raise
 
     def kernel_arrays(self) -> KernelArrays:
         """The writable ``material``, ``colour`` and ``loose`` arrays, for kernels that
@@ -455,6 +483,10 @@ class Terrain:
             if original is not None and current is not None and current is not original:
                 original[:] = current  # keep the array object callers may hold
             setattr(self, name, original)
+        if self._books_suspect:  # a write raised midway: the cells are back, recount their books
+            self._books_suspect = False
+            self._rebuild_counts()
+            self.set_loose(self._loose)
         self.settle_dirty.rollback()
         self.commit()
 
