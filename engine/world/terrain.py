@@ -424,7 +424,7 @@ class Terrain:
                 yield self.kernel_arrays()
             except BaseException:
                 self._books_suspect = True
-                if saved is not None and self._journal is journal and len(journal) == mark:
+                if saved is not None and journal is not None and self._journal is journal and len(journal) == mark:
                     cells, material, colour, loose = saved  # nothing recorded yet: put the cells back
                     self._material[cells], self._colour[cells], self._loose[cells] = material, colour, loose
                 raise
