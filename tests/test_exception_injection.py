@@ -21,6 +21,7 @@ from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.game import FixedController, game_plugin, spawn_player
 
 INJECTIONS_PER_PATH = 120
+_MACHINERY = ("engine/ecs/transaction.py", "/signal.py")
 
 
 class Injected(RuntimeError):
@@ -52,7 +53,10 @@ class _LineTrap:
         return False
 
     def __call__(self, frame, event, arg):
-        if event == "call" and self._inside_a_system(frame):
+        # Not inside the undo's own machinery (the interrupt hold around writes and the
+        # stdlib's signal.signal it calls): an exception there is no system's.
+        if event == "call" and not frame.f_code.co_filename.endswith(_MACHINERY) \
+                and self._inside_a_system(frame):
             return self._line
         return None
 

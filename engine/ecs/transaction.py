@@ -56,8 +56,8 @@ def interrupts_held() -> Iterator[None]:
     def hold(signum: int, frame: Any) -> None:
         arrived.append(signum)
 
-    signal.signal(signal.SIGINT, hold)
     try:
+        signal.signal(signal.SIGINT, hold)
         yield
     finally:
         signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -510,6 +510,8 @@ class Terrain:
             self._books_suspect = False
             self._rebuild_counts()
             self.set_loose(self._loose)
+        if self.settle_scratch is not None:  # a settle pass that raised may have left claim marks
+            self.settle_scratch[:] = 0
         self.settle_dirty.rollback()
         self.commit()
 
