@@ -17,10 +17,8 @@ included (:func:`interrupt_behind`).
 
 from __future__ import annotations
 
-import contextlib
 import signal
 import threading
-from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -42,27 +40,52 @@ class StepError(RuntimeError):
                          f"{type(cause).__name__}: {cause}; the step was undone")
 
 
-@contextlib.contextmanager
-def interrupts_held() -> Iterator[None]:
+_MAIN_THREAD = threading.main_thread().ident
+
+
+class _InterruptHold:
+    """The context manager behind :func:`interrupts_held`: one shared object and a
+    counter, so a hold costs next to nothing (the handler is installed once, on first use)."""
+
+    installed = False  # on_sigint is the SIGINT handler
+    depth = 0          # holds open in the main thread
+    pending = False    # a SIGINT arrived while held
+
+    @staticmethod
+    def on_sigint(signum: int, frame: Any) -> None:
+        if _InterruptHold.depth:
+            _InterruptHold.pending = True
+            return
+        raise KeyboardInterrupt  # as Python's own handler does
+
+    def __enter__(self) -> None:
+        if threading.get_ident() != _MAIN_THREAD:
+            return  # only the main thread receives signals
+        if not _InterruptHold.installed:  # (signal.getsignal costs microseconds: asked once)
+            if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+                return  # a handler of the program's own: left alone
+            signal.signal(signal.SIGINT, _InterruptHold.on_sigint)  # behaves as the default when not held
+            _InterruptHold.installed = True
+        _InterruptHold.depth += 1
+
+    def __exit__(self, *exc: object) -> None:
+        if not _InterruptHold.installed or threading.get_ident() != _MAIN_THREAD:
+            return
+        _InterruptHold.depth -= 1
+        if _InterruptHold.depth == 0 and _InterruptHold.pending:
+            _InterruptHold.pending = False
+            raise KeyboardInterrupt
+
+
+_HOLD = _InterruptHold()
+
+
+def interrupts_held() -> _InterruptHold:
     """Hold ``SIGINT`` for the block and deliver one that arrived as ``KeyboardInterrupt``
-    when it ends (in the main thread with Python's own handler; elsewhere a no-op: only
-    the main thread receives signals)."""
-    if threading.current_thread() is not threading.main_thread() \
-            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-        yield
-        return
-    arrived: list[int] = []
-
-    def hold(signum: int, frame: Any) -> None:
-        arrived.append(signum)
-
-    try:
-        signal.signal(signal.SIGINT, hold)
-        yield
-    finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    if arrived:
-        raise KeyboardInterrupt
+    when the outermost hold ends (in the main thread, with Python's own handler -- which
+    is swapped once for one that behaves alike when nothing is held; a program's own
+    handler is left alone, and then nothing is held)."""
+    return _HOLD
 
 
 def interrupt_behind(error: BaseException) -> KeyboardInterrupt | None:
