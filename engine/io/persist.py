@@ -55,11 +55,13 @@ VERSION = 2
 _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": "float64", "vx": "float64",
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
-            "max_steps_per_advance", "debris", "integrator", "settle", "normal_window", "traversal", "bounce")
-#: Saves written before exact gravity, settling, the round normal window and the
-#: corner-safe walk lack those options; they ran with the seed's rules, so they
-#: continue with them.
-_SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square", "traversal": "bresenham"}
+            "max_steps_per_advance", "debris", "crater", "integrator", "settle", "normal_window", "traversal",
+            "bounce")
+#: Saves written before exact gravity, settling, the round normal window, the
+#: corner-safe walk and hardness craters lack those options; they ran with the seed's
+#: rules, so they continue with them.
+_SEED_RULES = {"crater": "chance", "integrator": "euler", "settle": False, "normal_window": "square",
+               "traversal": "bresenham"}
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
 
 
@@ -95,7 +97,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
         "options": {"width": sb.terrain.width, "height": sb.terrain.height, "seed": sb.seed,
                     "gravity": sb.gravity, "dt": sb.clock.dt, "destruction_resolution": sb.destruction_resolution,
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels.name,
-                    "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris,
+                    "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris, "crater": sb.crater,
                     "traversal": sb.traversal, "integrator": sb.integrator,
                     "settle": sb.settle_enabled, "normal_window": sb.normal_window, "bounce": sb.bounce_enabled},
         "plugins": plugins,
@@ -394,8 +396,12 @@ def parse_entities(sb: "Sandbox", records: Any) -> tuple[list[tuple[int, list[An
             _expect(kind_name not in kinds_seen, f"entity {entity}: component {kind_name} twice")
             kinds_seen.add(kind_name)
             declared = {f.name: f for f in dataclasses.fields(kind)}
-            _expect(set(fields) == set(declared), f"entity {entity}: {kind_name} fields {sorted(fields)} are not "
-                    f"{sorted(declared)}")
+            # A save from before a component gained a field (with a default) loads with
+            # that default; a field the component does not have, or lacks no default for, is refused.
+            optional = {name for name, f in declared.items()
+                        if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
+            _expect(set(fields) <= set(declared) and set(declared) - set(fields) <= optional,
+                    f"entity {entity}: {kind_name} fields {sorted(fields)} are not {sorted(declared)}")
             values = {}
             for name, value in fields.items():
                 value = plain_data(value, f"entity {entity} {kind_name}.{name}")
