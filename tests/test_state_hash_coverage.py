@@ -36,6 +36,13 @@ def _first_position(sb: Sandbox) -> None:
             return
 
 
+def _bump_pixel(name: str) -> Callable[[Sandbox], None]:
+    def bump(sb: Sandbox) -> None:
+        column = sb.pixels.column(name)
+        column[0] = column[0] + 1
+    return bump
+
+
 def _new_entity(sb: Sandbox) -> None:
     with sb.world():
         esper.create_entity(Position(1, 1))
@@ -48,9 +55,8 @@ CHANGES: dict[str, Callable[[Sandbox], None]] = {
     "settle chunks": lambda sb: sb.terrain.settle_dirty.add(
         next(c for c in range(sb.terrain.chunks_wide * sb.terrain.chunks_high) if c not in sb.terrain.settle_dirty)),
     "cell overrides": lambda sb: sb.terrain.override_cells(np.array([_solid_cell(sb)]), bounciness=0.3),
-    **{f"pixels {name}": (lambda name: lambda sb: sb.pixels.column(name).__setitem__(
-        0, sb.pixels.column(name)[0] + 1))(name) for name in ("x", "y", "prev_x", "prev_y", "vx", "vy",
-                                                                "material", "colour", "mass")},
+    **{f"pixels {name}": _bump_pixel(name) for name in ("x", "y", "prev_x", "prev_y", "vx", "vy",
+                                                           "material", "colour", "mass")},
     "entities": _first_position,
     "a new entity": lambda sb: _new_entity(sb),
     "resources": lambda sb: sb.resource("score")["points"].append(3),

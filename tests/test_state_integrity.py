@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -235,7 +236,7 @@ def test_good_components_are_accepted_as_they_are():
     assert HeldBy(NO_ENTITY).holder == NO_ENTITY and Arsenal([2, 3], 1).active_weapon() == 3
 
 
-def _save_with_field_edit(tmp_path, edit) -> "Path":
+def _save_with_field_edit(tmp_path, edit) -> Path:
     """A saved game with a cluster bomb in flight, its header edited by ``edit``."""
     import json
     import zipfile

@@ -91,7 +91,8 @@ def test_an_interrupt_inside_a_compiled_kernel_surfaces_as_keyboard_interrupt():
             try:
                 raise KeyboardInterrupt
             except KeyboardInterrupt:
-                raise SystemError("<built-in function> returned a result with an exception set")
+                # (numba's way: the interrupt stays the context, not the cause)
+                raise SystemError("<built-in function> returned a result with an exception set")  # noqa: B904
 
     def plugin(sb: Sandbox) -> None:
         sb.add_system(system(phase=Phase.RESPOND, name="compiled_like")(compiled_like))
