@@ -41,7 +41,8 @@ from pixel_terrain.engine.world.pixels import PixelStore
 from pixel_terrain.engine.kernels.raycast import RayHits
 from pixel_terrain.engine.world.edits import Blast, blast_codec, check_blast, fresh_cells, spray_velocities
 from pixel_terrain.engine.world.terrain import Terrain, check_size
-from pixel_terrain.engine.ecs.transaction import StepError, interrupt_behind, interrupts_held
+from pixel_terrain.engine.ecs.transaction import (StepError, hold_depth, interrupt_behind, interrupts_held,
+                                                  release_holds)
 
 #: Held while a sandbox's esper world is current (see ``Sandbox.world``): esper's current
 #: world is process-global, so threads take turns with it.
@@ -205,6 +206,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         if self.closed:
             raise RuntimeError("this sandbox is closed")
         schedule = self.schedule
+        holds = hold_depth()
         with self.world():
             for _ in range(n):
                 # Setting up, committing and rolling back the undo run with interrupts held
@@ -227,11 +229,15 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
                         with interrupts_held():
                             checkpoint.rollback()
                     interrupt = interrupt_behind(error)
+                    if release_holds(holds) and interrupt is None:
+                        interrupt = KeyboardInterrupt()  # one that arrived while held
                     if interrupt is not None:
                         raise interrupt from None  # undone (or kept whole), passed on as it is
                     if committed or spec is None or not isinstance(error, Exception):
                         raise
                     raise StepError(spec, self.clock.steps, error) from error
+                if release_holds(holds):  # (no hold outlives its step)
+                    raise KeyboardInterrupt  # the step stands
 
     def advance(self, seconds: float) -> int:
         """Feed wall time to the fixed-step accumulator; runs and returns the steps it buys.

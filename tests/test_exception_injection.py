@@ -9,6 +9,7 @@ hash, consistent terrain, a balanced census, and a next step equal to a twin's.
 
 from __future__ import annotations
 
+import linecache
 import sys
 
 import numpy as np
@@ -21,7 +22,7 @@ from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.game import FixedController, game_plugin, spawn_player
 
 INJECTIONS_PER_PATH = 120
-_MACHINERY = ("engine/ecs/transaction.py", "/signal.py")
+_MACHINERY = ("engine/ecs/transaction.py", "/signal.py", "/contextlib.py")
 
 
 class Injected(RuntimeError):
@@ -35,6 +36,14 @@ def _make(kernels: str) -> Sandbox:
     sb.spray(40, 10, 0, 200, 60, "sand", spread=0.3)
     sb.step(6)  # bullets, blasts, deposits and settling under way
     return sb
+
+
+def _holds_interrupts(frame) -> bool:
+    """A ``with`` line that holds interrupts: the tracer reports it again between the
+    block's end and its ``__exit__`` call, where no real exception can arise (a Ctrl-C
+    is held), so an injection there would only test the tracer."""
+    line = linecache.getline(frame.f_code.co_filename, frame.f_lineno).strip()
+    return line.startswith("with ") and ("interrupts_held" in line or "kernel_writes" in line)
 
 
 class _LineTrap:
@@ -54,14 +63,14 @@ class _LineTrap:
 
     def __call__(self, frame, event, arg):
         # Not inside the undo's own machinery (the interrupt hold around writes and the
-        # stdlib's signal.signal it calls): an exception there is no system's.
+        # stdlib's signal.signal and with-statement helpers): an exception there is no system's.
         if event == "call" and not frame.f_code.co_filename.endswith(_MACHINERY) \
                 and self._inside_a_system(frame):
             return self._line
         return None
 
     def _line(self, frame, event, arg):
-        if event == "line":
+        if event == "line" and not _holds_interrupts(frame):
             self.count += 1
             if self.count == self.at:
                 raise Injected(f"injected at {frame.f_code.co_filename}:{frame.f_lineno}")

@@ -80,6 +80,24 @@ class _InterruptHold:
 _HOLD = _InterruptHold()
 
 
+def hold_depth() -> int:
+    """How many interrupt holds are open (for :func:`release_holds`)."""
+    return _InterruptHold.depth
+
+
+def release_holds(depth: int) -> bool:
+    """Close any holds a failed block left open, back to ``depth`` (a transaction's
+    boundary: nothing inside it may leave Ctrl-C held after it); True if an interrupt
+    arrived while held and is now due (the caller raises it)."""
+    if threading.get_ident() != _MAIN_THREAD or not _InterruptHold.installed:
+        return False
+    _InterruptHold.depth = depth
+    if depth == 0 and _InterruptHold.pending:
+        _InterruptHold.pending = False
+        return True
+    return False
+
+
 def interrupts_held() -> _InterruptHold:
     """Hold ``SIGINT`` for the block and deliver one that arrived as ``KeyboardInterrupt``
     when the outermost hold ends (in the main thread, with Python's own handler -- which
