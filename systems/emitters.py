@@ -145,5 +145,6 @@ def emitters_plugin(sb: "Sandbox", *, clog: bool = True) -> None:
 
 
 def events_plugin(sb: "Sandbox") -> None:
+    """Register scripted explosions and the ``run_events`` system (blasts at given times)."""
     sb.register_component(ScriptedExplosion, access="events")
     sb.add_system(run_events)
