@@ -54,12 +54,13 @@ from pixel_terrain.engine.kernels.columns import (DepositWindow, FlightColumns, 
                                                   ParkingGrid, PixelColumns, SurfaceRules, TerrainGrid)
 from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, UNBURY_RADII, WINDOW_OFFSETS, deposit,
-                                                  deposit_cells, nearest_free, nearest_free_cell)
+                                                  deposit_cells, may_deposit_into, nearest_free, nearest_free_cell)
 from pixel_terrain.engine.kernels.normals import normal_scalar, normals
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, SETTLE_CHUNK, WAKE_REACH, Terrain
+from pixel_terrain.engine.world.edits import check_blast_memory
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -78,8 +79,9 @@ def _overrides(array: np.ndarray | None) -> np.ndarray:
 
 
 def terrain_grid(terrain: Terrain) -> TerrainGrid:
-    """The terrain's cell arrays as the twins take them."""
-    return TerrainGrid(material=terrain.material, colour=terrain.colour, loose=terrain.loose,
+    """The terrain's cell arrays as the twins take them (writable: they record what they write)."""
+    cells = terrain.kernel_arrays()
+    return TerrainGrid(material=cells.material, colour=cells.colour, loose=cells.loose,
                        width=terrain.width, height=terrain.height)
 
 
@@ -402,15 +404,18 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
                            surface_bounciness=materials.surface_bounciness_column,
                            cell_stickiness=_overrides(terrain.cell_stickiness),
                            cell_bounciness=_overrides(terrain.cell_bounciness))
-    escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
-        columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,
-        sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),
-        NO_FRESH, keep, parking_grid(terrain))
+    hit = np.asarray(contacts.hit, dtype=bool)  # deposits land in the windows of cells before hits
+    may_write = may_deposit_into(terrain, np.asarray(contacts.prev_x)[hit], np.asarray(contacts.prev_y)[hit])
+    with terrain.kernel_writes(may_write):  # (written, then recorded, uninterrupted; undone if it raises)
+        escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
+            columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,
+            sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),
+            NO_FRESH, keep, parking_grid(terrain))
+        terrain.record_written(written, 0, loose=True)
     if len(waiting_rows):
         pixels.column("mass")[waiting_rows] = waiting_mass
     sb.ledger.escaped += int(escaped_mass)
     sb.ledger.destroyed += int(destroyed)
-    terrain.record_written(written, 0, loose=True)
     if not keep.all():
         pixels.keep(keep, sb.kernels.compact)
     return written
@@ -697,6 +702,7 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
 
     The one path every blast takes (``Sandbox.explode``, the queue, chain reactions).
     """
+    check_blast_memory(sb.terrain, x, y, radius)  # refused before anything is carved
     debris = sb.kernels.carve(sb.terrain, sb.materials.strength_column, x, y, radius,
                               sb.destruction_resolution, sb.rng, debris_speed, upward=sb.debris == "ejecta",
                               hardness=sb.crater == "hardness", gravity=sb.gravity)

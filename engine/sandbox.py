@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import threading
 import weakref
 from collections.abc import Callable, Iterator, Sequence
 
@@ -40,7 +41,12 @@ from pixel_terrain.engine.world.pixels import PixelStore
 from pixel_terrain.engine.kernels.raycast import RayHits
 from pixel_terrain.engine.world.edits import Blast, blast_codec, check_blast, fresh_cells, spray_velocities
 from pixel_terrain.engine.world.terrain import Terrain, check_size
-from pixel_terrain.engine.ecs.transaction import StepError
+from pixel_terrain.engine.ecs.transaction import (StepError, hold_depth, interrupt_behind, interrupts_held,
+                                                  release_holds)
+
+#: Held while a sandbox's esper world is current (see ``Sandbox.world``): esper's current
+#: world is process-global, so threads take turns with it.
+ESPER_WORLD_LOCK = threading.RLock()
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 DEBRIS_MODES = ("ejecta", "radial")
@@ -53,11 +59,12 @@ _world_names = itertools.count()
 
 
 def _release_world(name: str) -> None:
-    if name not in esper.list_worlds():
-        return
-    if esper.current_world == name:
-        esper.switch_world("default")
-    esper.delete_world(name)
+    with ESPER_WORLD_LOCK:
+        if name not in esper.list_worlds():
+            return
+        if esper.current_world == name:
+            esper.switch_world("default")
+        esper.delete_world(name)
 
 
 class Sandbox(PluginHost, StateRecords, WorldFiles):
@@ -135,9 +142,10 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         self.add_resource("event_queue", events, codec=EventCodec(events))
 
         self.world_name = f"sandbox-{next(_world_names)}"
-        previous = esper.current_world
-        esper.switch_world(self.world_name)
-        esper.switch_world(previous)
+        with ESPER_WORLD_LOCK:
+            previous = esper.current_world
+            esper.switch_world(self.world_name)
+            esper.switch_world(previous)
         self._finalizer = weakref.finalize(self, _release_world, self.world_name)
 
         if plugins is None:
@@ -183,15 +191,21 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
 
     @contextlib.contextmanager
     def world(self) -> Iterator[None]:
-        """Make this sandbox's esper world current for the block (restored after)."""
+        """Make this sandbox's esper world current for the block (restored after).
+
+        esper keeps one current world per process, so the block holds a process-wide
+        lock: sandboxes used from different threads take turns (each runs its own
+        entities), and one thread's nested blocks go on as before.
+        """
         if self.closed:
             raise RuntimeError("this sandbox is closed")
-        previous = esper.current_world
-        esper.switch_world(self.world_name)
-        try:
-            yield
-        finally:
-            esper.switch_world(previous)
+        with ESPER_WORLD_LOCK:
+            previous = esper.current_world
+            esper.switch_world(self.world_name)
+            try:
+                yield
+            finally:
+                esper.switch_world(previous)
 
     # ------------------------------------------------------------ systems
     @property
@@ -211,21 +225,38 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         if self.closed:
             raise RuntimeError("this sandbox is closed")
         schedule = self.schedule
+        holds = hold_depth()
         with self.world():
             for _ in range(n):
-                checkpoint = state.Checkpoint(self)
+                # Setting up, committing and rolling back the undo run with interrupts held
+                # (delivered right after): a step is either wholly undone or wholly kept.
+                checkpoint: state.Checkpoint | None = None
+                committed = False
                 spec = None
                 try:
+                    with interrupts_held():
+                        checkpoint = state.Checkpoint(self)
                     self.events.start_step(self.clock.steps)
                     for spec in schedule:
                         spec.fn(self)
-                    self.clock.steps += 1
+                    with interrupts_held():
+                        self.clock.steps += 1
+                        checkpoint.commit()
+                        committed = True
                 except BaseException as error:
-                    checkpoint.rollback()
-                    if spec is None or not isinstance(error, Exception):
-                        raise  # KeyboardInterrupt and the like: undone, passed on as they are
+                    if checkpoint is not None and not committed:
+                        with interrupts_held():
+                            checkpoint.rollback()
+                    interrupt = interrupt_behind(error)
+                    if release_holds(holds) and interrupt is None:
+                        interrupt = KeyboardInterrupt()  # one that arrived while held
+                    if interrupt is not None:
+                        raise interrupt from None  # undone (or kept whole), passed on as it is
+                    if committed or spec is None or not isinstance(error, Exception):
+                        raise
                     raise StepError(spec, self.clock.steps, error) from error
-                checkpoint.commit()
+                if release_holds(holds):  # (no hold outlives its step)
+                    raise KeyboardInterrupt  # the step stands
 
     def advance(self, seconds: float) -> int:
         """Feed wall time to the fixed-step accumulator; runs and returns the steps it buys.

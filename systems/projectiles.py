@@ -39,7 +39,7 @@ import esper
 
 from pixel_terrain.components import (EVERY_MATERIAL, SURFACE, Bouncing, Bullet, Fuse, Penetrating, Player, Position,
                                       PreviousPosition, Splitting, Velocity)
-from pixel_terrain.engine.limits import MAX_RADIUS, MAX_SPEED, integer, number_in
+from pixel_terrain.engine.limits import MAX_BOMBLETS, MAX_RADIUS, MAX_SPEED, integer, number_in
 from pixel_terrain.engine.kernels.deposit import nearest_free_scalar
 from pixel_terrain.engine.ecs.queries import query
 from pixel_terrain.engine.physics import escaped
@@ -52,7 +52,6 @@ if TYPE_CHECKING:
 
 # Accumulated float time may fall a hair short of a whole interval.
 READY = 1e-12
-MAX_BOMBLETS = 256
 
 
 # ------------------------------------------------------------------ state
@@ -222,7 +221,8 @@ def _fly_step(sb: "Sandbox", entity: int, position: Position, previous: Previous
               velocity: Velocity) -> bool:
     """Resolve this step's ray; True if the bullet burst (and is gone)."""
     terrain = sb.terrain
-    material, width, height = terrain.material, terrain.width, terrain.height
+    # writable: the cells a penetrator passes are cleared for the walk and put back below
+    material, width, height = terrain.kernel_arrays().material, terrain.width, terrain.height
     start_x, start_y = math.floor(previous.x), math.floor(previous.y)
     end_x, end_y = math.floor(position.x), math.floor(position.y)
     penetrating = esper.try_component(entity, Penetrating)
@@ -281,7 +281,9 @@ def collide_bullets(sb: "Sandbox") -> None:
     for entity, (_, position, previous, velocity) in query(Bullet, Position, PreviousPosition, Velocity):
         if overrides and any(esper.has_component(entity, kind) for kind in overrides):
             continue  # a plugin's own collision system handles this bullet
-        if _fly_step(sb, entity, position, previous, velocity):
+        with sb.terrain.kernel_writes():  # a penetrator's cleared cells are always put back
+            burst_now = _fly_step(sb, entity, position, previous, velocity)
+        if burst_now:
             continue
         if bullet_escaped(sb, position):
             esper.delete_entity(entity, immediate=True)

@@ -501,7 +501,8 @@ def test_cells_of_follows_any_sequence_of_terrain_writes():
                 terrain.write(cells, material, 7 if material else 0)
             elif op == "record":      # a kernel filled air cells itself
                 air = cells[terrain.material[cells] == 0]
-                terrain.material[air], terrain.colour[air] = max(material, 1), 7
+                arrays = terrain.kernel_arrays()
+                arrays.material[air], arrays.colour[air] = max(material, 1), 7
                 terrain.record_written(air, 0)
             elif op == "fill":
                 x, y = int(cells[0]) % 16, int(cells[0]) // 16

@@ -19,8 +19,9 @@ What a checkpoint restores, and what it costs a step that does not fail:
 * the terrain -- an undo journal of the cells written (:meth:`engine.world.terrain.Terrain.begin`);
 * the ledger, the clock, the random generator's state and the contacts -- a few numbers;
 * the registries -- applied plugins, systems, sets, components, materials, event kinds;
-* every registered resource (new ones dropped; values rebound, containers copied one
-  level deep, objects with ``snapshot``/``restore_snapshot`` -- the event queue -- by
+* every registered resource (new ones dropped; values rebound, containers copied so that
+  no edit at any depth survives -- one level when their items are immutable, else deep --,
+  ``transient`` ones (caches) not copied at all, objects with ``snapshot``/``restore_snapshot`` -- the event queue -- by
   their own snapshot);
 * the esper world -- every entity and its components' attribute values
   (:class:`engine.ecs.queries.WorldSnapshot`), for the few game objects there are.
@@ -30,6 +31,7 @@ An attribute a plugin sets on the sandbox object is not state: register a resour
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import json
@@ -37,7 +39,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pixel_terrain.engine.ecs.queries import WorldSnapshot, components_of, entity_ids, is_entity_field
+from pixel_terrain.engine.ecs.queries import NO_ENTITY, WorldSnapshot, components_of, entity_ids, is_entity_field
 from pixel_terrain.engine.ecs.resources import plain_data
 
 if TYPE_CHECKING:
@@ -65,9 +67,20 @@ class Checkpoint:
     def __init__(self, sandbox: "Sandbox", *, nested: bool = False) -> None:
         self.sandbox = sandbox
         self.journal = not (nested and sandbox.pixels.in_transaction)
-        if self.journal:
-            sandbox.pixels.begin()
-            sandbox.terrain.begin()
+        began = False
+        try:
+            if self.journal:
+                began = not sandbox.pixels.in_transaction  # (else begin() refuses a step inside a step)
+                sandbox.pixels.begin()
+                sandbox.terrain.begin()
+            self._take(sandbox)
+        except BaseException:
+            if began:  # nothing has changed since begin(): end the journals, leave no trace
+                sandbox.terrain.rollback()
+                sandbox.pixels.rollback()
+            raise
+
+    def _take(self, sandbox: "Sandbox") -> None:
         self.fields = {name: getattr(sandbox, name) for name in CORE_STATE}  # rebound on rollback
         ledger, clock = sandbox.ledger, sandbox.clock
         self.ledger = (ledger.created, ledger.destroyed, ledger.escaped)
@@ -77,7 +90,8 @@ class Checkpoint:
                      len(sandbox._specs), len(sandbox._sets), dict(sandbox.components),
                      dict(sandbox._component_access), set(sandbox._unsaved_components))
         self.materials = sandbox.materials.snapshot()
-        self.resources = {name: (res, res.value, _snapshot(res.value), res.saved, res.hashed, res.codec)
+        self.resources = {name: (res, res.value, None if res.transient else _snapshot(res.value), res.saved,
+                                 res.hashed, res.codec)
                           for name, res in sandbox._resources.items()}
         self.world: WorldSnapshot | None = None
         if not sandbox.closed:
@@ -118,11 +132,32 @@ class Checkpoint:
                 self.world.restore()
 
 
+_ATOMS = (int, float, str, bytes, bool, type(None), complex, np.generic)
+
+
+def _flat(items: Any) -> bool:
+    """True if no item is itself mutable (tuples of atoms count as atoms)."""
+    for item in items:
+        if not isinstance(item, _ATOMS) and not (isinstance(item, tuple) and all(isinstance(i, _ATOMS) for i in item)):
+            return False
+    return True
+
+
+def frozen_copy(value: Any) -> Any:
+    """A copy of a container that later edits of ``value`` at any depth cannot reach:
+    one level when its items are immutable (the common case: cheap), else a deep copy."""
+    if isinstance(value, np.ndarray):
+        return value.copy() if value.dtype != object else copy.deepcopy(value)
+    if isinstance(value, dict):
+        return value.copy() if _flat(value.keys()) and _flat(value.values()) else copy.deepcopy(value)
+    return value.copy() if _flat(value) else copy.deepcopy(value)
+
+
 def _snapshot(value: Any) -> Any:
     if hasattr(value, "snapshot") and hasattr(value, "restore_snapshot"):
         return value.snapshot()
     if isinstance(value, _CONTAINERS):
-        return value.copy()
+        return frozen_copy(value)
     return None
 
 
@@ -134,6 +169,7 @@ def _restore(value: Any, snapshot: Any) -> None:
     elif isinstance(value, np.ndarray):
         value[...] = snapshot
     else:
+        # the snapshot itself goes in (not a copy): a checkpoint is rolled back once
         value.clear()
         if isinstance(value, list):
             value.extend(snapshot)
@@ -219,9 +255,9 @@ def component_fields(component: object, rank: dict[int, int] | None, strict: boo
         value = getattr(component, f.name)
         if rank is not None and is_entity_field(f):
             if isinstance(value, (list, tuple)):
-                value = [rank.get(v, -1) for v in value]
+                value = [rank.get(v, NO_ENTITY) for v in value]
             else:
-                value = rank.get(value, -1)
+                value = rank.get(value, NO_ENTITY)
         try:
             out[f.name] = plain_data(value, f.name)
         except ValueError:
@@ -248,7 +284,7 @@ class StateRecords:
 
         Components registered with ``saved=False`` are left out.  With ``ranked``,
         entity ids -- the entity's own and those in fields marked ``ENTITY_REF`` -- are
-        replaced by the entity's rank in id order (-1 for a dead one): what the hash sees.
+        replaced by the entity's rank in id order (``NO_ENTITY`` for a dead one or none): what the hash sees.
         With ``strict`` (saving), an unregistered component or a field that is not plain
         data is a ``ValueError``; otherwise such values are described by ``repr``.
         """

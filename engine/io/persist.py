@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import zipfile
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -47,9 +48,9 @@ import esper
 import numpy as np
 
 from pixel_terrain.engine.ecs import plugins as registry
-from pixel_terrain.engine.ecs.queries import is_entity_field
+from pixel_terrain.engine.ecs.queries import check_entity_ref, is_entity_field
 from pixel_terrain.engine.io.files import atomic_write
-from pixel_terrain.engine.limits import MAX_WORLD_SIDE, finite, integer
+from pixel_terrain.engine.limits import MAX_ENTITY_ID, MAX_WORLD_SIDE, finite, integer
 from pixel_terrain.engine.ecs.resources import plain_data
 
 if TYPE_CHECKING:
@@ -67,8 +68,6 @@ _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution"
 #: rules, so they continue with them.
 _SEED_RULES = {"crater": "chance", "integrator": "euler", "settle": False, "normal_window": "square",
                "traversal": "bresenham"}
-#: The largest entity id a save may hold (the loader creates every id up to it).
-MAX_ENTITY_ID = 1 << 22
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
 
 
@@ -96,6 +95,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                 raise SaveError(f"cannot save: {error}") from None
     try:
         entities = sb.entity_records(strict=True)
+        parse_entities(sb, json.loads(json.dumps(entities)))  # what the load will check, on what it will read
     except ValueError as error:
         raise SaveError(f"cannot save: {error}") from None
     header = {
@@ -150,8 +150,17 @@ def read_bytes(data: bytes, where: str) -> tuple[dict[str, Any], dict[str, np.nd
     if not data:
         raise SaveError(f"{where}: empty file, not a save")
     try:
+        with zipfile.ZipFile(io.BytesIO(data)) as members:
+            names = members.namelist()
+            if len(set(names)) != len(names):
+                raise SaveError(f"{where}: a member name appears twice (a corrupt save)")
+            bad = members.testzip()  # every member read in full: its CRC is checked
+            if bad is not None:
+                raise SaveError(f"{where}: member {bad!r} is corrupt (its CRC does not match)")
         with np.load(io.BytesIO(data), allow_pickle=False) as archive:
             arrays = {name: archive[name] for name in archive.files}
+    except SaveError:
+        raise
     except Exception as error:  # zipfile, zlib, numpy's header parser, MemoryError: all mean "corrupt"
         raise SaveError(f"{where}: not a save file (or truncated): {type(error).__name__}: {error}") from None
     if "header" not in arrays or arrays["header"].dtype != np.uint8 or arrays["header"].ndim != 1:
@@ -423,6 +432,14 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
 
 
 def _restore_entities(sb: "Sandbox", records: Any) -> None:
+    built, highest = parse_entities(sb, records)
+    _build_entities(sb, built, highest)
+
+
+def parse_entities(sb: "Sandbox", records: Any) -> tuple[list[tuple[int, list[Any]]], int]:
+    """Check saved entity records and make their components (each validates itself);
+    ``ValueError`` naming what is wrong.  Saving runs the same checks on what it writes,
+    so nothing a save writes can fail to load."""
     _expect(isinstance(records, list), "entities must be a list")
     built: list[tuple[int, list[Any]]] = []
     last = 0
@@ -458,12 +475,20 @@ def _restore_entities(sb: "Sandbox", records: Any) -> None:
                 if is_entity_field(declared[name]):
                     refs = value if isinstance(value, list) else [value]
                     for ref in refs:
-                        highest = max(highest, integer(f"entity {entity} {kind_name}.{name}", ref, 0, MAX_ENTITY_ID))
+                        highest = max(highest, check_entity_ref(f"entity {entity} {kind_name}.{name}", ref,
+                                                                MAX_ENTITY_ID))
                 if isinstance(value, list) and str(declared[name].type).startswith(("tuple", "Tuple")):
                     value = tuple(value)
                 values[name] = value
-            components.append(kind(**values))
+            try:
+                components.append(kind(**values))
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"entity {entity}: {kind_name}: {error}") from None
         built.append((entity, components))
+    return built, highest
+
+
+def _build_entities(sb: "Sandbox", built: list[tuple[int, list[Any]]], highest: int) -> None:
     with sb.world():
         esper.clear_database()
         alive = {entity for entity, _ in built}

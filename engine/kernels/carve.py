@@ -303,11 +303,12 @@ def carve_scalar(terrain: Terrain, strength_column: np.ndarray, x: float, y: flo
     nx, ny, spread, buried = run(blast_surface_scalar)(candidates, disc, width, x, y, radius)
     draws = _NO_DRAWS if hardness else rng.random(len(candidates))
     cell_strength = terrain.cell_strength
-    (removed, removed_material, removed_colour, first_cell, group_material, group_colour, count,
-     sum_x, sum_y) = run(remove_cells_scalar)(terrain.material, terrain.colour, terrain.loose, width, candidates, draws,
-                                       strength_column, _NO_STRENGTH if cell_strength is None
-                                       else cell_strength, resolution, x, y, radius, hardness)
-    terrain.record_written(removed, removed_material, old_colour=removed_colour)
+    with terrain.kernel_writes(candidates) as grid:  # (written, then recorded, uninterrupted; undone if it raises)
+        (removed, removed_material, removed_colour, first_cell, group_material, group_colour, count,
+         sum_x, sum_y) = run(remove_cells_scalar)(grid.material, grid.colour, grid.loose, width, candidates,
+                                           draws, strength_column, _NO_STRENGTH if cell_strength is None
+                                           else cell_strength, resolution, x, y, radius, hardness)
+        terrain.record_written(removed, removed_material, old_colour=removed_colour)
     groups = len(count)
     jitter_x = rng.uniform(-jitter, jitter, groups)
     jitter_y = rng.uniform(-jitter, jitter, groups)

@@ -35,14 +35,18 @@ loads them from a PNG (see :func:`engine.io.imagemap.read_property_mask`).
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
 import os
 from collections.abc import MutableSet
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from pixel_terrain.engine.ecs.transaction import interrupts_held
 from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.limits import MAX_CELL_COORDINATE, MAX_WORLD_CELLS, MAX_WORLD_SIDE, int_in, is_int
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
@@ -305,14 +309,45 @@ def _cells_or_one(values: np.ndarray | int | bool, dtype: type) -> np.ndarray:
 _ONE_VALUE: dict[tuple[type, int], np.ndarray] = {}
 
 
+class KernelArrays(NamedTuple):
+    """The terrain's three cell arrays (flat, ``x + y * width``)."""
+
+    material: np.ndarray
+    colour: np.ndarray
+    loose: np.ndarray
+
+
+_Method = TypeVar("_Method", bound=Callable[..., Any])
+
+
+def _uninterrupted(method: _Method) -> _Method:
+    """Run ``method`` with Ctrl-C held: a cell write and its bookkeeping (counts, journal,
+    loose marks) happen together or not at all, so an undo never replays onto half-kept books."""
+    @functools.wraps(method)
+    def held(self: "Terrain", *args: Any, **kwargs: Any) -> Any:
+        with interrupts_held():
+            try:
+                return method(self, *args, **kwargs)
+            except BaseException:
+                self._books_suspect = True  # counts may be half updated: an undo recounts them
+                raise
+    return held  # type: ignore[return-value]
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.flags.writeable = False
+    return view
+
+
 class Terrain:
     """Static pixels of the world; see the module docstring."""
 
     def __init__(self, width: int, height: int) -> None:
         self.width, self.height = check_size(width, height)
         size = self.width * self.height
-        self.material = np.zeros(size, dtype=np.uint8)
-        self.colour = np.zeros(size, dtype=np.uint32)
+        self._material = np.zeros(size, dtype=np.uint8)
+        self._colour = np.zeros(size, dtype=np.uint32)
         self._solid_by_material = np.zeros(256, dtype=np.int64)
         self.blocks_wide = -(-self.width // OCCUPANCY_BLOCK)
         self.blocks_high = -(-self.height // OCCUPANCY_BLOCK)
@@ -323,7 +358,7 @@ class Terrain:
         self.tiles_high = -(-self.height // TILE_SIZE)
         self.dirty_tiles = np.zeros((self.tiles_high, self.tiles_wide), dtype=bool)
         self.revision = 0  # bumped by every write (a cheap 'terrain may have changed' flag)
-        self.loose = np.zeros(size, dtype=np.uint8)
+        self._loose = np.zeros(size, dtype=np.uint8)
         self.track_settle = False  # the Sandbox turns it on when settling is enabled
         self.chunks_wide = -(-self.width // SETTLE_CHUNK)
         self.chunks_high = -(-self.height // SETTLE_CHUNK)
@@ -356,6 +391,74 @@ class Terrain:
         self._journal_whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None = None
         self._journal_overrides: dict[str, np.ndarray | None] = {}
         self._cell_index = CellIndex(size)  # cells of the materials cells_of was asked for
+        self._views = KernelArrays(*(_read_only(a) for a in (self._material, self._colour, self._loose)))
+        self._books_suspect = False  # a write raised midway: the next rollback recounts
+
+    # ------------------------------------------------------------ the arrays
+    # Read-only views for callers: a direct write would slip past the counts, the undo
+    # journal, the ledger and the broad phase, so it raises.  Writes go through
+    # write()/fill_rect()/load_arrays()/set_loose(), or a kernel writes the arrays of
+    # kernel_arrays() in place and reports what it wrote with record_written().
+    @property
+    def material(self) -> np.ndarray:
+        """Material id per cell (flat, uint8, 0 = air); read-only."""
+        return self._views.material
+
+    @property
+    def colour(self) -> np.ndarray:
+        """Packed B,G,R,A colour per cell (flat, uint32, 0 on air); read-only."""
+        return self._views.colour
+
+    @property
+    def loose(self) -> np.ndarray:
+        """1 on deposited cells that may still settle (flat, uint8); read-only."""
+        return self._views.loose
+
+    def __getstate__(self) -> dict[str, object]:  # copies and pickles: the views follow their arrays
+        state = dict(self.__dict__)
+        del state["_views"]
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._views = KernelArrays(*(_read_only(a) for a in (self._material, self._colour, self._loose)))
+
+    @property
+    def in_transaction(self) -> bool:
+        """True between :meth:`begin` and :meth:`commit`/:meth:`rollback`."""
+        return self._journal is not None
+
+    @contextlib.contextmanager
+    def kernel_writes(self, may_write: np.ndarray | None = None) -> Iterator[KernelArrays]:
+        """:meth:`kernel_arrays` for a block that writes cells in place and then records
+        them: a Ctrl-C is held until the block ends, so it never lands between a write
+        and its record (which the undo would miss).
+
+        ``may_write`` (flat cells, a superset of those the block may write): inside a
+        transaction their values are kept first, so that if the block raises before it
+        records its writes the cells are put back as they were (journal before write).
+        """
+        with interrupts_held():
+            saved = None
+            journal = self._journal
+            if may_write is not None and journal is not None:
+                cells = np.asarray(may_write, dtype=np.int64).reshape(-1)
+                saved = (cells, self._material[cells], self._colour[cells], self._loose[cells])  # (copies)
+            mark = len(journal) if journal is not None else 0
+            try:
+                yield self.kernel_arrays()
+            except BaseException:
+                self._books_suspect = True
+                if saved is not None and journal is not None and self._journal is journal and len(journal) == mark:
+                    cells, material, colour, loose = saved  # nothing recorded yet: put the cells back
+                    self._material[cells], self._colour[cells], self._loose[cells] = material, colour, loose
+                raise
+
+    def kernel_arrays(self) -> KernelArrays:
+        """The writable ``material``, ``colour`` and ``loose`` arrays, for kernels that
+        write cells in place; the caller must then :meth:`record_written` every cell it
+        wrote (before anything else reads the counts), so the journal and counts hold."""
+        return KernelArrays(self._material, self._colour, self._loose)
 
     # ------------------------------------------------------------ transactions
     def begin(self) -> None:
@@ -387,8 +490,8 @@ class Terrain:
         if whole is not None:
             # The terrain as it was at the first whole-terrain operation...
             material, colour, overrides, loose = whole
-            self.material[:] = material
-            self.colour[:] = colour
+            self._material[:] = material
+            self._colour[:] = colour
             for name, array in overrides.items():
                 setattr(self, name, array)
             self._rebuild_counts()
@@ -405,6 +508,12 @@ class Terrain:
             if original is not None and current is not None and current is not original:
                 original[:] = current  # keep the array object callers may hold
             setattr(self, name, original)
+        if self._books_suspect:  # a write raised midway: the cells are back, recount their books
+            self._books_suspect = False
+            self._rebuild_counts()
+            self.set_loose(self._loose)
+        if self.settle_scratch is not None:  # a settle pass that raised may have left claim marks
+            self.settle_scratch[:] = 0
         self.settle_dirty.rollback()
         self.commit()
 
@@ -567,6 +676,7 @@ class Terrain:
         return overlaps & (count > 0)
 
     # ---------------------------------------------------------------- writes
+    @_uninterrupted
     def write(self, flat_index: np.ndarray, material: np.ndarray | int,
               colour: np.ndarray | int, loose: np.ndarray | bool = False) -> None:
         """Set cells (unique flat indices) to ``material``/``colour``; keeps counts exact.
@@ -581,14 +691,15 @@ class Terrain:
                                   {name: array[flat_index] for name, array in self.property_overrides().items()},
                                   self.loose[flat_index]))
         if np.ndim(material) == 0:  # one material (no broadcast copies): its colour, or 0 for air
-            self.material[flat_index] = material
-            self.colour[flat_index] = colour if int(material) != 0 else 0
+            self._material[flat_index] = material
+            self._colour[flat_index] = colour if int(material) != 0 else 0
         else:
             new_material = np.asarray(material, dtype=np.uint8)
-            self.material[flat_index] = new_material
-            self.colour[flat_index] = np.where(new_material != 0, colour, 0)
+            self._material[flat_index] = new_material
+            self._colour[flat_index] = np.where(new_material != 0, colour, 0)
         self._account_written(flat_index, old_material, loose)
 
+    @_uninterrupted
     def record_written(self, flat_index: np.ndarray, old_material: np.ndarray | int,
                        loose: np.ndarray | bool = False, old_colour: np.ndarray | int = 0) -> None:
         """Account for cells a kernel has already written into ``material``/``colour``.
@@ -656,7 +767,7 @@ class Terrain:
                 step = np.where(new_loose[moved], 1, -1)
                 np.add.at(self.loose_per_chunk, chunk, step)
                 self._loose_total += int(step.sum())
-            self.loose[flat_index] = new_loose
+            self._loose[flat_index] = new_loose
         self.dirty_tiles[ys // TILE_SIZE, xs // TILE_SIZE] = True
         self._stamp_chunks(np.unique((ys // SETTLE_CHUNK) * self.chunks_wide + xs // SETTLE_CHUNK))
         if self.track_settle:
@@ -671,8 +782,8 @@ class Terrain:
         dirty_tiles = self.dirty_tiles.reshape(-1)  # a view: the kernel marks tiles in place
         assert dirty_tiles.base is self.dirty_tiles, "dirty_tiles must be C-contiguous"
         first_row, loose_delta, _ = self.accounting(
-            flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self.material,
-            self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self.loose,
+            flat_index, _cells_or_one(old_material, np.uint8), _cells_or_one(loose, np.bool_), self._material,
+            self.width, self.height, self._solid_by_material, self._block_solid, self.blocks_wide, self._loose,
             self.loose_per_chunk, self.chunks_wide, dirty_tiles, self.tiles_wide,
             self.track_settle, self.settle_dirty.mask, self.change_stamp, self.near_change_stamp, self.chunks_high,
             self.revision)
@@ -705,9 +816,10 @@ class Terrain:
     def _any_loose(self) -> bool:
         return self._loose_total > 0
 
+    @_uninterrupted
     def set_loose(self, loose: np.ndarray) -> None:
         """Replace the loose marks (flat, one per cell; dropped on air) and their chunk counts."""
-        self.loose[:] = (np.asarray(loose) != 0) & (self.material != 0)
+        self._loose[:] = (np.asarray(loose) != 0) & (self.material != 0)
         self._count_loose()
         self.revision += 1
         self.change_stamp[:] = self.near_change_stamp[:] = self.revision  # any loose mark may have changed
@@ -757,6 +869,7 @@ class Terrain:
             chunks.mask[row + x0] = 1
             chunks.mask[row + x1] = 1
 
+    @_uninterrupted
     def fill_rect(self, x0: int, y0: int, x1: int, y1: int, material_id: int,
                   materials: MaterialTable) -> int:
         """Set cells ``x0 <= x < x1``, ``y0 <= y < y1`` (inside the world) to ``material_id``,
@@ -768,8 +881,8 @@ class Terrain:
         """
         columns = np.arange(x0, x1, dtype=np.int64)
         band = max(1, WRITE_CELLS // max(len(columns), 1))
-        material_grid = self.material.reshape(self.height, self.width)
-        colour_grid = self.colour.reshape(self.height, self.width)
+        material_grid = self._material.reshape(self.height, self.width)
+        colour_grid = self._colour.reshape(self.height, self.width)
         was_solid = 0
         for top in range(y0, y1, band):
             bottom = min(top + band, y1)
@@ -798,7 +911,7 @@ class Terrain:
                 self._cell_index.written(flat, old_cells, self.material)
             self._recount_blocks(x0, top, x1, bottom)
             if self._loose_total:  # painted cells are not loose
-                loose = self.loose.reshape(self.height, self.width)[top:bottom, x0:x1]
+                loose = self._loose.reshape(self.height, self.width)[top:bottom, x0:x1]
                 if loose.any():
                     loose[...] = 0
                     self._count_loose()  # (the box's chunks are stamped below)
@@ -824,6 +937,7 @@ class Terrain:
         self._block_solid.reshape(self.blocks_high, self.blocks_wide)[by0:by1, bx0:bx1] = counts
         self._stale_from(by0)  # block rows above the box are unchanged
 
+    @_uninterrupted
     def load_arrays(self, material: np.ndarray, colour: np.ndarray) -> None:
         """Replace the whole terrain with (height, width) arrays of ids and colours."""
         material = np.asarray(material)
@@ -833,10 +947,10 @@ class Terrain:
         if colour.shape != self.shape:
             raise ValueError(f"colour must have shape {self.shape} (height, width), got {colour.shape}")
         self._journal_everything()
-        self.material[:] = material.reshape(-1)
-        self.colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
+        self._material[:] = material.reshape(-1)
+        self._colour[:] = np.where(self.material != 0, colour.reshape(-1).astype(np.uint32), 0)
         self.clear_property_overrides()  # every cell was written
-        self.loose[:] = 0  # loaded pixels stand as drawn; only deposits settle
+        self._loose[:] = 0  # loaded pixels stand as drawn; only deposits settle
         self.loose_per_chunk[:] = 0
         self._loose_total = 0
         self.settle_dirty.clear()
@@ -847,6 +961,7 @@ class Terrain:
         """The allocated override arrays by name (empty when the world has none)."""
         return {name: array for name in OVERRIDE_NAMES if (array := getattr(self, name)) is not None}
 
+    @_uninterrupted
     def clear_property_overrides(self) -> None:
         """Drop every per-cell override (all cells use their material's values)."""
         self._journal_everything()
@@ -875,6 +990,7 @@ class Terrain:
             raise ValueError(f"{name} must be {accepted}, got e.g. {given[bad][0]!r}")
         return array
 
+    @_uninterrupted
     def set_property_overrides(self, stickiness: np.ndarray | None = None,
                                bounciness: np.ndarray | None = None,
                                strength: np.ndarray | None = None) -> int:
@@ -916,6 +1032,7 @@ class Terrain:
         self.cell_strength = arrays["strength"]
         return int(np.count_nonzero(overridden))
 
+    @_uninterrupted
     def override_cells(self, flat_index: np.ndarray | int, *, stickiness: ArrayLike | None = None,
                        bounciness: ArrayLike | None = None, strength: ArrayLike | None = None) -> int:
         """Set per-cell overrides of some cells (a value, or one per cell; NaN clears).
