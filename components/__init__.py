@@ -334,7 +334,11 @@ class Bouncing:
             raise ValueError(f"{_label(self, 'off')} must be a non-empty tuple of material names "
                              f"(or ({EVERY_MATERIAL!r},)), got {off!r}")
         self.off = tuple(off)
-        real_field(self, "restitution", 0.0, 1.0)
+        if self.restitution != SURFACE:  # SURFACE: the hit surface's bounciness
+            if isinstance(self.restitution, str):
+                raise ValueError(f"Bouncing.restitution must be a number in 0..1 or SURFACE ({SURFACE!r}), "
+                                 f"got {self.restitution!r}")
+            real_field(self, "restitution", 0.0, 1.0)
 
 
 @dataclass(slots=True)
