@@ -19,6 +19,7 @@ MAX_COORDINATE = 1e9     # px, for blast centres and entity positions
 MAX_RADIUS = 1e6         # px
 MAX_GRAVITY = 1e6        # px/s²
 MAX_SPREAD = 2.0         # jitter as a fraction of the speed: sprayed speeds stay <= 3 * MAX_SPEED
+MAX_SETTLE_RATE = 10_000.0  # settle passes per simulated second: at dt = 1 s, 10^4 passes in a step
 
 
 def finite(name: str, value: object) -> float:

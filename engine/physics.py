@@ -31,8 +31,10 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
   world height above it, has escaped;
 * at the end of the respond phase no moving pixel is inside solid: any that a
   deposit buried is moved to the nearest free cell;
-* with ``settle=True`` (the default) deposited sand and dirt topple to their angle of
-  repose, one pass per step over the dirty chunks (rules in ``engine.kernels.settle``).
+* with ``settle=True`` (the default) deposited sand and dirt flow: loose cells fall
+  and heaps topple to their angle of repose at ``settle_rate`` passes per simulated
+  second (a cell moves at most one row down a pass: that many px/s), over the dirty
+  chunks (rules in ``engine.kernels.settle``).
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ from pixel_terrain.engine.world.pixels import compact_scalar
 from pixel_terrain.engine.kernels.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
                                           raycast_pixels_scalar, unfilled_hits)
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
-from pixel_terrain.engine.kernels.settle import settle_pass
+from pixel_terrain.engine.kernels.settle import settle_pass, settle_passes
 from pixel_terrain.engine.world.terrain import BLOCK_SHIFT
 
 if TYPE_CHECKING:
@@ -659,18 +661,28 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
 @system(phase=Phase.EXPLODE, reads=("materials",), writes=("terrain", "pixels", "ledger"),
         after=(DETONATION, EXPLOSION_REACTIONS))
 def settle(sb: Sandbox) -> None:
-    """One settling pass over the dirty chunks (nothing when none is dirty)."""
+    """This step's settle passes (``settle_passes``), each over the chunks the last one
+    left dirty; stops early once none is dirty."""
     terrain = sb.terrain
     if not terrain.track_settle or not terrain.settle_dirty:
         return
+    first, count = settle_passes(sb.clock.steps, sb.clock.dt, sb.settle_rate)
+    for number in range(first, first + count):
+        if not terrain.settle_dirty or not _settle_once(sb, number):
+            return
+
+
+def _settle_once(sb: Sandbox, number: int) -> bool:
+    """Settle pass ``number`` over the dirty chunks; False when no chunk can move."""
+    terrain = sb.terrain
     chunks = terrain.settle_dirty.ids()
     terrain.settle_dirty.clear()
     chunks = chunks[terrain.loose_per_chunk[chunks] > 0]  # nothing can move in a chunk without loose cells
     if len(chunks) == 0:
-        return
-    sources, targets = settle_pass(sb, terrain, chunks)
+        return False
+    sources, targets = settle_pass(sb, terrain, chunks, number)
     if len(sources) == 0:
-        return
+        return True
     ids = terrain.material[sources]
     colours = terrain.colour[sources]
     none = np.zeros(len(sources), dtype=bool)
@@ -681,6 +693,7 @@ def settle(sb: Sandbox) -> None:
     # topple targets (air a moment ago) and air, never through older solid.
     # (Each target is claimed once: sorting them is np.unique, for less.)
     unbury(sb, fresh=np.sort(targets))
+    return True
 
 
 PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate, settle)

@@ -29,6 +29,7 @@ import numpy as np
 
 from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
+from pixel_terrain.engine.kernels.settle import DEFAULT_SETTLE_RATE, check_settle_rate
 from pixel_terrain.engine.limits import (MAX_COORDINATE, MAX_GRAVITY, MAX_RADIUS, MAX_SPEED, MAX_SPRAY, MAX_SPREAD,
                                           MAX_STEPS_PER_CALL, bounded, finite, integer)
 from pixel_terrain.engine.world.clock import FixedClock, check_dt
@@ -118,7 +119,7 @@ class Sandbox:
                  max_steps_per_advance: int = 8, debris: str = "ejecta", traversal: str = "corner-safe",
                  materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
-                 normal_window: str = DEFAULT_NORMAL_WINDOW) -> None:
+                 settle_rate: float = DEFAULT_SETTLE_RATE, normal_window: str = DEFAULT_NORMAL_WINDOW) -> None:
         width, height = check_size(width, height)
         seed = integer("seed", seed, 0)
         gravity = bounded("gravity", gravity, MAX_GRAVITY)
@@ -135,6 +136,7 @@ class Sandbox:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         if not isinstance(settle, (bool, np.bool_)):
             raise ValueError(f"settle must be True or False, got {settle!r}")
+        settle_rate = check_settle_rate(settle_rate)
         if normal_window not in NORMAL_WINDOWS:
             raise ValueError(f"normal_window must be one of {NORMAL_WINDOWS}, got {normal_window!r}")
 
@@ -147,6 +149,7 @@ class Sandbox:
         self.traversal = traversal
         self.integrator = integrator
         self.settle_enabled = bool(settle)
+        self.settle_rate = settle_rate
         self.normal_window = normal_window
         self.bounce_enabled = True   # scenes without the "bounce" effect turn it off
         self.effects: tuple[str, ...] = ()
@@ -657,7 +660,7 @@ class Sandbox:
                   self.bounce_enabled,
                   self.clock.max_steps, tuple(self.materials),
                   self.destruction_resolution, self.normal_radius, self.integrator, self.settle_enabled,
-                  self.normal_window, self.clock.steps,
+                  self.settle_rate, self.normal_window, self.clock.steps,
                   self.clock.leftover, self.ledger.created, self.ledger.destroyed,
                   self.ledger.escaped)
         digest.update(repr(header).encode())

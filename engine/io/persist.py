@@ -44,6 +44,7 @@ import numpy as np
 from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.ecs.queries import is_entity_field
 from pixel_terrain.engine.io.files import atomic_write
+from pixel_terrain.engine.kernels.settle import DEFAULT_SETTLE_RATE
 from pixel_terrain.engine.ecs.resources import plain_data
 
 if TYPE_CHECKING:
@@ -54,11 +55,12 @@ VERSION = 2
 _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": "float64", "vx": "float64",
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
-            "max_steps_per_advance", "debris", "integrator", "settle", "normal_window", "traversal")
+            "max_steps_per_advance", "debris", "integrator", "settle", "settle_rate", "normal_window", "traversal")
 #: Saves written before exact gravity, settling, the round normal window and the
 #: corner-safe walk lack those options; they ran with the seed's rules, so they
 #: continue with them.
-_SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square", "traversal": "bresenham"}
+_SEED_RULES = {"integrator": "euler", "settle": False, "normal_window": "square", "traversal": "bresenham",
+               "settle_rate": DEFAULT_SETTLE_RATE}
 #: The largest entity id a save may hold (the loader creates every id up to it).
 MAX_ENTITY_ID = 1 << 22
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
@@ -97,7 +99,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels,
                     "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris,
                     "traversal": sb.traversal, "integrator": sb.integrator,
-                    "settle": sb.settle_enabled, "normal_window": sb.normal_window},
+                    "settle": sb.settle_enabled, "settle_rate": sb.settle_rate, "normal_window": sb.normal_window},
         "plugins": plugins,
         "materials": [dataclasses.asdict(m) for m in sb.materials],
         "ledger": [sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped],

@@ -1,19 +1,30 @@
-"""Settling: loose static pixels topple to their material's angle of repose.
+"""Granular flow: loose static pixels fall and topple to their repose at a speed in px/s.
 
 The seed sticks a pixel where it lands, so a pour grows a one-pixel whisker tower.
-Falling-sand games settle loose material instead; here only *loose* cells move
+Falling-sand games let loose material flow instead; here only *loose* cells move
 (``Terrain.loose``: cells a deposit wrote, of a material with a ``repose``), and only
 in the 16×16 chunks the terrain marked dirty (``Terrain.settle_dirty``), so an idle
-world costs nothing at any size.  One pass per step, by this rule (both twins):
+world costs nothing at any size.
+
+**Time.**  Settling runs in *passes* at a fixed rate in simulated time, the
+sandbox's ``settle_rate`` (passes per second, default :data:`DEFAULT_SETTLE_RATE`),
+not once per step: step ``n`` runs the passes numbered ``floor(n·dt·rate)`` up to
+``floor((n + 1)·dt·rate)`` (:func:`settle_passes`), so loose matter flows at the same
+speed in px/s whatever ``dt`` is (the terrain after a second is the same at dt 1/30
+and 1/240 when no pixel is in flight).  A pass moves a cell at most one row down, so
+``settle_rate`` is the speed in px/s at which unsupported loose matter falls and a
+heap topples down its slope: constant, not accelerating as a free fall would.
+
+**One pass**, by this rule (both twins):
 
 * The dirty chunks are visited in ascending id, the cells of a chunk from its bottom
   row up, left to right; every decision reads the terrain as it was at the start of
   the pass.
-* A loose cell with air below falls one cell.
-* Else it tries its two sides, first ``s = +1`` if ``x + y + step`` is even, else
+* A loose cell with air below wants the cell below.
+* Else it tries its two sides, first ``s = +1`` if ``x + y + pass`` is even, else
   ``s = -1``: for ``j = 1 .. reach`` the cells ``(x + s·j, y)`` must be air (the path;
   a solid one ends that side), and if ``(x + s·j, y + 1 .. y + drop)`` are all air it
-  moves to ``(x + s·j, y + 1)``.  ``drop`` and ``reach`` are the material's quantised
+  wants ``(x + s·j, y + 1)``.  ``drop`` and ``reach`` are the material's quantised
   repose (``Material.repose_steps``): a heap's columns end up differing by at most
   ``drop`` cells, or by one cell per ``reach`` columns.
 * When several cells want one target, the first in visiting order takes it and the
@@ -23,23 +34,52 @@ world costs nothing at any size.  One pass per step, by this rule (both twins):
 A move writes the source as air and the target as the source's material and colour,
 loose (:meth:`Terrain.write`, which keeps the counts exact and marks the chunks near
 both dirty for the next pass); every pixel is kept, so the ledger is unchanged.
-:func:`settle_moves_scalar` is the plain-loop twin of :func:`settle_moves` (and, compiled,
-the ``kernels="compiled"`` path); the system
-that runs a pass each step is ``engine.physics.settle``.
+
+:func:`settle_moves_scalar` is the plain-loop twin of :func:`settle_moves` (and,
+compiled, the ``kernels="compiled"`` path).  A material plugin changes the flow of
+its material through its ``repose`` alone (``systems.materials.water`` spreads up to
+eight cells sideways a pass), so its rule runs on every kernel path.
 """
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pixel_terrain.engine.kernels.compiled import compiled, twin
+from pixel_terrain.engine.limits import MAX_SETTLE_RATE, finite
 from pixel_terrain.engine.world.materials import MAX_REPOSE_STEPS
 from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, Terrain
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
+
+
+#: Settle passes per simulated second: loose matter falls and a heap topples at up to
+#: this many px/s.  Fast enough that a freed 265-px sand column is at rest (1.3 s)
+#: within twice the time a grain takes to fall its height under the default gravity
+#: (0.74 s); see ``docs/rules/granular-flow.md``.
+DEFAULT_SETTLE_RATE = 3000.0
+
+
+def check_settle_rate(rate: object) -> float:
+    """``rate`` (settle passes per second) as a float in ``(0, MAX_SETTLE_RATE]``, else ``ValueError``."""
+    number = finite("settle_rate", rate)
+    if not 0.0 < number <= MAX_SETTLE_RATE:
+        raise ValueError(f"settle_rate must be settle passes per second in (0, {MAX_SETTLE_RATE:g}], got {rate!r}")
+    return number
+
+
+def settle_passes(steps: int, dt: float, rate: float) -> tuple[int, int]:
+    """``(first, count)``: the numbers of the settle passes step ``steps`` runs.
+
+    Pass ``p`` belongs to the step during which simulated time reaches ``p / rate``;
+    a whole count of passes (a rate that is a multiple of ``1 / dt``) is exact despite
+    float rounding."""
+    first = math.floor(steps * dt * rate + 1e-9)
+    return first, math.floor((steps + 1) * dt * rate + 1e-9) - first
 
 
 def _chunk_order(size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -54,7 +94,7 @@ _ORDER_X, _ORDER_Y = _chunk_order(SETTLE_CHUNK)
 @twin
 def settle_moves_scalar(material: np.ndarray, loose: np.ndarray, width: int, height: int,
                         chunks: np.ndarray, chunks_wide: int, drop: np.ndarray, reach: np.ndarray,
-                        step: int, claimed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                        pass_number: int, claimed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The settle rule as plain loops: ``(sources, targets)`` flat cell indices.
 
     ``claimed`` is a zeroed uint8 scratch array of one entry per cell; it is zero
@@ -85,7 +125,7 @@ def settle_moves_scalar(material: np.ndarray, loose: np.ndarray, width: int, hei
                 if y + 1 < height and material[cell + width] == 0:
                     target = cell + width
                 else:
-                    first = 1 if (x + y + step) % 2 == 0 else -1
+                    first = 1 if (x + y + pass_number) % 2 == 0 else -1
                     for side in range(2):
                         s = first if side == 0 else -first
                         for j in range(1, int(reach[material[cell]]) + 1):
@@ -114,7 +154,7 @@ def settle_moves_scalar(material: np.ndarray, loose: np.ndarray, width: int, hei
 
 def settle_moves(material: np.ndarray, loose: np.ndarray, width: int, height: int,
                  chunks: np.ndarray, chunks_wide: int, drop: np.ndarray, reach: np.ndarray,
-                 step: int) -> tuple[np.ndarray, np.ndarray]:
+                 pass_number: int) -> tuple[np.ndarray, np.ndarray]:
     """Vectorised :func:`settle_moves_scalar` (no scratch needed): ``(sources, targets)``."""
     chunks = np.asarray(chunks, dtype=np.int64)
     base_x = (chunks % chunks_wide) * SETTLE_CHUNK
@@ -145,7 +185,7 @@ def settle_moves(material: np.ndarray, loose: np.ndarray, width: int, height: in
     sides = np.flatnonzero(~fall)
     if len(sides):
         target[sides] = _side_targets(material, width, height, cell[sides], k[sides],
-                                      reach[kind[sides]], step)
+                                      reach[kind[sides]], pass_number)
     wants = np.flatnonzero(target >= 0)
     if len(wants) == 0:
         return _NO_MOVES, _NO_MOVES
@@ -173,7 +213,7 @@ def _order_flat(width: int) -> np.ndarray:
 
 
 def _side_targets(material: np.ndarray, width: int, height: int, cell: np.ndarray, k: np.ndarray,
-                  reach: np.ndarray, step: int) -> np.ndarray:
+                  reach: np.ndarray, pass_number: int) -> np.ndarray:
     """The side move of each cell that cannot fall (flat target, -1 for none): both sides
     and every ``j`` and ``d`` at once, then the scan order of the rule (the first side
     first, the nearest ``j`` first, a side's path ending at its first solid cell)."""
@@ -181,9 +221,9 @@ def _side_targets(material: np.ndarray, width: int, height: int, cell: np.ndarra
     max_reach = min(int(reach.max()), MAX_REPOSE_STEPS)
     if max_reach == 0:
         return np.full(len(cell), -1, dtype=np.int64)
-    # (n, 2·reach), in scan order: side s = +1 first when x + y + step is even, else -1,
+    # (n, 2·reach), in scan order: side s = +1 first when x + y + pass_number is even, else -1,
     # for j = 1..reach, then the other side.
-    odd = ((x + y + step) & 1).astype(bool)
+    odd = ((x + y + pass_number) & 1).astype(bool)
     shift = np.where(odd[:, None], -_SIDE_SHIFTS[max_reach], _SIDE_SHIFTS[max_reach])
     tx = x[:, None] + shift
     in_row = tx.view(np.uint64) < width  # 0 <= tx < width
@@ -217,17 +257,17 @@ _SIDE_SHIFTS = {r: np.concatenate((np.arange(1, r + 1), -np.arange(1, r + 1))).a
                 for r in range(1, MAX_REPOSE_STEPS + 1)}
 
 
-def settle_pass(sb: Sandbox, terrain: Terrain, chunks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The moves of one pass over ``chunks`` with ``sb.kernels``; counts the work done."""
+def settle_pass(sb: Sandbox, terrain: Terrain, chunks: np.ndarray, number: int) -> tuple[np.ndarray, np.ndarray]:
+    """The moves of pass ``number`` over ``chunks`` with ``sb.kernels``; counts the work done."""
     materials = sb.materials
     terrain.settle_work += len(chunks)
     if sb.kernels == "vector":
         return settle_moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
                             terrain.chunks_wide, materials.repose_drop_column,
-                            materials.repose_reach_column, sb.clock.steps)
+                            materials.repose_reach_column, number)
     if terrain.settle_scratch is None:
         terrain.settle_scratch = np.zeros(terrain.width * terrain.height, dtype=np.uint8)
     moves = settle_moves_scalar if sb.kernels == "scalar" else compiled(settle_moves_scalar)
     return moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
                  terrain.chunks_wide, materials.repose_drop_column,
-                 materials.repose_reach_column, sb.clock.steps, terrain.settle_scratch)
+                 materials.repose_reach_column, number, terrain.settle_scratch)

@@ -22,11 +22,15 @@ pixels that hit it; when set they replace, for that hit, the moving pixel's own:
 
 One optional number makes a material *loose* (it settles, see ``engine.kernels.settle``):
 
-* ``repose`` -- its angle of repose in degrees (``0 < repose < 90``); deposited
-  pixels of it topple until no slope is steeper.  The grid holds only some slopes,
-  so it is quantised: ``tan(repose) >= 1`` allows ``drop = round(tan)`` cells of step
-  per column (45°, 63°, 72°...), a shallower one one cell per ``reach =
-  round(1/tan)`` columns (27°, 18°, 14°...).  ``None`` (rock, metal) never moves.
+* ``repose`` -- its angle of repose in degrees; deposited pixels of it topple until
+  no slope is steeper.  The grid holds only some slopes, so it is quantised:
+  ``tan(repose) >= 1`` allows ``drop = round(tan)`` cells of step per column (45°,
+  63°, 72°...), a shallower one one cell per ``reach = round(1/tan)`` columns (27°,
+  18°, 14°... down to 7.1° for a liquid such as ``systems.materials.water``, which
+  then spreads up to ``reach`` = 8 cells sideways per settle pass).  Both are at most
+  ``MAX_REPOSE_STEPS`` (8) cells, so ``MIN_REPOSE`` (6.71°) < repose < ``MAX_REPOSE``
+  (83.29°); any other angle is refused with a ``ValueError``, never clamped.
+  ``None`` (rock, metal) never moves.
 
 ``None`` (the default) means "no surface rule": the moving pixel's own stickiness
 and bounciness decide, as before.  A per-cell override (``Terrain.cell_stickiness``,
@@ -52,7 +56,14 @@ ROCK = 3
 METAL = 4
 
 MAX_MATERIALS = 256
-MAX_REPOSE_STEPS = 8  # drop and reach are at most this many cells (repose 7°..83°)
+#: Drop and reach are at most this many cells: a settling cell looks this far beside
+#: and below it, so a change wakes the chunks this far away (``terrain.SETTLE_MARGIN``).
+MAX_REPOSE_STEPS = 8
+#: The repose angles (degrees, exclusive) whose quantised slope fits MAX_REPOSE_STEPS:
+#: ``round(1/tan) <= 8`` below 45°, ``round(tan) <= 8`` above (6.71° .. 83.29°).  The grid
+#: cannot hold a slope outside them, so such a repose is refused, never clamped.
+MIN_REPOSE = math.degrees(math.atan(1.0 / (MAX_REPOSE_STEPS + 0.5)))
+MAX_REPOSE = math.degrees(math.atan(MAX_REPOSE_STEPS + 0.5))
 
 
 def pack_bgra(r: int, g: int, b: int, a: int = 255) -> int:
@@ -107,9 +118,11 @@ class Material:
         if self.surface_bounciness is not None \
                 and not (_is_number(self.surface_bounciness) and 0.0 <= self.surface_bounciness <= 1.0):
             raise ValueError(f"surface_bounciness must be None or in 0..1, got {self.surface_bounciness!r}")
-        if self.repose is not None and not (_is_number(self.repose) and 0.0 < self.repose < 90.0):
-            raise ValueError(f"repose must be None (never settles) or an angle in degrees, "
-                             f"0 < repose < 90, got {self.repose!r}")
+        if self.repose is not None and not (_is_number(self.repose) and MIN_REPOSE < self.repose < MAX_REPOSE):
+            raise ValueError(f"repose must be None (never settles) or an angle in degrees the grid can hold, "
+                             f"{MIN_REPOSE:.3f} < repose < {MAX_REPOSE:.3f} (one cell of step per at most "
+                             f"{MAX_REPOSE_STEPS} columns, or at most {MAX_REPOSE_STEPS} cells per column), "
+                             f"got {self.repose!r}")
 
     @property
     def repose_steps(self) -> tuple[int, int]:
@@ -117,9 +130,10 @@ class Material:
         if self.repose is None:
             return 0, 0
         slope = math.tan(math.radians(self.repose))
+        # The range check in __post_init__ keeps both within 1..MAX_REPOSE_STEPS.
         if slope >= 1.0:
-            return min(MAX_REPOSE_STEPS, max(1, round(slope))), 1
-        return 1, min(MAX_REPOSE_STEPS, max(1, round(1.0 / slope)))
+            return max(1, round(slope)), 1
+        return 1, max(1, round(1.0 / slope))
 
 
 def _is_number(value: object) -> bool:
