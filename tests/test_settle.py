@@ -175,7 +175,8 @@ def test_only_dirty_chunks_are_visited():
         pour(sb, 30.5, 300, "sand", y=470.5)
         visited = sb.terrain.settle_work
         settle_down(sb)
-        assert 0 < visited <= 20 * 30  # at most a few chunks per step, never the world's 1,024
+        passes = round(30 * sb.dt * sb.settle_rate)
+        assert 0 < visited <= 20 * passes  # at most a few chunks per pass, never the world's 1,024
 
 
 def test_settling_without_gravity_is_off():
@@ -246,7 +247,8 @@ def test_a_settling_sandbox_agrees_across_twins(seed, dt):
 
 
 def test_a_save_mid_settle_continues_identically():
-    with Sandbox(96, 64, seed=9) as sb, tempfile.TemporaryDirectory() as folder:
+    # One pass a step (at the default rate a landing grain settles within its step).
+    with Sandbox(96, 64, seed=9, settle_rate=60.0) as sb, tempfile.TemporaryDirectory() as folder:
         sb.paint_rect(0, 60, 96, 4, "rock")
         pour(sb, 48.5, 120, "sand")
         sb.step(25)
@@ -254,14 +256,14 @@ def test_a_save_mid_settle_continues_identically():
         path = os.path.join(folder, "mid.save")
         sb.save(path)
         with Sandbox.load(path) as again:
-            assert again.state_hash() == sb.state_hash()
+            assert again.state_hash() == sb.state_hash() and again.settle_rate == 60.0
             sb.step(60)
             again.step(60)
             assert again.state_hash() == sb.state_hash()
 
 
 def test_bad_repose_is_refused():
-    for bad in (0.0, 90.0, -5.0, float("nan"), "steep", True):
+    for bad in (0.0, 90.0, -5.0, 5.0, 6.7, 83.3, 89.0, float("nan"), "steep", True):
         with pytest.raises(ValueError, match="repose"):
             Material(9, "bad", (1,), repose=bad)
     assert Material(9, "ok", (1,), repose=30.0).repose_steps == (1, 2)
