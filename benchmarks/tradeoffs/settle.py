@@ -1,9 +1,10 @@
-"""Knob: ``Sandbox(settle=True | False)``.
+"""Knobs: ``Sandbox(settle=True | False)`` and, settling, ``settle_rate`` (settle passes
+per simulated second: the speed in px/s at which loose matter falls and topples).
 
 Scene **sand pour**: sand poured from one point 150 px above a dirt floor (a few
 pixels each step, 60 px/s down with a little spread), then steps until the terrain has
-not changed for half a second (the heap is at rest; a 60-px pile takes about 3 s to
-topple).  Error: |slope of the heap − the material's angle of repose|
+not changed for half a second (the heap is at rest; at the default settle rate a 60-px pile
+topples in well under a second).  Error: |slope of the heap − the material's angle of repose|
 (°); the slope the grid can hold for it (the material's ``repose_steps``, drop
 cells per reach cells) is shown beside it.  The heap's slope is measured where the profile is steepest on average: half
 its peak height over half its width at half height (a 45° triangle gives 45°, a
@@ -30,6 +31,7 @@ TITLE = "settle"
 WORLD = (400, 260)
 FLOOR = 240
 FALLBACK_REPOSE = 45.0
+RATES = (750.0, 3000.0, 6000.0)  # settle passes per second besides the shipped default
 
 
 def settle_options(on: bool) -> dict | None:
@@ -102,6 +104,7 @@ def measure(config: Config, progress: Progress) -> Knob:
         reference="the material's angle of repose", log_error=False,
         extra_names=["heap slope (°)", "repose (°)", "grid angle (°)", "peak (px)", "at rest after (s)"])
     default = shipped_default("settle")
+    default_rate = shipped_default("settle_rate")
     settings = []
     for on in (True, False):
         options = settle_options(on)
@@ -109,10 +112,14 @@ def measure(config: Config, progress: Progress) -> Knob:
             knob.missing.append(f"settle={on}: {NOT_AVAILABLE}")
             continue
         settings.append((on, options))
+        if on and default_rate is not None:
+            for rate in RATES:
+                if rate != default_rate:
+                    settings.append((on, {**options, "settle_rate": rate}))
     progress.describe("settle")
     samples = interleaved([lambda o=o: pour_run(o, config) for _, o in settings], config.repeats,
                           progress, "settle")
-    for (on, _), runs in zip(settings, samples):
+    for (on, options), runs in zip(settings, samples):
         if len({r["hash"] for r in runs}) != 1:
             raise AssertionError("sand pour runs must be identical")
         first = runs[0]
@@ -122,13 +129,16 @@ def measure(config: Config, progress: Progress) -> Knob:
             note = "no repose angle in this build's material table: 45° (a square grid's diagonal) used"
             if note not in knob.notes:
                 knob.notes.append(note)
+        rate = options.get("settle_rate")
+        label = ("settle off" if not on else "settle on" if rate is None else f"settle at {rate:g} passes/s")
+        setting = f"settle={on}" + ("" if rate is None else f", settle_rate={rate:g}")
         knob.points.append(Point(
-            label="settle on" if on else "settle off", setting=f"settle={on}",
+            label=label, setting=setting,
             error=abs(first["angle"] - repose), cost=Cost([1e3 * r["seconds"] / r["simulated"] for r in runs]),
             series="settle", extra={"heap slope (°)": first["angle"], "repose (°)": repose,
                                     "grid angle (°)": first["grid"], "peak (px)": first["peak"],
                                     "at rest after (s)": first["rested"]},
             imbalance=max(r["imbalance"] for r in runs),
-            default=(default is not None and bool(default) == on) or (default is None and not on),
-            options={"settle": on}))
+            default=rate is None and ((default is not None and bool(default) == on) or (default is None and not on)),
+            options=dict(options)))
     return knob
