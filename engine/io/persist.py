@@ -32,11 +32,10 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
-import math
 import os
-import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping, Sequence
 
 import esper
 import numpy as np
@@ -45,6 +44,7 @@ from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.ecs.queries import is_entity_field
 from pixel_terrain.engine.io.files import atomic_write
 from pixel_terrain.engine.kernels.settle import DEFAULT_SETTLE_RATE
+from pixel_terrain.engine.limits import MAX_WORLD_SIDE, finite, integer
 from pixel_terrain.engine.ecs.resources import plain_data
 
 if TYPE_CHECKING:
@@ -124,7 +124,8 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
     for name, column in sb.pixels.snapshot().items():
         arrays["pixels_" + name] = column
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
+    # numpy's stub would match the **arrays mapping against its allow_pickle: bool keyword.
+    np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
     atomic_write(path, buffer.getvalue())
 
 
@@ -167,28 +168,15 @@ def _expect(condition: bool, message: str) -> None:
         raise ValueError(message)
 
 
-def _int(value: Any, name: str, low: int = 0, high: int | None = None) -> int:
-    _expect(isinstance(value, int) and not isinstance(value, bool) and value >= low
-            and (high is None or value <= high),
-            f"{name} must be an int >= {low}" + (f" and <= {high}" if high is not None else "") + f", got {value!r}")
-    return int(value)
-
-
-def _float(value: Any, name: str) -> float:
-    _expect(isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value),
-            f"{name} must be a finite number, got {value!r}")
-    return float(value)
-
-
 def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     options = header.get("options")
     # Older saves lack some of the later rules' options (each defaults to the seed's).
-    _expect(isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) <= set(options) <= set(_OPTIONS),
-            f"options must hold exactly {list(_OPTIONS)}")
+    if not (isinstance(options, dict) and set(_OPTIONS) - set(_SEED_RULES) <= set(options) <= set(_OPTIONS)):
+        raise ValueError(f"options must hold exactly {list(_OPTIONS)}")
     for name, value in _SEED_RULES.items():
         options.setdefault(name, value)
-    width = _int(options["width"], "options.width", 1, 1 << 15)
-    height = _int(options["height"], "options.height", 1, 1 << 15)
+    width = integer("options.width", options["width"], 1, MAX_WORLD_SIDE)
+    height = integer("options.height", options["height"], 1, MAX_WORLD_SIDE)
     size = width * height
     for name, dtype in (("terrain_material", "uint8"), ("terrain_colour", "uint32")):
         array = arrays.get(name)
@@ -198,8 +186,8 @@ def _check_arrays(header: dict[str, Any], arrays: dict[str, np.ndarray]) -> int:
     counts = set()
     for name, dtype in _PIXEL_DTYPES.items():
         array = arrays.get("pixels_" + name)
-        _expect(array is not None and array.dtype == dtype and array.ndim == 1,
-                f"pixels_{name} missing or not a {dtype} column")
+        if not (array is not None and array.dtype == dtype and array.ndim == 1):
+            raise ValueError(f"pixels_{name} missing or not a {dtype} column")
         counts.add(len(array))
     _expect(len(counts) == 1, "pixel columns differ in length")
     loose = arrays.get("terrain_loose")
@@ -236,7 +224,8 @@ def load_decoded(header: dict[str, Any], arrays: dict[str, np.ndarray], sandbox_
             # The paths agree bit for bit: a save made with numba loads without it.
             options["kernels"] = "auto"
         listed = header.get("plugins")
-        _expect(isinstance(listed, list), "plugins must be a list of [name, config]")
+        if not isinstance(listed, list):
+            raise ValueError("plugins must be a list of [name, config]")
         chosen = []
         for item in listed:
             _expect(isinstance(item, list) and len(item) == 2 and isinstance(item[0], str)
@@ -279,10 +268,10 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
     _expect(len(sb.materials) == len(saved_rows), "materials: the plugins register materials the save lacks")
 
     terrain = sb.terrain
-    material = arrays["terrain_material"]
-    unknown = set(np.unique(material).tolist()) - set(sb.materials.ids().tolist())
+    material_ids = arrays["terrain_material"]
+    unknown = set(np.unique(material_ids).tolist()) - set(sb.materials.ids().tolist())
     _expect(not unknown, f"terrain holds unknown material ids {sorted(unknown)}")
-    terrain.load_arrays(material, arrays["terrain_colour"])
+    terrain.load_arrays(material_ids, arrays["terrain_colour"])
     source = header.get("terrain_source", terrain.source)
     _expect(isinstance(source, str), "terrain_source must be a string")
     terrain.source = source
@@ -311,8 +300,9 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
                 f"{MAX_PIXEL_SPEED:g} px/s")
     _expect(not (columns["mass"] < 1).any(), "pixels_mass must be positive integers")
     pixel_materials = set(np.unique(columns["material"]).tolist())
+    solid_ids = set(sb.materials.ids()[1:].tolist())
     _expect(AIR not in pixel_materials and pixel_materials <= set(sb.materials.ids().tolist()),
-            f"pixels_material holds unknown or air ids {sorted(pixel_materials - set(sb.materials.ids()[1:].tolist()))}")
+            f"pixels_material holds unknown or air ids {sorted(pixel_materials - solid_ids)}")
     x, y = columns["x"], columns["y"]
     _expect(not np.any(escaped(sb, x, y)), "a moving pixel is outside the world (escaped)")
     # (a moving pixel may be inside solid: one waiting for a way out, see engine.kernels.deposit)
@@ -325,7 +315,7 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
 
     ledger = header["ledger"]
     _expect(isinstance(ledger, list) and len(ledger) == 3, "ledger must be [created, destroyed, escaped]")
-    created, destroyed, gone = (_int(v, f"ledger[{i}]") for i, v in enumerate(ledger))
+    created, destroyed, gone = (integer(f"ledger[{i}]", v, 0) for i, v in enumerate(ledger))
     static, dynamic = terrain.solid_count(), pixels.total_mass()
     _expect(static + dynamic == created - destroyed - gone,
             f"ledger does not balance: static {static} + dynamic {dynamic} != created {created} - destroyed "
@@ -334,10 +324,10 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
 
     clock = header["clock"]
     _expect(isinstance(clock, dict), "clock must be an object")
-    steps = _int(clock["steps"], "clock.steps")
-    leftover = _float(clock["leftover"], "clock.leftover")
+    steps = integer("clock.steps", clock["steps"], 0)
+    leftover = finite("clock.leftover", clock["leftover"])
     _expect(0.0 <= leftover < sb.clock.dt, f"clock.leftover must be in 0..dt ({sb.clock.dt}), got {leftover!r}")
-    dropped = _float(clock["dropped_seconds"], "clock.dropped_seconds")
+    dropped = finite("clock.dropped_seconds", clock["dropped_seconds"])
     _expect(dropped >= 0, f"clock.dropped_seconds must be >= 0, got {dropped!r}")
     sb.clock.steps, sb.clock.leftover, sb.clock.dropped_seconds = steps, leftover, dropped
 
@@ -370,7 +360,7 @@ def _restore_entities(sb: "Sandbox", records: Any) -> None:
     for record in records:
         _expect(isinstance(record, list) and len(record) == 2 and isinstance(record[1], list),
                 "entities: each is [id, components]")
-        entity = _int(record[0], "entity id (ids increase)", last + 1, MAX_ENTITY_ID)
+        entity = integer("entity id (ids increase)", record[0], last + 1, MAX_ENTITY_ID)
         last = entity
         highest = max(highest, entity)
         components = []
@@ -380,8 +370,9 @@ def _restore_entities(sb: "Sandbox", records: Any) -> None:
                     and isinstance(item[1], dict), f"entity {entity}: each component is [kind, fields]")
             kind_name, fields = item
             kind = sb.components.get(kind_name)
-            _expect(kind is not None and dataclasses.is_dataclass(kind),
-                    f"entity {entity}: component kind {kind_name!r} is not registered by the save's plugins")
+            if not (kind is not None and dataclasses.is_dataclass(kind)):
+                raise ValueError(f"entity {entity}: component kind {kind_name!r} is not registered by the save's "
+                                 "plugins")
             _expect(kind_name not in kinds_seen, f"entity {entity}: component {kind_name} twice")
             kinds_seen.add(kind_name)
             declared = {f.name: f for f in dataclasses.fields(kind)}
@@ -393,7 +384,7 @@ def _restore_entities(sb: "Sandbox", records: Any) -> None:
                 if is_entity_field(declared[name]):
                     refs = value if isinstance(value, list) else [value]
                     for ref in refs:
-                        highest = max(highest, _int(ref, f"entity {entity} {kind_name}.{name}", 0, MAX_ENTITY_ID))
+                        highest = max(highest, integer(f"entity {entity} {kind_name}.{name}", ref, 0, MAX_ENTITY_ID))
                 if isinstance(value, list) and str(declared[name].type).startswith(("tuple", "Tuple")):
                     value = tuple(value)
                 values[name] = value

@@ -23,6 +23,9 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from pixel_terrain.engine.ecs.schedule import spec_of
+from pixel_terrain.engine.limits import MAX_WORLD_SIDE
+
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
@@ -60,7 +63,7 @@ EFFECTS: dict[str, Effect] = {
 def _system_table() -> dict[str, Any]:
     from pixel_terrain.engine import physics
     from pixel_terrain.systems import emitters, game
-    table = {fn.spec.name: fn for fn in (*physics.PHYSICS_SYSTEMS, *game.GAME_SYSTEMS)}
+    table = {spec_of(fn).name: fn for fn in (*physics.PHYSICS_SYSTEMS, *game.GAME_SYSTEMS)}
     table["emit"] = emitters.emit
     table["run_events"] = emitters.run_events
     return table
@@ -135,7 +138,8 @@ class _Reader:
             raise self.fail(key, f"expected {getattr(kind, '__name__', kind)}, got {value!r}")
         if isinstance(value, float) and not math.isfinite(value):
             raise self.fail(key, f"must be finite, got {value!r}")
-        if low is not None and value < low or high is not None and value > high:
+        number: Any = value  # a number whenever a bound is given
+        if low is not None and number < low or high is not None and number > high:
             raise self.fail(key, f"must be in {low}..{high}, got {value!r}")
         if choices and value not in choices:
             raise self.fail(key, f"must be one of {list(choices)}, got {value!r}")
@@ -209,8 +213,8 @@ def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int,
     """The Sandbox's constructor options a scene gives (checked)."""
     effects_listed = data.get("effects", [])
     world = _Reader(path, data.get("world", {}) if isinstance(data.get("world", {}), dict) else {}, "[world] ")
-    width = world.get("width", int, 1024, low=1, high=1 << 15)
-    height = world.get("height", int, 512, low=1, high=1 << 15)
+    width = world.get("width", int, 1024, low=1, high=MAX_WORLD_SIDE)
+    height = world.get("height", int, 512, low=1, high=MAX_WORLD_SIDE)
     seed = world.get("seed", int, 0, low=0)
     world.check_unknown()
     from pixel_terrain.engine.world.terrain import check_size
@@ -299,7 +303,9 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any 
     width, height, options = _scene_options(path, data, kernels)
     config = {"text": text, "origin": str(path.resolve())}
     try:
-        sb = Sandbox(width, height, plugins=[*plugins, *outside, (scene_plugin, config)], **options)
+        # Plugins come as functions, modules and (function, config) pairs.
+        chosen: list[Any] = [*plugins, *outside, (scene_plugin, config)]
+        sb = Sandbox(width, height, plugins=chosen, **options)
     except SceneError:
         raise
     except ValueError as error:
@@ -308,7 +314,7 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any 
         effects = list(sb.effects)
         _load_terrain(sb, path, data.get("terrain", {}), width, height)
         _place_entities(sb, path, data, effects)
-        sb.schedule  # build now: an ambiguous or broken pipeline fails here, naming the systems
+        sb.schedule  # noqa: B018  (build now: an ambiguous or broken pipeline fails here, naming the systems)
     except SceneError:
         sb.close()
         raise
@@ -334,8 +340,8 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
     path = Path(origin)
     data = _parse(text, path)
     top = _Reader(path, data, "")
-    for table in ("world", "terrain", "simulation"):
-        top.get(table, dict, {})
+    for section in ("world", "terrain", "simulation"):
+        top.get(section, dict, {})
     for array in ("players", "emitters", "events", "rects"):
         top.tables(array)
     top.get("plugins", list, [])
@@ -348,7 +354,7 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
     for key, values in (("weapons", weapons), ("materials", material_names)):
         if not all(isinstance(v, str) for v in values) or len(set(values)) != len(values):
             raise top.fail(key, f"must be a list of distinct names, got {values!r}")
-    name = top.get("name", str, path.stem)
+    top.get("name", str, path.stem)
     top.get("description", str, "")
     top.check_unknown()
     effects = resolve_effects(requested, table)
