@@ -667,33 +667,39 @@ def settle(sb: Sandbox) -> None:
     if not terrain.track_settle or not terrain.settle_dirty:
         return
     first, count = settle_passes(sb.clock.steps, sb.clock.dt, sb.settle_rate)
+    filled = []
     for number in range(first, first + count):
-        if not terrain.settle_dirty or not _settle_once(sb, number):
-            return
+        if not terrain.settle_dirty:
+            break
+        targets = _settle_once(sb, number)
+        if targets is None:
+            break
+        filled.append(targets)
+    if filled and len(sb.pixels):
+        # A pixel in flight may sit in a cell the passes filled: it leaves through the
+        # cells they filled (air a moment ago) and air, never through older solid.
+        fresh = np.unique(np.concatenate(filled))
+        unbury(sb, fresh=fresh[terrain.material[fresh] != 0])
 
 
-def _settle_once(sb: Sandbox, number: int) -> bool:
-    """Settle pass ``number`` over the dirty chunks; False when no chunk can move."""
+def _settle_once(sb: Sandbox, number: int) -> np.ndarray | None:
+    """Settle pass ``number`` over the dirty chunks: the cells it filled, None when no
+    chunk can move."""
     terrain = sb.terrain
     chunks = terrain.settle_dirty.ids()
     terrain.settle_dirty.clear()
     chunks = chunks[terrain.loose_per_chunk[chunks] > 0]  # nothing can move in a chunk without loose cells
     if len(chunks) == 0:
-        return False
+        return None
     sources, targets = settle_pass(sb, terrain, chunks, number)
-    if len(sources) == 0:
-        return True
-    ids = terrain.material[sources]
-    colours = terrain.colour[sources]
-    none = np.zeros(len(sources), dtype=bool)
-    terrain.write(np.concatenate((sources, targets)), np.concatenate((np.zeros_like(ids), ids)),
-                  np.concatenate((np.zeros_like(colours), colours)),
-                  loose=np.concatenate((none, ~none)))
-    # A pixel in flight may sit in a cell that just filled: it leaves through the
-    # topple targets (air a moment ago) and air, never through older solid.
-    # (Each target is claimed once: sorting them is np.unique, for less.)
-    unbury(sb, fresh=np.sort(targets))
-    return True
+    if len(sources):
+        ids = terrain.material[sources]
+        colours = terrain.colour[sources]
+        none = np.zeros(len(sources), dtype=bool)
+        terrain.write(np.concatenate((sources, targets)), np.concatenate((np.zeros_like(ids), ids)),
+                      np.concatenate((np.zeros_like(colours), colours)),
+                      loose=np.concatenate((none, ~none)))
+    return targets
 
 
 PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate, settle)
