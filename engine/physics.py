@@ -31,10 +31,11 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
   world height above it, has escaped;
 * at the end of the respond phase no moving pixel is inside solid: any that a
   deposit buried is moved to the nearest free cell;
-* with ``settle=True`` (the default) deposited sand and dirt flow: loose cells fall
-  and heaps topple to their angle of repose at ``settle_rate`` passes per simulated
-  second (a cell moves at most one row down a pass: that many px/s), over the dirty
-  chunks (rules in ``engine.kernels.settle``).
+* with ``settle=True`` (the default) deposited sand and dirt flow: a loose cell over
+  a shaft of air becomes a moving pixel and falls under gravity, and heaps topple to
+  their angle of repose at ``settle_rate`` passes per simulated second (a cell moves
+  at most one row down a pass: that many px/s), over the dirty chunks (rules in
+  ``engine.kernels.settle``).
 """
 
 from __future__ import annotations
@@ -682,6 +683,11 @@ def settle(sb: Sandbox) -> None:
         unbury(sb, fresh=fresh[terrain.material[fresh] != 0])
 
 
+#: A loose cell with at least this many air cells below it falls as a moving pixel
+#: (under gravity); a shorter drop is a cell move of the settle pass.
+FALL_DEPTH = 4
+
+
 def _settle_once(sb: Sandbox, number: int) -> np.ndarray | None:
     """Settle pass ``number`` over the dirty chunks: the cells it filled, None when no
     chunk can move."""
@@ -692,14 +698,29 @@ def _settle_once(sb: Sandbox, number: int) -> np.ndarray | None:
     if len(chunks) == 0:
         return None
     sources, targets = settle_pass(sb, terrain, chunks, number)
-    if len(sources):
-        ids = terrain.material[sources]
-        colours = terrain.colour[sources]
-        none = np.zeros(len(sources), dtype=bool)
-        terrain.write(np.concatenate((sources, targets)), np.concatenate((np.zeros_like(ids), ids)),
-                      np.concatenate((np.zeros_like(colours), colours)),
-                      loose=np.concatenate((none, ~none)))
-    return targets
+    if len(sources) == 0:
+        return targets
+    ids = terrain.material[sources]
+    colours = terrain.colour[sources]
+    # A cell that would fall into a shaft of FALL_DEPTH air cells or more (at the start
+    # of the pass; out of the world is solid) has lost its support: it leaves the
+    # terrain as a pixel at rest in its own cell and falls under gravity.
+    falls = targets == sources + terrain.width
+    if falls.any():
+        last = len(terrain.material) - 1
+        for depth in range(1, FALL_DEPTH):
+            below = targets + depth * terrain.width
+            falls &= (below <= last) & (terrain.material[np.minimum(below, last)] == 0)
+    lands = ~falls
+    moved = np.concatenate((sources, targets[lands]))
+    terrain.write(moved, np.concatenate((np.zeros_like(ids), ids[lands])),
+                  np.concatenate((np.zeros_like(colours), colours[lands])),
+                  loose=np.concatenate((np.zeros(len(sources), dtype=bool), np.ones(int(lands.sum()), dtype=bool))))
+    if falls.any():
+        y, x = np.divmod(sources[falls], terrain.width)
+        rest = np.zeros(len(x))
+        sb.pixels.add(x + 0.5, y + 0.5, rest, rest, ids[falls], colours[falls], 1)
+    return targets[lands]
 
 
 PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate, settle)

@@ -171,3 +171,21 @@ def test_sand_rain_after_a_minute_has_no_sand_wall_steeper_than_repose_above_8_p
         drop, reach = sand.repose_steps
         assert steep_sand_walls(sb.terrain.material_grid(), sand.id, drop, reach) <= 8
         assert sb.census().balanced
+
+
+@pytest.mark.parametrize("dt", [1 / 30, 1 / 240])
+def test_unsupported_loose_sand_falls_under_gravity(dt):
+    """A 40×40 block of loose sand with 210 px of air below reaches the floor when a
+    free fall from rest would (0.655 s), not at the settle rate (0.07 s)."""
+    with Sandbox(200, 320, seed=1, dt=dt) as sb:
+        sb.paint_rect(0, 310, 200, 10, "rock")
+        ys, xs = np.mgrid[60:100, 80:120]
+        sb.terrain.write((xs + ys * 200).reshape(-1).astype(np.int64), 2, 1, loose=True)
+        sb.ledger.created += 1600
+        steps = 0
+        while not (sb.terrain.material_grid()[309] != 0).any():
+            sb.step()
+            steps += 1
+            assert sb.census().balanced
+        fall = math.sqrt(2 * 210 / sb.gravity)
+        assert fall <= steps * dt <= 1.1 * fall + dt, (steps * dt, fall)

@@ -1,4 +1,4 @@
-"""Granular flow: loose static pixels fall and topple to their repose at a speed in px/s.
+"""Granular flow: loose static pixels fall under gravity and topple to their repose in px/s.
 
 The seed sticks a pixel where it lands, so a pour grows a one-pixel whisker tower.
 Falling-sand games let loose material flow instead; here only *loose* cells move
@@ -12,8 +12,7 @@ not once per step: step ``n`` runs the passes numbered ``floor(n·dt·rate)`` up
 ``floor((n + 1)·dt·rate)`` (:func:`settle_passes`), so loose matter flows at the same
 speed in px/s whatever ``dt`` is (the terrain after a second is the same at dt 1/30
 and 1/240 when no pixel is in flight).  A pass moves a cell at most one row down, so
-``settle_rate`` is the speed in px/s at which unsupported loose matter falls and a
-heap topples down its slope: constant, not accelerating as a free fall would.
+``settle_rate`` is the speed in px/s at which a heap topples down its slope.
 
 **One pass**, by this rule (both twins):
 
@@ -31,9 +30,17 @@ heap topples down its slope: constant, not accelerating as a free fall would.
   others stay this pass.
 * Out of the world is solid here: nothing settles out of it.
 
-A move writes the source as air and the target as the source's material and colour,
-loose (:meth:`Terrain.write`, which keeps the counts exact and marks the chunks near
-both dirty for the next pass); every pixel is kept, so the ledger is unchanged.
+**Falling** (``engine.physics.settle``, the same code after every kernel path): a
+cell that wants the cell below, with ``FALL_DEPTH`` (4) air cells or more below it at
+the start of the pass, has lost its support.  It leaves the terrain as a moving
+pixel at rest in its own cell, so it falls under gravity (exactly, as every pixel
+does) and the deposit rules put it back, loose, where it lands; Cortex Command and
+Noita dislodge terrain the same way.  A floating run peels into pixels from the
+bottom up within the step, so it falls as a block.  Any other move writes the source
+as air and the target as the source's material and colour, loose
+(:meth:`Terrain.write`, which keeps the counts exact and marks the chunks near both
+dirty for the next pass).  Every pixel is kept: a fallen cell's mass moves from the
+terrain's count to the moving pixels', so the ledger is unchanged.
 
 :func:`settle_moves_scalar` is the plain-loop twin of :func:`settle_moves` (and,
 compiled, the ``kernels="compiled"`` path).  A material plugin changes the flow of
@@ -57,8 +64,7 @@ if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
 
-#: Settle passes per simulated second: loose matter falls and a heap topples at up to
-#: this many px/s.  Fast enough that a freed 265-px sand column is at rest (1.3 s)
+#: Settle passes per simulated second: a heap topples at up to this many px/s.  Fast enough that a freed 265-px sand column is at rest (1.3 s)
 #: within twice the time a grain takes to fall its height under the default gravity
 #: (0.74 s); see ``docs/rules/granular-flow.md``.
 DEFAULT_SETTLE_RATE = 3000.0
