@@ -94,6 +94,29 @@ def pour_run(options: dict, config: Config) -> dict:
                 "moving": len(sb.pixels), "hash": sb.state_hash(), "rested": steps * sb.dt}
 
 
+def column_rest(options: dict, dt: float = 1 / 60) -> float:
+    """Simulated seconds until a freed column of loose sand (40 × 265 px on rock, its
+    walls just erased) is at rest: the flow speed ``settle_rate`` sets (a grain falls
+    its height in 0.74 s).  Untimed; NaN if the build cannot write loose cells."""
+    width, height, floor = 700, 320, 310
+    with Sandbox(width, height, seed=1, dt=dt, **options) as sb:
+        sb.paint_rect(0, floor, width, height - floor, "rock")
+        ys, xs = np.mgrid[floor - 265:floor, width // 2 - 20:width // 2 + 20]
+        sand = sb.materials["sand"]
+        try:
+            sb.terrain.write((xs + ys * width).reshape(-1).astype(np.int64), sand.id, sand.palette[0], loose=True)
+        except TypeError:
+            return math.nan
+        last = steps = 0
+        while steps * dt < 30.0 and (steps - last) * dt <= 0.5:
+            revision = sb.terrain.revision
+            sb.step()
+            steps += 1
+            if sb.terrain.revision != revision or len(sb.pixels):
+                last = steps
+        return last * dt
+
+
 def measure(config: Config, progress: Progress) -> Knob:
     knob = Knob(
         key=KEY, title=TITLE,
@@ -102,7 +125,8 @@ def measure(config: Config, progress: Progress) -> Knob:
         error_name="|heap slope − repose angle| (°)",
         cost_unit="ms per simulated second of the sand pour",
         reference="the material's angle of repose", log_error=False,
-        extra_names=["heap slope (°)", "repose (°)", "grid angle (°)", "peak (px)", "at rest after (s)"])
+        extra_names=["heap slope (°)", "repose (°)", "grid angle (°)", "peak (px)", "at rest after (s)",
+                     "freed column at rest (s)"])
     default = shipped_default("settle")
     default_rate = shipped_default("settle_rate")
     settings = []
@@ -135,7 +159,8 @@ def measure(config: Config, progress: Progress) -> Knob:
         knob.points.append(Point(
             label=label, setting=setting,
             error=abs(first["angle"] - repose), cost=Cost([1e3 * r["seconds"] / r["simulated"] for r in runs]),
-            series="settle", extra={"heap slope (°)": first["angle"], "repose (°)": repose,
+            series="settle", extra={"freed column at rest (s)": column_rest(options) if on else math.nan,
+                                    "heap slope (°)": first["angle"], "repose (°)": repose,
                                     "grid angle (°)": first["grid"], "peak (px)": first["peak"],
                                     "at rest after (s)": first["rested"]},
             imbalance=max(r["imbalance"] for r in runs),
