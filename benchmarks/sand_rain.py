@@ -18,7 +18,7 @@ import argparse
 import statistics
 import time
 
-from pixel_terrain.engine import deposit, raycast
+from pixel_terrain.engine.kernels import deposit, raycast
 from pixel_terrain.systems.scenes import load_scene
 
 
