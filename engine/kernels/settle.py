@@ -51,20 +51,17 @@ eight cells sideways a pass), so its rule runs on every kernel path.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pixel_terrain.engine.kernels.compiled import compiled, twin
+from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.limits import MAX_SETTLE_RATE, finite
 from pixel_terrain.engine.world.materials import MAX_REPOSE_STEPS
-from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, Terrain
-
-if TYPE_CHECKING:
-    from pixel_terrain.engine.sandbox import Sandbox
+from pixel_terrain.engine.world.terrain import SETTLE_CHUNK
 
 
-#: Settle passes per simulated second: a heap topples at up to this many px/s.  Fast enough that a freed 265-px sand column is at rest (1.3 s)
+#: Settle passes per simulated second: a heap topples at up to this many px/s.  Fast
+#: enough that a freed 265-px sand column is at rest (1.3 s)
 #: within twice the time a grain takes to fall its height under the default gravity
 #: (0.74 s); see ``docs/rules/granular-flow.md``.
 DEFAULT_SETTLE_RATE = 3000.0
@@ -261,19 +258,3 @@ def _side_targets(material: np.ndarray, width: int, height: int, cell: np.ndarra
 _SIDE_STEPS = {r: np.tile(np.arange(1, r + 1, dtype=np.int64), 2) for r in range(1, MAX_REPOSE_STEPS + 1)}
 _SIDE_SHIFTS = {r: np.concatenate((np.arange(1, r + 1), -np.arange(1, r + 1))).astype(np.int64)
                 for r in range(1, MAX_REPOSE_STEPS + 1)}
-
-
-def settle_pass(sb: Sandbox, terrain: Terrain, chunks: np.ndarray, number: int) -> tuple[np.ndarray, np.ndarray]:
-    """The moves of pass ``number`` over ``chunks`` with ``sb.kernels``; counts the work done."""
-    materials = sb.materials
-    terrain.settle_work += len(chunks)
-    if sb.kernels == "vector":
-        return settle_moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
-                            terrain.chunks_wide, materials.repose_drop_column,
-                            materials.repose_reach_column, number)
-    if terrain.settle_scratch is None:
-        terrain.settle_scratch = np.zeros(terrain.width * terrain.height, dtype=np.uint8)
-    moves = settle_moves_scalar if sb.kernels == "scalar" else compiled(settle_moves_scalar)
-    return moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
-                 terrain.chunks_wide, materials.repose_drop_column,
-                 materials.repose_reach_column, number, terrain.settle_scratch)
