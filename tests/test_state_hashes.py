@@ -7,6 +7,11 @@ code before that restructuring and pinned here so that any change to what a step
 computes -- or to what the state hash covers -- shows up as a failure.  If a change of
 results is ever intended, re-pin the values in the same commit and say why.
 
+Re-pinned once, on purpose, for granular flow at a speed in px/s
+(``docs/rules/granular-flow.md``): settling runs ``settle_rate`` passes per simulated
+second instead of one per step, a loose cell over a shaft of air falls as a pixel, and
+``settle_rate`` joined the state hash's header.
+
 Each scenario is checked at a few points of its run (pixels in flight, after impacts,
 settled) and on the "scalar", "vector" and "compiled" paths, which must all give the
 same digest.  The scenarios are small so the module stays fast.
@@ -88,16 +93,16 @@ def _saved_and_loaded(kernels: str, tmp_path: Path) -> Iterator[str]:
 
 SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
     "blast, spray and settle": (_blast_spray_settle, [
-        "d3e5ab9925db518f2b0eee5988e0fa7b", "0d0f54283b92c5b5fe4086e4093ecd30", "91abd940e16e8a5ff9930cc09911c0f8",
+        "ad25bef3202c9be9307ebe3aa1e0865f", "e6238e7af0b13d16f3b06b01e7e11d51", "16ff6626989ae16def055586abb0d0b6",
     ]),
     "player fires": (_player_fires, [
-        "d1c03f80a92f7d309501388bb505b2fa", "dacf30904602dcc2ae6f8050fa4bf81a", "097bfa016adc8a0147179f34c1c963f5",
+        "2c46903ad2d8dfc404509a0122fdff20", "4b514cad7ba07eba85f4e40fafd56390", "1d203bd3afaa0a605311bde752838cea",
     ]),
     "shipped scene": (_shipped_scene, [
-        "037f51d7c4dd1f061fd9b035451188b2", "c67f198c9ac7fd1c4c136b8611ae3021", "470581d2d64840e01e6a74c4b73e2137",
+        "30f9d703817c47d2ba572766b9b74261", "4feef5b5b6ce0f7fa0baa5e51058eb03", "8aa4e31baf4d0571a2be40e473cf001d",
     ]),
     "saved and loaded": (_saved_and_loaded, [
-        "e4a99410d6ee362062d7da06e1bfa40a", "54d5d4c54f1343011b510c9b2d42f726",
+        "8f7ff7268670be088007c80c632b4129", "56230d3e32baca533ef0ab23e2e84d22",
     ]),
 }
 
@@ -118,9 +123,11 @@ def test_state_hashes_are_unchanged(scenario: str, kernels: str, tmp_path: Path)
     assert list(run(kernels, tmp_path)) == pinned
 
 
-def test_a_save_written_before_the_restructuring_loads_to_the_same_hashes() -> None:
+def test_a_save_written_before_the_restructuring_loads_and_steps_on_identically() -> None:
     """``fixtures/mid-flight.save`` is the "saved and loaded" run's file as the code before
-    the restructuring wrote it (kernels="vector"): it must still load, and load to the
-    same state, stepping on to the same digests as a fresh save."""
-    _, pinned = SCENARIOS["saved and loaded"]
+    the restructuring wrote it (kernels="vector", one settle pass per step, no
+    ``settle_rate`` option): it must still load (with the default rate) and step on to
+    the same digests on every load.  Its 8 steps ran under the old settling, so its
+    state is not the fresh run's."""
+    pinned = ["005e08f7b2505f7d09451347ea09624d", "55deeee4656fadfe26a3ca0dd3e4c7f9"]
     assert list(_loaded_and_stepped(FIXTURES / "mid-flight.save")) == pinned
