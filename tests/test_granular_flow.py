@@ -91,11 +91,13 @@ def test_a_freed_column_rests_within_twice_a_grains_fall_time(collapse_times):
     assert max(collapse_times.values()) <= 2 * fall, (collapse_times, fall)
 
 
-def test_a_collapsed_column_keeps_the_steepest_slope_the_grid_holds_for_sand():
-    with freed_column(1 / 60) as sb:
+@pytest.mark.parametrize("material", ["sand", "dirt"])
+def test_a_collapsed_column_keeps_the_steepest_slope_the_grid_holds_for_its_repose(material):
+    """Sand's 30° is held as 26.57° = atan(1/2) (a cell of step per two columns), dirt's 45° as 45°."""
+    with freed_column(1 / 60, material=material) as sb:
         time_to_rest(sb)
         left, right = flank_angles(surface(sb))
-        grid = grid_angle(sb)  # 26.57° = atan(1/2): one cell of step per two columns
+        grid = grid_angle(sb, material)
         assert abs(left - grid) <= 3.0 and abs(right - grid) <= 3.0, (left, right, grid)
 
 
