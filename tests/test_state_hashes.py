@@ -99,7 +99,8 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
         "2c46903ad2d8dfc404509a0122fdff20", "4b514cad7ba07eba85f4e40fafd56390", "1d203bd3afaa0a605311bde752838cea",
     ]),
     "shipped scene": (_shipped_scene, [
-        "30f9d703817c47d2ba572766b9b74261", "4feef5b5b6ce0f7fa0baa5e51058eb03", "8aa4e31baf4d0571a2be40e473cf001d",
+        # re-pinned once the scene file's folder left the hash (the simulation itself did not change)
+        "7b729801c9fcb777edf0f6ae5ae343f6", "51b96e40baec46475ccec5a7ee0628c6", "b58f6c64ffbe9bae7793bb947c2b3498",
     ]),
     "saved and loaded": (_saved_and_loaded, [
         "8f7ff7268670be088007c80c632b4129", "56230d3e32baca533ef0ab23e2e84d22",
@@ -131,3 +132,19 @@ def test_a_save_written_before_the_restructuring_loads_and_steps_on_identically(
     state is not the fresh run's."""
     pinned = ["005e08f7b2505f7d09451347ea09624d", "55deeee4656fadfe26a3ca0dd3e4c7f9"]
     assert list(_loaded_and_stepped(FIXTURES / "mid-flight.save")) == pinned
+
+
+def test_a_scene_hashes_alike_wherever_its_file_lies(tmp_path: Path) -> None:
+    """The scene's folder is not state: a copy elsewhere is the same world (a replay
+    recorded in one clone verifies in another)."""
+    from pixel_terrain.systems.scenes import scene_path
+    text = scene_path("artillery").read_text()
+    hashes = []
+    for folder in ("one", "two/deeper"):
+        copy = tmp_path / folder / "artillery.toml"
+        copy.parent.mkdir(parents=True)
+        copy.write_text(text)
+        with load_scene(str(copy), kernels="vector") as sb:
+            sb.step(5)
+            hashes.append(sb.state_hash())
+    assert hashes[0] == hashes[1]
