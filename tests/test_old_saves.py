@@ -16,10 +16,12 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 
 #: name -> (state hash when saved, bounce): written by the code before the option existed.
 #: bounce_players is a scene: its digest is the one without the scene file's folder, which
-#: the hash stopped covering (the state itself is as saved).
+#: the hash stopped covering (the state itself is as saved).  Both digests were re-pinned
+#: when the hash's header gained ``settle_rate`` (granular flow; such a save loads with the
+#: default rate): the state itself is as saved.
 OLD_SAVES = {
-    "no_bounce": ("08624dd43a123bdcba9e859a43e95b4b", False),
-    "bounce_players": ("3bc1245b14bfcb9a44a30214191fe37b", True),
+    "no_bounce": ("edf7bc79df0115d3e1a33a07fba79ff7", False),
+    "bounce_players": ("37699c8114d65eabfa165afe60691c3b", True),
 }
 
 

@@ -99,8 +99,9 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
         "2c46903ad2d8dfc404509a0122fdff20", "4b514cad7ba07eba85f4e40fafd56390", "1d203bd3afaa0a605311bde752838cea",
     ]),
     "shipped scene": (_shipped_scene, [
-        # re-pinned once the scene file's folder left the hash (the simulation itself did not change)
-        "7b729801c9fcb777edf0f6ae5ae343f6", "51b96e40baec46475ccec5a7ee0628c6", "b58f6c64ffbe9bae7793bb947c2b3498",
+        # re-pinned once the scene file's folder left the hash (the simulation itself did not
+        # change), then for granular flow (see the module docstring)
+        "2ceb5c05c6b80f87751250691c04c599", "6f17b4ea3d8f28ce94960414157e1d70", "6494e1797e2ce4895abeb77b756ba26c",
     ]),
     "saved and loaded": (_saved_and_loaded, [
         "8f7ff7268670be088007c80c632b4129", "56230d3e32baca533ef0ab23e2e84d22",

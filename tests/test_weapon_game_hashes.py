@@ -37,8 +37,10 @@ def _game_with_weapons() -> Sandbox:
 
 
 CASES = {
-    "blast and spray": (_blast_and_spray, "d7c98adbe9899f20048c189f9dfa0f4e"),
-    "game with weapons": (_game_with_weapons, "61d4ece355506fb966792bde53889e77"),
+    # Re-pinned for granular flow (settle_rate passes per second, falls as pixels, and
+    # settle_rate in the hash's header: docs/rules/granular-flow.md).
+    "blast and spray": (_blast_and_spray, "92869356467330d4cbddfa08596e388b"),
+    "game with weapons": (_game_with_weapons, "8922e9b6bf6e16d613b5989036996418"),
 }
 
 
