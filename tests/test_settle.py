@@ -206,7 +206,7 @@ def loose_worlds(draw):
 
 
 @settings(deadline=None, max_examples=80)
-@given(world=loose_worlds(), repose=st.lists(st.sampled_from([None, 10.0, 27.0, 30.0, 45.0, 63.5, 80.0]),
+@given(world=loose_worlds(), repose=st.lists(st.sampled_from([None, 7.0, 10.0, 27.0, 30.0, 45.0, 63.5, 80.0]),
                                              min_size=3, max_size=3))
 def test_settle_twins_agree_bit_for_bit(world, repose):
     """The vectorised pass and the plain-loop pass choose the same moves in the same order,
