@@ -32,10 +32,10 @@ from strategies import KERNEL_PARAMS
 WIDTH, HEIGHT, SURFACE = 192, 128, 32
 
 
-def _buried_pile(kernels: str = "vector", plugins: tuple = ()) -> Sandbox:
+def _buried_pile(kernels: str = "vector", plugins: tuple = (), **options: object) -> Sandbox:
     """A loose sand pile from y = SURFACE down, with 40 pixels 56..63 cells deep in it
     around x = 64..71 (more than the search's reach from any air), parked after a step."""
-    sb = Sandbox(WIDTH, HEIGHT, seed=5, kernels=kernels, plugins=(physics_plugin, *plugins))
+    sb = Sandbox(WIDTH, HEIGHT, seed=5, kernels=kernels, plugins=(physics_plugin, *plugins), **options)
     sb.paint_rect(0, SURFACE, WIDTH, HEIGHT - SURFACE, "sand")
     sb.terrain.set_loose(sb.terrain.material != 0)
     for k in range(8):
@@ -82,7 +82,9 @@ def test_parked_pixels_wake_when_a_blast_opens_the_pile_near_them_and_leave(kern
 
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_parked_pixels_do_not_wake_for_changes_beyond_the_search_reach(kernels):
-    with _buried_pile(kernels) as sb:
+    # One settle pass a step: at the default rate the pile slides into the far hole
+    # within these steps, and a slope retreating towards the pixels is a change near them.
+    with _buried_pile(kernels, settle_rate=60.0) as sb:
         parked = np.array(sb.pixels.parked)
         # Far to the right (x >= 71 + reach, rounded out to whole chunks): erased and painted.
         # (Two chunks more: the pile's sand topples a few cells into the hole, towards them.)
