@@ -15,13 +15,14 @@ from pixel_terrain.engine import Sandbox
 SAVES = Path(__file__).parent / "fixtures" / "saves"
 
 #: name -> (state hash when saved, bounce): written by the code before the option existed.
-#: Both are scenes: their digests are is the one without the scene file's folder, which
-#: the hash stopped covering (the state itself is as saved).  Both were re-pinned again
-#: when the hash's header gained ``settle_rate`` (granular flow; such a save loads with
-#: the default rate): the state itself is as saved.
+#: Both are scenes: their digests are the ones without the scene file's folder, which
+#: the hash stopped covering (the state itself is as saved); bounce_players' also covers
+#: the fields Player gained since (the climb, footprint and knockback ones, loaded at
+#: their defaults).  Both were re-pinned again when the hash's header gained
+#: ``settle_rate`` (granular flow; such a save loads with the default rate).
 OLD_SAVES = {
     "no_bounce": ("edf7bc79df0115d3e1a33a07fba79ff7", False),
-    "bounce_players": ("37699c8114d65eabfa165afe60691c3b", True),
+    "bounce_players": ("f186e18f2072e97223b37931322301f8", True),
 }
 
 

@@ -95,8 +95,11 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
     "blast, spray and settle": (_blast_spray_settle, [
         "ad25bef3202c9be9307ebe3aa1e0865f", "e6238e7af0b13d16f3b06b01e7e11d51", "16ff6626989ae16def055586abb0d0b6",
     ]),
+    # Re-pinned when players learned to climb: the Player component gained the climb,
+    # footprint and knockback fields (the hash covers them), the box rests on its
+    # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
-        "2c46903ad2d8dfc404509a0122fdff20", "4b514cad7ba07eba85f4e40fafd56390", "1d203bd3afaa0a605311bde752838cea",
+        "d51c734573446ed03385f7a88a64a850", "a31433824ab4428d6cc003a07fa0e0aa", "fdda26ad4944c36d30b865c798d6ba49",
     ]),
     "shipped scene": (_shipped_scene, [
         # re-pinned once the scene file's folder left the hash (the simulation itself did not

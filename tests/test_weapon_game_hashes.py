@@ -37,10 +37,12 @@ def _game_with_weapons() -> Sandbox:
 
 
 CASES = {
-    # Re-pinned for granular flow (settle_rate passes per second, falls as pixels, and
-    # settle_rate in the hash's header: docs/rules/granular-flow.md).
+    # Both re-pinned for granular flow (settle_rate passes per second, falls as pixels,
+    # and settle_rate in the hash's header: docs/rules/granular-flow.md).
     "blast and spray": (_blast_and_spray, "92869356467330d4cbddfa08596e388b"),
-    "game with weapons": (_game_with_weapons, "8922e9b6bf6e16d613b5989036996418"),
+    # Re-pinned when players learned to climb: the Player component's climb, footprint and
+    # knockback fields (covered by the hash), the narrowed footprint and the blast push.
+    "game with weapons": (_game_with_weapons, "b267cde0a96c99385f5cddc52e063c60"),
 }
 
 
