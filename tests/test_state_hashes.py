@@ -92,24 +92,28 @@ def _saved_and_loaded(kernels: str, tmp_path: Path) -> Iterator[str]:
 
 
 SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
+    # Every scenario re-pinned when strength became hardness and debris an ejecta curtain
+    # (engine.kernels.carve): the craters, the debris and the hashed options changed on purpose.
     "blast, spray and settle": (_blast_spray_settle, [
-        "ad25bef3202c9be9307ebe3aa1e0865f", "e6238e7af0b13d16f3b06b01e7e11d51", "16ff6626989ae16def055586abb0d0b6",
+        "692095032a0d893695f23c11c8bef5a3", "7c8ccf086a182d57134598f3cab8bb0c", "48468a2e59e2583c07fa48759270135c",
     ]),
     # Re-pinned when players learned to climb: the Player component gained the climb,
     # footprint and knockback fields (the hash covers them), the box rests on its
     # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
-        "d51c734573446ed03385f7a88a64a850", "a31433824ab4428d6cc003a07fa0e0aa", "fdda26ad4944c36d30b865c798d6ba49",
+        "0c2ddf23c85b39ad98afa5c67533e879", "dfc632ed56dc97b5adb9fa7c97301007", "9cde6ec240098dc79aa3cf6e514163b4",
     ]),
     "shipped scene": (_shipped_scene, [
-        # re-pinned once the scene file's folder left the hash (the simulation itself did not
-        # change), then for granular flow (see the module docstring)
-        "2ceb5c05c6b80f87751250691c04c599", "6f17b4ea3d8f28ce94960414157e1d70", "6494e1797e2ce4895abeb77b756ba26c",
+        "ca9205120bf9d8a6003362dbe49fd21d", "d00a108029e668526827dc560c622fef", "2e6414a531cb15a456a98371a8e81bf6",
     ]),
     "saved and loaded": (_saved_and_loaded, [
-        "8f7ff7268670be088007c80c632b4129", "56230d3e32baca533ef0ab23e2e84d22",
+        "a24e578c4f55726753f4ce3fad86b079", "2ac56fdb8b1332d1315ea088c2adfcb1",
     ]),
 }
+#: ``fixtures/mid-flight.save`` loaded and stepped: it was written before hardness craters,
+#: so it continues with the seed's chance rule it ran under (crater="chance"), and its
+#: state (a porous crater) is not a fresh run's any more.
+FIXTURE_PINS = ["44424441675ddae3cc96a9e5e9f299ca", "f44ae5c34201a1b32c23a65b3a8713e9"]
 
 
 def _pinned_runs() -> Iterator[object]:
@@ -130,12 +134,11 @@ def test_state_hashes_are_unchanged(scenario: str, kernels: str, tmp_path: Path)
 
 def test_a_save_written_before_the_restructuring_loads_and_steps_on_identically() -> None:
     """``fixtures/mid-flight.save`` is the "saved and loaded" run's file as the code before
-    the restructuring wrote it (kernels="vector", one settle pass per step, no
-    ``settle_rate`` option): it must still load (with the default rate) and step on to
-    the same digests on every load.  Its 8 steps ran under the old settling, so its
-    state is not the fresh run's."""
-    pinned = ["005e08f7b2505f7d09451347ea09624d", "55deeee4656fadfe26a3ca0dd3e4c7f9"]
-    assert list(_loaded_and_stepped(FIXTURES / "mid-flight.save")) == pinned
+    the restructuring wrote it (kernels="vector"): it must still load, under the crater
+    rule it was made with, and step on to the same digests every time."""
+    with Sandbox.load(str(FIXTURES / "mid-flight.save")) as loaded:
+        assert loaded.crater == "chance"
+    assert list(_loaded_and_stepped(FIXTURES / "mid-flight.save")) == FIXTURE_PINS
 
 
 def test_a_scene_hashes_alike_wherever_its_file_lies(tmp_path: Path) -> None:

@@ -36,13 +36,12 @@ def _game_with_weapons() -> Sandbox:
     return sb
 
 
+# Re-pinned when strength became hardness and debris an ejecta curtain (engine.kernels.carve),
+# and "game with weapons" again when players learned to climb: the Player component's climb,
+# footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push.
 CASES = {
-    # Both re-pinned for granular flow (settle_rate passes per second, falls as pixels,
-    # and settle_rate in the hash's header: docs/rules/granular-flow.md).
-    "blast and spray": (_blast_and_spray, "92869356467330d4cbddfa08596e388b"),
-    # Re-pinned when players learned to climb: the Player component's climb, footprint and
-    # knockback fields (covered by the hash), the narrowed footprint and the blast push.
-    "game with weapons": (_game_with_weapons, "b267cde0a96c99385f5cddc52e063c60"),
+    "blast and spray": (_blast_and_spray, "48b26530b849e3adce4fc5934cac18b3"),
+    "game with weapons": (_game_with_weapons, "2e53aed29c86ed77d76d8531971c5fd2"),
 }
 
 
