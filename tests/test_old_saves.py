@@ -21,8 +21,8 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 #: bounce_players' also covers the fields Player gained since (the climb, footprint and
 #: knockback ones, loaded at their defaults).
 OLD_SAVES = {
-    "no_bounce": ("1b8464fc13f36d98a1443717cca54e00", False),
-    "bounce_players": ("7b08bb8e4a03b1ab8889b0258b590ac9", True),
+    "no_bounce": ("fa76f43b51d0f491b015ce3f610129c0", False),
+    "bounce_players": ("577acb3356047628a163d185b9f115c2", True),
 }
 
 

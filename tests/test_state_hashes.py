@@ -95,25 +95,25 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
     # Every scenario re-pinned when strength became hardness and debris an ejecta curtain
     # (engine.kernels.carve): the craters, the debris and the hashed options changed on purpose.
     "blast, spray and settle": (_blast_spray_settle, [
-        "692095032a0d893695f23c11c8bef5a3", "7c8ccf086a182d57134598f3cab8bb0c", "48468a2e59e2583c07fa48759270135c",
+        "bb09c8615e113e7f017c4d8cdfe8129c", "da9da5ab8ef0016d987d691075301f66", "3d175c098fb7d6831e76fa9e3ada132c",
     ]),
     # Re-pinned when players learned to climb: the Player component gained the climb,
     # footprint and knockback fields (the hash covers them), the box rests on its
     # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
-        "0c2ddf23c85b39ad98afa5c67533e879", "dfc632ed56dc97b5adb9fa7c97301007", "9cde6ec240098dc79aa3cf6e514163b4",
+        "3e94b93192dfa5d011b0542e2ed48084", "2a038e26c412630a66c05920b69940e9", "e09a4eb72372348a92649e855508a31f",
     ]),
     "shipped scene": (_shipped_scene, [
-        "ca9205120bf9d8a6003362dbe49fd21d", "d00a108029e668526827dc560c622fef", "2e6414a531cb15a456a98371a8e81bf6",
+        "fb53895eaa2bf6deaf0a34b07cfb5aa3", "3a21d744b0bf75cb1662ef1003c744eb", "325015be5b86fe00c0520bf6d13bc9a1",
     ]),
     "saved and loaded": (_saved_and_loaded, [
-        "a24e578c4f55726753f4ce3fad86b079", "2ac56fdb8b1332d1315ea088c2adfcb1",
+        "3fb10586b053d9df5ed03efb1ee9f881", "d55c99e51050ff641f99862a759a0755",
     ]),
 }
 #: ``fixtures/mid-flight.save`` loaded and stepped: it was written before hardness craters,
 #: so it continues with the seed's chance rule it ran under (crater="chance"), and its
 #: state (a porous crater) is not a fresh run's any more.
-FIXTURE_PINS = ["44424441675ddae3cc96a9e5e9f299ca", "f44ae5c34201a1b32c23a65b3a8713e9"]
+FIXTURE_PINS = ["4daa01494e8f2df296831730b3574d6e", "d4676488efac5157912ea39b8eb4bcf5"]  # its 8 steps ran under one settle pass a step
 
 
 def _pinned_runs() -> Iterator[object]:

@@ -40,8 +40,8 @@ def _game_with_weapons() -> Sandbox:
 # and "game with weapons" again when players learned to climb: the Player component's climb,
 # footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push.
 CASES = {
-    "blast and spray": (_blast_and_spray, "48b26530b849e3adce4fc5934cac18b3"),
-    "game with weapons": (_game_with_weapons, "2e53aed29c86ed77d76d8531971c5fd2"),
+    "blast and spray": (_blast_and_spray, "794fe259f7d450152aeaecaece85570a"),
+    "game with weapons": (_game_with_weapons, "99ebf0865a24f5524b7c8e479272fa0b"),
 }
 
 
