@@ -113,7 +113,8 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
 #: ``fixtures/mid-flight.save`` loaded and stepped: it was written before hardness craters,
 #: so it continues with the seed's chance rule it ran under (crater="chance"), and its
 #: state (a porous crater) is not a fresh run's any more.
-FIXTURE_PINS = ["4daa01494e8f2df296831730b3574d6e", "d4676488efac5157912ea39b8eb4bcf5"]  # its 8 steps ran under one settle pass a step
+# (Its 8 steps ran under one settle pass a step: its digests are not the fresh run's.)
+FIXTURE_PINS = ["4daa01494e8f2df296831730b3574d6e", "d4676488efac5157912ea39b8eb4bcf5"]
 
 
 def _pinned_runs() -> Iterator[object]:
