@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import re
+import sys
+import types
 from pathlib import Path
 
 import numpy as np
+import pytest
+from PIL import Image
 
-from docs.examples import ash, cluster_bomb, glass, wind
+from examples.plugins import ash, cluster_bomb, glass, wind
 from pixel_terrain.components import Bullet, Intent
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.engine.ecs.events import EXPLOSION
@@ -24,9 +28,9 @@ EXAMPLES = [cluster_bomb, ash, glass, wind]
 
 def test_every_included_file_block_is_the_file_itself():
     included = re.findall(r"<!-- file: (\S+) -->\n```\w+\n(.*?)```", GUIDE, re.S)
-    assert {path for path, _ in included} == {"docs/examples/cluster_bomb.py", "docs/examples/ash.py",
-                                              "docs/examples/glass.py", "docs/examples/wind.py",
-                                              "docs/examples/windy.toml"}
+    assert {path for path, _ in included} == {"examples/plugins/cluster_bomb.py", "examples/plugins/ash.py",
+                                              "examples/plugins/glass.py", "examples/plugins/wind.py",
+                                              "examples/plugins/windy.toml"}
     for path, block in included:
         assert block == (ROOT / path).read_text(encoding="utf-8"), f"{path} differs from the guide"
 
@@ -95,7 +99,7 @@ def test_glass_shatters_around_a_blast_that_touches_it():
 
 
 def test_wind_is_an_effect_only_scenes_that_list_it_schedule(tmp_path):
-    with load_scene(ROOT / "docs" / "examples" / "windy.toml") as sb:
+    with load_scene(ROOT / "examples" / "plugins" / "windy.toml") as sb:
         assert "blow" in sb.systems and "shatter_glass" in sb.systems and "burst_clusters" in sb.systems
         kinds = sb.resource("weapon_kinds")
         assert set(kinds) == {"rifle", "cluster bomb"}
@@ -120,3 +124,108 @@ def test_every_shipped_plugin_and_every_example_share_one_unambiguous_schedule()
 def test_rifle_alone_with_the_examples_keeps_the_schedule_unambiguous():
     with Sandbox(50, 50, plugins=[physics_plugin, game_plugin, rifle, cluster_bomb, ash]) as sb:
         assert sb.systems[-2:] == ("crumble_ash", "settle")  # settle runs after every reaction
+
+
+# ------------------------------------------------------------------ the scenes reference
+SCENES_PAGE = (ROOT / "docs" / "scenes.md").read_text(encoding="utf-8")
+SCENE_ARRAYS = ("rects", "players", "emitters", "events")
+
+
+def _documented_keys(section: str) -> set[str]:
+    """First-column keys of the markdown tables in one part of the reference."""
+    keys: set[str] = set()
+    for cell in re.findall(r"^\| (`[^|]+`) \|", section, re.M):
+        keys |= set(re.findall(r"`(\w+)`", cell))
+    return keys
+
+
+def _reference_part(heading: str) -> str:
+    part = SCENES_PAGE.split("## Every key", 1)[1].split(f"### {heading}\n", 1)[1]
+    return part.split("\n### ", 1)[0]
+
+
+def _valid_keys(tmp_path: Path, text: str) -> set[str]:
+    """The keys the loader itself accepts where the scene has a key ``bogus``."""
+    scene = tmp_path / "probe.toml"
+    scene.write_text(text, encoding="utf-8")
+    with pytest.raises(ValueError, match="bogus: unknown key; valid keys") as raised:
+        load_scene(scene).close()
+    return set(re.findall(r"'(\w+)'", str(raised.value).split("valid keys:", 1)[1]))
+
+
+ALL_EFFECTS = 'effects = ["gravity", "stick", "players", "emitters", "events"]\n'
+
+
+def test_the_scenes_reference_lists_every_top_level_key(tmp_path):
+    documented = _documented_keys(_reference_part("Top level")) | {"world", "terrain", "simulation", *SCENE_ARRAYS}
+    assert _valid_keys(tmp_path, ALL_EFFECTS + "bogus = 1\n") == documented
+
+
+@pytest.mark.parametrize("table", ["world", "simulation"])
+def test_the_scenes_reference_lists_every_key_of_a_table(tmp_path, table):
+    assert _valid_keys(tmp_path, ALL_EFFECTS + f"[{table}]\nbogus = 1\n") == \
+        _documented_keys(_reference_part(f"`[{table}]`"))
+
+
+@pytest.mark.parametrize("source", ["procedural", "png", "empty"])
+def test_the_scenes_reference_lists_every_terrain_key_of_each_source(tmp_path, source):
+    part = _reference_part("`[terrain]`")
+    common = _documented_keys(part.split("\nWith ", 1)[0])
+    own = part.split(f'With `source = "{source}"`', 1)[1].split("\nWith ", 1)[0]
+    image = tmp_path / "map.png"
+    Image.new("RGB", (8, 8)).save(image)
+    extra = f'path = "{image.name}"\n' if source == "png" else ""
+    assert _valid_keys(tmp_path, ALL_EFFECTS + f'[world]\nwidth = 8\nheight = 8\n[terrain]\nsource = "{source}"\n'
+                       + extra + "bogus = 1\n") == common | _documented_keys(own)
+
+
+@pytest.mark.parametrize("array", SCENE_ARRAYS)
+def test_the_scenes_reference_lists_every_key_of_an_entity_array(tmp_path, array):
+    assert _valid_keys(tmp_path, ALL_EFFECTS + f"[[{array}]]\nbogus = 1\n") == \
+        _documented_keys(_reference_part(f"`[[{array}]]`"))
+
+
+def test_the_old_docs_examples_import_still_names_the_same_modules():
+    import docs.examples
+    import docs.examples.wind
+    assert docs.examples.ash is ash and docs.examples.wind is wind
+
+
+# ------------------------------------------------------------------ every page's code runs
+SNIPPET = re.compile(r'^--8<-- "([^"]+)"$', re.M)
+PAGES = sorted(p for p in (ROOT / "docs").rglob("*.md") if "api" not in p.relative_to(ROOT / "docs").parts)
+PAGE_BLOCKS = [(page, i, block) for page in PAGES
+               for i, block in enumerate(re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), re.S))]
+
+
+def test_the_guides_have_code_to_run():
+    assert {page.name for page, _, _ in PAGE_BLOCKS} >= {"getting-started.md", "tutorial.md", "extending.md",
+                                                         "schedule.md", "game-layer.md", "physics.md"}
+
+
+@pytest.mark.parametrize("page, index, block", PAGE_BLOCKS,
+                         ids=[f"{p.relative_to(ROOT / 'docs')}:{i}" for p, i, _ in PAGE_BLOCKS])
+def test_every_python_block_of_the_docs_runs(page, index, block, monkeypatch):
+    import esper
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    monkeypatch.setenv("SDL_AUDIODRIVER", "dummy")
+    monkeypatch.chdir(ROOT)   # blocks name repository files (examples/maps/...) from the top folder
+    # A snippet line (the site includes the file there) runs as the file itself.
+    source = SNIPPET.sub(lambda m: (ROOT / m.group(1)).read_text(encoding="utf-8"), block)
+    module = types.ModuleType(f"docs_block_{page.stem.replace('-', '_')}_{index}")
+    monkeypatch.setitem(sys.modules, module.__name__, module)   # dataclasses look their module up
+    included = SNIPPET.findall(block)
+    module.__file__ = str(ROOT / included[0]) if included else str(page)   # an included file runs as itself
+    namespace = module.__dict__
+    worlds = set(esper.list_worlds())
+    exec(compile(source, f"{page.name} block {index}", "exec"), namespace)
+    for value in namespace.values():   # a block that leaves a sandbox open (no `with`) is closed here
+        if type(value).__name__ == "Sandbox" and callable(getattr(value, "close", None)):
+            value.close()
+    assert set(esper.list_worlds()) <= worlds
+
+
+def test_every_snippet_the_site_includes_exists():
+    for page in PAGES:
+        for target in SNIPPET.findall(page.read_text(encoding="utf-8")):
+            assert (ROOT / target).is_file(), f"{page.name} includes {target}"
