@@ -81,6 +81,7 @@ nav:
       - The rules, exactly: rules/physics.md
       - Scalar twins and kernel paths: rules/kernels.md
       - Craters and ejecta: rules/craters.md
+      - Granular flow: rules/granular-flow.md
       - Players, knockback and health: rules/players.md
       - Hard cases: rules/hard-cases.md
   - Architecture: architecture.md
