@@ -24,6 +24,7 @@ import esper
 import numpy as np
 
 from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
+from pixel_terrain.engine.kernels.settle import DEFAULT_SETTLE_RATE, check_settle_rate
 from pixel_terrain.engine.limits import (MAX_GRAVITY, MAX_SPEED, MAX_SPRAY, MAX_SPREAD,
                                           MAX_STEPS_PER_CALL, bounded, finite, integer)
 from pixel_terrain.engine.world.clock import FixedClock, check_dt
@@ -82,7 +83,8 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
                  traversal: str = "corner-safe",
                  materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
-                 normal_window: str = DEFAULT_NORMAL_WINDOW, bounce: bool = True) -> None:
+                 settle_rate: float = DEFAULT_SETTLE_RATE, normal_window: str = DEFAULT_NORMAL_WINDOW,
+                 bounce: bool = True) -> None:
         width, height = check_size(width, height)
         seed = integer("seed", seed, 0)
         gravity = bounded("gravity", gravity, MAX_GRAVITY)
@@ -102,6 +104,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         for option, value in (("settle", settle), ("bounce", bounce)):
             if not isinstance(value, (bool, np.bool_)):
                 raise ValueError(f"{option} must be True or False, got {value!r}")
+        settle_rate = check_settle_rate(settle_rate)
         if normal_window not in NORMAL_WINDOWS:
             raise ValueError(f"normal_window must be one of {NORMAL_WINDOWS}, got {normal_window!r}")
 
@@ -115,6 +118,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         self.traversal = traversal
         self.integrator = integrator
         self.settle_enabled = bool(settle)
+        self.settle_rate = settle_rate
         self.normal_window = normal_window
         self.bounce_enabled = bool(bounce)  # False: every hit sticks (a scene without the "bounce" effect)
         self.materials = materials if materials is not None else MaterialTable()

@@ -7,6 +7,11 @@ code before that restructuring and pinned here so that any change to what a step
 computes -- or to what the state hash covers -- shows up as a failure.  If a change of
 results is ever intended, re-pin the values in the same commit and say why.
 
+Re-pinned once, on purpose, for granular flow at a speed in px/s
+(``docs/rules/granular-flow.md``): settling runs ``settle_rate`` passes per simulated
+second instead of one per step, a loose cell over a shaft of air falls as a pixel, and
+``settle_rate`` joined the state hash's header.
+
 Each scenario is checked at a few points of its run (pixels in flight, after impacts,
 settled) and on the "scalar", "vector" and "compiled" paths, which must all give the
 same digest.  The scenarios are small so the module stays fast.
@@ -90,25 +95,26 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
     # Every scenario re-pinned when strength became hardness and debris an ejecta curtain
     # (engine.kernels.carve): the craters, the debris and the hashed options changed on purpose.
     "blast, spray and settle": (_blast_spray_settle, [
-        "692095032a0d893695f23c11c8bef5a3", "7c8ccf086a182d57134598f3cab8bb0c", "48468a2e59e2583c07fa48759270135c",
+        "bb09c8615e113e7f017c4d8cdfe8129c", "da9da5ab8ef0016d987d691075301f66", "3d175c098fb7d6831e76fa9e3ada132c",
     ]),
     # Re-pinned when players learned to climb: the Player component gained the climb,
     # footprint and knockback fields (the hash covers them), the box rests on its
     # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
-        "0c2ddf23c85b39ad98afa5c67533e879", "dfc632ed56dc97b5adb9fa7c97301007", "9cde6ec240098dc79aa3cf6e514163b4",
+        "3e94b93192dfa5d011b0542e2ed48084", "2a038e26c412630a66c05920b69940e9", "e09a4eb72372348a92649e855508a31f",
     ]),
     "shipped scene": (_shipped_scene, [
-        "ca9205120bf9d8a6003362dbe49fd21d", "d00a108029e668526827dc560c622fef", "2e6414a531cb15a456a98371a8e81bf6",
+        "fb53895eaa2bf6deaf0a34b07cfb5aa3", "3a21d744b0bf75cb1662ef1003c744eb", "325015be5b86fe00c0520bf6d13bc9a1",
     ]),
     "saved and loaded": (_saved_and_loaded, [
-        "a24e578c4f55726753f4ce3fad86b079", "2ac56fdb8b1332d1315ea088c2adfcb1",
+        "3fb10586b053d9df5ed03efb1ee9f881", "d55c99e51050ff641f99862a759a0755",
     ]),
 }
 #: ``fixtures/mid-flight.save`` loaded and stepped: it was written before hardness craters,
 #: so it continues with the seed's chance rule it ran under (crater="chance"), and its
 #: state (a porous crater) is not a fresh run's any more.
-FIXTURE_PINS = ["44424441675ddae3cc96a9e5e9f299ca", "f44ae5c34201a1b32c23a65b3a8713e9"]
+# (Its 8 steps ran under one settle pass a step: its digests are not the fresh run's.)
+FIXTURE_PINS = ["4daa01494e8f2df296831730b3574d6e", "d4676488efac5157912ea39b8eb4bcf5"]
 
 
 def _pinned_runs() -> Iterator[object]:
@@ -127,7 +133,7 @@ def test_state_hashes_are_unchanged(scenario: str, kernels: str, tmp_path: Path)
     assert list(run(kernels, tmp_path)) == pinned
 
 
-def test_a_save_written_before_the_restructuring_loads_to_the_same_hashes() -> None:
+def test_a_save_written_before_the_restructuring_loads_and_steps_on_identically() -> None:
     """``fixtures/mid-flight.save`` is the "saved and loaded" run's file as the code before
     the restructuring wrote it (kernels="vector"): it must still load, under the crater
     rule it was made with, and step on to the same digests every time."""

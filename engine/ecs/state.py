@@ -187,8 +187,8 @@ def state_hash(sb: "Sandbox") -> str:
     header = (sb.terrain.width, sb.terrain.height, sb.gravity, sb.clock.dt, sb.debris, sb.crater, sb.traversal,
               sb.bounce_enabled, sb.clock.max_steps, tuple(sb.materials),
               sb.destruction_resolution, sb.normal_radius, sb.integrator, sb.settle_enabled,
-              sb.normal_window, sb.clock.steps, sb.clock.leftover, sb.ledger.created, sb.ledger.destroyed,
-              sb.ledger.escaped)
+              sb.settle_rate, sb.normal_window, sb.clock.steps, sb.clock.leftover, sb.ledger.created,
+              sb.ledger.destroyed, sb.ledger.escaped)
     digest.update(repr(header).encode())
     digest.update(repr(sb.rng.bit_generator.state).encode())
     # the plugins and their configuration: a scene's is its whole definition

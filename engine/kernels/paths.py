@@ -132,8 +132,9 @@ class Kernels:
         raise NotImplementedError
 
     def settle(self, terrain: Terrain, materials: MaterialTable, chunks: np.ndarray,
-               step: int) -> tuple[np.ndarray, np.ndarray]:
-        """The moves ``(sources, targets)`` of one settling pass over ``chunks`` (``engine.kernels.settle``)."""
+               pass_number: int) -> tuple[np.ndarray, np.ndarray]:
+        """The moves ``(sources, targets)`` of settle pass ``pass_number`` over ``chunks``
+        (``engine.kernels.settle``)."""
         raise NotImplementedError
 
 
@@ -185,10 +186,10 @@ class VectorKernels(Kernels):
                      hardness=hardness, gravity=gravity)
 
     def settle(self, terrain: Terrain, materials: MaterialTable, chunks: np.ndarray,
-               step: int) -> tuple[np.ndarray, np.ndarray]:
+               pass_number: int) -> tuple[np.ndarray, np.ndarray]:
         return settle_moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
                             terrain.chunks_wide, materials.repose_drop_column,
-                            materials.repose_reach_column, step)
+                            materials.repose_reach_column, pass_number)
 
 
 class ScalarKernels(Kernels):
@@ -229,12 +230,12 @@ class ScalarKernels(Kernels):
                             upward=upward, hardness=hardness, gravity=gravity, kernel_of=self.run)
 
     def settle(self, terrain: Terrain, materials: MaterialTable, chunks: np.ndarray,
-               step: int) -> tuple[np.ndarray, np.ndarray]:
+               pass_number: int) -> tuple[np.ndarray, np.ndarray]:
         if terrain.settle_scratch is None:
             terrain.settle_scratch = np.zeros(terrain.width * terrain.height, dtype=np.uint8)
         return self.run(settle_moves_scalar)(terrain.material, terrain.loose, terrain.width, terrain.height,
                                              chunks, terrain.chunks_wide, materials.repose_drop_column,
-                                             materials.repose_reach_column, step, terrain.settle_scratch)
+                                             materials.repose_reach_column, pass_number, terrain.settle_scratch)
 
 
 class CompiledKernels(ScalarKernels):
