@@ -26,6 +26,11 @@ pixel at a time) runs the first ``--scalar-steps`` steps of rain and blast and t
 ``--small-scalar-steps`` of rain-small (by default all of it), and the ratios to it
 compare every path on that same slice (where all three must end with the same state
 hash).
+``seed loop`` is :mod:`benchmarks.seed_loop`: the seed's own loop (semi-implicit Euler,
+Bresenham ray, stick or bounce, nothing else) compiled with numba, run over the same
+scene for the same steps in the same run, so ``compiled ÷ seed loop`` compares the
+project's compiled path with what the compiler makes of the bare loop (its own
+particle-step count, since its rules differ; see that module).
 Times are medians of ``--repeats`` runs (the scalar slice runs once); the compiled
 kernels are loaded (or compiled) once before anything is timed.  The output is
 markdown, ready to paste.
@@ -41,6 +46,7 @@ from collections.abc import Callable
 import numpy as np
 
 from pixel_terrain.engine import Sandbox
+from benchmarks.seed_loop import measure_seed_loop, run_seed_loop
 from pixel_terrain.engine.kernels.compiled import available
 
 WIDTH, HEIGHT = 4096, 1024
@@ -148,6 +154,8 @@ def main(argv: list[str] | None = None) -> None:
         # each one from its cache when first called.
         run(rain_small, "compiled", 80)
         run(blast_small, "compiled", 5)
+        with rain_small("vector") as sb:
+            run_seed_loop(sb, 1)
         print(f"compiled kernels ready in {time.perf_counter() - start:.2f} s (untimed below)\n")
     else:
         print("numba is not installed: the compiled path is left out\n")
@@ -156,6 +164,7 @@ def main(argv: list[str] | None = None) -> None:
         label, make = SCENARIOS[name]
         steps = args.small_steps if name in SMALL_SCENES else args.steps
         full = {k: measure(make, k, steps, args.repeats) for k in paths}
+        seed = measure_seed_loop(make, steps, args.repeats) if "compiled" in paths else None
         slice_steps = args.small_scalar_steps if name == "rain-small" else args.scalar_steps
         part = {k: measure(make, k, slice_steps, args.repeats) for k in paths}
         part["scalar"] = measure(make, "scalar", slice_steps, 1)
@@ -164,6 +173,10 @@ def main(argv: list[str] | None = None) -> None:
         row = f"| {name} | {label} | {steps} | {count:,} | {_rate(count, full['vector'][0])} |"
         if "compiled" in full:
             row += f" {_rate(count, full['compiled'][0])} | {full['vector'][0] / full['compiled'][0]:.1f}× |"
+        if seed is not None:
+            seed_rate = seed[1] / seed[0]
+            compiled_rate = count / full["compiled"][0]
+            row += f" {_rate(seed[1], seed[0])} | {compiled_rate / seed_rate:.2f} |"
         full_rows.append(row)
         n = part["scalar"][1]
         seconds = {k: part[k][0] for k in part}
@@ -177,9 +190,9 @@ def main(argv: list[str] | None = None) -> None:
         slice_rows.append(row)
     compiled_cols = "compiled" in paths
     print(f"Whole runs, particle-steps per second, medians of {args.repeats}:\n")
-    print("| scenario | world | steps | particle-steps | vector |" + (" compiled | compiled ÷ vector |"
-                                                                 if compiled_cols else ""))
-    print("|---|---|---:|---:|---:|" + ("---:|---:|" if compiled_cols else ""))
+    print("| scenario | world | steps | particle-steps | vector |"
+          + (" compiled | compiled ÷ vector | seed loop (numba) | compiled ÷ seed loop |" if compiled_cols else ""))
+    print("|---|---|---:|---:|---:|" + ("---:|---:|---:|---:|" if compiled_cols else ""))
     print("\n".join(full_rows))
     print("\nThe same first steps on every path (same state hash at the end); "
           "scalar = the plain-Python reference:\n")
