@@ -23,7 +23,8 @@ terrain so nothing behind it ever reads as terrain, periodic in
 world's bottom (a world shorter than the view, centred) a dark bedrock band; the
 visible part of the terrain surface (air has alpha 0); moving pixels, written by
 one fancy-indexed assignment into a view-sized uint32 overlay (mass > 1 as 2x2;
-only the cells written last frame are cleared) blitted once; the normals overlay
+only what was drawn last frame is cleared: the compiled splat's band of rows with one
+fill, other marks cell by cell) blitted once; the normals overlay
 (``show_normals``) into the same overlay; players (box rectangles and an aim
 line) and bullets (small bright squares); the HUD lines on a translucent dark
 backdrop, so they read over any map.  ``render_ms`` is the wall time of the last
@@ -285,6 +286,8 @@ class Renderer:
         self._overlay_surface = pygame.image.frombuffer(self.overlay, (self.view_width, self.view_height),  # type: ignore[arg-type]
                                                         "BGRA")
         self._written = np.zeros(0, dtype=np.int64)
+        self._splat_rows = (0, 0)  # overlay rows [top, bottom) the compiled splat drew last frame
+        self._splat_bounds = np.zeros(2, dtype=np.int64)
         self._sky = self._make_sky(self.view_width, self.view_height)
         self._normals_key: tuple[object, ...] | None = None
         self._normals_cache: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.int64), np.zeros(0, np.uint32))
@@ -477,18 +480,24 @@ class Renderer:
     def _draw_overlay(self, surface: pygame.Surface, sb: "Sandbox", camera: Camera) -> None:
         """Moving pixels (and normal lines) into the view-sized overlay, blitted once."""
         flat_overlay = self._overlay_flat
+        # Clear what was drawn last frame: the compiled splat's band of rows with one
+        # fill (a memset beats scattering up to 4 million zeros), the rest cell by cell.
+        band_top, band_bottom = self._splat_rows
+        if band_bottom > band_top:
+            self.overlay[band_top:band_bottom] = 0
         if self._written.size:
-            flat_overlay[self._written] = 0  # clear what was drawn last frame
+            flat_overlay[self._written] = 0
         vw, vh = self.view_width, self.view_height
         parts: list[np.ndarray] = []
         pixels = sb.pixels
         splat = sb.kernels.splat
+        self._splat_rows = (0, 0)
         if len(pixels) and splat is not None:
             # The same drawing, one compiled pass (engine.world.pixels.splat_scalar).
-            flat = np.empty(4 * len(pixels), dtype=np.int64)
-            drawn = splat(pixels.x, pixels.y, pixels.colour, pixels.mass, int(camera.x),
-                          int(camera.y), vw, vh, _OPAQUE, flat_overlay, flat)
-            parts.append(flat[:drawn])
+            bounds = self._splat_bounds
+            if splat(pixels.x, pixels.y, pixels.colour, pixels.mass, int(camera.x),
+                     int(camera.y), vw, vh, _OPAQUE, flat_overlay, bounds):
+                self._splat_rows = (int(bounds[0]) // vw, int(bounds[1]) // vw + 1)
         elif len(pixels):
             px = np.floor(pixels.x).astype(np.int64) - camera.x
             py = np.floor(pixels.y).astype(np.int64) - camera.y
@@ -509,9 +518,14 @@ class Renderer:
                 flat_overlay[flat] = colours
                 parts.append(flat)
         self._written = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+        top, bottom = self._splat_rows
         if self._written.size:
             lo, hi = int(self._written.min()), int(self._written.max())
-            top, bottom = lo // vw, hi // vw + 1  # blit only the rows that hold marks
+            if bottom > top:
+                top, bottom = min(top, lo // vw), max(bottom, hi // vw + 1)
+            else:
+                top, bottom = lo // vw, hi // vw + 1
+        if bottom > top:  # blit only the rows that hold marks
             surface.blit(self._overlay_surface, (0, top), (0, top, vw, bottom - top))
 
     def _draw_entities(self, surface: pygame.Surface, sb: "Sandbox", camera: Camera) -> None:

@@ -461,3 +461,27 @@ def test_the_compiled_overlay_draws_what_numpy_draws():
             frames[kernels] = shots
     for a, b in zip(frames["vector"], frames["compiled"], strict=True):
         assert np.array_equal(a, b)
+
+
+@pytest.mark.skipif(not compiled_available(), reason="numba is not installed (the 'fast' extra)")
+def test_the_compiled_overlay_leaves_nothing_behind():
+    """The compiled splat's band of rows is cleared the next frame: once the moving pixels
+    are gone (and with the normals overlay on, whose marks are cleared cell by cell) the
+    frame is the one a fresh renderer draws of the same world."""
+    with Sandbox.generated(160, 120, seed=4, kernels="compiled", destruction_resolution=2) as sb:
+        sb.explode(80, 70, 12)
+        sb.spray(20, 10, 600, -200, 80, "sand", spread=0.8)
+        surface = pygame.Surface((100, 70))
+        camera = Camera(100, 70, 160, 120)
+        camera.follow(90, 60)
+        renderer = Renderer(sb, 100, 70, show_normals=True)
+        for _ in range(3):
+            sb.step()
+            renderer.draw(surface, sb, camera)
+        assert renderer.overlay.any()
+        sb.pixels.clear()
+        renderer.draw(surface, sb, camera)
+        after = packed_frame(surface).copy()
+        fresh = Renderer(sb, 100, 70, show_normals=True)
+        fresh.draw(surface, sb, camera)
+        assert np.array_equal(after, packed_frame(surface))

@@ -260,24 +260,39 @@ def compact_scalar(keep: np.ndarray, source: PixelColumns, out: PixelColumns) ->
 @twin
 def splat_scalar(x: np.ndarray, y: np.ndarray, colour: np.ndarray, mass: np.ndarray, left: int, top: int,
                  view_width: int, view_height: int, opaque: int, overlay: np.ndarray,
-                 written: np.ndarray) -> int:
+                 bounds: np.ndarray) -> int:
     """Draw moving pixels into a flat ``(view_height * view_width)`` uint32 overlay whose
     top-left is world cell ``(left, top)``: each pixel's cell with its colour ``| opaque``,
     then, for pixels of mass > 1, the cells right, below and right-below (as 2×2), each
-    pass in pixel order, later writes winning.  ``written`` (at least ``4 * len(x)``
-    long) receives the flat cells written, in order; returns how many."""
+    pass in pixel order, later writes winning.  Returns how many cells were written and
+    puts the lowest and highest flat cell written in ``bounds[0]``, ``bounds[1]`` (2
+    int64 entries; untouched when nothing is written), so the caller clears and blits
+    one band of rows instead of keeping a list of up to ``4 * len(x)`` cells."""
     count = 0
+    lowest = view_width * view_height
+    highest = -1
+    big = False
     for k in range(4):
+        if k > 0 and not big:
+            break  # no 2×2 pixel: the other passes would draw nothing
         dx = 1 if k == 1 or k == 3 else 0
         dy = 1 if k >= 2 else 0
         for i in range(len(x)):
-            if k > 0 and mass[i] <= 1:
+            if k == 0:
+                big = big or mass[i] > 1
+            elif mass[i] <= 1:
                 continue
             px = int(math.floor(x[i])) - left + dx
             py = int(math.floor(y[i])) - top + dy
             if 0 <= px < view_width and 0 <= py < view_height:
                 cell = py * view_width + px
                 overlay[cell] = colour[i] | opaque
-                written[count] = cell
+                if cell < lowest:
+                    lowest = cell
+                if cell > highest:
+                    highest = cell
                 count += 1
+    if count > 0:
+        bounds[0] = lowest
+        bounds[1] = highest
     return count
