@@ -1,10 +1,10 @@
-"""Per-frame cost of simulation and rendering at 1280×720 with ~20,000 moving pixels.
+"""Per-frame cost of simulation and rendering at 1280×720 with 20,000 to 1,000,000 moving pixels.
 
-    python -m benchmarks.frame [--frames 300] [--warmup 120] [--targets 20000,100000]
+    python -m benchmarks.frame [--frames 300] [--warmup 120] [--targets 20000,100000,300000,1000000]
                                [--kernels auto] [--normals]
 
 Headless (SDL's dummy video driver).  Each ``--targets`` entry is one run (by default
-20,000 and 100,000 moving pixels) on the ``--kernels`` path (``auto``: compiled when
+20,000, 100,000, 300,000 and 1,000,000 moving pixels) on the ``--kernels`` path (``auto``: compiled when
 numba is installed), and the table puts them side by side.  A ``Sandbox.generated(3072, 1024)`` world with
 the physics and game plugins; one player (``spawn_player`` with a
 ``ScriptedController``) runs back and forth, jumps, and fires small-radius bullets
@@ -17,7 +17,9 @@ Each frame is one ``sb.step()`` at dt = 1/60 (timed as *simulation*) and one
 ``Renderer.draw`` with the standard HUD (timed as *rendering*; it includes the
 dirty-tile upload).  ``pygame.display.flip`` is not timed: under the dummy driver
 it measures nothing.  Medians and worst frames after the warm-up are printed as a
-markdown table.
+markdown table.  On the compiled path the physics runs phase by phase (one compiled
+call per phase, Python between them; the header says so): there is no fused
+compiled step yet to print beside it.
 """
 
 from __future__ import annotations
@@ -115,7 +117,8 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--frames", type=int, default=300, help="measured frames (after the warm-up)")
     parser.add_argument("--warmup", type=int, default=120, help="frames run before measuring")
-    parser.add_argument("--targets", default="20000,100000", help="moving pixels kept alive, one run each")
+    parser.add_argument("--targets", default="20000,100000,300000,1000000",
+                        help="moving pixels kept alive, one run each")
     parser.add_argument("--kernels", default="auto", help="kernel path (auto, compiled, vector, scalar)")
     parser.add_argument("--normals", action="store_true", help="draw the normals overlay too")
     parser.add_argument("--seed", type=int, default=0)
@@ -132,8 +135,10 @@ def main(argv: list[str] | None = None) -> None:
         runs.append(run(args.frames, args.warmup, target, args.normals, args.seed, args.kernels))
         walls.append(time.perf_counter() - wall)
     kernels = runs[0]["kernels"][0]
+    if kernels == "compiled":
+        kernels = "compiled, per phase"
     print(f"view {VIEW[0]}x{VIEW[1]}, world {WORLD[0]}x{WORLD[1]}, {args.frames} frames after "
-          f"{args.warmup} warm-up, dt = 1/60, kernels {kernels!r}, normals overlay "
+          f"{args.warmup} warm-up, dt = 1/60, kernels: {kernels}, normals overlay "
           f"{'on' if args.normals else 'off'}; median ms per frame (worst in brackets)\n")
     print("| per frame | " + " | ".join(f"{t:,} moving" for t in targets) + " |")
     print("|---|" + "---:|" * len(targets))
@@ -145,7 +150,8 @@ def main(argv: list[str] | None = None) -> None:
     print("| moving pixels (median) | " + " | ".join(cells) + " |")
     cells = [f"{statistics.median(s['tiles']):.0f}" for s in runs]
     print("| tiles uploaded (median) | " + " | ".join(cells) + " |")
-    print("\nwall time " + ", ".join(f"{w:.1f} s" for w in walls) + "; target: total ≤ 16.7 ms median")
+    print("\nwall time " + ", ".join(f"{w:.1f} s" for w in walls)
+          + "; targets: total ≤ 16.7 ms median up to 100k moving, ≤ 33 ms at 1M")
 
 
 if __name__ == "__main__":

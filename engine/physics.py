@@ -45,7 +45,7 @@ import numpy as np
 
 from pixel_terrain.engine.kernels.columns import (DepositWindow, FlightColumns, HitColumns, MotionColumns,
                                                   PixelColumns, SurfaceRules, TerrainGrid)
-from pixel_terrain.engine.kernels.compiled import twin
+from pixel_terrain.engine.kernels.compiled import parallel_twin, prange, twin
 from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, WINDOW_OFFSETS, deposit, deposit_cells,
                                           nearest_free, nearest_free_cell)
 from pixel_terrain.engine.kernels.normals import normal_scalar, normals
@@ -77,7 +77,7 @@ def terrain_grid(terrain: Terrain) -> TerrainGrid:
 
 
 # ------------------------------------------------------------------ integrate
-@twin
+@parallel_twin
 def integrate_scalar(now: FlightColumns, out: MotionColumns, gravity: float, dt: float,
                      exact: bool, fall: float) -> None:
     """One step under gravity, one pixel at a time: exact for constant gravity
@@ -86,25 +86,32 @@ def integrate_scalar(now: FlightColumns, out: MotionColumns, gravity: float, dt:
     Reads ``now`` and writes the moved pixel to ``out.x, .y, .vx, .vy`` and the old
     position to ``out.prev_x, .prev_y``; an ``out`` array may be its ``now`` array (in
     place), or a fresh buffer (out of place: a step's undo snapshot then needs no copy)."""
-    x, y, vx, vy = now.x, now.y, now.vx, now.vy
-    out_x, out_y, out_vx, out_vy, prev_x, prev_y = out.x, out.y, out.vx, out.vy, out.prev_x, out.prev_y
-    for i in range(len(x)):
-        px = x[i]
-        py = y[i]
-        pvx = vx[i]
-        pvy = vy[i]
-        prev_x[i] = px
-        prev_y[i] = py
-        out_vx[i] = pvx
-        if exact:
-            out_x[i] = px + pvx * dt
-            out_y[i] = py + (pvy * dt + fall)
-            out_vy[i] = pvy + gravity * dt
-        else:
-            pvy = pvy + gravity * dt
-            out_vy[i] = pvy
-            out_x[i] = px + pvx * dt
-            out_y[i] = py + pvy * dt
+    for i in prange(len(now.x)):  # each pixel alone: any thread count gives the same columns
+        _integrate_pixel(now, out, gravity, dt, exact, fall, i)
+
+
+def _integrate_pixel(now: FlightColumns, out: MotionColumns, gravity: float, dt: float,
+                     exact: bool, fall: float, i: int) -> None:
+    """Pixel ``i`` of :func:`integrate_scalar`: reads entry ``i`` of ``now``, writes entry ``i`` of ``out``.
+
+    (A helper rather than the loop body: numba's parallel loop lost the writes to
+    output arrays unpacked from the column tuples before the loop.)"""
+    px = now.x[i]
+    py = now.y[i]
+    pvx = now.vx[i]
+    pvy = now.vy[i]
+    out.prev_x[i] = px
+    out.prev_y[i] = py
+    out.vx[i] = pvx
+    if exact:
+        out.x[i] = px + pvx * dt
+        out.y[i] = py + (pvy * dt + fall)
+        out.vy[i] = pvy + gravity * dt
+    else:
+        pvy = pvy + gravity * dt
+        out.vy[i] = pvy
+        out.x[i] = px + pvx * dt
+        out.y[i] = py + pvy * dt
 
 
 @system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",), in_sets=(MOVEMENT,))

@@ -119,3 +119,46 @@ def test_the_cache_directory_follows_the_code(tmp_path, monkeypatch):
     assert compiled_module._fingerprint(changed) != before
     monkeypatch.setenv("PIXEL_TERRAIN_CACHE", str(tmp_path))
     assert compiled_module.cache_root() == tmp_path
+
+
+def test_prange_is_range_in_plain_python():
+    """The scalar path runs the parallel twins' loops as plain ``range`` loops."""
+    assert compiled_module.prange is range
+    assert compiled_module.is_parallel(integrate_scalar) and compiled_module.is_parallel(raycast_pixels_scalar)
+    assert not compiled_module.is_parallel(respond_scalar)
+
+
+def _thread_scene(seed: int, kernels: str = "compiled") -> Sandbox:
+    sb = Sandbox(256, 128, seed=seed, destruction_resolution=1, kernels=kernels)
+    sb.paint_rect(0, 64, 256, 64, "dirt")
+    sb.paint_rect(100, 40, 30, 24, "rock")
+    for x in (30, 90, 170, 230):
+        sb.explode(float(x + seed), 64.0, 14.0)
+    sb.spray(60, 10, 400, -150, 400, "sand", spread=0.6)
+    return sb
+
+
+@NO_NUMBA
+@pytest.mark.parametrize("seed", [0, 5])
+def test_the_parallel_phases_do_not_depend_on_the_thread_count(seed):
+    """integrate and the ray walk run on every core (numba.prange): the state after many
+    steps is the same with 1 and with 2 threads, and the same as on the numpy path."""
+    import numba
+
+    kernel = compiled_module.compiled(raycast_pixels_scalar)
+    assert kernel.targetoptions.get("parallel") is True
+    before = numba.get_num_threads()
+    hashes = {}
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            with _thread_scene(seed) as sb:
+                sb.step(90)
+                assert sb.census().balanced
+                hashes[threads] = sb.state_hash()
+    finally:
+        numba.set_num_threads(before)
+    with _thread_scene(seed, "vector") as sb:
+        sb.step(90)
+        hashes["vector"] = sb.state_hash()
+    assert len(set(hashes.values())) == 1, hashes

@@ -19,6 +19,16 @@ cache therefore lives in a directory named by a fingerprint of everything the
 compiled twins read (their code, and the values of the constants they use), so an
 edit anywhere in their closure compiles afresh and a stale cache is never loaded.
 
+**Both cores.**  A twin marked with :func:`parallel_twin` is a per-pixel loop that
+reads shared state and writes only its own pixel's entries (the integrator, the ray
+walk): its loop head is ``for i in prange(n)``.  In plain Python (and so on the scalar
+path) :data:`prange` *is* ``range``; the compiled build swaps in ``numba.prange`` and
+compiles that twin with ``parallel=True``.  Each iteration writes entries no other
+iteration reads or writes, and nothing is reduced across iterations, so the result is
+the same bit for bit whatever the thread count (``numba.set_num_threads``) or the
+way numba splits the range.  The phases that write shared state (respond, deposit,
+settle) stay plain loops in a fixed order.
+
 numba is optional (the ``fast`` extra): :func:`available` says whether it imports,
 and ``kernels="auto"`` (the Sandbox default) picks ``"compiled"`` only then.
 """
@@ -40,6 +50,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 _PACKAGE = "pixel_terrain."
 _TWINS: list[Callable[..., Any]] = []
+_PARALLEL: set[Callable[..., Any]] = set()
 _COMPILED: dict[Callable[..., Any], Callable[..., Any]] = {}
 _available: bool | None = None
 
@@ -52,6 +63,26 @@ def twin(fn: F) -> F:
     """
     _TWINS.append(fn)
     return fn
+
+
+prange = range
+"""The loop head of a :func:`parallel_twin`: ``range`` in plain Python, ``numba.prange`` compiled."""
+
+
+def parallel_twin(fn: F) -> F:
+    """Mark ``fn`` as a :func:`twin` whose ``prange`` loop may run on every core when compiled.
+
+    Only for a loop whose iteration ``i`` writes nothing but entries ``i`` of its output
+    columns and reads nothing another iteration writes (no reductions): then the thread
+    count cannot change the result.  Returns ``fn`` unchanged.
+    """
+    _PARALLEL.add(fn)
+    return twin(fn)
+
+
+def is_parallel(fn: Callable[..., Any]) -> bool:
+    """Whether ``fn`` was marked with :func:`parallel_twin`."""
+    return fn in _PARALLEL
 
 
 def twins() -> tuple[Callable[..., Any], ...]:
@@ -120,6 +151,7 @@ def _fingerprint(functions: list[types.FunctionType]) -> str:
         digest.update(f"{fn.__module__}.{fn.__qualname__}".encode())
         digest.update(marshal.dumps(fn.__code__))
         digest.update(repr(fn.__defaults__).encode())
+        digest.update(b"parallel" if fn in _PARALLEL else b"serial")
         for name in sorted(_names(fn.__code__)):
             value = fn.__globals__.get(name)
             if isinstance(value, np.ndarray):
@@ -170,11 +202,13 @@ def _build(roots: list[Callable[..., Any]]) -> None:
             # One globals table per module, shared by its rebuilt functions; the
             # function objects in it are swapped for compiled ones below.
             table = tables.setdefault(id(fn.__globals__), dict(fn.__globals__))
+            if "prange" in table:
+                table["prange"] = numba.prange  # range itself in a function compiled without parallel
             copy = types.FunctionType(fn.__code__, table, fn.__name__, fn.__defaults__, None)
             copy.__qualname__ = fn.__qualname__
             copy.__module__ = fn.__module__
             copy.__doc__ = fn.__doc__
-            rebuilt[fn] = numba.njit(cache=True)(copy)
+            rebuilt[fn] = numba.njit(cache=True, parallel=fn in _PARALLEL)(copy)
     finally:
         config.CACHE_DIR = previous  # type: ignore[attr-defined]
     known: dict[Callable[..., Any], Callable[..., Any]] = {**_COMPILED, **rebuilt}
