@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 import time
 from typing import TYPE_CHECKING
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 import pygame
@@ -336,8 +336,12 @@ class Renderer:
             layers.append((factor, surface, top))
         return layers
 
-    def sync(self, terrain: Terrain) -> int:
-        """Bring the world buffer up to date with ``terrain``; returns tiles uploaded."""
+    def sync(self, terrain: Terrain, upload: Callable[..., int] | None = None) -> int:
+        """Bring the world buffer up to date with ``terrain``; returns tiles uploaded.
+
+        ``upload`` is the compiled :func:`~pixel_terrain.engine.kernels.tiles.upload_tiles_scalar`
+        (``draw`` passes it on the compiled path): the dirty tiles in one pass; without it,
+        one numpy slice copy per run of adjacent dirty tiles."""
         grid = terrain.colour.reshape(terrain.height, terrain.width)
         dirty = terrain.dirty_tiles
         if terrain is not self._terrain or self.buffer.shape != grid.shape:
@@ -349,6 +353,9 @@ class Renderer:
             self._terrain = terrain
             self.full_uploads += 1
             uploaded = dirty.size
+        elif upload is not None:
+            uploaded = upload(terrain.colour, terrain.width, terrain.height, TILE_SIZE, dirty,
+                              self.buffer.reshape(-1), self._tile_opaque)
         else:
             rows, cols = np.nonzero(dirty)
             uploaded = int(rows.size)
@@ -371,6 +378,15 @@ class Renderer:
         self.tiles_uploaded_last_frame = uploaded
         self.tiles_uploaded_total += uploaded
         return uploaded
+
+    @staticmethod
+    def _compiled_upload(sb: "Sandbox") -> Callable[..., int] | None:
+        """The compiled dirty-tile upload when ``sb`` runs the compiled kernels, else None."""
+        if sb.kernels.name != "compiled":
+            return None
+        from pixel_terrain.engine.kernels.compiled import compiled
+        from pixel_terrain.engine.kernels.tiles import upload_tiles_scalar
+        return compiled(upload_tiles_scalar)
 
     def _opaque_tiles(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
         """Which tiles of the tile-aligned buffer region hold any opaque (terrain) pixel."""
@@ -562,7 +578,7 @@ class Renderer:
         """
         start = time.perf_counter()
         view = self._camera(sb, camera)
-        self.sync(sb.terrain)
+        self.sync(sb.terrain, self._compiled_upload(sb))
         self.draw_background(screen, view)
         self._draw_terrain(screen, view)
         self._draw_overlay(screen, sb, view)
@@ -598,7 +614,7 @@ class Renderer:
     def compose_background(self, sb: "Sandbox", camera: Camera | None = None) -> np.ndarray:
         """Only the background (sky, backdrop, bedrock) :meth:`draw` would draw, as a packed array."""
         surface = self._offscreen()
-        self.sync(sb.terrain)
+        self.sync(sb.terrain, self._compiled_upload(sb))
         self.draw_background(surface, self._camera(sb, camera))
         return self._packed(surface)
 

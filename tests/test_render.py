@@ -485,3 +485,30 @@ def test_the_compiled_overlay_leaves_nothing_behind():
         fresh = Renderer(sb, 100, 70, show_normals=True)
         fresh.draw(surface, sb, camera)
         assert np.array_equal(after, packed_frame(surface))
+
+
+@pytest.mark.skipif(not compiled_available(), reason="numba is not installed (the 'fast' extra)")
+def test_the_compiled_tile_upload_matches_the_numpy_one():
+    """The compiled dirty-tile upload (engine.kernels.tiles) leaves the same buffer, the
+    same opaque-tile marks and the same cleared flags as the numpy slice copies, on a
+    world whose sides are not multiples of the tile size."""
+    from pixel_terrain.engine.kernels.compiled import compiled
+    from pixel_terrain.engine.kernels.tiles import upload_tiles_scalar
+
+    upload = compiled(upload_tiles_scalar)
+    with Sandbox.generated(300, 150, seed=2, kernels="vector") as sb:
+        plain, fast = Renderer(sb, 100, 70), Renderer(sb, 100, 70)
+        plain.sync(sb.terrain)
+        fast.sync(sb.terrain)  # the first sync copies everything
+        rng = np.random.default_rng(3)
+        for _ in range(4):
+            sb.explode(float(rng.uniform(0, 300)), float(rng.uniform(60, 150)), 18.0)
+            sb.step(5)
+            dirty = sb.terrain.dirty_tiles.copy()
+            assert dirty.any()
+            uploaded = plain.sync(sb.terrain)
+            sb.terrain.dirty_tiles[...] = dirty
+            assert fast.sync(sb.terrain, upload) == uploaded
+            assert not sb.terrain.dirty_tiles.any()
+            assert np.array_equal(plain.buffer, fast.buffer)
+            assert np.array_equal(plain._tile_opaque, fast._tile_opaque)
