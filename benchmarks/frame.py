@@ -122,6 +122,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--kernels", default="auto", help="kernel path (auto, compiled, vector, scalar)")
     parser.add_argument("--normals", action="store_true", help="draw the normals overlay too")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=0,
+                        help="threads of the compiled parallel phases (0: numba's default)")
     args = parser.parse_args(argv)
     try:
         targets = [int(t) for t in args.targets.split(",") if t]
@@ -129,6 +131,16 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--targets must be comma-separated ints, got {args.targets!r}")
     if args.frames < 1 or args.warmup < 0 or not targets or min(targets) < 0:
         parser.error("--frames must be >= 1, --warmup and every target >= 0")
+    threads = ""
+    if args.kernels in ("auto", "compiled"):
+        try:
+            import numba
+        except ImportError:
+            pass
+        else:
+            if args.threads > 0:
+                numba.set_num_threads(args.threads)
+            threads = f" on {numba.get_num_threads()} thread(s)"
     runs, walls = [], []
     for target in targets:
         wall = time.perf_counter()
@@ -136,7 +148,7 @@ def main(argv: list[str] | None = None) -> None:
         walls.append(time.perf_counter() - wall)
     kernels = runs[0]["kernels"][0]
     if kernels == "compiled":
-        kernels = "compiled, per phase"
+        kernels = f"compiled, per phase, parallel phases{threads}"
     print(f"view {VIEW[0]}x{VIEW[1]}, world {WORLD[0]}x{WORLD[1]}, {args.frames} frames after "
           f"{args.warmup} warm-up, dt = 1/60, kernels: {kernels}, normals overlay "
           f"{'on' if args.normals else 'off'}; median ms per frame (worst in brackets)\n")

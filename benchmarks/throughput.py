@@ -1,7 +1,7 @@
 """Particle-steps per second of the three kernel paths, side by side, from one run.
 
     python -m benchmarks.throughput [--steps 300] [--small-steps 200] [--scalar-steps 10]
-                                    [--small-scalar-steps 200] [--repeats 5]
+                                    [--small-scalar-steps 200] [--repeats 5] [--threads N]
                                     [--only rain,blast,rain-small,blast-small]
 
 Scenarios, all at destruction resolution 1 with the lower half of the world dirt:
@@ -31,6 +31,10 @@ Bresenham ray, stick or bounce, nothing else) compiled with numba, run over the 
 scene for the same steps in the same run, so ``compiled ÷ seed loop`` compares the
 project's compiled path with what the compiler makes of the bare loop (its own
 particle-step count, since its rules differ; see that module).
+``compiled`` is the per-phase compiled path (one compiled call per phase, Python
+between them); there is no fused compiled step yet to print beside it.  Its
+integrate and ray walk run on ``--threads`` threads (default: numba's default, every
+core; the state hash is the same for any count).
 Times are medians of ``--repeats`` runs (the scalar slice runs once); the compiled
 kernels are loaded (or compiled) once before anything is timed.  The output is
 markdown, ready to paste.
@@ -141,6 +145,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--small-scalar-steps", type=int, default=200,
                         help="steps of rain-small's slice all paths run")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=0,
+                        help="threads of the compiled parallel phases (0: numba's default)")
     parser.add_argument("--only", default=",".join(SCENARIOS), help="comma-separated scenarios")
     args = parser.parse_args(argv)
     names = [name for name in args.only.split(",") if name]
@@ -149,6 +155,11 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"unknown scenarios {unknown}; choose from {list(SCENARIOS)}")
     paths = ["vector"] + (["compiled"] if available() else [])
     if "compiled" in paths:
+        import numba
+
+        if args.threads > 0:
+            numba.set_num_threads(args.threads)
+        print(f"compiled path: per phase, parallel phases on {numba.get_num_threads()} thread(s)")
         start = time.perf_counter()
         # Load (or compile) every kernel the scenarios call before timing: numba loads
         # each one from its cache when first called.
@@ -191,7 +202,8 @@ def main(argv: list[str] | None = None) -> None:
     compiled_cols = "compiled" in paths
     print(f"Whole runs, particle-steps per second, medians of {args.repeats}:\n")
     print("| scenario | world | steps | particle-steps | vector |"
-          + (" compiled | compiled ÷ vector | seed loop (numba) | compiled ÷ seed loop |" if compiled_cols else ""))
+          + (" compiled (per phase) | compiled ÷ vector | seed loop (numba) | compiled ÷ seed loop |"
+             if compiled_cols else ""))
     print("|---|---|---:|---:|---:|" + ("---:|---:|---:|---:|" if compiled_cols else ""))
     print("\n".join(full_rows))
     print("\nThe same first steps on every path (same state hash at the end); "
