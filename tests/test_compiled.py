@@ -140,13 +140,17 @@ def _thread_scene(seed: int, kernels: str = "compiled") -> Sandbox:
 
 @NO_NUMBA
 @pytest.mark.parametrize("seed", [0, 5])
-def test_the_parallel_phases_do_not_depend_on_the_thread_count(seed):
-    """integrate and the ray walk run on every core (numba.prange): the state after many
-    steps is the same with 1 and with 2 threads, and the same as on the numpy path."""
+def test_the_parallel_phases_do_not_depend_on_the_thread_count(seed, monkeypatch):
+    """integrate and the ray walk run on every core (numba.prange) over enough pixels (here
+    over any number): the state after many steps is the same with 1 and with 2 threads,
+    and the same as on the numpy path."""
     import numba
 
-    kernel = compiled_module.compiled(raycast_pixels_scalar)
-    assert kernel.targetoptions.get("parallel") is True
+    monkeypatch.setattr(compiled_module, "PARALLEL_MIN_ROWS", 0)
+    for fn in (integrate_scalar, raycast_pixels_scalar):
+        assert compiled_module.compiled_for(fn, 0).targetoptions.get("parallel") is True
+        assert compiled_module.compiled_for(fn, 0).py_func.__code__ is fn.__code__
+        assert not compiled_module.compiled(fn).targetoptions.get("parallel")
     before = numba.get_num_threads()
     hashes = {}
     try:

@@ -23,7 +23,11 @@ edit anywhere in their closure compiles afresh and a stale cache is never loaded
 reads shared state and writes only its own pixel's entries (the integrator, the ray
 walk): its loop head is ``for i in prange(n)``.  In plain Python (and so on the scalar
 path) :data:`prange` *is* ``range``; the compiled build swaps in ``numba.prange`` and
-compiles that twin with ``parallel=True``.  Each iteration writes entries no other
+compiles that twin twice: as is (where ``numba.prange`` is ``range``), and with
+``parallel=True``.  :func:`compiled_for` picks the parallel build only for at least
+:data:`PARALLEL_MIN_ROWS` rows: waking the thread pool costs more than a small loop
+(measured: on a loaded machine it made the 10k-pixel rain 70× slower), and the
+two builds give the same result.  Each iteration writes entries no other
 iteration reads or writes, and nothing is reduced across iterations, so the result is
 the same bit for bit whatever the thread count (``numba.set_num_threads``) or the
 way numba splits the range.  The phases that write shared state (respond, deposit,
@@ -51,6 +55,10 @@ F = TypeVar("F", bound=Callable[..., Any])
 _PACKAGE = "pixel_terrain."
 _TWINS: list[Callable[..., Any]] = []
 _PARALLEL: set[Callable[..., Any]] = set()
+_COMPILED_PARALLEL: dict[Callable[..., Any], Callable[..., Any]] = {}
+_CACHE_DIRS: dict[Callable[..., Any], Path] = {}  # where each twin's machine code is cached
+PARALLEL_MIN_ROWS = 200_000
+"""Rows from which :func:`compiled_for` runs a parallel twin on every core."""
 _COMPILED: dict[Callable[..., Any], Callable[..., Any]] = {}
 _available: bool | None = None
 
@@ -107,6 +115,33 @@ def compiled(fn: Callable[..., Any]) -> Callable[..., Any]:
     if found is None:
         _build([fn, *[t for t in _TWINS if t not in _COMPILED]])
         found = _COMPILED[fn]
+    return found
+
+
+def compiled_for(fn: Callable[..., Any], rows: int) -> Callable[..., Any]:
+    """:func:`compiled` ``fn``, or its ``parallel=True`` build when ``fn`` is a
+    :func:`parallel_twin` and ``rows >= PARALLEL_MIN_ROWS`` (the same result either way)."""
+    if rows < PARALLEL_MIN_ROWS or fn not in _PARALLEL:
+        return compiled(fn)
+    found = _COMPILED_PARALLEL.get(fn)
+    if found is None:
+        serial = compiled(fn)  # builds the module's shared globals table (and the callees)
+        import numba
+        from numba.core import config
+
+        table = serial.py_func.__globals__
+        copy = types.FunctionType(fn.__code__, table, fn.__name__, fn.__defaults__, None)
+        copy.__qualname__ = fn.__qualname__
+        copy.__module__ = fn.__module__
+        copy.__doc__ = fn.__doc__
+        previous = config.CACHE_DIR  # type: ignore[attr-defined]
+        # Its own cache directory: numba's cache index does not tell the two builds apart.
+        config.CACHE_DIR = str(_CACHE_DIRS[fn] / "parallel")  # type: ignore[attr-defined]
+        try:
+            found = numba.njit(cache=True, parallel=True)(copy)
+        finally:
+            config.CACHE_DIR = previous  # type: ignore[attr-defined]
+        _COMPILED_PARALLEL[fn] = found
     return found
 
 
@@ -208,7 +243,8 @@ def _build(roots: list[Callable[..., Any]]) -> None:
             copy.__qualname__ = fn.__qualname__
             copy.__module__ = fn.__module__
             copy.__doc__ = fn.__doc__
-            rebuilt[fn] = numba.njit(cache=True, parallel=fn in _PARALLEL)(copy)
+            rebuilt[fn] = numba.njit(cache=True)(copy)
+            _CACHE_DIRS[fn] = directory
     finally:
         config.CACHE_DIR = previous  # type: ignore[attr-defined]
     known: dict[Callable[..., Any], Callable[..., Any]] = {**_COMPILED, **rebuilt}

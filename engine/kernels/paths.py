@@ -27,7 +27,7 @@ import numpy as np
 
 from pixel_terrain.engine.kernels.carve import Debris, carve, carve_scalar
 from pixel_terrain.engine.kernels.columns import FlightColumns, MotionColumns, RayColumns
-from pixel_terrain.engine.kernels.compiled import available, compiled
+from pixel_terrain.engine.kernels.compiled import available, compiled, compiled_for
 from pixel_terrain.engine.kernels.deposit import NO_CELLS
 from pixel_terrain.engine.kernels.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
                                                   hit_columns, raycast_pixels_scalar, unfilled_hits)
@@ -101,8 +101,9 @@ class Kernels:
         return NO_CELLS
 
     # ----------------------------------------------------------------- phases
-    def run(self, twin: Twin) -> Twin:
-        """The function that runs the scalar twin ``twin`` on this path."""
+    def run(self, twin: Twin, rows: int = 0) -> Twin:
+        """The function that runs the scalar twin ``twin`` on this path (over ``rows`` rows:
+        the compiled path runs a parallel twin on every core over enough of them)."""
         raise NotImplementedError(f"the {self.name!r} path runs no twins")
 
     def account(self, terrain: Terrain) -> None:
@@ -193,7 +194,7 @@ class ScalarKernels(Kernels):
 
     name = "scalar"
 
-    def run(self, twin: Twin) -> Twin:
+    def run(self, twin: Twin, rows: int = 0) -> Twin:
         return twin
 
     def integrate(self, pixels: PixelStore, gravity: float, dt: float, exact: bool, fall: float) -> None:
@@ -208,7 +209,7 @@ class ScalarKernels(Kernels):
         hits = unfilled_hits(len(pixels))
         rays = RayColumns(from_x=pixels.column("prev_x"), from_y=pixels.column("prev_y"),
                           to_x=pixels.column("x"), to_y=pixels.column("y"))
-        self.run(raycast_pixels_scalar)(terrain.material, terrain.width, terrain.height, rays, corner_safe,
+        self.run(raycast_pixels_scalar, len(pixels))(terrain.material, terrain.width, terrain.height, rays, corner_safe,
                                         self.occupancy_table(terrain), self.first_solid_row(terrain),
                                         hit_columns(hits))
         return hits
@@ -246,8 +247,9 @@ class CompiledKernels(ScalarKernels):
     def splat(self) -> Callable[..., int]:
         return compiled(splat_scalar)
 
-    def run(self, twin: Twin) -> Twin:
-        return compiled(twin)
+    def run(self, twin: Twin, rows: int = 0) -> Twin:
+        # Over enough rows, a parallel twin's build that runs on every core.
+        return compiled_for(twin, rows)
 
     def occupancy_table(self, terrain: Terrain) -> np.ndarray:
         return terrain.occupancy_table()
@@ -269,7 +271,7 @@ class CompiledKernels(ScalarKernels):
         out = MotionColumns(x=pixels.fresh_column("x"), y=pixels.fresh_column("y"),
                             prev_x=pixels.fresh_column("prev_x"), prev_y=pixels.fresh_column("prev_y"),
                             vx=pixels.fresh_column("vx"), vy=pixels.fresh_column("vy"))
-        self.run(integrate_scalar)(now, out, gravity, dt, exact, fall)
+        self.run(integrate_scalar, len(pixels))(now, out, gravity, dt, exact, fall)
 
 
 _PATHS: dict[str, type[Kernels]] = {"vector": VectorKernels, "scalar": ScalarKernels,
