@@ -129,6 +129,10 @@ def compiled_for(fn: Callable[..., Any], rows: int) -> Callable[..., Any]:
         import numba
         from numba.core import config
 
+        if "NUMBA_THREADING_LAYER" not in os.environ:
+            # numba's pool of plain threads: on a machine busier than its cores, the
+            # OpenMP layer's waiting cost 32 ms per parallel call, this one 0.2 ms.
+            config.THREADING_LAYER = "workqueue"  # type: ignore[attr-defined]
         table = serial.py_func.__globals__
         copy = types.FunctionType(fn.__code__, table, fn.__name__, fn.__defaults__, None)
         copy.__qualname__ = fn.__qualname__
@@ -186,7 +190,9 @@ def _fingerprint(functions: list[types.FunctionType]) -> str:
         digest.update(f"{fn.__module__}.{fn.__qualname__}".encode())
         digest.update(marshal.dumps(fn.__code__))
         digest.update(repr(fn.__defaults__).encode())
-        digest.update(b"parallel" if fn in _PARALLEL else b"serial")
+        # Every build here is serial (parallel builds are cached in a subdirectory):
+        # a cache from when a parallel twin was built parallel in place must not load.
+        digest.update(b"serial builds; parallel ones under parallel/")
         for name in sorted(_names(fn.__code__)):
             value = fn.__globals__.get(name)
             if isinstance(value, np.ndarray):
