@@ -196,41 +196,38 @@ def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, rays: R
     before anything else; an empty ``(0, 0)`` table walks every ray, as the seed does
     (the scalar reference).  Either way the result is the same.
     """
-    for i in prange(len(rays.from_x)):  # each ray alone: any thread count gives the same hits
-        _raycast_pixel(material, width, height, rays, corner_safe, occupancy, top_row, out, i)
-
-
-def _raycast_pixel(material: np.ndarray, width: int, height: int, rays: RayColumns, corner_safe: bool,
-                   occupancy: np.ndarray, top_row: int, out: HitColumns, i: int) -> None:
-    """Ray ``i`` of :func:`raycast_pixels_scalar`: writes entry ``i`` of ``out`` and nothing else."""
     from_x, from_y, to_x, to_y = rays.from_x, rays.from_y, rays.to_x, rays.to_y
     broad_phase = occupancy.shape[0] > 0
-    found = None
-    if not (broad_phase and from_y[i] < top_row and to_y[i] < top_row):
-        start_x = int(math.floor(from_x[i]))
-        start_y = int(math.floor(from_y[i]))
-        last_x = int(math.floor(to_x[i]))
-        last_y = int(math.floor(to_y[i]))
-        if not broad_phase or box_has_solid(occupancy, width, height, min(start_x, last_x),
-                                            min(start_y, last_y), max(start_x, last_x),
-                                            max(start_y, last_y)):
-            found = raycast_first_hit_scalar(material, width, height, start_x, start_y, last_x,
-                                             last_y, corner_safe)
-    if found is None:
-        out.hit[i] = False
-        out.step[i] = -1
-        out.hit_x[i] = -1
-        out.hit_y[i] = -1
-        out.prev_x[i] = -1
-        out.prev_y[i] = -1
-    else:
-        k, cell_x, cell_y, before_x, before_y = found
-        out.hit[i] = True
-        out.step[i] = k
-        out.hit_x[i] = cell_x
-        out.hit_y[i] = cell_y
-        out.prev_x[i] = before_x
-        out.prev_y[i] = before_y
+    # Each ray alone: any thread count gives the same hits.  (The body writes through
+    # ``out.<column>[i]`` with no `continue`: numba's parallel loop lost the writes to
+    # columns unpacked before it.)
+    for i in prange(len(from_x)):
+        found = None
+        if not (broad_phase and from_y[i] < top_row and to_y[i] < top_row):
+            start_x = int(math.floor(from_x[i]))
+            start_y = int(math.floor(from_y[i]))
+            last_x = int(math.floor(to_x[i]))
+            last_y = int(math.floor(to_y[i]))
+            if not broad_phase or box_has_solid(occupancy, width, height, min(start_x, last_x),
+                                                min(start_y, last_y), max(start_x, last_x),
+                                                max(start_y, last_y)):
+                found = raycast_first_hit_scalar(material, width, height, start_x, start_y, last_x,
+                                                 last_y, corner_safe)
+        if found is None:
+            out.hit[i] = False
+            out.step[i] = -1
+            out.hit_x[i] = -1
+            out.hit_y[i] = -1
+            out.prev_x[i] = -1
+            out.prev_y[i] = -1
+        else:
+            k, cell_x, cell_y, before_x, before_y = found
+            out.hit[i] = True
+            out.step[i] = k
+            out.hit_x[i] = cell_x
+            out.hit_y[i] = cell_y
+            out.prev_x[i] = before_x
+            out.prev_y[i] = before_y
 
 
 NO_BROAD_PHASE = np.zeros((0, 0), dtype=np.int64)
