@@ -36,9 +36,12 @@ def _game_with_weapons() -> Sandbox:
     return sb
 
 
+# Re-pinned when strength became hardness and debris an ejecta curtain (engine.kernels.carve),
+# and "game with weapons" again when players learned to climb: the Player component's climb,
+# footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push.
 CASES = {
-    "blast and spray": (_blast_and_spray, "d7c98adbe9899f20048c189f9dfa0f4e"),
-    "game with weapons": (_game_with_weapons, "61d4ece355506fb966792bde53889e77"),
+    "blast and spray": (_blast_and_spray, "48b26530b849e3adce4fc5934cac18b3"),
+    "game with weapons": (_game_with_weapons, "2e53aed29c86ed77d76d8531971c5fd2"),
 }
 
 

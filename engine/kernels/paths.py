@@ -127,7 +127,8 @@ class Kernels:
         raise NotImplementedError
 
     def carve(self, terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
-              resolution: int, rng: np.random.Generator, debris_speed: float, upward: bool) -> Debris:
+              resolution: int, rng: np.random.Generator, debris_speed: float, upward: bool,
+              hardness: bool = True, gravity: float = 0.0) -> Debris:
         """Carve one blast (``engine.kernels.carve``); returns its debris."""
         raise NotImplementedError
 
@@ -179,8 +180,10 @@ class VectorKernels(Kernels):
         unbury_vector(sb, first, fresh)
 
     def carve(self, terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
-              resolution: int, rng: np.random.Generator, debris_speed: float, upward: bool) -> Debris:
-        return carve(terrain, strength_column, x, y, radius, resolution, rng, debris_speed, upward=upward)
+              resolution: int, rng: np.random.Generator, debris_speed: float, upward: bool,
+              hardness: bool = True, gravity: float = 0.0) -> Debris:
+        return carve(terrain, strength_column, x, y, radius, resolution, rng, debris_speed, upward=upward,
+                     hardness=hardness, gravity=gravity)
 
     def settle(self, terrain: Terrain, materials: MaterialTable, chunks: np.ndarray,
                step: int) -> tuple[np.ndarray, np.ndarray]:
@@ -221,9 +224,10 @@ class ScalarKernels(Kernels):
         unbury_twin(sb, first, fresh)
 
     def carve(self, terrain: Terrain, strength_column: np.ndarray, x: float, y: float, radius: float,
-              resolution: int, rng: np.random.Generator, debris_speed: float, upward: bool) -> Debris:
+              resolution: int, rng: np.random.Generator, debris_speed: float, upward: bool,
+              hardness: bool = True, gravity: float = 0.0) -> Debris:
         return carve_scalar(terrain, strength_column, x, y, radius, resolution, rng, debris_speed,
-                            upward=upward, kernel_of=self.run)
+                            upward=upward, hardness=hardness, gravity=gravity, kernel_of=self.run)
 
     def settle(self, terrain: Terrain, materials: MaterialTable, chunks: np.ndarray,
                step: int) -> tuple[np.ndarray, np.ndarray]:

@@ -46,6 +46,7 @@ class Effect:
     doc: str = ""
     components: tuple[Any, ...] = ()
     setup: Callable[["Sandbox"], None] | None = None
+    implied_by: tuple[str, ...] = ()  # joins by itself when every one of these effects is in
 
 
 #: An effect a plugin registers is an :class:`Effect` like the shipped ones (the old name).
@@ -58,8 +59,10 @@ EFFECTS: dict[str, Effect] = {
     "gravity": Effect((), ("stick",), "gravity pulls moving pixels down (without it gravity is 0)"),
     "bounce": Effect((), ("stick",), "fast hits bounce about the surface normal (without it every hit sticks)"),
     "explosions": Effect((physics.detonate,), ("stick",), "queued explosions carve the terrain into debris"),
-    "players": Effect((game.read_intents, game.move_players), (), "player boxes that run, jump and collide",
+    "players": Effect((game.read_intents, game.move_players), (), "player boxes that run, jump, climb and collide",
                       setup=game.game_setup),
+    "knockback": Effect((game.knock_back_players,), ("players", "explosions"), "blasts push players away",
+                        setup=game.game_setup, implied_by=("players", "explosions")),
     "bullets": Effect((game.move_bullets, game.collide_bullets), ("explosions",), "bullets fly and explode on contact",
                       setup=game.game_setup),
     "weapons": Effect((game.select_weapon, game.fire_weapons), ("players", "bullets"),
@@ -181,6 +184,10 @@ def resolve_effects(requested: list[str], table: dict[str, Any] | None = None) -
 
     for name in requested:
         add(name)
+    for name, effect in table.items():
+        implied_by = getattr(effect, "implied_by", ())
+        if implied_by and all(other in wanted for other in implied_by):
+            add(name)
     return wanted
 
 
@@ -231,6 +238,7 @@ def _scene_options(path: Path, data: dict[str, Any], kernels: str) -> tuple[int,
         normal_radius=sim.get("normal_radius", int, 3, low=1, high=16),
         gravity=sim.get("gravity", float, 980.0, low=-1e6, high=1e6) if has_gravity else 0.0,
         debris=sim.get("debris", str, "ejecta", choices=("ejecta", "radial")),
+        crater=sim.get("crater", str, "hardness", choices=("hardness", "chance")),
         traversal=sim.get("traversal", str, "corner-safe", choices=("corner-safe", "bresenham")),
         max_steps_per_advance=sim.get("max_steps_per_advance", int, 8, low=1, high=10_000),
         kernels=kernels,
