@@ -40,7 +40,7 @@ from typing import Protocol
 import numpy as np
 
 from pixel_terrain.engine.kernels.columns import HitColumns, RayColumns
-from pixel_terrain.engine.kernels.compiled import parallel_twin, prange
+from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.world.terrain import box_has_solid
 
 # Points generated at once; long rays are processed in batches below this size
@@ -181,7 +181,7 @@ def raycast_first_hit_scalar(material: np.ndarray, width: int, height: int,
     return None
 
 
-@parallel_twin
+@twin
 def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, rays: RayColumns, corner_safe: bool,
                           occupancy: np.ndarray, top_row: int, out: HitColumns) -> None:
     """Batch twin: :func:`raycast_first_hit_scalar` from the cell of ``(from_x, from_y)``
@@ -198,10 +198,10 @@ def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, rays: R
     """
     from_x, from_y, to_x, to_y = rays.from_x, rays.from_y, rays.to_x, rays.to_y
     broad_phase = occupancy.shape[0] > 0
-    # Each ray alone: any thread count gives the same hits.  (The body writes through
-    # ``out.<column>[i]`` with no `continue`: numba's parallel loop lost the writes to
-    # columns unpacked before it.)
-    for i in prange(len(from_x)):
+    # Not a parallel twin (yet): numba's parallel build of this loop lost its writes
+    # (the hits then held garbage), and the per-ray helper that kept them, not
+    # inlined, made the serial walk 4x slower.
+    for i in range(len(from_x)):
         found = None
         if not (broad_phase and from_y[i] < top_row and to_y[i] < top_row):
             start_x = int(math.floor(from_x[i]))
