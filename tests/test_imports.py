@@ -6,7 +6,7 @@
 * no import circle spans files (imports under ``if TYPE_CHECKING:`` are for the type
   checker only and do not count; imports inside functions do);
 * every import of the framework goes through the one namespace, ``pixel_terrain``;
-* every name the README, ``docs/extending.md`` and the examples import (or name as
+* every name the README, the docs pages and the examples import (or name as
   ``pixel_terrain.a.b``) still imports from where they say.
 """
 
@@ -198,7 +198,8 @@ def test_esper_is_used_through_its_public_api_only() -> None:
 # ------------------------------------------------------------ documented names
 # Where a plugin author learns the names to import.  Each name imported there must still
 # import from where it is documented (re-exported where it moved).
-DOCUMENTS = ("README.md", "docs/extending.md")
+DOCUMENTS = ("README.md", "CHANGELOG.md",
+             *sorted(str(path.relative_to(ROOT)) for path in (ROOT / "docs").rglob("*.md")))
 EXAMPLE_FILES = ("docs/examples/*.py", "examples/*.py", "examples/**/*.py")
 # Dotted names in the documents' prose that are not importable by design.
 NOT_IMPORTABLE = {
@@ -272,7 +273,9 @@ def test_the_documents_and_examples_import_framework_names() -> None:
     assert ("pixel_terrain.engine", "Sandbox") in DOCUMENTED["README.md"] | DOCUMENTED["docs/extending.md"]
     assert ("pixel_terrain.engine.schedule", "system") in DOCUMENTED["docs/extending.md"]
     assert ("pixel_terrain.systems.game", "spawn_player") in DOCUMENTED["examples/game.py"]
-    assert all(DOCUMENTED[str(path.relative_to(ROOT))] for path in (ROOT / "docs/examples").glob("[!_]*.py"))
+    assert ("pixel_terrain.systems.render", "Camera") in DOCUMENTED["docs/tutorial.md"]
+    plugins = [path for path in (ROOT / "examples" / "plugins").glob("[!_]*.py")]
+    assert plugins and all(DOCUMENTED[str(path.relative_to(ROOT))] for path in plugins)
 
 
 @pytest.mark.parametrize("source, module, name", sorted(
