@@ -23,7 +23,8 @@ terrain so nothing behind it ever reads as terrain, periodic in
 world's bottom (a world shorter than the view, centred) a dark bedrock band; the
 visible part of the terrain surface (air has alpha 0); moving pixels, written by
 one fancy-indexed assignment into a view-sized uint32 overlay (mass > 1 as 2x2;
-only the cells written last frame are cleared) blitted once; the normals overlay
+only what was drawn last frame is cleared: the compiled splat's band of rows with one
+fill, other marks cell by cell) blitted once; the normals overlay
 (``show_normals``) into the same overlay; players (box rectangles and an aim
 line) and bullets (small bright squares); the HUD lines on a translucent dark
 backdrop, so they read over any map.  ``render_ms`` is the wall time of the last
@@ -37,7 +38,7 @@ from __future__ import annotations
 import math
 import time
 from typing import TYPE_CHECKING
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 import pygame
@@ -305,6 +306,8 @@ class Renderer:
         self._overlay_surface = pygame.image.frombuffer(self.overlay, (self.view_width, self.view_height),  # type: ignore[arg-type]
                                                         "BGRA")
         self._written = np.zeros(0, dtype=np.int64)
+        self._splat_rows = (0, 0)  # overlay rows [top, bottom) the compiled splat drew last frame
+        self._splat_bounds = np.zeros(2, dtype=np.int64)
         self._sky = self._make_sky(self.view_width, self.view_height)
         self._normals_key: tuple[object, ...] | None = None
         self._normals_cache: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.int64), np.zeros(0, np.uint32))
@@ -353,8 +356,12 @@ class Renderer:
             layers.append((factor, surface, top))
         return layers
 
-    def sync(self, terrain: Terrain) -> int:
-        """Bring the world buffer up to date with ``terrain``; returns tiles uploaded."""
+    def sync(self, terrain: Terrain, upload: Callable[..., int] | None = None) -> int:
+        """Bring the world buffer up to date with ``terrain``; returns tiles uploaded.
+
+        ``upload`` is the compiled :func:`~pixel_terrain.engine.kernels.tiles.upload_tiles_scalar`
+        (``draw`` passes it on the compiled path): the dirty tiles in one pass; without it,
+        one numpy slice copy per run of adjacent dirty tiles."""
         grid = terrain.colour.reshape(terrain.height, terrain.width)
         dirty = terrain.dirty_tiles
         if terrain is not self._terrain or self.buffer.shape != grid.shape:
@@ -366,6 +373,9 @@ class Renderer:
             self._terrain = terrain
             self.full_uploads += 1
             uploaded = dirty.size
+        elif upload is not None:
+            uploaded = upload(terrain.colour, terrain.width, terrain.height, TILE_SIZE, dirty,
+                              self.buffer.reshape(-1), self._tile_opaque)
         else:
             rows, cols = np.nonzero(dirty)
             uploaded = int(rows.size)
@@ -388,6 +398,15 @@ class Renderer:
         self.tiles_uploaded_last_frame = uploaded
         self.tiles_uploaded_total += uploaded
         return uploaded
+
+    @staticmethod
+    def _compiled_upload(sb: "Sandbox") -> Callable[..., int] | None:
+        """The compiled dirty-tile upload when ``sb`` runs the compiled kernels, else None."""
+        if sb.kernels.name != "compiled":
+            return None
+        from pixel_terrain.engine.kernels.compiled import compiled
+        from pixel_terrain.engine.kernels.tiles import upload_tiles_scalar
+        return compiled(upload_tiles_scalar)
 
     def _opaque_tiles(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
         """Which tiles of the tile-aligned buffer region hold any opaque (terrain) pixel."""
@@ -497,18 +516,24 @@ class Renderer:
     def _draw_overlay(self, surface: pygame.Surface, sb: "Sandbox", camera: Camera) -> None:
         """Moving pixels (and normal lines) into the view-sized overlay, blitted once."""
         flat_overlay = self._overlay_flat
+        # Clear what was drawn last frame: the compiled splat's band of rows with one
+        # fill (a memset beats scattering up to 4 million zeros), the rest cell by cell.
+        band_top, band_bottom = self._splat_rows
+        if band_bottom > band_top:
+            self.overlay[band_top:band_bottom] = 0
         if self._written.size:
-            flat_overlay[self._written] = 0  # clear what was drawn last frame
+            flat_overlay[self._written] = 0
         vw, vh = self.view_width, self.view_height
         parts: list[np.ndarray] = []
         pixels = sb.pixels
         splat = sb.kernels.splat
+        self._splat_rows = (0, 0)
         if len(pixels) and splat is not None:
             # The same drawing, one compiled pass (engine.world.pixels.splat_scalar).
-            flat = np.empty(4 * len(pixels), dtype=np.int64)
-            drawn = splat(pixels.x, pixels.y, pixels.colour, pixels.mass, int(camera.x),
-                          int(camera.y), vw, vh, _OPAQUE, flat_overlay, flat)
-            parts.append(flat[:drawn])
+            bounds = self._splat_bounds
+            if splat(pixels.x, pixels.y, pixels.colour, pixels.mass, int(camera.x),
+                     int(camera.y), vw, vh, _OPAQUE, flat_overlay, bounds):
+                self._splat_rows = (int(bounds[0]) // vw, int(bounds[1]) // vw + 1)
         elif len(pixels):
             px = np.floor(pixels.x).astype(np.int64) - camera.x
             py = np.floor(pixels.y).astype(np.int64) - camera.y
@@ -529,9 +554,14 @@ class Renderer:
                 flat_overlay[flat] = colours
                 parts.append(flat)
         self._written = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+        top, bottom = self._splat_rows
         if self._written.size:
             lo, hi = int(self._written.min()), int(self._written.max())
-            top, bottom = lo // vw, hi // vw + 1  # blit only the rows that hold marks
+            if bottom > top:
+                top, bottom = min(top, lo // vw), max(bottom, hi // vw + 1)
+            else:
+                top, bottom = lo // vw, hi // vw + 1
+        if bottom > top:  # blit only the rows that hold marks
             surface.blit(self._overlay_surface, (0, top), (0, top, vw, bottom - top))
 
     def _draw_entities(self, surface: pygame.Surface, sb: "Sandbox", camera: Camera) -> None:
@@ -568,7 +598,7 @@ class Renderer:
         """
         start = time.perf_counter()
         view = self._camera(sb, camera)
-        self.sync(sb.terrain)
+        self.sync(sb.terrain, self._compiled_upload(sb))
         self.draw_background(screen, view)
         self._draw_terrain(screen, view)
         self._draw_overlay(screen, sb, view)
@@ -604,7 +634,7 @@ class Renderer:
     def compose_background(self, sb: "Sandbox", camera: Camera | None = None) -> np.ndarray:
         """Only the background (sky, backdrop, bedrock) :meth:`draw` would draw, as a packed array."""
         surface = self._offscreen()
-        self.sync(sb.terrain)
+        self.sync(sb.terrain, self._compiled_upload(sb))
         self.draw_background(surface, self._camera(sb, camera))
         return self._packed(surface)
 

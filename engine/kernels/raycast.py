@@ -197,34 +197,37 @@ def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, rays: R
     (the scalar reference).  Either way the result is the same.
     """
     from_x, from_y, to_x, to_y = rays.from_x, rays.from_y, rays.to_x, rays.to_y
-    hit, step, hit_x, hit_y, prev_x, prev_y = out.hit, out.step, out.hit_x, out.hit_y, out.prev_x, out.prev_y
     broad_phase = occupancy.shape[0] > 0
+    # Not a parallel twin (yet): numba's parallel build of this loop lost its writes
+    # (the hits then held garbage), and the per-ray helper that kept them, not
+    # inlined, made the serial walk 4x slower.
     for i in range(len(from_x)):
-        if broad_phase and from_y[i] < top_row and to_y[i] < top_row:
-            hit[i] = False
-            step[i] = hit_x[i] = hit_y[i] = prev_x[i] = prev_y[i] = -1
-            continue
-        start_x = int(math.floor(from_x[i]))
-        start_y = int(math.floor(from_y[i]))
-        last_x = int(math.floor(to_x[i]))
-        last_y = int(math.floor(to_y[i]))
         found = None
-        if not broad_phase or box_has_solid(occupancy, width, height, min(start_x, last_x),
-                                            min(start_y, last_y), max(start_x, last_x),
-                                            max(start_y, last_y)):
-            found = raycast_first_hit_scalar(material, width, height, start_x, start_y, last_x,
-                                             last_y, corner_safe)
+        if not (broad_phase and from_y[i] < top_row and to_y[i] < top_row):
+            start_x = int(math.floor(from_x[i]))
+            start_y = int(math.floor(from_y[i]))
+            last_x = int(math.floor(to_x[i]))
+            last_y = int(math.floor(to_y[i]))
+            if not broad_phase or box_has_solid(occupancy, width, height, min(start_x, last_x),
+                                                min(start_y, last_y), max(start_x, last_x),
+                                                max(start_y, last_y)):
+                found = raycast_first_hit_scalar(material, width, height, start_x, start_y, last_x,
+                                                 last_y, corner_safe)
         if found is None:
-            hit[i] = False
-            step[i] = hit_x[i] = hit_y[i] = prev_x[i] = prev_y[i] = -1
+            out.hit[i] = False
+            out.step[i] = -1
+            out.hit_x[i] = -1
+            out.hit_y[i] = -1
+            out.prev_x[i] = -1
+            out.prev_y[i] = -1
         else:
             k, cell_x, cell_y, before_x, before_y = found
-            hit[i] = True
-            step[i] = k
-            hit_x[i] = cell_x
-            hit_y[i] = cell_y
-            prev_x[i] = before_x
-            prev_y[i] = before_y
+            out.hit[i] = True
+            out.step[i] = k
+            out.hit_x[i] = cell_x
+            out.hit_y[i] = cell_y
+            out.prev_x[i] = before_x
+            out.prev_y[i] = before_y
 
 
 NO_BROAD_PHASE = np.zeros((0, 0), dtype=np.int64)
