@@ -1,7 +1,7 @@
 """Particle-steps per second of the three kernel paths, side by side, from one run.
 
     python -m benchmarks.throughput [--steps 300] [--small-steps 200] [--scalar-steps 10]
-                                    [--small-scalar-steps 200] [--repeats 5]
+                                    [--small-scalar-steps 200] [--repeats 5] [--threads N]
                                     [--only rain,blast,rain-small,blast-small]
 
 Scenarios, all at destruction resolution 1 with the lower half of the world dirt:
@@ -26,6 +26,15 @@ pixel at a time) runs the first ``--scalar-steps`` steps of rain and blast and t
 ``--small-scalar-steps`` of rain-small (by default all of it), and the ratios to it
 compare every path on that same slice (where all three must end with the same state
 hash).
+``seed loop`` is :mod:`benchmarks.seed_loop`: the seed's own loop (semi-implicit Euler,
+Bresenham ray, stick or bounce, nothing else) compiled with numba, run over the same
+scene for the same steps in the same run, so ``compiled ÷ seed loop`` compares the
+project's compiled path with what the compiler makes of the bare loop (its own
+particle-step count, since its rules differ; see that module).
+``compiled`` is the per-phase compiled path (one compiled call per phase, Python
+between them); there is no fused compiled step yet to print beside it.  Its
+integrate and ray walk run on ``--threads`` threads (default: numba's default, every
+core; the state hash is the same for any count).
 Times are medians of ``--repeats`` runs (the scalar slice runs once); the compiled
 kernels are loaded (or compiled) once before anything is timed.  The output is
 markdown, ready to paste.
@@ -41,6 +50,7 @@ from collections.abc import Callable
 import numpy as np
 
 from pixel_terrain.engine import Sandbox
+from benchmarks.seed_loop import measure_seed_loop, run_seed_loop
 from pixel_terrain.engine.kernels.compiled import available
 
 WIDTH, HEIGHT = 4096, 1024
@@ -135,6 +145,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--small-scalar-steps", type=int, default=200,
                         help="steps of rain-small's slice all paths run")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=0,
+                        help="threads of the compiled parallel phases (0: numba's default)")
     parser.add_argument("--only", default=",".join(SCENARIOS), help="comma-separated scenarios")
     args = parser.parse_args(argv)
     names = [name for name in args.only.split(",") if name]
@@ -143,11 +155,18 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"unknown scenarios {unknown}; choose from {list(SCENARIOS)}")
     paths = ["vector"] + (["compiled"] if available() else [])
     if "compiled" in paths:
+        import numba
+
+        if args.threads > 0:
+            numba.set_num_threads(args.threads)
+        print(f"compiled path: per phase, parallel phases on {numba.get_num_threads()} thread(s)")
         start = time.perf_counter()
         # Load (or compile) every kernel the scenarios call before timing: numba loads
         # each one from its cache when first called.
         run(rain_small, "compiled", 80)
         run(blast_small, "compiled", 5)
+        with rain_small("vector") as sb:
+            run_seed_loop(sb, 1)
         print(f"compiled kernels ready in {time.perf_counter() - start:.2f} s (untimed below)\n")
     else:
         print("numba is not installed: the compiled path is left out\n")
@@ -156,6 +175,7 @@ def main(argv: list[str] | None = None) -> None:
         label, make = SCENARIOS[name]
         steps = args.small_steps if name in SMALL_SCENES else args.steps
         full = {k: measure(make, k, steps, args.repeats) for k in paths}
+        seed = measure_seed_loop(make, steps, args.repeats) if "compiled" in paths else None
         slice_steps = args.small_scalar_steps if name == "rain-small" else args.scalar_steps
         part = {k: measure(make, k, slice_steps, args.repeats) for k in paths}
         part["scalar"] = measure(make, "scalar", slice_steps, 1)
@@ -164,6 +184,10 @@ def main(argv: list[str] | None = None) -> None:
         row = f"| {name} | {label} | {steps} | {count:,} | {_rate(count, full['vector'][0])} |"
         if "compiled" in full:
             row += f" {_rate(count, full['compiled'][0])} | {full['vector'][0] / full['compiled'][0]:.1f}× |"
+        if seed is not None:
+            seed_rate = seed[1] / seed[0]
+            compiled_rate = count / full["compiled"][0]
+            row += f" {_rate(seed[1], seed[0])} | {compiled_rate / seed_rate:.2f} |"
         full_rows.append(row)
         n = part["scalar"][1]
         seconds = {k: part[k][0] for k in part}
@@ -177,9 +201,10 @@ def main(argv: list[str] | None = None) -> None:
         slice_rows.append(row)
     compiled_cols = "compiled" in paths
     print(f"Whole runs, particle-steps per second, medians of {args.repeats}:\n")
-    print("| scenario | world | steps | particle-steps | vector |" + (" compiled | compiled ÷ vector |"
-                                                                 if compiled_cols else ""))
-    print("|---|---|---:|---:|---:|" + ("---:|---:|" if compiled_cols else ""))
+    print("| scenario | world | steps | particle-steps | vector |"
+          + (" compiled (per phase) | compiled ÷ vector | seed loop (numba) | compiled ÷ seed loop |"
+             if compiled_cols else ""))
+    print("|---|---|---:|---:|---:|" + ("---:|---:|---:|---:|" if compiled_cols else ""))
     print("\n".join(full_rows))
     print("\nThe same first steps on every path (same state hash at the end); "
           "scalar = the plain-Python reference:\n")

@@ -39,8 +39,11 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
   world height above it, has escaped;
 * at the end of the respond phase no moving pixel is inside solid: any that a
   deposit buried is moved to the nearest free cell;
-* with ``settle=True`` (the default) deposited sand and dirt topple to their angle of
-  repose, one pass per step over the dirty chunks (rules in ``engine.kernels.settle``).
+* with ``settle=True`` (the default) deposited sand and dirt flow: a loose cell over
+  a shaft of air becomes a moving pixel and falls under gravity, and heaps topple to
+  their angle of repose at ``settle_rate`` passes per simulated second (a cell moves
+  at most one row down a pass: that many px/s), over the dirty chunks (rules in
+  ``engine.kernels.settle``).
 """
 
 from __future__ import annotations
@@ -52,13 +55,14 @@ import numpy as np
 
 from pixel_terrain.engine.kernels.columns import (DepositWindow, FlightColumns, HitColumns, MotionColumns,
                                                   ParkingGrid, PixelColumns, SurfaceRules, TerrainGrid)
-from pixel_terrain.engine.kernels.compiled import twin
+from pixel_terrain.engine.kernels.compiled import parallel_twin, prange, twin
 from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, UNBURY_RADII, WINDOW_OFFSETS, deposit,
                                                   deposit_cells, may_deposit_into, nearest_free, nearest_free_cell)
 from pixel_terrain.engine.kernels.normals import normal_scalar, normals
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
+from pixel_terrain.engine.kernels.settle import settle_passes
 from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, SETTLE_CHUNK, WAKE_REACH, Terrain
 from pixel_terrain.engine.world.edits import check_blast_memory
 
@@ -112,7 +116,7 @@ def woken(terrain: Terrain, cell_x: np.ndarray, cell_y: np.ndarray, parked_at: n
 
 
 # ------------------------------------------------------------------ integrate
-@twin
+@parallel_twin
 def integrate_scalar(now: FlightColumns, out: MotionColumns, gravity: float, dt: float,
                      exact: bool, fall: float) -> None:
     """One step under gravity, one pixel at a time: exact for constant gravity
@@ -121,25 +125,32 @@ def integrate_scalar(now: FlightColumns, out: MotionColumns, gravity: float, dt:
     Reads ``now`` and writes the moved pixel to ``out.x, .y, .vx, .vy`` and the old
     position to ``out.prev_x, .prev_y``; an ``out`` array may be its ``now`` array (in
     place), or a fresh buffer (out of place: a step's undo snapshot then needs no copy)."""
-    x, y, vx, vy = now.x, now.y, now.vx, now.vy
-    out_x, out_y, out_vx, out_vy, prev_x, prev_y = out.x, out.y, out.vx, out.vy, out.prev_x, out.prev_y
-    for i in range(len(x)):
-        px = x[i]
-        py = y[i]
-        pvx = vx[i]
-        pvy = vy[i]
-        prev_x[i] = px
-        prev_y[i] = py
-        out_vx[i] = pvx
-        if exact:
-            out_x[i] = px + pvx * dt
-            out_y[i] = py + (pvy * dt + fall)
-            out_vy[i] = pvy + gravity * dt
-        else:
-            pvy = pvy + gravity * dt
-            out_vy[i] = pvy
-            out_x[i] = px + pvx * dt
-            out_y[i] = py + pvy * dt
+    for i in prange(len(now.x)):  # each pixel alone: any thread count gives the same columns
+        _integrate_pixel(now, out, gravity, dt, exact, fall, i)
+
+
+def _integrate_pixel(now: FlightColumns, out: MotionColumns, gravity: float, dt: float,
+                     exact: bool, fall: float, i: int) -> None:
+    """Pixel ``i`` of :func:`integrate_scalar`: reads entry ``i`` of ``now``, writes entry ``i`` of ``out``.
+
+    (A helper rather than the loop body: numba's parallel loop lost the writes to
+    output arrays unpacked from the column tuples before the loop.)"""
+    px = now.x[i]
+    py = now.y[i]
+    pvx = now.vx[i]
+    pvy = now.vy[i]
+    out.prev_x[i] = px
+    out.prev_y[i] = py
+    out.vx[i] = pvx
+    if exact:
+        out.x[i] = px + pvx * dt
+        out.y[i] = py + (pvy * dt + fall)
+        out.vy[i] = pvy + gravity * dt
+    else:
+        pvy = pvy + gravity * dt
+        out.vy[i] = pvy
+        out.x[i] = px + pvx * dt
+        out.y[i] = py + pvy * dt
 
 
 @system(phase=Phase.INTEGRATE, reads=("clock", "gravity"), writes=("pixels",), in_sets=(MOVEMENT,))
@@ -735,29 +746,66 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
 @system(phase=Phase.EXPLODE, reads=("materials",), writes=("terrain", "pixels", "ledger"),
         after=(DETONATION, EXPLOSION_REACTIONS))
 def settle(sb: Sandbox) -> None:
-    """One settling pass over the dirty chunks (nothing when none is dirty)."""
+    """This step's settle passes (``settle_passes``), each over the chunks the last one
+    left dirty; stops early once none is dirty."""
     terrain = sb.terrain
     if not terrain.track_settle or not terrain.settle_dirty:
         return
+    first, count = settle_passes(sb.clock.steps, sb.clock.dt, sb.settle_rate)
+    filled = []
+    for number in range(first, first + count):
+        if not terrain.settle_dirty:
+            break
+        targets = _settle_once(sb, number)
+        if targets is None:
+            break
+        filled.append(targets)
+    if filled and len(sb.pixels):
+        # A pixel in flight may sit in a cell the passes filled: it leaves through the
+        # cells they filled (air a moment ago) and air, never through older solid.
+        fresh = np.unique(np.concatenate(filled))
+        unbury(sb, fresh=fresh[terrain.material[fresh] != 0])
+
+
+#: A loose cell with at least this many air cells below it falls as a moving pixel
+#: (under gravity); a shorter drop is a cell move of the settle pass.
+FALL_DEPTH = 4
+
+
+def _settle_once(sb: Sandbox, number: int) -> np.ndarray | None:
+    """Settle pass ``number`` over the dirty chunks: the cells it filled, None when no
+    chunk can move."""
+    terrain = sb.terrain
     chunks = terrain.settle_dirty.ids()
     terrain.settle_dirty.clear()
     chunks = chunks[terrain.loose_per_chunk[chunks] > 0]  # nothing can move in a chunk without loose cells
     if len(chunks) == 0:
-        return
+        return None
     terrain.settle_work += len(chunks)
-    sources, targets = sb.kernels.settle(terrain, sb.materials, chunks, sb.clock.steps)
+    sources, targets = sb.kernels.settle(terrain, sb.materials, chunks, number)
     if len(sources) == 0:
-        return
+        return targets
     ids = terrain.material[sources]
     colours = terrain.colour[sources]
-    none = np.zeros(len(sources), dtype=bool)
-    terrain.write(np.concatenate((sources, targets)), np.concatenate((np.zeros_like(ids), ids)),
-                  np.concatenate((np.zeros_like(colours), colours)),
-                  loose=np.concatenate((none, ~none)))
-    # A pixel in flight may sit in a cell that just filled: it leaves through the
-    # topple targets (air a moment ago) and air, never through older solid.
-    # (Each target is claimed once: sorting them is np.unique, for less.)
-    unbury(sb, fresh=np.sort(targets))
+    # A cell that would fall into a shaft of FALL_DEPTH air cells or more (at the start
+    # of the pass; out of the world is solid) has lost its support: it leaves the
+    # terrain as a pixel at rest in its own cell and falls under gravity.
+    falls = targets == sources + terrain.width
+    if falls.any():
+        last = len(terrain.material) - 1
+        for depth in range(1, FALL_DEPTH):
+            below = targets + depth * terrain.width
+            falls &= (below <= last) & (terrain.material[np.minimum(below, last)] == 0)
+    lands = ~falls
+    moved = np.concatenate((sources, targets[lands]))
+    terrain.write(moved, np.concatenate((np.zeros_like(ids), ids[lands])),
+                  np.concatenate((np.zeros_like(colours), colours[lands])),
+                  loose=np.concatenate((np.zeros(len(sources), dtype=bool), np.ones(int(lands.sum()), dtype=bool))))
+    if falls.any():
+        y, x = np.divmod(sources[falls], terrain.width)
+        rest = np.zeros(len(x))
+        sb.pixels.add(x + 0.5, y + 0.5, rest, rest, ids[falls], colours[falls], 1)
+    return targets[lands]
 
 
 PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate, settle)

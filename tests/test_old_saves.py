@@ -21,10 +21,9 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 #: bounce_players' also covers the fields Player gained since (the climb, footprint and
 #: knockback ones, loaded at their defaults).
 OLD_SAVES = {
-    "no_bounce": ("1b8464fc13f36d98a1443717cca54e00", False),
-    # with the Player fields (climbing) and the Weapon and Intent fields (gravity_scale, debris_speed,
-    # select) added since: their defaults
-    "bounce_players": ("397c26034fefd133a41bb8db823a492e", True),
+    "no_bounce": ("fa76f43b51d0f491b015ce3f610129c0", False),
+    # with the Weapon and Intent fields added since too (their defaults)
+    "bounce_players": ("8f8b309ad72dfdbaecc174e0445a4005", True),
 }
 
 

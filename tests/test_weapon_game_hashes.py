@@ -40,9 +40,9 @@ def _game_with_weapons() -> Sandbox:
 # and "game with weapons" again when players learned to climb: the Player component's climb,
 # footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push.
 CASES = {
-    "blast and spray": (_blast_and_spray, "48b26530b849e3adce4fc5934cac18b3"),
-    # re-pinned when Weapon gained gravity_scale and debris_speed and Intent select (the simulation did not change)
-    "game with weapons": (_game_with_weapons, "021b56c1dae3da7d15e1e9f10c82f456"),
+    "blast and spray": (_blast_and_spray, "794fe259f7d450152aeaecaece85570a"),
+    # with the Weapon and Intent fields this branch added (the simulation is main's)
+    "game with weapons": (_game_with_weapons, "1d180241fb180271839195f58777f9c9"),
 }
 
 

@@ -50,6 +50,7 @@ import numpy as np
 from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.ecs.queries import check_entity_ref, is_entity_field
 from pixel_terrain.engine.io.files import atomic_write
+from pixel_terrain.engine.kernels.settle import DEFAULT_SETTLE_RATE
 from pixel_terrain.engine.limits import MAX_ENTITY_ID, MAX_WORLD_SIDE, finite, integer
 from pixel_terrain.engine.ecs.resources import plain_data
 
@@ -61,13 +62,13 @@ VERSION = 2
 _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": "float64", "vx": "float64",
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
-            "max_steps_per_advance", "debris", "crater", "integrator", "settle", "normal_window", "traversal",
-            "bounce")
+            "max_steps_per_advance", "debris", "crater", "integrator", "settle", "settle_rate", "normal_window",
+            "traversal", "bounce")
 #: Saves written before exact gravity, settling, the round normal window, the
 #: corner-safe walk and hardness craters lack those options; they ran with the seed's
 #: rules, so they continue with them.
 _SEED_RULES = {"crater": "chance", "integrator": "euler", "settle": False, "normal_window": "square",
-               "traversal": "bresenham"}
+               "traversal": "bresenham", "settle_rate": DEFAULT_SETTLE_RATE}
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
 
 
@@ -105,7 +106,8 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                     "normal_radius": sb.normal_radius, "kernels": sb.kernels.name,
                     "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris, "crater": sb.crater,
                     "traversal": sb.traversal, "integrator": sb.integrator,
-                    "settle": sb.settle_enabled, "normal_window": sb.normal_window, "bounce": sb.bounce_enabled},
+                    "settle": sb.settle_enabled, "settle_rate": sb.settle_rate, "normal_window": sb.normal_window,
+                    "bounce": sb.bounce_enabled},
         "plugins": plugins,
         # which distribution and version provided each plugin (None: the caller's own)
         "provenance": {name: list(found) if found else None for name, found in sb.plugin_provenance.items()},

@@ -19,6 +19,20 @@ cache therefore lives in a directory named by a fingerprint of everything the
 compiled twins read (their code, and the values of the constants they use), so an
 edit anywhere in their closure compiles afresh and a stale cache is never loaded.
 
+**Both cores.**  A twin marked with :func:`parallel_twin` is a per-pixel loop that
+reads shared state and writes only its own pixel's entries (the integrator; the ray
+walk is not one yet, see its loop): its loop head is ``for i in prange(n)``.  In plain Python (and so on the scalar
+path) :data:`prange` *is* ``range``; the compiled build swaps in ``numba.prange`` and
+compiles that twin twice: as is (where ``numba.prange`` is ``range``), and with
+``parallel=True``.  :func:`compiled_for` picks the parallel build only for at least
+:data:`PARALLEL_MIN_ROWS` rows: waking the thread pool costs more than a small loop
+(measured: on a loaded machine it made the 10k-pixel rain 70× slower), and the
+two builds give the same result.  Each iteration writes entries no other
+iteration reads or writes, and nothing is reduced across iterations, so the result is
+the same bit for bit whatever the thread count (``numba.set_num_threads``) or the
+way numba splits the range.  The phases that write shared state (respond, deposit,
+settle) stay plain loops in a fixed order.
+
 numba is optional (the ``fast`` extra): :func:`available` says whether it imports,
 and ``kernels="auto"`` (the Sandbox default) picks ``"compiled"`` only then.
 """
@@ -40,6 +54,11 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 _PACKAGE = "pixel_terrain."
 _TWINS: list[Callable[..., Any]] = []
+_PARALLEL: set[Callable[..., Any]] = set()
+_COMPILED_PARALLEL: dict[Callable[..., Any], Callable[..., Any]] = {}
+_CACHE_DIRS: dict[Callable[..., Any], Path] = {}  # where each twin's machine code is cached
+PARALLEL_MIN_ROWS = 200_000
+"""Rows from which :func:`compiled_for` runs a parallel twin on every core."""
 _COMPILED: dict[Callable[..., Any], Callable[..., Any]] = {}
 _available: bool | None = None
 
@@ -52,6 +71,26 @@ def twin(fn: F) -> F:
     """
     _TWINS.append(fn)
     return fn
+
+
+prange = range
+"""The loop head of a :func:`parallel_twin`: ``range`` in plain Python, ``numba.prange`` compiled."""
+
+
+def parallel_twin(fn: F) -> F:
+    """Mark ``fn`` as a :func:`twin` whose ``prange`` loop may run on every core when compiled.
+
+    Only for a loop whose iteration ``i`` writes nothing but entries ``i`` of its output
+    columns and reads nothing another iteration writes (no reductions): then the thread
+    count cannot change the result.  Returns ``fn`` unchanged.
+    """
+    _PARALLEL.add(fn)
+    return twin(fn)
+
+
+def is_parallel(fn: Callable[..., Any]) -> bool:
+    """Whether ``fn`` was marked with :func:`parallel_twin`."""
+    return fn in _PARALLEL
 
 
 def twins() -> tuple[Callable[..., Any], ...]:
@@ -76,6 +115,37 @@ def compiled(fn: Callable[..., Any]) -> Callable[..., Any]:
     if found is None:
         _build([fn, *[t for t in _TWINS if t not in _COMPILED]])
         found = _COMPILED[fn]
+    return found
+
+
+def compiled_for(fn: Callable[..., Any], rows: int) -> Callable[..., Any]:
+    """:func:`compiled` ``fn``, or its ``parallel=True`` build when ``fn`` is a
+    :func:`parallel_twin` and ``rows >= PARALLEL_MIN_ROWS`` (the same result either way)."""
+    if rows < PARALLEL_MIN_ROWS or fn not in _PARALLEL:
+        return compiled(fn)
+    found = _COMPILED_PARALLEL.get(fn)
+    if found is None:
+        serial = compiled(fn)  # builds the module's shared globals table (and the callees)
+        import numba
+        from numba.core import config
+
+        if "NUMBA_THREADING_LAYER" not in os.environ:
+            # numba's pool of plain threads: on a machine busier than its cores, the
+            # OpenMP layer's waiting cost 32 ms per parallel call, this one 0.2 ms.
+            config.THREADING_LAYER = "workqueue"  # type: ignore[attr-defined]
+        table = serial.py_func.__globals__
+        copy = types.FunctionType(fn.__code__, table, fn.__name__, fn.__defaults__, None)
+        copy.__qualname__ = fn.__qualname__
+        copy.__module__ = fn.__module__
+        copy.__doc__ = fn.__doc__
+        previous = config.CACHE_DIR  # type: ignore[attr-defined]
+        # Its own cache directory: numba's cache index does not tell the two builds apart.
+        config.CACHE_DIR = str(_CACHE_DIRS[fn] / "parallel")  # type: ignore[attr-defined]
+        try:
+            found = numba.njit(cache=True, parallel=True)(copy)
+        finally:
+            config.CACHE_DIR = previous  # type: ignore[attr-defined]
+        _COMPILED_PARALLEL[fn] = found
     return found
 
 
@@ -120,6 +190,9 @@ def _fingerprint(functions: list[types.FunctionType]) -> str:
         digest.update(f"{fn.__module__}.{fn.__qualname__}".encode())
         digest.update(marshal.dumps(fn.__code__))
         digest.update(repr(fn.__defaults__).encode())
+        # Every build here is serial (parallel builds are cached in a subdirectory):
+        # a cache from when a parallel twin was built parallel in place must not load.
+        digest.update(b"serial builds; parallel ones under parallel/")
         for name in sorted(_names(fn.__code__)):
             value = fn.__globals__.get(name)
             if isinstance(value, np.ndarray):
@@ -170,11 +243,14 @@ def _build(roots: list[Callable[..., Any]]) -> None:
             # One globals table per module, shared by its rebuilt functions; the
             # function objects in it are swapped for compiled ones below.
             table = tables.setdefault(id(fn.__globals__), dict(fn.__globals__))
+            if "prange" in table:
+                table["prange"] = numba.prange  # range itself in a function compiled without parallel
             copy = types.FunctionType(fn.__code__, table, fn.__name__, fn.__defaults__, None)
             copy.__qualname__ = fn.__qualname__
             copy.__module__ = fn.__module__
             copy.__doc__ = fn.__doc__
             rebuilt[fn] = numba.njit(cache=True)(copy)
+            _CACHE_DIRS[fn] = directory
     finally:
         config.CACHE_DIR = previous  # type: ignore[attr-defined]
     known: dict[Callable[..., Any], Callable[..., Any]] = {**_COMPILED, **rebuilt}
