@@ -233,3 +233,27 @@ def test_a_maximal_blast_under_an_address_space_cap_is_a_clear_error(tmp_path):
     """)
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert result.stdout.startswith("refused True"), (result.stdout, result.stderr[-2000:])
+
+
+def test_a_failed_step_undoes_a_systems_change_of_gravity():
+    """Gravity is core state a system may write (``writes=("gravity",)``): the undo of a
+    failed step puts it back, so the hash is as before the step."""
+
+    @system(phase=Phase.INPUT, writes=("gravity",))
+    def flip_gravity(sb: Sandbox) -> None:
+        sb.gravity = -sb.gravity
+
+    @system(phase=Phase.EXPLODE, reads=("gravity",))
+    def then_fail(sb: Sandbox) -> None:
+        raise RuntimeError("a later system fails")
+
+    def plugin(sb: Sandbox) -> None:
+        sb.add_system(flip_gravity)
+        sb.add_system(then_fail)
+
+    with Sandbox(32, 32, seed=1, kernels="vector", plugins=[physics_plugin, plugin]) as sb:
+        before, gravity = sb.state_hash(), sb.gravity
+        with pytest.raises(StepError):
+            sb.step()
+        assert sb.gravity == gravity
+        assert sb.state_hash() == before

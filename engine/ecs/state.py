@@ -41,14 +41,17 @@ import numpy as np
 
 from pixel_terrain.engine.ecs.queries import NO_ENTITY, WorldSnapshot, components_of, entity_ids, is_entity_field
 from pixel_terrain.engine.ecs.resources import plain_data
+from pixel_terrain.engine.ecs.schedule import CORE_RESOURCES
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
-#: The Sandbox fields that hold simulation state (the options are fixed at construction):
-#: a rollback rebinds each, and puts the contents of the mutable ones back (pixels and
-#: terrain by their journals; ledger, clock and generator by value).
-CORE_STATE = ("terrain", "pixels", "ledger", "clock", "rng", "contacts")
+#: The Sandbox fields that hold simulation state: every core resource a system may write
+#: (:data:`~engine.ecs.schedule.CORE_RESOURCES`) but the material table, which the plugin
+#: host's registries restore.  A rollback rebinds each, and puts the contents of the
+#: mutable ones back (pixels and terrain by their journals; ledger, clock and generator
+#: by value).  One list, so a core resource systems may write cannot escape the undo.
+CORE_STATE = tuple(name for name in CORE_RESOURCES if name != "materials")
 
 _CONTAINERS = (list, dict, set, np.ndarray)
 
