@@ -20,7 +20,8 @@ from typing import TYPE_CHECKING
 import esper
 import numpy as np
 
-from pixel_terrain.components import MAX_COORDINATE, MAX_SPEED, flag_field, name_field, real_field
+from pixel_terrain.components import flag_field, name_field, real_field
+from pixel_terrain.engine.limits import MAX_COORDINATE, MAX_SPEED
 from pixel_terrain.engine.ecs.queries import query_one
 from pixel_terrain.engine.ecs.schedule import FIRING, MOVEMENT, Phase, system
 

@@ -133,7 +133,7 @@ def compiled_for(fn: Callable[..., Any], rows: int) -> Callable[..., Any]:
             # numba's pool of plain threads: on a machine busier than its cores, the
             # OpenMP layer's waiting cost 32 ms per parallel call, this one 0.2 ms.
             config.THREADING_LAYER = "workqueue"  # type: ignore[attr-defined]
-        table = serial.py_func.__globals__
+        table = serial.py_func.__globals__  # type: ignore[attr-defined]  # a numba dispatcher, typed as a Callable
         copy = types.FunctionType(fn.__code__, table, fn.__name__, fn.__defaults__, None)
         copy.__qualname__ = fn.__qualname__
         copy.__module__ = fn.__module__
