@@ -316,3 +316,22 @@ def test_the_game_sets_are_declared_by_the_game_plugin_not_the_core():
     with Sandbox(8, 8, plugins=[physics_plugin]) as bare, Sandbox(8, 8, plugins=[physics_plugin, game_plugin]) as game:
         assert not {s.name for s in bare._sets} & {"controls", "firing", "bullet_collision"}
         assert {"controls", "firing", "bullet_collision"} <= {s.name for s in game._sets}
+
+
+def test_a_nested_plugin_that_raises_and_is_caught_leaves_a_balanced_ledger():
+    """A plugin applied by another plugin has no journal of its own (the outer one's
+    covers it): when it raises and the outer plugin carries on, its terrain and pixels
+    stay, and so must the ledger that counts them."""
+    def painter(sb):
+        sb.paint_rect(0, 10, 16, 1, "dirt")
+        raise RuntimeError("painter bug")
+
+    def outer(sb):
+        with pytest.raises(RuntimeError, match="painter bug"):
+            sb.use(painter)
+
+    with Sandbox(16, 16, plugins=[physics_plugin]) as sb:
+        sb.use(outer)
+        assert sb.census().balanced
+        sb.terrain.check_consistency()
+        sb.step(2)

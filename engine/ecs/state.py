@@ -108,14 +108,18 @@ class Checkpoint:
 
     def rollback(self) -> None:
         sb = self.sandbox
-        for name, value in self.fields.items():
-            setattr(sb, name, value)
         if self.journal:
+            for name, value in self.fields.items():
+                setattr(sb, name, value)
             sb.pixels.rollback()
             sb.terrain.rollback()
-        sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped = self.ledger
-        sb.clock.steps, sb.clock.leftover, sb.clock.dropped_seconds = self.clock
-        sb.rng.bit_generator.state = self.rng
+            sb.ledger.created, sb.ledger.destroyed, sb.ledger.escaped = self.ledger
+            sb.clock.steps, sb.clock.leftover, sb.clock.dropped_seconds = self.clock
+            sb.rng.bit_generator.state = self.rng
+        # Without a journal (a plugin applied inside another's), terrain and pixels keep
+        # what it did -- the outer checkpoint undoes them if the outer plugin fails -- and
+        # so do the ledger, clock and generator that go with them: restoring those alone
+        # would leave the census unbalanced.  Its registrations are undone below.
         applied, all_names, top, specs, sets, components, access, unsaved = self.host
         del sb._applied[applied:]
         del sb._all_plugin_names[all_names:]
