@@ -50,6 +50,7 @@ import numpy as np
 from pixel_terrain.engine.ecs import plugins as registry
 from pixel_terrain.engine.ecs.queries import check_entity_ref, is_entity_field
 from pixel_terrain.engine.io.files import atomic_write
+from pixel_terrain.engine.kernels.paths import loadable_kernels
 from pixel_terrain.engine.kernels.settle import DEFAULT_SETTLE_RATE
 from pixel_terrain.engine.limits import MAX_ENTITY_ID, MAX_WORLD_SIDE, finite, integer
 from pixel_terrain.engine.ecs.resources import plain_data
@@ -245,9 +246,8 @@ def load_decoded(header: dict[str, Any], arrays: dict[str, np.ndarray], sandbox_
     try:
         _check_arrays(header, arrays)
         options = dict(header["options"])
-        if options.get("kernels") == "compiled":
-            # The paths agree bit for bit: a save made with numba loads without it.
-            options["kernels"] = "auto"
+        if "kernels" in options:
+            options["kernels"] = loadable_kernels(options["kernels"])
         listed = header.get("plugins")
         if not isinstance(listed, list):
             raise ValueError("plugins must be a list of [name, config]")

@@ -60,6 +60,12 @@ def resolve_kernels(kernels: object) -> str:
     return str(kernels)
 
 
+def loadable_kernels(saved: object) -> object:
+    """The ``kernels`` option a save made with ``saved`` loads with: the paths agree bit for
+    bit, so a save made with numba loads without it (``"compiled"`` becomes ``"auto"``)."""
+    return "auto" if saved == "compiled" else saved
+
+
 def kernels_for(kernels: object) -> Kernels:
     """The :class:`Kernels` of the Sandbox option ``kernels`` (see :func:`resolve_kernels`)."""
     return _PATHS[resolve_kernels(kernels)]()
