@@ -200,3 +200,20 @@ def test_an_effect_name_cannot_be_registered_twice():
             register_effect(sb, "breeze")
         with pytest.raises(ValueError, match="already registered"):
             register_effect(sb, "gravity")
+
+
+def test_a_plugin_effect_that_needs_bounce_makes_the_scene_list_it(tmp_path):
+    """bounce is a Sandbox option fixed before a scene's plugins register their effects:
+    a plugin effect requiring it is a SceneError that names the fix, and listing it works."""
+    write_file(tmp_path, textwrap.dedent('''
+        from pixel_terrain.systems.scenes import register_effect
+
+        def register(sb):
+            register_effect(sb, "springy", requires=("bounce",))
+    '''), "springy.py")
+    needs = write_file(tmp_path, 'plugins = ["./springy.py"]\neffects = ["springy"]\n', "needs.toml")
+    with pytest.raises(SceneError, match=r"\['springy'\] need the effect 'bounce': list 'bounce' in effects"):
+        load_scene(needs)
+    listed = write_file(tmp_path, 'plugins = ["./springy.py"]\neffects = ["springy", "bounce"]\n', "listed.toml")
+    with load_scene(listed) as sb:
+        assert sb.bounce_enabled

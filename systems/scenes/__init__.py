@@ -408,6 +408,11 @@ def scene_plugin(sb: "Sandbox", *, text: str, origin: str = "<scene>") -> None:
             raise top.fail(array, f"needs the effect {effect!r} in effects; effects listed: {requested}")
     if weapons and "weapons" not in effects:
         raise top.fail("weapons", f"needs the effect 'weapons' in effects; effects listed: {requested}")
+    if "bounce" in effects and "bounce" not in requested and not sb.bounce_enabled:
+        # bounce is a Sandbox option, set before any plugin effect is known: it comes
+        # from the listed effects alone, so an effect that needs it makes the scene list it
+        needing = [e for e in requested if "bounce" in resolve_effects([e], table)]
+        raise top.fail("effects", f"{needing} need the effect 'bounce': list 'bounce' in effects")
     if ("bounce" in effects) != sb.bounce_enabled:  # an option of the Sandbox, as load_scene builds it
         raise top.fail("effects", f"{'lists' if 'bounce' in effects else 'lacks'} the effect 'bounce' but the "
                                   f"sandbox was made with bounce={sb.bounce_enabled}; build scenes with load_scene")
