@@ -57,8 +57,6 @@ INTEGRATORS = ("exact", "euler")
 _world_names = itertools.count()
 
 
-
-
 def _release_world(name: str) -> None:
     with ESPER_WORLD_LOCK:
         if name not in esper.list_worlds():

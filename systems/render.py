@@ -399,15 +399,6 @@ class Renderer:
         self.tiles_uploaded_total += uploaded
         return uploaded
 
-    @staticmethod
-    def _compiled_upload(sb: "Sandbox") -> Callable[..., int] | None:
-        """The compiled dirty-tile upload when ``sb`` runs the compiled kernels, else None."""
-        if sb.kernels.name != "compiled":
-            return None
-        from pixel_terrain.engine.kernels.compiled import compiled
-        from pixel_terrain.engine.kernels.tiles import upload_tiles_scalar
-        return compiled(upload_tiles_scalar)
-
     def _opaque_tiles(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
         """Which tiles of the tile-aligned buffer region hold any opaque (terrain) pixel."""
         columns = (self.buffer[y0:y1, x0:x1] != 0)
@@ -598,7 +589,7 @@ class Renderer:
         """
         start = time.perf_counter()
         view = self._camera(sb, camera)
-        self.sync(sb.terrain, self._compiled_upload(sb))
+        self.sync(sb.terrain, sb.kernels.upload_tiles)
         self.draw_background(screen, view)
         self._draw_terrain(screen, view)
         self._draw_overlay(screen, sb, view)
@@ -634,7 +625,7 @@ class Renderer:
     def compose_background(self, sb: "Sandbox", camera: Camera | None = None) -> np.ndarray:
         """Only the background (sky, backdrop, bedrock) :meth:`draw` would draw, as a packed array."""
         surface = self._offscreen()
-        self.sync(sb.terrain, self._compiled_upload(sb))
+        self.sync(sb.terrain, sb.kernels.upload_tiles)
         self.draw_background(surface, self._camera(sb, camera))
         return self._packed(surface)
 

@@ -90,6 +90,12 @@ class Kernels:
         compiled), or ``None``: the renderer draws with numpy."""
         return None
 
+    @property
+    def upload_tiles(self) -> Callable[..., int] | None:
+        """The renderer's dirty-tile upload (:func:`engine.kernels.tiles.upload_tiles_scalar`
+        compiled), or ``None``: the renderer uploads with numpy."""
+        return None
+
     def __repr__(self) -> str:
         return f"<Kernels {self.name!r}>"
 
@@ -257,6 +263,11 @@ class CompiledKernels(ScalarKernels):
     @property
     def splat(self) -> Callable[..., int]:
         return compiled(splat_scalar)
+
+    @property
+    def upload_tiles(self) -> Callable[..., int]:
+        from pixel_terrain.engine.kernels.tiles import upload_tiles_scalar
+        return compiled(upload_tiles_scalar)
 
     def run(self, twin: Twin, rows: int = 0) -> Twin:
         # Over enough rows, a parallel twin's build that runs on every core.
