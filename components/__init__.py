@@ -16,10 +16,9 @@ The components live in modules by subject (``motion``, ``players``, ``weapons``;
 field checks in ``fields``); every name also imports from ``pixel_terrain.components``.
 """
 
-
-from pixel_terrain.components.fields import real_field, int_field, entity_field, flag_field, name_field
+from pixel_terrain.components.fields import entity_field, flag_field, int_field, name_field, real_field
 from pixel_terrain.components.motion import Position, PreviousPosition, Velocity
-from pixel_terrain.components.players import Intent, check_intent, IntentSource, Controlled, MAX_CLIMB_SLOPE, Player
+from pixel_terrain.components.players import MAX_CLIMB_SLOPE, Controlled, Intent, IntentSource, Player, check_intent
 from pixel_terrain.components.weapons import (EVERY_MATERIAL, SURFACE, Arsenal, Bouncing, Bullet, Fuse, HeldBy,
                                               Penetrating, Splitting, Sprayer, Weapon)
 

@@ -3,19 +3,12 @@ error and stores the converted value (the rules are the shared validators of eng
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from pixel_terrain.engine.ecs.queries import check_entity_ref
-from pixel_terrain.engine.limits import (MAX_ENTITY_ID,
-                                         flag, int_in, is_int, number_in)
-
-if TYPE_CHECKING:
-    pass
+from pixel_terrain.engine.limits import MAX_ENTITY_ID, flag, int_in, is_int, number_in
 
 
-# Field checks for ``__post_init__``: each names ``Component.field`` in its error (the
-# rules are the shared validators of engine.limits) and stores the converted value.
 def field_label(owner: object, name: str) -> str:
+    """``Component.field``, as every field check names the value it refuses."""
     return f"{type(owner).__name__}.{name}"
 
 

@@ -3,14 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
-from pixel_terrain.engine.limits import (MAX_COORDINATE, MAX_SPEED)
-
-if TYPE_CHECKING:
-    pass
 
 from pixel_terrain.components.fields import real_field
+from pixel_terrain.engine.limits import MAX_COORDINATE, MAX_SPEED
+
 
 @dataclass(slots=True)
 class Position:

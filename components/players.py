@@ -6,12 +6,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
-from pixel_terrain.engine.limits import (MAX_COORDINATE, MAX_SPEED)
+from pixel_terrain.components.fields import flag_field, int_field, name_field, real_field
+from pixel_terrain.engine.limits import MAX_COORDINATE, MAX_SPEED
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
 
-from pixel_terrain.components.fields import flag_field, int_field, name_field, real_field
 
 @dataclass(slots=True)
 class Intent:

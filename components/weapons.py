@@ -5,16 +5,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
+from pixel_terrain.components.fields import entity_field, field_label, int_field, real_field
 from pixel_terrain.engine.ecs.queries import ENTITY_REF, check_entity_ref
-from pixel_terrain.engine.limits import (MAX_ARSENAL, MAX_BOMBLETS, MAX_COUNT, MAX_ENTITY_ID,
-                                         MAX_RADIUS, MAX_SECONDS, MAX_SPEED)
+from pixel_terrain.engine.limits import (MAX_ARSENAL, MAX_BOMBLETS, MAX_COUNT, MAX_ENTITY_ID, MAX_RADIUS, MAX_SECONDS,
+                                         MAX_SPEED)
 
-if TYPE_CHECKING:
-    pass
-
-from pixel_terrain.components.fields import field_label, entity_field, int_field, real_field
 
 @dataclass(slots=True)
 class Bullet:
