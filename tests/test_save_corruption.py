@@ -278,3 +278,20 @@ def test_every_single_byte_flip_of_a_replay_is_refused_caught_or_identical(tmp_p
     flipped.unlink(missing_ok=True)
     folder.rmdir()
     assert refused > len(good) // 2
+
+
+@pytest.mark.parametrize("member", ["header.npy", "pixels_x.npy", "terrain_colour.npy"])
+def test_a_member_that_is_not_a_numpy_array_is_a_save_error(tmp_path, member):
+    """numpy hands back the raw bytes of a member without the npy magic: with its CRC
+    right (a hand edit, a faulty writer) that must be refused, not an AttributeError."""
+    import zipfile
+    with tiny() as sb:
+        sb.save(tmp_path / "good.save")
+    with zipfile.ZipFile(tmp_path / "good.save") as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    members[member] = b"\x92NOMPY" + members[member][6:]
+    with zipfile.ZipFile(tmp_path / "edited.save", "w") as archive:
+        for name, content in members.items():
+            archive.writestr(name, content)
+    with pytest.raises(SaveError, match=f"{member.removesuffix('.npy')}.*not a numpy array"):
+        Sandbox.load(tmp_path / "edited.save")

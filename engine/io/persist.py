@@ -162,6 +162,10 @@ def read_bytes(data: bytes, where: str) -> tuple[dict[str, Any], dict[str, np.nd
                 raise SaveError(f"{where}: member {bad!r} is corrupt (its CRC does not match)")
         with np.load(io.BytesIO(data), allow_pickle=False) as archive:
             arrays = {name: archive[name] for name in archive.files}
+        for name, array in arrays.items():
+            # numpy returns a member without the npy magic as its raw bytes
+            if not isinstance(array, np.ndarray):
+                raise SaveError(f"{where}: member {name!r} is not a numpy array (a corrupt save)")
     except SaveError:
         raise
     except Exception as error:  # zipfile, zlib, numpy's header parser, MemoryError: all mean "corrupt"
