@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pixel_terrain.engine.ecs.queries import check_entity_ref
 from pixel_terrain.engine.limits import MAX_ENTITY_ID, flag, int_in, is_int, number_in
+from pixel_terrain.engine.world.materials import MAX_MATERIALS
 
 
 def field_label(owner: object, name: str) -> str:
@@ -34,7 +35,9 @@ def flag_field(owner: object, name: str) -> None:
 
 
 def name_field(owner: object, name: str) -> None:
-    """Check ``owner.name`` is a material name or id (resolved later, by the material table)."""
+    """Check ``owner.name`` could name a solid material: a non-empty name or an id in
+    1..255 (resolved later, by the material table of the world it runs in)."""
     value = getattr(owner, name)
-    if not isinstance(value, str) and not is_int(value):
-        raise ValueError(f"{field_label(owner, name)} must be a material name or id, got {value!r}")
+    if not ((isinstance(value, str) and value) or (is_int(value) and 1 <= int(value) < MAX_MATERIALS)):
+        raise ValueError(f"{field_label(owner, name)} must be a solid material's name or id "
+                         f"(1..{MAX_MATERIALS - 1}), got {value!r}")

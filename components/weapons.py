@@ -30,6 +30,7 @@ class Bullet:
     def __post_init__(self) -> None:
         real_field(self, "radius", 0, 1e6)
         real_field(self, "debris_speed", 0, MAX_SPEED)
+        entity_field(self, "owner")
         real_field(self, "gravity_scale", -1e3, 1e3)
 
 
@@ -143,7 +144,7 @@ class Bouncing:
             raise ValueError(f"{field_label(self, 'off')} must be a non-empty tuple of material names "
                              f"(or ({EVERY_MATERIAL!r},)), got {off!r}")
         self.off = tuple(off)
-        if self.restitution != SURFACE:  # SURFACE: the hit surface's bounciness
+        if not (isinstance(self.restitution, str) and self.restitution == SURFACE):  # SURFACE: the hit surface's
             if isinstance(self.restitution, str):
                 raise ValueError(f"Bouncing.restitution must be a number in 0..1 or SURFACE ({SURFACE!r}), "
                                  f"got {self.restitution!r}")

@@ -130,7 +130,17 @@ def rgb_triple(name: str, value: object) -> tuple[int, int, int]:
 
 
 def one_of(name: str, value: object, choices: tuple[object, ...]) -> object:
-    """``value`` if it is one of ``choices``, else ``ValueError`` listing them."""
-    if value not in choices:
+    """``value`` if it is one of ``choices`` (of the same type: no array compared element by
+    element, no ``True`` for ``1``), else ``ValueError`` listing them."""
+    if not any(type(value) is type(choice) and value == choice for choice in choices):
         raise ValueError(f"{name} must be one of {choices}, got {value!r}")
     return value
+
+
+def sequence_of(name: str, value: object, kind: type | tuple[type, ...], what: str) -> tuple[Any, ...]:
+    """``value`` as a tuple: a list or tuple whose items are all ``kind`` (``what`` says
+    what they are), else ``ValueError`` naming ``name``.  A lone string is refused: it
+    is a sequence of characters, never of names."""
+    if not isinstance(value, (list, tuple)) or not all(isinstance(item, kind) for item in value):
+        raise ValueError(f"{name} must be a list or tuple of {what}, got {value!r}")
+    return tuple(value)

@@ -26,7 +26,7 @@ import numpy as np
 from pixel_terrain.engine.kernels.carve import DEFAULT_DEBRIS_SPEED
 from pixel_terrain.engine.kernels.settle import DEFAULT_SETTLE_RATE, check_settle_rate
 from pixel_terrain.engine.limits import (MAX_GRAVITY, MAX_SPEED, MAX_SPRAY, MAX_SPREAD,
-                                          MAX_STEPS_PER_CALL, bounded, finite, integer)
+                                          MAX_STEPS_PER_CALL, bounded, finite, flag, integer, one_of)
 from pixel_terrain.engine.world.clock import FixedClock, check_dt
 from pixel_terrain.engine.kernels.paths import KERNELS, Kernels, kernels_for, resolve_kernels  # noqa: F401 (re-exported)
 from pixel_terrain.engine.ecs import state
@@ -95,22 +95,19 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         dt = check_dt(dt)
         resolution = integer("destruction_resolution", destruction_resolution, 1, 8)
         normal_radius = check_radius(normal_radius, "normal_radius")
+        for option, value, choices in (("kernels", kernels, KERNELS), ("debris", debris, DEBRIS_MODES),
+                                       ("crater", crater, CRATER_RULES), ("traversal", traversal, TRAVERSALS),
+                                       ("integrator", integrator, INTEGRATORS),
+                                       ("normal_window", normal_window, NORMAL_WINDOWS)):
+            one_of(option, value, choices)
         chosen_kernels = kernels_for(kernels)
         max_steps = integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
-        if debris not in DEBRIS_MODES:
-            raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
-        if crater not in CRATER_RULES:
-            raise ValueError(f"crater must be one of {CRATER_RULES}, got {crater!r}")
-        if traversal not in TRAVERSALS:
-            raise ValueError(f"traversal must be one of {TRAVERSALS}, got {traversal!r}")
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
-        for option, value in (("settle", settle), ("bounce", bounce)):
-            if not isinstance(value, (bool, np.bool_)):
-                raise ValueError(f"{option} must be True or False, got {value!r}")
+        settle, bounce = flag("settle", settle), flag("bounce", bounce)
         settle_rate = check_settle_rate(settle_rate)
-        if normal_window not in NORMAL_WINDOWS:
-            raise ValueError(f"normal_window must be one of {NORMAL_WINDOWS}, got {normal_window!r}")
+        if materials is not None and not isinstance(materials, MaterialTable):
+            raise ValueError(f"materials must be None or a MaterialTable, got {materials!r}")
+        if plugins is not None and not isinstance(plugins, (list, tuple)):
+            raise ValueError(f"plugins must be None or a list or tuple of plugins, got {plugins!r}")
 
         self.seed = seed
         self.gravity = gravity

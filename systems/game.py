@@ -36,7 +36,7 @@ from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.ecs.queries import components_of, query
 from pixel_terrain.engine.ecs.schedule import (BULLET_COLLISION, CONTROLS, EXPLOSION_REACTIONS, FIRING, MOVEMENT,
                                                Phase, SetSpec, system)
-from pixel_terrain.engine.limits import MAX_SPEED
+from pixel_terrain.engine.limits import MAX_SPEED, sequence_of
 from pixel_terrain.systems import projectiles
 from pixel_terrain.systems.projectiles import (READY, bullet_escaped, bullet_hits, collide_bullets, fire_bullet,
                                                move_bullets)
@@ -496,7 +496,7 @@ def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None
                  sprayer: Sprayer | None = None) -> int:
     """Create a player entity at ``(x, y)`` (pushed out of terrain) holding a rifle and a
     sprayer (two weapon entities with :class:`components.HeldBy`); returns the player."""
-    player = player or Player()
+    player = player if player is not None else Player()
     for name, value, kind in (("player", player, Player), ("weapon", weapon, Weapon), ("sprayer", sprayer, Sprayer)):
         if value is not None and not isinstance(value, kind):
             raise ValueError(f"{name} must be a {kind.__name__}, got {value!r}")
@@ -543,12 +543,17 @@ def register_weapon(sb: "Sandbox", name: str, factory: Callable[[], list[object]
         raise ValueError(f"name must be a non-empty string, got {name!r}")
     if name in weapon_kinds(sb):
         raise ValueError(f"a weapon named {name!r} is already registered")
+    takes_over_collision = sequence_of("takes_over_collision", takes_over_collision, object, "bullet trait classes")
     for kind in takes_over_collision:
         if not isinstance(kind, type) or getattr(kind, "bullet_trait", False) is not True:
             raise ValueError(f"takes_over_collision: {getattr(kind, '__name__', kind)!r} is not a bullet trait: "
                              f"its class needs bullet_trait = True (copied onto every bullet it fires); "
                              f"without it its bullets would fly as plain ones")
+    if not callable(factory):
+        raise ValueError(f"factory must be a function returning the weapon entity's components, got {factory!r}")
     components = factory()
+    if not isinstance(components, list):
+        raise ValueError(f"factory must return a list of components, got {components!r}")
     projectiles.check_traits(sb, components)
     for component in components:
         sb.register_component(type(component))

@@ -35,6 +35,7 @@ import esper
 from pixel_terrain.components import Bullet, HeldBy, Player, Position, PreviousPosition, real_field
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.ecs.queries import query
+from pixel_terrain.engine.limits import is_int
 from pixel_terrain.engine.ecs.schedule import BULLET_COLLISION, EXPLOSION_REACTIONS, Phase, system
 from pixel_terrain.engine.kernels.raycast import raycast_first_hit_scalar
 from pixel_terrain.systems.game import blast_exposure, game_setup
@@ -59,6 +60,8 @@ class Health:
 
     def __post_init__(self) -> None:
         real_field(self, "max_hp", 0, MAX_HP, low_open=True)
+        if isinstance(self.hp, (int, float)) and not isinstance(self.hp, bool) and self.hp > self.max_hp:
+            raise ValueError(f"Health.hp must be at most max_hp ({self.max_hp:g}), got {self.hp!r}")
         real_field(self, "hp", 0, self.max_hp)
         real_field(self, "blast_damage", 0, MAX_HP)
         real_field(self, "blast_reach", 0, 100, low_open=True)
@@ -201,7 +204,7 @@ def add_health(sb: "Sandbox", entity: int, health: Health | None = None) -> Heal
     if health is not None and not isinstance(health, Health):
         raise ValueError(f"health must be a Health, got {health!r}")
     with sb.world():
-        if not esper.entity_exists(entity) or esper.try_component(entity, Player) is None:
+        if not is_int(entity) or not esper.entity_exists(entity) or esper.try_component(entity, Player) is None:
             raise ValueError(f"entity must be a player, got {entity!r}")
         health = health or _default_health(sb)
         esper.add_component(entity, health)

@@ -39,7 +39,7 @@ import esper
 
 from pixel_terrain.components import (EVERY_MATERIAL, SURFACE, Bouncing, Bullet, Fuse, Penetrating, Player, Position,
                                       PreviousPosition, Splitting, Velocity)
-from pixel_terrain.engine.limits import MAX_BOMBLETS, MAX_RADIUS, MAX_SPEED, integer, number_in
+from pixel_terrain.engine.limits import MAX_BOMBLETS, MAX_RADIUS, MAX_SPEED, integer, number_in, sequence_of
 from pixel_terrain.engine.kernels.deposit import nearest_free_scalar
 from pixel_terrain.engine.ecs.queries import query
 from pixel_terrain.engine.physics import escaped
@@ -136,6 +136,7 @@ def fire_bullet(sb: "Sandbox", x: float, y: float, vx: float, vy: float, radius:
                 owner: int = 0, *, traits: Iterable[object] = (), debris_speed: float = 800.0,
                 gravity_scale: float = 1.0) -> int:
     """Create a bullet entity with ``traits`` (inside the sandbox's world context)."""
+    traits = sequence_of("traits", traits, object, "bullet trait components")
     return esper.create_entity(Bullet(radius=radius, owner=owner, debris_speed=debris_speed,
                                       gravity_scale=gravity_scale),
                                Position(x, y), PreviousPosition(x, y), Velocity(vx, vy), *traits)

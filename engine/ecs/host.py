@@ -20,6 +20,7 @@ from pixel_terrain.engine.ecs.resources import PLAIN, Codec, Resource, check_res
 from pixel_terrain.engine.ecs.schedule import (CORE_RESOURCES, CORE_SETS, ScheduleError, SetSpec, SystemFn,
                                                SystemSpec, build_schedule, spec_of)
 from pixel_terrain.engine.ecs.state import Checkpoint
+from pixel_terrain.engine.limits import flag, sequence_of
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.world.materials import MaterialTable
@@ -72,6 +73,8 @@ class PluginHost:
             config = plain_data(config, "config")
         except ValueError as error:
             raise ValueError(f"plugin config must be plain data: {error}") from None
+        if name is not None and not (isinstance(name, str) and name):
+            raise ValueError(f"name must be None or a non-empty registry name, got {name!r}")
         plugin_name = name if name is not None else registry.name_of(plugin)
         if name is None and plugin_name in self._all_plugin_names and "<" in plugin_name:
             # two local functions (lambdas) share a qualname: number them (they cannot be saved anyway)
@@ -132,7 +135,8 @@ class PluginHost:
         if existing is not None and existing is not kind:
             raise ValueError(f"a different component is already registered as {kind.__name__!r}")
         if access is not None:
-            check_resource_name(access)
+            check_resource_name(access, "access")
+        saved = flag("saved", saved)
         self.components[kind.__name__] = kind
         if access is not None or kind.__name__ not in self._component_access:
             self._component_access[kind.__name__] = access or kind.__name__
@@ -153,6 +157,8 @@ class PluginHost:
         """Register a system (before the first step; the schedule is then fixed)."""
         if self._schedule is not None:
             raise ScheduleError("the schedule is already built; add systems before the first step")
+        if not (isinstance(fn, SystemSpec) or isinstance(getattr(fn, "spec", None), SystemSpec)):
+            raise ScheduleError(f"fn must be a function decorated with @system(...) or a SystemSpec, got {fn!r}")
         self._specs.append(spec_of(fn))
 
     def add_set(self, name: str, *, after: Sequence[str] = (), before: Sequence[str] = (), doc: str = "",
@@ -167,7 +173,11 @@ class PluginHost:
         if self._schedule is not None:
             raise ScheduleError("the schedule is already built; add sets before the first step")
         check_resource_name(name)
-        self._sets.append(SetSpec(name, tuple(after), tuple(before), doc, chain))
+        after = sequence_of("after", after, str, "system or set names")
+        before = sequence_of("before", before, str, "system or set names")
+        if not isinstance(doc, str):
+            raise ValueError(f"doc must be a string, got {doc!r}")
+        self._sets.append(SetSpec(name, after, before, doc, flag("chain", chain)))
 
     def known_access(self) -> set[str]:
         """Every name a system may read, write or emit: core state, resources, event
@@ -190,32 +200,53 @@ class PluginHost:
         ``ValueError`` (never a silent replacement).
         """
         check_resource_name(name)
-        if not isinstance(transient, bool):
-            raise ValueError(f"transient must be True or False, got {transient!r}")
+        transient = flag("transient", transient)
+        saved = None if saved is None else flag("saved", saved)
+        hashed = None if hashed is None else flag("hashed", hashed)
         if transient and (saved or hashed):
             raise ValueError("a transient resource is neither saved nor hashed: "
                              "pass transient=True without saved=True or hashed=True")
         if name in self._resources or name in CORE_RESOURCES:
             raise ValueError(f"a resource named {name!r} is already registered")
         keep = not transient
-        self._resources[name] = Resource(name, value, keep if saved is None else bool(saved),
-                                         keep if hashed is None else bool(hashed), codec or PLAIN, transient)
+        res = Resource(name, value, keep if saved is None else saved, keep if hashed is None else hashed,
+                       codec or PLAIN, transient)
+        if res.saved or res.hashed:  # a value that cannot be saved or hashed is refused now, not at the next hash
+            try:
+                res.codec.encode(value)
+            except (ValueError, TypeError) as error:
+                raise ValueError(f"value for resource {name!r} is refused by its codec: {error}") from None
+        self._resources[name] = res
         return value
 
     def resource(self, name: str) -> Any:
         """The value of resource ``name``; ``ValueError`` listing the registered ones."""
-        res = self._resources.get(name)
+        res = self._resources.get(name) if isinstance(name, str) else None
         if res is None:
             raise ValueError(f"name must be a registered resource {sorted(self._resources)}, got {name!r}")
         return res.value
 
     def set_resource(self, name: str, value: Any) -> None:
-        """Replace the value of a registered resource."""
+        """Replace the value of a registered resource: of the type it holds, and for a
+        saved or hashed one a value its codec encodes (and checks, if it can); else a
+        ``ValueError`` naming ``value``, the resource unchanged."""
         self.resource(name)
-        self._resources[name].value = value
+        res = self._resources[name]
+        if type(value) is not type(res.value):
+            raise ValueError(f"value for resource {name!r} must be a {type(res.value).__name__} like the one it "
+                             f"holds, got {value!r}")
+        if res.saved or res.hashed:
+            try:
+                res.codec.encode(value)
+                check = getattr(res.codec, "check", None)
+                if callable(check):
+                    check(value)
+            except (ValueError, TypeError) as error:
+                raise ValueError(f"value for resource {name!r} is refused by its codec: {error}") from None
+        res.value = value
 
     def has_resource(self, name: str) -> bool:
-        return name in self._resources
+        return isinstance(name, str) and name in self._resources
 
     @property
     def resources(self) -> tuple[str, ...]:

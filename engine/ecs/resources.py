@@ -67,16 +67,22 @@ def plain_data(value: Any, where: str = "value") -> Any:
 
 @dataclass(frozen=True, slots=True)
 class FunctionCodec:
-    """A codec from two functions."""
+    """A codec from two functions, and optionally a third: ``check_fn(value)`` raises
+    ``ValueError`` for a value the systems cannot run with (``Sandbox.set_resource`` asks)."""
 
     encode_fn: Callable[[Any], Any]
     decode_fn: Callable[[Any], Any]
+    check_fn: Callable[[Any], None] | None = None
 
     def encode(self, value: Any) -> Any:
         return self.encode_fn(value)
 
     def decode(self, data: Any) -> Any:
         return self.decode_fn(data)
+
+    def check(self, value: Any) -> None:
+        if self.check_fn is not None:
+            self.check_fn(value)
 
 
 class _Plain:
@@ -111,9 +117,10 @@ class Resource:
         return json.dumps(self.encoded(), sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
 
 
-def check_resource_name(name: object) -> str:
+def check_resource_name(name: object, argument: str = "name") -> str:
+    """``name`` if it is a non-empty identifier-like string, else ``ValueError`` naming ``argument``."""
     if not isinstance(name, str) or not name or not name.replace("_", "").replace(".", "").isalnum():
-        raise ValueError(f"name must be a non-empty identifier-like string (letters, digits, _ and .), "
+        raise ValueError(f"{argument} must be a non-empty identifier-like string (letters, digits, _ and .), "
                          f"got {name!r}")
     return name
 

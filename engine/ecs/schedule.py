@@ -127,6 +127,8 @@ def system(*, phase: Phase, reads: Iterable[str] = (), writes: Iterable[str] = (
            emits: Iterable[str] = (), after: Iterable[str] = (), before: Iterable[str] = (),
            in_sets: Iterable[str] = (), name: str | None = None) -> Callable[[SystemFn], SystemFn]:
     """Decorator that attaches a :class:`SystemSpec` to a function as ``fn.spec``."""
+    if name is not None and not (isinstance(name, str) and name):
+        raise ScheduleError(f"name must be None or a non-empty string, got {name!r}")
 
     def decorate(fn: SystemFn) -> SystemFn:
         fn.spec = SystemSpec(name=name or fn.__name__, phase=Phase(phase), fn=fn,  # type: ignore[attr-defined]

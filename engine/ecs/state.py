@@ -42,6 +42,7 @@ import numpy as np
 from pixel_terrain.engine.ecs.queries import NO_ENTITY, WorldSnapshot, components_of, entity_ids, is_entity_field
 from pixel_terrain.engine.ecs.resources import plain_data
 from pixel_terrain.engine.ecs.schedule import CORE_RESOURCES
+from pixel_terrain.engine.limits import flag
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -296,5 +297,5 @@ class StateRecords:
         data is a ``ValueError``; otherwise such values are described by ``repr``.
         """
         return entity_records(self,  # type: ignore[arg-type]
-                               ranked=ranked, strict=strict)
+                               ranked=flag("ranked", ranked), strict=flag("strict", strict))
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, cast
 from collections.abc import Mapping, Sequence
 
+from pixel_terrain.engine.limits import integer
 from pixel_terrain.engine.world.materials import MaterialTable
 from pixel_terrain.engine.world.terrain import Terrain
 
@@ -60,6 +61,8 @@ class WorldFiles:
                   params: "WorldParams | None" = None, **options: object) -> "Sandbox":
         """A sandbox over the procedural default world (hills, caves, rock layers)."""
         from pixel_terrain.engine.world.worldgen import WorldParams, generate_world
+        if world_seed is not None:
+            world_seed = integer("world_seed", world_seed, 0)
         sandbox = cast("type[Sandbox]", cls)(width, height, **options)  # type: ignore[arg-type]
         try:
             grid = generate_world(sandbox.terrain.width, sandbox.terrain.height,

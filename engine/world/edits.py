@@ -102,7 +102,15 @@ def blast_codec(queue: list[Blast]) -> FunctionCodec:
         queue[:] = blasts
         return queue
 
-    return FunctionCodec(encode, decode)
+    def check(blasts: Any) -> None:
+        if not isinstance(blasts, list):
+            raise ValueError(f"explosions must be a list of (x, y, radius, debris_speed), got {blasts!r}")
+        for item in blasts:
+            if not isinstance(item, (tuple, list)) or len(item) != 4:
+                raise ValueError(f"explosions: expected (x, y, radius, debris_speed), got {item!r}")
+            check_blast(*item)
+
+    return FunctionCodec(encode, decode, check)
 
 
 def spray_velocities(rng: np.random.Generator, vx: float, vy: float, spread: float,

@@ -50,6 +50,8 @@ from collections.abc import Iterable, Iterator
 
 import numpy as np
 
+from pixel_terrain.engine.limits import as_real
+
 AIR = 0
 DIRT = 1
 SAND = 2
@@ -100,6 +102,10 @@ class Material:
             raise ValueError(f"id must be an int in 0..{MAX_MATERIALS - 1}, got {self.id!r}")
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.palette, (tuple, list)):
+            raise ValueError(f"palette of material {self.name!r} must be a tuple of packed colours, "
+                             f"got {self.palette!r}")
+        object.__setattr__(self, "palette", tuple(self.palette))
         if self.id != AIR and not self.palette:
             raise ValueError(f"palette of material {self.name!r} must hold at least one colour")
         for colour in self.palette:
@@ -139,8 +145,7 @@ class Material:
 
 def _is_number(value: object) -> bool:
     """A real number that is not NaN (infinities pass; range checks follow)."""
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
-        and not math.isnan(value)
+    return not math.isnan(as_real(value))  # (an int beyond float range is no number here)
 
 
 def _default_materials() -> list[Material]:
@@ -206,6 +211,10 @@ class MaterialTable:
         The same material (name and properties) added again returns the existing row;
         a name already used with other properties is a ``ValueError``.
         """
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"name must be a non-empty string, got {name!r}")
+        if not isinstance(palette, (tuple, list)):
+            raise ValueError(f"palette of material {name!r} must be a tuple of packed colours, got {palette!r}")
         existing = self._by_name.get(name)
         if existing is not None:
             candidate = Material(existing.id, name, tuple(palette), **properties)  # type: ignore[arg-type]

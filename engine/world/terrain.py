@@ -818,8 +818,13 @@ class Terrain:
 
     @_uninterrupted
     def set_loose(self, loose: np.ndarray) -> None:
-        """Replace the loose marks (flat, one per cell; dropped on air) and their chunk counts."""
-        self._loose[:] = (np.asarray(loose) != 0) & (self.material != 0)
+        """Replace the loose marks (flat, one per cell, or one mark for all; dropped on air)
+        and their chunk counts."""
+        marks = np.asarray(loose)
+        if marks.dtype.kind not in "biuf" or marks.shape not in ((), (self.width * self.height,)):
+            raise ValueError(f"loose must be one mark (bool or number) per cell, {self.width * self.height} "
+                             f"flat, or one for every cell; got {type(loose).__name__} of shape {marks.shape}")
+        self._loose[:] = (marks != 0) & (self.material != 0)
         self._count_loose()
         self.revision += 1
         self.change_stamp[:] = self.near_change_stamp[:] = self.revision  # any loose mark may have changed
@@ -1040,9 +1045,12 @@ class Terrain:
         Only solid cells take overrides (air cells in ``flat_index`` are skipped);
         arrays are allocated on first use.  Returns the number of solid cells touched.
         """
-        flat_index = np.asarray(flat_index, dtype=np.int64).reshape(-1)
+        given_index = np.asarray(flat_index)
         size = self.width * self.height
-        if ((flat_index < 0) | (flat_index >= size)).any():
+        if given_index.dtype.kind not in "iu":
+            raise ValueError(f"flat_index must be integer cell indices in 0..{size - 1}, got {flat_index!r}")
+        flat_index = given_index.astype(np.int64).reshape(-1)
+        if ((flat_index < 0) | (flat_index >= size) | (given_index.reshape(-1) != flat_index)).any():
             raise ValueError(f"flat_index must be cell indices in 0..{size - 1}")
         values = {name: self._check_override(name, v, flat_index.shape)
                   for name, v in (("stickiness", stickiness), ("bounciness", bounciness),

@@ -18,6 +18,7 @@ The format is documented in docs/scenes.md (every key) and by the shipped scene 
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -26,7 +27,7 @@ from collections.abc import Callable
 
 from pixel_terrain.engine import physics
 from pixel_terrain.engine.ecs.schedule import spec_of
-from pixel_terrain.engine.limits import MAX_WORLD_SIDE
+from pixel_terrain.engine.limits import MAX_WORLD_SIDE, one_of, sequence_of
 from pixel_terrain.systems import emitters, game
 
 if TYPE_CHECKING:
@@ -94,6 +95,13 @@ def register_effect(sb: "Sandbox", name: str, *, systems: tuple[Any, ...] = (), 
 
     A name already shipped or registered is a ``ValueError`` (never a replacement).
     """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name must be a non-empty effect name, got {name!r}")
+    systems = sequence_of("systems", systems, object, "systems")
+    requires = sequence_of("requires", requires, str, "effect names")
+    components = sequence_of("components", components, object, "component types (or (type, access) pairs)")
+    if not isinstance(doc, str):
+        raise ValueError(f"doc must be a string, got {doc!r}")
     if not sb.has_resource("scene_effects"):
         sb.add_resource("scene_effects", {}, saved=False, hashed=False)
     table = sb.resource("scene_effects")
@@ -198,7 +206,7 @@ def scene_path(name_or_path: str | Path) -> Path:
         return path
     candidate = SCENE_DIR / f"{name_or_path}.toml"
     if not candidate.exists():
-        raise SceneError(f"scene {str(name_or_path)!r} not found; shipped scenes: {list_scenes()}")
+        raise SceneError(f"name_or_path: scene {str(name_or_path)!r} not found; shipped scenes: {list_scenes()}")
     return candidate
 
 
@@ -327,8 +335,16 @@ def load_scene(name_or_path: str | Path, *, kernels: str = "auto", plugins: Any 
     file's whole text) builds the pipeline; then the terrain and entities are placed.
     A save of the result embeds the text, so loading it never reads the file again.
     """
+    from pixel_terrain.engine.kernels.paths import KERNELS
     from pixel_terrain.engine.sandbox import Sandbox
 
+    if not isinstance(name_or_path, (str, os.PathLike)) or not str(name_or_path):
+        raise SceneError(f"name_or_path must be a shipped scene's name or a path to a TOML file, got {name_or_path!r}")
+    try:
+        one_of("kernels", kernels, KERNELS)
+        plugins = sequence_of("plugins", plugins, object, "plugins (functions, modules or (plugin, config) pairs)")
+    except ValueError as error:
+        raise SceneError(str(error)) from None
     path = scene_path(name_or_path)
     try:
         raw = path.read_bytes()
