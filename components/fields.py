@@ -39,5 +39,5 @@ def name_field(owner: object, name: str) -> None:
     1..255 (resolved later, by the material table of the world it runs in)."""
     value = getattr(owner, name)
     if not ((isinstance(value, str) and value) or (is_int(value) and 1 <= int(value) < MAX_MATERIALS)):
-        raise ValueError(f"{field_label(owner, name)} must be a solid material's name or id "
-                         f"(1..{MAX_MATERIALS - 1}), got {value!r}")
+        raise ValueError(f"{field_label(owner, name)} must be a material name or id of a solid material "
+                         f"(a non-empty name, an id in 1..{MAX_MATERIALS - 1}), got {value!r}")

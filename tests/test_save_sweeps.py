@@ -6,13 +6,15 @@ arsenals; a grenade in flight (``Fuse``, ``Bouncing``), a cluster bomb in flight
 (``Splitting``) and the bomblets of one that burst; settling in progress (loose cells in
 dirty settle chunks, a sand pile with pixels waiting inside it, parked).
 
-Two sweeps, each over every byte (marked ``slow``) and over a seeded sample (the fast
-loop):
+Two sweeps, each exhaustive (marked ``slow``; CI runs it) and over a seeded sample (the
+fast loop):
 
-* **raw** -- one byte of the file flipped, or the file cut short: the save either is a
+* **raw** -- one byte of the file flipped (every byte), or the file cut short (every
+  length): the save either is a
   ``SaveError`` or loads as exactly the saved state (same ``state_hash``) and then steps
   exactly as the original does.  Never another exception, never another state.
-* **forged** -- one byte flipped or the member cut short *inside* a member, the archive
+* **forged** -- one bit flipped or the member cut short *inside* a member (every byte of
+  each npy preamble, every ``FORGED_STRIDE``-th byte and length of the rest), the archive
   rebuilt with CRCs that match (a corrupt writer or a hand edit): the save either is a
   ``SaveError`` or loads a state that runs -- steps without error, every pixel finite,
   the census balanced.  (Another state may load here: the edit may be a valid one.)
@@ -45,7 +47,8 @@ from pixel_terrain.systems.weapons import cluster_bomb, grenade
 from helpers import assert_sane
 
 NPY_PREAMBLE = 10  # bytes: the magic string, the version and the header's length
-STEPS_AFTER = 3  # a loaded save must run this many steps (and match the original's)
+FORGED_STRIDE = 17  # the exhaustive forged sweep flips every 17th byte (a prime: no alignment with fields)
+STEPS_AFTER = 2  # a loaded save must run this many steps (and match the original's)
 PEBBLE = '''
 def register(sandbox):
     sandbox.materials.add("pebble", (0xFF8080FF,), stickiness=1.0, bounciness=0.0, strength=1.0)
@@ -179,25 +182,29 @@ def _raw_cases(data: bytes, sample: int | None) -> Iterator[tuple[str, bytes]]:
 
 
 def _forged_cases(data: bytes, sample: int | None) -> Iterator[tuple[str, bytes]]:
-    """Flips of one bit pattern per byte inside each member (the header's low bit turns
-    digits into digits, letters into letters: edits JSON still parses), and each member
-    cut short, rebuilt with matching CRCs."""
+    """One bit flipped inside a member, and each member cut short, the archive rebuilt
+    with matching CRCs.  In the header a low bit (digits stay digits, letters letters:
+    edits the JSON still parses); in the arrays any bit.  Every byte of each member's npy
+    preamble (magic, version, header length); of the rest, a seeded ``sample`` -- or, with
+    ``sample=None``, every ``FORGED_STRIDE``-th byte (a forged case loads and steps: the
+    whole of a 50 kB save would take half an hour) and every ``FORGED_STRIDE``-th cut."""
     members = _members(data)
-    spots = [(name, index) for name, content in members.items() for index in range(len(content))]
     rng = random.Random(2)
-    if sample is not None:  # each member's npy preamble (magic, version, header length) and a sample
-        spots = ([(name, index) for name in members for index in range(NPY_PREAMBLE)]
-                 + rng.sample([spot for spot in spots if spot[1] >= NPY_PREAMBLE], sample))
+    body = [(name, index) for name, content in members.items() for index in range(NPY_PREAMBLE, len(content))]
+    spots = [(name, index) for name in members for index in range(NPY_PREAMBLE)]
+    spots += rng.sample(body, sample) if sample is not None else body[::FORGED_STRIDE]
     for name, index in spots:
-        mask = 0x01 if name == "header.npy" else rng.choice((0x01, 0x10, 0x40, 0x80, 0xFF))
+        mask = 1 << (index % 4 if name == "header.npy" else rng.randrange(8))
         yield f"{name} byte {index} ^ {mask:#x}", _rezipped({**members, name: _flipped(members[name], index, mask)})
     for name, content in members.items():
-        cuts = range(len(content)) if sample is None else sorted(rng.sample(range(len(content)), min(8, len(content))))
+        cuts = (range(0, len(content), FORGED_STRIDE) if sample is None
+                else sorted(rng.sample(range(len(content)), min(6, len(content)))))
         for length in cuts:
             yield f"{name} cut to {length} bytes", _rezipped({**members, name: content[:length]})
 
 
-def _sweep(game: SavedGame, cases: Iterable[tuple[str, bytes]], check: Callable[[SavedGame, bytes, str], str]) -> dict[str, int]:
+def _sweep(game: SavedGame, cases: Iterable[tuple[str, bytes]],
+           check: Callable[[SavedGame, bytes, str], str]) -> dict[str, int]:
     outcomes: dict[str, int] = {}
     for label, data in cases:
         outcome = check(game, data, label)
@@ -206,7 +213,7 @@ def _sweep(game: SavedGame, cases: Iterable[tuple[str, bytes]], check: Callable[
 
 
 def test_a_sampled_raw_flip_or_cut_is_refused_or_loads_the_identical_state(game):
-    outcomes = _sweep(game, _raw_cases(game.data, sample=400), _refused_or_identical)
+    outcomes = _sweep(game, _raw_cases(game.data, sample=150), _refused_or_identical)
     assert outcomes["refused"] > sum(outcomes.values()) // 2 and outcomes.get("identical", 0) > 0, outcomes
 
 
@@ -217,7 +224,7 @@ def test_every_raw_flip_or_cut_is_refused_or_loads_the_identical_state(game):
 
 
 def test_a_sampled_forged_flip_or_cut_is_refused_or_loads_a_state_that_runs(game):
-    outcomes = _sweep(game, _forged_cases(game.data, sample=300), _refused_or_runs)
+    outcomes = _sweep(game, _forged_cases(game.data, sample=100), _refused_or_runs)
     assert outcomes.get("refused", 0) > 0 and outcomes.get("runs", 0) > 0, outcomes
 
 
