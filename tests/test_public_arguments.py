@@ -58,6 +58,9 @@ BAD_VALUES: list[tuple[str, object]] = [
     ("[1.0, 2.0, 3.0]", [1.0, 2.0, 3.0]), ("()", ()), ("object()", object()), ("np.float64(nan)", np.float64("nan")),
     ("np.int64(-5)", np.int64(-5)), ("np.array([1.0, 2.0])", np.array([1.0, 2.0])), ("{}", {}),
 ]
+#: The fast loop's share: one of each kind that found a problem in the full audit.
+FAST_VALUES = [(label, value) for label, value in BAD_VALUES
+               if label in ("NaN", "-1", "10**400", "True", "'x'", "None", "np.array([1.0, 2.0])")]
 STEPS = 5
 #: Fields whose value is checked when it is made only as far as any world allows (a
 #: material's or a weapon's *name*): which names exist is the world's, so a name the
@@ -116,46 +119,73 @@ def _all_numbers_finite(sb: Sandbox) -> str | None:
     return None
 
 
-def _attempt(entry: Entry, argument: str, label: str, value: object) -> str | None:
-    """None if the bad value is handled well, else what went wrong."""
+def _attempt(entry: Entry, sb: Sandbox, argument: str, label: str, value: object) -> tuple[str | None, bool]:
+    """(None if the bad value is handled well, else what went wrong; whether ``sb`` is
+    as it was -- refused with its hash unchanged -- and may serve the next attempt)."""
     where = f"{entry.name}({argument}={label})"
-    with entry.world() as sb:
-        before = sb.state_hash()
-        try:
-            made = entry.call(sb, {**entry.valid, argument: value})
-        except (ValueError, TypeError) as error:
-            if argument not in str(error):
-                return f"{where}: {type(error).__name__} does not name {argument!r}: {error}"
-            if sb.state_hash() != before:
-                return f"{where}: refused, but the sandbox changed"
+    before = sb.state_hash()
+    try:
+        made = entry.call(sb, {**entry.valid, argument: value})
+    except (ValueError, TypeError) as error:
+        if sb.state_hash() != before:
+            return f"{where}: refused, but the sandbox changed", False
+        if argument not in str(error):
+            return f"{where}: {type(error).__name__} does not name {argument!r}: {error}", True
+        return None, True
+    except Exception as error:
+        return f"{where}: {type(error).__name__} (not a ValueError or TypeError): {error}", False
+    target = made if isinstance(made, Sandbox) else sb
+    try:
+        return _runs(entry, target, argument, where), target is not sb and sb.state_hash() == before
+    finally:
+        if target is not sb:
+            target.close()
+
+
+def _runs(entry: Entry, target: Sandbox, argument: str, where: str) -> str | None:
+    """None if ``target`` (which accepted the value) hashes, steps and stays finite."""
+    try:
+        accepted = target.state_hash()
+    except Exception as error:
+        return f"{where}: accepted, then state_hash fails: {type(error).__name__}: {error}"
+    try:
+        target.step(STEPS)
+    except StepError as error:
+        cause = error.__cause__
+        if ((entry.name, argument) in WORLD_DEPENDENT and isinstance(cause, ValueError)
+                and argument in str(cause) and target.state_hash() == accepted):
             return None
-        except Exception as error:
-            return f"{where}: {type(error).__name__} (not a ValueError or TypeError): {error}"
-        target = made if isinstance(made, Sandbox) else sb
-        try:
-            try:
-                accepted = target.state_hash()
-            except Exception as error:
-                return f"{where}: accepted, then state_hash fails: {type(error).__name__}: {error}"
-            try:
-                target.step(STEPS)
-            except StepError as error:
-                cause = error.__cause__
-                if ((entry.name, argument) in WORLD_DEPENDENT and isinstance(cause, ValueError)
-                        and argument in str(cause) and target.state_hash() == accepted):
-                    return None
-                return f"{where}: accepted, then a step fails: {type(cause).__name__}: {cause}"
-            except Exception as error:
-                return f"{where}: accepted, then a step fails: {type(error).__name__}: {error}"
-            return None if (problem := _all_numbers_finite(target)) is None else f"{where}: accepted, then {problem}"
-        finally:
-            if target is not sb:
-                target.close()
+        return f"{where}: accepted, then a step fails: {type(cause).__name__}: {cause}"
+    except Exception as error:
+        return f"{where}: accepted, then a step fails: {type(error).__name__}: {error}"
+    problem = _all_numbers_finite(target)
+    return None if problem is None else f"{where}: accepted, then {problem}"
 
 
-def audit(entry: Entry) -> list[str]:
-    return [problem for argument in entry.valid if argument not in entry.skip for label, value in BAD_VALUES
-            if (problem := _attempt(entry, argument, label, value)) is not None]
+def audit(entry: Entry, values: list[tuple[str, object]]) -> tuple[int, list[str]]:
+    """(attempts made, problems found) for every argument of ``entry`` and each of
+    ``values``.  A world that refused a value unchanged serves the next attempt."""
+    problems: list[str] = []
+    attempts = 0
+    sb: Sandbox | None = None
+    try:
+        for argument in entry.valid:
+            if argument in entry.skip:
+                continue
+            for label, value in values:
+                if sb is None:
+                    sb = entry.world()
+                problem, reusable = _attempt(entry, sb, argument, label, value)
+                attempts += 1
+                if problem is not None:
+                    problems.append(problem)
+                if not reusable:
+                    sb.close()
+                    sb = None
+    finally:
+        if sb is not None:
+            sb.close()
+    return attempts, problems
 
 
 # ------------------------------------------------------------------ entries
@@ -390,9 +420,16 @@ def test_every_field_of_every_audited_component_is_fed_bad_values():
 
 
 @pytest.mark.parametrize("entry", ENTRIES, ids=[entry.name for entry in ENTRIES])
-def test_each_bad_argument_is_refused_naming_it_or_runs(entry):
-    problems = audit(entry)
-    assert not problems, f"{len(problems)} of {len(entry.valid) * len(BAD_VALUES)}:\n" + "\n".join(problems)
+def test_each_argument_fed_the_telling_bad_values_is_refused_naming_it_or_runs(entry):
+    attempts, problems = audit(entry, FAST_VALUES)
+    assert not problems, f"{len(problems)} of {attempts}:\n" + "\n".join(problems)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("entry", ENTRIES, ids=[entry.name for entry in ENTRIES])
+def test_each_argument_fed_every_bad_value_is_refused_naming_it_or_runs(entry):
+    attempts, problems = audit(entry, BAD_VALUES)
+    assert not problems, f"{len(problems)} of {attempts}:\n" + "\n".join(problems)
 
 
 def test_the_valid_arguments_of_every_entry_are_accepted_and_run():

@@ -139,6 +139,14 @@ def ignored() -> dict[str, list[str]]:
 def refresh() -> None:
     """Forget the cached entry points (after installing a distribution at run time)."""
     _table.cache_clear()
+    _chosen_distribution.cache_clear()
+
+
+@functools.lru_cache(maxsize=None)
+def _chosen_distribution(name: str) -> tuple[str, str]:
+    """:func:`_distribution` of the entry point chosen for ``name`` (reading a
+    distribution's metadata parses a file: every Sandbox asks for each of its plugins)."""
+    return _distribution(_table().chosen[name])
 
 
 def _name_of(plugin: object, strict: bool) -> str:
@@ -167,7 +175,7 @@ def provenance(name: str, plugin: object) -> tuple[str, str] | None:
     ep = _table().chosen.get(name)
     if ep is None or _value(ep) != identity(plugin):
         return None
-    return _distribution(ep)
+    return _chosen_distribution(name)
 
 
 def resolve(name: str, given: Sequence[object] | Mapping[str, object] = ()) -> object:

@@ -985,9 +985,10 @@ class Terrain:
             raise ValueError(f"{name} must be numbers broadcastable to shape {shape}, "
                              f"got {np.shape(values)!r}") from None
         given = array[~np.isnan(array)]
-        if name == "stickiness":
-            bad = given < 0
-            accepted = "a speed >= 0 px/s, inf (everything sticks) or NaN (no override)"
+        if name == "stickiness":  # stored as float32: a finite speed beyond its range would become inf
+            bad = (given < 0) | (np.isfinite(given) & (given > np.finfo(OVERRIDE_DTYPE).max))
+            accepted = (f"a speed in 0..{float(np.finfo(OVERRIDE_DTYPE).max):.3g} px/s, inf (everything sticks) "
+                        f"or NaN (no override)")
         else:
             bad = ~((given >= 0) & (given <= 1))
             accepted = "in 0..1 or NaN (no override)"
