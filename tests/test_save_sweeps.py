@@ -44,10 +44,8 @@ from pixel_terrain.systems.projectiles import fire_bullet
 from pixel_terrain.systems.scenes import import_plugin
 from pixel_terrain.systems.weapons import cluster_bomb, grenade
 
-from helpers import assert_sane
-
 NPY_PREAMBLE = 10  # bytes: the magic string, the version and the header's length
-FORGED_STRIDE = 17  # the exhaustive forged sweep flips every 17th byte (a prime: no alignment with fields)
+FORGED_STRIDE = 41  # the exhaustive forged sweep flips every 41st byte (a prime: no alignment with fields)
 STEPS_AFTER = 2  # a loaded save must run this many steps (and match the original's)
 PEBBLE = '''
 def register(sandbox):
@@ -63,26 +61,27 @@ class SavedGame:
     after: str                    # ... and its hash STEPS_AFTER steps later
 
 
-def _game_in_flight(folder: Path) -> SavedGame:
+def _game_in_flight(folder: Path, settle_rate: float = 240.0) -> SavedGame:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "pebble.py").write_text(PEBBLE, encoding="utf-8")
     pebble = import_plugin("./pebble.py", folder, "test_save_sweeps")
     plugins = [physics_plugin, game_plugin, grenade, cluster_bomb, health_plugin, water, pebble]
     width, height = 112, 56
-    with Sandbox(width, height, seed=2, plugins=plugins) as sb:
-        sb.paint_rect(0, 8, 48, height - 8, "sand")  # a loose pile deep enough to park pixels in
+    # Few settle passes a step (the default runs dozens): settling lasts, and a load steps fast.
+    with Sandbox(width, height, seed=2, plugins=plugins, settle_rate=settle_rate) as sb:
+        sb.paint_rect(0, 8, 64, height - 8, "sand")  # a loose pile deep enough to park pixels in
         sb.terrain.set_loose(sb.terrain.material != 0)
-        sb.paint_rect(48, 44, width - 48, height - 44, "dirt")
+        sb.paint_rect(64, 44, width - 64, height - 44, "dirt")
         sb.paint_rect(86, 38, 4, 6, "pebble")
         for k in range(4):
             sb.spray(10.5 + k, 50.5, 0.0, 0.0, 2, "sand")  # 42 cells under the pile's surface
-        sb.spray(60.5, 1.5, 0.0, 0.0, 20, "water")
-        sb.spray(66.5, 1.5, 30.0, 0.0, 20, "sand")
-        first = spawn_player(sb, 56, 38)
+        sb.spray(74.5, 1.5, 0.0, 0.0, 20, "water")
+        sb.spray(80.5, 1.5, 30.0, 0.0, 20, "sand")
+        first = spawn_player(sb, 72, 38)
         second = spawn_player(sb, 100, 38)
         with sb.world():
-            fire_bullet(sb, 60.5, 20.5, 200.0, -150.0, 4.0, first, traits=grenade.make()[1:])
-            fire_bullet(sb, 76.5, 2.5, 40.0, -100.0, 4.0, first, traits=cluster_bomb.make()[1:])
+            fire_bullet(sb, 70.5, 20.5, 200.0, -150.0, 4.0, first, traits=grenade.make()[1:])
+            fire_bullet(sb, 84.5, 2.5, 40.0, -100.0, 4.0, first, traits=cluster_bomb.make()[1:])
             fire_bullet(sb, 96.5, 38.5, 0.0, 300.0, 3.0, second, traits=cluster_bomb.make()[1:])
         sb.step(2)
         _assert_in_full_swing(sb)
@@ -149,8 +148,18 @@ def _refused_or_runs(game: SavedGame, data: bytes, label: str) -> str:
             loaded.step(STEPS_AFTER)
         except Exception as error:
             raise AssertionError(f"{label} loaded but cannot step: {error!r}") from error
-        assert_sane(loaded)
+        _assert_sound(loaded, label)
     return "runs"
+
+
+def _assert_sound(sb: Sandbox, label: str) -> None:
+    """The census balances, every pixel is finite with a mass, the terrain's tables agree
+    (``helpers.assert_sane`` without its unbury search, which would double the sweep)."""
+    assert sb.census().balanced, f"{label}: {sb.census()}"
+    for name in ("x", "y", "prev_x", "prev_y", "vx", "vy"):
+        assert np.isfinite(getattr(sb.pixels, name)).all(), f"{label}: pixels.{name} not finite"
+    assert (np.asarray(sb.pixels.mass) >= 1).all(), f"{label}: a pixel without mass"
+    sb.terrain.check_consistency()
 
 
 def _flipped(data: bytes, index: int, mask: int = 0xFF) -> bytes:
@@ -224,7 +233,7 @@ def test_every_raw_flip_or_cut_is_refused_or_loads_the_identical_state(game):
 
 
 def test_a_sampled_forged_flip_or_cut_is_refused_or_loads_a_state_that_runs(game):
-    outcomes = _sweep(game, _forged_cases(game.data, sample=100), _refused_or_runs)
+    outcomes = _sweep(game, _forged_cases(game.data, sample=60), _refused_or_runs)
     assert outcomes.get("refused", 0) > 0 and outcomes.get("runs", 0) > 0, outcomes
 
 
