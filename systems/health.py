@@ -10,8 +10,9 @@ within ``blast_reach * radius`` of it (measured to the nearest point of the box)
 
 so a radius-60 rifle blast on a player takes 60 hp at the default ``blast_damage``
 of 1 hp per px of radius, half as much 45 px away, nothing from 90 px.  Bullets burst
-on the players they fly into (:func:`bullets_hit_players`: any player's box but the
-shooter's, unless terrain stops the bullet first), so a shot can be aimed at a player.  A player
+on the players they fly into (the toolkit's rule, :func:`systems.projectiles.hit_players`:
+any player's box but the shooter's, unless terrain stops the bullet first; registered
+once with :func:`~systems.projectiles.player_hits_plugin`), so a shot can be aimed at a player.  A player
 whose ``hp`` reaches 0 is *out*: the player entity and the weapons it holds are
 deleted (systems that look a holder up find nothing and skip it), its id is appended
 to the ``players_out`` resource, and a ``player_out`` event is emitted with its id and
@@ -26,19 +27,17 @@ calls: :func:`alive_players` says who is still in, :func:`players_out` who is no
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
 import esper
 
-from pixel_terrain.components import Bullet, HeldBy, Player, Position, PreviousPosition, real_field
+from pixel_terrain.components import HeldBy, Player, Position, real_field
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.ecs.queries import query
-from pixel_terrain.engine.ecs.schedule import BULLET_COLLISION, EXPLOSION_REACTIONS, Phase, system
-from pixel_terrain.engine.kernels.raycast import raycast_first_hit_scalar
+from pixel_terrain.engine.ecs.schedule import EXPLOSION_REACTIONS, Phase, system
 from pixel_terrain.systems.game import blast_exposure, game_setup
-from pixel_terrain.systems.projectiles import burst
+from pixel_terrain.systems.projectiles import player_hits_plugin
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -133,63 +132,13 @@ def knock_out(sb: "Sandbox", entity: int, position: Position) -> None:
     sb.events.emit(PLAYER_OUT, {"entity": entity, "x": position.x, "y": position.y})
 
 
-def box_entry(x0: float, y0: float, x1: float, y1: float,
-              left: float, top: float, right: float, bottom: float) -> float | None:
-    """Where the segment ``(x0, y0) -> (x1, y1)`` first enters the box, as a fraction of
-    the segment in 0..1 (0: it starts inside); None if it misses (slab test)."""
-    enter, leave = 0.0, 1.0
-    for start, delta, low, high in ((x0, x1 - x0, left, right), (y0, y1 - y0, top, bottom)):
-        if delta == 0:
-            if not low <= start <= high:
-                return None
-            continue
-        near, far = (low - start) / delta, (high - start) / delta
-        if near > far:
-            near, far = far, near
-        enter, leave = max(enter, near), min(leave, far)
-        if enter > leave:
-            return None
-    return enter
-
-
-@system(phase=Phase.COLLIDE, reads=("players", "positions", "terrain"), writes=("bullets",),
-        emits=("explosions", "bullet_hits"), before=(BULLET_COLLISION,))
-def bullets_hit_players(sb: "Sandbox") -> None:
-    """A bullet whose step enters another player's box before any terrain bursts there
-    (its own holder's box never stops it; its blast still hurts the holder)."""
-    players = [(entity, player, position) for entity, (player, position) in query(Player, Position)]
-    if not players:
-        return
-    terrain = sb.terrain
-    corner_safe = sb.traversal == "corner-safe"
-    for entity, (bullet, position, previous) in query(Bullet, Position, PreviousPosition):
-        first: tuple[float, float, float] | None = None
-        for target, player, at in players:
-            if target == bullet.owner:
-                continue
-            half_w, half_h = player.width / 2, player.height / 2
-            fraction = box_entry(previous.x, previous.y, position.x, position.y,
-                                 at.x - half_w, at.y - half_h, at.x + half_w, at.y + half_h)
-            if fraction is not None and (first is None or fraction < first[0]):
-                first = (fraction, previous.x + (position.x - previous.x) * fraction,
-                         previous.y + (position.y - previous.y) * fraction)
-        if first is None:
-            continue
-        _, hit_x, hit_y = first
-        # Terrain on the way to the player takes the bullet first (collide_bullets' job).
-        if raycast_first_hit_scalar(terrain.material, terrain.width, terrain.height, math.floor(previous.x),
-                                    math.floor(previous.y), math.floor(hit_x), math.floor(hit_y),
-                                    corner_safe) is not None:
-            continue
-        burst(sb, entity, hit_x, hit_y, hit_x, hit_y)
-
-
-HEALTH_SYSTEMS = (give_health, bullets_hit_players, damage_players)
+HEALTH_SYSTEMS = (give_health, damage_players)
 
 
 def health_plugin(sb: "Sandbox") -> None:
     """Players have health; blasts hurt by distance; a player at 0 is out."""
     health_setup(sb)
+    player_hits_plugin(sb)
     for fn in HEALTH_SYSTEMS:
         sb.add_system(fn)
 
@@ -239,6 +188,6 @@ def hud_text(sb: "Sandbox") -> str | None:
     return "health: " + "  ".join(f"P{number} {shown[entity]}" for number, entity in enumerate(sorted(shown), 1))
 
 
-__all__ = ["HEALTH_SYSTEMS", "Health", "PLAYER_OUT", "add_health", "alive_players", "blast_damage", "box_entry",
-           "bullets_hit_players", "damage_players", "give_health", "health_of", "health_plugin", "health_setup",
+__all__ = ["HEALTH_SYSTEMS", "Health", "PLAYER_OUT", "add_health", "alive_players", "blast_damage",
+           "damage_players", "give_health", "health_of", "health_plugin", "health_setup",
            "hud_text", "knock_out", "players_out", "set_health_defaults"]

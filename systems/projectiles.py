@@ -353,9 +353,11 @@ def hit_players(sb: "Sandbox") -> None:
 
 def player_hits_plugin(sb: "Sandbox") -> None:
     """Toolkit bullets burst on the players they fly into (with the game plugin): what a
-    health plugin builds on (the blast, ``bullet_hits``, the ``explosion`` event)."""
+    health plugin builds on (the blast, ``bullet_hits``, the ``explosion`` event).  The
+    rule is registered once however many plugins ask for it (``systems.health`` does)."""
     setup(sb)
-    sb.add_system(hit_players)
+    if not sb.has_system(hit_players):
+        sb.add_system(hit_players)
 
 
 __all__ = ["MAX_BOMBLETS", "READY", "bullet_bounces", "bullet_escaped", "bullet_hits", "burst", "check_traits",

@@ -207,7 +207,9 @@ def test_a_bullet_bursts_on_the_player_it_flies_into_but_not_on_its_shooter():
         assert not entities_with(sb, Bullet)
         (hit_x, hit_y), = bullet_hits(sb)
         assert hit_x == math.floor(at.x - 7.5) and at.y - 7.5 <= hit_y < at.y + 7.5  # the box's near side
-        assert hp(sb, target) == pytest.approx(80.0)   # a radius-20 burst on the box: 20 hp
+        # A radius-20 burst on the near side of the box in cells, at most a pixel from the
+        # side of the box of the player's position: 20 hp, less under 1/30 of it.
+        assert 80.0 <= hp(sb, target) <= 80.0 + 20.0 / 30.0
         assert hp(sb, shooter) == 100.0
 
 
@@ -225,3 +227,21 @@ def test_terrain_in_front_of_a_player_takes_the_bullet_first():
         sb.step(10)
         (hit_x, _), = bullet_hits(sb)
         assert hit_x == 300 and hp(sb, target) == 100.0
+
+
+def test_health_and_the_toolkit_player_hits_share_one_bullet_rule():
+    """Bullets hitting players is one system: the health plugin and
+    ``player_hits_plugin`` together register it once, and a shot bursts once."""
+    from pixel_terrain.systems.game import fire_bullet
+    from pixel_terrain.systems.projectiles import bullet_hits, hit_players, player_hits_plugin
+
+    with Sandbox(600, 200, plugins=[*PLUGINS, player_hits_plugin]) as sb:
+        sb.paint_rect(0, GROUND, 600, 50, "metal")
+        shooter, target = standing_player(sb, 100), standing_player(sb, 400)
+        sb.step()
+        assert sb.systems.count(hit_players.__name__) == 1
+        (_, (_, at)), = [e for e in entities_with(sb, Player, Position) if e[0] == target]
+        with sb.world():
+            fire_bullet(sb, 100.0, at.y, 3000.0, 0.0, 20.0, shooter)
+        sb.step(10)
+        assert len(bullet_hits(sb)) == 1 and 80.0 <= hp(sb, target) <= 80.0 + 20.0 / 30.0

@@ -155,6 +155,11 @@ class PluginHost:
             raise ScheduleError("the schedule is already built; add systems before the first step")
         self._specs.append(spec_of(fn))
 
+    def has_system(self, fn: SystemFn | SystemSpec | str) -> bool:
+        """Whether a system of that name (or that system's name) is registered."""
+        name = fn if isinstance(fn, str) else spec_of(fn).name
+        return any(spec.name == name for spec in self._specs)
+
     def add_set(self, name: str, *, after: Sequence[str] = (), before: Sequence[str] = (), doc: str = "",
                 chain: bool = False) -> None:
         """Declare a system set and order it (``after``/``before`` name systems or sets).
