@@ -4,7 +4,7 @@ error and stores the converted value (the rules are the shared validators of eng
 from __future__ import annotations
 
 from pixel_terrain.engine.ecs.queries import check_entity_ref
-from pixel_terrain.engine.limits import MAX_ENTITY_ID, flag, int_in, is_int, number_in
+from pixel_terrain.engine.limits import MAX_ENTITY_ID, flag, integer, is_int, number_in
 
 
 def field_label(owner: object, name: str) -> str:
@@ -20,7 +20,7 @@ def real_field(owner: object, name: str, low: float, high: float, *, low_open: b
 
 def int_field(owner: object, name: str, low: int, high: int) -> None:
     """Check ``owner.name`` is an int in ``low..high`` (stored as int)."""
-    object.__setattr__(owner, name, int_in(field_label(owner, name), getattr(owner, name), low, high))
+    object.__setattr__(owner, name, integer(field_label(owner, name), getattr(owner, name), low, high))
 
 
 def entity_field(owner: object, name: str) -> None:

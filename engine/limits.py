@@ -97,17 +97,11 @@ def positive(name: str, value: object) -> float:
 
 
 def integer(name: str, value: object, low: int, high: int | None = None) -> int:
-    """``value`` as an int in ``low..high`` (no bool, no float), else ``ValueError``."""
+    """``value`` as an int in ``low..high`` (no bool, no float; no upper bound when
+    ``high`` is None), else ``ValueError`` saying "an int in low..high" or "an int >= low"."""
     if not is_int(value) or int(value) < low or (high is not None and int(value) > high):
-        bound = f"{low}..{high}" if high is not None else f">= {low}"
+        bound = f"in {low}..{high}" if high is not None else f">= {low}"
         raise ValueError(f"{name} must be an int {bound}, got {value!r}")
-    return int(value)
-
-
-def int_in(name: str, value: object, low: int, high: int) -> int:
-    """``value`` as an int in ``low..high``; ``ValueError`` says "an int in low..high"."""
-    if not is_int(value) or not low <= int(value) <= high:
-        raise ValueError(f"{name} must be an int in {low}..{high}, got {value!r}")
     return int(value)
 
 

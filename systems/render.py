@@ -44,7 +44,7 @@ import numpy as np
 import pygame
 
 from pixel_terrain.components import Bullet, Intent, Player, Position
-from pixel_terrain.engine.limits import MAX_WORLD_SIDE, finite, int_in
+from pixel_terrain.engine.limits import MAX_WORLD_SIDE, finite, integer
 from pixel_terrain.engine.world.terrain import TILE_SIZE, Terrain
 from pixel_terrain.systems.game import footprint, entities_with, player_box
 
@@ -83,7 +83,7 @@ _OPAQUE = np.uint32(0xFF000000)
 
 
 def _check_side(name: str, value: object) -> int:
-    return int_in(name, value, 1, MAX_WORLD_SIDE)
+    return integer(name, value, 1, MAX_WORLD_SIDE)
 
 
 def _rgb(packed: int) -> tuple[int, int, int]:

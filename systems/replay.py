@@ -25,7 +25,7 @@ from pixel_terrain.components import Controlled, Intent
 from pixel_terrain.engine.ecs.queries import query_one
 from pixel_terrain.engine.io.files import atomic_write
 from pixel_terrain.engine.io.persist import SaveError
-from pixel_terrain.engine.limits import int_in
+from pixel_terrain.engine.limits import integer
 from pixel_terrain.engine.ecs.transaction import StepError
 
 if TYPE_CHECKING:
@@ -174,8 +174,8 @@ class Replay:
 
     @classmethod
     def _decode(cls, start: bytes, data: dict[str, Any]) -> "Replay":
-        controlled = [int_in("controlled entity", e, 1, 1 << 62) for e in _list(data["controlled"], "controlled")]
-        frames = [int_in("frame steps", n, 0, MAX_FRAME_STEPS) for n in _list(data["frames"], "frames")]
+        controlled = [integer("controlled entity", e, 1, 1 << 62) for e in _list(data["controlled"], "controlled")]
+        frames = [integer("frame steps", n, 0, MAX_FRAME_STEPS) for n in _list(data["frames"], "frames")]
         elapsed: list[float | None] = []
         for t in _list(data["elapsed"], "elapsed"):
             if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float))
@@ -194,7 +194,7 @@ class Replay:
             step, entity, fields = _list(entry, "an intent entry")
             if not isinstance(fields, dict):
                 raise ValueError(f"intent fields must be an object, got {fields!r}")
-            key = (int_in("intent step", step, 0, 1 << 62), int_in("intent entity", entity, 1, 1 << 62))
+            key = (integer("intent step", step, 0, 1 << 62), integer("intent entity", entity, 1, 1 << 62))
             intents[key] = Intent(**fields)  # the Intent checks every field
         return cls(start, controlled, frames, elapsed, hashes, intents)
 

@@ -94,7 +94,7 @@ CATALOGUE: list[tuple[str, str, str, Callable[[Path], Callable[[], object]]]] = 
      lambda tmp: lambda: Sandbox(0, 10)),
     ("dt outside (0, 1] s, NaN or inf", "ValueError", "dt must be a finite number of seconds in (0, 1]",
      lambda tmp: lambda: Sandbox(10, 10, dt=float("nan"))),
-    ("destruction resolution outside 1..8", "ValueError", "destruction_resolution must be an int 1..8",
+    ("destruction resolution outside 1..8", "ValueError", "destruction_resolution must be an int in 1..8",
      lambda tmp: lambda: Sandbox(10, 10, destruction_resolution=9)),
     ("unknown kernels or debris mode", "ValueError", "kernels must be one of",
      lambda tmp: lambda: Sandbox(10, 10, kernels="gpu")),

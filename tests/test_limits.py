@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pixel_terrain.engine.limits import (MAX_WORLD_SIDE, as_real, bounded, finite, flag, int_in, integer, is_int,
+from pixel_terrain.engine.limits import (MAX_WORLD_SIDE, as_real, bounded, finite, flag, integer, is_int,
                                          number_in, one_of, positive, rgb_triple)
 
 
@@ -50,17 +50,17 @@ def test_finite_bounded_and_positive() -> None:
         positive("scale", 0)
 
 
-def test_integer_and_int_in_spell_their_ranges() -> None:
+def test_integer_spells_its_range() -> None:
     assert integer("n", np.int32(3), 0) == 3 and type(integer("n", np.int32(3), 0)) is int
-    assert int_in("width", MAX_WORLD_SIDE, 1, MAX_WORLD_SIDE) == MAX_WORLD_SIDE
+    assert integer("width", MAX_WORLD_SIDE, 1, MAX_WORLD_SIDE) == MAX_WORLD_SIDE
     with pytest.raises(ValueError, match="w must be an int >= 1, got 0"):
         integer("w", 0, 1)
-    with pytest.raises(ValueError, match=r"resolution must be an int 1\.\.8, got 9"):
+    with pytest.raises(ValueError, match=r"resolution must be an int in 1\.\.8, got 9"):
         integer("resolution", 9, 1, 8)
     with pytest.raises(ValueError, match=r"width must be an int in 1\.\.32768, got True"):
-        int_in("width", True, 1, MAX_WORLD_SIDE)
+        integer("width", True, 1, MAX_WORLD_SIDE)
     with pytest.raises(ValueError, match=r"width must be an int in 1\.\.32768, got 2\.0"):
-        int_in("width", 2.0, 1, MAX_WORLD_SIDE)
+        integer("width", 2.0, 1, MAX_WORLD_SIDE)
 
 
 def test_flag_rgb_triple_and_one_of() -> None:

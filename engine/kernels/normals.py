@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from pixel_terrain.engine.limits import int_in, one_of
+from pixel_terrain.engine.limits import integer, one_of
 
 DEFAULT_NORMAL_RADIUS = 4
 NORMAL_WINDOWS = ("round", "square")
@@ -36,7 +36,7 @@ FALLBACK_NORMAL = (0.0, -1.0)
 
 def check_radius(radius: int, name: str = "radius") -> int:
     """A normal's window radius: an int in 1..MAX_NORMAL_RADIUS."""
-    return int_in(name, radius, 1, MAX_NORMAL_RADIUS)
+    return integer(name, radius, 1, MAX_NORMAL_RADIUS)
 
 
 def check_window(window: str, name: str = "window") -> str:

@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike
 
 from pixel_terrain.engine.ecs.transaction import interrupts_held
 from pixel_terrain.engine.kernels.compiled import twin
-from pixel_terrain.engine.limits import MAX_CELL_COORDINATE, MAX_WORLD_CELLS, MAX_WORLD_SIDE, int_in, is_int
+from pixel_terrain.engine.limits import MAX_CELL_COORDINATE, MAX_WORLD_CELLS, MAX_WORLD_SIDE, integer, is_int
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
 from pixel_terrain.engine.world.cell_index import CellIndex
 from pixel_terrain.engine.kernels.normals import (DEFAULT_NORMAL_RADIUS, DEFAULT_NORMAL_WINDOW, check_radius,
@@ -168,7 +168,7 @@ def account_written_scalar(flat_index: np.ndarray, old_material: np.ndarray, new
 
 def check_size(width: object, height: object) -> tuple[int, int]:
     """``(width, height)`` as ints; ``ValueError`` outside 1..32768 a side or 2^26 cells."""
-    sides = int_in("width", width, 1, MAX_WORLD_SIDE), int_in("height", height, 1, MAX_WORLD_SIDE)
+    sides = integer("width", width, 1, MAX_WORLD_SIDE), integer("height", height, 1, MAX_WORLD_SIDE)
     if sides[0] * sides[1] > MAX_WORLD_CELLS:
         raise ValueError(f"width * height must be at most {MAX_WORLD_CELLS:,} cells (e.g. 8192x8192), "
                          f"got {width}x{height} = {sides[0] * sides[1]:,}")
@@ -578,7 +578,7 @@ class Terrain:
         solid ``material`` (an id 1..255).  The first call scans the world; from then on the
         write bookkeeping keeps that material's cells, so a call costs its cells, not the
         world's (``engine.world.cell_index``)."""
-        material = int_in("material", material, 1, 255)
+        material = integer("material", material, 1, 255)
         return self._cell_index.cells(material, self.material)
 
     def solid_count_by_material(self) -> np.ndarray:
