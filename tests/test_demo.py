@@ -291,6 +291,7 @@ def test_material_keys_pick_only_offered_materials_and_esc_quits(keyboard_demo):
 
 
 # --------------------------------------------------------- a real window
+@pytest.mark.slow
 def test_a_real_window_under_xvfb_switches_weapon_with_e_and_quits_with_esc(tmp_path):
     xvfb = shutil.which("Xvfb")
     if xvfb is None:

@@ -27,7 +27,7 @@ from pixel_terrain.engine.physics import UNBURY_REACH, parking_grid, physics_plu
 from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, WAKE_CHUNKS, Terrain, account_written_scalar
 
 from helpers import assert_sane
-from strategies import KERNEL_PARAMS
+from strategies import KERNEL_PARAMS, KERNEL_PARAMS_SCALAR_SLOW
 
 WIDTH, HEIGHT, SURFACE = 192, 128, 32
 
@@ -62,7 +62,7 @@ def test_pixels_with_no_way_out_park_and_stay_put():
         assert_sane(sb)
 
 
-@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS_SCALAR_SLOW)
 def test_parked_pixels_wake_when_terrain_near_them_is_erased_and_leave(kernels):
     with _buried_pile(kernels) as sb:
         sb.paint_rect(60, 0, 16, SURFACE + 54, "air")  # a shaft from the sky down to just above them
@@ -149,6 +149,7 @@ def _scripted_run(kernels: str) -> list[tuple[str, np.ndarray]]:
     return out
 
 
+@pytest.mark.slow
 def test_kernel_paths_agree_bit_for_bit_with_parked_pixels_present():
     runs = {kernels: _scripted_run(kernels) for kernels in ("scalar", "vector")}
     try:
@@ -163,7 +164,7 @@ def test_kernel_paths_agree_bit_for_bit_with_parked_pixels_present():
             np.testing.assert_array_equal(parked != 0, ref_parked != 0, err_msg=kernels)
 
 
-@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS_SCALAR_SLOW)
 def test_a_save_with_parked_pixels_loads_and_runs_on_identically(kernels, tmp_path: Path):
     with _buried_pile(kernels) as sb:
         path = str(tmp_path / "parked.npz")
@@ -181,7 +182,7 @@ def test_a_save_with_parked_pixels_loads_and_runs_on_identically(kernels, tmp_pa
             assert copy.state_hash() == sb.state_hash()
 
 
-@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS_SCALAR_SLOW)
 def test_undo_of_a_failed_step_restores_parking(kernels):
     seen = []  # (outside the sandbox: the undo puts back its attributes)
 
