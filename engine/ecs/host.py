@@ -161,6 +161,11 @@ class PluginHost:
             raise ScheduleError(f"fn must be a function decorated with @system(...) or a SystemSpec, got {fn!r}")
         self._specs.append(spec_of(fn))
 
+    def has_system(self, fn: SystemFn | SystemSpec | str) -> bool:
+        """Whether a system of that name (or that system's name) is registered."""
+        name = fn if isinstance(fn, str) else spec_of(fn).name
+        return any(spec.name == name for spec in self._specs)
+
     def add_set(self, name: str, *, after: Sequence[str] = (), before: Sequence[str] = (), doc: str = "",
                 chain: bool = False) -> None:
         """Declare a system set and order it (``after``/``before`` name systems or sets).
