@@ -142,7 +142,7 @@ def refresh() -> None:
     _chosen_distribution.cache_clear()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _chosen_distribution(name: str) -> tuple[str, str]:
     """:func:`_distribution` of the entry point chosen for ``name`` (reading a
     distribution's metadata parses a file: every Sandbox asks for each of its plugins)."""
