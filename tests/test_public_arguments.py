@@ -353,6 +353,7 @@ ENTRIES: list[Entry] = [
     Entry("Sandbox.register_component", lambda sb, a: sb.register_component(**a),
           {"kind": Fuse, "access": "fuses", "saved": True}),
     Entry("Sandbox.add_system", lambda sb, a: sb.add_system(**a), {"fn": _audited_system}),
+    Entry("Sandbox.has_system", lambda sb, a: sb.has_system(**a), {"fn": "detonate"}),
     Entry("system(name=...)", lambda sb, a: _system_named(sb, **a), {"name": "audited"}),
     Entry("Sandbox.add_set", lambda sb, a: sb.add_set(**a), {"name": "audited", "after": (), "before": (),
                                                             "doc": "", "chain": False}),

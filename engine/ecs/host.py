@@ -157,13 +157,11 @@ class PluginHost:
         """Register a system (before the first step; the schedule is then fixed)."""
         if self._schedule is not None:
             raise ScheduleError("the schedule is already built; add systems before the first step")
-        if not (isinstance(fn, SystemSpec) or isinstance(getattr(fn, "spec", None), SystemSpec)):
-            raise ScheduleError(f"fn must be a function decorated with @system(...) or a SystemSpec, got {fn!r}")
-        self._specs.append(spec_of(fn))
+        self._specs.append(_spec_argument(fn))
 
     def has_system(self, fn: SystemFn | SystemSpec | str) -> bool:
         """Whether a system of that name (or that system's name) is registered."""
-        name = fn if isinstance(fn, str) else spec_of(fn).name
+        name = fn if isinstance(fn, str) else _spec_argument(fn).name
         return any(spec.name == name for spec in self._specs)
 
     def add_set(self, name: str, *, after: Sequence[str] = (), before: Sequence[str] = (), doc: str = "",
@@ -278,3 +276,10 @@ class PluginHost:
     @property
     def systems(self) -> tuple[str, ...]:
         return tuple(spec.name for spec in self.schedule)
+
+
+def _spec_argument(fn: object) -> SystemSpec:
+    """The spec of the argument ``fn``: a ``ScheduleError`` naming it unless it is a system."""
+    if not (isinstance(fn, SystemSpec) or isinstance(getattr(fn, "spec", None), SystemSpec)):
+        raise ScheduleError(f"fn must be a function decorated with @system(...) or a SystemSpec, got {fn!r}")
+    return spec_of(fn)  # type: ignore[arg-type]
