@@ -295,3 +295,24 @@ def test_a_member_that_is_not_a_numpy_array_is_a_save_error(tmp_path, member):
             archive.writestr(name, content)
     with pytest.raises(SaveError, match=f"{member.removesuffix('.npy')}.*not a numpy array"):
         Sandbox.load(tmp_path / "edited.save")
+
+
+def test_a_corrupt_member_is_refused_without_a_decoder_warning(tmp_path):
+    """A forged npy header naming a deprecated dtype alias made numpy warn on the way to
+    the SaveError: decoding a save prints nothing, whatever the file holds."""
+    import warnings
+    import zipfile
+    with tiny() as sb:
+        sb.save(tmp_path / "good.save")
+    with zipfile.ZipFile(tmp_path / "good.save") as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    assert b"'|u1'" in members["terrain_loose.npy"]
+    members["terrain_loose.npy"] = members["terrain_loose.npy"].replace(b"'|u1'", b"'|a1'", 1)
+    with zipfile.ZipFile(tmp_path / "edited.save", "w") as archive:
+        for name, content in members.items():
+            archive.writestr(name, content)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(SaveError):
+            Sandbox.load(tmp_path / "edited.save")
+    assert not caught, [str(w.message) for w in caught]

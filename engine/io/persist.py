@@ -40,6 +40,7 @@ import io
 import json
 import zipfile
 import os
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from collections.abc import Mapping, Sequence
@@ -160,7 +161,9 @@ def read_bytes(data: bytes, where: str) -> tuple[dict[str, Any], dict[str, np.nd
             bad = members.testzip()  # every member read in full: its CRC is checked
             if bad is not None:
                 raise SaveError(f"{where}: member {bad!r} is corrupt (its CRC does not match)")
-        with np.load(io.BytesIO(data), allow_pickle=False) as archive:
+        # a warning while decoding (a forged npy header naming a deprecated dtype) is corruption too
+        with warnings.catch_warnings(), np.load(io.BytesIO(data), allow_pickle=False) as archive:
+            warnings.simplefilter("error")
             arrays = {name: archive[name] for name in archive.files}
         for name, array in arrays.items():
             # numpy returns a member without the npy magic as its raw bytes
