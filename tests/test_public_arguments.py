@@ -10,7 +10,8 @@ checks that every public Sandbox method is listed or excused (:data:`NOT_ARGUMEN
 Each argument of each entry gets each value of :data:`BAD_VALUES` (NaN, ±inf,
 negatives, zero, huge floats and ints, an int beyond float range, bools for numbers,
 strings, None, wrong-length sequences, numpy scalars and arrays, foreign objects) with
-the entry's other arguments valid.  The call either
+the entry's other arguments valid -- 5,475 attempts, marked ``slow``; the fast loop feeds
+:data:`FAST_VALUES`, seven of them, one of each kind that found a problem.  The call either
 
 * raises a ``ValueError`` or ``TypeError`` whose message names the argument, with the
   sandbox's ``state_hash`` unchanged; or
@@ -26,8 +27,10 @@ uses it, a ``StepError`` naming the field with the step undone.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import math
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,6 +70,9 @@ STEPS = 5
 #: running world lacks is refused by the first step -- a ``StepError`` naming the field
 #: and listing the world's choices, the step undone.
 WORLD_DEPENDENT = {("Intent", "spray_material"), ("Intent", "select"), ("Emitter", "material")}
+#: Arguments that name a file: a string that names none is the ``OSError`` opening it
+#: raises (``FileNotFoundError``), as for any file Python opens.
+PATHS = {("Sandbox.from_png", "mask"), ("Sandbox.from_png", "properties")}
 PLAYER = 1  # the entity id of game_world's player
 
 
@@ -132,6 +138,10 @@ def _attempt(entry: Entry, sb: Sandbox, argument: str, label: str, value: object
         if argument not in str(error):
             return f"{where}: {type(error).__name__} does not name {argument!r}: {error}", True
         return None, True
+    except OSError as error:
+        if (entry.name, argument) in PATHS and isinstance(value, str) and sb.state_hash() == before:
+            return None, True
+        return f"{where}: {type(error).__name__} (not a ValueError or TypeError): {error}", False
     except Exception as error:
         return f"{where}: {type(error).__name__} (not a ValueError or TypeError): {error}", False
     target = made if isinstance(made, Sandbox) else sb
@@ -290,14 +300,24 @@ def _component_entry(kind: type) -> Entry:
     return Entry(kind.__name__, lambda sb, arguments: place(sb, kind(**arguments)), valid)
 
 
-def _png(folder: Path) -> str:
-    path = folder / "map.png"
-    if not path.exists():
-        folder.mkdir(parents=True, exist_ok=True)
-        rgba = np.zeros((24, 32, 4), dtype=np.uint8)
-        rgba[16:, :, :] = 200
-        write_png(path, rgba)
-    return str(path)
+@functools.cache
+def _files() -> Path:
+    """A folder of this process's own with a terrain PNG and a save of the game world."""
+    folder = Path(tempfile.mkdtemp(prefix="public-arguments-"))
+    rgba = np.zeros((24, 32, 4), dtype=np.uint8)
+    rgba[16:, :, :] = 200
+    write_png(folder / "map.png", rgba)
+    with game_world() as sb:
+        sb.save(str(folder / "game.save"))
+    return folder
+
+
+def _from_png(sb: Sandbox, arguments: dict[str, Any]) -> Sandbox:
+    return Sandbox.from_png(str(_files() / "map.png"), **arguments)
+
+
+def _load(sb: Sandbox, arguments: dict[str, Any]) -> Sandbox:
+    return Sandbox.load(str(_files() / "game.save"), **arguments)
 
 
 SANDBOX_OPTIONS = {"seed": 3, "gravity": 980.0, "dt": 1 / 60, "destruction_resolution": 1, "normal_radius": 3,
@@ -339,6 +359,9 @@ ENTRIES: list[Entry] = [
     Entry("Sandbox.generated", lambda sb, a: Sandbox.generated(**a), {"width": 48, "height": 32, "world_seed": 2}),
     Entry("Sandbox.from_terrain", lambda sb, a: Sandbox.from_terrain(**a),
           {"terrain": Terrain(16, 12), "seed": 1, "dt": 0.02}),
+    Entry("Sandbox.from_png", _from_png, {"mask": None, "material": "dirt", "air_colour": None, "properties": None,
+                                          "air_tolerance": 0, "seed": 1}),
+    Entry("Sandbox.load", _load, {"plugins": (grenade,)}),
     Entry("Sandbox.step", lambda sb, a: sb.step(**a), {"n": 1}),
     Entry("Sandbox.advance", lambda sb, a: sb.advance(**a), {"seconds": 0.02}),
     Entry("Sandbox.paint_rect", lambda sb, a: sb.paint_rect(**a), {"x": 2, "y": 2, "w": 3, "h": 3, "material": "sand"}),
@@ -400,8 +423,6 @@ NOT_ARGUMENTS = {
     "component_name": "a type, asked by the engine (not state-changing)", "is_saved_component": "as component_name",
     "known_access": "no argument", "resource_entries": "no argument",
     "save": "a path: tests/test_persist.py and tests/test_bad_inputs.py",
-    "load": "a path: tests/test_save_corruption.py and the sweeps",
-    "from_png": "paths and PNG options: tests/test_png.py and tests/test_bad_inputs.py",
     "load_property_mask": "a path: tests/test_property_mask.py",
 }
 

@@ -7,6 +7,7 @@ Saving and loading are ``engine.io.persist``; terrain from images is
 
 from __future__ import annotations
 
+import os
 from typing import TYPE_CHECKING, cast
 from collections.abc import Mapping, Sequence
 
@@ -41,6 +42,9 @@ class WorldFiles:
         loads nothing.
         """
         from pixel_terrain.engine.io.persist import load
+        if not isinstance(plugins, (list, tuple, Mapping)):  # (not the save's fault: not a SaveError)
+            raise ValueError(f"plugins must be a list or tuple of plugins or a mapping name -> plugin, "
+                             f"got {plugins!r}")
         return load(path, cast("type[Sandbox]", cls), plugins=plugins)
 
     @classmethod
@@ -86,6 +90,10 @@ class WorldFiles:
         ``properties`` is an optional property-mask PNG of the same size (per-cell
         surface stickiness, bounciness and strength; see :meth:`load_property_mask`).
         """
+        for argument, file in (("path", path), ("mask", mask), ("properties", properties)):
+            if not (isinstance(file, (str, os.PathLike)) or (file is None and argument != "path")):
+                raise ValueError(f"{argument} must be {'' if argument == 'path' else 'None or '}the path of a "
+                                 f"PNG file, got {file!r}")
         materials = options.get("materials")
         table = materials if isinstance(materials, MaterialTable) else MaterialTable()
         terrain = Terrain.from_png(path, table, mask=mask, material=material, air_colour=air_colour,
