@@ -61,14 +61,14 @@ class SavedGame:
     after: str                    # ... and its hash STEPS_AFTER steps later
 
 
-def _game_in_flight(folder: Path, settle_rate: float = 240.0) -> SavedGame:
+def _game_in_flight(folder: Path) -> SavedGame:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "pebble.py").write_text(PEBBLE, encoding="utf-8")
     pebble = import_plugin("./pebble.py", folder, "test_save_sweeps")
     plugins = [physics_plugin, game_plugin, grenade, cluster_bomb, health_plugin, water, pebble]
     width, height = 112, 56
     # Few settle passes a step (the default runs dozens): settling lasts, and a load steps fast.
-    with Sandbox(width, height, seed=2, plugins=plugins, settle_rate=settle_rate) as sb:
+    with Sandbox(width, height, seed=2, plugins=plugins, settle_rate=240.0) as sb:
         sb.paint_rect(0, 8, 64, height - 8, "sand")  # a loose pile deep enough to park pixels in
         sb.terrain.set_loose(sb.terrain.material != 0)
         sb.paint_rect(64, 44, width - 64, height - 44, "dirt")
