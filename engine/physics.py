@@ -53,14 +53,15 @@ from typing import TYPE_CHECKING, overload
 
 import numpy as np
 
-from pixel_terrain.engine.kernels.columns import (DepositWindow, FlightColumns, HitColumns, MotionColumns,
-                                                  ParkingGrid, PixelColumns, SurfaceRules, TerrainGrid)
+from pixel_terrain.engine.kernels.columns import (ContactRule, DepositWindow, FlightColumns, HitColumns,
+                                                  MotionColumns, ParkingGrid, PixelColumns, SurfaceRules,
+                                                  TerrainGrid)
 from pixel_terrain.engine.kernels.compiled import parallel_twin, prange, twin
 from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, UNBURY_RADII, WINDOW_OFFSETS, deposit,
                                                   deposit_cells, may_deposit_into, nearest_free, nearest_free_cell)
 from pixel_terrain.engine.kernels.normals import normal_scalar, normals
 from pixel_terrain.engine.ecs.events import EXPLOSION
-from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns
+from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns, raycast_first_hit, raycast_first_hit_scalar
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.kernels.settle import settle_passes
 from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, SETTLE_CHUNK, WAKE_REACH, Terrain
@@ -241,7 +242,12 @@ def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -
     hits = hit_rows[~at_start] if len(inside) else hit_rows
     stickers = NO_FRESH
     if len(hits):
-        stickers = _stick_or_bounce_hits(sb, contacts, hits)
+        stickers, flown_out = _stick_or_bounce_hits(sb, contacts, hits)
+        if len(flown_out):  # the rest of a bounce's step flew it out of the world
+            sb.ledger.escaped += int(pixels.mass[flown_out].sum())
+            if gone is None:
+                gone = np.zeros(len(pixels), dtype=bool)
+            gone[flown_out] = True
     if len(inside):
         inside = inside[_searching(sb, inside, contacts.hit_x[inside], contacts.hit_y[inside])]
     if len(inside):
@@ -263,11 +269,12 @@ def _respond_vector(sb: Sandbox, contacts: RayHits, written: list[np.ndarray]) -
         pixels.keep(~gone)
 
 
-def _stick_or_bounce_hits(sb: Sandbox, contacts: RayHits, hits: np.ndarray) -> np.ndarray:
+def _stick_or_bounce_hits(sb: Sandbox, contacts: RayHits, hits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Bounce the fast ones of the pixels ``hits`` (rays that hit after their start cell,
-    ascending) in place; returns the slow ones, which stick (ascending)."""
+    ascending) in place; returns the slow ones, which stick, and the bounced ones the
+    rest of their step flew out of the world (both ascending)."""
     if not sb.bounce_enabled:  # a scene without the "bounce" effect sticks every hit
-        return hits
+        return hits, NO_FRESH
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     material = pixels.material  # read only: no copy-on-write copy
     hvx, hvy = pixels.vx[hits], pixels.vy[hits]
@@ -287,13 +294,14 @@ def _stick_or_bounce_hits(sb: Sandbox, contacts: RayHits, hits: np.ndarray) -> n
         threshold = _prefer(threshold, terrain.cell_stickiness[hit_cells])
     stick_hit = contact < threshold
     if stick_hit.all():
-        return hits
+        return hits, NO_FRESH
     bounce_hit = ~stick_hit
     bounces = hits[bounce_hit]
     nx, ny, degenerate = normals(terrain.material, terrain.width, terrain.height,
                                  contacts.hit_x[bounces], contacts.hit_y[bounces], sb.normal_radius,
                                  sb.normal_window)
     bvx, bvy, bspeed = hvx[bounce_hit], hvy[bounce_hit], speed[bounce_hit]
+    window_nx, window_ny = nx, ny
     reverse = degenerate & (bspeed > 0)
     safe = np.where(reverse, bspeed, 1.0)
     nx = np.where(reverse, -bvx / safe, nx)
@@ -309,11 +317,25 @@ def _stick_or_bounce_hits(sb: Sandbox, contacts: RayHits, hits: np.ndarray) -> n
     # The reflected velocity keeps the speed the pixel has at the contact point.
     scale = np.where(bspeed > 0, contact[bounce_hit] / np.where(bspeed > 0, bspeed, 1.0), 0.0)
     factor = scale * bounciness
-    pixels.column("vx")[bounces] = rvx * factor
-    pixels.column("vy")[bounces] = rvy * factor
-    pixels.column("x")[bounces] = place_x[bounce_hit]
-    pixels.column("y")[bounces] = place_y[bounce_hit]
-    return hits[stick_hit]
+    new_vx, new_vy = rvx * factor, rvy * factor
+    new_x, new_y = place_x[bounce_hit], place_y[bounce_hit]
+    flown_out = NO_FRESH
+    rule = contact_rule(sb)
+    if rule.impact:
+        done, end_x, end_y, end_vx, end_vy = impact_bounces(
+            contacts.prev_x[bounces], contacts.prev_y[bounces], contacts.hit_x[bounces], contacts.hit_y[bounces],
+            pixels.x[bounces], pixels.y[bounces], bvx, bvy, window_nx, window_ny, degenerate, bounciness,
+            sb.gravity, rule.dt, terrain, rule.corner_safe)
+        new_x, new_y = np.where(done, end_x, new_x), np.where(done, end_y, new_y)
+        new_vx, new_vy = np.where(done, end_vx, new_vx), np.where(done, end_vy, new_vy)
+        out = done & escaped(sb, new_x, new_y)
+        if out.any():
+            flown_out = bounces[out]
+    pixels.column("vx")[bounces] = new_vx
+    pixels.column("vy")[bounces] = new_vy
+    pixels.column("x")[bounces] = new_x
+    pixels.column("y")[bounces] = new_y
+    return hits[stick_hit], flown_out
 
 
 def _contact_point(cell_x: np.ndarray, cell_y: np.ndarray, x0: np.ndarray, y0: np.ndarray,
@@ -348,6 +370,146 @@ def _contact_point_scalar(cell_x: int, cell_y: int, x0: float, y0: float, x1: fl
     contact2 = speed * speed - 2.0 * gravity * (y1 - place_y)
     contact2 = 0.0 if contact2 < 0.0 else contact2
     return place_x, place_y, math.sqrt(contact2)
+
+
+def _entry_root_scalar(a: float, b: float, c: float) -> float:
+    """The root of ``a·σ² + b·σ + c`` at which it rises (``2aσ + b = +√disc``), computed
+    without cancellation; -1.0 when there is none.  ``σ`` is time back from the step's
+    end and the polynomial is positive on the air side of a face, so this root is the
+    moment the path crosses into the solid side."""
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return -1.0
+    root = math.sqrt(disc)
+    if b > 0.0:
+        return 2.0 * c / (-b - root)
+    if a != 0.0:
+        return (-b + root) / (2.0 * a)
+    return -1.0
+
+
+def _entry_roots(a: np.ndarray | float, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`_entry_root_scalar` (the same operations on the chosen branch)."""
+    disc = b * b - 4.0 * a * c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        root = np.sqrt(np.maximum(disc, 0.0))
+        rising = 2.0 * c / (-b - root)
+        falling = (-b + root) / (2.0 * np.where(np.equal(a, 0.0), 1.0, a))
+    out = np.where(b > 0.0, rising, np.where(np.equal(a, 0.0), -1.0, falling))
+    return np.where(disc < 0.0, -1.0, out)
+
+
+def _impact_scalar(before_x: int, before_y: int, hit_x: int, hit_y: int, x1: float, y1: float,
+                   vx1: float, vy1: float, gravity: float, dt: float) -> float:
+    """Time before the step's end at which the step's parabola entered the hit cell:
+    ``σ`` in ``0..dt``, or -1.0 when it did not in the step (see :func:`impact_bounce_scalar`)."""
+    dx = hit_x - before_x
+    dy = hit_y - before_y
+    back = dt + 1.0
+    if dx != 0:
+        face = hit_x if dx > 0 else hit_x + 1
+        # the path back in time is x1 - vx1·σ: its side of the face x = face, air side positive
+        back = _entry_root_scalar(0.0, dx * vx1, dx * (face - x1))
+        if not (0.0 <= back <= dt):
+            return -1.0
+    if dy != 0:
+        face = hit_y if dy > 0 else hit_y + 1
+        # y1 - vy1·σ + g·σ²/2 against the face y = face
+        down = _entry_root_scalar(-0.5 * gravity * dy, dy * vy1, dy * (face - y1))
+        if not (0.0 <= down <= dt):
+            return -1.0
+        back = down if down < back else back
+    return back if back <= dt else -1.0
+
+
+def impact_bounce_scalar(before_x: int, before_y: int, hit_x: int, hit_y: int, x1: float, y1: float,
+                         vx1: float, vy1: float, nx: float, ny: float, degenerate: bool, bounce: float,
+                         gravity: float, dt: float, material: np.ndarray, width: int, height: int,
+                         corner_safe: bool) -> tuple[bool, float, float, float, float]:
+    """The time-of-impact bounce of a pixel that ended its exact step at ``(x1, y1)``
+    with velocity ``(vx1, vy1)`` and hit cell ``(hit_x, hit_y)`` after the air cell
+    ``(before_x, before_y)``: ``(done, x, y, vx, vy)``.
+
+    The step's parabola, run back from its end, enters the hit cell ``σ`` before the
+    step's end (through the face it shares with the air cell, or both faces on a
+    diagonal step: the later crossing); there the velocity is reflected about the
+    normal ``(nx, ny)`` (a degenerate one: the reverse of the velocity there) and
+    scaled by ``bounce``, and the pixel flies the remaining ``σ`` on its new parabola.
+    ``done`` is False (nothing is decided: the cell rule applies) when the parabola does
+    not enter the cell within the step, or when the walk from the air cell to where
+    the rest of the step ends meets solid."""
+    back = _impact_scalar(before_x, before_y, hit_x, hit_y, x1, y1, vx1, vy1, gravity, dt)
+    if back < 0.0:
+        return False, x1, y1, vx1, vy1
+    fall = 0.5 * gravity * back * back
+    contact_x = x1 - vx1 * back
+    contact_y = y1 - vy1 * back + fall
+    cvx = vx1
+    cvy = vy1 - gravity * back
+    if degenerate:
+        speed = math.sqrt(cvx * cvx + cvy * cvy)
+        if speed > 0:
+            nx = -cvx / speed
+            ny = -cvy / speed
+    dot = cvx * nx + cvy * ny
+    if dot < 0:
+        cvx = cvx - 2.0 * dot * nx
+        cvy = cvy - 2.0 * dot * ny
+    cvx = cvx * bounce
+    cvy = cvy * bounce
+    end_x = contact_x + cvx * back
+    end_y = contact_y + cvy * back + fall
+    if raycast_first_hit_scalar(material, width, height, before_x, before_y, int(math.floor(end_x)),
+                                int(math.floor(end_y)), corner_safe) is not None:
+        return False, x1, y1, vx1, vy1
+    return True, end_x, end_y, cvx, cvy + gravity * back
+
+
+def impact_bounces(before_x: np.ndarray, before_y: np.ndarray, hit_x: np.ndarray, hit_y: np.ndarray,
+                   x1: np.ndarray, y1: np.ndarray, vx1: np.ndarray, vy1: np.ndarray, nx: np.ndarray,
+                   ny: np.ndarray, degenerate: np.ndarray, bounce: np.ndarray, gravity: float, dt: float,
+                   terrain: Terrain, corner_safe: bool
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Vectorised :func:`impact_bounce_scalar` (the same operations, per pixel):
+    ``(done, x, y, vx, vy)``; where ``done`` is False the other columns mean nothing."""
+    dx, dy = hit_x - before_x, hit_y - before_y
+    back = np.full(len(x1), dt + 1.0)
+    along_x, along_y = dx != 0, dy != 0
+    face_x = np.where(dx > 0, hit_x, hit_x + 1)
+    root_x = _entry_roots(0.0, dx * vx1, dx * (face_x - x1))
+    ok = ~along_x | ((root_x >= 0.0) & (root_x <= dt))
+    back = np.where(along_x, root_x, back)
+    face_y = np.where(dy > 0, hit_y, hit_y + 1)
+    root_y = _entry_roots(-0.5 * gravity * dy, dy * vy1, dy * (face_y - y1))
+    ok &= ~along_y | ((root_y >= 0.0) & (root_y <= dt))
+    back = np.where(along_y & (root_y < back), root_y, back)
+    ok &= back <= dt
+    with np.errstate(invalid="ignore", over="ignore"):
+        fall = 0.5 * gravity * back * back
+        contact_x = x1 - vx1 * back
+        contact_y = y1 - vy1 * back + fall
+        cvx = vx1
+        cvy = vy1 - gravity * back
+        speed = np.sqrt(cvx * cvx + cvy * cvy)
+        reverse = degenerate & (speed > 0)
+        safe = np.where(reverse, speed, 1.0)
+        nx = np.where(reverse, -cvx / safe, nx)
+        ny = np.where(reverse, -cvy / safe, ny)
+        dot = cvx * nx + cvy * ny
+        approaching = dot < 0
+        cvx = np.where(approaching, cvx - 2.0 * dot * nx, cvx)
+        cvy = np.where(approaching, cvy - 2.0 * dot * ny, cvy)
+        cvx = cvx * bounce
+        cvy = cvy * bounce
+        end_x = contact_x + cvx * back
+        end_y = contact_y + cvy * back + fall
+    rows = np.flatnonzero(ok)
+    if len(rows):
+        hits = raycast_first_hit(terrain.material, terrain.width, terrain.height, before_x[rows], before_y[rows],
+                                 np.floor(end_x[rows]).astype(np.int64), np.floor(end_y[rows]).astype(np.int64),
+                                 occupancy=terrain, corner_safe=corner_safe)
+        ok[rows[hits.hit]] = False
+    return ok, end_x, end_y, cvx, cvy + gravity * back
 
 
 def _prefer(base: np.ndarray, override: np.ndarray) -> np.ndarray:
@@ -400,6 +562,13 @@ def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
     pixels.column("vy")[rows] = 0.0
 
 
+def contact_rule(sb: Sandbox) -> ContactRule:
+    """The sandbox's bounce timing as the twins take it: the time of impact needs the
+    exact integrator's parabola (an Euler step has none: it keeps the cell rule)."""
+    return ContactRule(impact=sb.contact == "impact" and sb.integrator == "exact", dt=sb.dt,
+                       corner_safe=sb.traversal == "corner-safe")
+
+
 def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
     """The twin body of the respond phase (:func:`respond_scalar` as ``sb.kernels`` runs
     twins); returns the terrain cells deposits wrote."""
@@ -421,7 +590,7 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
         escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
             columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,
             sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),
-            NO_FRESH, keep, parking_grid(terrain))
+            NO_FRESH, keep, parking_grid(terrain), contact_rule(sb))
         terrain.record_written(written, 0, loose=True)
     if len(waiting_rows):
         pixels.column("mass")[waiting_rows] = waiting_mass
@@ -436,7 +605,7 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
 def respond_scalar(pixels: PixelColumns, hits: HitColumns, terrain: TerrainGrid, surface: SurfaceRules,
                    bounce_enabled: bool, normal_radius: int, normal_window: str, gravity: float,
                    window: DepositWindow, no_fresh: np.ndarray, keep: np.ndarray,
-                   parking: ParkingGrid) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
+                   parking: ParkingGrid, rule: ContactRule) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
     """Stick or bounce every pixel, one at a time (the rules in the module docstring).
 
     Writes the position and velocity columns and the terrain arrays in place (it only
@@ -495,6 +664,22 @@ def respond_scalar(pixels: PixelColumns, hits: HitColumns, terrain: TerrainGrid,
             continue
         nx, ny, degenerate = normal_scalar(terrain_material, width, height, hit_x[i], hit_y[i],
                                            normal_radius, normal_window)
+        bounce = _prefer_scalar(bounciness[material[i]], surface_bounciness[hit_material])
+        if len(cell_bounciness) > 0:
+            bounce = _prefer_scalar(bounce, float(cell_bounciness[cell]))
+        if rule.impact:
+            done, end_x, end_y, end_vx, end_vy = impact_bounce_scalar(
+                before_x[i], before_y[i], hit_x[i], hit_y[i], x[i], y[i], pvx, pvy, nx, ny, degenerate, bounce,
+                gravity, rule.dt, terrain_material, width, height, rule.corner_safe)
+            if done:
+                x[i] = end_x
+                y[i] = end_y
+                vx[i] = end_vx
+                vy[i] = end_vy
+                if end_x < 0 or end_x >= width or end_y >= height or end_y < -height:
+                    escaped_mass += mass[i]  # the rest of the step flew it out of the world
+                    keep[i] = False
+                continue
         if degenerate and speed > 0:
             nx = -pvx / speed
             ny = -pvy / speed
@@ -502,9 +687,6 @@ def respond_scalar(pixels: PixelColumns, hits: HitColumns, terrain: TerrainGrid,
         if dot < 0:
             pvx = pvx - 2.0 * dot * nx
             pvy = pvy - 2.0 * dot * ny
-        bounce = _prefer_scalar(bounciness[material[i]], surface_bounciness[hit_material])
-        if len(cell_bounciness) > 0:
-            bounce = _prefer_scalar(bounce, float(cell_bounciness[cell]))
         # The reflected velocity keeps the speed the pixel has at the contact point.
         factor = (contact / speed if speed > 0 else 0.0) * bounce
         vx[i] = pvx * factor

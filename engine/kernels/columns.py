@@ -108,3 +108,14 @@ class DepositWindow(NamedTuple):
 
     offsets: np.ndarray
     offset_index: np.ndarray
+
+
+class ContactRule(NamedTuple):
+    """How a bounce is timed (``Sandbox(contact=...)``, see ``engine.physics``): ``impact``
+    finds the time of impact on the step's parabola and flies the rest of the step
+    (``dt`` long steps; the rest is checked with the ``corner_safe`` walk); False is the
+    seed's cell rule (the last air cell, the rest of the step dropped)."""
+
+    impact: bool
+    dt: float
+    corner_safe: bool
