@@ -38,6 +38,7 @@ GRAVITY = 980.0
 SECONDS = 6.0
 DTS = (1 / 30, 1 / 60, 1 / 120, 1 / 240)
 SCENES = ("floor", "slope")
+REFERENCES = ("line", "grid")
 HEIGHT = 40.0          # px: the drop (floor) and each wall's bounce height (slope)
 ROUNDING = 1e-6        # px: an error below this is rounding, with no order to observe
 
@@ -55,6 +56,7 @@ class Convergence:
     """Errors of one scene over several dts (px) and the orders observed between them."""
 
     scene: str
+    reference: str                   # "line" (analytic) or "grid" (exact among the cells)
     options: dict
     dts: tuple[float, ...]
     errors: tuple[float, ...]        # distance from the analytic position after SECONDS
@@ -121,6 +123,70 @@ def _slope_start() -> tuple[float, float, float, float]:
     return x, y, -speed / math.sqrt(2.0), 0.0
 
 
+# ------------------------------------------------------------ the grid's exact bounce
+def _rising_root(a: float, b: float, c: float) -> float:
+    """The positive root of ``a·τ² + b·τ + c`` at which it rises, or inf."""
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return math.inf
+    root = math.sqrt(disc)
+    if b > 0.0:
+        tau = 2.0 * c / (-b - root)
+    elif a != 0.0:
+        tau = (-b + root) / (2.0 * a)
+    else:
+        return math.inf
+    return tau if tau > 0.0 else math.inf
+
+
+class GridPath:
+    """The exact continuous path of a pixel among the cells of a terrain: parabolas from
+    face to face of the cells it crosses (every crossing of a grid line solved in closed
+    form), reflected about the terrain's normal where it would enter a solid cell.  It is
+    what a time-of-impact bounce is exact against: the terrain the engine has, not the
+    line it was drawn from."""
+
+    def __init__(self, sb: Sandbox, x: float, y: float, vx: float, vy: float) -> None:
+        self.terrain, self.gravity = sb.terrain, sb.gravity
+        self.radius, self.window = sb.normal_radius, sb.normal_window
+        self.x, self.y, self.vx, self.vy = x, y, vx, vy
+        self.cell = (math.floor(x), math.floor(y))
+        self.time = 0.0
+
+    def advance_to(self, t_end: float) -> tuple[float, float]:
+        g = self.gravity
+        while True:
+            cx, cy = self.cell
+            tx, step = math.inf, (0, 0)
+            if self.vx > 0:
+                tx, step = (cx + 1 - self.x) / self.vx, (1, 0)
+            elif self.vx < 0:
+                tx, step = (cx - self.x) / self.vx, (-1, 0)
+            down = _rising_root(0.5 * g, self.vy, self.y - (cy + 1))  # through the bottom face
+            up = _rising_root(-0.5 * g, -self.vy, cy - self.y)         # through the top face
+            tau = min(tx, down, up, t_end - self.time)
+            if tau == down and tau < tx:
+                step = (0, 1)
+            elif tau == up and tau < tx:
+                step = (0, -1)
+            self.x += self.vx * tau
+            self.y += self.vy * tau + 0.5 * g * tau * tau
+            self.vy += g * tau
+            self.time += tau
+            if self.time >= t_end:
+                return self.x, self.y
+            nxt = (cx + step[0], cy + step[1])
+            inside = 0 <= nxt[0] < self.terrain.width and 0 <= nxt[1] < self.terrain.height
+            if inside and self.terrain.is_solid(*nxt):
+                nx, ny = self.terrain.normal(*nxt, radius=self.radius, window=self.window)
+                dot = self.vx * nx + self.vy * ny
+                if dot < 0:
+                    self.vx -= 2.0 * dot * nx
+                    self.vy -= 2.0 * dot * ny
+            else:
+                self.cell = nxt
+
+
 def scene_sandbox(scene: str, dt: float, **options: object) -> Sandbox:
     """The scene's world with its pixel, ready to step (``options`` go to the Sandbox)."""
     if scene == "floor":
@@ -141,12 +207,19 @@ def scene_sandbox(scene: str, dt: float, **options: object) -> Sandbox:
     return sb
 
 
-def bounce_error(scene: str, dt: float, seconds: float = SECONDS, **options: object) -> tuple[float, float]:
-    """``(error after seconds, largest error over the run)`` in px for one run."""
-    exact = _floor_exact if scene == "floor" else _slope_exact
+def bounce_error(scene: str, dt: float, seconds: float = SECONDS, reference: str = "line",
+                 **options: object) -> tuple[float, float]:
+    """``(error after seconds, largest error over the run)`` in px for one run, against
+    the analytic bounce off the scene's line (``reference="line"``) or the exact path
+    among the scene's cells (``"grid"``, :class:`GridPath`)."""
+    if reference not in REFERENCES:
+        raise ValueError(f"reference must be one of {REFERENCES}, got {reference!r}")
     steps = int(round(seconds / dt))
     worst = 0.0
     with scene_sandbox(scene, dt, **options) as sb:
+        exact = _floor_exact if scene == "floor" else _slope_exact
+        if reference == "grid":
+            exact = GridPath(sb, *(_floor_start() if scene == "floor" else _slope_start())).advance_to
         for k in range(1, steps + 1):
             sb.step()
             if len(sb.pixels) != 1:
@@ -157,28 +230,30 @@ def bounce_error(scene: str, dt: float, seconds: float = SECONDS, **options: obj
     return error, worst
 
 
-def convergence(scene: str, dts: tuple[float, ...] = DTS, seconds: float = SECONDS,
+def convergence(scene: str, dts: tuple[float, ...] = DTS, seconds: float = SECONDS, reference: str = "line",
                 **options: object) -> Convergence:
-    """Errors of ``scene`` at every dt and the observed orders (``options`` go to the
-    Sandbox, e.g. ``contact="cell"``, ``kernels="scalar"``)."""
-    runs = [bounce_error(scene, dt, seconds, **options) for dt in dts]
+    """Errors of ``scene`` at every dt against ``reference`` (see :func:`bounce_error`)
+    and the observed orders (``options`` go to the Sandbox, e.g. ``contact="cell"``,
+    ``kernels="scalar"``)."""
+    runs = [bounce_error(scene, dt, seconds, reference, **options) for dt in dts]
     errors = tuple(e for e, _ in runs)
     orders: list[float | None] = []
     for (dt1, e1), (dt2, e2) in zip(zip(dts, errors), zip(dts[1:], errors[1:])):
         orders.append(None if min(e1, e2) < ROUNDING else math.log(e1 / e2) / math.log(dt1 / dt2))
-    return Convergence(scene=scene, options=dict(options), dts=tuple(dts), errors=errors,
+    return Convergence(scene=scene, reference=reference, options=dict(options), dts=tuple(dts), errors=errors,
                        max_errors=tuple(m for _, m in runs), orders=tuple(orders))
 
 
 def table(results: list[Convergence]) -> str:
     """A markdown table of convergence results (one row per scene and options)."""
     dts = results[0].dts
-    head = "| scene | options | " + " | ".join(f"1/{round(1 / dt)}" for dt in dts) + " | order |"
-    lines = [head, "|" + "---|" * (len(dts) + 3)]
+    head = "| scene | against | options | " + " | ".join(f"1/{round(1 / dt)}" for dt in dts) + " | order |"
+    lines = [head, "|" + "---|" * (len(dts) + 4)]
     for r in results:
         options = ", ".join(f"{k}={v!r}" for k, v in r.options.items()) or "defaults"
         order = "rounding" if r.order is None else f"{r.order:.2f}"
-        lines.append(f"| {r.scene} | {options} | " + " | ".join(f"{e:.3g}" for e in r.errors) + f" | {order} |")
+        lines.append(f"| {r.scene} | {r.reference} | {options} | " + " | ".join(f"{e:.3g}" for e in r.errors)
+                     + f" | {order} |")
     return "\n".join(lines)
 
 
@@ -192,8 +267,8 @@ def main(argv: list[str] | None = None) -> None:
         options: dict[str, object] = {"kernels": args.kernels}
         if contact is not None:
             options["contact"] = contact
-        for scene in SCENES:
-            results.append(convergence(scene, **options))
+        for scene, reference in (("floor", "line"), ("slope", "line"), ("slope", "grid")):
+            results.append(convergence(scene, reference=reference, **options))
     print(table(results))
 
 

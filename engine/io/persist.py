@@ -64,12 +64,12 @@ _PIXEL_DTYPES = {"x": "float64", "y": "float64", "prev_x": "float64", "prev_y": 
                  "vy": "float64", "material": "uint8", "colour": "uint32", "mass": "int64"}
 _OPTIONS = ("width", "height", "seed", "gravity", "dt", "destruction_resolution", "normal_radius", "kernels",
             "max_steps_per_advance", "debris", "crater", "integrator", "settle", "settle_rate", "normal_window",
-            "traversal", "bounce")
+            "traversal", "bounce", "contact")
 #: Saves written before exact gravity, settling, the round normal window, the
 #: corner-safe walk and hardness craters lack those options; they ran with the seed's
 #: rules, so they continue with them.
 _SEED_RULES = {"crater": "chance", "integrator": "euler", "settle": False, "normal_window": "square",
-               "traversal": "bresenham", "settle_rate": DEFAULT_SETTLE_RATE}
+               "traversal": "bresenham", "settle_rate": DEFAULT_SETTLE_RATE, "contact": "cell"}
 MAX_PIXEL_SPEED = 1e7  # px/s: far above any speed the facade accepts (sprays reach 3e6)
 
 
@@ -108,7 +108,7 @@ def save(sb: "Sandbox", path: str | os.PathLike[str]) -> None:
                     "max_steps_per_advance": sb.clock.max_steps, "debris": sb.debris, "crater": sb.crater,
                     "traversal": sb.traversal, "integrator": sb.integrator,
                     "settle": sb.settle_enabled, "settle_rate": sb.settle_rate, "normal_window": sb.normal_window,
-                    "bounce": sb.bounce_enabled},
+                    "bounce": sb.bounce_enabled, "contact": sb.contact},
         "plugins": plugins,
         # which distribution and version provided each plugin (None: the caller's own)
         "provenance": {name: list(found) if found else None for name, found in sb.plugin_provenance.items()},
