@@ -127,16 +127,20 @@ def test_a_pixel_on_a_floor_never_gains_energy_measured(dt):
     """A pixel dropped from rest onto metal (here perfectly elastic, b = 1, so
     nothing hides a gain), its energy stays at most its starting energy (the seed's rule
     reached 1.23x at dt = 0.25 s and 4.9x at 1 s for a 100 px drop; 1.3x at 1/60 s,
-    16x at 0.25 s and 245x at 1 s for a 2 px drop)."""
-    for drop in (2.0, 10.0, 37.0, 100.0, 300.0):
-        with Sandbox(64, 8192, dt=dt, materials=_elastic_table(1.0, 0.0), settle=False) as sb:
-            floor = 8092
-            sb.paint_rect(0, floor, 64, 100, "metal")
-            sb.spray(32.5, floor - drop, 0.0, 0.0, 1, "probe")
-            start = _energy(sb, floor)[0]
-            for _ in range(200):
-                sb.step()
-                assert _energy(sb, floor)[0] <= start * (1 + 1e-12) + 1e-9
+    16x at 0.25 s and 245x at 1 s for a 2 px drop).  The time-of-impact bounce keeps
+    the energy exactly, so it may differ from the start by the rounding of y: ulps of
+    8092 px (1.8e-12 px each) times g, a few 1e-9."""
+    for contact in ("impact", "cell"):
+        for drop in (2.0, 10.0, 37.0, 100.0, 300.0):
+            with Sandbox(64, 8192, dt=dt, materials=_elastic_table(1.0, 0.0), settle=False, contact=contact) as sb:
+                floor = 8092
+                sb.paint_rect(0, floor, 64, 100, "metal")
+                sb.spray(32.5, floor - drop, 0.0, 0.0, 1, "probe")
+                start = _energy(sb, floor)[0]
+                rounding = 8 * G * math.ulp(float(floor))
+                for _ in range(200):
+                    sb.step()
+                    assert _energy(sb, floor)[0] <= start * (1 + 1e-12) + rounding
 
 
 @pytest.mark.parametrize("dt", [1 / 120, 1 / 60, 1 / 30, 0.1, 0.25, 1.0])
@@ -155,10 +159,11 @@ def test_rubber_on_rubber_comes_to_rest_at_every_dt(dt, kernels):
         assert sb.terrain.material[16 + 3899 * 32] == sb.materials.resolve("rubber")
 
 
-def test_bounce_is_put_at_its_contact_point_not_above_it():
-    """The bounced pixel is inside the last air cell and never higher than the span of
-    the step it took (the seed put it at the cell centre, up to half a pixel higher)."""
-    with Sandbox(32, 64, gravity=G, materials=_elastic_table(1.0, 0.0), settle=False) as sb:
+def test_a_cell_rule_bounce_is_put_at_its_contact_point_not_above_it():
+    """With ``contact="cell"`` the bounced pixel is inside the last air cell and never
+    higher than the span of the step it took (the seed put it at the cell centre, up to
+    half a pixel higher).  The time-of-impact rule: tests/test_bounce_timing.py."""
+    with Sandbox(32, 64, gravity=G, materials=_elastic_table(1.0, 0.0), settle=False, contact="cell") as sb:
         sb.paint_rect(0, 40, 32, 24, "metal")
         sb.spray(16.5, 39.9, 0.0, 0.0, 1, "probe")  # 0.1 px above the floor, at rest
         sb.step()

@@ -193,18 +193,25 @@ def test_hits_exactly_on_a_corner(x0, y0, scale, corner, material, gravity):
     assert_kernels_agree(scenario)
 
 
+@pytest.mark.parametrize("contact", ["impact", "cell"])
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
-def test_a_45_degree_corner_hit_bounces_straight_back(kernels):
+def test_a_45_degree_corner_hit_bounces_straight_back(kernels, contact):
     """On the corner cell of a block the normal is the diagonal, so a 45° pixel fast
-    enough to bounce comes straight back (×0.85), from the air cell before the corner."""
-    with Sandbox(50, 50, gravity=0.0, kernels=kernels) as sb:
+    enough to bounce comes straight back (×0.85): from the corner point, the rest of
+    the step flown back along the diagonal (``contact="impact"``), or from the air cell
+    before the corner (``"cell"``).  Which 45° paths reach the corner cell: the
+    corner-diagonal rule in tests/test_bounce_timing.py."""
+    with Sandbox(50, 50, gravity=0.0, kernels=kernels, contact=contact) as sb:
         sb.paint_rect(20, 20, 10, 10, "metal")
         sb.spray(10.5, 10.5, 1200.0, 1200.0, 1, "dirt")  # 1697 px/s > dirt's 1500: bounces
         sb.step()
         assert_sane(sb)
-        assert (sb.pixels.x[0], sb.pixels.y[0]) == (19.5, 19.5)
+        x, y = float(sb.pixels.x[0]), float(sb.pixels.y[0])
+        assert x == y  # the symmetric case stays exactly symmetric
+        # impact: the corner after 9.5 of the step's 20 px, then 10.5/20 of a step back at 0.85
+        assert x == (pytest.approx(20.0 - 10.5 * 0.85, abs=1e-9) if contact == "impact" else 19.5)
         vx, vy = float(sb.pixels.vx[0]), float(sb.pixels.vy[0])
-        assert vx == vy  # the symmetric case stays exactly symmetric
+        assert vx == vy
         assert vx == pytest.approx(-1200.0 * 0.85, rel=1e-12)
 
 

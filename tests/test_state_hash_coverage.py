@@ -63,6 +63,7 @@ CHANGES: dict[str, Callable[[Sandbox], None]] = {
     "clock steps": lambda sb: setattr(sb.clock, "steps", sb.clock.steps + 1),
     "clock leftover": lambda sb: setattr(sb.clock, "leftover", sb.clock.leftover + 1e-4),
     "rng": lambda sb: sb.rng.random(),
+    "contact rule": lambda sb: setattr(sb, "contact", "cell"),
     "ledger": lambda sb: setattr(sb.ledger, "created", sb.ledger.created + 1),
     "materials": lambda sb: sb.materials.add("glass", (0xFF00FFFF,), stickiness=1.0, bounciness=0.1,
                                              strength=0.1),

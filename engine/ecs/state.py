@@ -191,8 +191,8 @@ LOCATION_KEYS = frozenset({"origin"})
 def state_hash(sb: "Sandbox") -> str:
     """A digest of everything that decides the future (see ``Sandbox.state_hash``)."""
     digest = hashlib.blake2b(digest_size=16)
-    header = (sb.terrain.width, sb.terrain.height, sb.gravity, sb.clock.dt, sb.debris, sb.crater, sb.traversal, sb.contact,
-              sb.bounce_enabled, sb.clock.max_steps, tuple(sb.materials),
+    header = (sb.terrain.width, sb.terrain.height, sb.gravity, sb.clock.dt, sb.debris, sb.crater, sb.traversal,
+              sb.contact, sb.bounce_enabled, sb.clock.max_steps, tuple(sb.materials),
               sb.destruction_resolution, sb.normal_radius, sb.integrator, sb.settle_enabled,
               sb.settle_rate, sb.normal_window, sb.clock.steps, sb.clock.leftover, sb.ledger.created,
               sb.ledger.destroyed, sb.ledger.escaped)
