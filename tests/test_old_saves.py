@@ -19,11 +19,12 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 #: stopped covering, and with the crater rule, which it began to cover (these saves,
 #: older than hardness craters, load as the seed's "chance"); the state itself is as saved.
 #: bounce_players' also covers the fields Player gained since (the climb, footprint and
-#: knockback ones, loaded at their defaults).
+#: knockback ones, loaded at their defaults).  Both load with the seed's bounce timing,
+#: ``contact="cell"`` (they predate the option), which the hash's header now names.
 OLD_SAVES = {
-    "no_bounce": ("fa76f43b51d0f491b015ce3f610129c0", False),
+    "no_bounce": ("706c6632c6d8f3acf1cfbe67979ce33d", False),
     # with the Weapon and Intent fields added since too (their defaults)
-    "bounce_players": ("8f8b309ad72dfdbaecc174e0445a4005", True),
+    "bounce_players": ("4206d8a656f78f9120a647fea4bbd67d", True),
 }
 
 
@@ -40,7 +41,7 @@ def test_a_save_with_the_old_bounce_key_loads_to_the_same_state(name, tmp_path):
     assert "bounce" not in old["options"] and old["bounce_enabled"] is bounce  # truly the old layout
     with Sandbox.load(str(path)) as sb:
         assert sb.state_hash() == digest
-        assert sb.bounce_enabled is bounce and sb.crater == "chance"
+        assert sb.bounce_enabled is bounce and sb.crater == "chance" and sb.contact == "cell"
         sb.step(10)
         assert sb.census().balanced
         again = tmp_path / "again.sav"

@@ -12,6 +12,12 @@ Re-pinned once, on purpose, for granular flow at a speed in px/s
 second instead of one per step, a loose cell over a shaft of air falls as a pixel, and
 ``settle_rate`` joined the state hash's header.
 
+Re-pinned for bounces at the time of impact (``Sandbox(contact="impact")``, the
+default; ``docs/rules/physics.md``): a bouncing pixel is reflected where the step's
+parabola entered the hit cell and flies the rest of the step, and ``contact`` joined
+the header.  The fixture save loads with the seed's ``contact="cell"`` (it predates the
+option), so only the header changed its digests.
+
 Each scenario is checked at a few points of its run (pixels in flight, after impacts,
 settled) and on the "scalar", "vector" and "compiled" paths, which must all give the
 same digest.  The scenarios are small so the module stays fast.
@@ -95,27 +101,27 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
     # Every scenario re-pinned when strength became hardness and debris an ejecta curtain
     # (engine.kernels.carve): the craters, the debris and the hashed options changed on purpose.
     "blast, spray and settle": (_blast_spray_settle, [
-        "bb09c8615e113e7f017c4d8cdfe8129c", "da9da5ab8ef0016d987d691075301f66", "3d175c098fb7d6831e76fa9e3ada132c",
+        "32ed553213234f5c4df992a0f1a4a358", "684721e7d4a2b99d4b62ff838755ad72", "99b8b5aa6a4442b4dbcbbfc7f41c3da2",
     ]),
     # Re-pinned when players learned to climb: the Player component gained the climb,
     # footprint and knockback fields (the hash covers them), the box rests on its
     # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
         # with the Weapon (gravity_scale, debris_speed) and Intent (select) fields too (the simulation is main's)
-        "9a1566b89481ddc3b2716147f800f109", "94279160160d7dddbc7271e03c3f431a", "f1d9c2b8ae207a0ce3f018b73c5d9239",
+        "67ff77d4810411129d97bae4523df95b", "aa837168957cbb6648aca68e5860a962", "28144ef83b784e7dd04dc35286fa1215",
     ]),
     "shipped scene": (_shipped_scene, [
-        "fb53895eaa2bf6deaf0a34b07cfb5aa3", "3a21d744b0bf75cb1662ef1003c744eb", "325015be5b86fe00c0520bf6d13bc9a1",
+        "519af76cf7e437790a0bedefa9cb9c8e", "e70233df822867f64096a9130750f0de", "c29fd2df6283cde1bbb28b154be71108",
     ]),
     "saved and loaded": (_saved_and_loaded, [
-        "3fb10586b053d9df5ed03efb1ee9f881", "d55c99e51050ff641f99862a759a0755",
+        "5aad98332f0b7be729625a1591f051b8", "b89b6aa57f01fdc372f2da8962bf5691",
     ]),
 }
 #: ``fixtures/mid-flight.save`` loaded and stepped: it was written before hardness craters,
 #: so it continues with the seed's chance rule it ran under (crater="chance"), and its
 #: state (a porous crater) is not a fresh run's any more.
 # (Its 8 steps ran under one settle pass a step: its digests are not the fresh run's.)
-FIXTURE_PINS = ["4daa01494e8f2df296831730b3574d6e", "d4676488efac5157912ea39b8eb4bcf5"]
+FIXTURE_PINS = ["aff4dccd8e842831ec069bf5f7f0dbcb", "398b118702991a56be33bef1977f787a"]
 
 
 def _pinned_runs() -> Iterator[object]:

@@ -38,11 +38,12 @@ def _game_with_weapons() -> Sandbox:
 
 # Re-pinned when strength became hardness and debris an ejecta curtain (engine.kernels.carve),
 # and "game with weapons" again when players learned to climb: the Player component's climb,
-# footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push.
+# footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push;
+# both when bounces moved to the time of impact (contact="impact", in the hash's header too).
 CASES = {
-    "blast and spray": (_blast_and_spray, "794fe259f7d450152aeaecaece85570a"),
+    "blast and spray": (_blast_and_spray, "bfbf96e7c95a640c59daeec098f771ea"),
     # with the Weapon and Intent fields this branch added (the simulation is main's)
-    "game with weapons": (_game_with_weapons, "1d180241fb180271839195f58777f9c9"),
+    "game with weapons": (_game_with_weapons, "7e605ab25d99b882be5ffd7caea5a19b"),
 }
 
 
