@@ -17,10 +17,20 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
   of the step's move, and its *contact speed* the speed there by energy,
   ``sqrt(max(0, |v|² − 2·g·(y_end − y_contact)))``;
 * a hit whose contact speed is below its stickiness threshold deposits its mass at
-  the last empty cell; a faster one is put at the contact point, its velocity
-  reflected about the surface normal at the hit cell, rescaled to the contact speed
-  and scaled by its bounciness (a degenerate normal is replaced by the reverse of
-  the velocity), so a bounce never adds energy at any ``dt``;
+  the last empty cell; a faster one bounces, by ``sb.contact``:
+  ``"impact"`` (the default, with the exact integrator): the step's parabola, run
+  back from the step's end, entered the hit cell ``σ`` before the end, through the
+  face it shares with the last empty cell (on a diagonal step: the later of the two
+  faces); there its velocity is reflected about the surface normal at the hit cell
+  and scaled by its bounciness, and it flies the remaining ``σ`` on its new parabola.
+  When the parabola did not enter the cell within the step, or the walk from the
+  last empty cell to where that rest ends meets solid, the cell rule decides; a rest
+  that ends outside the world has escaped.  ``"cell"`` (the seed's timing, and every
+  Euler step): it is put at the contact point, its velocity reflected about the
+  normal, rescaled to the contact speed and scaled by its bounciness, the rest of the
+  step dropped.  A degenerate normal is replaced by the reverse of the velocity.  So
+  a bounce never adds energy at any ``dt`` (the impact rule keeps it exactly, to
+  rounding);
 * the threshold and the bounciness of a hit are, first found wins: the hit cell's
   per-cell override (``Terrain.cell_stickiness`` / ``cell_bounciness``), the hit
   cell's material's ``surface_stickiness`` / ``surface_bounciness``, the moving

@@ -748,7 +748,8 @@ def test_a_half_poured_well_round_trips_through_a_save():
 # ----------------------------------------------------------- coming to rest
 REST_CASES = [("dirt", "dirt"), ("metal", "metal"), ("metal", "dirt"), ("rubber", "dirt"),
               ("rubber", "rubber"), ("dirt", "rubber"), ("metal", "rubber")]
-REST_BOUND = 1500  # steps; the slowest measured (a rubber pixel or rubber floor, from 200 px) rests in 427
+REST_BOUND = 1500  # steps; the slowest measured (a rubber pixel on rubber, from 200 px) rests in 668
+# (689 with contact="cell")
 
 
 @pytest.mark.parametrize("height", [0.0, 0.5, 3.0, 40.0, 200.0])
