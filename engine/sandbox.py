@@ -98,11 +98,11 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         normal_radius = check_radius(normal_radius, "normal_radius")
         chosen_kernels = kernels_for(kernels)
         max_steps = integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
-        for option, value, choices in (("debris", debris, DEBRIS_MODES), ("crater", crater, CRATER_RULES),
-                                       ("traversal", traversal, TRAVERSALS), ("integrator", integrator, INTEGRATORS),
-                                       ("contact", contact, CONTACT_RULES)):
-            if value not in choices:
-                raise ValueError(f"{option} must be one of {choices}, got {value!r}")
+        for rule, chosen, choices in (("debris", debris, DEBRIS_MODES), ("crater", crater, CRATER_RULES),
+                                      ("traversal", traversal, TRAVERSALS), ("integrator", integrator, INTEGRATORS),
+                                      ("contact", contact, CONTACT_RULES)):
+            if chosen not in choices:
+                raise ValueError(f"{rule} must be one of {choices}, got {chosen!r}")
         for option, value in (("settle", settle), ("bounce", bounce)):
             if not isinstance(value, (bool, np.bool_)):
                 raise ValueError(f"{option} must be True or False, got {value!r}")
