@@ -410,26 +410,38 @@ def _entry_roots(a: np.ndarray | float, b: np.ndarray, c: np.ndarray) -> np.ndar
 
 
 def _impact_scalar(before_x: int, before_y: int, hit_x: int, hit_y: int, x1: float, y1: float,
-                   vx1: float, vy1: float, gravity: float, dt: float) -> float:
-    """Time before the step's end at which the step's parabola entered the hit cell:
-    ``σ`` in ``0..dt``, or -1.0 when it did not in the step (see :func:`impact_bounce_scalar`)."""
+                   vx1: float, vy1: float, gravity: float, dt: float, material: np.ndarray, width: int,
+                   height: int) -> float:
+    """Time before the step's end at which the step's parabola met solid: ``σ`` in
+    ``0..dt``, or -1.0 when it did not within the step (see :func:`impact_bounce_scalar`)."""
     dx = hit_x - before_x
     dy = hit_y - before_y
-    back = dt + 1.0
+    across = -1.0
+    down = -1.0
     if dx != 0:
         face = hit_x if dx > 0 else hit_x + 1
         # the path back in time is x1 - vx1·σ: its side of the face x = face, air side positive
-        back = _entry_root_scalar(0.0, dx * vx1, dx * (face - x1))
-        if not (0.0 <= back <= dt):
+        across = _entry_root_scalar(0.0, dx * vx1, dx * (face - x1))
+        if not (0.0 <= across <= dt):
             return -1.0
-    if dy != 0:
-        face = hit_y if dy > 0 else hit_y + 1
-        # y1 - vy1·σ + g·σ²/2 against the face y = face
-        down = _entry_root_scalar(-0.5 * gravity * dy, dy * vy1, dy * (face - y1))
-        if not (0.0 <= down <= dt):
-            return -1.0
-        back = down if down < back else back
-    return back if back <= dt else -1.0
+        if dy == 0:
+            return across
+    face = hit_y if dy > 0 else hit_y + 1
+    # y1 - vy1·σ + g·σ²/2 against the face y = face
+    down = _entry_root_scalar(-0.5 * gravity * dy, dy * vy1, dy * (face - y1))
+    if not (0.0 <= down <= dt):
+        return -1.0
+    if dx == 0:
+        return down
+    # A diagonal step: the path leaves the air cell through the face it crosses first (the
+    # larger σ) into a side cell, and enters the hit cell through the other face, unless
+    # that side cell is solid (the walk steps past it): then it met solid there.
+    x_first = across > down
+    side_x = hit_x if x_first else before_x
+    side_y = before_y if x_first else hit_y
+    if 0 <= side_x < width and 0 <= side_y < height and material[side_x + side_y * width] != 0:
+        return across if x_first else down
+    return down if x_first else across
 
 
 def impact_bounce_scalar(before_x: int, before_y: int, hit_x: int, hit_y: int, x1: float, y1: float,
@@ -440,15 +452,17 @@ def impact_bounce_scalar(before_x: int, before_y: int, hit_x: int, hit_y: int, x
     with velocity ``(vx1, vy1)`` and hit cell ``(hit_x, hit_y)`` after the air cell
     ``(before_x, before_y)``: ``(done, x, y, vx, vy)``.
 
-    The step's parabola, run back from its end, enters the hit cell ``σ`` before the
-    step's end (through the face it shares with the air cell, or both faces on a
-    diagonal step: the later crossing); there the velocity is reflected about the
+    The step's parabola, run back from its end, met solid ``σ`` before the step's end:
+    where it crossed the face the hit cell shares with the air cell; on a diagonal step
+    where it crossed the second of the two faces, or the first when the side cell it
+    crossed into is solid (the walk stepped past it).  There the velocity is reflected about the
     normal ``(nx, ny)`` (a degenerate one: the reverse of the velocity there) and
     scaled by ``bounce``, and the pixel flies the remaining ``σ`` on its new parabola.
     ``done`` is False (nothing is decided: the cell rule applies) when the parabola does
-    not enter the cell within the step, or when the walk from the air cell to where
-    the rest of the step ends meets solid."""
-    back = _impact_scalar(before_x, before_y, hit_x, hit_y, x1, y1, vx1, vy1, gravity, dt)
+    not meet solid within the step, or when the walk from the air cell to where the
+    rest of the step ends meets solid."""
+    back = _impact_scalar(before_x, before_y, hit_x, hit_y, x1, y1, vx1, vy1, gravity, dt, material, width,
+                          height)
     if back < 0.0:
         return False, x1, y1, vx1, vy1
     fall = 0.5 * gravity * back * back
@@ -483,17 +497,23 @@ def impact_bounces(before_x: np.ndarray, before_y: np.ndarray, hit_x: np.ndarray
     """Vectorised :func:`impact_bounce_scalar` (the same operations, per pixel):
     ``(done, x, y, vx, vy)``; where ``done`` is False the other columns mean nothing."""
     dx, dy = hit_x - before_x, hit_y - before_y
-    back = np.full(len(x1), dt + 1.0)
     along_x, along_y = dx != 0, dy != 0
     face_x = np.where(dx > 0, hit_x, hit_x + 1)
-    root_x = _entry_roots(0.0, dx * vx1, dx * (face_x - x1))
-    ok = ~along_x | ((root_x >= 0.0) & (root_x <= dt))
-    back = np.where(along_x, root_x, back)
+    across = _entry_roots(0.0, dx * vx1, dx * (face_x - x1))
+    ok = ~along_x | ((across >= 0.0) & (across <= dt))
     face_y = np.where(dy > 0, hit_y, hit_y + 1)
-    root_y = _entry_roots(-0.5 * gravity * dy, dy * vy1, dy * (face_y - y1))
-    ok &= ~along_y | ((root_y >= 0.0) & (root_y <= dt))
-    back = np.where(along_y & (root_y < back), root_y, back)
-    ok &= back <= dt
+    down = _entry_roots(-0.5 * gravity * dy, dy * vy1, dy * (face_y - y1))
+    ok &= ~along_y | ((down >= 0.0) & (down <= dt))
+    # diagonal steps: the second face crossed, or the first if the side cell it leads to is solid
+    x_first = across > down
+    side_x, side_y = np.where(x_first, hit_x, before_x), np.where(x_first, before_y, hit_y)
+    side_in = (side_x >= 0) & (side_x < terrain.width) & (side_y >= 0) & (side_y < terrain.height)
+    side_solid = np.zeros(len(x1), dtype=bool)
+    diagonal = np.flatnonzero(along_x & along_y & side_in)
+    side_solid[diagonal] = terrain.material[side_x[diagonal] + side_y[diagonal] * terrain.width] != 0
+    back = np.where(x_first == side_solid, across, down)
+    back = np.where(along_x & along_y, back, np.where(along_x, across, down))
+    ok &= (back >= 0.0) & (back <= dt)
     with np.errstate(invalid="ignore", over="ignore"):
         fall = 0.5 * gravity * back * back
         contact_x = x1 - vx1 * back

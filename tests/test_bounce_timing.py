@@ -214,10 +214,12 @@ def _corner_bounce(corner: str, distance: float, contact: str) -> float:
         sb.paint_rect(20, 20, 10, 10, "metal")
         sb.spray(corner_x - sign_x * distance, corner_y - sign_y * distance, sign_x * 600.0, sign_y * 600.0,
                  1, "probe")
-        for _ in range(5):
+        for _ in range(5):  # 10 px a step: it hits within two
             sb.step()
-        vx, vy = float(sb.pixels.vx[0]), float(sb.pixels.vy[0])
-        assert_sane(sb)
+            assert_sane(sb)
+            vx, vy = float(sb.pixels.vx[0]), float(sb.pixels.vy[0])
+            if sign_x * vx < 0 or sign_y * vy < 0:
+                break
     cosine = -(sign_x * vx + sign_y * vy) / (math.sqrt(2) * math.hypot(vx, vy))
     return math.degrees(math.acos(min(1.0, cosine)))
 
@@ -232,9 +234,9 @@ def test_the_corner_diagonal_rule(corner, contact):
     still walks the corner cell's diagonal, but into a top-right or bottom-left one it
     walks the diagonal beside it and hits the edge cell next to the corner, whose
     normal (round window, radius 4) is 10.25° off the diagonal: it leaves 20.5° off."""
-    assert _corner_bounce(corner, 9.5, contact) < 1e-9
+    assert _corner_bounce(corner, 9.5, contact) < 1e-5  # degrees (acos of a rounded cosine)
     on_lattice = _corner_bounce(corner, 9.0, contact)
     if corner in ("top-left", "bottom-right"):
-        assert on_lattice < 1e-9
+        assert on_lattice < 1e-5
     else:
         assert on_lattice == pytest.approx(20.5, abs=0.05)
