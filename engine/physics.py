@@ -19,9 +19,9 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
 * a hit whose contact speed is below its stickiness threshold deposits its mass at
   the last empty cell; a faster one bounces, by ``sb.contact``:
   ``"impact"`` (the default, with the exact integrator): the step's parabola, run
-  back from the step's end, entered the hit cell ``σ`` before the end, through the
-  face it shares with the last empty cell (on a diagonal step: the later of the two
-  faces); there its velocity is reflected about the surface normal at the hit cell
+  back from the step's end, met solid ``σ`` before the end, at the face the hit cell
+  shares with the last empty cell (on a diagonal step: the second face it crossed, or
+  the first if the side cell beyond it is solid); there its velocity is reflected about the surface normal at the hit cell
   and scaled by its bounciness, and it flies the remaining ``σ`` on its new parabola.
   When the parabola did not enter the cell within the step, or the walk from the
   last empty cell to where that rest ends meets solid, the cell rule decides; a rest
