@@ -21,8 +21,9 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
   ``"impact"`` (the default, with the exact integrator): the step's parabola, run
   back from the step's end, met solid ``σ`` before the end, at the face the hit cell
   shares with the last empty cell (on a diagonal step: the second face it crossed, or
-  the first if the side cell beyond it is solid); there its velocity is reflected about the surface normal at the hit cell
-  and scaled by its bounciness, and it flies the remaining ``σ`` on its new parabola.
+  the first if the side cell beyond it is solid); there its velocity is reflected
+  about the surface normal at the hit cell and scaled by its bounciness, and it flies
+  the remaining ``σ`` on its new parabola.
   When the parabola did not enter the cell within the step, or the walk from the
   last empty cell to where that rest ends meets solid, the cell rule decides; a rest
   that ends outside the world has escaped.  ``"cell"`` (the seed's timing, and every
@@ -455,8 +456,8 @@ def impact_bounce_scalar(before_x: int, before_y: int, hit_x: int, hit_y: int, x
     The step's parabola, run back from its end, met solid ``σ`` before the step's end:
     where it crossed the face the hit cell shares with the air cell; on a diagonal step
     where it crossed the second of the two faces, or the first when the side cell it
-    crossed into is solid (the walk stepped past it).  There the velocity is reflected about the
-    normal ``(nx, ny)`` (a degenerate one: the reverse of the velocity there) and
+    crossed into is solid (the walk stepped past it).  There the velocity is reflected
+    about the normal ``(nx, ny)`` (a degenerate one: the reverse of the velocity there) and
     scaled by ``bounce``, and the pixel flies the remaining ``σ`` on its new parabola.
     ``done`` is False (nothing is decided: the cell rule applies) when the parabola does
     not meet solid within the step, or when the walk from the air cell to where the
