@@ -121,8 +121,9 @@ def test_installing_over_a_different_material_is_refused_and_changes_nothing():
 # ---------------------------------------------------------------- glue
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_glue_catches_a_pixel_that_bounces_off_dirt(kernels):
-    """5000 px/s into a wall: dirt reflects it (x 0.85), glue keeps it at any speed."""
-    with wall_world(kernels, "dirt") as sb:
+    """5000 px/s into a wall: dirt reflects it (x 0.85), glue keeps it at any speed.  (The
+    seed's bounce timing: the rest of the step would fly the bounced pixel out of the world.)"""
+    with wall_world(kernels, "dirt", contact="cell") as sb:
         sb.spray(10.5, 16.5, 5000.0, 0.0, 1, "dirt")
         sb.step()
         assert len(sb.pixels) == 1
@@ -152,8 +153,9 @@ def test_sprayed_glue_sticks_to_dirt_at_any_speed(kernels, speed):
 
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_a_surface_rule_beats_the_moving_pixels_own(kernels):
-    """Glue pixels stick anywhere without a rule, but rubber's surface rule decides on rubber."""
-    with wall_world(kernels, "rubber") as sb:
+    """Glue pixels stick anywhere without a rule, but rubber's surface rule decides on rubber
+    (the seed's bounce timing keeps the bounced pixel in this world)."""
+    with wall_world(kernels, "rubber", contact="cell") as sb:
         sb.spray(10.5, 16.5, 5000.0, 0.0, 1, "glue")
         sb.step()
         assert len(sb.pixels) == 1
@@ -202,8 +204,8 @@ def test_a_slow_pixel_that_sticks_on_dirt_bounces_on_rubber_and_comes_to_rest(ke
         assert sb.terrain.material[16 + 179 * 32] == SAND  # on top of the floor, in its column
 
 
-def test_the_first_rubber_bounce_follows_the_rule_exactly():
-    with Sandbox(32, 200, plugins=PLUGINS) as sb:
+def test_the_first_rubber_bounce_follows_the_cell_rule_exactly():
+    with Sandbox(32, 200, plugins=PLUGINS, contact="cell") as sb:
         sb.paint_rect(0, 180, 32, 20, "rubber")
         sb.spray(16.5, 170.5, 0.0, 1200.0, 1, "sand")
         sb.step()
@@ -218,6 +220,21 @@ def test_the_first_rubber_bounce_follows_the_rule_exactly():
         assert sb.pixels.vy[0] == -v1 * ((contact / v1) * 0.9) and sb.pixels.vx[0] == 0.0
         assert contact < v1 and 0.5 * contact ** 2 - 980.0 * 179.5 == pytest.approx(0.5 * v1 ** 2 - 980.0 * y1)
         assert (sb.pixels.x[0], sb.pixels.y[0]) == (16.5, 179.5)
+
+
+def test_the_first_rubber_bounce_follows_the_impact_rule_exactly():
+    """The step's parabola crosses the floor's face y = 180 at t*; there the velocity
+    g·t* + 1200 is reflected about (0, -1), scaled by rubber's 0.9, and flown for the rest."""
+    with Sandbox(32, 200, plugins=PLUGINS) as sb:
+        sb.paint_rect(0, 180, 32, 20, "rubber")
+        sb.spray(16.5, 170.5, 0.0, 1200.0, 1, "sand")
+        sb.step()
+        dt, g = 1 / 60, 980.0
+        t_hit = (-1200.0 + math.sqrt(1200.0 ** 2 + 2 * g * 9.5)) / g
+        up = -(1200.0 + g * t_hit) * 0.9
+        rest = dt - t_hit
+        assert sb.pixels.vx[0] == 0.0 and sb.pixels.vy[0] == pytest.approx(up + g * rest, rel=1e-12)
+        assert sb.pixels.y[0] == pytest.approx(180.0 + up * rest + 0.5 * g * rest * rest, abs=1e-9)
 
 
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)

@@ -116,9 +116,11 @@ def test_a_strength_override_can_make_metal_destructible(kernels, tmp_path):
         assert (grid[6:14, 5:10] == 0).any() and (grid[:, :10] != METAL).sum() > 20
 
 
-def glue_spot_world(kernels: str, tmp_path, rgb=(255, 0, 0)) -> Sandbox:
-    """64x32, no gravity, a dirt wall at x = 40..47 whose face cell (40, 16) has ``rgb``."""
-    sb = Sandbox(64, 32, gravity=0.0, kernels=kernels, plugins=PLUGINS)
+def glue_spot_world(kernels: str, tmp_path, rgb=(255, 0, 0), contact: str = "cell") -> Sandbox:
+    """64x32, no gravity, a dirt wall at x = 40..47 whose face cell (40, 16) has ``rgb``.
+    The seed's bounce timing by default: the rest of a 5000 px/s step would fly a bounced
+    pixel out of this world (the surface rules chosen are the same under both timings)."""
+    sb = Sandbox(64, 32, gravity=0.0, kernels=kernels, plugins=PLUGINS, contact=contact)
     sb.paint_rect(40, 0, 8, 32, "dirt")
     path = tmp_path / "spot.png"
     write_png(path, mask(64, 32, {(40, 16): rgb}))
@@ -141,17 +143,23 @@ def test_a_glue_valued_cell_in_a_dirt_wall_catches_a_fast_pixel(kernels, tmp_pat
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 @pytest.mark.parametrize("green, factor", [(255, 1.0), (0, 0.0), (51, float(np.float32(51 / 255)))])
 def test_a_bounciness_override_scales_the_bounce(kernels, green, factor, tmp_path):
-    with glue_spot_world(kernels, tmp_path, rgb=(0, green, 0)) as sb:  # R 0: never sticks
-        sb.spray(10.5, 16.5, 1000.0, 0.0, 1, "dirt")  # would stick on dirt (< 1500 px/s)
-        sb.step(2)
-        assert len(sb.pixels) == 1
-        assert sb.pixels.vx[0] == -1000.0 * factor and (sb.pixels.x[0], sb.pixels.y[0]) == (39.5, 16.5)
+    for contact in ("cell", "impact"):
+        with glue_spot_world(kernels, tmp_path, rgb=(0, green, 0), contact=contact) as sb:  # R 0: never sticks
+            sb.spray(10.5, 16.5, 1000.0, 0.0, 1, "dirt")  # would stick on dirt (< 1500 px/s)
+            sb.step(2)
+            assert len(sb.pixels) == 1
+            assert sb.pixels.vx[0] == -1000.0 * factor and sb.pixels.y[0] == 16.5
+            # impact: the face at x = 40 is 3.83 px short of the step's end, flown back at the
+            # reflected speed (at factor 0 the pixel would rest on the face: the cell rule places it)
+            rest = 10.5 + 2 * 1000.0 / 60 - 40.0
+            expected = 40.0 - rest * factor if contact == "impact" and factor > 0 else 39.5
+            assert sb.pixels.x[0] == pytest.approx(expected, abs=1e-9)
 
 
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_per_cell_beats_the_materials_surface_rule(kernels, tmp_path):
     """A glue wall whose face cell says 'stickiness 0, bounciness 1': the pixel bounces."""
-    with Sandbox(64, 32, gravity=0.0, kernels=kernels, plugins=PLUGINS) as sb:
+    with Sandbox(64, 32, gravity=0.0, kernels=kernels, plugins=PLUGINS, contact="cell") as sb:  # (see glue_spot_world)
         sb.paint_rect(40, 0, 8, 32, "glue")
         write_png(tmp_path / "p.png", mask(64, 32, {(40, 16): (0, 255, 0)}))
         sb.load_property_mask(tmp_path / "p.png")
