@@ -20,7 +20,7 @@ largest distance over the run; the observed order between two dts is
 ``log(e₁/e₂) / log(dt₁/dt₂)``.  An error at rounding level (below ``ROUNDING`` px)
 has no order to observe: it is reported as None.
 
-    python -m benchmarks.tradeoffs.bounce [--contact impact|cell] [--kernels PATH]
+    python -m benchmarks.tradeoffs.bounce [--contact impact|cell] [--kernels PATH] [--picture OUT.png]
 
 :func:`convergence` is the function a report calls; :func:`bounce_error` one run.
 """
@@ -257,11 +257,57 @@ def table(results: list[Convergence]) -> str:
     return "\n".join(lines)
 
 
+def trace(scene: str, dt: float, seconds: float = SECONDS, **options: object) -> list[tuple[float, float]]:
+    """The probe's position after every step of one run."""
+    points = []
+    with scene_sandbox(scene, dt, **options) as sb:
+        for _ in range(int(round(seconds / dt))):
+            sb.step()
+            points.append((float(sb.pixels.x[0]), float(sb.pixels.y[0])))
+    return points
+
+
+def picture(path: str, dt: float = 1 / 60) -> None:
+    """Draw both scenes at ``dt`` against their analytic paths (matplotlib) into ``path``."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (drop, valley) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=110)
+    times = [dt * (k + 1) for k in range(int(round(SECONDS / dt)))]
+    fine = [k * 0.002 for k in range(int(SECONDS / 0.002) + 1)]
+    drop.plot(fine, [FLOOR - _floor_exact(t)[1] for t in fine], color="0.6", lw=3, label="analytic")
+    for contact, colour in (("impact", "tab:blue"), ("cell", "tab:red")):
+        ys = [FLOOR - y for _, y in trace("floor", dt, contact=contact)]
+        drop.plot(times, ys, color=colour, lw=1, label=f"contact={contact!r}")
+    drop.set(title=f"40 px drop, restitution 1, dt = 1/{round(1 / dt)}", xlabel="t (s)",
+             ylabel="height above the floor (px)")
+    drop.legend(loc="upper right", fontsize=8)
+    with scene_sandbox("slope", dt) as sb:
+        solid = sb.terrain.material.reshape(sb.terrain.height, sb.terrain.width) != 0
+    valley.imshow(solid, cmap="Greys", alpha=0.35, interpolation="nearest", origin="upper",
+                  extent=(0, solid.shape[1], solid.shape[0], 0))  # cell (x, y) spans x..x+1, y..y+1
+    xs, ys = zip(*(_slope_exact(t) for t in fine))
+    valley.plot(xs, ys, color="0.6", lw=3, label="analytic (45° lines)")
+    for contact, colour in (("impact", "tab:blue"), ("cell", "tab:red")):
+        xs, ys = zip(*trace("slope", dt, contact=contact))
+        valley.plot(xs, ys, color=colour, lw=0.8, label=f"contact={contact!r}")
+    valley.set(title=f"45° valley, 6 s, dt = 1/{round(1 / dt)}", xlim=(55, 145), ylim=(150, 80), xlabel="x (px)",
+               ylabel="y (px)")
+    valley.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--contact", action="append", help="contact rule(s) to measure (default: the Sandbox's)")
     parser.add_argument("--kernels", default="auto")
+    parser.add_argument("--picture", metavar="OUT.png", help="also draw both scenes at 1/60 against the analytic paths")
     args = parser.parse_args(argv)
+    if args.picture:
+        picture(args.picture)
     results = []
     for contact in args.contact or [None]:
         options: dict[str, object] = {"kernels": args.kernels}
