@@ -54,6 +54,7 @@ DEBRIS_MODES = ("ejecta", "radial")
 CRATER_RULES = ("hardness", "chance")
 TRAVERSALS = ("corner-safe", "bresenham")
 INTEGRATORS = ("exact", "euler")
+CONTACT_RULES = ("impact", "cell")
 _world_names = itertools.count()
 
 
@@ -84,7 +85,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
                  dt: float = 1 / 60, destruction_resolution: int = 1,
                  normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "auto",
                  max_steps_per_advance: int = 8, debris: str = "ejecta", crater: str = "hardness",
-                 traversal: str = "corner-safe",
+                 traversal: str = "corner-safe", contact: str = "impact",
                  materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
                  settle_rate: float = DEFAULT_SETTLE_RATE, normal_window: str = DEFAULT_NORMAL_WINDOW,
@@ -97,7 +98,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         normal_radius = check_radius(normal_radius, "normal_radius")
         for option, value, choices in (("kernels", kernels, KERNELS), ("debris", debris, DEBRIS_MODES),
                                        ("crater", crater, CRATER_RULES), ("traversal", traversal, TRAVERSALS),
-                                       ("integrator", integrator, INTEGRATORS),
+                                       ("integrator", integrator, INTEGRATORS), ("contact", contact, CONTACT_RULES),
                                        ("normal_window", normal_window, NORMAL_WINDOWS)):
             one_of(option, value, choices)
         chosen_kernels = kernels_for(kernels)
@@ -118,6 +119,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         self.crater = crater
         self.traversal = traversal
         self.integrator = integrator
+        self.contact = contact  # "impact": bounces at the time of impact (engine.physics); "cell": the seed's
         self.settle_enabled = bool(settle)
         self.settle_rate = settle_rate
         self.normal_window = normal_window

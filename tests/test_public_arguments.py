@@ -322,7 +322,8 @@ def _load(sb: Sandbox, arguments: dict[str, Any]) -> Sandbox:
 
 SANDBOX_OPTIONS = {"seed": 3, "gravity": 980.0, "dt": 1 / 60, "destruction_resolution": 1, "normal_radius": 3,
                    "kernels": "auto", "max_steps_per_advance": 8, "debris": "ejecta", "crater": "hardness",
-                   "traversal": "corner-safe", "integrator": "exact", "settle": True, "settle_rate": 60.0,
+                   "traversal": "corner-safe", "contact": "impact", "integrator": "exact", "settle": True,
+                   "settle_rate": 60.0,
                    "normal_window": "round", "bounce": True, "materials": None, "plugins": None}
 
 
