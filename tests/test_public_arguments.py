@@ -323,8 +323,7 @@ def _load(sb: Sandbox, arguments: dict[str, Any]) -> Sandbox:
 SANDBOX_OPTIONS = {"seed": 3, "gravity": 980.0, "dt": 1 / 60, "destruction_resolution": 1, "normal_radius": 3,
                    "kernels": "auto", "max_steps_per_advance": 8, "debris": "ejecta", "crater": "hardness",
                    "traversal": "corner-safe", "contact": "impact", "integrator": "exact", "settle": True,
-                   "settle_rate": 60.0,
-                   "normal_window": "round", "bounce": True, "materials": None, "plugins": None}
+                   "settle_rate": 60.0, "normal_window": "round", "bounce": True, "materials": None, "plugins": None}
 
 
 def _new_sandbox(sb: Sandbox, arguments: dict[str, Any]) -> Sandbox:
