@@ -26,10 +26,12 @@ uses it, a ``StepError`` naming the field with the step undone.
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
 import functools
 import inspect
 import math
+import shutil
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -304,6 +306,7 @@ def _component_entry(kind: type) -> Entry:
 def _files() -> Path:
     """A folder of this process's own with a terrain PNG and a save of the game world."""
     folder = Path(tempfile.mkdtemp(prefix="public-arguments-"))
+    atexit.register(shutil.rmtree, folder, True)  # gone when the test run ends
     rgba = np.zeros((24, 32, 4), dtype=np.uint8)
     rgba[16:, :, :] = 200
     write_png(folder / "map.png", rgba)
