@@ -29,7 +29,6 @@ from pixel_terrain.engine.limits import (MAX_GRAVITY, MAX_SPEED, MAX_SPRAY, MAX_
                                           MAX_STEPS_PER_CALL, bounded, finite, integer)
 from pixel_terrain.engine.world.clock import FixedClock, check_dt
 from pixel_terrain.engine.kernels.paths import KERNELS, Kernels, kernels_for, resolve_kernels  # noqa: F401 (re-exported)
-from pixel_terrain.engine.ecs import state
 from pixel_terrain.engine.ecs.events import EXPLOSION, EventCodec, EventQueue
 from pixel_terrain.engine.ecs.host import PluginHost
 from pixel_terrain.engine.ecs.state import StateRecords
@@ -42,8 +41,8 @@ from pixel_terrain.engine.world.pixels import PixelStore
 from pixel_terrain.engine.kernels.raycast import RayHits
 from pixel_terrain.engine.world.edits import Blast, blast_codec, check_blast, fresh_cells, spray_velocities
 from pixel_terrain.engine.world.terrain import Terrain, check_size
-from pixel_terrain.engine.ecs.transaction import (StepError, hold_depth, interrupt_behind, interrupts_held,
-                                                  release_holds)
+from pixel_terrain.engine.ecs.schedule import SystemSpec
+from pixel_terrain.engine.ecs.transaction import StepError, atomic, run_atomically
 
 #: Held while a sandbox's esper world is current (see ``Sandbox.world``): esper's current
 #: world is process-global, so threads take turns with it.
@@ -218,47 +217,31 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
     def step(self, n: int = 1) -> None:
         """Run ``n`` fixed steps of ``dt``.
 
-        Each step is a transaction: if a system raises, that step is undone (the
-        sandbox is exactly as before it, same ``state_hash``) and
-        :class:`engine.ecs.transaction.StepError` names the system, the original error
-        chained as its cause.  Steps of this call that completed stand.
+        Each step is a transaction (``engine.ecs.transaction.run_atomically``): if a
+        system raises, that step is undone (the sandbox is exactly as before it, same
+        ``state_hash``) and :class:`engine.ecs.transaction.StepError` names the system,
+        the original error chained as its cause.  Steps of this call that completed stand.
         """
         n = integer("n", n, 0, MAX_STEPS_PER_CALL)
         if self.closed:
             raise RuntimeError("this sandbox is closed")
         schedule = self.schedule
-        holds = hold_depth()
+        running: list[SystemSpec] = []
+
+        def one_step() -> None:
+            self.events.start_step(self.clock.steps)
+            for spec in schedule:
+                running[:] = (spec,)
+                spec.fn(self)
+            self.clock.steps += 1
+
+        def wrap(error: Exception) -> Exception | None:
+            return StepError(running[0], self.clock.steps, error) if running else None
+
         with self.world():
             for _ in range(n):
-                # Setting up, committing and rolling back the undo run with interrupts held
-                # (delivered right after): a step is either wholly undone or wholly kept.
-                checkpoint: state.Checkpoint | None = None
-                committed = False
-                spec = None
-                try:
-                    with interrupts_held():
-                        checkpoint = state.Checkpoint(self)
-                    self.events.start_step(self.clock.steps)
-                    for spec in schedule:
-                        spec.fn(self)
-                    with interrupts_held():
-                        self.clock.steps += 1
-                        checkpoint.commit()
-                        committed = True
-                except BaseException as error:
-                    if checkpoint is not None and not committed:
-                        with interrupts_held():
-                            checkpoint.rollback()
-                    interrupt = interrupt_behind(error)
-                    if release_holds(holds) and interrupt is None:
-                        interrupt = KeyboardInterrupt()  # one that arrived while held
-                    if interrupt is not None:
-                        raise interrupt from None  # undone (or kept whole), passed on as it is
-                    if committed or spec is None or not isinstance(error, Exception):
-                        raise
-                    raise StepError(spec, self.clock.steps, error) from error
-                if release_holds(holds):  # (no hold outlives its step)
-                    raise KeyboardInterrupt  # the step stands
+                running.clear()
+                run_atomically(self, one_step, what="the step", wrap=wrap)
 
     def advance(self, seconds: float) -> int:
         """Feed wall time to the fixed-step accumulator; runs and returns the steps it buys.
@@ -281,6 +264,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         return steps
 
     # ------------------------------------------------------------ editing
+    @atomic
     def paint_rect(self, x: int, y: int, w: int, h: int, material: int | str) -> int:
         """Fill a rectangle (clipped to the world) with ``material``; air erases.
 
@@ -313,6 +297,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         self._unbury(fresh=fresh)
         return created
 
+    @atomic
     def explode(self, x: float, y: float, radius: float, *,
                 debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
         """Blast now: carve a crater and launch its debris (``crater`` and ``debris`` options,
@@ -321,11 +306,13 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         from pixel_terrain.engine.physics import blast
         return blast(self, x, y, radius, debris_speed)
 
+    @atomic
     def queue_explosion(self, x: float, y: float, radius: float, *,
                         debris_speed: float = DEFAULT_DEBRIS_SPEED) -> None:
         """Blast during the next step's explode phase (what bullets do)."""
         self.resource("explosions").append(check_blast(x, y, radius, debris_speed))
 
+    @atomic
     def spray(self, x: float, y: float, vx: float, vy: float, count: int, material: int | str,
               spread: float = 0.0) -> int:
         """Emit ``count`` moving pixels at ``(x, y)`` with velocity ``(vx, vy)``.
@@ -375,6 +362,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
                 f"static={c.static}, dynamic={c.dynamic})")
 
     # ------------------------------------------------------------ worlds
+    @atomic
     def load_terrain(self, terrain: Terrain) -> None:
         """Replace the static pixels with those of ``terrain`` (same size).
 

@@ -33,6 +33,7 @@ import numpy as np
 from pixel_terrain.components import (Arsenal, Bullet, Controlled, HeldBy, Intent, Player, Position, PreviousPosition,
                                       Sprayer, Velocity, Weapon, check_intent)
 from pixel_terrain.engine.ecs.events import EXPLOSION
+from pixel_terrain.engine.ecs.transaction import atomic
 from pixel_terrain.engine.ecs.queries import components_of, query
 from pixel_terrain.engine.ecs.schedule import (BULLET_COLLISION, CONTROLS, EXPLOSION_REACTIONS, FIRING, MOVEMENT,
                                                Phase, SetSpec, system)
@@ -491,6 +492,7 @@ def game_plugin(sb: "Sandbox") -> None:
         sb.add_system(fn)
 
 
+@atomic
 def spawn_player(sb: "Sandbox", x: float, y: float, source: object | None = None,
                  player: Player | None = None, weapon: Weapon | None = None,
                  sprayer: Sprayer | None = None) -> int:

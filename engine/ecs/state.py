@@ -42,6 +42,7 @@ import numpy as np
 from pixel_terrain.engine.ecs.queries import NO_ENTITY, WorldSnapshot, components_of, entity_ids, is_entity_field
 from pixel_terrain.engine.ecs.resources import plain_data
 from pixel_terrain.engine.ecs.schedule import CORE_RESOURCES
+from pixel_terrain.engine.ecs.transaction import TransactionMemoryError
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -67,7 +68,7 @@ class Checkpoint:
     __slots__ = ("sandbox", "journal", "fields", "ledger", "clock", "rng", "host", "materials", "resources",
                  "world")
 
-    def __init__(self, sandbox: "Sandbox", *, nested: bool = False) -> None:
+    def __init__(self, sandbox: "Sandbox", *, nested: bool = False, what: str = "the call") -> None:
         self.sandbox = sandbox
         self.journal = not (nested and sandbox.pixels.in_transaction)
         began = False
@@ -77,10 +78,13 @@ class Checkpoint:
                 sandbox.pixels.begin()
                 sandbox.terrain.begin()
             self._take(sandbox)
-        except BaseException:
+        except BaseException as error:
             if began:  # nothing has changed since begin(): end the journals, leave no trace
                 sandbox.terrain.rollback()
                 sandbox.pixels.rollback()
+            if isinstance(error, MemoryError) and not isinstance(error, TransactionMemoryError):
+                raise TransactionMemoryError(f"not enough memory to set up the undo of {what}: refused, "
+                                             f"the sandbox is unchanged") from error
             raise
 
     def _take(self, sandbox: "Sandbox") -> None:

@@ -1,28 +1,50 @@
-"""Transactional steps: a system that raises leaves the sandbox as it was before the step.
+"""Transactions: a step or an edit that raises leaves the sandbox as it was before it.
 
-:meth:`Sandbox.step` makes an ``engine.ecs.state.Checkpoint`` (the sandbox's one
-undo, also used when a plugin is applied) before each step and commits it after the
-last system; if a system raises, the checkpoint rolls back everything the sandbox
-declares as state and the error comes out as :class:`StepError` naming the system
-(the original exception is its ``__cause__``).  What is restored, and what that costs
-a step that does not fail, is listed in ``engine.ecs.state``.
+:func:`run_atomically` is the one transaction.  :meth:`Sandbox.step` runs each step in
+it, and so does every editing call made between steps (``paint_rect``, ``explode``,
+``spray``, ``queue_explosion``, ``load_terrain``, ``load_property_mask``,
+``systems.game.spawn_player``: the :func:`atomic` decorator); an edit made inside a step
+(or inside a plugin being applied) is covered by that transaction instead.  It makes an
+``engine.ecs.state.Checkpoint`` (the sandbox's one undo, also used when a plugin is
+applied) before the body and commits it after; if the body raises, the checkpoint
+rolls back everything the sandbox declares as state.  A step's error comes out as
+:class:`StepError` naming the system (the original exception is its ``__cause__``), an
+edit's as it was raised.  What is restored, and what that costs a step that does not
+fail, is listed in ``engine.ecs.state``.
 
 Atomic against interrupts too: the checkpoint is made, committed and rolled back with
 ``SIGINT`` held (:func:`interrupts_held`: a Ctrl-C that arrives then is delivered just
-after), so an interrupt lands either before the undo exists, inside the systems (the
-step is undone) or after the commit (the step stands); it always comes out as
-``KeyboardInterrupt`` -- one that numba reports from compiled code as a ``SystemError``
-included (:func:`interrupt_behind`).
+after), so an interrupt lands either before the undo exists, inside the body (it is
+undone) or after the commit (it stands); it always comes out as ``KeyboardInterrupt``
+-- one that numba reports from compiled code as a ``SystemError`` included
+(:func:`interrupt_behind`).
+
+And against running out of memory: the undo's copies are all made before the body
+writes anything (the checkpoint; a paint journals its rectangle before it paints), so
+running out while making them refuses the call with nothing changed; running out in
+the body is undone like any error; and the undo itself allocates next to nothing (it
+writes saved values back in place), with an emergency reserve of address space
+(:data:`RESERVE_BYTES`, never touched, so it costs no memory) released for it to
+recount the terrain's books in.  Either way the caller gets a
+:class:`TransactionMemoryError` (a ``MemoryError``; inside a step, the
+:class:`StepError`'s cause) and a sandbox exactly as before.
 """
 
 from __future__ import annotations
 
+import functools
 import signal
 import threading
-from typing import TYPE_CHECKING, Any
+import traceback
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, TypeVar
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.ecs.schedule import SystemSpec
+    from pixel_terrain.engine.ecs.state import Checkpoint
+    from pixel_terrain.engine.sandbox import Sandbox
+
+_T = TypeVar("_T")
 
 
 class StepError(RuntimeError):
@@ -38,6 +60,11 @@ class StepError(RuntimeError):
         self.step = step
         super().__init__(f"system {spec.name!r} ({spec.phase.name} phase) failed in step {step}: "
                          f"{type(cause).__name__}: {cause}; the step was undone")
+
+
+class TransactionMemoryError(MemoryError):
+    """A step or an edit ran out of memory and was refused or undone: the sandbox is
+    exactly as it was before the call (``__cause__``: the original ``MemoryError``)."""
 
 
 _MAIN_THREAD = threading.main_thread().ident
@@ -120,3 +147,89 @@ def interrupt_behind(error: BaseException) -> KeyboardInterrupt | None:
         seen.add(id(current))
         current = current.__cause__ or current.__context__
     return None
+
+
+# ------------------------------------------------------------------ transactions
+#: Address space kept in reserve for an undo to recount the terrain's books in (its
+#: largest temporaries are bounded by ``engine.world.terrain.RECOUNT_CELLS``).  Never
+#: written, so its pages are never faulted in: it costs address space, not memory.
+RESERVE_BYTES = 32 << 20
+_reserve: list[bytes] = []
+
+
+def _keep_reserve() -> None:
+    if not _reserve:
+        try:
+            _reserve.append(bytes(RESERVE_BYTES))  # (calloc: the pages stay untouched)
+        except MemoryError:
+            pass  # taken again after the next undo
+
+
+def _undo(checkpoint: "Checkpoint", error: BaseException) -> None:
+    """Roll ``checkpoint`` back (interrupts held) after ``error``; out of memory, first
+    let go of what the failed call still holds (its frames' locals) and of the reserve."""
+    with interrupts_held():
+        if isinstance(error, MemoryError):
+            traceback.clear_frames(error.__traceback__)  # (frames still running are left alone)
+            _reserve.clear()
+        checkpoint.rollback()
+        _keep_reserve()
+
+
+def run_atomically(sb: "Sandbox", body: Callable[[], _T], *, what: str,
+                   wrap: Callable[[Exception], Exception | None] | None = None) -> _T:
+    """Run ``body()`` as one transaction on ``sb`` (see the module docstring): it either
+    wholly happens or, whatever it raises, the sandbox is as before.
+
+    ``what`` names the call in errors; ``wrap`` turns the body's exception into the one
+    raised (``StepError`` for a step; None: raised as it is, a ``MemoryError`` as a
+    :class:`TransactionMemoryError`).  An interrupt always comes out as ``KeyboardInterrupt``.
+    """
+    from pixel_terrain.engine.ecs.state import Checkpoint
+    holds = hold_depth()
+    checkpoint: Checkpoint | None = None
+    committed = False
+    try:
+        with interrupts_held():
+            checkpoint = Checkpoint(sb, what=what)
+        result = body()
+        with interrupts_held():
+            checkpoint.commit()
+            committed = True
+    except BaseException as error:
+        if checkpoint is not None and not committed:
+            _undo(checkpoint, error)
+        interrupt = interrupt_behind(error)
+        if release_holds(holds) and interrupt is None:
+            interrupt = KeyboardInterrupt()  # one that arrived while held
+        if interrupt is not None:
+            raise interrupt from None  # undone (or kept whole), passed on as it is
+        if committed or checkpoint is None or not isinstance(error, Exception):
+            raise
+        wrapped = wrap(error) if wrap is not None else None
+        if wrapped is not None:
+            raise wrapped from error
+        if isinstance(error, MemoryError) and not isinstance(error, TransactionMemoryError):
+            raise TransactionMemoryError(f"{what} ran out of memory and was undone: the sandbox is "
+                                         f"unchanged") from error
+        raise
+    if release_holds(holds):  # (no hold outlives its transaction)
+        raise KeyboardInterrupt  # the call stands
+    return result
+
+
+_Edit = TypeVar("_Edit", bound=Callable[..., Any])
+
+
+def atomic(edit: _Edit) -> _Edit:
+    """Make ``edit(sandbox, ...)`` (a Sandbox method, or a function whose first argument
+    is the sandbox) one transaction when called between steps; inside a step or a
+    plugin's application it runs as it is, under that transaction."""
+    what = edit.__name__
+
+    @functools.wraps(edit)
+    def transacted(sb: "Sandbox", *args: Any, **kwargs: Any) -> Any:
+        if sb.pixels.in_transaction:
+            return edit(sb, *args, **kwargs)
+        return run_atomically(sb, lambda: edit(sb, *args, **kwargs), what=what)
+    return transacted  # type: ignore[return-value]

@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, cast
 from collections.abc import Mapping, Sequence
 
+from pixel_terrain.engine.ecs.transaction import atomic
 from pixel_terrain.engine.world.materials import MaterialTable
 from pixel_terrain.engine.world.terrain import Terrain
 
@@ -96,6 +97,7 @@ class WorldFiles:
             sandbox.terrain.set_property_overrides(*overrides)
         return sandbox
 
+    @atomic
     def load_property_mask(self, path: str) -> int:
         """Replace the per-cell overrides with a property-mask PNG of the world's size.
 

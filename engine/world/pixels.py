@@ -162,15 +162,15 @@ class PixelStore:
         """Put the store back exactly as it was at :meth:`begin`."""
         if self._tx_count is None:
             return
-        capacity = self.capacity
+        # (Allocates nothing, so an undo cannot run out of memory here.  A restored
+        # original may be shorter than the columns that grew since begin(): columns may
+        # differ in length, and the next growth evens them out.)
         for name, original in self._saved.items():
             self._spare[name] = self._data[name]
             self._data[name] = original
         self._saved.clear()
         self._count = self._tx_count
         self._tx_count = None
-        # A restored original may be shorter than columns that grew since begin().
-        self._reserve(capacity)
 
     def total_mass(self) -> int:
         """Terrain pixels the moving pixels carry (the census's ``dynamic``)."""

@@ -317,6 +317,26 @@ class KernelArrays(NamedTuple):
     loose: np.ndarray
 
 
+#: A journaled cell write: the cells and their old material, colour, overrides, loose marks.
+_CellUndo = tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray], np.ndarray]
+
+
+class _RectUndo(NamedTuple):
+    """A journaled paint of the box ``[x0, x1) × [y0, y1)``: the cells of it that were
+    solid and their old values (every other cell of the box was air)."""
+
+    box: tuple[int, int, int, int]
+    cells: np.ndarray
+    material: np.ndarray
+    colour: np.ndarray
+    overrides: dict[str, np.ndarray]
+    loose: np.ndarray
+
+
+#: Cells the books are recounted in at once after an undo that ran out of memory
+#: (bounds its temporaries well inside ``engine.ecs.transaction.RESERVE_BYTES``).
+RECOUNT_CELLS = 1 << 18
+
 _Method = TypeVar("_Method", bound=Callable[..., Any])
 
 
@@ -386,8 +406,7 @@ class Terrain:
         self.cell_bounciness: np.ndarray | None = None
         self.cell_strength: np.ndarray | None = None
         # Undo journal of a running transaction (None = none): see begin().
-        self._journal: list[tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray], np.ndarray]] | None \
-            = None
+        self._journal: list[_CellUndo | _RectUndo] | None = None
         self._journal_whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None = None
         self._journal_overrides: dict[str, np.ndarray | None] = {}
         self._cell_index = CellIndex(size)  # cells of the materials cells_of was asked for
@@ -482,27 +501,24 @@ class Terrain:
         self.settle_dirty.commit()
 
     def rollback(self) -> None:
-        """Undo every write since :meth:`begin` (counts, occupancy and overrides too)."""
+        """Undo every write since :meth:`begin` (counts, occupancy and overrides too).
+
+        Out of memory while replaying the journal with its bookkeeping, it puts the
+        journaled values back in place (which allocates nothing), lets the journal go
+        and recounts the books a band of :data:`RECOUNT_CELLS` at a time: an undo never
+        stops half done."""
         journal, whole = self._journal, self._journal_whole
         if journal is None:
             return
         self._journal = None
-        if whole is not None:
-            # The terrain as it was at the first whole-terrain operation...
-            material, colour, overrides, loose = whole
-            self._material[:] = material
-            self._colour[:] = colour
-            for name, array in overrides.items():
-                setattr(self, name, array)
-            self._rebuild_counts()
-            self.set_loose(loose)
-        # ... then the cell writes journaled before it, undone newest first.
-        for flat_index, material, colour, overrides, loose in reversed(journal):
-            self.write(flat_index, material, colour, loose=loose != 0)
-            for name, values in overrides.items():
-                array = getattr(self, name)
-                if array is not None:
-                    array[flat_index] = values
+        try:
+            self._replay(journal, whole)
+        except MemoryError:
+            self._put_back(journal, whole)
+            del journal, whole
+            self._journal_whole = None
+            self._recount_books()
+            self._books_suspect = False
         for name, original in self._journal_overrides.items():
             current = getattr(self, name)
             if original is not None and current is not None and current is not original:
@@ -516,6 +532,78 @@ class Terrain:
             self.settle_scratch[:] = 0
         self.settle_dirty.rollback()
         self.commit()
+
+    def _replay(self, journal: list[_CellUndo | _RectUndo],
+                whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None) -> None:
+        """Undo the journal through the bookkeeping writes (the books stay exact as they go)."""
+        if whole is not None:
+            # The terrain as it was at the first whole-terrain operation...
+            material, colour, overrides, loose = whole
+            self._material[:] = material
+            self._colour[:] = colour
+            for name, array in overrides.items():
+                setattr(self, name, array)
+            self._rebuild_counts()
+            self.set_loose(loose)
+        # ... then the writes journaled before it, undone newest first.
+        for entry in reversed(journal):
+            if isinstance(entry, _RectUndo):
+                x0, y0, x1, y1 = entry.box
+                self._fill_band(x0, y0, x1, y1, AIR, None)
+            flat_index, material, colour, overrides, loose = (
+                (entry.cells, entry.material, entry.colour, entry.overrides, entry.loose)
+                if isinstance(entry, _RectUndo) else entry)
+            self.write(flat_index, material, colour, loose=loose != 0)
+            for name, values in overrides.items():
+                array = getattr(self, name)
+                if array is not None:
+                    array[flat_index] = values
+
+    def _put_back(self, journal: list[_CellUndo | _RectUndo],
+                  whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None) -> None:
+        """The cell values of :meth:`_replay`, written in place with no bookkeeping (and no
+        allocation: each journaled array goes back where it came from).  Whatever part
+        of a replay ran before, the cells end as they were at :meth:`begin`."""
+        if whole is not None:
+            material, colour, overrides, loose = whole
+            self._material[:] = material
+            self._colour[:] = colour
+            self._loose[:] = loose
+            for name, array in overrides.items():
+                setattr(self, name, array)
+        grids = (self._material.reshape(self.height, self.width), self._colour.reshape(self.height, self.width),
+                 self._loose.reshape(self.height, self.width))
+        for entry in reversed(journal):
+            if isinstance(entry, _RectUndo):
+                x0, y0, x1, y1 = entry.box
+                for grid in grids:
+                    grid[y0:y1, x0:x1] = 0
+                for array in self.property_overrides().values():
+                    array.reshape(self.height, self.width)[y0:y1, x0:x1] = np.nan
+                flat_index, material, colour, overrides, loose = (entry.cells, entry.material, entry.colour,
+                                                                  entry.overrides, entry.loose)
+            else:
+                flat_index, material, colour, overrides, loose = entry
+            self._material[flat_index] = material
+            self._colour[flat_index] = colour
+            self._loose[flat_index] = loose
+            for name, values in overrides.items():
+                array = getattr(self, name)
+                if array is not None:
+                    array[flat_index] = values
+
+    def _recount_books(self) -> None:
+        """Every count derived from the cell arrays, recounted in bands of
+        :data:`RECOUNT_CELLS` (bounded temporaries); the cell index is let go (it is
+        scanned again when next asked)."""
+        self._solid_by_material[:] = self._material_counts(RECOUNT_CELLS)
+        self._block_solid[:] = self._block_counts(RECOUNT_CELLS)
+        self._count_loose(RECOUNT_CELLS)
+        self._stale_from(0)
+        self.dirty_tiles[:] = True
+        self.revision += 1
+        self.change_stamp[:] = self.near_change_stamp[:] = self.revision
+        self._cell_index = CellIndex(self.width * self.height)
 
     def _journal_everything(self) -> None:
         """Before a whole-terrain operation inside a transaction: copy the terrain once."""
@@ -824,12 +912,19 @@ class Terrain:
         self.revision += 1
         self.change_stamp[:] = self.near_change_stamp[:] = self.revision  # any loose mark may have changed
 
-    def _count_loose(self) -> None:
-        """Recount the loose marks per chunk and in all."""
-        padded = np.zeros((self.chunks_high * SETTLE_CHUNK, self.chunks_wide * SETTLE_CHUNK), dtype=np.int64)
-        padded[:self.height, :self.width] = self.loose.reshape(self.height, self.width)
-        self.loose_per_chunk[:] = padded.reshape(self.chunks_high, SETTLE_CHUNK, self.chunks_wide,
-                                                 SETTLE_CHUNK).sum(axis=(1, 3)).reshape(-1)
+    def _count_loose(self, band: int = WRITE_CELLS) -> None:
+        """Recount the loose marks per chunk and in all (a band of chunk rows at a time)."""
+        per_chunk = self.loose_per_chunk.reshape(self.chunks_high, self.chunks_wide)
+        grid = self.loose.reshape(self.height, self.width)
+        rows = self._band_rows(band)
+        for top in range(0, self.height, rows):
+            cells = grid[top:top + rows]
+            high = -(-len(cells) // SETTLE_CHUNK)
+            padded = np.zeros((high * SETTLE_CHUNK, self.chunks_wide * SETTLE_CHUNK), dtype=np.uint8)
+            padded[:len(cells), :self.width] = cells
+            first = top // SETTLE_CHUNK
+            per_chunk[first:first + high] = padded.reshape(high, SETTLE_CHUNK, self.chunks_wide,
+                                                           SETTLE_CHUNK).sum(axis=(1, 3), dtype=np.int64)
         self._loose_total = int(self.loose_per_chunk.sum())
 
     def _mark_settle_box(self, x0: int, y0: int, x1: int, y1: int) -> None:
@@ -877,51 +972,63 @@ class Terrain:
 
         Works on slices a band of rows at a time, so memory stays bounded however
         big the rectangle (a whole 8192² world paints in well under 1 GB).  The
-        result is exactly that of :meth:`write` on the same cells.
+        result is exactly that of :meth:`write` on the same cells.  Inside a
+        transaction the rectangle's solid cells are journaled, every band of them
+        before any cell is painted (its air cells need nothing kept): an undo costs
+        memory for what was solid only, and running out while journaling paints nothing.
         """
-        columns = np.arange(x0, x1, dtype=np.int64)
-        band = max(1, WRITE_CELLS // max(len(columns), 1))
+        band = max(1, WRITE_CELLS // max(x1 - x0, 1))
+        if self._journal is not None and self._journal_whole is None:
+            self._journal.extend([self._rect_undo(x0, top, x1, min(top + band, y1)) for top in range(y0, y1, band)])
+        return sum(self._fill_band(x0, top, x1, min(top + band, y1), material_id, materials)
+                   for top in range(y0, y1, band))
+
+    def _rect_undo(self, x0: int, y0: int, x1: int, y1: int) -> _RectUndo:
+        """The journal entry of a paint of the box: its solid cells and their values."""
+        inside = np.flatnonzero(self._material.reshape(self.height, self.width)[y0:y1, x0:x1])
+        rows, columns = np.divmod(inside, x1 - x0)
+        cells = (rows + y0) * self.width + (columns + x0)
+        return _RectUndo((x0, y0, x1, y1), cells, self._material[cells], self._colour[cells],
+                         {name: array[cells] for name, array in self.property_overrides().items()},
+                         self._loose[cells])
+
+    def _fill_band(self, x0: int, top: int, x1: int, bottom: int, material_id: int,
+                   materials: MaterialTable | None) -> int:
+        """:meth:`fill_rect` of one band of rows, in place (``materials`` unused for air)."""
         material_grid = self._material.reshape(self.height, self.width)
         colour_grid = self._colour.reshape(self.height, self.width)
-        was_solid = 0
-        for top in range(y0, y1, band):
-            bottom = min(top + band, y1)
-            rows = np.arange(top, bottom, dtype=np.int64)
-            flat = ((rows * self.width)[:, None] + columns[None, :]).reshape(-1)
-            if self._journal is not None:  # inside a transaction: the journaled path
-                was_solid += int(np.count_nonzero(self.material[flat]))
-                ids = np.full(flat.shape, material_id, dtype=np.uint8)
-                self.write(flat, ids, materials.colour_by_position(ids, flat))
-                continue
-            cells = material_grid[top:bottom, x0:x1]
-            old_cells = cells.reshape(-1).copy() if self._cell_index else None
-            before = np.bincount(cells.reshape(-1), minlength=256)
-            was_solid += int(len(flat) - before[0])
-            self._solid_by_material -= before
-            self._solid_by_material[material_id] += len(flat)
-            cells[...] = material_id
-            if material_id == AIR:
-                colour_grid[top:bottom, x0:x1] = 0
-            else:
-                ids = np.full(flat.shape, material_id, dtype=np.uint8)
-                colour_grid[top:bottom, x0:x1] = materials.colour_by_position(ids, flat).reshape(cells.shape)
-            for array in self.property_overrides().values():
-                array.reshape(self.height, self.width)[top:bottom, x0:x1] = np.nan
-            if old_cells is not None:
-                self._cell_index.written(flat, old_cells, self.material)
-            self._recount_blocks(x0, top, x1, bottom)
-            if self._loose_total:  # painted cells are not loose
-                loose = self._loose.reshape(self.height, self.width)[top:bottom, x0:x1]
-                if loose.any():
-                    loose[...] = 0
-                    self._count_loose()  # (the box's chunks are stamped below)
-            if self.track_settle:
-                self._mark_settle_box(x0, top, x1, bottom)
-            self.dirty_tiles[top // TILE_SIZE:(bottom - 1) // TILE_SIZE + 1,
-                             x0 // TILE_SIZE:(x1 - 1) // TILE_SIZE + 1] = True
-            self.revision += 1
-            self._stamp_box(x0 // SETTLE_CHUNK, top // SETTLE_CHUNK, (x1 - 1) // SETTLE_CHUNK,
-                            (bottom - 1) // SETTLE_CHUNK)
+        cells = material_grid[top:bottom, x0:x1]
+        flat = ((np.arange(top, bottom, dtype=np.int64) * self.width)[:, None]
+                + np.arange(x0, x1, dtype=np.int64)[None, :]).reshape(-1)
+        old_cells = cells.reshape(-1).copy() if self._cell_index else None
+        before = np.bincount(cells.reshape(-1), minlength=256)
+        was_solid = int(len(flat) - before[0])
+        self._solid_by_material -= before
+        self._solid_by_material[material_id] += len(flat)
+        cells[...] = material_id
+        if material_id == AIR:
+            colour_grid[top:bottom, x0:x1] = 0
+        else:
+            assert materials is not None
+            ids = np.full(flat.shape, material_id, dtype=np.uint8)
+            colour_grid[top:bottom, x0:x1] = materials.colour_by_position(ids, flat).reshape(cells.shape)
+        for array in self.property_overrides().values():
+            array.reshape(self.height, self.width)[top:bottom, x0:x1] = np.nan
+        if old_cells is not None:
+            self._cell_index.written(flat, old_cells, self.material)
+        self._recount_blocks(x0, top, x1, bottom)
+        if self._loose_total:  # painted cells are not loose
+            loose = self._loose.reshape(self.height, self.width)[top:bottom, x0:x1]
+            if loose.any():
+                loose[...] = 0
+                self._count_loose()  # (the box's chunks are stamped below)
+        if self.track_settle:
+            self._mark_settle_box(x0, top, x1, bottom)
+        self.dirty_tiles[top // TILE_SIZE:(bottom - 1) // TILE_SIZE + 1,
+                         x0 // TILE_SIZE:(x1 - 1) // TILE_SIZE + 1] = True
+        self.revision += 1
+        self._stamp_box(x0 // SETTLE_CHUNK, top // SETTLE_CHUNK, (x1 - 1) // SETTLE_CHUNK,
+                        (bottom - 1) // SETTLE_CHUNK)
         return was_solid
 
     def _recount_blocks(self, x0: int, y0: int, x1: int, y1: int) -> None:
@@ -1070,19 +1177,32 @@ class Terrain:
         stickiness, bounciness, strength = read_property_mask(path, self.width, self.height, argument)
         return self.set_property_overrides(stickiness, bounciness, strength)
 
-    def _material_counts(self) -> np.ndarray:
+    def _material_counts(self, band: int = WRITE_CELLS) -> np.ndarray:
         """Cells per material id (bincount in bands: it widens to intp, 8 bytes a cell)."""
         counts = np.zeros(256, dtype=np.int64)
-        for start in range(0, len(self.material), WRITE_CELLS):
-            counts += np.bincount(self.material[start:start + WRITE_CELLS], minlength=256)
+        for start in range(0, len(self.material), band):
+            counts += np.bincount(self.material[start:start + band], minlength=256)
         return counts
 
-    def _block_counts(self) -> np.ndarray:
-        """Solid cells per 8×8 block, from a bool (not int64) padded grid."""
-        padded = np.zeros((self.blocks_high * OCCUPANCY_BLOCK, self.blocks_wide * OCCUPANCY_BLOCK), dtype=bool)
-        padded[:self.height, :self.width] = self.material.reshape(self.height, self.width) != 0
-        return padded.reshape(self.blocks_high, OCCUPANCY_BLOCK, self.blocks_wide,
-                              OCCUPANCY_BLOCK).sum(axis=(1, 3), dtype=np.int64).reshape(-1)
+    def _band_rows(self, cells: int) -> int:
+        """Rows of a band of about ``cells`` cells: a multiple of the settle chunk (and so
+        of the occupancy block)."""
+        return max(SETTLE_CHUNK, cells // self.width // SETTLE_CHUNK * SETTLE_CHUNK)
+
+    def _block_counts(self, band: int = WRITE_CELLS) -> np.ndarray:
+        """Solid cells per 8×8 block, a band of rows at a time from a bool (not int64) padded grid."""
+        counts = np.zeros((self.blocks_high, self.blocks_wide), dtype=np.int64)
+        grid = self.material.reshape(self.height, self.width)
+        rows = self._band_rows(band)
+        for top in range(0, self.height, rows):
+            cells = grid[top:top + rows]
+            high = -(-len(cells) // OCCUPANCY_BLOCK)
+            padded = np.zeros((high * OCCUPANCY_BLOCK, self.blocks_wide * OCCUPANCY_BLOCK), dtype=bool)
+            np.not_equal(cells, 0, out=padded[:len(cells), :self.width])
+            first = top // OCCUPANCY_BLOCK
+            counts[first:first + high] = padded.reshape(high, OCCUPANCY_BLOCK, self.blocks_wide,
+                                                        OCCUPANCY_BLOCK).sum(axis=(1, 3), dtype=np.int64)
+        return counts.reshape(-1)
 
     def _rebuild_counts(self) -> None:
         self._solid_by_material = self._material_counts()
