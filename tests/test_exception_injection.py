@@ -133,3 +133,130 @@ def test_an_exception_at_any_line_of_any_system_is_undone_exactly(kernels):
                 inexact.append((at, where, problems))
     assert inexact == [], f"{len(inexact)} of {len(points)} injections not undone exactly: {inexact[:10]}"
     assert len(swallowed) < len(points) // 10, f"most injections must raise: {swallowed} were swallowed"
+
+
+# ------------------------------------------------------------------ editing calls
+# The same at every executed line of an editing call made between steps (``explode``,
+# ``spray``, ``paint_rect`` painting and erasing, ``spawn_player``), the undo's set-up
+# (the checkpoint's copies) included: each injection must come out as raised, with the
+# sandbox as before the call, and the call made again must give what it gives untouched.
+EDIT_INJECTIONS_FAST = 12   # per call and path, in the fast loop
+EDIT_INJECTIONS_SLOW = 120  # per call and path, marked slow
+_EDITS = ("explode", "spray", "paint_rect", "erase", "spawn_player")
+
+
+def _edit_world(kernels: str) -> Sandbox:
+    from test_edit_atomicity import make_world
+    return make_world(kernels)
+
+
+def _edit(name: str):
+    from test_edit_atomicity import EDITS
+    return EDITS[name]
+
+
+def _edit_code(name: str):
+    from pixel_terrain.systems import game
+    function = game.spawn_player if name == "spawn_player" else \
+        getattr(Sandbox, "paint_rect" if name == "erase" else name)
+    return function.__wrapped__.__code__
+
+
+class _EditTrap(_LineTrap):
+    """Counts line events inside one editing call's body and the undo's copying."""
+
+    def __init__(self, name: str, at: int | None = None) -> None:
+        from pixel_terrain.engine.ecs.state import Checkpoint
+        self.codes = {_edit_code(name), Checkpoint._take.__code__}
+        self.at = at
+        self.count = 0
+
+
+def _traced(trap, call) -> None:
+    sys.settrace(trap)
+    try:
+        call()
+    finally:
+        sys.settrace(None)
+
+
+def _injected_behind(error: BaseException | None) -> Injected | None:
+    """The injection that ``error`` is or was caused by (numba reports an exception raised
+    in a Python function compiled code calls as a ``SystemError`` whose context it is)."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        if isinstance(error, Injected):
+            return error
+        seen.add(id(error))
+        error = error.__cause__ or error.__context__
+    return None
+
+
+def _inject_into_edits(kernels: str, name: str, injections: int) -> tuple[list, int, int]:
+    edit = _edit(name)
+    with _edit_world(kernels) as sb:
+        _traced(_EditTrap(name), lambda: edit(sb))  # warm: first calls fill caches, import lazily
+    with _edit_world(kernels) as sb:
+        before = sb.state_hash()
+        counter = _EditTrap(name)
+        result = _traced(counter, lambda: edit(sb))
+        after = sb.state_hash()
+        sb.step()
+        after_step = sb.state_hash()
+    lines = counter.count
+    assert lines > 20
+    rng = np.random.default_rng(len(name))
+    points = np.unique(np.concatenate([np.linspace(1, lines, injections // 2).astype(int),
+                                       rng.integers(1, lines + 1, injections - injections // 2)]))
+    inexact, raised = [], 0
+    for at in points.tolist():
+        with _edit_world(kernels) as sb:
+            trap = _EditTrap(name, at)
+            try:
+                _traced(trap, lambda: edit(sb))
+            except Exception as error:
+                injected = _injected_behind(error)
+                if injected is None:
+                    raise
+                raised += 1
+                where = str(injected)
+            else:
+                continue  # swallowed where it was raised, or past the last line
+            problems = []
+            if sb.state_hash() != before:
+                problems.append("hash")
+            try:
+                sb.terrain.check_consistency()
+            except AssertionError as error:
+                problems.append(f"terrain: {error}")
+            if not sb.census().balanced:
+                problems.append("census")
+            if sb.pixels.in_transaction or sb.terrain.in_transaction:
+                problems.append("left in a transaction")
+            if not problems:
+                assert edit(sb) == result or result is None
+                if sb.state_hash() != after:
+                    problems.append("the call made again differs")
+                sb.step()
+                if sb.state_hash() != after_step:
+                    problems.append("the step after differs")
+            if problems:
+                inexact.append((at, where, problems))
+    return inexact, raised, len(points)
+
+
+@pytest.mark.parametrize("name", _EDITS)
+@pytest.mark.parametrize("kernels", KERNELS)
+def test_an_exception_at_lines_of_an_edit_is_undone_exactly(kernels, name):
+    inexact, raised, tried = _inject_into_edits(kernels, name, EDIT_INJECTIONS_FAST)
+    assert inexact == [], f"{len(inexact)} of {tried} injections not undone exactly: {inexact[:10]}"
+    assert raised > tried // 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", _EDITS)
+@pytest.mark.parametrize("kernels", KERNELS)
+def test_an_exception_at_any_line_of_an_edit_is_undone_exactly(kernels, name):
+    inexact, raised, tried = _inject_into_edits(kernels, name, EDIT_INJECTIONS_SLOW)
+    assert inexact == [], f"{len(inexact)} of {tried} injections not undone exactly: {inexact[:10]}"
+    assert raised > tried * 9 // 10
