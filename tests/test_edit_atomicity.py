@@ -254,3 +254,77 @@ def test_a_paint_over_the_whole_world_journals_only_what_was_solid(kernels):
         sb.terrain.rollback()
         assert sb.terrain.solid_count() == 512 * 32
         sb.terrain.check_consistency()
+
+
+# ------------------------------------------------------------ timer interrupts
+def _interrupt_edits(kernels: str, name: str, tries: int) -> tuple[list[int], int, int]:
+    """``tries`` timer interrupts at random moments of one edit, each on a fresh world:
+    each leaves the world as before the edit or as after it (consistent, balanced), and
+    from there the edit (if undone) and a step give what they give untouched."""
+    import threading
+    import time
+    import _thread
+    edit = EDITS[name]
+    durations = []
+    for _ in range(3):  # (the first call fills caches: the median is the edit's time)
+        with make_world(kernels) as sb:
+            start = time.perf_counter()
+            edit(sb)
+            durations.append(time.perf_counter() - start)
+    duration = max(sorted(durations)[1], 1e-4)
+    with make_world(kernels) as sb:
+        before = sb.state_hash()
+        edit(sb)
+        after = sb.state_hash()
+        sb.step()
+        after_step = sb.state_hash()
+    rng = np.random.default_rng(len(name) + len(kernels))
+    inexact, interrupted, undone = [], 0, 0
+    for attempt in range(tries):
+        with make_world(kernels) as sb:
+            timer = threading.Timer(float(rng.uniform(0.0, 1.3 * duration)), _thread.interrupt_main)
+            try:
+                timer.start()  # (a short delay lands in here)
+                edit(sb)
+                timer.join()  # the interrupt may land here, after the edit
+                time.sleep(0.002)
+            except KeyboardInterrupt:
+                interrupted += 1
+            timer.join()
+            try:
+                sb.terrain.check_consistency()
+                state = sb.state_hash()
+                exact = state in (before, after) and sb.census().balanced and not sb.pixels.in_transaction
+                if exact and state == before:
+                    undone += 1
+                    edit(sb)  # undone: the edit runs again, as it would have
+                    exact = sb.state_hash() == after
+                if exact:
+                    sb.step()
+                    exact = sb.state_hash() == after_step
+            except AssertionError:
+                exact = False
+            if not exact:
+                inexact.append(attempt)
+    return inexact, interrupted, undone
+
+
+TIMED_EDITS = ("explode", "spray", "paint_rect")
+
+
+@pytest.mark.parametrize("name", TIMED_EDITS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
+def test_a_timer_interrupt_in_an_edit_undoes_it_or_it_stands(kernels, name):
+    inexact, interrupted, undone = _interrupt_edits(kernels, name, 20)
+    assert inexact == []
+    assert interrupted >= 10  # (every interrupt surfaces as KeyboardInterrupt: the edit's own or later)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", TIMED_EDITS)
+@pytest.mark.parametrize("kernels", KERNEL_PARAMS)
+def test_hundreds_of_timer_interrupts_in_an_edit_each_undo_it_or_it_stands(kernels, name):
+    inexact, interrupted, undone = _interrupt_edits(kernels, name, 300)
+    assert inexact == []
+    assert interrupted >= 150
+    assert undone >= 10  # interrupts did land inside the edit, and were undone
