@@ -42,7 +42,7 @@ from pixel_terrain.engine.kernels.raycast import RayHits
 from pixel_terrain.engine.world.edits import Blast, blast_codec, check_blast, fresh_cells, spray_velocities
 from pixel_terrain.engine.world.terrain import Terrain, check_size
 from pixel_terrain.engine.ecs.schedule import SystemSpec
-from pixel_terrain.engine.ecs.transaction import StepError, atomic, run_atomically
+from pixel_terrain.engine.ecs.transaction import StepError, atomic, interrupts_held, run_atomically
 
 #: Held while a sandbox's esper world is current (see ``Sandbox.world``): esper's current
 #: world is process-global, so threads take turns with it.
@@ -202,11 +202,13 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
             raise RuntimeError("this sandbox is closed")
         with ESPER_WORLD_LOCK:
             previous = esper.current_world
-            esper.switch_world(self.world_name)
             try:
+                with interrupts_held():  # (esper swaps its globals one by one: never half switched)
+                    esper.switch_world(self.world_name)
                 yield
             finally:
-                esper.switch_world(previous)
+                with interrupts_held():
+                    esper.switch_world(previous)
 
     # ------------------------------------------------------------ systems
     @property

@@ -171,6 +171,13 @@ class _EditTrap(_LineTrap):
         self.at = at
         self.count = 0
 
+    def __call__(self, frame, event, arg):
+        # esper's switch_world swaps its globals one by one, with interrupts held
+        # (Sandbox.world): nothing can raise inside it.
+        if frame.f_code.co_name == "switch_world":
+            return None
+        return super().__call__(frame, event, arg)
+
 
 def _traced(trap, call) -> None:
     sys.settrace(trap)
