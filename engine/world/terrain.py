@@ -513,25 +513,29 @@ class Terrain:
         self._journal = None
         try:
             self._replay(journal, whole)
+            self._restore_override_arrays()
+            if self._books_suspect:  # a write raised midway: the cells are back, recount their books
+                self._recount_books()
         except MemoryError:
             self._put_back(journal, whole)
             del journal, whole
             self._journal_whole = None
+            self._restore_override_arrays()
             self._recount_books()
-            self._books_suspect = False
+        self._books_suspect = False
+        if self.settle_scratch is not None:  # a settle pass that raised may have left claim marks
+            self.settle_scratch[:] = 0
+        self.settle_dirty.rollback()
+        self.commit()
+
+    def _restore_override_arrays(self) -> None:
+        """Rebind the override arrays held at :meth:`begin` (their values copied back in
+        place: callers may hold them).  Allocates nothing; may run twice."""
         for name, original in self._journal_overrides.items():
             current = getattr(self, name)
             if original is not None and current is not None and current is not original:
                 original[:] = current  # keep the array object callers may hold
             setattr(self, name, original)
-        if self._books_suspect:  # a write raised midway: the cells are back, recount their books
-            self._books_suspect = False
-            self._rebuild_counts()
-            self.set_loose(self._loose)
-        if self.settle_scratch is not None:  # a settle pass that raised may have left claim marks
-            self.settle_scratch[:] = 0
-        self.settle_dirty.rollback()
-        self.commit()
 
     def _replay(self, journal: list[_CellUndo | _RectUndo],
                 whole: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray | None], np.ndarray] | None) -> None:
