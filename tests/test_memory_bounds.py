@@ -92,3 +92,90 @@ def test_banded_paint_and_carve_equal_one_band(monkeypatch, kernels):
     monkeypatch.setattr(terrain_module, "WRITE_CELLS", 7)
     monkeypatch.setattr(carve_module, "SCAN_CELLS", 5)
     assert run() == whole
+
+
+# A blast on a 2048×1024 world of dirt (and a step that carves the same queued blast)
+# under address-space caps a little above what the process holds, rising until the
+# call fits: every call that runs out must be undone exactly (same hash, consistent
+# terrain, balanced census) and come out as a TransactionMemoryError (a StepError whose
+# cause is a MemoryError, for a step) -- never a bare MemoryError from the undo.  In
+# "undo" mode the cap is lowered again as the undo starts, below what the process
+# holds: the undo must manage with the memory the failed call let go of.
+_SWEEP = """
+    import resource, sys
+    from pixel_terrain.engine import Sandbox, StepError
+    from pixel_terrain.engine.ecs import state
+    from pixel_terrain.engine.ecs.transaction import TransactionMemoryError
+    from pixel_terrain.engine.physics import physics_plugin
+    from pixel_terrain.engine.world import edits
+    edits.free_memory = lambda: None  # the blast's own check off: memory runs out for real
+    mode, kernels = sys.argv[1], sys.argv[2]
+    INFINITE = (resource.RLIM_INFINITY, resource.RLIM_INFINITY)
+
+    def cap(extra_mb):
+        size = next(int(l.split()[1]) * 1024 for l in open("/proc/self/status") if l.startswith("VmSize:"))
+        resource.setrlimit(resource.RLIMIT_AS, (size + (extra_mb << 20), resource.RLIM_INFINITY))
+
+    with Sandbox(64, 64, seed=1, kernels=kernels, plugins=[physics_plugin]) as warm:  # compile before any cap
+        warm.paint_rect(0, 0, 64, 64, "dirt"); warm.spray(10, 10, 0, 0, 50, "sand"); warm.step()
+        warm.explode(32, 32, 10); warm.queue_explosion(20, 20, 5); warm.step(3)
+    sb = Sandbox(2048, 1024, seed=1, kernels=kernels, plugins=[physics_plugin])
+    sb.paint_rect(0, 0, 2048, 1024, "dirt")
+    sb.spray(10, 10, 0, 0, 500, "sand")
+    sb.step()
+    if mode == "step":
+        sb.queue_explosion(1024, 512, 400)
+    undo_cap = []
+    real_rollback = state.Checkpoint.rollback
+    def tight_rollback(self):
+        if undo_cap:
+            cap(undo_cap[0])
+        return real_rollback(self)
+    state.Checkpoint.rollback = tight_rollback
+    before = sb.state_hash()
+    ran_out = inexact = bare = 0
+    for extra_mb in (range(-32, 48, 8) if mode == "undo" else range(0, 400, 12)):
+        if mode == "undo":
+            undo_cap[:] = [extra_mb]
+        try:
+            cap(24 if mode == "undo" else extra_mb)  # (undo: the blast runs out part way)
+            if mode == "step":
+                sb.step()
+            else:
+                sb.explode(1024, 512, 400)
+            done = True
+        except (TransactionMemoryError, StepError) as error:
+            done = False
+            if isinstance(error, StepError) and not isinstance(error.__cause__, MemoryError):
+                raise
+        except MemoryError:
+            done, bare = False, bare + 1
+        finally:
+            resource.setrlimit(resource.RLIMIT_AS, INFINITE)
+        if done:
+            break
+        ran_out += 1
+        sb.terrain.check_consistency()
+        if sb.state_hash() != before or not sb.census().balanced or sb.pixels.in_transaction:
+            inexact += 1
+    print("ran_out", ran_out, "inexact", inexact, "bare", bare, "done", done)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_AS is enforced as documented on Linux")
+@pytest.mark.parametrize("mode", ["explode", "step", "undo"])
+@pytest.mark.parametrize("kernels", ["vector", pytest.param("compiled", marks=pytest.mark.skipif(
+    not __import__("pixel_terrain.engine.kernels.compiled", fromlist=["available"]).available(),
+    reason="numba is not installed (the 'fast' extra)"))])
+def test_running_out_of_memory_in_a_blast_or_its_undo_leaves_the_world_as_it_was(mode, kernels):
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    result = subprocess.run([sys.executable, "-c", textwrap.dedent(_SWEEP), mode, kernels], capture_output=True,
+                            text=True, env=env, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    words = result.stdout.split()
+    counts = dict(zip(words[::2], words[1::2]))
+    assert counts["inexact"] == "0" and counts["bare"] == "0", result.stdout
+    assert int(counts["ran_out"]) >= 3, result.stdout  # the caps did bite
+    if mode != "undo":
+        assert counts["done"] == "True", result.stdout  # and the call fits once there is room
