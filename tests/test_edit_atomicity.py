@@ -328,3 +328,28 @@ def test_hundreds_of_timer_interrupts_in_an_edit_each_undo_it_or_it_stands(kerne
     assert inexact == []
     assert interrupted >= 150
     assert undone >= 10  # interrupts did land inside the edit, and were undone
+
+
+# ------------------------------------------------------------ the material table
+@pytest.mark.parametrize("error", [Injected("a column write failed"), KeyboardInterrupt()])
+def test_a_material_added_between_steps_is_added_wholly_or_not_at_all(error):
+    """``materials.add`` writes a row into the name and id maps and seven property columns:
+    interrupted partway it leaves none of them (so no half-registered material)."""
+    with make_world() as sb:
+        before, rows = sb.state_hash(), sb.materials.snapshot()
+        columns = sb.materials.repose_reach_column
+
+        class Failing(np.ndarray):
+            def __setitem__(self, key, value):
+                raise error
+
+        sb.materials.repose_reach_column = columns.view(Failing)  # the last column written
+        with pytest.raises(type(error)):
+            sb.materials.add("glass", (200, 230, 255), strength=0.5, repose=40.0)
+        sb.materials.repose_reach_column = columns
+        assert "glass" not in sb.materials and sb.materials.snapshot() == rows
+        would_be = next(i for i in range(1, 256) if i not in sb.materials.ids())
+        assert sb.materials.strength_column[would_be] == 0.0  # no stray property either
+        assert_unchanged(sb, before)
+        glass = sb.materials.add("glass", (200, 230, 255), strength=0.5, repose=40.0)
+        assert sb.materials.repose_reach_column[glass.id] == glass.repose_steps[1]

@@ -50,6 +50,8 @@ from collections.abc import Iterable, Iterator
 
 import numpy as np
 
+from pixel_terrain.engine.ecs.transaction import interrupts_held
+
 AIR = 0
 DIRT = 1
 SAND = 2
@@ -240,16 +242,31 @@ class MaterialTable:
         self.repose_drop_column[material_id] = self.repose_reach_column[material_id] = 0
 
     def _store(self, material: Material) -> None:
-        self._by_id[material.id] = material
-        self._by_name[material.name] = material
-        self.stickiness_column[material.id] = material.stickiness
-        self.bounciness_column[material.id] = material.bounciness
-        self.strength_column[material.id] = material.strength
-        self.surface_stickiness_column[material.id] = (np.nan if material.surface_stickiness is None
-                                                       else material.surface_stickiness)
-        self.surface_bounciness_column[material.id] = (np.nan if material.surface_bounciness is None
-                                                       else material.surface_bounciness)
-        self.repose_drop_column[material.id], self.repose_reach_column[material.id] = material.repose_steps
+        """Put ``material`` in the table: wholly or (whatever interrupts it) not at all."""
+        values = (material.stickiness, material.bounciness, material.strength,
+                  np.nan if material.surface_stickiness is None else material.surface_stickiness,
+                  np.nan if material.surface_bounciness is None else material.surface_bounciness,
+                  *material.repose_steps)  # (worked out before anything is written)
+        with interrupts_held():
+            replaced = self._by_id.get(material.id), self._by_name.get(material.name)
+            try:
+                self._by_id[material.id] = material
+                self._by_name[material.name] = material
+                self._write_columns(material.id, values)
+            except BaseException:
+                self._by_id.pop(material.id, None)
+                self._by_name.pop(material.name, None)
+                self._clear_columns(material.id)
+                for old in replaced:
+                    if old is not None:
+                        self._store(old)
+                raise
+
+    def _write_columns(self, material_id: int, values: tuple[float, float, float, float, float, int, int]) -> None:
+        (self.stickiness_column[material_id], self.bounciness_column[material_id],
+         self.strength_column[material_id], self.surface_stickiness_column[material_id],
+         self.surface_bounciness_column[material_id], self.repose_drop_column[material_id],
+         self.repose_reach_column[material_id]) = values
 
     def resolve(self, material: int | str, argument: str = "material") -> int:
         """The id of ``material`` (an id or a name); ``ValueError`` naming ``argument`` if unknown."""
