@@ -185,13 +185,12 @@ def run_atomically(sb: "Sandbox", body: Callable[[], _T], *, what: str,
     raised (``StepError`` for a step; None: raised as it is, a ``MemoryError`` as a
     :class:`TransactionMemoryError`).  An interrupt always comes out as ``KeyboardInterrupt``.
     """
-    from pixel_terrain.engine.ecs.state import Checkpoint
     holds = hold_depth()
     checkpoint: Checkpoint | None = None
     committed = False
     try:
         with interrupts_held():
-            checkpoint = Checkpoint(sb, what=what)
+            checkpoint = sb.checkpoint(what=what)
         result = body()
         with interrupts_held():
             checkpoint.commit()

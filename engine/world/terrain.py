@@ -554,11 +554,11 @@ class Terrain:
             if isinstance(entry, _RectUndo):
                 x0, y0, x1, y1 = entry.box
                 self._fill_band(x0, y0, x1, y1, AIR, None)
-            flat_index, material, colour, overrides, loose = (
+            flat_index, material, colour, cell_overrides, loose = (
                 (entry.cells, entry.material, entry.colour, entry.overrides, entry.loose)
                 if isinstance(entry, _RectUndo) else entry)
             self.write(flat_index, material, colour, loose=loose != 0)
-            for name, values in overrides.items():
+            for name, values in cell_overrides.items():
                 array = getattr(self, name)
                 if array is not None:
                     array[flat_index] = values
@@ -584,14 +584,14 @@ class Terrain:
                     grid[y0:y1, x0:x1] = 0
                 for array in self.property_overrides().values():
                     array.reshape(self.height, self.width)[y0:y1, x0:x1] = np.nan
-                flat_index, material, colour, overrides, loose = (entry.cells, entry.material, entry.colour,
+                flat_index, material, colour, cell_overrides, loose = (entry.cells, entry.material, entry.colour,
                                                                   entry.overrides, entry.loose)
             else:
-                flat_index, material, colour, overrides, loose = entry
+                flat_index, material, colour, cell_overrides, loose = entry
             self._material[flat_index] = material
             self._colour[flat_index] = colour
             self._loose[flat_index] = loose
-            for name, values in overrides.items():
+            for name, values in cell_overrides.items():
                 array = getattr(self, name)
                 if array is not None:
                     array[flat_index] = values
