@@ -14,11 +14,9 @@ sandbox is left exactly as it was.
 
 from __future__ import annotations
 
-import contextlib
 import itertools
-import threading
 import weakref
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 
 import esper
 import numpy as np
@@ -42,11 +40,8 @@ from pixel_terrain.engine.kernels.raycast import RayHits
 from pixel_terrain.engine.world.edits import Blast, blast_codec, check_blast, fresh_cells, spray_velocities
 from pixel_terrain.engine.world.terrain import Terrain, check_size
 from pixel_terrain.engine.ecs.schedule import SystemSpec
-from pixel_terrain.engine.ecs.transaction import StepError, atomic, interrupts_held, run_atomically
-
-#: Held while a sandbox's esper world is current (see ``Sandbox.world``): esper's current
-#: world is process-global, so threads take turns with it.
-ESPER_WORLD_LOCK = threading.RLock()
+from pixel_terrain.engine.ecs.queries import ESPER_WORLD_LOCK, WorldBlock
+from pixel_terrain.engine.ecs.transaction import StepError, atomic, run_atomically
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 DEBRIS_MODES = ("ejecta", "radial")
@@ -190,9 +185,8 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    @contextlib.contextmanager
-    def world(self) -> Iterator[None]:
-        """Make this sandbox's esper world current for the block (restored after).
+    def world(self) -> WorldBlock:
+        """Make this sandbox's esper world current for a ``with`` block (restored after).
 
         esper keeps one current world per process, so the block holds a process-wide
         lock: sandboxes used from different threads take turns (each runs its own
@@ -200,15 +194,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         """
         if self.closed:
             raise RuntimeError("this sandbox is closed")
-        with ESPER_WORLD_LOCK:
-            previous = esper.current_world
-            try:
-                with interrupts_held():  # (esper swaps its globals one by one: never half switched)
-                    esper.switch_world(self.world_name)
-                yield
-            finally:
-                with interrupts_held():
-                    esper.switch_world(previous)
+        return WorldBlock(self.world_name)
 
     # ------------------------------------------------------------ systems
     @property

@@ -154,6 +154,22 @@ def test_running_out_of_memory_while_the_undo_is_set_up_refuses_the_edit(monkeyp
         assert_as_twin(sb, EDITS[name])
 
 
+@pytest.mark.parametrize("name", EDITS)
+def test_an_interrupt_while_the_undo_is_set_up_leaves_the_sandbox_as_it_was(monkeypatch, name):
+    with make_world() as sb:
+        before = sb.state_hash()
+
+        def interrupted(*args, **kwargs):
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(state, "WorldSnapshot", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            EDITS[name](sb)
+        monkeypatch.undo()
+        assert_unchanged(sb, before)
+        assert_as_twin(sb, EDITS[name])
+
+
 def _undo_runs_out(monkeypatch) -> list[int]:
     """Make every bookkeeping write outside a transaction (the undo's replay) run out of
     memory; returns a list that counts the failures."""
@@ -353,3 +369,82 @@ def test_a_material_added_between_steps_is_added_wholly_or_not_at_all(error):
         assert_unchanged(sb, before)
         glass = sb.materials.add("glass", (200, 230, 255), strength=0.5, repose=40.0)
         assert sb.materials.repose_reach_column[glass.id] == glass.repose_steps[1]
+
+
+# ------------------------------------------------------------ applying a plugin
+def _busy_plugin(sb: Sandbox) -> None:
+    """A plugin that touches a little of everything: a material, a resource, a system,
+    terrain, pixels and an entity."""
+    from pixel_terrain.engine import Phase, system
+
+    @system(phase=Phase.INPUT, name="busy_tick", writes=("busy",))
+    def tick(sb: Sandbox) -> None:
+        sb.resource("busy").append(sb.clock.steps)
+
+    sb.materials.add("busy_glass", (200, 230, 255), strength=0.5)
+    sb.add_resource("busy", [])
+    sb.add_system(tick)
+    sb.paint_rect(5, 5, 10, 10, "busy_glass")
+    sb.spray(50.0, 5.0, 10.0, 0.0, 5, "sand")
+    spawn_player(sb, 70.0, 20.0)
+
+
+def unstepped_world() -> Sandbox:
+    """A world not yet stepped (systems may still be added), with terrain, pixels, a player."""
+    sb = Sandbox(96, 64, seed=5, kernels="vector", plugins=[physics_plugin, game_plugin])
+    sb.paint_rect(0, 40, 96, 24, "dirt")
+    sb.spray(48.0, 4.0, 0.0, 150.0, 30, "sand", spread=0.4)
+    spawn_player(sb, 20.0, 30.0)
+    return sb
+
+
+def test_an_exception_at_any_line_of_applying_a_plugin_leaves_nothing_of_it():
+    """Raised at every executed line of ``use`` applying a plugin (its registrations, its
+    edits and the recording of it as applied), the plugin leaves nothing behind, and
+    applied again it gives what it gives in a twin."""
+    import sys
+
+    from test_exception_injection import Injected as LineInjected
+    from test_exception_injection import _EditTrap
+
+    apply_code = next(c for c in Sandbox.use.__code__.co_consts if getattr(c, "co_name", "") == "apply")
+
+    class UseTrap(_EditTrap):
+        def __init__(self, at=None):
+            self.codes, self.at, self.count = {apply_code}, at, 0
+
+    def traced(sb, trap):
+        sys.settrace(trap)
+        try:
+            sb.use(_busy_plugin)
+        finally:
+            sys.settrace(None)
+
+    with unstepped_world() as sb:
+        traced(sb, UseTrap())  # warm
+    with unstepped_world() as sb:
+        before = sb.state_hash()
+        counter = UseTrap()
+        traced(sb, counter)
+        after, systems = sb.state_hash(), sb.systems
+    inexact, raised = [], 0
+    for at in sorted(set(np.linspace(1, counter.count, 60).astype(int).tolist())):
+        with unstepped_world() as sb:
+            try:
+                traced(sb, UseTrap(at))
+            except LineInjected:
+                raised += 1
+            except BaseException as error:  # pragma: no cover - reported below
+                inexact.append((at, repr(error)))
+                continue
+            else:
+                continue
+            if sb.state_hash() != before or "busy" in sb.resources or "busy_glass" in sb.materials \
+                    or not sb.census().balanced or sb.pixels.in_transaction:
+                inexact.append((at, "not undone"))
+                continue
+            sb.use(_busy_plugin)
+            if sb.state_hash() != after or sb.systems != systems:
+                inexact.append((at, "applied again differs"))
+    assert inexact == []
+    assert raised > 40

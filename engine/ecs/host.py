@@ -19,7 +19,7 @@ from pixel_terrain.engine.ecs.events import EventQueue
 from pixel_terrain.engine.ecs.resources import PLAIN, Codec, Resource, check_resource_name, plain_data
 from pixel_terrain.engine.ecs.schedule import (CORE_RESOURCES, CORE_SETS, ScheduleError, SetSpec, SystemFn,
                                                SystemSpec, build_schedule, spec_of)
-from pixel_terrain.engine.ecs.state import Checkpoint
+from pixel_terrain.engine.ecs.transaction import run_atomically
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.world.materials import MaterialTable
@@ -78,26 +78,25 @@ class PluginHost:
             plugin_name = f"{plugin_name}#{sum(n.startswith(plugin_name) for n in self._all_plugin_names) + 1}"
         if plugin_name in self._all_plugin_names:
             raise ValueError(f"a different plugin is already applied under the name {plugin_name!r}")
-        checkpoint = Checkpoint(self, nested=True)  # type: ignore[arg-type]
         nested = self._applying > 0
+
+        def apply() -> None:
+            register(self, **config)
+            # Recorded as the last part of the transaction, so a plugin that raised (or was
+            # interrupted) can be fixed and applied again.  A plugin another plugin applies
+            # is re-applied by that one: only top-level ones are recorded for saving.
+            self._applied.append(plugin)
+            self._all_plugin_names.append(plugin_name)
+            if not nested:
+                self._plugin_names.append(plugin_name)
+                self._plugin_configs.append(config)
+                self._plugin_provenance[plugin_name] = registry.provenance(plugin_name, plugin)
+
         self._applying += 1
         try:
-            register(self, **config)
-        except BaseException:
-            checkpoint.rollback()
-            raise
+            run_atomically(self, apply, what=f"plugin {plugin_name!r}", nested=True)  # type: ignore[arg-type]
         finally:
             self._applying -= 1
-        checkpoint.commit()
-        # Recorded once it succeeded, so a plugin that raised can be fixed and applied again.
-        # A plugin another plugin applies is re-applied by that one: only top-level ones are
-        # recorded for saving.
-        self._applied.append(plugin)
-        self._all_plugin_names.append(plugin_name)
-        if not nested:
-            self._plugin_names.append(plugin_name)
-            self._plugin_configs.append(config)
-            self._plugin_provenance[plugin_name] = registry.provenance(plugin_name, plugin)
 
     @property
     def plugins(self) -> tuple[str, ...]:

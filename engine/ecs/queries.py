@@ -7,19 +7,71 @@ different orders, and order decides which bullet's explosion is queued first.  E
 system that iterates entities uses these instead: results sorted by entity id.
 
 :class:`WorldSnapshot` records a world's entities and components so that a failed
-step can be undone (see :mod:`engine.ecs.transaction`).
+step can be undone (see :mod:`engine.ecs.transaction`), and :class:`WorldBlock` makes a
+sandbox's esper world current for a block (``Sandbox.world``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import threading
 from operator import itemgetter
 from typing import Any
 
 import esper
 import numpy as np
 
+from pixel_terrain.engine.ecs.transaction import interrupts_held
+
 _BY_ENTITY = itemgetter(0)
+
+#: Held while a sandbox's esper world is current (see :class:`WorldBlock`): esper's
+#: current world is process-global, so threads take turns with it.
+ESPER_WORLD_LOCK = threading.RLock()
+
+
+class WorldBlock:
+    """``with WorldBlock(name):`` -- esper's world ``name`` current for the block, the
+    one before it restored after, :data:`ESPER_WORLD_LOCK` held throughout (one
+    thread's nested blocks go on; other threads wait their turn).
+
+    A class rather than a generator, so that nothing is left suspended holding the lock:
+    taking the lock and switching, and switching back and giving it up, each happen with
+    Ctrl-C held, and an interrupt delivered as the first hold ends leaves as it came.  (A
+    generator interrupted inside ``contextlib`` stayed suspended with the lock until the
+    garbage collector closed it -- in whichever thread it ran, which cannot release
+    another thread's lock: the next thread to step waited for ever.)
+    """
+
+    __slots__ = ("name", "previous")
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.previous = "default"
+
+    def __enter__(self) -> None:
+        entered = False
+        try:
+            with interrupts_held():
+                ESPER_WORLD_LOCK.acquire()
+                try:
+                    self.previous = esper.current_world
+                    esper.switch_world(self.name)  # (esper swaps its globals one by one)
+                except BaseException:
+                    ESPER_WORLD_LOCK.release()
+                    raise
+                entered = True
+        except BaseException:
+            if entered:  # an interrupt held meanwhile, delivered as the hold ended
+                self.__exit__()
+            raise
+
+    def __exit__(self, *exc: object) -> None:
+        with interrupts_held():
+            try:
+                esper.switch_world(self.previous)
+            finally:
+                ESPER_WORLD_LOCK.release()
 
 
 def query(*kinds: type) -> list[tuple[int, Any]]:

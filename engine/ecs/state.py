@@ -281,11 +281,11 @@ def component_fields(component: object, rank: dict[int, int] | None, strict: boo
 class StateRecords:
     """The Sandbox's hash, entity records and undo as methods; mixed into ``engine.sandbox.Sandbox``."""
 
-    def checkpoint(self, *, what: str = "the call") -> Checkpoint:
+    def checkpoint(self, *, what: str = "the call", nested: bool = False) -> Checkpoint:
         """The undo of the sandbox as it is now (:class:`Checkpoint`: ``commit`` or
         ``rollback`` it); ``what`` names the call in a ``TransactionMemoryError``.
         Transactions (``engine.ecs.transaction.run_atomically``) make one each."""
-        return Checkpoint(self, what=what)  # type: ignore[arg-type]
+        return Checkpoint(self, what=what, nested=nested)  # type: ignore[arg-type]
 
     def state_hash(self) -> str:
         """A digest of everything that decides the future: same seed and calls, same hash.

@@ -177,20 +177,22 @@ def _undo(checkpoint: "Checkpoint", error: BaseException) -> None:
 
 
 def run_atomically(sb: "Sandbox", body: Callable[[], _T], *, what: str,
-                   wrap: Callable[[Exception], Exception | None] | None = None) -> _T:
+                   wrap: Callable[[Exception], Exception | None] | None = None, nested: bool = False) -> _T:
     """Run ``body()`` as one transaction on ``sb`` (see the module docstring): it either
     wholly happens or, whatever it raises, the sandbox is as before.
 
     ``what`` names the call in errors; ``wrap`` turns the body's exception into the one
     raised (``StepError`` for a step; None: raised as it is, a ``MemoryError`` as a
     :class:`TransactionMemoryError`).  An interrupt always comes out as ``KeyboardInterrupt``.
+    ``nested`` (applying a plugin): inside another transaction, journal no pixels or
+    terrain (the outer one covers them; see ``engine.ecs.state.Checkpoint``).
     """
     holds = hold_depth()
     checkpoint: Checkpoint | None = None
     committed = False
     try:
         with interrupts_held():
-            checkpoint = sb.checkpoint(what=what)
+            checkpoint = sb.checkpoint(what=what, nested=nested)
         result = body()
         with interrupts_held():
             checkpoint.commit()
@@ -198,23 +200,40 @@ def run_atomically(sb: "Sandbox", body: Callable[[], _T], *, what: str,
     except BaseException as error:
         if checkpoint is not None and not committed:
             _undo(checkpoint, error)
-        interrupt = interrupt_behind(error)
-        if release_holds(holds) and interrupt is None:
-            interrupt = KeyboardInterrupt()  # one that arrived while held
-        if interrupt is not None:
-            raise interrupt from None  # undone (or kept whole), passed on as it is
-        if committed or checkpoint is None or not isinstance(error, Exception):
+        checkpoint = None
+        # (No local of this frame may refer to the error raised from it, or its traceback
+        # would hold this frame in a reference cycle: the failed call's frames -- and a
+        # world block suspended in them -- would wait for the garbage collector, in
+        # whichever thread it runs.)
+        replacement = _failure(error, holds, committed, what, wrap)
+        if replacement is None:
             raise
-        wrapped = wrap(error) if wrap is not None else None
-        if wrapped is not None:
-            raise wrapped from error
-        if isinstance(error, MemoryError) and not isinstance(error, TransactionMemoryError):
-            raise TransactionMemoryError(f"{what} ran out of memory and was undone: the sandbox is "
-                                         f"unchanged") from error
-        raise
+        try:
+            raise replacement.with_traceback(None) from (None if isinstance(replacement, KeyboardInterrupt)
+                                                         else error)
+        finally:
+            del replacement
     if release_holds(holds):  # (no hold outlives its transaction)
         raise KeyboardInterrupt  # the call stands
     return result
+
+
+def _failure(error: BaseException, holds: int, committed: bool, what: str,
+             wrap: Callable[[Exception], Exception | None] | None) -> BaseException | None:
+    """What a failed transaction raises instead of ``error`` (None: ``error`` itself)."""
+    interrupt = interrupt_behind(error)
+    if release_holds(holds) and interrupt is None:
+        interrupt = KeyboardInterrupt()  # one that arrived while held
+    if interrupt is not None:
+        return interrupt if interrupt is not error else None  # undone (or kept whole), passed on as it is
+    if committed or not isinstance(error, Exception):
+        return None
+    wrapped = wrap(error) if wrap is not None else None
+    if wrapped is not None:
+        return wrapped
+    if isinstance(error, MemoryError) and not isinstance(error, TransactionMemoryError):
+        return TransactionMemoryError(f"{what} ran out of memory and was undone: the sandbox is unchanged")
+    return None
 
 
 _Edit = TypeVar("_Edit", bound=Callable[..., Any])
