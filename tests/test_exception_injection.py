@@ -18,6 +18,7 @@ from strategies import KERNELS
 
 from pixel_terrain.components import Intent
 from pixel_terrain.engine import Sandbox, StepError
+from pixel_terrain.engine.ecs.queries import WorldBlock
 from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.systems.game import FixedController, game_plugin, spawn_player
 
@@ -39,11 +40,13 @@ def _make(kernels: str) -> Sandbox:
 
 
 def _holds_interrupts(frame) -> bool:
-    """A ``with`` line that holds interrupts: the tracer reports it again between the
-    block's end and its ``__exit__`` call, where no real exception can arise (a Ctrl-C
-    is held), so an injection there would only test the tracer."""
+    """A ``with`` line that holds interrupts (or switches esper's world, which takes and
+    gives back its lock with interrupts held): the tracer reports it again between the
+    block's end and its ``__exit__`` call, where no real exception can arise, so an
+    injection there would only test the tracer."""
     line = linecache.getline(frame.f_code.co_filename, frame.f_lineno).strip()
-    return line.startswith("with ") and ("interrupts_held" in line or "kernel_writes" in line)
+    return line.startswith("with ") and ("interrupts_held" in line or "kernel_writes" in line
+                                         or ".world()" in line)
 
 
 class _LineTrap:
@@ -162,6 +165,9 @@ def _edit_code(name: str):
     return function.__wrapped__.__code__
 
 
+_WORLD_BLOCK = {WorldBlock.__enter__.__code__, WorldBlock.__exit__.__code__}
+
+
 class _EditTrap(_LineTrap):
     """Counts line events inside one editing call's body and the undo's copying."""
 
@@ -172,9 +178,9 @@ class _EditTrap(_LineTrap):
         self.count = 0
 
     def __call__(self, frame, event, arg):
-        # esper's switch_world swaps its globals one by one, with interrupts held
-        # (Sandbox.world): nothing can raise inside it.
-        if frame.f_code.co_name == "switch_world":
+        # Switching esper's world (Sandbox.world: WorldBlock, esper's switch_world) takes
+        # a lock and swaps globals one by one, with interrupts held: nothing can raise there.
+        if frame.f_code.co_name == "switch_world" or frame.f_code in _WORLD_BLOCK:
             return None
         return super().__call__(frame, event, arg)
 

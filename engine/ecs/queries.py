@@ -67,11 +67,11 @@ class WorldBlock:
             raise
 
     def __exit__(self, *exc: object) -> None:
-        with interrupts_held():
-            try:
+        try:
+            with interrupts_held():
                 esper.switch_world(self.previous)
-            finally:
-                ESPER_WORLD_LOCK.release()
+        finally:
+            ESPER_WORLD_LOCK.release()  # (whatever the switch or the hold's end raised)
 
 
 def query(*kinds: type) -> list[tuple[int, Any]]:

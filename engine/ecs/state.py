@@ -8,8 +8,10 @@ declaration:
 
 * :func:`state_hash` -- a digest of it (same seed and calls, same hash);
 * :func:`entity_records` -- every entity with its saved components (saves and the hash);
-* :class:`Checkpoint` -- the one undo, used by ``Sandbox.step`` (a system that raises
-  undoes its step) and by ``Sandbox.use`` (a plugin that raises leaves nothing behind).
+* :class:`Checkpoint` -- the one undo, made by every transaction
+  (``engine.ecs.transaction.run_atomically``): ``Sandbox.step`` (a system that raises
+  undoes its step), the editing calls made between steps (``paint_rect``, ``explode``,
+  ``spray``, ...) and ``Sandbox.use`` (a plugin that raises leaves nothing behind).
 
 What a checkpoint restores, and what it costs a step that does not fail:
 
