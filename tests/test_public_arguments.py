@@ -426,6 +426,7 @@ NOT_ARGUMENTS = {
     "component_name": "a type, asked by the engine (not state-changing)", "is_saved_component": "as component_name",
     "known_access": "no argument", "resource_entries": "no argument",
     "save": "a path: tests/test_persist.py and tests/test_bad_inputs.py",
+    "checkpoint": "the transactions' own undo (engine.ecs.transaction), tests/test_transactions.py",
     "load_property_mask": "a path: tests/test_property_mask.py",
 }
 
