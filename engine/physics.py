@@ -55,7 +55,7 @@ import numpy as np
 
 from pixel_terrain.engine.kernels.columns import (DepositWindow, FlightColumns, HitColumns, MotionColumns,
                                                   ParkingGrid, PixelColumns, SurfaceRules, TerrainGrid)
-from pixel_terrain.engine.kernels.compiled import parallel_twin, prange, twin
+from pixel_terrain.engine.kernels.compiled import leaf, parallel_twin, prange, twin
 from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, UNBURY_RADII, WINDOW_OFFSETS, deposit,
                                                   deposit_cells, may_deposit_into, nearest_free, nearest_free_cell)
 from pixel_terrain.engine.kernels.normals import normal_scalar, normals
@@ -102,6 +102,7 @@ def parking_grid(terrain: Terrain) -> ParkingGrid:
                        chunk=SETTLE_CHUNK, revision=terrain.revision)
 
 
+@leaf
 def woken_scalar(parking: ParkingGrid, cell_x: int, cell_y: int, parked_at: int) -> bool:
     """Whether a pixel parked at ``parked_at`` (a revision plus one) at cell ``(cell_x,
     cell_y)`` is woken: terrain within ``WAKE_REACH`` of its chunk was written since."""
@@ -129,6 +130,7 @@ def integrate_scalar(now: FlightColumns, out: MotionColumns, gravity: float, dt:
         _integrate_pixel(now, out, gravity, dt, exact, fall, i)
 
 
+@leaf
 def _integrate_pixel(now: FlightColumns, out: MotionColumns, gravity: float, dt: float,
                      exact: bool, fall: float, i: int) -> None:
     """Pixel ``i`` of :func:`integrate_scalar`: reads entry ``i`` of ``now``, writes entry ``i`` of ``out``.
@@ -571,6 +573,7 @@ def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.
     pixels.column("vy")[waiting] = 0.0
 
 
+@leaf
 def _move_to_cell_scalar(motion: MotionColumns | PixelColumns, i: int, found: bool, cell_x: int,
                          cell_y: int) -> None:
     """Twin of :func:`_move_to_cells` for pixel ``i``: to the centre of its found cell
@@ -644,6 +647,7 @@ def unbury_vector(sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
     _move_to_cells(sb, rows, found, cell_x, cell_y)
 
 
+@leaf
 def _in_solid_scalar(x: float, y: float, material: np.ndarray, width: int, height: int, skip_air_blocks: bool,
                      block_solid: np.ndarray, blocks_wide: int, top_row: int) -> bool:
     """Whether position ``(x, y)`` is inside a solid cell (the broad phase first, as in :func:`unbury_scalar`)."""

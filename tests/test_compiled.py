@@ -168,3 +168,33 @@ def test_the_parallel_phases_do_not_depend_on_the_thread_count(seed, monkeypatch
         sb.step(90)
         hashes["vector"] = sb.state_hash()
     assert len(set(hashes.values())) == 1, hashes
+
+
+@NO_NUMBA
+def test_leaves_are_compiled_without_reference_counts_and_return_no_array():
+    """A leaf helper (``compiled.leaf``) is compiled with numba's reference counting off:
+    sound only while it returns no array (its caller would drop a count it never took)."""
+    from numba.core import types
+
+    def holds_array(kind: object) -> bool:
+        if isinstance(kind, types.Optional):
+            return holds_array(kind.type)
+        if isinstance(kind, types.BaseTuple):
+            return any(holds_array(part) for part in kind.types)
+        return isinstance(kind, types.Buffer)
+
+    assert holds_array(types.Optional(types.UniTuple(types.int64[:], 2)))  # the check can fail
+    with Sandbox(48, 24, kernels="compiled") as sb:
+        sb.paint_rect(0, 14, 48, 10, "dirt")
+        sb.spray(24, 2, 300, 900, 60, "sand", spread=0.5)
+        sb.explode(10, 14, 5)
+        sb.paint_rect(20, 0, 4, 24, "dirt")  # buries pixels in flight: unbury searches
+        sb.step(40)
+    signatures = compiled_module.leaf_signatures()
+    for fn in (raycast_first_hit_scalar, normal_scalar):
+        assert compiled_module.is_leaf(fn) and fn in signatures, fn.__name__
+    for fn, found in signatures.items():
+        kernel = compiled_module.compiled(fn)
+        assert kernel.targetoptions.get("_nrt") is False, fn.__name__
+        for _, returned in found:
+            assert not holds_array(returned), (fn.__name__, returned)

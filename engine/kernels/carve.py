@@ -69,7 +69,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pixel_terrain.engine.kernels.compiled import twin
+from pixel_terrain.engine.kernels.compiled import leaf, twin
 from pixel_terrain.engine.world.terrain import Terrain
 
 DEFAULT_DEBRIS_SPEED = 800.0
@@ -358,6 +358,7 @@ def blast_surface_scalar(candidates: np.ndarray, disc: int, width: int, x: float
     return surface_from_sums(len(candidates), disc, sum_x, sum_y, x, y, radius)
 
 
+@leaf
 def _find_sorted(values: np.ndarray, n: int, value: int) -> int:
     """Index of ``value`` in the ascending ``values[:n]``, or -1 (a plain binary search)."""
     lo = 0
@@ -371,6 +372,7 @@ def _find_sorted(values: np.ndarray, n: int, value: int) -> int:
     return lo if lo < n and values[lo] == value else -1
 
 
+@leaf
 def _root(parent: np.ndarray, k: int) -> int:
     """Union-find root of ``k`` (with path halving)."""
     while parent[k] != k:

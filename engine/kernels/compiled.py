@@ -33,6 +33,18 @@ the same bit for bit whatever the thread count (``numba.set_num_threads``) or th
 way numba splits the range.  The phases that write shared state (respond, deposit,
 settle) stay plain loops in a fixed order.
 
+**Leaves.**  numba compiles each of our functions on its own and LLVM rarely inlines
+one into its caller; a call that passes arrays then increments and decrements each
+array's reference count, an atomic operation, on entry and exit.  A helper called once
+per pixel (the ray walk, the in-solid test, the integrator's pixel) paid more for those
+counts than for its work: 26 ns of a 27 ns call (measured on the unburial scan: 1.09 ms
+for 41,637 pixels, 0.06 ms without the counts).  A helper marked with :func:`leaf` --
+one that only reads and writes elements of the arrays it is given, and neither
+allocates, keeps nor returns an array -- is compiled without reference counting
+(numba's ``_nrt=False``): the same machine arithmetic, none of the counts.  numba
+refuses to compile a leaf that allocates; :func:`leaf_signatures` lets a test check
+that no leaf returns an array.
+
 numba is optional (the ``fast`` extra): :func:`available` says whether it imports,
 and ``kernels="auto"`` (the Sandbox default) picks ``"compiled"`` only then.
 """
@@ -55,6 +67,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 _PACKAGE = "pixel_terrain."
 _TWINS: list[Callable[..., Any]] = []
 _PARALLEL: set[Callable[..., Any]] = set()
+_LEAVES: set[Callable[..., Any]] = set()
 _COMPILED_PARALLEL: dict[Callable[..., Any], Callable[..., Any]] = {}
 _CACHE_DIRS: dict[Callable[..., Any], Path] = {}  # where each twin's machine code is cached
 PARALLEL_MIN_ROWS = 200_000
@@ -86,6 +99,26 @@ def parallel_twin(fn: F) -> F:
     """
     _PARALLEL.add(fn)
     return twin(fn)
+
+
+def leaf(fn: F) -> F:
+    """Mark ``fn`` as a leaf helper of the twins: compiled without reference counting (see
+    "Leaves" in the module docstring).  Only for a function that reads and writes
+    elements of the arrays it is passed and neither allocates, keeps nor returns an
+    array (it may call other leaves and plain scalar functions).  Returns ``fn`` unchanged."""
+    _LEAVES.add(fn)
+    return fn
+
+
+def is_leaf(fn: Callable[..., Any]) -> bool:
+    """Whether ``fn`` was marked with :func:`leaf`."""
+    return fn in _LEAVES
+
+
+def leaf_signatures() -> dict[Callable[..., Any], list[Any]]:
+    """Each compiled leaf's numba signatures so far (``(argument types, return type)``)."""
+    return {fn: [(sig.args, sig.return_type) for sig in _COMPILED[fn].nopython_signatures]  # type: ignore[attr-defined]
+            for fn in _LEAVES if fn in _COMPILED}
 
 
 def is_parallel(fn: Callable[..., Any]) -> bool:
@@ -193,6 +226,8 @@ def _fingerprint(functions: list[types.FunctionType]) -> str:
         # Every build here is serial (parallel builds are cached in a subdirectory):
         # a cache from when a parallel twin was built parallel in place must not load.
         digest.update(b"serial builds; parallel ones under parallel/")
+        if fn in _LEAVES:
+            digest.update(b"leaf: no reference counting")
         for name in sorted(_names(fn.__code__)):
             value = fn.__globals__.get(name)
             if isinstance(value, np.ndarray):
@@ -249,7 +284,10 @@ def _build(roots: list[Callable[..., Any]]) -> None:
             copy.__qualname__ = fn.__qualname__
             copy.__module__ = fn.__module__
             copy.__doc__ = fn.__doc__
-            rebuilt[fn] = numba.njit(cache=True)(copy)
+            if fn in _LEAVES:
+                rebuilt[fn] = numba.njit(cache=True, _nrt=False)(copy)  # no reference counts (see "Leaves")
+            else:
+                rebuilt[fn] = numba.njit(cache=True)(copy)
             _CACHE_DIRS[fn] = directory
     finally:
         config.CACHE_DIR = previous  # type: ignore[attr-defined]

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pixel_terrain.engine.kernels.compiled import leaf
 from pixel_terrain.engine.world.terrain import Terrain
 
 DEPOSIT_RADIUS = 3
@@ -466,6 +467,7 @@ _UNBURY_ORDER_START = np.cumsum([0] + [len(order) for order in _UNBURY_ORDER]).a
 NO_CELLS = np.zeros(0, dtype=np.int64)
 
 
+@leaf
 def _is_fresh_scalar(fresh: np.ndarray, cell: int) -> bool:
     """Binary search of a sorted int64 array (a plain loop)."""
     lo, hi = 0, len(fresh)
@@ -478,6 +480,7 @@ def _is_fresh_scalar(fresh: np.ndarray, cell: int) -> bool:
     return lo < len(fresh) and fresh[lo] == cell
 
 
+@leaf
 def _can_step_scalar(material: np.ndarray, loose: np.ndarray, width: int, height: int, x: int, y: int,
                      fresh: np.ndarray) -> bool:
     """Whether any 4-neighbour of ``(x, y)`` is in the search region and air, loose or fresh."""

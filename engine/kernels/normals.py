@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from pixel_terrain.engine.kernels.compiled import leaf
 from pixel_terrain.engine.limits import int_in, one_of
 
 DEFAULT_NORMAL_RADIUS = 4
@@ -45,6 +46,7 @@ def check_window(window: str, name: str = "window") -> str:
     return window
 
 
+@leaf
 def normal_scalar(material: np.ndarray, width: int, height: int, x: int, y: int,
                   radius: int = DEFAULT_NORMAL_RADIUS,
                   window: str = DEFAULT_NORMAL_WINDOW) -> tuple[float, float, bool]:

@@ -40,7 +40,7 @@ from typing import Protocol
 import numpy as np
 
 from pixel_terrain.engine.kernels.columns import HitColumns, RayColumns
-from pixel_terrain.engine.kernels.compiled import twin
+from pixel_terrain.engine.kernels.compiled import leaf, twin
 from pixel_terrain.engine.world.terrain import box_has_solid
 
 # Points generated at once; long rays are processed in batches below this size
@@ -110,6 +110,7 @@ def clip_steps_scalar(major_start: int, major_step: int, major_size: int, minor_
     return first, last
 
 
+@leaf
 def raycast_first_hit_scalar(material: np.ndarray, width: int, height: int,
                              start_x: int, start_y: int, last_x: int, last_y: int,
                              corner_safe: bool = True) -> tuple[int, int, int, int, int] | None:

@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from pixel_terrain.engine.ecs.transaction import interrupts_held
-from pixel_terrain.engine.kernels.compiled import twin
+from pixel_terrain.engine.kernels.compiled import leaf, twin
 from pixel_terrain.engine.limits import MAX_CELL_COORDINATE, MAX_WORLD_CELLS, MAX_WORLD_SIDE, int_in, is_int
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
 from pixel_terrain.engine.world.cell_index import CellIndex
@@ -71,6 +71,7 @@ OVERRIDE_DTYPE = np.float32
 WRITE_CELLS = 1 << 20  # cells a bulk write handles at once (bounds its temporaries)
 
 
+@leaf
 def box_has_solid(table: np.ndarray, width: int, height: int, x0: int, y0: int, x1: int,
                   y1: int) -> bool:
     """Scalar twin of :meth:`Terrain.any_solid_in_boxes` for one inclusive box, asked of
