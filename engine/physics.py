@@ -405,6 +405,14 @@ def _keep_in_flight(sb: Sandbox, rows: np.ndarray, mass: np.ndarray) -> None:
 def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
     """The twin body of the respond phase (:func:`respond_scalar` as ``sb.kernels`` runs
     twins); returns the terrain cells deposits wrote."""
+    hit = np.asarray(contacts.hit, dtype=bool)  # deposits land in the windows of cells before hits
+    may_write = may_deposit_into(sb.terrain, np.asarray(contacts.prev_x)[hit], np.asarray(contacts.prev_y)[hit])
+    return respond_twin_within(sb, contacts, may_write)
+
+
+def respond_twin_within(sb: Sandbox, contacts: RayHits, may_write: np.ndarray | None) -> np.ndarray:
+    """:func:`respond_twin` given ``may_write``, a superset of the cells it may write (for
+    ``Terrain.kernel_writes``; None outside a transaction); returns the cells written."""
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     keep = np.ones(len(pixels), dtype=bool)
     columns = PixelColumns(x=pixels.column("x"), y=pixels.column("y"), prev_x=pixels.column("prev_x"),
@@ -417,8 +425,6 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
                            surface_bounciness=materials.surface_bounciness_column,
                            cell_stickiness=_overrides(terrain.cell_stickiness),
                            cell_bounciness=_overrides(terrain.cell_bounciness))
-    hit = np.asarray(contacts.hit, dtype=bool)  # deposits land in the windows of cells before hits
-    may_write = may_deposit_into(terrain, np.asarray(contacts.prev_x)[hit], np.asarray(contacts.prev_y)[hit])
     with terrain.kernel_writes(may_write):  # (written, then recorded, uninterrupted; undone if it raises)
         escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
             columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,

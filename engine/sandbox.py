@@ -226,7 +226,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         n = integer("n", n, 0, MAX_STEPS_PER_CALL)
         if self.closed:
             raise RuntimeError("this sandbox is closed")
-        schedule = self.schedule
+        schedule = self.step_plan  # the schedule, its core motion systems fused when they may be
         holds = hold_depth()
         with self.world():
             for _ in range(n):

@@ -35,6 +35,7 @@ class PluginHost:
         self._specs: list[SystemSpec] = []
         self._sets: list[SetSpec] = list(CORE_SETS)
         self._schedule: tuple[SystemSpec, ...] | None = None
+        self._step_plan: tuple[object, tuple[SystemSpec, ...]] | None = None  # (what it was made from, plan)
         self.components: dict[str, type] = {}
         self._component_access: dict[str, str] = {}   # component name -> access name
         self._unsaved_components: set[type] = set()
@@ -238,6 +239,19 @@ class PluginHost:
         if self._schedule is None:
             self._schedule = build_schedule(self._specs, sets=self._sets, known=self.known_access())
         return self._schedule
+
+    @property
+    def step_plan(self) -> tuple[SystemSpec, ...]:
+        """The systems as a step runs them: :attr:`schedule`, with the core motion systems
+        fused into one when the kernel path fuses and the schedule lets them (``engine.fusion``)."""
+        from pixel_terrain.engine.fusion import step_plan
+
+        schedule = self.schedule
+        fuse = bool(getattr(getattr(self, "kernels", None), "fuses", False))
+        made = self._step_plan
+        if made is None or made[0] != (id(schedule), fuse):
+            made = self._step_plan = ((id(schedule), fuse), step_plan(schedule, fuse))
+        return made[1]
 
     @property
     def systems(self) -> tuple[str, ...]:

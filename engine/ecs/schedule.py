@@ -165,6 +165,15 @@ def _conflict(a: SystemSpec, b: SystemSpec) -> set[str]:
     return (wa & (wb | rb | eb)) | (wb & (ra | ea)) | (ea & rb) | (eb & ra)
 
 
+def commutes(a: SystemSpec, b: SystemSpec) -> bool:
+    """Whether ``a`` and ``b`` may run in either order with the same result, by their
+    declared access: both declare some, and neither writes what the other reads, writes
+    or emits, nor emits what the other reads.  (A system that declares no access at all
+    is taken to touch anything.)"""
+    declared = all(spec.reads or spec.writes or spec.emits for spec in (a, b))
+    return declared and not _conflict(a, b)
+
+
 def build_schedule(systems: Sequence[SystemSpec | SystemFn], *, sets: Iterable[SetSpec] = CORE_SETS,
                    known: Iterable[str] | None = None) -> tuple[SystemSpec, ...]:
     """Order ``systems`` deterministically; raise :class:`ScheduleError` on any ambiguity.

@@ -78,6 +78,9 @@ class Kernels:
     """
 
     name: ClassVar[str]
+    fuses: bool = False
+    """Whether a step runs the core motion systems fused when the schedule lets it
+    (``engine.fusion``): the same state either way; settable per Sandbox (``sb.kernels.fuses``)."""
 
     @property
     def compact(self) -> Callable[..., int] | None:
@@ -255,6 +258,7 @@ class CompiledKernels(ScalarKernels):
     """The scalar twins compiled with numba, with the numpy path's broad phase."""
 
     name = "compiled"
+    fuses = True
 
     @property
     def compact(self) -> Callable[..., int]:
