@@ -50,7 +50,7 @@ class _LineTrap:
     """Counts line events inside the systems of ``sb``'s schedule; raises at line ``at``."""
 
     def __init__(self, sb: Sandbox, at: int | None = None) -> None:
-        self.codes = {spec.fn.__code__ for spec in sb.schedule if hasattr(spec.fn, "__code__")}
+        self.codes = {spec.fn.__code__ for spec in sb.step_plan if hasattr(spec.fn, "__code__")}  # as run: fused too
         self.at = at
         self.count = 0
 
