@@ -20,7 +20,7 @@ rain-small and both blasts are the scenes of the issue that set the targets (its
 "rain" is rain-small); rain is a bigger rain for the steady per-pixel cost.
 
 A particle-step is one moving pixel advanced by one step (the pixel count at the start
-of each step, summed).  ``vector`` and ``compiled`` run the whole scenario; the scalar
+of each step, summed).  ``vector``, ``per phase`` and ``fused`` run the whole scenario; the scalar
 reference (``kernels="scalar"``: the twins as plain Python, the seed's algorithm one
 pixel at a time) runs the first ``--scalar-steps`` steps of rain and blast and the first
 ``--small-scalar-steps`` of rain-small (by default all of it), and the ratios to it
@@ -28,13 +28,15 @@ compare every path on that same slice (where all three must end with the same st
 hash).
 ``seed loop`` is :mod:`benchmarks.seed_loop`: the seed's own loop (semi-implicit Euler,
 Bresenham ray, stick or bounce, nothing else) compiled with numba, run over the same
-scene for the same steps in the same run, so ``compiled ÷ seed loop`` compares the
+scene for the same steps in the same run, so ``fused ÷ seed loop`` (and ``per phase ÷ seed loop``) compares the
 project's compiled path with what the compiler makes of the bare loop (its own
 particle-step count, since its rules differ; see that module).
-``compiled`` is the per-phase compiled path (one compiled call per phase, Python
-between them); there is no fused compiled step yet to print beside it.  Its
-integrate and ray walk run on ``--threads`` threads (default: numba's default, every
-core; the state hash is the same for any count).
+``fused`` is the compiled path as a Sandbox runs it by default: the core motion
+systems fused (``engine.fusion``: integrate, ray walk and deposit reach in one compiled
+call, then respond); ``per phase`` is the same compiled kernels one system per phase,
+Python between them (``sb.kernels.fuses = False``).  Both end every run with the same
+state hash (checked).  The parallel integrator runs on ``--threads`` threads (default:
+numba's default, every core; the state hash is the same for any count).
 Times are medians of ``--repeats`` runs (the scalar slice runs once); the compiled
 kernels are loaded (or compiled) once before anything is timed.  The output is
 markdown, ready to paste.
@@ -109,9 +111,16 @@ SCENARIOS: dict[str, tuple[str, Callable[[str], Sandbox]]] = {
 SMALL_SCENES = ("rain-small", "blast-small")  # run --small-steps steps
 
 
-def run(make: Callable[[str], Sandbox], kernels: str, steps: int) -> tuple[float, int, str]:
-    """Seconds, particle-steps and the final state hash of one run."""
+#: The paths a column is measured on: (kernel path, whether the core motion systems fuse).
+PATHS = {"vector": ("vector", False), "per phase": ("compiled", False), "fused": ("compiled", True),
+         "scalar": ("scalar", False)}
+
+
+def run(make: Callable[[str], Sandbox], path: str, steps: int) -> tuple[float, int, str]:
+    """Seconds, particle-steps and the final state hash of one run on ``path`` (a :data:`PATHS` key)."""
+    kernels, fuse = PATHS[path]
     with make(kernels) as sb:
+        sb.kernels.fuses = fuse
         particle_steps = 0
         start = time.perf_counter()
         for _ in range(steps):
@@ -122,10 +131,10 @@ def run(make: Callable[[str], Sandbox], kernels: str, steps: int) -> tuple[float
         return elapsed, particle_steps, sb.state_hash()
 
 
-def measure(make: Callable[[str], Sandbox], kernels: str, steps: int, repeats: int) -> tuple[float, int, str]:
+def measure(make: Callable[[str], Sandbox], path: str, steps: int, repeats: int) -> tuple[float, int, str]:
     times, results = [], set()
     for _ in range(repeats):
-        elapsed, particle_steps, digest = run(make, kernels, steps)
+        elapsed, particle_steps, digest = run(make, path, steps)
         times.append(elapsed)
         results.add((particle_steps, digest))
     assert len(results) == 1, "runs of one scenario must be identical"
@@ -153,67 +162,69 @@ def main(argv: list[str] | None = None) -> None:
     unknown = sorted(set(names) - set(SCENARIOS))
     if unknown:
         parser.error(f"unknown scenarios {unknown}; choose from {list(SCENARIOS)}")
-    paths = ["vector"] + (["compiled"] if available() else [])
-    if "compiled" in paths:
+    paths = ["vector"] + (["per phase", "fused"] if available() else [])
+    if available():
         import numba
 
         if args.threads > 0:
             numba.set_num_threads(args.threads)
-        print(f"compiled path: per phase, parallel phases on {numba.get_num_threads()} thread(s)")
+        print(f"compiled paths: fused and per phase, parallel integrator on {numba.get_num_threads()} thread(s)")
         start = time.perf_counter()
         # Load (or compile) every kernel the scenarios call before timing: numba loads
         # each one from its cache when first called.
-        run(rain_small, "compiled", 80)
-        run(blast_small, "compiled", 5)
+        for path in ("per phase", "fused"):
+            run(rain_small, path, 80)
+            run(blast_small, path, 5)
         with rain_small("vector") as sb:
             run_seed_loop(sb, 1)
         print(f"compiled kernels ready in {time.perf_counter() - start:.2f} s (untimed below)\n")
     else:
-        print("numba is not installed: the compiled path is left out\n")
+        print("numba is not installed: the compiled paths are left out\n")
+    compiled_cols = available()
     full_rows, slice_rows = [], []
     for name in names:
         label, make = SCENARIOS[name]
         steps = args.small_steps if name in SMALL_SCENES else args.steps
         full = {k: measure(make, k, steps, args.repeats) for k in paths}
-        seed = measure_seed_loop(make, steps, args.repeats) if "compiled" in paths else None
+        assert len({digest for _, _, digest in full.values()}) == 1, f"{name}: the paths disagree"
+        seed = measure_seed_loop(make, steps, args.repeats) if compiled_cols else None
         slice_steps = args.small_scalar_steps if name == "rain-small" else args.scalar_steps
         part = {k: measure(make, k, slice_steps, args.repeats) for k in paths}
         part["scalar"] = measure(make, "scalar", slice_steps, 1)
         assert len({digest for _, _, digest in part.values()}) == 1, f"{name}: the paths disagree"
         count = full["vector"][1]
         row = f"| {name} | {label} | {steps} | {count:,} | {_rate(count, full['vector'][0])} |"
-        if "compiled" in full:
-            row += f" {_rate(count, full['compiled'][0])} | {full['vector'][0] / full['compiled'][0]:.1f}× |"
-        if seed is not None:
+        if compiled_cols and seed is not None:
+            fused, per_phase = count / full["fused"][0], count / full["per phase"][0]
             seed_rate = seed[1] / seed[0]
-            compiled_rate = count / full["compiled"][0]
-            row += f" {_rate(seed[1], seed[0])} | {compiled_rate / seed_rate:.2f} |"
+            row += (f" {_rate(count, full['per phase'][0])} | {_rate(count, full['fused'][0])} |"
+                    f" {fused / per_phase:.2f} | {full['vector'][0] / full['fused'][0]:.1f}× |"
+                    f" {_rate(seed[1], seed[0])} | {per_phase / seed_rate:.2f} | {fused / seed_rate:.2f} |")
         full_rows.append(row)
         n = part["scalar"][1]
         seconds = {k: part[k][0] for k in part}
         row = (f"| {name} | {slice_steps} | {n:,} | {_rate(n, seconds['scalar'])} | "
                f"{_rate(n, seconds['vector'])} |")
-        if "compiled" in seconds:
-            row += f" {_rate(n, seconds['compiled'])} |"
+        if compiled_cols:
+            row += f" {_rate(n, seconds['per phase'])} | {_rate(n, seconds['fused'])} |"
         row += f" {seconds['scalar'] / seconds['vector']:.1f}× |"
-        if "compiled" in seconds:
-            row += f" {seconds['scalar'] / seconds['compiled']:.1f}× |"
+        if compiled_cols:
+            row += f" {seconds['scalar'] / seconds['fused']:.1f}× |"
         slice_rows.append(row)
-    compiled_cols = "compiled" in paths
     print(f"Whole runs, particle-steps per second, medians of {args.repeats}:\n")
     print("| scenario | world | steps | particle-steps | vector |"
-          + (" compiled (per phase) | compiled ÷ vector | seed loop (numba) | compiled ÷ seed loop |"
-             if compiled_cols else ""))
-    print("|---|---|---:|---:|---:|" + ("---:|---:|---:|---:|" if compiled_cols else ""))
+          + (" compiled per phase | compiled fused | fused ÷ per phase | fused ÷ vector | seed loop (numba) |"
+             " per phase ÷ seed loop | fused ÷ seed loop |" if compiled_cols else ""))
+    print("|---|---|---:|---:|---:|" + ("---:|" * 7 if compiled_cols else ""))
     print("\n".join(full_rows))
     print("\nThe same first steps on every path (same state hash at the end); "
           "scalar = the plain-Python reference:\n")
-    print("| scenario | steps | particle-steps | scalar | vector |" + (" compiled |" if compiled_cols else "")
-          + " vector ÷ scalar |" + (" compiled ÷ scalar |" if compiled_cols else ""))
-    print("|---|---:|---:|---:|---:|" + ("---:|" if compiled_cols else "") + "---:|"
+    print("| scenario | steps | particle-steps | scalar | vector |"
+          + (" compiled per phase | compiled fused |" if compiled_cols else "")
+          + " vector ÷ scalar |" + (" fused ÷ scalar |" if compiled_cols else ""))
+    print("|---|---:|---:|---:|---:|" + ("---:|---:|" if compiled_cols else "") + "---:|"
           + ("---:|" if compiled_cols else ""))
     print("\n".join(slice_rows))
-
 
 if __name__ == "__main__":
     main()
