@@ -1,7 +1,7 @@
 """Per-frame cost of simulation and rendering at 1280×720 with 20,000 to 1,000,000 moving pixels.
 
     python -m benchmarks.frame [--frames 300] [--warmup 120] [--targets 20000,100000,300000,1000000]
-                               [--kernels auto] [--normals]
+                               [--kernels auto] [--normals] [--paths fused,per-phase] [--threads N]
 
 Headless (SDL's dummy video driver).  Each ``--targets`` entry is one run (by default
 20,000, 100,000, 300,000 and 1,000,000 moving pixels) on the ``--kernels`` path (``auto``: compiled when
@@ -17,9 +17,11 @@ Each frame is one ``sb.step()`` at dt = 1/60 (timed as *simulation*) and one
 ``Renderer.draw`` with the standard HUD (timed as *rendering*; it includes the
 dirty-tile upload).  ``pygame.display.flip`` is not timed: under the dummy driver
 it measures nothing.  Medians and worst frames after the warm-up are printed as a
-markdown table.  On the compiled path the physics runs phase by phase (one compiled
-call per phase, Python between them; the header says so): there is no fused
-compiled step yet to print beside it.
+markdown table.  On the compiled path each target runs twice, side by side in the
+table: ``fused`` (the core motion systems fused where the schedule lets them,
+``engine.fusion``; with the game's sprayers between integrate and the ray walk, the
+ray walk and respond are fused) and ``per phase`` (``sb.kernels.fuses = False``: one
+system per phase, Python between them); ``--paths`` picks either.
 """
 
 from __future__ import annotations
@@ -77,12 +79,13 @@ def _top_up(sb: Sandbox, camera: Camera, target: int, frame: int) -> None:
 
 
 def run(frames: int, warmup: int, target: int, normals: bool, seed: int,
-        kernels: str = "auto") -> dict[str, list[float]]:
+        kernels: str = "auto", fuse: bool = True) -> dict[str, list[float]]:
     pygame.init()
     screen = pygame.display.set_mode(VIEW)
     samples: dict[str, list[float]] = {"sim": [], "render": [], "total": [], "moving": [], "tiles": []}
     with Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin], kernels=kernels) as sb:
         samples["kernels"] = [sb.kernels.name]  # type: ignore[list-item]
+        sb.kernels.fuses = fuse
         spawn_player(sb, WORLD[0] / 2, 0, ScriptedController(_script),
                      weapon=Weapon(fire_interval=0.75, radius=25.0))
         camera = Camera(*VIEW, *WORLD)
@@ -122,6 +125,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--kernels", default="auto", help="kernel path (auto, compiled, vector, scalar)")
     parser.add_argument("--normals", action="store_true", help="draw the normals overlay too")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--paths", default="fused,per-phase",
+                        help="compiled physics as run: fused and/or per-phase (other kernel paths: one run)")
     parser.add_argument("--threads", type=int, default=0,
                         help="threads of the compiled parallel phases (0: numba's default)")
     args = parser.parse_args(argv)
@@ -141,19 +146,28 @@ def main(argv: list[str] | None = None) -> None:
             if args.threads > 0:
                 numba.set_num_threads(args.threads)
             threads = f" on {numba.get_num_threads()} thread(s)"
-    runs, walls = [], []
+    paths = [p for p in args.paths.split(",") if p]
+    if not paths or set(paths) - {"fused", "per-phase"}:
+        parser.error(f"--paths must be fused and/or per-phase, got {args.paths!r}")
+    runs, walls, columns = [], [], []
     for target in targets:
-        wall = time.perf_counter()
-        runs.append(run(args.frames, args.warmup, target, args.normals, args.seed, args.kernels))
-        walls.append(time.perf_counter() - wall)
+        for path in paths:
+            wall = time.perf_counter()
+            runs.append(run(args.frames, args.warmup, target, args.normals, args.seed, args.kernels,
+                            fuse=path == "fused"))
+            walls.append(time.perf_counter() - wall)
+            if runs[-1]["kernels"][0] != "compiled":  # the other paths do not fuse: one run
+                columns.append(f"{target:,} moving")
+                break
+            columns.append(f"{target:,} {path}")
     kernels = runs[0]["kernels"][0]
     if kernels == "compiled":
-        kernels = f"compiled, per phase, parallel phases{threads}"
+        kernels = f"compiled ({' and '.join(paths)}), parallel integrator{threads}"
     print(f"view {VIEW[0]}x{VIEW[1]}, world {WORLD[0]}x{WORLD[1]}, {args.frames} frames after "
           f"{args.warmup} warm-up, dt = 1/60, kernels: {kernels}, normals overlay "
           f"{'on' if args.normals else 'off'}; median ms per frame (worst in brackets)\n")
-    print("| per frame | " + " | ".join(f"{t:,} moving" for t in targets) + " |")
-    print("|---|" + "---:|" * len(targets))
+    print("| per frame | " + " | ".join(columns) + " |")
+    print("|---|" + "---:|" * len(columns))
     for key, label in (("sim", "simulation (`sb.step()`)"), ("render", "rendering (`Renderer.draw` + HUD)"),
                        ("total", "total")):
         cells = [f"{statistics.median(s[key]):.2f} ({max(s[key]):.2f})" for s in runs]
@@ -164,7 +178,6 @@ def main(argv: list[str] | None = None) -> None:
     print("| tiles uploaded (median) | " + " | ".join(cells) + " |")
     print("\nwall time " + ", ".join(f"{w:.1f} s" for w in walls)
           + "; targets: total ≤ 16.7 ms median up to 100k moving, ≤ 33 ms at 1M")
-
 
 if __name__ == "__main__":
     main()
