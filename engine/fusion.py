@@ -7,10 +7,11 @@ the numpy path which cells its deposits may write (for the undo).  When the sche
 lets them run back to back (:func:`step_plan`), a kernel path that fuses
 (``Kernels.fuses``: the compiled path) runs them as one system instead:
 
-* one compiled call, :func:`motion_scalar`: the integrator (:func:`~engine.physics.integrate_scalar`,
-  unless it already ran on every core: over ``PARALLEL_MIN_ROWS`` rows it is its own
-  parallel call), the ray walk (:func:`~engine.kernels.raycast.raycast_pixels_scalar`)
-  and the list of the cells the deposits may write (:func:`deposit_reach_scalar`);
+* one compiled call, :func:`motion_scalar`: the integrator (:func:`~engine.physics.integrate_scalar`),
+  the ray walk (:func:`~engine.kernels.raycast.raycast_pixels_scalar`) and the list of
+  the cells the deposits may write (:func:`deposit_reach_scalar`) -- over
+  ``PARALLEL_MIN_ROWS`` rows or more, the integrator and the walk are each a parallel
+  call on every core instead, the same result for any thread count;
 * the respond twin (:func:`~engine.physics.respond_scalar`) in its own compiled call,
   since the terrain's books (counts, stamps, occupancy) must take its writes before the
   unburial that follows reads them.
@@ -38,7 +39,8 @@ import numpy as np
 
 from pixel_terrain.engine.ecs.schedule import SystemSpec, commutes
 from pixel_terrain.engine.kernels.columns import FlightColumns, HitColumns, MotionColumns, RayColumns
-from pixel_terrain.engine.kernels.compiled import PARALLEL_MIN_ROWS, twin
+from pixel_terrain.engine.kernels import compiled as compiled_kernels
+from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.kernels.deposit import DEPOSIT_RADIUS, WINDOW_OFFSETS
 from pixel_terrain.engine.kernels.raycast import hit_columns, raycast_pixels_scalar, unfilled_hits
 from pixel_terrain.engine.physics import (integrate, integrate_scalar, raycast_collide, respond_twin_within,
@@ -132,7 +134,7 @@ def run_fused(sb: Sandbox, integrates: bool, raycasts: bool, responds: bool, scr
     dt, gravity = sb.dt, sb.gravity
     fall = 0.5 * gravity * dt * dt  # one Python float, as integrate() makes it
     integrated = not integrates
-    if integrates and count >= PARALLEL_MIN_ROWS:
+    if integrates and count >= compiled_kernels.PARALLEL_MIN_ROWS:
         kernels.integrate(pixels, gravity, dt, exact, fall)  # its parallel build, on every core
         integrated = True
     if integrated:
@@ -148,10 +150,17 @@ def run_fused(sb: Sandbox, integrates: bool, raycasts: bool, responds: bool, scr
     # The cells deposits may write are listed only for the undo (inside a transaction).
     listing = responds and terrain.in_transaction
     reach = scratch[0] if listing else _NO_REACH
-    listed = kernels.run(motion_scalar)(
-        now, out, gravity, dt, exact, fall, integrated, terrain.material, terrain.width, terrain.height,
-        sb.traversal == "corner-safe", kernels.occupancy_table(terrain), kernels.first_solid_row(terrain),
-        hit_columns(hits), listing, _WINDOW_DX, _WINDOW_DY, reach)
+    walk = (terrain.material, terrain.width, terrain.height)
+    rays = (sb.traversal == "corner-safe", kernels.occupancy_table(terrain), kernels.first_solid_row(terrain),
+            hit_columns(hits))
+    if count >= compiled_kernels.PARALLEL_MIN_ROWS:  # the ray walk on every core, on its own; then the reach
+        kernels.run(raycast_pixels_scalar, count)(
+            *walk, RayColumns(from_x=out.prev_x, from_y=out.prev_y, to_x=out.x, to_y=out.y), *rays)
+        listed = kernels.run(deposit_reach_scalar)(*walk, hit_columns(hits), _WINDOW_DX, _WINDOW_DY, reach) \
+            if listing else 0
+    else:
+        listed = kernels.run(motion_scalar)(now, out, gravity, dt, exact, fall, integrated, *walk, *rays, listing,
+                                            _WINDOW_DX, _WINDOW_DY, reach)
     if listed > len(reach):  # more than the scratch holds: grow it, list again (nothing was written)
         reach = scratch[0] = np.empty(2 * listed, dtype=np.int64)
         kernels.run(deposit_reach_scalar)(terrain.material, terrain.width, terrain.height, hit_columns(hits),

@@ -127,6 +127,7 @@ def test_prange_is_range_in_plain_python():
     """The scalar path runs the parallel twins' loops as plain ``range`` loops."""
     assert compiled_module.prange is range
     assert compiled_module.is_parallel(integrate_scalar)
+    assert compiled_module.is_parallel(raycast_pixels_scalar)
     assert not compiled_module.is_parallel(respond_scalar)
 
 
@@ -141,15 +142,16 @@ def _thread_scene(seed: int, kernels: str = "compiled") -> Sandbox:
 
 
 @NO_NUMBA
+@pytest.mark.parametrize("fuse", [True, False], ids=["fused", "per-phase"])
 @pytest.mark.parametrize("seed", [0, 5])
-def test_the_parallel_phases_do_not_depend_on_the_thread_count(seed, monkeypatch):
-    """integrate runs on every core (numba.prange) over enough pixels (here
-    over any number): the state after many steps is the same with 1 and with 2 threads,
-    and the same as on the numpy path."""
+def test_the_parallel_phases_do_not_depend_on_the_thread_count(seed, fuse, monkeypatch):
+    """integrate and the ray walk run on every core (numba.prange) over enough pixels
+    (here over any number), fused or per phase: the state after many steps is the same
+    with 1 and with 2 threads, and the same as on the numpy path."""
     import numba
 
     monkeypatch.setattr(compiled_module, "PARALLEL_MIN_ROWS", 0)
-    for fn in (integrate_scalar,):
+    for fn in (integrate_scalar, raycast_pixels_scalar):
         assert compiled_module.compiled_for(fn, 0).targetoptions.get("parallel") is True
         assert compiled_module.compiled_for(fn, 0).py_func.__code__ is fn.__code__
         assert not compiled_module.compiled(fn).targetoptions.get("parallel")
@@ -159,6 +161,7 @@ def test_the_parallel_phases_do_not_depend_on_the_thread_count(seed, monkeypatch
         for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
             numba.set_num_threads(threads)
             with _thread_scene(seed) as sb:
+                sb.kernels.fuses = fuse
                 sb.step(90)
                 assert sb.census().balanced
                 hashes[threads] = sb.state_hash()

@@ -184,13 +184,10 @@ def test_fused_and_per_phase_steps_give_the_same_state_hashes(kernels, scene, pl
 
 @NO_NUMBA
 def test_a_large_fused_step_integrates_on_every_core_with_the_same_result(monkeypatch):
-    """Over PARALLEL_MIN_ROWS rows the fused step runs the parallel integrator on its own."""
+    """Over PARALLEL_MIN_ROWS rows the fused step runs the parallel integrator and ray walk on their own."""
     from pixel_terrain.engine.kernels import compiled as compiled_module
 
     monkeypatch.setattr(compiled_module, "PARALLEL_MIN_ROWS", 50)
-    from pixel_terrain.engine import fusion
-
-    monkeypatch.setattr(fusion, "PARALLEL_MIN_ROWS", 50)
     scene = dict(seed=3, width=64, height=32, sprays=5, blasts=1, corner_safe=False)
     assert _hashes("compiled", "core", True, 10, **scene) == _hashes("compiled", "core", False, 10, **scene)
 

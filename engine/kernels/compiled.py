@@ -20,8 +20,8 @@ compiled twins read (their code, and the values of the constants they use), so a
 edit anywhere in their closure compiles afresh and a stale cache is never loaded.
 
 **Both cores.**  A twin marked with :func:`parallel_twin` is a per-pixel loop that
-reads shared state and writes only its own pixel's entries (the integrator; the ray
-walk is not one yet, see its loop): its loop head is ``for i in prange(n)``.  In plain Python (and so on the scalar
+reads shared state and writes only its own pixel's entries (the integrator, the ray
+walk): its loop head is ``for i in prange(n)``.  In plain Python (and so on the scalar
 path) :data:`prange` *is* ``range``; the compiled build swaps in ``numba.prange`` and
 compiles that twin twice: as is (where ``numba.prange`` is ``range``), and with
 ``parallel=True``.  :func:`compiled_for` picks the parallel build only for at least

@@ -40,7 +40,7 @@ from typing import Protocol
 import numpy as np
 
 from pixel_terrain.engine.kernels.columns import HitColumns, RayColumns
-from pixel_terrain.engine.kernels.compiled import leaf, twin
+from pixel_terrain.engine.kernels.compiled import leaf, parallel_twin, prange, twin
 from pixel_terrain.engine.world.terrain import box_has_solid
 
 # Points generated at once; long rays are processed in batches below this size
@@ -182,7 +182,7 @@ def raycast_first_hit_scalar(material: np.ndarray, width: int, height: int,
     return None
 
 
-@twin
+@parallel_twin
 def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, rays: RayColumns, corner_safe: bool,
                           occupancy: np.ndarray, top_row: int, out: HitColumns) -> None:
     """Batch twin: :func:`raycast_first_hit_scalar` from the cell of ``(from_x, from_y)``
@@ -197,38 +197,44 @@ def raycast_pixels_scalar(material: np.ndarray, width: int, height: int, rays: R
     before anything else; an empty ``(0, 0)`` table walks every ray, as the seed does
     (the scalar reference).  Either way the result is the same.
     """
-    from_x, from_y, to_x, to_y = rays.from_x, rays.from_y, rays.to_x, rays.to_y
+    for i in prange(len(rays.from_x)):  # each ray alone: any thread count gives the same columns
+        _raycast_pixel(material, width, height, rays, corner_safe, occupancy, top_row, out, i)
+
+
+@leaf
+def _raycast_pixel(material: np.ndarray, width: int, height: int, rays: RayColumns, corner_safe: bool,
+                   occupancy: np.ndarray, top_row: int, out: HitColumns, i: int) -> None:
+    """Ray ``i`` of :func:`raycast_pixels_scalar`: reads the terrain and entry ``i`` of
+    ``rays``, writes entry ``i`` of ``out``.  (A helper rather than the loop body, as the
+    integrator's pixel is: numba's parallel loop lost the writes to output arrays taken
+    out of the column tuples before the loop; a leaf, so the call costs no reference counts.)"""
     broad_phase = occupancy.shape[0] > 0
-    # Not a parallel twin (yet): numba's parallel build of this loop lost its writes
-    # (the hits then held garbage), and the per-ray helper that kept them, not
-    # inlined, made the serial walk 4x slower.
-    for i in range(len(from_x)):
-        found = None
-        if not (broad_phase and from_y[i] < top_row and to_y[i] < top_row):
-            start_x = int(math.floor(from_x[i]))
-            start_y = int(math.floor(from_y[i]))
-            last_x = int(math.floor(to_x[i]))
-            last_y = int(math.floor(to_y[i]))
-            if not broad_phase or box_has_solid(occupancy, width, height, min(start_x, last_x),
-                                                min(start_y, last_y), max(start_x, last_x),
-                                                max(start_y, last_y)):
-                found = raycast_first_hit_scalar(material, width, height, start_x, start_y, last_x,
-                                                 last_y, corner_safe)
-        if found is None:
-            out.hit[i] = False
-            out.step[i] = -1
-            out.hit_x[i] = -1
-            out.hit_y[i] = -1
-            out.prev_x[i] = -1
-            out.prev_y[i] = -1
-        else:
-            k, cell_x, cell_y, before_x, before_y = found
-            out.hit[i] = True
-            out.step[i] = k
-            out.hit_x[i] = cell_x
-            out.hit_y[i] = cell_y
-            out.prev_x[i] = before_x
-            out.prev_y[i] = before_y
+    found = None
+    if not (broad_phase and rays.from_y[i] < top_row and rays.to_y[i] < top_row):
+        start_x = int(math.floor(rays.from_x[i]))
+        start_y = int(math.floor(rays.from_y[i]))
+        last_x = int(math.floor(rays.to_x[i]))
+        last_y = int(math.floor(rays.to_y[i]))
+        if not broad_phase or box_has_solid(occupancy, width, height, min(start_x, last_x),
+                                            min(start_y, last_y), max(start_x, last_x),
+                                            max(start_y, last_y)):
+            found = raycast_first_hit_scalar(material, width, height, start_x, start_y, last_x,
+                                             last_y, corner_safe)
+    if found is None:
+        out.hit[i] = False
+        out.step[i] = -1
+        out.hit_x[i] = -1
+        out.hit_y[i] = -1
+        out.prev_x[i] = -1
+        out.prev_y[i] = -1
+    else:
+        k, cell_x, cell_y, before_x, before_y = found
+        out.hit[i] = True
+        out.step[i] = k
+        out.hit_x[i] = cell_x
+        out.hit_y[i] = cell_y
+        out.prev_x[i] = before_x
+        out.prev_y[i] = before_y
 
 
 NO_BROAD_PHASE = np.zeros((0, 0), dtype=np.int64)
