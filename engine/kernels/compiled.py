@@ -257,6 +257,14 @@ def cache_root() -> Path:
         return Path(tempfile.gettempdir()) / "pixel-terrain-numba"
 
 
+def _leaves_supported() -> bool:
+    """Whether this numba takes the ``_nrt`` option leaves are compiled with (a private
+    one: without it a leaf is compiled as any other twin, counts and all)."""
+    from numba.core import cpu
+
+    return hasattr(cpu.CPUTargetOptions, "_nrt")
+
+
 def _build(roots: list[Callable[..., Any]]) -> None:
     if not available():
         raise RuntimeError("the compiled kernels need numba: install the 'fast' extra")
@@ -284,10 +292,10 @@ def _build(roots: list[Callable[..., Any]]) -> None:
             copy.__qualname__ = fn.__qualname__
             copy.__module__ = fn.__module__
             copy.__doc__ = fn.__doc__
-            if fn in _LEAVES:
-                rebuilt[fn] = numba.njit(cache=True, _nrt=False)(copy)  # no reference counts (see "Leaves")
-            else:
-                rebuilt[fn] = numba.njit(cache=True)(copy)
+            options: dict[str, Any] = {"cache": True}
+            if fn in _LEAVES and _leaves_supported():
+                options["_nrt"] = False  # no reference counts (see "Leaves"): numba's private option
+            rebuilt[fn] = numba.njit(**options)(copy)
             _CACHE_DIRS[fn] = directory
     finally:
         config.CACHE_DIR = previous  # type: ignore[attr-defined]

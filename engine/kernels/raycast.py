@@ -40,7 +40,7 @@ from typing import Protocol
 import numpy as np
 
 from pixel_terrain.engine.kernels.columns import HitColumns, RayColumns
-from pixel_terrain.engine.kernels.compiled import leaf, parallel_twin, prange, twin
+from pixel_terrain.engine.kernels.compiled import leaf, parallel_twin, prange
 from pixel_terrain.engine.world.terrain import box_has_solid
 
 # Points generated at once; long rays are processed in batches below this size
