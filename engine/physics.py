@@ -687,6 +687,10 @@ def unbury_scalar(motion: MotionColumns, first: int, terrain: TerrainGrid, fresh
     x, y, prev_x, prev_y = motion.x, motion.y, motion.prev_x, motion.prev_y
     terrain_material, terrain_loose, width, height = terrain.material, terrain.loose, terrain.width, terrain.height
     skip_air_blocks = len(block_solid) > 0
+    # Moving a pixel changes no terrain, so a search from a cell finds the same cell for
+    # every pixel buried in it: each cell is searched once (a deposit in a dense stream
+    # buries a dozen pixels a cell, and each search walks the fresh cells).
+    searched = {-1: (False, 0, 0)}  # flat cell -> (found, free_x, free_y); -1: no cell (sets the types)
     for i in range(first, len(x)):
         if not _in_solid_scalar(x[i], y[i], terrain_material, width, height, skip_air_blocks, block_solid,
                                 blocks_wide, top_row):
@@ -700,8 +704,13 @@ def unbury_scalar(motion: MotionColumns, first: int, terrain: TerrainGrid, fresh
         if walls and parked[i] != 0 and not woken_scalar(parking, cell_x, cell_y, parked[i]):
             _move_to_cell_scalar(motion, i, False, 0, 0)  # parked: it would find nothing
             continue
-        found, free_x, free_y = nearest_free_cell(terrain_material, terrain_loose, width, height,
-                                                  cell_x, cell_y, fresh, walls)
+        cell = cell_x + cell_y * width
+        if cell in searched:
+            found, free_x, free_y = searched[cell]
+        else:
+            found, free_x, free_y = nearest_free_cell(terrain_material, terrain_loose, width, height,
+                                                      cell_x, cell_y, fresh, walls)
+            searched[cell] = (found, free_x, free_y)
         parked[i] = 0 if found else parking.revision + 1
         _move_to_cell_scalar(motion, i, found, free_x, free_y)
 
