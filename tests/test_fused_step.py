@@ -174,7 +174,7 @@ scene_parameters = st.fixed_dictionaries({
 
 
 @pytest.mark.parametrize("kernels", PATHS)
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scene=scene_parameters, plugins=st.sampled_from(sorted(PLUGIN_SETS)), steps=st.integers(1, 14))
 def test_fused_and_per_phase_steps_give_the_same_state_hashes(kernels, scene, plugins, steps):
     fused = _hashes(kernels, plugins, True, steps, **scene)
