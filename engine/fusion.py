@@ -65,15 +65,16 @@ def step_plan(schedule: tuple[SystemSpec, ...], fuse: bool) -> tuple[SystemSpec,
         return schedule
     core = list(MOTION_SYSTEMS)
     plan: list[SystemSpec] = []
-    run: list[SystemSpec] = []   # core members of the open run
-    moved: list[SystemSpec] = []  # foreign systems met inside it (to run ahead of it)
+    run: list[SystemSpec] = []    # core members of the open run (it runs where it closes)
+    moved: list[SystemSpec] = []  # foreign systems met inside it, each commuting with the members before it
 
     def close() -> None:
         if len(run) >= 2:
+            plan.extend(moved)  # ahead of the fused run
             plan.append(fused_spec(tuple(run)))
         else:
-            plan.extend(run)
-        plan.extend(moved)
+            plan.extend(run)  # nothing fused: the order as declared
+            plan.extend(moved)
         run.clear()
         moved.clear()
 
@@ -87,7 +88,7 @@ def step_plan(schedule: tuple[SystemSpec, ...], fuse: bool) -> tuple[SystemSpec,
             run.append(spec)
             continue
         if run and all(commutes(spec, m) for m in run):
-            plan.append(spec)  # runs ahead of the run: it commutes with every member it passes
+            moved.append(spec)
             continue
         close()
         plan.append(spec)
