@@ -133,9 +133,10 @@ def test_the_game_keeps_the_ray_walk_and_respond_fused():
 
 # ------------------------------------------------------------------ the states
 def _scene(kernels: str, plugins: str, fuse: bool, seed: int, width: int, height: int, sprays: int,
-           blasts: int, corner_safe: bool) -> Sandbox:
+           blasts: int, corner_safe: bool, euler: bool = False, bounce: bool = True, settle: bool = True) -> Sandbox:
     sb = Sandbox(width, height, seed=seed, kernels=kernels, plugins=PLUGIN_SETS[plugins],
-                 traversal="corner-safe" if corner_safe else "bresenham")
+                 traversal="corner-safe" if corner_safe else "bresenham", integrator="euler" if euler else "exact",
+                 bounce=bounce, settle=settle)
     sb.kernels.fuses = fuse
     rng = np.random.default_rng(seed)
     sb.paint_rect(0, height // 2, width, height - height // 2, "dirt")
@@ -170,6 +171,9 @@ scene_parameters = st.fixed_dictionaries({
     "sprays": st.integers(0, 6),
     "blasts": st.integers(0, 3),
     "corner_safe": st.booleans(),
+    "euler": st.booleans(),
+    "bounce": st.booleans(),
+    "settle": st.booleans(),
 })
 
 
