@@ -411,8 +411,9 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
 
 
 def respond_twin_within(sb: Sandbox, contacts: RayHits, may_write: np.ndarray | None) -> np.ndarray:
-    """:func:`respond_twin` given ``may_write``, a superset of the cells it may write (for
-    ``Terrain.kernel_writes``; None outside a transaction); returns the cells written."""
+    """:func:`respond_twin` given ``may_write``, a superset of the cells it may write, all
+    of them air (for ``Terrain.kernel_writes``; None outside a transaction); returns the
+    cells written."""
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     keep = np.ones(len(pixels), dtype=bool)
     columns = PixelColumns(x=pixels.column("x"), y=pixels.column("y"), prev_x=pixels.column("prev_x"),
@@ -425,7 +426,8 @@ def respond_twin_within(sb: Sandbox, contacts: RayHits, may_write: np.ndarray | 
                            surface_bounciness=materials.surface_bounciness_column,
                            cell_stickiness=_overrides(terrain.cell_stickiness),
                            cell_bounciness=_overrides(terrain.cell_bounciness))
-    with terrain.kernel_writes(may_write):  # (written, then recorded, uninterrupted; undone if it raises)
+    # Deposits land on air only: the cells are undone by writing air back, nothing is copied first.
+    with terrain.kernel_writes(may_write, air=True):  # (written, then recorded, uninterrupted; undone if it raises)
         escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
             columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,
             sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),

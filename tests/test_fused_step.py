@@ -223,3 +223,42 @@ def test_the_fused_step_is_undone_with_a_failed_step():
         boom["on"] = False
         sb.step(5)
         assert sb.census().balanced
+
+
+@pytest.mark.parametrize("fuse", [True, False], ids=["fused", "per-phase"])
+def test_deposits_that_fail_midway_leave_air_where_they_wrote(fuse, monkeypatch):
+    """The respond phase's deposits write air cells only, so a failure after they wrote
+    and before they were recorded is undone by writing air back (nothing is copied first)."""
+    from pixel_terrain.engine import physics
+    from pixel_terrain.engine.ecs.transaction import StepError
+
+    real = physics.deposit_cells
+    failing = {"on": False}
+
+    def deposit_then_fail(*args):
+        result = real(*args)
+        if failing["on"] and len(result[1]):
+            raise MemoryError("after the deposit wrote")
+        return result
+
+    monkeypatch.setattr(physics, "deposit_cells", deposit_then_fail)
+    with Sandbox(48, 24, seed=4, kernels="scalar") as sb:
+        sb.kernels.fuses = fuse
+        sb.paint_rect(0, 14, 48, 10, "dirt")
+        sb.spray(20, 8, 0, 300, 40, "sand", spread=0.2)
+        sb.step(2)
+        before = sb.state_hash()
+        failing["on"] = True
+        for _ in range(30):
+            try:
+                sb.step()
+            except StepError:
+                break
+            before = sb.state_hash()
+        else:
+            pytest.fail("no deposit happened")
+        assert sb.state_hash() == before
+        sb.terrain.check_consistency()
+        failing["on"] = False
+        sb.step(20)
+        assert sb.census().balanced

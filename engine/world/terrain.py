@@ -430,7 +430,7 @@ class Terrain:
         return self._journal is not None
 
     @contextlib.contextmanager
-    def kernel_writes(self, may_write: np.ndarray | None = None) -> Iterator[KernelArrays]:
+    def kernel_writes(self, may_write: np.ndarray | None = None, *, air: bool = False) -> Iterator[KernelArrays]:
         """:meth:`kernel_arrays` for a block that writes cells in place and then records
         them: a Ctrl-C is held until the block ends, so it never lands between a write
         and its record (which the undo would miss).
@@ -438,13 +438,19 @@ class Terrain:
         ``may_write`` (flat cells, a superset of those the block may write): inside a
         transaction their values are kept first, so that if the block raises before it
         records its writes the cells are put back as they were (journal before write).
+        With ``air``, the caller vouches that every cell of ``may_write`` is air now
+        (material, colour and loose mark all 0): nothing is copied, and a failed block
+        writes air back into them.
         """
         with interrupts_held():
             saved = None
             journal = self._journal
             if may_write is not None and journal is not None:
                 cells = np.asarray(may_write, dtype=np.int64).reshape(-1)
-                saved = (cells, self._material[cells], self._colour[cells], self._loose[cells])  # (copies)
+                if air:
+                    saved = (cells, np.uint8(0), np.uint32(0), np.uint8(0))  # what air is: nothing to copy
+                else:
+                    saved = (cells, self._material[cells], self._colour[cells], self._loose[cells])  # (copies)
             mark = len(journal) if journal is not None else 0
             try:
                 yield self.kernel_arrays()
