@@ -443,7 +443,7 @@ class Terrain:
         writes air back into them.
         """
         with interrupts_held():
-            saved = None
+            saved: tuple[np.ndarray, Any, Any, Any] | None = None
             journal = self._journal
             if may_write is not None and journal is not None:
                 cells = np.asarray(may_write, dtype=np.int64).reshape(-1)
