@@ -447,6 +447,7 @@ def _impact_scalar(before_x: int, before_y: int, hit_x: int, hit_y: int, x1: flo
     return down if x_first else across
 
 
+@leaf
 def impact_bounce_scalar(before_x: int, before_y: int, hit_x: int, hit_y: int, x1: float, y1: float,
                          vx1: float, vy1: float, nx: float, ny: float, degenerate: bool, bounce: float,
                          gravity: float, dt: float, material: np.ndarray, width: int, height: int,
