@@ -8,8 +8,10 @@ declaration:
 
 * :func:`state_hash` -- a digest of it (same seed and calls, same hash);
 * :func:`entity_records` -- every entity with its saved components (saves and the hash);
-* :class:`Checkpoint` -- the one undo, used by ``Sandbox.step`` (a system that raises
-  undoes its step) and by ``Sandbox.use`` (a plugin that raises leaves nothing behind).
+* :class:`Checkpoint` -- the one undo, made by every transaction
+  (``engine.ecs.transaction.run_atomically``): ``Sandbox.step`` (a system that raises
+  undoes its step), the editing calls made between steps (``paint_rect``, ``explode``,
+  ``spray``, ...) and ``Sandbox.use`` (a plugin that raises leaves nothing behind).
 
 What a checkpoint restores, and what it costs a step that does not fail:
 
@@ -42,6 +44,7 @@ import numpy as np
 from pixel_terrain.engine.ecs.queries import NO_ENTITY, WorldSnapshot, components_of, entity_ids, is_entity_field
 from pixel_terrain.engine.ecs.resources import plain_data
 from pixel_terrain.engine.ecs.schedule import CORE_RESOURCES
+from pixel_terrain.engine.ecs.transaction import TransactionMemoryError
 
 if TYPE_CHECKING:
     from pixel_terrain.engine.sandbox import Sandbox
@@ -67,7 +70,7 @@ class Checkpoint:
     __slots__ = ("sandbox", "journal", "fields", "ledger", "clock", "rng", "host", "materials", "resources",
                  "world")
 
-    def __init__(self, sandbox: "Sandbox", *, nested: bool = False) -> None:
+    def __init__(self, sandbox: "Sandbox", *, nested: bool = False, what: str = "the call") -> None:
         self.sandbox = sandbox
         self.journal = not (nested and sandbox.pixels.in_transaction)
         began = False
@@ -77,10 +80,13 @@ class Checkpoint:
                 sandbox.pixels.begin()
                 sandbox.terrain.begin()
             self._take(sandbox)
-        except BaseException:
+        except BaseException as error:
             if began:  # nothing has changed since begin(): end the journals, leave no trace
                 sandbox.terrain.rollback()
                 sandbox.pixels.rollback()
+            if isinstance(error, MemoryError) and not isinstance(error, TransactionMemoryError):
+                raise TransactionMemoryError(f"not enough memory to set up the undo of {what}: refused, "
+                                             f"the sandbox is unchanged") from error
             raise
 
     def _take(self, sandbox: "Sandbox") -> None:
@@ -275,7 +281,13 @@ def component_fields(component: object, rank: dict[int, int] | None, strict: boo
 
 
 class StateRecords:
-    """The Sandbox's hash and entity records as methods; mixed into ``engine.sandbox.Sandbox``."""
+    """The Sandbox's hash, entity records and undo as methods; mixed into ``engine.sandbox.Sandbox``."""
+
+    def checkpoint(self, *, what: str = "the call", nested: bool = False) -> Checkpoint:
+        """The undo of the sandbox as it is now (:class:`Checkpoint`: ``commit`` or
+        ``rollback`` it); ``what`` names the call in a ``TransactionMemoryError``.
+        Transactions (``engine.ecs.transaction.run_atomically``) make one each."""
+        return Checkpoint(self, what=what, nested=nested)  # type: ignore[arg-type]
 
     def state_hash(self) -> str:
         """A digest of everything that decides the future: same seed and calls, same hash.
