@@ -249,6 +249,7 @@ class Demo:
         self.running = True
         self.paused = False
         self.frames = 0
+        self.said_weapon: str | None = None
         self.fps: float | None = None   # None until a whole frame has been timed
         self.sim_ms = 0.0
         if replay is not None:
@@ -318,6 +319,14 @@ class Demo:
             self.keyboard.handle_event(event)
 
     # ------------------------------------------------------------ frame
+    def say_weapon(self) -> None:
+        """Print the weapon in hand when it changes (and after the first frame, which can
+        take seconds while kernels compile): the console follows the HUD."""
+        name = self.weapon_text().split()[0]
+        if name != self.said_weapon:
+            self.said_weapon = name
+            print(f"demo: holding {name}", flush=True)
+
     def weapon_text(self) -> str:
         """The weapon in the player's hand ("none" where the world fires no weapons)."""
         from pixel_terrain.systems.game import active_weapon, fires_weapons
@@ -432,6 +441,7 @@ class Demo:
             elapsed, last = (None if last is None else now - last), now
             code = self.tick(elapsed)
             if not self.args.headless:
+                self.say_weapon()
                 clock.tick(WINDOW_FPS)
         return code
 

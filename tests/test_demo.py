@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import re
+import select
 import shutil
 import subprocess
 import sys
@@ -316,12 +317,23 @@ def test_a_real_window_under_xvfb_switches_weapon_with_e_and_quits_with_esc(tmp_
         assert demo.stdout is not None
         first = demo.stdout.readline()
         assert "window 400x300 open" in first, first + demo.stderr.read() if demo.stderr else first
-        time.sleep(1.0)   # a few frames in the window
+        stdout = demo.stdout
+
+        def said() -> str:
+            """The demo's next console line (it names the weapon in hand when it changes)."""
+            ready, _, _ = select.select([stdout], [], [], 120)
+            assert ready, "the demo said nothing for 120 s"
+            return stdout.readline()
+        # The first frame can take seconds (kernels compiled or loaded from their cache);
+        # keys typed before it would reach the window in one frame with the Escape.
+        assert said().strip() == f"demo: holding {weapon_names()[0]}"
+        time.sleep(0.5)   # a few frames in the window
 
         def xdo(*words: str) -> None:
             subprocess.run([xdotool, *words], env=env, check=True, timeout=30)
         xdo("mousemove", "200", "150")   # no window manager: keys go to the window under the pointer
         xdo("key", "e")
+        assert said().strip() == f"demo: holding {weapon_names()[1]}"
         time.sleep(0.5)
         xdo("key", "Escape")
         out, err = demo.communicate(timeout=60)
