@@ -1,14 +1,18 @@
 """The tradeoffs report (benchmarks/tradeoffs/) and the endpoint-collision plugin.
 
 Tiny scenarios only; no timing is asserted.  The measurements are checked against
-what the physics says they must show, the Pareto marking and the recommendation
-rules on made-up points, one tiny end-to-end run for the files it writes, and the
-tradeoffs section of docs/performance.md against docs/tradeoffs.md: every number it quotes must be
-there, and its generated block must be the docs' block verbatim.
+what the physics says they must show, the noise-aware Pareto marking and the
+recommendation rules on made-up points, one tiny end-to-end run for the files it
+writes, the committed quick run's picks against the committed full run's, and the
+tradeoffs section of docs/performance.md against docs/tradeoffs.md: every number it
+quotes must be there, and its generated block must be the docs' block verbatim.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import math
 import re
 from pathlib import Path
 
@@ -16,7 +20,7 @@ import numpy as np
 import pytest
 
 from benchmarks.tradeoffs import TINY, advice, common, integrator, normal_window, report
-from benchmarks.tradeoffs import craters, resolution, settle, substeps, traversal
+from benchmarks.tradeoffs import craters, resolution, settle, substeps, suite, traversal
 from benchmarks.tradeoffs.__main__ import main
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.collision_endpoint import endpoint_hits, endpoint_plugin
@@ -51,6 +55,39 @@ def test_tiny_run_writes_every_knob_and_a_chart(tiny_run):
     picture = matplotlib.image.imread(str(image))
     assert picture.shape[0] > 500 and picture.shape[1] > 1000
     assert picture[..., :3].std() > 0.05        # not blank
+    assert "## Convergence" in text or "Convergence (error against dt" in text
+    assert "## The shared suite" in text
+    picks = json.loads((table.parent / "tradeoffs-tiny.json").read_text(encoding="utf-8"))["picks"]
+    assert set(picks) == set(advice.USES)
+
+
+def _cells(line: str) -> int:
+    return len(re.split(r"(?<!\\)\|", line.strip().strip("|")))
+
+
+@pytest.mark.slow
+def test_every_table_of_the_report_renders(tiny_run):
+    """Each table's delimiter row has as many cells as its header and every row."""
+    _check_tables(tiny_run[0].read_text(encoding="utf-8"))
+
+
+def test_every_table_of_the_committed_report_renders():
+    _check_tables((ROOT / "docs" / "tradeoffs.md").read_text(encoding="utf-8"))
+
+
+def _check_tables(text: str) -> None:
+    lines = text.splitlines()
+    tables = 0
+    for i, line in enumerate(lines):
+        if re.fullmatch(r"\|(\s*-+:?\s*\|)+", line.strip()):
+            tables += 1
+            width = _cells(lines[i - 1])
+            assert _cells(line) == width, (lines[i - 1], line)
+            for row in lines[i + 1:]:
+                if not row.startswith("|"):
+                    break
+                assert _cells(row) == width, row
+    assert tables >= 8
 
 
 @pytest.mark.slow
@@ -89,6 +126,26 @@ def test_probe_does_not_change_the_run():
     options = integrator.integrator_options("euler")
     assert integrator.throw_run(options, 1 / 60, throws, True)["hash"] == \
         integrator.throw_run(options, 1 / 60, throws, False)["hash"]
+
+
+def test_the_elastic_bounce_reference():
+    drop = np.array([40.0, 100.0])
+    assert integrator.elastic_y(480.0, drop, 0.0) == pytest.approx(480.0 - drop)
+    period = 2 * np.sqrt(2 * drop / integrator.GRAVITY)
+    assert integrator.elastic_y(480.0, drop, period / 2) == pytest.approx([480.0, 480.0])
+    assert integrator.elastic_y(480.0, drop, 3 * period) == pytest.approx(480.0 - drop)
+
+
+def test_euler_damps_a_bounce_and_exact_keeps_its_energy():
+    euler = integrator.bounce_run(integrator.integrator_options("euler"), 1 / 60, 3, 1.0)
+    assert euler["loss"] > 0.05 and euler["gain"] <= 1e-9 and euler["imbalance"] == 0
+    exact_options = integrator.integrator_options("exact")
+    if exact_options is not None:
+        exact = integrator.bounce_run(exact_options, 1 / 60, 3, 1.0)
+        assert exact["loss"] < 1e-9 and exact["gain"] < 1e-9
+        # The bounce phase converges with dt.
+        assert integrator.bounce_run(exact_options, 1 / 120, 3, 1.0)["phase"] < \
+            integrator.bounce_run(exact_options, 1 / 30, 3, 1.0)["phase"]
 
 
 def test_flight_time_is_the_parabola():
@@ -154,6 +211,22 @@ def test_resolution_profiles_and_the_noise_floor():
     assert resolution.region(TINY, 8.0).any()
 
 
+def test_settle_error_is_against_the_slope_the_grid_holds():
+    with Sandbox(8, 8) as sb:
+        repose, grid = settle.grid_angle(sb)
+        drop, reach = sb.materials["sand"].repose_steps
+    assert grid == pytest.approx(math.degrees(math.atan2(drop, reach)))
+    assert repose == 30 and grid == pytest.approx(26.565, abs=0.01)
+
+
+def test_suite_scenes_balance_and_repeat():
+    for scene in suite.scenes(TINY):
+        first = suite.run_scene(scene, {}, 0.05)
+        assert first["imbalance"] == 0, scene.name
+        assert suite.run_scene(scene, {}, 0.05)["hash"] == first["hash"], scene.name
+    assert suite.option_key({"dt": 1 / 60, "integrator": "exact"}) == suite.option_key({})
+
+
 def test_heap_angle():
     solid = np.zeros((60, 60), dtype=bool)
     solid[50:] = True
@@ -166,15 +239,29 @@ def test_heap_angle():
     assert settle.heap_angle(tower, 50)[0] > 85
 
 
-def test_dropped_time_follows_the_clock_rule():
-    run = substeps.frames_run(1 / 240, 4, TINY)     # 4 of 8 steps per 1/30 s frame
-    assert run["dropped"] / run["fed"] == pytest.approx(0.5, abs=0.01)
-    assert substeps.frames_run(1 / 60, 8, TINY)["dropped"] == 0
+def test_dropped_time_is_the_clock_under_load():
+    plain = substeps.frames_run(1 / 240, 4, TINY, None)     # 4 of 8 steps per 1/30 s frame
+    assert plain["dropped"] == pytest.approx(0.5, abs=0.01)
+    assert substeps.frames_run(1 / 60, 8, TINY, None)["dropped"] == 0
+    # A step that costs less wall time than it simulates: the loop keeps up.
+    light = substeps.frames_run(1 / 60, 8, TINY, step_ms=2.0)
+    assert light["dropped"] == 0 and light["frame_ms"] < 20
+    # One that costs 1.25 dt spirals up to the cap, which then drops time; a higher cap
+    # drops less but its frames are longer.
+    longer = dataclasses.replace(TINY, substep_frames=40)
+    low = substeps.frames_run(1 / 60, 2, longer, step_ms=1.25e3 / 60)
+    high = substeps.frames_run(1 / 60, 8, longer, step_ms=1.25e3 / 60)
+    assert low["steps"] == 2 and high["steps"] > 2
+    assert 0 < high["dropped"] < low["dropped"] and low["frame_ms"] < high["frame_ms"]
+    assert low["imbalance"] == high["imbalance"] == 0
 
 
 # ------------------------------------------------------------------ Pareto and advice
-def _point(label: str, error: float, cost: float, **options) -> common.Point:
-    return common.Point(label=label, setting=label, error=error, cost=common.Cost([cost, cost]), options=options)
+def _point(label: str, error: float, cost: float, spread: float = 0.0, **options) -> common.Point:
+    """A point whose error and cost have the given relative spread over five samples."""
+    def measure(v: float) -> common.Measure:
+        return common.Measure([v * (1 + spread * k) for k in (-1, -0.5, 0, 0.5, 1)])
+    return common.Point(label=label, setting=label, error=measure(error), cost=measure(cost), options=options)
 
 
 # ------------------------------------------------------------------ crater
@@ -194,15 +281,87 @@ def test_pareto_marks_dominated_points():
     assert [p.dominated for p in points] == [False, False, True, False]   # equal points do not dominate
 
 
-def test_advice_takes_the_cheapest_within_tolerance_and_ties_go_to_the_default():
+def test_a_point_beaten_inside_the_spread_is_not_dominated():
+    # 0.333 vs 0.331 px and 10 vs 10.2 ms with a spread of 10 %: no difference.
+    near = [_point("a", 0.333, 10.0, spread=0.1), _point("b", 0.331, 10.2, spread=0.1)]
+    common.mark_pareto(near)
+    assert [p.dominated for p in near] == [False, False]
+    # A gap beyond both spreads on one metric, none against it on the other: dominated.
+    far = [_point("slow", 0.333, 20.0, spread=0.1), _point("fast", 0.331, 5.0, spread=0.1)]
+    common.mark_pareto(far)
+    assert [p.dominated for p in far] == [True, False]
+
+
+def test_a_listed_objective_counts_for_dominance():
+    cheap, dear = _point("cheap", 1.0, 5.0), _point("dear", 1.0, 10.0)
+    cheap.extra["energy loss"], dear.extra["energy loss"] = 0.9, 0.0
+    cheap.objectives = dear.objectives = ("energy loss",)
+    common.mark_pareto([cheap, dear])
+    assert not cheap.dominated and not dear.dominated
+
+
+def test_advice_takes_the_cheapest_within_tolerance_and_ties_inside_the_spread_go_to_the_default():
     knob = common.Knob(key="traversal", title="t", scene="", error_name="", cost_unit="ms per simulated second")
-    knob.points = [_point("leaky", 0.2, 1.0, traversal="a"), _point("safe", 0.0, 5.0, traversal="b"),
-                   _point("safer", 0.0, 5.2, traversal="c")]
+    knob.points = [_point("leaky", 0.2, 1.0, traversal="a"), _point("safe", 0.0, 5.0, 0.1, traversal="b"),
+                   _point("safer", 0.0, 5.2, 0.1, traversal="c")]
     knob.points[2].default = True
-    assert advice.pick(knob, "60 fps game").points[0].label == "safer"      # within 10 %: the default
+    assert advice.pick(knob, "60 fps game").points[0].label == "safer"      # inside the spread: the default
     knob.points[2].default = False
     assert advice.pick(knob, "60 fps game").points[0].label == "safe"
     assert advice.pick(knob, "replays and tests").points[0].label == "safe"
+    knob.points[1] = _point("safe", 0.0, 2.0, 0.01, traversal="b")           # beyond the spread: cheaper wins
+    knob.points[2].default = True
+    assert advice.pick(knob, "60 fps game").points[0].label == "safe"
+
+
+def test_thresholds_do_not_flip_on_the_last_digit():
+    assert common.at_most(0.5000000000000007, 0.5) and common.at_most(0.5, 0.5)
+    assert not common.at_most(0.5001, 0.5)
+    knob = common.Knob(key="substeps", title="s", scene="", error_name="", cost_unit="ms per frame")
+    half = _point("1/60×1", 0.5000000000000007, 50.0, dt=1 / 60, max_steps_per_advance=1)
+    half.extra["dropped at 30 fps frames"] = 0.5
+    knob.points = [half]
+    assert advice.RULES["substeps"][2](half)          # "at most 60 % dropped" holds either way
+
+
+def test_measures_and_their_spread():
+    m = common.Measure([1.0, 2.0, 3.0, 4.0, 100.0])
+    assert m.median == 3.0 and m.low == 2.0 and m.high == 4.0
+    assert common.Measure([1.0] * 5).beats(common.Measure([2.0] * 5))
+    assert not common.Measure([1.0, 3.0]).beats(common.Measure([2.0, 4.0]))
+    jack = common.Measure.jackknife(1.0, [0.9, 1.0, 1.1])
+    assert jack.median == 1.0 and jack.low < 1.0 < jack.high
+
+
+def test_observed_order_is_the_log_log_slope():
+    dts = [1 / 30, 1 / 60, 1 / 120]
+    assert common.Convergence("x", "s", dts, [d * d * 5 for d in dts]).order == pytest.approx(2.0)
+    assert common.Convergence("x", "s", dts, [d * 3 for d in dts]).order == pytest.approx(1.0)
+    assert common.Convergence("x", "s", dts, [1e-12, 2e-12, 4e-12]).order is None     # round-off
+
+
+def test_tables_escape_pipes_and_keep_their_width():
+    text = report.table(["setting", "|heap slope − grid slope| (°)", "cost"], [["a", "1", "2"]])
+    header, delimiter, row = text.splitlines()
+    assert _cells(header) == _cells(delimiter) == _cells(row) == 3
+    with pytest.raises(ValueError):
+        report.table(["a", "b"], [["1"]])
+
+
+# ------------------------------------------------------------------ quick and full agree
+def test_the_quick_run_picks_what_the_full_run_picks():
+    full = json.loads((ROOT / "docs" / "tradeoffs-full.json").read_text(encoding="utf-8"))
+    quick = json.loads((ROOT / "docs" / "tradeoffs-quick.json").read_text(encoding="utf-8"))
+    assert (full["config"], quick["config"]) == ("full", "quick")
+    assert quick["picks"] == full["picks"]
+
+
+def test_the_committed_picks_are_the_report_picks():
+    full = json.loads((ROOT / "docs" / "tradeoffs-full.json").read_text(encoding="utf-8"))["picks"]
+    docs = (ROOT / "docs" / "tradeoffs.md").read_text(encoding="utf-8")
+    for use, by_knob in full.items():
+        for setting in by_knob.values():
+            assert f"| {use} |" in docs and f"`{setting}`" in docs
 
 
 def test_fmt():

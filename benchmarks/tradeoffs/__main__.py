@@ -3,23 +3,48 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 from collections.abc import Sequence
 
-from benchmarks.tradeoffs import CONFIGS, FULL, KNOB_KEYS, QUICK, build, kernel_path, tasks
+from benchmarks.tradeoffs import CONFIGS, FULL, KNOB_KEYS, PHASES, QUICK, build, kernel_path, tasks
 from benchmarks.tradeoffs import advice, chart, report
 from benchmarks.tradeoffs.common import Progress
 
+# Measured on the 2-core development machine (the quick run shared with other work).
+DURATIONS = {"full": "about 6–12 minutes", "quick": "about 60 seconds"}
+
+EPILOG = f"""\
+runs:
+  (no flag)  the full run ({FULL.repeats} repeats, {FULL.seeds} seeds; {DURATIONS['full']}): what docs/ commits
+  --quick    the quick run ({QUICK.repeats} repeats, {QUICK.seeds} seeds, smaller scenes; {DURATIONS['quick']}):
+             the same settings and rules, so the same picks (a test holds it to the full run's)
+the committed docs: python -m benchmarks.tradeoffs --out docs --readme docs/performance.md
+  and the quick run's picks: python -m benchmarks.tradeoffs --quick --out out/quick --picks docs/tradeoffs-quick.json
+"""
+
+
+def load_note() -> str:
+    try:
+        one, five, _ = os.getloadavg()
+    except OSError:
+        return ""
+    return f"load average {one:.1f} / {five:.1f} (1 / 5 min) at the end on {os.cpu_count()} cores"
+
 
 def main(argv: Sequence[str] | None = None) -> tuple[Path, Path]:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.tradeoffs", description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="smaller scenes (about half a minute)")
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.tradeoffs", description=__doc__.split("\n")[0]
+                                     + " What accuracy costs, per knob.", epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help=f"the quick run ({DURATIONS['quick']})")
     parser.add_argument("--config", choices=sorted(CONFIGS), help=argparse.SUPPRESS)
-    parser.add_argument("--out", default="out/tradeoffs", help="folder for tradeoffs.md and tradeoffs.png")
+    parser.add_argument("--out", default="out/tradeoffs", help="folder for tradeoffs.md, .png and .json")
     parser.add_argument("--only", default="", help=f"comma-separated knobs out of {', '.join(KNOB_KEYS)}")
     parser.add_argument("--readme", default=None, help="also rewrite the generated block of this page")
+    parser.add_argument("--picks", default=None,
+                        help="where to write the picks as JSON (default OUT/tradeoffs-<run>.json)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     config = CONFIGS[args.config] if args.config else QUICK if args.quick else FULL
@@ -41,10 +66,11 @@ def main(argv: Sequence[str] | None = None) -> tuple[Path, Path]:
     command = " ".join(["python -m benchmarks.tradeoffs"] + [a for a in given if a != "--quiet"])
     image = chart.draw(knobs, out / "tradeoffs.png", f"What accuracy costs ({config.name} run)")
     table = report.write(knobs, picks, rows, out, config, time.perf_counter() - start, command,
-                         kernel_path())
+                         kernel_path(), load_note(), Path(args.picks) if args.picks else None)
     if args.readme:
         report.update_readme(Path(args.readme), report.readme_block(picks, rows, knobs))
-    print(f"wrote {table} and {image} in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+    parts = ", ".join(f"{k} {v:.1f}" for k, v in PHASES.items())
+    print(f"wrote {table} and {image} in {time.perf_counter() - start:.1f} s (CPU s: {parts})", file=sys.stderr)
     return table, image
 
 

@@ -2,65 +2,79 @@
 
 Three uses, each a rule per knob applied to that run's numbers (never hand-picked):
 
-* **60 fps game** -- the cheapest setting whose error is within the knob's game
-  tolerance (below); costs within 10 % of the cheapest count as equal, and such a
-  tie goes to the shipped default;
-* **replays and tests** -- the most accurate setting that costs at most twice the
-  game pick (errors within 5 % of the least count as equal: the shipped default wins
-  such a tie, else the cheaper);
-* **huge worlds** -- the cheapest setting within the knob's looser tolerance (cost is
-  what grows with the world).
+* **60 fps game** -- the cheapest setting whose errors are within the knob's game
+  tolerance (below), costed on the suite;
+* **replays and tests** -- the most accurate setting that costs at most
+  ``REPLAY_BUDGET`` × the game pick;
+* **huge worlds** -- the cheapest setting within the knob's looser tolerance, costed on
+  the suite's largest world.
 
+"Cheapest" and "most accurate" use the Pareto rule of :mod:`.common`: a setting is
+cheaper (or more accurate) than another only beyond both spreads, so the candidates are
+every setting that nothing beats beyond the noise; among them the shipped default
+wins, then the lower median error, then the lower median cost.  Tolerances compare
+with :func:`.common.at_most` (never ``==`` on floats) and stand well clear of the
+values measured, so a quick run and a full run pick the same (a test holds them to it).
 Settings that stand for one option at several scenes (destruction resolution at two
-blast radii) are judged together: the rule must hold in every scene, costs add up.
+blast radii) are judged together: the rule must hold in every scene.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from collections.abc import Callable, Sequence
 
-from benchmarks.tradeoffs.common import Knob, Point, fmt, short_unit, shipped_default
+from benchmarks.tradeoffs.common import Knob, Measure, Point, at_most, fmt, fmt_measure, shipped_default, short_unit
 
 USES = ("60 fps game", "replays and tests", "huge worlds")
+REPLAY_BUDGET = 2.5     # a halved dt (about 2×) is affordable, a quartered one (about 4×) is not
 
-Rule = Callable[[Point, Knob], bool]
+Rule = Callable[[Point], bool]
 
 
-def _floor_times(k: float) -> Rule:
-    return lambda p, knob: p.error <= k * p.extra.get("noise floor (px)", math.inf)
+def _metric(p: Point, name: str) -> float:
+    value = p.extra.get(name)
+    if value is None:
+        return 0.0
+    return value.median if isinstance(value, Measure) else float(value)
+
+
+def _within_floor(k: float) -> Rule:
+    return lambda p: at_most(p.error.median, k * _metric(p, "noise floor (px)"))
 
 
 # knob key -> (game rule, its text, huge-world rule, its text)
 RULES: dict[str, tuple[Rule, str, Rule, str]] = {
     "integrator": (
-        lambda p, k: p.error <= 1.0 and (p.extra.get("bounce energy gain") or 0.0) <= 0.01
-        and p.options.get("dt", 0.0) <= 1 / 60 + 1e-12,
-        "a step per 1/60 s frame at least, landing within 1 px, bounces gain ≤ 1 % energy",
-        lambda p, k: p.error <= 2.0 and (p.extra.get("bounce energy gain") or 0.0) <= 0.01,
-        "landing within 2 px, bounces gain ≤ 1 % energy"),
+        lambda p: at_most(_metric(p, "landing error (px)"), 1.0) and at_most(_metric(p, "energy gain"), 0.01)
+        and at_most(_metric(p, "energy loss"), 0.2) and at_most(p.options.get("dt", 1.0), 1 / 60),
+        "a step per 1/60 s frame at least, landing within 1 px, bounces gain ≤ 1 % and lose ≤ 20 % in 6 s",
+        lambda p: at_most(_metric(p, "landing error (px)"), 2.0) and at_most(_metric(p, "energy gain"), 0.01)
+        and at_most(_metric(p, "energy loss"), 0.5),
+        "landing within 2 px, bounces gain ≤ 1 % and lose ≤ 50 % in 6 s"),
     "traversal": (
-        lambda p, k: p.error == 0, "nothing leaks through a 1-px diagonal wall",
-        lambda p, k: p.error == 0, "nothing leaks through a 1-px diagonal wall"),
+        lambda p: at_most(p.error.high, 0.001), "at most 0.1 % leaks through a 1-px diagonal wall",
+        lambda p: at_most(p.error.high, 0.001), "at most 0.1 % leaks through a 1-px diagonal wall"),
     "normal_window": (
-        lambda p, k: p.error <= 5.0, "mean angle error ≤ 5°",
-        lambda p, k: p.error <= 8.0, "mean angle error ≤ 8°"),
+        lambda p: at_most(p.error.median, 5.0), "mean angle error ≤ 5°",
+        lambda p: at_most(p.error.median, 8.0), "mean angle error ≤ 8°"),
     "resolution": (
-        _floor_times(1.5), "profile within 1.5× the seed-noise floor at both blast radii",
-        _floor_times(3.0), "profile within 3× the seed-noise floor at both blast radii"),
+        _within_floor(1.5), "profile within 1.5× the seed-noise floor at both blast radii",
+        _within_floor(4.0), "profile within 4× the seed-noise floor at both blast radii"),
     "settle": (
-        lambda p, k: p.error <= 10.0, "heap slope within 10° of the repose angle",
-        lambda p, k: p.error <= 10.0, "heap slope within 10° of the repose angle"),
+        lambda p: at_most(p.error.median, 10.0), "heap slope within 10° of the grid's slope",
+        lambda p: at_most(p.error.median, 10.0), "heap slope within 10° of the grid's slope"),
     "substeps": (
-        lambda p, k: p.error == 0, "no simulated time dropped at 30 fps frames",
-        lambda p, k: p.error <= 0.5, "at most half the frame time dropped under load"),
+        lambda p: at_most(_metric(p, "dropped at 30 fps frames"), 0.01) and at_most(p.cost.median, 100.0),
+        "nothing dropped at 30 fps frames; overloaded frames within 100 ms",
+        lambda p: at_most(p.error.median, 0.6) and at_most(p.cost.median, 250.0),
+        "under overload at most 60 % dropped, frames within 250 ms"),
     "kernels": (
-        lambda p, k: p.error == 0, "bit-identical to the vector kernel",
-        lambda p, k: p.error == 0, "bit-identical to the vector kernel"),
+        lambda p: at_most(p.error.median, 0.0), "bit-identical to the other paths",
+        lambda p: at_most(p.error.median, 0.0), "bit-identical to the other paths"),
     "crater": (
-        lambda p, k: p.error <= 0.4, "at least 60 % of a crater still open after the debris lands",
-        lambda p, k: p.error <= 0.4, "at least 60 % of a crater still open after the debris lands"),
+        lambda p: at_most(p.error.median, 0.4), "at least 60 % of a crater still open after the debris lands",
+        lambda p: at_most(p.error.median, 0.4), "at least 60 % of a crater still open after the debris lands"),
 }
 
 
@@ -77,11 +91,15 @@ class Pick:
 
     @property
     def error(self) -> str:
-        return " / ".join(fmt(p.error) for p in self.points)
+        return " / ".join(fmt_measure(p.error) for p in self.points)
 
     @property
     def cost(self) -> str:
-        return " / ".join(fmt(p.cost.median) for p in self.points) + " " + short_unit(self.knob.cost_unit)
+        measure = _cost(self.points, self.knob, self.use == "huge worlds")
+        unit = short_unit(self.knob.cost_unit)
+        if self.use == "huge worlds" and self.knob.huge_scene:
+            unit += f" ({self.knob.huge_scene})"
+        return f"{fmt(measure.median)} {unit}"
 
 
 def _value(v: object) -> str:
@@ -99,12 +117,34 @@ def _groups(knob: Knob) -> list[list[Point]]:
     return list(groups.values())
 
 
-def _cost(group: Sequence[Point]) -> float:
-    return sum(p.cost.median for p in group)
+def _cost(group: Sequence[Point], knob: Knob, huge: bool = False) -> Measure:
+    """The group's cost: the suite (every point of a group shares it), or its huge world."""
+    p = group[0]
+    if huge and knob.huge_scene and knob.huge_scene in p.scene_costs:
+        return p.scene_costs[knob.huge_scene]
+    return p.cost
 
 
-def _worst(group: Sequence[Point]) -> float:
-    return max(p.error for p in group)
+def _error(group: Sequence[Point]) -> Measure:
+    """The group's error: its worst scene's."""
+    return max((p.error for p in group), key=lambda m: m.median)
+
+
+def _holds(group: Sequence[Point], rule: Rule) -> bool:
+    return all(rule(p) for p in group)
+
+
+def _best(groups: list[list[Point]], key: Callable[[list[Point]], Measure],
+          tie: Callable[[list[Point]], tuple]) -> list[Point]:
+    """Among ``groups``, those that no other beats on ``key`` beyond the spread; of them,
+    the first by ``tie``."""
+    measures = [key(g) for g in groups]
+    candidates = [g for g, m in zip(groups, measures) if not any(o.beats(m) for o in measures)]
+    return min(candidates, key=tie)
+
+
+def _tie(knob: Knob, huge: bool = False) -> Callable[[list[Point]], tuple]:
+    return lambda g: (not any(p.default for p in g), _error(g).median, _cost(g, knob, huge).median)
 
 
 def pick(knob: Knob, use: str) -> Pick | None:
@@ -114,37 +154,25 @@ def pick(knob: Knob, use: str) -> Pick | None:
     groups = _groups(knob)
     game = _cheapest(groups, game_rule, knob)
     if use == "60 fps game":
-        return Pick(use, knob, game, game_text if _holds(game, game_rule, knob) else
+        return Pick(use, knob, game, game_text if _holds(game, game_rule) else
                     f"nothing meets “{game_text}”: the most accurate")
     if use == "huge worlds":
-        chosen = _cheapest(groups, huge_rule, knob)
-        return Pick(use, knob, chosen, huge_text if _holds(chosen, huge_rule, knob) else
+        chosen = _cheapest(groups, huge_rule, knob, huge=True)
+        return Pick(use, knob, chosen, huge_text if _holds(chosen, huge_rule) else
                     f"nothing meets “{huge_text}”: the most accurate")
-    budget = 2.0 * _cost(game)
-    affordable = [g for g in groups if _cost(g) <= budget * (1 + 1e-9)]
-    least = min(_worst(g) for g in affordable)
-    tied = [g for g in affordable if _worst(g) <= least * (1 + ERROR_TIE) + 1e-12]
-    chosen = min(tied, key=lambda g: (not any(p.default for p in g), _cost(g)))
-    return Pick(use, knob, chosen, "the most accurate at ≤ 2× the 60 fps pick's cost")
+    budget = _cost(game, knob).high * REPLAY_BUDGET
+    affordable = [g for g in groups if at_most(_cost(g, knob).low, budget)]
+    chosen = _best(affordable, _error, _tie(knob))
+    return Pick(use, knob, chosen, f"the most accurate at ≤ {REPLAY_BUDGET:g}× the 60 fps pick's cost")
 
 
-def _holds(group: Sequence[Point], rule: Rule, knob: Knob) -> bool:
-    return all(rule(p, knob) for p in group)
-
-
-TIE = 0.10         # costs within 10 % of the cheapest count as equal (the machine's noise)
-ERROR_TIE = 0.05   # errors within 5 % of the least count as equal
-
-
-def _cheapest(groups: list[list[Point]], rule: Rule, knob: Knob) -> list[Point]:
-    """The cheapest group meeting ``rule`` (a tie within ``TIE`` goes to the shipped
-    default, then to the lowest error); none meeting it: the most accurate."""
-    meeting = [g for g in groups if _holds(g, rule, knob)]
+def _cheapest(groups: list[list[Point]], rule: Rule, knob: Knob, huge: bool = False) -> list[Point]:
+    """The cheapest group meeting ``rule`` beyond the noise (ties: the default, then the
+    lower error); none meeting it: the most accurate."""
+    meeting = [g for g in groups if _holds(g, rule)]
     if not meeting:
-        return min(groups, key=lambda g: (_worst(g), _cost(g)))
-    least = min(_cost(g) for g in meeting)
-    tied = [g for g in meeting if _cost(g) <= least * (1 + TIE)]
-    return min(tied, key=lambda g: (not any(p.default for p in g), _worst(g), _cost(g)))
+        return _best(groups, _error, lambda g: (_error(g).median, _cost(g, knob, huge).median))
+    return _best(meeting, lambda g: _cost(g, knob, huge), _tie(knob, huge))
 
 
 def recommendations(knobs: Sequence[Knob]) -> list[Pick]:
@@ -157,10 +185,18 @@ def recommendations(knobs: Sequence[Knob]) -> list[Pick]:
     return out
 
 
+def pick_table(picks: Sequence[Pick]) -> dict[str, dict[str, str]]:
+    """``{use: {knob key: setting}}``: what a quick and a full run must agree on."""
+    out: dict[str, dict[str, str]] = {}
+    for p in picks:
+        out.setdefault(p.use, {})[p.knob.key] = p.setting
+    return out
+
+
 # Each Sandbox option and the knob whose 60 fps row decides it.
 OPTION_KNOBS = (("integrator", "integrator"), ("dt", "integrator"), ("traversal", "traversal"),
                 ("normal_window", "normal_window"), ("normal_radius", "normal_window"),
-                ("destruction_resolution", "resolution"), ("settle", "settle"),
+                ("destruction_resolution", "resolution"), ("settle", "settle"), ("settle_rate", "settle"),
                 ("max_steps_per_advance", "substeps"), ("kernels", "kernels"), ("crater", "crater"),
                 ("debris", "crater"))
 
@@ -180,13 +216,15 @@ def defaults(knobs: Sequence[Knob], picks: Sequence[Pick]) -> list[DefaultRow]:
     for option, key in OPTION_KNOBS:
         shipped = shipped_default(option)
         chosen = by_key.get(key)
-        recommended = chosen.points[0].options.get(option) if chosen else None
+        recommended = chosen.points[0].options.get(option, shipped) if chosen else None
+        if option == "settle_rate" and chosen is not None and "settle_rate" not in chosen.points[0].options:
+            recommended = shipped if chosen.points[0].options.get("settle", True) else None
         if shipped is None and recommended is None:
             continue
         agrees = None
         if chosen is not None and shipped is not None:
             agrees = shipped == recommended or (option == "kernels" and shipped == "auto")
             if isinstance(shipped, float) and isinstance(recommended, float):
-                agrees = abs(shipped - recommended) < 1e-12
+                agrees = abs(shipped - recommended) <= 1e-12
         rows.append(DefaultRow(option, shipped, recommended, key, agrees))
     return rows

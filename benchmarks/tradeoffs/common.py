@@ -1,11 +1,21 @@
-"""What every knob module shares: the result records, option detection, interleaved
-timing with medians and spread, and the Pareto frontier.
+"""What every knob module shares: measurements with their spread, the result records,
+option detection, interleaved timing, and the noise-aware Pareto frontier.
 
-A knob module exposes ``KEY``, ``TITLE`` and ``measure(config, progress) -> Knob``.
-Each :class:`Point` is one setting: its error (lower is better) against an exact or
-converged reference and its cost from the same run.  A setting whose option the
-installed engine does not accept is not measured: it is listed in ``Knob.missing``
-with the note "option not available in this build", and the report says so.
+A knob module exposes ``KEY``, ``TITLE``, ``settings(config)`` (the Sandbox options of
+each setting, timed on the shared suite by :mod:`.suite`) and ``measure(config, progress,
+costs) -> Knob``.  Each :class:`Point` is one setting: its errors (lower is better)
+against an exact or converged reference, each a :class:`Measure` over at least five
+seeds or throw sets, and its cost, a :class:`Measure` over at least five interleaved
+repeats of the same work.  A setting whose option the installed engine does not accept
+is not measured: it is listed in ``Knob.missing`` with the note "option not available in
+this build", and the report says so.
+
+Noise: a measure's spread is its interquartile range (for a jackknifed error, the
+estimate ± one jackknife standard error).  One setting *beats* another on a metric only
+when its upper bound is below the other's lower bound; a point is *dominated* only when
+another beats it on one metric and is beaten by it on none (:func:`mark_pareto`).  The
+recommendations (:mod:`.advice`) use the same rule, so no pick rests on a difference
+inside the noise.
 """
 
 from __future__ import annotations
@@ -13,40 +23,97 @@ from __future__ import annotations
 import gc
 import inspect
 import math
-import statistics
 import time
 from dataclasses import dataclass, field
 from typing import Any
 from collections.abc import Callable, Iterable, Sequence
+
+import numpy as np
 
 from pixel_terrain.engine import Sandbox
 
 NOT_AVAILABLE = "option not available in this build"
 
 
-# ------------------------------------------------------------------ records
-@dataclass
-class Cost:
-    """Timing samples of one setting, already in the knob's cost unit."""
+# ------------------------------------------------------------------ measures
+class Measure:
+    """Samples of one metric (errors over seeds, or timings over repeats) and their spread:
+    the interquartile range, or explicit bounds (a jackknife interval)."""
 
-    samples: list[float]
+    @classmethod
+    def exact(cls, value: float) -> Measure:
+        return cls([float(value)])
+
+    @classmethod
+    def jackknife(cls, full: float, leave_one_out: Sequence[float]) -> Measure:
+        """``full`` ± the jackknife standard error of the ``leave_one_out`` estimates."""
+        values = np.asarray(leave_one_out, dtype=np.float64)
+        n = len(values)
+        se = float(math.sqrt((n - 1) / n * np.sum((values - values.mean()) ** 2))) if n > 1 else 0.0
+        return cls([float(v) for v in values], lower=full - se, upper=full + se, _centre=full)
+
+    def __init__(self, samples: Sequence[float], lower: float | None = None, upper: float | None = None,
+                 _centre: float | None = None) -> None:
+        self.samples = [float(s) for s in samples]
+        if not self.samples:
+            raise ValueError("a measure needs at least one sample")
+        self.lower, self.upper = lower, upper
+        self._centre = _centre
 
     @property
     def median(self) -> float:
-        return statistics.median(self.samples)
+        return float(self._centre) if self._centre is not None else float(np.median(self.samples))
 
     @property
     def low(self) -> float:
-        return min(self.samples)
+        return float(self.lower) if self.lower is not None else float(np.percentile(self.samples, 25))
 
     @property
     def high(self) -> float:
-        return max(self.samples)
+        return float(self.upper) if self.upper is not None else float(np.percentile(self.samples, 75))
 
     @property
     def spread(self) -> float:
-        """(max − min) / median: how much the repeats disagreed."""
-        return (self.high - self.low) / self.median if self.median > 0 else 0.0
+        """(high − low) / median: how much the seeds or repeats disagreed."""
+        return (self.high - self.low) / abs(self.median) if self.median else 0.0
+
+    def beats(self, other: Measure) -> bool:
+        """Lower beyond both spreads (a gap no seed or repeat closed)."""
+        return self.high < other.low and not close(self.high, other.low)
+
+    def scaled(self, factor: float) -> Measure:
+        return Measure([s * factor for s in self.samples],
+                       None if self.lower is None else self.lower * factor,
+                       None if self.upper is None else self.upper * factor,
+                       None if self._centre is None else self._centre * factor)
+
+    def __add__(self, other: Measure) -> Measure:
+        n = min(len(self.samples), len(other.samples))
+        return Measure([a + b for a, b in zip(sorted(self.samples)[:n], sorted(other.samples)[:n])])
+
+    def __repr__(self) -> str:
+        return f"Measure({self.median:g} [{self.low:g}–{self.high:g}], n={len(self.samples)})"
+
+
+def close(a: float, b: float) -> bool:
+    """Equal to within round-off: thresholds compare with this, never with ``==``."""
+    return abs(a - b) <= 1e-9 * max(1.0, abs(a), abs(b))
+
+
+def at_most(value: float, limit: float) -> bool:
+    """``value <= limit`` that a last-digit round-off (0.5000000000000007) does not flip."""
+    return value < limit or close(value, limit)
+
+
+def total(measures: Iterable[Measure]) -> Measure:
+    """The sum of per-repeat samples (repeat k of each added): the same work added up."""
+    measures = list(measures)
+    n = min(len(m.samples) for m in measures)
+    return Measure([sum(m.samples[k] for m in measures) for k in range(n)])
+
+
+# ------------------------------------------------------------------ records
+Cost = Measure      # a cost is a Measure of timings in the knob's unit
 
 
 @dataclass
@@ -55,9 +122,12 @@ class Point:
 
     label: str                      # short, for the chart ("exact 1/60")
     setting: str                    # for the table ("integrator='exact', dt=1/60 s")
-    error: float                    # the knob's primary metric (lower is better)
-    cost: Cost
-    extra: dict[str, float] = field(default_factory=dict)   # further metrics, by column name
+    error: Measure                  # the knob's primary metric (lower is better)
+    cost: Measure                   # the suite's cost on the default kernel path
+    extra: dict[str, Any] = field(default_factory=dict)      # further metrics (floats or Measures)
+    objectives: tuple[str, ...] = ()  # names in ``extra`` that also count for dominance
+    path_costs: dict[str, Measure] = field(default_factory=dict)   # the suite's cost on every path
+    scene_costs: dict[str, Measure] = field(default_factory=dict)  # per suite scene, default path
     imbalance: int | None = 0      # max |ledger imbalance| of its Sandbox runs; None: no Sandbox
     default: bool = False          # the shipped default setting
     dominated: bool = False        # filled by :func:`mark_pareto`
@@ -69,6 +139,14 @@ class Point:
     def option_key(self) -> tuple:
         return tuple(sorted((k, repr(v)) for k, v in self.options.items())) or (self.setting,)
 
+    def metric(self, name: str) -> Measure:
+        value = self.extra[name]
+        return value if isinstance(value, Measure) else Measure.exact(value)
+
+    def metrics(self) -> list[Measure]:
+        """Every metric that counts for dominance: the errors, then the cost."""
+        return [self.error] + [self.metric(n) for n in self.objectives] + [self.cost]
+
 
 @dataclass
 class Knob:
@@ -76,9 +154,9 @@ class Knob:
 
     key: str
     title: str
-    scene: str                      # the named scene and its size
+    scene: str                      # the named scene of the errors and its size
     error_name: str                 # what ``Point.error`` measures
-    cost_unit: str                  # e.g. "ms per simulated second of 'throw field'"
+    cost_unit: str = "ms per simulated second of the suite"
     points: list[Point] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)    # settings not measured, and why
     notes: list[str] = field(default_factory=list)
@@ -88,6 +166,8 @@ class Knob:
     floor_name: str = ""
     log_error: bool = True
     pareto_by_series: bool = False  # True: each series is its own scene (its own frontier)
+    convergence: list[Convergence] = field(default_factory=list)
+    huge_scene: str = ""           # the suite scene whose cost the "huge worlds" picks use
 
     @property
     def measured(self) -> bool:
@@ -98,6 +178,29 @@ class Knob:
 
     def default_point(self) -> Point | None:
         return next((p for p in self.points if p.default), None)
+
+
+@dataclass
+class Convergence:
+    """Error against dt for one metric and one integrator, with the observed order."""
+
+    metric: str
+    series: str
+    dts: list[float]
+    errors: list[float]
+    note: str = ""
+
+    @property
+    def order(self) -> float | None:
+        """The least-squares slope of log error on log dt over the errors above round-off."""
+        pairs = [(d, e) for d, e in zip(self.dts, self.errors) if e > 1e-8 and math.isfinite(e)]
+        if len(pairs) < 2 or len(pairs) < len(self.dts):
+            return None
+        x = np.log([d for d, _ in pairs])
+        y = np.log([e for _, e in pairs])
+        if np.ptp(x) == 0:
+            return None
+        return float(np.polyfit(x, y, 1)[0])
 
 
 # ------------------------------------------------------------------ options
@@ -118,6 +221,18 @@ def shipped_default(name: str) -> Any:
     if parameter is None or parameter.default is inspect.Parameter.empty:
         return None
     return parameter.default
+
+
+def is_default(options: dict[str, Any]) -> bool:
+    """Whether every option in ``options`` is its shipped default (``dt`` to round-off)."""
+    for name, value in options.items():
+        shipped = shipped_default(name)
+        if isinstance(value, float) and isinstance(shipped, float):
+            if not close(value, shipped):
+                return False
+        elif value != shipped:
+            return False
+    return True
 
 
 # ------------------------------------------------------------------ timing
@@ -147,13 +262,12 @@ def interleaved(runs: Sequence[Callable[[], Any]], repeats: int,
                 progress: Progress | None = None, label: str = "") -> list[list[Any]]:
     """Call every run once per round for ``repeats`` rounds, in an order that rotates
     each round, so that a burst of load on a shared machine falls on all settings
-    alike.  Each run returns what it measured (seconds, or seconds and a hash);
-    returns the samples per run."""
+    alike.  Returns the samples per run."""
     samples: list[list[Any]] = [[] for _ in runs]
     count = len(runs)
     for round_ in range(repeats):
         if progress is not None:
-            progress.describe(f"{label} timing {round_ + 1}/{repeats}")
+            progress.describe(f"{label} {round_ + 1}/{repeats}")
         for k in range(count):
             i = (k + round_) % count
             gc.collect()
@@ -183,29 +297,33 @@ def mark_knob(knob: Knob) -> None:
         mark_pareto(knob.points)
 
 
+def dominates(q: Point, p: Point) -> bool:
+    """``q`` beats ``p`` beyond the spread on some metric and ``p`` beats ``q`` on none."""
+    pairs = list(zip(q.metrics(), p.metrics()))
+    return any(a.beats(b) for a, b in pairs) and not any(b.beats(a) for a, b in pairs)
+
+
 def mark_pareto(points: Iterable[Point]) -> None:
-    """Mark every point that another beats on one axis and equals or beats on the other
-    (median cost, error) as dominated."""
+    """Mark every point that another dominates beyond the noise (:func:`dominates`)."""
     points = list(points)
     for p in points:
-        p.dominated = any(
-            (q.cost.median <= p.cost.median and q.error <= p.error)
-            and (q.cost.median < p.cost.median or q.error < p.error)
-            for q in points if q is not p)
+        p.dominated = any(dominates(q, p) for q in points if q is not p)
 
 
 # ------------------------------------------------------------------ formatting
-def fmt(value: float, digits: int = 3) -> str:
+def fmt(value: Any, digits: int = 3) -> str:
     """A number as the report prints it (and as the README quotes it)."""
+    if isinstance(value, Measure):
+        value = value.median
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "—"
     if value == 0:
         return "0"
+    if isinstance(value, float) and math.isinf(value):
+        return "∞"
     if isinstance(value, int) or (isinstance(value, float) and value.is_integer() and abs(value) < 1e15
                                   and abs(value) >= 10):
         return f"{int(value):,}"
-    if math.isinf(value):
-        return "∞"
     magnitude = abs(value)
     if magnitude >= 1000:
         return f"{value:,.0f}"
@@ -214,23 +332,31 @@ def fmt(value: float, digits: int = 3) -> str:
     return f"{value:.{digits}g}"
 
 
-def fmt_cost(cost: Cost) -> str:
-    return f"{fmt(cost.median)} [{fmt(cost.low)}–{fmt(cost.high)}]"
+def fmt_measure(m: Any) -> str:
+    """``median [low–high]`` of a measure (a plain number as itself)."""
+    if not isinstance(m, Measure):
+        return fmt(m)
+    if len(m.samples) == 1 and m.lower is None:
+        return fmt(m.median)
+    if close(m.low, m.high):
+        return f"{fmt(m.median)} [±0]"
+    return f"{fmt(m.median)} [{fmt(m.low)}–{fmt(m.high)}]"
+
+
+fmt_cost = fmt_measure
 
 
 def dt_label(dt: float) -> str:
-    if dt == 1.0:
+    if close(dt, 1.0):
         return "1"
     inverse = 1.0 / dt
     return f"1/{round(inverse)}" if abs(inverse - round(inverse)) < 1e-9 else f"{dt:g}"
 
 
 def short_unit(unit: str) -> str:
-    """A cost unit without its scene: "ms / sim s", "µs / call @100", "ms / s of frames"."""
+    """A cost unit without its scene."""
     if unit.startswith("ms per simulated second"):
         return "ms / sim s"
-    if unit.startswith("ms per second of 1/30 s frames"):
-        return "ms / s of frames"
-    if unit.startswith("µs per call"):
-        return "µs / call @" + unit.rsplit(" ", 1)[-1]
+    if unit.startswith("ms per frame"):
+        return "ms / frame"
     return unit

@@ -8,25 +8,25 @@ rock -- a crater a player sees stays open (the reference, 0).  Beside it: each
 material's open fraction and the share of the debris (by mass) launched within 30°
 of vertical (the seed's plume rises as a box: 87 %).
 
-Cost: ms of wall time per blast, its flight and landing (both materials).
+Each error is over ``config.seeds`` seeds.  Cost: the shared suite (:mod:`.suite`) on
+every kernel path, its blast field beside it.
 """
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from pixel_terrain.engine import Sandbox
+from pixel_terrain.engine.sandbox import CRATER_RULES, DEBRIS_MODES
 
-from benchmarks.tradeoffs.common import (NOT_AVAILABLE, Cost, Knob, Point, Progress, interleaved,
-                                         sandbox_accepts, shipped_default)
+from benchmarks.tradeoffs.common import NOT_AVAILABLE, Knob, Measure, Point, Progress, sandbox_accepts, shipped_default
 from benchmarks.tradeoffs.config import Config
+from benchmarks.tradeoffs.suite import SuiteCosts, option_key
 
 KEY = "crater"
 TITLE = "crater × debris"
-CRATERS = ("hardness", "chance")
-DEBRIS = ("ejecta", "radial")
+CRATERS = tuple(CRATER_RULES)      # every crater rule this build has (a new one joins by itself)
+DEBRIS = tuple(DEBRIS_MODES)
 MATERIALS = ("dirt", "rock")
 
 
@@ -39,68 +39,78 @@ def crater_options(crater: str, debris: str) -> dict | None:
     return None
 
 
-def crater_run(options: dict, material: str, config: Config) -> dict:
+def crater_run(options: dict, material: str, config: Config, seed: int = 0) -> dict:
     """One blast on flat ``material``; what is still open ``config.ejecta_seconds`` later."""
     width, height = config.ejecta_world
     ground = height * 3 // 4
-    with Sandbox(width, height, seed=3, **options) as sb:
+    with Sandbox(width, height, seed=3 + seed, **options) as sb:
         sb.paint_rect(0, ground, width, height - ground, material)
         before = sb.terrain.material_grid() != 0
-        start = time.perf_counter()
         sb.explode(width / 2, float(ground), config.ejecta_radius)
         n = len(sb.pixels)
         mass = sb.pixels.mass[:n].astype(np.float64)
         from_vertical = np.degrees(np.arctan2(np.abs(sb.pixels.vx[:n]), -sb.pixels.vy[:n]))
         carved = before & (sb.terrain.material_grid() == 0)
         sb.step(round(config.ejecta_seconds / sb.dt))
-        seconds = time.perf_counter() - start
         refilled = carved & (sb.terrain.material_grid() != 0)
-        return {"seconds": seconds, "refilled": float(refilled.sum() / max(int(carved.sum()), 1)),
+        return {"refilled": float(refilled.sum() / max(int(carved.sum()), 1)),
                 "near_vertical": float(mass[from_vertical <= 30.0].sum() / mass.sum()) if n else 0.0,
+                "open": 1.0 - float(refilled.sum() / max(int(carved.sum()), 1)),
                 "imbalance": abs(sb.census().imbalance), "hash": sb.state_hash()}
 
 
-def setting_run(options: dict, config: Config) -> dict:
-    runs = {material: crater_run(options, material, config) for material in MATERIALS}
-    return {"seconds": sum(r["seconds"] for r in runs.values()), "runs": runs,
-            "hash": tuple(r["hash"] for r in runs.values()),
-            "imbalance": max(r["imbalance"] for r in runs.values())}
+def setting_run(options: dict, config: Config, seed: int = 0) -> dict:
+    runs = {material: crater_run(options, material, config, seed) for material in MATERIALS}
+    return {"runs": runs, "imbalance": max(r["imbalance"] for r in runs.values())}
 
 
-def measure(config: Config, progress: Progress) -> Knob:
+def _settings() -> list[tuple[str, str, dict]]:
+    out = []
+    for crater in CRATERS:
+        for debris in DEBRIS:
+            options = crater_options(crater, debris)
+            if options is not None:
+                out.append((crater, debris, options))
+    return out
+
+
+def settings(config: Config) -> list[dict]:
+    return [o for *_, o in _settings()]
+
+
+def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
     knob = Knob(
         key=KEY, title=TITLE,
         scene=(f"crater on flat ground: one radius-{config.ejecta_radius:g} blast at the surface of flat dirt "
                f"and of flat rock ({config.ejecta_world[0]}×{config.ejecta_world[1]} each), read "
-               f"{config.ejecta_seconds:g} s later"),
+               f"{config.ejecta_seconds:g} s later; {config.seeds} seeds"),
         error_name="carved cells refilled (fraction, worse of dirt and rock)",
-        cost_unit="ms per blast and its landing (dirt + rock)",
         reference="a crater that stays open (0 refilled)", log_error=False,
-        extra_names=["dirt open", "rock open", "dirt within 30° of vertical", "rock within 30° of vertical"])
+        extra_names=["dirt open", "rock open", "dirt within 30° of vertical", "rock within 30° of vertical",
+                     "blast field (ms / sim s)"],
+        huge_scene=costs.scenes[-1])
     default_crater, default_debris = shipped_default("crater"), shipped_default("debris")
-    settings = []
     for crater in CRATERS:
         for debris in DEBRIS:
-            options = crater_options(crater, debris)
-            if options is None:
+            if crater_options(crater, debris) is None:
                 knob.missing.append(f"crater={crater!r}, debris={debris!r}: {NOT_AVAILABLE}")
-                continue
-            settings.append((crater, debris, options))
-    progress.describe("crater")
-    samples = interleaved([lambda o=o: setting_run(o, config) for *_, o in settings], config.repeats,
-                          progress, "crater")
-    for (crater, debris, _), runs in zip(settings, samples):
-        if len({r["hash"] for r in runs}) != 1:
-            raise AssertionError("crater runs must be identical")
-        first = runs[0]["runs"]
+    for crater, debris, options in _settings():
+        progress.describe(f"crater {crater} {debris}")
+        runs = [setting_run(options, config, s) for s in range(config.seeds)]
+
+        def of(material: str, key: str, runs: list = runs) -> Measure:
+            return Measure([r["runs"][material][key] for r in runs])
         knob.points.append(Point(
             label=f"{crater} {debris}", setting=f"crater={crater!r}, debris={debris!r}",
-            error=max(first[m]["refilled"] for m in MATERIALS),
-            cost=Cost([1e3 * r["seconds"] for r in runs]), series=crater,
-            extra={"dirt open": 1.0 - first["dirt"]["refilled"], "rock open": 1.0 - first["rock"]["refilled"],
-                   "dirt within 30° of vertical": first["dirt"]["near_vertical"],
-                   "rock within 30° of vertical": first["rock"]["near_vertical"]},
-            imbalance=max(r["imbalance"] for r in runs),
+            error=Measure([max(r["runs"][m]["refilled"] for m in MATERIALS) for r in runs]),
+            cost=costs.total(options), series=crater,
+            extra={"dirt open": of("dirt", "open"), "rock open": of("rock", "open"),
+                   "dirt within 30° of vertical": of("dirt", "near_vertical"),
+                   "rock within 30° of vertical": of("rock", "near_vertical"),
+                   "blast field (ms / sim s)": costs.scene(options, "blast field")},
+            path_costs=costs.by_path(options), scene_costs=costs.by_scene(options),
+            imbalance=max([r["imbalance"] for r in runs] + [costs.imbalance[option_key(options)]]),
             default=(crater == (default_crater or "chance") and debris == default_debris),
             options={"crater": crater, "debris": debris}))
+    progress.step()
     return knob

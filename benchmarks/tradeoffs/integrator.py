@@ -1,30 +1,34 @@
 """Knob: ``Sandbox(integrator="exact" | "euler")`` × ``dt``.
 
-Scene **throw field**: glue pixels (they stick at the first hit) thrown from 59.5 px
-above flat dirt in a 3072×512 world, in up to 8 groups of one launch vy (150–650 px/s
-up), vx 100–400 px/s, each group landing on ground of its own.  A probe system after
-``raycast_collide`` (it only reads; the timed runs run without it and must give the
-same state hash) compares every pixel after every step with the exact parabola
-``x0 + vx t, y0 + vy t + g t²/2`` and, when it hits the ground row, records the cell it
-sticks in.  Errors:
+Errors, each over ``config.seeds`` throw / drop sets (the spread is the interquartile
+range over the sets):
 
-* **landing error** (the primary metric): |centre of the stick cell − x where the exact
-  parabola first meets the ground's top edge|, mean over pixels (signed mean beside it:
-  negative = short).  A pixel can only stick in a cell, so about 0.25–0.5 px is the
-  floor of any integrator;
-* max distance from the exact parabola over the flight;
-* scene **bounce floor**: pixels dropped from 40–400 px onto a floor whose cells never
-  let anything stick and give back all speed (per-cell stickiness 0, bounciness 1):
-  the largest energy (½v² − g·y) gain over the run, as a fraction of the drop energy,
-  at dt up to 1 s (the largest accepted).  Exact physics would show 0.
+* scene **throw field**: glue pixels (they stick at the first hit) thrown from 59.5 px
+  above flat dirt in a 3072×512 world, in up to 8 groups of one launch vy (150–650
+  px/s up), vx 100–400 px/s (each set jitters vx and the launch x), each group landing
+  on ground of its own.  A probe after ``raycast_collide`` (it only reads; the timed
+  suite runs without it) compares every pixel after every step with the exact parabola
+  ``x0 + vx t, y0 + vy t + g t²/2``: the **flight error** is the largest distance, and
+  the **landing error** |centre of the stick cell − where the parabola first meets the
+  ground's top edge| (a pixel sticks in a cell: about 0.25–0.5 px is every
+  integrator's floor);
+* scene **bounce floor**: pixels dropped from 40–400 px (each set jitters the heights)
+  onto a floor whose cells never let anything stick and give back all speed
+  (stickiness 0, bounciness 1), for ``bounce_seconds``: the **bounce phase error**
+  |y − the analytic elastic bounce's y| at the end (mean over drops, px; the primary
+  metric, the one dt moves), the **energy loss** (damping: the largest fraction of a
+  drop's energy ½v² − g·y gone at the end, over drops) and the **energy gain** (the
+  largest fraction gained at any step).  Exact physics shows 0 for all three.
 
-Cost: ms of wall time per simulated second of the throw field.
+Convergence: each error against dt on log-log axes, with the observed order (the
+least-squares slope; none where the error is round-off or at the cell floor).
+
+Cost: the shared suite (:mod:`.suite`) in ms per simulated second, on every kernel path.
 """
 
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
@@ -33,9 +37,10 @@ from pixel_terrain.engine.physics import physics_plugin
 from pixel_terrain.engine.ecs.schedule import Phase, system
 from pixel_terrain.systems.materials import glue
 
-from benchmarks.tradeoffs.common import (NOT_AVAILABLE, Cost, Knob, Point, Progress, dt_label,
-                                         interleaved, sandbox_accepts, shipped_default)
+from benchmarks.tradeoffs.common import (NOT_AVAILABLE, Convergence, Knob, Measure, Point, Progress, dt_label,
+                                         is_default, sandbox_accepts)
 from benchmarks.tradeoffs.config import Config
+from benchmarks.tradeoffs.suite import SuiteCosts
 
 KEY = "integrator"
 TITLE = "integrator × dt"
@@ -45,11 +50,11 @@ GROUND = 460            # first solid row
 HEIGHT = 400.5          # launch height
 GROUPS = 8
 INTEGRATORS = ("exact", "euler")
+METRICS = ("landing error (px)", "flight error (px)", "bounce phase error (px)", "energy loss", "energy gain")
 
 
 def integrator_options(name: str) -> dict[str, str] | None:
-    """Sandbox keywords for ``name``, or None when this build cannot run it.  A build
-    without the option integrates with semi-implicit Euler only (the seed's rule)."""
+    """Sandbox keywords for ``name``, or None when this build cannot run it."""
     if sandbox_accepts(integrator=name):
         return {"integrator": name}
     if name == "euler" and not sandbox_accepts(integrator="euler"):
@@ -57,8 +62,10 @@ def integrator_options(name: str) -> dict[str, str] | None:
     return None
 
 
-def launch_set(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(x0, vx, vy)`` of ``count`` throws; every vx differs (it names a pixel)."""
+def launch_set(count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(x0, vx, vy)`` of ``count`` throws; every vx differs (it names a pixel).  Set
+    ``seed`` jitters each vx within its slot and the groups' launch x."""
+    rng = np.random.default_rng(1000 + seed)
     groups = max(1, min(GROUPS, count))
     sizes = [count // groups + (1 if g < count % groups else 0) for g in range(groups)]
     x0s, vxs, vys = [], [], []
@@ -66,8 +73,9 @@ def launch_set(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for g, size in enumerate(sizes):
         vy = -(150.0 + 500.0 * g / max(groups - 1, 1))
         t = flight_time(vy)
-        vx = 100.0 + 300.0 * (np.arange(size) + (g + 0.5) / groups) / max(size, 1)
-        x0 = max(landing_end + 40.0 - 100.0 * t if g else 32.5, 0.5)
+        slot = (np.arange(size) + (rng.uniform(0.05, 0.95, size) if seed else (g + 0.5) / groups)) / max(size, 1)
+        vx = 100.0 + 300.0 * slot
+        x0 = max(landing_end + 40.0 - 100.0 * t if g else 32.5, 0.5) + (float(rng.uniform(0, 1)) if seed else 0.0)
         landing_end = x0 + 400.0 * t
         x0s.append(np.full(size, x0))
         vxs.append(vx)
@@ -116,31 +124,23 @@ class Probe:
         self.stick_x[ids[landed]] = contacts.prev_x[landed] + 0.5
 
 
-def throw_sandbox(options: dict, dt: float, throws, probe: Probe | None) -> Sandbox:
-    plugins: list[object] = [physics_plugin, glue]
-    if probe is not None:
-        plugins.append(probe.plugin)
-    sb = Sandbox(WORLD[0], WORLD[1], seed=1, dt=dt, gravity=GRAVITY, plugins=plugins, **options)
-    sb.paint_rect(0, GROUND, WORLD[0], WORLD[1] - GROUND, "dirt")
-    for x, a, b in zip(*(v.tolist() for v in throws)):
-        sb.spray(x, HEIGHT, a, b, 1, "glue")
-    return sb
-
-
-def throw_run(options: dict, dt: float, throws, probe: bool) -> dict:
-    """Fly the throws until all have landed: errors (if probed), wall time, state hash."""
+def throw_run(options: dict, dt: float, throws, probe: bool = True) -> dict:
+    """Fly the throws until all have landed: errors (if probed), state hash, ledger."""
     x0, vx, vy = throws
     tracker = Probe(x0, vx, vy) if probe else None
-    with throw_sandbox(options, dt, throws, tracker) as sb:
+    plugins: list[object] = [physics_plugin, glue]
+    if tracker is not None:
+        plugins.append(tracker.plugin)
+    with Sandbox(WORLD[0], WORLD[1], seed=1, dt=dt, gravity=GRAVITY, plugins=plugins, **options) as sb:
+        sb.paint_rect(0, GROUND, WORLD[0], WORLD[1] - GROUND, "dirt")
+        for x, a, b in zip(*(v.tolist() for v in throws)):
+            sb.spray(x, HEIGHT, a, b, 1, "glue")
         cap = math.ceil(4.0 / dt)
         steps = 0
-        start = time.perf_counter()
         while len(sb.pixels) and steps < cap:
             sb.step()
             steps += 1
-        seconds = time.perf_counter() - start
-        out = {"seconds": seconds, "simulated": steps * dt, "hash": sb.state_hash(),
-               "imbalance": abs(sb.census().imbalance)}
+        out: dict = {"hash": sb.state_hash(), "imbalance": abs(sb.census().imbalance)}
     if tracker is not None:
         exact_x = x0 + vx * flight_time(vy)
         landed = ~np.isnan(tracker.stick_x)
@@ -150,100 +150,119 @@ def throw_run(options: dict, dt: float, throws, probe: bool) -> dict:
     return out
 
 
-def bounce_gain(options: dict, dt: float, count: int, seconds: float) -> tuple[float, int]:
-    """Largest energy gain on the bounce floor, as a fraction of the drop energy."""
-    # a margin either side: near the world's edge the normal window sees air beyond it
-    margin = 32
+def elastic_y(floor: float, drop: np.ndarray, t: float) -> np.ndarray:
+    """The analytic elastic bounce: y at time ``t`` of a point released at rest ``drop``
+    above the plane ``y = floor`` (period 2·sqrt(2h/g))."""
+    period = 2.0 * np.sqrt(2.0 * drop / GRAVITY)
+    s = np.mod(t + period / 2, period) - period / 2
+    return floor - drop + 0.5 * GRAVITY * s * s
+
+
+def bounce_run(options: dict, dt: float, count: int, seconds: float, seed: int = 0) -> dict:
+    """Drops onto the elastic floor: phase error, energy loss and gain, ledger."""
+    margin = 32       # near the world's edge the normal window sees air beyond it
     width, height, floor = max(8 * count, 64) + 2 * margin, 520, 480
+    rng = np.random.default_rng(2000 + seed)
     with Sandbox(width, height, seed=2, dt=dt, gravity=GRAVITY, **options) as sb:
         sb.paint_rect(0, floor, width, height - floor, "dirt")
         cells = np.arange(floor * width, height * width, dtype=np.int64)
         sb.terrain.override_cells(cells, stickiness=0.0, bounciness=1.0)
-        drops = np.linspace(40.0, 400.0, count)
+        drops = np.linspace(40.0, 400.0, count) + (rng.uniform(0.0, 3.0, count) if seed else 0.0)
         for i, drop in enumerate(drops.tolist()):
             sb.spray(margin + 8.0 * i + 4.5, floor - drop, 0.0, 0.0, 1, "dirt")
-        order = np.argsort(sb.pixels.x)
-        start_y = sb.pixels.y[order].copy()
-        energy0 = -GRAVITY * start_y
+        start_y = floor - drops
         scale = GRAVITY * drops
-        worst = 0.0
-        for _ in range(max(1, round(seconds / dt))):
+        gain = 0.0
+        steps = max(1, round(seconds / dt))
+        energy = -GRAVITY * start_y
+        ids = np.arange(count)
+        for _ in range(steps):
             sb.step()
             pixels = sb.pixels
-            if len(pixels) != count:
-                raise AssertionError("a bouncing pixel stopped or left")
-            now = np.argsort(pixels.x)
+            ids = np.round((pixels.x - margin - 4.5) / 8.0).astype(np.int64)
             energy = 0.5 * (pixels.vx ** 2 + pixels.vy ** 2) - GRAVITY * pixels.y
-            worst = max(worst, float(((energy[now] - energy0) / scale).max()))
-        return worst, abs(sb.census().imbalance)
+            gain = max(gain, float(((energy - (-GRAVITY * start_y[ids])) / scale[ids]).max(initial=0.0)))
+        change = (energy - (-GRAVITY * start_y[ids])) / scale[ids]
+        exact = elastic_y(float(floor), drops[ids], steps * dt)
+        return {"phase": float(np.abs(sb.pixels.y - exact).mean()) if len(ids) else math.nan,
+                "loss": float(max(0.0, -change.min())) if len(ids) else 1.0,
+                "gain": gain, "kept": len(sb.pixels), "dropped": count,
+                "imbalance": abs(sb.census().imbalance)}
 
 
-def measure(config: Config, progress: Progress) -> Knob:
+def settings(config: Config) -> list[dict]:
+    return [{**o, "dt": dt} for name in INTEGRATORS if (o := integrator_options(name)) is not None
+            for dt in config.dts]
+
+
+def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
     knob = Knob(
         key=KEY, title=TITLE,
-        scene=f"throw field: {config.throw_pixels:,} glue pixels thrown over flat dirt, 3072×512",
-        error_name="mean landing error (px)",
-        cost_unit="ms per simulated second of the throw field",
-        reference="the exact parabola's first meeting with the ground (and its energy)",
-        extra_names=["signed landing (px)", "max path error (px)", "bounce energy gain"],
-        notes=["Landing error can not fall below the cell size's rounding (~0.25–0.5 px): a pixel sticks in a cell.",
-               f"Bounce energy gain: pixels dropped 40–400 px onto a floor that gives back all speed, "
-               f"over {config.bounce_seconds:g} s; the largest gain of ½v² − g·y as a fraction of the drop "
-               f"energy (0 = never gains)."])
-    default_integrator = shipped_default("integrator") or "euler"
-    default_dt = shipped_default("dt")
-    throws = launch_set(config.throw_pixels)
-    settings = []
+        scene=(f"throw field ({config.throw_pixels:,} glue pixels over flat dirt, 3072×512) and bounce floor "
+               f"({config.bounce_pixels} drops of 40–400 px onto an elastic floor, {config.bounce_seconds:g} s); "
+               f"{config.seeds} throw / drop sets"),
+        error_name="bounce phase error (px)",
+        reference="the exact parabola and the analytic elastic bounce",
+        extra_names=list(METRICS[:2]) + ["signed landing (px)"] + list(METRICS[3:]),
+        huge_scene=costs.scenes[-1])
+    knob.notes.append("Landing error cannot fall below the cell size's rounding (~0.25–0.5 px): a pixel sticks "
+                      "in a cell.")
+    knob.notes.append(f"Energy loss: the largest fraction of a drop's energy gone after {config.bounce_seconds:g} s "
+                      f"(semi-implicit Euler damps a bounce by about g·dt·t/(2h)); energy gain: the largest "
+                      f"fraction gained at any step (0 = never gains).")
+    per_series: dict[str, list[tuple[float, dict[str, Measure]]]] = {}
     for name in INTEGRATORS:
         options = integrator_options(name)
         if options is None:
             knob.missing.append(f"integrator={name!r}: {NOT_AVAILABLE}")
             continue
         for dt in config.dts:
-            settings.append((name, options, dt))
-    probed = []
-    for name, options, dt in settings:
-        progress.describe(f"integrator {name} dt {dt_label(dt)}")
-        result = throw_run(options, dt, throws, probe=True)
-        gain, imbalance = bounce_gain(options, dt, config.bounce_pixels, config.bounce_seconds)
-        result["imbalance"] = max(result["imbalance"], imbalance)
-        result["gain"] = gain
-        probed.append(result)
-    progress.step()
-    samples = interleaved([lambda o=o, d=d: _timed_run(o, d, throws) for _, o, d in settings],
-                          config.repeats, progress, "integrator")
-    for (name, _options, dt), result, runs in zip(settings, probed, samples):
-        hashes = {h for _, h in runs}
-        if hashes != {result["hash"]}:
-            raise AssertionError("the probe changed the throw run")
-        ms = [1e3 * s / result["simulated"] for s, _ in runs]
-        knob.points.append(Point(
-            label=f"{name} {dt_label(dt)}", setting=f"integrator={name!r}, dt={dt_label(dt)} s",
-            error=result["landing"], cost=Cost(ms), series=name,
-            extra={"signed landing (px)": result["signed"], "max path error (px)": result["trajectory"],
-                   "bounce energy gain": result["gain"]},
-            imbalance=result["imbalance"],
-            default=(name == default_integrator and default_dt is not None and abs(dt - default_dt) < 1e-12),
-            note=f"{result['landed']}/{result['thrown']} landed on the ground row",
-            options={"integrator": name, "dt": dt}))
-    _bounce_only(knob, config, settings)
+            progress.describe(f"integrator {name} dt {dt_label(dt)}")
+            throws = [throw_run(options, dt, launch_set(config.throw_pixels, s)) for s in range(config.seeds)]
+            bounces = [bounce_run(options, dt, config.bounce_pixels, config.bounce_seconds, s)
+                       for s in range(config.seeds)]
+            metrics = {"landing error (px)": Measure([t["landing"] for t in throws]),
+                       "flight error (px)": Measure([t["trajectory"] for t in throws]),
+                       "signed landing (px)": Measure([t["signed"] for t in throws]),
+                       "bounce phase error (px)": Measure([b["phase"] for b in bounces]),
+                       "energy loss": Measure([b["loss"] for b in bounces]),
+                       "energy gain": Measure([b["gain"] for b in bounces])}
+            per_series.setdefault(name, []).append((dt, metrics))
+            setting = {**options, "dt": dt}
+            knob.points.append(Point(
+                label=f"{name} {dt_label(dt)}", setting=f"integrator={name!r}, dt={dt_label(dt)} s",
+                error=metrics["bounce phase error (px)"], cost=costs.total(setting), series=name,
+                extra={k: v for k, v in metrics.items() if k != "bounce phase error (px)"},
+                objectives=("landing error (px)", "energy loss", "energy gain"),
+                path_costs=costs.by_path(setting), scene_costs=costs.by_scene(setting),
+                imbalance=max([t["imbalance"] for t in throws] + [b["imbalance"] for b in bounces]
+                              + [costs.imbalance[_key(setting)]]),
+                default=is_default({"integrator": name, "dt": dt}) if options else False,
+                note=f"{min(t['landed'] for t in throws)}/{throws[0]['thrown']} landed on the ground row",
+                options={"integrator": name, "dt": dt}))
+        progress.step()
+    for name, rows in per_series.items():
+        dts = [d for d, _ in rows]
+        for metric in ("flight error (px)", "bounce phase error (px)", "landing error (px)", "energy loss"):
+            knob.convergence.append(Convergence(metric, name, dts, [m[metric].median for _, m in rows]))
+    _large_dts(knob, config)
     return knob
 
 
-def _bounce_only(knob: Knob, config: Config, settings) -> None:
+def _key(options: dict) -> tuple:
+    from benchmarks.tradeoffs.suite import option_key
+    return option_key(options)
+
+
+def _large_dts(knob: Knob, config: Config) -> None:
     """Energy at the dts too large for the throw field (up to 1 s), as notes."""
-    measured = {d for _, _, d in settings}
-    extra = [d for d in config.bounce_dts if d not in measured]
-    names = sorted({(n, tuple(o.items())) for n, o, _ in settings})
-    for name, options in names:
+    for name in INTEGRATORS:
+        options = integrator_options(name)
+        if options is None:
+            continue
         parts = []
-        for dt in extra:
-            gain, _ = bounce_gain(dict(options), dt, config.bounce_pixels, config.bounce_seconds)
-            parts.append(f"dt={dt_label(dt)} s: {gain:.3g}")
+        for dt in config.bounce_dts:
+            run = bounce_run(options, dt, config.bounce_pixels, config.bounce_seconds)
+            parts.append(f"dt={dt_label(dt)} s: loss {run['loss']:.3g}, gain {run['gain']:.3g}")
         if parts:
-            knob.notes.append(f"Bounce energy gain, {name}: " + ", ".join(parts) + ".")
-
-
-def _timed_run(options: dict, dt: float, throws) -> tuple[float, str]:
-    result = throw_run(options, dt, throws, probe=False)
-    return result["seconds"], result["hash"]
+            knob.notes.append(f"Bounce energy at large dt, {name}: " + "; ".join(parts) + ".")

@@ -8,30 +8,28 @@ the line's exact normal.  Error: the mean angle (°) over all slopes, clean and 
 weighted alike; the worst slope's mean is shown beside it (a window's bias depends
 on the angle).
 
-Cost: µs per call of ``engine.kernels.normals.normals`` at the stated batch sizes (the
-number of normals asked in one call; a step asks one per bouncing pixel).  The chart
-uses the batch of 100.
+Cost: the shared suite (:mod:`.suite`) with the window and radius as Sandbox options,
+on every kernel path (the default compiled path runs a normal about ten times cheaper
+than the numpy function); the bounce box (every contact a bounce) is shown beside it.
 """
 
 from __future__ import annotations
 
 import inspect
 import math
-import time
 from collections.abc import Callable
 
 import numpy as np
 
 from pixel_terrain.engine.kernels import normals as normals_module
 
-from benchmarks.tradeoffs.common import (NOT_AVAILABLE, Cost, Knob, Point, Progress, interleaved,
-                                         sandbox_accepts, shipped_default)
+from benchmarks.tradeoffs.common import NOT_AVAILABLE, Knob, Measure, Point, Progress, sandbox_accepts, shipped_default
 from benchmarks.tradeoffs.config import Config
+from benchmarks.tradeoffs.suite import SuiteCosts, option_key
 
 KEY = "normal_window"
 TITLE = "normal window × radius"
 WINDOWS = ("round", "square")
-CHART_BATCH = 100
 _WINDOW_PARAMETERS = ("window", "normal_window", "shape")
 
 
@@ -78,67 +76,55 @@ class Slope:
         return np.degrees(np.arccos(np.clip(nx * self.nx + ny * self.ny, -1.0, 1.0)))
 
 
-def _timer(fn: Callable, slope: Slope, radius: int, batch: int) -> Callable[[], float]:
-    count = len(slope.xs)
-    reps = max(1, -(-batch // count))
-    xs = np.tile(slope.xs, reps)[:batch]
-    ys = np.tile(slope.ys, reps)[:batch]
-    calls = max(3, min(60, 6_000 // batch))
-
-    def run() -> float:
-        start = time.perf_counter()
-        for _ in range(calls):
-            fn(slope.material, slope.width, slope.height, xs, ys, radius)
-        return (time.perf_counter() - start) / calls
-    return run
+def _settings(config: Config) -> list[tuple[str, Callable, int]]:
+    out = []
+    for window in WINDOWS:
+        fn = normal_function(window)
+        if fn is not None:
+            out.extend((window, fn, r) for r in config.normal_radii)
+    return out
 
 
-def measure(config: Config, progress: Progress) -> Knob:
-    batches = config.batch_sizes
+def settings(config: Config) -> list[dict]:
+    return [{"normal_window": w, "normal_radius": r} for w, _, r in _settings(config)]
+
+
+def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
     knob = Knob(
         key=KEY, title=TITLE,
         scene=(f"slopes 0°–45° in 5° steps, {config.slope_length} px long, clean and with "
-               f"{config.noise_fraction:.0%} of the cells within 2 px flipped; solid surface cells only"),
+               f"{config.noise_fraction:.0%} of the cells within 2 px flipped ({config.seeds} noise seeds); "
+               f"solid surface cells only"),
         error_name="mean angle error (°)",
-        cost_unit=f"µs per call of normals() at a batch of {CHART_BATCH}",
         reference="the exact normal of the line",
-        extra_names=["clean (°)", "worst clean slope (°)", "noisy (°)"]
-                    + [f"µs/call @{b}" for b in batches])
+        extra_names=["clean (°)", "worst clean slope (°)", "noisy (°)", "bounce box (ms / sim s)"],
+        huge_scene=costs.scenes[-1])
     default_window = shipped_default("normal_window") or "square"
     default_radius = shipped_default("normal_radius")
-    clean = [Slope(config.slope_length, a) for a in config.slope_angles]
-    noisy = [Slope(config.slope_length, a, config.noise_fraction) for a in config.slope_angles]
-    settings = []
     for window in WINDOWS:
-        fn = normal_function(window)
-        if fn is None:
+        if normal_function(window) is None:
             knob.missing.append(f"normal_window={window!r}: {NOT_AVAILABLE}")
-            continue
-        settings.extend((window, fn, r) for r in config.normal_radii)
+    clean = [Slope(config.slope_length, a) for a in config.slope_angles]
+    noisy = [[Slope(config.slope_length, a, config.noise_fraction, seed=6 + 100 * s) for a in config.slope_angles]
+             for s in range(config.seeds)]
     progress.describe("normal window: errors")
-    found = []
-    for _window, fn, radius in settings:
+    for window, fn, radius in _settings(config):
         per_clean = [float(s.errors(fn, radius).mean()) for s in clean]
-        per_noisy = [float(s.errors(fn, radius).mean()) for s in noisy]
+        clean_mean = float(np.mean(per_clean))
+        per_seed = [float(np.mean([s.errors(fn, radius).mean() for s in slopes])) for slopes in noisy]
         worst = int(np.argmax(per_clean))
-        found.append((float(np.mean(per_clean)), per_clean[worst], config.slope_angles[worst],
-                      float(np.mean(per_noisy))))
-    progress.step()
-    timed_slope = noisy[len(noisy) // 2]
-    runs = [_timer(fn, timed_slope, r, b) for _, fn, r in settings for b in batches]
-    samples = interleaved(runs, config.repeats, progress, "normal window")
-    for k, ((window, _, radius), (clean_mean, worst, worst_angle, noisy_mean)) in enumerate(zip(settings, found)):
-        mine = samples[k * len(batches):(k + 1) * len(batches)]
-        per_batch = {b: Cost([1e6 * s for s in ss]) for b, ss in zip(batches, mine)}
-        chart = per_batch.get(CHART_BATCH) or per_batch[batches[min(1, len(batches) - 1)]]
-        extra = {"clean (°)": clean_mean, "worst clean slope (°)": worst, "noisy (°)": noisy_mean}
-        extra.update({f"µs/call @{b}": c.median for b, c in per_batch.items()})
+        options = {"normal_window": window, "normal_radius": radius}
+        suite_options = options if sandbox_accepts(**options) else {}
         knob.points.append(Point(
             label=f"{window} r{radius}", setting=f"normal_window={window!r}, normal_radius={radius}",
-            error=(clean_mean + noisy_mean) / 2, cost=chart, series=window, extra=extra, imbalance=None,
+            error=Measure([(clean_mean + n) / 2 for n in per_seed]), cost=costs.total(suite_options),
+            series=window,
+            extra={"clean (°)": clean_mean, "worst clean slope (°)": per_clean[worst],
+                   "noisy (°)": Measure(per_seed),
+                   "bounce box (ms / sim s)": costs.scene(suite_options, "bounce box")},
+            path_costs=costs.by_path(suite_options), scene_costs=costs.by_scene(suite_options),
+            imbalance=costs.imbalance[option_key(suite_options)],
             default=(window == default_window and radius == default_radius),
-            note=f"worst clean slope {worst_angle:g}°",
-            options={"normal_window": window, "normal_radius": radius}))
-    if CHART_BATCH not in batches:
-        knob.cost_unit = f"µs per call of normals() at a batch of {batches[min(1, len(batches) - 1)]}"
+            note=f"worst clean slope {config.slope_angles[worst]:g}°", options=options))
+    progress.step()
     return knob

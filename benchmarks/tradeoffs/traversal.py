@@ -8,10 +8,11 @@ at log-uniform speeds of 30–3,000 px/s, aimed within ±60° of the line's norm
 starting a uniform fraction of its first step's travel before the line (as a pixel
 arriving from afar would), sprayed in clumps of 10 with a 10 % jitter, are run for one
 step of 1/60 s.  Error: the fraction that
-ends on the far side (moving or deposited).  The exact answer is 0.
+ends on the far side (moving or deposited), over ``config.seeds`` fire sets.  The exact
+answer is 0.
 
-Cost: ms of wall time per simulated second of that step (the step's time × 60), each
-sample the mean of four fresh scenes.
+Cost: the shared suite (:mod:`.suite`) on every kernel path (the endpoint plugin runs
+the suite too).
 """
 
 from __future__ import annotations
@@ -24,16 +25,15 @@ import numpy as np
 from pixel_terrain.engine import Sandbox
 from pixel_terrain.systems.collision_endpoint import endpoint_plugin
 
-from benchmarks.tradeoffs.common import (NOT_AVAILABLE, Cost, Knob, Point, Progress, interleaved,
-                                         sandbox_accepts, shipped_default)
+from benchmarks.tradeoffs.common import NOT_AVAILABLE, Knob, Measure, Point, Progress, sandbox_accepts, shipped_default
 from benchmarks.tradeoffs.config import Config
+from benchmarks.tradeoffs.suite import SuiteCosts, option_key
 
 KEY = "traversal"
 TITLE = "ray traversal"
 DT = 1 / 60
 SPEEDS = (30.0, 3000.0)
 CLUMP = 10            # pixels per spray (jittered by 10 % of the speed)
-RUNS_PER_SAMPLE = 4   # a step is short: each timing sample adds up this many fresh scenes
 TRAVERSALS = ("corner-safe", "bresenham")
 
 
@@ -101,42 +101,46 @@ def leak_run(options: dict, pixels, size: int) -> dict:
                 "imbalance": abs(census.imbalance), "hash": sb.state_hash()}
 
 
-def measure(config: Config, progress: Progress) -> Knob:
+def _settings() -> list[tuple[str, dict]]:
+    out = []
+    for name in TRAVERSALS + ("endpoint",):
+        options = traversal_options(name)
+        if options is not None:
+            out.append((name, options))
+    return out
+
+
+def settings(config: Config) -> list[dict]:
+    return [o for _, o in _settings()]
+
+
+def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
     size = config.traversal_world
     knob = Knob(
         key=KEY, title=TITLE,
         scene=(f"diagonal wall: {size}×{size} world cut by a 1-px 45° metal line, "
-               f"{config.traversal_pixels:,} dirt pixels at 30–3,000 px/s, one 1/60 s step"),
+               f"{config.traversal_pixels:,} dirt pixels at 30–3,000 px/s, one 1/60 s step; "
+               f"{config.seeds} fire sets"),
         error_name="leaked through the line (fraction)",
-        cost_unit="ms per simulated second of the diagonal wall",
-        reference="0 (a wall is a wall)", log_error=False)
+        reference="0 (a wall is a wall)", log_error=False, extra_names=["leaked", "fired"],
+        huge_scene=costs.scenes[-1])
     default = shipped_default("traversal") or "bresenham"
-    pixels = fire_set(max(1, config.traversal_pixels // CLUMP), size)
-    settings = []
     for name in TRAVERSALS + ("endpoint",):
-        options = traversal_options(name)
-        if options is None:
+        if traversal_options(name) is None:
             knob.missing.append(f"traversal={name!r}: {NOT_AVAILABLE}")
-            continue
-        settings.append((name, options))
     progress.describe("traversal")
-    def sample(options: dict) -> dict:
-        runs = [leak_run(options, pixels, size) for _ in range(RUNS_PER_SAMPLE)]
-        return dict(runs[0], seconds=sum(r["seconds"] for r in runs) / len(runs),
-                    hash=runs[0]["hash"] if len({r["hash"] for r in runs}) == 1 else "differs")
-
-    samples = interleaved([lambda o=o: sample(o) for _, o in settings], config.repeats, progress, "traversal")
-    for (name, _), runs in zip(settings, samples):
-        if len({r["hash"] for r in runs}) != 1:
-            raise AssertionError("diagonal wall runs must be identical")
-        first = runs[0]
+    sets = [fire_set(max(1, config.traversal_pixels // CLUMP), size, seed=9 + s) for s in range(config.seeds)]
+    for name, options in _settings():
+        runs = [leak_run(options, pixels, size) for pixels in sets]
         setting = ("collision_endpoint plugin (end cell only)" if name == "endpoint"
                    else f"traversal={name!r}")
         knob.points.append(Point(
-            label=name, setting=setting, error=first["far"] / first["fired"],
-            cost=Cost([1e3 * r["seconds"] / DT for r in runs]), series="traversal",
-            extra={"leaked": first["far"], "fired": first["fired"]},
-            imbalance=max(r["imbalance"] for r in runs), default=(name == default),
+            label=name, setting=setting, error=Measure([r["far"] / r["fired"] for r in runs]),
+            cost=costs.total(options), series="traversal",
+            extra={"leaked": Measure([r["far"] for r in runs]), "fired": runs[0]["fired"]},
+            path_costs=costs.by_path(options), scene_costs=costs.by_scene(options),
+            imbalance=max([r["imbalance"] for r in runs] + [costs.imbalance[option_key(options)]]),
+            default=(name == default),
             options={"collision": "endpoint"} if name == "endpoint" else {"traversal": name}))
-    knob.extra_names = ["leaked", "fired"]
+    progress.step()
     return knob
