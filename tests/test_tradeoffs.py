@@ -333,6 +333,16 @@ def test_measures_and_their_spread():
     assert jack.median == 1.0 and jack.low < 1.0 < jack.high
 
 
+def test_timings_compare_round_by_round():
+    # Round 2 and 4 were loaded for both: the intervals overlap, every round says a < b.
+    a = common.Measure.timings([10.0, 30.0, 12.0, 50.0, 11.0])
+    b = common.Measure.timings([20.0, 61.0, 23.0, 99.0, 22.0])
+    assert a.beats(b) and not b.beats(a)
+    assert not common.Measure(a.samples).beats(common.Measure(b.samples))     # unpaired: inside the spread
+    same = common.Measure.timings([10.0, 30.0, 12.0, 50.0, 11.0])
+    assert not a.beats(same) and not same.beats(a)
+
+
 def test_observed_order_is_the_log_log_slope():
     dts = [1 / 30, 1 / 60, 1 / 120]
     assert common.Convergence("x", "s", dts, [d * d * 5 for d in dts]).order == pytest.approx(2.0)

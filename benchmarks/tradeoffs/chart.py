@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 from collections.abc import Sequence
 
-from benchmarks.tradeoffs.common import Knob, Point, short_unit
+from benchmarks.tradeoffs.common import Knob, Point, dt_label, short_unit
 
 FRONTIER = "#1f77b4"
 DOMINATED = "#9a9a9a"
@@ -149,19 +149,30 @@ def _convergence(ax, knobs: Sequence[Knob]) -> None:
     styles = {"exact": "-", "euler": "--", "settle on": ":"}
     colour_of = {"flight error (px)": "#1f77b4", "bounce phase error (px)": "#d62728",
                  "landing error (px)": "#2ca02c", "energy loss": "#9467bd", "settle time to rest (s)": "#8c564b"}
-    drawn = 0
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+
+    drawn, dts, flat = 0, set(), []
     for knob in knobs:
         for c in knob.convergence:
             pairs = [(d, e) for d, e in zip(c.dts, c.errors) if e > 0 and math.isfinite(e)]
-            if len(pairs) < 2:
-                continue
             order = c.order
-            label = f"{c.metric.split(' (')[0]}, {c.series}: " + ("order —" if order is None else f"order {order:.2f}")
+            if len(pairs) < 2 or order is None:     # round-off, or no change with dt: named in the table
+                flat.append(f"{c.metric.split(' (')[0]}, {c.series}")
+                continue
+            label = f"{c.metric.split(' (')[0]}, {c.series}: order {order:.2f}"
             ax.plot([d for d, _ in pairs], [e for _, e in pairs], styles.get(c.series, "-"), marker="o", ms=3,
                     color=colour_of.get(c.metric, "#555555"), lw=1.2, label=label)
+            dts.update(d for d, _ in pairs)
             drawn += 1
     ax.set_xscale("log")
     ax.set_yscale("log")
+    if dts:
+        ax.xaxis.set_major_locator(FixedLocator(sorted(dts)))
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: dt_label(v)))
+    if flat:
+        ax.text(0.02, 0.98, "no order (round-off, or no change with dt):\n" + "\n".join(flat),
+                transform=ax.transAxes, fontsize=6, va="top", color="#555555")
     ax.set_title("convergence: error against dt (log-log)", fontsize=10, fontweight="bold")
     ax.set_xlabel("dt (s)", fontsize=8)
     ax.set_ylabel("error (each metric's unit)", fontsize=8)
@@ -188,7 +199,7 @@ def _overview(ax, knobs: Sequence[Knob]) -> None:
     ax.set_xscale("log")
     ax.margins(x=0.08)
     ax.set_yticks(range(len(measured)))
-    ax.set_yticklabels([f"{k.title}\n({short_unit(k.cost_unit)})" for k in reversed(measured)], fontsize=7)
+    ax.set_yticklabels([f"{k.key}\n({short_unit(k.cost_unit)})" for k in reversed(measured)], fontsize=7)
     ax.set_title("overview: absolute cost of every setting", fontsize=10, fontweight="bold")
     ax.set_xlabel("cost in each row's unit (log)", fontsize=8)
     ax.tick_params(axis="x", labelsize=7)
@@ -220,7 +231,7 @@ def draw(knobs: Sequence[Knob], path: Path, title: str) -> Path:
     fig.suptitle(title + "  (filled: Pareto frontier · hollow grey: dominated beyond the spread · red ring: "
                  "shipped default · bars: interquartile range of seeds and repeats)", fontsize=11)
     # Fixed margins: tight_layout measures every tick label and takes seconds.
-    fig.subplots_adjust(left=0.05, right=0.98, top=0.95, bottom=0.04, wspace=0.32, hspace=0.38)
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.95, bottom=0.04, wspace=0.32, hspace=0.38)
     fig.canvas.draw()
     for ax, labels in labelled:
         _place_labels(fig, ax, labels, [])

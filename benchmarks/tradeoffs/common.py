@@ -53,12 +53,18 @@ class Measure:
         return cls([float(v) for v in values], lower=full - se, upper=full + se, _centre=full)
 
     def __init__(self, samples: Sequence[float], lower: float | None = None, upper: float | None = None,
-                 _centre: float | None = None) -> None:
+                 _centre: float | None = None, rounds: bool = False) -> None:
         self.samples = [float(s) for s in samples]
         if not self.samples:
             raise ValueError("a measure needs at least one sample")
         self.lower, self.upper = lower, upper
         self._centre = _centre
+        self.rounds = rounds      # sample k of every such measure is from timing round k
+
+    @classmethod
+    def timings(cls, samples: Sequence[float]) -> Measure:
+        """Costs from interleaved rounds: sample k of each setting shares round k's load."""
+        return cls(samples, rounds=True)
 
     @property
     def median(self) -> float:
@@ -78,18 +84,15 @@ class Measure:
         return (self.high - self.low) / abs(self.median) if self.median else 0.0
 
     def beats(self, other: Measure) -> bool:
-        """Lower beyond both spreads (a gap no seed or repeat closed)."""
+        """Lower beyond the spread.  Two timings of the same rounds compare round by round
+        (load on a shared machine moves both alike): lower in at least three rounds of
+        four, the upper quartile of their ratio below 1.  Anything else: a gap between
+        the two intervals that no seed or repeat closed."""
+        if self.rounds and other.rounds and len(self.samples) == len(other.samples) >= 2 \
+                and all(s > 0 for s in other.samples):
+            ratio = float(np.percentile([a / b for a, b in zip(self.samples, other.samples)], 75))
+            return ratio < 1.0 and not close(ratio, 1.0)
         return self.high < other.low and not close(self.high, other.low)
-
-    def scaled(self, factor: float) -> Measure:
-        return Measure([s * factor for s in self.samples],
-                       None if self.lower is None else self.lower * factor,
-                       None if self.upper is None else self.upper * factor,
-                       None if self._centre is None else self._centre * factor)
-
-    def __add__(self, other: Measure) -> Measure:
-        n = min(len(self.samples), len(other.samples))
-        return Measure([a + b for a, b in zip(sorted(self.samples)[:n], sorted(other.samples)[:n])])
 
     def __repr__(self) -> str:
         return f"Measure({self.median:g} [{self.low:g}–{self.high:g}], n={len(self.samples)})"
@@ -103,13 +106,6 @@ def close(a: float, b: float) -> bool:
 def at_most(value: float, limit: float) -> bool:
     """``value <= limit`` that a last-digit round-off (0.5000000000000007) does not flip."""
     return value < limit or close(value, limit)
-
-
-def total(measures: Iterable[Measure]) -> Measure:
-    """The sum of per-repeat samples (repeat k of each added): the same work added up."""
-    measures = list(measures)
-    n = min(len(m.samples) for m in measures)
-    return Measure([sum(m.samples[k] for m in measures) for k in range(n)])
 
 
 # ------------------------------------------------------------------ records

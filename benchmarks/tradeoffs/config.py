@@ -63,7 +63,7 @@ class Config:
 
 FULL = Config(
     name="full", repeats=7, seeds=6,
-    suite_seconds=0.5, pour_rate=600.0, pour_world=(320, 200), box_world=(256, 192), box_pixels=400,
+    suite_seconds=0.4, pour_rate=600.0, pour_world=(320, 200), box_world=(256, 192), box_pixels=400,
     blast_world=(640, 256), blast_radius=24.0, slope_world=(480, 240), slope_pixels=400,
     huge_worlds=((512, 256), (1024, 512), (2048, 1024)),
     dts=(1 / 30, 1 / 60, 1 / 120, 1 / 240, 1 / 480), throw_pixels=400,

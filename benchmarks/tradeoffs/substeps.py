@@ -90,7 +90,7 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
                 for m, b in zip(mine, base)]
         knob.points.append(Point(
             label=f"{dt_label(dt)}×{cap}", setting=f"dt={dt_label(dt)} s, max_steps_per_advance={cap}",
-            error=Measure([r["dropped"] for r in runs]), cost=Measure([r["frame_ms"] for r in runs]),
+            error=Measure([r["dropped"] for r in runs]), cost=Measure.timings([r["frame_ms"] for r in runs]),
             series=f"dt {dt_label(dt)}",
             extra={"dropped at 30 fps frames": plain[(dt, cap)]["dropped"],
                    "steps per overloaded frame": Measure([r["steps"] for r in runs])},

@@ -203,7 +203,7 @@ class SuiteCosts:
         """The whole suite's cost (repeat by repeat, summed over scenes)."""
         per_scene = self.costs[option_key(options)][path or self.default_path]
         n = min(len(m.samples) for m in per_scene.values())
-        return Measure([sum(m.samples[k] for m in per_scene.values()) for k in range(n)])
+        return Measure.timings([sum(m.samples[k] for m in per_scene.values()) for k in range(n)])
 
     def scene(self, options: dict[str, Any], scene: str, path: str | None = None) -> Measure:
         return self.costs[option_key(options)][path or self.default_path][scene]
@@ -254,7 +254,7 @@ def measure_suite(option_sets: list[dict[str, Any]], config: Config, progress: P
             found = {r[s.name]["hash"] for r in runs if r[s.name]["hash"]}
             if len(found) != 1:
                 raise AssertionError(f"suite scene {s.name!r} is not deterministic under {unique[key]}")
-            per_scene[s.name] = Measure([1e3 * r[s.name]["seconds"] / r[s.name]["simulated"] for r in runs])
+            per_scene[s.name] = Measure.timings([1e3 * r[s.name]["seconds"] / r[s.name]["simulated"] for r in runs])
         costs.setdefault(key, {})[path] = per_scene
         hashes.setdefault(key, {})[path] = {s.name: runs[0][s.name]["hash"] for s in suite}
         imbalance[key] = max(imbalance.get(key, 0), max(r[s.name]["imbalance"] for r in runs for s in suite))
