@@ -33,6 +33,7 @@ import numpy as np
 from pixel_terrain.engine import Sandbox
 
 NOT_AVAILABLE = "option not available in this build"
+MARGIN = 0.10       # a timing is cheaper only by at least this much (and in every round)
 
 
 # ------------------------------------------------------------------ measures
@@ -85,13 +86,13 @@ class Measure:
 
     def beats(self, other: Measure) -> bool:
         """Lower beyond the spread.  Two timings of the same rounds compare round by round
-        (load on a shared machine moves both alike): lower in at least three rounds of
-        four, the upper quartile of their ratio below 1.  Anything else: a gap between
-        the two intervals that no seed or repeat closed."""
+        (what is left of a shared machine's load moves both alike): cheaper in every round
+        and by at least ``MARGIN`` in the median round.  Anything else: a gap between the
+        two intervals that no seed or repeat closed."""
         if self.rounds and other.rounds and len(self.samples) == len(other.samples) >= 2 \
                 and all(s > 0 for s in other.samples):
-            ratio = float(np.percentile([a / b for a, b in zip(self.samples, other.samples)], 75))
-            return ratio < 1.0 and not close(ratio, 1.0)
+            ratios = [a / b for a, b in zip(self.samples, other.samples)]
+            return max(ratios) < 1.0 and float(np.median(ratios)) <= 1.0 - MARGIN
         return self.high < other.low and not close(self.high, other.low)
 
     def __repr__(self) -> str:
@@ -152,7 +153,7 @@ class Knob:
     title: str
     scene: str                      # the named scene of the errors and its size
     error_name: str                 # what ``Point.error`` measures
-    cost_unit: str = "ms per simulated second of the suite"
+    cost_unit: str = "CPU ms per simulated second of the suite"
     points: list[Point] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)    # settings not measured, and why
     notes: list[str] = field(default_factory=list)
@@ -351,8 +352,8 @@ def dt_label(dt: float) -> str:
 
 def short_unit(unit: str) -> str:
     """A cost unit without its scene."""
-    if unit.startswith("ms per simulated second"):
-        return "ms / sim s"
+    if unit.startswith("CPU ms per simulated second"):
+        return "CPU ms / sim s"
     if unit.startswith("ms per frame"):
         return "ms / frame"
     return unit

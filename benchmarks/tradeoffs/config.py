@@ -76,7 +76,7 @@ FULL = Config(
     pour_pixels=1200, pour_seconds=2.5, settle_dts=(1 / 30, 1 / 60, 1 / 120, 1 / 240),
     column_height=265,
     substep_dts=(1 / 60, 1 / 120, 1 / 240), step_caps=(1, 2, 4, 8, 16), substep_frames=48,
-    ejecta_world=(1000, 360), ejecta_radius=45.0, ejecta_seconds=2.5,
+    ejecta_world=(1400, 480), ejecta_radius=60.0, ejecta_seconds=3.0,
 )
 
 QUICK = dataclasses.replace(

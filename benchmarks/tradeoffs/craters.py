@@ -87,7 +87,7 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
         error_name="carved cells refilled (fraction, worse of dirt and rock)",
         reference="a crater that stays open (0 refilled)", log_error=False,
         extra_names=["dirt open", "rock open", "dirt within 30° of vertical", "rock within 30° of vertical",
-                     "blast field (ms / sim s)"],
+                     "blast field (CPU ms / sim s)"],
         huge_scene=costs.scenes[-1])
     default_crater, default_debris = shipped_default("crater"), shipped_default("debris")
     for crater in CRATERS:
@@ -107,7 +107,7 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
             extra={"dirt open": of("dirt", "open"), "rock open": of("rock", "open"),
                    "dirt within 30° of vertical": of("dirt", "near_vertical"),
                    "rock within 30° of vertical": of("rock", "near_vertical"),
-                   "blast field (ms / sim s)": costs.scene(options, "blast field")},
+                   "blast field (CPU ms / sim s)": costs.scene(options, "blast field")},
             path_costs=costs.by_path(options), scene_costs=costs.by_scene(options),
             imbalance=max([r["imbalance"] for r in runs] + [costs.imbalance[option_key(options)]]),
             default=(crater == (default_crater or "chance") and debris == default_debris),

@@ -23,7 +23,7 @@ range over the sets):
 Convergence: each error against dt on log-log axes, with the observed order (the
 least-squares slope; none where the error is round-off or at the cell floor).
 
-Cost: the shared suite (:mod:`.suite`) in ms per simulated second, on every kernel path.
+Cost: the shared suite (:mod:`.suite`) in CPU ms per simulated second, on every kernel path.
 """
 
 from __future__ import annotations

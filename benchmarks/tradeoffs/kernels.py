@@ -7,7 +7,7 @@ the run differs from the first path's (0 = bit-identical, as the tests require).
 compiled path's first run (compiling or loading its cache) is not timed: it is a
 one-off start-up cost.
 
-Cost: the suite in ms per simulated second on that path.
+Cost: the suite in CPU ms per simulated second on that path.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
         scene="the shared suite at the shipped defaults",
         error_name="suite scenes whose state hash differs (fraction)",
         reference=f"the {costs.paths[0]} path's state hashes", log_error=False,
-        extra_names=[f"{s} (ms / sim s)" for s in costs.scenes], huge_scene=costs.scenes[-1])
+        extra_names=[f"{s} (CPU ms / sim s)" for s in costs.scenes], huge_scene=costs.scenes[-1])
     for name in KERNELS:
         if name != "auto" and not sandbox_accepts(kernels=name):
             knob.missing.append(f"kernels={name!r}: {NOT_AVAILABLE}")
@@ -40,7 +40,7 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
     first = hashes[costs.paths[0]]
     for path, measured in costs.by_path({}).items():
         differs = sum(hashes[path][s] != first[s] for s in costs.scenes) / len(costs.scenes)
-        per_scene = {f"{s} (ms / sim s)": costs.scene({}, s, path) for s in costs.scenes}
+        per_scene = {f"{s} (CPU ms / sim s)": costs.scene({}, s, path) for s in costs.scenes}
         knob.points.append(Point(
             label=path, setting=f"kernels={path!r}", error=Measure.exact(differs), cost=measured,
             series="kernels", extra=per_scene, path_costs={path: measured},

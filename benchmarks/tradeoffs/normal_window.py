@@ -97,7 +97,7 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
                f"solid surface cells only"),
         error_name="mean angle error (°)",
         reference="the exact normal of the line",
-        extra_names=["clean (°)", "worst clean slope (°)", "noisy (°)", "bounce box (ms / sim s)"],
+        extra_names=["clean (°)", "worst clean slope (°)", "noisy (°)", "bounce box (CPU ms / sim s)"],
         huge_scene=costs.scenes[-1])
     default_window = shipped_default("normal_window") or "square"
     default_radius = shipped_default("normal_radius")
@@ -121,7 +121,7 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
             series=window,
             extra={"clean (°)": clean_mean, "worst clean slope (°)": per_clean[worst],
                    "noisy (°)": Measure(per_seed),
-                   "bounce box (ms / sim s)": costs.scene(suite_options, "bounce box")},
+                   "bounce box (CPU ms / sim s)": costs.scene(suite_options, "bounce box")},
             path_costs=costs.by_path(suite_options), scene_costs=costs.by_scene(suite_options),
             imbalance=costs.imbalance[option_key(suite_options)],
             default=(window == default_window and radius == default_radius),

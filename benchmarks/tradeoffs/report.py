@@ -135,7 +135,7 @@ def suite_section(knobs: Sequence[Knob]) -> str:
             rows.append([k.title, f"`{p.setting}`" + (" **default**" if p.default else "")]
                         + [fmt(p.scene_costs[s].median) if s in p.scene_costs else "—" for s in scenes])
     return "\n".join(["## The shared suite: every setting on every scene", "",
-                      "ms per simulated second on the default kernel path, median of the repeats (each "
+                      "CPU ms per simulated second on the default kernel path, median of the repeats (each "
                       "knob's table has the spread).  Interactions show here: dt × settle in the pour, "
                       "dt × bounce in the bounce box, resolution × world size in the huge worlds.", "",
                       table(["knob", "setting"] + scenes, rows, [False, False] + [True] * len(scenes)), ""])
@@ -153,7 +153,8 @@ def write(knobs: Sequence[Knob], picks: Sequence[Pick], rows: Sequence[DefaultRo
         f"{platform.machine()} with Python {platform.python_version()}{', ' + load if load else ''}).  "
         f"Every error is against an exact or converged reference; every cost is the same work -- one shared "
         f"suite of scenes (pour, bounce box, blast field, slope field, a huge world at three sizes) run under "
-        f"every setting -- timed on every kernel path (the plain-Python reference path on the defaults only), "
+        f"every setting -- timed as the process's CPU time (other work on a shared machine does not count) on "
+        f"every kernel path (the plain-Python reference path on the defaults only), "
         f"the default `{kernels or '?'}` path marked and used for the chart.  Errors and costs read median "
         f"[interquartile range] over the seeds or repeats (a jackknife interval for the seed-averaged crater "
         f"profiles); the repeats' order rotates each round so that load on a shared machine falls on all "
@@ -169,7 +170,7 @@ def write(knobs: Sequence[Knob], picks: Sequence[Pick], rows: Sequence[DefaultRo
         "Rules: *60 fps game* = the cheapest setting within the game tolerance; *replays and tests* = the "
         f"most accurate at ≤ {REPLAY_BUDGET:g}× that cost; *huge worlds* = the cheapest within a looser "
         "tolerance, costed on the suite's largest world.  Cheaper and more accurate mean beyond the spread "
-        "(as for Pareto); a tie goes to the shipped default, then to the lower error.  Where a knob has two "
+        "(as for Pareto; a timing must be cheaper in every round and by at least 10 % in the median round); a tie goes to the shipped default, then to the lower error.  Where a knob has two "
         "scenes, errors read `first / second`.",
         "",
         readme_block(picks, rows, knobs),

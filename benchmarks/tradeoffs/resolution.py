@@ -73,7 +73,7 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
                + f", {config.crater_settle_seconds:g} s to settle"),
         error_name="height-profile difference vs resolution 1 (px)",
         reference=f"resolution 1, profile averaged over {config.crater_seeds} other seeds",
-        extra_names=["noise floor (px)", "moving at end"] + [f"{n} (ms / sim s)" for n in costs.scenes[-3:]],
+        extra_names=["noise floor (px)", "moving at end"] + [f"{n} (CPU ms / sim s)" for n in costs.scenes[-3:]],
         pareto_by_series=True, huge_scene=costs.scenes[-1])
     default = shipped_default("destruction_resolution")
     n = config.crater_seeds
@@ -95,7 +95,7 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
             options = {"destruction_resolution": resolution}
             extra: dict = {"noise floor (px)": floor if floor is not None else float("nan"),
                            "moving at end": max(r["moving"] for r in runs)}
-            extra.update({f"{s} (ms / sim s)": costs.scene(options, s) for s in costs.scenes[-3:]})
+            extra.update({f"{s} (CPU ms / sim s)": costs.scene(options, s) for s in costs.scenes[-3:]})
             knob.points.append(Point(
                 label=f"res {resolution}, r {radius:g}",
                 setting=f"destruction_resolution={resolution}, blast radius {radius:g}",

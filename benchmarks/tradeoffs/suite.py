@@ -14,8 +14,9 @@ the same start (so a finer ``dt`` runs more steps of the same motion):
 
 :func:`measure_suite` times each distinct set of Sandbox options on every scene and on
 every kernel path, interleaved round by round; a setting's cost is the suite's total
-in ms per simulated second, on the default path for the Pareto chart, with the other
-paths and the per-scene costs beside it.  The state hash of every run is kept: the
+in CPU ms per simulated second (the process's CPU time, so that other work on a shared
+machine does not count as the setting's), on the default path for the Pareto chart, with
+the other paths and the per-scene costs beside it.  The state hash of every run is kept: the
 kernel paths must agree bit for bit.
 """
 
@@ -170,12 +171,12 @@ def run_scene(scene: Scene, options: dict[str, Any], seconds: float, hash_state:
         sb.schedule  # noqa: B018  (built outside the timing)
         dt = sb.dt
         steps = max(1, round(seconds / dt))
-        start = time.perf_counter()
+        start = time.process_time()
         for k in range(steps):
             if scene.feed is not None:
                 scene.feed(sb, k * dt, dt)
             sb.step()
-        elapsed = time.perf_counter() - start
+        elapsed = time.process_time() - start
         return {"seconds": elapsed, "simulated": steps * dt, "hash": sb.state_hash() if hash_state else "",
                 "imbalance": abs(sb.census().imbalance)}
 
@@ -188,7 +189,7 @@ def option_key(options: dict[str, Any]) -> tuple:
 
 @dataclass
 class SuiteCosts:
-    """The suite's timings: ``costs[key][path][scene]`` in ms per simulated second."""
+    """The suite's timings: ``costs[key][path][scene]`` in CPU ms per simulated second."""
 
     scenes: list[str]
     paths: list[str]                 # every path timed (the reference on the defaults only)
