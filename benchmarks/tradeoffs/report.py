@@ -170,7 +170,8 @@ def write(knobs: Sequence[Knob], picks: Sequence[Pick], rows: Sequence[DefaultRo
         "Rules: *60 fps game* = the cheapest setting within the game tolerance; *replays and tests* = the "
         f"most accurate at ≤ {REPLAY_BUDGET:g}× that cost; *huge worlds* = the cheapest within a looser "
         "tolerance, costed on the suite's largest world.  Cheaper and more accurate mean beyond the spread "
-        "(as for Pareto; a timing must be cheaper in every round and by at least 10 % in the median round); a tie goes to the shipped default, then to the lower error.  Where a knob has two "
+        "(as for Pareto; a timing must be cheaper in every round and by at least 10 % in the median round); "
+        "a tie goes to the shipped default, then to the lower error.  Where a knob has two "
         "scenes, errors read `first / second`.",
         "",
         readme_block(picks, rows, knobs),
@@ -180,8 +181,8 @@ def write(knobs: Sequence[Knob], picks: Sequence[Pick], rows: Sequence[DefaultRo
     text = "\n".join(head + body + [suite_section(knobs), "## float32", "", DROPPED, ""])
     path = out / "tradeoffs.md"
     path.write_text(text, encoding="utf-8")
-    (picks_path or out / f"tradeoffs-{config.name}.json").write_text(json.dumps({"config": config.name, "picks": pick_table(picks)},
-                                                   indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    picks_json = json.dumps({"config": config.name, "picks": pick_table(picks)}, indent=1, sort_keys=True)
+    (picks_path or out / f"tradeoffs-{config.name}.json").write_text(picks_json + "\n", encoding="utf-8")
     return path
 
 
