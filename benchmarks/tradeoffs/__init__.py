@@ -55,9 +55,10 @@ def warm_up(config: Config) -> None:
     (or loads its cache) on first use, which is start-up cost, not the cost of a setting."""
     from pixel_terrain.systems.collision_endpoint import endpoint_plugin
     for path in suite.paths():
-        for scene in suite.scenes(config)[:4]:
-            suite.run_scene(scene, {"kernels": path}, 0.05)
-        suite.run_scene(suite.scenes(config)[0], {"kernels": path, "plugins": [endpoint_plugin]}, 0.05)
+        for scene in suite.scenes(config):      # the whole suite: the first timed round compiles nothing
+            suite.run_scene(scene, {"kernels": path}, config.suite_seconds, hash_state=False)
+            suite.run_scene(scene, {"kernels": path, "plugins": [endpoint_plugin]}, config.suite_seconds / 2,
+                            hash_state=False)
 
 
 def kernel_path() -> str:

@@ -12,7 +12,7 @@ Three uses, each a rule per knob applied to that run's numbers (never hand-picke
 "Cheapest" and "most accurate" use the Pareto rule of :mod:`.common`: a setting is
 cheaper (or more accurate) than another only beyond both spreads, so the candidates are
 every setting that nothing beats beyond the noise; among them the shipped default
-wins, then the lower median error, then the lower median cost.  Tolerances compare
+wins, then the setting nearest it in the knob's order, then the lower median error.  Tolerances compare
 with :func:`.common.at_most` (never ``==`` on floats) and stand well clear of the
 values measured, so a quick run and a full run pick the same (a test holds them to it).
 Settings that stand for one option at several scenes (destruction resolution at two
@@ -60,7 +60,7 @@ RULES: dict[str, tuple[Rule, str, Rule, str]] = {
         lambda p: at_most(p.error.median, 8.0), "mean angle error ≤ 8°"),
     "resolution": (
         _within_floor(1.5), "profile within 1.5× the seed-noise floor at both blast radii",
-        _within_floor(4.0), "profile within 4× the seed-noise floor at both blast radii"),
+        _within_floor(5.0), "profile within 5× the seed-noise floor at both blast radii"),
     "settle": (
         lambda p: at_most(p.error.median, 10.0), "heap slope within 10° of the grid's slope",
         lambda p: at_most(p.error.median, 10.0), "heap slope within 10° of the grid's slope"),
@@ -144,7 +144,14 @@ def _best(groups: list[list[Point]], key: Callable[[list[Point]], Measure],
 
 
 def _tie(knob: Knob, huge: bool = False) -> Callable[[list[Point]], tuple]:
-    return lambda g: (not any(p.default for p in g), _error(g).median, _cost(g, knob, huge).median)
+    """A tie (nothing beats it beyond the noise) goes to the shipped default, then to the
+    setting nearest it in the knob's order (the smallest change from the default: a near
+    tie of medians never decides), then to the lower median error."""
+    groups = _groups(knob)
+    default = next((i for i, g in enumerate(groups) if any(p.default for p in g)), 0)
+    index = {id(g[0]): i for i, g in enumerate(groups)}
+    return lambda g: (not any(p.default for p in g), abs(index.get(id(g[0]), 0) - default), _error(g).median,
+                      _cost(g, knob, huge).median)
 
 
 def pick(knob: Knob, use: str) -> Pick | None:
