@@ -408,3 +408,11 @@ def test_the_performance_page_block_is_the_report_block():
     def block(text: str) -> str:
         return text[text.index(report.README_BEGIN):text.index(report.README_END)]
     assert block(readme) == block(docs)
+
+
+def test_help_names_the_default_run_and_how_long_each_takes(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = capsys.readouterr().out
+    assert "(no flag)  the full run" in text and "--quick    the quick run" in text
+    assert text.count("minute") + text.count("second") >= 2

@@ -201,7 +201,8 @@ def pick_table(picks: Sequence[Pick]) -> dict[str, dict[str, str]]:
 
 
 # Each Sandbox option and the knob whose 60 fps row decides it.
-OPTION_KNOBS = (("integrator", "integrator"), ("dt", "integrator"), ("traversal", "traversal"),
+OPTION_KNOBS = (("integrator", "integrator"), ("dt", "integrator"), ("contact", "integrator"),
+                ("traversal", "traversal"),
                 ("normal_window", "normal_window"), ("normal_radius", "normal_window"),
                 ("destruction_resolution", "resolution"), ("settle", "settle"), ("settle_rate", "settle"),
                 ("max_steps_per_advance", "substeps"), ("kernels", "kernels"), ("crater", "crater"),

@@ -179,7 +179,7 @@ def _convergence(ax, knobs: Sequence[Knob]) -> None:
     ax.tick_params(labelsize=7)
     ax.grid(True, which="major", color="#e6e6e6", lw=0.6)
     if drawn:
-        ax.legend(fontsize=6, loc="lower right", frameon=True, framealpha=0.85)
+        ax.legend(fontsize=6, loc="best", frameon=True, framealpha=0.85)
 
 
 def _overview(ax, knobs: Sequence[Knob]) -> None:

@@ -63,11 +63,11 @@ class Config:
 
 FULL = Config(
     name="full", repeats=7, seeds=6,
-    suite_seconds=0.4, pour_rate=600.0, pour_world=(320, 200), box_world=(256, 192), box_pixels=400,
-    blast_world=(640, 256), blast_radius=24.0, slope_world=(480, 240), slope_pixels=400,
-    huge_worlds=((512, 256), (1024, 512), (2048, 1024)),
-    dts=(1 / 30, 1 / 60, 1 / 120, 1 / 240, 1 / 480), throw_pixels=400,
-    bounce_pixels=24, bounce_seconds=6.0, bounce_dts=(1 / 15, 0.25, 1.0),
+    suite_seconds=0.25, pour_rate=600.0, pour_world=(240, 160), box_world=(192, 144), box_pixels=240,
+    blast_world=(448, 192), blast_radius=18.0, slope_world=(320, 180), slope_pixels=240,
+    huge_worlds=((384, 192), (768, 384), (1536, 768)),
+    dts=(1 / 30, 1 / 60, 1 / 120, 1 / 240, 1 / 480), throw_pixels=300,
+    bounce_pixels=16, bounce_seconds=6.0, bounce_dts=(1 / 15, 0.25, 1.0),
     traversal_pixels=3000, traversal_world=768,
     normal_radii=(1, 2, 3, 4, 5, 6), slope_angles=tuple(float(a) for a in range(0, 50, 5)),
     slope_length=200, noise_fraction=0.2,
@@ -76,14 +76,14 @@ FULL = Config(
     pour_pixels=1200, pour_seconds=2.5, settle_dts=(1 / 30, 1 / 60, 1 / 120, 1 / 240),
     column_height=265,
     substep_dts=(1 / 60, 1 / 120, 1 / 240), step_caps=(1, 2, 4, 8, 16), substep_frames=48,
-    ejecta_world=(1400, 480), ejecta_radius=60.0, ejecta_seconds=3.0,
+    ejecta_world=(1000, 360), ejecta_radius=45.0, ejecta_seconds=2.5,
 )
 
 QUICK = dataclasses.replace(
     FULL, name="quick", repeats=5, seeds=5,
-    suite_seconds=0.15, pour_world=(160, 130), box_world=(128, 96), box_pixels=80,
+    suite_seconds=0.1, pour_world=(160, 130), box_world=(128, 96), box_pixels=80,
     blast_world=(256, 128), blast_radius=12.0, slope_world=(192, 112), slope_pixels=80,
-    huge_worlds=((192, 96), (384, 192), (768, 384)),
+    huge_worlds=((160, 80), (320, 160), (640, 320)),
     dts=(1 / 30, 1 / 60, 1 / 120), throw_pixels=48,
     bounce_pixels=6,
     traversal_pixels=800, traversal_world=384,

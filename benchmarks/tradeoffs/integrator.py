@@ -190,9 +190,20 @@ def bounce_run(options: dict, dt: float, count: int, seconds: float, seed: int =
                 "imbalance": abs(sb.census().imbalance)}
 
 
+def variants() -> list[tuple[str, dict]]:
+    """``(series, Sandbox options)``: each integrator, and -- where this build has the
+    ``contact`` option (exact bounces at the time of impact) -- the exact integrator with
+    the seed's contact rule (``contact="cell"``: the pixel put in the last air cell, the
+    rest of the step dropped)."""
+    out = [(name, o) for name in INTEGRATORS if (o := integrator_options(name)) is not None]
+    exact = integrator_options("exact")
+    if exact is not None and sandbox_accepts(contact="cell"):
+        out.append(("exact, cell contact", {**exact, "contact": "cell"}))
+    return out
+
+
 def settings(config: Config) -> list[dict]:
-    return [{**o, "dt": dt} for name in INTEGRATORS if (o := integrator_options(name)) is not None
-            for dt in config.dts]
+    return [{**o, "dt": dt} for _, o in variants() for dt in config.dts]
 
 
 def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
@@ -212,10 +223,9 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
                       f"fraction gained at any step (0 = never gains).")
     per_series: dict[str, list[tuple[float, dict[str, Measure]]]] = {}
     for name in INTEGRATORS:
-        options = integrator_options(name)
-        if options is None:
+        if integrator_options(name) is None:
             knob.missing.append(f"integrator={name!r}: {NOT_AVAILABLE}")
-            continue
+    for name, options in variants():
         for dt in config.dts:
             progress.describe(f"integrator {name} dt {dt_label(dt)}")
             throws = [throw_run(options, dt, launch_set(config.throw_pixels, s)) for s in range(config.seeds)]
@@ -229,24 +239,44 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
                        "energy gain": Measure([b["gain"] for b in bounces])}
             per_series.setdefault(name, []).append((dt, metrics))
             setting = {**options, "dt": dt}
+            words = ", ".join(f"{k}={v!r}" for k, v in options.items())
             knob.points.append(Point(
-                label=f"{name} {dt_label(dt)}", setting=f"integrator={name!r}, dt={dt_label(dt)} s",
+                label=f"{name} {dt_label(dt)}", setting=f"{words}, dt={dt_label(dt)} s",
                 error=metrics["bounce phase error (px)"], cost=costs.total(setting), series=name,
                 extra={k: v for k, v in metrics.items() if k != "bounce phase error (px)"},
                 objectives=("landing error (px)", "energy loss", "energy gain"),
                 path_costs=costs.by_path(setting), scene_costs=costs.by_scene(setting),
                 imbalance=max([t["imbalance"] for t in throws] + [b["imbalance"] for b in bounces]
                               + [costs.imbalance[_key(setting)]]),
-                default=is_default({"integrator": name, "dt": dt}) if options else False,
+                default=is_default(setting) if options else False,
                 note=f"{min(t['landed'] for t in throws)}/{throws[0]['thrown']} landed on the ground row",
-                options={"integrator": name, "dt": dt}))
+                options=setting))
         progress.step()
     for name, rows in per_series.items():
         dts = [d for d, _ in rows]
         for metric in ("flight error (px)", "bounce phase error (px)", "landing error (px)", "energy loss"):
             knob.convergence.append(Convergence(metric, name, dts, [m[metric].median for _, m in rows]))
+    _exact_bounces(knob, config)
     _large_dts(knob, config)
     return knob
+
+
+def _exact_bounces(knob: Knob, config: Config) -> None:
+    """The bounce engine's own convergence probe (``benchmarks.tradeoffs.bounce``: one
+    pixel on a floor and in a 45° valley against the analytic elastic bounce), where this
+    build has it: its error after 6 s at every dt, with each contact rule."""
+    try:
+        from benchmarks.tradeoffs import bounce as probe
+    except ImportError:
+        return
+    contacts = ["impact", "cell"] if sandbox_accepts(contact="cell") else [None]
+    for scene in probe.SCENES:
+        for contact in contacts:
+            options = {} if contact is None else {"contact": contact}
+            result = probe.convergence(scene, tuple(config.dts), **options)
+            knob.convergence.append(Convergence(
+                f"{scene} bounce after {probe.SECONDS:g} s (px)", "exact" + (f", {contact} contact" if contact else ""),
+                list(result.dts), list(result.errors), note="one pixel, the bounce engine's probe"))
 
 
 def _key(options: dict) -> tuple:
