@@ -30,6 +30,7 @@ whose option this build lacks is listed as "option not available in this build".
 
 from __future__ import annotations
 
+import gc
 import time
 
 from benchmarks.tradeoffs import (craters, integrator, kernels, normal_window, resolution, settle,
@@ -76,6 +77,10 @@ def build(config: Config, keys: tuple[str, ...] = KNOB_KEYS, progress: Progress 
     knobs = []
     progress.describe("warm-up")
     warm_up(config)
+    # What exists now (modules, compiled kernels) lives to the end: out of the collector's
+    # reach, each timing round's collection scans only its own garbage (150 ms -> ~1 ms).
+    gc.collect()
+    gc.freeze()
     try:
         chosen = [m for m in MODULES if m.KEY in keys]
         option_sets = [{}] + [o for m in chosen for o in m.settings(config)]

@@ -265,14 +265,16 @@ def interleaved(runs: Sequence[Callable[[], Any]], repeats: int,
     for round_ in range(repeats):
         if progress is not None:
             progress.describe(f"{label} {round_ + 1}/{repeats}")
-        for k in range(count):
-            i = (k + round_) % count
-            gc.collect()
-            gc.disable()          # as timeit does: a collection is not the setting's cost
-            try:
+        # One collection per round, none inside it (as timeit does: a collection is not a
+        # setting's cost, and one per run cost more than the runs).
+        gc.collect()
+        gc.disable()
+        try:
+            for k in range(count):
+                i = (k + round_) % count
                 samples[i].append(runs[i]())
-            finally:
-                gc.enable()
+        finally:
+            gc.enable()
         if progress is not None:
             progress.step()
     return samples
