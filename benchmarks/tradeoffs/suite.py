@@ -9,8 +9,8 @@ the same start (so a finer ``dt`` runs more steps of the same motion):
 * **blast field** -- flat dirt, three blasts at the first step and their debris;
 * **slope field** -- hills of 10°–45° whose surfaces never let anything stick, pixels
   dropped on them (bounces off slopes: the normal window's work);
-* **huge world S / M / L** -- the same blast and pour in three world sizes (what cost
-  does with the world's size, and the cost the "huge worlds" picks use).
+* **huge world S / M / L** -- the same three blasts and pour in three world sizes (what
+  cost does with the world's size, and the cost the "huge worlds" picks use).
 
 :func:`measure_suite` times each distinct set of Sandbox options on every scene and on
 every kernel path, interleaved round by round; a setting's cost is the suite's total
@@ -133,7 +133,8 @@ def _huge(config: Config, label: str, size: tuple[int, int]) -> Scene:
 
     def feed(sb: Sandbox, t: float, dt: float) -> None:
         if t == 0.0:
-            sb.explode(w / 2, h / 2, 16.0)
+            for x in (w / 2 - 48.0, w / 2, w / 2 + 48.0):
+                sb.explode(x, h / 2, 20.0)
         pour(sb, t, dt)
     return Scene(f"huge world {label}", (w, h), build, feed)
 
