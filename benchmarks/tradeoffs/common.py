@@ -258,24 +258,27 @@ class Progress:
 
 def interleaved(runs: Sequence[Callable[[], Any]], repeats: int,
                 progress: Progress | None = None, label: str = "") -> list[list[Any]]:
-    """Call every run once per round for ``repeats`` rounds, in an order that rotates
-    each round, so that a burst of load on a shared machine falls on all settings
-    alike.  Returns the samples per run."""
+    """Call every run once per round for ``repeats`` rounds, each round in another order:
+    the start moves by ``len(runs) / repeats`` each round, so that every run is timed
+    early, midway and late in a round, and a burst of load on a shared machine falls on
+    all settings alike.  Returns the samples per run."""
     samples: list[list[Any]] = [[] for _ in runs]
     count = len(runs)
+    stride = max(1, count // max(repeats, 1))
     for round_ in range(repeats):
         if progress is not None:
             progress.describe(f"{label} {round_ + 1}/{repeats}")
-        # One collection per round, none inside it (as timeit does: a collection is not a
-        # setting's cost, and one per run cost more than the runs).
         gc.collect()
-        gc.disable()
-        try:
-            for k in range(count):
-                i = (k + round_) % count
+        for k in range(count):
+            i = (k + round_ * stride) % count
+            # The young generations only (a full collection costs more than a run; one
+            # per round): as timeit does, no collection runs inside a timing.
+            gc.collect(1)
+            gc.disable()
+            try:
                 samples[i].append(runs[i]())
-        finally:
-            gc.enable()
+            finally:
+                gc.enable()
         if progress is not None:
             progress.step()
     return samples

@@ -88,7 +88,7 @@ QUICK = dataclasses.replace(
     bounce_pixels=6,
     traversal_pixels=800, traversal_world=384,
     slope_length=120,
-    blast_radii=(12.0, 28.0), crater_world=(384, 192), crater_blasts=3, crater_seeds=5,
+    blast_radii=(16.0, 40.0), crater_world=(480, 224), crater_blasts=3, crater_seeds=5,
     crater_settle_seconds=1.2,
     pour_pixels=400, pour_seconds=1.2, settle_dts=(1 / 30, 1 / 60, 1 / 120), column_height=120,
     substep_frames=24,
