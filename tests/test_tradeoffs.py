@@ -334,13 +334,13 @@ def test_measures_and_their_spread():
 
 
 def test_timings_compare_round_by_round():
-    # Round 2 and 4 were loaded for both: the intervals overlap, every round says a < b.
+    # Loaded rounds (bimodal CPU time) widen the intervals; the best rounds still differ.
     a = common.Measure.timings([10.0, 30.0, 12.0, 50.0, 11.0])
     b = common.Measure.timings([20.0, 61.0, 23.0, 99.0, 22.0])
     assert a.beats(b) and not b.beats(a)
-    assert not common.Measure(a.samples).beats(common.Measure(b.samples))     # unpaired: inside the spread
-    same = common.Measure.timings([10.0, 30.0, 12.0, 50.0, 11.0])
-    assert not a.beats(same) and not same.beats(a)
+    assert not common.Measure(a.samples).beats(common.Measure(b.samples))     # as errors: inside the spread
+    same = common.Measure.timings([10.5, 12.0, 30.0, 11.0, 50.0])
+    assert not a.beats(same) and not same.beats(a)                          # within a fifth: a tie
 
 
 def test_observed_order_is_the_log_log_slope():

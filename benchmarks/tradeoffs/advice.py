@@ -59,8 +59,8 @@ RULES: dict[str, tuple[Rule, str, Rule, str]] = {
         lambda p: at_most(p.error.median, 5.0), "mean angle error ≤ 5°",
         lambda p: at_most(p.error.median, 8.0), "mean angle error ≤ 8°"),
     "resolution": (
-        _within_floor(1.5), "profile within 1.5× the seed-noise floor at both blast radii",
-        _within_floor(5.0), "profile within 5× the seed-noise floor at both blast radii"),
+        _within_floor(1.2), "profile within 1.2× the seed-noise floor at both blast radii",
+        _within_floor(1.2), "profile within 1.2× the seed-noise floor at both blast radii"),
     "settle": (
         lambda p: at_most(p.error.median, 10.0), "heap slope within 10° of the grid's slope",
         lambda p: at_most(p.error.median, 10.0), "heap slope within 10° of the grid's slope"),

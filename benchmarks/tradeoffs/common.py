@@ -33,7 +33,7 @@ import numpy as np
 from pixel_terrain.engine import Sandbox
 
 NOT_AVAILABLE = "option not available in this build"
-MARGIN = 0.20       # a timing is cheaper only by at least this much in the median round
+MARGIN = 0.20       # a timing is cheaper only by at least this much in its best round
 
 
 # ------------------------------------------------------------------ measures
@@ -85,15 +85,13 @@ class Measure:
         return (self.high - self.low) / abs(self.median) if self.median else 0.0
 
     def beats(self, other: Measure) -> bool:
-        """Lower beyond the spread.  Two timings of the same rounds compare round by round
-        (what is left of a shared machine's load moves both alike): cheaper in three rounds
-        of four (the ratios' upper quartile below 1) and by at least ``MARGIN`` in the
-        median round.  Anything else: a gap between the two intervals that no seed or
+        """Lower beyond the spread.  Two timings: at least ``MARGIN`` cheaper in their best
+        round (the least-loaded one; on a shared 2-core machine a run's CPU time is
+        bimodal, a sibling hyperthread's load nearly doubling it) and cheaper in the median
+        round.  Anything else (errors): a gap between the two intervals that no seed or
         repeat closed."""
-        if self.rounds and other.rounds and len(self.samples) == len(other.samples) >= 2 \
-                and all(s > 0 for s in other.samples):
-            ratios = [a / b for a, b in zip(self.samples, other.samples)]
-            return float(np.percentile(ratios, 75)) < 1.0 and float(np.median(ratios)) <= 1.0 - MARGIN
+        if self.rounds and other.rounds and len(self.samples) >= 2 and len(other.samples) >= 2:
+            return min(self.samples) <= (1.0 - MARGIN) * min(other.samples) and self.median < other.median
         return self.high < other.low and not close(self.high, other.low)
 
     def __repr__(self) -> str:

@@ -170,7 +170,7 @@ def write(knobs: Sequence[Knob], picks: Sequence[Pick], rows: Sequence[DefaultRo
         "Rules: *60 fps game* = the cheapest setting within the game tolerance; *replays and tests* = the "
         f"most accurate at ≤ {REPLAY_BUDGET:g}× that cost; *huge worlds* = the cheapest within a looser "
         "tolerance, costed on the suite's largest world.  Cheaper and more accurate mean beyond the spread "
-        "(as for Pareto; a timing must be cheaper in three rounds of four and by at least 20 % in the median "
+        "(as for Pareto; a timing must be at least 20 % cheaper in its best round and cheaper in the median "
         "round); "
         "a tie goes to the shipped default, then to the setting nearest it, then to the lower error.  "
         "Where a knob has two "
