@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 from benchmarks.tradeoffs.common import Knob, Measure, Point, at_most, fmt, fmt_measure, shipped_default, short_unit
 
 USES = ("60 fps game", "replays and tests", "huge worlds")
-REPLAY_BUDGET = 2.5     # a halved dt (about 2×) is affordable, a quartered one (about 4×) is not
+REPLAY_BUDGET = 2.5     # median against median: about twice the work is affordable, 3.5x is not
 
 Rule = Callable[[Point], bool]
 
@@ -167,8 +167,8 @@ def pick(knob: Knob, use: str) -> Pick | None:
         chosen = _cheapest(groups, huge_rule, knob, huge=True)
         return Pick(use, knob, chosen, huge_text if _holds(chosen, huge_rule) else
                     f"nothing meets “{huge_text}”: the most accurate")
-    budget = _cost(game, knob).high * REPLAY_BUDGET
-    affordable = [g for g in groups if at_most(_cost(g, knob).low, budget)]
+    budget = _cost(game, knob).median * REPLAY_BUDGET
+    affordable = [g for g in groups if at_most(_cost(g, knob).median, budget)]
     chosen = _best(affordable, _error, _tie(knob))
     return Pick(use, knob, chosen, f"the most accurate at ≤ {REPLAY_BUDGET:g}× the 60 fps pick's cost")
 

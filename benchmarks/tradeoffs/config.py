@@ -84,7 +84,7 @@ QUICK = dataclasses.replace(
     suite_seconds=0.1, pour_world=(160, 130), box_world=(128, 96), box_pixels=80,
     blast_world=(256, 128), blast_radius=12.0, slope_world=(192, 112), slope_pixels=80,
     huge_worlds=((160, 80), (320, 160), (640, 320)),
-    dts=(1 / 30, 1 / 60, 1 / 120), throw_pixels=48,
+    dts=(1 / 30, 1 / 60, 1 / 120, 1 / 240), throw_pixels=48,
     bounce_pixels=6,
     traversal_pixels=800, traversal_world=384,
     slope_length=120,
