@@ -13,8 +13,9 @@ from benchmarks.tradeoffs import CONFIGS, FULL, KNOB_KEYS, PHASES, QUICK, build,
 from benchmarks.tradeoffs import advice, chart, report
 from benchmarks.tradeoffs.common import Progress
 
-# Measured on the 2-core development machine (the quick run shared with other work).
-DURATIONS = {"full": "about 6–12 minutes", "quick": "about 60 seconds"}
+# Measured on the 2-core development machine, shared by eight sessions (load average 6-9).
+DURATIONS = {"full": "about 2 minutes of CPU time, 9-10 minutes on the shared machine",
+             "quick": "about 25-50 s of CPU time, 1-2 minutes on the shared machine"}
 
 EPILOG = f"""\
 runs:

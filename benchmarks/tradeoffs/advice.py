@@ -5,7 +5,7 @@ Three uses, each a rule per knob applied to that run's numbers (never hand-picke
 * **60 fps game** -- the cheapest setting whose errors are within the knob's game
   tolerance (below), costed on the suite;
 * **replays and tests** -- the most accurate setting that costs at most
-  ``REPLAY_BUDGET`` × the game pick;
+  ``REPLAY_BUDGET`` (1.75) × the game pick;
 * **huge worlds** -- the cheapest setting within the knob's looser tolerance, costed on
   the suite's largest world.
 
@@ -27,7 +27,10 @@ from collections.abc import Callable, Sequence
 from benchmarks.tradeoffs.common import Knob, Measure, Point, at_most, fmt, fmt_measure, shipped_default, short_unit
 
 USES = ("60 fps game", "replays and tests", "huge worlds")
-REPLAY_BUDGET = 2.5     # median against median: about twice the work is affordable, 3.5x is not
+# Median against median.  A halved dt costs 1.3-1.5x on the suite, a quartered one 1.9-2.6x
+# (the suite's per-run work, its blasts, does not grow with the steps): the one is
+# affordable and the other not in the quick run and the full run alike.
+REPLAY_BUDGET = 1.75
 
 Rule = Callable[[Point], bool]
 
