@@ -329,6 +329,7 @@ def test_measures_and_their_spread():
     assert m.median == 3.0 and m.low == 2.0 and m.high == 4.0
     assert common.Measure([1.0] * 5).beats(common.Measure([2.0] * 5))
     assert not common.Measure([1.0, 3.0]).beats(common.Measure([2.0, 4.0]))
+    assert not common.Measure([2.8e-14] * 5).beats(common.Measure([7.6e-14] * 5))     # round-off: equal
     jack = common.Measure.jackknife(1.0, [0.9, 1.0, 1.1])
     assert jack.median == 1.0 and jack.low < 1.0 < jack.high
 

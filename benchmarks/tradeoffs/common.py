@@ -34,6 +34,7 @@ from pixel_terrain.engine import Sandbox
 
 NOT_AVAILABLE = "option not available in this build"
 MARGIN = 0.20       # a timing is cheaper only by at least this much in its best round
+ROUND_OFF = 1e-9    # errors closer than this (px, degrees, fractions) are equal
 
 
 # ------------------------------------------------------------------ measures
@@ -92,7 +93,8 @@ class Measure:
         repeat closed."""
         if self.rounds and other.rounds and len(self.samples) >= 2 and len(other.samples) >= 2:
             return min(self.samples) <= (1.0 - MARGIN) * min(other.samples) and self.median < other.median
-        return self.high < other.low and not close(self.high, other.low)
+        # Below ROUND_OFF apart (1e-14 px against 3e-14 px) is the same error.
+        return self.high < other.low and other.low - self.high > ROUND_OFF * max(1.0, abs(other.low))
 
     def __repr__(self) -> str:
         return f"Measure({self.median:g} [{self.low:g}–{self.high:g}], n={len(self.samples)})"
