@@ -144,11 +144,14 @@ def _empty(ax, knob: Knob) -> None:
     ax.set_yticks([])
 
 
-def _convergence(ax, knobs: Sequence[Knob]) -> None:
-    """Error against dt, log-log, one line per metric and integrator, order in the legend."""
-    styles = {"exact": "-", "euler": "--", "settle on": ":"}
+def _convergence(ax, knobs: Sequence[Knob], legend_ax=None) -> None:
+    """Error against dt, log-log, one line per metric and integrator, order in the legend
+    (in ``legend_ax``, a spare panel, when there is one: it would cover the lines)."""
+    styles = {"exact": "-", "euler": "--", "exact, cell contact": "-.", "exact, impact contact": "-",
+              "settle on": ":"}
     colour_of = {"flight error (px)": "#1f77b4", "bounce phase error (px)": "#d62728",
-                 "landing error (px)": "#2ca02c", "energy loss": "#9467bd", "settle time to rest (s)": "#8c564b"}
+                 "landing error (px)": "#2ca02c", "energy loss": "#9467bd", "settle time to rest (s)": "#8c564b",
+                 "floor bounce after 6 s (px)": "#17becf", "slope bounce after 6 s (px)": "#bcbd22"}
     from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
 
     drawn, dts, flat = 0, set(), []
@@ -170,15 +173,22 @@ def _convergence(ax, knobs: Sequence[Knob]) -> None:
         ax.xaxis.set_major_locator(FixedLocator(sorted(dts)))
         ax.xaxis.set_minor_locator(NullLocator())
         ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: dt_label(v)))
+    target = legend_ax if legend_ax is not None else ax
     if flat:
-        ax.text(0.02, 0.98, "no order (round-off, or no change with dt):\n" + "\n".join(flat),
-                transform=ax.transAxes, fontsize=6, va="top", color="#555555")
+        target.text(0.02, 0.02 if legend_ax is not None else 0.98,
+                    "no order (round-off, or no change with dt):\n" + "\n".join(flat),
+                    transform=target.transAxes, fontsize=6.5, va="bottom" if legend_ax is not None else "top",
+                    color="#555555")
     ax.set_title("convergence: error against dt (log-log)", fontsize=10, fontweight="bold")
     ax.set_xlabel("dt (s)", fontsize=8)
     ax.set_ylabel("error (each metric's unit)", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.grid(True, which="major", color="#e6e6e6", lw=0.6)
-    if drawn:
+    if drawn and legend_ax is not None:
+        handles, labels = ax.get_legend_handles_labels()
+        legend_ax.legend(handles, labels, fontsize=7, loc="upper left", frameon=False,
+                         title="convergence (left): metric, series: observed order", title_fontsize=7.5)
+    elif drawn:
         ax.legend(fontsize=6, loc="best", frameon=True, framealpha=0.85)
 
 
@@ -217,17 +227,18 @@ def draw(knobs: Sequence[Knob], path: Path, title: str) -> Path:
     rows = math.ceil(len(panels) / columns)
     fig, axes = plt.subplots(rows, columns, figsize=(6.4 * columns, 4.6 * rows), squeeze=False)
     labelled = []
+    spare = list(axes.flat)[len(panels):]
+    for ax in spare:
+        ax.axis("off")
     for ax, item in zip(axes.flat, panels):
         if item == "overview":
             _overview(ax, knobs)
         elif item == "convergence":
-            _convergence(ax, knobs)
+            _convergence(ax, knobs, spare[0] if spare else None)
         elif item.points:
             labelled.append((ax, _panel(ax, item)))
         else:
             _empty(ax, item)
-    for ax in list(axes.flat)[len(panels):]:
-        ax.axis("off")
     fig.suptitle(title + "  (filled: Pareto frontier · hollow grey: dominated beyond the spread · red ring: "
                  "shipped default · bars: interquartile range of seeds and repeats)", fontsize=11)
     # Fixed margins: tight_layout measures every tick label and takes seconds.
