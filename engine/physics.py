@@ -67,7 +67,7 @@ import numpy as np
 from pixel_terrain.engine.kernels.columns import (ContactRule, DepositWindow, FlightColumns, HitColumns,
                                                   MotionColumns, ParkingGrid, PixelColumns, SurfaceRules,
                                                   TerrainGrid)
-from pixel_terrain.engine.kernels.compiled import parallel_twin, prange, twin
+from pixel_terrain.engine.kernels.compiled import leaf, parallel_twin, prange, twin
 from pixel_terrain.engine.kernels.deposit import (_WINDOW_INDEX, NO_CELLS, UNBURY_RADII, WINDOW_OFFSETS, deposit,
                                                   deposit_cells, may_deposit_into, nearest_free, nearest_free_cell)
 from pixel_terrain.engine.kernels.normals import normal_scalar, normals
@@ -114,6 +114,7 @@ def parking_grid(terrain: Terrain) -> ParkingGrid:
                        chunk=SETTLE_CHUNK, revision=terrain.revision)
 
 
+@leaf
 def woken_scalar(parking: ParkingGrid, cell_x: int, cell_y: int, parked_at: int) -> bool:
     """Whether a pixel parked at ``parked_at`` (a revision plus one) at cell ``(cell_x,
     cell_y)`` is woken: terrain within ``WAKE_REACH`` of its chunk was written since."""
@@ -141,6 +142,7 @@ def integrate_scalar(now: FlightColumns, out: MotionColumns, gravity: float, dt:
         _integrate_pixel(now, out, gravity, dt, exact, fall, i)
 
 
+@leaf
 def _integrate_pixel(now: FlightColumns, out: MotionColumns, gravity: float, dt: float,
                      exact: bool, fall: float, i: int) -> None:
     """Pixel ``i`` of :func:`integrate_scalar`: reads entry ``i`` of ``now``, writes entry ``i`` of ``out``.
@@ -445,6 +447,7 @@ def _impact_scalar(before_x: int, before_y: int, hit_x: int, hit_y: int, x1: flo
     return down if x_first else across
 
 
+@leaf
 def impact_bounce_scalar(before_x: int, before_y: int, hit_x: int, hit_y: int, x1: float, y1: float,
                          vx1: float, vy1: float, nx: float, ny: float, degenerate: bool, bounce: float,
                          gravity: float, dt: float, material: np.ndarray, width: int, height: int,
@@ -603,6 +606,15 @@ def contact_rule(sb: Sandbox) -> ContactRule:
 def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
     """The twin body of the respond phase (:func:`respond_scalar` as ``sb.kernels`` runs
     twins); returns the terrain cells deposits wrote."""
+    hit = np.asarray(contacts.hit, dtype=bool)  # deposits land in the windows of cells before hits
+    may_write = may_deposit_into(sb.terrain, np.asarray(contacts.prev_x)[hit], np.asarray(contacts.prev_y)[hit])
+    return respond_twin_within(sb, contacts, may_write)
+
+
+def respond_twin_within(sb: Sandbox, contacts: RayHits, may_write: np.ndarray | None) -> np.ndarray:
+    """:func:`respond_twin` given ``may_write``, a superset of the cells it may write, all
+    of them air (for ``Terrain.kernel_writes``; None outside a transaction); returns the
+    cells written."""
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
     keep = np.ones(len(pixels), dtype=bool)
     columns = PixelColumns(x=pixels.column("x"), y=pixels.column("y"), prev_x=pixels.column("prev_x"),
@@ -615,9 +627,8 @@ def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
                            surface_bounciness=materials.surface_bounciness_column,
                            cell_stickiness=_overrides(terrain.cell_stickiness),
                            cell_bounciness=_overrides(terrain.cell_bounciness))
-    hit = np.asarray(contacts.hit, dtype=bool)  # deposits land in the windows of cells before hits
-    may_write = may_deposit_into(terrain, np.asarray(contacts.prev_x)[hit], np.asarray(contacts.prev_y)[hit])
-    with terrain.kernel_writes(may_write):  # (written, then recorded, uninterrupted; undone if it raises)
+    # Deposits land on air only: the cells are undone by writing air back, nothing is copied first.
+    with terrain.kernel_writes(may_write, air=True):  # (written, then recorded, uninterrupted; undone if it raises)
         escaped_mass, destroyed, written, waiting_rows, waiting_mass = sb.kernels.run(respond_scalar)(
             columns, hit_columns(contacts), terrain_grid(terrain), surface, sb.bounce_enabled, sb.normal_radius,
             sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),
@@ -784,6 +795,7 @@ def _move_to_cells(sb: Sandbox, rows: np.ndarray, found: np.ndarray, cell_x: np.
     pixels.column("vy")[waiting] = 0.0
 
 
+@leaf
 def _move_to_cell_scalar(motion: MotionColumns | PixelColumns, i: int, found: bool, cell_x: int,
                          cell_y: int) -> None:
     """Twin of :func:`_move_to_cells` for pixel ``i``: to the centre of its found cell
@@ -857,6 +869,7 @@ def unbury_vector(sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
     _move_to_cells(sb, rows, found, cell_x, cell_y)
 
 
+@leaf
 def _in_solid_scalar(x: float, y: float, material: np.ndarray, width: int, height: int, skip_air_blocks: bool,
                      block_solid: np.ndarray, blocks_wide: int, top_row: int) -> bool:
     """Whether position ``(x, y)`` is inside a solid cell (the broad phase first, as in :func:`unbury_scalar`)."""
@@ -890,6 +903,10 @@ def unbury_scalar(motion: MotionColumns, first: int, terrain: TerrainGrid, fresh
     x, y, prev_x, prev_y = motion.x, motion.y, motion.prev_x, motion.prev_y
     terrain_material, terrain_loose, width, height = terrain.material, terrain.loose, terrain.width, terrain.height
     skip_air_blocks = len(block_solid) > 0
+    # Moving a pixel changes no terrain, so a search from a cell finds the same cell for
+    # every pixel buried in it: each cell is searched once (a deposit in a dense stream
+    # buries a dozen pixels a cell, and each search walks the fresh cells).
+    searched = {-1: (False, 0, 0)}  # flat cell -> (found, free_x, free_y); -1: no cell (sets the types)
     for i in range(first, len(x)):
         if not _in_solid_scalar(x[i], y[i], terrain_material, width, height, skip_air_blocks, block_solid,
                                 blocks_wide, top_row):
@@ -903,8 +920,13 @@ def unbury_scalar(motion: MotionColumns, first: int, terrain: TerrainGrid, fresh
         if walls and parked[i] != 0 and not woken_scalar(parking, cell_x, cell_y, parked[i]):
             _move_to_cell_scalar(motion, i, False, 0, 0)  # parked: it would find nothing
             continue
-        found, free_x, free_y = nearest_free_cell(terrain_material, terrain_loose, width, height,
-                                                  cell_x, cell_y, fresh, walls)
+        cell = cell_x + cell_y * width
+        if cell in searched:
+            found, free_x, free_y = searched[cell]
+        else:
+            found, free_x, free_y = nearest_free_cell(terrain_material, terrain_loose, width, height,
+                                                      cell_x, cell_y, fresh, walls)
+            searched[cell] = (found, free_x, free_y)
         parked[i] = 0 if found else parking.revision + 1
         _move_to_cell_scalar(motion, i, found, free_x, free_y)
 
