@@ -62,7 +62,7 @@ from pixel_terrain.engine.kernels.normals import normal_scalar, normals
 from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
-from pixel_terrain.engine.kernels.settle import settle_passes
+from pixel_terrain.engine.kernels.settle import FALL_DEPTH, settle_passes  # noqa: F401  (FALL_DEPTH: its old home)
 from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, SETTLE_CHUNK, WAKE_REACH, Terrain
 from pixel_terrain.engine.world.edits import check_blast_memory
 
@@ -747,65 +747,24 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
         after=(DETONATION, EXPLOSION_REACTIONS))
 def settle(sb: Sandbox) -> None:
     """This step's settle passes (``settle_passes``), each over the chunks the last one
-    left dirty; stops early once none is dirty."""
+    left dirty; stops early once none is dirty.  The kernel path runs them
+    (``Kernels.settle_step``: on the compiled path one call for all of them); the cells
+    that lost their support become moving pixels here, once a step."""
     terrain = sb.terrain
     if not terrain.track_settle or not terrain.settle_dirty:
         return
     first, count = settle_passes(sb.clock.steps, sb.clock.dt, sb.settle_rate)
-    filled = []
-    for number in range(first, first + count):
-        if not terrain.settle_dirty:
-            break
-        targets = _settle_once(sb, number)
-        if targets is None:
-            break
-        filled.append(targets)
-    if filled and len(sb.pixels):
+    done = sb.kernels.settle_step(terrain, sb.materials, first, count)
+    if len(done.fallen):
+        # A fallen cell leaves the terrain as a pixel at rest in its own cell and falls under gravity.
+        y, x = np.divmod(done.fallen, terrain.width)
+        rest = np.zeros(len(x))
+        sb.pixels.add(x + 0.5, y + 0.5, rest, rest, done.fallen_material, done.fallen_colour, 1)
+    if done.passes and len(sb.pixels):
         # A pixel in flight may sit in a cell the passes filled: it leaves through the
         # cells they filled (air a moment ago) and air, never through older solid.
-        fresh = np.unique(np.concatenate(filled))
+        fresh = np.unique(done.filled)
         unbury(sb, fresh=fresh[terrain.material[fresh] != 0])
-
-
-#: A loose cell with at least this many air cells below it falls as a moving pixel
-#: (under gravity); a shorter drop is a cell move of the settle pass.
-FALL_DEPTH = 4
-
-
-def _settle_once(sb: Sandbox, number: int) -> np.ndarray | None:
-    """Settle pass ``number`` over the dirty chunks: the cells it filled, None when no
-    chunk can move."""
-    terrain = sb.terrain
-    chunks = terrain.settle_dirty.ids()
-    terrain.settle_dirty.clear()
-    chunks = chunks[terrain.loose_per_chunk[chunks] > 0]  # nothing can move in a chunk without loose cells
-    if len(chunks) == 0:
-        return None
-    terrain.settle_work += len(chunks)
-    sources, targets = sb.kernels.settle(terrain, sb.materials, chunks, number)
-    if len(sources) == 0:
-        return targets
-    ids = terrain.material[sources]
-    colours = terrain.colour[sources]
-    # A cell that would fall into a shaft of FALL_DEPTH air cells or more (at the start
-    # of the pass; out of the world is solid) has lost its support: it leaves the
-    # terrain as a pixel at rest in its own cell and falls under gravity.
-    falls = targets == sources + terrain.width
-    if falls.any():
-        last = len(terrain.material) - 1
-        for depth in range(1, FALL_DEPTH):
-            below = targets + depth * terrain.width
-            falls &= (below <= last) & (terrain.material[np.minimum(below, last)] == 0)
-    lands = ~falls
-    moved = np.concatenate((sources, targets[lands]))
-    terrain.write(moved, np.concatenate((np.zeros_like(ids), ids[lands])),
-                  np.concatenate((np.zeros_like(colours), colours[lands])),
-                  loose=np.concatenate((np.zeros(len(sources), dtype=bool), np.ones(int(lands.sum()), dtype=bool))))
-    if falls.any():
-        y, x = np.divmod(sources[falls], terrain.width)
-        rest = np.zeros(len(x))
-        sb.pixels.add(x + 0.5, y + 0.5, rest, rest, ids[falls], colours[falls], 1)
-    return targets[lands]
 
 
 PHYSICS_SYSTEMS = (integrate, raycast_collide, stick_or_bounce, detonate, settle)

@@ -108,3 +108,22 @@ class DepositWindow(NamedTuple):
 
     offsets: np.ndarray
     offset_index: np.ndarray
+
+
+class TerrainBooks(NamedTuple):
+    """The terrain's write bookkeeping as :func:`~engine.world.terrain.account_written_scalar`
+    keeps it: per-material and per-8×8-block solid counts, per-settle-chunk loose counts,
+    the dirty render tiles (flat bool), the dirty settle chunks (``ChunkSet.mask``) and the
+    per-chunk change stamps (``Terrain.books``)."""
+
+    solid_by_material: np.ndarray
+    block_solid: np.ndarray
+    blocks_wide: int
+    loose_per_chunk: np.ndarray
+    chunks_wide: int
+    chunks_high: int
+    dirty_tiles: np.ndarray
+    tiles_wide: int
+    settle_mask: np.ndarray
+    change_stamp: np.ndarray
+    near_change_stamp: np.ndarray

@@ -31,7 +31,8 @@ from pixel_terrain.engine.kernels.compiled import available, compiled, compiled_
 from pixel_terrain.engine.kernels.deposit import NO_CELLS
 from pixel_terrain.engine.kernels.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
                                                   hit_columns, raycast_pixels_scalar, unfilled_hits)
-from pixel_terrain.engine.kernels.settle import settle_moves, settle_moves_scalar
+from pixel_terrain.engine.kernels.settle import (SettledStep, settle_moves, settle_moves_scalar, settle_pass_by_pass,
+                                                settle_step)
 from pixel_terrain.engine.physics import (integrate_scalar, respond_twin, respond_vector, unbury_twin,
                                           unbury_vector)
 from pixel_terrain.engine.world.pixels import compact_scalar, splat_scalar
@@ -150,6 +151,13 @@ class Kernels:
         (``engine.kernels.settle``)."""
         raise NotImplementedError
 
+    def settle_step(self, terrain: Terrain, materials: MaterialTable, first_pass: int,
+                    pass_count: int) -> SettledStep:
+        """A step's settle passes ``first_pass ..`` (at most ``pass_count``), written into
+        ``terrain``; by default one :meth:`settle` call and one terrain write a pass
+        (``engine.kernels.settle.settle_pass_by_pass``)."""
+        return settle_pass_by_pass(terrain, materials, first_pass, pass_count, self.settle)
+
 
 class VectorKernels(Kernels):
     """The numpy path: every phase over all pixels at once."""
@@ -209,6 +217,10 @@ class ScalarKernels(Kernels):
     """The reference path: the scalar twins as plain Python, no broad phase."""
 
     name = "scalar"
+    #: Whether :meth:`settle_step` runs a step's passes as one twin call
+    #: (``settle_step_scalar``) or pass by pass as the numpy path does (the same result;
+    #: kept for benchmarks that compare the two).
+    one_call_settle = True
 
     def run(self, twin: Twin, rows: int = 0) -> Twin:
         return twin
@@ -249,6 +261,12 @@ class ScalarKernels(Kernels):
         return self.run(settle_moves_scalar)(terrain.material, terrain.loose, terrain.width, terrain.height,
                                              chunks, terrain.chunks_wide, materials.repose_drop_column,
                                              materials.repose_reach_column, pass_number, terrain.settle_scratch)
+
+    def settle_step(self, terrain: Terrain, materials: MaterialTable, first_pass: int,
+                    pass_count: int) -> SettledStep:
+        if not self.one_call_settle:
+            return super().settle_step(terrain, materials, first_pass, pass_count)
+        return settle_step(terrain, materials, first_pass, pass_count, run=self.run)
 
 
 class CompiledKernels(ScalarKernels):

@@ -51,13 +51,17 @@ eight cells sideways a pass), so its rule runs on every kernel path.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from pixel_terrain.engine.kernels.columns import TerrainBooks, TerrainGrid
 from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.limits import MAX_SETTLE_RATE, finite
-from pixel_terrain.engine.world.materials import MAX_REPOSE_STEPS
-from pixel_terrain.engine.world.terrain import SETTLE_CHUNK
+from pixel_terrain.engine.world import terrain as terrain_module
+from pixel_terrain.engine.world.materials import MAX_REPOSE_STEPS, MaterialTable
+from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, Terrain, account_written_scalar
 
 
 #: Settle passes per simulated second: a heap topples at up to this many px/s.  Fast
@@ -102,10 +106,20 @@ def settle_moves_scalar(material: np.ndarray, loose: np.ndarray, width: int, hei
 
     ``claimed`` is a zeroed uint8 scratch array of one entry per cell; it is zero
     again on return.  Plain loops over numpy arrays and ints, so numba can compile it."""
-    size = SETTLE_CHUNK
-    capacity = len(chunks) * size * size
+    capacity = len(chunks) * SETTLE_CHUNK * SETTLE_CHUNK
     sources = np.empty(capacity, dtype=np.int64)
     targets = np.empty(capacity, dtype=np.int64)
+    count = settle_pass_scalar(material, loose, width, height, chunks, chunks_wide, drop, reach, pass_number,
+                               claimed, sources, targets)
+    return sources[:count], targets[:count]
+
+
+def settle_pass_scalar(material: np.ndarray, loose: np.ndarray, width: int, height: int,
+                       chunks: np.ndarray, chunks_wide: int, drop: np.ndarray, reach: np.ndarray,
+                       pass_number: int, claimed: np.ndarray, sources: np.ndarray, targets: np.ndarray) -> int:
+    """The rule of one pass (the body of :func:`settle_moves_scalar`): its moves written
+    into ``sources`` and ``targets`` (room for every cell of ``chunks``); returns how many."""
+    size = SETTLE_CHUNK
     count = 0
     for c in range(len(chunks)):
         base_x = (int(chunks[c]) % chunks_wide) * size
@@ -152,7 +166,7 @@ def settle_moves_scalar(material: np.ndarray, loose: np.ndarray, width: int, hei
                     count += 1
     for i in range(count):
         claimed[targets[i]] = 0
-    return sources[:count], targets[:count]
+    return count
 
 
 def settle_moves(material: np.ndarray, loose: np.ndarray, width: int, height: int,
@@ -258,3 +272,275 @@ def _side_targets(material: np.ndarray, width: int, height: int, cell: np.ndarra
 _SIDE_STEPS = {r: np.tile(np.arange(1, r + 1, dtype=np.int64), 2) for r in range(1, MAX_REPOSE_STEPS + 1)}
 _SIDE_SHIFTS = {r: np.concatenate((np.arange(1, r + 1), -np.arange(1, r + 1))).astype(np.int64)
                 for r in range(1, MAX_REPOSE_STEPS + 1)}
+
+
+# ------------------------------------------------------------- a step's passes
+#: A loose cell with at least this many air cells below it falls as a moving pixel
+#: (under gravity); a shorter drop is a cell move of the settle pass.
+FALL_DEPTH = 4
+
+
+class SettledStep(NamedTuple):
+    """What a step's settle passes did beyond the terrain (which they wrote and accounted).
+
+    ``passes`` is how many passes visited a chunk; ``fallen`` the cells that lost their
+    support and left the terrain (in pass order, then visiting order), with their
+    ``fallen_material`` and ``fallen_colour``, to become moving pixels at rest in their
+    cells; ``filled`` the cells the passes filled (in order; a cell may repeat, and a
+    later pass may have emptied it again)."""
+
+    passes: int
+    fallen: np.ndarray
+    fallen_material: np.ndarray
+    fallen_colour: np.ndarray
+    filled: np.ndarray
+
+
+def _room(buffer: np.ndarray, used: int, more: int) -> np.ndarray:
+    """``buffer``, or a copy of its first ``used`` entries with room for ``more`` after them."""
+    if used + more <= len(buffer):
+        return buffer
+    grown = np.empty(max(2 * len(buffer), used + more), dtype=buffer.dtype)
+    grown[:used] = buffer[:used]
+    return grown
+
+
+@twin
+def settle_step_scalar(terrain: TerrainGrid, books: TerrainBooks, drop: np.ndarray, reach: np.ndarray,
+                       first_pass: int, pass_count: int, revision: int, big_write: int, claimed: np.ndarray,
+                       touched_mark: np.ndarray) -> tuple[int, int, int, int, int, np.ndarray, np.ndarray,
+                                                          np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                          np.ndarray, np.ndarray]:
+    """A step's settle passes ``first_pass .. first_pass + pass_count - 1`` in one call:
+    what :func:`settle_pass_by_pass` does with :func:`settle_moves_scalar`, with the
+    dirty chunks, the falls and the writes kept in arrays.
+
+    Each pass takes the dirty chunks (``books.settle_mask``, ascending) and clears
+    them, keeps those with loose cells (none: the step ends), runs the rule
+    (:func:`settle_pass_scalar`), finds the cells that fall (``FALL_DEPTH``), writes the
+    moves into ``terrain`` and accounts that write as :meth:`Terrain.write` does
+    (:func:`~engine.world.terrain.account_written_scalar` at revision ``revision`` plus
+    the writes so far; above ``big_write`` cells (``_SETTLE_GRID_WRITE``) it marks the
+    chunks on the chunk grid, as a big write does).  A pass that finds no chunk to dirty ends the step.
+
+    ``claimed`` and ``touched_mark`` are zeroed uint8 scratch arrays of one entry per
+    cell, zero again on return.  Returns ``(passes, writes, chunks visited, first
+    changed block row, loose total change, written cells, their material, colour and
+    loose mark before the first write, fallen cells, their material and colour, filled
+    cells)``: what :meth:`Terrain.record_accounted` and :class:`SettledStep` take."""
+    material, colour, loose, width, height = terrain.material, terrain.colour, terrain.loose, terrain.width, \
+        terrain.height
+    mask, loose_per_chunk, chunks_wide, chunks_high = books.settle_mask, books.loose_per_chunk, books.chunks_wide, \
+        books.chunks_high
+    size = SETTLE_CHUNK
+    last = width * height - 1
+    chunks = np.empty(len(mask), dtype=np.int64)
+    sources = np.empty(0, dtype=np.int64)
+    targets = np.empty(0, dtype=np.int64)
+    falls = np.empty(0, dtype=np.bool_)
+    moved = np.empty(0, dtype=np.int64)
+    moved_old = np.empty(0, dtype=np.uint8)
+    moved_loose = np.empty(0, dtype=np.bool_)
+    touched = np.empty(256, dtype=np.int64)
+    touched_material = np.empty(256, dtype=np.uint8)
+    touched_colour = np.empty(256, dtype=np.uint32)
+    touched_loose = np.empty(256, dtype=np.uint8)
+    fallen = np.empty(64, dtype=np.int64)
+    fallen_material = np.empty(64, dtype=np.uint8)
+    fallen_colour = np.empty(64, dtype=np.uint32)
+    filled = np.empty(256, dtype=np.int64)
+    n_touched = n_fallen = n_filled = 0
+    passes = writes = work = loose_delta = 0
+    first_row = len(books.block_solid) // books.blocks_wide
+    low, high = 0, len(mask) - 1  # the chunk ids that may be dirty
+    for number in range(first_pass, first_pass + pass_count):
+        dirty = False
+        n = 0
+        for c in range(low, high + 1):
+            if mask[c] != 0:
+                dirty = True
+                mask[c] = 0
+                if loose_per_chunk[c] > 0:  # nothing can move in a chunk without loose cells
+                    chunks[n] = c
+                    n += 1
+        if not dirty or n == 0:
+            break
+        work += n
+        passes += 1
+        if len(sources) < n * size * size:
+            sources = np.empty(n * size * size, dtype=np.int64)
+            targets = np.empty(n * size * size, dtype=np.int64)
+            falls = np.empty(n * size * size, dtype=np.bool_)
+            moved = np.empty(2 * n * size * size, dtype=np.int64)
+            moved_old = np.empty(2 * n * size * size, dtype=np.uint8)
+            moved_loose = np.empty(2 * n * size * size, dtype=np.bool_)
+        count = settle_pass_scalar(material, loose, width, height, chunks[:n], chunks_wide, drop, reach, number,
+                                   claimed, sources, targets)
+        if count == 0:
+            low, high = 0, -1  # the mask is clear: the next pass ends the step
+            continue
+        # The falls, and what every written cell held, read before this pass writes.
+        n_moved = 0
+        lands = 0
+        touched = _room(touched, n_touched, 2 * count)
+        touched_material = _room(touched_material, n_touched, 2 * count)
+        touched_colour = _room(touched_colour, n_touched, 2 * count)
+        touched_loose = _room(touched_loose, n_touched, 2 * count)
+        for i in range(count):
+            source, target = sources[i], targets[i]
+            fall = target == source + width
+            if fall:
+                for depth in range(1, FALL_DEPTH):
+                    below = target + depth * width
+                    if below > last or material[below] != 0:
+                        fall = False
+                        break
+            falls[i] = fall
+            if not fall:
+                lands += 1
+            moved[n_moved] = source
+            moved_old[n_moved] = material[source]
+            moved_loose[n_moved] = False
+            n_moved += 1
+        for i in range(count):
+            if not falls[i]:
+                moved[n_moved] = targets[i]
+                moved_old[n_moved] = 0
+                moved_loose[n_moved] = True
+                n_moved += 1
+        for i in range(n_moved):
+            cell = moved[i]
+            if touched_mark[cell] == 0:
+                touched_mark[cell] = 1
+                touched[n_touched] = cell
+                touched_material[n_touched] = material[cell]
+                touched_colour[n_touched] = colour[cell]
+                touched_loose[n_touched] = loose[cell]
+                n_touched += 1
+        fallen = _room(fallen, n_fallen, count - lands)
+        fallen_material = _room(fallen_material, n_fallen, count - lands)
+        fallen_colour = _room(fallen_colour, n_fallen, count - lands)
+        filled = _room(filled, n_filled, lands)
+        low_y, high_y = height, 0
+        for i in range(count):
+            source, target = sources[i], targets[i]
+            if falls[i]:
+                fallen[n_fallen] = source
+                fallen_material[n_fallen] = material[source]
+                fallen_colour[n_fallen] = colour[source]
+                n_fallen += 1
+            else:
+                material[target] = material[source]
+                colour[target] = colour[source]
+                filled[n_filled] = target
+                n_filled += 1
+                high_y = max(high_y, target // width)
+            material[source] = 0
+            colour[source] = 0
+            low_y = min(low_y, source // width)
+            high_y = max(high_y, source // width)
+        writes += 1
+        grid = n_moved > big_write
+        row, delta, _ = account_written_scalar(moved[:n_moved], moved_old[:n_moved], moved_loose[:n_moved], material,
+                                               width, height, books.solid_by_material, books.block_solid,
+                                               books.blocks_wide, loose, loose_per_chunk, chunks_wide,
+                                               books.dirty_tiles, books.tiles_wide, not grid, mask,
+                                               books.change_stamp, books.near_change_stamp, chunks_high,
+                                               revision + writes)
+        first_row = min(first_row, row)
+        loose_delta += delta
+        if grid:  # a big write marks the chunks it touched and their neighbours (Terrain.mark_settle)
+            for i in range(n_moved):
+                chunk_x = (moved[i] % width) // size
+                chunk_y = (moved[i] // width) // size
+                for near_y in range(max(chunk_y - 1, 0), min(chunk_y + 1, chunks_high - 1) + 1):
+                    for near_x in range(max(chunk_x - 1, 0), min(chunk_x + 1, chunks_wide - 1) + 1):
+                        mask[near_y * chunks_wide + near_x] = 1
+        # Every chunk this write marked lies within a chunk row of the rows it wrote.
+        low = max(low_y // size - 1, 0) * chunks_wide
+        high = (min(high_y // size + 1, chunks_high - 1) + 1) * chunks_wide - 1
+    for i in range(n_touched):
+        touched_mark[touched[i]] = 0
+    return (passes, writes, work, first_row, loose_delta, touched[:n_touched], touched_material[:n_touched],
+            touched_colour[:n_touched], touched_loose[:n_touched], fallen[:n_fallen], fallen_material[:n_fallen],
+            fallen_colour[:n_fallen], filled[:n_filled])
+
+
+def settle_step(terrain: Terrain, materials: MaterialTable, first_pass: int, pass_count: int,
+                run: Callable[[Callable[..., Any]], Callable[..., Any]] = lambda twin: twin) -> SettledStep:
+    """A step's settle passes through :func:`settle_step_scalar` (as ``run`` runs a twin:
+    plain, or compiled), then the rest of the write bookkeeping
+    (:meth:`Terrain.record_accounted`); the same result as :func:`settle_pass_by_pass`."""
+    size = terrain.width * terrain.height
+    if terrain.settle_scratch is None:
+        terrain.settle_scratch = np.zeros(size, dtype=np.uint8)
+    if terrain.settle_touched is None:
+        terrain.settle_touched = np.zeros(size, dtype=np.uint8)
+    cells = terrain.kernel_arrays()
+    grid = TerrainGrid(material=cells.material, colour=cells.colour, loose=cells.loose, width=terrain.width,
+                       height=terrain.height)
+    with terrain.kernel_writes():
+        (passes, writes, work, first_row, loose_delta, touched, touched_material, touched_colour, touched_loose,
+         fallen, fallen_material, fallen_colour, filled) = run(settle_step_scalar)(
+            grid, terrain.books(), materials.repose_drop_column, materials.repose_reach_column, int(first_pass),
+            int(pass_count), int(terrain.revision), int(terrain_module._SETTLE_GRID_WRITE), terrain.settle_scratch,
+            terrain.settle_touched)
+        terrain.record_accounted(touched, touched_material, touched_colour, touched_loose, writes, first_row,
+                                 loose_delta)
+    terrain.settle_work += int(work)
+    return SettledStep(int(passes), fallen, fallen_material, fallen_colour, filled)
+
+
+MovesOfPass = Callable[[Terrain, MaterialTable, np.ndarray, int], tuple[np.ndarray, np.ndarray]]
+
+
+def settle_pass_by_pass(terrain: Terrain, materials: MaterialTable, first_pass: int, pass_count: int,
+                        moves: MovesOfPass) -> SettledStep:
+    """A step's settle passes one at a time: ``moves`` (a kernel path's ``settle``) finds
+    each pass's moves, :meth:`Terrain.write` applies them.  Stops once no chunk is dirty,
+    or none of the dirty ones has a loose cell."""
+    passes = 0
+    fallen: list[np.ndarray] = []
+    fallen_material: list[np.ndarray] = []
+    fallen_colour: list[np.ndarray] = []
+    filled: list[np.ndarray] = []
+    for number in range(first_pass, first_pass + pass_count):
+        if not terrain.settle_dirty:
+            break
+        chunks = terrain.settle_dirty.ids()
+        terrain.settle_dirty.clear()
+        chunks = chunks[terrain.loose_per_chunk[chunks] > 0]  # nothing can move in a chunk without loose cells
+        if len(chunks) == 0:
+            break
+        passes += 1
+        terrain.settle_work += len(chunks)
+        sources, targets = moves(terrain, materials, chunks, number)
+        if len(sources) == 0:
+            continue
+        ids = terrain.material[sources]
+        colours = terrain.colour[sources]
+        # A cell that would fall into a shaft of FALL_DEPTH air cells or more (at the start
+        # of the pass; out of the world is solid) has lost its support.
+        falls = targets == sources + terrain.width
+        if falls.any():
+            last = len(terrain.material) - 1
+            for depth in range(1, FALL_DEPTH):
+                below = targets + depth * terrain.width
+                falls &= (below <= last) & (terrain.material[np.minimum(below, last)] == 0)
+            fallen.append(sources[falls])
+            fallen_material.append(ids[falls])
+            fallen_colour.append(colours[falls])
+            lands = ~falls
+            targets, land_ids, land_colours = targets[lands], ids[lands], colours[lands]
+        else:
+            land_ids, land_colours = ids, colours
+        terrain.write(np.concatenate((sources, targets)), np.concatenate((np.zeros_like(ids), land_ids)),
+                      np.concatenate((np.zeros_like(colours), land_colours)),
+                      loose=np.concatenate((np.zeros(len(sources), dtype=bool), np.ones(len(targets), dtype=bool))))
+        filled.append(targets)
+    return SettledStep(passes, _joined(fallen, np.int64), _joined(fallen_material, np.uint8),
+                       _joined(fallen_colour, np.uint32), _joined(filled, np.int64))
+
+
+def _joined(parts: list[np.ndarray], dtype: type) -> np.ndarray:
+    return np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(0, dtype=dtype)

@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from pixel_terrain.engine.ecs.transaction import interrupts_held
+from pixel_terrain.engine.kernels.columns import TerrainBooks
 from pixel_terrain.engine.kernels.compiled import twin
 from pixel_terrain.engine.limits import MAX_CELL_COORDINATE, MAX_WORLD_CELLS, MAX_WORLD_SIDE, int_in, is_int
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
@@ -375,6 +376,7 @@ class Terrain:
         self._loose_total = 0
         self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
         self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
+        self.settle_touched: np.ndarray | None = None  # the one-call settle's written-cell marks, likewise
         # How writes are accounted: None = numpy; the Sandbox's compiled path sets the
         # compiled account_written_scalar (same results, without numpy's per-call cost).
         self.accounting: Callable[..., tuple[int, int, int]] | None = None
@@ -512,8 +514,9 @@ class Terrain:
             self._books_suspect = False
             self._rebuild_counts()
             self.set_loose(self._loose)
-        if self.settle_scratch is not None:  # a settle pass that raised may have left claim marks
-            self.settle_scratch[:] = 0
+        for scratch in (self.settle_scratch, self.settle_touched):
+            if scratch is not None:  # a settle pass that raised may have left its marks
+                scratch[:] = 0
         self.settle_dirty.rollback()
         self.commit()
 
@@ -788,6 +791,49 @@ class Terrain:
             self.track_settle, self.settle_dirty.mask, self.change_stamp, self.near_change_stamp, self.chunks_high,
             self.revision)
         self._stale_from(first_row)
+        self._loose_total += int(loose_delta)
+
+    def books(self) -> TerrainBooks:
+        """The write bookkeeping arrays (writable), for a kernel that writes cells in place
+        and accounts each write itself with :func:`account_written_scalar`, then reports
+        them with :meth:`record_accounted`.  Marks :attr:`settle_dirty` as about to change."""
+        dirty_tiles = self.dirty_tiles.reshape(-1)  # a view: the kernel marks tiles in place
+        assert dirty_tiles.base is self.dirty_tiles, "dirty_tiles must be C-contiguous"
+        self.settle_dirty.will_change()
+        return TerrainBooks(solid_by_material=self._solid_by_material, block_solid=self._block_solid,
+                            blocks_wide=self.blocks_wide, loose_per_chunk=self.loose_per_chunk,
+                            chunks_wide=self.chunks_wide, chunks_high=self.chunks_high, dirty_tiles=dirty_tiles,
+                            tiles_wide=self.tiles_wide, settle_mask=self.settle_dirty.mask,
+                            change_stamp=self.change_stamp, near_change_stamp=self.near_change_stamp)
+
+    @_uninterrupted
+    def record_accounted(self, flat_index: np.ndarray, old_material: np.ndarray, old_colour: np.ndarray,
+                         old_loose: np.ndarray, writes: int, first_row: int, loose_delta: int) -> None:
+        """What is left of :meth:`write`'s bookkeeping after a kernel wrote cells in place
+        and accounted them itself (the counts, loose marks, dirty tiles and chunks,
+        stamps: :func:`account_written_scalar` over :meth:`books`), in ``writes``
+        writes numbered from ``revision + 1`` on.
+
+        ``flat_index`` are the unique cells written, with what they held before the
+        first of those writes; ``first_row`` and ``loose_delta`` what the accounting
+        returned (the first changed block row, the least of them; the loose total's
+        change, summed).  Journals the old values inside a transaction (one entry: an
+        undo of it puts every cell back as before the first write), resets the cells'
+        overrides, tells the cell index, and counts the revisions."""
+        if writes == 0:
+            return
+        flat_index = np.asarray(flat_index, dtype=np.int64)
+        if self._journal is not None and self._journal_whole is None and len(flat_index):
+            self._journal.append((flat_index.copy(), np.asarray(old_material, dtype=np.uint8),
+                                  np.asarray(old_colour, dtype=np.uint32),
+                                  {name: array[flat_index] for name, array in self.property_overrides().items()},
+                                  np.asarray(old_loose, dtype=np.uint8)))
+        for array in self.property_overrides().values():
+            array[flat_index] = np.nan
+        if self._cell_index:
+            self._cell_index.written(flat_index, np.asarray(old_material, dtype=np.uint8), self.material)
+        self.revision += int(writes)
+        self._stale_from(int(first_row))
         self._loose_total += int(loose_delta)
 
     def _stamp_chunks(self, chunks: np.ndarray) -> None:
