@@ -77,12 +77,14 @@ def _top_up(sb: Sandbox, camera: Camera, target: int, frame: int) -> None:
 
 
 def run(frames: int, warmup: int, target: int, normals: bool, seed: int,
-        kernels: str = "auto") -> dict[str, list[float]]:
+        kernels: str = "auto", settle: str = "one-call") -> dict[str, list[float]]:
     pygame.init()
     screen = pygame.display.set_mode(VIEW)
-    samples: dict[str, list[float]] = {"sim": [], "render": [], "total": [], "moving": [], "tiles": []}
+    samples: dict[str, list[float]] = {"sim": [], "render": [], "total": [], "moving": [], "tiles": [],
+                                       "settle": []}
     with Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin], kernels=kernels) as sb:
         samples["kernels"] = [sb.kernels.name]  # type: ignore[list-item]
+        settle_ms = _time_settle(sb, settle)
         spawn_player(sb, WORLD[0] / 2, 0, ScriptedController(_script),
                      weapon=Weapon(fire_interval=0.75, radius=25.0))
         camera = Camera(*VIEW, *WORLD)
@@ -90,6 +92,7 @@ def run(frames: int, warmup: int, target: int, normals: bool, seed: int,
         sim_ms = 0.0
         for frame in range(warmup + frames):
             _top_up(sb, camera, target, frame)
+            settle_ms[0] = 0.0
             start = time.perf_counter()
             sb.step()
             sim_ms = (time.perf_counter() - start) * 1000
@@ -103,6 +106,7 @@ def run(frames: int, warmup: int, target: int, normals: bool, seed: int,
             pygame.event.pump()
             if frame >= warmup:
                 samples["sim"].append(sim_ms)
+                samples["settle"].append(settle_ms[0])
                 samples["render"].append(renderer.render_ms)
                 samples["total"].append(sim_ms + renderer.render_ms)
                 samples["moving"].append(moving)
@@ -111,6 +115,27 @@ def run(frames: int, warmup: int, target: int, normals: bool, seed: int,
         assert census.balanced, census
     pygame.quit()
     return samples
+
+
+def _time_settle(sb: Sandbox, settle: str) -> list[float]:
+    """Run ``sb``'s settle passes ``settle`` ("one-call" or "per-pass", where the kernel
+    path has both: the numpy path runs pass by pass) and time them: the returned list's
+    one entry adds up the milliseconds spent in them."""
+    kernels = sb.kernels
+    if hasattr(kernels, "one_call_settle"):
+        kernels.one_call_settle = settle == "one-call"  # type: ignore[attr-defined]
+    inner = kernels.settle_step
+    spent = [0.0]
+
+    def timed(*args: object) -> object:
+        start = time.perf_counter()
+        try:
+            return inner(*args)  # type: ignore[arg-type]
+        finally:
+            spent[0] += (time.perf_counter() - start) * 1000
+
+    kernels.settle_step = timed  # type: ignore[method-assign]
+    return spent
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -122,6 +147,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--kernels", default="auto", help="kernel path (auto, compiled, vector, scalar)")
     parser.add_argument("--normals", action="store_true", help="draw the normals overlay too")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--settle", default="one-call", choices=("one-call", "per-pass", "both"),
+                        help="how the compiled path runs a step's settle passes (both: each target twice)")
     parser.add_argument("--threads", type=int, default=0,
                         help="threads of the compiled parallel phases (0: numba's default)")
     args = parser.parse_args(argv)
@@ -141,21 +168,24 @@ def main(argv: list[str] | None = None) -> None:
             if args.threads > 0:
                 numba.set_num_threads(args.threads)
             threads = f" on {numba.get_num_threads()} thread(s)"
-    runs, walls = [], []
+    runs, walls, heads = [], [], []
+    ways = ("per-pass", "one-call") if args.settle == "both" else (args.settle,)
     for target in targets:
-        wall = time.perf_counter()
-        runs.append(run(args.frames, args.warmup, target, args.normals, args.seed, args.kernels))
-        walls.append(time.perf_counter() - wall)
+        for way in ways:
+            wall = time.perf_counter()
+            runs.append(run(args.frames, args.warmup, target, args.normals, args.seed, args.kernels, way))
+            walls.append(time.perf_counter() - wall)
+            heads.append(f"{target:,} moving" + (f", settle {way}" if len(ways) > 1 else ""))
     kernels = runs[0]["kernels"][0]
     if kernels == "compiled":
         kernels = f"compiled, per phase, parallel phases{threads}"
     print(f"view {VIEW[0]}x{VIEW[1]}, world {WORLD[0]}x{WORLD[1]}, {args.frames} frames after "
           f"{args.warmup} warm-up, dt = 1/60, kernels: {kernels}, normals overlay "
           f"{'on' if args.normals else 'off'}; median ms per frame (worst in brackets)\n")
-    print("| per frame | " + " | ".join(f"{t:,} moving" for t in targets) + " |")
-    print("|---|" + "---:|" * len(targets))
-    for key, label in (("sim", "simulation (`sb.step()`)"), ("render", "rendering (`Renderer.draw` + HUD)"),
-                       ("total", "total")):
+    print("| per frame | " + " | ".join(heads) + " |")
+    print("|---|" + "---:|" * len(heads))
+    for key, label in (("sim", "simulation (`sb.step()`)"), ("settle", "of it, settle passes"),
+                       ("render", "rendering (`Renderer.draw` + HUD)"), ("total", "total")):
         cells = [f"{statistics.median(s[key]):.2f} ({max(s[key]):.2f})" for s in runs]
         print(f"| {label} | " + " | ".join(cells) + " |")
     cells = [f"{statistics.median(s['moving']):,.0f}" for s in runs]
