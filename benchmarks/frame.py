@@ -78,52 +78,69 @@ def _top_up(sb: Sandbox, camera: Camera, target: int, frame: int) -> None:
 
 def run(frames: int, warmup: int, target: int, normals: bool, seed: int,
         kernels: str = "auto", settle: str = "one-call") -> dict[str, list[float]]:
+    """One scene, its settle passes run ``settle``'s way: the samples of every measured frame."""
+    return run_side_by_side(frames, warmup, target, normals, seed, kernels, (settle,))[0]
+
+
+def run_side_by_side(frames: int, warmup: int, target: int, normals: bool, seed: int, kernels: str,
+                     settles: tuple[str, ...]) -> list[dict[str, list[float]]]:
+    """One copy of the scene per ``settles`` entry, stepped and drawn in turn each frame
+    (so a change of the machine's load hits them alike); the copies must end equal."""
     pygame.init()
     screen = pygame.display.set_mode(VIEW)
-    samples: dict[str, list[float]] = {"sim": [], "render": [], "total": [], "moving": [], "tiles": [],
-                                       "settle": []}
-    with Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin], kernels=kernels) as sb:
-        samples["kernels"] = [sb.kernels.name]  # type: ignore[list-item]
-        settle_ms = _time_settle(sb, settle)
+    runs: list[dict[str, list[float]]] = []
+    sandboxes, renderers, cameras, timers = [], [], [], []
+    for settle in settles:
+        sb = Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin], kernels=kernels)
+        runs.append({"sim": [], "render": [], "total": [], "moving": [], "tiles": [], "settle": [],
+                     "kernels": [sb.kernels.name]})  # type: ignore[list-item]
+        timers.append(_time_settle(sb, settle))
         spawn_player(sb, WORLD[0] / 2, 0, ScriptedController(_script),
                      weapon=Weapon(fire_interval=0.75, radius=25.0))
-        camera = Camera(*VIEW, *WORLD)
-        renderer = Renderer(sb, *VIEW, show_normals=normals)
-        sim_ms = 0.0
+        sandboxes.append(sb)
+        cameras.append(Camera(*VIEW, *WORLD))
+        renderers.append(Renderer(sb, *VIEW, show_normals=normals))
+    try:
         for frame in range(warmup + frames):
-            _top_up(sb, camera, target, frame)
-            settle_ms[0] = 0.0
-            start = time.perf_counter()
-            sb.step()
-            sim_ms = (time.perf_counter() - start) * 1000
-            players = entities_with(sb, Player, Position)
-            if players:
-                position = players[0][1][1]
-                camera.follow(position.x, position.y)
-            moving = len(sb.pixels)
-            renderer.draw(screen, sb, camera, hud=hud_lines(60.0, sim_ms, renderer.render_ms, sb))
-            pygame.display.flip()
-            pygame.event.pump()
-            if frame >= warmup:
-                samples["sim"].append(sim_ms)
-                samples["settle"].append(settle_ms[0])
-                samples["render"].append(renderer.render_ms)
-                samples["total"].append(sim_ms + renderer.render_ms)
-                samples["moving"].append(moving)
-                samples["tiles"].append(renderer.tiles_uploaded_last_frame)
-        census = sb.census()
-        assert census.balanced, census
-    pygame.quit()
-    return samples
+            for sb, camera, renderer, settle_ms, samples in zip(sandboxes, cameras, renderers, timers, runs):
+                _top_up(sb, camera, target, frame)
+                settle_ms[0] = 0.0
+                start = time.perf_counter()
+                sb.step()
+                sim_ms = (time.perf_counter() - start) * 1000
+                players = entities_with(sb, Player, Position)
+                if players:
+                    position = players[0][1][1]
+                    camera.follow(position.x, position.y)
+                moving = len(sb.pixels)
+                renderer.draw(screen, sb, camera, hud=hud_lines(60.0, sim_ms, renderer.render_ms, sb))
+                pygame.display.flip()
+                pygame.event.pump()
+                if frame >= warmup:
+                    samples["sim"].append(sim_ms)
+                    samples["settle"].append(settle_ms[0])
+                    samples["render"].append(renderer.render_ms)
+                    samples["total"].append(sim_ms + renderer.render_ms)
+                    samples["moving"].append(moving)
+                    samples["tiles"].append(renderer.tiles_uploaded_last_frame)
+        for sb in sandboxes:
+            census = sb.census()
+            assert census.balanced, census
+        assert len({sb.state_hash() for sb in sandboxes}) == 1, "the settle ways disagree"
+    finally:
+        for sb in sandboxes:
+            sb.close()
+        pygame.quit()
+    return runs
 
 
 def _time_settle(sb: Sandbox, settle: str) -> list[float]:
-    """Run ``sb``'s settle passes ``settle`` ("one-call" or "per-pass", where the kernel
-    path has both: the numpy path runs pass by pass) and time them: the returned list's
+    """Run ``sb``'s settle passes ``settle`` ("one-call": the kernel path's own way, one
+    compiled call a step on the compiled path; "per-pass": one kernel call and one terrain
+    write a pass) and time them: the returned list's
     one entry adds up the milliseconds spent in them."""
     kernels = sb.kernels
-    if hasattr(kernels, "one_call_settle"):
-        kernels.one_call_settle = settle == "one-call"  # type: ignore[attr-defined]
+    kernels.per_pass_settle = settle == "per-pass"
     inner = kernels.settle_step
     spent = [0.0]
 
@@ -148,7 +165,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--normals", action="store_true", help="draw the normals overlay too")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--settle", default="one-call", choices=("one-call", "per-pass", "both"),
-                        help="how the compiled path runs a step's settle passes (both: each target twice)")
+                        help="how a step's settle passes run: one-call (the path's own way), per-pass, or both "
+                             "side by side (two copies of each scene, stepped and drawn in turn)")
     parser.add_argument("--threads", type=int, default=0,
                         help="threads of the compiled parallel phases (0: numba's default)")
     args = parser.parse_args(argv)
@@ -171,11 +189,10 @@ def main(argv: list[str] | None = None) -> None:
     runs, walls, heads = [], [], []
     ways = ("per-pass", "one-call") if args.settle == "both" else (args.settle,)
     for target in targets:
-        for way in ways:
-            wall = time.perf_counter()
-            runs.append(run(args.frames, args.warmup, target, args.normals, args.seed, args.kernels, way))
-            walls.append(time.perf_counter() - wall)
-            heads.append(f"{target:,} moving" + (f", settle {way}" if len(ways) > 1 else ""))
+        wall = time.perf_counter()
+        runs.extend(run_side_by_side(args.frames, args.warmup, target, args.normals, args.seed, args.kernels, ways))
+        walls.append(time.perf_counter() - wall)
+        heads.extend(f"{target:,} moving" + (f", settle {way}" if len(ways) > 1 else "") for way in ways)
     kernels = runs[0]["kernels"][0]
     if kernels == "compiled":
         kernels = f"compiled, per phase, parallel phases{threads}"

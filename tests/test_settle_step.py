@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from pixel_terrain.engine.kernels.compiled import available, compiled
 from pixel_terrain.engine.kernels.settle import (SettledStep, settle_moves, settle_moves_scalar, settle_pass_by_pass,
-                                                 settle_step)
+                                                 settle_step, settle_step_vector)
 from pixel_terrain.engine.world import terrain as terrain_module
 from pixel_terrain.engine.world.materials import DIRT, METAL, ROCK, SAND, Material, MaterialTable
 from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, Terrain, account_written_scalar
@@ -129,6 +129,14 @@ def test_one_call_equals_pass_by_pass(terrain, reposes, first_pass, pass_count, 
         by_numpy = copy.deepcopy(terrain)
         _same_step(settle_pass_by_pass(by_numpy, materials, first_pass, pass_count, moves), expected)
         assert _books(by_numpy) == _books(exact)
+        # The numpy path's step (candidates kept from pass to pass), inside an undo.
+        vector = copy.deepcopy(terrain)
+        vector.begin()
+        _same_step(settle_step_vector(vector, materials, first_pass, pass_count), expected)
+        assert _books(vector) == _books(exact)
+        assert vector.settle_candidates is None or not vector.settle_candidates.any()
+        vector.rollback()
+        assert _books(vector)["material"] == original["material"]
         for name, run in RUNS:
             one_call = copy.deepcopy(terrain)
             one_call.begin()

@@ -32,7 +32,7 @@ from pixel_terrain.engine.kernels.deposit import NO_CELLS
 from pixel_terrain.engine.kernels.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
                                                   hit_columns, raycast_pixels_scalar, unfilled_hits)
 from pixel_terrain.engine.kernels.settle import (SettledStep, settle_moves, settle_moves_scalar, settle_pass_by_pass,
-                                                settle_step)
+                                                settle_step, settle_step_vector)
 from pixel_terrain.engine.physics import (integrate_scalar, respond_twin, respond_vector, unbury_twin,
                                           unbury_vector)
 from pixel_terrain.engine.world.pixels import compact_scalar, splat_scalar
@@ -79,6 +79,10 @@ class Kernels:
     """
 
     name: ClassVar[str]
+    #: Whether :meth:`settle_step` runs a step's passes one :meth:`settle` call and one
+    #: terrain write at a time (``engine.kernels.settle.settle_pass_by_pass``) rather than
+    #: the path's own way: the same result, kept for benchmarks that compare the two.
+    per_pass_settle = False
 
     @property
     def compact(self) -> Callable[..., int] | None:
@@ -154,8 +158,9 @@ class Kernels:
     def settle_step(self, terrain: Terrain, materials: MaterialTable, first_pass: int,
                     pass_count: int) -> SettledStep:
         """A step's settle passes ``first_pass ..`` (at most ``pass_count``), written into
-        ``terrain``; by default one :meth:`settle` call and one terrain write a pass
-        (``engine.kernels.settle.settle_pass_by_pass``)."""
+        ``terrain``: on the numpy path with the candidates kept from pass to pass
+        (``settle_step_vector``), on the others in one twin call (``settle_step_scalar``);
+        with :attr:`per_pass_settle`, one :meth:`settle` call and one terrain write a pass."""
         return settle_pass_by_pass(terrain, materials, first_pass, pass_count, self.settle)
 
 
@@ -212,15 +217,17 @@ class VectorKernels(Kernels):
                             terrain.chunks_wide, materials.repose_drop_column,
                             materials.repose_reach_column, pass_number)
 
+    def settle_step(self, terrain: Terrain, materials: MaterialTable, first_pass: int,
+                    pass_count: int) -> SettledStep:
+        if self.per_pass_settle:
+            return super().settle_step(terrain, materials, first_pass, pass_count)
+        return settle_step_vector(terrain, materials, first_pass, pass_count)
+
 
 class ScalarKernels(Kernels):
     """The reference path: the scalar twins as plain Python, no broad phase."""
 
     name = "scalar"
-    #: Whether :meth:`settle_step` runs a step's passes as one twin call
-    #: (``settle_step_scalar``) or pass by pass as the numpy path does (the same result;
-    #: kept for benchmarks that compare the two).
-    one_call_settle = True
 
     def run(self, twin: Twin, rows: int = 0) -> Twin:
         return twin
@@ -264,7 +271,7 @@ class ScalarKernels(Kernels):
 
     def settle_step(self, terrain: Terrain, materials: MaterialTable, first_pass: int,
                     pass_count: int) -> SettledStep:
-        if not self.one_call_settle:
+        if self.per_pass_settle:
             return super().settle_step(terrain, materials, first_pass, pass_count)
         return settle_step(terrain, materials, first_pass, pass_count, run=self.run)
 

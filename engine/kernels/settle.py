@@ -173,6 +173,14 @@ def settle_moves(material: np.ndarray, loose: np.ndarray, width: int, height: in
                  chunks: np.ndarray, chunks_wide: int, drop: np.ndarray, reach: np.ndarray,
                  pass_number: int) -> tuple[np.ndarray, np.ndarray]:
     """Vectorised :func:`settle_moves_scalar` (no scratch needed): ``(sources, targets)``."""
+    return _moves_of(material, width, height, _candidates(material, loose, width, height, chunks, chunks_wide),
+                     drop, reach, pass_number)
+
+
+def _candidates(material: np.ndarray, loose: np.ndarray, width: int, height: int, chunks: np.ndarray,
+                chunks_wide: int) -> np.ndarray:
+    """The cells of ``chunks`` in visiting order that may move: loose, with air below or
+    beside (:func:`_may_move`)."""
     chunks = np.asarray(chunks, dtype=np.int64)
     base_x = (chunks % chunks_wide) * SETTLE_CHUNK
     base_y = (chunks // chunks_wide) * SETTLE_CHUNK
@@ -186,13 +194,24 @@ def settle_moves(material: np.ndarray, loose: np.ndarray, width: int, height: in
     else:
         cell = cells.reshape(-1)
     cell = cell[loose[cell] != 0]
-    # Only cells with air below or beside can move (every side move's path starts
-    # there).  The flat neighbours left and right are a superset of the side cells (the
-    # row's ends see the next row's): the exact rule below refuses what it must.
+    return cell[_may_move(material, width, cell)]
+
+
+def _may_move(material: np.ndarray, width: int, cell: np.ndarray) -> np.ndarray:
+    """Per (loose) cell, whether it has air below or beside: only those can move (every
+    side move's path starts there).  The flat neighbours left and right are a superset
+    of the side cells (the row's ends see the next row's): the exact rule refuses what it must."""
+    last = len(material) - 1
+    return ((cell + width <= last) & (material[np.minimum(cell + width, last)] == 0)) \
+        | (material[np.maximum(cell - 1, 0)] == 0) | (material[np.minimum(cell + 1, last)] == 0)
+
+
+def _moves_of(material: np.ndarray, width: int, height: int, cell: np.ndarray, drop: np.ndarray,
+              reach: np.ndarray, pass_number: int) -> tuple[np.ndarray, np.ndarray]:
+    """The moves of candidate cells ``cell`` (in visiting order, as :func:`_candidates`
+    gives them): the rest of :func:`settle_moves`."""
     last = len(material) - 1
     fall = (cell + width <= last) & (material[np.minimum(cell + width, last)] == 0)
-    near_air = fall | (material[np.maximum(cell - 1, 0)] == 0) | (material[np.minimum(cell + 1, last)] == 0)
-    cell, fall = cell[near_air], fall[near_air]
     kind = material[cell]
     k = drop[kind]
     settling = k > 0
@@ -544,3 +563,95 @@ def settle_pass_by_pass(terrain: Terrain, materials: MaterialTable, first_pass: 
 
 def _joined(parts: list[np.ndarray], dtype: type) -> np.ndarray:
     return np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(0, dtype=dtype)
+
+
+def settle_step_vector(terrain: Terrain, materials: MaterialTable, first_pass: int, pass_count: int) -> SettledStep:
+    """:func:`settle_pass_by_pass` with :func:`settle_moves`, for less: the cells that may
+    move (loose, air below or beside: :func:`_may_move`) are found once per chunk a
+    step, when the chunk is first dirty, and after each pass only the written cells and
+    their neighbours above, left and right (whose answer the write may change) are
+    asked again.  Each pass then takes the candidates of its dirty chunks in visiting
+    order: the very cells :func:`settle_moves` would find, so the same moves."""
+    width, height, chunks_wide = terrain.width, terrain.height, terrain.chunks_wide
+    size = width * height
+    if terrain.settle_candidates is None:
+        terrain.settle_candidates = np.zeros(size, dtype=np.uint8)
+    candidate = terrain.settle_candidates  # 1 on this step's candidate cells; zero again on return
+    known = np.zeros(terrain.chunks_wide * terrain.chunks_high, dtype=bool)  # chunks whose candidates are kept
+    listed = _NO_MOVES  # every candidate cell (and some that no longer are)
+    drop, reach = materials.repose_drop_column, materials.repose_reach_column
+    passes = 0
+    fallen: list[np.ndarray] = []
+    fallen_material: list[np.ndarray] = []
+    fallen_colour: list[np.ndarray] = []
+    filled: list[np.ndarray] = []
+    try:
+        for number in range(first_pass, first_pass + pass_count):
+            if not terrain.settle_dirty:
+                break
+            chunks = terrain.settle_dirty.ids()
+            terrain.settle_dirty.clear()
+            chunks = chunks[terrain.loose_per_chunk[chunks] > 0]  # nothing can move in a chunk without loose cells
+            if len(chunks) == 0:
+                break
+            passes += 1
+            terrain.settle_work += len(chunks)
+            material, loose = terrain.material, terrain.loose
+            new = chunks[~known[chunks]]
+            if len(new):
+                found = _candidates(material, loose, width, height, new, chunks_wide)
+                candidate[found] = 1
+                listed = np.concatenate((listed, found))
+                known[new] = True
+            listed = listed[candidate[listed] != 0]
+            # This pass's candidates: those in its dirty chunks, in visiting order (one
+            # key a cell: chunk, then row from the bottom, then column), once each.
+            y, x = np.divmod(listed, width)
+            chunk = (y // SETTLE_CHUNK) * chunks_wide + x // SETTLE_CHUNK
+            dirty = np.zeros(len(known), dtype=bool)
+            dirty[chunks] = True
+            inside = dirty[chunk]
+            key = (chunk[inside] * SETTLE_CHUNK + (SETTLE_CHUNK - 1 - y[inside] % SETTLE_CHUNK)) * SETTLE_CHUNK \
+                + x[inside] % SETTLE_CHUNK
+            order = np.argsort(key, kind="stable")
+            cell = listed[inside][order]
+            if len(cell) > 1:
+                once = np.ones(len(cell), dtype=bool)
+                once[1:] = key[order][1:] != key[order][:-1]
+                cell = cell[once]
+            sources, targets = _moves_of(material, width, height, cell, drop, reach, number)
+            if len(sources) == 0:
+                continue
+            ids = material[sources]
+            colours = terrain.colour[sources]
+            falls = targets == sources + width
+            if falls.any():
+                for depth in range(1, FALL_DEPTH):
+                    below = targets + depth * width
+                    falls &= (below < size) & (material[np.minimum(below, size - 1)] == 0)
+                fallen.append(sources[falls])
+                fallen_material.append(ids[falls])
+                fallen_colour.append(colours[falls])
+                lands = ~falls
+                targets, land_ids, land_colours = targets[lands], ids[lands], colours[lands]
+            else:
+                land_ids, land_colours = ids, colours
+            written = np.concatenate((sources, targets))
+            terrain.write(written, np.concatenate((np.zeros_like(ids), land_ids)),
+                          np.concatenate((np.zeros_like(colours), land_colours)),
+                          loose=np.concatenate((np.zeros(len(sources), dtype=bool),
+                                                np.ones(len(targets), dtype=bool))))
+            filled.append(targets)
+            # The cells whose answer the write may change: the written ones, and those
+            # whose cell below, left or right was written (flat neighbours, as _may_move reads).
+            asked = np.concatenate((written, written - width, written - 1, written + 1))
+            asked = asked[(asked >= 0) & (asked < size)]
+            ay, ax = np.divmod(asked, width)
+            asked = asked[known[(ay // SETTLE_CHUNK) * chunks_wide + ax // SETTLE_CHUNK]]
+            now = (terrain.loose[asked] != 0) & _may_move(terrain.material, width, asked)
+            listed = np.concatenate((listed, asked[now & (candidate[asked] == 0)]))
+            candidate[asked] = now
+    finally:
+        candidate[listed] = 0
+    return SettledStep(passes, _joined(fallen, np.int64), _joined(fallen_material, np.uint8),
+                       _joined(fallen_colour, np.uint32), _joined(filled, np.int64))

@@ -377,6 +377,7 @@ class Terrain:
         self.settle_work = 0  # settle chunks visited, ever (a work counter for tests and benchmarks)
         self.settle_scratch: np.ndarray | None = None  # the scalar twin's claim marks, allocated on use
         self.settle_touched: np.ndarray | None = None  # the one-call settle's written-cell marks, likewise
+        self.settle_candidates: np.ndarray | None = None  # the numpy settle step's candidate marks, likewise
         # How writes are accounted: None = numpy; the Sandbox's compiled path sets the
         # compiled account_written_scalar (same results, without numpy's per-call cost).
         self.accounting: Callable[..., tuple[int, int, int]] | None = None
@@ -514,7 +515,7 @@ class Terrain:
             self._books_suspect = False
             self._rebuild_counts()
             self.set_loose(self._loose)
-        for scratch in (self.settle_scratch, self.settle_touched):
+        for scratch in (self.settle_scratch, self.settle_touched, self.settle_candidates):
             if scratch is not None:  # a settle pass that raised may have left its marks
                 scratch[:] = 0
         self.settle_dirty.rollback()
