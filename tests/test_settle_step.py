@@ -17,7 +17,7 @@ from pixel_terrain.engine.kernels.settle import (SettledStep, settle_moves, sett
                                                  settle_step, settle_step_vector)
 from pixel_terrain.engine.world import terrain as terrain_module
 from pixel_terrain.engine.world.materials import DIRT, METAL, ROCK, SAND, Material, MaterialTable
-from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, Terrain, account_written_scalar
+from pixel_terrain.engine.world.terrain import Terrain, account_written_scalar
 from pixel_terrain.systems.materials import water
 
 PROBE = 7
