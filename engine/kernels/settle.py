@@ -30,7 +30,7 @@ and 1/240 when no pixel is in flight).  A pass moves a cell at most one row down
   others stay this pass.
 * Out of the world is solid here: nothing settles out of it.
 
-**Falling** (``engine.physics.settle``, the same code after every kernel path): a
+**Falling** (part of each pass on every kernel path; the pixels are made by ``engine.physics.settle``): a
 cell that wants the cell below, with ``FALL_DEPTH`` (4) air cells or more below it at
 the start of the pass, has lost its support.  It leaves the terrain as a moving
 pixel at rest in its own cell, so it falls under gravity (exactly, as every pixel
@@ -46,6 +46,20 @@ terrain's count to the moving pixels', so the ledger is unchanged.
 compiled, the ``kernels="compiled"`` path).  A material plugin changes the flow of
 its material through its ``repose`` alone (``systems.materials.water`` spreads up to
 eight cells sideways a pass), so its rule runs on every kernel path.
+
+**A step's passes** (about 50 at dt 1/60).  :func:`settle_pass_by_pass` is the
+reference: per pass, take the dirty chunks, find the moves, find the falls, and
+write them with :meth:`Terrain.write`.  :func:`settle_step_scalar` does the same in
+one twin call over the arrays -- the rule (:func:`settle_pass_scalar`), the dirty
+chunks, the falls, the writes and their bookkeeping
+(:func:`~engine.world.terrain.account_written_scalar`, one revision a pass) -- and
+leaves the undo journal, the per-cell overrides and the cell index to
+:meth:`Terrain.record_accounted`, once a step; compiled it is the compiled path's
+(one compiled call a step, :func:`settle_step`), and a fused compiled step can call
+it as it is.  The numpy path runs :func:`settle_step_vector`, which keeps each pass's
+candidate cells for the next.  All three give the same terrain, counts, dirty chunks
+and fallen cells (``tests/test_settle_step.py``); the fallen cells become moving
+pixels once a step, in pass order (``engine.physics.settle``).
 """
 
 from __future__ import annotations
