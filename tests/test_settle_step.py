@@ -146,6 +146,7 @@ def test_one_call_equals_pass_by_pass(terrain, reposes, first_pass, pass_count, 
             if big_write == 1 << 16:  # (a big write stamps by bounding box in the reference)
                 assert _stamps(one_call) == _stamps(exact), name
             assert not one_call.settle_scratch.any() and not one_call.settle_touched.any()
+            assert not one_call.settle_candidates.any()
             one_call.rollback()  # the undo puts every cell and count back
             after = _books(one_call)
             for key in ("material", "colour", "loose", "dirty", "by material", "blocks", "occupancy",

@@ -131,10 +131,12 @@ def settle_moves_scalar(material: np.ndarray, loose: np.ndarray, width: int, hei
 def settle_pass_scalar(material: np.ndarray, loose: np.ndarray, width: int, height: int,
                        chunks: np.ndarray, chunks_wide: int, drop: np.ndarray, reach: np.ndarray,
                        pass_number: int, claimed: np.ndarray, sources: np.ndarray, targets: np.ndarray) -> int:
-    """The rule of one pass (the body of :func:`settle_moves_scalar`): its moves written
-    into ``sources`` and ``targets`` (room for every cell of ``chunks``); returns how many."""
+    """One pass (the body of :func:`settle_moves_scalar`): the loose cells of ``chunks``
+    in visiting order, through the rule (:func:`settle_cells_scalar`); its moves written
+    into ``sources`` and ``targets`` (room for every cell of ``chunks``; ``sources``
+    holds the cells first); returns how many."""
     size = SETTLE_CHUNK
-    count = 0
+    n = 0
     for c in range(len(chunks)):
         base_x = (int(chunks[c]) % chunks_wide) * size
         base_y = (int(chunks[c]) // chunks_wide) * size
@@ -146,41 +148,65 @@ def settle_pass_scalar(material: np.ndarray, loose: np.ndarray, width: int, heig
                 x = base_x + ox
                 if x >= width:
                     break
-                cell = x + y * width
-                if loose[cell] == 0:
-                    continue
-                k = int(drop[material[cell]])
-                if k == 0:
-                    continue
-                target = -1
-                if y + 1 < height and material[cell + width] == 0:
-                    target = cell + width
-                else:
-                    first = 1 if (x + y + pass_number) % 2 == 0 else -1
-                    for side in range(2):
-                        s = first if side == 0 else -first
-                        for j in range(1, int(reach[material[cell]]) + 1):
-                            tx = x + s * j
-                            if tx < 0 or tx >= width or material[tx + y * width] != 0:
-                                break
-                            free = True
-                            for d in range(1, k + 1):
-                                if y + d >= height or material[tx + (y + d) * width] != 0:
-                                    free = False
-                                    break
-                            if free:
-                                target = tx + (y + 1) * width
-                                break
-                        if target >= 0:
+                if loose[x + y * width] != 0:
+                    sources[n] = x + y * width
+                    n += 1
+    return settle_cells_scalar(material, width, height, sources, n, drop, reach, pass_number, claimed, sources,
+                               targets)
+
+
+def settle_cells_scalar(material: np.ndarray, width: int, height: int, cells: np.ndarray, n: int,
+                        drop: np.ndarray, reach: np.ndarray, pass_number: int, claimed: np.ndarray,
+                        sources: np.ndarray, targets: np.ndarray) -> int:
+    """The rule over the loose cells ``cells[:n]`` in visiting order: each cell's
+    wanted cell, the first in order taking it; the moves written into ``sources`` and
+    ``targets`` (``sources`` may be ``cells``: a move is written at or before its
+    cell's place); returns how many."""
+    count = 0
+    for i in range(n):
+        cell = cells[i]
+        y = cell // width
+        x = cell - y * width
+        k = int(drop[material[cell]])
+        if k == 0:
+            continue
+        target = -1
+        if y + 1 < height and material[cell + width] == 0:
+            target = cell + width
+        else:
+            first = 1 if (x + y + pass_number) % 2 == 0 else -1
+            for side in range(2):
+                s = first if side == 0 else -first
+                for j in range(1, int(reach[material[cell]]) + 1):
+                    tx = x + s * j
+                    if tx < 0 or tx >= width or material[tx + y * width] != 0:
+                        break
+                    free = True
+                    for d in range(1, k + 1):
+                        if y + d >= height or material[tx + (y + d) * width] != 0:
+                            free = False
                             break
-                if target >= 0 and claimed[target] == 0:
-                    claimed[target] = 1
-                    sources[count] = cell
-                    targets[count] = target
-                    count += 1
+                    if free:
+                        target = tx + (y + 1) * width
+                        break
+                if target >= 0:
+                    break
+        if target >= 0 and claimed[target] == 0:
+            claimed[target] = 1
+            sources[count] = cell
+            targets[count] = target
+            count += 1
     for i in range(count):
         claimed[targets[i]] = 0
     return count
+
+
+def _may_move_scalar(material: np.ndarray, width: int, cell: int) -> bool:
+    """:func:`_may_move` for one cell: air below, or beside as flat neighbours."""
+    last = len(material) - 1
+    if cell + width <= last and material[cell + width] == 0:
+        return True
+    return material[max(cell - 1, 0)] == 0 or material[min(cell + 1, last)] == 0
 
 
 def settle_moves(material: np.ndarray, loose: np.ndarray, width: int, height: int,
@@ -341,7 +367,7 @@ def _room(buffer: np.ndarray, used: int, more: int) -> np.ndarray:
 @twin
 def settle_step_scalar(terrain: TerrainGrid, books: TerrainBooks, drop: np.ndarray, reach: np.ndarray,
                        first_pass: int, pass_count: int, revision: int, big_write: int, claimed: np.ndarray,
-                       touched_mark: np.ndarray) -> tuple[int, int, int, int, int, np.ndarray, np.ndarray,
+                       touched_mark: np.ndarray, candidate: np.ndarray) -> tuple[int, int, int, int, int, np.ndarray, np.ndarray,
                                                           np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                                           np.ndarray, np.ndarray]:
     """A step's settle passes ``first_pass .. first_pass + pass_count - 1`` in one call:
@@ -350,14 +376,22 @@ def settle_step_scalar(terrain: TerrainGrid, books: TerrainBooks, drop: np.ndarr
 
     Each pass takes the dirty chunks (``books.settle_mask``, ascending) and clears
     them, keeps those with loose cells (none: the step ends), runs the rule
-    (:func:`settle_pass_scalar`), finds the cells that fall (``FALL_DEPTH``), writes the
+    (:func:`settle_cells_scalar`, as :func:`settle_pass_scalar` does) over their
+    candidate cells in visiting order, finds the cells that fall (``FALL_DEPTH``), writes the
     moves into ``terrain`` and accounts that write as :meth:`Terrain.write` does
     (:func:`~engine.world.terrain.account_written_scalar` at revision ``revision`` plus
     the writes so far; above ``big_write`` cells (``_SETTLE_GRID_WRITE``) it marks the
     chunks on the chunk grid, as a big write does).  A pass that finds no chunk to dirty ends the step.
 
-    ``claimed`` and ``touched_mark`` are zeroed uint8 scratch arrays of one entry per
-    cell, zero again on return.  Returns ``(passes, writes, chunks visited, first
+    The candidates are the cells that may move (loose, air below or beside:
+    :func:`_may_move_scalar`; the others the rule refuses): found once per chunk a
+    step, when the chunk is first dirty, and after each write asked again of the
+    written cells and their neighbours above, left and right, whose answer it may
+    change (``candidate`` marks them: bit 0).  So a pass costs its candidates, not
+    every cell of its chunks.
+
+    ``claimed``, ``touched_mark`` and ``candidate`` are zeroed uint8 scratch arrays of
+    one entry per cell, zero again on return.  Returns ``(passes, writes, chunks visited, first
     changed block row, loose total change, written cells, their material, colour and
     loose mark before the first write, fallen cells, their material and colour, filled
     cells)``: what :meth:`Terrain.record_accounted` and :class:`SettledStep` take."""
@@ -386,6 +420,11 @@ def settle_step_scalar(terrain: TerrainGrid, books: TerrainBooks, drop: np.ndarr
     passes = writes = work = loose_delta = 0
     first_row = len(books.block_solid) // books.blocks_wide
     low, high = 0, len(mask) - 1  # the chunk ids that may be dirty
+    known = np.zeros(len(mask), dtype=np.uint8)  # chunks whose candidates are kept
+    this_pass = np.zeros(len(mask), dtype=np.uint8)  # the chunks the pass visits
+    listed = np.empty(1024, dtype=np.int64)  # every candidate (and some that no longer are)
+    n_listed = 0
+    keys = np.empty(0, dtype=np.int64)
     for number in range(first_pass, first_pass + pass_count):
         dirty = False
         n = 0
@@ -407,8 +446,52 @@ def settle_step_scalar(terrain: TerrainGrid, books: TerrainBooks, drop: np.ndarr
             moved = np.empty(2 * n * size * size, dtype=np.int64)
             moved_old = np.empty(2 * n * size * size, dtype=np.uint8)
             moved_loose = np.empty(2 * n * size * size, dtype=np.bool_)
-        count = settle_pass_scalar(material, loose, width, height, chunks[:n], chunks_wide, drop, reach, number,
-                                   claimed, sources, targets)
+        for i in range(n):
+            c = chunks[i]
+            this_pass[c] = 1
+            if known[c] == 0:  # first dirty this step: its candidates, from a look at every cell
+                known[c] = 1
+                listed = _room(listed, n_listed, size * size)
+                base_x = (c % chunks_wide) * size
+                base_y = (c // chunks_wide) * size
+                for y in range(base_y, min(base_y + size, height)):
+                    for x in range(base_x, min(base_x + size, width)):
+                        cell = x + y * width
+                        if loose[cell] != 0 and _may_move_scalar(material, width, cell):
+                            candidate[cell] = 1
+                            listed[n_listed] = cell
+                            n_listed += 1
+        # The pass's candidates in visiting order (a key a cell: chunk, row from the
+        # bottom, column), and the list kept to the live candidates, each once (bit 1).
+        if len(keys) < n_listed:
+            keys = np.empty(2 * n_listed, dtype=np.int64)
+        m = 0
+        kept = 0
+        for i in range(n_listed):
+            cell = listed[i]
+            if candidate[cell] != 1:
+                continue
+            candidate[cell] = 3
+            listed[kept] = cell
+            kept += 1
+            x = cell % width
+            y = cell // width
+            c = (y // size) * chunks_wide + x // size
+            if this_pass[c] != 0:
+                keys[m] = (c * size + size - 1 - y % size) * size + x % size
+                m += 1
+        n_listed = kept
+        for i in range(n_listed):
+            candidate[listed[i]] = 1
+        for i in range(n):
+            this_pass[chunks[i]] = 0
+        order = np.sort(keys[:m])
+        for i in range(m):
+            c = order[i] // (size * size)
+            y = (c // chunks_wide) * size + size - 1 - (order[i] // size) % size
+            sources[i] = y * width + (c % chunks_wide) * size + order[i] % size
+        count = settle_cells_scalar(material, width, height, sources, m, drop, reach, number, claimed, sources,
+                                    targets)
         if count == 0:
             low, high = 0, -1  # the mask is clear: the next pass ends the step
             continue
@@ -482,6 +565,20 @@ def settle_step_scalar(terrain: TerrainGrid, books: TerrainBooks, drop: np.ndarr
                                                revision + writes)
         first_row = min(first_row, row)
         loose_delta += delta
+        # The cells whose answer the write may change: the written ones, and those whose
+        # cell below, left or right was written (flat neighbours, as _may_move_scalar reads).
+        listed = _room(listed, n_listed, 4 * n_moved)
+        for i in range(n_moved):
+            for asked in (moved[i], moved[i] - width, moved[i] - 1, moved[i] + 1):
+                if asked < 0 or asked > last:
+                    continue
+                if known[((asked // width) // size) * chunks_wide + (asked % width) // size] == 0:
+                    continue
+                now = loose[asked] != 0 and _may_move_scalar(material, width, asked)
+                if now and candidate[asked] == 0:
+                    listed[n_listed] = asked
+                    n_listed += 1
+                candidate[asked] = 1 if now else 0
         if grid:  # a big write marks the chunks it touched and their neighbours (Terrain.mark_settle)
             for i in range(n_moved):
                 chunk_x = (moved[i] % width) // size
@@ -494,6 +591,8 @@ def settle_step_scalar(terrain: TerrainGrid, books: TerrainBooks, drop: np.ndarr
         high = (min(high_y // size + 1, chunks_high - 1) + 1) * chunks_wide - 1
     for i in range(n_touched):
         touched_mark[touched[i]] = 0
+    for i in range(n_listed):
+        candidate[listed[i]] = 0
     return (passes, writes, work, first_row, loose_delta, touched[:n_touched], touched_material[:n_touched],
             touched_colour[:n_touched], touched_loose[:n_touched], fallen[:n_fallen], fallen_material[:n_fallen],
             fallen_colour[:n_fallen], filled[:n_filled])
@@ -509,6 +608,8 @@ def settle_step(terrain: Terrain, materials: MaterialTable, first_pass: int, pas
         terrain.settle_scratch = np.zeros(size, dtype=np.uint8)
     if terrain.settle_touched is None:
         terrain.settle_touched = np.zeros(size, dtype=np.uint8)
+    if terrain.settle_candidates is None:
+        terrain.settle_candidates = np.zeros(size, dtype=np.uint8)
     cells = terrain.kernel_arrays()
     grid = TerrainGrid(material=cells.material, colour=cells.colour, loose=cells.loose, width=terrain.width,
                        height=terrain.height)
@@ -517,7 +618,7 @@ def settle_step(terrain: Terrain, materials: MaterialTable, first_pass: int, pas
          fallen, fallen_material, fallen_colour, filled) = run(settle_step_scalar)(
             grid, terrain.books(), materials.repose_drop_column, materials.repose_reach_column, int(first_pass),
             int(pass_count), int(terrain.revision), int(terrain_module._SETTLE_GRID_WRITE), terrain.settle_scratch,
-            terrain.settle_touched)
+            terrain.settle_touched, terrain.settle_candidates)
         terrain.record_accounted(touched, touched_material, touched_colour, touched_loose, writes, first_row,
                                  loose_delta)
     terrain.settle_work += int(work)
