@@ -355,6 +355,11 @@ class SettledStep(NamedTuple):
     filled: np.ndarray
 
 
+#: What :func:`settle_step_scalar` returns (see there).
+StepArrays = tuple[int, int, int, int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                   np.ndarray, np.ndarray]
+
+
 def _room(buffer: np.ndarray, used: int, more: int) -> np.ndarray:
     """``buffer``, or a copy of its first ``used`` entries with room for ``more`` after them."""
     if used + more <= len(buffer):
@@ -367,9 +372,7 @@ def _room(buffer: np.ndarray, used: int, more: int) -> np.ndarray:
 @twin
 def settle_step_scalar(terrain: TerrainGrid, books: TerrainBooks, drop: np.ndarray, reach: np.ndarray,
                        first_pass: int, pass_count: int, revision: int, big_write: int, claimed: np.ndarray,
-                       touched_mark: np.ndarray, candidate: np.ndarray) -> tuple[int, int, int, int, int, np.ndarray, np.ndarray,
-                                                          np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                                          np.ndarray, np.ndarray]:
+                       touched_mark: np.ndarray, candidate: np.ndarray) -> StepArrays:
     """A step's settle passes ``first_pass .. first_pass + pass_count - 1`` in one call:
     what :func:`settle_pass_by_pass` does with :func:`settle_moves_scalar`, with the
     dirty chunks, the falls and the writes kept in arrays.
