@@ -14,11 +14,9 @@ sandbox is left exactly as it was.
 
 from __future__ import annotations
 
-import contextlib
 import itertools
-import threading
 import weakref
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 
 import esper
 import numpy as np
@@ -29,7 +27,6 @@ from pixel_terrain.engine.limits import (MAX_GRAVITY, MAX_SPEED, MAX_SPRAY, MAX_
                                           MAX_STEPS_PER_CALL, bounded, finite, integer)
 from pixel_terrain.engine.world.clock import FixedClock, check_dt
 from pixel_terrain.engine.kernels.paths import KERNELS, Kernels, kernels_for, resolve_kernels  # noqa: F401 (re-exported)
-from pixel_terrain.engine.ecs import state
 from pixel_terrain.engine.ecs.events import EXPLOSION, EventCodec, EventQueue
 from pixel_terrain.engine.ecs.host import PluginHost
 from pixel_terrain.engine.ecs.state import StateRecords
@@ -42,18 +39,16 @@ from pixel_terrain.engine.world.pixels import PixelStore
 from pixel_terrain.engine.kernels.raycast import RayHits
 from pixel_terrain.engine.world.edits import Blast, blast_codec, check_blast, fresh_cells, spray_velocities
 from pixel_terrain.engine.world.terrain import Terrain, check_size
-from pixel_terrain.engine.ecs.transaction import (StepError, hold_depth, interrupt_behind, interrupts_held,
-                                                  release_holds)
-
-#: Held while a sandbox's esper world is current (see ``Sandbox.world``): esper's current
-#: world is process-global, so threads take turns with it.
-ESPER_WORLD_LOCK = threading.RLock()
+from pixel_terrain.engine.ecs.schedule import SystemSpec
+from pixel_terrain.engine.ecs.queries import ESPER_WORLD_LOCK, WorldBlock
+from pixel_terrain.engine.ecs.transaction import StepError, atomic, run_atomically
 
 Plugin = Callable[["Sandbox"], None]  # or a module with a `register(sandbox)` function
 DEBRIS_MODES = ("ejecta", "radial")
 CRATER_RULES = ("hardness", "chance")
 TRAVERSALS = ("corner-safe", "bresenham")
 INTEGRATORS = ("exact", "euler")
+CONTACT_RULES = ("impact", "cell")
 _world_names = itertools.count()
 
 
@@ -84,7 +79,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
                  dt: float = 1 / 60, destruction_resolution: int = 1,
                  normal_radius: int = DEFAULT_NORMAL_RADIUS, kernels: str = "auto",
                  max_steps_per_advance: int = 8, debris: str = "ejecta", crater: str = "hardness",
-                 traversal: str = "corner-safe",
+                 traversal: str = "corner-safe", contact: str = "impact",
                  materials: MaterialTable | None = None,
                  plugins: Sequence[Plugin] | None = None, integrator: str = "exact", settle: bool = True,
                  settle_rate: float = DEFAULT_SETTLE_RATE, normal_window: str = DEFAULT_NORMAL_WINDOW,
@@ -97,14 +92,11 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         normal_radius = check_radius(normal_radius, "normal_radius")
         chosen_kernels = kernels_for(kernels)
         max_steps = integer("max_steps_per_advance", max_steps_per_advance, 1, 10_000)
-        if debris not in DEBRIS_MODES:
-            raise ValueError(f"debris must be one of {DEBRIS_MODES}, got {debris!r}")
-        if crater not in CRATER_RULES:
-            raise ValueError(f"crater must be one of {CRATER_RULES}, got {crater!r}")
-        if traversal not in TRAVERSALS:
-            raise ValueError(f"traversal must be one of {TRAVERSALS}, got {traversal!r}")
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        for rule, chosen, choices in (("debris", debris, DEBRIS_MODES), ("crater", crater, CRATER_RULES),
+                                      ("traversal", traversal, TRAVERSALS), ("integrator", integrator, INTEGRATORS),
+                                      ("contact", contact, CONTACT_RULES)):
+            if chosen not in choices:
+                raise ValueError(f"{rule} must be one of {choices}, got {chosen!r}")
         for option, value in (("settle", settle), ("bounce", bounce)):
             if not isinstance(value, (bool, np.bool_)):
                 raise ValueError(f"{option} must be True or False, got {value!r}")
@@ -121,6 +113,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         self.crater = crater
         self.traversal = traversal
         self.integrator = integrator
+        self.contact = contact  # "impact": bounces at the time of impact (engine.physics); "cell": the seed's
         self.settle_enabled = bool(settle)
         self.settle_rate = settle_rate
         self.normal_window = normal_window
@@ -191,9 +184,8 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    @contextlib.contextmanager
-    def world(self) -> Iterator[None]:
-        """Make this sandbox's esper world current for the block (restored after).
+    def world(self) -> WorldBlock:
+        """Make this sandbox's esper world current for a ``with`` block (restored after).
 
         esper keeps one current world per process, so the block holds a process-wide
         lock: sandboxes used from different threads take turns (each runs its own
@@ -201,13 +193,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         """
         if self.closed:
             raise RuntimeError("this sandbox is closed")
-        with ESPER_WORLD_LOCK:
-            previous = esper.current_world
-            esper.switch_world(self.world_name)
-            try:
-                yield
-            finally:
-                esper.switch_world(previous)
+        return WorldBlock(self.world_name)
 
     # ------------------------------------------------------------ systems
     @property
@@ -218,47 +204,31 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
     def step(self, n: int = 1) -> None:
         """Run ``n`` fixed steps of ``dt``.
 
-        Each step is a transaction: if a system raises, that step is undone (the
-        sandbox is exactly as before it, same ``state_hash``) and
-        :class:`engine.ecs.transaction.StepError` names the system, the original error
-        chained as its cause.  Steps of this call that completed stand.
+        Each step is a transaction (``engine.ecs.transaction.run_atomically``): if a
+        system raises, that step is undone (the sandbox is exactly as before it, same
+        ``state_hash``) and :class:`engine.ecs.transaction.StepError` names the system,
+        the original error chained as its cause.  Steps of this call that completed stand.
         """
         n = integer("n", n, 0, MAX_STEPS_PER_CALL)
         if self.closed:
             raise RuntimeError("this sandbox is closed")
         schedule = self.schedule
-        holds = hold_depth()
+        running: list[SystemSpec] = []
+
+        def one_step() -> None:
+            self.events.start_step(self.clock.steps)
+            for spec in schedule:
+                running[:] = (spec,)
+                spec.fn(self)
+            self.clock.steps += 1
+
+        def wrap(error: Exception) -> Exception | None:
+            return StepError(running[0], self.clock.steps, error) if running else None
+
         with self.world():
             for _ in range(n):
-                # Setting up, committing and rolling back the undo run with interrupts held
-                # (delivered right after): a step is either wholly undone or wholly kept.
-                checkpoint: state.Checkpoint | None = None
-                committed = False
-                spec = None
-                try:
-                    with interrupts_held():
-                        checkpoint = state.Checkpoint(self)
-                    self.events.start_step(self.clock.steps)
-                    for spec in schedule:
-                        spec.fn(self)
-                    with interrupts_held():
-                        self.clock.steps += 1
-                        checkpoint.commit()
-                        committed = True
-                except BaseException as error:
-                    if checkpoint is not None and not committed:
-                        with interrupts_held():
-                            checkpoint.rollback()
-                    interrupt = interrupt_behind(error)
-                    if release_holds(holds) and interrupt is None:
-                        interrupt = KeyboardInterrupt()  # one that arrived while held
-                    if interrupt is not None:
-                        raise interrupt from None  # undone (or kept whole), passed on as it is
-                    if committed or spec is None or not isinstance(error, Exception):
-                        raise
-                    raise StepError(spec, self.clock.steps, error) from error
-                if release_holds(holds):  # (no hold outlives its step)
-                    raise KeyboardInterrupt  # the step stands
+                running.clear()
+                run_atomically(self, one_step, what="the step", wrap=wrap)
 
     def advance(self, seconds: float) -> int:
         """Feed wall time to the fixed-step accumulator; runs and returns the steps it buys.
@@ -281,6 +251,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         return steps
 
     # ------------------------------------------------------------ editing
+    @atomic
     def paint_rect(self, x: int, y: int, w: int, h: int, material: int | str) -> int:
         """Fill a rectangle (clipped to the world) with ``material``; air erases.
 
@@ -313,6 +284,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         self._unbury(fresh=fresh)
         return created
 
+    @atomic
     def explode(self, x: float, y: float, radius: float, *,
                 debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
         """Blast now: carve a crater and launch its debris (``crater`` and ``debris`` options,
@@ -321,11 +293,13 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
         from pixel_terrain.engine.physics import blast
         return blast(self, x, y, radius, debris_speed)
 
+    @atomic
     def queue_explosion(self, x: float, y: float, radius: float, *,
                         debris_speed: float = DEFAULT_DEBRIS_SPEED) -> None:
         """Blast during the next step's explode phase (what bullets do)."""
         self.resource("explosions").append(check_blast(x, y, radius, debris_speed))
 
+    @atomic
     def spray(self, x: float, y: float, vx: float, vy: float, count: int, material: int | str,
               spread: float = 0.0) -> int:
         """Emit ``count`` moving pixels at ``(x, y)`` with velocity ``(vx, vy)``.
@@ -375,6 +349,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
                 f"static={c.static}, dynamic={c.dynamic})")
 
     # ------------------------------------------------------------ worlds
+    @atomic
     def load_terrain(self, terrain: Terrain) -> None:
         """Replace the static pixels with those of ``terrain`` (same size).
 
