@@ -179,3 +179,33 @@ def test_a_column_over_a_shaft_falls_as_pixels_from_the_bottom(name, run):
     assert (done.fallen_material == SAND).all() and (done.fallen_colour == 1).all()
     assert terrain.solid_count_by_material()[SAND] + len(done.fallen) == len(column)
     assert terrain.solid_count_by_material()[ROCK] == 16
+
+
+@pytest.mark.parametrize("name, run", RUNS)
+def test_an_error_after_the_passes_wrote_is_undone_exactly(name, run, monkeypatch):
+    """An error between the one call's writes and their journal (here: in
+    ``record_accounted``) leaves the cells as they were for the undo, which recounts the books."""
+    terrain = Terrain(48, 40)
+    terrain.write(np.arange(48) + 39 * 48, ROCK, 2)
+    heap = (np.arange(10, 30)[:, None] * 48 + np.arange(20, 28)[None, :]).reshape(-1)  # over a 9-row shaft
+    terrain.write(heap, SAND, 5)
+    terrain.set_loose(terrain.material == SAND)
+    terrain.track_settle = True
+    terrain.settle_dirty.update(range(terrain.chunks_wide * terrain.chunks_high))
+    before = _books(terrain)
+    terrain.begin()
+
+    def fail(*args: object, **kwargs: object) -> None:
+        raise RuntimeError("injected")
+
+    monkeypatch.setattr(Terrain, "record_accounted", fail)
+    with pytest.raises(RuntimeError, match="injected"):
+        settle_step(terrain, _materials([None, 30.0, None]), 0, 50, run=run)
+    monkeypatch.undo()
+    terrain.rollback()
+    after = _books(terrain)
+    for key in ("material", "colour", "loose", "dirty", "by material", "blocks", "occupancy", "loose per chunk",
+                "loose total"):
+        assert after[key] == before[key], key
+    assert not terrain.settle_scratch.any() and not terrain.settle_touched.any()
+    assert not terrain.settle_candidates.any()

@@ -616,14 +616,21 @@ def settle_step(terrain: Terrain, materials: MaterialTable, first_pass: int, pas
     cells = terrain.kernel_arrays()
     grid = TerrainGrid(material=cells.material, colour=cells.colour, loose=cells.loose, width=terrain.width,
                        height=terrain.height)
-    with terrain.kernel_writes():
+    with terrain.kernel_writes():  # (an error in here leaves the books to be recounted by the undo)
         (passes, writes, work, first_row, loose_delta, touched, touched_material, touched_colour, touched_loose,
          fallen, fallen_material, fallen_colour, filled) = run(settle_step_scalar)(
             grid, terrain.books(), materials.repose_drop_column, materials.repose_reach_column, int(first_pass),
             int(pass_count), int(terrain.revision), int(terrain_module._SETTLE_GRID_WRITE), terrain.settle_scratch,
             terrain.settle_touched, terrain.settle_candidates)
-        terrain.record_accounted(touched, touched_material, touched_colour, touched_loose, writes, first_row,
-                                 loose_delta)
+        try:
+            terrain.record_accounted(touched, touched_material, touched_colour, touched_loose, writes, first_row,
+                                     loose_delta)
+        except BaseException:
+            # Not journaled (or not wholly): the cells go back as they were, so an undo
+            # finds them so (a journaled entry puts back the same values).
+            cells.material[touched], cells.colour[touched], cells.loose[touched] = \
+                touched_material, touched_colour, touched_loose
+            raise
     terrain.settle_work += int(work)
     return SettledStep(int(passes), fallen, fallen_material, fallen_colour, filled)
 
