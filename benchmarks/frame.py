@@ -1,7 +1,7 @@
 """Per-frame cost of simulation and rendering at 1280×720 with 20,000 to 1,000,000 moving pixels.
 
     python -m benchmarks.frame [--frames 300] [--warmup 120] [--targets 20000,100000,300000,1000000]
-                               [--kernels auto] [--normals]
+                               [--kernels auto] [--normals] [--paths fused,per-phase] [--threads N]
 
 Headless (SDL's dummy video driver).  Each ``--targets`` entry is one run (by default
 20,000, 100,000, 300,000 and 1,000,000 moving pixels) on the ``--kernels`` path (``auto``: compiled when
@@ -17,9 +17,11 @@ Each frame is one ``sb.step()`` at dt = 1/60 (timed as *simulation*) and one
 ``Renderer.draw`` with the standard HUD (timed as *rendering*; it includes the
 dirty-tile upload).  ``pygame.display.flip`` is not timed: under the dummy driver
 it measures nothing.  Medians and worst frames after the warm-up are printed as a
-markdown table.  On the compiled path the physics runs phase by phase (one compiled
-call per phase, Python between them; the header says so): there is no fused
-compiled step yet to print beside it.
+markdown table.  On the compiled path each target runs twice, side by side in the
+table: ``fused`` (the core motion systems fused where the schedule lets them,
+``engine.fusion``; with the game's sprayers between integrate and the ray walk, the
+ray walk and respond are fused) and ``per phase`` (``sb.kernels.fuses = False``: one
+system per phase, Python between them); ``--paths`` picks either.
 """
 
 from __future__ import annotations
@@ -77,13 +79,13 @@ def _top_up(sb: Sandbox, camera: Camera, target: int, frame: int) -> None:
 
 
 def run(frames: int, warmup: int, target: int, normals: bool, seed: int,
-        kernels: str = "auto", settle: str = "one-call") -> dict[str, list[float]]:
-    """One scene, its settle passes run ``settle``'s way: the samples of every measured frame."""
-    return run_side_by_side(frames, warmup, target, normals, seed, kernels, (settle,))[0]
+        kernels: str = "auto", fuse: bool = True, settle: str = "one-call") -> dict[str, list[float]]:
+    """One scene, fused or not, its settle passes run ``settle``'s way: the samples of every measured frame."""
+    return run_side_by_side(frames, warmup, target, normals, seed, kernels, (settle,), fuse)[0]
 
 
 def run_side_by_side(frames: int, warmup: int, target: int, normals: bool, seed: int, kernels: str,
-                     settles: tuple[str, ...]) -> list[dict[str, list[float]]]:
+                     settles: tuple[str, ...], fuse: bool = True) -> list[dict[str, list[float]]]:
     """One copy of the scene per ``settles`` entry, stepped and drawn in turn each frame
     (so a change of the machine's load hits them alike); the copies must end equal."""
     pygame.init()
@@ -94,6 +96,7 @@ def run_side_by_side(frames: int, warmup: int, target: int, normals: bool, seed:
         sb = Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin], kernels=kernels)
         runs.append({"sim": [], "render": [], "total": [], "moving": [], "tiles": [], "settle": [],
                      "kernels": [sb.kernels.name]})  # type: ignore[list-item]
+        sb.kernels.fuses = fuse
         timers.append(_time_settle(sb, settle))
         spawn_player(sb, WORLD[0] / 2, 0, ScriptedController(_script),
                      weapon=Weapon(fire_interval=0.75, radius=25.0))
@@ -164,6 +167,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--kernels", default="auto", help="kernel path (auto, compiled, vector, scalar)")
     parser.add_argument("--normals", action="store_true", help="draw the normals overlay too")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--paths", default="fused,per-phase",
+                        help="compiled physics as run: fused and/or per-phase (other kernel paths: one run)")
     parser.add_argument("--settle", default="one-call", choices=("one-call", "per-pass", "both"),
                         help="how a step's settle passes run: one-call (the path's own way), per-pass, or both "
                              "side by side (two copies of each scene, stepped and drawn in turn)")
@@ -186,21 +191,30 @@ def main(argv: list[str] | None = None) -> None:
             if args.threads > 0:
                 numba.set_num_threads(args.threads)
             threads = f" on {numba.get_num_threads()} thread(s)"
-    runs, walls, heads = [], [], []
+    paths = [p for p in args.paths.split(",") if p]
+    if not paths or set(paths) - {"fused", "per-phase"}:
+        parser.error(f"--paths must be fused and/or per-phase, got {args.paths!r}")
     ways = ("per-pass", "one-call") if args.settle == "both" else (args.settle,)
+    runs, walls, columns = [], [], []
     for target in targets:
-        wall = time.perf_counter()
-        runs.extend(run_side_by_side(args.frames, args.warmup, target, args.normals, args.seed, args.kernels, ways))
-        walls.append(time.perf_counter() - wall)
-        heads.extend(f"{target:,} moving" + (f", settle {way}" if len(ways) > 1 else "") for way in ways)
+        for path in paths:
+            wall = time.perf_counter()
+            runs.extend(run_side_by_side(args.frames, args.warmup, target, args.normals, args.seed, args.kernels,
+                                         ways, fuse=path == "fused"))
+            walls.append(time.perf_counter() - wall)
+            settled = [f", settle {way}" if len(ways) > 1 else "" for way in ways]
+            if runs[-1]["kernels"][0] != "compiled":  # the other paths do not fuse: one run
+                columns.extend(f"{target:,} moving{way}" for way in settled)
+                break
+            columns.extend(f"{target:,} {path}{way}" for way in settled)
     kernels = runs[0]["kernels"][0]
     if kernels == "compiled":
-        kernels = f"compiled, per phase, parallel phases{threads}"
+        kernels = f"compiled ({' and '.join(paths)}), parallel integrator{threads}"
     print(f"view {VIEW[0]}x{VIEW[1]}, world {WORLD[0]}x{WORLD[1]}, {args.frames} frames after "
           f"{args.warmup} warm-up, dt = 1/60, kernels: {kernels}, normals overlay "
           f"{'on' if args.normals else 'off'}; median ms per frame (worst in brackets)\n")
-    print("| per frame | " + " | ".join(heads) + " |")
-    print("|---|" + "---:|" * len(heads))
+    print("| per frame | " + " | ".join(columns) + " |")
+    print("|---|" + "---:|" * len(columns))
     for key, label in (("sim", "simulation (`sb.step()`)"), ("settle", "of it, settle passes"),
                        ("render", "rendering (`Renderer.draw` + HUD)"), ("total", "total")):
         cells = [f"{statistics.median(s[key]):.2f} ({max(s[key]):.2f})" for s in runs]
@@ -211,7 +225,6 @@ def main(argv: list[str] | None = None) -> None:
     print("| tiles uploaded (median) | " + " | ".join(cells) + " |")
     print("\nwall time " + ", ".join(f"{w:.1f} s" for w in walls)
           + "; targets: total ≤ 16.7 ms median up to 100k moving, ≤ 33 ms at 1M")
-
 
 if __name__ == "__main__":
     main()

@@ -83,6 +83,9 @@ class Kernels:
     #: terrain write at a time (``engine.kernels.settle.settle_pass_by_pass``) rather than
     #: the path's own way: the same result, kept for benchmarks that compare the two.
     per_pass_settle = False
+    fuses: bool = False
+    """Whether a step runs the core motion systems fused when the schedule lets it
+    (``engine.fusion``): the same state either way; settable per Sandbox (``sb.kernels.fuses``)."""
 
     @property
     def compact(self) -> Callable[..., int] | None:
@@ -280,6 +283,7 @@ class CompiledKernels(ScalarKernels):
     """The scalar twins compiled with numba, with the numpy path's broad phase."""
 
     name = "compiled"
+    fuses = True
 
     @property
     def compact(self) -> Callable[..., int]:
