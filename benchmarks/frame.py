@@ -2,6 +2,7 @@
 
     python -m benchmarks.frame [--frames 300] [--warmup 120] [--targets 20000,100000,300000,1000000]
                                [--kernels auto] [--normals] [--paths fused,per-phase] [--threads N]
+                               [--settle one-call|per-pass|both]
 
 Headless (SDL's dummy video driver).  Each ``--targets`` entry is one run (by default
 20,000, 100,000, 300,000 and 1,000,000 moving pixels) on the ``--kernels`` path (``auto``: compiled when
@@ -21,7 +22,11 @@ markdown table.  On the compiled path each target runs twice, side by side in th
 table: ``fused`` (the core motion systems fused where the schedule lets them,
 ``engine.fusion``; with the game's sprayers between integrate and the ray walk, the
 ray walk and respond are fused) and ``per phase`` (``sb.kernels.fuses = False``: one
-system per phase, Python between them); ``--paths`` picks either.
+system per phase, Python between them); ``--paths`` picks either.  The *settle passes*
+row is the time a step spends in ``Kernels.settle_step``; ``--settle both`` runs each
+target twice more, side by side (two copies stepped and drawn in turn each frame, their
+state hashes checked equal at the end): the settle passes pass by pass
+(``Kernels.per_pass_settle``) and the path's own way (one compiled call a step).
 """
 
 from __future__ import annotations
