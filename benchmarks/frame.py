@@ -2,6 +2,7 @@
 
     python -m benchmarks.frame [--frames 300] [--warmup 120] [--targets 20000,100000,300000,1000000]
                                [--kernels auto] [--normals] [--paths fused,per-phase] [--threads N]
+                               [--settle one-call|per-pass|both]
 
 Headless (SDL's dummy video driver).  Each ``--targets`` entry is one run (by default
 20,000, 100,000, 300,000 and 1,000,000 moving pixels) on the ``--kernels`` path (``auto``: compiled when
@@ -21,7 +22,11 @@ markdown table.  On the compiled path each target runs twice, side by side in th
 table: ``fused`` (the core motion systems fused where the schedule lets them,
 ``engine.fusion``; with the game's sprayers between integrate and the ray walk, the
 ray walk and respond are fused) and ``per phase`` (``sb.kernels.fuses = False``: one
-system per phase, Python between them); ``--paths`` picks either.
+system per phase, Python between them); ``--paths`` picks either.  The *settle passes*
+row is the time a step spends in ``Kernels.settle_step``; ``--settle both`` runs each
+target twice more, side by side (two copies stepped and drawn in turn each frame, their
+state hashes checked equal at the end): the settle passes pass by pass
+(``Kernels.per_pass_settle``) and the path's own way (one compiled call a step).
 """
 
 from __future__ import annotations
@@ -79,41 +84,83 @@ def _top_up(sb: Sandbox, camera: Camera, target: int, frame: int) -> None:
 
 
 def run(frames: int, warmup: int, target: int, normals: bool, seed: int,
-        kernels: str = "auto", fuse: bool = True) -> dict[str, list[float]]:
+        kernels: str = "auto", fuse: bool = True, settle: str = "one-call") -> dict[str, list[float]]:
+    """One scene, fused or not, its settle passes run ``settle``'s way: the samples of every measured frame."""
+    return run_side_by_side(frames, warmup, target, normals, seed, kernels, (settle,), fuse)[0]
+
+
+def run_side_by_side(frames: int, warmup: int, target: int, normals: bool, seed: int, kernels: str,
+                     settles: tuple[str, ...], fuse: bool = True) -> list[dict[str, list[float]]]:
+    """One copy of the scene per ``settles`` entry, stepped and drawn in turn each frame
+    (so a change of the machine's load hits them alike); the copies must end equal."""
     pygame.init()
     screen = pygame.display.set_mode(VIEW)
-    samples: dict[str, list[float]] = {"sim": [], "render": [], "total": [], "moving": [], "tiles": []}
-    with Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin], kernels=kernels) as sb:
-        samples["kernels"] = [sb.kernels.name]  # type: ignore[list-item]
+    runs: list[dict[str, list[float]]] = []
+    sandboxes, renderers, cameras, timers = [], [], [], []
+    for settle in settles:
+        sb = Sandbox.generated(*WORLD, seed=seed, plugins=[physics_plugin, game_plugin], kernels=kernels)
+        runs.append({"sim": [], "render": [], "total": [], "moving": [], "tiles": [], "settle": [],
+                     "kernels": [sb.kernels.name]})  # type: ignore[list-item]
         sb.kernels.fuses = fuse
+        timers.append(_time_settle(sb, settle))
         spawn_player(sb, WORLD[0] / 2, 0, ScriptedController(_script),
                      weapon=Weapon(fire_interval=0.75, radius=25.0))
-        camera = Camera(*VIEW, *WORLD)
-        renderer = Renderer(sb, *VIEW, show_normals=normals)
-        sim_ms = 0.0
+        sandboxes.append(sb)
+        cameras.append(Camera(*VIEW, *WORLD))
+        renderers.append(Renderer(sb, *VIEW, show_normals=normals))
+    try:
         for frame in range(warmup + frames):
-            _top_up(sb, camera, target, frame)
-            start = time.perf_counter()
-            sb.step()
-            sim_ms = (time.perf_counter() - start) * 1000
-            players = entities_with(sb, Player, Position)
-            if players:
-                position = players[0][1][1]
-                camera.follow(position.x, position.y)
-            moving = len(sb.pixels)
-            renderer.draw(screen, sb, camera, hud=hud_lines(60.0, sim_ms, renderer.render_ms, sb))
-            pygame.display.flip()
-            pygame.event.pump()
-            if frame >= warmup:
-                samples["sim"].append(sim_ms)
-                samples["render"].append(renderer.render_ms)
-                samples["total"].append(sim_ms + renderer.render_ms)
-                samples["moving"].append(moving)
-                samples["tiles"].append(renderer.tiles_uploaded_last_frame)
-        census = sb.census()
-        assert census.balanced, census
-    pygame.quit()
-    return samples
+            for sb, camera, renderer, settle_ms, samples in zip(sandboxes, cameras, renderers, timers, runs):
+                _top_up(sb, camera, target, frame)
+                settle_ms[0] = 0.0
+                start = time.perf_counter()
+                sb.step()
+                sim_ms = (time.perf_counter() - start) * 1000
+                players = entities_with(sb, Player, Position)
+                if players:
+                    position = players[0][1][1]
+                    camera.follow(position.x, position.y)
+                moving = len(sb.pixels)
+                renderer.draw(screen, sb, camera, hud=hud_lines(60.0, sim_ms, renderer.render_ms, sb))
+                pygame.display.flip()
+                pygame.event.pump()
+                if frame >= warmup:
+                    samples["sim"].append(sim_ms)
+                    samples["settle"].append(settle_ms[0])
+                    samples["render"].append(renderer.render_ms)
+                    samples["total"].append(sim_ms + renderer.render_ms)
+                    samples["moving"].append(moving)
+                    samples["tiles"].append(renderer.tiles_uploaded_last_frame)
+        for sb in sandboxes:
+            census = sb.census()
+            assert census.balanced, census
+        assert len({sb.state_hash() for sb in sandboxes}) == 1, "the settle ways disagree"
+    finally:
+        for sb in sandboxes:
+            sb.close()
+        pygame.quit()
+    return runs
+
+
+def _time_settle(sb: Sandbox, settle: str) -> list[float]:
+    """Run ``sb``'s settle passes ``settle`` ("one-call": the kernel path's own way, one
+    compiled call a step on the compiled path; "per-pass": one kernel call and one terrain
+    write a pass) and time them: the returned list's
+    one entry adds up the milliseconds spent in them."""
+    kernels = sb.kernels
+    kernels.per_pass_settle = settle == "per-pass"
+    inner = kernels.settle_step
+    spent = [0.0]
+
+    def timed(*args: object) -> object:
+        start = time.perf_counter()
+        try:
+            return inner(*args)  # type: ignore[arg-type]
+        finally:
+            spent[0] += (time.perf_counter() - start) * 1000
+
+    kernels.settle_step = timed  # type: ignore[method-assign]
+    return spent
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -127,6 +174,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--paths", default="fused,per-phase",
                         help="compiled physics as run: fused and/or per-phase (other kernel paths: one run)")
+    parser.add_argument("--settle", default="one-call", choices=("one-call", "per-pass", "both"),
+                        help="how a step's settle passes run: one-call (the path's own way), per-pass, or both "
+                             "side by side (two copies of each scene, stepped and drawn in turn)")
     parser.add_argument("--threads", type=int, default=0,
                         help="threads of the compiled parallel phases (0: numba's default)")
     args = parser.parse_args(argv)
@@ -149,17 +199,19 @@ def main(argv: list[str] | None = None) -> None:
     paths = [p for p in args.paths.split(",") if p]
     if not paths or set(paths) - {"fused", "per-phase"}:
         parser.error(f"--paths must be fused and/or per-phase, got {args.paths!r}")
+    ways = ("per-pass", "one-call") if args.settle == "both" else (args.settle,)
     runs, walls, columns = [], [], []
     for target in targets:
         for path in paths:
             wall = time.perf_counter()
-            runs.append(run(args.frames, args.warmup, target, args.normals, args.seed, args.kernels,
-                            fuse=path == "fused"))
+            runs.extend(run_side_by_side(args.frames, args.warmup, target, args.normals, args.seed, args.kernels,
+                                         ways, fuse=path == "fused"))
             walls.append(time.perf_counter() - wall)
+            settled = [f", settle {way}" if len(ways) > 1 else "" for way in ways]
             if runs[-1]["kernels"][0] != "compiled":  # the other paths do not fuse: one run
-                columns.append(f"{target:,} moving")
+                columns.extend(f"{target:,} moving{way}" for way in settled)
                 break
-            columns.append(f"{target:,} {path}")
+            columns.extend(f"{target:,} {path}{way}" for way in settled)
     kernels = runs[0]["kernels"][0]
     if kernels == "compiled":
         kernels = f"compiled ({' and '.join(paths)}), parallel integrator{threads}"
@@ -168,8 +220,8 @@ def main(argv: list[str] | None = None) -> None:
           f"{'on' if args.normals else 'off'}; median ms per frame (worst in brackets)\n")
     print("| per frame | " + " | ".join(columns) + " |")
     print("|---|" + "---:|" * len(columns))
-    for key, label in (("sim", "simulation (`sb.step()`)"), ("render", "rendering (`Renderer.draw` + HUD)"),
-                       ("total", "total")):
+    for key, label in (("sim", "simulation (`sb.step()`)"), ("settle", "of it, settle passes"),
+                       ("render", "rendering (`Renderer.draw` + HUD)"), ("total", "total")):
         cells = [f"{statistics.median(s[key]):.2f} ({max(s[key]):.2f})" for s in runs]
         print(f"| {label} | " + " | ".join(cells) + " |")
     cells = [f"{statistics.median(s['moving']):,.0f}" for s in runs]

@@ -110,6 +110,25 @@ class DepositWindow(NamedTuple):
     offset_index: np.ndarray
 
 
+class TerrainBooks(NamedTuple):
+    """The terrain's write bookkeeping as :func:`~engine.world.terrain.account_written_scalar`
+    keeps it: per-material and per-8×8-block solid counts, per-settle-chunk loose counts,
+    the dirty render tiles (flat bool), the dirty settle chunks (``ChunkSet.mask``) and the
+    per-chunk change stamps (``Terrain.books``)."""
+
+    solid_by_material: np.ndarray
+    block_solid: np.ndarray
+    blocks_wide: int
+    loose_per_chunk: np.ndarray
+    chunks_wide: int
+    chunks_high: int
+    dirty_tiles: np.ndarray
+    tiles_wide: int
+    settle_mask: np.ndarray
+    change_stamp: np.ndarray
+    near_change_stamp: np.ndarray
+
+
 class ContactRule(NamedTuple):
     """How a bounce is timed (``Sandbox(contact=...)``, see ``engine.physics``): ``impact``
     finds the time of impact on the step's parabola and flies the rest of the step
