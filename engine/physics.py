@@ -63,6 +63,7 @@ from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.kernels.settle import settle_passes
+from pixel_terrain.engine.kernels.support import drop_unsupported
 from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, SETTLE_CHUNK, WAKE_REACH, Terrain
 from pixel_terrain.engine.world.edits import check_blast_memory
 
@@ -719,6 +720,8 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
                               hardness=sb.crater == "hardness", gravity=sb.gravity)
     first = len(sb.pixels)
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
+    if len(debris):  # what the blast left without support falls (engine.kernels.support)
+        drop_unsupported(sb, x, y, radius)
     if first:
         # A pixel waiting inside solid that the blast opened up leaves at once.
         unbury(sb, 0, NO_FRESH)

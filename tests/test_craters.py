@@ -110,11 +110,14 @@ def shoot_the_tower(shots: int = 15) -> dict:
 
 
 def test_a_rock_tower_falls_to_fifteen_rifle_shots():
-    """Below 30 % of the tower stands: its own rock still in place (the rubble that
-    landed on its foot, loose cells, is not tower)."""
+    """Below 30 % of the tower stands -- its own rock still in place (the rubble that
+    landed on its foot, loose cells, is not tower) -- and below 30 % of its outline is
+    solid at all: it fell (engine.kernels.support) and its rubble slid out as gravel.
+    Shots fired after it fell fly over the heap: at least the three that felled it hit."""
     found = shoot_the_tower()
-    assert found["hits"] == 15 and found["census"].balanced
+    assert 3 <= found["hits"] <= 15 and found["census"].balanced
     assert found["standing"] < 0.3, found
+    assert found["occupied"] < 0.3, found
 
 
 # ------------------------------------------------------------ every path, one rule

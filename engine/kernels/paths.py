@@ -13,7 +13,7 @@ runs them on one of three paths, all bit-identical:
 :func:`kernels_for` resolves the Sandbox option (``"auto"``: compiled when numba
 imports, else vector) to one :class:`Kernels` object, ``sandbox.kernels``; the systems
 call its per-phase operations (``integrate``, ``raycast``, ``respond``, ``unbury``,
-``carve``, ``settle``; ``compact``, ``account``, ``splat``) and its broad-phase inputs
+``carve``, ``settle``, ``collapse``; ``compact``, ``account``, ``splat``) and its broad-phase inputs
 without ever asking which path it is.  ``kernels.name`` is the path's name, the string
 a save records.
 """
@@ -32,6 +32,7 @@ from pixel_terrain.engine.kernels.deposit import NO_CELLS
 from pixel_terrain.engine.kernels.raycast import (NO_BROAD_PHASE, RayHits, empty_hits, fill_hits, first_hits,
                                                   hit_columns, raycast_pixels_scalar, unfilled_hits)
 from pixel_terrain.engine.kernels.settle import settle_moves, settle_moves_scalar
+from pixel_terrain.engine.kernels.support import SUPPORT_REACH, collapse_cells, collapse_cells_scalar
 from pixel_terrain.engine.physics import (integrate_scalar, respond_twin, respond_vector, unbury_twin,
                                           unbury_vector)
 from pixel_terrain.engine.world.pixels import compact_scalar, splat_scalar
@@ -150,6 +151,13 @@ class Kernels:
         (``engine.kernels.settle``)."""
         raise NotImplementedError
 
+    def collapse(self, terrain: Terrain, materials: MaterialTable,
+                 box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(cells, piece, pieces)`` of every piece that gives way after a blast over the
+        cell box ``box`` = ``(x0, y0, x1, y1)`` (``engine.kernels.support.collapse_cells_scalar``)."""
+        return self.run(collapse_cells_scalar)(terrain.material, terrain.width, terrain.height,
+                                               materials.bearing_column, *box, SUPPORT_REACH)
+
 
 class VectorKernels(Kernels):
     """The numpy path: every phase over all pixels at once."""
@@ -203,6 +211,11 @@ class VectorKernels(Kernels):
         return settle_moves(terrain.material, terrain.loose, terrain.width, terrain.height, chunks,
                             terrain.chunks_wide, materials.repose_drop_column,
                             materials.repose_reach_column, pass_number)
+
+    def collapse(self, terrain: Terrain, materials: MaterialTable,
+                 box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return collapse_cells(terrain.material, terrain.width, terrain.height, materials.bearing_column, *box,
+                              SUPPORT_REACH)
 
 
 class ScalarKernels(Kernels):

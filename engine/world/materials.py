@@ -31,7 +31,17 @@ One optional number makes a material *loose* (it settles, see ``engine.kernels.s
   then spreads up to ``reach`` = 8 cells sideways per settle pass).  Both are at most
   ``MAX_REPOSE_STEPS`` (8) cells, so ``MIN_REPOSE`` (6.71°) < repose < ``MAX_REPOSE``
   (83.29°); any other angle is refused with a ``ValueError``, never clamped.
-  ``None`` (rock, metal) never moves.
+  ``None`` (metal) never moves.  Crushed rock is gravel: rock's rubble rests at
+  40°, which the grid holds as 45°.
+
+One number says how much load the material carries (``engine.kernels.support``):
+
+* ``bearing`` -- the cells of terrain above a section that one cell of it carries
+  (the tallest column of itself it holds up, in px): after a blast, a piece of
+  terrain whose cells outnumber the summed bearing of the cells under it falls.
+  An int in ``1 .. MAX_BEARING``, or ``None``: unlimited -- an anchor that holds
+  anything joined to it (metal).  Dirt 400, sand 200, rock 1000: an intact 300-px rock
+  tower stands, one shot through at its foot falls; an island cut free always falls.
 
 ``None`` (the default) means "no surface rule".  Which of a hit's candidates decides
 (a per-cell override, the surface rule, the moving pixel's own number) is a physics
@@ -57,6 +67,10 @@ ROCK = 3
 METAL = 4
 
 MAX_MATERIALS = 256
+#: The largest finite ``bearing`` (cells of load per cell).
+MAX_BEARING = 1 << 30
+#: The ``bearing_column`` entry of a material with unlimited bearing (``bearing=None``).
+UNLIMITED_BEARING = -1
 #: Drop and reach are at most this many cells: a settling cell looks this far beside
 #: and below it, so a change wakes the chunks this far away (``terrain.SETTLE_MARGIN``).
 MAX_REPOSE_STEPS = 8
@@ -94,6 +108,7 @@ class Material:
     surface_stickiness: float | None = None  # how a static pixel of it treats hits; None = no rule
     surface_bounciness: float | None = None
     repose: float | None = None  # angle of repose in degrees; None = never settles
+    bearing: int | None = 1000  # cells of load one cell carries; None = unlimited (an anchor)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.id, int) and 0 <= self.id < MAX_MATERIALS):
@@ -124,6 +139,11 @@ class Material:
                              f"{MIN_REPOSE:.3f} < repose < {MAX_REPOSE:.3f} (one cell of step per at most "
                              f"{MAX_REPOSE_STEPS} columns, or at most {MAX_REPOSE_STEPS} cells per column), "
                              f"got {self.repose!r}")
+        if self.bearing is not None and not (isinstance(self.bearing, int)
+                                             and not isinstance(self.bearing, bool)
+                                             and 1 <= self.bearing <= MAX_BEARING):
+            raise ValueError(f"bearing must be None (unlimited: an anchor) or an int load in cells per cell, "
+                             f"1 <= bearing <= {MAX_BEARING}, got {self.bearing!r}")
 
     @property
     def repose_steps(self) -> tuple[int, int]:
@@ -148,18 +168,20 @@ def _default_materials() -> list[Material]:
     # 1500 px/s, bounces keep 85 %); strengths make rock tougher than dirt and
     # metal indestructible, as Step 8 of the seed suggests.  Deposited sand and dirt
     # settle (sand to 30°, which the grid holds as 27°: a step per two columns; dirt
-    # to 45°); rock and metal stay where they land.
+    # to 45°); crushed rock is gravel (40°, held as 45°); metal stays where it lands.
+    # Bearing: an intact 300-px rock tower stands, one whose foot is shot through falls.
     return [
         Material(AIR, "air", (), stickiness=0.0, bounciness=0.0, strength=0.0),
         Material(DIRT, "dirt", (pack_bgra(122, 84, 48), pack_bgra(110, 74, 40), pack_bgra(134, 94, 56),
                                 pack_bgra(101, 68, 37)), stickiness=1500.0, bounciness=0.85, strength=0.0,
-                 repose=45.0),
+                 repose=45.0, bearing=1000),
         Material(SAND, "sand", (pack_bgra(222, 196, 128), pack_bgra(210, 182, 112), pack_bgra(232, 208, 144)),
-                 stickiness=2000.0, bounciness=0.5, strength=0.0, repose=30.0),
+                 stickiness=2000.0, bounciness=0.5, strength=0.0, repose=30.0,
+                 bearing=500),
         Material(ROCK, "rock", (pack_bgra(120, 120, 124), pack_bgra(104, 104, 110), pack_bgra(136, 134, 138)),
-                 stickiness=1000.0, bounciness=0.85, strength=0.6),
+                 stickiness=1000.0, bounciness=0.85, strength=0.6, repose=40.0, bearing=2000),
         Material(METAL, "metal", (pack_bgra(150, 164, 180), pack_bgra(170, 184, 198)),
-                 stickiness=400.0, bounciness=0.9, strength=1.0),
+                 stickiness=400.0, bounciness=0.9, strength=1.0, bearing=None),
     ]
 
 
@@ -178,6 +200,8 @@ class MaterialTable:
         # The quantised repose slope (0 = never settles), read by engine.kernels.settle.
         self.repose_drop_column = np.zeros(MAX_MATERIALS, dtype=np.int64)
         self.repose_reach_column = np.zeros(MAX_MATERIALS, dtype=np.int64)
+        # The load a cell carries (UNLIMITED_BEARING: an anchor), read by engine.kernels.support.
+        self.bearing_column = np.full(MAX_MATERIALS, UNLIMITED_BEARING, dtype=np.int64)
         for material in _default_materials() if materials is None else materials:
             self.register(material)
         if AIR not in self._by_id:
@@ -238,6 +262,7 @@ class MaterialTable:
         self.surface_stickiness_column[material_id] = np.nan
         self.surface_bounciness_column[material_id] = np.nan
         self.repose_drop_column[material_id] = self.repose_reach_column[material_id] = 0
+        self.bearing_column[material_id] = UNLIMITED_BEARING
 
     def _store(self, material: Material) -> None:
         self._by_id[material.id] = material
@@ -250,6 +275,7 @@ class MaterialTable:
         self.surface_bounciness_column[material.id] = (np.nan if material.surface_bounciness is None
                                                        else material.surface_bounciness)
         self.repose_drop_column[material.id], self.repose_reach_column[material.id] = material.repose_steps
+        self.bearing_column[material.id] = UNLIMITED_BEARING if material.bearing is None else material.bearing
 
     def resolve(self, material: int | str, argument: str = "material") -> int:
         """The id of ``material`` (an id or a name); ``ValueError`` naming ``argument`` if unknown."""

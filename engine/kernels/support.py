@@ -1,0 +1,445 @@
+"""Structural support: terrain a blast leaves without enough support falls.
+
+A carve removes cells; what it leaves may hang in the air (an island cut free, a
+ledge whose root was blown away) or stand on a neck too thin for the load above it
+(a tower whose foot was shot through).  Noita and Cortex Command drop such terrain;
+this rule says exactly which, from each material's ``bearing``
+(``engine.world.materials``): the load, in cells of terrain, one cell of it carries.
+
+**The rule** (both twins), run after every blast over a *window*: the blast's box
+(its inclusive cell box, ``Terrain``'s cells whose centre may lie inside the radius)
+grown by ``SUPPORT_REACH`` cells on every side and cut to the world.  For every row
+``y`` of the window from the blast box's top row on (``y`` above the window's top
+row), the *section* at ``y``:
+
+* the *pieces above* it are the 4-connected components of the solid cells of the
+  window's rows above ``y`` (loose cells too: rubble passes load on);
+* a piece's *base* is the cells of row ``y`` under one of its cells in row ``y - 1``;
+  its *capacity* the sum of their materials' ``bearing`` (unlimited for a material
+  with ``bearing=None``, and for every cell of the window's bottom row: the world's
+  floor, or terrain the window does not see);
+* a piece *gives way* when it has a cell in the blast box grown by one cell (it is
+  what the blast touched), it reaches no edge of the window (the world's edges
+  included: what reaches beyond is held by what the rule does not see), it holds no
+  cell of an unlimited material (``bearing=None``: an anchor, like metal), and its
+  cell count exceeds its capacity.  An island (no base) of any finite material gives
+  way; a tower shot through at its foot gives way once the load per cell of its
+  neck exceeds the rock's bearing.
+
+The cells of every piece that gives way, in any section, leave the terrain
+(``engine.physics``, after the carve): each becomes a moving pixel of mass 1 at rest
+at its cell's centre, with its material and colour, so the piece falls under gravity
+as a block and lands as loose rubble where the deposit rules put it (and the rubble
+then flows to its material's repose).  The terrain's count goes to the moving
+pixels': the ledger is unchanged.
+
+**Cost.**  The window is at most ``(2·(SUPPORT_REACH + r) + 1)²`` cells, read once
+(a union-find sweep, top row first), whatever the world's size; nothing runs
+without a blast.  Sections are tested only from the blast's top row down: a section
+above it neither lost cells nor bears a changed piece.
+
+:func:`collapse_cells_scalar` is the plain-loop twin (and, compiled, the
+``kernels="compiled"`` path); :func:`collapse_cells` is the numpy fallback (rows as
+runs of solid cells), held to it by hypothesis tests.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from pixel_terrain.engine.kernels.compiled import twin
+from pixel_terrain.engine.world.materials import UNLIMITED_BEARING as UNLIMITED
+
+if TYPE_CHECKING:
+    from pixel_terrain.engine.sandbox import Sandbox
+
+#: How far beyond a blast's box the rule looks, in cells: a piece that reaches
+#: farther is held.  Bounds the work of one blast whatever the world's size.
+SUPPORT_REACH = 256
+
+_OPEN, _TOUCHED, _ANCHORED = 1, 2, 4
+
+
+def support_window(width: int, height: int, bx0: int, by0: int, bx1: int, by1: int,
+                   reach: int) -> tuple[int, int, int, int]:
+    """The window ``(x0, y0, x1, y1)`` (inclusive) the rule reads for a blast box."""
+    return max(bx0 - reach, 0), max(by0 - reach, 0), min(bx1 + reach, width - 1), min(by1 + reach, height - 1)
+
+
+def _find(parent: np.ndarray, k: int) -> int:
+    """Union-find root of ``k`` (with path halving)."""
+    while parent[k] != k:
+        parent[k] = parent[parent[k]]
+        k = parent[k]
+    return k
+
+
+def _union(parent: np.ndarray, sums: np.ndarray, flags: np.ndarray, a: int, b: int) -> None:
+    """Join the pieces of ``a`` and ``b`` (the lower index roots them), adding their
+    ``sums`` rows (cell count, sum of x, sum of y) and joining their flags."""
+    ra = _find(parent, a)
+    rb = _find(parent, b)
+    if ra == rb:
+        return
+    if rb < ra:
+        ra, rb = rb, ra
+    parent[rb] = ra
+    for k in range(3):
+        sums[ra, k] += sums[rb, k]
+    flags[ra] |= flags[rb]
+
+
+@twin
+def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing: np.ndarray,
+                          bx0: int, by0: int, bx1: int, by1: int, reach: int) -> tuple[np.ndarray, np.ndarray,
+                                                                                     np.ndarray]:
+    """Every piece that gives way after a blast whose box is ``(bx0, by0)..(bx1, by1)``
+    (the rule in the module docstring), one cell at a time: ``(cells, piece, pieces)``.
+
+    ``cells`` are the flat cells that fall (ascending), ``piece`` the index of the piece
+    each belongs to (the lowest section's, where pieces nest) and ``pieces`` one row
+    per piece that gave way, in (section row, first cell in the row above it) order:
+    ``(section row, cell count, sum of x, sum of y, first and last x of its base (-1, -1:
+    none))``.  ``bearing`` is the per-material column of loads (``UNLIMITED``: no limit)."""
+    wx0, wy0, wx1, wy1 = support_window(width, height, bx0, by0, bx1, by1, reach)
+    ww = wx1 - wx0 + 1
+    wh = wy1 - wy0 + 1
+    if ww <= 0 or wh <= 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 6), dtype=np.int64)
+    cells = ww * wh
+    parent = np.zeros(cells, dtype=np.int64)
+    sums = np.zeros((cells, 3), dtype=np.int64)   # per root: cell count, sum of x, sum of y
+    flags = np.zeros(cells, dtype=np.uint8)
+    capacity = np.zeros(cells, dtype=np.int64)
+    unlimited = np.zeros(cells, dtype=np.uint8)
+    base_first = np.zeros(cells, dtype=np.int64)
+    base_last = np.zeros(cells, dtype=np.int64)
+    stamp = np.zeros(cells, dtype=np.int64)
+    fail_cell = np.empty(cells, dtype=np.int64)
+    pieces = np.empty((cells, 6), dtype=np.int64)
+    failures = 0
+    first_section = max(by0, wy0 + 1)
+    for y in range(wy0, wy1 + 1):
+        r = y - wy0
+        if y >= first_section:
+            floor = y == wy1
+            # Each piece with a cell in row y - 1: its capacity over row y ...
+            for x in range(wx0, wx1 + 1):
+                if material[x + (y - 1) * width] == 0:
+                    continue
+                root = _find(parent, (x - wx0) + (r - 1) * ww)
+                if stamp[root] != 2 * y + 1:
+                    stamp[root] = 2 * y + 1
+                    capacity[root] = 0
+                    unlimited[root] = 0
+                    base_first[root] = -1
+                    base_last[root] = -1
+                below = material[x + y * width]
+                if below != 0:
+                    if base_first[root] < 0:
+                        base_first[root] = x
+                    base_last[root] = x
+                    if floor or bearing[below] == UNLIMITED:
+                        unlimited[root] = 1
+                    else:
+                        capacity[root] += bearing[below]
+            # ... then whether it gives way (each piece once, at its first cell in the row).
+            for x in range(wx0, wx1 + 1):
+                if material[x + (y - 1) * width] == 0:
+                    continue
+                i = (x - wx0) + (r - 1) * ww
+                root = _find(parent, i)
+                if stamp[root] != 2 * y + 1:
+                    continue
+                stamp[root] = 2 * y + 2
+                if flags[root] & _TOUCHED and not flags[root] & (_OPEN | _ANCHORED) and unlimited[root] == 0 \
+                        and sums[root, 0] > capacity[root]:
+                    fail_cell[failures] = i
+                    pieces[failures, 0] = y
+                    pieces[failures, 1] = sums[root, 0]
+                    pieces[failures, 2] = sums[root, 1]
+                    pieces[failures, 3] = sums[root, 2]
+                    pieces[failures, 4] = base_first[root]
+                    pieces[failures, 5] = base_last[root]
+                    failures += 1
+        # Row y joins the pieces.
+        for x in range(wx0, wx1 + 1):
+            kind = material[x + y * width]
+            if kind == 0:
+                continue
+            i = (x - wx0) + r * ww
+            parent[i] = i
+            sums[i, 0] = 1
+            sums[i, 1] = x
+            sums[i, 2] = y
+            f = 0
+            if x == wx0 or x == wx1 or y == wy0:
+                f |= _OPEN
+            if bx0 - 1 <= x <= bx1 + 1 and by0 - 1 <= y <= by1 + 1:
+                f |= _TOUCHED
+            if bearing[kind] == UNLIMITED:
+                f |= _ANCHORED
+            flags[i] = f
+            if x > wx0 and material[x - 1 + y * width] != 0:
+                _union(parent, sums, flags, i, i - 1)
+            if r > 0 and material[x + (y - 1) * width] != 0:
+                _union(parent, sums, flags, i, i - ww)
+    # Mark the pieces that gave way: a flood over rows above each failed section,
+    # lowest section first (its piece holds those above it it is joined to).
+    falls = np.zeros(cells, dtype=np.int64)   # 1 + the piece a cell falls with
+    stack = np.empty(cells, dtype=np.int64)
+    total = 0
+    for f_index in range(failures - 1, -1, -1):
+        start = fail_cell[f_index]
+        if falls[start] != 0:
+            continue
+        rows = pieces[f_index, 0] - wy0  # window rows 0 .. rows - 1
+        falls[start] = f_index + 1
+        total += 1
+        top = 0
+        stack[top] = start
+        top += 1
+        while top > 0:
+            top -= 1
+            i = stack[top]
+            ix = i % ww
+            iy = i // ww
+            for step in range(4):
+                jx = ix
+                jy = iy
+                if step == 0:
+                    jx = ix - 1
+                elif step == 1:
+                    jx = ix + 1
+                elif step == 2:
+                    jy = iy - 1
+                else:
+                    jy = iy + 1
+                if jx < 0 or jx >= ww or jy < 0 or jy >= rows:
+                    continue
+                j = jx + jy * ww
+                if falls[j] != 0 or material[(jx + wx0) + (jy + wy0) * width] == 0:
+                    continue
+                falls[j] = f_index + 1
+                total += 1
+                stack[top] = j
+                top += 1
+    out = np.empty(total, dtype=np.int64)
+    owner = np.empty(total, dtype=np.int64)
+    n = 0
+    for i in range(cells):
+        if falls[i] != 0:
+            out[n] = (i % ww + wx0) + (i // ww + wy0) * width
+            owner[n] = falls[i] - 1
+            n += 1
+    return out, owner, pieces[:failures].copy()
+
+
+def collapse_cells(material: np.ndarray, width: int, height: int, bearing: np.ndarray,
+                   bx0: int, by0: int, bx1: int, by1: int,
+                   reach: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The numpy fallback of :func:`collapse_cells_scalar` (the same three arrays): each
+    row of the window as runs of solid cells, the pieces a union-find over runs."""
+    wx0, wy0, wx1, wy1 = support_window(width, height, bx0, by0, bx1, by1, reach)
+    if wx1 < wx0 or wy1 < wy0:
+        return _NO_CELLS, _NO_CELLS, _NO_PIECES
+    grid = material.reshape(height, width)[wy0:wy1 + 1, wx0:wx1 + 1]
+    solid = grid != 0
+    load = np.where(solid, bearing[grid], 0)      # per cell of the window: its bearing (air: 0)
+    endless = solid & (load == UNLIMITED)
+    load = np.where(endless, 0, load)
+    rows_in, ww = solid.shape
+    zero = np.zeros((rows_in, 1), dtype=np.int64)
+    pad = np.zeros((rows_in, 1), dtype=np.int8)
+    edges = np.diff(np.concatenate((pad, solid.astype(np.int8), pad), axis=1), axis=1)
+    load_sum = np.concatenate((zero, np.cumsum(load, axis=1)), axis=1)
+    endless_sum = np.concatenate((zero, np.cumsum(endless, axis=1, dtype=np.int64)), axis=1)
+    parent: list[int] = []
+    count: list[int] = []
+    sum_x: list[int] = []
+    sum_y: list[int] = []
+    flags: list[int] = []
+    run_row: list[int] = []
+    run_start: list[int] = []
+    run_end: list[int] = []   # exclusive
+    neighbours: list[list[int]] = []
+
+    def find(k: int) -> int:
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    prev_starts = prev_ends = _NO_CELLS
+    prev_first = 0
+    failures: list[tuple[int, list[int]]] = []   # (first run in the row above, piece row)
+    first_section = max(by0, wy0 + 1)
+    touched_x0, touched_x1 = bx0 - 1 - wx0, bx1 + 1 - wx0
+    for r in range(rows_in):
+        y = r + wy0
+        starts = np.flatnonzero(edges[r] == 1)
+        ends = np.flatnonzero(edges[r] == -1)
+        if y >= first_section and len(prev_starts):
+            floor = y == wy1
+            # Under each run of row y - 1: row y's capacity, and its first and last solid cell.
+            under = load_sum[r][prev_ends] - load_sum[r][prev_starts]
+            solid_under = _run_sums(solid[r], prev_starts, prev_ends)
+            no_limit = (endless_sum[r][prev_ends] - endless_sum[r][prev_starts] > 0) | (floor & (solid_under > 0))
+            here = np.flatnonzero(solid[r])
+            first_at = np.searchsorted(here, prev_starts)
+            last_at = np.searchsorted(here, prev_ends) - 1
+            capacity: dict[int, int] = {}
+            unlimited: dict[int, bool] = {}
+            base: dict[int, list[int]] = {}
+            first_run: dict[int, int] = {}   # per piece, its first run in row y - 1
+            for k in range(len(prev_starts)):
+                root = find(prev_first + k)
+                if root not in capacity:
+                    capacity[root] = 0
+                    unlimited[root] = False
+                    base[root] = [-1, -1]
+                    first_run[root] = prev_first + k
+                capacity[root] += int(under[k])
+                unlimited[root] = unlimited[root] or bool(no_limit[k])
+                if solid_under[k] > 0:
+                    if base[root][0] < 0:
+                        base[root][0] = int(here[first_at[k]]) + wx0
+                    base[root][1] = int(here[last_at[k]]) + wx0
+            for root, run in first_run.items():
+                f = flags[root]
+                if f & _TOUCHED and not f & (_OPEN | _ANCHORED) and not unlimited[root] \
+                        and count[root] > capacity[root]:
+                    failures.append((run, [y, count[root], sum_x[root], sum_y[root], *base[root]]))
+        first = len(parent)
+        touched_row = by0 - 1 <= y <= by1 + 1
+        anchored = endless_sum[r][ends] - endless_sum[r][starts] > 0
+        for k in range(len(starts)):
+            s, e = int(starts[k]), int(ends[k])
+            f = 0
+            if s == 0 or e == ww or r == 0:
+                f |= _OPEN
+            if touched_row and s <= touched_x1 and e - 1 >= touched_x0:
+                f |= _TOUCHED
+            if anchored[k]:
+                f |= _ANCHORED
+            parent.append(first + k)
+            count.append(e - s)
+            sum_x.append((e - s) * wx0 + (s + e - 1) * (e - s) // 2)
+            sum_y.append((e - s) * y)
+            flags.append(f)
+            run_row.append(r)
+            run_start.append(s)
+            run_end.append(e)
+            neighbours.append([])
+        # Runs of rows r - 1 and r that share a column are joined.
+        if len(starts) and len(prev_starts):
+            lo = np.searchsorted(prev_ends, starts, side="right")   # previous runs ending after s ...
+            hi = np.searchsorted(prev_starts, ends, side="left")    # ... and starting before e
+            for k in range(len(starts)):
+                for j in range(int(lo[k]), int(hi[k])):
+                    neighbours[first + k].append(prev_first + j)
+                    neighbours[prev_first + j].append(first + k)
+                    a, b = find(first + k), find(prev_first + j)
+                    if a != b:
+                        if b < a:
+                            a, b = b, a
+                        parent[b] = a
+                        count[a] += count[b]
+                        sum_x[a] += sum_x[b]
+                        sum_y[a] += sum_y[b]
+                        flags[a] |= flags[b]
+        prev_starts, prev_ends, prev_first = starts, ends, first
+    if not failures:
+        return _NO_CELLS, _NO_CELLS, _NO_PIECES
+    # The runs of each piece that gave way: over the links among the rows above its
+    # section, lowest section first (its piece holds those above it it is joined to).
+    owner = np.full(len(parent), -1, dtype=np.int64)
+    for index in range(len(failures) - 1, -1, -1):
+        start, piece = failures[index]
+        if owner[start] >= 0:
+            continue
+        rows = piece[0] - wy0
+        owner[start] = index
+        pending = [start]
+        while pending:
+            k = pending.pop()
+            for j in neighbours[k]:
+                if owner[j] < 0 and run_row[j] < rows:
+                    owner[j] = index
+                    pending.append(j)
+    out = np.full(solid.shape, -1, dtype=np.int64)
+    for k in np.flatnonzero(owner >= 0).tolist():
+        out[run_row[k], run_start[k]:run_end[k]] = owner[k]
+    rows_at, cols_at = np.nonzero(out >= 0)
+    cells = ((cols_at + wx0) + (rows_at + wy0) * width).astype(np.int64)
+    pieces = np.array([piece for _, piece in failures], dtype=np.int64).reshape(-1, 6)
+    return cells, out[rows_at, cols_at], pieces
+
+
+_NO_CELLS = np.zeros(0, dtype=np.int64)
+_NO_PIECES = np.zeros((0, 6), dtype=np.int64)
+
+
+def _run_sums(row: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Per run ``[start, end)``, how many of ``row``'s cells are set."""
+    sums = np.concatenate(([0], np.cumsum(row, dtype=np.int64)))
+    return sums[ends] - sums[starts]
+
+
+def blast_box(width: int, height: int, x: float, y: float, radius: float) -> tuple[int, int, int, int]:
+    """The inclusive cell box of a blast of ``radius`` at ``(x, y)``, cut to the world
+    (the box ``engine.kernels.carve`` scans)."""
+    return (max(math.floor(x - radius), 0), max(math.floor(y - radius), 0),
+            min(math.ceil(x + radius), width - 1), min(math.ceil(y + radius), height - 1))
+
+
+def drop_unsupported(sb: Sandbox, x: float, y: float, radius: float) -> int:
+    """After a blast at ``(x, y)`` carved: every piece that gives way (the rule above)
+    leaves the terrain as moving pixels in its cells, at rest or tipping over
+    (:func:`tipping_velocities`); returns how many cells fell."""
+    terrain = sb.terrain
+    box = blast_box(terrain.width, terrain.height, x, y, radius)
+    if box[0] > box[2] or box[1] > box[3]:
+        return 0
+    cells, piece, pieces = sb.kernels.collapse(terrain, sb.materials, box)
+    if len(cells) == 0:
+        return 0
+    kinds = terrain.material[cells]
+    colours = terrain.colour[cells]
+    terrain.write(cells, 0, 0)
+    row, column = np.divmod(cells, terrain.width)
+    vx, vy = tipping_velocities(column + 0.5, row + 0.5, pieces[piece], sb.gravity)
+    sb.pixels.add(column + 0.5, row + 0.5, vx, vy, kinds, colours, 1)
+    return len(cells)
+
+
+def tipping_velocities(x: np.ndarray, y: np.ndarray, piece: np.ndarray,
+                       gravity: float) -> tuple[np.ndarray, np.ndarray]:
+    """The velocity of each falling cell at ``(x, y)`` (its centre), from the row of
+    ``pieces`` (see :func:`collapse_cells_scalar`) of the piece it falls with.
+
+    A piece whose centre of mass lies over its base (or that has no base: an island)
+    drops at rest.  One whose centre of mass lies beyond its base's last cell on one
+    side *tips over* that side: it turns about the base's outer corner ``P`` (on the
+    section row), each cell moving as a rigid body turning at ``ω = √(g / L)`` (``L``
+    the distance from ``P`` to the centre of mass: the rate at which a body of that
+    size topples), so a tower shot through at one side of its foot falls over that
+    side instead of onto its own stump.  No gravity (``g <= 0``): at rest."""
+    count = piece[:, 1].astype(np.float64)
+    centre_x = (2 * piece[:, 2] + piece[:, 1]) / (2 * count)
+    centre_y = (2 * piece[:, 3] + piece[:, 1]) / (2 * count)
+    first, last = piece[:, 4], piece[:, 5]
+    has_base = first >= 0
+    left = has_base & (centre_x < first)
+    right = has_base & (centre_x > last + 1)
+    pivot_x = np.where(left, first, last + 1).astype(np.float64)
+    pivot_y = piece[:, 0].astype(np.float64)
+    arm = np.hypot(centre_x - pivot_x, centre_y - pivot_y)
+    tips = (left | right) & (gravity > 0.0)
+    omega = np.where(tips, np.sqrt(max(gravity, 0.0) / np.where(tips, arm, 1.0)), 0.0)
+    turn = np.where(left, omega, -omega)    # left: the top goes to -x
+    dx, dy = x - pivot_x, y - pivot_y
+    return turn * dy, -turn * dx
