@@ -34,8 +34,8 @@ then flows to its material's repose).  The terrain's count goes to the moving
 pixels': the ledger is unchanged.
 
 **Cost.**  The window is at most ``(2·(SUPPORT_REACH + r) + 1)²`` cells, read once
-(a union-find sweep, top row first), whatever the world's size; nothing runs
-without a blast.  Sections are tested only from the blast's top row down: a section
+(a union-find over each row's runs of solid cells, top row first), whatever the
+world's size; nothing runs without a blast, nor after a blast that carved nothing.  Sections are tested only from the blast's top row down: a section
 above it neither lost cells nor bears a changed piece.
 
 :func:`collapse_cells_scalar` is the plain-loop twin (and, compiled, the
@@ -97,7 +97,8 @@ def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing
                           bx0: int, by0: int, bx1: int, by1: int, reach: int) -> tuple[np.ndarray, np.ndarray,
                                                                                      np.ndarray]:
     """Every piece that gives way after a blast whose box is ``(bx0, by0)..(bx1, by1)``
-    (the rule in the module docstring), one cell at a time: ``(cells, piece, pieces)``.
+    (the rule in the module docstring), as plain loops (a union-find over the runs of
+    solid cells of each row, top row first): ``(cells, piece, pieces)``.
 
     ``cells`` are the flat cells that fall (ascending), ``piece`` the index of the piece
     each belongs to (the lowest section's, where pieces nest) and ``pieces`` one row
@@ -110,54 +111,60 @@ def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing
     if ww <= 0 or wh <= 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 6), dtype=np.int64)
     cells = ww * wh
-    parent = np.zeros(cells, dtype=np.int64)
-    sums = np.zeros((cells, 3), dtype=np.int64)   # per root: cell count, sum of x, sum of y
-    flags = np.zeros(cells, dtype=np.uint8)
-    capacity = np.zeros(cells, dtype=np.int64)
-    unlimited = np.zeros(cells, dtype=np.uint8)
-    base_first = np.zeros(cells, dtype=np.int64)
-    base_last = np.zeros(cells, dtype=np.int64)
-    stamp = np.zeros(cells, dtype=np.int64)
-    fail_cell = np.empty(cells, dtype=np.int64)
-    pieces = np.empty((cells, 6), dtype=np.int64)
+    # Per run of solid cells in a row (at most one per two cells, plus one per row):
+    # every entry is written when its run is found, and a root's capacity when its
+    # row's stamp is set, so only the stamps are cleared -- what a blast costs is one
+    # pass over its window's cells and a union-find over its runs.
+    most = cells // 2 + wh + 1
+    run_start = np.empty(most, dtype=np.int64)   # window x of its first cell
+    run_end = np.empty(most, dtype=np.int64)     # window x after its last cell
+    parent = np.empty(most, dtype=np.int64)
+    sums = np.empty((most, 3), dtype=np.int64)   # per root: cell count, sum of x, sum of y
+    flags = np.empty(most, dtype=np.uint8)
+    capacity = np.empty(most, dtype=np.int64)
+    unlimited = np.empty(most, dtype=np.uint8)
+    base_first = np.empty(most, dtype=np.int64)
+    base_last = np.empty(most, dtype=np.int64)
+    stamp = np.zeros(most, dtype=np.int64)
+    fail_cell = np.empty(most, dtype=np.int64)
+    pieces = np.empty((most, 6), dtype=np.int64)
     failures = 0
     first_section = max(by0, wy0 + 1)
+    runs = 0
+    prev_first = 0   # while row y joins: row y - 1's runs are prev_first .. row_first - 1
+    row_first = 0
     for y in range(wy0, wy1 + 1):
         r = y - wy0
         if y >= first_section:
             floor = y == wy1
-            # Each piece with a cell in row y - 1: its capacity over row y ...
-            for x in range(wx0, wx1 + 1):
-                if material[x + (y - 1) * width] == 0:
-                    continue
-                root = _find(parent, (x - wx0) + (r - 1) * ww)
+            # Each piece with a run in row y - 1 (runs row_first ..): its capacity over row y ...
+            for k in range(row_first, runs):
+                root = _find(parent, k)
                 if stamp[root] != 2 * y + 1:
                     stamp[root] = 2 * y + 1
                     capacity[root] = 0
                     unlimited[root] = 0
                     base_first[root] = -1
                     base_last[root] = -1
-                below = material[x + y * width]
-                if below != 0:
-                    if base_first[root] < 0:
-                        base_first[root] = x
-                    base_last[root] = x
-                    if floor or bearing[below] == UNLIMITED:
-                        unlimited[root] = 1
-                    else:
-                        capacity[root] += bearing[below]
-            # ... then whether it gives way (each piece once, at its first cell in the row).
-            for x in range(wx0, wx1 + 1):
-                if material[x + (y - 1) * width] == 0:
-                    continue
-                i = (x - wx0) + (r - 1) * ww
-                root = _find(parent, i)
+                for wx in range(run_start[k], run_end[k]):
+                    below = material[wx + wx0 + y * width]
+                    if below != 0:
+                        if base_first[root] < 0:
+                            base_first[root] = wx + wx0
+                        base_last[root] = wx + wx0
+                        if floor or bearing[below] == UNLIMITED:
+                            unlimited[root] = 1
+                        else:
+                            capacity[root] += bearing[below]
+            # ... then whether it gives way (each piece once, at its first run in the row).
+            for k in range(row_first, runs):
+                root = _find(parent, k)
                 if stamp[root] != 2 * y + 1:
                     continue
                 stamp[root] = 2 * y + 2
                 if flags[root] & _TOUCHED and not flags[root] & (_OPEN | _ANCHORED) and unlimited[root] == 0 \
                         and sums[root, 0] > capacity[root]:
-                    fail_cell[failures] = i
+                    fail_cell[failures] = run_start[k] + (r - 1) * ww
                     pieces[failures, 0] = y
                     pieces[failures, 1] = sums[root, 0]
                     pieces[failures, 2] = sums[root, 1]
@@ -165,30 +172,46 @@ def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing
                     pieces[failures, 4] = base_first[root]
                     pieces[failures, 5] = base_last[root]
                     failures += 1
-        # Row y joins the pieces.
-        for x in range(wx0, wx1 + 1):
-            kind = material[x + y * width]
-            if kind == 0:
+        # Row y's runs join the pieces.
+        prev_first = row_first
+        row_first = runs
+        touched_row = by0 - 1 <= y <= by1 + 1
+        j = prev_first
+        wx = 0
+        while wx < ww:
+            if material[wx + wx0 + y * width] == 0:
+                wx += 1
                 continue
-            i = (x - wx0) + r * ww
-            parent[i] = i
-            sums[i, 0] = 1
-            sums[i, 1] = x
-            sums[i, 2] = y
+            s = wx
             f = 0
-            if x == wx0 or x == wx1 or y == wy0:
+            while wx < ww and material[wx + wx0 + y * width] != 0:
+                if bearing[material[wx + wx0 + y * width]] == UNLIMITED:
+                    f |= _ANCHORED
+                wx += 1
+            k = runs
+            runs += 1
+            run_start[k] = s
+            run_end[k] = wx
+            parent[k] = k
+            sums[k, 0] = wx - s
+            sums[k, 1] = (wx - s) * wx0 + (s + wx - 1) * (wx - s) // 2
+            sums[k, 2] = (wx - s) * y
+            if s == 0 or wx == ww or r == 0:
                 f |= _OPEN
-            if bx0 - 1 <= x <= bx1 + 1 and by0 - 1 <= y <= by1 + 1:
+            if touched_row and s + wx0 <= bx1 + 1 and wx - 1 + wx0 >= bx0 - 1:
                 f |= _TOUCHED
-            if bearing[kind] == UNLIMITED:
-                f |= _ANCHORED
-            flags[i] = f
-            if x > wx0 and material[x - 1 + y * width] != 0:
-                _union(parent, sums, flags, i, i - 1)
-            if r > 0 and material[x + (y - 1) * width] != 0:
-                _union(parent, sums, flags, i, i - ww)
+            flags[k] = f
+            # Join the runs of row y - 1 that share a column with it.
+            while j < row_first and run_end[j] <= s:
+                j += 1
+            i = j
+            while i < row_first and run_start[i] < wx:
+                _union(parent, sums, flags, k, i)
+                i += 1
     # Mark the pieces that gave way: a flood over rows above each failed section,
     # lowest section first (its piece holds those above it it is joined to).
+    if failures == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 6), dtype=np.int64)
     falls = np.zeros(cells, dtype=np.int64)   # 1 + the piece a cell falls with
     stack = np.empty(cells, dtype=np.int64)
     total = 0
