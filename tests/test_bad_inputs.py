@@ -104,6 +104,8 @@ CATALOGUE: list[tuple[str, str, str, Callable[[Path], Callable[[], object]]]] = 
      lambda tmp: lambda: Sandbox(10, 10, settle="yes")),
     ("repose outside (0, 90) degrees", "ValueError", "repose must be None",
      lambda tmp: lambda: Material(9, "steep", (1,), repose=90.0)),
+    ("bearing not None nor an int in 1..2^30", "ValueError", "bearing must be None",
+     lambda tmp: lambda: Material(9, "paper", (1,), bearing=0)),
     ("NaN or inf position", "ValueError", "x must be a finite number",
      lambda tmp: _facade(lambda sb: sb.explode(float("nan"), 5, 3))),
     ("NaN, inf or huge (over 10^6 px/s) velocity", "ValueError", "vx must be a finite number",

@@ -35,8 +35,9 @@ pixels': the ledger is unchanged.
 
 **Cost.**  The window is at most ``(2·(SUPPORT_REACH + r) + 1)²`` cells, read once
 (a union-find over each row's runs of solid cells, top row first), whatever the
-world's size; nothing runs without a blast, nor after a blast that carved nothing.  Sections are tested only from the blast's top row down: a section
-above it neither lost cells nor bears a changed piece.
+world's size; nothing runs without a blast, nor after a blast that carved nothing.
+Sections are tested only from the blast's top row down: a section above it neither
+lost cells nor bears a changed piece.
 
 :func:`collapse_cells_scalar` is the plain-loop twin (and, compiled, the
 ``kernels="compiled"`` path); :func:`collapse_cells` is the numpy fallback (rows as
