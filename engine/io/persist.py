@@ -342,21 +342,20 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
     rows = header["materials"]
     _expect(isinstance(rows, list), "materials must be a list")
     saved_rows = []
-    # A save from before the support rule (rows without "bearing") was made with the
-    # materials as they were then: it loads with its own rows, every bearing unlimited
-    # (nothing collapses, as nothing did), in place of the same ids and names.
+    # A save from before structural support (rows without "bearing") takes, for each row
+    # the plugins registered too, that row's bearing and repose (the two numbers the rule
+    # added or changed: rock's rubble became gravel): it loads, and saves anew, with
+    # today's materials and continues under today's rules.
     before_support = any(isinstance(row, dict) and "bearing" not in row for row in rows)
+    registered = {(m.id, m.name): m for m in sb.materials}
     for row in rows:
         _expect(isinstance(row, dict), "materials: rows must be objects")
         row = dict(row)
         row["palette"] = tuple(row.get("palette", ()))
-        if before_support:
-            row.setdefault("bearing", None)
+        known = registered.get((row.get("id"), row.get("name"))) if before_support else None
+        if known is not None:
+            row["bearing"], row["repose"] = known.bearing, known.repose
         saved_rows.append(Material(**row))
-    if before_support:
-        _expect({(m.id, m.name) for m in saved_rows} >= {(m.id, m.name) for m in sb.materials},
-                "materials: the plugins register materials the save lacks")
-        sb.materials.restore(tuple(saved_rows))
     for material in saved_rows:
         sb.materials.register(material)
     _expect(len(sb.materials) == len(saved_rows), "materials: the plugins register materials the save lacks")
