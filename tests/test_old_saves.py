@@ -19,11 +19,12 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 #: stopped covering, and with the crater rule, which it began to cover (these saves,
 #: older than hardness craters, load as the seed's "chance"); the state itself is as saved.
 #: bounce_players' also covers the fields Player gained since (the climb, footprint and
-#: knockback ones, loaded at their defaults).
+#: knockback ones, loaded at their defaults).  Both are older than structural support:
+#: their rows load with today's ``bearing`` and ``repose``, which the hash covers.
 OLD_SAVES = {
-    "no_bounce": ("fa76f43b51d0f491b015ce3f610129c0", False),
+    "no_bounce": ("1862800fd12feb8a25f887df828442dd", False),
     # with the Weapon and Intent fields added since too (their defaults)
-    "bounce_players": ("8f8b309ad72dfdbaecc174e0445a4005", True),
+    "bounce_players": ("bb2d1ced396cf6cd0e6570f6d5fbec85", True),
 }
 
 

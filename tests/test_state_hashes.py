@@ -92,30 +92,35 @@ def _saved_and_loaded(kernels: str, tmp_path: Path) -> Iterator[str]:
 
 
 SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
+    # Every scenario re-pinned for structural support (engine.kernels.support): materials
+    # gained ``bearing`` (the hash covers the table), rock's rubble a 40° repose, and what
+    # a blast leaves unsupported falls.  All three kernel paths agree.
     # Every scenario re-pinned when strength became hardness and debris an ejecta curtain
     # (engine.kernels.carve): the craters, the debris and the hashed options changed on purpose.
     "blast, spray and settle": (_blast_spray_settle, [
-        "bb09c8615e113e7f017c4d8cdfe8129c", "da9da5ab8ef0016d987d691075301f66", "3d175c098fb7d6831e76fa9e3ada132c",
+        "7a0341529860598e532662515c115033", "2d1e57ed345daacbf50a86cca5817e2f", "260a41f779155b9287c2c2bc8c359f48",
     ]),
     # Re-pinned when players learned to climb: the Player component gained the climb,
     # footprint and knockback fields (the hash covers them), the box rests on its
     # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
         # with the Weapon (gravity_scale, debris_speed) and Intent (select) fields too (the simulation is main's)
-        "9a1566b89481ddc3b2716147f800f109", "94279160160d7dddbc7271e03c3f431a", "f1d9c2b8ae207a0ce3f018b73c5d9239",
+        "3e260d0ef9282929405a8b0ada1b4edc", "0c1c25f2f71551f8af6ac59187efabfc", "8baa75c3163776c871856c2072163725",
     ]),
     "shipped scene": (_shipped_scene, [
-        "fb53895eaa2bf6deaf0a34b07cfb5aa3", "3a21d744b0bf75cb1662ef1003c744eb", "325015be5b86fe00c0520bf6d13bc9a1",
+        "6429cd66111ad6e91c21d0acbac37c50", "eb748597502175c4ea278a0b7b6f4c1b", "09a125371991b0e1a29659e1af457efa",
     ]),
     "saved and loaded": (_saved_and_loaded, [
-        "3fb10586b053d9df5ed03efb1ee9f881", "d55c99e51050ff641f99862a759a0755",
+        "e6ff1ff570af27c3841b367fdd6a1718", "950654ae1f04e3d48370c8cd8071cfd7",
     ]),
 }
 #: ``fixtures/mid-flight.save`` loaded and stepped: it was written before hardness craters,
 #: so it continues with the seed's chance rule it ran under (crater="chance"), and its
 #: state (a porous crater) is not a fresh run's any more.
 # (Its 8 steps ran under one settle pass a step: its digests are not the fresh run's.)
-FIXTURE_PINS = ["4daa01494e8f2df296831730b3574d6e", "d4676488efac5157912ea39b8eb4bcf5"]
+# Written before structural support, its rows load with today's bearing and repose
+# (engine.io.persist): re-pinned, as the table the hash covers changed.
+FIXTURE_PINS = ["d3ed653d36bc8bd395236ef9ac415c12", "ecae69bbc36abe9dd3209c9e528886f6"]
 
 
 def _pinned_runs() -> Iterator[object]:

@@ -39,10 +39,12 @@ def _game_with_weapons() -> Sandbox:
 # Re-pinned when strength became hardness and debris an ejecta curtain (engine.kernels.carve),
 # and "game with weapons" again when players learned to climb: the Player component's climb,
 # footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push.
+# Re-pinned for structural support (engine.kernels.support): materials gained ``bearing``,
+# rock's rubble a repose, and what a blast leaves unsupported falls.
 CASES = {
-    "blast and spray": (_blast_and_spray, "794fe259f7d450152aeaecaece85570a"),
+    "blast and spray": (_blast_and_spray, "6d7a4a6da2d562bc61c767065ad04ef8"),
     # with the Weapon and Intent fields this branch added (the simulation is main's)
-    "game with weapons": (_game_with_weapons, "1d180241fb180271839195f58777f9c9"),
+    "game with weapons": (_game_with_weapons, "d68cf77dcf7ba8ac4f81ca230ac3506c"),
 }
 
 
