@@ -36,6 +36,8 @@ pixels': the ledger is unchanged.
 **Cost.**  The window is at most ``(2·(SUPPORT_REACH + r) + 1)²`` cells, read once
 (a union-find over each row's runs of solid cells, top row first), whatever the
 world's size; nothing runs without a blast, nor after a blast that carved nothing.
+Its memory is a few words per run of solid cells, and two per cell of the window
+only when something falls.
 Sections are tested only from the blast's top row down: a section above it neither
 lost cells nor bears a changed piece.
 
@@ -112,11 +114,15 @@ def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing
     if ww <= 0 or wh <= 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 6), dtype=np.int64)
     cells = ww * wh
-    # Per run of solid cells in a row (at most one per two cells, plus one per row):
-    # every entry is written when its run is found, and a root's capacity when its
-    # row's stamp is set, so only the stamps are cleared -- what a blast costs is one
-    # pass over its window's cells and a union-find over its runs.
-    most = cells // 2 + wh + 1
+    # Per run of solid cells in a row (counted first): every entry is written when its
+    # run is found, and a root's capacity when its row's stamp is set, so only the
+    # stamps are cleared -- what a blast costs is two passes over its window's cells and
+    # a union-find over its runs.
+    most = 1
+    for y in range(wy0, wy1 + 1):
+        for wx in range(ww):
+            if material[wx + wx0 + y * width] != 0 and (wx == 0 or material[wx - 1 + wx0 + y * width] == 0):
+                most += 1
     run_start = np.empty(most, dtype=np.int64)   # window x of its first cell
     run_end = np.empty(most, dtype=np.int64)     # window x after its last cell
     parent = np.empty(most, dtype=np.int64)
