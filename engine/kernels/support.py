@@ -271,31 +271,57 @@ def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing
 def collapse_cells(material: np.ndarray, width: int, height: int, bearing: np.ndarray,
                    bx0: int, by0: int, bx1: int, by1: int,
                    reach: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The numpy fallback of :func:`collapse_cells_scalar` (the same three arrays): each
-    row of the window as runs of solid cells, the pieces a union-find over runs."""
+    """The numpy fallback of :func:`collapse_cells_scalar` (the same three arrays): the
+    window's runs of solid cells, their loads, flags and links between rows all at once;
+    then the union-find over runs, row by row, on plain lists."""
     wx0, wy0, wx1, wy1 = support_window(width, height, bx0, by0, bx1, by1, reach)
     if wx1 < wx0 or wy1 < wy0:
         return _NO_CELLS, _NO_CELLS, _NO_PIECES
-    grid = material.reshape(height, width)[wy0:wy1 + 1, wx0:wx1 + 1]
-    solid = grid != 0
-    load = np.where(solid, bearing[grid], 0)      # per cell of the window: its bearing (air: 0)
-    endless = solid & (load == UNLIMITED)
-    load = np.where(endless, 0, load)
-    rows_in, ww = solid.shape
-    zero = np.zeros((rows_in, 1), dtype=np.int64)
-    pad = np.zeros((rows_in, 1), dtype=np.int8)
-    edges = np.diff(np.concatenate((pad, solid.astype(np.int8), pad), axis=1), axis=1)
-    load_sum = np.concatenate((zero, np.cumsum(load, axis=1)), axis=1)
-    endless_sum = np.concatenate((zero, np.cumsum(endless, axis=1, dtype=np.int64)), axis=1)
-    parent: list[int] = []
-    count: list[int] = []
-    sum_x: list[int] = []
-    sum_y: list[int] = []
-    flags: list[int] = []
-    run_row: list[int] = []
-    run_start: list[int] = []
-    run_end: list[int] = []   # exclusive
-    neighbours: list[list[int]] = []
+    rows_in, ww = wy1 - wy0 + 1, wx1 - wx0 + 1
+    flat = material.reshape(height, width)[wy0:wy1 + 1, wx0:wx1 + 1].reshape(-1)
+    cell = np.flatnonzero(flat)                   # the window's solid cells, row-major
+    load = bearing[flat[cell]]
+    endless = load == UNLIMITED
+    load_sum = np.concatenate(([0], np.cumsum(np.where(endless, 0, load))))
+    endless_sum = np.concatenate(([0], np.cumsum(endless, dtype=np.int64)))
+    # Every run, in row-major order (where a solid cell does not follow the one before
+    # it in its row): its row, first column and the column after it.
+    begins = np.ones(len(cell), dtype=bool)
+    begins[1:] = (cell[1:] != cell[:-1] + 1) | (cell[1:] % ww == 0)
+    first_at = np.flatnonzero(begins)
+    after_at = np.append(first_at[1:], len(cell))
+    runs = len(first_at)
+    row, start = np.divmod(cell[first_at], ww)
+    length = after_at - first_at
+    end = start + length
+    row_first = np.searchsorted(row, np.arange(rows_in + 1)).tolist()
+    flags = np.where((start == 0) | (end == ww) | (row == 0), _OPEN, 0)
+    touched = (row + wy0 >= by0 - 1) & (row + wy0 <= by1 + 1) & (start + wx0 <= bx1 + 1) & (end - 1 + wx0 >= bx0 - 1)
+    flags |= np.where(touched, _TOUCHED, 0)
+    flags |= np.where(endless_sum[after_at] - endless_sum[first_at] > 0, _ANCHORED, 0)
+    # What a run bears on the row under it (for the section there): the bearing summed
+    # over the solid cells under its columns, whether any of them is unlimited (or in
+    # the window's bottom row), and the first and last of them.
+    lo_cell = np.searchsorted(cell, (row + 1) * ww + start)
+    hi_cell = np.searchsorted(cell, (row + 1) * ww + end)
+    solid_under = hi_cell - lo_cell
+    capacity_under = load_sum[hi_cell] - load_sum[lo_cell]
+    unlimited_under = (endless_sum[hi_cell] - endless_sum[lo_cell] > 0) | ((row + 1 == rows_in - 1) & (solid_under > 0))
+    last_cell = len(cell) - 1
+    base_first = np.where(solid_under > 0, cell[np.minimum(lo_cell, last_cell)] % ww + wx0, -1)
+    base_last = np.where(solid_under > 0, cell[np.maximum(hi_cell - 1, 0)] % ww + wx0, -1)
+    # Links: the runs of row r - 1 sharing a column with each run of row r.
+    stride = ww + 1
+    lo = np.searchsorted(row * stride + end, (row - 1) * stride + start, side="right")
+    hi = np.searchsorted(row * stride + start, (row - 1) * stride + end, side="left")
+    lo_list, hi_list = lo.tolist(), hi.tolist()
+    parent = list(range(runs))
+    count = length.tolist()
+    sum_x = (length * wx0 + (start + end - 1) * length // 2).tolist()
+    sum_y = (length * (row + wy0)).tolist()
+    flag = flags.tolist()
+    cap_list, solid_under_list, endless_list = capacity_under.tolist(), solid_under.tolist(), unlimited_under.tolist()
+    first_list, last_list = base_first.tolist(), base_last.tolist()
 
     def find(k: int) -> int:
         while parent[k] != k:
@@ -303,106 +329,72 @@ def collapse_cells(material: np.ndarray, width: int, height: int, bearing: np.nd
             k = parent[k]
         return k
 
-    prev_starts = prev_ends = _NO_CELLS
-    prev_first = 0
     failures: list[tuple[int, list[int]]] = []   # (first run in the row above, piece row)
     first_section = max(by0, wy0 + 1)
-    touched_x0, touched_x1 = bx0 - 1 - wx0, bx1 + 1 - wx0
     for r in range(rows_in):
         y = r + wy0
-        starts = np.flatnonzero(edges[r] == 1)
-        ends = np.flatnonzero(edges[r] == -1)
-        if y >= first_section and len(prev_starts):
-            floor = y == wy1
-            # Under each run of row y - 1: row y's capacity, and its first and last solid cell.
-            under = load_sum[r][prev_ends] - load_sum[r][prev_starts]
-            solid_under = _run_sums(solid[r], prev_starts, prev_ends)
-            no_limit = (endless_sum[r][prev_ends] - endless_sum[r][prev_starts] > 0) | (floor & (solid_under > 0))
-            here = np.flatnonzero(solid[r])
-            first_at = np.searchsorted(here, prev_starts)
-            last_at = np.searchsorted(here, prev_ends) - 1
+        if y >= first_section:
             capacity: dict[int, int] = {}
             unlimited: dict[int, bool] = {}
             base: dict[int, list[int]] = {}
             first_run: dict[int, int] = {}   # per piece, its first run in row y - 1
-            for k in range(len(prev_starts)):
-                root = find(prev_first + k)
+            for k in range(row_first[r - 1], row_first[r]):
+                root = find(k)
                 if root not in capacity:
                     capacity[root] = 0
                     unlimited[root] = False
                     base[root] = [-1, -1]
-                    first_run[root] = prev_first + k
-                capacity[root] += int(under[k])
-                unlimited[root] = unlimited[root] or bool(no_limit[k])
-                if solid_under[k] > 0:
+                    first_run[root] = k
+                capacity[root] += cap_list[k]
+                unlimited[root] = unlimited[root] or endless_list[k]
+                if solid_under_list[k] > 0:
                     if base[root][0] < 0:
-                        base[root][0] = int(here[first_at[k]]) + wx0
-                    base[root][1] = int(here[last_at[k]]) + wx0
+                        base[root][0] = first_list[k]
+                    base[root][1] = last_list[k]
             for root, run in first_run.items():
-                f = flags[root]
+                f = flag[root]
                 if f & _TOUCHED and not f & (_OPEN | _ANCHORED) and not unlimited[root] \
                         and count[root] > capacity[root]:
                     failures.append((run, [y, count[root], sum_x[root], sum_y[root], *base[root]]))
-        first = len(parent)
-        touched_row = by0 - 1 <= y <= by1 + 1
-        anchored = endless_sum[r][ends] - endless_sum[r][starts] > 0
-        for k in range(len(starts)):
-            s, e = int(starts[k]), int(ends[k])
-            f = 0
-            if s == 0 or e == ww or r == 0:
-                f |= _OPEN
-            if touched_row and s <= touched_x1 and e - 1 >= touched_x0:
-                f |= _TOUCHED
-            if anchored[k]:
-                f |= _ANCHORED
-            parent.append(first + k)
-            count.append(e - s)
-            sum_x.append((e - s) * wx0 + (s + e - 1) * (e - s) // 2)
-            sum_y.append((e - s) * y)
-            flags.append(f)
-            run_row.append(r)
-            run_start.append(s)
-            run_end.append(e)
-            neighbours.append([])
-        # Runs of rows r - 1 and r that share a column are joined.
-        if len(starts) and len(prev_starts):
-            lo = np.searchsorted(prev_ends, starts, side="right")   # previous runs ending after s ...
-            hi = np.searchsorted(prev_starts, ends, side="left")    # ... and starting before e
-            for k in range(len(starts)):
-                for j in range(int(lo[k]), int(hi[k])):
-                    neighbours[first + k].append(prev_first + j)
-                    neighbours[prev_first + j].append(first + k)
-                    a, b = find(first + k), find(prev_first + j)
-                    if a != b:
-                        if b < a:
-                            a, b = b, a
-                        parent[b] = a
-                        count[a] += count[b]
-                        sum_x[a] += sum_x[b]
-                        sum_y[a] += sum_y[b]
-                        flags[a] |= flags[b]
-        prev_starts, prev_ends, prev_first = starts, ends, first
+        # Row y's runs join the pieces of row y - 1 they share a column with.
+        for k in range(row_first[r], row_first[r + 1]):
+            for j in range(lo_list[k], hi_list[k]):
+                a, b = find(k), find(j)
+                if a != b:
+                    if b < a:
+                        a, b = b, a
+                    parent[b] = a
+                    count[a] += count[b]
+                    sum_x[a] += sum_x[b]
+                    sum_y[a] += sum_y[b]
+                    flag[a] |= flag[b]
     if not failures:
         return _NO_CELLS, _NO_CELLS, _NO_PIECES
     # The runs of each piece that gave way: over the links among the rows above its
     # section, lowest section first (its piece holds those above it it is joined to).
-    owner = np.full(len(parent), -1, dtype=np.int64)
+    neighbours: list[list[int]] = [[] for _ in range(runs)]
+    for k in range(runs):
+        for j in range(lo_list[k], hi_list[k]):
+            neighbours[k].append(j)
+            neighbours[j].append(k)
+    run_row = row.tolist()
+    owner = np.full(runs, -1, dtype=np.int64)
     for index in range(len(failures) - 1, -1, -1):
-        start, piece = failures[index]
-        if owner[start] >= 0:
+        first, piece = failures[index]
+        if owner[first] >= 0:
             continue
         rows = piece[0] - wy0
-        owner[start] = index
-        pending = [start]
+        owner[first] = index
+        pending = [first]
         while pending:
             k = pending.pop()
             for j in neighbours[k]:
                 if owner[j] < 0 and run_row[j] < rows:
                     owner[j] = index
                     pending.append(j)
-    out = np.full(solid.shape, -1, dtype=np.int64)
+    out = np.full((rows_in, ww), -1, dtype=np.int64)
     for k in np.flatnonzero(owner >= 0).tolist():
-        out[run_row[k], run_start[k]:run_end[k]] = owner[k]
+        out[run_row[k], int(start[k]):int(end[k])] = owner[k]
     rows_at, cols_at = np.nonzero(out >= 0)
     cells = ((cols_at + wx0) + (rows_at + wy0) * width).astype(np.int64)
     pieces = np.array([piece for _, piece in failures], dtype=np.int64).reshape(-1, 6)
@@ -411,12 +403,6 @@ def collapse_cells(material: np.ndarray, width: int, height: int, bearing: np.nd
 
 _NO_CELLS = np.zeros(0, dtype=np.int64)
 _NO_PIECES = np.zeros((0, 6), dtype=np.int64)
-
-
-def _run_sums(row: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """Per run ``[start, end)``, how many of ``row``'s cells are set."""
-    sums = np.concatenate(([0], np.cumsum(row, dtype=np.int64)))
-    return sums[ends] - sums[starts]
 
 
 def blast_box(width: int, height: int, x: float, y: float, radius: float) -> tuple[int, int, int, int]:
