@@ -347,7 +347,7 @@ def _restore(sb: "Sandbox", header: dict[str, Any], arrays: dict[str, np.ndarray
     # added or changed: rock's rubble became gravel): it loads, and saves anew, with
     # today's materials and continues under today's rules.
     before_support = any(isinstance(row, dict) and "bearing" not in row for row in rows)
-    registered = {(m.id, m.name): m for m in sb.materials}
+    registered: dict[tuple[object, object], Material] = {(m.id, m.name): m for m in sb.materials}
     for row in rows:
         _expect(isinstance(row, dict), "materials: rows must be objects")
         row = dict(row)
