@@ -67,6 +67,16 @@ def test_a_tower_bitten_stands_and_one_shot_through_at_its_neck_falls_above_it()
         assert sb.census().balanced
 
 
+def test_a_cell_made_indestructible_by_its_own_strength_is_an_anchor():
+    """A per-cell strength of 1 (a property mask's indestructible cell) holds what hangs on it."""
+    with sandbox_with_ground() as sb:
+        sb.paint_rect(80, 40, 40, 12, "rock")
+        sb.paint_rect(98, 52, 4, 48, "rock")
+        sb.terrain.override_cells(np.array([40 * 200 + 80]), strength=1.0)
+        sb.explode(100.0, 70.0, 8.0)
+        assert (sb.terrain.material_grid()[40:52, 80:120] == 3).all()
+
+
 def test_a_blast_far_from_a_floating_island_leaves_it():
     """Only what the blast touched is tested: a painted island elsewhere stays."""
     with sandbox_with_ground() as sb:
@@ -169,6 +179,7 @@ def test_every_kernel_path_collapses_alike():
 
 # ------------------------------------------------------------ the twins agree
 BEARINGS = MaterialTable().bearing_column
+NO_OVERRIDES = np.zeros(0, dtype=np.float32)
 
 
 @st.composite
@@ -183,7 +194,11 @@ def collapse_cases(draw):
     reach = draw(st.integers(0, 30))
     bearing = BEARINGS.copy()
     bearing[1:4] = draw(st.lists(st.integers(1, 6), min_size=3, max_size=3))
-    return grid.reshape(-1), width, height, bearing, bx0, by0, bx1, by1, reach
+    overrides = NO_OVERRIDES
+    if draw(st.booleans()):
+        overrides = draw(hnp.arrays(np.float32, width * height,
+                                    elements=st.sampled_from([np.nan, np.nan, 0.5, 1.0]))).astype(np.float32)
+    return grid.reshape(-1), width, height, bearing, overrides, bx0, by0, bx1, by1, reach
 
 
 @settings(max_examples=300, deadline=None)
@@ -212,7 +227,7 @@ def test_the_collapse_output_is_exactly_the_pieces_that_give_way():
     grid[2:4, 5] = 3                 # two cells ...
     grid[4, 5] = 1                   # ... on dirt (bearing 1)
     grid[5, :] = 3
-    cells, piece, pieces = collapse_cells_scalar(grid.reshape(-1), 9, 6, bearing, 1, 0, 6, 5, 40)
+    cells, piece, pieces = collapse_cells_scalar(grid.reshape(-1), 9, 6, bearing, NO_OVERRIDES, 1, 0, 6, 5, 40)
     expected = sorted([1 * 9 + 1, 1 * 9 + 2, 1 * 9 + 3, 2 * 9 + 5, 3 * 9 + 5])
     assert cells.tolist() == expected
     # The island gives way at the section under it (row 2, no base); the pair at row 4 (its
@@ -220,10 +235,10 @@ def test_the_collapse_output_is_exactly_the_pieces_that_give_way():
     assert pieces.tolist() == [[2, 3, 6, 3, -1, -1], [4, 2, 10, 5, 5, 5]]
     assert piece.tolist() == [0, 0, 0, 1, 1]
     grid[4, 5] = 3                   # rock under it: 2 cells on bearing 2 hold
-    cells, _, _ = collapse_cells_scalar(grid.reshape(-1), 9, 6, bearing, 1, 0, 6, 5, 40)
+    cells, _, _ = collapse_cells_scalar(grid.reshape(-1), 9, 6, bearing, NO_OVERRIDES, 1, 0, 6, 5, 40)
     assert cells.tolist() == expected[:3]
     grid[1, 0] = 3                   # the island reaches the world's edge: held
-    cells, _, _ = collapse_cells_scalar(grid.reshape(-1), 9, 6, bearing, 1, 0, 6, 5, 40)
+    cells, _, _ = collapse_cells_scalar(grid.reshape(-1), 9, 6, bearing, NO_OVERRIDES, 1, 0, 6, 5, 40)
     assert cells.tolist() == []
     assert dataclasses.replace(MaterialTable()["metal"]).bearing is None
 

@@ -156,7 +156,8 @@ class Kernels:
         """``(cells, piece, pieces)`` of every piece that gives way after a blast over the
         cell box ``box`` = ``(x0, y0, x1, y1)`` (``engine.kernels.support.collapse_cells_scalar``)."""
         return self.run(collapse_cells_scalar)(terrain.material, terrain.width, terrain.height,
-                                               materials.bearing_column, *box, SUPPORT_REACH)
+                                               materials.bearing_column, _strength_overrides(terrain), *box,
+                                               SUPPORT_REACH)
 
 
 class VectorKernels(Kernels):
@@ -214,8 +215,8 @@ class VectorKernels(Kernels):
 
     def collapse(self, terrain: Terrain, materials: MaterialTable,
                  box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return collapse_cells(terrain.material, terrain.width, terrain.height, materials.bearing_column, *box,
-                              SUPPORT_REACH)
+        return collapse_cells(terrain.material, terrain.width, terrain.height, materials.bearing_column,
+                              _strength_overrides(terrain), *box, SUPPORT_REACH)
 
 
 class ScalarKernels(Kernels):
@@ -307,6 +308,14 @@ class CompiledKernels(ScalarKernels):
                             prev_x=pixels.fresh_column("prev_x"), prev_y=pixels.fresh_column("prev_y"),
                             vx=pixels.fresh_column("vx"), vy=pixels.fresh_column("vy"))
         self.run(integrate_scalar, len(pixels))(now, out, gravity, dt, exact, fall)
+
+
+_NO_OVERRIDES = np.zeros(0, dtype=np.float32)
+
+
+def _strength_overrides(terrain: Terrain) -> np.ndarray:
+    """The terrain's per-cell strength overrides for the twins (empty when it has none)."""
+    return _NO_OVERRIDES if terrain.cell_strength is None else terrain.cell_strength
 
 
 _PATHS: dict[str, type[Kernels]] = {"vector": VectorKernels, "scalar": ScalarKernels,

@@ -15,13 +15,14 @@ row), the *section* at ``y``:
 * the *pieces above* it are the 4-connected components of the solid cells of the
   window's rows above ``y`` (loose cells too: rubble passes load on);
 * a piece's *base* is the cells of row ``y`` under one of its cells in row ``y - 1``;
-  its *capacity* the sum of their materials' ``bearing`` (unlimited for a material
-  with ``bearing=None``, and for every cell of the window's bottom row: the world's
-  floor, or terrain the window does not see);
+  its *capacity* the sum of their materials' ``bearing`` (unlimited for an *anchor* --
+  a cell of a material with ``bearing=None``, or one made indestructible by its own
+  strength override of 1 (``Terrain.cell_strength``) -- and for every cell of the
+  window's bottom row: the world's floor, or terrain the window does not see);
 * a piece *gives way* when it has a cell in the blast box grown by one cell (it is
   what the blast touched), it reaches no edge of the window (the world's edges
   included: what reaches beyond is held by what the rule does not see), it holds no
-  cell of an unlimited material (``bearing=None``: an anchor, like metal), and its
+  anchor (metal, an indestructible cell), and its
   cell count exceeds its capacity.  An island (no base) of any finite material gives
   way; a tower shot through at its foot gives way once the load per cell of its
   neck exceeds the rock's bearing.
@@ -80,6 +81,14 @@ def _find(parent: np.ndarray, k: int) -> int:
     return k
 
 
+def _endless(bearing: np.ndarray, cell_strength: np.ndarray, kind: int, cell: int) -> bool:
+    """Whether solid ``cell`` of material ``kind`` carries any load: its material's bearing
+    is unlimited, or it is indestructible by its own strength override (1 or more)."""
+    if bearing[kind] == UNLIMITED:
+        return True
+    return len(cell_strength) > 0 and cell_strength[cell] >= 1.0
+
+
 def _union(parent: np.ndarray, sums: np.ndarray, flags: np.ndarray, a: int, b: int) -> None:
     """Join the pieces of ``a`` and ``b`` (the lower index roots them), adding their
     ``sums`` rows (cell count, sum of x, sum of y) and joining their flags."""
@@ -97,7 +106,7 @@ def _union(parent: np.ndarray, sums: np.ndarray, flags: np.ndarray, a: int, b: i
 
 @twin
 def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing: np.ndarray,
-                          bx0: int, by0: int, bx1: int, by1: int, reach: int) -> tuple[np.ndarray, np.ndarray,
+                          cell_strength: np.ndarray, bx0: int, by0: int, bx1: int, by1: int, reach: int) -> tuple[np.ndarray, np.ndarray,
                                                                                      np.ndarray]:
     """Every piece that gives way after a blast whose box is ``(bx0, by0)..(bx1, by1)``
     (the rule in the module docstring), as plain loops (a union-find over the runs of
@@ -107,7 +116,9 @@ def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing
     each belongs to (the lowest section's, where pieces nest) and ``pieces`` one row
     per piece that gave way, in (section row, first cell in the row above it) order:
     ``(section row, cell count, sum of x, sum of y, first and last x of its base (-1, -1:
-    none))``.  ``bearing`` is the per-material column of loads (``UNLIMITED``: no limit)."""
+    none))``.  ``bearing`` is the per-material column of loads (``UNLIMITED``: no limit);
+    ``cell_strength`` the terrain's per-cell strength overrides (empty: none), a cell of
+    strength 1 or more being an anchor too."""
     wx0, wy0, wx1, wy1 = support_window(width, height, bx0, by0, bx1, by1, reach)
     ww = wx1 - wx0 + 1
     wh = wy1 - wy0 + 1
@@ -159,7 +170,7 @@ def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing
                         if base_first[root] < 0:
                             base_first[root] = wx + wx0
                         base_last[root] = wx + wx0
-                        if floor or bearing[below] == UNLIMITED:
+                        if floor or _endless(bearing, cell_strength, below, wx + wx0 + y * width):
                             unlimited[root] = 1
                         else:
                             capacity[root] += bearing[below]
@@ -192,7 +203,7 @@ def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing
             s = wx
             f = 0
             while wx < ww and material[wx + wx0 + y * width] != 0:
-                if bearing[material[wx + wx0 + y * width]] == UNLIMITED:
+                if _endless(bearing, cell_strength, material[wx + wx0 + y * width], wx + wx0 + y * width):
                     f |= _ANCHORED
                 wx += 1
             k = runs
@@ -269,7 +280,7 @@ def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing
 
 
 def collapse_cells(material: np.ndarray, width: int, height: int, bearing: np.ndarray,
-                   bx0: int, by0: int, bx1: int, by1: int,
+                   cell_strength: np.ndarray, bx0: int, by0: int, bx1: int, by1: int,
                    reach: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The numpy fallback of :func:`collapse_cells_scalar` (the same three arrays): the
     window's runs of solid cells, their loads, flags and links between rows all at once;
@@ -282,6 +293,9 @@ def collapse_cells(material: np.ndarray, width: int, height: int, bearing: np.nd
     cell = np.flatnonzero(flat)                   # the window's solid cells, row-major
     load = bearing[flat[cell]]
     endless = load == UNLIMITED
+    if len(cell_strength):
+        row_of, column_of = np.divmod(cell, wx1 - wx0 + 1)
+        endless |= cell_strength[(column_of + wx0) + (row_of + wy0) * width] >= 1.0
     load_sum = np.concatenate(([0], np.cumsum(np.where(endless, 0, load))))
     endless_sum = np.concatenate(([0], np.cumsum(endless, dtype=np.int64)))
     # Every run, in row-major order (where a solid cell does not follow the one before
