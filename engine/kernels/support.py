@@ -106,8 +106,8 @@ def _union(parent: np.ndarray, sums: np.ndarray, flags: np.ndarray, a: int, b: i
 
 @twin
 def collapse_cells_scalar(material: np.ndarray, width: int, height: int, bearing: np.ndarray,
-                          cell_strength: np.ndarray, bx0: int, by0: int, bx1: int, by1: int, reach: int) -> tuple[np.ndarray, np.ndarray,
-                                                                                     np.ndarray]:
+                          cell_strength: np.ndarray, bx0: int, by0: int, bx1: int, by1: int,
+                          reach: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every piece that gives way after a blast whose box is ``(bx0, by0)..(bx1, by1)``
     (the rule in the module docstring), as plain loops (a union-find over the runs of
     solid cells of each row, top row first): ``(cells, piece, pieces)``.
