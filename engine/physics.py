@@ -710,7 +710,8 @@ def detonate(sb: Sandbox) -> None:
 
 
 def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -> int:
-    """Carve one explosion now and emit its explosion event; returns debris pixels launched.
+    """Carve one explosion now and emit its explosion event; returns the moving pixels it
+    added: its debris, and the cells that fell for want of support.
 
     The one path every blast takes (``Sandbox.explode``, the queue, chain reactions).
     """
@@ -720,8 +721,7 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
                               hardness=sb.crater == "hardness", gravity=sb.gravity)
     first = len(sb.pixels)
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
-    if len(debris):  # what the blast left without support falls (engine.kernels.support)
-        drop_unsupported(sb, x, y, radius)
+    fell = drop_unsupported(sb, x, y, radius) if len(debris) else 0  # (engine.kernels.support)
     if first:
         # A pixel waiting inside solid that the blast opened up leaves at once.
         unbury(sb, 0, NO_FRESH)
@@ -740,7 +740,7 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
     sb.events.emit(EXPLOSION, {"x": float(x), "y": float(y), "radius": float(radius),
                                "debris_speed": float(debris_speed), "debris": len(debris),
                                "carved": carved, "centroids": centroids})
-    return len(debris)
+    return len(debris) + fell
 
 
 # -------------------------------------------------------------------- settle

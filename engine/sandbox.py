@@ -316,7 +316,7 @@ class Sandbox(PluginHost, StateRecords, WorldFiles):
     def explode(self, x: float, y: float, radius: float, *,
                 debris_speed: float = DEFAULT_DEBRIS_SPEED) -> int:
         """Blast now: carve a crater and launch its debris (``crater`` and ``debris`` options,
-        rules in ``engine.kernels.carve``); returns debris pixels launched."""
+        rules in ``engine.kernels.carve``); returns the moving pixels added (debris, what fell)."""
         x, y, radius, debris_speed = check_blast(x, y, radius, debris_speed)
         from pixel_terrain.engine.physics import blast
         return blast(self, x, y, radius, debris_speed)

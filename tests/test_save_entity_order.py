@@ -47,8 +47,9 @@ SHOTGUN_RANGE = [(223, 0, 4, 36), (143, 64, 1, 26), (161, 56, 2, 29), (209, 86, 
 def test_a_loaded_shotgun_fight_continues_identically(tmp_path):
     """The same order dependence in play: a shotgun fired at a wall, saved with four
     pellets in flight (entities 11, 12, 15 and 17 at step 42 under the hardness crater;
-    12, 13, 15 and 16 at step 43 when it was found); with esper's set order the loaded copy
-    queued the pellets' explosions in another order on the very next step."""
+    12, 13, 15 and 16 at step 43 when it was found; seven since structural support drops
+    what the blasts cut free); with esper's set order the loaded copy queued the pellets'
+    explosions in another order on the very next step."""
     from pixel_terrain.systems.weapons import shotgun
 
     def build() -> tuple[Sandbox, Intent]:
@@ -65,7 +66,7 @@ def test_a_loaded_shotgun_fight_continues_identically(tmp_path):
     sb, intent = build()
     with sb:
         sb.step(42)
-        assert len(entities_with(sb, Bullet)) == 4
+        assert len(entities_with(sb, Bullet)) == 7
         path = tmp_path / "shotgun.save"
         sb.save(path)
         with Sandbox.load(path) as copy:
