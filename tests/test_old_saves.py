@@ -19,8 +19,10 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 #: stopped covering, and with the crater rule, which it began to cover (these saves,
 #: older than hardness craters, load as the seed's "chance"); the state itself is as saved.
 #: bounce_players' also covers the fields Player gained since (the climb, footprint and
-#: knockback ones, loaded at their defaults).  Both are older than structural support:
-#: their rows load with today's ``bearing`` and ``repose``, which the hash covers.
+#: knockback ones, loaded at their defaults).  Both load with the seed's bounce timing,
+#: ``contact="cell"`` (they predate the option), which the hash's header now names.
+#: Both are older than structural support: their rows load with today's ``bearing`` and
+#: ``repose``, which the hash covers.
 OLD_SAVES = {
     "no_bounce": ("1862800fd12feb8a25f887df828442dd", False),
     # with the Weapon and Intent fields added since too (their defaults)
@@ -41,7 +43,7 @@ def test_a_save_with_the_old_bounce_key_loads_to_the_same_state(name, tmp_path):
     assert "bounce" not in old["options"] and old["bounce_enabled"] is bounce  # truly the old layout
     with Sandbox.load(str(path)) as sb:
         assert sb.state_hash() == digest
-        assert sb.bounce_enabled is bounce and sb.crater == "chance"
+        assert sb.bounce_enabled is bounce and sb.crater == "chance" and sb.contact == "cell"
         sb.step(10)
         assert sb.census().balanced
         again = tmp_path / "again.sav"

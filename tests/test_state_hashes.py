@@ -12,6 +12,12 @@ Re-pinned once, on purpose, for granular flow at a speed in px/s
 second instead of one per step, a loose cell over a shaft of air falls as a pixel, and
 ``settle_rate`` joined the state hash's header.
 
+Re-pinned for bounces at the time of impact (``Sandbox(contact="impact")``, the
+default; ``docs/rules/physics.md``): a bouncing pixel is reflected where the step's
+parabola entered the hit cell and flies the rest of the step, and ``contact`` joined
+the header.  The fixture save loads with the seed's ``contact="cell"`` (it predates the
+option), so only the header changed its digests.
+
 Each scenario is checked at a few points of its run (pixels in flight, after impacts,
 settled) and on the "scalar", "vector" and "compiled" paths, which must all give the
 same digest.  The scenarios are small so the module stays fast.

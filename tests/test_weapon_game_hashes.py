@@ -38,7 +38,8 @@ def _game_with_weapons() -> Sandbox:
 
 # Re-pinned when strength became hardness and debris an ejecta curtain (engine.kernels.carve),
 # and "game with weapons" again when players learned to climb: the Player component's climb,
-# footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push.
+# footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push;
+# both when bounces moved to the time of impact (contact="impact", in the hash's header too).
 # Re-pinned for structural support (engine.kernels.support): materials gained ``bearing``,
 # rock's rubble a repose, and what a blast leaves unsupported falls.
 CASES = {
