@@ -24,9 +24,9 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 #: Both are older than structural support: their rows load with today's ``bearing`` and
 #: ``repose``, which the hash covers.
 OLD_SAVES = {
-    "no_bounce": ("1862800fd12feb8a25f887df828442dd", False),
+    "no_bounce": ("a6747131d482cd7c4cddea9182d5f0df", False),
     # with the Weapon and Intent fields added since too (their defaults)
-    "bounce_players": ("bb2d1ced396cf6cd0e6570f6d5fbec85", True),
+    "bounce_players": ("04a712827d6ceda9dea2365c2377e72a", True),
 }
 
 

@@ -104,20 +104,20 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
     # Every scenario re-pinned when strength became hardness and debris an ejecta curtain
     # (engine.kernels.carve): the craters, the debris and the hashed options changed on purpose.
     "blast, spray and settle": (_blast_spray_settle, [
-        "7a0341529860598e532662515c115033", "2d1e57ed345daacbf50a86cca5817e2f", "260a41f779155b9287c2c2bc8c359f48",
+        "2eea47ab83a7f7db6655500b8738c7f1", "3a5bb40a823abac9bdfdc214fa3d9adf", "d93035324196e79e4355eae78660bb43",
     ]),
     # Re-pinned when players learned to climb: the Player component gained the climb,
     # footprint and knockback fields (the hash covers them), the box rests on its
     # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
         # with the Weapon (gravity_scale, debris_speed) and Intent (select) fields too (the simulation is main's)
-        "3e260d0ef9282929405a8b0ada1b4edc", "0c1c25f2f71551f8af6ac59187efabfc", "8baa75c3163776c871856c2072163725",
+        "f3495ef601c74bf9b832778562752c45", "78caade1cb4c11e731432a6cdab77067", "6a8bb0e67b73971356c018c26f57e432",
     ]),
     "shipped scene": (_shipped_scene, [
-        "6429cd66111ad6e91c21d0acbac37c50", "eb748597502175c4ea278a0b7b6f4c1b", "09a125371991b0e1a29659e1af457efa",
+        "cf1c5dd590578a09aadaae15a3e6ef9b", "78f9bb5f0de4997e4f7350010da54004", "36455da4526512603d4c16011ce1a428",
     ]),
     "saved and loaded": (_saved_and_loaded, [
-        "e6ff1ff570af27c3841b367fdd6a1718", "950654ae1f04e3d48370c8cd8071cfd7",
+        "5379525e6f6840c3384c7f2d71254e7a", "5307d258c5adc499dd826173478722bf",
     ]),
 }
 #: ``fixtures/mid-flight.save`` loaded and stepped: it was written before hardness craters,
@@ -126,7 +126,7 @@ SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
 # (Its 8 steps ran under one settle pass a step: its digests are not the fresh run's.)
 # Written before structural support, its rows load with today's bearing and repose
 # (engine.io.persist): re-pinned, as the table the hash covers changed.
-FIXTURE_PINS = ["d3ed653d36bc8bd395236ef9ac415c12", "ecae69bbc36abe9dd3209c9e528886f6"]
+FIXTURE_PINS = ["914e43c730e14f59395c01a223c19e3b", "d8537b214c5e3beaf1b02377d5c33782"]
 
 
 def _pinned_runs() -> Iterator[object]:

@@ -43,9 +43,9 @@ def _game_with_weapons() -> Sandbox:
 # Re-pinned for structural support (engine.kernels.support): materials gained ``bearing``,
 # rock's rubble a repose, and what a blast leaves unsupported falls.
 CASES = {
-    "blast and spray": (_blast_and_spray, "6d7a4a6da2d562bc61c767065ad04ef8"),
+    "blast and spray": (_blast_and_spray, "379aacfac21c22ef6223e36a3bcbd0ad"),
     # with the Weapon and Intent fields this branch added (the simulation is main's)
-    "game with weapons": (_game_with_weapons, "d68cf77dcf7ba8ac4f81ca230ac3506c"),
+    "game with weapons": (_game_with_weapons, "c4eb4c8d36feb546363af4178f8281e2"),
 }
 
 
