@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from pixel_terrain.engine.ecs.transaction import interrupts_held
-from pixel_terrain.engine.kernels.compiled import twin
+from pixel_terrain.engine.kernels.compiled import leaf, twin
 from pixel_terrain.engine.limits import MAX_CELL_COORDINATE, MAX_WORLD_CELLS, MAX_WORLD_SIDE, integer, is_int
 from pixel_terrain.engine.world.materials import AIR, MaterialTable
 from pixel_terrain.engine.world.cell_index import CellIndex
@@ -71,6 +71,7 @@ OVERRIDE_DTYPE = np.float32
 WRITE_CELLS = 1 << 20  # cells a bulk write handles at once (bounds its temporaries)
 
 
+@leaf
 def box_has_solid(table: np.ndarray, width: int, height: int, x0: int, y0: int, x1: int,
                   y1: int) -> bool:
     """Scalar twin of :meth:`Terrain.any_solid_in_boxes` for one inclusive box, asked of
@@ -448,7 +449,7 @@ class Terrain:
         return self._journal is not None
 
     @contextlib.contextmanager
-    def kernel_writes(self, may_write: np.ndarray | None = None) -> Iterator[KernelArrays]:
+    def kernel_writes(self, may_write: np.ndarray | None = None, *, air: bool = False) -> Iterator[KernelArrays]:
         """:meth:`kernel_arrays` for a block that writes cells in place and then records
         them: a Ctrl-C is held until the block ends, so it never lands between a write
         and its record (which the undo would miss).
@@ -456,13 +457,19 @@ class Terrain:
         ``may_write`` (flat cells, a superset of those the block may write): inside a
         transaction their values are kept first, so that if the block raises before it
         records its writes the cells are put back as they were (journal before write).
+        With ``air``, the caller vouches that every cell of ``may_write`` is air now
+        (material, colour and loose mark all 0): nothing is copied, and a failed block
+        writes air back into them.
         """
         with interrupts_held():
-            saved = None
+            saved: tuple[np.ndarray, Any, Any, Any] | None = None
             journal = self._journal
             if may_write is not None and journal is not None:
                 cells = np.asarray(may_write, dtype=np.int64).reshape(-1)
-                saved = (cells, self._material[cells], self._colour[cells], self._loose[cells])  # (copies)
+                if air:
+                    saved = (cells, np.uint8(0), np.uint32(0), np.uint8(0))  # what air is: nothing to copy
+                else:
+                    saved = (cells, self._material[cells], self._colour[cells], self._loose[cells])  # (copies)
             mark = len(journal) if journal is not None else 0
             try:
                 yield self.kernel_arrays()
