@@ -75,6 +75,7 @@ from pixel_terrain.engine.ecs.events import EXPLOSION
 from pixel_terrain.engine.kernels.raycast import RayHits, hit_columns, raycast_first_hit, raycast_first_hit_scalar
 from pixel_terrain.engine.ecs.schedule import DETONATION, EXPLOSION_REACTIONS, MOVEMENT, Phase, system
 from pixel_terrain.engine.kernels.settle import FALL_DEPTH, settle_passes  # noqa: F401  (FALL_DEPTH: its old home)
+from pixel_terrain.engine.kernels.support import drop_unsupported
 from pixel_terrain.engine.world.terrain import BLOCK_SHIFT, SETTLE_CHUNK, WAKE_REACH, Terrain
 from pixel_terrain.engine.world.edits import check_blast_memory
 
@@ -944,7 +945,8 @@ def detonate(sb: Sandbox) -> None:
 
 
 def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -> int:
-    """Carve one explosion now and emit its explosion event; returns debris pixels launched.
+    """Carve one explosion now and emit its explosion event; returns the moving pixels it
+    added: its debris, and the cells that fell for want of support.
 
     The one path every blast takes (``Sandbox.explode``, the queue, chain reactions).
     """
@@ -954,6 +956,7 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
                               hardness=sb.crater == "hardness", gravity=sb.gravity)
     first = len(sb.pixels)
     sb.pixels.add(debris.x, debris.y, debris.vx, debris.vy, debris.material, debris.colour, debris.mass)
+    fell = drop_unsupported(sb, x, y, radius) if len(debris) else 0  # (engine.kernels.support)
     if first:
         # A pixel waiting inside solid that the blast opened up leaves at once.
         unbury(sb, 0, NO_FRESH)
@@ -972,7 +975,7 @@ def blast(sb: Sandbox, x: float, y: float, radius: float, debris_speed: float) -
     sb.events.emit(EXPLOSION, {"x": float(x), "y": float(y), "radius": float(radius),
                                "debris_speed": float(debris_speed), "debris": len(debris),
                                "carved": carved, "centroids": centroids})
-    return len(debris)
+    return len(debris) + fell
 
 
 # -------------------------------------------------------------------- settle

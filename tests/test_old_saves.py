@@ -21,10 +21,12 @@ SAVES = Path(__file__).parent / "fixtures" / "saves"
 #: bounce_players' also covers the fields Player gained since (the climb, footprint and
 #: knockback ones, loaded at their defaults).  Both load with the seed's bounce timing,
 #: ``contact="cell"`` (they predate the option), which the hash's header now names.
+#: Both are older than structural support: their rows load with today's ``bearing`` and
+#: ``repose``, which the hash covers.
 OLD_SAVES = {
-    "no_bounce": ("706c6632c6d8f3acf1cfbe67979ce33d", False),
+    "no_bounce": ("a6747131d482cd7c4cddea9182d5f0df", False),
     # with the Weapon and Intent fields added since too (their defaults)
-    "bounce_players": ("4206d8a656f78f9120a647fea4bbd67d", True),
+    "bounce_players": ("04a712827d6ceda9dea2365c2377e72a", True),
 }
 
 

@@ -98,30 +98,35 @@ def _saved_and_loaded(kernels: str, tmp_path: Path) -> Iterator[str]:
 
 
 SCENARIOS: dict[str, tuple[Callable[[str, Path], Iterator[str]], list[str]]] = {
+    # Every scenario re-pinned for structural support (engine.kernels.support): materials
+    # gained ``bearing`` (the hash covers the table), rock's rubble a 40° repose, and what
+    # a blast leaves unsupported falls.  All three kernel paths agree.
     # Every scenario re-pinned when strength became hardness and debris an ejecta curtain
     # (engine.kernels.carve): the craters, the debris and the hashed options changed on purpose.
     "blast, spray and settle": (_blast_spray_settle, [
-        "32ed553213234f5c4df992a0f1a4a358", "684721e7d4a2b99d4b62ff838755ad72", "99b8b5aa6a4442b4dbcbbfc7f41c3da2",
+        "2eea47ab83a7f7db6655500b8738c7f1", "3a5bb40a823abac9bdfdc214fa3d9adf", "d93035324196e79e4355eae78660bb43",
     ]),
     # Re-pinned when players learned to climb: the Player component gained the climb,
     # footprint and knockback fields (the hash covers them), the box rests on its
     # narrowed footprint and blasts push it.  All three kernel paths agree.
     "player fires": (_player_fires, [
         # with the Weapon (gravity_scale, debris_speed) and Intent (select) fields too (the simulation is main's)
-        "67ff77d4810411129d97bae4523df95b", "aa837168957cbb6648aca68e5860a962", "28144ef83b784e7dd04dc35286fa1215",
+        "f3495ef601c74bf9b832778562752c45", "78caade1cb4c11e731432a6cdab77067", "6a8bb0e67b73971356c018c26f57e432",
     ]),
     "shipped scene": (_shipped_scene, [
-        "519af76cf7e437790a0bedefa9cb9c8e", "e70233df822867f64096a9130750f0de", "c29fd2df6283cde1bbb28b154be71108",
+        "cf1c5dd590578a09aadaae15a3e6ef9b", "78f9bb5f0de4997e4f7350010da54004", "36455da4526512603d4c16011ce1a428",
     ]),
     "saved and loaded": (_saved_and_loaded, [
-        "5aad98332f0b7be729625a1591f051b8", "b89b6aa57f01fdc372f2da8962bf5691",
+        "5379525e6f6840c3384c7f2d71254e7a", "5307d258c5adc499dd826173478722bf",
     ]),
 }
 #: ``fixtures/mid-flight.save`` loaded and stepped: it was written before hardness craters,
 #: so it continues with the seed's chance rule it ran under (crater="chance"), and its
 #: state (a porous crater) is not a fresh run's any more.
 # (Its 8 steps ran under one settle pass a step: its digests are not the fresh run's.)
-FIXTURE_PINS = ["aff4dccd8e842831ec069bf5f7f0dbcb", "398b118702991a56be33bef1977f787a"]
+# Written before structural support, its rows load with today's bearing and repose
+# (engine.io.persist): re-pinned, as the table the hash covers changed.
+FIXTURE_PINS = ["914e43c730e14f59395c01a223c19e3b", "d8537b214c5e3beaf1b02377d5c33782"]
 
 
 def _pinned_runs() -> Iterator[object]:

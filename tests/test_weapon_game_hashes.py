@@ -40,10 +40,12 @@ def _game_with_weapons() -> Sandbox:
 # and "game with weapons" again when players learned to climb: the Player component's climb,
 # footprint and knockback fields (covered by the hash), the narrowed footprint and the blast push;
 # both when bounces moved to the time of impact (contact="impact", in the hash's header too).
+# Re-pinned for structural support (engine.kernels.support): materials gained ``bearing``,
+# rock's rubble a repose, and what a blast leaves unsupported falls.
 CASES = {
-    "blast and spray": (_blast_and_spray, "bfbf96e7c95a640c59daeec098f771ea"),
+    "blast and spray": (_blast_and_spray, "379aacfac21c22ef6223e36a3bcbd0ad"),
     # with the Weapon and Intent fields this branch added (the simulation is main's)
-    "game with weapons": (_game_with_weapons, "7e605ab25d99b882be5ffd7caea5a19b"),
+    "game with weapons": (_game_with_weapons, "c4eb4c8d36feb546363af4178f8281e2"),
 }
 
 

@@ -13,7 +13,7 @@ runs them on one of three paths, all bit-identical:
 :func:`kernels_for` resolves the Sandbox option (``"auto"``: compiled when numba
 imports, else vector) to one :class:`Kernels` object, ``sandbox.kernels``; the systems
 call its per-phase operations (``integrate``, ``raycast``, ``respond``, ``unbury``,
-``carve``, ``settle``; ``compact``, ``account``, ``splat``) and its broad-phase inputs
+``carve``, ``settle``, ``collapse``; ``compact``, ``account``, ``splat``) and its broad-phase inputs
 without ever asking which path it is.  ``kernels.name`` is the path's name, the string
 a save records.
 """
@@ -33,6 +33,7 @@ from pixel_terrain.engine.kernels.raycast import (NO_BROAD_PHASE, RayHits, empty
                                                   hit_columns, raycast_pixels_scalar, unfilled_hits)
 from pixel_terrain.engine.kernels.settle import (SettledStep, settle_moves, settle_moves_scalar, settle_pass_by_pass,
                                                 settle_step, settle_step_vector)
+from pixel_terrain.engine.kernels.support import SUPPORT_REACH, collapse_cells, collapse_cells_scalar
 from pixel_terrain.engine.physics import (integrate_scalar, respond_twin, respond_vector, unbury_twin,
                                           unbury_vector)
 from pixel_terrain.engine.world.pixels import compact_scalar, splat_scalar
@@ -166,6 +167,14 @@ class Kernels:
         with :attr:`per_pass_settle`, one :meth:`settle` call and one terrain write a pass."""
         return settle_pass_by_pass(terrain, materials, first_pass, pass_count, self.settle)
 
+    def collapse(self, terrain: Terrain, materials: MaterialTable,
+                 box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(cells, piece, pieces)`` of every piece that gives way after a blast over the
+        cell box ``box`` = ``(x0, y0, x1, y1)`` (``engine.kernels.support.collapse_cells_scalar``)."""
+        return self.run(collapse_cells_scalar)(terrain.material, terrain.width, terrain.height,
+                                               materials.bearing_column, _strength_overrides(terrain), *box,
+                                               SUPPORT_REACH)
+
 
 class VectorKernels(Kernels):
     """The numpy path: every phase over all pixels at once."""
@@ -225,6 +234,11 @@ class VectorKernels(Kernels):
         if self.per_pass_settle:
             return super().settle_step(terrain, materials, first_pass, pass_count)
         return settle_step_vector(terrain, materials, first_pass, pass_count)
+
+    def collapse(self, terrain: Terrain, materials: MaterialTable,
+                 box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return collapse_cells(terrain.material, terrain.width, terrain.height, materials.bearing_column,
+                              _strength_overrides(terrain), *box, SUPPORT_REACH)
 
 
 class ScalarKernels(Kernels):
@@ -323,6 +337,14 @@ class CompiledKernels(ScalarKernels):
                             prev_x=pixels.fresh_column("prev_x"), prev_y=pixels.fresh_column("prev_y"),
                             vx=pixels.fresh_column("vx"), vy=pixels.fresh_column("vy"))
         self.run(integrate_scalar, len(pixels))(now, out, gravity, dt, exact, fall)
+
+
+_NO_OVERRIDES = np.zeros(0, dtype=np.float32)
+
+
+def _strength_overrides(terrain: Terrain) -> np.ndarray:
+    """The terrain's per-cell strength overrides for the twins (empty when it has none)."""
+    return _NO_OVERRIDES if terrain.cell_strength is None else terrain.cell_strength
 
 
 _PATHS: dict[str, type[Kernels]] = {"vector": VectorKernels, "scalar": ScalarKernels,
