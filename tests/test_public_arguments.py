@@ -293,7 +293,7 @@ PLACEMENTS: dict[type, tuple[Callable[[Sandbox, object], None], dict[str, Any]]]
     ScriptedExplosion: (_entity, {"at": 0.02, "x": 20.0, "y": 24.0, "radius": 4.0, "debris_speed": 300.0}),
     Material: (_material, {"id": 40, "name": "clay", "palette": (0xFF808080,), "stickiness": 100.0,
                            "bounciness": 0.5, "strength": 0.2, "surface_stickiness": 10.0,
-                           "surface_bounciness": 0.3, "repose": 30.0}),
+                           "surface_bounciness": 0.3, "repose": 30.0, "bearing": 1000}),
 }
 
 
@@ -403,7 +403,7 @@ ENTRIES: list[Entry] = [
           {"flat_index": 30 * 48 + 3, "stickiness": 10.0, "bounciness": 0.5, "strength": 0.5}),
     Entry("MaterialTable.add", lambda sb, a: _use_material(sb, sb.materials.add(**a).name),
           {"name": "clay", "palette": (0xFF808080,), "stickiness": 100.0, "bounciness": 0.5, "strength": 0.2,
-           "repose": 30.0}),
+           "repose": 30.0, "bearing": 1000}),
     Entry("spawn_player", lambda sb, a: spawn_player(sb, **a), {"x": 12.0, "y": 20.0, "source": None,
                                                                "player": None, "weapon": None, "sprayer": None}),
     Entry("attach_controller", lambda sb, a: attach_controller(sb, **a),
