@@ -604,24 +604,58 @@ def contact_rule(sb: Sandbox) -> ContactRule:
                        corner_safe=sb.traversal == "corner-safe")
 
 
-def respond_twin(sb: Sandbox, contacts: RayHits) -> np.ndarray:
+def respond_twin(sb: Sandbox, contacts: RayHits, passes_asleep: bool = False) -> np.ndarray:
     """The twin body of the respond phase (:func:`respond_scalar` as ``sb.kernels`` runs
-    twins); returns the terrain cells deposits wrote."""
-    hit = np.asarray(contacts.hit, dtype=bool)  # deposits land in the windows of cells before hits
-    may_write = may_deposit_into(sb.terrain, np.asarray(contacts.prev_x)[hit], np.asarray(contacts.prev_y)[hit])
-    return respond_twin_within(sb, contacts, may_write)
+    twins); returns the terrain cells deposits wrote.
+
+    With ``passes_asleep``, the pixels the twin would only put back to wait (parked, not
+    woken, their ray starting inside solid: see "parking" in the module docstring) are
+    put back here in numpy, as the twin would, and the twin runs over the other rows."""
+    rows = _awake_rows(sb, contacts) if passes_asleep else None
+    hits = contacts if rows is None else contacts.subset(rows)
+    hit = np.asarray(hits.hit, dtype=bool)  # deposits land in the windows of cells before hits
+    may_write = may_deposit_into(sb.terrain, np.asarray(hits.prev_x)[hit], np.asarray(hits.prev_y)[hit])
+    return respond_twin_within(sb, hits, may_write, rows)
 
 
-def respond_twin_within(sb: Sandbox, contacts: RayHits, may_write: np.ndarray | None) -> np.ndarray:
+def _awake_rows(sb: Sandbox, contacts: RayHits) -> np.ndarray | None:
+    """The rows :func:`respond_scalar` must see (None: all of them); the asleep others
+    it would put back to wait at rest where the step began are put back (see :func:`respond_twin`)."""
+    pixels = sb.pixels
+    parked = pixels.parked
+    asleep = (parked != 0) & contacts.hit & (contacts.step == 0)
+    if not asleep.any():
+        return None
+    rows = np.flatnonzero(asleep)
+    rows = rows[~woken(sb.terrain, contacts.hit_x[rows], contacts.hit_y[rows], parked[rows])]
+    if len(rows) == 0:
+        return None
+    pixels.column("x")[rows] = pixels.prev_x[rows]
+    pixels.column("y")[rows] = pixels.prev_y[rows]
+    pixels.column("vx")[rows] = 0.0
+    pixels.column("vy")[rows] = 0.0
+    awake = np.ones(len(pixels), dtype=bool)
+    awake[rows] = False
+    return np.flatnonzero(awake)
+
+
+def respond_twin_within(sb: Sandbox, contacts: RayHits, may_write: np.ndarray | None,
+                        rows: np.ndarray | None = None) -> np.ndarray:
     """:func:`respond_twin` given ``may_write``, a superset of the cells it may write, all
     of them air (for ``Terrain.kernel_writes``; None outside a transaction); returns the
-    cells written."""
+    cells written.  ``rows`` (ascending; None: all) are the pixel rows ``contacts`` are
+    the rays of: the twin runs over those rows alone, the others keep their state."""
     pixels, terrain, materials = sb.pixels, sb.terrain, sb.materials
-    keep = np.ones(len(pixels), dtype=bool)
-    columns = PixelColumns(x=pixels.column("x"), y=pixels.column("y"), prev_x=pixels.column("prev_x"),
-                           prev_y=pixels.column("prev_y"), vx=pixels.column("vx"), vy=pixels.column("vy"),
-                           material=pixels.material, mass=pixels.mass, colour=pixels.colour,
-                           parked=pixels.column("parked"))
+    names = ("x", "y", "prev_x", "prev_y", "vx", "vy", "parked")
+    if rows is None:
+        part = {name: pixels.column(name) for name in names}
+        material, mass, colour = pixels.material, pixels.mass, pixels.colour
+    else:
+        part = {name: pixels.column(name)[rows] for name in names}
+        material, mass, colour = pixels.material[rows], pixels.mass[rows], pixels.colour[rows]
+    keep = np.ones(len(part["x"]), dtype=bool)
+    columns = PixelColumns(x=part["x"], y=part["y"], prev_x=part["prev_x"], prev_y=part["prev_y"], vx=part["vx"],
+                           vy=part["vy"], material=material, mass=mass, colour=colour, parked=part["parked"])
     surface = SurfaceRules(stickiness=materials.stickiness_column,
                            surface_stickiness=materials.surface_stickiness_column,
                            bounciness=materials.bounciness_column,
@@ -635,6 +669,13 @@ def respond_twin_within(sb: Sandbox, contacts: RayHits, may_write: np.ndarray | 
             sb.normal_window, sb.gravity, DepositWindow(offsets=WINDOW_OFFSETS, offset_index=_WINDOW_INDEX),
             NO_FRESH, keep, parking_grid(terrain), contact_rule(sb))
         terrain.record_written(written, 0, loose=True)
+    if rows is not None:  # the twin's rows back into the columns
+        for name in names:
+            pixels.column(name)[rows] = part[name]
+        waiting_rows = rows[waiting_rows]
+        kept = np.ones(len(pixels), dtype=bool)
+        kept[rows] = keep
+        keep = kept
     if len(waiting_rows):
         pixels.column("mass")[waiting_rows] = waiting_mass
     sb.ledger.escaped += int(escaped_mass)

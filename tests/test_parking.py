@@ -27,7 +27,7 @@ from pixel_terrain.engine.physics import UNBURY_REACH, parking_grid, physics_plu
 from pixel_terrain.engine.world.terrain import SETTLE_CHUNK, WAKE_CHUNKS, Terrain, account_written_scalar
 
 from helpers import assert_sane
-from strategies import KERNEL_PARAMS, KERNEL_PARAMS_SCALAR_SLOW
+from strategies import KERNEL_PARAMS, KERNEL_PARAMS_SCALAR_SLOW, KERNELS
 
 WIDTH, HEIGHT, SURFACE = 192, 128, 32
 
@@ -212,3 +212,58 @@ def test_undo_of_a_failed_step_restores_parking(kernels):
         assert (sb.pixels.parked > parked).all()  # the write still wakes them
         assert _inside_solid(sb).all()
         assert_sane(sb)
+
+
+def _random_parked_run(kernels: str, seed: int, buried: list[tuple[int, int]], flying: list[tuple[int, int, int]],
+                       acts: list[tuple[int, int, int]]) -> list[str]:
+    """A pile with pixels poured deep in it (``buried``: cells, most of them too deep to
+    find air) and some thrown over it (``flying``: x, vx, vy), through random terrain
+    writes near and far (``acts``: kind, x, y); the state hash after every step."""
+    hashes = []
+    sb = Sandbox(WIDTH, HEIGHT, seed=seed, kernels=kernels, plugins=(physics_plugin,))
+    with sb:
+        sb.paint_rect(0, SURFACE, WIDTH, HEIGHT - SURFACE, "sand")
+        sb.terrain.set_loose(sb.terrain.material != 0)
+        for x, y in buried:
+            sb.spray(x + 0.5, y + 0.5, 0.0, 0.0, 2, "sand")
+        for x, vx, vy in flying:
+            sb.spray(x + 0.5, SURFACE - 10.5, float(vx), float(vy), 3, "dirt")
+        for kind, x, y in acts:
+            if kind == 1:
+                sb.paint_rect(x, y, 5, 5, "air")
+            elif kind == 2:
+                sb.paint_rect(x, y, 3, 3, "rock")
+            elif kind == 3:
+                sb.explode(float(x), float(y), 8.0)
+            for _ in range(2):
+                sb.step()
+                hashes.append(sb.state_hash())
+    return hashes
+
+
+@pytest.mark.slow
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**16),
+       buried=st.lists(st.tuples(st.integers(20, WIDTH - 21), st.integers(SURFACE + 30, HEIGHT - 2)),
+                       min_size=1, max_size=12),
+       flying=st.lists(st.tuples(st.integers(0, WIDTH - 1), st.integers(-40, 40), st.integers(-20, 60)),
+                       max_size=4),
+       acts=st.lists(st.tuples(st.integers(0, 3), st.integers(0, WIDTH - 6), st.integers(SURFACE, HEIGHT - 6)),
+                     min_size=1, max_size=4))
+def test_passing_over_asleep_parked_pixels_changes_no_state(seed, buried, flying, acts):
+    # The scalar path passes its twins over the rows of asleep parked pixels (their step
+    # leaves them as they are); the same run with every row through the twins, and the
+    # other paths, give the same hash after every step.
+    from pixel_terrain.engine.kernels.paths import ScalarKernels
+
+    assert ScalarKernels.passes_parked
+    passing = _random_parked_run("scalar", seed, buried, flying, acts)
+    ScalarKernels.passes_parked = False
+    try:
+        every_row = _random_parked_run("scalar", seed, buried, flying, acts)
+    finally:
+        ScalarKernels.passes_parked = True
+    assert passing == every_row
+    for kernels in KERNELS:
+        if kernels != "scalar":
+            assert _random_parked_run(kernels, seed, buried, flying, acts) == passing, kernels

@@ -249,25 +249,77 @@ class ScalarKernels(Kernels):
     def run(self, twin: Twin, rows: int = 0) -> Twin:
         return twin
 
+    #: Whether the per-phase operations pass the twins over parked pixels' rows only when
+    #: they must (see :meth:`integrate`, :meth:`raycast`, :meth:`respond`): on the
+    #: reference path a thousand waiting pixels would otherwise cost a thousand Python
+    #: iterations of each phase a step, all to leave them where they are.
+    passes_parked: ClassVar[bool] = True
+
     def integrate(self, pixels: PixelStore, gravity: float, dt: float, exact: bool, fall: float) -> None:
         # The reference runs in place.
         now = FlightColumns(x=pixels.column("x"), y=pixels.column("y"), vx=pixels.column("vx"),
                             vy=pixels.column("vy"))
         out = MotionColumns(x=now.x, y=now.y, prev_x=pixels.fresh_column("prev_x"),
                             prev_y=pixels.fresh_column("prev_y"), vx=now.vx, vy=now.vy)
-        self.run(integrate_scalar)(now, out, gravity, dt, exact, fall)
+        parked = pixels.parked != 0 if self.passes_parked else None
+        if parked is None or not parked.any():
+            self.run(integrate_scalar)(now, out, gravity, dt, exact, fall)
+            return
+        # The parked rows (at rest inside solid) move by numpy's integrator, the same
+        # arithmetic as the twin's (held bit for bit by the kernel agreement tests); the twin runs over the others.
+        awake = np.flatnonzero(~parked)
+        moving = FlightColumns(x=now.x[awake], y=now.y[awake], vx=now.vx[awake], vy=now.vy[awake])
+        moved = MotionColumns(x=moving.x, y=moving.y, prev_x=np.empty(len(awake)), prev_y=np.empty(len(awake)),
+                              vx=moving.vx, vy=moving.vy)
+        self.run(integrate_scalar)(moving, moved, gravity, dt, exact, fall)
+        rows = np.flatnonzero(parked)
+        x, y, vx, vy = now.x[rows], now.y[rows], now.vx[rows], now.vy[rows]
+        out.prev_x[rows] = x
+        out.prev_y[rows] = y
+        if exact:
+            out.x[rows] = x + vx * dt
+            out.y[rows] = y + (vy * dt + fall)
+            out.vy[rows] = vy + gravity * dt
+        else:
+            vy = vy + gravity * dt
+            out.vy[rows] = vy
+            out.x[rows] = x + vx * dt
+            out.y[rows] = y + vy * dt
+        for column, values in zip(out, moved):
+            column[awake] = values
 
     def raycast(self, terrain: Terrain, pixels: PixelStore, corner_safe: bool) -> RayHits:
         hits = unfilled_hits(len(pixels))
         rays = RayColumns(from_x=pixels.column("prev_x"), from_y=pixels.column("prev_y"),
                           to_x=pixels.column("x"), to_y=pixels.column("y"))
-        self.run(raycast_pixels_scalar, len(pixels))(terrain.material, terrain.width, terrain.height, rays, corner_safe,
-                                        self.occupancy_table(terrain), self.first_solid_row(terrain),
-                                        hit_columns(hits))
+        inside = _parked_inside(terrain, pixels) if self.passes_parked else None
+        if inside is None:
+            self.run(raycast_pixels_scalar, len(pixels))(terrain.material, terrain.width, terrain.height, rays,
+                                                         corner_safe, self.occupancy_table(terrain),
+                                                         self.first_solid_row(terrain), hit_columns(hits))
+            return hits
+        # A ray that starts in a solid cell hits it at step 0, its cell before being
+        # that cell too (raycast_first_hit_scalar): the twin walks only the others.
+        rows, cell_x, cell_y = inside
+        walked = np.ones(len(pixels), dtype=bool)
+        walked[rows] = False
+        others = np.flatnonzero(walked)
+        part = unfilled_hits(len(others))
+        self.run(raycast_pixels_scalar, len(others))(
+            terrain.material, terrain.width, terrain.height,
+            RayColumns(from_x=rays.from_x[others], from_y=rays.from_y[others], to_x=rays.to_x[others],
+                       to_y=rays.to_y[others]),
+            corner_safe, self.occupancy_table(terrain), self.first_solid_row(terrain), hit_columns(part))
+        for column, values in zip(hit_columns(hits), hit_columns(part)):
+            column[others] = values
+        hits.hit[rows] = True
+        hits.step[rows] = 0
+        hits.hit_x[rows] = hits.prev_x[rows] = cell_x
+        hits.hit_y[rows] = hits.prev_y[rows] = cell_y
         return hits
 
     def respond(self, sb: Sandbox, contacts: RayHits) -> np.ndarray:
-        return respond_twin(sb, contacts)
+        return respond_twin(sb, contacts, self.passes_parked)
 
     def unbury(self, sb: Sandbox, first: int, fresh: np.ndarray | None) -> None:
         unbury_twin(sb, first, fresh)
@@ -298,6 +350,7 @@ class CompiledKernels(ScalarKernels):
 
     name = "compiled"
     fuses = True
+    passes_parked = False  # compiled, a parked pixel's pass costs less than picking the rows out
 
     @property
     def compact(self) -> Callable[..., int]:
@@ -340,6 +393,22 @@ class CompiledKernels(ScalarKernels):
 
 
 _NO_OVERRIDES = np.zeros(0, dtype=np.float32)
+
+
+def _parked_inside(terrain: Terrain, pixels: PixelStore) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The parked pixels whose ray starts in a solid cell of the world, with that cell
+    (``rows, cell_x, cell_y``), or None when there are none."""
+    rows = np.flatnonzero(pixels.parked)
+    if len(rows) == 0:
+        return None
+    from_x, from_y = pixels.prev_x[rows], pixels.prev_y[rows]
+    in_world = (from_x >= 0) & (from_x < terrain.width) & (from_y >= 0) & (from_y < terrain.height)
+    rows, from_x, from_y = rows[in_world], from_x[in_world], from_y[in_world]
+    cell_x, cell_y = np.floor(from_x).astype(np.int64), np.floor(from_y).astype(np.int64)
+    solid = terrain.material[cell_x + cell_y * terrain.width] != 0
+    if not solid.any():
+        return None
+    return rows[solid], cell_x[solid], cell_y[solid]
 
 
 def _strength_overrides(terrain: Terrain) -> np.ndarray:

@@ -70,6 +70,11 @@ class RayHits:
     prev_x: np.ndarray
     prev_y: np.ndarray
 
+    def subset(self, rows: np.ndarray) -> RayHits:
+        """The rays ``rows`` (copies)."""
+        return RayHits(self.hit[rows], self.step[rows], self.hit_x[rows], self.hit_y[rows], self.prev_x[rows],
+                       self.prev_y[rows])
+
 
 def clip_steps_scalar(major_start: int, major_step: int, major_size: int, minor_start: int,
                       minor_step: int, minor_size: int, den: int, numadd: int) -> tuple[int, int]:
