@@ -45,7 +45,9 @@ Rules this module owns (see also ``engine.kernels.deposit`` and ``engine.kernels
   written since it parked; until then it waits at rest without searching.  A search
   reads nothing beyond that reach, so on unchanged terrain it would fail again:
   parking changes no result, only the cost (a search with ``fresh=None``, which may
-  cross walls, still searches parked pixels too);
+  cross walls, still searches parked pixels too); a parked pixel no write woke does
+  nothing in a step, so the scalar path runs its twins over the other rows only
+  (``ScalarKernels.passes_parked``; the same state);
 * a pixel that ends a step left of, right of or below the world, or more than one
   world height above it, has escaped;
 * at the end of the respond phase no moving pixel is inside solid: any that a
