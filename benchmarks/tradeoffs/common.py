@@ -33,7 +33,8 @@ import numpy as np
 from pixel_terrain.engine import Sandbox
 
 NOT_AVAILABLE = "option not available in this build"
-MARGIN = 0.20       # a timing is cheaper only by at least this much in its best round
+MARGIN = 0.25       # a timing is cheaper only by at least this much in its best round (at 0.20 the
+#                     huge world's dt 1/30 against 1/60, 20.1 % apart, flipped from run to run)
 ROUND_OFF = 1e-9    # errors closer than this (px, degrees, fractions) are equal
 
 

@@ -1,5 +1,6 @@
 """Knob: ``Sandbox(kernels=...)``: every kernel path this build has (``engine.kernels.
-paths.KERNELS``; a path added there, fused or parallel, joins by itself).
+paths.KERNELS``; a path added there joins by itself), and the compiled path with its
+fused step turned off (``suite.PER_PHASE_PATH``: ``sb.kernels.fuses = False``).
 
 Scene: the whole shared suite (:mod:`.suite`) at the shipped defaults.  The paths are
 the same rules, so the error is the fraction of suite scenes whose state hash after
@@ -14,7 +15,7 @@ from __future__ import annotations
 
 from benchmarks.tradeoffs.common import NOT_AVAILABLE, Knob, Measure, Point, Progress, sandbox_accepts
 from benchmarks.tradeoffs.config import Config
-from benchmarks.tradeoffs.suite import SuiteCosts, option_key
+from benchmarks.tradeoffs.suite import PER_PHASE_PATH, SuiteCosts, option_key
 
 from pixel_terrain.engine.kernels.paths import KERNELS
 
@@ -41,8 +42,9 @@ def measure(config: Config, progress: Progress, costs: SuiteCosts) -> Knob:
     for path, measured in costs.by_path({}).items():
         differs = sum(hashes[path][s] != first[s] for s in costs.scenes) / len(costs.scenes)
         per_scene = {f"{s} (CPU ms / sim s)": costs.scene({}, s, path) for s in costs.scenes}
+        setting = "kernels='compiled', sb.kernels.fuses=False" if path == PER_PHASE_PATH else f"kernels={path!r}"
         knob.points.append(Point(
-            label=path, setting=f"kernels={path!r}", error=Measure.exact(differs), cost=measured,
+            label=path, setting=setting, error=Measure.exact(differs), cost=measured,
             series="kernels", extra=per_scene, path_costs={path: measured},
             scene_costs={s: costs.scene({}, s, path) for s in costs.scenes},
             imbalance=costs.imbalance[option_key({})], default=(path == costs.default_path),

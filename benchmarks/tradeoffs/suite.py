@@ -151,13 +151,18 @@ def huge_scene(config: Config) -> str:
 
 
 REFERENCE_PATH = "scalar"   # the plain-Python twins: a reference, timed at the defaults only
+#: The compiled path with the fused step turned off (``sb.kernels.fuses = False``): every
+#: phase its own compiled call, as when a plugin system sits between two phases; timed
+#: at the defaults only, beside the fused one.
+PER_PHASE_PATH = "compiled-per-phase"
 
 
 def paths() -> list[str]:
     """Every kernel path this build can run (the shipped default first)."""
     names = [k for k in KERNELS if k != "auto" and sandbox_accepts(kernels=k)]
     default = default_path()
-    return [default] + [n for n in names if n != default]
+    per_phase = [PER_PHASE_PATH] if "compiled" in names else []
+    return [default] + [n for n in names if n != default] + per_phase
 
 
 def default_path() -> str:
@@ -167,7 +172,12 @@ def default_path() -> str:
 def run_scene(scene: Scene, options: dict[str, Any], seconds: float, hash_state: bool = True) -> dict:
     """One run of ``scene`` for ``seconds`` of simulated time: wall time of the steps, state
     hash (unless ``hash_state`` is false), ledger imbalance.  Building it is not timed."""
+    per_phase = options.get("kernels") == PER_PHASE_PATH
+    if per_phase:
+        options = {**options, "kernels": "compiled"}
     with Sandbox(scene.size[0], scene.size[1], seed=21, **options) as sb:
+        if per_phase:
+            sb.kernels.fuses = False
         scene.build(sb)
         sb.schedule  # noqa: B018  (built outside the timing)
         dt = sb.dt
@@ -231,7 +241,7 @@ def measure_suite(option_sets: list[dict[str, Any]], config: Config, progress: P
         unique.setdefault(option_key(options), dict(options))
     suite = scenes(config)
     chosen = kernel_paths or paths()
-    fast = [p for p in chosen if p != REFERENCE_PATH] or chosen
+    fast = [p for p in chosen if p not in (REFERENCE_PATH, PER_PHASE_PATH)] or chosen
     defaults = option_key({})
     jobs = [(key, path) for key in unique for path in (chosen if key == defaults else fast)]
 
