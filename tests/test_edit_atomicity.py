@@ -341,9 +341,12 @@ def test_a_timer_interrupt_in_an_edit_undoes_it_or_it_stands(kernels, name):
 @pytest.mark.parametrize("kernels", KERNEL_PARAMS)
 def test_hundreds_of_timer_interrupts_in_an_edit_each_undo_it_or_it_stands(kernels, name):
     inexact, interrupted, undone = _interrupt_edits(kernels, name, 300)
-    assert inexact == []
+    assert inexact == [], f"{len(inexact)} inexact of 300 ({undone} interrupts undid the edit)"
     assert interrupted >= 150
-    assert undone >= 10  # interrupts did land inside the edit, and were undone
+    # How many land where the edit is undone rather than held to its end is the machine's
+    # timing (1 to 20 of 300 on a loaded 2-core machine), so it is not asserted here; that
+    # an interrupt inside an edit undoes it exactly is pinned without timers by
+    # test_an_interrupt_late_in_an_edit_is_undone_and_surfaces_as_keyboard_interrupt.
 
 
 # ------------------------------------------------------------ the material table
