@@ -184,17 +184,11 @@ class VectorKernels(Kernels):
     def integrate(self, pixels: PixelStore, gravity: float, dt: float, exact: bool, fall: float) -> None:
         # Every column written here is rewritten whole, from the old values into
         # fresh buffers: a step's undo snapshot (engine.ecs.transaction) then costs no copy.
-        x, y, vx, old_vy = pixels.x, pixels.y, pixels.vx, pixels.vy
+        x, y, vx, vy = pixels.x, pixels.y, pixels.vx, pixels.vy
         np.copyto(pixels.fresh_column("prev_x"), x)
         np.copyto(pixels.fresh_column("prev_y"), y)
-        if exact:
-            np.add(x, vx * dt, out=pixels.fresh_column("x"))
-            np.add(y, old_vy * dt + fall, out=pixels.fresh_column("y"))
-            np.add(old_vy, gravity * dt, out=pixels.fresh_column("vy"))
-            return
-        vy = np.add(old_vy, gravity * dt, out=pixels.fresh_column("vy"))
-        np.add(x, vx * dt, out=pixels.fresh_column("x"))
-        np.add(y, vy * dt, out=pixels.fresh_column("y"))
+        integrate_into(x, y, vx, vy, gravity, dt, exact, fall,
+                       pixels.fresh_column("x"), pixels.fresh_column("y"), pixels.fresh_column("vy"))
 
     def raycast(self, terrain: Terrain, pixels: PixelStore, corner_safe: bool) -> RayHits:
         # A ray whose lower end lies above every solid cell hits nothing: those rays (in
@@ -276,15 +270,9 @@ class ScalarKernels(Kernels):
         x, y, vx, vy = now.x[rows], now.y[rows], now.vx[rows], now.vy[rows]
         out.prev_x[rows] = x
         out.prev_y[rows] = y
-        if exact:
-            out.x[rows] = x + vx * dt
-            out.y[rows] = y + (vy * dt + fall)
-            out.vy[rows] = vy + gravity * dt
-        else:
-            vy = vy + gravity * dt
-            out.vy[rows] = vy
-            out.x[rows] = x + vx * dt
-            out.y[rows] = y + vy * dt
+        new_x, new_y, new_vy = np.empty(len(rows)), np.empty(len(rows)), np.empty(len(rows))
+        integrate_into(x, y, vx, vy, gravity, dt, exact, fall, new_x, new_y, new_vy)
+        out.x[rows], out.y[rows], out.vy[rows] = new_x, new_y, new_vy
         for column, values in zip(out, moved):
             column[awake] = values
 
@@ -393,6 +381,21 @@ class CompiledKernels(ScalarKernels):
 
 
 _NO_OVERRIDES = np.zeros(0, dtype=np.float32)
+
+
+def integrate_into(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, gravity: float, dt: float,
+                   exact: bool, fall: float, out_x: np.ndarray, out_y: np.ndarray, out_vy: np.ndarray) -> None:
+    """The numpy integrator: ``integrate_scalar``'s arithmetic, in the same order (held
+    to it bit for bit by the kernel agreement tests), over whole columns into ``out_*``
+    (which must not be the inputs; ``vx`` is unchanged)."""
+    if exact:
+        np.add(x, vx * dt, out=out_x)
+        np.add(y, vy * dt + fall, out=out_y)
+        np.add(vy, gravity * dt, out=out_vy)
+        return
+    new_vy = np.add(vy, gravity * dt, out=out_vy)
+    np.add(x, vx * dt, out=out_x)
+    np.add(y, new_vy * dt, out=out_y)
 
 
 def _parked_inside(terrain: Terrain, pixels: PixelStore) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
