@@ -139,7 +139,7 @@ def _pinned_runs() -> Iterator[object]:
             yield pytest.param(scenario, kernels, marks=marks, id=f"{scenario}-{kernels}")
 
 
-@pytest.mark.parametrize("scenario, kernels", _pinned_runs())
+@pytest.mark.parametrize("scenario, kernels", list(_pinned_runs()))
 def test_state_hashes_are_unchanged(scenario: str, kernels: str, tmp_path: Path) -> None:
     run, pinned = SCENARIOS[scenario]
     assert list(run(kernels, tmp_path)) == pinned
